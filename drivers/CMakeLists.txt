@@ -1,0 +1,13 @@
+pkg_check_modules(LIBSOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)
+
+add_library(teleop_drivers
+  # --- transport: frames, buses, link control, bus load ---
+  # --- CANopen and CiA 402 clients ---
+)
+add_library(teleop::drivers ALIAS teleop_drivers)
+set_target_properties(teleop_drivers PROPERTIES EXPORT_NAME drivers LINKER_LANGUAGE CXX)
+target_include_directories(teleop_drivers PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(teleop_drivers PRIVATE PkgConfig::LIBSOCKETCAN $<BUILD_INTERFACE:teleop_build_flags>)
+install(TARGETS teleop_drivers EXPORT teleopTargets)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
