@@ -33,6 +33,7 @@ install(TARGETS teleop_build_flags EXPORT teleopTargets)
 add_subdirectory(control)
 add_subdirectory(drivers)
 add_subdirectory(vcan-sim)
+add_subdirectory(config)
 
 if(TELEOP_BUILD_TESTS)
   enable_testing()

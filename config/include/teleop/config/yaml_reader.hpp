@@ -1,0 +1,70 @@
+#pragma once
+// Strict reading of a YAML document into typed values. Every error names the file, line, column
+// and key path, says what was found and what was expected; keys a section does not know are
+// errors, so that a typo never silently becomes a default.
+#include <yaml-cpp/yaml.h>
+
+#include <functional>
+#include <initializer_list>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace teleop::config {
+
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// A node together with where it came from.
+class Section {
+ public:
+  Section(std::string file, YAML::Node node, std::string path);
+
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+  [[nodiscard]] const YAML::Node& node() const noexcept { return node_; }
+  [[nodiscard]] bool has(const std::string& key) const;
+
+  // Refuses any key not in `known`.
+  void allow_only(std::initializer_list<const char*> known) const;
+
+  [[nodiscard]] Section child(const std::string& key) const;  // must exist, must be a map
+  [[nodiscard]] double number(const std::string& key) const;  // finite
+  [[nodiscard]] long integer(const std::string& key) const;
+  [[nodiscard]] bool boolean(const std::string& key) const;
+  [[nodiscard]] std::string text(const std::string& key) const;
+  // A scalar applies to every joint; a list must have exactly `count` entries.
+  [[nodiscard]] std::vector<double> numbers(const std::string& key, int count) const;
+
+  // With a default when the key is absent.
+  [[nodiscard]] double number_or(const std::string& key, double fallback) const;
+  [[nodiscard]] long integer_or(const std::string& key, long fallback) const;
+  [[nodiscard]] bool boolean_or(const std::string& key, bool fallback) const;
+  [[nodiscard]] std::string text_or(const std::string& key, const std::string& fallback) const;
+
+  // An error located at this section (or at one of its keys).
+  [[noreturn]] void fail(const std::string& message) const;
+  [[noreturn]] void fail_at(const std::string& key, const std::string& found, const std::string& expected) const;
+
+  // Runs `check` (e.g. a ParameterError-throwing validate()) and relocates its error here.
+  void check(const std::string& key, const std::function<void()>& validate) const;
+
+  // Elements of a sequence as sections (each must be a map).
+  [[nodiscard]] std::vector<Section> sequence(const std::string& key) const;
+
+ private:
+  [[nodiscard]] YAML::Node value(const std::string& key) const;  // must exist and be a scalar
+  [[nodiscard]] std::string where(const YAML::Node& n, const std::string& key_path) const;
+  [[nodiscard]] std::string key_path(const std::string& key) const;
+
+  std::string file_;
+  YAML::Node node_;
+  std::string path_;
+};
+
+// Parses the file; syntax errors become ConfigError with file:line:column.
+[[nodiscard]] Section load_document(const std::string& file);
+[[nodiscard]] Section parse_document(const std::string& text, const std::string& name);
+
+}  // namespace teleop::config

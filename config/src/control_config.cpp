@@ -1,0 +1,169 @@
+#include "teleop/config/control_config.hpp"
+
+namespace teleop::config {
+namespace {
+
+using control::ControllerParameters;
+using control::JointVector;
+
+JointVector joint_vector(const Section& s, const std::string& key, int joints, double fallback) {
+  const auto values = s.has(key) ? s.numbers(key, joints) : std::vector<double>(static_cast<std::size_t>(joints), fallback);
+  JointVector v(joints);
+  for (int i = 0; i < joints; ++i) v[i] = values[static_cast<std::size_t>(i)];
+  return v;
+}
+
+control::FrictionModel read_friction(const Section& s, const control::FrictionModel& fallback) {
+  s.allow_only({"coulomb", "viscous", "quantization_step", "noise_sigma"});
+  control::FrictionModel m{.coulomb = s.number_or("coulomb", fallback.coulomb),
+                           .viscous = s.number_or("viscous", fallback.viscous),
+                           .quantization_step = s.number_or("quantization_step", fallback.quantization_step),
+                           .noise_sigma = s.number_or("noise_sigma", fallback.noise_sigma)};
+  s.check("", [&] { m.validate("friction"); });
+  return m;
+}
+
+void read_passivity(const Section& p, ControllerParameters& c) {
+  p.allow_only({"tank", "damper", "estimator", "friction"});
+  if (p.has("tank")) {
+    const Section t = p.child("tank");
+    t.allow_only({"initial_energy", "desired_energy", "limit_torques", "prediction_margin"});
+    c.tank.initial_energy = t.number_or("initial_energy", c.tank.initial_energy);
+    c.tank.desired_energy = t.number_or("desired_energy", c.tank.desired_energy);
+    c.tank.limit_torques = t.boolean_or("limit_torques", c.tank.limit_torques);
+    c.tank.prediction_margin = t.number_or("prediction_margin", c.tank.prediction_margin);
+  }
+  if (p.has("damper")) {
+    const Section d = p.child("damper");
+    d.allow_only({"alpha"});
+    c.tank.damper_gain = d.number_or("alpha", c.tank.damper_gain);
+  }
+  p.check("", [&] { c.tank.validate("passivity"); });
+  if (p.has("estimator")) {
+    const Section e = p.child("estimator");
+    e.allow_only({"kind", "window", "noise_margin"});
+    if (e.has("kind")) {
+      e.check("kind", [&] { c.estimator.kind = control::estimator_kind_from_string(e.text("kind")); });
+    }
+    c.estimator.window = static_cast<int>(e.integer_or("window", c.estimator.window));
+    c.estimator.noise_margin = e.number_or("noise_margin", c.estimator.noise_margin);
+    e.check("", [&] { c.estimator.validate("passivity.estimator"); });
+  }
+  if (p.has("friction")) {
+    const YAML::Node f = p.node()["friction"];
+    if (f.IsSequence()) {
+      const auto joints = p.sequence("friction");
+      if (static_cast<int>(joints.size()) != c.joints) {
+        p.fail_at("friction", "a list of " + std::to_string(joints.size()),
+                  "one entry per slave joint (" + std::to_string(c.joints) + ") or a single map for all");
+      }
+      for (int i = 0; i < c.joints; ++i) {
+        c.slave_friction[static_cast<std::size_t>(i)] = read_friction(joints[static_cast<std::size_t>(i)], c.slave_friction[0]);
+      }
+    } else {
+      const auto m = read_friction(p.child("friction"), c.slave_friction[0]);
+      for (int i = 0; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = m;
+    }
+  } else {
+    for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
+  }
+}
+
+}  // namespace
+
+ControllerParameters read_controller(const Section& root) {
+  ControllerParameters c = ControllerParameters::paper_table1();
+  const long joints = root.integer_or("joints", 1);
+  if (joints < 1 || joints > control::kMaxJoints) {
+    root.fail_at("joints", std::to_string(joints), "an integer in [1, " + std::to_string(control::kMaxJoints) + "]");
+  }
+  c.joints = static_cast<int>(joints);
+  const double rate = root.number_or("rate_hz", 1.0 / c.period_s);
+  if (!(rate > 0.0)) root.fail_at("rate_hz", std::to_string(rate), "a rate > 0 Hz");
+  c.period_s = 1.0 / rate;
+
+  if (root.has("velocity")) {
+    const Section v = root.child("velocity");
+    v.allow_only({"cutoff_hz"});
+    c.velocity_cutoff_hz = v.number_or("cutoff_hz", c.velocity_cutoff_hz);
+    if (!(c.velocity_cutoff_hz > 0.0 && c.velocity_cutoff_hz < 0.5 * rate)) {
+      v.fail_at("cutoff_hz", std::to_string(c.velocity_cutoff_hz), "a cutoff > 0 and below half the rate");
+    }
+  }
+
+  c.gains = control::TransparencyGains::uniform(c.joints, 100.0, 10.0);
+  if (root.has("transparency")) {
+    const Section t = root.child("transparency");
+    t.allow_only({"slave_stiffness", "slave_damping", "force_scale"});
+    c.gains.slave_stiffness = joint_vector(t, "slave_stiffness", c.joints, 100.0);
+    c.gains.slave_damping = joint_vector(t, "slave_damping", c.joints, 10.0);
+    c.gains.force_scale = joint_vector(t, "force_scale", c.joints, 1.0);
+    t.check("", [&] { c.gains.validate(c.joints); });
+  }
+  if (root.has("passivity")) read_passivity(root.child("passivity"), c);
+  else for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
+  root.check("", [&] { c.validate(); });
+  return c;
+}
+
+sim::PlantModel read_plant(const Section& root, int joints) {
+  sim::PlantModel m = sim::PlantModel::paper_table1();
+  m.joints = joints;
+  if (!root.has("sim")) return m;
+  const Section s = root.child("sim");
+  s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder"});
+  m.substeps = static_cast<int>(s.integer_or("substeps", m.substeps));
+  auto device = [&](const char* key, sim::DeviceModel& d) {
+    if (!s.has(key)) return;
+    const Section ds = s.child(key);
+    ds.allow_only({"mass", "coulomb", "viscous"});
+    d.mass = ds.number_or("mass", d.mass);
+    d.coulomb = ds.number_or("coulomb", d.coulomb);
+    d.viscous = ds.number_or("viscous", d.viscous);
+  };
+  device("master", m.master);
+  device("slave", m.slave);
+  if (s.has("environment")) {
+    const Section e = s.child("environment");
+    e.allow_only({"enabled", "wall_position", "stiffness", "damping"});
+    m.wall.enabled = e.boolean_or("enabled", m.wall.enabled);
+    m.wall.position = e.number_or("wall_position", m.wall.position);
+    m.wall.stiffness = e.number_or("stiffness", m.wall.stiffness);
+    m.wall.damping = e.number_or("damping", m.wall.damping);
+  }
+  if (s.has("user")) {
+    const Section u = s.child("user");
+    u.allow_only({"amplitude", "omega"});
+    m.user.amplitude = u.number_or("amplitude", m.user.amplitude);
+    m.user.omega = u.number_or("omega", m.user.omega);
+  }
+  if (s.has("encoder")) {
+    const Section e = s.child("encoder");
+    e.allow_only({"quantization_step", "noise_sigma"});
+    m.encoder.quantization_step = e.number_or("quantization_step", m.encoder.quantization_step);
+    m.encoder.noise_sigma = e.number_or("noise_sigma", m.encoder.noise_sigma);
+  }
+  s.check("", [&] { m.validate(); });
+  return m;
+}
+
+SimConfig read_sim_config(const Section& root) {
+  root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim"});
+  SimConfig cfg;
+  cfg.controller = read_controller(root);
+  cfg.plant = read_plant(root, cfg.controller.joints);
+  if (root.has("sim")) {
+    const Section s = root.child("sim");
+    cfg.duration_s = s.number_or("duration_s", cfg.duration_s);
+    if (!(cfg.duration_s > 0.0)) s.fail_at("duration_s", std::to_string(cfg.duration_s), "a duration > 0 s");
+  }
+  return cfg;
+}
+
+SimConfig parse_sim_config(const std::string& text, const std::string& name) {
+  return read_sim_config(parse_document(text, name));
+}
+
+SimConfig load_sim_config(const std::string& file) { return read_sim_config(load_document(file)); }
+
+}  // namespace teleop::config

@@ -1,0 +1,88 @@
+#pragma once
+// The two-layer bilateral controller of one master–slave pair, one call per control period:
+// velocity estimation -> Transparency Layer -> friction reclaim -> Passivity Layer.
+// Construct (and validate) at start-up; step() is noexcept and allocation-free.
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "teleop/control/friction_estimator.hpp"
+#include "teleop/control/joint_vector.hpp"
+#include "teleop/control/passivity_layer.hpp"
+#include "teleop/control/transparency_layer.hpp"
+#include "teleop/control/velocity_estimator.hpp"
+
+namespace teleop::control {
+
+struct ControllerParameters {
+  int joints = 1;
+  double period_s = 1e-3;
+  double velocity_cutoff_hz = 20.0;  // for filtered differentiation
+  // Periods between computing a torque and its taking effect: 1 for CANopen CST, where the drives
+  // apply an RPDO at the next SYNC (see passivity_layer.hpp); 0 for a direct actuator.
+  int actuation_delay_periods = 1;
+  TransparencyGains gains = TransparencyGains::uniform(1, 100.0, 10.0);
+  TankSettings tank;
+  EstimatorSettings estimator;
+  std::array<FrictionModel, kMaxJoints> slave_friction{};  // first `joints` used
+
+  // The paper's §V / Table I setup (N = 1).
+  static ControllerParameters paper_table1();
+  // Throws ParameterError naming the parameter, the value and what was expected.
+  void validate() const;
+};
+
+struct Measurements {
+  JointVector master_position;
+  JointVector slave_position;
+  JointVector interaction_force;  // measured at the slave
+  // Drive-reported velocities, used instead of differentiation when present.
+  JointVector master_velocity;
+  JointVector slave_velocity;
+  bool has_master_velocity = false;
+  bool has_slave_velocity = false;
+};
+
+enum class StepStatus : std::uint8_t { ok, non_finite_input, non_finite_output };
+
+struct ControlOutput {
+  JointVector master_torque;
+  JointVector slave_torque;
+  JointVector master_velocity;  // the velocities used
+  JointVector slave_velocity;
+  double damping = 0.0;
+  double torque_scale = 1.0;
+  double reclaimed_this_step = 0.0;
+};
+
+class BilateralController {
+ public:
+  explicit BilateralController(const ControllerParameters& params);
+
+  // Real-time. On a non-finite input or output the torques are zero and nothing is booked.
+  [[nodiscard]] StepStatus step(const Measurements& in) noexcept;
+  [[nodiscard]] const ControlOutput& output() const noexcept { return out_; }
+  [[nodiscard]] const EnergyBookkeeping& energy() const noexcept { return passivity_.energy(); }
+  [[nodiscard]] const FrictionEnergyEstimator& friction_estimator(int joint) const noexcept {
+    return friction_[static_cast<std::size_t>(joint)];
+  }
+  [[nodiscard]] const ControllerParameters& parameters() const noexcept { return params_; }
+  [[nodiscard]] int joints() const noexcept { return params_.joints; }
+
+  // The tunables (friction, noise, gains, tank) between steps; validated first, and on error
+  // nothing changes. Joint count, period and estimator kind need a new controller.
+  void retune(const ControllerParameters& params);
+  // Safe stop: the torques now applied are zero, so the energy balance books none.
+  void zero_torques() noexcept;
+
+ private:
+  ControllerParameters params_;
+  VelocityEstimator master_velocity_;
+  VelocityEstimator slave_velocity_;
+  TransparencyLayer transparency_;
+  PassivityLayer passivity_;
+  std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
+  ControlOutput out_;
+};
+
+}  // namespace teleop::control

@@ -1,0 +1,102 @@
+#pragma once
+// Passivity Layer (paper §II, Fig. 2–3) for the ideal local channel: master and slave share one
+// energy tank. Every period it
+//   1. books the work the actuators did during the last period, tau(k-1)·Δq(k) (eq. 2), at master
+//      and slave (eq. 3), and the friction energy reclaimed at the slave (Fig. 3, eq. 21);
+//   2. runs the modulated damper (eq. 1) on the master when the tank is below H_d;
+//   3. with limit_torques, scales the requested torques so that the work they are predicted to do
+//      in the coming period cannot take the tank below zero (the paper's example ran without it).
+// Actuation delay: over CANopen a torque computed at SYNC k is applied from SYNC k+1 on (the
+// drives latch RPDOs at the next SYNC), so the work booked at k+2 belongs to the command of k.
+// Pairing each displacement with the torque really applied during it is what keeps the books
+// exact; it also makes that torque independent of the noise in the displacement, whereas pairing
+// it with a command computed from the same noisy sample books the noise's power, K·sigma^2 per
+// period for a position gain K, as actuator work.
+// Energies are seen from the tank: "injected" is what the tank gave to a device.
+#include <string>
+
+#include "teleop/control/joint_vector.hpp"
+
+namespace teleop::control {
+
+struct TankSettings {
+  // H(0), J. The paper starts empty; teleopd starts with a little, because the first damper
+  // strokes are booked with encoder noise (about |tau|·3 sigma per period, ~1 mJ with Table I)
+  // and from an empty tank that noise alone would dip below zero. Passivity then holds with
+  // respect to this initial storage: energy out <= energy in + initial_energy.
+  double initial_energy = 0.01;
+  double desired_energy = 0.1;  // H_d, J
+  double damper_gain = 100.0;   // alpha
+  bool limit_torques = true;
+  // The predicted work of a period is multiplied by this before it is compared with the tank, as
+  // the displacement of the coming period is only predicted (from the velocity estimate).
+  double prediction_margin = 2.0;
+  // d(k) of eq. 1 is capped here, N·s/m; 0 = alpha·H_d (the damping of an empty tank).
+  double max_damping = 0.0;
+
+  void validate(const std::string& where = "passivity") const;
+};
+
+// Cumulative energy balance since start. Invariant (checked by the tests):
+//   tank = initial + damper_extracted + reclaimed - injected_master - injected_slave.
+struct EnergyBookkeeping {
+  double tank = 0.0;
+  double injected_master = 0.0;   // work of the master's transparency torques (damper excluded)
+  double injected_slave = 0.0;    // work of the slave's torques
+  double damper_extracted = 0.0;  // energy the modulated damper took from the user
+  double reclaimed = 0.0;         // friction energy moved into the tank
+  double tank_min = 0.0;
+};
+
+struct PassivityInput {
+  const JointVector* master_position;  // measured at this sample
+  const JointVector* slave_position;
+  const JointVector* master_velocity;  // estimates, for the damper and the work prediction
+  const JointVector* slave_velocity;
+  const JointVector* master_request;   // transparency layer's desired torques
+  const JointVector* slave_request;
+  double reclaimed_energy;             // friction energy reclaimed at this sample
+};
+
+struct PassivityOutput {
+  JointVector master_torque;  // to apply during the coming period
+  JointVector slave_torque;
+  double damping = 0.0;       // d(k) of eq. 1
+  double torque_scale = 1.0;  // 1 = unlimited; < 1 when the tank limited the torques
+};
+
+class PassivityLayer {
+ public:
+  // actuation_delay_periods: 1 over CANopen CST (see above), 0 when a command acts at once.
+  PassivityLayer(int joints, double period_s, const TankSettings& settings, int actuation_delay_periods);
+
+  // Real-time. The first call sets the position reference and books no work.
+  [[nodiscard]] const PassivityOutput& step(const PassivityInput& in) noexcept;
+
+  [[nodiscard]] const EnergyBookkeeping& energy() const noexcept { return energy_; }
+  [[nodiscard]] const TankSettings& settings() const noexcept { return settings_; }
+  // Takes new tank settings between steps (reload); the tank level and the sums stay.
+  void set_settings(const TankSettings& settings);
+  // Safe stop: nothing is applied any more, so nothing more is booked.
+  void zero_applied_torques() noexcept;
+
+ private:
+  [[nodiscard]] double predicted_draw(const JointVector& master, const JointVector& slave,
+                                      const JointVector& vm, const JointVector& vs) const noexcept;
+
+  int joints_;
+  double period_s_;
+  int delay_;
+  TankSettings settings_;
+  bool started_ = false;
+  JointVector last_master_position_;
+  JointVector last_slave_position_;
+  // The torques in effect during the period that just ended (transparency part and damper part at
+  // the master), and, with a delay, those commanded but not yet in effect.
+  JointVector applied_master_transparency_, applied_master_damper_, applied_slave_;
+  JointVector pending_master_transparency_, pending_master_damper_, pending_slave_;
+  EnergyBookkeeping energy_;
+  PassivityOutput out_;
+};
+
+}  // namespace teleop::control

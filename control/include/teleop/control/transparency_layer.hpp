@@ -1,0 +1,43 @@
+#pragma once
+// Transparency Layer: the position–force controller of eq. 26. A PD controller at the slave tracks
+// the master's position; the measured interaction force at the slave is the master's desired force.
+#include <string>
+
+#include "teleop/control/joint_vector.hpp"
+
+namespace teleop::control {
+
+struct TransparencyGains {
+  JointVector slave_stiffness;  // k_ps per joint, N/m (N·m/rad)
+  JointVector slave_damping;    // k_ds per joint, N·s/m
+  JointVector force_scale;      // master force = force_scale * measured interaction force (1 = eq. 26)
+
+  // Gains for `joints` joints, all equal: Table I has k_ps = 100, k_ds = 10.
+  static TransparencyGains uniform(int joints, double stiffness, double damping);
+  void validate(int joints, const std::string& where = "transparency") const;
+};
+
+struct TransparencyRequest {
+  JointVector master;
+  JointVector slave;
+};
+
+class TransparencyLayer {
+ public:
+  TransparencyLayer(int joints, const TransparencyGains& gains);
+
+  // Real-time.
+  [[nodiscard]] const TransparencyRequest& step(const JointVector& master_position,
+                                                const JointVector& slave_position,
+                                                const JointVector& slave_velocity,
+                                                const JointVector& interaction_force) noexcept;
+  void set_gains(const TransparencyGains& gains);
+  [[nodiscard]] const TransparencyGains& gains() const noexcept { return gains_; }
+
+ private:
+  int joints_;
+  TransparencyGains gains_;
+  TransparencyRequest out_;
+};
+
+}  // namespace teleop::control

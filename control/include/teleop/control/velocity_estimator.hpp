@@ -1,0 +1,27 @@
+#pragma once
+// Velocity from positions by filtered differentiation: a first-order low-pass on the finite
+// difference. Used when a drive reports no velocity of its own.
+#include <string>
+
+#include "teleop/control/joint_vector.hpp"
+
+namespace teleop::control {
+
+class VelocityEstimator {
+ public:
+  // cutoff_hz must be > 0 and below the Nyquist frequency 1/(2 period).
+  VelocityEstimator(int joints, double period_s, double cutoff_hz, const std::string& where = "velocity");
+
+  // Real-time. The first call sets the reference and returns zero velocity.
+  [[nodiscard]] const JointVector& update(const JointVector& position) noexcept;
+  [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
+
+ private:
+  double period_s_;
+  double smoothing_;  // 1 - exp(-2 pi f_c T): the filter's step towards the new difference
+  bool started_ = false;
+  JointVector last_position_;
+  JointVector velocity_;
+};
+
+}  // namespace teleop::control

@@ -1,0 +1,135 @@
+#include "teleop/control/bilateral_controller.hpp"
+
+#include <utility>
+
+#include "teleop/control/parameter_error.hpp"
+
+namespace teleop::control {
+namespace {
+
+std::string slave_joint(int i) { return "slave joint " + std::to_string(i); }
+
+template <std::size_t... I>
+std::array<FrictionEnergyEstimator, kMaxJoints> make_estimators(const ControllerParameters& p,
+                                                                std::index_sequence<I...>) {
+  // Unused joints get a copy of joint 0's model; they are never updated.
+  return {FrictionEnergyEstimator(p.slave_friction[static_cast<int>(I) < p.joints ? I : 0], p.estimator,
+                                  p.period_s, slave_joint(static_cast<int>(I)))...};
+}
+
+const ControllerParameters& validated(const ControllerParameters& p) {
+  p.validate();
+  return p;
+}
+
+bool all_finite(const JointVector& v) noexcept { return v.allFinite(); }
+
+}  // namespace
+
+ControllerParameters ControllerParameters::paper_table1() {
+  ControllerParameters p;
+  p.joints = 1;
+  p.period_s = 1e-3;
+  p.gains = TransparencyGains::uniform(1, 100.0, 10.0);  // k_ps, k_ds
+  p.tank.desired_energy = 0.1;                           // H_d
+  p.tank.damper_gain = 100.0;                            // alpha
+  p.slave_friction[0] = FrictionModel{.coulomb = 0.1, .viscous = 2.0,  // b_cs, b_vs
+                                      .quantization_step = 9.58e-5, .noise_sigma = 5e-4};
+  return p;
+}
+
+void ControllerParameters::validate() const {
+  require_in_range("joints", joints, 1, kMaxJoints);
+  require_positive("period", period_s);
+  require_positive("velocity_cutoff_hz", velocity_cutoff_hz);
+  require_in_range("actuation_delay_periods", actuation_delay_periods, 0, 1);
+  gains.validate(joints);
+  tank.validate();
+  estimator.validate("estimator");
+  for (int i = 0; i < joints; ++i) slave_friction[static_cast<std::size_t>(i)].validate(slave_joint(i));
+}
+
+BilateralController::BilateralController(const ControllerParameters& params)
+    : params_(validated(params)),
+      master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "master velocity"),
+      slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "slave velocity"),
+      transparency_(params.joints, params.gains),
+      passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods),
+      friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})) {
+  for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity}) {
+    v->setZero(params.joints);
+  }
+}
+
+void BilateralController::retune(const ControllerParameters& params) {
+  params.validate();
+  if (params.joints != params_.joints || params.period_s != params_.period_s ||
+      params.estimator.kind != params_.estimator.kind || params.estimator.window != params_.estimator.window ||
+      params.velocity_cutoff_hz != params_.velocity_cutoff_hz ||
+      params.actuation_delay_periods != params_.actuation_delay_periods) {
+    throw ParameterError(
+        "retune: joints, period, velocity cutoff and estimator kind/window cannot change while running");
+  }
+  // Validate everything before changing anything.
+  params.gains.validate(params.joints);
+  params.tank.validate();
+  transparency_.set_gains(params.gains);
+  passivity_.set_settings(params.tank);
+  for (int i = 0; i < params.joints; ++i) {
+    friction_[static_cast<std::size_t>(i)].set_model(params.slave_friction[static_cast<std::size_t>(i)],
+                                                    slave_joint(i));
+  }
+  params_ = params;
+}
+
+void BilateralController::zero_torques() noexcept {
+  passivity_.zero_applied_torques();
+  out_.master_torque.setZero();
+  out_.slave_torque.setZero();
+}
+
+StepStatus BilateralController::step(const Measurements& in) noexcept {
+  const bool finite = all_finite(in.master_position) && all_finite(in.slave_position) &&
+                      all_finite(in.interaction_force) &&
+                      (!in.has_master_velocity || all_finite(in.master_velocity)) &&
+                      (!in.has_slave_velocity || all_finite(in.slave_velocity));
+  if (!finite) {
+    zero_torques();
+    return StepStatus::non_finite_input;
+  }
+
+  const JointVector& vm = master_velocity_.update(in.master_position);
+  const JointVector& vs = slave_velocity_.update(in.slave_position);
+  out_.master_velocity = in.has_master_velocity ? in.master_velocity : vm;
+  out_.slave_velocity = in.has_slave_velocity ? in.slave_velocity : vs;
+
+  const TransparencyRequest& request =
+      transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
+
+  double reclaimed = 0.0;
+  for (int i = 0; i < params_.joints; ++i) {
+    reclaimed += friction_[static_cast<std::size_t>(i)].update(in.slave_position[i]);
+  }
+  out_.reclaimed_this_step = reclaimed;
+
+  const PassivityOutput& p = passivity_.step(PassivityInput{
+      .master_position = &in.master_position,
+      .slave_position = &in.slave_position,
+      .master_velocity = &out_.master_velocity,
+      .slave_velocity = &out_.slave_velocity,
+      .master_request = &request.master,
+      .slave_request = &request.slave,
+      .reclaimed_energy = reclaimed,
+  });
+  out_.damping = p.damping;
+  out_.torque_scale = p.torque_scale;
+  if (!all_finite(p.master_torque) || !all_finite(p.slave_torque)) {
+    zero_torques();
+    return StepStatus::non_finite_output;
+  }
+  out_.master_torque = p.master_torque;
+  out_.slave_torque = p.slave_torque;
+  return StepStatus::ok;
+}
+
+}  // namespace teleop::control

@@ -1,0 +1,105 @@
+#include "teleop/sim/plant.hpp"
+
+#include <cmath>
+
+#include "teleop/control/parameter_error.hpp"
+
+namespace teleop::sim {
+
+using control::require_in_range;
+using control::require_non_negative;
+using control::require_positive;
+
+double WallModel::force(double q, double v) const noexcept {
+  const double penetration = q - position;
+  if (!enabled || penetration >= 0.0) return 0.0;
+  return -stiffness * penetration - damping * std::abs(penetration) * v;
+}
+
+void PlantModel::validate() const {
+  require_in_range("sim.joints", joints, 1, control::kMaxJoints);
+  for (const auto& [name, d] : {std::pair{"sim.master", &master}, std::pair{"sim.slave", &slave}}) {
+    require_positive(std::string(name) + ".mass", d->mass);
+    require_non_negative(std::string(name) + ".coulomb", d->coulomb);
+    require_non_negative(std::string(name) + ".viscous", d->viscous);
+  }
+  control::require_finite("sim.environment.wall_position", wall.position);
+  require_non_negative("sim.environment.stiffness", wall.stiffness);
+  require_non_negative("sim.environment.damping", wall.damping);
+  require_non_negative("sim.user.amplitude", user.amplitude);
+  control::require_finite("sim.user.omega", user.omega);
+  require_non_negative("sim.encoder.quantization_step", encoder.quantization_step);
+  require_non_negative("sim.encoder.noise_sigma", encoder.noise_sigma);
+  require_in_range("sim.substeps", substeps, 1, 10000);
+}
+
+Encoder::Encoder(const EncoderModel& model, std::uint64_t seed)
+    : model_(model), rng_(seed), noise_(0.0, model.noise_sigma > 0.0 ? model.noise_sigma : 1.0) {}
+
+double Encoder::measure(double position) noexcept {
+  double measured = position;
+  if (model_.quantization_step > 0.0) {
+    measured = std::floor(position / model_.quantization_step) * model_.quantization_step;
+  }
+  if (model_.noise_sigma > 0.0) measured += noise_(rng_);
+  return measured;
+}
+
+Plant::Plant(const PlantModel& model) : model_(model) {
+  model.validate();
+  for (JointVector* v : {&qm_, &vm_, &qs_, &vs_}) v->setZero(model.joints);
+  set_master_motion(0.0);
+}
+
+void Plant::set_master_motion(double t) noexcept {
+  const auto& u = model_.user;
+  qm_.setConstant(u.amplitude * std::sin(u.omega * t));
+  vm_.setConstant(u.amplitude * u.omega * std::cos(u.omega * t));
+}
+
+JointVector Plant::interaction_force() const noexcept {
+  JointVector f(model_.joints);
+  for (int i = 0; i < model_.joints; ++i) f[i] = model_.wall.force(qs_[i], vs_[i]);
+  return f;
+}
+
+void Plant::advance(const JointVector& master_torque, const JointVector& slave_torque,
+                    double period_s) noexcept {
+  const double h = period_s / model_.substeps;
+  const DeviceModel& s = model_.slave;
+  for (int step = 0; step < model_.substeps; ++step) {
+    // Master: position source; its actuator's work follows from the prescribed motion.
+    const JointVector vm_before = vm_;
+    set_master_motion(time_ + h);
+    energy_.master_actuator += master_torque.dot(0.5 * (vm_before + vm_)) * h;
+
+    // Slave: semi-analytic step with stick–slip friction. Velocity is taken linear over the
+    // substep, which makes the energy integrals below exact for that step.
+    for (int i = 0; i < model_.joints; ++i) {
+      const double q = qs_[i];
+      const double v0 = vs_[i];
+      const double wall = model_.wall.force(q, v0);
+      const double drive = slave_torque[i] + wall;
+      double v1;
+      if (v0 == 0.0 && std::abs(drive) <= s.coulomb) {
+        v1 = 0.0;  // sticking: static friction balances the applied force
+      } else {
+        const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
+        const double accel = (drive - s.coulomb * direction - s.viscous * v0) / s.mass;
+        v1 = v0 + accel * h;
+        if (v1 * direction < 0.0) v1 = 0.0;  // friction stops it within the step: no chattering
+      }
+      const double dq = 0.5 * (v0 + v1) * h;
+      const double mean_square = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0;
+      energy_.slave_coulomb += s.coulomb * std::abs(dq);
+      energy_.slave_viscous += s.viscous * mean_square * h;
+      energy_.slave_actuator += slave_torque[i] * dq;
+      energy_.environment += wall * dq;
+      qs_[i] = q + dq;
+      vs_[i] = v1;
+    }
+    time_ += h;
+  }
+}
+
+}  // namespace teleop::sim
