@@ -70,9 +70,7 @@ void BilateralController::retune(const ControllerParameters& params) {
     throw ParameterError(
         "retune: joints, period, velocity cutoff and estimator kind/window cannot change while running");
   }
-  // Validate everything before changing anything.
-  params.gains.validate(params.joints);
-  params.tank.validate();
+  // params.validate() above checked everything, so none of the setters below can throw halfway.
   transparency_.set_gains(params.gains);
   passivity_.set_settings(params.tank);
   for (int i = 0; i < params.joints; ++i) {

@@ -1,0 +1,212 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "teleop/control/friction_estimator.hpp"
+#include "teleop/control/parameter_error.hpp"
+
+namespace teleop::control {
+namespace {
+
+constexpr double kT = 1e-3;
+const FrictionModel kModel{.coulomb = 0.1, .viscous = 2.0, .quantization_step = 1e-4, .noise_sigma = 5e-4};
+
+EstimatorSettings settings(EstimatorKind kind, int window = 50, double margin = 1.0) {
+  return EstimatorSettings{.kind = kind, .window = window, .noise_margin = margin};
+}
+
+// Feeds positions and returns the sum of what update() handed to the tank.
+double feed(FrictionEnergyEstimator& e, const std::vector<double>& positions) {
+  double total = 0.0;
+  for (double q : positions) total += e.update(q);
+  return total;
+}
+
+TEST(FrictionEstimator, FirstSampleOnlySetsTheReference) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
+  EXPECT_EQ(e.update(5.0), 0.0);
+  EXPECT_EQ(e.uncompensated().total(), 0.0);
+}
+
+TEST(FrictionEstimator, UncompensatedIsEquations7And9) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
+  (void)e.update(0.0);
+  (void)e.update(0.002);
+  EXPECT_DOUBLE_EQ(e.uncompensated().coulomb, 0.1 * 0.002);             // b_c |dq|
+  EXPECT_DOUBLE_EQ(e.uncompensated().viscous, 2.0 * 0.002 * 0.002 / kT);  // b_v dq^2 / T
+}
+
+TEST(FrictionEstimator, PaperIsEquation21AsPrinted) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::paper), kT);
+  const double reclaimed = feed(e, {0.0, 0.002});
+  // 2 mu_|eta| with mu_|eta| = sigma / sqrt(2 pi) (eq. 18), 2 mu_eta2 = 2 sigma^2 (eq. 19-20).
+  const double reduced = 0.002 - 1e-4;  // eq. 12
+  const double coulomb = 0.1 * (reduced - 2.0 * 5e-4 / std::sqrt(2.0 * std::numbers::pi));
+  const double viscous = 2.0 * (reduced * reduced - 2.0 * 5e-4 * 5e-4) / kT;
+  EXPECT_NEAR(e.compensated().coulomb, coulomb, 1e-15);
+  EXPECT_NEAR(e.compensated().viscous, viscous, 1e-15);
+  EXPECT_NEAR(reclaimed, coulomb + viscous, 1e-15);
+}
+
+TEST(FrictionEstimator, ExactUsesTheCorrectNoiseStatistics) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
+  (void)feed(e, {0.0, 0.002});
+  const double reduced = 0.002 - 1e-4;
+  // E|eta(k) - eta(k-1)| = 2 sigma / sqrt(pi); E[(eta(k) - eta(k-1))^2] = 2 sigma^2.
+  EXPECT_NEAR(e.compensated().coulomb, 0.1 * (reduced - 2.0 * 5e-4 / std::sqrt(std::numbers::pi)), 1e-15);
+  EXPECT_NEAR(e.compensated().viscous, 2.0 * (reduced * reduced - 2.0 * 5e-4 * 5e-4) / kT, 1e-15);
+}
+
+TEST(FrictionEstimator, PrintedEquation12GoesNegativeAndSquaresPositive) {
+  // Without AWGN, a displacement smaller than one quantization step: eq. 12 as printed gives
+  // sgn(dq)(|dq| - D) = -0.5e-4, whose magnitude and square are then claimed as dissipation.
+  const FrictionModel quantized{.coulomb = 0.1, .viscous = 2.0, .quantization_step = 1e-4, .noise_sigma = 0.0};
+  FrictionEnergyEstimator paper(quantized, settings(EstimatorKind::paper), kT);
+  FrictionEnergyEstimator exact(quantized, settings(EstimatorKind::exact), kT);
+  (void)feed(paper, {0.0, 0.5e-4});
+  (void)feed(exact, {0.0, 0.5e-4});
+  EXPECT_NEAR(paper.compensated().coulomb, 0.1 * 0.5e-4, 1e-18);
+  EXPECT_NEAR(paper.compensated().viscous, 2.0 * 0.25e-8 / kT, 1e-18);
+  EXPECT_EQ(exact.compensated().total(), 0.0);  // clamped at zero
+}
+
+TEST(FrictionEstimator, CumulativeLowerBoundOfEquation22) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
+  // A real displacement, then standstill: each standstill sample's compensated estimate is
+  // negative, so the running sum gives energy back, but never below zero.
+  double handed = feed(e, {0.0, 0.003});
+  const double after_motion = e.compensated().total();
+  ASSERT_GT(after_motion, 0.0);
+  for (int i = 0; i < 100; ++i) {
+    const double step = e.update(0.003);
+    EXPECT_LE(step, 0.0);
+    handed += step;
+    EXPECT_GE(e.compensated().coulomb, 0.0);
+    EXPECT_GE(e.compensated().viscous, 0.0);
+  }
+  EXPECT_EQ(e.compensated().total(), 0.0);
+  EXPECT_NEAR(handed, 0.0, 1e-15);  // what went into the tank came back out
+}
+
+TEST(FrictionEstimator, WindowedUsesTheDisplacementOverTheWindow) {
+  const int W = 4;
+  const FrictionModel m{.coulomb = 0.1, .viscous = 2.0, .quantization_step = 1e-4, .noise_sigma = 5e-4};
+  FrictionEnergyEstimator e(m, settings(EstimatorKind::windowed, W, 0.5), kT);
+  const double v = 0.5;  // m/s, constant
+  std::vector<double> q;
+  for (int k = 0; k <= W + 2; ++k) q.push_back(v * k * kT);
+  double handed = 0.0;
+  for (int k = 0; k <= W + 2; ++k) {
+    handed += e.update(q[static_cast<std::size_t>(k)]);
+    if (k < W) {
+      EXPECT_EQ(e.compensated().total(), 0.0) << "no full window yet at sample " << k;
+    }
+  }
+  // Three full windows (ending at W, W+1, W+2), each contributing 1/W of its energy.
+  const double D = v * W * kT - 1e-4;
+  const double c = 1.5 * 2.0 * 5e-4 / std::sqrt(std::numbers::pi);  // (1 + margin) 2 sigma / sqrt(pi)
+  const double c2 = 1.5 * 2.0 * 5e-4 * 5e-4;
+  const double per_window = 0.1 * (D - c) + 2.0 * (D * D - c2) / (W * kT);
+  EXPECT_NEAR(e.compensated().total(), 3.0 * per_window / W, 1e-15);
+  EXPECT_NEAR(handed, e.compensated().total(), 1e-15);
+  EXPECT_NEAR(e.uncompensated().viscous, 3.0 / W * 2.0 * std::pow(v * W * kT, 2) / (W * kT), 1e-15);
+}
+
+// Triangle inequality and Cauchy–Schwarz: without noise, every estimator except `paper` stays
+// below the physically dissipated energy for any motion sampled fast enough.
+TEST(FrictionEstimator, NoiseFreeEstimatesAreLowerBounds) {
+  const FrictionModel exact_model{.coulomb = 0.3, .viscous = 1.5, .quantization_step = 0.0, .noise_sigma = 0.0};
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> amp(0.01, 1.0), freq(0.2, 8.0), phase(0.0, 6.28);
+  for (int trial = 0; trial < 20; ++trial) {
+    const double a1 = amp(rng), w1 = freq(rng), p1 = phase(rng), a2 = amp(rng), w2 = freq(rng);
+    auto q = [&](double t) { return a1 * std::sin(w1 * t + p1) + 0.3 * a2 * std::sin(w2 * t); };
+    auto v = [&](double t) { return a1 * w1 * std::cos(w1 * t + p1) + 0.3 * a2 * w2 * std::cos(w2 * t); };
+    for (auto kind : {EstimatorKind::exact, EstimatorKind::windowed}) {
+      FrictionEnergyEstimator e(exact_model, settings(kind, 25), kT);
+      double physical = 0.0;
+      for (int k = 0; k <= 5000; ++k) {
+        const double t = k * kT;
+        if (k > 0) {
+          for (int j = 0; j < 50; ++j) {
+            const double vv = v(t - kT + (j + 0.5) * kT / 50);
+            physical += (0.3 * std::abs(vv) + 1.5 * vv * vv) * kT / 50;
+          }
+        }
+        (void)e.update(q(t));
+        ASSERT_LE(e.compensated().total(), physical + 1e-9) << to_string(kind) << " trial " << trial;
+      }
+      EXPECT_GT(e.compensated().total(), 0.9 * physical) << to_string(kind);
+    }
+  }
+}
+
+// The noise constant that the corrected estimators subtract is the real mean of |eta(k)-eta(k-1)|,
+// and the printed one is not.
+TEST(FrictionEstimator, StandstillNoiseMeanMatchesTheCorrectedConstant) {
+  const double sigma = 5e-4;
+  const FrictionModel m{.coulomb = 1.0, .viscous = 0.0, .quantization_step = 0.0, .noise_sigma = sigma};
+  FrictionEnergyEstimator e(m, settings(EstimatorKind::exact), kT);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, sigma);
+  const int n = 400000;
+  for (int k = 0; k <= n; ++k) (void)e.update(noise(rng));
+  const double mean_abs = e.uncompensated().coulomb / n;
+  EXPECT_NEAR(mean_abs / (2.0 * sigma / std::sqrt(std::numbers::pi)), 1.0, 0.01);
+  EXPECT_GT(mean_abs / (sigma * std::sqrt(2.0 / std::numbers::pi)), 1.35);  // printed: 41 % too low
+}
+
+TEST(FrictionEstimator, NoneReclaimsNothing) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::none), kT);
+  EXPECT_EQ(feed(e, {0.0, 0.01, 0.03, 0.02}), 0.0);
+  EXPECT_GT(e.uncompensated().total(), 0.0);
+}
+
+TEST(FrictionEstimator, SetModelKeepsTheRunningSums) {
+  FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
+  (void)feed(e, {0.0, 0.004});
+  const double before = e.compensated().total();
+  e.set_model(FrictionModel{.coulomb = 0.2, .viscous = 0.0, .quantization_step = 0.0, .noise_sigma = 0.0});
+  EXPECT_DOUBLE_EQ(e.compensated().total(), before);
+  (void)e.update(0.005);
+  EXPECT_NEAR(e.compensated().total() - before, 0.2 * 0.001, 1e-15);
+}
+
+void expect_refused(const std::function<void()>& make, const std::string& needle) {
+  try {
+    make();
+    FAIL() << "accepted, expected an error naming " << needle;
+  } catch (const ParameterError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
+TEST(FrictionEstimator, RefusesBadParametersNamingThem) {
+  auto with = [](auto change) {
+    FrictionModel m = kModel;
+    change(m);
+    return m;
+  };
+  expect_refused([&] { FrictionEnergyEstimator(with([](auto& m) { m.noise_sigma = -1e-4; }), {}, kT, "slave joint 0"); },
+                 "slave joint 0: noise.sigma = -0.0001: expected a finite number >= 0");
+  expect_refused([&] { FrictionEnergyEstimator(with([](auto& m) { m.coulomb = NAN; }), {}, kT); }, "friction.coulomb = nan");
+  expect_refused([&] { FrictionEnergyEstimator(with([](auto& m) { m.viscous = -2; }), {}, kT); }, "friction.viscous = -2");
+  expect_refused([&] { FrictionEnergyEstimator(with([](auto& m) { m.quantization_step = INFINITY; }), {}, kT); },
+                 "noise.quantization_step = inf");
+  expect_refused([&] { FrictionEnergyEstimator(kModel, {}, 0.0); }, "period = 0: expected a finite number > 0");
+  expect_refused([&] { FrictionEnergyEstimator(kModel, {}, NAN); }, "period = nan");
+  expect_refused([&] { FrictionEnergyEstimator(kModel, settings(EstimatorKind::windowed, 0), kT); },
+                 "estimator.window = 0: expected an integer in [1, 1024]");
+  expect_refused([&] { FrictionEnergyEstimator(kModel, settings(EstimatorKind::windowed, 5000), kT); },
+                 "estimator.window = 5000");
+  expect_refused([&] { FrictionEnergyEstimator(kModel, settings(EstimatorKind::windowed, 10, -0.5), kT); },
+                 "estimator.noise_margin = -0.5");
+  expect_refused([] { (void)estimator_kind_from_string("windowd"); },
+                 "estimator \"windowd\": expected one of none, paper, exact, windowed");
+}
+
+}  // namespace
+}  // namespace teleop::control

@@ -1,0 +1,165 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "teleop/control/parameter_error.hpp"
+#include "teleop/control/passivity_layer.hpp"
+
+namespace teleop::control {
+namespace {
+
+constexpr double kT = 1e-3;
+
+JointVector vec(std::initializer_list<double> values) {
+  JointVector v(static_cast<int>(values.size()));
+  int i = 0;
+  for (double x : values) v[i++] = x;
+  return v;
+}
+
+struct Step {
+  JointVector qm, qs, vm, vs, rm, rs;
+  double reclaimed = 0.0;
+  PassivityInput input() const { return {&qm, &qs, &vm, &vs, &rm, &rs, reclaimed}; }
+};
+
+TankSettings unlimited(double initial = 1.0) {
+  TankSettings s;
+  s.initial_energy = initial;
+  s.desired_energy = 0.1;
+  s.damper_gain = 100.0;
+  s.limit_torques = false;
+  return s;
+}
+
+TEST(PassivityLayer, BooksTheWorkOfTheTorqueAppliedDuringThePeriod) {
+  PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({2.0}), vec({-3.0})};
+  (void)layer.step(s.input());  // reference only
+  EXPECT_DOUBLE_EQ(layer.energy().tank, 1.0);
+  s.qm = vec({0.01});
+  s.qs = vec({0.02});
+  s.reclaimed = 0.005;
+  (void)layer.step(s.input());
+  // eq. 2-3: tank loses tau_m dq_m + tau_s dq_s = 2*0.01 + (-3)*0.02 = -0.04, gains the reclaim.
+  EXPECT_NEAR(layer.energy().injected_master, 0.02, 1e-15);
+  EXPECT_NEAR(layer.energy().injected_slave, -0.06, 1e-15);
+  EXPECT_NEAR(layer.energy().reclaimed, 0.005, 1e-15);
+  EXPECT_NEAR(layer.energy().tank, 1.0 + 0.04 + 0.005, 1e-15);
+}
+
+TEST(PassivityLayer, WithOnePeriodDelayTheCommandIsBookedWhenItActs) {
+  PassivityLayer layer(1, kT, unlimited(), 1);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({5.0})};
+  (void)layer.step(s.input());  // commands 5 N at the slave, acting from the next sample on
+  s.qs = vec({0.01});
+  s.rs = vec({1.0});
+  (void)layer.step(s.input());  // the period that just ended had no torque yet
+  EXPECT_DOUBLE_EQ(layer.energy().injected_slave, 0.0);
+  s.qs = vec({0.03});
+  (void)layer.step(s.input());  // 5 N acted over 0.02 m
+  EXPECT_NEAR(layer.energy().injected_slave, 0.1, 1e-15);
+  s.qs = vec({0.04});
+  (void)layer.step(s.input());  // then 1 N over 0.01 m
+  EXPECT_NEAR(layer.energy().injected_slave, 0.11, 1e-15);
+}
+
+TEST(PassivityLayer, ModulatedDamperOfEquation1) {
+  PassivityLayer layer(1, kT, unlimited(/*initial=*/0.04), 0);
+  Step s{vec({0.0}), vec({0.0}), vec({0.5}), vec({0.0}), vec({0.0}), vec({0.0})};
+  const auto& out = layer.step(s.input());
+  // d = alpha (H_d - H) = 100 * (0.1 - 0.04) = 6; tau = -d * v_m.
+  EXPECT_NEAR(out.damping, 6.0, 1e-12);
+  EXPECT_NEAR(out.master_torque[0], -3.0, 1e-12);
+  // The damper's work is booked as extracted energy: -tau * dq = 3 * 0.001.
+  s.qm = vec({0.001});
+  (void)layer.step(s.input());
+  EXPECT_NEAR(layer.energy().damper_extracted, 0.003, 1e-15);
+  EXPECT_NEAR(layer.energy().tank, 0.043, 1e-15);
+}
+
+TEST(PassivityLayer, DamperIsOffAboveTheDesiredLevelAndCappedBelow) {
+  PassivityLayer full(1, kT, unlimited(/*initial=*/0.2), 0);
+  Step s{vec({0.0}), vec({0.0}), vec({0.5}), vec({0.0}), vec({0.0}), vec({0.0})};
+  EXPECT_EQ(full.step(s.input()).damping, 0.0);
+  TankSettings capped = unlimited(0.0);
+  capped.max_damping = 4.0;
+  PassivityLayer empty(1, kT, capped, 0);
+  EXPECT_EQ(empty.step(s.input()).damping, 4.0);  // alpha H_d = 10 capped at 4
+}
+
+TEST(PassivityLayer, LimitingScalesDrawingTorquesToWhatTheTankHolds) {
+  TankSettings s = unlimited(/*initial=*/0.001);
+  s.limit_torques = true;
+  s.prediction_margin = 2.0;
+  s.desired_energy = 0.0;  // damper off
+  PassivityLayer layer(2, kT, s, 0);
+  // Joint 0 at the slave draws 10 N * 1 m/s; joint 1 pushes against its motion (feeds the tank).
+  Step in{vec({0, 0}), vec({0, 0}), vec({0, 0}), vec({1.0, 1.0}), vec({0, 0}), vec({10.0, -4.0})};
+  const auto& out = layer.step(in.input());
+  // Predicted draw = margin * T * 10 W = 0.02 J against 0.001 J available: scale 0.05.
+  EXPECT_NEAR(out.torque_scale, 0.05, 1e-12);
+  EXPECT_NEAR(out.slave_torque[0], 0.5, 1e-12);
+  EXPECT_NEAR(out.slave_torque[1], -4.0, 1e-12);
+}
+
+TEST(PassivityLayer, EmptyTankStopsEveryDrawingTorque) {
+  TankSettings s = unlimited(0.0);
+  s.limit_torques = true;
+  s.desired_energy = 0.0;
+  PassivityLayer layer(1, kT, s, 0);
+  Step in{vec({0}), vec({0}), vec({0}), vec({0}), vec({3.0}), vec({2.0})};  // at rest
+  const auto& out = layer.step(in.input());
+  EXPECT_EQ(out.torque_scale, 0.0);
+  EXPECT_EQ(out.master_torque[0], 0.0);
+  EXPECT_EQ(out.slave_torque[0], 0.0);
+}
+
+// The books balance exactly, whatever the torques and motions.
+TEST(PassivityLayer, EnergyBalanceInvariant) {
+  for (int delay : {0, 1}) {
+    TankSettings s = unlimited(0.05);
+    s.limit_torques = true;
+    PassivityLayer layer(3, kT, s, delay);
+    std::mt19937_64 rng(3);
+    std::normal_distribution<double> n(0.0, 1.0);
+    JointVector qm = JointVector::Zero(3), qs = JointVector::Zero(3);
+    for (int k = 0; k < 5000; ++k) {
+      JointVector vm(3), vs(3), rm(3), rs(3);
+      for (int i = 0; i < 3; ++i) {
+        vm[i] = n(rng) * 0.3;
+        vs[i] = n(rng) * 0.3;
+        rm[i] = n(rng);
+        rs[i] = n(rng) * 5;
+      }
+      qm += vm * kT + JointVector::Constant(3, 1e-4 * n(rng));
+      qs += vs * kT;
+      const double reclaimed = std::abs(n(rng)) * 1e-5;
+      const PassivityInput in{&qm, &qs, &vm, &vs, &rm, &rs, reclaimed};
+      (void)layer.step(in);
+      const auto& e = layer.energy();
+      ASSERT_NEAR(e.tank, 0.05 + e.damper_extracted + e.reclaimed - e.injected_master - e.injected_slave, 1e-12);
+      ASSERT_LE(e.tank_min, e.tank);
+    }
+  }
+}
+
+TEST(PassivityLayer, RefusesBadSettings) {
+  TankSettings s;
+  s.desired_energy = -1.0;
+  EXPECT_THROW(PassivityLayer(1, kT, s, 1), ParameterError);
+  s = {};
+  s.prediction_margin = 0.5;
+  try {
+    PassivityLayer(1, kT, s, 1);
+    FAIL();
+  } catch (const ParameterError& e) {
+    EXPECT_STREQ(e.what(), "passivity.tank.prediction_margin = 0.5: expected a finite number >= 1");
+  }
+  EXPECT_THROW(PassivityLayer(1, 0.0, TankSettings{}, 1), ParameterError);
+  EXPECT_THROW(PassivityLayer(0, kT, TankSettings{}, 1), ParameterError);
+  EXPECT_THROW(PassivityLayer(1, kT, TankSettings{}, 2), ParameterError);
+}
+
+}  // namespace
+}  // namespace teleop::control
