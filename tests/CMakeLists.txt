@@ -5,7 +5,12 @@ include(GoogleTest)
 function(teleop_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest GTest::gtest_main teleop_build_flags)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 endfunction()
 
 add_subdirectory(unit)
+
+if(TELEOP_BUILD_BENCHMARKS)
+  add_subdirectory(benchmark)
+endif()
+add_subdirectory(plot)

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Smoke test for vcan-sim/tools/plot_figures.py: run teleop-sim fig4 and sec5
+# (none + windowed, 5 s each), plot them, check the three PNGs.
+#
+# usage: test_plot_figures.sh TELEOP_SIM PLOT_FIGURES_PY
+# The Python interpreter is $PLOT_PYTHON if set (CMake sets it to the one it
+# found with matplotlib), else the first of python3, /usr/bin/python3 that can
+# import matplotlib.
+set -u
+
+die() { echo "test_plot_figures: FAIL: $*" >&2; exit 1; }
+
+[ $# -eq 2 ] || die "usage: $0 TELEOP_SIM PLOT_FIGURES_PY"
+sim=$1
+script=$2
+[ -x "$sim" ] || die "teleop-sim not found or not executable: $sim"
+[ -f "$script" ] || die "plot script not found: $script"
+
+python=${PLOT_PYTHON:-}
+if [ -z "$python" ]; then
+  for cand in python3 /usr/bin/python3; do
+    if command -v "$cand" >/dev/null 2>&1 && "$cand" -c 'import matplotlib' >/dev/null 2>&1; then
+      python=$cand
+      break
+    fi
+  done
+fi
+[ -n "$python" ] || die "no python3 with matplotlib found (install python3-matplotlib)"
+
+work=$(mktemp -d "${TMPDIR:-/tmp}/test_plot_figures.XXXXXX") || die "mktemp failed"
+trap 'rm -rf "$work"' EXIT
+
+run() {
+  local log=$1; shift
+  "$@" >"$work/$log.log" 2>&1 || { cat "$work/$log.log" >&2; die "command failed: $*"; }
+}
+
+run fig4     "$sim" fig4 --duration 5 --out "$work/fig4"
+run none     "$sim" sec5 --estimator none --duration 5 --out "$work/none"
+run windowed "$sim" sec5 --estimator windowed --duration 5 --out "$work/windowed"
+run plot     "$python" "$script" --fig4 "$work/fig4" --sec5 "$work/none" "$work/windowed" \
+                                 --out "$work/png"
+
+min_bytes=10240
+png_magic='89504e470d0a1a0a'
+for name in fig4.png fig5_fig6.png energy.png; do
+  f=$work/png/$name
+  [ -f "$f" ] || die "$name was not written"
+  magic=$(head -c 8 "$f" | od -An -tx1 | tr -d ' \n')
+  [ "$magic" = "$png_magic" ] || die "$name is not a PNG (first bytes: $magic)"
+  size=$(wc -c <"$f")
+  [ "$size" -gt "$min_bytes" ] || die "$name is only $size bytes (expected > $min_bytes)"
+  echo "ok: $name ($size bytes)"
+done
+
+# A missing input must fail with a message naming it.
+if "$python" "$script" --fig4 "$work/does-not-exist" --out "$work/png2" >"$work/neg.log" 2>&1; then
+  die "plot script succeeded on a missing input directory"
+fi
+grep -q 'does-not-exist/trace.csv' "$work/neg.log" || die "missing-input error does not name the file: $(cat "$work/neg.log")"
+echo "ok: missing input rejected"
+echo "test_plot_figures: PASS"

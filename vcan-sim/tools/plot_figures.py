@@ -1,0 +1,386 @@
+#!/usr/bin/python3
+"""Plot teleop-sim traces in the manner of Franken, Misra & Stramigioli (IROS 2010).
+
+Usage:
+    plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] --out OUTDIR
+
+Inputs are the output directories of
+    teleop-sim fig4 --out DIR                      (trace.csv + summary.json)
+    teleop-sim sec5 --estimator none --out DIR     (trace.csv + summary.json)
+    teleop-sim sec5 --estimator windowed --out DIR (or paper / exact)
+
+Outputs (PNG):
+    OUTDIR/fig4.png       position, Coulomb and viscous dissipated energy:
+                          physical, uncompensated (eq. 7/9, per sample) and
+                          compensated (paper eq. 21, exact, windowed).    [--fig4]
+    OUTDIR/fig5_fig6.png  master/slave position and environment/master force,
+                          without (left, Fig. 5) and with (right, Fig. 6)
+                          dissipated-energy compensation.                 [--sec5]
+    OUTDIR/energy.png     tank level, friction dissipated vs reclaimed and
+                          modulated-damper energy for both sec5 runs.     [--sec5]
+
+Needs only the standard library and matplotlib (Debian: python3-matplotlib,
+which installs for /usr/bin/python3). Rendering is headless (Agg).
+Exit status: 0 on success, 1 on a missing/malformed input, 2 on bad usage.
+"""
+
+import argparse
+import csv
+import json
+import os
+import sys
+
+# Each plotted line is reduced to at most about this many points (min/max per
+# bucket, so peaks and noise envelopes survive). 20001-row traces are 10 kHz
+# worth of detail that a 1400 px wide PNG cannot show anyway.
+MAX_PLOT_POINTS = 4000
+
+FIG4_ESTIMATORS = ("paper", "exact", "windowed")
+FIG4_LABELS = {
+    "paper": "compensated: paper (eq. 21)",
+    "exact": "compensated: exact",
+    "windowed": "compensated: windowed",
+}
+SEC5_COLUMNS = (
+    "time_s", "master_position_m", "slave_position_m", "environment_force_N",
+    "master_force_N", "tank_J", "friction_dissipated_J", "reclaimed_J",
+    "damper_energy_J",
+)
+SEC5_SUMMARY_KEYS = (
+    "estimator", "friction_dissipated_J", "reclaimed_J", "damper_energy_J",
+    "rms_force_error_N",
+)
+
+# Colours: physical truth black; uncompensated red; compensated variants
+# blue / green / purple; run "none" grey-orange, compensated run blue.
+C_PHYS = "black"
+C_UNCOMP = "tab:red"
+C_EST = {"paper": "tab:blue", "exact": "tab:green", "windowed": "tab:purple"}
+# paper and exact nearly coincide for viscous friction: distinct dashes keep both visible
+LS_EST = {"paper": "-", "exact": (0, (6, 3)), "windowed": "-"}
+C_MASTER = "tab:blue"
+C_SLAVE = "tab:orange"
+C_ENV = "tab:red"
+C_RUN = ("tab:orange", "tab:blue")
+
+
+class InputError(Exception):
+    """A missing file, column or key; the message says which."""
+
+
+def fail(msg):
+    print(f"plot_figures.py: error: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def import_pyplot():
+    try:
+        import matplotlib
+    except ImportError:
+        fail(f"matplotlib is not importable by {sys.executable}; install "
+             "python3-matplotlib (Debian) and run the script with /usr/bin/python3")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def read_trace(directory, columns):
+    """Read DIR/trace.csv; return {column: [float, ...]} for `columns`."""
+    path = os.path.join(directory, "trace.csv")
+    if not os.path.isfile(path):
+        raise InputError(f"missing file {path}")
+    with open(path, newline="") as f:
+        reader = csv.reader(f)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise InputError(f"{path} is empty") from None
+        missing = [c for c in columns if c not in header]
+        if missing:
+            raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
+        idx = [header.index(c) for c in columns]
+        data = [[] for _ in columns]
+        for lineno, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            try:
+                for out, i in zip(data, idx):
+                    out.append(float(row[i]))
+            except (IndexError, ValueError):
+                raise InputError(f"{path}:{lineno}: malformed row") from None
+    if not data[0]:
+        raise InputError(f"{path} has a header but no data rows")
+    return dict(zip(columns, data))
+
+
+def read_summary(directory, keys):
+    path = os.path.join(directory, "summary.json")
+    if not os.path.isfile(path):
+        raise InputError(f"missing file {path}")
+    try:
+        with open(path) as f:
+            summary = json.load(f)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: invalid JSON ({e})") from None
+    missing = [k for k in keys if k not in summary]
+    if missing:
+        raise InputError(f"{path}: missing key(s) {', '.join(missing)}")
+    return summary
+
+
+def decimate(t, y, max_points=MAX_PLOT_POINTS):
+    """Min/max decimation: per bucket keep the min and the max sample in time order."""
+    n = len(t)
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    step = n / buckets
+    td, yd = [], []
+    for b in range(buckets):
+        lo = int(b * step)
+        hi = min(n, int((b + 1) * step))
+        if hi <= lo:
+            continue
+        seg = y[lo:hi]
+        imin = lo + min(range(len(seg)), key=seg.__getitem__)
+        imax = lo + max(range(len(seg)), key=seg.__getitem__)
+        for i in sorted({imin, imax}):
+            td.append(t[i])
+            yd.append(y[i])
+    if td[-1] != t[-1]:  # keep the final value (legends quote it)
+        td.append(t[-1])
+        yd.append(y[-1])
+    return td, yd
+
+
+def same_series(a, b, tol=1e-9):
+    return len(a) == len(b) and all(abs(x - y) <= tol * (1 + abs(x)) for x, y in zip(a, b))
+
+
+def plot(ax, t, y, **kw):
+    td, yd = decimate(t, y)
+    return ax.plot(td, yd, **kw)
+
+
+def style_axes(ax):
+    ax.grid(True, alpha=0.3)
+    ax.margins(x=0)
+
+
+# --------------------------------------------------------------------------- fig4
+
+def fig4_columns():
+    cols = ["time_s", "position_m", "physical_coulomb_J", "physical_viscous_J",
+            "paper_uncompensated_coulomb_J", "paper_uncompensated_viscous_J"]
+    for e in FIG4_ESTIMATORS:
+        cols += [f"{e}_compensated_coulomb_J", f"{e}_compensated_viscous_J"]
+    return cols
+
+
+def plot_fig4(plt, directory, out_path):
+    tr = read_trace(directory, fig4_columns())
+    summary = read_summary(directory, ())
+    t = tr["time_s"]
+
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(10, 10),
+                             gridspec_kw={"height_ratios": [1, 1.4, 1.4]})
+    ax_q, ax_c, ax_v = axes
+
+    plot(ax_q, t, tr["position_m"], color=C_PHYS, lw=1.2, label="position q")
+    ax_q.set_ylabel("Position (m)")
+    ax_q.legend(loc="upper right", fontsize=9)
+    ax_q.set_title("Imposed sinusoidal motion", fontsize=10, loc="left")
+
+    for ax, kind, name in ((ax_c, "coulomb", "Coulomb"), (ax_v, "viscous", "Viscous")):
+        def final(col):
+            return tr[col][-1]
+        phys = f"physical_{kind}_J"
+        unc = f"paper_uncompensated_{kind}_J"
+        plot(ax, t, tr[phys], color=C_PHYS, lw=2.2,
+             label=f"physical ({final(phys):.3g} J)")
+        plot(ax, t, tr[unc], color=C_UNCOMP, lw=1.4, ls="--",
+             label=f"noise uncompensated, eq. {'7' if kind == 'coulomb' else '9'} "
+                   f"({final(unc):.3g} J)")
+        for e in FIG4_ESTIMATORS:
+            col = f"{e}_compensated_{kind}_J"
+            plot(ax, t, tr[col], color=C_EST[e], lw=1.6, ls=LS_EST[e],
+                 label=f"{FIG4_LABELS[e]} ({final(col):.3g} J)")
+        sym = "E_c" if kind == "coulomb" else "E_v"
+        ax.set_ylabel(f"${sym}$ (J)")
+        ax.set_title(f"{name} friction: dissipated energy (final value at "
+                     f"t = {t[-1]:.4g} s in legend)", fontsize=10, loc="left")
+        ax.legend(loc="upper left", fontsize=9)
+        ax.set_ylim(bottom=0)
+
+    for ax in axes:
+        style_axes(ax)
+    ax_v.set_xlabel("Time (s)")
+
+    extra = []
+    for k in ("seed", "window", "noise_margin"):
+        if k in summary:
+            extra.append(f"{k} {summary[k]}")
+    fig.suptitle("Fig. 4 \u2014 energy dissipated by Coulomb and viscous friction: "
+                 "estimation with and without noise compensation"
+                 + (f"\nteleop-sim fig4 ({', '.join(extra)})" if extra else ""),
+                 fontsize=12)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- sec5
+
+def load_sec5(directory):
+    tr = read_trace(directory, SEC5_COLUMNS)
+    summary = read_summary(directory, SEC5_SUMMARY_KEYS)
+    return tr, summary
+
+
+def run_label(summary):
+    return f"estimator {summary['estimator']}"
+
+
+def plot_fig5_fig6(plt, runs, out_path):
+    fig, axes = plt.subplots(2, 2, sharex=True, sharey="row", figsize=(14, 8))
+    panel_names = ("Fig. 5 \u2014 without friction compensation",
+                   "Fig. 6 \u2014 with friction compensation")
+    for col, ((tr, s), name) in enumerate(zip(runs, panel_names)):
+        t = tr["time_s"]
+        ax_q, ax_f = axes[0][col], axes[1][col]
+        plot(ax_q, t, tr["master_position_m"], color=C_MASTER, lw=1.4, label="master")
+        plot(ax_q, t, tr["slave_position_m"], color=C_SLAVE, lw=1.4, ls="--", label="slave")
+        plot(ax_f, t, tr["master_force_N"], color=C_MASTER, lw=0.8, alpha=0.8,
+             label="master (fed back to user)")
+        plot(ax_f, t, tr["environment_force_N"], color=C_ENV, lw=1.8, zorder=3,
+             label="environment (slave interaction)")
+        ax_q.set_title(f"{name}\n{run_label(s)}: damper energy "
+                       f"{s['damper_energy_J']:.3g} J, RMS force error "
+                       f"{s['rms_force_error_N']:.3g} N", fontsize=10)
+        ax_f.axhline(0, color="grey", lw=0.6)
+        ax_f.set_xlabel("Time (s)")
+        for ax in (ax_q, ax_f):
+            style_axes(ax)
+        if col == 0:
+            ax_q.set_ylabel("Position (m)")
+            ax_f.set_ylabel("Force (N)")
+        ax_q.legend(loc="upper right", fontsize=9)
+        ax_f.legend(loc="lower left", fontsize=9)
+    fig.suptitle("Section V-B \u2014 bilateral telemanipulation response "
+                 "(master q_m = 0.25 sin t, soft wall at q_w = \u22120.2 m)", fontsize=12)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+
+
+def plot_energy(plt, runs, out_path):
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(10, 10))
+    ax_tank, ax_rec, ax_damp = axes
+    for (tr, s), color in zip(runs, C_RUN):
+        t = tr["time_s"]
+        lbl = run_label(s)
+        plot(ax_tank, t, tr["tank_J"], color=color, lw=1.2,
+             label=f"{lbl} (final {tr['tank_J'][-1]:.3g} J)")
+        diss = s["friction_dissipated_J"]
+        ratio = s.get("reclaim_ratio", s["reclaimed_J"] / diss if diss else 0.0)
+        plot(ax_rec, t, tr["reclaimed_J"], color=color, lw=1.6,
+             label=f"reclaimed, {lbl} ({s['reclaimed_J']:.3g} J, {100 * ratio:.1f} %)")
+        plot(ax_damp, t, tr["damper_energy_J"], color=color, lw=1.6,
+             label=f"{lbl} ({s['damper_energy_J']:.3g} J)")
+    # Physical friction dissipation depends only on the slave motion: one curve
+    # when both runs agree, otherwise one per run.
+    (tr0, s0), (tr1, s1) = runs
+    if same_series(tr0["time_s"], tr1["time_s"]) and same_series(
+            tr0["friction_dissipated_J"], tr1["friction_dissipated_J"]):
+        plot(ax_rec, tr0["time_s"], tr0["friction_dissipated_J"], color=C_PHYS, lw=2.2,
+             zorder=1, label=f"friction dissipated, physical, both runs "
+                             f"({s0['friction_dissipated_J']:.3g} J)")
+    else:
+        for (tr, s), ls in zip(runs, ("-", ":")):
+            plot(ax_rec, tr["time_s"], tr["friction_dissipated_J"], color=C_PHYS, lw=1.8,
+                 ls=ls, zorder=1, label=f"friction dissipated, physical, {run_label(s)} "
+                                        f"({s['friction_dissipated_J']:.3g} J)")
+
+    ax_tank.set_ylabel("Tank energy (J)")
+    ax_tank.set_title("Passivity-layer energy tank level", fontsize=10, loc="left")
+    top = max(max(tr["tank_J"]) for tr, _ in runs)
+    ax_tank.set_ylim(0, 1.3 * top if top > 0 else 1.0)  # headroom for the legend
+    ax_rec.set_ylabel("Energy (J)")
+    ax_rec.set_title("Slave friction: physically dissipated vs reclaimed into the tank "
+                     "(cumulative)", fontsize=10, loc="left")
+    ax_damp.set_ylabel("Energy (J)")
+    ax_damp.set_title("Energy extracted from the user by the modulated damper (cumulative)",
+                      fontsize=10, loc="left")
+    ax_damp.set_xlabel("Time (s)")
+    for ax in axes:
+        style_axes(ax)
+    ax_tank.legend(loc="upper left", fontsize=9, ncol=2)
+    ax_rec.legend(loc="upper left", fontsize=9)
+    ax_damp.legend(loc="upper left", fontsize=9)
+    fig.suptitle("Section V-B \u2014 energy balance without and with dissipated-energy "
+                 "compensation", fontsize=12)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- main
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(
+        description="Plot teleop-sim fig4/sec5 traces as PNG figures "
+                    "(paper Fig. 4, 5, 6 and an energy-balance figure).")
+    p.add_argument("--fig4", metavar="DIR", help="output directory of 'teleop-sim fig4'")
+    p.add_argument("--sec5", nargs=2, metavar=("NONE_DIR", "COMPENSATED_DIR"),
+                   help="output directories of 'teleop-sim sec5 --estimator none' "
+                        "and of a compensated run (e.g. --estimator windowed)")
+    p.add_argument("--out", metavar="OUTDIR", required=True, help="directory for the PNGs")
+    args = p.parse_args(argv)
+    if not args.fig4 and not args.sec5:
+        p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR")
+    return args
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    plt = import_pyplot()
+    try:
+        os.makedirs(args.out, exist_ok=True)
+    except OSError as e:
+        fail(f"cannot create output directory {args.out}: {e.strerror}")
+
+    written = []
+    try:
+        # Read and validate every input before writing anything.
+        runs = None
+        if args.sec5:
+            runs = [load_sec5(d) for d in args.sec5]
+            est = [s["estimator"] for _, s in runs]
+            if est[0] != "none":
+                print(f"plot_figures.py: warning: first --sec5 run ({args.sec5[0]}) has "
+                      f"estimator '{est[0]}', expected 'none'", file=sys.stderr)
+            if est[1] == "none":
+                print(f"plot_figures.py: warning: second --sec5 run ({args.sec5[1]}) has "
+                      "estimator 'none', expected a compensating estimator", file=sys.stderr)
+        if args.fig4:
+            path = os.path.join(args.out, "fig4.png")
+            plot_fig4(plt, args.fig4, path)
+            written.append(path)
+        if runs:
+            path = os.path.join(args.out, "fig5_fig6.png")
+            plot_fig5_fig6(plt, runs, path)
+            written.append(path)
+            path = os.path.join(args.out, "energy.png")
+            plot_energy(plt, runs, path)
+            written.append(path)
+    except InputError as e:
+        fail(str(e))
+    except OSError as e:
+        fail(f"{e.filename or ''}: {e.strerror}")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
