@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "allocation_counter.hpp"
 #include "teleop/control/bilateral_controller.hpp"
