@@ -2,7 +2,21 @@ pkg_check_modules(LIBSOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)
 
 add_library(teleop_drivers
   # --- transport: frames, buses, link control, bus load ---
+  src/bus_load.cpp
+  src/can_error.cpp
+  src/error_frame.cpp
+  src/link_control.cpp
+  src/memory_bus.cpp
+  src/socketcan_bus.cpp
   # --- CANopen and CiA 402 clients ---
+  src/canopen_codec.cpp
+  src/canopen_sdo_client.cpp
+  src/canopen_heartbeat.cpp
+  src/canopen_emcy.cpp
+  src/cia402_units.cpp
+  src/cia402_cyclic.cpp
+  src/cia402_drive.cpp
+  src/force_sensor.cpp
 )
 add_library(teleop::drivers ALIAS teleop_drivers)
 set_target_properties(teleop_drivers PROPERTIES EXPORT_NAME drivers LINKER_LANGUAGE CXX)

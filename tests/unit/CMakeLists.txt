@@ -1,3 +1,8 @@
 add_subdirectory(control)
 add_subdirectory(sim)
 add_subdirectory(drivers)
+foreach(dir config daemon)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
+    add_subdirectory(${dir})
+  endif()
+endforeach()

@@ -3,6 +3,7 @@
 // so the same code runs over SocketCAN, over the in-memory bus in tests, and over the embedded
 // simulation. All calls are real-time safe: noexcept, no allocation, no blocking beyond the
 // deadline given.
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <string_view>
@@ -30,6 +31,8 @@ struct BusCounters {
   std::uint64_t send_retries = 0;     // ENOBUFS/EAGAIN retried
   std::uint64_t send_failures = 0;
   std::uint64_t receive_failures = 0;
+  std::uint64_t send_would_block = 0;  // sends that ended in SendStatus::would_block
+  std::uint64_t frames_dropped = 0;    // receive queue overflow (kernel or in-memory queue)
 };
 
 class CanBus {

@@ -1,0 +1,24 @@
+#pragma once
+// The one exception type of the CAN transport. Thrown only at the start-up boundary (opening a
+// socket, configuring a link); nothing that runs in the cycle throws.
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+namespace teleop::drivers {
+
+class CanError : public std::runtime_error {
+ public:
+  // what() reads "<interface>: <reason>", e.g. "vcan0: no such interface".
+  CanError(std::string_view interface, std::string_view reason, int system_error = 0);
+
+  [[nodiscard]] const std::string& interface() const noexcept { return interface_; }
+  // The errno behind the failure, 0 when the failure was not a system call's.
+  [[nodiscard]] int system_error() const noexcept { return system_error_; }
+
+ private:
+  std::string interface_;
+  int system_error_;
+};
+
+}  // namespace teleop::drivers

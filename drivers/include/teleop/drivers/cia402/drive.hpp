@@ -1,0 +1,194 @@
+#pragma once
+// CiA 402 drive client: start-up, enable, shutdown, quick stop and fault reset of one drive node as
+// a non-blocking state machine driven by received frames and the current time, so that many drives
+// start in parallel over one bus. The per-cycle PDO path is DrivePdo (cyclic.hpp), owned here.
+//
+// Driving it (start-up loop, once per period):  send SYNC → feed every received frame to
+// on_frame() → send the frames poll() returns. While a sequence runs the client owns RPDO1 (it
+// sends the controlword with zero torque); in operation_enabled the caller sends RPDO1 itself via
+// cyclic().command_frame(controlword::enable_operation, torque).
+//
+// Start-up (DESIGN.md "CAN profile"): NMT reset communication → boot-up → SDO configuration
+// (0x6060 = CST, 0x1017 producer time, 0x1016:01 consumer time, optional default PDO mapping,
+// extra writes) → NMT start → first statusword (fault → fault reset 0x00, 0x80) → controlword
+// 0x06 → 0x07 → 0x0F, each step waiting for its statusword. Any failure stops in step `failed`
+// with a Failure naming the step and the reason; failure_message() formats it.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/sdo_client.hpp"
+#include "teleop/drivers/cia402/cyclic.hpp"
+#include "teleop/drivers/cia402/statusword.hpp"
+
+namespace teleop::drivers::cia402 {
+
+struct SdoWrite {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  std::uint32_t value = 0;
+  std::uint8_t size = 0;  // 1, 2 or 4 bytes
+};
+
+struct DriveConfig {
+  canopen::NodeId node = 0;  // 1..127
+  std::string name;          // e.g. "slave axis 0"; named in every message
+  canopen::CobIds cob_ids{};
+  std::int8_t mode_of_operation = kModeCyclicSynchronousTorque;
+  std::uint16_t heartbeat_producer_ms = 100;    // written to 0x1017; 0 = no heartbeat monitoring
+  std::int64_t heartbeat_timeout_ns = 0;        // 0 = 3 × heartbeat_producer_ms
+  canopen::NodeId consumer_heartbeat_node = 0;  // 0x1016:01: the master's heartbeat node; 0 = skip
+  std::uint16_t consumer_heartbeat_ms = 0;
+  bool write_pdo_mapping = false;  // write the default TPDO1/TPDO2/RPDO1 mapping (type 1, sync)
+  std::vector<SdoWrite> extra_sdo_writes;  // vendor settings, written last
+  std::int64_t boot_up_timeout_ns = 500'000'000;
+  std::int64_t sdo_timeout_ns = 100'000'000;
+  std::int64_t state_timeout_ns = 500'000'000;  // per controlword step
+  std::uint32_t fault_reset_attempts = 1;       // during start-up, when the drive starts in fault
+};
+
+enum class DriveStep : std::uint8_t {
+  idle,                 // nothing started
+  reset_communication,  // NMT reset communication sent, waiting for the boot-up
+  configure,            // SDO writes
+  nmt_start,            // NMT start sent, waiting for the first statusword (TPDO1)
+  fault_reset,          // controlword 0x00, then 0x80, until the fault clears
+  shutdown,             // 0x06, waiting for ready to switch on
+  switch_on,            // 0x07, waiting for switched on
+  enable_operation,     // 0x0F, waiting for operation enabled
+  operation_enabled,    // resting: the caller's cycle owns RPDO1
+  disable_operation,    // 0x07, waiting for switched on (way back; then shutdown, then NMT stop)
+  stopped,              // resting: drive ready to switch on or lower, NMT stop sent
+  quick_stop,           // 0x02, waiting for quick stop active or switch on disabled
+  quick_stopped,        // resting
+  disabled,             // resting: NMT operational, drive switch on disabled (after fault reset)
+  failed,               // resting: see failure()
+};
+
+enum class DriveSequence : std::uint8_t {
+  none,
+  startup,
+  enable,
+  shutdown,
+  quick_stop,
+  fault_reset
+};
+
+enum class FailureReason : std::uint8_t {
+  none,
+  no_boot_up,            // no boot-up heartbeat within boot_up_timeout_ns
+  sdo_abort,             // the drive refused an SDO write
+  sdo_timeout,           // no SDO response within sdo_timeout_ns
+  no_feedback,           // no statusword (TPDO1) within state_timeout_ns
+  state_timeout,         // statusword did not reach the step's target within state_timeout_ns
+  drive_fault,           // statusword reports fault / fault reaction active
+  fault_not_cleared,     // fault reset did not clear the fault
+  heartbeat_lost,        // no heartbeat within the heartbeat timeout
+  unexpected_boot_up,    // the node rebooted in the middle of a sequence
+  unexpected_nmt_state,  // heartbeat reports stopped / pre-operational after NMT start
+  unexpected_state,      // the drive left operation enabled on its own (not a fault)
+};
+
+struct Failure {
+  DriveStep step = DriveStep::idle;
+  FailureReason reason = FailureReason::none;
+  DriveSequence sequence = DriveSequence::none;
+  canopen::SdoResult sdo{};      // sdo_abort / sdo_timeout
+  std::uint16_t statusword = 0;  // last statusword (valid when have_statusword)
+  bool have_statusword = false;
+  std::uint16_t controlword = 0;  // last controlword sent
+  std::int64_t waited_ns = 0;     // how long the step waited
+  std::optional<canopen::Emcy> last_emcy;
+  std::optional<canopen::NmtState> last_nmt_state;
+};
+
+struct DriveClientCounters {
+  std::uint64_t frames_ignored = 0;    // this node's ids, but nothing to do with them in this step
+  std::uint64_t outbox_overflows = 0;  // must stay 0; a bug if not
+};
+
+class DriveClient {
+ public:
+  static constexpr std::size_t kMaxSdoWrites = 40;
+
+  // Validates the configuration; throws std::invalid_argument naming the node and the field.
+  explicit DriveClient(DriveConfig config);
+
+  // Sequences. Each returns false (and changes nothing) when not allowed in the current step.
+  [[nodiscard]] bool begin_startup(std::int64_t now_ns) noexcept;   // from idle, stopped, failed
+  [[nodiscard]] bool begin_enable(std::int64_t now_ns) noexcept;    // from disabled, quick_stopped
+  [[nodiscard]] bool begin_shutdown(std::int64_t now_ns) noexcept;  // once NMT is started
+  [[nodiscard]] bool begin_quick_stop(std::int64_t now_ns) noexcept;   // once NMT is started
+  [[nodiscard]] bool begin_fault_reset(std::int64_t now_ns) noexcept;  // once NMT is started
+
+  // Every received frame; frames for other nodes are ignored cheaply.
+  void on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
+  // Once per period, after SYNC: checks timeouts and returns the frames to send now (valid until
+  // the next call).
+  [[nodiscard]] std::span<const CanFrame> poll(std::int64_t now_ns) noexcept;
+
+  [[nodiscard]] DriveStep step() const noexcept { return step_; }
+  [[nodiscard]] DriveSequence sequence() const noexcept { return sequence_; }
+  // A sequence is running: the client owns RPDO1.
+  [[nodiscard]] bool busy() const noexcept;
+  [[nodiscard]] bool failed() const noexcept { return step_ == DriveStep::failed; }
+  [[nodiscard]] const Failure& failure() const noexcept { return failure_; }
+  // "node 3 (slave axis 0): SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of
+  // parameter exceeded". Empty when not failed. Allocates: not for the cycle.
+  [[nodiscard]] std::string failure_message() const;
+
+  [[nodiscard]] DrivePdo& cyclic() noexcept { return pdo_; }
+  [[nodiscard]] const DrivePdo& cyclic() const noexcept { return pdo_; }
+  [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
+  [[nodiscard]] const DriveClientCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] const canopen::SdoClient& sdo() const noexcept { return sdo_; }
+  [[nodiscard]] std::optional<canopen::Emcy> last_emcy() const noexcept { return last_emcy_; }
+
+ private:
+  void enter(DriveStep step, std::int64_t now_ns) noexcept;
+  void fail(FailureReason reason, std::int64_t now_ns) noexcept;
+  void queue(const CanFrame& frame) noexcept;
+  void send_next_sdo(std::int64_t now_ns) noexcept;
+  void on_statusword(std::int64_t now_ns) noexcept;
+  void on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns) noexcept;
+  void check_timeouts(std::int64_t now_ns) noexcept;
+  [[nodiscard]] std::uint16_t step_controlword() const noexcept;
+
+  DriveConfig config_;
+  canopen::SdoClient sdo_;
+  DrivePdo pdo_;
+  std::array<SdoWrite, kMaxSdoWrites> sdo_writes_{};
+  std::size_t sdo_write_count_ = 0;
+  std::size_t next_sdo_ = 0;
+  std::int64_t heartbeat_timeout_ns_ = 0;
+
+  DriveStep step_ = DriveStep::idle;
+  DriveSequence sequence_ = DriveSequence::none;
+  std::int64_t step_started_ns_ = 0;
+  std::uint32_t fault_resets_left_ = 0;
+  bool fault_reset_edge_low_sent_ = false;  // 0x00 sent; 0x80 next gives the rising edge
+  bool statusword_seen_in_step_ = false;
+  bool nmt_started_ = false;  // NMT start sent and no NMT stop since: RPDOs are meaningful
+  std::uint16_t last_controlword_ = 0;
+
+  bool heartbeat_monitored_ = false;
+  std::int64_t heartbeat_deadline_ns_ = 0;
+  std::optional<canopen::NmtState> last_nmt_state_;
+  std::optional<canopen::Emcy> last_emcy_;
+
+  Failure failure_{};
+  DriveClientCounters counters_{};
+
+  static constexpr std::size_t kOutboxCapacity = 8;
+  std::array<CanFrame, kOutboxCapacity> queued_{};
+  std::size_t queued_count_ = 0;
+  std::array<CanFrame, kOutboxCapacity> outgoing_{};
+};
+
+[[nodiscard]] std::string_view step_name(DriveStep step) noexcept;
+
+}  // namespace teleop::drivers::cia402

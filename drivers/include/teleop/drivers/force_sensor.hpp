@@ -1,0 +1,67 @@
+#pragma once
+// Force-sensor client: the slave's interaction force from one or more TPDOs of a sensor node.
+// Each axis is a raw i16 or i32 (little-endian, packed in axis order over consecutive TPDOs
+// starting at `first_tpdo`); SI value = raw × scale + offset. Construction validates and may throw;
+// the per-cycle calls are noexcept and allocation-free.
+#include <array>
+#include <cstdint>
+
+#include "teleop/drivers/canopen/codec.hpp"
+
+namespace teleop::drivers {
+
+enum class ForceRawType : std::uint8_t { i16, i32 };
+
+struct ForceSensorConfig {
+  static constexpr std::size_t kMaxAxes = 6;
+  canopen::NodeId node = 0;
+  canopen::CobIds cob_ids{};
+  std::uint8_t axes = 1;  // 1..6
+  ForceRawType raw_type = ForceRawType::i32;
+  std::uint8_t first_tpdo = 1;  // 1..4; more axes continue on the next TPDOs
+  std::array<double, kMaxAxes> scale{1, 1, 1, 1, 1, 1};  // SI (N or N·m) per raw count
+  std::array<double, kMaxAxes> offset{};                 // SI, added after scaling
+};
+
+struct ForceSample {
+  std::array<double, ForceSensorConfig::kMaxAxes> force{};  // SI, first `axes` entries valid
+  std::array<std::int32_t, ForceSensorConfig::kMaxAxes> raw{};
+  bool fresh = false;                       // every TPDO of the sensor arrived since begin_cycle()
+  std::int64_t received_ns = 0;             // time of the last TPDO
+  std::uint32_t cycles_without_update = 0;  // consecutive completed cycles that were not fresh
+};
+
+enum class ForceFeed : std::uint8_t { not_for_us, updated, malformed };
+
+struct ForceSensorCounters {
+  std::uint64_t frames = 0;
+  std::uint64_t malformed = 0;  // right COB-ID, wrong size or flags
+};
+
+class ForceSensorClient {
+ public:
+  // Throws std::invalid_argument naming the field when the configuration cannot work.
+  explicit ForceSensorClient(const ForceSensorConfig& config);
+
+  void begin_cycle() noexcept;
+  [[nodiscard]] ForceFeed on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
+
+  [[nodiscard]] const ForceSample& sample() const noexcept { return sample_; }
+  [[nodiscard]] const ForceSensorCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] std::size_t frame_count() const noexcept { return frame_count_; }
+  [[nodiscard]] std::uint16_t cob_id(std::size_t frame) const noexcept { return cob_ids_[frame]; }
+  [[nodiscard]] const ForceSensorConfig& config() const noexcept { return config_; }
+
+ private:
+  ForceSensorConfig config_;
+  std::size_t bytes_per_axis_;
+  std::size_t axes_per_frame_;
+  std::size_t frame_count_;
+  std::array<std::uint16_t, 4> cob_ids_{};
+  std::uint8_t received_mask_ = 0;  // frames seen this cycle
+  bool cycle_started_ = false;
+  ForceSample sample_{};
+  ForceSensorCounters counters_{};
+};
+
+}  // namespace teleop::drivers

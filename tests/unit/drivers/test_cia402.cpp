@@ -1,0 +1,562 @@
+// CiA 402 drive client against a scripted fake drive: start-up to operation enabled and back,
+// quick stop, fault reset, and every failure path with the message it must produce.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cia402_fake_drive.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
+
+namespace teleop::drivers::cia402 {
+namespace {
+
+using canopen::NmtCommand;
+using testing::FakeDrive;
+constexpr std::int64_t kMs = 1'000'000;
+
+// One bus, any number of clients and fake drives; every frame reaches everybody (as on CAN).
+struct Bench {
+  std::vector<std::unique_ptr<DriveClient>> clients;
+  std::vector<std::unique_ptr<FakeDrive>> drives;
+  std::int64_t now = 0;
+
+  DriveClient& add(DriveConfig config) {
+    drives.push_back(std::make_unique<FakeDrive>(config.node));
+    clients.push_back(std::make_unique<DriveClient>(std::move(config)));
+    return *clients.back();
+  }
+  FakeDrive& drive(std::size_t i = 0) { return *drives[i]; }
+  DriveClient& client(std::size_t i = 0) { return *clients[i]; }
+
+  void deliver_to_clients(const std::vector<CanFrame>& frames) {
+    for (const CanFrame& f : frames) {
+      for (auto& c : clients) c->on_frame(f, now);
+    }
+  }
+  void deliver_to_drives(const CanFrame& f) {
+    for (auto& d : drives) d->on_frame(f, now);
+  }
+  // One 1 ms period: SYNC, drive output, client polls (their frames reach the drives at once).
+  void cycle() {
+    now += kMs;
+    deliver_to_drives(canopen::encode_sync());
+    for (auto& d : drives) d->tick(now);
+    for (auto& d : drives) deliver_to_clients(d->take());
+    for (auto& c : clients) {
+      const auto out = c->poll(now);
+      const std::vector<CanFrame> copy(out.begin(), out.end());
+      for (const CanFrame& f : copy) deliver_to_drives(f);
+    }
+    // Immediate responses (SDO) come back within the same period.
+    for (auto& d : drives) deliver_to_clients(d->take());
+  }
+  // Runs until every client rests (or the cycle budget is spent); returns cycles used.
+  int run_until_idle(int max_cycles = 5000) {
+    for (int i = 0; i < max_cycles; ++i) {
+      cycle();
+      bool any_busy = false;
+      for (auto& c : clients) any_busy = any_busy || c->busy();
+      if (!any_busy) return i + 1;
+    }
+    return max_cycles;
+  }
+};
+
+DriveConfig config_for(canopen::NodeId node, std::string name = {}) {
+  DriveConfig config;
+  config.node = node;
+  config.name = std::move(name);
+  config.heartbeat_producer_ms = 100;
+  config.heartbeat_timeout_ns = 300 * kMs;
+  return config;
+}
+
+TEST(Cia402Drive, StartsUpToOperationEnabledAndBack) {
+  Bench bench;
+  DriveConfig config = config_for(3, "slave axis 0");
+  config.consumer_heartbeat_node = 0x7F;
+  config.consumer_heartbeat_ms = 150;
+  DriveClient& client = bench.add(config);
+  FakeDrive& drive = bench.drive();
+
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  EXPECT_EQ(client.step(), DriveStep::reset_communication);
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+  EXPECT_FALSE(client.failed());
+  EXPECT_EQ(client.failure_message(), "");
+
+  ASSERT_EQ(drive.nmt_received.size(), 2U);
+  EXPECT_EQ(drive.nmt_received[0], NmtCommand::reset_communication);
+  EXPECT_EQ(drive.nmt_received[1], NmtCommand::start);
+  ASSERT_EQ(drive.sdo_writes.size(), 3U);
+  EXPECT_EQ(drive.sdo_writes[0].index, 0x6060);
+  EXPECT_EQ(drive.sdo_writes[0].size, 1);
+  EXPECT_EQ(drive.sdo_writes[0].value, 10U);
+  EXPECT_EQ(drive.sdo_writes[1].index, 0x1017);
+  EXPECT_EQ(drive.sdo_writes[1].size, 2);
+  EXPECT_EQ(drive.sdo_writes[1].value, 100U);
+  EXPECT_EQ(drive.sdo_writes[2].index, 0x1016);
+  EXPECT_EQ(drive.sdo_writes[2].subindex, 1);
+  EXPECT_EQ(drive.sdo_writes[2].size, 4);
+  EXPECT_EQ(drive.sdo_writes[2].value, 0x007F0096U);
+  EXPECT_EQ(drive.controlwords_applied, (std::vector<std::uint16_t>{0x06, 0x07, 0x0F}));
+  EXPECT_EQ(drive.power, FakeDrive::Power::operation_enabled);
+  EXPECT_EQ(client.cyclic().feedback().statusword, 0x0237);
+  EXPECT_EQ(client.cyclic().feedback().position_counts, 1000);
+
+  // Operation: the caller's cycle owns RPDO1; the client sends nothing by itself.
+  for (int i = 0; i < 50; ++i) {
+    client.cyclic().begin_cycle();
+    bench.cycle();
+    EXPECT_TRUE(client.cyclic().feedback().fresh());
+    bench.deliver_to_drives(client.cyclic().command_frame(controlword::enable_operation, 250));
+  }
+  EXPECT_EQ(drive.last_target_torque, 250);
+  EXPECT_EQ(client.step(), DriveStep::operation_enabled);
+  EXPECT_EQ(client.cyclic().feedback().velocity, -250);
+
+  // Back: disable operation -> switched on -> shutdown -> ready -> NMT stop.
+  ASSERT_TRUE(client.begin_shutdown(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::stopped);
+  EXPECT_EQ(drive.power, FakeDrive::Power::ready);
+  EXPECT_EQ(drive.nmt_received.back(), NmtCommand::stop);
+  EXPECT_EQ(drive.last_target_torque, 0);  // the client's own RPDOs carry zero torque
+  EXPECT_EQ(drive.controlwords_applied, (std::vector<std::uint16_t>{0x06, 0x07, 0x0F, 0x07, 0x06}));
+  EXPECT_EQ(client.counters().outbox_overflows, 0U);
+
+  // And it can start again from stopped.
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+}
+
+TEST(Cia402Drive, WritesTheDefaultPdoMappingWhenAsked) {
+  Bench bench;
+  DriveConfig config = config_for(5);
+  config.write_pdo_mapping = true;
+  DriveClient& client = bench.add(config);
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+  const auto& w = bench.drive().sdo_writes;
+  ASSERT_EQ(w.size(), 2U + 7U + 7U + 7U);
+  struct Expected {
+    std::uint16_t index;
+    std::uint8_t sub;
+    std::uint32_t value;
+    std::uint8_t size;
+  };
+  const std::vector<Expected> expected{
+      {0x6060, 0, 10, 1},         {0x1017, 0, 100, 2},        {0x1800, 1, 0x80000185, 4},
+      {0x1A00, 0, 0, 1},          {0x1A00, 1, 0x60410010, 4}, {0x1A00, 2, 0x60640020, 4},
+      {0x1A00, 0, 2, 1},          {0x1800, 2, 1, 1},          {0x1800, 1, 0x185, 4},
+      {0x1801, 1, 0x80000285, 4}, {0x1A01, 0, 0, 1},          {0x1A01, 1, 0x606C0020, 4},
+      {0x1A01, 2, 0x60770010, 4}, {0x1A01, 0, 2, 1},          {0x1801, 2, 1, 1},
+      {0x1801, 1, 0x285, 4},      {0x1400, 1, 0x80000205, 4}, {0x1600, 0, 0, 1},
+      {0x1600, 1, 0x60400010, 4}, {0x1600, 2, 0x60710010, 4}, {0x1600, 0, 2, 1},
+      {0x1400, 2, 1, 1},          {0x1400, 1, 0x205, 4}};
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    EXPECT_EQ(w[i].index, expected[i].index) << i;
+    EXPECT_EQ(w[i].subindex, expected[i].sub) << i;
+    EXPECT_EQ(w[i].value, expected[i].value) << i;
+    EXPECT_EQ(w[i].size, expected[i].size) << i;
+  }
+}
+
+TEST(Cia402Drive, NoBootUpFailsWithNodeAndStep) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(2));
+  bench.drive().sends_boot_up = false;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  const int cycles = bench.run_until_idle();
+  EXPECT_EQ(cycles, 501);
+  EXPECT_EQ(client.step(), DriveStep::failed);
+  EXPECT_EQ(client.failure().step, DriveStep::reset_communication);
+  EXPECT_EQ(client.failure().reason, FailureReason::no_boot_up);
+  EXPECT_EQ(client.failure_message(),
+            "node 2: no boot-up within 500 ms after NMT reset communication");
+  EXPECT_TRUE(bench.drive().sdo_writes.empty());
+}
+
+TEST(Cia402Drive, SdoAbortFailsWithCodeAndName) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(3, "slave axis 0"));
+  bench.drive().abort_write =
+      std::make_pair(std::uint16_t{0x6060}, canopen::sdo_abort::value_range);
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::failed);
+  EXPECT_EQ(client.failure().step, DriveStep::configure);
+  EXPECT_EQ(client.failure().reason, FailureReason::sdo_abort);
+  EXPECT_EQ(client.failure().sdo.abort_code, 0x06090030U);
+  EXPECT_EQ(
+      client.failure_message(),
+      "node 3 (slave axis 0): SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of "
+      "parameter exceeded");
+  EXPECT_EQ(bench.drive().nmt_received.size(), 1U);  // never started
+}
+
+TEST(Cia402Drive, SdoTimeoutFailsAndAbortsTheTransfer) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(3));
+  bench.drive().silent_on_write = 0x1017;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::failed);
+  EXPECT_EQ(client.failure().reason, FailureReason::sdo_timeout);
+  EXPECT_EQ(client.failure_message(),
+            "node 3: SDO write 0x1017:00 = 100 timed out: no response within 100 ms");
+  // The last frame the drive saw is the client's abort 0x05040000 for 0x1017:00.
+  const CanFrame& last = bench.drive().frames_received.back();
+  EXPECT_EQ(last.id, 0x603U);
+  const std::vector<std::uint8_t> bytes(last.data.begin(), last.data.begin() + last.size);
+  EXPECT_EQ(bytes, (std::vector<std::uint8_t>{0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05}));
+}
+
+TEST(Cia402Drive, FaultDuringEnableNamesStepStatuswordAndEmcy) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(4));
+  bench.drive().fault_on_enable = true;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::failed);
+  EXPECT_EQ(client.failure().step, DriveStep::enable_operation);
+  EXPECT_EQ(client.failure().reason, FailureReason::drive_fault);
+  EXPECT_EQ(client.failure().statusword, 0x0218);
+  EXPECT_EQ(
+      client.failure_message(),
+      "node 4: fault during enable operation (statusword 0x0218); last EMCY 0x2310 continuous "
+      "over-current (error register 0x03, vendor 00 00 00 00 00)");
+  // Defined state: the client followed up with disable voltage and zero torque.
+  bench.cycle();
+  EXPECT_EQ(bench.drive().controlwords_applied.back(), 0x0000);
+  EXPECT_EQ(bench.drive().last_target_torque, 0);
+}
+
+TEST(Cia402Drive, HeartbeatLostInOperation) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(4));
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled);
+  for (int i = 0; i < 150; ++i) bench.cycle();  // at least one heartbeat reports operational
+  bench.drive().heartbeat_stops_at_ns = bench.now;
+  int cycles = 0;
+  while (!client.failed() && cycles < 1000) {
+    bench.cycle();
+    ++cycles;
+  }
+  EXPECT_GE(cycles, 200);  // last heartbeat < 100 ms before the stop, timeout 300 ms
+  EXPECT_LE(cycles, 302);
+  EXPECT_EQ(client.failure().reason, FailureReason::heartbeat_lost);
+  EXPECT_EQ(client.failure().step, DriveStep::operation_enabled);
+  EXPECT_EQ(client.failure_message(),
+            "node 4: heartbeat lost during operation enabled: none within 300 ms (last NMT state "
+            "operational)");
+}
+
+TEST(Cia402Drive, HeartbeatNeverStartsAfterProducerWrite) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(6));
+  bench.drive().heartbeat_stops_at_ns = 0;  // accepts 0x1017 but never produces
+  bench.drive().ignores_switch_on = true;   // keeps the start-up waiting long enough
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.failure().reason, FailureReason::heartbeat_lost);
+  EXPECT_EQ(client.failure().step, DriveStep::switch_on);
+  EXPECT_EQ(client.failure_message(),
+            "node 6: heartbeat lost during switch on: none within 300 ms (last NMT state boot-up)");
+}
+
+TEST(Cia402Drive, StateTimeoutNamesTargetAndStatusword) {
+  Bench bench;
+  DriveConfig config = config_for(7, "master axis 1");
+  config.heartbeat_producer_ms = 0;  // no heartbeat monitoring: the state timeout must fire
+  DriveClient& client = bench.add(config);
+  bench.drive().ignores_switch_on = true;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.failure().reason, FailureReason::state_timeout);
+  EXPECT_EQ(client.failure_message(),
+            "node 7 (master axis 1): no 'switched on' within 500 ms after controlword 0x0007 "
+            "(switch on): "
+            "statusword 0x0231 (ready to switch on)");
+}
+
+TEST(Cia402Drive, NoTpdoAfterNmtStart) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(8));
+  bench.drive().sends_tpdos = false;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.failure().reason, FailureReason::no_feedback);
+  EXPECT_EQ(client.failure().step, DriveStep::nmt_start);
+  EXPECT_EQ(client.failure_message(),
+            "node 8: no statusword (TPDO1 0x188) within 500 ms after NMT start");
+}
+
+TEST(Cia402Drive, StartsInFaultResetsOnARisingEdgeThenEnables) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(9));
+  bench.drive().power = FakeDrive::Power::fault;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+  EXPECT_EQ(bench.drive().controlwords_applied,
+            (std::vector<std::uint16_t>{0x00, 0x80, 0x06, 0x07, 0x0F}));
+}
+
+TEST(Cia402Drive, StickyFaultIsReported) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(9));
+  bench.drive().power = FakeDrive::Power::fault;
+  bench.drive().fault_sticky = true;
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.failure().reason, FailureReason::fault_not_cleared);
+  EXPECT_EQ(client.failure().step, DriveStep::fault_reset);
+  EXPECT_EQ(client.failure_message(),
+            "node 9: fault reset did not clear the fault within 500 ms (statusword 0x0218)");
+}
+
+TEST(Cia402Drive, QuickStopThenEnableAgain) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(10));
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled);
+  ASSERT_TRUE(client.begin_quick_stop(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::quick_stopped);
+  EXPECT_EQ(bench.drive().power, FakeDrive::Power::quick_stop_active);
+  EXPECT_EQ(bench.drive().controlwords_applied.back(), 0x02);
+  // Quick stop active is left through disable voltage, then the usual 0x06 -> 0x07 -> 0x0F.
+  ASSERT_TRUE(client.begin_enable(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+  EXPECT_EQ(bench.drive().controlwords_applied,
+            (std::vector<std::uint16_t>{0x06, 0x07, 0x0F, 0x02, 0x00, 0x06, 0x07, 0x0F}));
+}
+
+TEST(Cia402Drive, FaultInOperationThenFaultReset) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(11));
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::operation_enabled);
+  bench.drive().go_fault();
+  bench.cycle();
+  bench.cycle();
+  EXPECT_EQ(client.failure().reason, FailureReason::drive_fault);
+  EXPECT_EQ(client.failure().step, DriveStep::operation_enabled);
+  EXPECT_NE(
+      client.failure_message().find("node 11: fault during operation enabled (statusword 0x0218)"),
+      std::string::npos);
+  ASSERT_TRUE(client.begin_fault_reset(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::disabled);
+  EXPECT_EQ(bench.drive().power, FakeDrive::Power::switch_on_disabled);
+  ASSERT_TRUE(client.begin_enable(bench.now));
+  bench.run_until_idle();
+  EXPECT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+}
+
+TEST(Cia402Drive, UnexpectedBootUpDuringConfiguration) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(12));
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.cycle();  // NMT reset communication out
+  bench.cycle();  // boot-up in, first SDO out and answered
+  ASSERT_EQ(client.step(), DriveStep::configure);
+  client.on_frame(canopen::encode_heartbeat({12, canopen::NmtState::boot_up}), bench.now);
+  EXPECT_EQ(client.failure().reason, FailureReason::unexpected_boot_up);
+  EXPECT_EQ(client.failure_message(),
+            "node 12: unexpected boot-up during SDO configuration: the node reset");
+}
+
+TEST(Cia402Drive, SequencesRefusedWhereTheyMakeNoSense) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(13));
+  EXPECT_FALSE(client.begin_shutdown(0));
+  EXPECT_FALSE(client.begin_quick_stop(0));
+  EXPECT_FALSE(client.begin_fault_reset(0));
+  EXPECT_FALSE(client.begin_enable(0));
+  ASSERT_TRUE(client.begin_startup(0));
+  EXPECT_FALSE(client.begin_startup(0));
+  EXPECT_EQ(client.step(), DriveStep::reset_communication);
+}
+
+TEST(Cia402Drive, ManyDrivesStartInParallelAndFailuresStayPerNode) {
+  Bench bench;
+  bench.add(config_for(1, "master axis 0"));
+  bench.add(config_for(2, "master axis 1"));
+  bench.add(config_for(3, "slave axis 0"));
+  bench.add(config_for(4, "slave axis 1"));
+  bench.drive(2).abort_write =
+      std::make_pair(std::uint16_t{0x6060}, canopen::sdo_abort::value_range);
+  for (auto& c : bench.clients) ASSERT_TRUE(c->begin_startup(bench.now));
+  const int cycles = bench.run_until_idle();
+  EXPECT_LT(cycles, 20);  // in parallel: a handful of periods, not four sequential start-ups
+  EXPECT_EQ(bench.client(0).step(), DriveStep::operation_enabled);
+  EXPECT_EQ(bench.client(1).step(), DriveStep::operation_enabled);
+  EXPECT_EQ(bench.client(2).step(), DriveStep::failed);
+  EXPECT_EQ(bench.client(3).step(), DriveStep::operation_enabled);
+  EXPECT_EQ(
+      bench.client(2).failure_message(),
+      "node 3 (slave axis 0): SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of "
+      "parameter exceeded");
+}
+
+TEST(Cia402Drive, MalformedAndForeignFramesAreCountedAndIgnored) {
+  Bench bench;
+  DriveClient& client = bench.add(config_for(3));
+  bench.drive().silent_on_write = 0x6060;  // park the client in the configuration step
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.cycle();
+  bench.cycle();
+  ASSERT_EQ(client.step(), DriveStep::configure);
+  const auto before = client.counters().frames_ignored;
+  // A response for another object, a short SDO, a TPDO before NMT start, a short TPDO1.
+  client.on_frame(
+      canopen::encode_sdo({canopen::SdoKind::download_response, 3, 0x1017, 0, 0, 0, 0}, false),
+      bench.now);
+  CanFrame short_sdo =
+      canopen::encode_sdo({canopen::SdoKind::download_response, 3, 0x6060, 0, 0, 0, 0}, false);
+  short_sdo.size = 5;
+  client.on_frame(short_sdo, bench.now);
+  const std::array<std::int64_t, 2> tpdo{0x0237, 5};
+  client.on_frame(canopen::encode_pdo(default_tpdo1(3), tpdo), bench.now);
+  CanFrame short_tpdo = canopen::encode_pdo(default_tpdo1(3), tpdo);
+  short_tpdo.size = 3;
+  client.on_frame(short_tpdo, bench.now);
+  // Other nodes' traffic and unknown ids are not even counted as ours.
+  client.on_frame(canopen::encode_heartbeat({4, canopen::NmtState::boot_up}), bench.now);
+  CanFrame unknown;
+  unknown.id = 0x7FF;
+  unknown.size = 8;
+  client.on_frame(unknown, bench.now);
+  EXPECT_EQ(client.counters().frames_ignored - before, 4U);
+  EXPECT_EQ(client.sdo().counters().unexpected_responses, 1U);
+  EXPECT_EQ(client.sdo().counters().malformed_responses, 1U);
+  EXPECT_EQ(client.step(), DriveStep::configure);
+  EXPECT_TRUE(client.sdo().busy());
+}
+
+TEST(Cia402Drive, ConfigurationErrorsNameNodeAndField) {
+  DriveConfig config = config_for(0);
+  EXPECT_THROW({ DriveClient c(config); }, std::invalid_argument);
+  config = config_for(3, "slave axis 0");
+  config.heartbeat_timeout_ns = 50 * kMs;
+  try {
+    DriveClient c(config);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "drive node 3 (slave axis 0): heartbeat_timeout (50 ms) must exceed the producer "
+                 "time (100 ms)");
+  }
+  config = config_for(3);
+  config.extra_sdo_writes.push_back({0x2000, 1, 5, 8});
+  try {
+    DriveClient c(config);
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "drive node 3: extra SDO write 0x2000:01: size must be 1..4 bytes");
+  }
+}
+
+// ---- statusword / controlword ------------------------------------------------------------------
+
+TEST(Cia402Statusword, DecodesEveryStateWithItsMask) {
+  EXPECT_EQ(decode_statusword(0x0000), DriveState::not_ready_to_switch_on);
+  EXPECT_EQ(decode_statusword(0x0020), DriveState::not_ready_to_switch_on);  // bit 5 don't care
+  EXPECT_EQ(decode_statusword(0x0040), DriveState::switch_on_disabled);
+  EXPECT_EQ(decode_statusword(0x0260), DriveState::switch_on_disabled);
+  EXPECT_EQ(decode_statusword(0x0021), DriveState::ready_to_switch_on);
+  EXPECT_EQ(decode_statusword(0x0231), DriveState::ready_to_switch_on);
+  EXPECT_EQ(decode_statusword(0x0023), DriveState::switched_on);
+  EXPECT_EQ(decode_statusword(0x0027), DriveState::operation_enabled);
+  EXPECT_EQ(decode_statusword(0x1637), DriveState::operation_enabled);
+  EXPECT_EQ(decode_statusword(0x0007), DriveState::quick_stop_active);
+  EXPECT_EQ(decode_statusword(0x000F), DriveState::fault_reaction_active);
+  EXPECT_EQ(decode_statusword(0x002F), DriveState::fault_reaction_active);
+  EXPECT_EQ(decode_statusword(0x0008), DriveState::fault);
+  EXPECT_EQ(decode_statusword(0x0028), DriveState::fault);
+  EXPECT_EQ(decode_statusword(0x0001), DriveState::unknown);
+  EXPECT_EQ(decode_statusword(0x0061), DriveState::unknown);
+  EXPECT_TRUE(is_fault(DriveState::fault));
+  EXPECT_TRUE(is_fault(DriveState::fault_reaction_active));
+  EXPECT_FALSE(is_fault(DriveState::quick_stop_active));
+  EXPECT_EQ(state_name(DriveState::operation_enabled), "operation enabled");
+}
+
+TEST(Cia402Statusword, ControlwordValues) {
+  EXPECT_EQ(controlword::shutdown, 0x06);
+  EXPECT_EQ(controlword::switch_on, 0x07);
+  EXPECT_EQ(controlword::enable_operation, 0x0F);
+  EXPECT_EQ(controlword::disable_voltage, 0x00);
+  EXPECT_EQ(controlword::quick_stop, 0x02);
+  EXPECT_EQ(controlword::disable_operation, 0x07);
+  EXPECT_EQ(controlword::fault_reset, 0x80);
+}
+
+// ---- cyclic ------------------------------------------------------------------------------------
+
+TEST(Cia402Cyclic, CommandFrameBytes) {
+  const DrivePdo pdo(3);
+  const CanFrame frame = pdo.command_frame(0x000F, -1000);
+  EXPECT_EQ(frame.id, 0x203U);
+  ASSERT_EQ(frame.size, 4);
+  EXPECT_EQ(frame.data[0], 0x0F);
+  EXPECT_EQ(frame.data[1], 0x00);
+  EXPECT_EQ(frame.data[2], 0x18);
+  EXPECT_EQ(frame.data[3], 0xFC);
+}
+
+TEST(Cia402Cyclic, FeedbackAndFreshness) {
+  DrivePdo pdo(3);
+  auto frame = [](std::uint32_t id, std::vector<std::uint8_t> bytes) {
+    CanFrame f;
+    f.id = id;
+    f.size = static_cast<std::uint8_t>(bytes.size());
+    for (std::size_t i = 0; i < bytes.size(); ++i) f.data[i] = bytes[i];
+    return f;
+  };
+  pdo.begin_cycle();
+  EXPECT_EQ(pdo.on_frame(frame(0x183, {0x37, 0x02, 0x15, 0xCD, 0x5B, 0x07}), 10), PdoFeed::status);
+  EXPECT_TRUE(pdo.feedback().status_fresh);
+  EXPECT_FALSE(pdo.feedback().fresh());
+  EXPECT_EQ(pdo.on_frame(frame(0x283, {0xFE, 0xFF, 0xFF, 0xFF, 0x0C, 0xFE}), 11), PdoFeed::motion);
+  EXPECT_TRUE(pdo.feedback().fresh());
+  EXPECT_EQ(pdo.feedback().statusword, 0x0237);
+  EXPECT_EQ(pdo.feedback().position_counts, 123456789);
+  EXPECT_EQ(pdo.feedback().velocity, -2);
+  EXPECT_EQ(pdo.feedback().torque_per_mille, -500);
+  EXPECT_EQ(pdo.feedback().status_ns, 10);
+  EXPECT_EQ(pdo.feedback().state(), DriveState::operation_enabled);
+
+  EXPECT_EQ(pdo.on_frame(frame(0x183, {0x37, 0x02, 0x15}), 12), PdoFeed::malformed);
+  EXPECT_EQ(pdo.on_frame(frame(0x184, {0x37, 0x02, 0x15, 0xCD, 0x5B, 0x07}), 12),
+            PdoFeed::not_for_us);
+  EXPECT_EQ(pdo.counters().malformed, 1U);
+  EXPECT_EQ(pdo.feedback().position_counts, 123456789);  // unchanged by the malformed frame
+
+  pdo.begin_cycle();
+  EXPECT_FALSE(pdo.feedback().status_fresh);
+  EXPECT_FALSE(pdo.feedback().motion_fresh);
+  pdo.begin_cycle();
+  EXPECT_EQ(pdo.feedback().cycles_without_status, 1U);  // the first cycle had a TPDO1
+  (void)pdo.on_frame(frame(0x183, {0x37, 0x02, 0, 0, 0, 0}), 13);
+  (void)pdo.on_frame(frame(0x183, {0x37, 0x02, 0, 0, 0, 0}), 14);
+  EXPECT_EQ(pdo.counters().duplicates, 1U);
+  pdo.begin_cycle();
+  EXPECT_EQ(pdo.feedback().cycles_without_status, 0U);
+  EXPECT_EQ(pdo.feedback().cycles_without_motion, 2U);
+}
+
+}  // namespace
+}  // namespace teleop::drivers::cia402

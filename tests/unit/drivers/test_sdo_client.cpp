@@ -1,0 +1,187 @@
+// SDO expedited client: success, abort (code and name), timeout, unexpected responses, and the
+// blocking helper over a scripted CanBus.
+#include <gtest/gtest.h>
+
+#include <deque>
+#include <vector>
+
+#include "teleop/drivers/canopen/sdo_client.hpp"
+
+namespace teleop::drivers::canopen {
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+
+CanFrame response(NodeId node, std::vector<std::uint8_t> bytes) {
+  CanFrame frame;
+  frame.id = 0x580U + node;
+  frame.size = static_cast<std::uint8_t>(bytes.size());
+  for (std::size_t i = 0; i < bytes.size(); ++i) frame.data[i] = bytes[i];
+  return frame;
+}
+
+std::vector<std::uint8_t> bytes_of(const CanFrame& frame) {
+  return {frame.data.begin(), frame.data.begin() + frame.size};
+}
+
+TEST(SdoClient, DownloadSucceeds) {
+  SdoClient client(3);
+  EXPECT_EQ(client.status(), SdoStatus::idle);
+  const auto request = client.start_download(0x6060, 0x00, 10, 1, 0);
+  ASSERT_TRUE(request.has_value());
+  EXPECT_EQ(request->id, 0x603U);
+  EXPECT_EQ(bytes_of(*request),
+            (std::vector<std::uint8_t>{0x2F, 0x60, 0x60, 0x00, 0x0A, 0x00, 0x00, 0x00}));
+  EXPECT_TRUE(client.busy());
+  EXPECT_FALSE(client.start_upload(0x6041, 0, 0).has_value());  // one transfer at a time
+  EXPECT_FALSE(client.poll(50 * kMs).has_value());
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})), SdoFeed::completed);
+  EXPECT_EQ(client.status(), SdoStatus::done);
+  EXPECT_TRUE(client.result().ok());
+  EXPECT_EQ(describe(client.result()), "SDO write 0x6060:00 = 10 done");
+}
+
+TEST(SdoClient, UploadReturnsValueAndSize) {
+  SdoClient client(2);
+  const auto request = client.start_upload(0x6076, 0x00, 0);
+  ASSERT_TRUE(request.has_value());
+  EXPECT_EQ(bytes_of(*request),
+            (std::vector<std::uint8_t>{0x40, 0x76, 0x60, 0x00, 0x00, 0x00, 0x00, 0x00}));
+  EXPECT_EQ(client.on_frame(response(2, {0x43, 0x76, 0x60, 0x00, 0xDC, 0x05, 0x00, 0x00})),
+            SdoFeed::completed);
+  EXPECT_EQ(client.result().value, 1500U);
+  EXPECT_EQ(client.result().size, 4);
+  EXPECT_EQ(describe(client.result()), "SDO read 0x6076:00 = 1500 (0x5DC)");
+}
+
+TEST(SdoClient, AbortCarriesCodeAndName) {
+  SdoClient client(3);
+  (void)client.start_download(0x6060, 0x00, 10, 1, 0);
+  EXPECT_EQ(client.on_frame(response(3, {0x80, 0x60, 0x60, 0x00, 0x30, 0x00, 0x09, 0x06})),
+            SdoFeed::completed);
+  EXPECT_EQ(client.status(), SdoStatus::aborted);
+  EXPECT_EQ(client.result().abort_code, 0x06090030U);
+  EXPECT_EQ(client.result().abort_text(), "value range of parameter exceeded");
+  EXPECT_EQ(describe(client.result()),
+            "SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of parameter exceeded");
+  EXPECT_EQ(client.counters().aborts_received, 1U);
+}
+
+TEST(SdoClient, TimeoutSendsAbortAndReports) {
+  SdoClient client(3, {}, 100 * kMs);
+  (void)client.start_download(0x1017, 0x00, 100, 2, 5 * kMs);
+  EXPECT_FALSE(client.poll(104 * kMs).has_value());
+  const auto abort = client.poll(105 * kMs);
+  ASSERT_TRUE(abort.has_value());
+  EXPECT_EQ(abort->id, 0x603U);
+  EXPECT_EQ(bytes_of(*abort),
+            (std::vector<std::uint8_t>{0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05}));
+  EXPECT_EQ(client.status(), SdoStatus::timed_out);
+  EXPECT_EQ(client.counters().timeouts, 1U);
+  EXPECT_FALSE(client.poll(200 * kMs).has_value());  // reported once
+  EXPECT_EQ(describe(client.result(), client.timeout_ns()),
+            "SDO write 0x1017:00 = 100 timed out: no response within 100 ms");
+  // A late response after the timeout is unexpected, not a success.
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0})), SdoFeed::ignored);
+  EXPECT_EQ(client.status(), SdoStatus::timed_out);
+}
+
+TEST(SdoClient, UnexpectedResponsesAreCountedAndIgnored) {
+  SdoClient client(3);
+  // Idle: any response is unexpected.
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})), SdoFeed::ignored);
+  (void)client.start_download(0x6060, 0x00, 10, 1, 0);
+  // Other index, other subindex, wrong specifier (upload response to a download), abort for
+  // another object, another node, a request echo, a malformed frame on our channel.
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x17, 0x10, 0x00, 0, 0, 0, 0})), SdoFeed::ignored);
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x01, 0, 0, 0, 0})), SdoFeed::ignored);
+  EXPECT_EQ(client.on_frame(response(3, {0x4F, 0x60, 0x60, 0x00, 0x0A, 0, 0, 0})),
+            SdoFeed::ignored);
+  EXPECT_EQ(client.on_frame(response(3, {0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x02, 0x06})),
+            SdoFeed::ignored);
+  EXPECT_EQ(client.on_frame(response(4, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})),
+            SdoFeed::not_for_us);
+  CanFrame echo = response(3, {0x2F, 0x60, 0x60, 0x00, 0x0A, 0, 0, 0});
+  echo.id = 0x603;
+  EXPECT_EQ(client.on_frame(echo), SdoFeed::not_for_us);
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60})), SdoFeed::ignored);
+  EXPECT_EQ(client.counters().unexpected_responses, 5U);
+  EXPECT_EQ(client.counters().other_node_responses, 1U);
+  EXPECT_EQ(client.counters().malformed_responses, 1U);
+  EXPECT_TRUE(client.busy());
+  // The real response still completes the transfer.
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})), SdoFeed::completed);
+  EXPECT_TRUE(client.result().ok());
+}
+
+// A CanBus whose "server" answers requests from a script.
+class ScriptedBus final : public CanBus {
+ public:
+  std::deque<CanFrame> replies;
+  std::vector<CanFrame> sent;
+  bool refuse_send = false;
+
+  SendStatus send(const CanFrame& frame) noexcept override {
+    if (refuse_send) return SendStatus::failed;
+    sent.push_back(frame);
+    return SendStatus::sent;
+  }
+  ReceiveStatus receive(ReceivedFrame& out, std::int64_t deadline_ns) noexcept override {
+    if (replies.empty()) {
+      // Behave like a real bus: wait out the deadline.
+      while (monotonic_now_ns() < deadline_ns) {
+      }
+      return ReceiveStatus::timeout;
+    }
+    out.frame = replies.front();
+    replies.pop_front();
+    return ReceiveStatus::frame;
+  }
+  std::size_t receive_batch(std::span<ReceivedFrame>) noexcept override { return 0; }
+  BusCounters counters() const noexcept override { return {}; }
+  std::string_view name() const noexcept override { return "scripted"; }
+};
+
+TEST(SdoClientBlocking, DownloadAndUploadOverABus) {
+  ScriptedBus bus;
+  SdoClient client(3, {}, 50 * kMs);
+  CanFrame heartbeat;  // unrelated traffic is skipped
+  heartbeat.id = 0x703;
+  heartbeat.size = 1;
+  heartbeat.data[0] = 0x7F;
+  bus.replies = {heartbeat, response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})};
+  const SdoResult write =
+      sdo_download_blocking(bus, client, 0x6060, 0, 10, 1, monotonic_now_ns() + 1000 * kMs);
+  EXPECT_TRUE(write.ok());
+  ASSERT_EQ(bus.sent.size(), 1U);
+  EXPECT_EQ(bus.sent[0].data[0], 0x2F);
+
+  bus.replies = {response(3, {0x4B, 0x41, 0x60, 0x00, 0x37, 0x02, 0, 0})};
+  const SdoResult read =
+      sdo_upload_blocking(bus, client, 0x6041, 0, monotonic_now_ns() + 1000 * kMs);
+  EXPECT_TRUE(read.ok());
+  EXPECT_EQ(read.value, 0x0237U);
+}
+
+TEST(SdoClientBlocking, TimeoutAndSendFailure) {
+  ScriptedBus bus;
+  SdoClient client(3, {}, 20 * kMs);
+  const std::int64_t start = monotonic_now_ns();
+  const SdoResult result =
+      sdo_download_blocking(bus, client, 0x1017, 0, 100, 2, start + 1000 * kMs);
+  EXPECT_EQ(result.status, SdoStatus::timed_out);
+  EXPECT_GE(monotonic_now_ns() - start, 20 * kMs);
+  ASSERT_EQ(bus.sent.size(), 2U);  // request, then the abort
+  EXPECT_EQ(bus.sent[1].data[0], 0x80);
+
+  bus.refuse_send = true;
+  const SdoResult refused =
+      sdo_download_blocking(bus, client, 0x1017, 0, 100, 2, monotonic_now_ns() + 1000 * kMs);
+  EXPECT_EQ(refused.status, SdoStatus::send_failed);
+  EXPECT_FALSE(client.busy());
+  EXPECT_EQ(describe(refused),
+            "SDO write 0x1017:00 = 100 failed: the bus refused the request frame");
+}
+
+}  // namespace
+}  // namespace teleop::drivers::canopen
