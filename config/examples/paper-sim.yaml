@@ -1,5 +1,5 @@
 # The paper's §V setup (Franken, Misra, Stramigioli, IROS 2010, Table I) on emulated devices.
-# Every value here is also the built-in default; the file spells them out as a template to tune.
+# The control and sim values are also the built-in defaults; the file spells them out as a template.
 rate_hz: 1000
 joints: 1
 
@@ -37,3 +37,69 @@ sim:                       # the emulated plant, user and environment
   environment: {wall_position: -0.2, stiffness: 20, damping: 100}
   user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
   encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}
+
+# ---- teleopd (teleop-sim ignores the sections below) ----------------------------------------
+
+realtime:
+  enforce: false           # a development machine: warn, do not refuse, without SCHED_FIFO/mlockall
+  priority: 80
+  cpu: -1                  # no pinning
+  lock_memory: true
+
+buses:
+  # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
+  # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).
+  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+
+devices:
+  master:
+    axes:
+      - bus: sim0
+        node: 1
+        counts_per_unit: 1.0e7       # counts per m: finer than the paper's 9.58e-5 m step, which the
+                                     # emulator's encoder model applies in SI (sim.encoder)
+        gear_ratio: 1
+        rated_torque_mnm: 10000      # 0x6076: 10 N, so 1 per mille = 0.01 N
+        torque_limit_per_mille: 3000 # 30 N
+        use_drive_velocity: false    # differentiate positions (velocity.cutoff_hz)
+        position_offset: 0
+  slave:
+    axes:
+      - {bus: sim0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+  force_sensor:
+    bus: sim0
+    node: 10
+    axes: 1
+    raw_type: i32
+    first_tpdo: 1
+    scale: 0.001             # N per count (1 mN resolution)
+    offset: 0
+
+canopen:                   # the defaults, spelled out
+  master_node: 127
+  master_heartbeat_ms: 50
+  drive_heartbeat_ms: 100
+  drive_heartbeat_timeout_ms: 300
+  drive_consumer_timeout_ms: 200
+  sync_timeout_ms: 20
+  boot_timeout_ms: 2000
+  sdo_timeout_ms: 100
+  state_timeout_ms: 500
+  feedback_deadline_us: 500
+  write_pdo_mapping: false
+
+reference:
+  mode: relative           # both devices start at 0
+
+safety:
+  max_missed_cycles: 3
+  max_position_error: 0.5  # m
+  max_velocity: 5.0        # m/s
+  min_tank_energy: 0.0
+
+telemetry:                 # off: no trace files
+  csv: ""
+  candump: ""
+  stats_period_s: 1.0
+  status_socket: ""

@@ -1,5 +1,7 @@
 #include "teleop/config/control_config.hpp"
 
+#include "teleop/control/parameter_error.hpp"
+
 namespace teleop::config {
 namespace {
 
@@ -13,12 +15,33 @@ JointVector joint_vector(const Section& s, const std::string& key, int joints, d
   return v;
 }
 
+// A number >= 0, checked at its key so that the message points at the value as written.
+double non_negative(const Section& s, const std::string& key, double fallback, const std::string& unit) {
+  const double v = s.number_or(key, fallback);
+  s.require(key, v >= 0.0, "a number >= 0" + (unit.empty() ? std::string() : " (" + unit + ")"));
+  return v;
+}
+
+// Transparency gains: >= 0 each, an error pointing at the offending list entry.
+JointVector gain_vector(const Section& s, const std::string& key, int joints, double fallback) {
+  const JointVector v = joint_vector(s, key, joints, fallback);
+  for (int i = 0; i < joints; ++i) {
+    if (v[i] >= 0.0) continue;
+    const YAML::Node n = s.node()[key];
+    if (!n.IsSequence()) s.require(key, false, "a number >= 0");
+    const YAML::Node item = n[static_cast<std::size_t>(i)];
+    const Section entry(s.file(), item, s.path() + "." + key + "[" + std::to_string(i) + "]");
+    throw ConfigError(entry.location() + ": found '" + item.Scalar() + "', expected a number >= 0");
+  }
+  return v;
+}
+
 control::FrictionModel read_friction(const Section& s, const control::FrictionModel& fallback) {
   s.allow_only({"coulomb", "viscous", "quantization_step", "noise_sigma"});
-  control::FrictionModel m{.coulomb = s.number_or("coulomb", fallback.coulomb),
-                           .viscous = s.number_or("viscous", fallback.viscous),
-                           .quantization_step = s.number_or("quantization_step", fallback.quantization_step),
-                           .noise_sigma = s.number_or("noise_sigma", fallback.noise_sigma)};
+  control::FrictionModel m{.coulomb = non_negative(s, "coulomb", fallback.coulomb, "N or N·m"),
+                           .viscous = non_negative(s, "viscous", fallback.viscous, "N·s/m or N·m·s/rad"),
+                           .quantization_step = non_negative(s, "quantization_step", fallback.quantization_step, "m or rad"),
+                           .noise_sigma = non_negative(s, "noise_sigma", fallback.noise_sigma, "m or rad")};
   s.check("", [&] { m.validate("friction"); });
   return m;
 }
@@ -28,25 +51,32 @@ void read_passivity(const Section& p, ControllerParameters& c) {
   if (p.has("tank")) {
     const Section t = p.child("tank");
     t.allow_only({"initial_energy", "desired_energy", "limit_torques", "prediction_margin"});
-    c.tank.initial_energy = t.number_or("initial_energy", c.tank.initial_energy);
-    c.tank.desired_energy = t.number_or("desired_energy", c.tank.desired_energy);
+    c.tank.initial_energy = non_negative(t, "initial_energy", c.tank.initial_energy, "J");
+    c.tank.desired_energy = non_negative(t, "desired_energy", c.tank.desired_energy, "J");
     c.tank.limit_torques = t.boolean_or("limit_torques", c.tank.limit_torques);
     c.tank.prediction_margin = t.number_or("prediction_margin", c.tank.prediction_margin);
+    t.require("prediction_margin", c.tank.prediction_margin >= 1.0, "a factor >= 1");
   }
   if (p.has("damper")) {
     const Section d = p.child("damper");
-    d.allow_only({"alpha"});
-    c.tank.damper_gain = d.number_or("alpha", c.tank.damper_gain);
+    d.allow_only({"alpha", "max_damping"});
+    c.tank.damper_gain = non_negative(d, "alpha", c.tank.damper_gain, "N·s/(m·J)");
+    c.tank.max_damping = non_negative(d, "max_damping", c.tank.max_damping, "N·s/m, 0 = alpha·H_d");
   }
   p.check("", [&] { c.tank.validate("passivity"); });
   if (p.has("estimator")) {
     const Section e = p.child("estimator");
     e.allow_only({"kind", "window", "noise_margin"});
     if (e.has("kind")) {
-      e.check("kind", [&] { c.estimator.kind = control::estimator_kind_from_string(e.text("kind")); });
+      try {
+        c.estimator.kind = control::estimator_kind_from_string(e.text("kind"));
+      } catch (const control::ParameterError&) {
+        e.require("kind", false, "one of none, paper, exact, windowed");
+      }
     }
-    c.estimator.window = static_cast<int>(e.integer_or("window", c.estimator.window));
-    c.estimator.noise_margin = e.number_or("noise_margin", c.estimator.noise_margin);
+    c.estimator.window = static_cast<int>(
+        e.integer_in_or("window", 1, control::EstimatorSettings::kMaxWindow, c.estimator.window));
+    c.estimator.noise_margin = non_negative(e, "noise_margin", c.estimator.noise_margin, "");
     e.check("", [&] { c.estimator.validate("passivity.estimator"); });
   }
   if (p.has("friction")) {
@@ -73,31 +103,26 @@ void read_passivity(const Section& p, ControllerParameters& c) {
 
 ControllerParameters read_controller(const Section& root) {
   ControllerParameters c = ControllerParameters::paper_table1();
-  const long joints = root.integer_or("joints", 1);
-  if (joints < 1 || joints > control::kMaxJoints) {
-    root.fail_at("joints", std::to_string(joints), "an integer in [1, " + std::to_string(control::kMaxJoints) + "]");
-  }
-  c.joints = static_cast<int>(joints);
+  c.joints = static_cast<int>(root.integer_in_or("joints", 1, control::kMaxJoints, 1));
   const double rate = root.number_or("rate_hz", 1.0 / c.period_s);
-  if (!(rate > 0.0)) root.fail_at("rate_hz", std::to_string(rate), "a rate > 0 Hz");
+  root.require("rate_hz", rate > 0.0, "a rate > 0 Hz");
   c.period_s = 1.0 / rate;
 
   if (root.has("velocity")) {
     const Section v = root.child("velocity");
     v.allow_only({"cutoff_hz"});
     c.velocity_cutoff_hz = v.number_or("cutoff_hz", c.velocity_cutoff_hz);
-    if (!(c.velocity_cutoff_hz > 0.0 && c.velocity_cutoff_hz < 0.5 * rate)) {
-      v.fail_at("cutoff_hz", std::to_string(c.velocity_cutoff_hz), "a cutoff > 0 and below half the rate");
-    }
+    v.require("cutoff_hz", c.velocity_cutoff_hz > 0.0 && c.velocity_cutoff_hz < 0.5 * rate,
+              "a cutoff > 0 Hz and below half the rate");
   }
 
   c.gains = control::TransparencyGains::uniform(c.joints, 100.0, 10.0);
   if (root.has("transparency")) {
     const Section t = root.child("transparency");
     t.allow_only({"slave_stiffness", "slave_damping", "force_scale"});
-    c.gains.slave_stiffness = joint_vector(t, "slave_stiffness", c.joints, 100.0);
-    c.gains.slave_damping = joint_vector(t, "slave_damping", c.joints, 10.0);
-    c.gains.force_scale = joint_vector(t, "force_scale", c.joints, 1.0);
+    c.gains.slave_stiffness = gain_vector(t, "slave_stiffness", c.joints, 100.0);
+    c.gains.slave_damping = gain_vector(t, "slave_damping", c.joints, 10.0);
+    c.gains.force_scale = gain_vector(t, "force_scale", c.joints, 1.0);
     t.check("", [&] { c.gains.validate(c.joints); });
   }
   if (root.has("passivity")) read_passivity(root.child("passivity"), c);
@@ -148,7 +173,10 @@ sim::PlantModel read_plant(const Section& root, int joints) {
 }
 
 SimConfig read_sim_config(const Section& root) {
-  root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim"});
+  // teleopd's own sections are accepted and ignored, so that one file serves both programs
+  // (teleopd checks them; see teleopd_config.hpp).
+  root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim", "realtime", "buses",
+                   "devices", "canopen", "reference", "safety", "telemetry"});
   SimConfig cfg;
   cfg.controller = read_controller(root);
   cfg.plant = read_plant(root, cfg.controller.joints);

@@ -1,7 +1,11 @@
 #include "teleop/config/yaml_reader.hpp"
 
+#include <charconv>
+#include <limits>
 #include <cmath>
 #include <fstream>
+#include <set>
+#include <string_view>
 #include <sstream>
 
 namespace teleop::config {
@@ -12,6 +16,31 @@ std::string describe(const YAML::Node& n) {
   if (n.IsMap()) return "a map";
   if (n.IsSequence()) return "a list";
   return "'" + n.Scalar() + "'";
+}
+
+// Decimal or 0x-hexadecimal, optional sign; no leading zeros, no fraction, no overflow.
+bool parse_integer(const std::string& text, long& out) {
+  std::string_view t = text;
+  bool negative = false;
+  if (!t.empty() && (t.front() == '-' || t.front() == '+')) {
+    negative = t.front() == '-';
+    t.remove_prefix(1);
+  }
+  int base = 10;
+  if (t.size() > 2 && t[0] == '0' && (t[1] == 'x' || t[1] == 'X')) {
+    base = 16;
+    t.remove_prefix(2);
+  } else if (t.size() > 1 && t[0] == '0') {
+    return false;
+  }
+  if (t.empty() || t.front() == '-' || t.front() == '+') return false;
+  unsigned long magnitude = 0;
+  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), magnitude, base);
+  if (ec != std::errc() || end != t.data() + t.size()) return false;
+  constexpr auto kMax = static_cast<unsigned long>(std::numeric_limits<long>::max());
+  if (magnitude > kMax + (negative ? 1UL : 0UL)) return false;
+  out = negative ? static_cast<long>(0UL - magnitude) : static_cast<long>(magnitude);
+  return true;
 }
 
 }  // namespace
@@ -45,8 +74,16 @@ void Section::fail_at(const std::string& key, const std::string& found, const st
 bool Section::has(const std::string& key) const { return node_.IsMap() && node_[key].IsDefined(); }
 
 void Section::allow_only(std::initializer_list<const char*> known) const {
+  std::set<std::string> seen;
   for (const auto& item : node_) {
-    const std::string key = item.first.as<std::string>();
+    if (!item.first.IsScalar()) {
+      throw ConfigError(where(item.first, path_) + ": found " + describe(item.first) + " as a key, expected a name");
+    }
+    const std::string key = item.first.Scalar();
+    if (!seen.insert(key).second) {
+      throw ConfigError(where(item.first, key_path(key)) + ": found the key '" + key +
+                        "' a second time, expected each key once");
+    }
     bool ok = false;
     for (const char* k : known) ok = ok || key == k;
     if (!ok) {
@@ -92,8 +129,16 @@ double Section::number(const std::string& key) const {
 
 long Section::integer(const std::string& key) const {
   const YAML::Node n = value(key);
-  long v;
-  if (!YAML::convert<long>::decode(n, v)) fail_at(key, describe(n), "an integer");
+  long v = 0;
+  if (!parse_integer(n.Scalar(), v)) fail_at(key, describe(n), "an integer (decimal, or hexadecimal 0x...)");
+  return v;
+}
+
+long Section::integer_in(const std::string& key, long min, long max) const {
+  const long v = integer(key);
+  if (v < min || v > max) {
+    fail_at(key, describe(node_[key]), "an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+  }
   return v;
 }
 
@@ -132,11 +177,28 @@ double Section::number_or(const std::string& key, double fallback) const {
 long Section::integer_or(const std::string& key, long fallback) const {
   return has(key) ? integer(key) : fallback;
 }
+long Section::integer_in_or(const std::string& key, long min, long max, long fallback) const {
+  return has(key) ? integer_in(key, min, max) : fallback;
+}
 bool Section::boolean_or(const std::string& key, bool fallback) const {
   return has(key) ? boolean(key) : fallback;
 }
 std::string Section::text_or(const std::string& key, const std::string& fallback) const {
   return has(key) ? text(key) : fallback;
+}
+
+std::string Section::found(const std::string& key) const {
+  if (!has(key)) return "no value (the default applies)";
+  return describe(node_[key]);
+}
+
+std::string Section::location(const std::string& key) const {
+  if (key.empty()) return where(node_, path_);
+  return where(has(key) ? node_[key] : node_, key_path(key));
+}
+
+void Section::require(const std::string& key, bool ok, const std::string& expected) const {
+  if (!ok) throw ConfigError(location(key) + ": found " + found(key) + ", expected " + expected);
 }
 
 void Section::check(const std::string& key, const std::function<void()>& validate) const {
@@ -157,7 +219,14 @@ Section parse_document(const std::string& text, const std::string& name) {
     s << name << ':' << e.mark.line + 1 << ':' << e.mark.column + 1 << ": YAML syntax error: " << e.msg;
     throw ConfigError(s.str());
   }
-  if (!root.IsMap()) throw ConfigError(name + ": found " + describe(root) + " at the top, expected a map of sections");
+  if (!root.IsMap()) {
+    const YAML::Mark mark = root.Mark();
+    std::ostringstream s;
+    s << name;
+    if (mark.line >= 0) s << ':' << mark.line + 1 << ':' << mark.column + 1;
+    s << ": (document): found " << describe(root) << " at the top, expected a map of sections";
+    throw ConfigError(s.str());
+  }
   return Section(name, root, "");
 }
 

@@ -26,12 +26,15 @@ class Section {
   [[nodiscard]] const YAML::Node& node() const noexcept { return node_; }
   [[nodiscard]] bool has(const std::string& key) const;
 
-  // Refuses any key not in `known`.
+  // Refuses any key not in `known`, and a key given twice (yaml-cpp would keep one silently).
   void allow_only(std::initializer_list<const char*> known) const;
 
   [[nodiscard]] Section child(const std::string& key) const;  // must exist, must be a map
   [[nodiscard]] double number(const std::string& key) const;  // finite
+  // Decimal, or hexadecimal with 0x (COB-IDs). Leading zeros are refused: YAML 1.1 reads 010 as
+  // octal, 1.2 as decimal, and a config must not depend on which.
   [[nodiscard]] long integer(const std::string& key) const;
+  [[nodiscard]] long integer_in(const std::string& key, long min, long max) const;
   [[nodiscard]] bool boolean(const std::string& key) const;
   [[nodiscard]] std::string text(const std::string& key) const;
   // A scalar applies to every joint; a list must have exactly `count` entries.
@@ -40,12 +43,22 @@ class Section {
   // With a default when the key is absent.
   [[nodiscard]] double number_or(const std::string& key, double fallback) const;
   [[nodiscard]] long integer_or(const std::string& key, long fallback) const;
+  [[nodiscard]] long integer_in_or(const std::string& key, long min, long max, long fallback) const;
   [[nodiscard]] bool boolean_or(const std::string& key, bool fallback) const;
   [[nodiscard]] std::string text_or(const std::string& key, const std::string& fallback) const;
 
   // An error located at this section (or at one of its keys).
   [[noreturn]] void fail(const std::string& message) const;
   [[noreturn]] void fail_at(const std::string& key, const std::string& found, const std::string& expected) const;
+
+  // fail_at(key, <the value as written>, expected) unless `ok`. For a key that is absent (a default
+  // or derived value failed a cross-check) the found part says so.
+  void require(const std::string& key, bool ok, const std::string& expected) const;
+  // The value at `key` as an error message shows it: 'text', a list, a map, nothing.
+  [[nodiscard]] std::string found(const std::string& key) const;
+  // "FILE:LINE:COL: path" of this section, or of one of its keys.
+  [[nodiscard]] std::string location(const std::string& key = "") const;
+  [[nodiscard]] const std::string& file() const noexcept { return file_; }
 
   // Runs `check` (e.g. a ParameterError-throwing validate()) and relocates its error here.
   void check(const std::string& key, const std::function<void()>& validate) const;

@@ -1,0 +1,109 @@
+# teleopd for a two-joint master-slave pair on real CiA 402 drives: a template for the lab.
+# Master drives on can0, slave drives and the force sensor on can1. Values marked SET are this
+# lab's hardware: take them from the drive and sensor data sheets (or identify them), then run
+#   teleopd --check-config /etc/teleopd/teleopd.yaml
+# which prints the bus loads, the count -> SI scales and the estimator settings it derives.
+# Units: joint positions in rad (rotary joints; m for linear ones), torques in N·m (N).
+
+rate_hz: 1000              # control and SYNC rate
+joints: 2                  # one master axis and one slave axis per joint
+
+velocity:
+  cutoff_hz: 20
+
+transparency:
+  slave_stiffness: [40, 40]  # k_ps per joint, N·m/rad (SET: start low, raise while stable)
+  slave_damping: [2, 2]      # k_ds, N·m·s/rad
+  force_scale: [1, 1]        # master torque = force_scale · measured interaction torque
+
+passivity:
+  tank:
+    initial_energy: 0.01
+    desired_energy: 0.1    # H_d, J
+    limit_torques: true    # keep on with real hardware
+    prediction_margin: 2
+  damper:
+    alpha: 100
+  estimator:
+    kind: windowed
+    window: 50             # samples (50 ms at 1 kHz)
+    noise_margin: 1.0
+  friction:                # of the SLAVE joints, SET from an identification run (joint side)
+    - {coulomb: 0.05, viscous: 0.02, quantization_step: 7.67e-6, noise_sigma: 5.0e-6}
+    - {coulomb: 0.05, viscous: 0.02, quantization_step: 7.67e-6, noise_sigma: 5.0e-6}
+    # quantization_step = 1 / (counts_per_unit · gear_ratio) below; noise_sigma: the standard
+    # deviation of the position at standstill (record it with the drives enabled at zero torque).
+    # Underestimating either makes the reclaimed energy non-conservative.
+
+realtime:
+  enforce: true            # refuse to run without SCHED_FIFO, mlockall and the CPU pinning
+  priority: 80             # SCHED_FIFO 1..99; above the CAN interrupt threads' default 50
+  cpu: 1                   # SET: an isolated core (isolcpus=1 nohz_full=1 on the kernel command line)
+  lock_memory: true
+
+buses:
+  # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 325 per drive (TPDO1, TPDO2,
+  # RPDO1) + 135 for the force sensor's 8-byte TPDO:
+  #   can0: 55 + 2·325       = 705 bits per cycle = 70.5 % of 1 Mbit/s
+  #   can1: 55 + 2·325 + 135 = 840 bits per cycle = 84 %
+  # Real frames stuff fewer bits than the worst case, and only cyclic traffic runs on these buses,
+  # so the limit is 90 %. A third joint per bus does not fit at 1 kHz: add a bus.
+  - {name: can0, interface: can0, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+  - {name: can1, interface: can1, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+
+devices:
+  master:
+    axes:
+      - bus: can0
+        node: 1                      # SET: the drive's node id (DIP switches or its own config tool)
+        counts_per_unit: 2607.594    # SET: encoder counts per motor rad (16384 counts/rev / 2π)
+        velocity_counts_per_unit: 0  # 0x606C units per motor rad/s; 0 = same as counts_per_unit
+        gear_ratio: 50               # SET: motor rad per joint rad; negative reverses the axis
+        rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
+        torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
+        use_drive_velocity: false    # true: use 0x606C instead of differentiating positions
+        position_offset: 0           # rad, added to the measured joint position (absolute mode)
+      - {bus: can0, node: 2, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
+         torque_limit_per_mille: 1000}
+  slave:
+    axes:
+      - {bus: can1, node: 3, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
+         torque_limit_per_mille: 1000}
+      - {bus: can1, node: 4, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
+         torque_limit_per_mille: 1000}
+  force_sensor:              # reports each slave joint's interaction torque, joint order
+    bus: can1
+    node: 10                 # SET
+    axes: 2                  # one per joint
+    raw_type: i32            # two i32 in one 8-byte TPDO
+    first_tpdo: 1
+    scale: [1.0e-4, 1.0e-4]  # SET: N·m per raw count (calibration sheet)
+    offset: [0, 0]           # SET: N·m, the reading at no load
+
+canopen:
+  master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
+  master_heartbeat_ms: 50
+  drive_heartbeat_ms: 100    # written to each drive's 0x1017
+  drive_heartbeat_timeout_ms: 300
+  drive_consumer_timeout_ms: 200  # written to 0x1016: the drives stop without teleopd's heartbeat
+  boot_timeout_ms: 2000
+  sdo_timeout_ms: 100
+  state_timeout_ms: 500
+  feedback_deadline_us: 500  # TPDOs later than this into the period count as missing
+  write_pdo_mapping: true    # write the default TPDO1/TPDO2/RPDO1 mapping at start-up
+  # cob_ids: {tpdo1: 0x180, rpdo1: 0x200}   # only if the drives do not use the CiA 301 defaults
+
+reference:
+  mode: relative             # positions relative to those at start; absolute uses the drives'
+
+safety:
+  max_missed_cycles: 3       # feedback held at most 3 periods, then safe stop
+  max_position_error: 0.5    # rad between master and slave
+  max_velocity: 3.0          # rad/s
+  min_tank_energy: 0.0
+
+telemetry:
+  csv: /var/log/teleopd/trace.csv
+  candump: /var/log/teleopd/can.log
+  stats_period_s: 1.0
+  status_socket: /run/teleopd/teleopd.sock

@@ -1,0 +1,106 @@
+# /etc/teleopd/teleopd.yaml: the installed default, also built into teleopd (its configuration when
+# given no file). The paper's setup (Table I) on the in-process emulator: no hardware is touched.
+# For real drives start from /usr/share/teleopd/examples/lab-2dof.yaml.
+rate_hz: 1000
+joints: 1
+
+velocity:
+  cutoff_hz: 20            # filtered differentiation, for the PD and the damper
+
+transparency:              # eq. 26
+  slave_stiffness: 100     # k_ps, N/m (one value for all joints, or a list per joint)
+  slave_damping: 10        # k_ds, N·s/m
+  force_scale: 1           # master force = force_scale · measured interaction force
+
+passivity:
+  tank:
+    initial_energy: 0.01   # J; covers the encoder noise in the first damper strokes
+    desired_energy: 0.1    # H_d, J
+    limit_torques: true    # never let requested work take the tank below zero
+    prediction_margin: 2
+  damper:
+    alpha: 100             # eq. 1
+  estimator:
+    kind: windowed         # none | paper | exact | windowed
+    window: 50             # samples
+    noise_margin: 1.0      # noise terms scaled by 1 + noise_margin
+  friction:                # of the slave device, per joint (a list) or for all (a map)
+    coulomb: 0.1           # b_cs, N
+    viscous: 2.0           # b_vs, N·s/m
+    quantization_step: 9.58e-5   # encoder step, m
+    noise_sigma: 5.0e-4          # AWGN standard deviation, m
+
+sim:                       # the emulated plant, user and environment
+  duration_s: 20
+  substeps: 20             # integration steps per control period
+  master: {mass: 0.1, coulomb: 0.0, viscous: 0.1}
+  slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0}
+  environment: {wall_position: -0.2, stiffness: 20, damping: 100}
+  user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
+  encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}
+
+# ---- teleopd (teleop-sim ignores the sections below) ----------------------------------------
+
+realtime:
+  enforce: false           # a development machine: warn, do not refuse, without SCHED_FIFO/mlockall
+  priority: 80
+  cpu: -1                  # no pinning
+  lock_memory: true
+
+buses:
+  # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
+  # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).
+  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+
+devices:
+  master:
+    axes:
+      - bus: sim0
+        node: 1
+        counts_per_unit: 1.0e7       # counts per m: finer than the paper's 9.58e-5 m step, which the
+                                     # emulator's encoder model applies in SI (sim.encoder)
+        gear_ratio: 1
+        rated_torque_mnm: 10000      # 0x6076: 10 N, so 1 per mille = 0.01 N
+        torque_limit_per_mille: 3000 # 30 N
+        use_drive_velocity: false    # differentiate positions (velocity.cutoff_hz)
+        position_offset: 0
+  slave:
+    axes:
+      - {bus: sim0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+  force_sensor:
+    bus: sim0
+    node: 10
+    axes: 1
+    raw_type: i32
+    first_tpdo: 1
+    scale: 0.001             # N per count (1 mN resolution)
+    offset: 0
+
+canopen:                   # the defaults, spelled out
+  master_node: 127
+  master_heartbeat_ms: 50
+  drive_heartbeat_ms: 100
+  drive_heartbeat_timeout_ms: 300
+  drive_consumer_timeout_ms: 200
+  sync_timeout_ms: 20
+  boot_timeout_ms: 2000
+  sdo_timeout_ms: 100
+  state_timeout_ms: 500
+  feedback_deadline_us: 500
+  write_pdo_mapping: false
+
+reference:
+  mode: relative           # both devices start at 0
+
+safety:
+  max_missed_cycles: 3
+  max_position_error: 0.5  # m
+  max_velocity: 5.0        # m/s
+  min_tank_energy: 0.0
+
+telemetry:                 # off: no trace files
+  csv: ""
+  candump: ""
+  stats_period_s: 1.0
+  status_socket: /run/teleopd/teleopd.sock   # teleopctl (systemd RuntimeDirectory=teleopd)

@@ -1,0 +1,157 @@
+#pragma once
+// The whole teleopd configuration file, parsed once into typed, validated structs. The daemon,
+// teleopctl's `set`, and the emulator (teleop-vcan-sim) all read it through load_teleopd_config().
+//
+// File outline (every section but `buses` and `devices` is optional; defaults are the paper's):
+//   rate_hz, joints, velocity, transparency, passivity        (control_config.hpp)
+//   realtime:  {enforce, priority, cpu, lock_memory}
+//   buses:     [{name, interface, bitrate, max_load, restart_ms}]   interface "sim" = in-process
+//   devices:   {master: {axes: [...]}, slave: {axes: [...]}, force_sensor: {...}}
+//   canopen:   heartbeats, timeouts, feedback deadline, COB-ID bases (cob_ids: {nmt, sync, emcy,
+//              tpdo1..tpdo4, rpdo1..rpdo4, sdo_request, sdo_response, heartbeat}; decimal or 0x..)
+//   reference: {mode: relative|absolute}
+//   safety:    {max_missed_cycles, position/velocity/torque limits}
+//   telemetry: {csv, candump, stats_period_s, status_socket}
+//   sim:       plant, user, environment, encoder, for the emulator
+#include <cstdint>
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "teleop/config/control_config.hpp"
+#include "teleop/drivers/bus_load.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
+#include "teleop/drivers/cia402/units.hpp"
+#include "teleop/drivers/force_sensor.hpp"
+
+namespace teleop::config {
+
+struct RealtimeConfig {
+  bool enforce = false;     // true: refuse to run without SCHED_FIFO, mlockall and the affinity
+  int priority = 80;        // SCHED_FIFO 1..99
+  int cpu = -1;             // CPU to pin the cycle thread to; -1 = no pinning
+  bool lock_memory = true;  // mlockall(MCL_CURRENT | MCL_FUTURE)
+};
+
+struct BusConfig {
+  std::string name;            // referred to by axes and the force sensor
+  std::string interface;       // "sim" (in-process emulator over the MemoryBus), or can0, vcan0, ...
+  std::uint32_t bitrate = 1'000'000;
+  double max_load = 0.7;       // fraction of the bitrate the cyclic traffic may use
+  std::uint32_t restart_ms = 100;  // link restart after bus-off (libsocketcan), 0 = manual
+  [[nodiscard]] bool is_sim() const noexcept { return interface == "sim"; }
+};
+
+struct AxisConfig {
+  std::string bus;             // a BusConfig::name
+  drivers::canopen::NodeId node = 0;
+  drivers::cia402::AxisUnits units;  // counts per unit, gear ratio, rated torque, torque limit
+  bool use_drive_velocity = false;   // velocity actual (TPDO2) instead of differentiation
+  double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
+};
+
+struct ForceSensorDeviceConfig {
+  std::string bus;
+  drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset
+};
+
+struct DevicesConfig {
+  std::vector<AxisConfig> master;  // one per joint
+  std::vector<AxisConfig> slave;   // one per joint
+  std::optional<ForceSensorDeviceConfig> force_sensor;  // none: interaction force taken as zero
+};
+
+struct CanopenConfig {
+  drivers::canopen::CobIds cob_ids;
+  drivers::canopen::NodeId master_node = 127;     // teleopd's own node id (its heartbeat)
+  std::uint16_t master_heartbeat_ms = 50;         // teleopd's heartbeat period
+  std::uint16_t drive_heartbeat_ms = 100;         // drives' producer time (0x1017)
+  std::uint16_t drive_heartbeat_timeout_ms = 300; // teleopd declares a drive lost after this
+  std::uint16_t drive_consumer_timeout_ms = 200;  // drives stop when teleopd's heartbeat stays away (0x1016)
+  std::uint16_t sync_timeout_ms = 20;             // the emulator stops when SYNC stays away this long
+  std::uint32_t boot_timeout_ms = 2000;
+  std::uint32_t sdo_timeout_ms = 100;
+  std::uint32_t state_timeout_ms = 500;
+  std::uint32_t feedback_deadline_us = 500;       // TPDOs are collected until this far into the period
+                                                  // (when absent: 500, or half the period if shorter)
+  bool write_pdo_mapping = false;
+};
+
+enum class ReferenceMode : std::uint8_t {
+  relative,  // positions are taken relative to those measured at start (both sides start at 0)
+  absolute,  // positions are the drives' (plus position_offset)
+};
+
+struct SafetyConfig {
+  std::uint32_t max_missed_cycles = 3;  // feedback held at most this many cycles, then safe stop
+  double max_position_error = 0.5;      // |q_m - q_s| per joint, SI; 0 = unchecked
+  double max_velocity = 5.0;            // per joint, SI/s; 0 = unchecked
+  double min_tank_energy = 0.0;         // tank below this (J) is a violation
+};
+
+struct TelemetryConfig {
+  std::string csv;                 // trace file (teleop-sim's columns); empty = none
+  std::string candump;             // candump-format log of the CAN traffic; empty = none
+  double stats_period_s = 1.0;     // periodic statistics to the journal
+  std::string status_socket = "/run/teleopd/teleopd.sock";  // teleopctl; empty = none
+};
+
+struct TeleopdConfig {
+  std::string source;  // file name, for messages
+  control::ControllerParameters controller;
+  RealtimeConfig realtime;
+  std::vector<BusConfig> buses;
+  DevicesConfig devices;
+  CanopenConfig canopen;
+  ReferenceMode reference = ReferenceMode::relative;
+  SafetyConfig safety;
+  TelemetryConfig telemetry;
+  sim::PlantModel plant;       // the `sim` section, used for buses with interface "sim"
+  double sim_duration_s = 20;  // sim.duration_s
+
+  [[nodiscard]] const BusConfig& bus(const std::string& name) const;  // throws ConfigError
+  // Drive client settings for an axis (name "master axis 0" etc.), from the canopen section.
+  [[nodiscard]] drivers::cia402::DriveConfig drive_config(bool master, int joint) const;
+};
+
+// Parses and validates; throws ConfigError naming file:line:column, the key path, what was found
+// and what was expected. Consistency is checked too: axes per side == joints, bus names exist,
+// node ids unique per bus, bus load within max_load, rate > 0, estimator parameters valid.
+[[nodiscard]] TeleopdConfig load_teleopd_config(const std::string& file);
+[[nodiscard]] TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& name);
+
+// The built-in configuration (the text of config/examples/teleopd.yaml, compiled in): the paper's
+// setup on the in-process emulator. What teleopd runs when it is given no file.
+[[nodiscard]] const std::string& default_config_text();
+[[nodiscard]] TeleopdConfig default_teleopd_config();
+
+// The cyclic traffic of one bus (SYNC, each drive's TPDO1/TPDO2/RPDO1, the force sensor's TPDOs)
+// checked against its bitrate and max_load. Heartbeats are not included (see describe()).
+[[nodiscard]] drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfig& bus);
+[[nodiscard]] drivers::BusLoadReport bus_load(const TeleopdConfig& config, const BusConfig& bus);
+
+// The derived figures `teleopd --check-config` prints: load per bus, count -> SI scales,
+// the estimator's settings, the torque limits.
+[[nodiscard]] std::string describe(const TeleopdConfig& config);
+
+// `teleopd --check-config FILE`: prints describe() to `out` and returns 0, or prints the error to
+// `err` and returns 1.
+[[nodiscard]] int check_config_command(const std::string& file, std::ostream& out, std::ostream& err);
+
+// The tunables a running daemon accepts (SIGHUP reload, teleopctl set): friction, noise, gains,
+// tank. Returns the new controller parameters, or throws ConfigError when anything else changed
+// or a value is invalid.
+[[nodiscard]] control::ControllerParameters tunables_from(const TeleopdConfig& running,
+                                                          const TeleopdConfig& reloaded);
+// teleopctl set KEY VALUE: KEY is a key path such as passivity.friction.coulomb,
+// passivity.friction[0].noise_sigma, transparency.slave_stiffness[1], passivity.tank.desired_energy.
+// VALUE is a number, or true/false for passivity.tank.limit_torques. Throws ConfigError naming the
+// key (an unknown key: the message lists the accepted ones).
+[[nodiscard]] control::ControllerParameters apply_setting(const control::ControllerParameters& current,
+                                                          const std::string& key, const std::string& value);
+// The keys apply_setting accepts (without the [i] forms).
+[[nodiscard]] const std::vector<std::string>& setting_keys();
+
+}  // namespace teleop::config

@@ -1,0 +1,5 @@
+# two drives need 705 bits per cycle: too much for 500 kbit/s at 1 kHz
+buses: [{name: sim0, interface: sim, bitrate: 500000}]
+devices:
+  master: {axes: [{bus: sim0, node: 1, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}
+  slave: {axes: [{bus: sim0, node: 2, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}

@@ -1,0 +1,2 @@
+rate_hz: 1000
+  joints: 1

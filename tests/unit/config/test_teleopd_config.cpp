@@ -1,0 +1,334 @@
+// The example configurations, the derived figures of --check-config, reload and `teleopctl set`.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "teleop/config/teleopd_config.hpp"
+
+namespace teleop::config {
+namespace {
+
+const std::filesystem::path kExamples = TELEOP_CONFIG_EXAMPLES_DIR;
+const std::filesystem::path kTests = std::filesystem::path(TELEOP_CONFIG_BAD_DIR).parent_path();
+
+std::string read_text(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+std::string paper_text() { return read_text(kExamples / "paper-sim.yaml"); }
+
+// `text` with the first occurrence of `from` replaced (the test fails if there is none).
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
+std::string error_of(const std::string& text, const std::string& name = "t.yaml") {
+  try {
+    (void)parse_teleopd_config(text, name);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+// ---- examples ---------------------------------------------------------------------------------------
+
+TEST(Examples, PaperSimIsTheTableOneSetupOnTheEmulator) {
+  const TeleopdConfig c = load_teleopd_config((kExamples / "paper-sim.yaml").string());
+  EXPECT_EQ(c.controller.joints, 1);
+  EXPECT_DOUBLE_EQ(c.controller.period_s, 1e-3);
+  EXPECT_FALSE(c.realtime.enforce);
+  ASSERT_EQ(c.buses.size(), 1U);
+  EXPECT_TRUE(c.buses[0].is_sim());
+  EXPECT_EQ(c.buses[0].name, "sim0");
+  ASSERT_EQ(c.devices.master.size(), 1U);
+  ASSERT_EQ(c.devices.slave.size(), 1U);
+  EXPECT_EQ(c.devices.master[0].node, 1);
+  EXPECT_EQ(c.devices.slave[0].node, 2);
+  EXPECT_DOUBLE_EQ(c.devices.slave[0].units.counts_per_unit, 1e7);
+  EXPECT_DOUBLE_EQ(c.devices.slave[0].units.rated_torque_mnm, 10000);
+  EXPECT_DOUBLE_EQ(c.devices.slave[0].units.torque_limit_per_mille, 3000);
+  ASSERT_TRUE(c.devices.force_sensor.has_value());
+  EXPECT_EQ(c.devices.force_sensor->sensor.node, 10);
+  EXPECT_EQ(c.devices.force_sensor->sensor.raw_type, drivers::ForceRawType::i32);
+  EXPECT_TRUE(c.telemetry.csv.empty());
+  EXPECT_TRUE(c.telemetry.candump.empty());
+  EXPECT_EQ(c.reference, ReferenceMode::relative);
+  EXPECT_DOUBLE_EQ(c.plant.encoder.quantization_step, 9.58e-5);
+}
+
+TEST(Examples, LabTwoDofHasTwoDrivesPerSideAndAForceSensor) {
+  const TeleopdConfig c = load_teleopd_config((kExamples / "lab-2dof.yaml").string());
+  EXPECT_EQ(c.controller.joints, 2);
+  ASSERT_EQ(c.buses.size(), 2U);
+  EXPECT_EQ(c.buses[0].interface, "can0");
+  EXPECT_EQ(c.buses[1].interface, "can1");
+  EXPECT_TRUE(c.realtime.enforce);
+  EXPECT_EQ(c.realtime.priority, 80);
+  EXPECT_EQ(c.realtime.cpu, 1);
+  ASSERT_EQ(c.devices.master.size(), 2U);
+  EXPECT_EQ(c.devices.master[1].bus, "can0");
+  EXPECT_EQ(c.devices.master[1].node, 2);
+  EXPECT_EQ(c.devices.slave[0].bus, "can1");
+  EXPECT_EQ(c.devices.slave[1].node, 4);
+  ASSERT_TRUE(c.devices.force_sensor.has_value());
+  EXPECT_EQ(c.devices.force_sensor->bus, "can1");
+  EXPECT_EQ(c.devices.force_sensor->sensor.axes, 2);
+  EXPECT_DOUBLE_EQ(c.devices.force_sensor->sensor.scale[1], 1e-4);
+  EXPECT_EQ(c.telemetry.csv, "/var/log/teleopd/trace.csv");
+  EXPECT_DOUBLE_EQ(c.controller.gains.slave_stiffness[1], 40.0);
+
+  const drivers::BusLoadReport can1 = bus_load(c, c.buses[1]);
+  EXPECT_EQ(can1.bits_per_cycle, 55U + 2U * (115U + 115U + 95U) + 135U);  // 840
+  EXPECT_TRUE(can1.ok);
+}
+
+TEST(Examples, InstalledDefaultIsCompiledIn) {
+  EXPECT_EQ(default_config_text(), read_text(kExamples / "teleopd.yaml"));
+  const TeleopdConfig c = default_teleopd_config();
+  EXPECT_EQ(c.source, "<built-in default>");
+  ASSERT_EQ(c.buses.size(), 1U);
+  EXPECT_TRUE(c.buses[0].is_sim());  // safe: touches no hardware
+  EXPECT_FALSE(c.realtime.enforce);
+  EXPECT_EQ(c.telemetry.status_socket, "/run/teleopd/teleopd.sock");
+  EXPECT_NO_THROW((void)load_teleopd_config((kExamples / "teleopd.yaml").string()));
+}
+
+TEST(Examples, TeleopSimStillReadsPaperSim) {
+  const SimConfig sim = load_sim_config((kExamples / "paper-sim.yaml").string());
+  const SimConfig paper = SimConfig::paper();
+  EXPECT_EQ(sim.controller.joints, 1);
+  EXPECT_DOUBLE_EQ(sim.duration_s, 20.0);
+  EXPECT_EQ(sim.controller.estimator.kind, paper.controller.estimator.kind);
+  EXPECT_EQ(sim.controller.estimator.window, paper.controller.estimator.window);
+  EXPECT_DOUBLE_EQ(sim.controller.slave_friction[0].noise_sigma, paper.controller.slave_friction[0].noise_sigma);
+  EXPECT_DOUBLE_EQ(sim.controller.tank.desired_energy, paper.controller.tank.desired_energy);
+  EXPECT_DOUBLE_EQ(sim.plant.slave.viscous, paper.plant.slave.viscous);
+  // teleop-sim ignores teleopd's sections, but still refuses a typo in its own.
+  EXPECT_THROW((void)parse_sim_config("rate_hs: 1000\n", "t.yaml"), ConfigError);
+}
+
+TEST(Examples, DescribePaperSimGivesTheDerivedFigures) {
+  const TeleopdConfig c = parse_teleopd_config(paper_text(), "paper-sim.yaml");
+  EXPECT_EQ(describe(c), read_text(kTests / "paper-sim.describe.txt"));
+}
+
+TEST(CheckConfigCommand, PrintsTheFiguresOrTheError) {
+  std::ostringstream out, err;
+  const std::string lab = (kExamples / "lab-2dof.yaml").string();
+  EXPECT_EQ(check_config_command(lab, out, err), 0);
+  EXPECT_EQ(out.str().rfind(lab + ": valid\n", 0), 0U) << out.str();
+  EXPECT_NE(out.str().find("load: can1: 840 bits per cycle at 1000 Hz = 840 kbit/s = 84 % of 1 Mbit/s, within "
+                           "the 90 % limit (6.0 points spare)"),
+            std::string::npos)
+      << out.str();
+  EXPECT_TRUE(err.str().empty());
+
+  std::ostringstream out2, err2;
+  const std::string bad = (std::filesystem::path(TELEOP_CONFIG_BAD_DIR) / "rate_zero.yaml").string();
+  EXPECT_EQ(check_config_command(bad, out2, err2), 1);
+  EXPECT_EQ(err2.str(), bad + ":1:10: rate_hz: found '0', expected a rate > 0 Hz\n");
+  EXPECT_TRUE(out2.str().empty());
+
+  std::ostringstream out3, err3;
+  EXPECT_EQ(check_config_command("/nonexistent/teleopd.yaml", out3, err3), 1);
+  EXPECT_EQ(err3.str(), "/nonexistent/teleopd.yaml: cannot open the configuration file\n");
+}
+
+// ---- details the corpus does not show ---------------------------------------------------------------
+
+TEST(Parse, HexCobIdsReachTheDrivesAndTheSensor) {
+  const TeleopdConfig c = parse_teleopd_config(
+      replaced(paper_text(), "  write_pdo_mapping: false\n",
+               "  write_pdo_mapping: false\n  cob_ids: {tpdo1: 0x190, rpdo1: 0X210, heartbeat: 1792}\n"),
+      "t.yaml");
+  EXPECT_EQ(c.canopen.cob_ids.tpdo_base[0], 0x190);
+  EXPECT_EQ(c.canopen.cob_ids.rpdo_base[0], 0x210);
+  EXPECT_EQ(c.canopen.cob_ids.heartbeat_base, 0x700);
+  EXPECT_EQ(c.devices.force_sensor->sensor.cob_ids.tpdo_base[0], 0x190);
+  EXPECT_EQ(c.drive_config(true, 0).cob_ids.tpdo_base[0], 0x190);
+}
+
+TEST(Parse, DriveConfigComesFromTheCanopenSection) {
+  const TeleopdConfig c = load_teleopd_config((kExamples / "lab-2dof.yaml").string());
+  const auto d = c.drive_config(false, 1);
+  EXPECT_EQ(d.node, 4);
+  EXPECT_EQ(d.name, "slave axis 1");
+  EXPECT_EQ(d.heartbeat_producer_ms, 100);
+  EXPECT_EQ(d.heartbeat_timeout_ns, 300'000'000);
+  EXPECT_EQ(d.consumer_heartbeat_node, 127);
+  EXPECT_EQ(d.consumer_heartbeat_ms, 200);
+  EXPECT_TRUE(d.write_pdo_mapping);
+  EXPECT_EQ(d.sdo_timeout_ns, 100'000'000);
+  EXPECT_THROW((void)c.drive_config(true, 2), ConfigError);
+  EXPECT_EQ(c.bus("can1").interface, "can1");
+  EXPECT_THROW((void)c.bus("can9"), ConfigError);
+}
+
+TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
+  // At 4 kHz the period is 250 us: the absent deadline becomes half of it, not 500 us.
+  std::string text = replaced(paper_text(), "rate_hz: 1000", "rate_hz: 4000");
+  text = replaced(text, "  feedback_deadline_us: 500\n", "");
+  text = replaced(text, "max_load: 0.9", "bitrate: 1000000, max_load: 1.0");
+  text = replaced(text, "bitrate: 1000000, ", "");
+  text = replaced(text, "velocity:\n  cutoff_hz: 20", "velocity:\n  cutoff_hz: 20");
+  // 800 bits at 4 kHz do not fit 1 Mbit/s; one emulated drive per side still needs its own bus.
+  EXPECT_NE(error_of(text).find("over the 100 % limit"), std::string::npos) << error_of(text);
+  text = replaced(text, "rate_hz: 4000", "rate_hz: 1250");
+  const TeleopdConfig c = parse_teleopd_config(text, "t.yaml");
+  EXPECT_EQ(c.canopen.feedback_deadline_us, 400U);
+}
+
+TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
+  std::string text = replaced(paper_text(), "joints: 1", "joints: 2");
+  text = replaced(text, "  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}",
+                  "  - {name: sim0, interface: sim, max_load: 0.9}\n  - {name: sim1, interface: sim, max_load: 0.9}");
+  text = replaced(text, "        position_offset: 0\n",
+                  "        position_offset: 0\n      - {bus: sim0, node: 3, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}\n");
+  text = replaced(text, "- {bus: sim0, node: 2,", "- {bus: sim1, node: 2,");
+  text = replaced(text, "use_drive_velocity: false, position_offset: 0}",
+                  "use_drive_velocity: false, position_offset: 0}\n"
+                  "      - {bus: sim1, node: 4, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}");
+  text = replaced(text, "    bus: sim0\n    node: 10\n    axes: 1\n    raw_type: i32",
+                  "    bus: sim1\n    node: 10\n    axes: 2\n    raw_type: i16");
+  text = replaced(text, "    scale: 0.001 ", "    scale: [0.001, -0.002]");
+  text = replaced(text, "    offset: 0\n", "    offset: [0.5, 0]\n");
+  const TeleopdConfig c = parse_teleopd_config(text, "t.yaml");
+  const auto& s = c.devices.force_sensor->sensor;
+  EXPECT_DOUBLE_EQ(s.scale[1], -0.002);
+  EXPECT_DOUBLE_EQ(s.offset[0], 0.5);
+  const drivers::BusLoadInput in = bus_load_input(c, c.bus("sim1"));
+  ASSERT_EQ(in.frames.size(), 5U);
+  EXPECT_EQ(in.frames[4].data_bytes, 4U);  // two i16 axes in one TPDO
+}
+
+// ---- reload (SIGHUP) ---------------------------------------------------------------------------------
+
+TEST(Tunables, FrictionGainsTankAndDamperMayChange) {
+  const TeleopdConfig running = parse_teleopd_config(paper_text(), "paper-sim.yaml");
+  std::string text = replaced(paper_text(), "coulomb: 0.1           # b_cs, N", "coulomb: 0.2");
+  text = replaced(text, "noise_sigma: 5.0e-4          #", "noise_sigma: 6.0e-4 #");
+  text = replaced(text, "slave_stiffness: 100", "slave_stiffness: 150");
+  text = replaced(text, "desired_energy: 0.1", "desired_energy: 0.2");
+  text = replaced(text, "alpha: 100", "alpha: 50");
+  const TeleopdConfig reloaded = parse_teleopd_config(text, "paper-sim.yaml");
+  const control::ControllerParameters p = tunables_from(running, reloaded);
+  EXPECT_DOUBLE_EQ(p.slave_friction[0].coulomb, 0.2);
+  EXPECT_DOUBLE_EQ(p.slave_friction[0].noise_sigma, 6e-4);
+  EXPECT_DOUBLE_EQ(p.gains.slave_stiffness[0], 150);
+  EXPECT_DOUBLE_EQ(p.tank.desired_energy, 0.2);
+  EXPECT_DOUBLE_EQ(p.tank.damper_gain, 50);
+  EXPECT_NO_THROW((void)tunables_from(running, running));
+}
+
+TEST(Tunables, AnythingElseIsRefusedByName) {
+  const TeleopdConfig running = parse_teleopd_config(paper_text(), "paper-sim.yaml");
+  std::string text = replaced(paper_text(), "rate_hz: 1000", "rate_hz: 500");
+  text = replaced(text, "    node: 10\n", "    node: 11\n");
+  text = replaced(text, "window: 50", "window: 20");
+  text = replaced(text, "max_missed_cycles: 3", "max_missed_cycles: 4");
+  const TeleopdConfig reloaded = parse_teleopd_config(text, "paper-sim.yaml");
+  try {
+    (void)tunables_from(running, reloaded);
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "paper-sim.yaml: reload refused: rate_hz, passivity.estimator.window, devices.force_sensor, safety "
+              "changed and need a restart (only passivity.friction, transparency gains, passivity.tank and "
+              "passivity.damper can change while running)");
+  }
+  const TeleopdConfig moved =
+      parse_teleopd_config(replaced(paper_text(), "- {bus: sim0, node: 2,", "- {bus: sim0, node: 3,"), "p.yaml");
+  try {
+    (void)tunables_from(running, moved);
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "p.yaml: reload refused: devices.slave.axes[0] changed and needs a restart (only passivity.friction, "
+              "transparency gains, passivity.tank and passivity.damper can change while running)");
+  }
+}
+
+// ---- teleopctl set ---------------------------------------------------------------------------------------
+
+control::ControllerParameters two_joints() {
+  control::ControllerParameters p = control::ControllerParameters::paper_table1();
+  p.joints = 2;
+  p.gains = control::TransparencyGains::uniform(2, 100.0, 10.0);
+  p.slave_friction[1] = p.slave_friction[0];
+  return p;
+}
+
+std::string set_error(const std::string& key, const std::string& value) {
+  try {
+    (void)apply_setting(two_joints(), key, value);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "accepted";
+}
+
+TEST(ApplySetting, SetsAllJointsOrOne) {
+  const auto all = apply_setting(two_joints(), "passivity.friction.noise_sigma", "7e-4");
+  EXPECT_DOUBLE_EQ(all.slave_friction[0].noise_sigma, 7e-4);
+  EXPECT_DOUBLE_EQ(all.slave_friction[1].noise_sigma, 7e-4);
+  const auto one = apply_setting(two_joints(), "passivity.friction[1].coulomb", "0.25");
+  EXPECT_DOUBLE_EQ(one.slave_friction[0].coulomb, 0.1);
+  EXPECT_DOUBLE_EQ(one.slave_friction[1].coulomb, 0.25);
+  const auto gain = apply_setting(two_joints(), "transparency.slave_stiffness[0]", "120");
+  EXPECT_DOUBLE_EQ(gain.gains.slave_stiffness[0], 120);
+  EXPECT_DOUBLE_EQ(gain.gains.slave_stiffness[1], 100);
+  EXPECT_DOUBLE_EQ(apply_setting(two_joints(), "transparency.force_scale", "0.5").gains.force_scale[1], 0.5);
+  EXPECT_DOUBLE_EQ(apply_setting(two_joints(), "passivity.tank.desired_energy", "0.3").tank.desired_energy, 0.3);
+  EXPECT_DOUBLE_EQ(apply_setting(two_joints(), "passivity.tank.prediction_margin", "3").tank.prediction_margin, 3);
+  EXPECT_FALSE(apply_setting(two_joints(), "passivity.tank.limit_torques", "false").tank.limit_torques);
+  EXPECT_DOUBLE_EQ(apply_setting(two_joints(), "passivity.damper.alpha", "80").tank.damper_gain, 80);
+}
+
+TEST(ApplySetting, RefusesBadValuesNamingTheKey) {
+  EXPECT_EQ(set_error("passivity.friction.noise_sigma", "-1e-4"),
+            "set passivity.friction.noise_sigma: found '-1e-4', expected a number >= 0");
+  EXPECT_EQ(set_error("passivity.friction[0].viscous", "nan"),
+            "set passivity.friction[0].viscous: found 'nan', expected a finite number");
+  EXPECT_EQ(set_error("transparency.slave_damping", "10 N"),
+            "set transparency.slave_damping: found '10 N', expected a finite number");
+  EXPECT_EQ(set_error("passivity.tank.prediction_margin", "0.5"),
+            "set passivity.tank.prediction_margin: found '0.5', expected a factor >= 1");
+  EXPECT_EQ(set_error("passivity.tank.desired_energy", "-1"),
+            "set passivity.tank.desired_energy: found '-1', refused: passivity.tank.desired_energy = -1: expected a "
+            "finite number >= 0");
+  EXPECT_EQ(set_error("passivity.tank.limit_torques", "yes"),
+            "set passivity.tank.limit_torques: found 'yes', expected true or false");
+  EXPECT_EQ(set_error("passivity.friction[2].coulomb", "0.1"),
+            "set passivity.friction[2].coulomb: found joint 2, expected a joint in [0, 1]");
+}
+
+TEST(ApplySetting, RefusesUnknownKeysListingTheAcceptedOnes) {
+  const std::string accepted =
+      "expected one of: passivity.friction.coulomb, passivity.friction.viscous, "
+      "passivity.friction.quantization_step, passivity.friction.noise_sigma, transparency.slave_stiffness, "
+      "transparency.slave_damping, transparency.force_scale, passivity.tank.desired_energy, "
+      "passivity.tank.prediction_margin, passivity.tank.limit_torques, passivity.damper.alpha, "
+      "passivity.damper.max_damping (friction and transparency keys also take [i] for joint i alone, e.g. "
+      "passivity.friction[0].noise_sigma)";
+  EXPECT_EQ(set_error("rate_hz", "500"), "set: unknown key 'rate_hz', " + accepted);
+  EXPECT_EQ(set_error("passivity.friction.colomb", "0.1"), "set: unknown key 'passivity.friction.colomb', " + accepted);
+  EXPECT_EQ(set_error("passivity.tank[0].desired_energy", "0.1"),
+            "set: unknown key 'passivity.tank[0].desired_energy', " + accepted);
+  EXPECT_EQ(set_error("passivity.friction[x].coulomb", "0.1"),
+            "set: unknown key 'passivity.friction[x].coulomb', " + accepted);
+  EXPECT_EQ(set_error("transparency[0].slave_stiffness", "1"),
+            "set: unknown key 'transparency[0].slave_stiffness', " + accepted);
+}
+
+}  // namespace
+}  // namespace teleop::config
