@@ -1,18 +1,37 @@
 # Device physics and the paper's experiments (library), and the offline simulator teleop-sim.
+# The CiA 402 drive and force-sensor nodes live here too: they need only the drivers.
 add_library(teleop_sim
   src/experiments.cpp
   src/plant.cpp
+  src/drive_node.cpp
+  src/force_sensor_node.cpp
 )
 add_library(teleop::sim ALIAS teleop_sim)
 set_target_properties(teleop_sim PROPERTIES EXPORT_NAME sim)
 target_include_directories(teleop_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_sim PUBLIC teleop::control PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+target_link_libraries(teleop_sim PUBLIC teleop::control teleop::drivers PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+
+# The device emulator is built from a TeleopdConfig. It is a library of its own because
+# teleop::config already depends on teleop::sim (the `sim:` section is a PlantModel): putting it
+# into teleop_sim would make the two libraries depend on each other.
+add_library(teleop_emulator
+  src/device_emulator.cpp
+)
+add_library(teleop::emulator ALIAS teleop_emulator)
+set_target_properties(teleop_emulator PROPERTIES EXPORT_NAME emulator)
+target_link_libraries(teleop_emulator PUBLIC teleop::sim teleop::config teleop::drivers
+  PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 
 add_executable(teleop-sim src/teleop_sim_main.cpp)
 target_link_libraries(teleop-sim PRIVATE teleop::sim teleop::config teleop_build_flags)
 
-install(TARGETS teleop_sim EXPORT teleopTargets)
-install(TARGETS teleop-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The emulator as its own process on SocketCAN interfaces (tests/vcan, lab set-ups).
+add_executable(teleop-vcan-sim src/teleop_vcan_sim_main.cpp)
+target_link_libraries(teleop-vcan-sim PRIVATE teleop::emulator teleop::sim teleop::config teleop::drivers
+  teleop_build_flags)
+
+install(TARGETS teleop_sim teleop_emulator EXPORT teleopTargets)
+install(TARGETS teleop-sim teleop-vcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(PROGRAMS tools/plot_figures.py DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd RENAME teleop-plot-figures)

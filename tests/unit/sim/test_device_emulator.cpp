@@ -1,0 +1,663 @@
+// DeviceEmulator against the real master-side clients (DriveClient, ForceSensorClient) over the
+// MemoryBus: start-up to operation enabled and back for 1-DOF and 2-DOF configs, the clients'
+// failure messages for injected faults, the daemon going away and coming back, exact stepping by
+// SYNC, zero allocations per cycle, and 1e5 seeded malformed frames.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "allocation_counter.hpp"
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
+#include "teleop/drivers/force_sensor.hpp"
+#include "teleop/drivers/memory_bus.hpp"
+#include "teleop/sim/device_emulator.hpp"
+
+namespace teleop::sim {
+namespace {
+
+using drivers::CanFrame;
+using drivers::MemoryBus;
+using drivers::canopen::NmtState;
+using drivers::cia402::DriveClient;
+using drivers::cia402::DriveState;
+using drivers::cia402::DriveStep;
+using drivers::cia402::FailureReason;
+
+constexpr std::int64_t kMs = 1'000'000;
+
+config::AxisConfig axis(const std::string& bus, drivers::canopen::NodeId node) {
+  config::AxisConfig a;
+  a.bus = bus;
+  a.node = node;
+  a.units.counts_per_unit = 1e7;  // counts per m: far finer than the encoder model's step
+  a.units.rated_torque_mnm = 1000;  // 1 ‰ = 1 mN
+  return a;
+}
+
+// A teleopd config as the parser would produce it: master nodes 1.., slave nodes 11.., force
+// sensor 20; with `split_buses`, master axes on bus "master" and the rest on bus "slave".
+config::TeleopdConfig make_config(int joints, bool split_buses = false) {
+  config::TeleopdConfig c;
+  c.source = "test.yaml";
+  c.controller.joints = joints;
+  c.controller.period_s = 1e-3;
+  config::BusConfig bus;
+  bus.interface = "sim";
+  bus.name = split_buses ? "master" : "can";
+  c.buses.push_back(bus);
+  if (split_buses) {
+    bus.name = "slave";
+    c.buses.push_back(bus);
+  }
+  const std::string master_bus = c.buses.front().name;
+  const std::string slave_bus = c.buses.back().name;
+  for (int j = 0; j < joints; ++j) {
+    c.devices.master.push_back(axis(master_bus, static_cast<drivers::canopen::NodeId>(1 + j)));
+    c.devices.slave.push_back(axis(slave_bus, static_cast<drivers::canopen::NodeId>(11 + j)));
+  }
+  config::ForceSensorDeviceConfig sensor;
+  sensor.bus = slave_bus;
+  sensor.sensor.node = 20;
+  sensor.sensor.axes = static_cast<std::uint8_t>(joints);
+  sensor.sensor.raw_type = drivers::ForceRawType::i32;
+  sensor.sensor.scale.fill(1e-4);  // N per count
+  c.devices.force_sensor = sensor;
+  c.plant.joints = joints;
+  return c;
+}
+
+// What TeleopdConfig::drive_config() is meant to give (its implementation is in the config
+// library, not linked here): the client settings from the canopen section.
+drivers::cia402::DriveConfig drive_config(const config::TeleopdConfig& c, bool master, int joint) {
+  const config::AxisConfig& a = (master ? c.devices.master : c.devices.slave)[static_cast<std::size_t>(joint)];
+  drivers::cia402::DriveConfig d;
+  d.node = a.node;
+  d.name = std::string(master ? "master" : "slave") + " axis " + std::to_string(joint);
+  d.cob_ids = c.canopen.cob_ids;
+  d.heartbeat_producer_ms = c.canopen.drive_heartbeat_ms;
+  d.heartbeat_timeout_ns = std::int64_t{c.canopen.drive_heartbeat_timeout_ms} * kMs;
+  d.consumer_heartbeat_node = c.canopen.master_node;
+  d.consumer_heartbeat_ms = c.canopen.drive_consumer_timeout_ms;
+  d.write_pdo_mapping = c.canopen.write_pdo_mapping;
+  d.boot_up_timeout_ns = std::int64_t{c.canopen.boot_timeout_ms} * kMs;
+  d.sdo_timeout_ns = std::int64_t{c.canopen.sdo_timeout_ms} * kMs;
+  d.state_timeout_ns = std::int64_t{c.canopen.state_timeout_ms} * kMs;
+  return d;
+}
+
+std::size_t bus_of(const config::TeleopdConfig& c, const std::string& name) {
+  for (std::size_t i = 0; i < c.buses.size(); ++i) {
+    if (c.buses[i].name == name) return i;
+  }
+  return 0;
+}
+
+drivers::MemoryEndpointOptions named(const std::string& name) {
+  drivers::MemoryEndpointOptions options;
+  options.name = name;
+  options.queue_capacity = 1024;
+  return options;
+}
+
+// The daemon's side of the start-up loop (drive.hpp): each step is one period: send SYNC (and
+// the master heartbeat when due), let the emulator run, feed the clients, send what they return.
+class Daemon {
+ public:
+  explicit Daemon(config::TeleopdConfig c, std::uint64_t seed = 1) : config_(std::move(c)) {
+    std::vector<drivers::CanBus*> emulator_ends;
+    for (const config::BusConfig& bus : config_.buses) {
+      buses_.push_back(std::make_unique<MemoryBus>());
+      daemon_ends_.push_back(&buses_.back()->add_endpoint(named("teleopd-" + bus.name)));
+      emulator_ends.push_back(&buses_.back()->add_endpoint(named("emulator-" + bus.name)));
+    }
+    EmulatorOptions options;
+    options.seed = seed;
+    emulator_ = std::make_unique<DeviceEmulator>(config_, emulator_ends, options);
+    make_clients();
+    sensor_ = std::make_unique<drivers::ForceSensorClient>(config_.devices.force_sensor->sensor);
+  }
+
+  // A fresh set of clients, as a restarted daemon has.
+  void make_clients() {
+    clients_.clear();
+    for (int side = 0; side < 2; ++side) {
+      for (int j = 0; j < config_.plant.joints; ++j) {
+        const bool master = side == 0;
+        const auto& axes = master ? config_.devices.master : config_.devices.slave;
+        clients_.push_back(Client{std::make_unique<DriveClient>(drive_config(config_, master, j)),
+                                  bus_of(config_, axes[static_cast<std::size_t>(j)].bus), 0});
+      }
+    }
+  }
+
+  void begin_startup() {
+    for (Client& c : clients_) ASSERT_TRUE(c.drive->begin_startup(now_));
+  }
+  void begin_shutdown() {
+    for (Client& c : clients_) ASSERT_TRUE(c.drive->begin_shutdown(now_));
+  }
+
+  void step() {
+    now_ += kMs;
+    for (auto& bus : buses_) bus->set_time_ns(now_);
+    if (sends_sync) {
+      for (auto* end : daemon_ends_) (void)end->send(drivers::canopen::encode_sync(config_.canopen.cob_ids));
+    }
+    if (sends_heartbeat && now_ >= next_heartbeat_ns_) {
+      for (auto* end : daemon_ends_) {
+        (void)end->send(drivers::canopen::encode_heartbeat({config_.canopen.master_node, NmtState::operational},
+                                                           config_.canopen.cob_ids));
+      }
+      next_heartbeat_ns_ = now_ + std::int64_t{config_.canopen.master_heartbeat_ms} * kMs;
+    }
+    {
+      const testing::AllocationScope scope;
+      emulator_->poll(now_);
+      emulator_allocations += scope.count();
+    }
+    sensor_->begin_cycle();
+    for (Client& c : clients_) c.drive->cyclic().begin_cycle();
+    for (std::size_t b = 0; b < daemon_ends_.size(); ++b) {
+      drivers::ReceivedFrame received;
+      while (daemon_ends_[b]->receive(received, 0) == drivers::ReceiveStatus::frame) {
+        log.push_back(received.frame);
+        if (auto emcy = drivers::canopen::decode_emcy(received.frame, config_.canopen.cob_ids)) emcys.push_back(*emcy);
+        for (Client& c : clients_) {
+          if (c.bus == b) c.drive->on_frame(received.frame, now_);
+        }
+        (void)sensor_->on_frame(received.frame, now_);
+      }
+    }
+    if (!talks) return;
+    for (Client& c : clients_) {
+      for (const CanFrame& frame : c.drive->poll(now_)) (void)daemon_ends_[c.bus]->send(frame);
+      if (c.drive->step() == DriveStep::operation_enabled) {
+        (void)daemon_ends_[c.bus]->send(
+            c.drive->cyclic().command_frame(drivers::cia402::controlword::enable_operation, c.torque_per_mille));
+      }
+    }
+  }
+
+  template <typename Done>
+  bool run_until(Done done, int max_steps = 5000) {
+    for (int k = 0; k < max_steps; ++k) {
+      if (done()) return true;
+      step();
+    }
+    return done();
+  }
+  bool all_in(DriveStep target, int max_steps = 5000) {
+    return run_until([&] {
+      for (const Client& c : clients_) {
+        if (c.drive->step() != target) return false;
+      }
+      return true;
+    }, max_steps);
+  }
+  bool any_failed(int max_steps) {
+    return run_until([&] {
+      for (const Client& c : clients_) {
+        if (c.drive->failed()) return true;
+      }
+      return false;
+    }, max_steps);
+  }
+  std::string failures() const {
+    std::string text;
+    for (const Client& c : clients_) {
+      if (c.drive->failed()) text += c.drive->failure_message() + "\n";
+    }
+    return text;
+  }
+
+  DriveClient& master(int j) { return *clients_[static_cast<std::size_t>(j)].drive; }
+  DriveClient& slave(int j) { return *clients_[static_cast<std::size_t>(config_.plant.joints + j)].drive; }
+  void set_slave_torque(int j, std::int16_t per_mille) {
+    clients_[static_cast<std::size_t>(config_.plant.joints + j)].torque_per_mille = per_mille;
+  }
+  DeviceEmulator& emulator() { return *emulator_; }
+  drivers::ForceSensorClient& sensor() { return *sensor_; }
+  MemoryBus& bus(std::size_t b) { return *buses_[b]; }
+  drivers::CanBus& daemon_end(std::size_t b) { return *daemon_ends_[b]; }
+  std::int64_t now() const { return now_; }
+  const config::TeleopdConfig& config() const { return config_; }
+
+  bool sends_sync = true;
+  bool sends_heartbeat = true;
+  bool talks = true;  // false: the daemon only listens (it crashed, the bus is still there)
+  std::size_t emulator_allocations = 0;
+  std::vector<CanFrame> log;
+  std::vector<drivers::canopen::Emcy> emcys;
+
+ private:
+  struct Client {
+    std::unique_ptr<DriveClient> drive;
+    std::size_t bus;
+    std::int16_t torque_per_mille;
+  };
+  config::TeleopdConfig config_;
+  std::vector<std::unique_ptr<MemoryBus>> buses_;
+  std::vector<drivers::CanBus*> daemon_ends_;
+  std::unique_ptr<DeviceEmulator> emulator_;
+  std::vector<Client> clients_;
+  std::unique_ptr<drivers::ForceSensorClient> sensor_;
+  std::int64_t now_ = 0;
+  std::int64_t next_heartbeat_ns_ = 0;
+};
+
+// |measured - true| for the encoder model (quantization + AWGN) and the count resolution.
+double encoder_bound(const config::TeleopdConfig& c) {
+  return c.plant.encoder.quantization_step + 6.0 * c.plant.encoder.noise_sigma + 1e-7;
+}
+
+void expect_started_and_shut_down(Daemon& daemon) {
+  const int joints = daemon.config().plant.joints;
+  daemon.step();  // power-on boot-ups (the clients ignore them while idle)
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  DeviceEmulator& emulator = daemon.emulator();
+  for (int j = 0; j < joints; ++j) {
+    for (DriveNode* node : {&emulator.master_drive(j), &emulator.slave_drive(j)}) {
+      EXPECT_EQ(node->nmt_state(), NmtState::operational);
+      EXPECT_EQ(node->drive_state(), DriveState::operation_enabled);
+      EXPECT_EQ(node->mode_of_operation(), 10);
+      EXPECT_EQ(node->heartbeat_producer_ms(), 100);
+      EXPECT_EQ(node->consumer_heartbeat(), (127U << 16) | 200U);
+    }
+    daemon.set_slave_torque(j, static_cast<std::int16_t>(100 * (j + 1)));
+  }
+  for (int k = 0; k < 200; ++k) daemon.step();
+  const drivers::cia402::UnitConverter units(daemon.config().devices.master[0].units);
+  for (int j = 0; j < joints; ++j) {
+    // The slave applies the commanded force and reports it as torque actual.
+    EXPECT_EQ(emulator.slave_drive(j).applied_torque_per_mille(), 100 * (j + 1));
+    EXPECT_DOUBLE_EQ(emulator.slave_torque()[j], 0.1 * (j + 1));
+    EXPECT_EQ(daemon.slave(j).cyclic().feedback().torque_per_mille, 100 * (j + 1));
+    // Positions are the encoder model's readings of the true plant positions.
+    EXPECT_TRUE(daemon.master(j).cyclic().feedback().fresh());
+    EXPECT_NEAR(units.position(daemon.master(j).cyclic().feedback().position_counts),
+                emulator.plant().master_position()[j], encoder_bound(daemon.config()));
+    EXPECT_NEAR(units.position(daemon.slave(j).cyclic().feedback().position_counts),
+                emulator.plant().slave_position()[j], encoder_bound(daemon.config()));
+    EXPECT_NEAR(units.velocity(daemon.master(j).cyclic().feedback().velocity),
+                emulator.plant().master_velocity()[j], 1e-6);
+    EXPECT_NEAR(daemon.sensor().sample().force[static_cast<std::size_t>(j)],
+                emulator.plant().interaction_force()[j], 1e-4);
+  }
+  EXPECT_TRUE(daemon.sensor().sample().fresh);
+  EXPECT_EQ(daemon.emulator().counters().rejected, 0U);
+
+  daemon.begin_shutdown();
+  ASSERT_TRUE(daemon.all_in(DriveStep::stopped)) << daemon.failures();
+  for (int k = 0; k < 2; ++k) daemon.step();  // the NMT stop leaves with the next poll
+  for (int j = 0; j < joints; ++j) {
+    for (DriveNode* node : {&emulator.master_drive(j), &emulator.slave_drive(j)}) {
+      EXPECT_EQ(node->nmt_state(), NmtState::stopped);
+      EXPECT_EQ(node->applied_torque_per_mille(), 0);
+    }
+  }
+  EXPECT_EQ(daemon.emulator_allocations, 0U);
+}
+
+// ---- start-up and shutdown with the real clients ------------------------------------------------
+
+TEST(DeviceEmulator, OneDofStartsUpToOperationEnabledAndShutsDown) {
+  Daemon daemon(make_config(1));
+  expect_started_and_shut_down(daemon);
+}
+
+TEST(DeviceEmulator, TwoDofOnTwoBusesStartsUpAndShutsDown) {
+  Daemon daemon(make_config(2, true));
+  expect_started_and_shut_down(daemon);
+  // Both buses' SYNCs of a period step the plant once.
+  EXPECT_EQ(daemon.emulator().counters().syncs, 2 * daemon.emulator().counters().periods);
+  EXPECT_NEAR(daemon.emulator().plant().time(), static_cast<double>(daemon.now() / kMs) * 1e-3, 1e-9);
+}
+
+TEST(DeviceEmulator, TwoDofWithPdoMappingWrites) {
+  config::TeleopdConfig c = make_config(2);
+  c.canopen.write_pdo_mapping = true;
+  Daemon daemon(c);
+  expect_started_and_shut_down(daemon);
+}
+
+TEST(DeviceEmulator, DescribesWhatItEmulates) {
+  Daemon daemon(make_config(2, true));
+  EXPECT_EQ(daemon.emulator().describe(),
+            "bus 'master' (emulator-master): master axis 0 = node 1, master axis 1 = node 2\n"
+            "bus 'slave' (emulator-slave): slave axis 0 = node 11, slave axis 1 = node 12, "
+            "force sensor = node 20 (2 axes)\n");
+}
+
+TEST(DeviceEmulator, RefusesInconsistentConfigs) {
+  MemoryBus bus;
+  drivers::CanBus* end = &bus.add_endpoint(named("emu"));
+  config::TeleopdConfig c = make_config(1);
+  c.devices.slave[0].node = 1;  // same as master axis 0
+  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  c = make_config(1);
+  c.devices.slave[0].bus = "nowhere";
+  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  c = make_config(2);
+  c.plant.joints = 1;
+  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  c = make_config(1, true);  // two buses, one endpoint
+  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  try {
+    c = make_config(1);
+    c.devices.slave[0].node = 1;
+    DeviceEmulator emulator(c, std::span<drivers::CanBus* const>(&end, 1));
+    ADD_FAILURE() << "no exception";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_STREQ(error.what(),
+                 "emulator (test.yaml): master axis 0 and slave axis 0 share node 1 on bus 'can' (emu)");
+  }
+}
+
+// ---- the clients' failure messages --------------------------------------------------------------
+
+TEST(DeviceEmulatorFailures, NodeThatDoesNotBoot) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.emulator().master_drive(0).faults().boot_up = false;
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.any_failed(3000));
+  EXPECT_EQ(daemon.master(0).failure().reason, FailureReason::no_boot_up);
+  EXPECT_EQ(daemon.master(0).failure_message(),
+            "node 1 (master axis 0): no boot-up within 2000 ms after NMT reset communication");
+  EXPECT_EQ(daemon.emulator().master_drive(0).nmt_state(), NmtState::boot_up);
+}
+
+TEST(DeviceEmulatorFailures, SdoAbort) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.emulator().slave_drive(0).faults().abort_sdo_index = 0x1017;
+  daemon.emulator().slave_drive(0).faults().abort_sdo_code = drivers::canopen::sdo_abort::value_range;
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.any_failed(1000));
+  EXPECT_EQ(daemon.slave(0).failure().reason, FailureReason::sdo_abort);
+  EXPECT_EQ(daemon.slave(0).failure_message(),
+            "node 11 (slave axis 0): SDO write 0x1017:00 = 100 refused: abort 0x06090030 value range of "
+            "parameter exceeded");
+}
+
+TEST(DeviceEmulatorFailures, FaultDuringOperation) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.set_slave_torque(0, 200);
+  for (int k = 0; k < 10; ++k) daemon.step();
+  daemon.emulator().slave_drive(0).inject_fault(0x2310, daemon.now());
+  EXPECT_EQ(daemon.emulator().slave_drive(0).applied_torque_per_mille(), 0);
+  ASSERT_TRUE(daemon.any_failed(10));
+  EXPECT_EQ(daemon.slave(0).failure().reason, FailureReason::drive_fault);
+  EXPECT_EQ(daemon.slave(0).failure_message(),
+            "node 11 (slave axis 0): fault during operation enabled (statusword 0x0218); last EMCY 0x2310 "
+            "continuous over-current (error register 0x03, vendor 00 00 00 00 00)");
+}
+
+TEST(DeviceEmulatorFailures, FaultOnEnable) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.emulator().master_drive(0).faults().fault_on_enable = true;
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.any_failed(3000));
+  EXPECT_EQ(daemon.master(0).failure().reason, FailureReason::drive_fault);
+  EXPECT_EQ(daemon.master(0).failure().step, DriveStep::enable_operation);
+}
+
+TEST(DeviceEmulatorFailures, HeartbeatsStop) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  for (int k = 0; k < 200; ++k) daemon.step();  // a heartbeat in NMT operational
+  daemon.emulator().master_drive(0).faults().heartbeat = false;
+  ASSERT_TRUE(daemon.any_failed(1000));
+  EXPECT_EQ(daemon.master(0).failure().reason, FailureReason::heartbeat_lost);
+  EXPECT_EQ(daemon.master(0).failure_message(),
+            "node 1 (master axis 0): heartbeat lost during operation enabled: none within 300 ms (last NMT "
+            "state operational)");
+}
+
+TEST(DeviceEmulatorFailures, RefusedModeOfOperation) {
+  config::TeleopdConfig c = make_config(1);
+  Daemon daemon(c);
+  daemon.step();
+  // A client that asks for cyclic synchronous position (8): the emulator implements CST only.
+  drivers::cia402::DriveConfig d = drive_config(c, true, 0);
+  d.mode_of_operation = 8;
+  DriveClient client(d);
+  ASSERT_TRUE(client.begin_startup(daemon.now()));
+  daemon.talks = false;
+  daemon.log.clear();  // the power-on boot-up came before the client started
+  for (int k = 0; k < 100 && !client.failed(); ++k) {
+    for (const CanFrame& frame : client.poll(daemon.now())) (void)daemon.daemon_end(0).send(frame);
+    daemon.step();
+    for (const CanFrame& frame : daemon.log) client.on_frame(frame, daemon.now());
+    daemon.log.clear();
+  }
+  ASSERT_TRUE(client.failed());
+  EXPECT_EQ(client.failure_message(),
+            "node 1 (master axis 0): SDO write 0x6060:00 = 8 refused: abort 0x06090030 value range of "
+            "parameter exceeded");
+}
+
+// ---- the daemon goes away and comes back --------------------------------------------------------
+
+TEST(DeviceEmulator, StopsTheMotorsWhenTheDaemonDisappearsAndBootsWhenItReturns) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.set_slave_torque(0, 300);
+  // Long enough for a master heartbeat to arm the drives' consumers (CiA 301: the first one after
+  // 0x1016 is written starts the monitoring).
+  for (int k = 0; k < 100; ++k) daemon.step();
+  ASSERT_EQ(daemon.emulator().slave_drive(0).applied_torque_per_mille(), 300);
+
+  // The daemon dies: no SYNC, no heartbeat, no RPDO. The SYNC monitor trips first (20 ms)...
+  daemon.sends_sync = false;
+  daemon.sends_heartbeat = false;
+  daemon.talks = false;
+  daemon.emcys.clear();
+  for (int k = 0; k < 21; ++k) daemon.step();
+  DriveNode& slave = daemon.emulator().slave_drive(0);
+  EXPECT_EQ(slave.drive_state(), DriveState::fault);
+  EXPECT_EQ(slave.fault_cause(), FaultCause::sync_lost);
+  EXPECT_EQ(slave.applied_torque_per_mille(), 0);
+  EXPECT_EQ(daemon.emulator().slave_torque()[0], 0.0);
+  // ...then the heartbeat consumer (200 ms after the last master heartbeat).
+  for (int k = 0; k < 250; ++k) daemon.step();
+  EXPECT_EQ(slave.fault_cause(), FaultCause::heartbeat_lost);
+  std::vector<std::uint16_t> slave_codes;
+  for (const auto& emcy : daemon.emcys) {
+    if (emcy.node == 11) slave_codes.push_back(emcy.error_code);
+  }
+  EXPECT_EQ(slave_codes, (std::vector<std::uint16_t>{emcy_code::sync_lost, emcy_code::heartbeat_lost}));
+  const double frozen = daemon.emulator().plant().time();
+  for (int k = 0; k < 50; ++k) daemon.step();
+  EXPECT_EQ(daemon.emulator().plant().time(), frozen);  // no SYNC, no physics
+
+  // A new daemon: reset communication, boot-up, configuration, fault reset, enable.
+  daemon.sends_sync = true;
+  daemon.sends_heartbeat = true;
+  daemon.talks = true;
+  daemon.make_clients();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  EXPECT_EQ(slave.drive_state(), DriveState::operation_enabled);
+  EXPECT_EQ(slave.error_register(), 0);
+  EXPECT_GE(slave.counters().boot_ups_sent, 2U);
+}
+
+// ---- exact stepping, determinism, allocations ---------------------------------------------------
+
+TEST(DeviceEmulator, OneSyncAdvancesThePlantOnePeriodWithTheLatchedTorques) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  Plant reference = daemon.emulator().plant();
+  for (int k = 0; k < 500; ++k) {
+    daemon.set_slave_torque(0, static_cast<std::int16_t>(std::lround(400 * std::sin(0.01 * k))));
+    // What the drives apply now is what the next SYNC integrates over the period that ends.
+    reference.advance(daemon.emulator().master_torque(), daemon.emulator().slave_torque(), 1e-3);
+    daemon.step();
+    ASSERT_EQ(daemon.emulator().plant().slave_position()[0], reference.slave_position()[0]) << k;
+    ASSERT_EQ(daemon.emulator().plant().time(), reference.time());
+  }
+  EXPECT_EQ(daemon.emulator().plant().energy().slave_actuator, reference.energy().slave_actuator);
+  EXPECT_NE(reference.energy().slave_actuator, 0.0);
+}
+
+TEST(DeviceEmulator, RunsAreDeterministicForASeedAndDifferAcrossSeeds) {
+  const auto run = [](std::uint64_t seed) {
+    Daemon daemon(make_config(2), seed);
+    daemon.step();
+    daemon.begin_startup();
+    EXPECT_TRUE(daemon.all_in(DriveStep::operation_enabled));
+    for (int k = 0; k < 300; ++k) daemon.step();
+    std::vector<std::uint8_t> traffic;
+    for (const CanFrame& frame : daemon.log) {
+      traffic.push_back(static_cast<std::uint8_t>(frame.id));
+      traffic.insert(traffic.end(), frame.data.begin(), frame.data.begin() + frame.size);
+    }
+    return traffic;
+  };
+  const auto first = run(7);
+  EXPECT_EQ(first, run(7));
+  EXPECT_NE(first, run(8));
+}
+
+TEST(DeviceEmulator, AllocatesNothingPerCycle) {
+  Daemon daemon(make_config(2, true));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.emulator_allocations = 0;
+  for (int k = 0; k < 2000; ++k) {
+    daemon.set_slave_torque(k % 2, static_cast<std::int16_t>(k % 500));
+    daemon.step();
+  }
+  EXPECT_EQ(daemon.emulator_allocations, 0U);
+  EXPECT_EQ(daemon.emulator().counters().periods, static_cast<std::uint64_t>(daemon.now() / kMs));
+}
+
+// ---- malformed and random frames ----------------------------------------------------------------
+
+struct NodeSnapshot {
+  NmtState nmt;
+  DriveState state;
+  std::uint16_t controlword;
+  std::int8_t mode;
+  std::int16_t target_torque;
+  std::uint32_t rated_torque;
+  std::uint8_t error_register;
+  std::uint16_t heartbeat_ms;
+  std::uint32_t consumer;
+  bool operator==(const NodeSnapshot&) const = default;
+};
+
+NodeSnapshot snapshot(const DriveNode& node) {
+  return {node.nmt_state(), node.drive_state(), node.controlword(), node.mode_of_operation(),
+          node.target_torque_per_mille(), node.rated_torque_mnm(), node.error_register(),
+          node.heartbeat_producer_ms(), node.consumer_heartbeat()};
+}
+
+// A frame the emulator would rightly act on: the random test redraws those.
+bool is_valid_traffic(const CanFrame& frame, const std::vector<drivers::canopen::NodeId>& drives) {
+  if (drivers::canopen::is_sync(frame) || drivers::canopen::decode_nmt(frame) ||
+      drivers::canopen::decode_heartbeat(frame)) {
+    return true;
+  }
+  if (const auto sdo = drivers::canopen::decode_sdo(frame)) return sdo->to_server;
+  const bool plain = !frame.extended && !frame.remote && !frame.error && !frame.fd;
+  for (drivers::canopen::NodeId node : drives) {
+    if (plain && frame.id == 0x200U + node && frame.size == 4) return true;  // a real RPDO1
+  }
+  return false;
+}
+
+TEST(DeviceEmulator, CountsAndIgnoresMalformedAndRandomFrames) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  DeviceEmulator& emulator = daemon.emulator();
+  emulator.poll(daemon.now());  // takes the RPDOs of the last step: from here on only random frames
+  const std::vector<drivers::canopen::NodeId> drives{1, 11};
+  const NodeSnapshot master_before = snapshot(emulator.master_drive(0));
+  const NodeSnapshot slave_before = snapshot(emulator.slave_drive(0));
+  const EmulatorCounters before = emulator.counters();
+  const double plant_time = emulator.plant().time();
+
+  // Ids the nodes listen to, so that the random frames hit them often.
+  const std::uint32_t interesting[] = {0x000, 0x080, 0x201, 0x20B, 0x301, 0x601, 0x60B, 0x614,
+                                       0x77F, 0x181, 0x701, 0x581, 0x081, 0x194};
+  drivers::SplitMix64 random(20240607);
+  constexpr int kFrames = 100'000;
+  int redrawn = 0;
+  drivers::CanBus& sender = daemon.daemon_end(0);
+  for (int i = 0; i < kFrames; ++i) {
+    CanFrame frame;
+    do {
+      frame = CanFrame{};
+      const std::uint64_t draw = random.next();
+      frame.id = (draw & 1U) != 0 ? interesting[(draw >> 1) % std::size(interesting)]
+                                  : static_cast<std::uint32_t>((draw >> 8) & 0x7FFU);
+      frame.size = static_cast<std::uint8_t>((draw >> 20) % 9);
+      frame.extended = ((draw >> 24) & 0x1F) == 0;
+      frame.remote = ((draw >> 29) & 0x1F) == 0;
+      const std::uint64_t bytes = random.next();
+      for (std::size_t b = 0; b < 8; ++b) frame.data[b] = static_cast<std::uint8_t>(bytes >> (8 * b));
+      if (is_valid_traffic(frame, drives)) ++redrawn;
+    } while (is_valid_traffic(frame, drives));
+    ASSERT_EQ(sender.send(frame), drivers::SendStatus::sent);
+    if (i % 200 == 199) {
+      emulator.poll(daemon.now());  // time stands still: no timer fires
+      drivers::ReceivedFrame received;
+      while (sender.receive(received, 0) == drivers::ReceiveStatus::frame) {
+      }
+    }
+  }
+  emulator.poll(daemon.now());
+  const EmulatorCounters& after = emulator.counters();
+  EXPECT_EQ(after.frames_received - before.frames_received, static_cast<std::uint64_t>(kFrames));
+  EXPECT_EQ((after.rejected - before.rejected) + (after.unclaimed - before.unclaimed),
+            static_cast<std::uint64_t>(kFrames));
+  EXPECT_EQ(after.handled, before.handled);
+  EXPECT_EQ(after.syncs, before.syncs);
+  EXPECT_GT(after.rejected - before.rejected, 10'000U);  // the nodes saw plenty of them
+  EXPECT_GT(redrawn, 0);
+  EXPECT_EQ(snapshot(emulator.master_drive(0)), master_before);
+  EXPECT_EQ(snapshot(emulator.slave_drive(0)), slave_before);
+  EXPECT_EQ(emulator.plant().time(), plant_time);
+
+  // Error frames are counted apart; and the drives carry on as before.
+  daemon.bus(0).inject_error_frame([] {
+    CanFrame error;
+    error.error = true;
+    error.id = 0x004;  // CAN_ERR_CRTL
+    error.size = 8;
+    return error;
+  }());
+  daemon.step();
+  EXPECT_EQ(emulator.counters().error_frames, 1U);
+  for (int k = 0; k < 50; ++k) daemon.step();
+  EXPECT_EQ(daemon.failures(), "");
+  EXPECT_EQ(emulator.slave_drive(0).drive_state(), DriveState::operation_enabled);
+}
+
+}  // namespace
+}  // namespace teleop::sim

@@ -1,0 +1,119 @@
+#pragma once
+// Both devices of a teleopd configuration, emulated on CAN: one DriveNode per master and slave
+// axis, the force-sensor node, the device physics (Plant) and one encoder per axis, on one CanBus
+// per configured bus (`buses[i]` carries config.buses[i]).
+//
+// Stepped by SYNC: the first SYNC of a period (on any bus)
+//   1. advances the plant one control period (config.controller.period_s) with the torques the
+//      drives apply now, i.e. those latched at the previous SYNC (zero where not enabled);
+//   2. then, for every SYNC, the drives of that bus latch their newest RPDO1 (controlword and
+//      torque) for the coming period;
+//   3. samples position (encoder model: quantization + AWGN, in counts), velocity (true, in
+//      0x606C units) and torque actual and sends TPDO1/TPDO2 of each drive of that bus in NMT
+//      operational (master axes, then slave axes, in config order), then the force sensor's TPDOs.
+// A SYNC starts a new period when its bus already had one in the current period or when half a
+// period has passed since the period began; so two buses' SYNCs of one cycle step the plant once,
+// over the MemoryBus (no clock) as well as on real interfaces. Over the MemoryBus a run is exact
+// and as fast as the CPU allows; on a SocketCAN interface the daemon's SYNC sets real time.
+//
+// Reported position of an axis: Encoder(q) (paper model) converted to counts with its AxisUnits,
+// so configs for the paper use counts_per_unit much finer than the quantization step. Applied
+// torque: per mille × 0x6076 (the node's current value) × 1e-6 × gear ratio, as UnitConverter.
+//
+// Real-time: poll() is noexcept and allocates nothing; construction throws std::invalid_argument.
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/drivers/can_bus.hpp"
+#include "teleop/drivers/cia402/units.hpp"
+#include "teleop/sim/drive_node.hpp"
+#include "teleop/sim/force_sensor_node.hpp"
+#include "teleop/sim/plant.hpp"
+
+namespace teleop::sim {
+
+struct EmulatorOptions {
+  std::uint64_t seed = 1;  // encoder noise: master joint i uses derive_seed(seed, 2i), slave 2i+1
+  std::size_t max_frames_per_poll = 4096;  // per bus, so that a flooded bus cannot stall poll()
+};
+
+struct EmulatorCounters {
+  std::uint64_t frames_received = 0;
+  std::uint64_t syncs = 0;
+  std::uint64_t periods = 0;     // plant steps
+  std::uint64_t handled = 0;     // taken by a node
+  std::uint64_t rejected = 0;    // on a node's id but malformed or unexpected (the node counts why)
+  std::uint64_t unclaimed = 0;   // no node of that bus listens to the id
+  std::uint64_t error_frames = 0;
+};
+
+class DeviceEmulator {
+ public:
+  static constexpr std::size_t kMaxBuses = 8;
+
+  DeviceEmulator(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
+                 const EmulatorOptions& options = {});
+  DeviceEmulator(const DeviceEmulator&) = delete;
+  DeviceEmulator& operator=(const DeviceEmulator&) = delete;
+
+  // Powers the nodes on at the first call (boot-up), drains every bus and dispatches its frames,
+  // then runs the nodes' timers (heartbeats, consumer and SYNC monitors) with `now_ns`.
+  void poll(std::int64_t now_ns) noexcept;
+
+  [[nodiscard]] int joints() const noexcept { return joints_; }
+  [[nodiscard]] DriveNode& master_drive(int joint) noexcept { return axes_[static_cast<std::size_t>(joint)].node; }
+  [[nodiscard]] DriveNode& slave_drive(int joint) noexcept {
+    return axes_[static_cast<std::size_t>(joints_ + joint)].node;
+  }
+  [[nodiscard]] ForceSensorNode* force_sensor() noexcept { return force_sensor_ ? &*force_sensor_ : nullptr; }
+  [[nodiscard]] const Plant& plant() const noexcept { return plant_; }
+  // The joint torques (N·m or N) the drives apply now.
+  [[nodiscard]] JointVector master_torque() const noexcept;
+  [[nodiscard]] JointVector slave_torque() const noexcept;
+  [[nodiscard]] const EmulatorCounters& counters() const noexcept { return counters_; }
+  // What runs where, one line per bus: for the start-up message. Allocates.
+  [[nodiscard]] std::string describe() const;
+
+ private:
+  struct Axis {
+    bool master;
+    int joint;
+    std::size_t bus;
+    std::string name;  // "master axis 0"
+    DriveNode node;
+    drivers::cia402::UnitConverter units;
+    Encoder encoder;
+  };
+
+  void dispatch(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
+  void on_sync(std::size_t bus, std::int64_t now_ns) noexcept;
+  [[nodiscard]] double joint_torque(const Axis& axis) const noexcept;
+  void sample(Axis& axis) noexcept;
+
+  std::vector<drivers::CanBus*> buses_;
+  std::vector<std::string> bus_labels_;
+  int joints_ = 0;
+  std::int64_t period_ns_ = 0;
+  double period_s_ = 0.0;
+  EmulatorOptions options_;
+  drivers::canopen::CobIds cob_ids_;
+  Plant plant_;
+  std::vector<Axis> axes_;  // master axes 0..N-1, then slave axes 0..N-1
+  std::optional<ForceSensorNode> force_sensor_;
+  std::size_t force_sensor_bus_ = 0;
+
+  bool powered_ = false;
+  bool any_sync_ = false;
+  std::int64_t period_start_ns_ = 0;
+  std::array<bool, kMaxBuses> sync_in_period_{};
+  std::array<drivers::ReceivedFrame, 64> batch_{};
+  EmulatorCounters counters_{};
+};
+
+}  // namespace teleop::sim

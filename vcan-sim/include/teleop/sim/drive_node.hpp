@@ -1,0 +1,223 @@
+#pragma once
+// One emulated CiA 402 drive node on a CanBus (the device side of drivers/cia402/drive.hpp):
+//   - object dictionary: a small fixed table (see the table in drive_node.cpp), with an expedited
+//     SDO server that aborts unknown objects (0x06020000) and sub-indices (0x06090011), writes to
+//     read-only objects (0x06010002), wrong sizes (0x06070012 too high, 0x06070013 too low,
+//     0x06070010 size not indicated for an object shorter than 4 bytes) and bad values
+//     (0x06090030);
+//   - NMT slave: boot-up heartbeat at power-on and after reset node / reset communication, then
+//     pre-operational; start, stop, enter pre-operational. SDO works in pre-operational and
+//     operational, PDOs only in operational;
+//   - heartbeat producer (0x1017) and consumer of the master's heartbeat (0x1016:01), SYNC monitor;
+//   - CiA 402 power state machine driven by the controlword (RPDO1 or SDO 0x6040).
+//
+// Timing model: the RPDO1 received in a period is applied at the next SYNC (transmission type 1):
+// the owner calls on_sync() for every SYNC, then sets the motion (set_motion()) and calls
+// send_tpdos(); DeviceEmulator does this for all nodes of a bus in a fixed order.
+//
+// Choices where CiA 402 leaves room (the master client copes with all of them):
+//   - only CST (mode 10) is implemented: 0x6060 accepts 0 (no mode) and 10, other values abort
+//     with 0x06090030; enable operation in mode 0 is refused and the drive stays switched on;
+//   - ready to switch on + enable operation goes to operation enabled (transitions 3 + 4);
+//   - quick stop active stays until disable voltage (quick stop option code 5..8 behaviour, no
+//     return through enable operation);
+//   - leaving NMT operational switches the power stage off (switch on disabled) unless in fault;
+//   - the heartbeat consumer (CiA 301: armed by the first heartbeat after configuration) and the
+//     SYNC monitor (only while operational and operation enabled) both stop the motor: zero
+//     torque, fault, EMCY (0x8130 heartbeat, 0xFF01 SYNC lost), error register set. EMCY is sent
+//     in pre-operational and operational only (CiA 301 forbids it in stopped);
+//   - reset communication restores 0x1016, 0x1017 and the PDO objects, not the drive state (a
+//     fault survives it); reset node also restores the application (mode, controlword, torque,
+//     fault cleared);
+//   - PDO mapping objects accept only the default mapping (DESIGN.md): COB-ID = the default one
+//     (bit 31 may disable the PDO), transmission type 1, entries equal to the default entries.
+//
+// Real-time: everything after construction is noexcept and allocation-free; frames are sent at
+// once on the bus, in the order the events happen.
+#include <array>
+#include <cstdint>
+
+#include "teleop/drivers/can_bus.hpp"
+#include "teleop/drivers/can_frame.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/statusword.hpp"
+
+namespace teleop::sim {
+
+// EMCY error codes this emulator sends.
+namespace emcy_code {
+inline constexpr std::uint16_t error_reset = 0x0000;     // after a fault reset
+inline constexpr std::uint16_t heartbeat_lost = 0x8130;  // CiA 301 life guard / heartbeat error
+inline constexpr std::uint16_t sync_lost = 0xFF01;       // device specific: SYNC stayed away
+inline constexpr std::uint16_t over_current = 0x2310;    // what fault_on_enable reports
+}  // namespace emcy_code
+
+// What a node did with a frame; the emulator counts by the most specific answer of its nodes.
+enum class FrameFeed : std::uint8_t {
+  not_for_us,  // another node's or another service's frame
+  handled,     // a valid frame for this node, acted on
+  sync,        // SYNC: the owner calls on_sync(), set_motion() and send_tpdos()
+  unexpected,  // decodes, but not now: wrong NMT state, disabled PDO, our own transmit id (counted)
+  malformed,   // on one of this node's ids but does not decode: wrong size, flags (counted)
+};
+
+enum class FaultCause : std::uint8_t { none, heartbeat_lost, sync_lost, injected };
+
+struct DriveNodeOptions {
+  drivers::canopen::NodeId node = 1;  // 1..127
+  drivers::canopen::CobIds cob_ids{};
+  std::uint32_t rated_torque_mnm = 1000;       // 0x6076 at power-on
+  std::int64_t sync_timeout_ns = 20'000'000;   // SYNC monitor while enabled; 0 = off
+  std::uint16_t default_heartbeat_ms = 0;      // 0x1017 after (re)boot; CiA 301 default 0 = off
+  std::uint32_t device_type = 0x0002'0192;     // 0x1000: CiA 402 (0x192), servo drive (2)
+};
+
+// Fault injection for tests and experiments. Changing a knob takes effect at the next event.
+struct DriveNodeFaults {
+  bool boot_up = true;     // false: the next NMT reset leaves the node silent (never boots)
+  bool heartbeat = true;   // false: the heartbeat producer stays silent
+  bool tpdos = true;       // false: no TPDO1/TPDO2 at SYNC
+  std::uint16_t abort_sdo_index = 0;  // != 0: every SDO request to this index is aborted with...
+  std::uint32_t abort_sdo_code = drivers::canopen::sdo_abort::general;  // ...this code
+  bool fault_on_enable = false;  // enable operation → fault with EMCY 0x2310
+};
+
+struct DriveNodeCounters {
+  std::uint64_t frames_handled = 0;
+  std::uint64_t malformed = 0;
+  std::uint64_t unexpected = 0;
+  std::uint64_t syncs = 0;
+  std::uint64_t sdo_requests = 0;
+  std::uint64_t sdo_aborts_sent = 0;
+  std::uint64_t boot_ups_sent = 0;
+  std::uint64_t heartbeats_sent = 0;
+  std::uint64_t emcys_sent = 0;
+  std::uint64_t tpdos_sent = 0;
+  std::uint64_t enables_refused = 0;  // enable operation while not in CST
+  std::uint64_t send_failures = 0;    // the bus refused a frame (it is lost)
+};
+
+class DriveNode {
+ public:
+  static constexpr std::uint32_t kPdoDisabled = 0x8000'0000U;  // bit 31 of a PDO COB-ID
+
+  // Throws std::invalid_argument for a node id outside 1..127 or a rated torque of 0. The node is
+  // powered off (silent) until power_on().
+  DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options);
+
+  // Boots: boot-up heartbeat (unless faults().boot_up is false), then pre-operational.
+  void power_on(std::int64_t now_ns) noexcept;
+
+  // Every received frame of the bus (error frames included; they are not for us).
+  [[nodiscard]] FrameFeed on_frame(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
+  // SYNC: applies the newest RPDO1 (controlword → state machine, target torque latched).
+  void on_sync(std::int64_t now_ns) noexcept;
+  // Position actual (0x6064, counts) and velocity actual (0x606C) as sampled at this SYNC.
+  void set_motion(std::int32_t position_counts, std::int32_t velocity) noexcept;
+  // TPDO1 (statusword, position) and TPDO2 (velocity, torque actual), in NMT operational only.
+  void send_tpdos() noexcept;
+  // Timers: heartbeat producer, heartbeat consumer, SYNC monitor. Call at least once per period.
+  void poll(std::int64_t now_ns) noexcept;
+
+  // Enters fault now: zero torque, EMCY `error_code`, error register set.
+  void inject_fault(std::uint16_t error_code, std::int64_t now_ns) noexcept;
+  [[nodiscard]] DriveNodeFaults& faults() noexcept { return faults_; }
+
+  // ---- observation
+  [[nodiscard]] drivers::canopen::NodeId node() const noexcept { return options_.node; }
+  [[nodiscard]] bool powered() const noexcept { return powered_; }
+  // boot_up while not booted (powered off, or stuck in a reset with faults().boot_up false).
+  [[nodiscard]] drivers::canopen::NmtState nmt_state() const noexcept { return nmt_; }
+  [[nodiscard]] drivers::cia402::DriveState drive_state() const noexcept { return power_; }
+  [[nodiscard]] std::uint16_t statusword() const noexcept;
+  [[nodiscard]] std::uint16_t controlword() const noexcept { return controlword_; }
+  [[nodiscard]] std::int8_t mode_of_operation() const noexcept { return mode_; }
+  [[nodiscard]] std::int16_t target_torque_per_mille() const noexcept { return target_torque_; }
+  // The torque the motor produces now: the one latched at the last SYNC, in operation enabled
+  // and NMT operational; 0 otherwise (this is also 0x6077 torque actual).
+  [[nodiscard]] std::int16_t applied_torque_per_mille() const noexcept;
+  [[nodiscard]] std::uint32_t rated_torque_mnm() const noexcept { return rated_torque_mnm_; }
+  [[nodiscard]] std::uint8_t error_register() const noexcept { return error_register_; }
+  [[nodiscard]] FaultCause fault_cause() const noexcept { return fault_cause_; }
+  [[nodiscard]] std::uint16_t last_emcy_code() const noexcept { return last_emcy_code_; }
+  [[nodiscard]] std::uint16_t heartbeat_producer_ms() const noexcept { return heartbeat_ms_; }
+  [[nodiscard]] std::uint32_t consumer_heartbeat() const noexcept { return consumer_; }  // 0x1016:01
+  [[nodiscard]] const DriveNodeCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] const DriveNodeOptions& options() const noexcept { return options_; }
+
+ private:
+  // PDOs of the default mapping: RPDO1 (0x1400/0x1600), TPDO1 (0x1800/0x1A00), TPDO2 (0x1801/0x1A01).
+  enum PdoSlot : std::uint8_t { kRpdo1, kTpdo1, kTpdo2, kPdoSlots };
+  struct PdoObjects {
+    std::uint32_t cob_id = 0;  // 0x1400/0x18xx:01, bit 31 = disabled
+    std::uint8_t transmission_type = 1;
+    std::uint8_t count = 0;                 // 0x16xx/0x1Axx:00
+    std::array<std::uint32_t, 2> entries{};  // 0x16xx/0x1Axx:01..02 (index << 16 | sub << 8 | bits)
+  };
+
+  void send(const drivers::CanFrame& frame) noexcept;
+  void boot(std::int64_t now_ns) noexcept;
+  void reset_communication() noexcept;
+  void reset_application() noexcept;
+  void set_nmt(drivers::canopen::NmtState state) noexcept;
+  [[nodiscard]] FrameFeed on_nmt(const drivers::canopen::NmtMessage& message, std::int64_t now_ns) noexcept;
+  [[nodiscard]] FrameFeed on_sdo_frame(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
+  [[nodiscard]] FrameFeed on_rpdo1(const drivers::CanFrame& frame) noexcept;
+  void on_consumer_heartbeat(std::int64_t now_ns) noexcept;
+  void answer_sdo(const drivers::canopen::SdoMessage& request, std::int64_t now_ns) noexcept;
+  void send_sdo_abort(std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept;
+  // 0 = written; otherwise the SDO abort code.
+  [[nodiscard]] std::uint32_t write_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
+                                           std::int64_t now_ns) noexcept;
+  [[nodiscard]] std::uint32_t read_object(std::uint16_t index, std::uint8_t subindex) const noexcept;
+  [[nodiscard]] std::uint32_t write_pdo_object(std::uint16_t index, std::uint8_t subindex,
+                                               std::uint32_t value) noexcept;
+  [[nodiscard]] bool pdo_active(PdoSlot slot) const noexcept;
+  [[nodiscard]] std::uint32_t consumer_node() const noexcept { return (consumer_ >> 16U) & 0xFFU; }
+  void apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept;
+  void raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns) noexcept;
+  void send_emcy(std::uint16_t error_code) noexcept;
+
+  drivers::CanBus& bus_;
+  DriveNodeOptions options_;
+  DriveNodeFaults faults_{};
+  std::array<PdoObjects, kPdoSlots> default_pdos_{};
+  std::array<PdoObjects, kPdoSlots> pdos_{};
+  std::uint16_t sdo_request_id_;
+  std::uint16_t sdo_response_id_;
+  std::uint16_t heartbeat_id_;
+  std::uint16_t emcy_id_;
+
+  bool powered_ = false;
+  drivers::canopen::NmtState nmt_ = drivers::canopen::NmtState::boot_up;
+
+  // Communication objects.
+  std::uint16_t heartbeat_ms_ = 0;      // 0x1017
+  std::int64_t next_heartbeat_ns_ = 0;
+  std::uint32_t consumer_ = 0;          // 0x1016:01
+  bool consumer_armed_ = false;         // a heartbeat of the consumer node arrived since configuration
+  std::int64_t consumer_last_ns_ = 0;
+
+  // Application objects.
+  drivers::cia402::DriveState power_ = drivers::cia402::DriveState::switch_on_disabled;
+  std::uint16_t controlword_ = 0;       // 0x6040, last applied
+  std::int8_t mode_ = 0;                // 0x6060 / 0x6061
+  std::int16_t target_torque_ = 0;      // 0x6071, newest received
+  std::int16_t latched_torque_ = 0;     // target torque as latched at the last SYNC
+  std::uint32_t rated_torque_mnm_;      // 0x6076
+  std::int32_t position_counts_ = 0;    // 0x6064
+  std::int32_t velocity_ = 0;           // 0x606C
+  std::uint8_t error_register_ = 0;     // 0x1001
+  FaultCause fault_cause_ = FaultCause::none;
+  std::uint16_t last_emcy_code_ = 0;
+
+  bool rpdo_pending_ = false;           // an RPDO1 arrived since the last SYNC
+  std::uint16_t pending_controlword_ = 0;
+  std::int64_t last_sync_ns_ = 0;
+
+  DriveNodeCounters counters_{};
+};
+
+[[nodiscard]] const char* fault_cause_name(FaultCause cause) noexcept;
+
+}  // namespace teleop::sim

@@ -1,0 +1,249 @@
+#include "teleop/sim/device_emulator.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "teleop/sim/experiments.hpp"
+
+namespace teleop::sim {
+namespace {
+
+[[noreturn]] void invalid(const config::TeleopdConfig& config, const std::string& what) {
+  const std::string where = config.source.empty() ? std::string("emulator") : "emulator (" + config.source + ")";
+  throw std::invalid_argument(where + ": " + what);
+}
+
+std::size_t bus_index(const config::TeleopdConfig& config, const std::string& name, const std::string& user) {
+  for (std::size_t i = 0; i < config.buses.size(); ++i) {
+    if (config.buses[i].name == name) return i;
+  }
+  invalid(config, user + ": no bus named '" + name + "'");
+}
+
+std::int32_t saturate_i32(double value) noexcept {
+  if (std::isnan(value)) return 0;
+  constexpr double kMin = std::numeric_limits<std::int32_t>::min();
+  constexpr double kMax = std::numeric_limits<std::int32_t>::max();
+  if (value <= kMin) return std::numeric_limits<std::int32_t>::min();
+  if (value >= kMax) return std::numeric_limits<std::int32_t>::max();
+  return static_cast<std::int32_t>(value);
+}
+
+std::uint32_t rated_torque_object(const config::TeleopdConfig& config, const drivers::cia402::AxisUnits& units,
+                                  const std::string& name) {
+  const double rounded = std::round(units.rated_torque_mnm);
+  if (!(rounded >= 1.0 && rounded <= 4'294'967'295.0)) {
+    invalid(config, name + ": rated_torque_mnm must be 1..4294967295 (object 0x6076 is u32 mN·m)");
+  }
+  return static_cast<std::uint32_t>(rounded);
+}
+
+}  // namespace
+
+DeviceEmulator::DeviceEmulator(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
+                               const EmulatorOptions& options)
+    : buses_(buses.begin(), buses.end()),
+      options_(options),
+      cob_ids_(config.canopen.cob_ids),
+      plant_(config.plant) {
+  if (config.buses.empty()) invalid(config, "no buses configured");
+  if (config.buses.size() > kMaxBuses) {
+    invalid(config, std::to_string(config.buses.size()) + " buses, at most " + std::to_string(kMaxBuses));
+  }
+  if (buses_.size() != config.buses.size()) {
+    invalid(config, std::to_string(config.buses.size()) + " buses configured but " +
+                        std::to_string(buses_.size()) + " given");
+  }
+  for (std::size_t i = 0; i < buses_.size(); ++i) {
+    if (buses_[i] == nullptr) invalid(config, "bus '" + config.buses[i].name + "' is null");
+    bus_labels_.push_back("bus '" + config.buses[i].name + "' (" + std::string(buses_[i]->name()) + ")");
+  }
+  const std::size_t joints = config.devices.master.size();
+  if (joints == 0 || config.devices.slave.size() != joints) {
+    invalid(config, "devices.master has " + std::to_string(joints) + " axes and devices.slave " +
+                        std::to_string(config.devices.slave.size()) + "; both need one per joint (>= 1)");
+  }
+  if (config.plant.joints != static_cast<int>(joints)) {
+    invalid(config, "sim.joints is " + std::to_string(config.plant.joints) + " but the devices have " +
+                        std::to_string(joints) + " axes per side");
+  }
+  joints_ = static_cast<int>(joints);
+  period_s_ = config.controller.period_s;
+  if (!(period_s_ > 0.0) || !std::isfinite(period_s_)) invalid(config, "the control period must be > 0");
+  period_ns_ = std::llround(period_s_ * 1e9);
+
+  axes_.reserve(2 * joints);
+  for (int side = 0; side < 2; ++side) {
+    const bool master = side == 0;
+    const std::vector<config::AxisConfig>& axes = master ? config.devices.master : config.devices.slave;
+    for (std::size_t joint = 0; joint < joints; ++joint) {
+      const config::AxisConfig& axis = axes[joint];
+      const std::string name = std::string(master ? "master" : "slave") + " axis " + std::to_string(joint);
+      DriveNodeOptions node_options;
+      node_options.node = axis.node;
+      node_options.cob_ids = cob_ids_;
+      node_options.rated_torque_mnm = rated_torque_object(config, axis.units, name);
+      node_options.sync_timeout_ns = std::int64_t{config.canopen.sync_timeout_ms} * 1'000'000;
+      const std::size_t bus = bus_index(config, axis.bus, name);
+      const std::uint64_t stream = 2 * joint + (master ? 0 : 1);
+      axes_.push_back(Axis{master, static_cast<int>(joint), bus, name, DriveNode(*buses_[bus], node_options),
+                           drivers::cia402::UnitConverter(axis.units),
+                           Encoder(config.plant.encoder, derive_seed(options.seed, stream))});
+    }
+  }
+  if (config.devices.force_sensor) {
+    const config::ForceSensorDeviceConfig& sensor = *config.devices.force_sensor;
+    force_sensor_bus_ = bus_index(config, sensor.bus, "force sensor");
+    drivers::ForceSensorConfig sensor_config = sensor.sensor;
+    sensor_config.cob_ids = cob_ids_;
+    force_sensor_.emplace(*buses_[force_sensor_bus_], sensor_config);
+  }
+
+  // Node ids are unique per bus (the config check says so too; the emulator cannot work otherwise).
+  for (std::size_t a = 0; a < axes_.size(); ++a) {
+    for (std::size_t b = a + 1; b < axes_.size(); ++b) {
+      if (axes_[a].bus == axes_[b].bus && axes_[a].node.node() == axes_[b].node.node()) {
+        invalid(config, axes_[a].name + " and " + axes_[b].name + " share node " +
+                            std::to_string(axes_[a].node.node()) + " on " + bus_labels_[axes_[a].bus]);
+      }
+    }
+    if (force_sensor_ && force_sensor_bus_ == axes_[a].bus && force_sensor_->config().node == axes_[a].node.node()) {
+      invalid(config, "the force sensor and " + axes_[a].name + " share node " +
+                          std::to_string(axes_[a].node.node()) + " on " + bus_labels_[axes_[a].bus]);
+    }
+  }
+}
+
+std::string DeviceEmulator::describe() const {
+  std::string text;
+  for (std::size_t bus = 0; bus < buses_.size(); ++bus) {
+    text += bus_labels_[bus] + ":";
+    bool any = false;
+    for (const Axis& axis : axes_) {
+      if (axis.bus != bus) continue;
+      text += std::string(any ? "," : "") + " " + axis.name + " = node " + std::to_string(axis.node.node());
+      any = true;
+    }
+    if (force_sensor_ && force_sensor_bus_ == bus) {
+      text += std::string(any ? "," : "") + " force sensor = node " + std::to_string(force_sensor_->config().node) +
+              " (" + std::to_string(force_sensor_->config().axes) +
+              (force_sensor_->config().axes == 1 ? " axis)" : " axes)");
+      any = true;
+    }
+    if (!any) text += " no nodes";
+    text += "\n";
+  }
+  return text;
+}
+
+void DeviceEmulator::poll(std::int64_t now_ns) noexcept {
+  if (!powered_) {
+    powered_ = true;
+    for (Axis& axis : axes_) axis.node.power_on(now_ns);
+    if (force_sensor_) force_sensor_->power_on();
+  }
+  for (std::size_t bus = 0; bus < buses_.size(); ++bus) {
+    std::size_t taken = 0;
+    while (taken < options_.max_frames_per_poll) {
+      const std::size_t count = buses_[bus]->receive_batch(batch_);
+      for (std::size_t i = 0; i < count; ++i) dispatch(bus, batch_[i].frame, now_ns);
+      taken += count;
+      if (count < batch_.size()) break;
+    }
+  }
+  for (Axis& axis : axes_) axis.node.poll(now_ns);
+}
+
+void DeviceEmulator::dispatch(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now_ns) noexcept {
+  ++counters_.frames_received;
+  if (frame.error) {
+    ++counters_.error_frames;
+    return;
+  }
+  if (drivers::canopen::is_sync(frame, cob_ids_)) {
+    on_sync(bus, now_ns);
+    return;
+  }
+  // The most telling answer wins: one node taking the frame makes it handled.
+  bool handled = false;
+  bool rejected = false;
+  const auto note = [&](FrameFeed feed) {
+    handled = handled || feed == FrameFeed::handled;
+    rejected = rejected || feed == FrameFeed::malformed || feed == FrameFeed::unexpected;
+  };
+  for (Axis& axis : axes_) {
+    if (axis.bus == bus) note(axis.node.on_frame(frame, now_ns));
+  }
+  if (force_sensor_ && force_sensor_bus_ == bus) note(force_sensor_->on_frame(frame));
+  if (handled) {
+    ++counters_.handled;
+  } else if (rejected) {
+    ++counters_.rejected;
+  } else {
+    ++counters_.unclaimed;
+  }
+}
+
+double DeviceEmulator::joint_torque(const Axis& axis) const noexcept {
+  const drivers::cia402::AxisUnits& units = axis.units.units();
+  return static_cast<double>(axis.node.applied_torque_per_mille()) * static_cast<double>(axis.node.rated_torque_mnm()) *
+         1e-6 * units.gear_ratio;
+}
+
+JointVector DeviceEmulator::master_torque() const noexcept {
+  JointVector torque = JointVector::Zero(joints_);
+  for (const Axis& axis : axes_) {
+    if (axis.master) torque[axis.joint] = joint_torque(axis);
+  }
+  return torque;
+}
+
+JointVector DeviceEmulator::slave_torque() const noexcept {
+  JointVector torque = JointVector::Zero(joints_);
+  for (const Axis& axis : axes_) {
+    if (!axis.master) torque[axis.joint] = joint_torque(axis);
+  }
+  return torque;
+}
+
+void DeviceEmulator::sample(Axis& axis) noexcept {
+  const double position = axis.master ? plant_.master_position()[axis.joint] : plant_.slave_position()[axis.joint];
+  const double velocity = axis.master ? plant_.master_velocity()[axis.joint] : plant_.slave_velocity()[axis.joint];
+  const drivers::cia402::AxisUnits& units = axis.units.units();
+  const double velocity_counts_per_unit =
+      units.velocity_counts_per_unit > 0 ? units.velocity_counts_per_unit : units.counts_per_unit;
+  axis.node.set_motion(axis.units.counts(axis.encoder.measure(position)),
+                       saturate_i32(std::round(velocity * units.gear_ratio * velocity_counts_per_unit)));
+}
+
+void DeviceEmulator::on_sync(std::size_t bus, std::int64_t now_ns) noexcept {
+  ++counters_.syncs;
+  const bool new_period = !any_sync_ || sync_in_period_[bus] || now_ns - period_start_ns_ >= period_ns_ / 2;
+  if (new_period) {
+    plant_.advance(master_torque(), slave_torque(), period_s_);
+    ++counters_.periods;
+    sync_in_period_.fill(false);
+    period_start_ns_ = now_ns;
+    any_sync_ = true;
+  }
+  sync_in_period_[bus] = true;
+  for (Axis& axis : axes_) {
+    if (axis.bus == bus) axis.node.on_sync(now_ns);
+  }
+  for (Axis& axis : axes_) {
+    if (axis.bus != bus) continue;
+    sample(axis);
+    axis.node.send_tpdos();
+  }
+  if (force_sensor_ && force_sensor_bus_ == bus) {
+    const JointVector force = plant_.interaction_force();
+    for (std::size_t axis = 0; axis < force_sensor_->config().axes; ++axis) {
+      const double value = static_cast<int>(axis) < joints_ ? force[static_cast<int>(axis)] : 0.0;
+      force_sensor_->set_force(axis, value);
+    }
+    force_sensor_->send_tpdos();
+  }
+}
+
+}  // namespace teleop::sim

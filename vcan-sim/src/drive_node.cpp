@@ -1,0 +1,622 @@
+#include "teleop/sim/drive_node.hpp"
+
+#include <stdexcept>
+#include <string>
+
+#include "teleop/drivers/cia402/cyclic.hpp"
+
+namespace teleop::sim {
+namespace {
+
+using drivers::CanFrame;
+using drivers::canopen::NmtCommand;
+using drivers::canopen::NmtState;
+using drivers::canopen::SdoKind;
+using drivers::canopen::SdoMessage;
+using drivers::cia402::DriveState;
+namespace abort_code = drivers::canopen::sdo_abort;
+namespace object = drivers::cia402::object;
+
+enum class Access : std::uint8_t { read_only, read_write };
+
+struct ObjectEntry {
+  std::uint16_t index;
+  std::uint8_t subindex;
+  std::uint8_t size;  // bytes
+  Access access;
+};
+
+// The object dictionary. Values live in DriveNode; this table says what exists, its size and
+// whether it may be written. Mapping objects list the two entries of the default mapping only.
+constexpr ObjectEntry kObjects[] = {
+    {0x1000, 0, 4, Access::read_only},   // device type
+    {0x1001, 0, 1, Access::read_only},   // error register
+    {0x1016, 0, 1, Access::read_only},   // consumer heartbeat: highest sub-index
+    {0x1016, 1, 4, Access::read_write},  // consumer heartbeat: node << 16 | time ms
+    {0x1017, 0, 2, Access::read_write},  // producer heartbeat time, ms
+    {0x1400, 0, 1, Access::read_only},   {0x1400, 1, 4, Access::read_write}, {0x1400, 2, 1, Access::read_write},
+    {0x1600, 0, 1, Access::read_write},  {0x1600, 1, 4, Access::read_write}, {0x1600, 2, 4, Access::read_write},
+    {0x1800, 0, 1, Access::read_only},   {0x1800, 1, 4, Access::read_write}, {0x1800, 2, 1, Access::read_write},
+    {0x1801, 0, 1, Access::read_only},   {0x1801, 1, 4, Access::read_write}, {0x1801, 2, 1, Access::read_write},
+    {0x1A00, 0, 1, Access::read_write},  {0x1A00, 1, 4, Access::read_write}, {0x1A00, 2, 4, Access::read_write},
+    {0x1A01, 0, 1, Access::read_write},  {0x1A01, 1, 4, Access::read_write}, {0x1A01, 2, 4, Access::read_write},
+    {object::controlword, 0, 2, Access::read_write},
+    {object::statusword, 0, 2, Access::read_only},
+    {object::modes_of_operation, 0, 1, Access::read_write},
+    {object::modes_of_operation_display, 0, 1, Access::read_only},
+    {object::position_actual, 0, 4, Access::read_only},
+    {object::velocity_actual, 0, 4, Access::read_only},
+    {object::target_torque, 0, 2, Access::read_write},
+    {object::rated_torque, 0, 4, Access::read_write},
+    {object::torque_actual, 0, 2, Access::read_only},
+};
+
+bool object_exists(std::uint16_t index) noexcept {
+  for (const ObjectEntry& entry : kObjects) {
+    if (entry.index == index) return true;
+  }
+  return false;
+}
+
+const ObjectEntry* find_entry(std::uint16_t index, std::uint8_t subindex) noexcept {
+  for (const ObjectEntry& entry : kObjects) {
+    if (entry.index == index && entry.subindex == subindex) return &entry;
+  }
+  return nullptr;
+}
+
+// Which PDO a communication (0x14xx/0x18xx) or mapping (0x16xx/0x1Axx) object belongs to.
+constexpr int kNoPdo = -1;
+int pdo_slot_of(std::uint16_t index, bool& is_mapping) noexcept {
+  is_mapping = false;
+  switch (index) {
+    case 0x1400: return 0;
+    case 0x1800: return 1;
+    case 0x1801: return 2;
+    case 0x1600: is_mapping = true; return 0;
+    case 0x1A00: is_mapping = true; return 1;
+    case 0x1A01: is_mapping = true; return 2;
+    default: return kNoPdo;
+  }
+}
+
+std::uint32_t mapping_entry(const drivers::canopen::PdoEntry& entry) noexcept {
+  return (std::uint32_t{entry.index} << 16U) | (std::uint32_t{entry.subindex} << 8U) | entry.bits;
+}
+
+// Error register (0x1001) bits for an EMCY code (CiA 301 table 47): generic always, plus the class.
+std::uint8_t error_register_bits(std::uint16_t error_code) noexcept {
+  std::uint8_t bits = 0x01;  // generic error
+  switch (error_code & 0xF000U) {
+    case 0x2000: bits |= 0x02; break;  // current
+    case 0x3000: bits |= 0x04; break;  // voltage
+    case 0x4000: bits |= 0x08; break;  // temperature
+    case 0x8000: bits |= 0x10; break;  // communication
+    case 0xF000: bits |= 0x80; break;  // manufacturer specific
+    default: break;
+  }
+  return bits;
+}
+
+// CiA 402 controlword commands (bits 0-3; bit 7 = fault reset handled separately).
+enum class Command : std::uint8_t { disable_voltage, quick_stop, shutdown, switch_on, enable_operation };
+
+Command decode_command(std::uint16_t controlword) noexcept {
+  if ((controlword & 0x0002U) == 0) return Command::disable_voltage;        // xxxx xx0x
+  if ((controlword & 0x0006U) == 0x0002U) return Command::quick_stop;       // xxxx x01x
+  if ((controlword & 0x0007U) == 0x0006U) return Command::shutdown;         // xxxx x110
+  if ((controlword & 0x000FU) == 0x0007U) return Command::switch_on;        // xxxx 0111
+  return Command::enable_operation;                                         // xxxx 1111
+}
+
+constexpr std::uint16_t kFaultResetBit = 0x0080;
+constexpr std::uint16_t kRemoteBit = 0x0200;  // statusword bit 9: controlled over the bus
+
+}  // namespace
+
+const char* fault_cause_name(FaultCause cause) noexcept {
+  switch (cause) {
+    case FaultCause::none: return "none";
+    case FaultCause::heartbeat_lost: return "master heartbeat lost";
+    case FaultCause::sync_lost: return "SYNC lost";
+    case FaultCause::injected: return "injected";
+  }
+  return "unknown";
+}
+
+DriveNode::DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options)
+    : bus_(bus),
+      options_(options),
+      sdo_request_id_(static_cast<std::uint16_t>(options.cob_ids.sdo_request_base + options.node)),
+      sdo_response_id_(static_cast<std::uint16_t>(options.cob_ids.sdo_response_base + options.node)),
+      heartbeat_id_(static_cast<std::uint16_t>(options.cob_ids.heartbeat_base + options.node)),
+      emcy_id_(static_cast<std::uint16_t>(options.cob_ids.emcy_base + options.node)),
+      rated_torque_mnm_(options.rated_torque_mnm) {
+  if (options.node < 1 || options.node > 127) {
+    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": node id must be 1..127");
+  }
+  if (options.rated_torque_mnm == 0) {
+    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": rated torque must be > 0");
+  }
+  if (options.sync_timeout_ns < 0) {
+    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": sync timeout must be >= 0");
+  }
+  const drivers::canopen::PdoMapping defaults[kPdoSlots] = {
+      drivers::cia402::default_rpdo1(options.node, options.cob_ids),
+      drivers::cia402::default_tpdo1(options.node, options.cob_ids),
+      drivers::cia402::default_tpdo2(options.node, options.cob_ids)};
+  for (std::size_t slot = 0; slot < kPdoSlots; ++slot) {
+    PdoObjects& pdo = default_pdos_[slot];
+    pdo.cob_id = defaults[slot].cob_id;
+    pdo.transmission_type = 1;
+    pdo.count = defaults[slot].count;
+    for (std::size_t i = 0; i < pdo.entries.size(); ++i) pdo.entries[i] = mapping_entry(defaults[slot].entries[i]);
+  }
+  reset_communication();
+}
+
+// ---- sending ------------------------------------------------------------------------------------
+
+void DriveNode::send(const CanFrame& frame) noexcept {
+  if (bus_.send(frame) != drivers::SendStatus::sent) ++counters_.send_failures;
+}
+
+void DriveNode::send_emcy(std::uint16_t error_code) noexcept {
+  last_emcy_code_ = error_code;
+  if (nmt_ != NmtState::pre_operational && nmt_ != NmtState::operational) return;
+  send(drivers::canopen::encode_emcy({options_.node, error_code, error_register_, {}}, options_.cob_ids));
+  ++counters_.emcys_sent;
+}
+
+void DriveNode::send_sdo_abort(std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept {
+  SdoMessage abort{SdoKind::abort, options_.node, index, subindex, 0, 0, code};
+  send(drivers::canopen::encode_sdo(abort, false, options_.cob_ids));
+  ++counters_.sdo_aborts_sent;
+}
+
+// ---- NMT --------------------------------------------------------------------------------------
+
+void DriveNode::power_on(std::int64_t now_ns) noexcept {
+  powered_ = true;
+  reset_application();
+  reset_communication();
+  boot(now_ns);
+}
+
+void DriveNode::boot(std::int64_t now_ns) noexcept {
+  set_nmt(NmtState::boot_up);
+  if (!faults_.boot_up) return;  // stuck in initialisation: the master sees no boot-up
+  send(drivers::canopen::encode_heartbeat({options_.node, NmtState::boot_up}, options_.cob_ids));
+  ++counters_.boot_ups_sent;
+  set_nmt(NmtState::pre_operational);
+  next_heartbeat_ns_ = now_ns + std::int64_t{heartbeat_ms_} * 1'000'000;
+}
+
+void DriveNode::reset_communication() noexcept {
+  pdos_ = default_pdos_;
+  heartbeat_ms_ = options_.default_heartbeat_ms;
+  consumer_ = 0;
+  consumer_armed_ = false;
+  rpdo_pending_ = false;
+}
+
+void DriveNode::reset_application() noexcept {
+  power_ = DriveState::switch_on_disabled;
+  controlword_ = 0;
+  pending_controlword_ = 0;
+  mode_ = 0;
+  target_torque_ = 0;
+  latched_torque_ = 0;
+  rated_torque_mnm_ = options_.rated_torque_mnm;
+  error_register_ = 0;
+  fault_cause_ = FaultCause::none;
+}
+
+void DriveNode::set_nmt(NmtState state) noexcept {
+  // Without NMT operational nobody commands the drive: switch the power stage off.
+  if (nmt_ == NmtState::operational && state != NmtState::operational && power_ != DriveState::fault) {
+    power_ = DriveState::switch_on_disabled;
+  }
+  if (state != NmtState::operational) rpdo_pending_ = false;
+  nmt_ = state;
+}
+
+FrameFeed DriveNode::on_nmt(const drivers::canopen::NmtMessage& message, std::int64_t now_ns) noexcept {
+  if (message.node != 0 && message.node != options_.node) return FrameFeed::not_for_us;
+  switch (message.command) {
+    case NmtCommand::reset_node:
+      reset_application();
+      reset_communication();
+      boot(now_ns);
+      return FrameFeed::handled;
+    case NmtCommand::reset_communication:
+      reset_communication();
+      boot(now_ns);
+      return FrameFeed::handled;
+    default: break;
+  }
+  if (nmt_ == NmtState::boot_up) return FrameFeed::unexpected;  // not booted: only resets act
+  switch (message.command) {
+    case NmtCommand::start: set_nmt(NmtState::operational); break;
+    case NmtCommand::stop: set_nmt(NmtState::stopped); break;
+    case NmtCommand::enter_pre_operational: set_nmt(NmtState::pre_operational); break;
+    default: break;
+  }
+  return FrameFeed::handled;
+}
+
+// ---- frame dispatch -----------------------------------------------------------------------------
+
+FrameFeed DriveNode::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
+  if (!powered_ || frame.error) return FrameFeed::not_for_us;
+  const drivers::canopen::CobIds& ids = options_.cob_ids;
+  FrameFeed feed = FrameFeed::not_for_us;
+  if (frame.id == ids.nmt && !frame.extended) {
+    if (const auto message = drivers::canopen::decode_nmt(frame, ids)) {
+      feed = on_nmt(*message, now_ns);
+    } else {
+      feed = FrameFeed::malformed;
+    }
+  } else if (frame.id == ids.sync && !frame.extended) {
+    feed = drivers::canopen::is_sync(frame, ids) ? FrameFeed::sync : FrameFeed::malformed;
+    if (feed == FrameFeed::sync) return feed;  // counted in on_sync()
+  } else if (frame.extended) {
+    feed = FrameFeed::not_for_us;  // every id of the profile is an 11-bit one
+  } else if (frame.id == sdo_request_id_) {
+    feed = on_sdo_frame(frame, now_ns);
+  } else if (frame.id == (pdos_[kRpdo1].cob_id & 0x7FFU)) {
+    feed = on_rpdo1(frame);
+  } else if (consumer_node() != 0 && frame.id == options_.cob_ids.heartbeat_base + consumer_node()) {
+    if (drivers::canopen::decode_heartbeat(frame, ids)) {
+      on_consumer_heartbeat(now_ns);
+      feed = FrameFeed::handled;
+    } else {
+      feed = FrameFeed::malformed;
+    }
+  } else if (frame.id == sdo_response_id_ || frame.id == heartbeat_id_ || frame.id == emcy_id_ ||
+             frame.id == (pdos_[kTpdo1].cob_id & 0x7FFU) || frame.id == (pdos_[kTpdo2].cob_id & 0x7FFU)) {
+    feed = FrameFeed::unexpected;  // someone else transmits on our ids: a node id collision
+  } else {
+    for (std::size_t i = 1; i < ids.rpdo_base.size(); ++i) {
+      if (frame.id == ids.rpdo_base[i] + options_.node) feed = FrameFeed::unexpected;  // unmapped RPDO
+    }
+  }
+  switch (feed) {
+    case FrameFeed::handled: ++counters_.frames_handled; break;
+    case FrameFeed::malformed: ++counters_.malformed; break;
+    case FrameFeed::unexpected: ++counters_.unexpected; break;
+    case FrameFeed::not_for_us:
+    case FrameFeed::sync: break;
+  }
+  return feed;
+}
+
+FrameFeed DriveNode::on_rpdo1(const CanFrame& frame) noexcept {
+  std::array<std::int64_t, 2> values{};
+  const auto mapping = drivers::cia402::default_rpdo1(options_.node, options_.cob_ids);
+  if (!drivers::canopen::decode_pdo(mapping, frame, values)) return FrameFeed::malformed;
+  if (nmt_ != NmtState::operational || !pdo_active(kRpdo1)) return FrameFeed::unexpected;
+  pending_controlword_ = static_cast<std::uint16_t>(values[0]);
+  target_torque_ = static_cast<std::int16_t>(values[1]);
+  rpdo_pending_ = true;
+  return FrameFeed::handled;
+}
+
+void DriveNode::on_consumer_heartbeat(std::int64_t now_ns) noexcept {
+  consumer_armed_ = true;
+  consumer_last_ns_ = now_ns;
+}
+
+// ---- SDO server ---------------------------------------------------------------------------------
+
+FrameFeed DriveNode::on_sdo_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
+  const auto decoded = drivers::canopen::decode_sdo(frame, options_.cob_ids);
+  if (nmt_ != NmtState::pre_operational && nmt_ != NmtState::operational) {
+    return decoded ? FrameFeed::unexpected : FrameFeed::malformed;  // SDO is off in stopped
+  }
+  if (!decoded) {
+    // An 8-byte request with a command specifier we do not serve (segmented, block, garbage):
+    // CiA 301 answers with an abort so that the client does not wait for its timeout.
+    if (frame.size == 8 && !frame.remote && !frame.fd) {
+      const auto index = static_cast<std::uint16_t>(frame.data[1] | (frame.data[2] << 8U));
+      send_sdo_abort(index, frame.data[3], abort_code::bad_command);
+    }
+    return FrameFeed::malformed;
+  }
+  const SdoMessage& request = decoded->message;
+  if (request.kind == SdoKind::abort) return FrameFeed::handled;  // nothing in progress to abort
+  ++counters_.sdo_requests;
+  answer_sdo(request, now_ns);
+  return FrameFeed::handled;
+}
+
+void DriveNode::answer_sdo(const SdoMessage& request, std::int64_t now_ns) noexcept {
+  if (faults_.abort_sdo_index != 0 && request.index == faults_.abort_sdo_index) {
+    send_sdo_abort(request.index, request.subindex, faults_.abort_sdo_code);
+    return;
+  }
+  const ObjectEntry* entry = find_entry(request.index, request.subindex);
+  if (entry == nullptr) {
+    send_sdo_abort(request.index, request.subindex,
+                   object_exists(request.index) ? abort_code::no_subindex : abort_code::no_object);
+    return;
+  }
+  if (request.kind == SdoKind::upload_request) {
+    SdoMessage response{SdoKind::upload_response, options_.node, request.index, request.subindex,
+                        read_object(request.index, request.subindex), entry->size, 0};
+    send(drivers::canopen::encode_sdo(response, false, options_.cob_ids));
+    return;
+  }
+  // download_request
+  if (entry->access == Access::read_only) {
+    send_sdo_abort(request.index, request.subindex, abort_code::read_only);
+    return;
+  }
+  std::uint32_t code = 0;
+  if (request.size == 0) {
+    // Size not indicated: four bytes are taken, which only fits a 4-byte object.
+    if (entry->size != 4) code = abort_code::length_mismatch;
+  } else if (request.size > entry->size) {
+    code = abort_code::length_too_high;
+  } else if (request.size < entry->size) {
+    code = abort_code::length_too_low;
+  }
+  if (code == 0) code = write_object(request.index, request.subindex, request.value, now_ns);
+  if (code != 0) {
+    send_sdo_abort(request.index, request.subindex, code);
+    return;
+  }
+  SdoMessage response{SdoKind::download_response, options_.node, request.index, request.subindex, 0, 0, 0};
+  send(drivers::canopen::encode_sdo(response, false, options_.cob_ids));
+}
+
+std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex) const noexcept {
+  bool is_mapping = false;
+  const int slot = pdo_slot_of(index, is_mapping);
+  if (slot != kNoPdo) {
+    const PdoObjects& pdo = pdos_[static_cast<std::size_t>(slot)];
+    if (is_mapping) return subindex == 0 ? pdo.count : pdo.entries[subindex - 1U];
+    switch (subindex) {
+      case 0: return 2;  // highest sub-index
+      case 1: return pdo.cob_id;
+      default: return pdo.transmission_type;
+    }
+  }
+  switch (index) {
+    case 0x1000: return options_.device_type;
+    case 0x1001: return error_register_;
+    case 0x1016: return subindex == 0 ? 1U : consumer_;
+    case 0x1017: return heartbeat_ms_;
+    case object::controlword: return controlword_;
+    case object::statusword: return statusword();
+    case object::modes_of_operation:
+    case object::modes_of_operation_display: return static_cast<std::uint8_t>(mode_);
+    case object::position_actual: return static_cast<std::uint32_t>(position_counts_);
+    case object::velocity_actual: return static_cast<std::uint32_t>(velocity_);
+    case object::target_torque: return static_cast<std::uint16_t>(target_torque_);
+    case object::rated_torque: return rated_torque_mnm_;
+    case object::torque_actual: return static_cast<std::uint16_t>(applied_torque_per_mille());
+    default: return 0;
+  }
+}
+
+std::uint32_t DriveNode::write_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
+                                      std::int64_t now_ns) noexcept {
+  bool is_mapping = false;
+  if (pdo_slot_of(index, is_mapping) != kNoPdo) return write_pdo_object(index, subindex, value);
+  switch (index) {
+    case 0x1016: {
+      const std::uint32_t node = (value >> 16U) & 0xFFU;
+      if ((value & 0xFF00'0000U) != 0 || node > 127) return abort_code::value_range;
+      consumer_ = value;
+      consumer_armed_ = false;  // CiA 301: monitoring starts with the next heartbeat
+      return 0;
+    }
+    case 0x1017:
+      heartbeat_ms_ = static_cast<std::uint16_t>(value);
+      next_heartbeat_ns_ = now_ns;  // first heartbeat at the next poll
+      return 0;
+    case object::controlword:
+      apply_controlword(static_cast<std::uint16_t>(value), now_ns);
+      return 0;
+    case object::modes_of_operation: {
+      const auto mode = static_cast<std::int8_t>(static_cast<std::uint8_t>(value));
+      if (mode != 0 && mode != drivers::cia402::kModeCyclicSynchronousTorque) return abort_code::value_range;
+      if (power_ == DriveState::operation_enabled && mode != mode_) return abort_code::device_state;
+      mode_ = mode;
+      return 0;
+    }
+    case object::target_torque:
+      target_torque_ = static_cast<std::int16_t>(static_cast<std::uint16_t>(value));
+      return 0;
+    case object::rated_torque:
+      if (value == 0) return abort_code::value_range;
+      rated_torque_mnm_ = value;
+      return 0;
+    default: return abort_code::unsupported_access;  // not reached: the table says read-only
+  }
+}
+
+std::uint32_t DriveNode::write_pdo_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value) noexcept {
+  bool is_mapping = false;
+  const auto slot = static_cast<std::size_t>(pdo_slot_of(index, is_mapping));
+  PdoObjects& pdo = pdos_[slot];
+  const PdoObjects& default_pdo = default_pdos_[slot];
+  if (!is_mapping) {
+    if (subindex == 1) {
+      // Only the default COB-ID is supported; bit 31 switches the PDO off and on.
+      if ((value & ~kPdoDisabled) != default_pdo.cob_id) return abort_code::value_range;
+      pdo.cob_id = value;
+      return 0;
+    }
+    if (value != 1) return abort_code::value_range;  // transmission type: synchronous, every SYNC
+    pdo.transmission_type = 1;
+    return 0;
+  }
+  // CiA 301: the mapping changes only while the PDO is disabled, entries only while the count is 0.
+  if ((pdo.cob_id & kPdoDisabled) == 0) return abort_code::device_state;
+  if (subindex == 0) {
+    if (value != 0 && value != default_pdo.count) return abort_code::value_range;
+    pdo.count = static_cast<std::uint8_t>(value);
+    return 0;
+  }
+  if (pdo.count != 0) return abort_code::device_state;
+  if (value != default_pdo.entries[subindex - 1U]) return abort_code::not_mappable;
+  pdo.entries[subindex - 1U] = value;
+  return 0;
+}
+
+bool DriveNode::pdo_active(PdoSlot slot) const noexcept {
+  const PdoObjects& pdo = pdos_[slot];
+  return (pdo.cob_id & kPdoDisabled) == 0 && pdo.count == default_pdos_[slot].count;
+}
+
+// ---- CiA 402 ------------------------------------------------------------------------------------
+
+std::uint16_t DriveNode::statusword() const noexcept {
+  switch (power_) {
+    case DriveState::not_ready_to_switch_on: return kRemoteBit;
+    case DriveState::switch_on_disabled: return kRemoteBit | 0x0040;
+    case DriveState::ready_to_switch_on: return kRemoteBit | 0x0031;
+    case DriveState::switched_on: return kRemoteBit | 0x0033;
+    case DriveState::operation_enabled: return kRemoteBit | 0x0037;
+    case DriveState::quick_stop_active: return kRemoteBit | 0x0017;
+    case DriveState::fault_reaction_active: return kRemoteBit | 0x001F;
+    case DriveState::fault:
+    case DriveState::unknown: return kRemoteBit | 0x0018;
+  }
+  return kRemoteBit | 0x0018;
+}
+
+std::int16_t DriveNode::applied_torque_per_mille() const noexcept {
+  const bool producing = nmt_ == NmtState::operational && power_ == DriveState::operation_enabled;
+  return producing ? latched_torque_ : std::int16_t{0};
+}
+
+void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept {
+  const bool fault_reset_edge = (controlword & kFaultResetBit) != 0 && (controlword_ & kFaultResetBit) == 0;
+  controlword_ = controlword;
+  if (power_ == DriveState::fault || power_ == DriveState::fault_reaction_active) {
+    if (!fault_reset_edge) return;
+    power_ = DriveState::switch_on_disabled;  // transition 15
+    error_register_ = 0;
+    fault_cause_ = FaultCause::none;
+    send_emcy(emcy_code::error_reset);
+    return;
+  }
+  const bool cst = mode_ == drivers::cia402::kModeCyclicSynchronousTorque;
+  const auto enable = [&] {
+    if (!cst) {
+      ++counters_.enables_refused;
+      power_ = DriveState::switched_on;  // refused: stays (or ends) switched on
+    } else if (faults_.fault_on_enable) {
+      raise_fault(FaultCause::injected, emcy_code::over_current, now_ns);
+    } else {
+      power_ = DriveState::operation_enabled;
+    }
+  };
+  const Command command = decode_command(controlword);
+  switch (power_) {
+    case DriveState::not_ready_to_switch_on:
+    case DriveState::switch_on_disabled:
+      if (command == Command::shutdown) power_ = DriveState::ready_to_switch_on;  // 2
+      break;
+    case DriveState::ready_to_switch_on:
+      if (command == Command::switch_on) power_ = DriveState::switched_on;  // 3
+      if (command == Command::enable_operation) enable();                   // 3 + 4
+      if (command == Command::disable_voltage || command == Command::quick_stop) {
+        power_ = DriveState::switch_on_disabled;  // 7
+      }
+      break;
+    case DriveState::switched_on:
+      if (command == Command::enable_operation) enable();                       // 4
+      if (command == Command::shutdown) power_ = DriveState::ready_to_switch_on;  // 6
+      if (command == Command::disable_voltage || command == Command::quick_stop) {
+        power_ = DriveState::switch_on_disabled;  // 10
+      }
+      break;
+    case DriveState::operation_enabled:
+      if (command == Command::switch_on) power_ = DriveState::switched_on;          // 5
+      if (command == Command::shutdown) power_ = DriveState::ready_to_switch_on;    // 8
+      if (command == Command::disable_voltage) power_ = DriveState::switch_on_disabled;  // 9
+      if (command == Command::quick_stop) power_ = DriveState::quick_stop_active;   // 11
+      break;
+    case DriveState::quick_stop_active:
+      if (command == Command::disable_voltage) power_ = DriveState::switch_on_disabled;  // 12
+      break;
+    default: break;
+  }
+}
+
+void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns) noexcept {
+  (void)now_ns;
+  power_ = DriveState::fault;  // the fault reaction is immediate: torque off
+  latched_torque_ = 0;
+  fault_cause_ = cause;
+  error_register_ = static_cast<std::uint8_t>(error_register_ | error_register_bits(error_code));
+  send_emcy(error_code);
+}
+
+void DriveNode::inject_fault(std::uint16_t error_code, std::int64_t now_ns) noexcept {
+  raise_fault(FaultCause::injected, error_code, now_ns);
+}
+
+// ---- cyclic -------------------------------------------------------------------------------------
+
+void DriveNode::on_sync(std::int64_t now_ns) noexcept {
+  if (!powered_ || nmt_ == NmtState::boot_up) return;
+  ++counters_.syncs;
+  last_sync_ns_ = now_ns;
+  if (nmt_ != NmtState::operational) return;
+  if (rpdo_pending_) {
+    apply_controlword(pending_controlword_, now_ns);
+    rpdo_pending_ = false;
+  }
+  // The newest target torque (RPDO or SDO) acts from this SYNC to the next one.
+  latched_torque_ = power_ == DriveState::operation_enabled ? target_torque_ : std::int16_t{0};
+}
+
+void DriveNode::set_motion(std::int32_t position_counts, std::int32_t velocity) noexcept {
+  position_counts_ = position_counts;
+  velocity_ = velocity;
+}
+
+void DriveNode::send_tpdos() noexcept {
+  if (!powered_ || nmt_ != NmtState::operational || !faults_.tpdos) return;
+  if (pdo_active(kTpdo1)) {
+    const std::array<std::int64_t, 2> values{statusword(), position_counts_};
+    send(drivers::canopen::encode_pdo(drivers::cia402::default_tpdo1(options_.node, options_.cob_ids), values));
+    ++counters_.tpdos_sent;
+  }
+  if (pdo_active(kTpdo2)) {
+    const std::array<std::int64_t, 2> values{velocity_, applied_torque_per_mille()};
+    send(drivers::canopen::encode_pdo(drivers::cia402::default_tpdo2(options_.node, options_.cob_ids), values));
+    ++counters_.tpdos_sent;
+  }
+}
+
+void DriveNode::poll(std::int64_t now_ns) noexcept {
+  if (!powered_ || nmt_ == NmtState::boot_up) return;
+  if (heartbeat_ms_ > 0 && now_ns >= next_heartbeat_ns_) {
+    if (faults_.heartbeat) {
+      send(drivers::canopen::encode_heartbeat({options_.node, nmt_}, options_.cob_ids));
+      ++counters_.heartbeats_sent;
+    }
+    // Fixed schedule without bursts: a late poll sends one heartbeat, not the missed ones.
+    const std::int64_t period_ns = std::int64_t{heartbeat_ms_} * 1'000'000;
+    next_heartbeat_ns_ += period_ns;
+    if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + period_ns;
+  }
+  const auto consumer_ms = static_cast<std::uint16_t>(consumer_ & 0xFFFFU);
+  if (consumer_armed_ && consumer_ms > 0 &&
+      now_ns - consumer_last_ns_ > std::int64_t{consumer_ms} * 1'000'000) {
+    consumer_armed_ = false;  // one event per loss; the next heartbeat re-arms
+    raise_fault(FaultCause::heartbeat_lost, emcy_code::heartbeat_lost, now_ns);
+  }
+  if (options_.sync_timeout_ns > 0 && nmt_ == NmtState::operational &&
+      power_ == DriveState::operation_enabled && now_ns - last_sync_ns_ > options_.sync_timeout_ns) {
+    raise_fault(FaultCause::sync_lost, emcy_code::sync_lost, now_ns);
+  }
+}
+
+}  // namespace teleop::sim

@@ -1,0 +1,183 @@
+// teleop-vcan-sim: the device emulator as its own process on SocketCAN interfaces.
+//
+//   teleop-vcan-sim --config FILE [--interface IFACE]... [--duration S] [--seed N]
+//
+// One SocketCanBus per configured bus: its `interface` from the config, or the --interface
+// options in config order (a bus with interface "sim" needs one). The loop waits for frames on
+// all sockets until the next millisecond tick (CLOCK_MONOTONIC), then polls the emulator: the
+// daemon's SYNC steps the plant, so the run is as real-time as the daemon. When the daemon goes
+// away the drives' heartbeat consumer and SYNC monitor stop the motors (fault); when it comes
+// back its NMT reset communication boots them again. SIGINT/SIGTERM end the run cleanly.
+#include <poll.h>
+
+#include <cerrno>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <exception>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/drivers/canopen/sdo_client.hpp"
+#include "teleop/drivers/socketcan_bus.hpp"
+#include "teleop/sim/device_emulator.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t g_stop = 0;
+void on_signal(int) { g_stop = 1; }
+
+constexpr std::int64_t kTickNs = 1'000'000;  // timers (heartbeats, monitors) run at least this often
+
+struct Options {
+  std::string config;
+  std::vector<std::string> interfaces;
+  double duration_s = 0.0;  // 0 = until a signal
+  std::uint64_t seed = 1;
+};
+
+void usage(std::FILE* out) {
+  std::fprintf(out,
+               "usage: teleop-vcan-sim --config FILE [--interface IFACE]... [--duration S] [--seed N]\n"
+               "  Emulates the master and slave CiA 402 drives and the force sensor of FILE on\n"
+               "  SocketCAN. --interface overrides the configured interfaces in config order.\n");
+}
+
+bool parse(int argc, char** argv, Options& options) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const auto value = [&]() -> const char* {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "teleop-vcan-sim: %s needs a value\n", arg.c_str());
+        return nullptr;
+      }
+      return argv[++i];
+    };
+    if (arg == "--help" || arg == "-h") {
+      usage(stdout);
+      std::exit(0);
+    }
+    const char* v = nullptr;
+    if (arg == "--config" || arg == "--interface" || arg == "--duration" || arg == "--seed") {
+      v = value();
+      if (v == nullptr) return false;
+    } else {
+      std::fprintf(stderr, "teleop-vcan-sim: unknown option '%s'\n", arg.c_str());
+      return false;
+    }
+    char* end = nullptr;
+    if (arg == "--config") {
+      options.config = v;
+    } else if (arg == "--interface") {
+      options.interfaces.emplace_back(v);
+    } else if (arg == "--duration") {
+      options.duration_s = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !(options.duration_s >= 0)) {
+        std::fprintf(stderr, "teleop-vcan-sim: --duration expects seconds >= 0, got '%s'\n", v);
+        return false;
+      }
+    } else {
+      options.seed = std::strtoull(v, &end, 10);
+      if (end == v || *end != '\0') {
+        std::fprintf(stderr, "teleop-vcan-sim: --seed expects an unsigned integer, got '%s'\n", v);
+        return false;
+      }
+    }
+  }
+  if (options.config.empty()) {
+    std::fprintf(stderr, "teleop-vcan-sim: --config FILE is required\n");
+    return false;
+  }
+  return true;
+}
+
+int run(const Options& options) {
+  const teleop::config::TeleopdConfig config = teleop::config::load_teleopd_config(options.config);
+  if (options.interfaces.size() > config.buses.size()) {
+    std::fprintf(stderr, "teleop-vcan-sim: %zu --interface options but %s configures %zu buses\n",
+                 options.interfaces.size(), options.config.c_str(), config.buses.size());
+    return 2;
+  }
+  std::vector<std::unique_ptr<teleop::drivers::SocketCanBus>> sockets;
+  std::vector<teleop::drivers::CanBus*> buses;
+  for (std::size_t i = 0; i < config.buses.size(); ++i) {
+    teleop::drivers::SocketCanOptions socket_options;
+    socket_options.interface = i < options.interfaces.size() ? options.interfaces[i] : config.buses[i].interface;
+    if (socket_options.interface == "sim") {
+      std::fprintf(stderr,
+                   "teleop-vcan-sim: bus '%s' has interface \"sim\" (in-process); give --interface IFACE\n",
+                   config.buses[i].name.c_str());
+      return 2;
+    }
+    sockets.push_back(std::make_unique<teleop::drivers::SocketCanBus>(socket_options));
+    buses.push_back(sockets.back().get());
+  }
+  teleop::sim::EmulatorOptions emulator_options;
+  emulator_options.seed = options.seed;
+  teleop::sim::DeviceEmulator emulator(config, buses, emulator_options);
+  std::printf("teleop-vcan-sim: emulating %s (%d joint%s, seed %llu)\n%s", options.config.c_str(),
+              emulator.joints(), emulator.joints() == 1 ? "" : "s",
+              static_cast<unsigned long long>(options.seed), emulator.describe().c_str());
+  std::fflush(stdout);
+
+  struct sigaction action {};
+  action.sa_handler = on_signal;
+  sigemptyset(&action.sa_mask);
+  sigaction(SIGINT, &action, nullptr);
+  sigaction(SIGTERM, &action, nullptr);
+
+  std::vector<pollfd> fds;
+  for (const auto& socket : sockets) fds.push_back({socket->native_handle(), POLLIN, 0});
+
+  using teleop::drivers::canopen::monotonic_now_ns;
+  const std::int64_t start_ns = monotonic_now_ns();
+  const std::int64_t end_ns =
+      options.duration_s > 0 ? start_ns + static_cast<std::int64_t>(options.duration_s * 1e9) : -1;
+  std::int64_t next_tick_ns = start_ns;
+  while (g_stop == 0) {
+    std::int64_t now_ns = monotonic_now_ns();
+    if (end_ns >= 0 && now_ns >= end_ns) break;
+    if (now_ns >= next_tick_ns) {
+      next_tick_ns += kTickNs;
+      if (next_tick_ns <= now_ns) next_tick_ns = now_ns + kTickNs;  // late: no burst of ticks
+    }
+    const std::int64_t wait_ns = next_tick_ns - now_ns;
+    const timespec timeout{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<long>(wait_ns % 1'000'000'000)};
+    if (ppoll(fds.data(), fds.size(), &timeout, nullptr) < 0 && errno != EINTR) {
+      std::fprintf(stderr, "teleop-vcan-sim: ppoll: %s\n", std::strerror(errno));
+      return 1;
+    }
+    emulator.poll(monotonic_now_ns());
+  }
+
+  const teleop::sim::EmulatorCounters& counters = emulator.counters();
+  std::printf("teleop-vcan-sim: stopped after %.3f s: %llu SYNC, %llu periods, %llu frames received "
+              "(%llu handled, %llu rejected, %llu unclaimed, %llu error frames)\n",
+              static_cast<double>(monotonic_now_ns() - start_ns) * 1e-9,
+              static_cast<unsigned long long>(counters.syncs), static_cast<unsigned long long>(counters.periods),
+              static_cast<unsigned long long>(counters.frames_received),
+              static_cast<unsigned long long>(counters.handled), static_cast<unsigned long long>(counters.rejected),
+              static_cast<unsigned long long>(counters.unclaimed),
+              static_cast<unsigned long long>(counters.error_frames));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  if (!parse(argc, argv, options)) {
+    usage(stderr);
+    return 2;
+  }
+  try {
+    return run(options);
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "teleop-vcan-sim: %s\n", error.what());
+    return 1;
+  }
+}
