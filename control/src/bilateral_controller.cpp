@@ -86,6 +86,15 @@ void BilateralController::zero_torques() noexcept {
   out_.slave_torque.setZero();
 }
 
+void BilateralController::restart() noexcept {
+  master_velocity_.restart();
+  slave_velocity_.restart();
+  passivity_.restart();
+  for (auto& f : friction_) f.restart();
+  out_.master_torque.setZero();
+  out_.slave_torque.setZero();
+}
+
 StepStatus BilateralController::step(const Measurements& in) noexcept {
   const bool finite = all_finite(in.master_position) && all_finite(in.slave_position) &&
                       all_finite(in.interaction_force) &&

@@ -216,6 +216,7 @@ bool DriveClient::begin_startup(std::int64_t now_ns) noexcept {
   next_sdo_ = 0;
   fault_resets_left_ = config_.fault_reset_attempts;
   sequence_ = DriveSequence::startup;
+  nmt_reset_sent_ = false;
   queue(canopen::encode_nmt({NmtCommand::reset_communication, config_.node}, config_.cob_ids));
   enter(DriveStep::reset_communication, now_ns);
   return true;
@@ -319,6 +320,9 @@ void DriveClient::on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns
   const bool resting_inactive =
       step_ == DriveStep::idle || step_ == DriveStep::stopped || step_ == DriveStep::failed;
   if (hb.state == NmtState::boot_up) {
+    // A boot-up that arrives before our NMT reset went out is the node's power-on one (or an
+    // older one still queued): not the answer to the reset, and no reason to fail either.
+    if (step_ == DriveStep::reset_communication && !nmt_reset_sent_) return;
     if (step_ == DriveStep::reset_communication) {
       enter(DriveStep::configure, now_ns);
       send_next_sdo(now_ns);
@@ -490,6 +494,8 @@ void DriveClient::check_timeouts(std::int64_t now_ns) noexcept {
 
 std::span<const CanFrame> DriveClient::poll(std::int64_t now_ns) noexcept {
   check_timeouts(now_ns);
+  // The caller sends what this call returns; in reset_communication that includes the reset.
+  if (step_ == DriveStep::reset_communication) nmt_reset_sent_ = true;
   switch (step_) {
     case DriveStep::fault_reset:
     case DriveStep::shutdown:

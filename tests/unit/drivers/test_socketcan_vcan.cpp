@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cerrno>
 #include <cstdlib>
 #include <ctime>
 #include <memory>
@@ -19,6 +20,7 @@
 
 #include "alloc_counter.hpp"
 #include "teleop/drivers/error_frame.hpp"
+#include "teleop/drivers/link_control.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
 
 namespace teleop::drivers {
@@ -233,6 +235,100 @@ TEST_F(SocketCanVcan, SendAndReceiveAllocateNothing) {
     (void)receiver->receive_batch(batch);
   }
   EXPECT_EQ(counter.allocations(), 0U);
+}
+
+
+// ---- LinkControl on a real interface ------------------------------------------------------------
+// vcan is a CAN link type, so LinkControl accepts it, but it has no controller: no CAN state, bit
+// timing, error counters or restart (libsocketcan finds no link data and prints "no link data
+// found" to stderr). up()/down() work and need CAP_NET_ADMIN; the interface is brought back up.
+// Bitrate, restart-ms and restart after bus-off need a real CAN controller (a lab PC with can0).
+class LinkControlVcan : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    try {
+      link_ = std::make_unique<LinkControl>(vcan_interface());
+      (void)open_test_bus();  // the kernel has CAN_RAW too
+    } catch (const CanError& e) {
+      GTEST_SKIP() << "needs a CAN interface '" << vcan_interface() << "' (" << e.what()
+                   << "); run in the vcan tier";
+    }
+  }
+  static std::unique_ptr<SocketCanBus> open_test_bus() {
+    SocketCanOptions options;
+    options.interface = vcan_interface();
+    options.filters = kTestIds;
+    return std::make_unique<SocketCanBus>(options);
+  }
+  std::unique_ptr<LinkControl> link_;
+};
+
+// The message of the CanError `call` throws, or "" when it returns.
+template <typename Call>
+std::string error_of(Call call, int* system_error = nullptr) {
+  try {
+    call();
+  } catch (const CanError& e) {
+    if (system_error != nullptr) *system_error = e.system_error();
+    return e.what();
+  }
+  return "";
+}
+
+TEST_F(LinkControlVcan, AcceptsAVcanInterfaceAndSeesItUp) {
+  EXPECT_EQ(link_->interface(), vcan_interface());
+  EXPECT_TRUE(link_->is_up());
+}
+
+TEST_F(LinkControlVcan, ControllerQueriesFailNamingWhatWasAsked) {
+  const std::string name = vcan_interface();
+  // libsocketcan fails without errno: the reply has no CAN link data.
+  EXPECT_TRUE(error_of([&] { (void)link_->state(); })
+                  .starts_with(name + ": reading the CAN state: the driver did not report it"));
+  EXPECT_TRUE(error_of([&] { (void)link_->bitrate(); })
+                  .starts_with(name + ": reading the bit timing: the driver did not report it"));
+  EXPECT_TRUE(error_of([&] { (void)link_->error_counters(); })
+                  .starts_with(name + ": reading the error counters: the driver did not report it"));
+  EXPECT_TRUE(error_of([&] { (void)link_->restart_ms(); })
+                  .starts_with(name + ": reading restart-ms: the driver did not report it"));
+  // Setting the bitrate reaches the kernel, which refuses it for vcan.
+  int system_error = 0;
+  EXPECT_EQ(error_of([&] { link_->set_bitrate(500'000); }, &system_error),
+            name + ": " + LinkControl::describe_failure("setting the bitrate to 500000 bit/s", EOPNOTSUPP));
+  EXPECT_EQ(system_error, EOPNOTSUPP);
+  EXPECT_FALSE(error_of([&] { link_->restart(); }).empty());
+  EXPECT_TRUE(link_->is_up());  // nothing above changed the interface
+}
+
+TEST_F(LinkControlVcan, DownIsSeenBySocketsAndUpRestoresTraffic) {
+  auto receiver = open_test_bus();
+  auto sender = open_test_bus();
+  int system_error = 0;
+  const std::string down_error = error_of([&] { link_->down(); }, &system_error);
+  if (system_error == EPERM || system_error == EACCES) GTEST_SKIP() << down_error;
+  ASSERT_EQ(down_error, "");
+  struct BringBackUp {
+    LinkControl& link;
+    ~BringBackUp() { (void)error_of([&] { link.up(); }); }
+  } restore{*link_};
+  EXPECT_FALSE(link_->is_up());
+
+  // An open socket learns of it once (ENETDOWN), then times out as usual.
+  ReceivedFrame received;
+  EXPECT_EQ(receiver->receive(received, monotonic_ns() + 200 * kMs), ReceiveStatus::failed);
+  EXPECT_EQ(receiver->last_error(), ENETDOWN);
+  EXPECT_EQ(receiver->receive(received, monotonic_ns() + 20 * kMs), ReceiveStatus::timeout);
+  EXPECT_EQ(sender->send(data_frame(kTestId, 1)), SendStatus::failed);
+  EXPECT_EQ(sender->last_error(), ENETDOWN);
+  // A new bus refuses the interface (require_up).
+  EXPECT_TRUE(error_of([&] { (void)open_test_bus(); }).starts_with(vcan_interface() + ": interface is down"));
+
+  ASSERT_EQ(error_of([&] { link_->up(); }), "");
+  EXPECT_TRUE(link_->is_up());
+  // The old sockets carry traffic again.
+  ASSERT_EQ(sender->send(data_frame(kTestId, 2, 0x21)), SendStatus::sent);
+  ASSERT_EQ(receiver->receive(received, monotonic_ns() + 500 * kMs), ReceiveStatus::frame);
+  expect_same(received.frame, data_frame(kTestId, 2, 0x21));
 }
 
 }  // namespace

@@ -74,6 +74,9 @@ class BilateralController {
   void retune(const ControllerParameters& params);
   // Safe stop: the torques now applied are zero, so the energy balance books none.
   void zero_torques() noexcept;
+  // A new start after a stop (new position reference): estimators start over, the tank and the
+  // energy sums stay. Real-time safe.
+  void restart() noexcept;
 
  private:
   ControllerParameters params_;

@@ -76,6 +76,11 @@ class FrictionEnergyEstimator {
   // Replaces the friction model between samples (SIGHUP reload); keeps the running sums.
   void set_model(const FrictionModel& model, const std::string& where = "friction estimator");
   void reset() noexcept;
+  // A new start after a stop: forgets the past positions, keeps the running sums.
+  void restart() noexcept {
+    samples_seen_ = 0;
+    head_ = 0;
+  }
 
  private:
   // One displacement spanning `samples` periods, contributing `weight` of its energy.

@@ -79,6 +79,12 @@ class PassivityLayer {
   void set_settings(const TankSettings& settings);
   // Safe stop: nothing is applied any more, so nothing more is booked.
   void zero_applied_torques() noexcept;
+  // A new start after a stop: zero torques and a new position reference; the tank and the sums
+  // stay (energy is neither made nor lost by stopping).
+  void restart() noexcept {
+    zero_applied_torques();
+    started_ = false;
+  }
 
  private:
   [[nodiscard]] double predicted_draw(const JointVector& master, const JointVector& slave,

@@ -15,6 +15,11 @@ class VelocityEstimator {
   // Real-time. The first call sets the reference and returns zero velocity.
   [[nodiscard]] const JointVector& update(const JointVector& position) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
+  // Forget the reference (a new start): the next update() returns zero velocity again.
+  void restart() noexcept {
+    started_ = false;
+    velocity_.setZero();
+  }
 
  private:
   double period_s_;

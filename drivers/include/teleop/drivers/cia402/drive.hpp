@@ -172,7 +172,8 @@ class DriveClient {
   std::uint32_t fault_resets_left_ = 0;
   bool fault_reset_edge_low_sent_ = false;  // 0x00 sent; 0x80 next gives the rising edge
   bool statusword_seen_in_step_ = false;
-  bool nmt_started_ = false;  // NMT start sent and no NMT stop since: RPDOs are meaningful
+  bool nmt_started_ = false;
+  bool nmt_reset_sent_ = false;  // poll() has handed out the NMT reset of this start-up  // NMT start sent and no NMT stop since: RPDOs are meaningful
   std::uint16_t last_controlword_ = 0;
 
   bool heartbeat_monitored_ = false;
