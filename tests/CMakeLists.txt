@@ -9,6 +9,9 @@ function(teleop_add_test name)
 endfunction()
 
 add_subdirectory(unit)
+if(TARGET teleop::daemon)
+  add_subdirectory(integration)
+endif()
 
 if(TELEOP_BUILD_BENCHMARKS)
   add_subdirectory(benchmark)

@@ -1,0 +1,37 @@
+find_package(Threads REQUIRED)
+
+# Telemetry, statistics, logging and the control socket: everything of the daemon that is not
+# the cycle. Non-real-time code (see each header), linked into teleopd and teleopctl.
+add_library(teleop_daemon
+  # --- telemetry, control socket, teleopctl support ---
+  src/candump_writer.cpp
+  src/control_client.cpp
+  src/control_server.cpp
+  src/latency_histogram.cpp
+  src/log.cpp
+  src/telemetry_worker.cpp
+  src/trace_writer.cpp
+  # --- cycle (lead) ---
+  src/realtime.cpp
+  src/teleoperation.cpp
+)
+add_library(teleop::daemon ALIAS teleop_daemon)
+set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)
+target_include_directories(teleop_daemon PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(teleop_daemon PUBLIC teleop::control teleop::drivers Threads::Threads
+  PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+install(TARGETS teleop_daemon EXPORT teleopTargets)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
+add_executable(teleopctl src/teleopctl_main.cpp)
+target_link_libraries(teleopctl PRIVATE teleop::daemon teleop_build_flags)
+install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# --- cycle (lead) ---
+target_link_libraries(teleop_daemon PUBLIC teleop::config)
+pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+add_executable(teleopd src/teleopd_main.cpp src/runner.cpp)
+target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator PkgConfig::LIBSYSTEMD teleop_build_flags)
+install(TARGETS teleopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# --- end cycle (lead) ---

@@ -1,0 +1,45 @@
+#pragma once
+// What teleopctl can ask of a running teleopd, as the daemon implements it. The control socket
+// server (a non-real-time thread) calls these; none of them is called from the cycle, and the
+// implementation hands commands to the cycle through atomics / a mailbox, never a lock the cycle
+// could wait on.
+#include <cstdint>
+#include <string>
+
+#include "teleop/daemon/telemetry.hpp"
+
+namespace teleop::daemon {
+
+struct LatencyPercentiles {
+  double p50_us = 0, p99_us = 0, p999_us = 0, max_us = 0;
+  std::uint64_t samples = 0;
+};
+
+struct StatusSnapshot {
+  RunState state = RunState::starting;
+  std::string state_cause;  // why the daemon is in safe stop (or degraded), empty otherwise
+  double rate_hz = 0.0;
+  std::uint64_t cycles = 0;
+  LatencyPercentiles wakeup_latency;
+  LatencyPercentiles compute_time;
+  std::uint64_t missed_feedback = 0;   // frames, since start
+  std::uint64_t overruns = 0;          // periods skipped, since start
+  std::uint64_t telemetry_dropped = 0; // ring drops
+  double tank = 0.0, reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;
+};
+
+struct CommandResult {
+  bool ok = false;
+  std::string message;  // what happened, or why not
+};
+
+class ControlApi {
+ public:
+  virtual ~ControlApi() = default;
+  [[nodiscard]] virtual StatusSnapshot status() = 0;
+  virtual CommandResult stop() = 0;    // safe stop now
+  virtual CommandResult enable() = 0;  // leave safe stop: drives back to operation enabled
+  virtual CommandResult set(const std::string& key, const std::string& value) = 0;  // a tunable
+};
+
+}  // namespace teleop::daemon

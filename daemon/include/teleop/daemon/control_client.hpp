@@ -1,0 +1,48 @@
+#pragma once
+// Client side of the control socket protocol (see control_server.hpp): what teleopctl uses.
+#include <chrono>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+
+#include "teleop/daemon/control_api.hpp"
+
+namespace teleop::daemon {
+
+// Connecting, sending or receiving failed. `stage` says which; `error` is the errno; what() is
+// the reason without the socket path (the caller knows it).
+class ControlClientError : public std::runtime_error {
+ public:
+  enum class Stage { connect, send, receive };
+  ControlClientError(Stage stage, int error, const std::string& what)
+      : std::runtime_error(what), stage_(stage), error_(error) {}
+  [[nodiscard]] Stage stage() const noexcept { return stage_; }
+  [[nodiscard]] int error() const noexcept { return error_; }
+
+ private:
+  Stage stage_;
+  int error_;
+};
+
+// Sends one request line and returns the response line (without '\n'). `timeout` bounds the
+// whole exchange. Throws ControlClientError.
+[[nodiscard]] std::string send_request(const std::string& socket_path, std::string_view request,
+                                       std::chrono::milliseconds timeout = std::chrono::seconds{5});
+
+struct ControlResponse {
+  bool ok = false;
+  std::string error;                     // when !ok
+  std::string message;                   // stop/enable/set
+  std::optional<StatusSnapshot> status;  // when the reply carries a state (status)
+};
+
+// Parses a response line. Throws std::invalid_argument on malformed JSON or a missing "ok".
+[[nodiscard]] ControlResponse parse_response(std::string_view json);
+
+[[nodiscard]] std::optional<RunState> parse_run_state(std::string_view name) noexcept;
+
+// The human-readable status that teleopctl prints (several lines, ends with '\n').
+[[nodiscard]] std::string render_status(const StatusSnapshot& status);
+
+}  // namespace teleop::daemon

@@ -1,0 +1,25 @@
+#pragma once
+// teleopd as a process: builds the buses (SocketCAN, or the MemoryBus with the in-process
+// emulator for buses whose interface is "sim"), the cycle, telemetry and the control socket;
+// sets up real time; runs the cycle at the configured rate until SIGTERM/SIGINT or --duration;
+// talks to systemd (READY, STATUS, WATCHDOG, STOPPING); writes the run summary.
+#include <optional>
+#include <string>
+
+#include "teleop/config/teleopd_config.hpp"
+
+namespace teleop::daemon {
+
+struct RunOptions {
+  std::string config_path;             // for SIGHUP reloads
+  std::optional<double> duration_s;    // run this long, then stop cleanly
+  std::string summary_path;            // write the run summary JSON here (empty = none)
+  bool status_line = false;            // a live status line on stderr (interactive runs)
+  std::uint64_t sim_seed = 1;          // encoder noise of the in-process emulator
+};
+
+// Returns the process exit code: 0 after a clean stop, 1 when the run ended in safe stop
+// without a shutdown request or failed to start.
+int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options);
+
+}  // namespace teleop::daemon

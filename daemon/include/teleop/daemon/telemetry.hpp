@@ -1,0 +1,85 @@
+#pragma once
+// What leaves the 1 kHz cycle, and how: the cycle fills one CycleSample per period (and one
+// CanLogRecord per frame it sends or receives) and pushes them into lock-free single-producer /
+// single-consumer rings; a non-real-time thread (TelemetryWorker) pops them, writes the CSV trace
+// and the candump log, keeps the statistics, and answers teleopctl. The cycle never blocks on it:
+// a full ring drops the record and counts the drop.
+#include <array>
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "teleop/control/joint_vector.hpp"
+#include "teleop/drivers/can_frame.hpp"
+
+namespace teleop::daemon {
+
+inline constexpr int kMaxJoints = control::kMaxJoints;
+
+enum class RunState : std::uint8_t { starting, running, degraded, safe_stop, stopping, stopped };
+[[nodiscard]] const char* to_string(RunState state) noexcept;
+
+// One control period, as the cycle saw it. Plain data, fixed size: copied into the ring.
+struct CycleSample {
+  std::uint64_t cycle = 0;
+  std::int64_t time_ns = 0;  // CLOCK_MONOTONIC (or virtual time) of the cycle's wake-up
+  RunState state = RunState::starting;
+  std::uint8_t joints = 1;
+  std::array<double, kMaxJoints> master_position{}, slave_position{};  // SI, as measured
+  std::array<double, kMaxJoints> interaction_force{}, master_torque{}, slave_torque{};
+  double tank = 0.0, damping = 0.0, torque_scale = 1.0;
+  double reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;  // cumulative
+  // Timing of this cycle, ns: wake-up minus the scheduled time; from wake-up to the RPDOs sent;
+  // from SYNC sent to the last feedback frame received (-1 when feedback was incomplete).
+  std::int32_t wakeup_latency_ns = 0, compute_ns = 0, feedback_arrival_ns = -1;
+  std::uint16_t missed_feedback = 0;  // feedback frames that did not arrive by the deadline
+  std::uint16_t overrun_periods = 0;  // whole periods skipped before this cycle
+};
+
+// A CAN frame the cycle sent or received, for the candump-format log.
+struct CanLogRecord {
+  std::int64_t timestamp_ns = 0;  // CLOCK_MONOTONIC; the log writer maps it to wall-clock time
+  std::uint8_t bus = 0;           // index into the configured buses
+  bool transmitted = false;
+  drivers::CanFrame frame;
+};
+
+// Lock-free ring for one producer thread and one consumer thread. Capacity is a power of two.
+template <typename T, std::size_t Capacity>
+class SpscRing {
+  static_assert((Capacity & (Capacity - 1)) == 0, "capacity must be a power of two");
+
+ public:
+  // Producer side, real-time: never blocks; false (and counted) when full.
+  [[nodiscard]] bool try_push(const T& item) noexcept {
+    const std::size_t head = head_.load(std::memory_order_relaxed);
+    if (head - tail_.load(std::memory_order_acquire) == Capacity) {
+      dropped_.fetch_add(1, std::memory_order_relaxed);
+      return false;
+    }
+    slots_[head & (Capacity - 1)] = item;
+    head_.store(head + 1, std::memory_order_release);
+    return true;
+  }
+  // Consumer side.
+  [[nodiscard]] bool try_pop(T& out) noexcept {
+    const std::size_t tail = tail_.load(std::memory_order_relaxed);
+    if (tail == head_.load(std::memory_order_acquire)) return false;
+    out = slots_[tail & (Capacity - 1)];
+    tail_.store(tail + 1, std::memory_order_release);
+    return true;
+  }
+  [[nodiscard]] std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+
+ private:
+  alignas(64) std::atomic<std::size_t> head_{0};
+  alignas(64) std::atomic<std::size_t> tail_{0};
+  alignas(64) std::atomic<std::uint64_t> dropped_{0};
+  std::array<T, Capacity> slots_{};
+};
+
+using SampleRing = SpscRing<CycleSample, 4096>;     // 4 s at 1 kHz
+using CanLogRing = SpscRing<CanLogRecord, 16384>;   // ~3 s of 5 frames per cycle
+
+}  // namespace teleop::daemon

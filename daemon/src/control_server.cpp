@@ -1,0 +1,468 @@
+#include "teleop/daemon/control_server.hpp"
+
+#include <grp.h>
+#include <poll.h>
+#include <pwd.h>
+#include <sys/eventfd.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <system_error>
+#include <utility>
+
+#include "teleop/daemon/log.hpp"
+#include "teleop/daemon/telemetry_worker.hpp"
+
+namespace teleop::daemon {
+namespace {
+
+// --- JSON output ---
+
+void append_number(std::string& out, double v) {
+  if (!std::isfinite(v)) {
+    out += "null";  // JSON has no inf/nan
+    return;
+  }
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
+  out.append(buf, r.ptr);
+}
+
+void append_number(std::string& out, std::uint64_t v) {
+  char buf[24];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out.append(buf, r.ptr);
+}
+
+template <typename T>
+void field(std::string& out, const char* name, T value) {
+  out += ",\"";
+  out += name;
+  out += "\":";
+  append_number(out, value);
+}
+
+void append_percentiles(std::string& out, const char* name, const LatencyPercentiles& p) {
+  out += ",\"";
+  out += name;
+  out += "\":{\"p50_us\":";
+  append_number(out, p.p50_us);
+  field(out, "p99_us", p.p99_us);
+  field(out, "p999_us", p.p999_us);
+  field(out, "max_us", p.max_us);
+  field(out, "samples", p.samples);
+  out += '}';
+}
+
+std::string_view trim(std::string_view s) {
+  const auto first = s.find_first_not_of(" \t\r");
+  if (first == std::string_view::npos) return {};
+  const auto last = s.find_last_not_of(" \t\r");
+  return s.substr(first, last - first + 1);
+}
+
+// --- sockets ---
+
+std::system_error sys_error(int err, const std::string& what) {
+  return std::system_error(err, std::generic_category(), what);
+}
+
+sockaddr_un make_address(const std::string& path) {
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  if (path.empty() || path.size() >= sizeof addr.sun_path) {
+    throw sys_error(ENAMETOOLONG, "control socket " + path + ": path empty or longer than " +
+                                      std::to_string(sizeof addr.sun_path - 1) + " bytes");
+  }
+  std::memcpy(addr.sun_path, path.c_str(), path.size() + 1);
+  return addr;
+}
+
+std::optional<gid_t> lookup_group(const std::string& name) {
+  if (name.empty()) return std::nullopt;
+  std::vector<char> buf(4096);
+  group grp{};
+  group* result = nullptr;
+  while (getgrnam_r(name.c_str(), &grp, buf.data(), buf.size(), &result) == ERANGE)
+    buf.resize(buf.size() * 2);
+  if (result == nullptr) return std::nullopt;
+  return result->gr_gid;
+}
+
+// Supplementary groups of the peer process as the kernel has them; the group database is the
+// fallback for kernels before 4.13.
+std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
+  std::vector<gid_t> groups;
+#ifdef SO_PEERGROUPS
+  groups.resize(64);
+  for (;;) {
+    socklen_t len = static_cast<socklen_t>(groups.size() * sizeof(gid_t));
+    if (getsockopt(fd, SOL_SOCKET, SO_PEERGROUPS, groups.data(), &len) == 0) {
+      groups.resize(len / sizeof(gid_t));
+      return groups;
+    }
+    if (errno != ERANGE) break;
+    groups.resize(len / sizeof(gid_t) + 1);  // len holds the size needed
+  }
+#endif
+  groups.clear();
+  std::vector<char> buf(4096);
+  passwd pw{};
+  passwd* result = nullptr;
+  if (getpwuid_r(uid, &pw, buf.data(), buf.size(), &result) != 0 || result == nullptr)
+    return groups;
+  int n = 64;
+  groups.resize(static_cast<std::size_t>(n));
+  if (getgrouplist(result->pw_name, gid, groups.data(), &n) < 0) {
+    groups.resize(static_cast<std::size_t>(n));
+    getgrouplist(result->pw_name, gid, groups.data(), &n);
+  }
+  groups.resize(static_cast<std::size_t>(std::max(n, 0)));
+  return groups;
+}
+
+// Creates the missing directories of `dir` with `mode`; returns the ones it created.
+std::vector<std::string> make_parent_dirs(const std::string& dir, mode_t mode) {
+  std::vector<std::string> created;
+  if (dir.empty()) return created;
+  std::size_t pos = 0;
+  while (pos != std::string::npos) {
+    pos = dir.find('/', pos + 1);
+    const std::string part = dir.substr(0, pos);
+    if (part.empty()) continue;
+    if (::mkdir(part.c_str(), mode) == 0) {
+      created.push_back(part);
+    } else if (errno != EEXIST) {
+      throw sys_error(errno, "control socket directory " + part);
+    }
+  }
+  return created;
+}
+
+// Non-blocking socket: waits up to `timeout` in total for room to write; a client that does not
+// read its reply is dropped then.
+bool write_all(int fd, std::string_view data,
+               std::chrono::milliseconds timeout = std::chrono::milliseconds{1000}) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!data.empty()) {
+    const ssize_t n = ::send(fd, data.data(), data.size(), MSG_NOSIGNAL);
+    if (n > 0) {
+      data.remove_prefix(static_cast<std::size_t>(n));
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno == EAGAIN) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+          deadline - std::chrono::steady_clock::now());
+      pollfd pfd{fd, POLLOUT, 0};
+      if (left.count() > 0 && ::poll(&pfd, 1, static_cast<int>(left.count())) >= 0) continue;
+    }
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+// --- protocol ---
+
+std::string json_quote(std::string_view text) {
+  std::string out = "\"";
+  for (const char c : text) {
+    switch (c) {
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x",
+                        static_cast<unsigned>(static_cast<unsigned char>(c)));
+          out += buf;
+        } else {
+          out += c;  // UTF-8 passes through
+        }
+    }
+  }
+  out += '"';
+  return out;
+}
+
+std::string status_json(const StatusSnapshot& s) {
+  std::string out = "{\"ok\":true,\"state\":";
+  out += json_quote(to_string(s.state));
+  out += ",\"state_cause\":";
+  out += json_quote(s.state_cause);
+  field(out, "rate_hz", s.rate_hz);
+  field(out, "cycles", s.cycles);
+  append_percentiles(out, "wakeup_latency", s.wakeup_latency);
+  append_percentiles(out, "compute_time", s.compute_time);
+  field(out, "missed_feedback", s.missed_feedback);
+  field(out, "overruns", s.overruns);
+  field(out, "telemetry_dropped", s.telemetry_dropped);
+  field(out, "tank", s.tank);
+  field(out, "reclaimed", s.reclaimed);
+  field(out, "damper_extracted", s.damper_extracted);
+  field(out, "injected_master", s.injected_master);
+  field(out, "injected_slave", s.injected_slave);
+  out += '}';
+  return out;
+}
+
+std::string result_json(const CommandResult& r) {
+  if (!r.ok) return error_json(r.message.empty() ? "refused" : r.message);
+  return "{\"ok\":true,\"message\":" + json_quote(r.message) + "}";
+}
+
+std::string error_json(std::string_view message) {
+  return "{\"ok\":false,\"error\":" + json_quote(message) + "}";
+}
+
+std::string handle_request(ControlApi& api, std::string_view line) noexcept {
+  try {
+    line = trim(line);
+    const auto space = line.find_first_of(" \t");
+    const std::string_view command = line.substr(0, space);
+    const std::string_view rest =
+        space == std::string_view::npos ? std::string_view{} : trim(line.substr(space));
+    if (command.empty())
+      return error_json("empty request (expected status, stop, enable or set KEY VALUE)");
+    if (command == "status" || command == "stop" || command == "enable") {
+      if (!rest.empty()) return error_json(std::string(command) + " takes no arguments");
+      if (command == "status") return status_json(api.status());
+      return result_json(command == "stop" ? api.stop() : api.enable());
+    }
+    if (command == "set") {
+      const auto sep = rest.find_first_of(" \t");
+      if (sep == std::string_view::npos) return error_json("usage: set KEY VALUE");
+      const std::string_view value = trim(rest.substr(sep));
+      if (value.empty()) return error_json("usage: set KEY VALUE");
+      return result_json(api.set(std::string(rest.substr(0, sep)), std::string(value)));
+    }
+    return error_json("unknown command '" + std::string(command) +
+                      "' (expected status, stop, enable or set KEY VALUE)");
+  } catch (const std::exception& e) {
+    try {
+      return error_json(std::string("internal error: ") + e.what());
+    } catch (...) {
+    }
+  } catch (...) {
+  }
+  return "{\"ok\":false,\"error\":\"internal error\"}";
+}
+
+std::string check_access(const PeerCredentials& peer, const AccessPolicy& policy) {
+  if (policy.allow_root && peer.uid == 0) return {};
+  if (policy.allow_uid && peer.uid == *policy.allow_uid) return {};
+  if (policy.allow_gid) {
+    const gid_t g = *policy.allow_gid;
+    if (peer.gid == g || std::find(peer.groups.begin(), peer.groups.end(), g) != peer.groups.end())
+      return {};
+  }
+  std::string why = "permission denied: uid " + std::to_string(peer.uid) +
+                    (policy.allow_root ? " is not root" : " is not allowed");
+  if (policy.allow_gid) why += " and not in group " + std::string(kControlGroup);
+  return why;
+}
+
+// --- server ---
+
+ControlServer::ControlServer(ControlApi& api, ControlServerOptions options)
+    : api_(api), options_(std::move(options)) {
+  policy_.allow_root = options_.allow_root;
+  if (options_.allow_own_uid) policy_.allow_uid = ::geteuid();
+  policy_.allow_gid = lookup_group(options_.group);
+  start();
+}
+
+ControlServer::~ControlServer() { stop(); }
+
+void ControlServer::start() {
+  const std::string& path = options_.socket_path;
+  const sockaddr_un addr = make_address(path);
+
+  const auto slash = path.rfind('/');
+  if (slash != std::string::npos && slash > 0) {
+    for (const auto& dir : make_parent_dirs(path.substr(0, slash), 0750)) {
+      if (policy_.allow_gid &&
+          ::chown(dir.c_str(), static_cast<uid_t>(-1), *policy_.allow_gid) != 0) {
+        log_warning("control socket directory %s: cannot set group %s: %s", dir.c_str(),
+                    options_.group.c_str(), std::strerror(errno));
+      }
+    }
+  }
+
+  // An existing socket: in use by a live server (refuse) or left by a dead one (remove).
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0) {
+    if (!S_ISSOCK(st.st_mode))
+      throw sys_error(EEXIST, "control socket " + path + ": exists and is not a socket");
+    const int probe = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    const bool live =
+        probe >= 0 && ::connect(probe, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0;
+    if (probe >= 0) ::close(probe);
+    if (live)
+      throw sys_error(EADDRINUSE, "control socket " + path +
+                                      ": another server is listening (teleopd running?)");
+    if (::unlink(path.c_str()) != 0 && errno != ENOENT)
+      throw sys_error(errno, "control socket " + path + ": unlink");
+  }
+
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
+  if (fd < 0) throw sys_error(errno, "control socket " + path + ": socket");
+  // Between bind and chmod the socket has the umask's mode; connecting needs write permission,
+  // which a default umask (022 or stricter) gives to the owner only, so that window is harmless.
+  if (::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw sys_error(err, "control socket " + path + ": bind");
+  }
+  if (policy_.allow_gid && ::chown(path.c_str(), static_cast<uid_t>(-1), *policy_.allow_gid) != 0) {
+    // Not fatal: root can still connect. The unit runs with Group=teleopd so this is a no-op there.
+    log_warning("control socket %s: cannot set group %s (%s): only root can use it", path.c_str(),
+                options_.group.c_str(), std::strerror(errno));
+  }
+  if (::chmod(path.c_str(), 0660) != 0 || ::listen(fd, 8) != 0 || ::stat(path.c_str(), &st) != 0) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(path.c_str());
+    throw sys_error(err, "control socket " + path);
+  }
+  socket_dev_ = st.st_dev;
+  socket_ino_ = st.st_ino;
+
+  wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (wake_fd_ < 0) {
+    const int err = errno;
+    ::close(fd);
+    ::unlink(path.c_str());
+    throw sys_error(err, "control socket " + path + ": eventfd");
+  }
+  listen_fd_ = fd;
+  if (!policy_.allow_gid && !options_.group.empty()) {
+    log_notice("control socket %s: group %s does not exist; only root%s may use it", path.c_str(),
+               options_.group.c_str(), policy_.allow_uid ? " and the daemon's user" : "");
+  }
+  thread_ = std::thread([this] { run(); });
+}
+
+void ControlServer::stop() {
+  if (thread_.joinable()) {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] const ssize_t n = ::write(wake_fd_, &one, sizeof one);
+    thread_.join();
+  }
+  if (listen_fd_ >= 0) {
+    ::close(listen_fd_);
+    listen_fd_ = -1;
+    // Remove the socket only if it is still ours (not one a newer instance created meanwhile).
+    struct stat st {};
+    if (::lstat(options_.socket_path.c_str(), &st) == 0 && st.st_dev == socket_dev_ &&
+        st.st_ino == socket_ino_) {
+      ::unlink(options_.socket_path.c_str());
+    }
+  }
+  if (wake_fd_ >= 0) {
+    ::close(wake_fd_);
+    wake_fd_ = -1;
+  }
+}
+
+void ControlServer::run() {
+  make_current_thread_non_realtime();
+  pthread_setname_np(pthread_self(), "teleopd-ctl");
+  for (;;) {
+    pollfd fds[2] = {{listen_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}};
+    if (::poll(fds, 2, -1) < 0) {
+      if (errno == EINTR) continue;
+      log_error("control socket: poll: %s; control server stopped", std::strerror(errno));
+      return;
+    }
+    if (fds[1].revents != 0) return;
+    if ((fds[0].revents & POLLIN) == 0) continue;
+    const int client = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+    if (client < 0) continue;  // EAGAIN, ECONNABORTED, EMFILE...: try again on the next event
+    serve(client);
+    ::close(client);
+  }
+}
+
+void ControlServer::serve(int client) {
+  ucred cred{};
+  socklen_t len = sizeof cred;
+  if (::getsockopt(client, SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0) {
+    write_all(client, error_json("cannot read peer credentials") + "\n");
+    return;
+  }
+  // Read one line within the deadline; the socket is non-blocking, poll() waits.
+  const auto deadline = std::chrono::steady_clock::now() + options_.client_timeout;
+  std::string line;
+  char buf[512];
+  bool complete = false;
+  while (!complete) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) {
+      write_all(client, error_json("timeout: no complete request line") + "\n");
+      return;
+    }
+    pollfd pfd{client, POLLIN, 0};
+    const int ready = ::poll(&pfd, 1, static_cast<int>(left.count()));
+    if (ready < 0 && errno != EINTR) return;
+    if (ready <= 0) continue;
+    const ssize_t n = ::recv(client, buf, sizeof buf, 0);
+    if (n < 0) {
+      if (errno == EINTR || errno == EAGAIN) continue;
+      return;
+    }
+    if (n == 0) break;  // EOF: a last line without '\n' counts
+    const std::string_view chunk(buf, static_cast<std::size_t>(n));
+    const auto nl = chunk.find('\n');
+    line.append(chunk.substr(0, nl));
+    complete = nl != std::string_view::npos;
+    if (line.size() > kMaxRequestLine) {
+      write_all(client, error_json("request line longer than " + std::to_string(kMaxRequestLine) +
+                                   " bytes") +
+                            "\n");
+      return;
+    }
+  }
+  // The access check comes after reading the request, so that the client is not writing into a
+  // closed socket (EPIPE) when the refusal arrives.
+  PeerCredentials peer{cred.pid, cred.uid, cred.gid, {}};
+  if (!(policy_.allow_root && peer.uid == 0) &&
+      !(policy_.allow_uid && peer.uid == *policy_.allow_uid)) {
+    peer.groups = peer_groups(client, peer.uid, peer.gid);
+  }
+  if (const std::string why = check_access(peer, policy_); !why.empty()) {
+    log_warning("control socket: refused pid %d uid %u: %s", static_cast<int>(peer.pid),
+                static_cast<unsigned>(peer.uid), why.c_str());
+    write_all(client, error_json(why) + "\n", options_.client_timeout);
+    return;
+  }
+
+  write_all(client, handle_request(api_, line) + "\n", options_.client_timeout);
+}
+
+}  // namespace teleop::daemon

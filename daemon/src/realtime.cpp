@@ -1,0 +1,65 @@
+#include "teleop/daemon/realtime.hpp"
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+
+namespace teleop::daemon {
+namespace {
+
+std::string errno_text(int error) { return std::strerror(error); }
+
+}  // namespace
+
+void prefault_stack(std::size_t bytes) noexcept {
+  // A volatile buffer the compiler cannot elide; one write per page is enough.
+  constexpr std::size_t kPage = 4096;
+  auto* stack = static_cast<volatile char*>(__builtin_alloca(bytes));
+  for (std::size_t i = 0; i < bytes; i += kPage) stack[i] = 0;
+}
+
+RealtimeReport setup_realtime(const config::RealtimeConfig& config) {
+  RealtimeReport report;
+  auto problem = [&](const std::string& what) {
+    if (config.enforce) throw std::runtime_error("realtime (enforce: true): " + what);
+    report.warnings.push_back(what);
+  };
+
+  if (config.lock_memory) {
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+      report.memory_locked = true;
+    } else {
+      const int e = errno;
+      problem("mlockall failed: " + errno_text(e) +
+              (e == ENOMEM || e == EPERM ? " (needs LimitMEMLOCK=infinity or CAP_IPC_LOCK)" : ""));
+    }
+  }
+  prefault_stack();
+
+  sched_param param{};
+  param.sched_priority = config.priority;
+  if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e == 0) {
+    report.fifo = true;
+  } else {
+    problem("SCHED_FIFO priority " + std::to_string(config.priority) + " refused: " + errno_text(e) +
+            (e == EPERM ? " (needs CAP_SYS_NICE or LimitRTPRIO)" : ""));
+  }
+
+  if (config.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(static_cast<unsigned>(config.cpu), &set);
+    if (const int e = pthread_setaffinity_np(pthread_self(), sizeof set, &set); e == 0) {
+      report.pinned = true;
+    } else {
+      problem("pinning to CPU " + std::to_string(config.cpu) + " failed: " + errno_text(e));
+    }
+  }
+  return report;
+}
+
+}  // namespace teleop::daemon

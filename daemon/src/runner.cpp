@@ -1,0 +1,406 @@
+#include "teleop/daemon/runner.hpp"
+
+#include <pthread.h>
+#include <signal.h>
+#include <sys/resource.h>
+#include <systemd/sd-daemon.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "teleop/daemon/control_server.hpp"
+#include "teleop/daemon/log.hpp"
+#include "teleop/daemon/realtime.hpp"
+#include "teleop/daemon/telemetry_worker.hpp"
+#include "teleop/daemon/teleoperation.hpp"
+#include "teleop/drivers/memory_bus.hpp"
+#include "teleop/drivers/socketcan_bus.hpp"
+#include "teleop/sim/device_emulator.hpp"
+
+namespace teleop::daemon {
+namespace {
+
+class MonotonicClock final : public Clock {
+ public:
+  [[nodiscard]] std::int64_t now_ns() const noexcept override {
+    timespec ts{};
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  }
+};
+
+sim::EmulatorOptions emulator_options(std::uint64_t seed) {
+  sim::EmulatorOptions o;
+  o.seed = seed;
+  return o;
+}
+
+// The emulated devices of the "sim" buses, run in the cycle's thread right after SYNC.
+class EmbeddedSim final : public SimPeer {
+ public:
+  EmbeddedSim(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
+              std::vector<drivers::MemoryBus*> memory_buses, std::uint64_t seed)
+      : emulator_(config, buses, emulator_options(seed)), memory_buses_(std::move(memory_buses)) {}
+  void poll(std::int64_t now_ns) noexcept override {
+    // The MemoryBus has no clock: frames are stamped with the time the emulator answers.
+    for (auto* bus : memory_buses_) bus->set_time_ns(now_ns);
+    emulator_.poll(now_ns);
+  }
+  [[nodiscard]] double friction_dissipated() const noexcept override {
+    return emulator_.plant().energy().slave_friction();
+  }
+  [[nodiscard]] std::string describe() const { return emulator_.describe(); }
+
+ private:
+  sim::DeviceEmulator emulator_;
+  std::vector<drivers::MemoryBus*> memory_buses_;
+};
+
+// Everything that stands between the configuration and a Teleoperation: the buses.
+struct BusSet {
+  std::vector<std::unique_ptr<drivers::MemoryBus>> memory;
+  std::vector<std::unique_ptr<drivers::SocketCanBus>> sockets;
+  std::vector<BusPort> ports;        // the daemon's side, one per configured bus
+  std::vector<drivers::CanBus*> emulator_side;  // for the in-process emulator (sim buses only)
+  bool any_sim = false;
+};
+
+BusSet open_buses(const config::TeleopdConfig& config) {
+  BusSet set;
+  for (const auto& b : config.buses) {
+    if (b.is_sim()) {
+      auto& bus = set.memory.emplace_back(std::make_unique<drivers::MemoryBus>());
+      drivers::MemoryEndpointOptions endpoint;
+      endpoint.name = b.name;
+      auto& daemon_side = bus->add_endpoint(endpoint);
+      endpoint.name = b.name + "-devices";
+      auto& device_side = bus->add_endpoint(endpoint);
+      set.ports.push_back(BusPort{&daemon_side, b.name, /*frames_arrive_only_when_polled=*/true});
+      set.emulator_side.push_back(&device_side);
+      set.any_sim = true;
+    } else {
+      drivers::SocketCanOptions socket;
+      socket.interface = b.interface;
+      auto& bus = set.sockets.emplace_back(std::make_unique<drivers::SocketCanBus>(socket));
+      set.ports.push_back(BusPort{bus.get(), b.name, false});
+      set.emulator_side.push_back(nullptr);
+    }
+  }
+  if (set.any_sim && !set.sockets.empty()) {
+    throw std::runtime_error("buses: mixing interface 'sim' with real interfaces is not supported");
+  }
+  return set;
+}
+
+// teleopctl's view of the daemon. Runs on the control server's thread.
+class DaemonControl final : public ControlApi {
+ public:
+  DaemonControl(Teleoperation& teleop, const TelemetryWorker& telemetry, control::ControllerParameters params,
+                double rate_hz)
+      : teleop_(teleop), telemetry_(telemetry), params_(std::move(params)), rate_hz_(rate_hz) {}
+
+  StatusSnapshot status() override {
+    StatusSnapshot s;
+    telemetry_.fill_status(s);
+    s.state = teleop_.state();
+    s.state_cause = teleop_.stop_message();
+    s.rate_hz = rate_hz_;
+    return s;
+  }
+  CommandResult stop() override {
+    teleop_.request_safe_stop(StopCause::operator_stop);
+    return {true, "safe stop requested"};
+  }
+  CommandResult enable() override {
+    if (teleop_.state() != RunState::safe_stop) {
+      return {false, std::string("not in safe stop (state ") + to_string(teleop_.state()) + ")"};
+    }
+    teleop_.request_enable();
+    return {true, "enable requested: drives back to operation enabled, new position reference"};
+  }
+  CommandResult set(const std::string& key, const std::string& value) override {
+    std::lock_guard lock(mutex_);
+    try {
+      auto next = config::apply_setting(params_, key, value);
+      if (!teleop_.post_retune(next)) return {false, "a previous change is still pending; try again"};
+      params_ = std::move(next);
+      return {true, key + " = " + value};
+    } catch (const std::exception& e) {
+      return {false, e.what()};
+    }
+  }
+  // SIGHUP: the whole tunable set from a reloaded file.
+  CommandResult retune(const control::ControllerParameters& next) {
+    std::lock_guard lock(mutex_);
+    if (!teleop_.post_retune(next)) return {false, "a previous change is still pending"};
+    params_ = next;
+    return {true, "reloaded"};
+  }
+
+ private:
+  Teleoperation& teleop_;
+  const TelemetryWorker& telemetry_;
+  std::mutex mutex_;  // guards params_ (teleopctl and SIGHUP); never taken by the cycle
+  control::ControllerParameters params_;
+  double rate_hz_;
+};
+
+struct ThreadUsage {
+  double cpu_s = 0.0;
+  long minor_faults = 0;
+};
+ThreadUsage thread_usage() noexcept {
+  ThreadUsage u;
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  u.cpu_s = static_cast<double>(ts.tv_sec) + static_cast<double>(ts.tv_nsec) * 1e-9;
+  rusage r{};
+  getrusage(RUSAGE_THREAD, &r);
+  u.minor_faults = r.ru_minflt;
+  return u;
+}
+
+std::string number(double v) {
+  if (!std::isfinite(v)) return "null";
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+void write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
+                   const SimPeer* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults) {
+  const auto& e = teleop.controller().energy();
+  const auto& t = teleop.totals();
+  rusage self{};
+  getrusage(RUSAGE_SELF, &self);
+  std::ofstream out(path);
+  if (!out) {
+    log_error("%s: cannot write the summary", path.c_str());
+    return;
+  }
+  auto pct = [](const LatencyPercentiles& p) {
+    return "{\"p50_us\": " + number(p.p50_us) + ", \"p99_us\": " + number(p.p99_us) + ", \"p99.9_us\": " +
+           number(p.p999_us) + ", \"max_us\": " + number(p.max_us) + ", \"samples\": " + std::to_string(p.samples) + "}";
+  };
+  const double dissipated = sim ? sim->friction_dissipated() : NAN;
+  out << "{\n"
+      << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
+      << "  \"stop_cause\": " << json_quote(teleop.stop_message()) << ",\n"
+      << "  \"duration_s\": " << number(duration_s) << ",\n"
+      << "  \"cycles\": " << t.cycles << ",\n"
+      << "  \"running_cycles\": " << t.running_cycles << ",\n"
+      << "  \"friction_dissipated_J\": " << number(dissipated) << ",\n"
+      << "  \"reclaimed_J\": " << number(e.reclaimed) << ",\n"
+      << "  \"reclaim_ratio\": " << number(sim ? e.reclaimed / dissipated : NAN) << ",\n"
+      << "  \"damper_energy_J\": " << number(e.damper_extracted) << ",\n"
+      << "  \"rms_force_error_N\": "
+      << number(t.running_cycles ? std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles)) : NAN) << ",\n"
+      << "  \"tank_min_J\": " << number(e.tank_min) << ",\n"
+      << "  \"tank_final_J\": " << number(e.tank) << ",\n"
+      << "  \"max_reclaim_excess_J\": " << number(sim ? t.max_reclaim_excess : NAN) << ",\n"
+      << "  \"injected_master_J\": " << number(e.injected_master) << ",\n"
+      << "  \"injected_slave_J\": " << number(e.injected_slave) << ",\n"
+      << "  \"wakeup_latency\": " << pct(stats.wakeup_latency) << ",\n"
+      << "  \"compute_time\": " << pct(stats.compute_time) << ",\n"
+      << "  \"feedback_arrival\": " << pct(stats.feedback_arrival) << ",\n"
+      << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
+      << "  \"overruns\": " << t.overruns << ",\n"
+      << "  \"saturated_torques\": " << t.saturated_torques << ",\n"
+      << "  \"frames_received\": " << t.frames_received << ",\n"
+      << "  \"frames_ignored\": " << t.frames_ignored << ",\n"
+      << "  \"error_frames\": " << t.error_frames << ",\n"
+      << "  \"telemetry_samples_dropped\": " << stats.samples_dropped << ",\n"
+      << "  \"telemetry_frames_dropped\": " << stats.frames_dropped << ",\n"
+      << "  \"cycle_thread_cpu_s\": " << number(cycle_usage.cpu_s) << ",\n"
+      << "  \"cycle_minor_faults_while_running\": " << cycle_minor_faults << ",\n"
+      << "  \"peak_rss_kB\": " << self.ru_maxrss << "\n"
+      << "}\n";
+}
+
+std::string status_line(const Teleoperation& teleop, const TelemetryStats& stats, double elapsed_s) {
+  char buf[256];
+  const auto& e = teleop.controller().energy();
+  std::snprintf(buf, sizeof buf,
+                "[%-9s] t=%6.1f s  tank %.3f J  reclaimed %.3f J  damper %.3f J  wake-up p99 %.0f us max %.0f us  "
+                "missed %llu",
+                to_string(teleop.state()), elapsed_s, e.tank, e.reclaimed, e.damper_extracted,
+                stats.wakeup_latency.p99_us, stats.wakeup_latency.max_us,
+                static_cast<unsigned long long>(teleop.totals().missed_feedback));
+  return buf;
+}
+
+}  // namespace
+
+int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) {
+  // Signals go to the signal thread only: block them before any thread exists.
+  sigset_t signals;
+  sigemptyset(&signals);
+  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  BusSet buses = open_buses(config);
+  std::unique_ptr<EmbeddedSim> sim;
+  if (buses.any_sim) {
+    std::vector<drivers::MemoryBus*> memory;
+    for (auto& m : buses.memory) memory.push_back(m.get());
+    sim = std::make_unique<EmbeddedSim>(config, buses.emulator_side, memory, options.sim_seed);
+    log_info("emulated devices in-process: %s", sim->describe().c_str());
+  }
+  MonotonicClock clock;
+  auto samples = std::make_unique<SampleRing>();
+  auto can_log = std::make_unique<CanLogRing>();
+  Teleoperation teleop(config, buses.ports, sim.get(), clock, samples.get(),
+                       config.telemetry.candump.empty() ? nullptr : can_log.get());
+
+  TelemetryOptions topts;
+  topts.trace_path = config.telemetry.csv;
+  topts.candump_path = config.telemetry.candump;
+  for (const auto& b : config.buses) topts.interfaces.push_back(b.is_sim() ? b.name : b.interface);
+  topts.joints = config.controller.joints;
+  topts.stats_period_s = config.telemetry.stats_period_s;
+  TelemetryWorker telemetry(*samples, *can_log, topts);
+  telemetry.start();
+
+  DaemonControl control(teleop, telemetry, config.controller, 1.0 / config.controller.period_s);
+  std::unique_ptr<ControlServer> server;
+  if (!config.telemetry.status_socket.empty()) {
+    try {
+      ControlServerOptions server_options;
+      server_options.socket_path = config.telemetry.status_socket;
+      server = std::make_unique<ControlServer>(control, server_options);
+    } catch (const std::exception& e) {
+      log_warning("control socket unavailable (teleopctl will not work): %s", e.what());
+    }
+  }
+
+  std::atomic<bool> done{false};
+  std::atomic<bool> shutdown_requested{false};
+  std::thread signal_thread([&] {
+    const timespec poll{0, 200'000'000};
+    while (!done.load()) {
+      siginfo_t info{};
+      const int s = sigtimedwait(&signals, &info, &poll);
+      if (s == SIGTERM || s == SIGINT) {
+        log_notice("%s: stopping", s == SIGTERM ? "SIGTERM" : "SIGINT");
+        sd_notify(0, "STOPPING=1");
+        shutdown_requested = true;
+        teleop.request_shutdown();
+      } else if (s == SIGHUP) {
+        try {
+          const auto reloaded = config::load_teleopd_config(options.config_path);
+          const auto params = config::tunables_from(config, reloaded);
+          const auto r = control.retune(params);
+          log_notice("SIGHUP: %s", r.ok ? "tunables reloaded" : r.message.c_str());
+        } catch (const std::exception& e) {
+          log_error("SIGHUP: reload refused, the running parameters stay: %s", e.what());
+        }
+      }
+    }
+  });
+
+  // Supervisor: proof-of-life watchdog from the cycle's own progress, READY, STATUS, status line.
+  const std::int64_t start_ns = clock.now_ns();
+  std::thread supervisor([&] {
+    std::uint64_t last_heartbeat = 0;
+    bool ready = false;
+    int ticks = 0;
+    while (!done.load()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      const std::uint64_t hb = teleop.heartbeat();
+      if (hb != last_heartbeat) sd_notify(0, "WATCHDOG=1");  // a stuck cycle stops the pings
+      last_heartbeat = hb;
+      const RunState s = teleop.state();
+      if (!ready && s == RunState::running) {
+        ready = true;
+        sd_notify(0, "READY=1\nSTATUS=running");
+        log_notice("all drives in operation enabled: running");
+      }
+      if (++ticks % 10 == 0) {
+        const std::string status = std::string("STATUS=") + to_string(s) + " " + teleop.stop_message();
+        sd_notify(0, status.c_str());
+      }
+      if (options.status_line && ticks % 5 == 0) {
+        const double elapsed = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
+        std::fprintf(stderr, "\r%s", status_line(teleop, telemetry.snapshot(), elapsed).c_str());
+      }
+    }
+  });
+
+  // The cycle, on this thread.
+  const auto report = setup_realtime(config.realtime);
+  for (const auto& w : report.warnings) log_warning("realtime: %s", w.c_str());
+  const std::int64_t period = std::llround(config.controller.period_s * 1e9);
+  const std::int64_t end_ns =
+      options.duration_s ? start_ns + std::llround(*options.duration_s * 1e9) : INT64_MAX;
+  std::int64_t next = clock.now_ns();
+  teleop.begin(next);
+  bool end_requested = false, was_running = false;
+  long running_faults_start = 0;
+  RunState last_state = RunState::starting;
+  while (teleop.state() != RunState::stopped) {
+    const timespec wake{static_cast<time_t>(next / 1'000'000'000), static_cast<long>(next % 1'000'000'000)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &wake, nullptr) == EINTR) {
+    }
+    std::uint16_t overrun = 0;
+    const std::int64_t now = clock.now_ns();
+    if (now >= next + period) {  // late by whole periods: skip them, do not burst
+      const std::int64_t skipped = (now - next) / period;
+      next += skipped * period;
+      overrun = static_cast<std::uint16_t>(std::min<std::int64_t>(skipped, 0xFFFF));
+    }
+    teleop.cycle(next, overrun);
+    const RunState s = teleop.state();
+    if (s == RunState::running && !was_running) {
+      was_running = true;
+      running_faults_start = thread_usage().minor_faults;
+    }
+    if (s != last_state && s == RunState::safe_stop && !shutdown_requested) {
+      log_error("safe stop: %s", teleop.stop_message().c_str());  // not RT: a stop is a stop
+    }
+    last_state = s;
+    if (!end_requested && now >= end_ns) {
+      end_requested = true;
+      teleop.request_shutdown();
+    }
+    // A safe stop on its own ends a bounded run (there is nobody to enable it again).
+    if (!end_requested && options.duration_s && s == RunState::safe_stop) {
+      end_requested = true;
+      teleop.request_shutdown();
+    }
+    next += period;
+  }
+  const ThreadUsage usage = thread_usage();
+  const long cycle_faults = was_running ? usage.minor_faults - running_faults_start : 0;
+  done = true;
+  supervisor.join();
+  signal_thread.join();
+  if (server) server->stop();
+  telemetry.stop();
+  if (options.status_line) std::fprintf(stderr, "\n");
+
+  const double duration = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
+  const auto stats = telemetry.snapshot();
+  if (!options.summary_path.empty()) write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults);
+  const auto& e = teleop.controller().energy();
+  std::fprintf(stdout,
+               "teleopd: %.1f s, %llu cycles; reclaimed %.4f J%s; damper %.4f J; tank min %.4f J; wake-up latency "
+               "p50 %.1f us p99 %.1f us p99.9 %.1f us max %.1f us; overruns %llu; missed feedback %llu; %s\n",
+               duration, static_cast<unsigned long long>(teleop.totals().cycles), e.reclaimed,
+               sim ? (" of " + number(sim->friction_dissipated()) + " J dissipated").c_str() : "", e.damper_extracted,
+               e.tank_min, stats.wakeup_latency.p50_us, stats.wakeup_latency.p99_us, stats.wakeup_latency.p999_us,
+               stats.wakeup_latency.max_us, static_cast<unsigned long long>(teleop.totals().overruns),
+               static_cast<unsigned long long>(teleop.totals().missed_feedback),
+               teleop.stop_cause() == StopCause::shutdown ? "stopped cleanly"
+                                                          : ("stopped: " + teleop.stop_message()).c_str());
+  const bool clean = teleop.stop_cause() == StopCause::shutdown && was_running;
+  return clean ? 0 : 1;
+}
+
+}  // namespace teleop::daemon

@@ -1,0 +1,129 @@
+// teleopctl: asks a running teleopd for its status or gives it a command over the control socket.
+//
+// Exit codes: 0 done, 1 the daemon refused (or answered with an error), 2 usage,
+// 3 cannot talk to the daemon (socket missing, permission, no reply).
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "teleop/daemon/control_client.hpp"
+#include "teleop/daemon/control_server.hpp"
+
+namespace {
+
+using teleop::daemon::ControlClientError;
+
+constexpr const char* kUsage =
+    "usage: teleopctl [--socket PATH] [--json] [--timeout SECONDS] COMMAND\n"
+    "commands:\n"
+    "  status            state, timing and energy statistics\n"
+    "  stop              safe stop now (zero torque, drives disabled)\n"
+    "  enable            leave safe stop: drives back to operation enabled\n"
+    "  set KEY VALUE     change a tunable parameter\n"
+    "options:\n"
+    "  --socket PATH     control socket (default /run/teleopd/teleopd.sock)\n"
+    "  --json            print the daemon's JSON reply as it is\n"
+    "  --timeout SECONDS give up waiting for the reply after this long (default 5)\n";
+
+int usage_error(const std::string& what) {
+  std::fprintf(stderr, "teleopctl: %s\n%s", what.c_str(), kUsage);
+  return 2;
+}
+
+std::string hint(const ControlClientError& e) {
+  if (e.stage() != ControlClientError::Stage::connect)
+    return "is teleopd healthy? try journalctl -u teleopd";
+  switch (e.error()) {
+    case ENOENT:
+      return "is teleopd running? (systemctl status teleopd)";
+    case ECONNREFUSED:
+      return "nothing listens there: is teleopd running? (the socket is stale)";
+    case EACCES:
+    case EPERM:
+      return "permission: are you root or in group teleopd? (id -nG; log in again after usermod "
+             "-aG)";
+    default:
+      return "is teleopd running?";
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string socket = teleop::daemon::kDefaultControlSocket;
+  bool json = false;
+  double timeout_s = 5.0;
+  std::vector<std::string> words;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view arg = argv[i];
+    if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    }
+    if (arg == "--json") {
+      json = true;
+    } else if (arg == "--socket" || arg == "--timeout") {
+      if (i + 1 >= argc) return usage_error(std::string(arg) + " needs a value");
+      const std::string value = argv[++i];
+      if (arg == "--socket") {
+        socket = value;
+      } else {
+        char* end = nullptr;
+        timeout_s = std::strtod(value.c_str(), &end);
+        if (end == value.c_str() || *end != '\0' || !(timeout_s > 0)) {
+          return usage_error("--timeout wants a positive number of seconds, not '" + value + "'");
+        }
+      }
+    } else if (arg.size() > 1 && arg[0] == '-' && words.empty()) {
+      return usage_error("unknown option " + std::string(arg));
+    } else {
+      words.emplace_back(
+          arg);  // after the command, everything is an argument (a VALUE may start with '-')
+    }
+  }
+  if (words.empty()) return usage_error("no command");
+  const std::string& cmd = words[0];
+  if (cmd == "status" || cmd == "stop" || cmd == "enable") {
+    if (words.size() != 1) return usage_error(cmd + " takes no arguments");
+  } else if (cmd == "set") {
+    if (words.size() != 3) return usage_error("set needs KEY and VALUE");
+  } else {
+    return usage_error("unknown command '" + cmd + "'");
+  }
+  std::string request = cmd;
+  for (std::size_t i = 1; i < words.size(); ++i) request += ' ' + words[i];
+
+  std::string reply;
+  try {
+    reply = teleop::daemon::send_request(
+        socket, request, std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000)));
+  } catch (const ControlClientError& e) {
+    const bool connecting = e.stage() == ControlClientError::Stage::connect;
+    std::fprintf(stderr, "teleopctl: %s %s: %s\n  %s\n",
+                 connecting ? "cannot connect to" : "no answer from", socket.c_str(), e.what(),
+                 hint(e).c_str());
+    return 3;
+  }
+
+  teleop::daemon::ControlResponse response;
+  try {
+    response = teleop::daemon::parse_response(reply);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "teleopctl: %s\n  reply: %s\n", e.what(), reply.c_str());
+    return 3;
+  }
+  if (json) {
+    std::printf("%s\n", reply.c_str());
+  } else if (!response.ok) {
+    std::fprintf(stderr, "teleopctl: %s: %s\n", cmd.c_str(), response.error.c_str());
+  } else if (response.status) {
+    std::fputs(teleop::daemon::render_status(*response.status).c_str(), stdout);
+  } else {
+    std::printf("%s\n", response.message.empty() ? "ok" : response.message.c_str());
+  }
+  return response.ok ? 0 : 1;
+}

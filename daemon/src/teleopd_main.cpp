@@ -1,0 +1,81 @@
+// teleopd: the 1 kHz bilateral telemanipulation daemon.
+//   teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]
+//   teleopd --check-config FILE
+#include <unistd.h>
+
+#include <charconv>
+#include <cstdio>
+#include <string>
+
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/log.hpp"
+#include "teleop/daemon/runner.hpp"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]\n"
+    "       teleopd --check-config FILE\n";
+
+int usage(const std::string& problem) {
+  std::fprintf(stderr, "teleopd: %s\n%s", problem.c_str(), kUsage);
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  teleop::daemon::RunOptions options;
+  std::string check;
+  options.status_line = isatty(STDERR_FILENO) == 1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&](std::string& out) {
+      if (i + 1 >= argc) return false;
+      out = argv[++i];
+      return true;
+    };
+    std::string v;
+    if (arg == "--config") {
+      if (!value(options.config_path)) return usage("--config needs a file");
+    } else if (arg == "--check-config") {
+      if (!value(check)) return usage("--check-config needs a file");
+    } else if (arg == "--summary") {
+      if (!value(options.summary_path)) return usage("--summary needs a file");
+    } else if (arg == "--duration") {
+      double d = 0;
+      if (!value(v) || std::from_chars(v.data(), v.data() + v.size(), d).ec != std::errc() || !(d > 0)) {
+        return usage("--duration needs a number of seconds > 0");
+      }
+      options.duration_s = d;
+    } else if (arg == "--seed") {
+      if (!value(v) || std::from_chars(v.data(), v.data() + v.size(), options.sim_seed).ec != std::errc()) {
+        return usage("--seed needs an integer");
+      }
+    } else if (arg == "--status-line") {
+      options.status_line = true;
+    } else if (arg == "--no-status-line") {
+      options.status_line = false;
+    } else if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else {
+      return usage("unknown option '" + arg + "'");
+    }
+  }
+  try {
+    if (!check.empty()) {
+      const auto config = teleop::config::load_teleopd_config(check);
+      std::printf("%s: valid\n%s", check.c_str(), teleop::config::describe(config).c_str());
+      return 0;
+    }
+    if (options.config_path.empty()) return usage("--config FILE is required");
+    teleop::daemon::set_log_identifier("teleopd");
+    // A bad configuration stops here: nothing has touched a bus, no motor is enabled.
+    const auto config = teleop::config::load_teleopd_config(options.config_path);
+    return teleop::daemon::run_teleopd(config, options);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "<3>teleopd: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,486 @@
+#include "teleop/daemon/teleoperation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/statusword.hpp"
+#include "teleop/drivers/error_frame.hpp"
+
+namespace teleop::daemon {
+
+using drivers::CanFrame;
+using drivers::ReceivedFrame;
+using drivers::cia402::DriveStep;
+namespace canopen = drivers::canopen;
+namespace cia402 = drivers::cia402;
+
+const char* to_string(RunState state) noexcept {
+  switch (state) {
+    case RunState::starting: return "starting";
+    case RunState::running: return "running";
+    case RunState::degraded: return "degraded";
+    case RunState::safe_stop: return "safe_stop";
+    case RunState::stopping: return "stopping";
+    case RunState::stopped: return "stopped";
+  }
+  return "?";
+}
+
+const char* to_string(StopCause cause) noexcept {
+  switch (cause) {
+    case StopCause::none: return "none";
+    case StopCause::startup_failed: return "start-up failed";
+    case StopCause::drive_failed: return "drive failed";
+    case StopCause::feedback_lost: return "feedback lost";
+    case StopCause::bus_off: return "bus-off";
+    case StopCause::non_finite: return "non-finite value";
+    case StopCause::tank_violation: return "energy tank below its minimum";
+    case StopCause::position_error: return "master-slave position error above its limit";
+    case StopCause::velocity_limit: return "joint velocity above its limit";
+    case StopCause::operator_stop: return "operator stop";
+    case StopCause::shutdown: return "shutdown";
+  }
+  return "?";
+}
+
+struct Teleoperation::Axis {
+  Axis(const cia402::DriveConfig& drive, const cia402::AxisUnits& units, std::size_t bus_index, bool is_master,
+       int joint_index, bool drive_velocity, double offset)
+      : client(drive), converter(units), bus(bus_index), master(is_master), joint(joint_index),
+        use_drive_velocity(drive_velocity), position_offset(offset) {}
+
+  cia402::DriveClient client;
+  cia402::UnitConverter converter;
+  std::size_t bus;
+  bool master;
+  int joint;
+  bool use_drive_velocity;
+  double position_offset;
+  std::int32_t reference_counts = 0;
+  double position = 0.0;  // SI, held when feedback is missing
+  double velocity = 0.0;
+  std::uint32_t consecutive_missed = 0;
+
+  [[nodiscard]] bool fresh() const noexcept {
+    const auto& fb = client.cyclic().feedback();
+    return fb.status_fresh && (!use_drive_velocity || fb.motion_fresh);
+  }
+};
+
+namespace {
+
+std::size_t bus_index(const config::TeleopdConfig& config, const std::string& name) {
+  for (std::size_t i = 0; i < config.buses.size(); ++i) {
+    if (config.buses[i].name == name) return i;
+  }
+  throw std::invalid_argument("no bus named '" + name + "'");
+}
+
+}  // namespace
+
+Teleoperation::Teleoperation(const config::TeleopdConfig& config, std::vector<BusPort> buses, SimPeer* sim,
+                             const Clock& clock, SampleRing* samples, CanLogRing* can_log)
+    : config_(config), buses_(std::move(buses)), sim_(sim), clock_(clock), samples_(samples), can_log_(can_log),
+      period_ns_(std::llround(config.controller.period_s * 1e9)) {
+  if (buses_.size() != config_.buses.size()) throw std::invalid_argument("one BusPort per configured bus");
+  const int joints = config_.controller.joints;
+  for (int side = 0; side < 2; ++side) {
+    const bool master = side == 0;
+    const auto& axes = master ? config_.devices.master : config_.devices.slave;
+    for (int j = 0; j < joints; ++j) {
+      const auto& a = axes[static_cast<std::size_t>(j)];
+      axes_.push_back(std::make_unique<Axis>(config_.drive_config(master, j), a.units, bus_index(config_, a.bus),
+                                             master, j, a.use_drive_velocity, a.position_offset));
+    }
+  }
+  if (config_.devices.force_sensor) {
+    force_sensor_.emplace(config_.devices.force_sensor->sensor);
+    force_bus_ = bus_index(config_, config_.devices.force_sensor->bus);
+  }
+  controller_ = std::make_unique<control::BilateralController>(config_.controller);
+  for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
+                  &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
+                  &commanded_slave_}) {
+    v->setZero(joints);
+  }
+}
+
+Teleoperation::~Teleoperation() = default;
+
+const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const noexcept {
+  const std::size_t i = static_cast<std::size_t>(joint + (master ? 0 : config_.controller.joints));
+  return axes_[i]->client;
+}
+
+std::string Teleoperation::stop_message() const {
+  const StopCause cause = stop_cause();
+  if (cause == StopCause::none) return {};
+  std::string message = to_string(cause);
+  if (cause_axis_ >= 0) {
+    const auto& axis = *axes_[static_cast<std::size_t>(cause_axis_)];
+    message += std::string(": ") + (axis.master ? "master" : "slave") + " axis " + std::to_string(axis.joint);
+    if (axis.client.failed()) message += ": " + axis.client.failure_message();
+  }
+  return message;
+}
+
+void Teleoperation::request_safe_stop(StopCause cause) noexcept {
+  requested_stop_.store(cause, std::memory_order_release);
+}
+void Teleoperation::request_enable() noexcept { enable_requested_.store(true, std::memory_order_release); }
+void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
+
+bool Teleoperation::post_retune(const control::ControllerParameters& params) {
+  if (retune_pending_.load(std::memory_order_acquire)) return false;
+  retune_params_ = params;  // the cycle reads it only after seeing the flag set
+  retune_pending_.store(true, std::memory_order_release);
+  return true;
+}
+
+void Teleoperation::apply_pending_retune() noexcept {
+  if (!retune_pending_.load(std::memory_order_acquire)) return;
+  try {
+    controller_->retune(retune_params_);  // validated by the poster; cannot throw on valid input
+  } catch (...) {
+  }
+  retune_pending_.store(false, std::memory_order_release);
+}
+
+void Teleoperation::send(std::size_t bus, const CanFrame& frame, std::int64_t now) noexcept {
+  (void)buses_[bus].bus->send(frame);  // failures are counted by the bus
+  if (can_log_) (void)can_log_->try_push(CanLogRecord{now, static_cast<std::uint8_t>(bus), true, frame});
+}
+
+void Teleoperation::begin(std::int64_t now_ns) {
+  state_.store(RunState::starting, std::memory_order_release);
+  for (auto& axis : axes_) (void)axis->client.begin_startup(now_ns);
+  next_master_heartbeat_ns_ = now_ns;
+}
+
+void Teleoperation::dispatch(std::size_t bus, const ReceivedFrame& rx) noexcept {
+  ++totals_.frames_received;
+  if (can_log_) (void)can_log_->try_push(CanLogRecord{rx.timestamp_ns, static_cast<std::uint8_t>(bus), false, rx.frame});
+  if (rx.frame.error) {
+    ++totals_.error_frames;
+    const auto info = drivers::decode_error_frame(rx.frame);
+    if (info && info->bus_off) enter_safe_stop(StopCause::bus_off, -1, rx.timestamp_ns);
+    return;
+  }
+  bool for_someone = canopen::is_sync(rx.frame, config_.canopen.cob_ids);  // another master's SYNC: harmless
+  for (auto& axis : axes_) {
+    if (axis->bus != bus) continue;
+    const auto before = axis->client.cyclic().counters();
+    axis->client.on_frame(rx.frame, rx.timestamp_ns);
+    const auto& after = axis->client.cyclic().counters();
+    const canopen::NodeId node = axis->client.config().node;
+    const std::uint32_t id = rx.frame.id;
+    for_someone = for_someone || after.status_frames != before.status_frames ||
+                  after.motion_frames != before.motion_frames || (id & 0x7FU) == node;
+  }
+  if (force_sensor_ && bus == force_bus_) {
+    for_someone = force_sensor_->on_frame(rx.frame, rx.timestamp_ns) != drivers::ForceFeed::not_for_us || for_someone;
+  }
+  if (!for_someone) ++totals_.frames_ignored;
+}
+
+bool Teleoperation::all_feedback_fresh() const noexcept {
+  for (const auto& axis : axes_) {
+    if (!axis->fresh()) return false;
+  }
+  return !force_sensor_ || force_sensor_->sample().fresh;
+}
+
+void Teleoperation::collect_feedback(std::int64_t sync_ns, std::int64_t deadline_ns) noexcept {
+  (void)sync_ns;
+  for (;;) {
+    bool any = false;
+    for (std::size_t b = 0; b < buses_.size(); ++b) {
+      const std::size_t n = buses_[b].bus->receive_batch(batch_);
+      for (std::size_t i = 0; i < n; ++i) dispatch(b, batch_[i]);
+      any = any || n > 0;
+    }
+    if (all_feedback_fresh()) return;
+    if (any) continue;
+    // Nothing queued: wait on a bus that can still deliver, until the deadline.
+    std::size_t waiting = buses_.size();
+    for (std::size_t b = 0; b < buses_.size(); ++b) {
+      if (!buses_[b].frames_arrive_only_when_polled) {
+        waiting = b;
+        break;
+      }
+    }
+    if (waiting == buses_.size() || clock_.now_ns() >= deadline_ns) return;
+    ReceivedFrame rx;
+    if (buses_[waiting].bus->receive(rx, deadline_ns) == drivers::ReceiveStatus::frame) dispatch(waiting, rx);
+  }
+}
+
+void Teleoperation::send_drive_frames(std::int64_t now) noexcept {
+  for (auto& axis : axes_) {
+    for (const CanFrame& f : axis->client.poll(now)) send(axis->bus, f, now);
+  }
+}
+
+void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
+  for (auto& axis : axes_) {
+    if (axis->client.step() != DriveStep::operation_enabled || axis->client.busy()) continue;
+    const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
+    const auto command = axis->converter.torque_command(torque);
+    if (command.status == cia402::TorqueConversion::saturated) ++totals_.saturated_torques;
+    if (stop_effective_ns_ >= 0 && now >= stop_effective_ns_) {
+      totals_.max_abs_torque_after_stop = std::max(totals_.max_abs_torque_after_stop, std::abs(axis->converter.torque(command.per_mille)));
+    }
+    send(axis->bus, axis->client.cyclic().command_frame(cia402::controlword::enable_operation, command.per_mille), now);
+  }
+}
+
+void Teleoperation::capture_reference() noexcept {
+  for (auto& axis : axes_) {
+    axis->reference_counts = axis->client.cyclic().feedback().position_counts;
+    axis->consecutive_missed = 0;
+  }
+  controller_->restart();
+  commanded_master_.setZero();
+  commanded_slave_.setZero();
+}
+
+void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept {
+  const RunState s = state();
+  if (s == RunState::safe_stop || s == RunState::stopping || s == RunState::stopped) return;
+  cause_axis_ = axis;
+  cause_.store(cause, std::memory_order_release);
+  state_.store(RunState::safe_stop, std::memory_order_release);
+  // Zero torque now: the drives apply it at the next SYNC, then they are disabled.
+  controller_->zero_torques();
+  commanded_master_.setZero();
+  commanded_slave_.setZero();
+  send_torques(now, /*zero=*/true);
+  stop_effective_ns_ = now + period_ns_;
+  drives_disabled_ = false;
+}
+
+void Teleoperation::startup_step(std::int64_t now) noexcept {
+  send_drive_frames(now);
+  bool all_enabled = true;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    const auto& client = axes_[i]->client;
+    if (client.failed()) {
+      enter_safe_stop(StopCause::startup_failed, static_cast<int>(i), now);
+      return;
+    }
+    all_enabled = all_enabled && client.step() == DriveStep::operation_enabled && !client.busy();
+  }
+  if (all_enabled && all_feedback_fresh()) {
+    capture_reference();
+    stop_effective_ns_ = -1;
+    state_.store(RunState::running, std::memory_order_release);
+    send_torques(now, /*zero=*/true);
+  }
+}
+
+void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexcept {
+  (void)scheduled;
+  const auto& safety = config_.safety;
+  send_drive_frames(now);  // heartbeat supervision, nothing else while operation enabled
+  std::uint16_t missing = 0;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    auto& axis = *axes_[i];
+    if (axis.client.failed() || axis.client.step() != DriveStep::operation_enabled) {
+      enter_safe_stop(StopCause::drive_failed, static_cast<int>(i), now);
+      return;
+    }
+    const auto& fb = axis.client.cyclic().feedback();
+    if (axis.fresh()) {
+      axis.consecutive_missed = 0;
+      axis.position = config_.reference == config::ReferenceMode::relative
+                          ? axis.converter.displacement(fb.position_counts, axis.reference_counts)
+                          : axis.converter.position(fb.position_counts) + axis.position_offset;
+      if (axis.use_drive_velocity) axis.velocity = axis.converter.velocity(fb.velocity);
+    } else {
+      ++missing;
+      if (++axis.consecutive_missed > safety.max_missed_cycles) {
+        enter_safe_stop(StopCause::feedback_lost, static_cast<int>(i), now);
+        return;
+      }
+    }
+    auto& m = measurements_;
+    (axis.master ? m.master_position : m.slave_position)[axis.joint] = axis.position;
+    (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = axis.velocity;
+    (axis.master ? m.has_master_velocity : m.has_slave_velocity) = axis.use_drive_velocity;
+  }
+  if (force_sensor_) {
+    const auto& sample = force_sensor_->sample();
+    if (!sample.fresh) {
+      ++missing;
+      if (sample.cycles_without_update >= safety.max_missed_cycles) {
+        enter_safe_stop(StopCause::feedback_lost, -1, now);
+        return;
+      }
+    }
+    for (int j = 0; j < config_.controller.joints; ++j) {
+      measurements_.interaction_force[j] = sample.force[static_cast<std::size_t>(j)];
+    }
+  }
+  totals_.missed_feedback += missing;
+  state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
+
+  if (controller_->step(measurements_) != control::StepStatus::ok) {
+    enter_safe_stop(StopCause::non_finite, -1, now);
+    return;
+  }
+  const auto& out = controller_->output();
+  const auto& energy = controller_->energy();
+  if (energy.tank < safety.min_tank_energy) {
+    enter_safe_stop(StopCause::tank_violation, -1, now);
+    return;
+  }
+  for (int j = 0; j < config_.controller.joints; ++j) {
+    const double error = measurements_.master_position[j] - measurements_.slave_position[j];
+    if (safety.max_position_error > 0.0 && std::abs(error) > safety.max_position_error) {
+      enter_safe_stop(StopCause::position_error, j + config_.controller.joints, now);
+      return;
+    }
+    if (safety.max_velocity > 0.0 && (std::abs(out.master_velocity[j]) > safety.max_velocity ||
+                                      std::abs(out.slave_velocity[j]) > safety.max_velocity)) {
+      enter_safe_stop(StopCause::velocity_limit, j, now);
+      return;
+    }
+  }
+  commanded_master_ = out.master_torque;
+  commanded_slave_ = out.slave_torque;
+  send_torques(now, /*zero=*/false);
+
+  ++totals_.running_cycles;
+  const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
+  totals_.force_error_sq += force_error * force_error;
+  if (sim_) {
+    totals_.max_reclaim_excess = std::max(totals_.max_reclaim_excess, energy.reclaimed - sim_->friction_dissipated());
+  }
+}
+
+void Teleoperation::stop_step(std::int64_t now) noexcept {
+  // Safe stop or shutdown: hold zero torque until the drives take it, then take them down.
+  const bool shutting_down = state() == RunState::stopping;
+  if (!drives_disabled_ && stop_effective_ns_ >= 0 && now >= stop_effective_ns_) {
+    for (auto& axis : axes_) {
+      if (axis->client.failed()) continue;
+      (void)(shutting_down ? axis->client.begin_shutdown(now) : axis->client.begin_quick_stop(now));
+    }
+    drives_disabled_ = true;
+  }
+  send_torques(now, /*zero=*/true);  // only drives still resting in operation enabled get one
+  send_drive_frames(now);
+  if (shutting_down && drives_disabled_) {
+    bool all_down = true;
+    for (const auto& axis : axes_) all_down = all_down && !axis->client.busy();
+    if (all_down) state_.store(RunState::stopped, std::memory_order_release);
+  }
+}
+
+void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_periods) noexcept {
+  const std::int64_t wake = clock_.now_ns();
+  totals_.overruns += overrun_periods;
+  apply_pending_retune();
+
+  // Requests from other threads, at the cycle boundary.
+  if (shutdown_requested_.exchange(false, std::memory_order_acq_rel)) {
+    const RunState s = state();
+    if (s != RunState::stopping && s != RunState::stopped) {
+      enter_safe_stop(StopCause::shutdown, -1, wake);
+      state_.store(RunState::stopping, std::memory_order_release);
+    }
+  }
+  if (const StopCause c = requested_stop_.exchange(StopCause::none, std::memory_order_acq_rel); c != StopCause::none) {
+    enter_safe_stop(c, -1, wake);
+  }
+  if (enable_requested_.exchange(false, std::memory_order_acq_rel) && state() == RunState::safe_stop) {
+    for (auto& axis : axes_) {
+      auto& client = axis->client;
+      if (!client.begin_enable(wake)) (void)client.begin_startup(wake);
+    }
+    cause_.store(StopCause::none, std::memory_order_release);
+    cause_axis_ = -1;
+    state_.store(RunState::starting, std::memory_order_release);
+  }
+
+  // SYNC on every bus, and teleopd's own heartbeat when due.
+  for (std::size_t b = 0; b < buses_.size(); ++b) send(b, canopen::encode_sync(config_.canopen.cob_ids), wake);
+  if (config_.canopen.master_heartbeat_ms > 0 && wake >= next_master_heartbeat_ns_) {
+    const auto hb = canopen::encode_heartbeat({config_.canopen.master_node, canopen::NmtState::operational},
+                                              config_.canopen.cob_ids);
+    for (std::size_t b = 0; b < buses_.size(); ++b) send(b, hb, wake);
+    next_master_heartbeat_ns_ = wake + static_cast<std::int64_t>(config_.canopen.master_heartbeat_ms) * 1'000'000;
+  }
+  for (auto& axis : axes_) axis->client.cyclic().begin_cycle();
+  if (force_sensor_) force_sensor_->begin_cycle();
+  if (sim_) sim_->poll(wake);
+
+  const std::int64_t deadline = wake + static_cast<std::int64_t>(config_.canopen.feedback_deadline_us) * 1000;
+  collect_feedback(wake, deadline);
+  std::int64_t feedback_ns = -1;
+  if (all_feedback_fresh()) {
+    std::int64_t last = wake;
+    for (const auto& axis : axes_) last = std::max(last, axis->client.cyclic().feedback().status_ns);
+    if (force_sensor_) last = std::max(last, force_sensor_->sample().received_ns);
+    feedback_ns = last - wake;
+  }
+
+  std::uint16_t missed = 0;
+  switch (state()) {
+    case RunState::starting: startup_step(wake); break;
+    case RunState::running:
+    case RunState::degraded: {
+      const auto before = totals_.missed_feedback;
+      control_step(wake, scheduled_ns);
+      missed = static_cast<std::uint16_t>(std::min<std::uint64_t>(totals_.missed_feedback - before, 0xFFFF));
+      break;
+    }
+    case RunState::safe_stop:
+    case RunState::stopping: stop_step(wake); break;
+    case RunState::stopped: break;
+  }
+  ++totals_.cycles;
+  publish(scheduled_ns, wake, feedback_ns, missed, overrun_periods);
+  heartbeat_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
+                            std::uint16_t overrun) noexcept {
+  if (!samples_) return;
+  CycleSample s;
+  s.cycle = totals_.cycles;
+  s.time_ns = wake;
+  s.state = state();
+  const int joints = config_.controller.joints;
+  s.joints = static_cast<std::uint8_t>(joints);
+  for (int j = 0; j < joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    s.master_position[i] = measurements_.master_position[j];
+    s.slave_position[i] = measurements_.slave_position[j];
+    s.interaction_force[i] = measurements_.interaction_force[j];
+    s.master_torque[i] = commanded_master_[j];
+    s.slave_torque[i] = commanded_slave_[j];
+  }
+  const auto& e = controller_->energy();
+  const auto& out = controller_->output();
+  s.tank = e.tank;
+  s.damping = out.damping;
+  s.torque_scale = out.torque_scale;
+  s.reclaimed = e.reclaimed;
+  s.damper_extracted = e.damper_extracted;
+  s.injected_master = e.injected_master;
+  s.injected_slave = e.injected_slave;
+  auto clamp32 = [](std::int64_t v) {
+    return static_cast<std::int32_t>(std::clamp<std::int64_t>(v, INT32_MIN, INT32_MAX));
+  };
+  s.wakeup_latency_ns = clamp32(wake - scheduled);
+  s.compute_ns = clamp32(clock_.now_ns() - wake);
+  s.feedback_arrival_ns = clamp32(feedback_ns);
+  s.missed_feedback = missed;
+  s.overrun_periods = overrun;
+  (void)samples_->try_push(s);
+}
+
+}  // namespace teleop::daemon

@@ -1,0 +1,266 @@
+// The daemon's cycle and the emulated drives in one process over the MemoryBus, in virtual time
+// (faster than real time): the §V scenario end to end through CANopen, and every safety trigger.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <memory>
+
+#include "allocation_counter.hpp"
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/teleoperation.hpp"
+#include "teleop/drivers/error_frame.hpp"
+#include "teleop/drivers/memory_bus.hpp"
+#include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/experiments.hpp"
+
+#ifndef TELEOP_SOURCE_DIR
+#error "TELEOP_SOURCE_DIR must point at the repository"
+#endif
+
+namespace teleop::daemon {
+namespace {
+
+class VirtualClock final : public Clock {
+ public:
+  [[nodiscard]] std::int64_t now_ns() const noexcept override { return now; }
+  std::int64_t now = 1'000'000'000;
+};
+
+class EmulatorPeer final : public SimPeer {
+ public:
+  explicit EmulatorPeer(sim::DeviceEmulator& e) : emulator(e) {}
+  void poll(std::int64_t now_ns) noexcept override { emulator.poll(now_ns); }
+  [[nodiscard]] double friction_dissipated() const noexcept override {
+    return emulator.plant().energy().slave_friction();
+  }
+  sim::DeviceEmulator& emulator;
+};
+
+config::TeleopdConfig paper_config() {
+  auto c = config::load_teleopd_config(std::string(TELEOP_SOURCE_DIR) + "/config/examples/paper-sim.yaml");
+  c.telemetry.status_socket.clear();
+  return c;
+}
+
+// Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
+struct Rig {
+  explicit Rig(const config::TeleopdConfig& c, std::uint64_t seed = 1) : config(c) {
+    for (const auto& b : config.buses) {
+      drivers::MemoryBusOptions bus_options;
+      bus_options.seed = seed;
+      auto& bus = buses.emplace_back(std::make_unique<drivers::MemoryBus>(bus_options));
+      drivers::MemoryEndpointOptions endpoint;
+      endpoint.name = b.name;
+      auto& daemon_side = bus->add_endpoint(endpoint);
+      endpoint.name = b.name + "-devices";
+      auto& device_side = bus->add_endpoint(endpoint);
+      ports.push_back(BusPort{&daemon_side, b.name, true});
+      device_endpoints.push_back(&device_side);
+    }
+    sim::EmulatorOptions emulator_options;
+    emulator_options.seed = seed;
+    emulator = std::make_unique<sim::DeviceEmulator>(config, device_endpoints, emulator_options);
+    peer = std::make_unique<EmulatorPeer>(*emulator);
+    teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
+    period = std::llround(config.controller.period_s * 1e9);
+    teleop->begin(clock.now);
+  }
+
+  void step() {
+    for (auto& b : buses) b->set_time_ns(clock.now);
+    teleop->cycle(clock.now);
+    clock.now += period;
+  }
+  // Steps until `done` or `max_cycles`; returns the cycles taken.
+  int run_until(const std::function<bool()>& done, int max_cycles) {
+    for (int i = 0; i < max_cycles; ++i) {
+      if (done()) return i;
+      step();
+    }
+    return max_cycles;
+  }
+  void start() {
+    const int cycles = run_until([&] { return teleop->state() == RunState::running; }, 5000);
+    ASSERT_EQ(teleop->state(), RunState::running) << "after " << cycles << " cycles: " << teleop->stop_message();
+  }
+  // Largest |torque| the emulated drives apply now, in SI.
+  double applied_torque() const {
+    return std::max(emulator->master_torque().cwiseAbs().maxCoeff(), emulator->slave_torque().cwiseAbs().maxCoeff());
+  }
+
+  config::TeleopdConfig config;
+  VirtualClock clock;
+  std::vector<std::unique_ptr<drivers::MemoryBus>> buses;
+  std::vector<BusPort> ports;
+  std::vector<drivers::CanBus*> device_endpoints;
+  std::unique_ptr<sim::DeviceEmulator> emulator;
+  std::unique_ptr<EmulatorPeer> peer;
+  std::unique_ptr<Teleoperation> teleop;
+  std::int64_t period = 0;
+};
+
+// The §V figures through CANopen agree with teleop-sim's (no CAN) within the stated tolerance.
+// Differences that remain by design: the CAN path quantizes torques to 1 per mille of the rated
+// torque (10 mN here) and starts after the drives' start-up sequence.
+TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
+  Rig rig(paper_config());
+  rig.start();
+  const double t0 = rig.emulator->plant().time();
+  const long cycles = std::lround(20.0 / rig.config.controller.period_s);
+  for (long k = 0; k < cycles; ++k) rig.step();
+  ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_EQ(rig.teleop->totals().missed_feedback, 0u);
+
+  const auto offline = sim::run_closed_loop(rig.config.controller, rig.config.plant, 20.0, 1);
+  const auto& e = rig.teleop->controller().energy();
+  const double dissipated = rig.peer->friction_dissipated();
+  const double rms = std::sqrt(rig.teleop->totals().force_error_sq / static_cast<double>(rig.teleop->totals().running_cycles));
+  RecordProperty("dissipated_J", std::to_string(dissipated));
+  RecordProperty("reclaimed_J", std::to_string(e.reclaimed));
+  // Stated tolerance: 5 % on energies, 10 % on the RMS force error; the same hard limits as sec5.
+  EXPECT_NEAR(dissipated, offline.friction_dissipated_J, 0.05 * offline.friction_dissipated_J);
+  EXPECT_NEAR(e.reclaimed, offline.reclaimed_J, 0.05 * offline.reclaimed_J);
+  EXPECT_NEAR(rms, offline.rms_force_error_N, 0.10 * offline.rms_force_error_N);
+  EXPECT_GE(e.reclaimed / dissipated, 0.9);
+  EXPECT_LE(rig.teleop->totals().max_reclaim_excess, 1e-3);
+  EXPECT_GE(e.tank_min, 0.0);
+  EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
+}
+
+TEST(DaemonOverMemoryBus, TheCycleMakesNoHeapAllocation) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 100; ++k) rig.step();  // warm up
+  testing::AllocationScope scope;
+  for (int k = 0; k < 3000; ++k) rig.step();
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(rig.teleop->state(), RunState::running);
+}
+
+// Each safety trigger: safe stop with the right cause, torques at the drives zero within 2 cycles
+// of it, and no energy created (tank >= 0: out <= in + initial).
+struct Trigger {
+  const char* name;
+  StopCause expected;
+  std::function<void(config::TeleopdConfig&)> configure;  // before the rig is built
+  std::function<void(Rig&)> inject;                        // once running
+  bool warm_up = true;  // run 1.5 s first; false for limits that trip by themselves early on
+  // The fault takes the bus itself away, so no zero-torque RPDO can reach the drives: they stop
+  // by their own SYNC watchdog (canopen.sync_timeout_ms) instead.
+  bool bus_dead = false;
+};
+
+class SafetyTrigger : public ::testing::TestWithParam<Trigger> {};
+
+TEST_P(SafetyTrigger, StopsWithin2CyclesAndCreatesNoEnergy) {
+  const Trigger& t = GetParam();
+  auto config = paper_config();
+  if (t.configure) t.configure(config);
+  Rig rig(config);
+  rig.start();
+  if (t.warm_up) {
+    for (int k = 0; k < 1500; ++k) rig.step();  // moving: torques are not zero
+    ASSERT_GT(rig.applied_torque(), 0.0);
+  }
+  t.inject(rig);
+  const int to_stop = rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 2000);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop) << t.name << " did not stop";
+  EXPECT_EQ(rig.teleop->stop_cause(), t.expected) << rig.teleop->stop_message();
+  RecordProperty("cycles_to_detect", to_stop);
+  // The cycle that saw the cause commanded zero; nothing else is commanded after.
+  EXPECT_EQ(rig.teleop->commanded_master().cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(rig.teleop->commanded_slave().cwiseAbs().maxCoeff(), 0.0);
+  const int allowed = t.bus_dead ? rig.config.canopen.sync_timeout_ms + 2 : 2;
+  const int to_zero = rig.run_until([&] { return rig.applied_torque() == 0.0; }, 1000);
+  EXPECT_LE(to_zero, allowed) << t.name << ": torque still applied " << to_zero << " cycles after the stop";
+  RecordProperty("cycles_to_zero_torque", to_zero);
+  for (int k = 0; k < 200; ++k) rig.step();
+  EXPECT_EQ(rig.applied_torque(), 0.0);
+  EXPECT_EQ(rig.teleop->totals().max_abs_torque_after_stop, 0.0);
+  const auto& e = rig.teleop->controller().energy();
+  EXPECT_GE(e.tank_min, 0.0);
+  EXPECT_LE(e.injected_master + e.injected_slave,
+            e.damper_extracted + e.reclaimed + rig.config.controller.tank.initial_energy + 1e-12);
+  EXPECT_FALSE(rig.teleop->stop_message().empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, SafetyTrigger,
+    ::testing::Values(
+        Trigger{"feedback_silence", StopCause::feedback_lost, nullptr,
+                [](Rig& r) { r.buses[0]->silence_until_cleared(); }, true, true},
+        Trigger{"tpdos_stop", StopCause::feedback_lost, nullptr,
+                [](Rig& r) { r.emulator->slave_drive(0).faults().tpdos = false; }},
+        Trigger{"drive_fault_emcy", StopCause::drive_failed, nullptr,
+                [](Rig& r) { r.emulator->slave_drive(0).inject_fault(0x2310, r.clock.now); }},
+        Trigger{"heartbeat_lost", StopCause::drive_failed, nullptr,
+                [](Rig& r) { r.emulator->master_drive(0).faults().heartbeat = false; }},
+        Trigger{"bus_off", StopCause::bus_off, nullptr, [](Rig& r) { r.buses[0]->inject_bus_off(); }, true, true},
+        Trigger{"tank_violation", StopCause::tank_violation,
+                [](config::TeleopdConfig& c) { c.safety.min_tank_energy = 0.05; }, [](Rig&) {}, false},
+        Trigger{"position_error", StopCause::position_error,
+                [](config::TeleopdConfig& c) { c.safety.max_position_error = 0.02; }, [](Rig&) {}, false},
+        Trigger{"velocity_limit", StopCause::velocity_limit,
+                [](config::TeleopdConfig& c) { c.safety.max_velocity = 0.1; }, [](Rig&) {}, false},
+        Trigger{"operator_stop", StopCause::operator_stop, nullptr,
+                [](Rig& r) { r.teleop->request_safe_stop(StopCause::operator_stop); }}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+TEST(DaemonOverMemoryBus, ShutdownStopsCleanlyAndDisablesTheDrives) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 500; ++k) rig.step();
+  rig.teleop->request_shutdown();
+  rig.run_until([&] { return rig.teleop->state() == RunState::stopped; }, 2000);
+  EXPECT_EQ(rig.teleop->state(), RunState::stopped);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::shutdown);
+  EXPECT_EQ(rig.applied_torque(), 0.0);
+  EXPECT_NE(rig.emulator->slave_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
+}
+
+TEST(DaemonOverMemoryBus, EnableLeavesSafeStopWithANewReference) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 500; ++k) rig.step();
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  for (int k = 0; k < 100; ++k) rig.step();
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  rig.teleop->request_enable();
+  rig.run_until([&] { return rig.teleop->state() == RunState::running; }, 3000);
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  for (int k = 0; k < 500; ++k) rig.step();
+  EXPECT_EQ(rig.teleop->state(), RunState::running);
+}
+
+TEST(DaemonOverMemoryBus, GarbageFramesAreCountedAndIgnored) {
+  Rig rig(paper_config());
+  rig.start();
+  drivers::MemoryEndpointOptions garbage;
+  garbage.name = "garbage";
+  auto& injector = rig.buses[0]->add_endpoint(garbage);
+  drivers::SplitMix64 rng(5);
+  for (int k = 0; k < 2000; ++k) {
+    drivers::CanFrame f;
+    f.id = static_cast<std::uint32_t>(0x7E0 + rng.next() % 8);  // ids nobody uses
+    f.size = static_cast<std::uint8_t>(rng.next() % 9);
+    for (std::size_t i = 0; i < f.size; ++i) f.data[i] = static_cast<std::uint8_t>(rng.next());
+    (void)injector.send(f);
+    rig.step();
+  }
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_GE(rig.teleop->totals().frames_ignored, 2000u);
+}
+
+TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
+  Rig rig(paper_config());
+  rig.start();
+  auto p = rig.config.controller;
+  p.slave_friction[0].coulomb = 0.05;
+  ASSERT_TRUE(rig.teleop->post_retune(p));
+  rig.step();
+  EXPECT_EQ(rig.teleop->controller().friction_estimator(0).model().coulomb, 0.05);
+}
+
+}  // namespace
+}  // namespace teleop::daemon

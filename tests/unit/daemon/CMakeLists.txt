@@ -1,0 +1,13 @@
+teleop_add_test(test_daemon_support
+  test_spsc_ring.cpp
+  test_latency_histogram.cpp
+  test_candump_writer.cpp
+  test_trace_writer.cpp
+  test_telemetry_worker.cpp
+  test_log.cpp
+  test_control_server.cpp
+  test_teleopctl_render.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/../../support/allocation_counter.cpp
+)
+target_link_libraries(test_daemon_support PRIVATE teleop::daemon)
+target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)

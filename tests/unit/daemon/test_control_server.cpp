@@ -1,0 +1,279 @@
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+
+#include "teleop/daemon/control_client.hpp"
+#include "teleop/daemon/control_server.hpp"
+
+namespace teleop::daemon {
+namespace {
+
+class FakeApi : public ControlApi {
+ public:
+  StatusSnapshot status() override {
+    std::lock_guard lock(mutex);
+    ++status_calls;
+    return snapshot;
+  }
+  CommandResult stop() override {
+    std::lock_guard lock(mutex);
+    ++stop_calls;
+    return {true, "safe stop requested"};
+  }
+  CommandResult enable() override {
+    std::lock_guard lock(mutex);
+    ++enable_calls;
+    if (refuse_enable) return {false, "drive master/0 in fault: clear it first"};
+    return {true, "enabling"};
+  }
+  CommandResult set(const std::string& key, const std::string& value) override {
+    std::lock_guard lock(mutex);
+    last_key = key;
+    last_value = value;
+    if (key == "throw") throw std::runtime_error("boom");
+    if (key != "damping") return {false, "unknown key '" + key + "'"};
+    return {true, key + " = " + value};
+  }
+
+  std::mutex mutex;
+  StatusSnapshot snapshot;
+  int status_calls = 0, stop_calls = 0, enable_calls = 0;
+  bool refuse_enable = false;
+  std::string last_key, last_value;
+};
+
+StatusSnapshot example_status() {
+  StatusSnapshot s;
+  s.state = RunState::safe_stop;
+  s.state_cause = "feedback lost: slave/0 \"TPDO1\"";
+  s.rate_hz = 1000;
+  s.cycles = 123456;
+  s.wakeup_latency = {3, 12, 40, 55.5, 123456};
+  s.compute_time = {20, 30, 35, 41.25, 123456};
+  s.missed_feedback = 7;
+  s.overruns = 2;
+  s.telemetry_dropped = 1;
+  s.tank = 1.5;
+  s.reclaimed = 0.25;
+  s.damper_extracted = 0.125;
+  s.injected_master = 0.5;
+  s.injected_slave = 0.75;
+  return s;
+}
+
+// --- protocol, without a socket ---
+
+TEST(ControlProtocol, StatusJsonHasEveryField) {
+  EXPECT_EQ(status_json(example_status()),
+            "{\"ok\":true,\"state\":\"safe_stop\",\"state_cause\":\"feedback lost: slave/0 "
+            "\\\"TPDO1\\\"\","
+            "\"rate_hz\":1000,\"cycles\":123456,"
+            "\"wakeup_latency\":{\"p50_us\":3,\"p99_us\":12,\"p999_us\":40,\"max_us\":55.5,"
+            "\"samples\":123456},"
+            "\"compute_time\":{\"p50_us\":20,\"p99_us\":30,\"p999_us\":35,\"max_us\":41.25,"
+            "\"samples\":123456},"
+            "\"missed_feedback\":7,\"overruns\":2,\"telemetry_dropped\":1,\"tank\":1.5,"
+            "\"reclaimed\":0.25,"
+            "\"damper_extracted\":0.125,\"injected_master\":0.5,\"injected_slave\":0.75}");
+}
+
+TEST(ControlProtocol, StatusJsonRoundTripsThroughTheClientParser) {
+  StatusSnapshot s = example_status();
+  s.tank = std::numeric_limits<double>::infinity();  // written as null, read back as NaN
+  const ControlResponse r = parse_response(status_json(s));
+  ASSERT_TRUE(r.ok);
+  ASSERT_TRUE(r.status.has_value());
+  EXPECT_EQ(r.status->state, RunState::safe_stop);
+  EXPECT_EQ(r.status->state_cause, s.state_cause);
+  EXPECT_EQ(r.status->cycles, 123456u);
+  EXPECT_DOUBLE_EQ(r.status->wakeup_latency.max_us, 55.5);
+  EXPECT_EQ(r.status->compute_time.samples, 123456u);
+  EXPECT_EQ(r.status->missed_feedback, 7u);
+  EXPECT_TRUE(std::isnan(r.status->tank));
+  EXPECT_DOUBLE_EQ(r.status->injected_slave, 0.75);
+}
+
+TEST(ControlProtocol, Dispatch) {
+  FakeApi api;
+  EXPECT_EQ(handle_request(api, "stop"), "{\"ok\":true,\"message\":\"safe stop requested\"}");
+  EXPECT_EQ(handle_request(api, "  enable\r"), "{\"ok\":true,\"message\":\"enabling\"}");
+  EXPECT_EQ(handle_request(api, "set damping 12.5"),
+            "{\"ok\":true,\"message\":\"damping = 12.5\"}");
+  EXPECT_EQ(handle_request(api, "set  note   a b  c "),
+            "{\"ok\":false,\"error\":\"unknown key 'note'\"}");
+  EXPECT_EQ(api.last_value, "a b  c");  // VALUE is the rest of the line
+  EXPECT_EQ(api.stop_calls, 1);
+  EXPECT_EQ(api.enable_calls, 1);
+  api.refuse_enable = true;
+  EXPECT_EQ(handle_request(api, "enable"),
+            "{\"ok\":false,\"error\":\"drive master/0 in fault: clear it first\"}");
+}
+
+TEST(ControlProtocol, MalformedRequests) {
+  FakeApi api;
+  EXPECT_EQ(handle_request(api, ""),
+            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable or set KEY "
+            "VALUE)\"}");
+  EXPECT_EQ(handle_request(api, "launch rockets"),
+            "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable or "
+            "set KEY VALUE)\"}");
+  EXPECT_EQ(handle_request(api, "set damping"),
+            "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
+  EXPECT_EQ(handle_request(api, "set"), "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
+  EXPECT_EQ(handle_request(api, "stop now"),
+            "{\"ok\":false,\"error\":\"stop takes no arguments\"}");
+  EXPECT_EQ(handle_request(api, "set throw 1"),
+            "{\"ok\":false,\"error\":\"internal error: boom\"}");
+  EXPECT_EQ(api.stop_calls, 0);
+  EXPECT_EQ(json_quote("a\x01\n"), "\"a\\u0001\\n\"");
+}
+
+TEST(ControlProtocol, AccessPolicy) {
+  AccessPolicy policy;
+  policy.allow_gid = 990;
+  policy.allow_uid = 1234;
+  EXPECT_EQ(check_access({1, 0, 0, {}}, policy), "");               // root
+  EXPECT_EQ(check_access({1, 1234, 1234, {}}, policy), "");         // the daemon's user
+  EXPECT_EQ(check_access({1, 1000, 990, {}}, policy), "");          // primary group
+  EXPECT_EQ(check_access({1, 1000, 1000, {27, 990}}, policy), "");  // supplementary group
+  EXPECT_EQ(check_access({1, 1000, 1000, {27}}, policy),
+            "permission denied: uid 1000 is not root and not in group teleopd");
+  policy.allow_root = false;
+  EXPECT_NE(check_access({1, 0, 0, {}}, policy), "");
+}
+
+TEST(ControlProtocol, ParseResponseRejectsGarbage) {
+  EXPECT_THROW((void)parse_response("not json"), std::invalid_argument);
+  EXPECT_THROW((void)parse_response("{\"message\":\"x\"}"), std::invalid_argument);
+  EXPECT_THROW((void)parse_response("{\"ok\":true,\"state\":\"flying\"}"), std::invalid_argument);
+  const ControlResponse r = parse_response("{\"ok\":false,\"error\":\"no\\\"pe\"}");
+  EXPECT_FALSE(r.ok);
+  EXPECT_EQ(r.error, "no\"pe");
+}
+
+// --- over a real socket ---
+
+class ControlServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir = std::filesystem::temp_directory_path() / ("teleop-ctl-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir);
+    // The server creates the missing parent directory itself.
+    options.socket_path = (dir / "run" / "teleopd.sock").string();
+    options.client_timeout = std::chrono::milliseconds(300);
+    api.snapshot = example_status();
+  }
+  void TearDown() override { std::filesystem::remove_all(dir); }
+
+  std::filesystem::path dir;
+  ControlServerOptions options;
+  FakeApi api;
+};
+
+TEST_F(ControlServerTest, RoundTrip) {
+  ControlServer server(api, options);
+  struct stat st {};
+  ASSERT_EQ(::stat(options.socket_path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISSOCK(st.st_mode));
+  EXPECT_EQ(st.st_mode & 0777, 0660u);
+
+  const ControlResponse status = parse_response(send_request(options.socket_path, "status"));
+  ASSERT_TRUE(status.ok);
+  ASSERT_TRUE(status.status);
+  EXPECT_EQ(status.status->state, RunState::safe_stop);
+  EXPECT_EQ(status.status->cycles, 123456u);
+
+  EXPECT_EQ(send_request(options.socket_path, "stop"),
+            "{\"ok\":true,\"message\":\"safe stop requested\"}");
+  EXPECT_EQ(send_request(options.socket_path, "enable"), "{\"ok\":true,\"message\":\"enabling\"}");
+  EXPECT_EQ(send_request(options.socket_path, "set damping 3"),
+            "{\"ok\":true,\"message\":\"damping = 3\"}");
+  EXPECT_EQ(send_request(options.socket_path, "bogus"),
+            "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable or "
+            "set KEY VALUE)\"}");
+  {
+    std::lock_guard lock(api.mutex);
+    EXPECT_EQ(api.stop_calls, 1);
+    EXPECT_EQ(api.enable_calls, 1);
+    EXPECT_EQ(api.last_key, "damping");
+  }
+  server.stop();
+  EXPECT_FALSE(std::filesystem::exists(options.socket_path));  // removed on stop
+  try {
+    (void)send_request(options.socket_path, "status");
+    FAIL() << "connected to a stopped server";
+  } catch (const ControlClientError& e) {
+    EXPECT_EQ(e.stage(), ControlClientError::Stage::connect);
+    EXPECT_EQ(e.error(), ENOENT);
+  }
+}
+
+TEST_F(ControlServerTest, RefusesPeersOutsideThePolicy) {
+  options.allow_root = false;
+  options.allow_own_uid = false;
+  options.group = "";  // nobody is allowed
+  ControlServer server(api, options);
+  const ControlResponse r = parse_response(send_request(options.socket_path, "stop"));
+  EXPECT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("permission denied: uid"), std::string::npos) << r.error;
+  std::lock_guard lock(api.mutex);
+  EXPECT_EQ(api.stop_calls, 0);
+}
+
+TEST_F(ControlServerTest, StuckClientTimesOutAndOthersAreServed) {
+  ControlServer server(api, options);
+  const int stuck = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, options.socket_path.c_str());
+  ASSERT_EQ(::connect(stuck, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  ASSERT_EQ(::send(stuck, "sta", 3, 0), 3);  // no newline, and nothing more
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string reply = send_request(options.socket_path, "status", std::chrono::seconds(5));
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  EXPECT_TRUE(parse_response(reply).ok);
+  char buf[256] = {};
+  const ssize_t n = ::recv(stuck, buf, sizeof buf - 1, 0);
+  ASSERT_GT(n, 0);
+  EXPECT_EQ(std::string(buf), "{\"ok\":false,\"error\":\"timeout: no complete request line\"}\n");
+  ::close(stuck);
+}
+
+TEST_F(ControlServerTest, StaleSocketIsReplacedLiveOneRefused) {
+  {
+    ControlServer first(api, options);
+    EXPECT_THROW(ControlServer(api, options), std::system_error);  // the first one is listening
+    EXPECT_TRUE(
+        parse_response(send_request(options.socket_path, "status")).ok);  // and still served
+  }
+  // Leave a stale socket behind: bind without a server.
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, options.socket_path.c_str());
+  ASSERT_EQ(::bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  ::close(fd);
+  ASSERT_TRUE(std::filesystem::exists(options.socket_path));
+  ControlServer third(api, options);
+  EXPECT_TRUE(parse_response(send_request(options.socket_path, "status")).ok);
+}
+
+TEST_F(ControlServerTest, RefusesToReplaceARegularFile) {
+  std::filesystem::create_directories(dir / "run");
+  { std::ofstream(options.socket_path) << "precious"; }
+  EXPECT_THROW(ControlServer(api, options), std::system_error);
+  EXPECT_TRUE(std::filesystem::is_regular_file(options.socket_path));
+}
+
+}  // namespace
+}  // namespace teleop::daemon
