@@ -1,0 +1,51 @@
+#!/bin/sh
+# Scenario 1: teleop-vcan-sim and teleopd as separate processes, on one bus (vcan0) and on two
+# (vcan0 + vcan1): start-up to operation enabled, VCAN_DURATION s running, clean stop. Checked:
+# teleopd's exit status and --summary (state "stopped", stop_cause "shutdown"), and a candump
+# capture (check-candump.awk: SYNC rate, every drive's TPDOs answering every SYNC, RPDO torques
+# within limits, the boot/NMT/SDO sequence, the stop sequence).
+# teleopd's own candump log of the one-bus run is kept for scenario 4.
+. "$(dirname "$0")/common.sh"
+need_teleop operation-one-bus operation-two-bus || exit 0
+# TCG is not real time: the default minimum SYNC rate is lower in the VM.
+if [ -n "${VCAN_IN_VM:-}" ]; then : "${VCAN_SYNC_RATE_MIN:=0.5}"; else : "${VCAN_SYNC_RATE_MIN:=0.9}"; fi
+: "${VCAN_TPDO_MISS_MAX:=0}"
+
+operation() {  # operation CONFIG_NAME
+  cfg=$1 name=operation-$1
+  dir=$(scenario_dir "$name")
+  start_run "$cfg" "$dir" "$VCAN_DURATION"
+  wait_daemon $((VCAN_DURATION + 90))
+  end_run "$dir"
+  why=""
+  if [ "$DAEMON_RC" -eq 124 ]; then why="teleopd still running 90 s after --duration $VCAN_DURATION; "
+  elif [ "$DAEMON_RC" -ne 0 ]; then why="teleopd exit status $DAEMON_RC; "; fi
+  if [ -f "$dir/summary.json" ]; then
+    state=$(json_get "$dir/summary.json" state)
+    cause=$(json_get "$dir/summary.json" stop_cause)
+    cycles=$(json_get "$dir/summary.json" cycles)
+    echo "summary: state '$state', stop_cause '$cause', cycles '$cycles'"
+    [ "$state" = stopped ] || why="${why}summary state '$state', expected 'stopped'; "
+    [ "$cause" = shutdown ] || why="${why}summary stop_cause '$cause', expected 'shutdown'; "
+  else
+    why="${why}no summary written; "
+  fi
+  awk -v sync_rate_min="$VCAN_SYNC_RATE_MIN" -v tpdo_miss_max="$VCAN_TPDO_MISS_MAX" \
+    -f "$VCAN_SCENARIOS/check-candump.awk" "$VCAN_CONFIGS/$cfg.expect" "$dir/capture.log" >"$dir/check.log" 2>&1
+  cat "$dir/check.log"
+  failed_checks=$(awk '$1 == "CHECK" && $3 == "FAIL" {printf "%s%s", sep, $2; sep = ", "}' "$dir/check.log")
+  grep -q '^CHECK-END ' "$dir/check.log" || failed_checks="${failed_checks:+$failed_checks, }checker did not finish"
+  [ -z "$failed_checks" ] || why="${why}capture checks failed: $failed_checks; "
+  [ -f "$dir/teleopd-can.log" ] && [ -s "$dir/teleopd-can.log" ] || why="${why}teleopd wrote no candump log (telemetry.candump); "
+  if [ -z "$why" ]; then
+    [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
+    sync_line=$(awk '$2 ~ /^sync\// {printf "%s%s", sep, substr($0, index($0, $4)); sep = "; "}' "$dir/check.log")
+    result "$name" PASS "${cycles:-?} cycles, clean stop; $sync_line"
+  else
+    show_run "$dir"
+    result "$name" FAIL "${why%; }"
+  fi
+}
+
+operation one-bus
+operation two-bus

@@ -1,0 +1,101 @@
+#!/bin/sh
+# Scenario 2 (one-bus config):
+#  kill-emulator: SIGKILL teleop-vcan-sim in operation. teleopd must go to safe stop (summary
+#    stop_cause "feedback lost" or "drive failed") and zero the torques within its configured
+#    timeout: (safety.max_missed_cycles + 1) periods for lost feedback, canopen.
+#    drive_heartbeat_timeout_ms for a lost drive; + VCAN_SLACK_MS. Measured in the capture from
+#    the emulator's last frame to the first RPDO1 after which every torque is zero.
+#  kill-daemon: SIGKILL teleopd in operation. Every emulated drive must stop its motor through its
+#    heartbeat consumer (EMCY 0x8130) within canopen.drive_consumer_timeout_ms + VCAN_SLACK_MS of
+#    teleopd's last heartbeat. cangen keeps SYNC going (every 5 ms, from shortly before the kill)
+#    so that the SYNC monitor (EMCY 0xFF01) does not act first and the drives keep reporting:
+#    their TPDO2 torque actual must be 0 and TPDO1 show the fault bit. Without cangen any EMCY
+#    (0x8130 or 0xFF01) within the timeout passes and the motor checks are skipped.
+. "$(dirname "$0")/common.sh"
+need_teleop kill-emulator kill-daemon || exit 0
+cfg=one-bus
+rate=$(expect_value $cfg rate_hz)
+missed=$(expect_value $cfg max_missed_cycles)
+hb_timeout=$(expect_value $cfg drive_heartbeat_timeout_ms)
+consumer=$(expect_value $cfg drive_consumer_timeout_ms)
+
+# ---- kill the emulator -----------------------------------------------------------------------
+name=kill-emulator
+dir=$(scenario_dir $name)
+start_run $cfg "$dir" $((VCAN_DURATION + 8))
+if ! wait_operation "$dir" 1 2; then
+  end_run "$dir"; show_run "$dir"
+  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
+else
+  sleep "$VCAN_DURATION"
+  echo "killing teleop-vcan-sim (pid $SIM_PID) with SIGKILL"
+  kill -KILL "$SIM_PID"; wait "$SIM_PID" 2>/dev/null; SIM_PID=""
+  wait_daemon 60
+  end_run "$dir"
+  out=$(awk -v mode=device-lost -v drives="1 2" -v sensors=10 -v master=127 \
+    -f "$VCAN_SCENARIOS/check-fault.awk" "$dir/capture.log")
+  echo "$out"
+  zero=$(echo "$out" | awk '$2 == "zero_ms" {print $3}')
+  cause=$(json_get "$dir/summary.json" stop_cause 2>/dev/null)
+  state=$(json_get "$dir/summary.json" state 2>/dev/null)
+  echo "summary: state '$state', stop_cause '$cause'"
+  case $cause in
+    "feedback lost"*) limit=$(awk -v m="$missed" -v r="$rate" -v s="$VCAN_SLACK_MS" 'BEGIN{printf "%.0f", (m + 1) * 1000 / r + s}') ;;
+    *) limit=$((hb_timeout + VCAN_SLACK_MS)) ;;
+  esac
+  why=""
+  case $cause in "feedback lost"*|"drive failed"*) ;; *) why="stop_cause '$cause', expected 'feedback lost' or 'drive failed'; " ;; esac
+  if [ "$zero" = none ] || [ -z "$zero" ]; then why="${why}torques never all zero after the emulator died; "
+  elif ! awk -v z="$zero" -v l="$limit" 'BEGIN{exit !(z <= l)}'; then why="${why}torques zero only after $zero ms (limit $limit ms); "; fi
+  if [ -z "$why" ]; then
+    result $name PASS "safe stop ($cause), torques zero $zero ms after the emulator's last frame (limit $limit ms)"
+  else
+    show_run "$dir"; result $name FAIL "${why%; }"
+  fi
+fi
+
+# ---- kill the daemon -------------------------------------------------------------------------
+name=kill-daemon
+dir=$(scenario_dir $name)
+start_run $cfg "$dir" 120
+if ! wait_operation "$dir" 1 2; then
+  end_run "$dir"; show_run "$dir"
+  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
+  exit 0
+fi
+sleep 1
+cangen_pid=""
+if need_tool cangen; then
+  cangen "$IFACE0" -I 080 -L 0 -g 5 >/dev/null 2>&1 &
+  cangen_pid=$!
+  sleep 0.3
+fi
+echo "killing teleopd (pid $DAEMON_PID) with SIGKILL${cangen_pid:+, cangen keeps SYNC going}"
+kill -KILL "$DAEMON_PID"; wait "$DAEMON_PID" 2>/dev/null; DAEMON_PID=""
+sleep $(( (consumer + VCAN_SLACK_MS) / 1000 + 2 ))
+stop_pid "$cangen_pid"
+end_run "$dir"
+out=$(awk -v mode=master-lost -v drives="1 2" -v master=127 -f "$VCAN_SCENARIOS/check-fault.awk" "$dir/capture.log")
+echo "$out"
+limit=$((consumer + VCAN_SLACK_MS))
+why="" detail=""
+for node in 1 2; do
+  set -- $(echo "$out" | awk -v n=$node '$2 == "emcy" && $3 == n {print $4, $5}')
+  at=$1 code=${2:-}
+  set -- $(echo "$out" | awk -v n=$node '$2 == "motor" && $3 == n {print $4, $5, $6}')
+  tpdo2s=$1 torque=$2 faults=$3
+  if [ "$at" = none ]; then why="${why}node $node sent no EMCY after teleopd died; "; continue; fi
+  awk -v a="$at" -v l="$limit" 'BEGIN{exit !(a <= l)}' || why="${why}node $node EMCY $code only after $at ms (limit $limit ms); "
+  if [ -n "$cangen_pid" ]; then
+    [ "$code" = 0x8130 ] || why="${why}node $node EMCY $code, expected 0x8130 (heartbeat consumer); "
+    awk -v a="$at" -v c="$consumer" 'BEGIN{exit !(a >= 0.8 * c)}' || why="${why}node $node EMCY after $at ms: before its consumer time $consumer ms; "
+    [ "$tpdo2s" -gt 0 ] && [ "$torque" -eq 0 ] || why="${why}node $node torque actual after the EMCY: largest $torque over $tpdo2s TPDO2s, expected 0; "
+    [ "$faults" -gt 0 ] || why="${why}node $node statusword never showed the fault bit after the EMCY; "
+  fi
+  detail="${detail}node $node EMCY $code after $at ms; "
+done
+if [ -z "$why" ]; then
+  result $name PASS "${detail}limit $limit ms${cangen_pid:+, torque actual 0, fault bit set}"
+else
+  show_run "$dir"; result $name FAIL "${why%; }"
+fi

@@ -1,0 +1,213 @@
+# Helpers of the scenario scripts (POSIX sh: they run under busybox sh in the VM and under
+# sh/bash on a host with vcan). Environment, set by run-all:
+#   VCAN_BIN      directory holding teleopd, teleop-vcan-sim, test_drivers (missing ones: SKIP)
+#   VCAN_WORK     scratch directory (logs, captures); each scenario uses $VCAN_WORK/<name>
+#   VCAN_IFACES   the vcan interfaces for the buses, in config order ("vcan0 vcan1")
+#   VCAN_REPLAY_IFACE  a vcan that nobody else uses (scenario 4)
+#   VCAN_DURATION seconds of operation in the operation scenarios
+#   VCAN_SLACK_MS allowance added to every configured timeout (TCG is not real time)
+#   VCAN_VERBOSE  1: print every log, not only on failure
+VCAN_SCENARIOS=$(cd "$(dirname "$0")" && pwd)
+VCAN_CONFIGS=$(cd "$VCAN_SCENARIOS/../configs" && pwd)
+: "${VCAN_WORK:=/tmp/vcan}"
+: "${VCAN_IFACES:=vcan0 vcan1}"
+: "${VCAN_REPLAY_IFACE:=vcan2}"
+: "${VCAN_DURATION:=3}"
+if [ -n "${VCAN_IN_VM:-}" ]; then : "${VCAN_SLACK_MS:=500}"; else : "${VCAN_SLACK_MS:=100}"; fi
+IFACE0=$(echo "$VCAN_IFACES" | awk '{print $1}')
+IFACE1=$(echo "$VCAN_IFACES" | awk '{print $2}')
+
+# result NAME PASS|FAIL|SKIP REASON...: the one line the runner parses.
+result() {
+  _name=$1 _status=$2
+  shift 2
+  echo "VCAN-RESULT $_name $_status $*"
+}
+
+# need_bin NAME: the path of a project binary, or nothing (the caller reports SKIP).
+need_bin() {
+  if [ -x "$VCAN_BIN/$1" ]; then echo "$VCAN_BIN/$1"; return 0; fi
+  return 1
+}
+need_tool() { command -v "$1" >/dev/null 2>&1; }
+
+# show FILE [TITLE]: a log, indented, for the console (the runner shows it on failure).
+show() {
+  [ -f "$1" ] || { echo "  (no $1)"; return 0; }
+  echo "  ---- ${2:-$1} ($(wc -l <"$1") lines, last 60) ----"
+  tail -n 60 "$1" | sed 's/^/  | /'
+}
+
+# json_get FILE KEY: the value of "KEY" in a flat JSON object (a string without its quotes, or
+# a number/true/false/null as written). Nested objects: the first "KEY" anywhere.
+json_get() {
+  tr -d '\n' <"$1" | sed -n "s/.*\"$2\"[[:space:]]*:[[:space:]]*\(\"[^\"]*\"\|[^,}]*\).*/\1/p" |
+    sed 's/^"//; s/"$//; s/[[:space:]]*$//' | head -n1
+}
+
+# alive PID: the process runs (a zombie, ended but not yet reaped, does not count).
+alive() {
+  _st=$(sed 's/.*) //' "/proc/$1/stat" 2>/dev/null | cut -d' ' -f1)
+  [ -n "$_st" ] && [ "$_st" != Z ]
+}
+
+# wait_gone PID SECONDS: waits for a child to end; 0 when it did (not yet reaped: `wait PID`
+# then gives its exit status), 1 when it still runs.
+wait_gone() {
+  _n=$(($2 * 10))
+  while [ "$_n" -gt 0 ]; do
+    alive "$1" || return 0
+    sleep 0.1
+    _n=$((_n - 1))
+  done
+  alive "$1" && return 1
+  return 0
+}
+
+# stop_pid PID: SIGTERM, then SIGKILL after 5 s, and reaps it. Only ever our own children, by pid.
+stop_pid() {
+  [ -n "$1" ] || return 0
+  kill -TERM "$1" 2>/dev/null || return 0
+  wait_gone "$1" 5 || kill -KILL "$1" 2>/dev/null
+  wait "$1" 2>/dev/null
+  return 0
+}
+
+# wait_for_line FILE PATTERN SECONDS: until FILE has a line matching the extended regex.
+wait_for_line() {
+  _n=$(($3 * 10))
+  while [ "$_n" -gt 0 ]; do
+    grep -Eq "$2" "$1" 2>/dev/null && return 0
+    sleep 0.1
+    _n=$((_n - 1))
+  done
+  return 1
+}
+
+# start_candump FILE IFACE...: candump -L of all frames and error frames on the interfaces.
+# Sets CANDUMP_PID.
+start_candump() {
+  _out=$1
+  shift
+  _args=""
+  for _i in "$@"; do _args="$_args $_i,0:0,#FFFFFFFF"; done
+  # shellcheck disable=SC2086
+  # (-L with -e is refused: the error mask in the filter is enough, error frames are logged as
+  # 200000xx#...)
+  candump -L $_args >"$_out" 2>"$_out.err" &
+  CANDUMP_PID=$!
+  sleep 0.3  # let it bind before traffic starts
+  alive "$CANDUMP_PID" || { echo "candump -L$_args did not start:"; cat "$_out.err"; }
+}
+stop_candump() { stop_pid "${CANDUMP_PID:-}"; CANDUMP_PID=""; }
+
+# scenario_dir NAME: a fresh $VCAN_WORK/NAME.
+scenario_dir() {
+  rm -rf "${VCAN_WORK:?}/$1"
+  mkdir -p "$VCAN_WORK/$1"
+  echo "$VCAN_WORK/$1"
+}
+
+# make_config SRC DEST KEY=VALUE...: copies a config, replacing @KEY@ placeholders.
+make_config() {
+  _src=$1 _dest=$2
+  shift 2
+  cp "$_src" "$_dest"
+  for _kv in "$@"; do
+    _k=${_kv%%=*} _v=${_kv#*=}
+    sed -i "s|@$_k@|$_v|g" "$_dest"
+  done
+}
+
+# expect_value CONFIG_NAME KEY: a number from configs/<name>.expect.
+expect_value() { awk -v k="$2" '$1 == k {print $2; exit}' "$VCAN_CONFIGS/$1.expect"; }
+
+# The operation scenarios' processes. need_teleop sets TELEOPD and SIM, or reports SKIP for
+# RESULT_NAME(s) and returns 1.
+need_teleop() {
+  _missing=""
+  TELEOPD=$(need_bin teleopd) || _missing="teleopd"
+  SIM=$(need_bin teleop-vcan-sim) || _missing="${_missing:+$_missing and }teleop-vcan-sim"
+  need_tool candump || _missing="${_missing:+$_missing and }candump (can-utils)"
+  [ -z "$_missing" ] && return 0
+  for _r in "$@"; do result "$_r" SKIP "$_missing not built/installed"; done
+  return 1
+}
+
+# sim_interfaces CONFIG_NAME: the --interface options for teleop-vcan-sim, in config order.
+sim_interfaces() {
+  case $1 in
+    two-bus) echo "--interface $IFACE0 --interface $IFACE1" ;;
+    *) echo "--interface $IFACE0" ;;
+  esac
+}
+config_ifaces() { case $1 in two-bus) echo "$IFACE0 $IFACE1" ;; *) echo "$IFACE0" ;; esac; }
+
+# start_run CONFIG_NAME DIR DURATION: candump on the config's interfaces, teleop-vcan-sim, then
+# teleopd in the background. The config (DIR/teleopd.yaml) names the interfaces vcan0/vcan1;
+# they are rewritten to $IFACE0/$IFACE1. Sets CANDUMP_PID, SIM_PID, DAEMON_PID.
+start_run() {
+  _cfg=$1 _dir=$2 _duration=$3
+  make_config "$VCAN_CONFIGS/$_cfg.yaml" "$_dir/teleopd.yaml" "CANDUMP=$_dir/teleopd-can.log"
+  sed -i "s/interface: vcan0/interface: $IFACE0/; s/interface: vcan1/interface: $IFACE1/" "$_dir/teleopd.yaml"
+  # shellcheck disable=SC2046
+  start_candump "$_dir/capture.log" $(config_ifaces "$_cfg")
+  # shellcheck disable=SC2046
+  "$SIM" --config "$_dir/teleopd.yaml" $(sim_interfaces "$_cfg") >"$_dir/sim.log" 2>&1 &
+  SIM_PID=$!
+  wait_for_line "$_dir/sim.log" 'emulating' 20 || echo "teleop-vcan-sim did not say 'emulating' within 20 s"
+  echo "running: $TELEOPD --config $_dir/teleopd.yaml --duration $_duration --summary $_dir/summary.json"
+  "$TELEOPD" --config "$_dir/teleopd.yaml" --duration "$_duration" --summary "$_dir/summary.json" \
+    >"$_dir/teleopd.log" 2>&1 &
+  DAEMON_PID=$!
+}
+
+# wait_operation DIR NODE... : until the capture shows RPDO1 with controlword 0x0F for every node
+# (teleopd's cycle owns the drives). 0 when it did within 60 s; 1 at once when teleopd ended.
+wait_operation() {
+  _d=$1
+  shift
+  _n=600
+  while [ "$_n" -gt 0 ]; do
+    _all=1
+    for _node in "$@"; do
+      grep -q " $(printf '%03X' $((0x200 + _node)))#0F00" "$_d/capture.log" 2>/dev/null || { _all=0; break; }
+    done
+    [ "$_all" -eq 1 ] && return 0
+    alive "$DAEMON_PID" || { echo "teleopd ended before operation"; return 1; }
+    sleep 0.1
+    _n=$((_n - 1))
+  done
+  return 1
+}
+
+# end_run DIR: stops what start_run started (teleopd is normally gone by then).
+end_run() {
+  stop_pid "${DAEMON_PID:-}"
+  stop_pid "${SIM_PID:-}"
+  sleep 0.2
+  stop_candump
+  DAEMON_PID="" SIM_PID=""
+}
+
+# wait_daemon SECONDS: waits for teleopd to end by itself; sets DAEMON_RC (its exit status, or
+# 124 when it was still running and had to be stopped).
+wait_daemon() {
+  if wait_gone "$DAEMON_PID" "$1"; then
+    wait "$DAEMON_PID" 2>/dev/null
+    DAEMON_RC=$?
+  else
+    stop_pid "$DAEMON_PID"
+    DAEMON_RC=124
+  fi
+  DAEMON_PID=""
+}
+
+# show_run DIR: everything of a run, for a failure.
+show_run() {
+  show "$1/teleopd.log" "teleopd output"
+  show "$1/sim.log" "teleop-vcan-sim output"
+  show "$1/summary.json" "teleopd --summary"
+  [ -f "$1/capture.log" ] && echo "  capture: $(wc -l <"$1/capture.log") frames in $1/capture.log"
+  show "$1/capture.log.err" "candump stderr"
+}
