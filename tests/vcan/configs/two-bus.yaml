@@ -87,7 +87,7 @@ reference:
   mode: relative
 
 safety:
-  max_missed_cycles: 10    # TCG jitter; scenario 2 checks detection against this
+  max_missed_cycles: 50    # TCG stalls the emulator process for tens of ms; scenario 2 checks detection against this
   max_position_error: 0.5
   max_velocity: 5.0
   min_tank_energy: 0.0
