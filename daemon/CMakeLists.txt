@@ -31,7 +31,7 @@ install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # --- cycle (lead) ---
 target_link_libraries(teleop_daemon PUBLIC teleop::config)
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-add_executable(teleopd src/teleopd_main.cpp src/runner.cpp)
+add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/allocation_counter.cpp)
 target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator PkgConfig::LIBSYSTEMD teleop_build_flags)
 install(TARGETS teleopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # --- end cycle (lead) ---

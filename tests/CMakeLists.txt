@@ -5,6 +5,8 @@ include(GoogleTest)
 function(teleop_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest GTest::gtest_main teleop_build_flags)
+  # tests/support (test helpers) and the allocation counter's header (daemon/, header-only use).
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/support ${PROJECT_SOURCE_DIR}/daemon/include)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 endfunction()
 

@@ -101,5 +101,5 @@ safety:
 telemetry:                 # off: no trace files
   csv: ""
   candump: ""
-  stats_period_s: 1.0
+  stats_period_s: 10.0
   status_socket: ""

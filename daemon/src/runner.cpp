@@ -15,6 +15,7 @@
 #include <mutex>
 #include <thread>
 
+#include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/daemon/control_server.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
@@ -175,7 +176,8 @@ std::string number(double v) {
 }
 
 void write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
-                   const SimPeer* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults) {
+                   const SimPeer* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults,
+                   std::uint64_t cycle_allocations) {
   const auto& e = teleop.controller().energy();
   const auto& t = teleop.totals();
   rusage self{};
@@ -220,6 +222,7 @@ void write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"telemetry_frames_dropped\": " << stats.frames_dropped << ",\n"
       << "  \"cycle_thread_cpu_s\": " << number(cycle_usage.cpu_s) << ",\n"
       << "  \"cycle_minor_faults_while_running\": " << cycle_minor_faults << ",\n"
+      << "  \"cycle_allocations_while_running\": " << cycle_allocations << ",\n"
       << "  \"peak_rss_kB\": " << self.ru_maxrss << "\n"
       << "}\n";
 }
@@ -341,8 +344,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       options.duration_s ? start_ns + std::llround(*options.duration_s * 1e9) : INT64_MAX;
   std::int64_t next = clock.now_ns();
   teleop.begin(next);
-  bool end_requested = false, was_running = false;
+  bool end_requested = false, was_running = false, counted_end = false;
+  std::uint64_t cycle_allocations = 0;
+  long cycle_faults = 0;
   long running_faults_start = 0;
+  std::uint64_t running_allocations_start = 0;
   RunState last_state = RunState::starting;
   while (teleop.state() != RunState::stopped) {
     const timespec wake{static_cast<time_t>(next / 1'000'000'000), static_cast<long>(next % 1'000'000'000)};
@@ -350,16 +356,24 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     }
     std::uint16_t overrun = 0;
     const std::int64_t now = clock.now_ns();
+    const std::int64_t scheduled = next;  // the wake-up latency is measured against this
     if (now >= next + period) {  // late by whole periods: skip them, do not burst
       const std::int64_t skipped = (now - next) / period;
       next += skipped * period;
       overrun = static_cast<std::uint16_t>(std::min<std::int64_t>(skipped, 0xFFFF));
     }
-    teleop.cycle(next, overrun);
+    teleop.cycle(scheduled, overrun);
     const RunState s = teleop.state();
     if (s == RunState::running && !was_running) {
       was_running = true;
       running_faults_start = thread_usage().minor_faults;
+      running_allocations_start = allocations_on_this_thread();
+    }
+    if (s != last_state && was_running && s != RunState::running && s != RunState::degraded && !counted_end) {
+      // What the cycle did while running ends here (the stop sequence may log and allocate).
+      counted_end = true;
+      cycle_allocations = allocations_on_this_thread() - running_allocations_start;
+      cycle_faults = thread_usage().minor_faults - running_faults_start;
     }
     if (s != last_state && s == RunState::safe_stop && !shutdown_requested) {
       log_error("safe stop: %s", teleop.stop_message().c_str());  // not RT: a stop is a stop
@@ -377,7 +391,6 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     next += period;
   }
   const ThreadUsage usage = thread_usage();
-  const long cycle_faults = was_running ? usage.minor_faults - running_faults_start : 0;
   done = true;
   supervisor.join();
   signal_thread.join();
@@ -387,7 +400,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
 
   const double duration = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
   const auto stats = telemetry.snapshot();
-  if (!options.summary_path.empty()) write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults);
+  if (!options.summary_path.empty()) {
+    write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults, cycle_allocations);
+  }
   const auto& e = teleop.controller().energy();
   std::fprintf(stdout,
                "teleopd: %.1f s, %llu cycles; reclaimed %.4f J%s; damper %.4f J; tank min %.4f J; wake-up latency "

@@ -121,7 +121,11 @@ std::string Teleoperation::stop_message() const {
   if (cause_axis_ >= 0) {
     const auto& axis = *axes_[static_cast<std::size_t>(cause_axis_)];
     message += std::string(": ") + (axis.master ? "master" : "slave") + " axis " + std::to_string(axis.joint);
-    if (axis.client.failed()) message += ": " + axis.client.failure_message();
+    // The drive's own account, when it is the cause (a drive may also fail later, during the
+    // stop sequence, and that is not why the stop happened).
+    if ((cause == StopCause::drive_failed || cause == StopCause::startup_failed) && axis.client.failed()) {
+      message += ": " + axis.client.failure_message();
+    }
   }
   return message;
 }

@@ -2,7 +2,7 @@ teleop_add_test(test_control
   test_friction_estimator.cpp
   test_layers.cpp
   test_passivity_layer.cpp
-  ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp
+  ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_control PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(test_control PRIVATE teleop::control)

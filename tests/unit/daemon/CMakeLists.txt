@@ -7,7 +7,7 @@ teleop_add_test(test_daemon_support
   test_log.cpp
   test_control_server.cpp
   test_teleopctl_render.cpp
-  ${CMAKE_CURRENT_SOURCE_DIR}/../../support/allocation_counter.cpp
+  ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_link_libraries(test_daemon_support PRIVATE teleop::daemon)
 target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)

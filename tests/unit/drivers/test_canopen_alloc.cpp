@@ -1,10 +1,6 @@
 // Zero heap allocations on the per-cycle path: SYNC, RPDO1 build, TPDO1/TPDO2 decode, heartbeat
 // and EMCY consumers, force sensor, unit conversions, and DriveClient::on_frame/poll (including
-// the whole start-up after construction). Counts operator new through alloc_counter.hpp; the
-// replacement operators live once per executable (test_memory_bus.cpp in test_drivers).
-#ifdef TELEOP_CANOPEN_STANDALONE_TESTS
-#define TELEOP_DEFINE_ALLOC_COUNTER
-#endif
+// the whole start-up after construction). Counts operator new through alloc_counter.hpp.
 #include <gtest/gtest.h>
 
 #include <array>

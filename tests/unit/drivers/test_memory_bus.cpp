@@ -1,5 +1,4 @@
 // This file provides the counting operator new/delete for all of test_drivers.
-#define TELEOP_DEFINE_ALLOC_COUNTER
 #include <gtest/gtest.h>
 #include <linux/can/error.h>
 

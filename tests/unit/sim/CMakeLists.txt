@@ -5,7 +5,7 @@ target_link_libraries(test_sim PRIVATE teleop::sim)
 teleop_add_test(test_emulator
   test_drive_node.cpp
   test_device_emulator.cpp
-  ${PROJECT_SOURCE_DIR}/tests/support/allocation_counter.cpp
+  ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_emulator PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_link_libraries(test_emulator PRIVATE teleop::emulator teleop::sim teleop::drivers)
