@@ -383,11 +383,6 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       end_requested = true;
       teleop.request_shutdown();
     }
-    // A safe stop on its own ends a bounded run (there is nobody to enable it again).
-    if (!end_requested && options.duration_s && s == RunState::safe_stop) {
-      end_requested = true;
-      teleop.request_shutdown();
-    }
     next += period;
   }
   const ThreadUsage usage = thread_usage();

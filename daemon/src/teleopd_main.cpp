@@ -5,6 +5,7 @@
 
 #include <charconv>
 #include <cstdio>
+#include <iostream>
 #include <string>
 
 #include "teleop/config/teleopd_config.hpp"
@@ -64,11 +65,8 @@ int main(int argc, char** argv) {
     }
   }
   try {
-    if (!check.empty()) {
-      const auto config = teleop::config::load_teleopd_config(check);
-      std::printf("%s: valid\n%s", check.c_str(), teleop::config::describe(config).c_str());
-      return 0;
-    }
+    // The error alone on stderr, as a compiler gives it: FILE:LINE:COL: key: found, expected.
+    if (!check.empty()) return teleop::config::check_config_command(check, std::cout, std::cerr);
     if (options.config_path.empty()) return usage("--config FILE is required");
     teleop::daemon::set_log_identifier("teleopd");
     // A bad configuration stops here: nothing has touched a bus, no motor is enabled.

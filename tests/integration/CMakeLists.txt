@@ -12,3 +12,7 @@ add_test(NAME teleopd_realtime_run
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/realtime_run.sh $<TARGET_FILE:teleopd>
           ${PROJECT_SOURCE_DIR}/config/examples/paper-sim.yaml 10)
 set_tests_properties(teleopd_realtime_run PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
+
+add_test(NAME teleopd_check_config
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_check_config PROPERTIES LABELS integration TIMEOUT 120)

@@ -18,8 +18,9 @@ struct RunOptions {
   std::uint64_t sim_seed = 1;          // encoder noise of the in-process emulator
 };
 
-// Returns the process exit code: 0 after a clean stop, 1 when the run ended in safe stop
-// without a shutdown request or failed to start.
+// Returns the process exit code: 0 after a clean stop, 1 when the run went through a safe stop
+// that was not left again (teleopctl enable) or never reached running. A safe stop does not end
+// the process: it waits in safe stop for `enable` or the end of the run.
 int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options);
 
 }  // namespace teleop::daemon
