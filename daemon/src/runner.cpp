@@ -13,6 +13,7 @@
 #include <fstream>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "teleop/daemon/allocation_counter.hpp"
@@ -21,6 +22,7 @@
 #include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/drivers/link_control.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
@@ -73,6 +75,37 @@ struct BusSet {
   bool any_sim = false;
 };
 
+// What the controller of a real CAN interface reports, before the bus is opened: a link in
+// bus-off is restarted, a bitrate that differs from the configured one is refused (the drives
+// would not hear us). Virtual interfaces (vcan) report nothing; that is said and accepted.
+// The link itself (bitrate, restart-ms, up) belongs to systemd-networkd (80-can0.network).
+void check_link(const config::BusConfig& bus) {
+  std::optional<drivers::LinkControl> link;
+  try {
+    link.emplace(bus.interface);
+  } catch (const std::exception& e) {
+    log_warning("%s: link not checked: %s", bus.interface.c_str(), e.what());
+    return;
+  }
+  try {
+    const auto state = link->state();
+    const std::uint32_t bitrate = link->bitrate();
+    log_info("%s: controller state %s, bitrate %u bit/s, restart-ms %u", bus.interface.c_str(),
+             std::string(drivers::to_string(state)).c_str(), bitrate, link->restart_ms());
+    if (bitrate != bus.bitrate) {
+      throw std::runtime_error(bus.interface + ": the link runs at " + std::to_string(bitrate) +
+                               " bit/s, the configuration says " + std::to_string(bus.bitrate) +
+                               " (set it in 80-can0.network or in buses[].bitrate)");
+    }
+    if (state == drivers::LinkState::bus_off) {
+      log_warning("%s: in bus-off at start: restarting the controller", bus.interface.c_str());
+      link->restart();
+    }
+  } catch (const drivers::CanError& e) {
+    log_info("%s: no controller state (virtual interface?): %s", bus.interface.c_str(), e.what());
+  }
+}
+
 BusSet open_buses(const config::TeleopdConfig& config) {
   BusSet set;
   for (const auto& b : config.buses) {
@@ -87,6 +120,7 @@ BusSet open_buses(const config::TeleopdConfig& config) {
       set.emulator_side.push_back(&device_side);
       set.any_sim = true;
     } else {
+      check_link(b);
       drivers::SocketCanOptions socket;
       socket.interface = b.interface;
       auto& bus = set.sockets.emplace_back(std::make_unique<drivers::SocketCanBus>(socket));
