@@ -50,8 +50,14 @@ endif()
 
 include(CMakePackageConfigHelpers)
 install(EXPORT teleopTargets NAMESPACE teleop:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleop)
+# What the exported targets link: Eigen (control), libsocketcan (drivers), yaml-cpp (config).
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/teleopConfig.cmake
-  "include(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 3.4 NO_MODULE)\n"
+  "include(CMakeFindDependencyMacro)\n"
+  "find_dependency(Eigen3 3.4 NO_MODULE)\n"
+  "find_dependency(Threads)\n"
+  "find_dependency(yaml-cpp)\n"
+  "find_dependency(PkgConfig)\n"
+  "pkg_check_modules(LIBSOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)\n"
   "include(\${CMAKE_CURRENT_LIST_DIR}/teleopTargets.cmake)\n")
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/teleopConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
