@@ -61,23 +61,29 @@ BilateralController::BilateralController(const ControllerParameters& params)
   }
 }
 
-void BilateralController::retune(const ControllerParameters& params) {
-  params.validate();
-  if (params.joints != params_.joints || params.period_s != params_.period_s ||
-      params.estimator.kind != params_.estimator.kind || params.estimator.window != params_.estimator.window ||
-      params.velocity_cutoff_hz != params_.velocity_cutoff_hz ||
-      params.actuation_delay_periods != params_.actuation_delay_periods) {
+void BilateralController::check_retune(const ControllerParameters& current, const ControllerParameters& next) {
+  next.validate();
+  if (next.joints != current.joints || next.period_s != current.period_s ||
+      next.estimator.kind != current.estimator.kind || next.estimator.window != current.estimator.window ||
+      next.velocity_cutoff_hz != current.velocity_cutoff_hz ||
+      next.actuation_delay_periods != current.actuation_delay_periods) {
     throw ParameterError(
         "retune: joints, period, velocity cutoff and estimator kind/window cannot change while running");
   }
-  // params.validate() above checked everything, so none of the setters below can throw halfway.
-  transparency_.set_gains(params.gains);
-  passivity_.set_settings(params.tank);
-  for (int i = 0; i < params.joints; ++i) {
-    friction_[static_cast<std::size_t>(i)].set_model(params.slave_friction[static_cast<std::size_t>(i)],
-                                                    slave_joint(i));
+}
+
+void BilateralController::apply_checked_retune(const ControllerParameters& next) noexcept {
+  transparency_.set_gains_unchecked(next.gains);
+  passivity_.set_settings_unchecked(next.tank);
+  for (int i = 0; i < next.joints; ++i) {
+    friction_[static_cast<std::size_t>(i)].set_model_unchecked(next.slave_friction[static_cast<std::size_t>(i)]);
   }
-  params_ = params;
+  params_ = next;
+}
+
+void BilateralController::retune(const ControllerParameters& params) {
+  check_retune(params_, params);
+  apply_checked_retune(params);
 }
 
 void BilateralController::zero_torques() noexcept {
@@ -105,8 +111,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
     return StepStatus::non_finite_input;
   }
 
-  const JointVector& vm = master_velocity_.update(in.master_position);
-  const JointVector& vs = slave_velocity_.update(in.slave_position);
+  const JointVector& vm = master_velocity_.update(in.master_position, in.periods_elapsed);
+  const JointVector& vs = slave_velocity_.update(in.slave_position, in.periods_elapsed);
   out_.master_velocity = in.has_master_velocity ? in.master_velocity : vm;
   out_.slave_velocity = in.has_slave_velocity ? in.slave_velocity : vs;
 
@@ -115,7 +121,7 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
 
   double reclaimed = 0.0;
   for (int i = 0; i < params_.joints; ++i) {
-    reclaimed += friction_[static_cast<std::size_t>(i)].update(in.slave_position[i]);
+    reclaimed += friction_[static_cast<std::size_t>(i)].update(in.slave_position[i], in.periods_elapsed);
   }
   out_.reclaimed_this_step = reclaimed;
 

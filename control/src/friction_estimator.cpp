@@ -50,6 +50,10 @@ FrictionEnergyEstimator::FrictionEnergyEstimator(const FrictionModel& model,
 
 void FrictionEnergyEstimator::set_model(const FrictionModel& model, const std::string& where) {
   model.validate(where);
+  set_model_unchecked(model);
+}
+
+void FrictionEnergyEstimator::set_model_unchecked(const FrictionModel& model) noexcept {
   model_ = model;
   const double sigma = model.noise_sigma;
   switch (settings_.kind) {
@@ -76,21 +80,24 @@ void FrictionEnergyEstimator::set_model(const FrictionModel& model, const std::s
 
 void FrictionEnergyEstimator::reset() noexcept {
   samples_seen_ = 0;
+  periods_ = 0;
   head_ = 0;
   compensated_ = {};
   uncompensated_ = {};
 }
 
-double FrictionEnergyEstimator::update(double measured_position) noexcept {
+double FrictionEnergyEstimator::update(double measured_position, int periods) noexcept {
   const int window = settings_.kind == EstimatorKind::windowed ? settings_.window : 1;
   const int ring = window + 1;
   const double before = compensated_.total();
 
+  if (samples_seen_ > 0) periods_ += periods < 1 ? 1 : periods;
   history_[static_cast<std::size_t>(head_)] = measured_position;
+  stamps_[static_cast<std::size_t>(head_)] = periods_;
   if (samples_seen_ >= window) {
-    const int oldest = (head_ + ring - window) % ring;
-    const double displacement = measured_position - history_[static_cast<std::size_t>(oldest)];
-    account(displacement, window, 1.0 / window);
+    const auto oldest = static_cast<std::size_t>((head_ + ring - window) % ring);
+    const double displacement = measured_position - history_[oldest];
+    account(displacement, periods_ - stamps_[oldest], 1.0 / window);
   } else {
     ++samples_seen_;
   }
@@ -98,8 +105,8 @@ double FrictionEnergyEstimator::update(double measured_position) noexcept {
   return compensated_.total() - before;
 }
 
-void FrictionEnergyEstimator::account(double displacement, int samples, double weight) noexcept {
-  const double span_s = samples * period_s_;
+void FrictionEnergyEstimator::account(double displacement, std::int64_t periods, double weight) noexcept {
+  const double span_s = static_cast<double>(periods) * period_s_;
   const double magnitude = std::abs(displacement);
 
   // Eq. 7 and 9 without compensation.

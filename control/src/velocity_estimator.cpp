@@ -22,9 +22,10 @@ VelocityEstimator::VelocityEstimator(int joints, double period_s, double cutoff_
   velocity_.setZero(joints);
 }
 
-const JointVector& VelocityEstimator::update(const JointVector& position) noexcept {
+const JointVector& VelocityEstimator::update(const JointVector& position, int periods) noexcept {
   if (started_) {
-    velocity_ += smoothing_ * ((position - last_position_) / period_s_ - velocity_);
+    const double elapsed_s = (periods < 1 ? 1 : periods) * period_s_;
+    velocity_ += smoothing_ * ((position - last_position_) / elapsed_s - velocity_);
   }
   started_ = true;
   last_position_ = position;

@@ -157,6 +157,10 @@ class DaemonControl final : public ControlApi {
     if (teleop_.state() != RunState::safe_stop) {
       return {false, std::string("not in safe stop (state ") + to_string(teleop_.state()) + ")"};
     }
+    if (teleop_.stop_cause() == StopCause::tank_violation) {
+      // Enabling would trip again at once: the tank keeps its level across a stop.
+      return {false, "the energy tank is below safety.min_tank_energy; restart the service to start over"};
+    }
     teleop_.request_enable();
     return {true, "enable requested: drives back to operation enabled, new position reference"};
   }
@@ -174,7 +178,11 @@ class DaemonControl final : public ControlApi {
   // SIGHUP: the whole tunable set from a reloaded file.
   CommandResult retune(const control::ControllerParameters& next) {
     std::lock_guard lock(mutex_);
-    if (!teleop_.post_retune(next)) return {false, "a previous change is still pending"};
+    try {
+      if (!teleop_.post_retune(next)) return {false, "a previous change is still pending"};
+    } catch (const std::exception& e) {
+      return {false, e.what()};
+    }
     params_ = next;
     return {true, "reloaded"};
   }
@@ -261,15 +269,16 @@ void write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "}\n";
 }
 
-std::string status_line(const Teleoperation& teleop, const TelemetryStats& stats, double elapsed_s) {
+// From the telemetry worker's copy: the cycle's own data is not to be read from other threads.
+std::string status_line(const TelemetryStats& stats, double elapsed_s) {
   char buf[256];
-  const auto& e = teleop.controller().energy();
+  const CycleSample& last = stats.last;
   std::snprintf(buf, sizeof buf,
                 "[%-9s] t=%6.1f s  tank %.3f J  reclaimed %.3f J  damper %.3f J  wake-up p99 %.0f us max %.0f us  "
                 "missed %llu",
-                to_string(teleop.state()), elapsed_s, e.tank, e.reclaimed, e.damper_extracted,
+                to_string(last.state), elapsed_s, last.tank, last.reclaimed, last.damper_extracted,
                 stats.wakeup_latency.p99_us, stats.wakeup_latency.max_us,
-                static_cast<unsigned long long>(teleop.totals().missed_feedback));
+                static_cast<unsigned long long>(stats.missed_feedback));
   return buf;
 }
 
@@ -283,6 +292,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   BusSet buses = open_buses(config);
+  // Before any thread exists: a refusal (realtime.enforce) ends the process cleanly here. The
+  // helper threads created below inherit SCHED_FIFO and lower themselves to SCHED_OTHER.
+  const auto report = setup_realtime(config.realtime);
+  for (const auto& w : report.warnings) log_warning("realtime: %s", w.c_str());
   std::unique_ptr<EmbeddedSim> sim;
   if (buses.any_sim) {
     std::vector<drivers::MemoryBus*> memory;
@@ -318,8 +331,8 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   }
 
   std::atomic<bool> done{false};
-  std::atomic<bool> shutdown_requested{false};
   std::thread signal_thread([&] {
+    (void)make_current_thread_non_realtime();
     const timespec poll{0, 200'000'000};
     while (!done.load()) {
       siginfo_t info{};
@@ -327,7 +340,6 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       if (s == SIGTERM || s == SIGINT) {
         log_notice("%s: stopping", s == SIGTERM ? "SIGTERM" : "SIGINT");
         sd_notify(0, "STOPPING=1");
-        shutdown_requested = true;
         teleop.request_shutdown();
       } else if (s == SIGHUP) {
         try {
@@ -345,8 +357,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   // Supervisor: proof-of-life watchdog from the cycle's own progress, READY, STATUS, status line.
   const std::int64_t start_ns = clock.now_ns();
   std::thread supervisor([&] {
+    (void)make_current_thread_non_realtime();
     std::uint64_t last_heartbeat = 0;
-    bool ready = false;
+    bool ready = false, stopping = false;
+    RunState last_state = RunState::starting;
     int ticks = 0;
     while (!done.load()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -354,25 +368,36 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       if (hb != last_heartbeat) sd_notify(0, "WATCHDOG=1");  // a stuck cycle stops the pings
       last_heartbeat = hb;
       const RunState s = teleop.state();
-      if (!ready && s == RunState::running) {
+      if (!ready && teleop.reached_running()) {
         ready = true;
         sd_notify(0, "READY=1\nSTATUS=running");
         log_notice("all drives in operation enabled: running");
       }
+      if (s == RunState::safe_stop && last_state != RunState::safe_stop) {
+        log_error("safe stop: %s", teleop.stop_message().c_str());
+        // A start-up that failed is still "up" for systemd: in safe stop, waiting for enable.
+        if (!ready) {
+          ready = true;
+          sd_notify(0, "READY=1");
+        }
+      }
+      if (!stopping && (s == RunState::stopping || s == RunState::stopped)) {
+        stopping = true;
+        sd_notify(0, "STOPPING=1");
+      }
+      last_state = s;
       if (++ticks % 10 == 0) {
         const std::string status = std::string("STATUS=") + to_string(s) + " " + teleop.stop_message();
         sd_notify(0, status.c_str());
       }
       if (options.status_line && ticks % 5 == 0) {
         const double elapsed = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
-        std::fprintf(stderr, "\r%s", status_line(teleop, telemetry.snapshot(), elapsed).c_str());
+        std::fprintf(stderr, "\r%s", status_line(telemetry.snapshot(), elapsed).c_str());
       }
     }
   });
 
-  // The cycle, on this thread.
-  const auto report = setup_realtime(config.realtime);
-  for (const auto& w : report.warnings) log_warning("realtime: %s", w.c_str());
+  // The cycle, on this thread (real-time set-up done above, before any thread existed).
   const std::int64_t period = std::llround(config.controller.period_s * 1e9);
   const std::int64_t end_ns =
       options.duration_s ? start_ns + std::llround(*options.duration_s * 1e9) : INT64_MAX;
@@ -409,9 +434,6 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       cycle_allocations = allocations_on_this_thread() - running_allocations_start;
       cycle_faults = thread_usage().minor_faults - running_faults_start;
     }
-    if (s != last_state && s == RunState::safe_stop && !shutdown_requested) {
-      log_error("safe stop: %s", teleop.stop_message().c_str());  // not RT: a stop is a stop
-    }
     last_state = s;
     if (!end_requested && now >= end_ns) {
       end_requested = true;
@@ -443,7 +465,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
                static_cast<unsigned long long>(teleop.totals().missed_feedback),
                teleop.stop_cause() == StopCause::shutdown ? "stopped cleanly"
                                                           : ("stopped: " + teleop.stop_message()).c_str());
-  const bool clean = teleop.stop_cause() == StopCause::shutdown && was_running;
+  // 0 when the run ended as asked (shutdown, or an operator's stop); 1 after a fault, or when the
+  // drives never reached operation enabled.
+  const StopCause cause = teleop.stop_cause();
+  const bool clean = was_running && (cause == StopCause::shutdown || cause == StopCause::operator_stop);
   return clean ? 0 : 1;
 }
 

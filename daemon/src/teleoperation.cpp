@@ -37,6 +37,7 @@ const char* to_string(StopCause cause) noexcept {
     case StopCause::bus_off: return "bus-off";
     case StopCause::non_finite: return "non-finite value";
     case StopCause::tank_violation: return "energy tank below its minimum";
+    case StopCause::startup_timeout: return "start-up did not complete in time";
     case StopCause::position_error: return "master-slave position error above its limit";
     case StopCause::velocity_limit: return "joint velocity above its limit";
     case StopCause::operator_stop: return "operator stop";
@@ -63,10 +64,6 @@ struct Teleoperation::Axis {
   double velocity = 0.0;
   std::uint32_t consecutive_missed = 0;
 
-  [[nodiscard]] bool fresh() const noexcept {
-    const auto& fb = client.cyclic().feedback();
-    return fb.status_fresh && (!use_drive_velocity || fb.motion_fresh);
-  }
 };
 
 namespace {
@@ -95,6 +92,15 @@ Teleoperation::Teleoperation(const config::TeleopdConfig& config, std::vector<Bu
                                              master, j, a.use_drive_velocity, a.position_offset));
     }
   }
+  for (const auto* side : {&config_.devices.master, &config_.devices.slave}) {
+    for (const auto& a : *side) {
+      if (a.use_drive_velocity != side->front().use_drive_velocity) {
+        throw std::invalid_argument(
+            "devices: use_drive_velocity must be the same for every axis of a side (the controller takes "
+            "a side's velocities either all from the drives or all by differentiation)");
+      }
+    }
+  }
   if (config_.devices.force_sensor) {
     force_sensor_.emplace(config_.devices.force_sensor->sensor);
     force_bus_ = bus_index(config_, config_.devices.force_sensor->bus);
@@ -115,41 +121,62 @@ const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const no
 }
 
 std::string Teleoperation::stop_message() const {
-  const StopCause cause = stop_cause();
-  if (cause == StopCause::none) return {};
-  std::string message = to_string(cause);
-  if (cause_axis_ >= 0) {
-    const auto& axis = *axes_[static_cast<std::size_t>(cause_axis_)];
+  StopRecord r;
+  for (;;) {  // seqlock read: retry if the cycle wrote the record meanwhile
+    const std::uint32_t before = stop_record_seq_.load(std::memory_order_acquire);
+    if (before & 1U) continue;
+    r = stop_record_;
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (stop_record_seq_.load(std::memory_order_relaxed) == before) break;
+  }
+  if (r.cause == StopCause::none) return {};
+  std::string message = to_string(r.cause);
+  if (r.axis >= 0) {
+    const auto& axis = *axes_[static_cast<std::size_t>(r.axis)];  // immutable identity
     message += std::string(": ") + (axis.master ? "master" : "slave") + " axis " + std::to_string(axis.joint);
-    // The drive's own account, when it is the cause (a drive may also fail later, during the
-    // stop sequence, and that is not why the stop happened).
-    if ((cause == StopCause::drive_failed || cause == StopCause::startup_failed) && axis.client.failed()) {
-      message += ": " + axis.client.failure_message();
-    }
+    // The drive's own account when it is the cause (a drive may also fail later, during the stop
+    // sequence, and that is not why the stop happened).
+    if (r.drive_failure) message += ": " + cia402::DriveClient::describe_failure(axis.client.config(), r.failure);
+  } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && force_sensor_)) {
+    message += ": force sensor silent";
   }
   return message;
 }
 
+void Teleoperation::publish_stop_record() noexcept {
+  stop_record_seq_.fetch_add(1, std::memory_order_relaxed);  // odd: writing
+  std::atomic_thread_fence(std::memory_order_release);
+  stop_record_.cause = cause_.load(std::memory_order_relaxed);
+  stop_record_.axis = cause_axis_;
+  const auto& client = cause_axis_ >= 0 ? axes_[static_cast<std::size_t>(cause_axis_)]->client : axes_[0]->client;
+  const StopCause c = stop_record_.cause;
+  stop_record_.drive_failure =
+      cause_axis_ >= 0 && client.failed() && (c == StopCause::drive_failed || c == StopCause::startup_failed);
+  if (stop_record_.drive_failure) stop_record_.failure = client.failure();
+  stop_record_seq_.fetch_add(1, std::memory_order_release);  // even: done
+}
+
 void Teleoperation::request_safe_stop(StopCause cause) noexcept {
+  enable_requested_.store(false, std::memory_order_release);  // a stop wins over an enable in flight
   requested_stop_.store(cause, std::memory_order_release);
 }
 void Teleoperation::request_enable() noexcept { enable_requested_.store(true, std::memory_order_release); }
 void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
 
 bool Teleoperation::post_retune(const control::ControllerParameters& params) {
-  if (retune_pending_.load(std::memory_order_acquire)) return false;
-  retune_params_ = params;  // the cycle reads it only after seeing the flag set
-  retune_pending_.store(true, std::memory_order_release);
+  // Checked here, so that the cycle only copies (config_ never changes after construction).
+  control::BilateralController::check_retune(config_.controller, params);
+  Mailbox expected = Mailbox::free;
+  if (!retune_state_.compare_exchange_strong(expected, Mailbox::writing, std::memory_order_acquire)) return false;
+  retune_params_ = params;
+  retune_state_.store(Mailbox::ready, std::memory_order_release);
   return true;
 }
 
 void Teleoperation::apply_pending_retune() noexcept {
-  if (!retune_pending_.load(std::memory_order_acquire)) return;
-  try {
-    controller_->retune(retune_params_);  // validated by the poster; cannot throw on valid input
-  } catch (...) {
-  }
-  retune_pending_.store(false, std::memory_order_release);
+  if (retune_state_.load(std::memory_order_acquire) != Mailbox::ready) return;
+  controller_->apply_checked_retune(retune_params_);
+  retune_state_.store(Mailbox::free, std::memory_order_release);
 }
 
 void Teleoperation::send(std::size_t bus, const CanFrame& frame, std::int64_t now) noexcept {
@@ -157,10 +184,21 @@ void Teleoperation::send(std::size_t bus, const CanFrame& frame, std::int64_t no
   if (can_log_) (void)can_log_->try_push(CanLogRecord{now, static_cast<std::uint8_t>(bus), true, frame});
 }
 
+namespace {
+// Everything a start-up may take: boot-up, the SDO writes, the controlword steps, with room.
+std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
+  const std::int64_t ms = static_cast<std::int64_t>(c.boot_timeout_ms) + 10 * static_cast<std::int64_t>(c.sdo_timeout_ms) +
+                          6 * static_cast<std::int64_t>(c.state_timeout_ms);
+  return ms * 1'000'000;
+}
+}  // namespace
+
 void Teleoperation::begin(std::int64_t now_ns) {
   state_.store(RunState::starting, std::memory_order_release);
   for (auto& axis : axes_) (void)axis->client.begin_startup(now_ns);
   next_master_heartbeat_ns_ = now_ns;
+  next_sensor_start_ns_ = now_ns;
+  startup_deadline_ns_ = now_ns + startup_budget_ns(config_.canopen);
 }
 
 void Teleoperation::dispatch(std::size_t bus, const ReceivedFrame& rx) noexcept {
@@ -189,33 +227,51 @@ void Teleoperation::dispatch(std::size_t bus, const ReceivedFrame& rx) noexcept 
   if (!for_someone) ++totals_.frames_ignored;
 }
 
-bool Teleoperation::all_feedback_fresh() const noexcept {
-  for (const auto& axis : axes_) {
-    if (!axis->fresh()) return false;
-  }
-  return !force_sensor_ || force_sensor_->sample().fresh;
+// Fresh: arrived since this cycle's SYNC. A TPDO that answers the previous SYNC but comes late is
+// read in this cycle, yet it is stale: counting it would run the axis one period behind for good.
+bool Teleoperation::axis_fresh(const Axis& axis) const noexcept {
+  const auto& fb = axis.client.cyclic().feedback();
+  return fb.status_fresh && fb.status_ns >= sync_ns_ &&
+         (!axis.use_drive_velocity || (fb.motion_fresh && fb.motion_ns >= sync_ns_));
 }
 
-void Teleoperation::collect_feedback(std::int64_t sync_ns, std::int64_t deadline_ns) noexcept {
-  (void)sync_ns;
+bool Teleoperation::force_fresh() const noexcept {
+  return !force_sensor_ || (force_sensor_->sample().fresh && force_sensor_->sample().received_ns >= sync_ns_);
+}
+
+bool Teleoperation::bus_complete(std::size_t bus) const noexcept {
+  for (const auto& axis : axes_) {
+    if (axis->bus == bus && !axis_fresh(*axis)) return false;
+  }
+  return !(force_sensor_ && force_bus_ == bus) || force_fresh();
+}
+
+bool Teleoperation::all_feedback_fresh() const noexcept {
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    if (!bus_complete(b)) return false;
+  }
+  return true;
+}
+
+void Teleoperation::collect_feedback(std::int64_t deadline_ns) noexcept {
   for (;;) {
-    bool any = false;
     for (std::size_t b = 0; b < buses_.size(); ++b) {
-      const std::size_t n = buses_[b].bus->receive_batch(batch_);
-      for (std::size_t i = 0; i < n; ++i) dispatch(b, batch_[i]);
-      any = any || n > 0;
+      // Bounded by the queue: a flooded bus cannot hold the cycle past the deadline for long.
+      for (std::size_t n; (n = buses_[b].bus->receive_batch(batch_)) > 0;) {
+        for (std::size_t i = 0; i < n; ++i) dispatch(b, batch_[i]);
+        if (n < batch_.size()) break;
+      }
     }
-    if (all_feedback_fresh()) return;
-    if (any) continue;
-    // Nothing queued: wait on a bus that can still deliver, until the deadline.
+    if (all_feedback_fresh() || clock_.now_ns() >= deadline_ns) return;
+    // Wait on a bus whose feedback is still missing and that can deliver while we wait.
     std::size_t waiting = buses_.size();
     for (std::size_t b = 0; b < buses_.size(); ++b) {
-      if (!buses_[b].frames_arrive_only_when_polled) {
+      if (!buses_[b].frames_arrive_only_when_polled && !bus_complete(b)) {
         waiting = b;
         break;
       }
     }
-    if (waiting == buses_.size() || clock_.now_ns() >= deadline_ns) return;
+    if (waiting == buses_.size()) return;  // only in-memory buses: nothing more can arrive
     ReceivedFrame rx;
     if (buses_[waiting].bus->receive(rx, deadline_ns) == drivers::ReceiveStatus::frame) dispatch(waiting, rx);
   }
@@ -233,17 +289,20 @@ void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
     const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
     const auto command = axis->converter.torque_command(torque);
     if (command.status == cia402::TorqueConversion::saturated) ++totals_.saturated_torques;
-    if (stop_effective_ns_ >= 0 && now >= stop_effective_ns_) {
-      totals_.max_abs_torque_after_stop = std::max(totals_.max_abs_torque_after_stop, std::abs(axis->converter.torque(command.per_mille)));
-    }
     send(axis->bus, axis->client.cyclic().command_frame(cia402::controlword::enable_operation, command.per_mille), now);
   }
 }
 
 void Teleoperation::capture_reference() noexcept {
   for (auto& axis : axes_) {
-    axis->reference_counts = axis->client.cyclic().feedback().position_counts;
+    const std::int32_t counts = axis->client.cyclic().feedback().position_counts;
+    axis->reference_counts = counts;
     axis->consecutive_missed = 0;
+    // What a missing sample would be held at: the new reference, at rest.
+    axis->position = config_.reference == config::ReferenceMode::relative
+                         ? 0.0
+                         : axis->converter.position(counts) + axis->position_offset;
+    axis->velocity = 0.0;
   }
   controller_->restart();
   commanded_master_.setZero();
@@ -262,30 +321,40 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   commanded_slave_.setZero();
   send_torques(now, /*zero=*/true);
   stop_effective_ns_ = now + period_ns_;
-  drives_disabled_ = false;
+  publish_stop_record();
 }
 
 void Teleoperation::startup_step(std::int64_t now) noexcept {
   send_drive_frames(now);
-  bool all_enabled = true;
+  // A CANopen force sensor waits in pre-operational for NMT start; ask until it answers.
+  if (force_sensor_ && !force_fresh() && now >= next_sensor_start_ns_) {
+    send(force_bus_, canopen::encode_nmt({canopen::NmtCommand::start, config_.devices.force_sensor->sensor.node},
+                                         config_.canopen.cob_ids), now);
+    next_sensor_start_ns_ = now + 100'000'000;
+  }
+  int first_pending = -1;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     const auto& client = axes_[i]->client;
     if (client.failed()) {
       enter_safe_stop(StopCause::startup_failed, static_cast<int>(i), now);
       return;
     }
-    all_enabled = all_enabled && client.step() == DriveStep::operation_enabled && !client.busy();
+    if ((client.step() != DriveStep::operation_enabled || client.busy()) && first_pending < 0) {
+      first_pending = static_cast<int>(i);
+    }
   }
-  if (all_enabled && all_feedback_fresh()) {
+  if (first_pending < 0 && all_feedback_fresh()) {
     capture_reference();
     stop_effective_ns_ = -1;
+    reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
     send_torques(now, /*zero=*/true);
+  } else if (now >= startup_deadline_ns_) {
+    enter_safe_stop(StopCause::startup_timeout, first_pending, now);
   }
 }
 
-void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexcept {
-  (void)scheduled;
+void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept {
   const auto& safety = config_.safety;
   send_drive_frames(now);  // heartbeat supervision, nothing else while operation enabled
   std::uint16_t missing = 0;
@@ -296,7 +365,7 @@ void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexc
       return;
     }
     const auto& fb = axis.client.cyclic().feedback();
-    if (axis.fresh()) {
+    if (axis_fresh(axis)) {
       axis.consecutive_missed = 0;
       axis.position = config_.reference == config::ReferenceMode::relative
                           ? axis.converter.displacement(fb.position_counts, axis.reference_counts)
@@ -316,7 +385,7 @@ void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexc
   }
   if (force_sensor_) {
     const auto& sample = force_sensor_->sample();
-    if (!sample.fresh) {
+    if (!force_fresh()) {
       ++missing;
       if (sample.cycles_without_update >= safety.max_missed_cycles) {
         enter_safe_stop(StopCause::feedback_lost, -1, now);
@@ -329,6 +398,7 @@ void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexc
   }
   totals_.missed_feedback += missing;
   state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
+  measurements_.periods_elapsed = periods_elapsed;
 
   if (controller_->step(measurements_) != control::StepStatus::ok) {
     enter_safe_stop(StopCause::non_finite, -1, now);
@@ -346,10 +416,12 @@ void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexc
       enter_safe_stop(StopCause::position_error, j + config_.controller.joints, now);
       return;
     }
-    if (safety.max_velocity > 0.0 && (std::abs(out.master_velocity[j]) > safety.max_velocity ||
-                                      std::abs(out.slave_velocity[j]) > safety.max_velocity)) {
-      enter_safe_stop(StopCause::velocity_limit, j, now);
-      return;
+    if (safety.max_velocity > 0.0) {
+      const bool master_over = std::abs(out.master_velocity[j]) > safety.max_velocity;
+      if (master_over || std::abs(out.slave_velocity[j]) > safety.max_velocity) {
+        enter_safe_stop(StopCause::velocity_limit, master_over ? j : j + config_.controller.joints, now);
+        return;
+      }
     }
   }
   commanded_master_ = out.master_torque;
@@ -364,21 +436,37 @@ void Teleoperation::control_step(std::int64_t now, std::int64_t scheduled) noexc
   }
 }
 
-void Teleoperation::stop_step(std::int64_t now) noexcept {
-  // Safe stop or shutdown: hold zero torque until the drives take it, then take them down.
+// Safe stop and shutdown, every cycle until each drive rests: zero torque first (applied at the
+// next SYNC), then each drive that is not already down is taken down: quick stop for a safe stop
+// (teleopctl enable brings it back), the full shutdown to NMT stopped for the process's end. A
+// drive still in its start-up is stopped before NMT start. Checking every cycle, rather than once,
+// also catches drives that finish a sequence (or a start-up) after the stop began.
+void Teleoperation::begin_stop_sequences(std::int64_t now) noexcept {
   const bool shutting_down = state() == RunState::stopping;
-  if (!drives_disabled_ && stop_effective_ns_ >= 0 && now >= stop_effective_ns_) {
-    for (auto& axis : axes_) {
-      if (axis->client.failed()) continue;
-      (void)(shutting_down ? axis->client.begin_shutdown(now) : axis->client.begin_quick_stop(now));
-    }
-    drives_disabled_ = true;
+  for (auto& axis : axes_) {
+    auto& client = axis->client;
+    if (client.failed()) continue;
+    const DriveStep step = client.step();
+    const bool down = step == DriveStep::stopped || step == DriveStep::idle ||
+                      (!shutting_down && (step == DriveStep::quick_stopped || step == DriveStep::disabled));
+    if (down) continue;
+    const auto wanted = shutting_down ? cia402::DriveSequence::shutdown : cia402::DriveSequence::quick_stop;
+    if (client.busy() && client.sequence() == wanted) continue;  // on its way down
+    const bool started = shutting_down ? client.begin_shutdown(now) : client.begin_quick_stop(now);
+    if (!started) (void)client.abort_startup(now);
   }
+}
+
+void Teleoperation::stop_step(std::int64_t now) noexcept {
+  if (stop_effective_ns_ >= 0 && now >= stop_effective_ns_) begin_stop_sequences(now);
   send_torques(now, /*zero=*/true);  // only drives still resting in operation enabled get one
   send_drive_frames(now);
-  if (shutting_down && drives_disabled_) {
+  if (state() == RunState::stopping && stop_effective_ns_ >= 0 && now >= stop_effective_ns_) {
     bool all_down = true;
-    for (const auto& axis : axes_) all_down = all_down && !axis->client.busy();
+    for (const auto& axis : axes_) {
+      const DriveStep step = axis->client.step();
+      all_down = all_down && (axis->client.failed() || step == DriveStep::stopped || step == DriveStep::idle);
+    }
     if (all_down) state_.store(RunState::stopped, std::memory_order_release);
   }
 }
@@ -392,20 +480,27 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   if (shutdown_requested_.exchange(false, std::memory_order_acq_rel)) {
     const RunState s = state();
     if (s != RunState::stopping && s != RunState::stopped) {
-      enter_safe_stop(StopCause::shutdown, -1, wake);
+      enter_safe_stop(StopCause::shutdown, -1, wake);  // keeps the cause of an earlier safe stop
       state_.store(RunState::stopping, std::memory_order_release);
+      if (stop_effective_ns_ < 0 || stop_effective_ns_ > wake + period_ns_) stop_effective_ns_ = wake + period_ns_;
     }
   }
   if (const StopCause c = requested_stop_.exchange(StopCause::none, std::memory_order_acq_rel); c != StopCause::none) {
     enter_safe_stop(c, -1, wake);
   }
-  if (enable_requested_.exchange(false, std::memory_order_acq_rel) && state() == RunState::safe_stop) {
+  // Enable waits while a drive is still on its way down (it would refuse the new sequence).
+  bool any_busy = false;
+  for (const auto& axis : axes_) any_busy = any_busy || axis->client.busy();
+  if (!any_busy && state() == RunState::safe_stop && enable_requested_.exchange(false, std::memory_order_acq_rel)) {
     for (auto& axis : axes_) {
       auto& client = axis->client;
+      // From quick stop straight back; a drive that failed or was stopped starts over.
       if (!client.begin_enable(wake)) (void)client.begin_startup(wake);
     }
     cause_.store(StopCause::none, std::memory_order_release);
     cause_axis_ = -1;
+    publish_stop_record();
+    startup_deadline_ns_ = wake + startup_budget_ns(config_.canopen);
     state_.store(RunState::starting, std::memory_order_release);
   }
 
@@ -417,12 +512,13 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     for (std::size_t b = 0; b < buses_.size(); ++b) send(b, hb, wake);
     next_master_heartbeat_ns_ = wake + static_cast<std::int64_t>(config_.canopen.master_heartbeat_ms) * 1'000'000;
   }
+  sync_ns_ = wake;
   for (auto& axis : axes_) axis->client.cyclic().begin_cycle();
   if (force_sensor_) force_sensor_->begin_cycle();
   if (sim_) sim_->poll(wake);
 
   const std::int64_t deadline = wake + static_cast<std::int64_t>(config_.canopen.feedback_deadline_us) * 1000;
-  collect_feedback(wake, deadline);
+  collect_feedback(deadline);
   std::int64_t feedback_ns = -1;
   if (all_feedback_fresh()) {
     std::int64_t last = wake;
@@ -437,7 +533,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     case RunState::running:
     case RunState::degraded: {
       const auto before = totals_.missed_feedback;
-      control_step(wake, scheduled_ns);
+      control_step(wake, 1 + overrun_periods);
       missed = static_cast<std::uint16_t>(std::min<std::uint64_t>(totals_.missed_feedback - before, 0xFFFF));
       break;
     }

@@ -8,6 +8,12 @@
 namespace teleop::drivers::cia402 {
 namespace {
 
+// The heartbeat timeout a configuration gives: its own, or three producer periods.
+std::int64_t heartbeat_timeout_of(const DriveConfig& config) noexcept {
+  const std::int64_t producer_ns = static_cast<std::int64_t>(config.heartbeat_producer_ms) * 1'000'000;
+  return config.heartbeat_timeout_ns > 0 ? config.heartbeat_timeout_ns : 3 * producer_ns;
+}
+
 using canopen::NmtCommand;
 using canopen::NmtState;
 
@@ -120,8 +126,7 @@ DriveClient::DriveClient(DriveConfig config)
   if (config_.sdo_timeout_ns <= 0) invalid(config_, "sdo_timeout must be > 0");
   if (config_.state_timeout_ns <= 0) invalid(config_, "state_timeout must be > 0");
   const std::int64_t producer_ns = std::int64_t{config_.heartbeat_producer_ms} * 1'000'000;
-  heartbeat_timeout_ns_ =
-      config_.heartbeat_timeout_ns > 0 ? config_.heartbeat_timeout_ns : 3 * producer_ns;
+  heartbeat_timeout_ns_ = heartbeat_timeout_of(config_);
   if (producer_ns > 0 && heartbeat_timeout_ns_ <= producer_ns) {
     invalid(config_, "heartbeat_timeout (" + std::to_string(to_ms(heartbeat_timeout_ns_)) +
                          " ms) must exceed the producer time (" +
@@ -242,6 +247,16 @@ bool DriveClient::begin_quick_stop(std::int64_t now_ns) noexcept {
   if (step_ == DriveStep::failed) failure_ = Failure{};
   sequence_ = DriveSequence::quick_stop;
   enter(DriveStep::quick_stop, now_ns);
+  return true;
+}
+
+bool DriveClient::abort_startup(std::int64_t now_ns) noexcept {
+  if (sequence_ != DriveSequence::startup || nmt_started_) return false;
+  // Not NMT-started: the power stage was never enabled. Stop the node so that it stays so.
+  if (sdo_.busy()) (void)sdo_.cancel();
+  queue(canopen::encode_nmt({NmtCommand::stop, config_.node}, config_.cob_ids));
+  sequence_ = DriveSequence::none;
+  enter(DriveStep::stopped, now_ns);
   return true;
 }
 
@@ -520,10 +535,13 @@ std::span<const CanFrame> DriveClient::poll(std::int64_t now_ns) noexcept {
 
 std::string DriveClient::failure_message() const {
   if (step_ != DriveStep::failed) return {};
-  const Failure& f = failure_;
+  return describe_failure(config_, failure_);
+}
+
+std::string DriveClient::describe_failure(const DriveConfig& config, const Failure& f) {
   const std::string step = std::string(step_name(f.step));
   char buf[160];
-  std::string text = node_label(config_) + ": ";
+  std::string text = node_label(config) + ": ";
   const auto statusword_text = [&] {
     std::snprintf(buf, sizeof buf, "statusword 0x%04X (%s)", unsigned{f.statusword},
                   std::string(state_name(decode_statusword(f.statusword))).c_str());
@@ -534,16 +552,16 @@ std::string DriveClient::failure_message() const {
       text += "failed";
       break;
     case FailureReason::no_boot_up:
-      text += "no boot-up within " + std::to_string(to_ms(config_.boot_up_timeout_ns)) +
+      text += "no boot-up within " + std::to_string(to_ms(config.boot_up_timeout_ns)) +
               " ms after NMT reset communication";
       break;
     case FailureReason::sdo_abort:
     case FailureReason::sdo_timeout:
-      text += canopen::describe(f.sdo, config_.sdo_timeout_ns);
+      text += canopen::describe(f.sdo, config.sdo_timeout_ns);
       break;
     case FailureReason::no_feedback:
       std::snprintf(buf, sizeof buf, "no statusword (TPDO1 0x%03X) within %lld ms ",
-                    unsigned{pdo_.tpdo1().cob_id}, to_ms(config_.state_timeout_ns));
+                    unsigned{default_tpdo1(config.node, config.cob_ids).cob_id}, to_ms(config.state_timeout_ns));
       text += buf;
       if (f.step == DriveStep::nmt_start) {
         text += "after NMT start";
@@ -577,7 +595,7 @@ std::string DriveClient::failure_message() const {
           break;
       }
       std::snprintf(buf, sizeof buf, "no '%s' within %lld ms after controlword 0x%04X (%s): ",
-                    std::string(target).c_str(), to_ms(config_.state_timeout_ns),
+                    std::string(target).c_str(), to_ms(config.state_timeout_ns),
                     unsigned{f.controlword}, step.c_str());
       text += buf;  // before statusword_text(), which reuses buf
       text += statusword_text();
@@ -591,12 +609,12 @@ std::string DriveClient::failure_message() const {
     case FailureReason::fault_not_cleared:
       std::snprintf(buf, sizeof buf,
                     "fault reset did not clear the fault within %lld ms (statusword 0x%04X)",
-                    to_ms(config_.state_timeout_ns), unsigned{f.statusword});
+                    to_ms(config.state_timeout_ns), unsigned{f.statusword});
       text += buf;
       break;
     case FailureReason::heartbeat_lost:
       text += "heartbeat lost during " + step + ": none within " +
-              std::to_string(to_ms(heartbeat_timeout_ns_)) + " ms";
+              std::to_string(to_ms(heartbeat_timeout_of(config))) + " ms";
       if (f.last_nmt_state)
         text += " (last NMT state " + std::string(nmt_state_name(*f.last_nmt_state)) + ")";
       break;

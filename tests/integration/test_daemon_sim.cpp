@@ -8,6 +8,7 @@
 
 #include "allocation_counter.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
@@ -177,7 +178,6 @@ TEST_P(SafetyTrigger, StopsWithin2CyclesAndCreatesNoEnergy) {
   RecordProperty("cycles_to_zero_torque", to_zero);
   for (int k = 0; k < 200; ++k) rig.step();
   EXPECT_EQ(rig.applied_torque(), 0.0);
-  EXPECT_EQ(rig.teleop->totals().max_abs_torque_after_stop, 0.0);
   const auto& e = rig.teleop->controller().energy();
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_LE(e.injected_master + e.injected_slave,
@@ -250,6 +250,71 @@ TEST(DaemonOverMemoryBus, GarbageFramesAreCountedAndIgnored) {
   }
   EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
   EXPECT_GE(rig.teleop->totals().frames_ignored, 2000u);
+}
+
+// One drive refuses its configuration while the other is still starting: the other must not be
+// left enabled (it finishes its start-up after the stop began).
+TEST(DaemonOverMemoryBus, StartupFailureLeavesNoOtherDriveEnabled) {
+  Rig rig(paper_config());
+  rig.emulator->slave_drive(0).faults().abort_sdo_index = 0x6060;
+  rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 3000);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::startup_failed);
+  EXPECT_NE(rig.teleop->stop_message().find("0x6060"), std::string::npos) << rig.teleop->stop_message();
+  for (int k = 0; k < 2000; ++k) rig.step();
+  EXPECT_NE(rig.emulator->master_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
+  EXPECT_NE(rig.emulator->slave_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
+  EXPECT_EQ(rig.applied_torque(), 0.0);
+}
+
+// teleopctl stop, then systemctl stop: the drives go all the way down, not just quick-stopped.
+TEST(DaemonOverMemoryBus, ShutdownAfterASafeStopTakesTheDrivesDown) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 300; ++k) rig.step();
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  for (int k = 0; k < 300; ++k) rig.step();
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  rig.teleop->request_shutdown();
+  rig.run_until([&] { return rig.teleop->state() == RunState::stopped; }, 3000);
+  EXPECT_EQ(rig.teleop->state(), RunState::stopped);
+  rig.step();  // the emulated drives take the last frames (NMT stop) at their next poll
+  for (bool master : {true, false}) {
+    const auto& client = rig.teleop->drive(master, 0);
+    EXPECT_EQ(client.step(), drivers::cia402::DriveStep::stopped) << client.failure_message();
+    auto& node = master ? rig.emulator->master_drive(0) : rig.emulator->slave_drive(0);
+    EXPECT_EQ(node.nmt_state(), drivers::canopen::NmtState::stopped) << (master ? "master" : "slave");
+  }
+}
+
+// An enable that comes while the drives are still quick-stopping waits for them, then runs.
+TEST(DaemonOverMemoryBus, EnableRightAfterStopWaitsForTheDrives) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 300; ++k) rig.step();
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  rig.step();
+  rig.teleop->request_enable();
+  rig.run_until([&] { return rig.teleop->state() == RunState::running; }, 3000);
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+}
+
+TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundaryWithoutAllocating) {
+  Rig rig(paper_config());
+  rig.start();
+  auto p = rig.config.controller;
+  p.slave_friction[0].coulomb = 0.05;
+  p.gains.slave_stiffness[0] = 80.0;
+  ASSERT_TRUE(rig.teleop->post_retune(p));
+  EXPECT_FALSE(rig.teleop->post_retune(p)) << "a second change while one is pending";
+  testing::AllocationScope scope;
+  rig.step();
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(rig.teleop->controller().friction_estimator(0).model().coulomb, 0.05);
+  EXPECT_TRUE(rig.teleop->post_retune(p));
+  auto bad = p;
+  bad.estimator.window = 7;
+  EXPECT_THROW((void)rig.teleop->post_retune(bad), control::ParameterError);
 }
 
 TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {

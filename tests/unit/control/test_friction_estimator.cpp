@@ -159,6 +159,16 @@ TEST(FrictionEstimator, StandstillNoiseMeanMatchesTheCorrectedConstant) {
   EXPECT_GT(mean_abs / (sigma * std::sqrt(2.0 / std::numbers::pi)), 1.35);  // printed: 41 % too low
 }
 
+// After an overrun a displacement spans more than one period: the viscous bound must divide by
+// the time it really took, or it claims (k+1) times too much.
+TEST(FrictionEstimator, ViscousBoundUsesTheRealSpanAfterAnOverrun) {
+  const FrictionModel m{.coulomb = 0.0, .viscous = 2.0, .quantization_step = 0.0, .noise_sigma = 0.0};
+  FrictionEnergyEstimator e(m, settings(EstimatorKind::exact), kT);
+  (void)e.update(0.0);
+  (void)e.update(0.003, /*periods=*/3);  // 1 m/s for 3 ms
+  EXPECT_NEAR(e.compensated().viscous, 2.0 * 0.003 * 0.003 / (3 * kT), 1e-15);  // = b_v v^2 * 3 ms
+}
+
 TEST(FrictionEstimator, NoneReclaimsNothing) {
   FrictionEnergyEstimator e(kModel, settings(EstimatorKind::none), kT);
   EXPECT_EQ(feed(e, {0.0, 0.01, 0.03, 0.02}), 0.0);

@@ -41,6 +41,7 @@ struct Measurements {
   JointVector slave_velocity;
   bool has_master_velocity = false;
   bool has_slave_velocity = false;
+  int periods_elapsed = 1;  // control periods since the previous step (more after an overrun)
 };
 
 enum class StepStatus : std::uint8_t { ok, non_finite_input, non_finite_output };
@@ -72,6 +73,10 @@ class BilateralController {
   // The tunables (friction, noise, gains, tank) between steps; validated first, and on error
   // nothing changes. Joint count, period and estimator kind need a new controller.
   void retune(const ControllerParameters& params);
+  // The two halves of retune(): the check (throws ParameterError; any thread, not real-time) and
+  // the change (real-time: no checks, no allocation; only for parameters that passed the check).
+  static void check_retune(const ControllerParameters& current, const ControllerParameters& next);
+  void apply_checked_retune(const ControllerParameters& next) noexcept;
   // Safe stop: the torques now applied are zero, so the energy balance books none.
   void zero_torques() noexcept;
   // A new start after a stop (new position reference): estimators start over, the tank and the

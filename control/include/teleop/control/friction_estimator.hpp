@@ -64,7 +64,9 @@ class FrictionEnergyEstimator {
   // Real-time. Takes the position measured at this sample and returns the energy to move into the
   // tank now: the change of the cumulative compensated estimate (negative when eq. 22's running
   // sum gives back what noise made it claim). The first call only sets the reference; returns 0.
-  [[nodiscard]] double update(double measured_position) noexcept;
+  // `periods` is how many control periods passed since the previous sample (more than 1 after
+  // an overrun): the viscous bound divides by the real time a displacement took.
+  [[nodiscard]] double update(double measured_position, int periods = 1) noexcept;
 
   // Cumulative noise-compensated estimate: what has been reclaimed.
   [[nodiscard]] const FrictionEnergy& compensated() const noexcept { return compensated_; }
@@ -75,16 +77,19 @@ class FrictionEnergyEstimator {
   [[nodiscard]] const EstimatorSettings& settings() const noexcept { return settings_; }
   // Replaces the friction model between samples (SIGHUP reload); keeps the running sums.
   void set_model(const FrictionModel& model, const std::string& where = "friction estimator");
+  // The same for a model already validated (real-time: no checks, no allocation).
+  void set_model_unchecked(const FrictionModel& model) noexcept;
   void reset() noexcept;
   // A new start after a stop: forgets the past positions, keeps the running sums.
   void restart() noexcept {
     samples_seen_ = 0;
     head_ = 0;
+    periods_ = 0;
   }
 
  private:
-  // One displacement spanning `samples` periods, contributing `weight` of its energy.
-  void account(double displacement, int samples, double weight) noexcept;
+  // One displacement spanning `periods` control periods, contributing `weight` of its energy.
+  void account(double displacement, std::int64_t periods, double weight) noexcept;
 
   FrictionModel model_;
   EstimatorSettings settings_;
@@ -94,7 +99,9 @@ class FrictionEnergyEstimator {
   double viscous_noise_ = 0.0;  // subtracted from displacement^2
   bool quantization_clamped_ = true;
 
-  std::array<double, EstimatorSettings::kMaxWindow + 1> history_{};  // ring of past positions
+  std::array<double, EstimatorSettings::kMaxWindow + 1> history_{};       // ring of past positions
+  std::array<std::int64_t, EstimatorSettings::kMaxWindow + 1> stamps_{};  // and their period counts
+  std::int64_t periods_ = 0;
   int samples_seen_ = 0;
   int head_ = 0;
 

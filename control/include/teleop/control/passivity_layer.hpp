@@ -77,6 +77,7 @@ class PassivityLayer {
   [[nodiscard]] const TankSettings& settings() const noexcept { return settings_; }
   // Takes new tank settings between steps (reload); the tank level and the sums stay.
   void set_settings(const TankSettings& settings);
+  void set_settings_unchecked(const TankSettings& settings) noexcept { settings_ = settings; }  // validated
   // Safe stop: nothing is applied any more, so nothing more is booked.
   void zero_applied_torques() noexcept;
   // A new start after a stop: zero torques and a new position reference; the tank and the sums

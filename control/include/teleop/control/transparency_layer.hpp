@@ -32,6 +32,7 @@ class TransparencyLayer {
                                                 const JointVector& slave_velocity,
                                                 const JointVector& interaction_force) noexcept;
   void set_gains(const TransparencyGains& gains);
+  void set_gains_unchecked(const TransparencyGains& gains) noexcept { gains_ = gains; }  // validated
   [[nodiscard]] const TransparencyGains& gains() const noexcept { return gains_; }
 
  private:

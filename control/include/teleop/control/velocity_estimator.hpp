@@ -13,7 +13,8 @@ class VelocityEstimator {
   VelocityEstimator(int joints, double period_s, double cutoff_hz, const std::string& where = "velocity");
 
   // Real-time. The first call sets the reference and returns zero velocity.
-  [[nodiscard]] const JointVector& update(const JointVector& position) noexcept;
+  // `periods`: control periods since the previous sample (more than 1 after an overrun).
+  [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
   // Forget the reference (a new start): the next update() returns zero velocity again.
   void restart() noexcept {

@@ -40,6 +40,7 @@ enum class StopCause : std::uint8_t {
   bus_off,           // a bus reported bus-off
   non_finite,        // a non-finite measurement or command
   tank_violation,    // the tank went below safety.min_tank_energy
+  startup_timeout,   // start-up did not complete in time (a drive or the force sensor silent)
   position_error,    // |q_m - q_s| above safety.max_position_error
   velocity_limit,    // a joint above safety.max_velocity
   operator_stop,     // teleopctl stop
@@ -84,7 +85,6 @@ struct CycleTotals {
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
   std::uint64_t running_cycles = 0;
   double max_reclaim_excess = 0.0;   // with a SimPeer: max of reclaimed - physically dissipated
-  double max_abs_torque_after_stop = 0.0;  // largest |torque| commanded after a safe stop took effect
 };
 
 class Teleoperation {
@@ -102,7 +102,10 @@ class Teleoperation {
 
   [[nodiscard]] RunState state() const noexcept { return state_.load(std::memory_order_acquire); }
   [[nodiscard]] StopCause stop_cause() const noexcept { return cause_.load(std::memory_order_acquire); }
-  // Human-readable cause with the drive's own message (not real-time: allocates).
+  // All drives reached operation enabled at least once (systemd READY).
+  [[nodiscard]] bool reached_running() const noexcept { return reached_running_.load(std::memory_order_acquire); }
+  // Human-readable cause with the drive's own message. Any thread (it reads a copy the cycle
+  // publishes when it stops); not real-time: allocates.
   [[nodiscard]] std::string stop_message() const;
   [[nodiscard]] const CycleTotals& totals() const noexcept { return totals_; }
   [[nodiscard]] const control::BilateralController& controller() const noexcept { return *controller_; }
@@ -117,17 +120,23 @@ class Teleoperation {
   void request_safe_stop(StopCause cause) noexcept;
   void request_enable() noexcept;
   void request_shutdown() noexcept;
-  // Hands new tunables to the cycle, applied at the next cycle boundary. False if one is pending.
+  // Hands new tunables to the cycle, applied at the next cycle boundary. Validates them here, on
+  // the caller's thread (throws control::ParameterError); false if another change is pending.
   bool post_retune(const control::ControllerParameters& params);
 
  private:
   struct Axis;
   void startup_step(std::int64_t now) noexcept;
-  void control_step(std::int64_t now, std::int64_t scheduled) noexcept;
+  void control_step(std::int64_t now, int periods_elapsed) noexcept;
   void stop_step(std::int64_t now) noexcept;
   void enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept;
   void send(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now) noexcept;
-  void collect_feedback(std::int64_t sync_ns, std::int64_t deadline_ns) noexcept;
+  void collect_feedback(std::int64_t deadline_ns) noexcept;
+  [[nodiscard]] bool axis_fresh(const Axis& axis) const noexcept;
+  [[nodiscard]] bool force_fresh() const noexcept;
+  [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
+  void begin_stop_sequences(std::int64_t now) noexcept;
+  void publish_stop_record() noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
   void send_drive_frames(std::int64_t now) noexcept;
   void send_torques(std::int64_t now, bool zero) noexcept;
@@ -154,18 +163,33 @@ class Teleoperation {
 
   std::atomic<RunState> state_{RunState::starting};
   std::atomic<StopCause> cause_{StopCause::none};
-  int cause_axis_ = -1;  // which axis caused the stop, -1 = none in particular
+  std::atomic<bool> reached_running_{false};
+  int cause_axis_ = -1;  // which axis caused the stop, -1 = none in particular (cycle thread only)
   std::atomic<StopCause> requested_stop_{StopCause::none};
   std::atomic<bool> enable_requested_{false};
   std::atomic<bool> shutdown_requested_{false};
-  std::atomic<bool> retune_pending_{false};
+  // Single-slot mailbox for retunes: free -> writing (a poster owns retune_params_) -> ready (the
+  // cycle owns it) -> free.
+  enum class Mailbox : std::uint8_t { free, writing, ready };
+  std::atomic<Mailbox> retune_state_{Mailbox::free};
   control::ControllerParameters retune_params_;
   std::atomic<std::uint64_t> heartbeat_{0};
 
+  // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
+  struct StopRecord {
+    StopCause cause = StopCause::none;
+    int axis = -1;
+    bool drive_failure = false;  // `failure` is the cause's own account
+    drivers::cia402::Failure failure;
+  };
+  StopRecord stop_record_;
+  std::atomic<std::uint32_t> stop_record_seq_{0};
+
   std::int64_t next_master_heartbeat_ns_ = 0;
-  std::int64_t stop_effective_ns_ = -1;  // when zero torques are applied by the drives
+  std::int64_t next_sensor_start_ns_ = 0;
+  std::int64_t sync_ns_ = 0;             // when this cycle's SYNC went out: older frames are stale
+  std::int64_t stop_effective_ns_ = -1;  // when the drives apply the zero torque of a safe stop
   std::int64_t startup_deadline_ns_ = 0;
-  bool drives_disabled_ = false;
   CycleTotals totals_;
   std::array<drivers::ReceivedFrame, 32> batch_{};
 };

@@ -124,6 +124,9 @@ class DriveClient {
   [[nodiscard]] bool begin_shutdown(std::int64_t now_ns) noexcept;  // once NMT is started
   [[nodiscard]] bool begin_quick_stop(std::int64_t now_ns) noexcept;   // once NMT is started
   [[nodiscard]] bool begin_fault_reset(std::int64_t now_ns) noexcept;  // once NMT is started
+  // Ends a start-up that has not reached NMT start yet (begin_shutdown and begin_quick_stop need
+  // NMT started): NMT stop, then resting in stopped.
+  [[nodiscard]] bool abort_startup(std::int64_t now_ns) noexcept;
 
   // Every received frame; frames for other nodes are ignored cheaply.
   void on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
@@ -140,6 +143,8 @@ class DriveClient {
   // "node 3 (slave axis 0): SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of
   // parameter exceeded". Empty when not failed. Allocates: not for the cycle.
   [[nodiscard]] std::string failure_message() const;
+  // The same text from a copy of the failure record, e.g. one taken on another thread.
+  [[nodiscard]] static std::string describe_failure(const DriveConfig& config, const Failure& failure);
 
   [[nodiscard]] DrivePdo& cyclic() noexcept { return pdo_; }
   [[nodiscard]] const DrivePdo& cyclic() const noexcept { return pdo_; }
