@@ -46,7 +46,10 @@ config::TeleopdConfig paper_config() {
 
 // Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
 struct Rig {
-  explicit Rig(const config::TeleopdConfig& c, std::uint64_t seed = 1) : config(c) {
+  // `devices`: the emulated drives' own configuration, when it is to differ from the daemon's.
+  explicit Rig(const config::TeleopdConfig& c, std::uint64_t seed = 1,
+               const config::TeleopdConfig* devices = nullptr)
+      : config(c) {
     for (const auto& b : config.buses) {
       drivers::MemoryBusOptions bus_options;
       bus_options.seed = seed;
@@ -61,7 +64,7 @@ struct Rig {
     }
     sim::EmulatorOptions emulator_options;
     emulator_options.seed = seed;
-    emulator = std::make_unique<sim::DeviceEmulator>(config, device_endpoints, emulator_options);
+    emulator = std::make_unique<sim::DeviceEmulator>(devices ? *devices : config, device_endpoints, emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
@@ -206,6 +209,23 @@ INSTANTIATE_TEST_SUITE_P(
         Trigger{"operator_stop", StopCause::operator_stop, nullptr,
                 [](Rig& r) { r.teleop->request_safe_stop(StopCause::operator_stop); }}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// A non-finite value end to end: the daemon's force-sensor scale is so large that the first
+// contact force overflows to infinity. The cycle must stop on it, not feed it to the controller.
+TEST(DaemonOverMemoryBus, NonFiniteForceStopsWithin2Cycles) {
+  const auto devices = paper_config();
+  auto daemon_config = devices;
+  // At first contact the raw force jumps to a few mN: 2 x 1.5e308 overflows to infinity.
+  daemon_config.devices.force_sensor->sensor.scale[0] = 1.5e308;
+  Rig rig(daemon_config, 1, &devices);
+  rig.start();
+  rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 10000);  // contact at ~4.5 s
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::non_finite) << rig.teleop->stop_message();
+  const int to_zero = rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100);
+  EXPECT_LE(to_zero, 2);
+  EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);
+}
 
 TEST(DaemonOverMemoryBus, ShutdownStopsCleanlyAndDisablesTheDrives) {
   Rig rig(paper_config());
