@@ -97,6 +97,7 @@ void BilateralController::restart() noexcept {
   slave_velocity_.restart();
   passivity_.restart();
   for (auto& f : friction_) f.restart();
+  held_periods_.fill(0);
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
 }
@@ -121,7 +122,11 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
 
   double reclaimed = 0.0;
   for (int i = 0; i < params_.joints; ++i) {
-    reclaimed += friction_[static_cast<std::size_t>(i)].update(in.slave_position[i], in.periods_elapsed);
+    const auto j = static_cast<std::size_t>(i);
+    held_periods_[j] += in.periods_elapsed;
+    if (in.slave_held[j]) continue;
+    reclaimed += friction_[j].update(in.slave_position[i], held_periods_[j]);
+    held_periods_[j] = 0;
   }
   out_.reclaimed_this_step = reclaimed;
 

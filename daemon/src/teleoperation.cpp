@@ -379,6 +379,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
       }
     }
     auto& m = measurements_;
+    if (!axis.master) m.slave_held[static_cast<std::size_t>(axis.joint)] = !axis_fresh(axis);
     (axis.master ? m.master_position : m.slave_position)[axis.joint] = axis.position;
     (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = axis.velocity;
     (axis.master ? m.has_master_velocity : m.has_slave_velocity) = axis.use_drive_velocity;

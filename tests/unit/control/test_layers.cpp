@@ -84,6 +84,23 @@ TEST(BilateralController, NonFiniteInputZeroesTheTorquesAndBooksNothing) {
   EXPECT_TRUE(std::isfinite(c.energy().tank));
 }
 
+// A held slave sample, then the catch-up: the friction estimate is that of one displacement over
+// two periods, not of 0 and then 2 dq in one period.
+TEST(BilateralController, HeldSlaveSampleDoesNotInflateTheFrictionEstimate) {
+  auto p = ControllerParameters::paper_table1();
+  p.estimator.kind = EstimatorKind::exact;
+  p.slave_friction[0] = FrictionModel{.coulomb = 0.0, .viscous = 2.0, .quantization_step = 0.0, .noise_sigma = 0.0};
+  BilateralController c(p);
+  Measurements m = at_rest(1);
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  m.slave_held[0] = true;  // position held at 0
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  m.slave_held[0] = false;
+  m.slave_position[0] = 0.002;  // 1 m/s over the two periods
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  EXPECT_NEAR(c.friction_estimator(0).compensated().viscous, 2.0 * 0.002 * 0.002 / 2e-3, 1e-15);
+}
+
 TEST(BilateralController, UsesDriveVelocityWhenReported) {
   auto p = ControllerParameters::paper_table1();
   BilateralController c(p);

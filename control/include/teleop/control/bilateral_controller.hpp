@@ -42,6 +42,10 @@ struct Measurements {
   bool has_master_velocity = false;
   bool has_slave_velocity = false;
   int periods_elapsed = 1;  // control periods since the previous step (more after an overrun)
+  // A slave joint whose position is held (its feedback missed this period): its friction
+  // estimate waits for the next real sample and then spans the whole time since the last one;
+  // a held sample followed by a catch-up would otherwise claim (2 dq)^2 for 2 dq^2.
+  std::array<bool, kMaxJoints> slave_held{};
 };
 
 enum class StepStatus : std::uint8_t { ok, non_finite_input, non_finite_output };
@@ -90,6 +94,7 @@ class BilateralController {
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
   std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
+  std::array<int, kMaxJoints> held_periods_{};  // periods since each joint's last real sample
   ControlOutput out_;
 };
 
