@@ -147,7 +147,7 @@ void DeviceEmulator::poll(std::int64_t now_ns) noexcept {
     std::size_t taken = 0;
     while (taken < options_.max_frames_per_poll) {
       const std::size_t count = buses_[bus]->receive_batch(batch_);
-      for (std::size_t i = 0; i < count; ++i) dispatch(bus, batch_[i].frame, now_ns);
+      for (std::size_t i = 0; i < count; ++i) dispatch(bus, batch_[i], now_ns);
       taken += count;
       if (count < batch_.size()) break;
     }
@@ -155,14 +155,15 @@ void DeviceEmulator::poll(std::int64_t now_ns) noexcept {
   for (Axis& axis : axes_) axis.node.poll(now_ns);
 }
 
-void DeviceEmulator::dispatch(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now_ns) noexcept {
+void DeviceEmulator::dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, std::int64_t now_ns) noexcept {
+  const drivers::CanFrame& frame = rx.frame;
   ++counters_.frames_received;
   if (frame.error) {
     ++counters_.error_frames;
     return;
   }
   if (drivers::canopen::is_sync(frame, cob_ids_)) {
-    on_sync(bus, now_ns);
+    on_sync(bus, rx.timestamp_ns, now_ns);
     return;
   }
   // The most telling answer wins: one node taking the frame makes it handled.
@@ -217,17 +218,18 @@ void DeviceEmulator::sample(Axis& axis) noexcept {
                        saturate_i32(std::round(velocity * units.gear_ratio * velocity_counts_per_unit)));
 }
 
-void DeviceEmulator::on_sync(std::size_t bus, std::int64_t now_ns) noexcept {
+void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept {
   ++counters_.syncs;
-  const bool new_period = !any_sync_ || sync_in_period_[bus] || now_ns - period_start_ns_ >= period_ns_ / 2;
+  // A period is told by when the SYNC was put on the bus, not by when this process got round to
+  // reading it: a late poll on a slow machine reads one cycle's SYNCs of two buses far apart (and
+  // by bus, not by time), and must still step the plant once per cycle.
+  const bool new_period = !any_sync_ || sent_ns - period_start_ns_ >= period_ns_ / 2;
   if (new_period) {
     plant_.advance(master_torque(), slave_torque(), period_s_);
     ++counters_.periods;
-    sync_in_period_.fill(false);
-    period_start_ns_ = now_ns;
+    period_start_ns_ = sent_ns;
     any_sync_ = true;
   }
-  sync_in_period_[bus] = true;
   for (Axis& axis : axes_) {
     if (axis.bus == bus) axis.node.on_sync(now_ns);
   }

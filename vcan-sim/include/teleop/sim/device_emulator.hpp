@@ -11,9 +11,10 @@
 //   3. samples position (encoder model: quantization + AWGN, in counts), velocity (true, in
 //      0x606C units) and torque actual and sends TPDO1/TPDO2 of each drive of that bus in NMT
 //      operational (master axes, then slave axes, in config order), then the force sensor's TPDOs.
-// A SYNC starts a new period when its bus already had one in the current period or when half a
-// period has passed since the period began; so two buses' SYNCs of one cycle step the plant once,
-// over the MemoryBus (no clock) as well as on real interfaces. Over the MemoryBus a run is exact
+// A SYNC starts a new period when it was sent (its receive timestamp: the kernel's on SocketCAN,
+// the virtual time over the MemoryBus) at least half a period after the SYNC that began the
+// current one; so the SYNCs of one cycle on several buses step the plant once, however late and
+// in whatever order this process reads them. Over the MemoryBus a run is exact
 // and as fast as the CPU allows; on a SocketCAN interface the daemon's SYNC sets real time.
 //
 // Reported position of an axis: Encoder(q) (paper model) converted to counts with its AxisUnits,
@@ -91,8 +92,8 @@ class DeviceEmulator {
     Encoder encoder;
   };
 
-  void dispatch(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
-  void on_sync(std::size_t bus, std::int64_t now_ns) noexcept;
+  void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, std::int64_t now_ns) noexcept;
+  void on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept;
   [[nodiscard]] double joint_torque(const Axis& axis) const noexcept;
   void sample(Axis& axis) noexcept;
 
@@ -110,8 +111,7 @@ class DeviceEmulator {
 
   bool powered_ = false;
   bool any_sync_ = false;
-  std::int64_t period_start_ns_ = 0;
-  std::array<bool, kMaxBuses> sync_in_period_{};
+  std::int64_t period_start_ns_ = 0;  // send time of the SYNC that began the current period
   std::array<drivers::ReceivedFrame, 64> batch_{};
   EmulatorCounters counters_{};
 };
