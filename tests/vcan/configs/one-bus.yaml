@@ -1,8 +1,9 @@
 # vcan tier (tests/vcan): the paper's setup with the emulated devices of teleop-vcan-sim on ONE
 # bus. The scenarios copy this file and fill in @CANDUMP@. Interfaces are the VM's/host's vcan0;
 # teleop-vcan-sim gets the same interface with --interface.
-# Expectations the candump checker uses: tests/vcan/configs/one-bus.expect (keep in step).
-rate_hz: 1000
+# Expectations the candump checker uses: tests/vcan/configs/one-bus.expect (keep in step). The
+# @NAME@ placeholders are filled in by scenarios/timing.sh, the same values in both files.
+rate_hz: @RATE_HZ@            # chosen by scenarios/timing.sh from what the machine sustains
 joints: 1
 
 velocity:
@@ -75,18 +76,18 @@ canopen:
   drive_heartbeat_ms: 100
   drive_heartbeat_timeout_ms: 300  # teleopd: drive lost (scenario 2 checks it)
   drive_consumer_timeout_ms: 200   # drives: teleopd lost, motors off (scenario 2 checks it)
-  sync_timeout_ms: 50              # the default 20 leaves too little for TCG's jitter
+  sync_timeout_ms: @SYNC_TIMEOUT_MS@   # drives: SYNC lost; scaled with the period (timing.sh)
   boot_timeout_ms: 5000            # TCG: boots and SDOs take longer than on hardware
   sdo_timeout_ms: 500
   state_timeout_ms: 2000
-  feedback_deadline_us: 500
+  feedback_deadline_us: @FEEDBACK_DEADLINE_US@   # half the period (timing.sh)
   write_pdo_mapping: false
 
 reference:
   mode: relative
 
 safety:
-  max_missed_cycles: 50    # TCG stalls the emulator process for tens of ms; scenario 2 checks detection against this
+  max_missed_cycles: @MAX_MISSED_CYCLES@   # about 50 ms of held feedback at any rate (timing.sh); scenario 2 checks detection against it
   max_position_error: 0.5
   max_velocity: 5.0
   min_tank_energy: 0.0

@@ -8,7 +8,6 @@
 #   VCAN_SLACK_MS allowance added to every configured timeout (TCG is not real time)
 #   VCAN_VERBOSE  1: print every log, not only on failure
 VCAN_SCENARIOS=$(cd "$(dirname "$0")" && pwd)
-VCAN_CONFIGS=$(cd "$VCAN_SCENARIOS/../configs" && pwd)
 : "${VCAN_WORK:=/tmp/vcan}"
 : "${VCAN_IFACES:=vcan0 vcan1}"
 : "${VCAN_REPLAY_IFACE:=vcan2}"
@@ -16,6 +15,16 @@ VCAN_CONFIGS=$(cd "$VCAN_SCENARIOS/../configs" && pwd)
 if [ -n "${VCAN_IN_VM:-}" ]; then : "${VCAN_SLACK_MS:=500}"; else : "${VCAN_SLACK_MS:=100}"; fi
 IFACE0=$(echo "$VCAN_IFACES" | awk '{print $1}')
 IFACE1=$(echo "$VCAN_IFACES" | awk '{print $2}')
+
+# The configs the scenarios use: configs/*.yaml|expect with the timing filled in (timing.sh).
+# run-all chooses the timing once and exports VCAN_CONFIGS; a scenario run by hand gets 1 kHz.
+VCAN_CONFIG_TEMPLATES=$(cd "$VCAN_SCENARIOS/../configs" && pwd)
+. "$VCAN_SCENARIOS/timing.sh"
+if [ -z "${VCAN_CONFIGS:-}" ] && [ -z "${VCAN_CHOOSE_TIMING:-}" ]; then
+  timing_for_rate "${VCAN_RATE_HZ:-1000}"
+  VCAN_CONFIGS=$VCAN_WORK/configs
+  render_configs "$VCAN_CONFIGS"
+fi
 
 # result NAME PASS|FAIL|SKIP REASON...: the one line the runner parses.
 result() {

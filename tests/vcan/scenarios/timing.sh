@@ -1,0 +1,101 @@
+# The vcan tier's timing, chosen once per run (sourced by common.sh; POSIX sh, busybox in the VM).
+#
+# The tier tests protocol, sequencing and faults between processes, not latency. Under QEMU/TCG
+# the cycle rate a VM sustains differs between machines of the same kind (on some, 1 kHz reaches
+# only ~500 Hz with 20 ms gaps), so in a VM the rate comes from a measurement: a short probe run
+# of the real cycle (teleopd and teleop-vcan-sim on vcan0, the one-bus config) at the lowest rate
+# of VCAN_RATES, whose summary gives the wake-up latency L and the compute time C (wake-up to
+# torques sent, the wait for feedback included) of every cycle. A cycle needs L + C of its
+# period; the tier takes the highest rate whose period holds the 99th percentiles twice over:
+#     period >= VCAN_RATE_HEADROOM x (L99 + C99)             (headroom 2 by default)
+# and the lowest rate when none does (it says so). The probe runs at the lowest rate because a
+# probe at 1 kHz overloads a slow VM and measures its own overload. The lowest rate is 250 Hz:
+# below it the §V gains of the configs are no longer stable with a one-period actuation delay
+# (at 100 Hz, k_ds T / m = 1 for the slave and the tank runs out within a second, on any machine).
+# On a host whose kernel has vcan nothing is measured: 1 kHz, as configured for a lab.
+# VCAN_RATE_HZ=N (--env) skips the probe.
+#
+# Everything that scales with the period is derived here, in one place, and filled into the
+# configs and their .expect files (render_configs: @RATE_HZ@, ...):
+#   FEEDBACK_DEADLINE_US  half the period (the TPDOs' wait; the rest is for compute and send)
+#   MAX_MISSED_CYCLES     about 50 ms of held feedback, at least 10 periods
+#   SYNC_TIMEOUT_MS       the drives' SYNC monitor: 50 ms, at least 10 periods
+# choose_timing sets and exports VCAN_RATE_HZ, the variables above, VCAN_TIMING (one line: the
+# choice and why) and VCAN_CONFIGS (the rendered configs, $VCAN_WORK/configs).
+: "${VCAN_RATES:=1000 500 250}"
+: "${VCAN_RATE_HEADROOM:=2}"
+: "${VCAN_PROBE_S:=2}"
+
+# timing_for_rate HZ: the period-scaled values for that rate.
+timing_for_rate() {
+  VCAN_RATE_HZ=$1
+  _period_us=$((1000000 / VCAN_RATE_HZ))
+  VCAN_FEEDBACK_DEADLINE_US=$((_period_us / 2))
+  VCAN_MAX_MISSED_CYCLES=$(( (50000 + _period_us - 1) / _period_us ))
+  [ "$VCAN_MAX_MISSED_CYCLES" -ge 10 ] || VCAN_MAX_MISSED_CYCLES=10
+  VCAN_SYNC_TIMEOUT_MS=$(( 10 * _period_us / 1000 ))
+  [ "$VCAN_SYNC_TIMEOUT_MS" -ge 50 ] || VCAN_SYNC_TIMEOUT_MS=50
+  export VCAN_RATE_HZ VCAN_FEEDBACK_DEADLINE_US VCAN_MAX_MISSED_CYCLES VCAN_SYNC_TIMEOUT_MS
+}
+
+# render_configs DIR: the config templates with the current timing, into DIR.
+render_configs() {
+  mkdir -p "$1"
+  for _t in "$VCAN_CONFIG_TEMPLATES"/*.yaml "$VCAN_CONFIG_TEMPLATES"/*.expect; do
+    _out="$1/$(basename "$_t")"
+    cp "$_t" "$_out"
+    sed -i -e "s|@RATE_HZ@|$VCAN_RATE_HZ|g" -e "s|@FEEDBACK_DEADLINE_US@|$VCAN_FEEDBACK_DEADLINE_US|g" \
+      -e "s|@MAX_MISSED_CYCLES@|$VCAN_MAX_MISSED_CYCLES|g" -e "s|@SYNC_TIMEOUT_MS@|$VCAN_SYNC_TIMEOUT_MS|g" "$_out"
+  done
+}
+
+# probe_cycle HZ: runs the real cycle at HZ for VCAN_PROBE_S s; sets PROBE_L99 PROBE_C99 (us),
+# PROBE_OVERRUNS, PROBE_CYCLES, PROBE_MISSED, or returns 1 (no summary).
+probe_cycle() {
+  timing_for_rate "$1"
+  VCAN_CONFIGS=$VCAN_WORK/probe-configs
+  render_configs "$VCAN_CONFIGS"
+  _dir=$(scenario_dir timing-probe)
+  start_run one-bus "$_dir" "$VCAN_PROBE_S"
+  wait_daemon $((VCAN_PROBE_S + 60))
+  end_run "$_dir"
+  [ -f "$_dir/summary.json" ] || { show_run "$_dir"; return 1; }
+  # The summary's objects are one line each: {"p50_us": .., "p99_us": .., ...}.
+  PROBE_L99=$(grep '"wakeup_latency"' "$_dir/summary.json" | sed 's/.*"p99_us": *\([0-9.e+]*\).*/\1/')
+  PROBE_C99=$(grep '"compute_time"' "$_dir/summary.json" | sed 's/.*"p99_us": *\([0-9.e+]*\).*/\1/')
+  PROBE_OVERRUNS=$(json_get "$_dir/summary.json" overruns)
+  PROBE_CYCLES=$(json_get "$_dir/summary.json" cycles)
+  PROBE_MISSED=$(json_get "$_dir/summary.json" missed_feedback)
+  [ -n "$PROBE_L99" ] && [ -n "$PROBE_C99" ]
+}
+
+choose_timing() {
+  _slowest=$(echo "$VCAN_RATES" | awk '{print $NF}')
+  if [ -n "${VCAN_RATE_HZ:-}" ]; then
+    timing_for_rate "$VCAN_RATE_HZ"
+    VCAN_TIMING="rate $VCAN_RATE_HZ Hz (given)"
+  elif [ -z "${VCAN_IN_VM:-}" ]; then
+    timing_for_rate 1000
+    VCAN_TIMING="rate 1000 Hz (a host kernel with vcan: as configured for a lab, not measured)"
+  elif ! need_teleop timing-probe >/dev/null || ! probe_cycle "$_slowest"; then
+    timing_for_rate "$_slowest"
+    VCAN_TIMING="rate $_slowest Hz (the probe did not run; the slowest of $VCAN_RATES)"
+  else
+    _need=$(awk -v l="$PROBE_L99" -v c="$PROBE_C99" -v h="$VCAN_RATE_HEADROOM" 'BEGIN{printf "%.0f", h * (l + c)}')
+    _chosen=""
+    for _r in $VCAN_RATES; do
+      if [ $((1000000 / _r)) -ge "$_need" ]; then _chosen=$_r; break; fi
+    done
+    _why="probe at $_slowest Hz for $VCAN_PROBE_S s: wake-up p99 ${PROBE_L99} us, compute p99 ${PROBE_C99} us, overruns $PROBE_OVERRUNS and missed feedback $PROBE_MISSED in $PROBE_CYCLES cycles; needs a period >= $VCAN_RATE_HEADROOM x (wake-up p99 + compute p99) = $_need us"
+    if [ -z "$_chosen" ]; then
+      _chosen=$_slowest
+      _why="$_why: none of $VCAN_RATES Hz has it, taking the slowest (late feedback is held, and counted)"
+    fi
+    timing_for_rate "$_chosen"
+    VCAN_TIMING="rate $VCAN_RATE_HZ Hz ($_why)"
+  fi
+  VCAN_TIMING="$VCAN_TIMING; feedback deadline $VCAN_FEEDBACK_DEADLINE_US us, feedback held at most $VCAN_MAX_MISSED_CYCLES cycles, drives' SYNC timeout $VCAN_SYNC_TIMEOUT_MS ms"
+  VCAN_CONFIGS=$VCAN_WORK/configs
+  render_configs "$VCAN_CONFIGS"
+  export VCAN_CONFIGS VCAN_TIMING
+}
