@@ -448,6 +448,15 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   return d;
 }
 
+namespace {
+// The controller books torques as the drive realizes them (passivity_layer.hpp): one per-mille
+// step of the rated torque, clamped to the axis's limit, both joint side, from the one codec.
+control::ActuatorModel actuator_model(const drivers::cia402::AxisUnits& units) {
+  const drivers::cia402::UnitConverter converter(units);
+  return {.torque_step = std::abs(converter.torque(1)), .torque_limit = converter.torque_limit()};
+}
+}  // namespace
+
 TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& name) {
   const Section root = parse_document(text, name);
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "realtime", "buses", "devices",
@@ -483,6 +492,11 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   check_cob_ids(cfg, src);
   check_bus_loads(cfg, src);
   check_driver_settings(cfg, root);
+  for (int j = 0; j < joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
+    cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
+  }
   return cfg;
 }
 

@@ -54,7 +54,7 @@ BilateralController::BilateralController(const ControllerParameters& params)
       master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "master velocity"),
       slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "slave velocity"),
       transparency_(params.joints, params.gains),
-      passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods),
+      passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators),
       friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity}) {
     v->setZero(params.joints);
@@ -66,9 +66,9 @@ void BilateralController::check_retune(const ControllerParameters& current, cons
   if (next.joints != current.joints || next.period_s != current.period_s ||
       next.estimator.kind != current.estimator.kind || next.estimator.window != current.estimator.window ||
       next.velocity_cutoff_hz != current.velocity_cutoff_hz ||
-      next.actuation_delay_periods != current.actuation_delay_periods) {
+      next.actuation_delay_periods != current.actuation_delay_periods || next.actuators != current.actuators) {
     throw ParameterError(
-        "retune: joints, period, velocity cutoff and estimator kind/window cannot change while running");
+        "retune: joints, period, velocity cutoff, actuators and estimator kind/window cannot change while running");
   }
 }
 
@@ -141,6 +141,7 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   });
   out_.damping = p.damping;
   out_.torque_scale = p.torque_scale;
+  out_.saturated = p.saturated;
   if (!all_finite(p.master_torque) || !all_finite(p.slave_torque)) {
     zero_torques();
     return StepStatus::non_finite_output;

@@ -1,10 +1,27 @@
 #include "teleop/control/passivity_layer.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 #include "teleop/control/parameter_error.hpp"
 
 namespace teleop::control {
+
+double ActuatorModel::realize(double torque) const noexcept {
+  if (!std::isfinite(torque)) return 0.0;
+  const double clamped = std::clamp(torque, -torque_limit, torque_limit);
+  if (torque_step <= 0.0) return clamped;
+  // Round to the step, then clamp in whole steps, as the drive's per-mille codec does.
+  const double steps_max = std::floor(torque_limit / torque_step + 1e-9);
+  return std::clamp(std::round(torque / torque_step), -steps_max, steps_max) * torque_step;
+}
+
+void ActuatorModel::validate(const std::string& where) const {
+  require_non_negative(where + ".torque_step", torque_step);
+  if (!(torque_limit > 0.0)) {
+    throw ParameterError(where + ".torque_limit = " + std::to_string(torque_limit) + ": expected > 0");
+  }
+}
 
 void TankSettings::validate(const std::string& where) const {
   require_non_negative(where + ".tank.initial_energy", initial_energy);
@@ -15,9 +32,14 @@ void TankSettings::validate(const std::string& where) const {
 }
 
 PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& settings,
-                               int actuation_delay_periods)
-    : joints_(joints), period_s_(period_s), delay_(actuation_delay_periods), settings_(settings) {
+                               int actuation_delay_periods, const Actuators& actuators)
+    : joints_(joints), period_s_(period_s), delay_(actuation_delay_periods), settings_(settings),
+      actuators_(actuators) {
   require_in_range("joints", joints, 1, kMaxJoints);
+  for (int i = 0; i < joints; ++i) {
+    actuators.master[static_cast<std::size_t>(i)].validate("master actuator " + std::to_string(i));
+    actuators.slave[static_cast<std::size_t>(i)].validate("slave actuator " + std::to_string(i));
+  }
   require_in_range("actuation_delay_periods", actuation_delay_periods, 0, 1);
   require_positive("period", period_s);
   settings.validate();
@@ -106,12 +128,22 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     }
   }
   const double scale = out_.torque_scale;
+  out_.saturated = 0;
   for (int i = 0; i < joints_; ++i) {
+    const auto j = static_cast<std::size_t>(i);
     const double m = (*in.master_request)[i];
     const double s = (*in.slave_request)[i];
     // A torque along (or at) the motion draws from the tank; one against it feeds the tank.
-    master[i] = m * (*in.master_velocity)[i] >= 0.0 ? scale * m : m;
-    slave[i] = s * (*in.slave_velocity)[i] >= 0.0 ? scale * s : s;
+    const double m_limited = m * (*in.master_velocity)[i] >= 0.0 ? scale * m : m;
+    const double s_limited = s * (*in.slave_velocity)[i] >= 0.0 ? scale * s : s;
+    // What the drives will apply, and so what is booked: the master's damper and transparency
+    // torques are one command; the damper keeps its own part of the books.
+    const double m_total = actuators_.master[j].realize(m_limited + damper[i]);
+    const double s_total = actuators_.slave[j].realize(s_limited);
+    out_.saturated += (std::abs(m_limited + damper[i]) > actuators_.master[j].torque_limit) +
+                      (std::abs(s_limited) > actuators_.slave[j].torque_limit);
+    master[i] = m_total - damper[i];
+    slave[i] = s_total;
   }
   out_.master_torque = master + damper;
   out_.slave_torque = slave;

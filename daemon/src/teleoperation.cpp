@@ -287,8 +287,8 @@ void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
   for (auto& axis : axes_) {
     if (axis->client.step() != DriveStep::operation_enabled || axis->client.busy()) continue;
     const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
+    // The controller already realized the torque (step and limit): this conversion is exact.
     const auto command = axis->converter.torque_command(torque);
-    if (command.status == cia402::TorqueConversion::saturated) ++totals_.saturated_torques;
     send(axis->bus, axis->client.cyclic().command_frame(cia402::controlword::enable_operation, command.per_mille), now);
   }
 }
@@ -427,6 +427,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   }
   commanded_master_ = out.master_torque;
   commanded_slave_ = out.slave_torque;
+  totals_.saturated_torques += static_cast<std::uint64_t>(out.saturated);
   send_torques(now, /*zero=*/false);
 
   ++totals_.running_cycles;

@@ -2,7 +2,9 @@
 // (faster than real time): the §V scenario end to end through CANopen, and every safety trigger.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 #include <functional>
 #include <memory>
 
@@ -44,6 +46,32 @@ config::TeleopdConfig paper_config() {
   return c;
 }
 
+// The noise bound on the books. The tank books tau(k-1)·(m(k+1) - m(k)) with m the measured
+// positions; the plant's truth is the same with the true positions. Their difference is the
+// torques' work on the measurement error e = m - x, summed by parts sum e(k)·(tau(k-2) - tau(k-1))
+// plus two end terms; tau(k-1), tau(k-2) do not depend on e(k) (one period of actuation delay), so
+// it is zero-mean with a standard deviation of sigma_e·sqrt(sum (d tau)^2). sigma_e is the
+// encoder's: AWGN sigma and the quantization step (dithered by that noise) as its step^2/12.
+struct TorqueSteps {
+  void add(const control::JointVector& master, const control::JointVector& slave) {
+    if (last_master.size() == master.size()) {
+      sum_squares += (master - last_master).squaredNorm() + (slave - last_slave).squaredNorm();
+    }
+    max_abs = std::max({max_abs, master.cwiseAbs().maxCoeff(), slave.cwiseAbs().maxCoeff()});
+    last_master = master;
+    last_slave = slave;
+  }
+  // 5 standard deviations of the sum, and the end terms at 5 sigma each.
+  [[nodiscard]] double bound(const sim::EncoderModel& encoder) const {
+    const double sigma = std::sqrt(encoder.noise_sigma * encoder.noise_sigma +
+                                   encoder.quantization_step * encoder.quantization_step / 12.0);
+    return 5.0 * sigma * std::sqrt(sum_squares) + 4.0 * 5.0 * sigma * max_abs;
+  }
+  control::JointVector last_master, last_slave;
+  double sum_squares = 0.0;
+  double max_abs = 0.0;
+};
+
 // Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
 struct Rig {
   // `devices`: the emulated drives' own configuration, when it is to differ from the daemon's.
@@ -75,6 +103,7 @@ struct Rig {
     for (auto& b : buses) b->set_time_ns(clock.now);
     teleop->cycle(clock.now);
     clock.now += period;
+    torque_steps.add(teleop->commanded_master(), teleop->commanded_slave());
   }
   // Steps until `done` or `max_cycles`; returns the cycles taken.
   int run_until(const std::function<bool()>& done, int max_cycles) {
@@ -102,7 +131,29 @@ struct Rig {
   std::unique_ptr<EmulatorPeer> peer;
   std::unique_ptr<Teleoperation> teleop;
   std::int64_t period = 0;
+  TorqueSteps torque_steps;
+
+  // The actuators' work as the tank booked it, and as the plant received it (its exact books).
+  [[nodiscard]] double booked_actuator_work() const {
+    const auto& e = teleop->controller().energy();
+    return e.injected_master - e.damper_extracted + e.injected_slave;
+  }
+  [[nodiscard]] double plant_actuator_work() const {
+    const auto& p = emulator->plant().energy();
+    return p.master_actuator + p.slave_actuator;
+  }
+  [[nodiscard]] double books_noise_bound() const { return torque_steps.bound(config.plant.encoder); }
 };
+
+// Passivity against the plant's truth: what the actuators put into the devices is at most the
+// tank's initial energy plus the friction energy really dissipated, up to the books' noise bound.
+void expect_no_energy_created(const Rig& rig, const std::string& what) {
+  const double in = rig.plant_actuator_work();
+  const double allowed = rig.config.controller.tank.initial_energy + rig.peer->friction_dissipated();
+  EXPECT_LE(in, allowed + rig.books_noise_bound())
+      << what << ": the actuators did " << in << " J of work on the plant, the tank had " << allowed
+      << " J (initial + friction dissipated), noise bound " << rig.books_noise_bound() << " J";
+}
 
 // The §V figures through CANopen agree with teleop-sim's (no CAN) within the stated tolerance.
 // Differences that remain by design: the CAN path quantizes torques to 1 per mille of the rated
@@ -131,6 +182,48 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }
+
+// The books against the plant's truth: the actuator work the tank booked is the work the plant
+// received, within the noise bound; over §V, and over a run whose stiffness saturates the slave's
+// drive (booking the request instead of the clamped torque fails this by joules).
+struct BooksCase {
+  const char* name;
+  double stiffness;
+  double torque_limit_per_mille;
+};
+class BooksAgainstThePlant : public ::testing::TestWithParam<BooksCase> {};
+
+TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
+  const BooksCase& c = GetParam();
+  auto config = paper_config();
+  config.controller.gains.slave_stiffness[0] = c.stiffness;
+  for (auto* side : {&config.devices.master, &config.devices.slave}) {
+    (*side)[0].units.torque_limit_per_mille = c.torque_limit_per_mille;
+  }
+  config.controller.actuators.master[0].torque_limit = 0.01 * c.torque_limit_per_mille;  // 10 N rated
+  config.controller.actuators.slave[0].torque_limit = 0.01 * c.torque_limit_per_mille;
+  config.safety.max_position_error = 0.0;
+  Rig rig(config);
+  rig.start();
+  for (int k = 0; k < 10000; ++k) rig.step();
+  const double booked = rig.booked_actuator_work();
+  const double plant = rig.plant_actuator_work();
+  RecordProperty("booked_J", std::to_string(booked));
+  RecordProperty("plant_J", std::to_string(plant));
+  RecordProperty("noise_bound_J", std::to_string(rig.books_noise_bound()));
+  RecordProperty("saturated", std::to_string(rig.teleop->totals().saturated_torques));
+  EXPECT_NEAR(booked, plant, rig.books_noise_bound())
+      << c.name << ": " << rig.teleop->totals().saturated_torques << " saturated torques";
+  if (c.torque_limit_per_mille < 1000) {
+    EXPECT_GT(rig.teleop->totals().saturated_torques, 100u);
+  }
+  EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0) << rig.teleop->stop_message();
+  expect_no_energy_created(rig, c.name);
+}
+
+INSTANTIATE_TEST_SUITE_P(Daemon, BooksAgainstThePlant,
+                         ::testing::Values(BooksCase{"section5", 100.0, 3000}, BooksCase{"saturating", 1000.0, 30}),
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
 
 TEST(DaemonOverMemoryBus, TheCycleMakesNoHeapAllocation) {
   Rig rig(paper_config());
@@ -183,8 +276,7 @@ TEST_P(SafetyTrigger, StopsWithin2CyclesAndCreatesNoEnergy) {
   EXPECT_EQ(rig.applied_torque(), 0.0);
   const auto& e = rig.teleop->controller().energy();
   EXPECT_GE(e.tank_min, 0.0);
-  EXPECT_LE(e.injected_master + e.injected_slave,
-            e.damper_extracted + e.reclaimed + rig.config.controller.tank.initial_energy + 1e-12);
+  expect_no_energy_created(rig, t.name);
   EXPECT_FALSE(rig.teleop->stop_message().empty());
 }
 

@@ -3,6 +3,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 
@@ -29,6 +30,31 @@ std::string replaced(std::string text, const std::string& from, const std::strin
   EXPECT_NE(at, std::string::npos) << from;
   if (at != std::string::npos) text.replace(at, from.size(), to);
   return text;
+}
+
+// The controller realizes each torque as the drive will (step, limit); the daemon then sends it
+// through the drivers' codec. Both must agree exactly, or the books and the RPDO would differ.
+TEST(TeleopdConfig, ActuatorModelsAgreeWithTheDriveCodecExactly) {
+  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml"}) {
+    const auto c = load_teleopd_config((kExamples / file).string());
+    std::mt19937_64 rng(3);
+    for (int j = 0; j < c.controller.joints; ++j) {
+      for (bool master : {true, false}) {
+        const auto& axis = (master ? c.devices.master : c.devices.slave)[static_cast<std::size_t>(j)];
+        const drivers::cia402::UnitConverter codec(axis.units);
+        const auto& actuator = (master ? c.controller.actuators.master : c.controller.actuators.slave)[static_cast<std::size_t>(j)];
+        std::uniform_real_distribution<double> torque(-2 * codec.torque_limit(), 2 * codec.torque_limit());
+        for (int k = 0; k < 10000; ++k) {
+          const double request = torque(rng);
+          const double realized = actuator.realize(request);
+          const auto sent = codec.torque_command(realized);
+          ASSERT_EQ(sent.status, drivers::cia402::TorqueConversion::exact) << file << " " << request;
+          ASSERT_EQ(sent.per_mille, codec.torque_command(request).per_mille) << file << " " << request;
+          ASSERT_EQ(codec.torque(sent.per_mille), realized) << file << " " << request;
+        }
+      }
+    }
+  }
 }
 
 std::string error_of(const std::string& text, const std::string& name = "t.yaml") {

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "teleop/control/parameter_error.hpp"
@@ -30,6 +32,57 @@ TankSettings unlimited(double initial = 1.0) {
   s.damper_gain = 100.0;
   s.limit_torques = false;
   return s;
+}
+
+TEST(ActuatorModel, RoundsToTheStepAndClampsInWholeSteps) {
+  const ActuatorModel drive{.torque_step = 0.01, .torque_limit = 0.5};
+  EXPECT_DOUBLE_EQ(drive.realize(0.123), 0.12);
+  EXPECT_DOUBLE_EQ(drive.realize(-0.126), -0.13);
+  EXPECT_DOUBLE_EQ(drive.realize(7.0), 0.5);
+  EXPECT_DOUBLE_EQ(drive.realize(-1e12), -0.5);
+  EXPECT_EQ(drive.realize(std::numeric_limits<double>::quiet_NaN()), 0.0);
+  EXPECT_EQ(drive.realize(std::numeric_limits<double>::infinity()), 0.0);
+  const ActuatorModel continuous{};
+  EXPECT_EQ(continuous.realize(1e12), 1e12);
+  const ActuatorModel no_limit{.torque_step = 0.01, .torque_limit = 0.0};
+  EXPECT_THROW(no_limit.validate("a"), ParameterError);
+}
+
+// A torque the drive clamps is booked as clamped: booking the request would credit the tank with
+// the work of the 9.5 N that never acted (here against the motion: energy from nowhere).
+TEST(PassivityLayer, BooksTheTorqueTheDriveRealizesNotTheRequest) {
+  Actuators drives;
+  drives.master[0] = {.torque_step = 0.01, .torque_limit = 100.0};
+  drives.slave[0] = {.torque_step = 0.01, .torque_limit = 0.5};
+  PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0, drives);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({1.0}), vec({0.0}), vec({-10.0})};
+  const auto& first = layer.step(s.input());
+  EXPECT_DOUBLE_EQ(first.slave_torque[0], -0.5);
+  EXPECT_EQ(first.saturated, 1);
+  s.qs = vec({0.01});
+  (void)layer.step(s.input());
+  EXPECT_NEAR(layer.energy().injected_slave, -0.5 * 0.01, 1e-15);
+  EXPECT_NEAR(layer.energy().tank, 1.0 + 0.005, 1e-15);
+}
+
+// The master's damper and transparency torques are one command: the sum is realized, and the
+// books split it so that their sum is what acted.
+TEST(PassivityLayer, TheMastersCommandIsRealizedAsOneTorque) {
+  Actuators drives;
+  drives.master[0] = {.torque_step = 0.01, .torque_limit = 0.3};
+  drives.slave[0] = {.torque_step = 0.01, .torque_limit = 100.0};
+  TankSettings settings = unlimited(/*initial=*/0.0);  // below H_d: the damper acts
+  PassivityLayer layer(1, kT, settings, 0, drives);
+  Step s{vec({0.0}), vec({0.0}), vec({0.01}), vec({0.0}), vec({0.2}), vec({0.0})};
+  const auto& out = layer.step(s.input());
+  EXPECT_GT(out.damping, 0.0);
+  EXPECT_LE(std::abs(out.master_torque[0]), 0.3);
+  const double applied = out.master_torque[0];
+  EXPECT_NEAR(applied / 0.01, std::round(applied / 0.01), 1e-9);
+  s.qm = vec({0.02});
+  (void)layer.step(s.input());
+  const auto& e = layer.energy();
+  EXPECT_NEAR(e.injected_master - e.damper_extracted, applied * 0.02, 1e-15);
 }
 
 TEST(PassivityLayer, BooksTheWorkOfTheTorqueAppliedDuringThePeriod) {

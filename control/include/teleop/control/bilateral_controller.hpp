@@ -25,6 +25,9 @@ struct ControllerParameters {
   TankSettings tank;
   EstimatorSettings estimator;
   std::array<FrictionModel, kMaxJoints> slave_friction{};  // first `joints` used
+  // The drives' torque step and limit per joint (from the devices' config); continuous and
+  // unlimited by default (teleop-sim, where nothing quantizes).
+  Actuators actuators;
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -58,6 +61,7 @@ struct ControlOutput {
   double damping = 0.0;
   double torque_scale = 1.0;
   double reclaimed_this_step = 0.0;
+  int saturated = 0;  // joints whose torque this step was clamped to its actuator's limit
 };
 
 class BilateralController {

@@ -13,11 +13,27 @@
 // it with a command computed from the same noisy sample books the noise's power, K·sigma^2 per
 // period for a position gain K, as actuator work.
 // Energies are seen from the tank: "injected" is what the tank gave to a device.
+#include <array>
+#include <limits>
 #include <string>
 
 #include "teleop/control/joint_vector.hpp"
 
 namespace teleop::control {
+
+// What a joint's drive can apply, joint side: a command is rounded to the nearest step (1 per
+// mille of the rated torque over CiA 402) and clamped to the limit. The passivity layer books a
+// torque as realize() makes it, which is exactly what the drive is sent and applies: booking the
+// request instead credits the tank with the work of a clamped torque that never acted.
+struct ActuatorModel {
+  double torque_step = 0.0;  // > 0; 0 = continuous (no drive: teleop-sim)
+  double torque_limit = std::numeric_limits<double>::infinity();  // > 0
+
+  // Real-time. Non-finite in: 0.
+  [[nodiscard]] double realize(double torque) const noexcept;
+  void validate(const std::string& where) const;
+  bool operator==(const ActuatorModel&) const = default;
+};
 
 struct TankSettings {
   // H(0), J. The paper starts empty; teleopd starts with a little, because the first damper
@@ -59,16 +75,24 @@ struct PassivityInput {
 };
 
 struct PassivityOutput {
-  JointVector master_torque;  // to apply during the coming period
+  JointVector master_torque;  // to apply during the coming period, as the drives realize them
   JointVector slave_torque;
   double damping = 0.0;       // d(k) of eq. 1
   double torque_scale = 1.0;  // 1 = unlimited; < 1 when the tank limited the torques
+  int saturated = 0;          // joints whose torque was clamped to its actuator's limit
+};
+
+struct Actuators {
+  std::array<ActuatorModel, kMaxJoints> master{};  // first `joints` used
+  std::array<ActuatorModel, kMaxJoints> slave{};
+  bool operator==(const Actuators&) const = default;
 };
 
 class PassivityLayer {
  public:
   // actuation_delay_periods: 1 over CANopen CST (see above), 0 when a command acts at once.
-  PassivityLayer(int joints, double period_s, const TankSettings& settings, int actuation_delay_periods);
+  PassivityLayer(int joints, double period_s, const TankSettings& settings, int actuation_delay_periods,
+                 const Actuators& actuators = {});
 
   // Real-time. The first call sets the position reference and books no work.
   [[nodiscard]] const PassivityOutput& step(const PassivityInput& in) noexcept;
@@ -95,6 +119,7 @@ class PassivityLayer {
   double period_s_;
   int delay_;
   TankSettings settings_;
+  Actuators actuators_;
   bool started_ = false;
   JointVector last_master_position_;
   JointVector last_slave_position_;
