@@ -26,7 +26,7 @@ TEST(WorstCaseFrameBits, ExtendedIdMatchesTheStuffingFormula) {
 }
 
 // SYNC plus, per axis, TPDO1 (statusword + position, 6 bytes), TPDO2 (velocity + torque,
-// 6 bytes) and RPDO1 (controlword + target torque, 4 bytes): DESIGN.md's default mapping.
+// 6 bytes) and RPDO1 (controlword + target torque, 4 bytes): docs/design.md's default mapping.
 BusLoadInput axes_on_bus(std::uint32_t axes, double rate_hz, std::uint32_t bitrate) {
   BusLoadInput input;
   input.bus_name = "can0";

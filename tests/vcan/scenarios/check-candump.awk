@@ -4,7 +4,7 @@
 #   awk -v sync_rate_min=0.5 -v tpdo_miss_max=0 -f check-candump.awk EXPECT CAPTURE
 #
 # Prints "CHECK <what> PASS|FAIL <detail>" per check and "CHECK-END <number of failures>".
-# Checks (DESIGN.md "CAN profile"):
+# Checks (docs/design.md "CAN profile"):
 #   sync/<if>        SYNC (0x080, DLC 0) on every bus, mean rate >= sync_rate_min x rate_hz
 #   heartbeat/<if>   teleopd's heartbeat (0x700 + master_node, operational) on every bus
 #   tpdo/<node>      in operation, every SYNC answered by TPDO1 and TPDO2 (sensors: TPDO1): as

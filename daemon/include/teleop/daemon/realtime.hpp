@@ -1,5 +1,5 @@
 #pragma once
-// Real-time set-up of the cycle thread (DESIGN.md "Real-time rules"): lock all memory, prefault
+// Real-time set-up of the cycle thread (docs/design.md "Real-time rules"): lock all memory, prefault
 // the stack, SCHED_FIFO at the configured priority, pin to the configured CPU. With
 // `realtime.enforce: true` a step that fails is fatal; with false it is reported and skipped
 // (development machines).

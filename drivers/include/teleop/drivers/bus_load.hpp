@@ -1,6 +1,6 @@
 #pragma once
 // Worst-case bus load of the cyclic traffic on one CAN bus, for the configuration check that
-// refuses a bus which cannot carry its frames at the configured rate (DESIGN.md "Bus load").
+// refuses a bus which cannot carry its frames at the configured rate (docs/design.md "CAN profile").
 // Start-up only (builds a message string).
 #include <cstdint>
 #include <string>

@@ -29,7 +29,7 @@
 //   - reset communication restores 0x1016, 0x1017 and the PDO objects, not the drive state (a
 //     fault survives it); reset node also restores the application (mode, controlword, torque,
 //     fault cleared);
-//   - PDO mapping objects accept only the default mapping (DESIGN.md): COB-ID = the default one
+//   - PDO mapping objects accept only the default mapping (docs/design.md): COB-ID = the default one
 //     (bit 31 may disable the PDO), transmission type 1, entries equal to the default entries.
 //
 // Real-time: everything after construction is noexcept and allocation-free; frames are sent at

@@ -15,7 +15,7 @@ namespace teleop::drivers::canopen {
 
 using NodeId = std::uint8_t;  // 1..127; 0 addresses all nodes in NMT
 
-// Default COB-ID bases (DESIGN.md "CAN profile"); each is overridable in the config.
+// Default COB-ID bases (docs/design.md "CAN profile"); each is overridable in the config.
 struct CobIds {
   std::uint16_t nmt = 0x000;
   std::uint16_t sync = 0x080;

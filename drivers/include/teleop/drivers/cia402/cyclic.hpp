@@ -1,6 +1,6 @@
 #pragma once
 // The per-cycle part of a CiA 402 drive in cyclic synchronous torque mode, default mapping
-// (DESIGN.md): RPDO1 = controlword u16 + target torque i16; TPDO1 = statusword u16 + position
+// (docs/design.md): RPDO1 = controlword u16 + target torque i16; TPDO1 = statusword u16 + position
 // actual i32; TPDO2 = velocity actual i32 + torque actual i16. Everything here is noexcept and
 // allocation-free: it runs in the 1 kHz cycle.
 #include <cstdint>
@@ -68,7 +68,7 @@ class DrivePdo {
   bool cycle_started_ = false;
 };
 
-// The default mappings of DESIGN.md for one node (also written by the optional mapping step).
+// The default mappings of docs/design.md ("CAN profile") for one node (also written by the optional mapping step).
 [[nodiscard]] canopen::PdoMapping default_tpdo1(canopen::NodeId node,
                                                 const canopen::CobIds& ids = {}) noexcept;
 [[nodiscard]] canopen::PdoMapping default_tpdo2(canopen::NodeId node,

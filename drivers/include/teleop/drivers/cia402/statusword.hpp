@@ -86,7 +86,7 @@ inline constexpr std::uint16_t enable_operation = 0x000F;
 inline constexpr std::uint16_t fault_reset = 0x0080;  // acts on the rising edge of bit 7
 }  // namespace controlword
 
-// Object dictionary entries this client uses (DESIGN.md "CAN profile").
+// Object dictionary entries this client uses (docs/design.md "CAN profile").
 namespace object {
 inline constexpr std::uint16_t controlword = 0x6040;
 inline constexpr std::uint16_t statusword = 0x6041;
