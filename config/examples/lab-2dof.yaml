@@ -101,6 +101,9 @@ safety:
   max_position_error: 0.5    # rad between master and slave
   max_velocity: 3.0          # rad/s
   min_tank_energy: 0.0
+  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
+  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
+  # emcy_warnings: [0x42]  # e.g. device temperature
 
 telemetry:
   csv: /var/log/teleopd/trace.csv

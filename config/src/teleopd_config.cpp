@@ -284,7 +284,7 @@ SafetyConfig read_safety(const Section& root) {
   SafetyConfig c;
   if (!root.has("safety")) return c;
   const Section s = root.child("safety");
-  s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy"});
+  s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "emcy_warnings"});
   c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in_or("max_missed_cycles", 0, 1000, c.max_missed_cycles));
   auto non_negative = [&](const char* key, double& v, const char* unit) {
     v = s.number_or(key, v);
@@ -294,6 +294,9 @@ SafetyConfig read_safety(const Section& root) {
   non_negative("max_velocity", c.max_velocity, "m/s or rad/s");
   c.min_tank_energy = s.number_or("min_tank_energy", c.min_tank_energy);
   s.require("min_tank_energy", c.min_tank_energy >= 0.0, "a number >= 0 (J)");
+  if (s.has("emcy_warnings")) {
+    for (const long v : s.integers_in("emcy_warnings", 0x01, 0xFF)) c.emcy_warning_classes.push_back(static_cast<std::uint8_t>(v));
+  }
   return c;
 }
 
@@ -651,7 +654,17 @@ std::string describe(const TeleopdConfig& cfg) {
   auto limit = [](double v) { return v > 0 ? num(v) : std::string("unchecked"); };
   o << "safety: feedback held at most " << sf.max_missed_cycles << " cycles, max position error "
     << limit(sf.max_position_error) << ", max velocity " << limit(sf.max_velocity) << ", min tank energy "
-    << num(sf.min_tank_energy) << " J\n";
+    << num(sf.min_tank_energy) << " J; EMCY while running: safe stop";
+  if (!sf.emcy_warning_classes.empty()) {
+    o << ", except classes";
+    for (const std::uint8_t cls : sf.emcy_warning_classes) {
+      char text[8];
+      std::snprintf(text, sizeof text, " 0x%02X", static_cast<unsigned>(cls));
+      o << text;
+    }
+    o << " (warnings)";
+  }
+  o << "\n";
   const auto& tl = cfg.telemetry;
   auto file = [](const std::string& f) { return f.empty() ? std::string("off") : f; };
   o << "telemetry: csv " << file(tl.csv) << ", candump " << file(tl.candump) << ", statistics "
@@ -754,7 +767,8 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   const auto& sa = running.safety;
   const auto& sb = reloaded.safety;
   note(sa.max_missed_cycles != sb.max_missed_cycles || sa.max_position_error != sb.max_position_error ||
-           sa.max_velocity != sb.max_velocity || sa.min_tank_energy != sb.min_tank_energy,
+           sa.max_velocity != sb.max_velocity || sa.min_tank_energy != sb.min_tank_energy ||
+           sa.emcy_warning_classes != sb.emcy_warning_classes,
        "safety");
   const auto& ta = running.telemetry;
   const auto& tb = reloaded.telemetry;

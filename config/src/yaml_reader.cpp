@@ -171,6 +171,23 @@ std::vector<double> Section::numbers(const std::string& key, int count) const {
   return out;
 }
 
+std::vector<long> Section::integers_in(const std::string& key, long min, long max) const {
+  const YAML::Node n = node_[key];
+  if (!n.IsDefined()) fail("missing key '" + key + "'");
+  if (!n.IsSequence()) fail_at(key, describe(n), "a list of integers in [" + std::to_string(min) + ", " + std::to_string(max) + "]");
+  std::vector<long> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    long v = 0;
+    if (!n[i].IsScalar() || !parse_integer(n[i].Scalar(), v) || v < min || v > max) {
+      throw ConfigError(where(n[i], key_path(key) + "[" + std::to_string(i) + "]") + ": found " + describe(n[i]) +
+                        ", expected an integer in [" + std::to_string(min) + ", " + std::to_string(max) +
+                        "] (decimal, or hexadecimal 0x...)");
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
 double Section::number_or(const std::string& key, double fallback) const {
   return has(key) ? number(key) : fallback;
 }

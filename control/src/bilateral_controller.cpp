@@ -1,5 +1,6 @@
 #include "teleop/control/bilateral_controller.hpp"
 
+#include <cmath>
 #include <utility>
 
 #include "teleop/control/parameter_error.hpp"
@@ -23,6 +24,21 @@ const ControllerParameters& validated(const ControllerParameters& p) {
 }
 
 bool all_finite(const JointVector& v) noexcept { return v.allFinite(); }
+
+// The drive's velocity where the side reports it, else the estimate; non-finite only if used.
+void choose_velocity(const JointVector& estimate, const JointVector& reported, const SideSample& side,
+                     JointVector& out) noexcept {
+  for (int i = 0; i < estimate.size(); ++i) {
+    out[i] = side.drive_velocity[static_cast<std::size_t>(i)] ? reported[i] : estimate[i];
+  }
+}
+
+bool reported_finite(const JointVector& reported, const SideSample& side) noexcept {
+  for (int i = 0; i < reported.size(); ++i) {
+    if (side.drive_velocity[static_cast<std::size_t>(i)] && !std::isfinite(reported[i])) return false;
+  }
+  return true;
+}
 
 }  // namespace
 
@@ -105,17 +121,17 @@ void BilateralController::restart() noexcept {
 StepStatus BilateralController::step(const Measurements& in) noexcept {
   const bool finite = all_finite(in.master_position) && all_finite(in.slave_position) &&
                       all_finite(in.interaction_force) &&
-                      (!in.has_master_velocity || all_finite(in.master_velocity)) &&
-                      (!in.has_slave_velocity || all_finite(in.slave_velocity));
+                      reported_finite(in.master_velocity, in.master) &&
+                      reported_finite(in.slave_velocity, in.slave);
   if (!finite) {
     zero_torques();
     return StepStatus::non_finite_input;
   }
 
-  const JointVector& vm = master_velocity_.update(in.master_position, in.periods_elapsed);
-  const JointVector& vs = slave_velocity_.update(in.slave_position, in.periods_elapsed);
-  out_.master_velocity = in.has_master_velocity ? in.master_velocity : vm;
-  out_.slave_velocity = in.has_slave_velocity ? in.slave_velocity : vs;
+  const JointVector& vm = master_velocity_.update(in.master_position, in.periods_elapsed, in.master.held);
+  const JointVector& vs = slave_velocity_.update(in.slave_position, in.periods_elapsed, in.slave.held);
+  choose_velocity(vm, in.master_velocity, in.master, out_.master_velocity);
+  choose_velocity(vs, in.slave_velocity, in.slave, out_.slave_velocity);
 
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
@@ -124,7 +140,7 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   for (int i = 0; i < params_.joints; ++i) {
     const auto j = static_cast<std::size_t>(i);
     held_periods_[j] += in.periods_elapsed;
-    if (in.slave_held[j]) continue;
+    if (in.slave.held[j]) continue;
     reclaimed += friction_[j].update(in.slave_position[i], held_periods_[j]);
     held_periods_[j] = 0;
   }

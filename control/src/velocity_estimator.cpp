@@ -22,13 +22,26 @@ VelocityEstimator::VelocityEstimator(int joints, double period_s, double cutoff_
   velocity_.setZero(joints);
 }
 
-const JointVector& VelocityEstimator::update(const JointVector& position, int periods) noexcept {
-  if (started_) {
-    const double elapsed_s = (periods < 1 ? 1 : periods) * period_s_;
-    velocity_ += smoothing_ * ((position - last_position_) / elapsed_s - velocity_);
+const JointVector& VelocityEstimator::update(const JointVector& position, int periods,
+                                            const HeldMask& held) noexcept {
+  const int step = periods < 1 ? 1 : periods;
+  for (int i = 0; i < position.size(); ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    if (!started_) {
+      last_position_[i] = position[i];
+      elapsed_periods_[j] = 0;
+      continue;
+    }
+    elapsed_periods_[j] += step;
+    if (held[j]) continue;
+    const int n = elapsed_periods_[j];
+    // The filter's step over n periods: 1 - (1 - s)^n, the first-order low-pass's own response.
+    const double smoothing = n == 1 ? smoothing_ : 1.0 - std::pow(1.0 - smoothing_, n);
+    velocity_[i] += smoothing * ((position[i] - last_position_[i]) / (n * period_s_) - velocity_[i]);
+    last_position_[i] = position[i];
+    elapsed_periods_[j] = 0;
   }
   started_ = true;
-  last_position_ = position;
   return velocity_;
 }
 

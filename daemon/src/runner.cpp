@@ -8,8 +8,12 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
 #include <fstream>
 #include <memory>
 #include <mutex>
@@ -22,6 +26,7 @@
 #include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/link_control.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
@@ -217,17 +222,35 @@ std::string number(double v) {
   return buf;
 }
 
-void write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
+// Every output the run will write can be created, checked before any bus is touched: a run whose
+// data cannot be kept is refused at start, not found empty at the end. Throws naming the path.
+void check_output_path(const std::string& what, const std::string& path) {
+  if (path.empty()) return;
+  const std::filesystem::path file(path);
+  const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
+  if (::access(dir.c_str(), W_OK | X_OK) != 0) {
+    throw std::runtime_error(what + " " + path + ": cannot create it in " + dir.string() + ": " +
+                             std::strerror(errno));
+  }
+  if (::access(file.c_str(), F_OK) == 0 && ::access(file.c_str(), W_OK) != 0) {
+    throw std::runtime_error(what + " " + path + ": exists and is not writable: " + std::strerror(errno));
+  }
+}
+
+// Written to PATH.tmp, checked after the close, then renamed over PATH: a full disk or an I/O
+// error gives an error and no truncated file. Returns false (and says why) when it failed.
+bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
                    const SimPeer* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults,
                    std::uint64_t cycle_allocations) {
   const auto& e = teleop.controller().energy();
   const auto& t = teleop.totals();
   rusage self{};
   getrusage(RUSAGE_SELF, &self);
-  std::ofstream out(path);
+  const std::string tmp = path + ".tmp";
+  std::ofstream out(tmp, std::ios::trunc);
   if (!out) {
-    log_error("%s: cannot write the summary", path.c_str());
-    return;
+    log_error("summary %s: cannot create %s: %s", path.c_str(), tmp.c_str(), std::strerror(errno));
+    return false;
   }
   auto pct = [](const LatencyPercentiles& p) {
     return "{\"p50_us\": " + number(p.p50_us) + ", \"p99_us\": " + number(p.p99_us) + ", \"p99.9_us\": " +
@@ -257,6 +280,7 @@ void write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"
       << "  \"saturated_torques\": " << t.saturated_torques << ",\n"
+      << "  \"emcy_warnings\": " << t.emcy_warnings << ",\n"
       << "  \"frames_received\": " << t.frames_received << ",\n"
       << "  \"frames_ignored\": " << t.frames_ignored << ",\n"
       << "  \"error_frames\": " << t.error_frames << ",\n"
@@ -267,6 +291,18 @@ void write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"cycle_allocations_while_running\": " << cycle_allocations << ",\n"
       << "  \"peak_rss_kB\": " << self.ru_maxrss << "\n"
       << "}\n";
+  out.close();
+  if (out.fail()) {
+    log_error("summary %s: writing %s failed (disk full?); no summary written", path.c_str(), tmp.c_str());
+    std::remove(tmp.c_str());
+    return false;
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    log_error("summary %s: rename from %s failed: %s", path.c_str(), tmp.c_str(), std::strerror(errno));
+    std::remove(tmp.c_str());
+    return false;
+  }
+  return true;
 }
 
 // From the telemetry worker's copy: the cycle's own data is not to be read from other threads.
@@ -291,6 +327,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
+  check_output_path("summary", options.summary_path);
+  check_output_path("telemetry.csv", config.telemetry.csv);
+  check_output_path("telemetry.candump", config.telemetry.candump);
   BusSet buses = open_buses(config);
   // Before any thread exists: a refusal (realtime.enforce) ends the process cleanly here. The
   // helper threads created below inherit SCHED_FIFO and lower themselves to SCHED_OTHER.
@@ -362,8 +401,18 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     bool ready = false, stopping = false;
     RunState last_state = RunState::starting;
     int ticks = 0;
+    std::uint64_t emcy_warnings_logged = 0;
     while (!done.load()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (const std::uint64_t n = teleop.emcy_warnings(); n != emcy_warnings_logged) {
+        const std::uint32_t last = teleop.last_emcy_warning();
+        drivers::canopen::Emcy emcy{};
+        emcy.node = static_cast<drivers::canopen::NodeId>(last >> 16U);
+        emcy.error_code = static_cast<std::uint16_t>(last & 0xFFFFU);
+        log_warning("EMCY warning (safety.emcy_warnings, no stop): %llu so far, last %s",
+                    static_cast<unsigned long long>(n), drivers::canopen::describe(emcy).c_str());
+        emcy_warnings_logged = n;
+      }
       const std::uint64_t hb = teleop.heartbeat();
       if (hb != last_heartbeat) sd_notify(0, "WATCHDOG=1");  // a stuck cycle stops the pings
       last_heartbeat = hb;
@@ -451,8 +500,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
 
   const double duration = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
   const auto stats = telemetry.snapshot();
+  bool outputs_ok = !stats.trace_failed && !stats.candump_failed;
   if (!options.summary_path.empty()) {
-    write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults, cycle_allocations);
+    outputs_ok = write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults,
+                               cycle_allocations) &&
+                 outputs_ok;
   }
   const auto& e = teleop.controller().energy();
   std::fprintf(stdout,
@@ -465,11 +517,12 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
                static_cast<unsigned long long>(teleop.totals().missed_feedback),
                teleop.stop_cause() == StopCause::shutdown ? "stopped cleanly"
                                                           : ("stopped: " + teleop.stop_message()).c_str());
-  // 0 when the run ended as asked (shutdown, or an operator's stop); 1 after a fault, or when the
-  // drives never reached operation enabled.
+  // 0 when the run ended as asked (shutdown, or an operator's stop) and kept all its outputs; 1
+  // after a fault, when the drives never reached operation enabled, or when an output was lost.
   const StopCause cause = teleop.stop_cause();
   const bool clean = was_running && (cause == StopCause::shutdown || cause == StopCause::operator_stop);
-  return clean ? 0 : 1;
+  if (!outputs_ok) log_error("an output (summary, trace or candump log) could not be written: exit status 1");
+  return clean && outputs_ok ? 0 : 1;
 }
 
 }  // namespace teleop::daemon

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
 #include "teleop/drivers/error_frame.hpp"
 
@@ -33,6 +34,7 @@ const char* to_string(StopCause cause) noexcept {
     case StopCause::none: return "none";
     case StopCause::startup_failed: return "start-up failed";
     case StopCause::drive_failed: return "drive failed";
+    case StopCause::emergency: return "drive emergency (EMCY)";
     case StopCause::feedback_lost: return "feedback lost";
     case StopCause::bus_off: return "bus-off";
     case StopCause::non_finite: return "non-finite value";
@@ -60,6 +62,7 @@ struct Teleoperation::Axis {
   bool use_drive_velocity;
   double position_offset;
   std::int32_t reference_counts = 0;
+  std::uint64_t emergencies_seen = 0;  // the client's EMCY count already acted on
   double position = 0.0;  // SI, held when feedback is missing
   double velocity = 0.0;
   std::uint32_t consecutive_missed = 0;
@@ -90,15 +93,6 @@ Teleoperation::Teleoperation(const config::TeleopdConfig& config, std::vector<Bu
       const auto& a = axes[static_cast<std::size_t>(j)];
       axes_.push_back(std::make_unique<Axis>(config_.drive_config(master, j), a.units, bus_index(config_, a.bus),
                                              master, j, a.use_drive_velocity, a.position_offset));
-    }
-  }
-  for (const auto* side : {&config_.devices.master, &config_.devices.slave}) {
-    for (const auto& a : *side) {
-      if (a.use_drive_velocity != side->front().use_drive_velocity) {
-        throw std::invalid_argument(
-            "devices: use_drive_velocity must be the same for every axis of a side (the controller takes "
-            "a side's velocities either all from the drives or all by differentiation)");
-      }
     }
   }
   if (config_.devices.force_sensor) {
@@ -137,6 +131,7 @@ std::string Teleoperation::stop_message() const {
     // The drive's own account when it is the cause (a drive may also fail later, during the stop
     // sequence, and that is not why the stop happened).
     if (r.drive_failure) message += ": " + cia402::DriveClient::describe_failure(axis.client.config(), r.failure);
+    if (r.emcy) message += ": " + canopen::describe(*r.emcy);
   } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && force_sensor_)) {
     message += ": force sensor silent";
   }
@@ -153,6 +148,7 @@ void Teleoperation::publish_stop_record() noexcept {
   stop_record_.drive_failure =
       cause_axis_ >= 0 && client.failed() && (c == StopCause::drive_failed || c == StopCause::startup_failed);
   if (stop_record_.drive_failure) stop_record_.failure = client.failure();
+  stop_record_.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
   stop_record_seq_.fetch_add(1, std::memory_order_release);  // even: done
 }
 
@@ -298,12 +294,14 @@ void Teleoperation::capture_reference() noexcept {
     const std::int32_t counts = axis->client.cyclic().feedback().position_counts;
     axis->reference_counts = counts;
     axis->consecutive_missed = 0;
+    axis->emergencies_seen = axis->client.counters().emergencies;  // only EMCYs while running count
     // What a missing sample would be held at: the new reference, at rest.
     axis->position = config_.reference == config::ReferenceMode::relative
                          ? 0.0
                          : axis->converter.position(counts) + axis->position_offset;
     axis->velocity = 0.0;
   }
+  force_consecutive_missed_ = 0;
   controller_->restart();
   commanded_master_.setZero();
   commanded_slave_.setZero();
@@ -364,6 +362,21 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
       enter_safe_stop(StopCause::drive_failed, static_cast<int>(i), now);
       return;
     }
+    // EMCY policy (docs/design.md "Safety"): an emergency while running stops, unless its class
+    // is one the config lists as a warning.
+    if (const std::uint64_t n = axis.client.counters().emergencies; n != axis.emergencies_seen) {
+      axis.emergencies_seen = n;
+      const auto emcy = axis.client.last_emcy();
+      if (emcy && config_.safety.emcy_is_warning(emcy->error_code)) {
+        ++totals_.emcy_warnings;
+        last_emcy_warning_.store(std::uint32_t{emcy->node} << 16U | emcy->error_code, std::memory_order_relaxed);
+        emcy_warnings_.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        cause_emcy_ = emcy;
+        enter_safe_stop(StopCause::emergency, static_cast<int>(i), now);
+        return;
+      }
+    }
     const auto& fb = axis.client.cyclic().feedback();
     if (axis_fresh(axis)) {
       axis.consecutive_missed = 0;
@@ -379,16 +392,21 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
       }
     }
     auto& m = measurements_;
-    if (!axis.master) m.slave_held[static_cast<std::size_t>(axis.joint)] = !axis_fresh(axis);
+    auto& side = axis.master ? m.master : m.slave;
+    side.held[static_cast<std::size_t>(axis.joint)] = axis.consecutive_missed > 0;
+    side.drive_velocity[static_cast<std::size_t>(axis.joint)] = axis.use_drive_velocity;
     (axis.master ? m.master_position : m.slave_position)[axis.joint] = axis.position;
     (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = axis.velocity;
-    (axis.master ? m.has_master_velocity : m.has_slave_velocity) = axis.use_drive_velocity;
   }
   if (force_sensor_) {
+    // The drives' rule: fresh means arrived after this cycle's SYNC, and a sensor whose TPDOs
+    // always come late is lost after max_missed_cycles like a drive (not degraded for ever).
     const auto& sample = force_sensor_->sample();
-    if (!force_fresh()) {
+    if (force_fresh()) {
+      force_consecutive_missed_ = 0;
+    } else {
       ++missing;
-      if (sample.cycles_without_update >= safety.max_missed_cycles) {
+      if (++force_consecutive_missed_ > safety.max_missed_cycles) {
         enter_safe_stop(StopCause::feedback_lost, -1, now);
         return;
       }

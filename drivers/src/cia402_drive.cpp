@@ -289,7 +289,10 @@ void DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept 
     return;
   }
   if (const auto emcy = canopen::decode_emcy(frame, ids)) {
-    if (emcy->node == config_.node) last_emcy_ = *emcy;
+    if (emcy->node == config_.node) {
+      last_emcy_ = *emcy;
+      if (emcy->error_code != 0) ++counters_.emergencies;
+    }
     return;
   }
   switch (sdo_.on_frame(frame)) {

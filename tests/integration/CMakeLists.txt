@@ -16,3 +16,8 @@ set_tests_properties(teleopd_realtime_run PROPERTIES LABELS integration TIMEOUT 
 add_test(NAME teleopd_check_config
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_check_config PROPERTIES LABELS integration TIMEOUT 120)
+
+# Outputs that cannot be written: refused at start, or a non-zero exit and no truncated file.
+add_test(NAME teleopd_outputs
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/outputs_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77)

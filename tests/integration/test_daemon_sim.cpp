@@ -250,6 +250,14 @@ struct Trigger {
 
 class SafetyTrigger : public ::testing::TestWithParam<Trigger> {};
 
+// An EMCY as a drive would send it, with no fault in its statusword (e.g. a temperature warning).
+void send_emcy(Rig& rig, drivers::canopen::NodeId node, std::uint16_t code) {
+  drivers::MemoryEndpointOptions options;
+  options.name = "emcy-" + std::to_string(code);
+  auto& endpoint = rig.buses[0]->add_endpoint(options);
+  (void)endpoint.send(drivers::canopen::encode_emcy({node, code, 0x01, {}}, rig.config.canopen.cob_ids));
+}
+
 TEST_P(SafetyTrigger, StopsWithin2CyclesAndCreatesNoEnergy) {
   const Trigger& t = GetParam();
   auto config = paper_config();
@@ -298,6 +306,8 @@ INSTANTIATE_TEST_SUITE_P(
                 [](config::TeleopdConfig& c) { c.safety.max_position_error = 0.02; }, [](Rig&) {}, false},
         Trigger{"velocity_limit", StopCause::velocity_limit,
                 [](config::TeleopdConfig& c) { c.safety.max_velocity = 0.1; }, [](Rig&) {}, false},
+        Trigger{"emcy_without_fault", StopCause::emergency, nullptr,
+                [](Rig& r) { send_emcy(r, 2, 0x4210); }},
         Trigger{"operator_stop", StopCause::operator_stop, nullptr,
                 [](Rig& r) { r.teleop->request_safe_stop(StopCause::operator_stop); }}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
@@ -317,6 +327,27 @@ TEST(DaemonOverMemoryBus, NonFiniteForceStopsWithin2Cycles) {
   const int to_zero = rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100);
   EXPECT_LE(to_zero, 2);
   EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);
+}
+
+// The EMCY policy's exception: a class listed in safety.emcy_warnings is counted, not a stop; any
+// other class still stops.
+TEST(DaemonOverMemoryBus, EmcyOfAWarningClassIsCountedAndOthersStillStop) {
+  auto config = paper_config();
+  config.safety.emcy_warning_classes = {0x42};
+  Rig rig(config);
+  rig.start();
+  for (int k = 0; k < 300; ++k) rig.step();
+  send_emcy(rig, 2, 0x4210);
+  for (int k = 0; k < 300; ++k) rig.step();
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_EQ(rig.teleop->totals().emcy_warnings, 1u);
+  EXPECT_EQ(rig.teleop->last_emcy_warning(), (2U << 16U) | 0x4210U);
+  send_emcy(rig, 1, 0x2310);
+  rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 10);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::emergency);
+  EXPECT_NE(rig.teleop->stop_message().find("0x2310"), std::string::npos) << rig.teleop->stop_message();
+  EXPECT_NE(rig.teleop->stop_message().find("master axis 0"), std::string::npos) << rig.teleop->stop_message();
 }
 
 TEST(DaemonOverMemoryBus, ShutdownStopsCleanlyAndDisablesTheDrives) {

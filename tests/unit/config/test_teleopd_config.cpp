@@ -32,31 +32,6 @@ std::string replaced(std::string text, const std::string& from, const std::strin
   return text;
 }
 
-// The controller realizes each torque as the drive will (step, limit); the daemon then sends it
-// through the drivers' codec. Both must agree exactly, or the books and the RPDO would differ.
-TEST(TeleopdConfig, ActuatorModelsAgreeWithTheDriveCodecExactly) {
-  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml"}) {
-    const auto c = load_teleopd_config((kExamples / file).string());
-    std::mt19937_64 rng(3);
-    for (int j = 0; j < c.controller.joints; ++j) {
-      for (bool master : {true, false}) {
-        const auto& axis = (master ? c.devices.master : c.devices.slave)[static_cast<std::size_t>(j)];
-        const drivers::cia402::UnitConverter codec(axis.units);
-        const auto& actuator = (master ? c.controller.actuators.master : c.controller.actuators.slave)[static_cast<std::size_t>(j)];
-        std::uniform_real_distribution<double> torque(-2 * codec.torque_limit(), 2 * codec.torque_limit());
-        for (int k = 0; k < 10000; ++k) {
-          const double request = torque(rng);
-          const double realized = actuator.realize(request);
-          const auto sent = codec.torque_command(realized);
-          ASSERT_EQ(sent.status, drivers::cia402::TorqueConversion::exact) << file << " " << request;
-          ASSERT_EQ(sent.per_mille, codec.torque_command(request).per_mille) << file << " " << request;
-          ASSERT_EQ(codec.torque(sent.per_mille), realized) << file << " " << request;
-        }
-      }
-    }
-  }
-}
-
 std::string error_of(const std::string& text, const std::string& name = "t.yaml") {
   try {
     (void)parse_teleopd_config(text, name);
@@ -354,6 +329,42 @@ TEST(ApplySetting, RefusesUnknownKeysListingTheAcceptedOnes) {
             "set: unknown key 'passivity.friction[x].coulomb', " + accepted);
   EXPECT_EQ(set_error("transparency[0].slave_stiffness", "1"),
             "set: unknown key 'transparency[0].slave_stiffness', " + accepted);
+}
+
+TEST(TeleopdConfig, EmcyWarningClassesAreParsedAndBadOnesNamed) {
+  const std::string text = replaced(paper_text(), "  min_tank_energy: 0.0", "  min_tank_energy: 0.0\n  emcy_warnings: [0x42, 80]");
+  const auto c = parse_teleopd_config(text, "t.yaml");
+  EXPECT_EQ(c.safety.emcy_warning_classes, (std::vector<std::uint8_t>{0x42, 0x50}));
+  EXPECT_TRUE(c.safety.emcy_is_warning(0x4210));
+  EXPECT_FALSE(c.safety.emcy_is_warning(0x2310));
+  const std::string bad = replaced(paper_text(), "  min_tank_energy: 0.0", "  min_tank_energy: 0.0\n  emcy_warnings: [0x42, 0x142]");
+  EXPECT_NE(error_of(bad).find("t.yaml:100:25: safety.emcy_warnings[1]: found '0x142', expected an integer in [1, 255]"), std::string::npos)
+      << error_of(bad);
+}
+
+// The controller realizes each torque as the drive will (step, limit); the daemon then sends it
+// through the drivers' codec. Both must agree exactly, or the books and the RPDO would differ.
+TEST(TeleopdConfig, ActuatorModelsAgreeWithTheDriveCodecExactly) {
+  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml"}) {
+    const auto c = load_teleopd_config((kExamples / file).string());
+    std::mt19937_64 rng(3);
+    for (int j = 0; j < c.controller.joints; ++j) {
+      for (bool master : {true, false}) {
+        const auto& axis = (master ? c.devices.master : c.devices.slave)[static_cast<std::size_t>(j)];
+        const drivers::cia402::UnitConverter codec(axis.units);
+        const auto& actuator = (master ? c.controller.actuators.master : c.controller.actuators.slave)[static_cast<std::size_t>(j)];
+        std::uniform_real_distribution<double> torque(-2 * codec.torque_limit(), 2 * codec.torque_limit());
+        for (int k = 0; k < 10000; ++k) {
+          const double request = torque(rng);
+          const double realized = actuator.realize(request);
+          const auto sent = codec.torque_command(realized);
+          ASSERT_EQ(sent.status, drivers::cia402::TorqueConversion::exact) << file << " " << request;
+          ASSERT_EQ(sent.per_mille, codec.torque_command(request).per_mille) << file << " " << request;
+          ASSERT_EQ(codec.torque(sent.per_mille), realized) << file << " " << request;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <numbers>
 
 #include "allocation_counter.hpp"
 #include "teleop/control/bilateral_controller.hpp"
@@ -93,19 +94,63 @@ TEST(BilateralController, HeldSlaveSampleDoesNotInflateTheFrictionEstimate) {
   BilateralController c(p);
   Measurements m = at_rest(1);
   ASSERT_EQ(c.step(m), StepStatus::ok);
-  m.slave_held[0] = true;  // position held at 0
+  m.slave.held[0] = true;  // position held at 0
   ASSERT_EQ(c.step(m), StepStatus::ok);
-  m.slave_held[0] = false;
+  m.slave.held[0] = false;
   m.slave_position[0] = 0.002;  // 1 m/s over the two periods
   ASSERT_EQ(c.step(m), StepStatus::ok);
   EXPECT_NEAR(c.friction_estimator(0).compensated().viscous, 2.0 * 0.002 * 0.002 / 2e-3, 1e-15);
+}
+
+// A held sample then the catch-up: the velocity is that of the displacement over both periods
+// (the filter's two-period step), never the spike of 2 dq in one period; a joint that is not held
+// is differentiated as usual in the same steps.
+TEST(BilateralController, HeldSampleKeepsTheVelocityEstimateAndTheCatchUpSpansBothPeriods) {
+  auto p = ControllerParameters::paper_table1();
+  p.joints = 2;
+  p.gains = TransparencyGains::uniform(2, 100.0, 10.0);
+  p.slave_friction[1] = p.slave_friction[0];
+  BilateralController c(p);
+  Measurements m = at_rest(2);
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  m.slave.held[0] = true;  // joint 0 held at 0; joint 1 moves at 1 m/s
+  m.slave_position[1] = 0.001;
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  EXPECT_EQ(c.output().slave_velocity[0], 0.0);
+  const double s = 1.0 - std::exp(-2.0 * std::numbers::pi * p.velocity_cutoff_hz * p.period_s);
+  EXPECT_NEAR(c.output().slave_velocity[1], s * 1.0, 1e-12);
+  m.slave.held[0] = false;
+  m.slave_position[0] = 0.002;  // 1 m/s over the two periods
+  m.slave_position[1] = 0.002;
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  const double two_periods = 1.0 - (1.0 - s) * (1.0 - s);
+  EXPECT_NEAR(c.output().slave_velocity[0], two_periods * 1.0, 1e-12);
+  EXPECT_NEAR(c.output().slave_velocity[1], s * 1.0 + s * (1.0 - s * 1.0), 1e-12);
+}
+
+// use_drive_velocity is per joint: one joint of a side may report its velocity, the other not.
+TEST(BilateralController, DriveVelocityIsChosenPerJoint) {
+  auto p = ControllerParameters::paper_table1();
+  p.joints = 2;
+  p.gains = TransparencyGains::uniform(2, 100.0, 10.0);
+  p.slave_friction[1] = p.slave_friction[0];
+  BilateralController c(p);
+  Measurements m = at_rest(2);
+  m.slave.drive_velocity[1] = true;
+  m.slave_velocity = vec({9.0, 0.7});  // joint 0's is not read
+  m.slave_velocity[0] = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_EQ(c.step(m), StepStatus::ok);
+  EXPECT_EQ(c.output().slave_velocity[0], 0.0);  // differentiated: first sample
+  EXPECT_EQ(c.output().slave_velocity[1], 0.7);
+  m.slave_velocity[1] = std::numeric_limits<double>::infinity();
+  EXPECT_EQ(c.step(m), StepStatus::non_finite_input);
 }
 
 TEST(BilateralController, UsesDriveVelocityWhenReported) {
   auto p = ControllerParameters::paper_table1();
   BilateralController c(p);
   Measurements m = at_rest(1);
-  m.has_slave_velocity = true;
+  m.slave.drive_velocity[0] = true;
   m.slave_velocity = vec({0.7});
   m.master_velocity = vec({0.0});
   ASSERT_EQ(c.step(m), StepStatus::ok);

@@ -89,6 +89,16 @@ struct SafetyConfig {
   double max_position_error = 0.5;      // |q_m - q_s| per joint, SI; 0 = unchecked
   double max_velocity = 5.0;            // per joint, SI/s; 0 = unchecked
   double min_tank_energy = 0.0;         // tank below this (J) is a violation
+  // EMCY policy: any EMCY with an error, from a drive while running, is a safe stop, except those
+  // whose error class (the code's high byte, CiA 301: 0x42 temperature of the device, ...) is
+  // listed here: those are counted and logged as warnings.
+  std::vector<std::uint8_t> emcy_warning_classes;
+  [[nodiscard]] bool emcy_is_warning(std::uint16_t error_code) const noexcept {
+    for (const std::uint8_t c : emcy_warning_classes) {
+      if (c == (error_code >> 8U)) return true;
+    }
+    return false;
+  }
 };
 
 struct TelemetryConfig {

@@ -41,6 +41,8 @@ class Section {
   [[nodiscard]] std::vector<double> numbers(const std::string& key, int count) const;
 
   // With a default when the key is absent.
+  // A list (possibly empty) of integers, each in [min, max].
+  [[nodiscard]] std::vector<long> integers_in(const std::string& key, long min, long max) const;
   [[nodiscard]] double number_or(const std::string& key, double fallback) const;
   [[nodiscard]] long integer_or(const std::string& key, long fallback) const;
   [[nodiscard]] long integer_in_or(const std::string& key, long min, long max, long fallback) const;

@@ -35,20 +35,27 @@ struct ControllerParameters {
   void validate() const;
 };
 
+// Per joint of one side: is this sample real, and whose velocity to use.
+struct SideSample {
+  // Held: this joint's feedback missed this period and its position is the last real one. Every
+  // estimator waits for the next real sample and lets it span the whole time since the last
+  // (a held sample followed by a catch-up would otherwise read as 0 then 2 dq: a velocity spike,
+  // and a friction claim of (2 dq)^2 for 2 dq^2).
+  std::array<bool, kMaxJoints> held{};
+  // The drive reports this joint's velocity (velocity actual): used instead of differentiation.
+  std::array<bool, kMaxJoints> drive_velocity{};
+};
+
 struct Measurements {
   JointVector master_position;
   JointVector slave_position;
   JointVector interaction_force;  // measured at the slave
-  // Drive-reported velocities, used instead of differentiation when present.
+  // Drive-reported velocities, read for the joints whose SideSample::drive_velocity is set.
   JointVector master_velocity;
   JointVector slave_velocity;
-  bool has_master_velocity = false;
-  bool has_slave_velocity = false;
+  SideSample master;
+  SideSample slave;
   int periods_elapsed = 1;  // control periods since the previous step (more after an overrun)
-  // A slave joint whose position is held (its feedback missed this period): its friction
-  // estimate waits for the next real sample and then spans the whole time since the last one;
-  // a held sample followed by a catch-up would otherwise claim (2 dq)^2 for 2 dq^2.
-  std::array<bool, kMaxJoints> slave_held{};
 };
 
 enum class StepStatus : std::uint8_t { ok, non_finite_input, non_finite_output };

@@ -1,6 +1,7 @@
 #pragma once
 // Velocity from positions by filtered differentiation: a first-order low-pass on the finite
 // difference. Used when a drive reports no velocity of its own.
+#include <array>
 #include <string>
 
 #include "teleop/control/joint_vector.hpp"
@@ -13,21 +14,28 @@ class VelocityEstimator {
   VelocityEstimator(int joints, double period_s, double cutoff_hz, const std::string& where = "velocity");
 
   // Real-time. The first call sets the reference and returns zero velocity.
-  // `periods`: control periods since the previous sample (more than 1 after an overrun).
-  [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1) noexcept;
+  // `periods`: control periods since the previous call (more than 1 after an overrun).
+  // `held`: joints whose position is held (their feedback is missing): their estimate stays, and
+  // the next real sample is differentiated over the whole time since the last one, rather than
+  // a zero step followed by a double one.
+  using HeldMask = std::array<bool, kMaxJoints>;
+  [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1,
+                                          const HeldMask& held = {}) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
   // Forget the reference (a new start): the next update() returns zero velocity again.
   void restart() noexcept {
     started_ = false;
     velocity_.setZero();
+    elapsed_periods_.fill(0);
   }
 
  private:
   double period_s_;
   double smoothing_;  // 1 - exp(-2 pi f_c T): the filter's step towards the new difference
   bool started_ = false;
-  JointVector last_position_;
+  JointVector last_position_;  // of each joint's last real sample
   JointVector velocity_;
+  std::array<int, kMaxJoints> elapsed_periods_{};  // since each joint's last real sample
 };
 
 }  // namespace teleop::control

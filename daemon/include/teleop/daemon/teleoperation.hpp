@@ -35,7 +35,8 @@ namespace teleop::daemon {
 enum class StopCause : std::uint8_t {
   none,
   startup_failed,    // a drive failed a start-up step
-  drive_failed,      // a drive fault, EMCY, lost heartbeat or unexpected state while running
+  drive_failed,      // a drive fault, lost heartbeat or unexpected state while running
+  emergency,         // an EMCY with an error while running (safety.emcy_warnings: the exceptions)
   feedback_lost,     // feedback missing for more than safety.max_missed_cycles
   bus_off,           // a bus reported bus-off
   non_finite,        // a non-finite measurement or command
@@ -85,6 +86,7 @@ struct CycleTotals {
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
   std::uint64_t running_cycles = 0;
   double max_reclaim_excess = 0.0;   // with a SimPeer: max of reclaimed - physically dissipated
+  std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
 };
 
 class Teleoperation {
@@ -115,6 +117,12 @@ class Teleoperation {
   [[nodiscard]] const control::JointVector& commanded_slave() const noexcept { return commanded_slave_; }
   // Increases every cycle that ran to its end: the watchdog's proof of life.
   [[nodiscard]] std::uint64_t heartbeat() const noexcept { return heartbeat_.load(std::memory_order_relaxed); }
+  // EMCY warnings (safety.emcy_warnings) for the log, from any thread: how many so far, and the
+  // last one as node << 16 | error code.
+  [[nodiscard]] std::uint64_t emcy_warnings() const noexcept { return emcy_warnings_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint32_t last_emcy_warning() const noexcept {
+    return last_emcy_warning_.load(std::memory_order_relaxed);
+  }
 
   // Any thread.
   void request_safe_stop(StopCause cause) noexcept;
@@ -157,6 +165,7 @@ class Teleoperation {
   std::vector<std::unique_ptr<Axis>> axes_;  // master axes, then slave axes
   std::optional<drivers::ForceSensorClient> force_sensor_;
   std::size_t force_bus_ = 0;
+  std::uint32_t force_consecutive_missed_ = 0;  // the drives' rule (Axis::consecutive_missed)
   std::unique_ptr<control::BilateralController> controller_;
   control::Measurements measurements_;
   control::JointVector commanded_master_, commanded_slave_;
@@ -181,9 +190,13 @@ class Teleoperation {
     int axis = -1;
     bool drive_failure = false;  // `failure` is the cause's own account
     drivers::cia402::Failure failure;
+    std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
   };
   StopRecord stop_record_;
   std::atomic<std::uint32_t> stop_record_seq_{0};
+  std::optional<drivers::canopen::Emcy> cause_emcy_;  // set with cause_ when an EMCY is the cause
+  std::atomic<std::uint64_t> emcy_warnings_{0};
+  std::atomic<std::uint32_t> last_emcy_warning_{0};
 
   std::int64_t next_master_heartbeat_ns_ = 0;
   std::int64_t next_sensor_start_ns_ = 0;

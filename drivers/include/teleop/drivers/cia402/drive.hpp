@@ -8,7 +8,7 @@
 // sends the controlword with zero torque); in operation_enabled the caller sends RPDO1 itself via
 // cyclic().command_frame(controlword::enable_operation, torque).
 //
-// Start-up (DESIGN.md "CAN profile"): NMT reset communication → boot-up → SDO configuration
+// Start-up (docs/design.md "CAN profile"): NMT reset communication → boot-up → SDO configuration
 // (0x6060 = CST, 0x1017 producer time, 0x1016:01 consumer time, optional default PDO mapping,
 // extra writes) → NMT start → first statusword (fault → fault reset 0x00, 0x80) → controlword
 // 0x06 → 0x07 → 0x0F, each step waiting for its statusword. Any failure stops in step `failed`
@@ -109,6 +109,7 @@ struct Failure {
 struct DriveClientCounters {
   std::uint64_t frames_ignored = 0;    // this node's ids, but nothing to do with them in this step
   std::uint64_t outbox_overflows = 0;  // must stay 0; a bug if not
+  std::uint64_t emergencies = 0;       // EMCYs of this node with an error (error reset 0x0000 not counted)
 };
 
 class DriveClient {
