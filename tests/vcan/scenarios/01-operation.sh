@@ -24,6 +24,10 @@ operation() {  # operation CONFIG_NAME
     state=$(json_get "$dir/summary.json" state)
     cause=$(json_get "$dir/summary.json" stop_cause)
     cycles=$(json_get "$dir/summary.json" cycles)
+    tank_min=$(json_get "$dir/summary.json" tank_min_J)
+    overruns=$(json_get "$dir/summary.json" overruns)
+    missed=$(json_get "$dir/summary.json" missed_feedback)
+    wake99=$(grep '"wakeup_latency"' "$dir/summary.json" | sed 's/.*"p99_us": *\([0-9.e+]*\).*/\1/')
     echo "summary: state '$state', stop_cause '$cause', cycles '$cycles'"
     [ "$state" = stopped ] || why="${why}summary state '$state', expected 'stopped'; "
     [ "$cause" = shutdown ] || why="${why}summary stop_cause '$cause', expected 'shutdown'; "
@@ -40,7 +44,7 @@ operation() {  # operation CONFIG_NAME
   if [ -z "$why" ]; then
     [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
     sync_line=$(awk '$2 ~ /^sync\// {printf "%s%s", sep, substr($0, index($0, $4)); sep = "; "}' "$dir/check.log")
-    result "$name" PASS "${cycles:-?} cycles, clean stop; $sync_line"
+    result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $sync_line"
   else
     show_run "$dir"
     result "$name" FAIL "${why%; }"
