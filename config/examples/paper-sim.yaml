@@ -28,6 +28,9 @@ passivity:
     viscous: 2.0           # b_vs, N·s/m
     quantization_step: 9.58e-5   # encoder step, m
     noise_sigma: 5.0e-4          # AWGN standard deviation, m
+  master_encoder:          # the master's encoders (a map for all joints, or a list), for the torque
+    quantization_step: 9.58e-5   # limiter's bound on what measurement error can book; absent:
+    noise_sigma: 5.0e-4          # taken as the slave's (above)
 
 sim:                       # the emulated plant, user and environment
   duration_s: 20

@@ -46,8 +46,36 @@ control::FrictionModel read_friction(const Section& s, const control::FrictionMo
   return m;
 }
 
+control::EncoderNoise read_encoder(const Section& s) {
+  s.allow_only({"quantization_step", "noise_sigma"});
+  return {.quantization_step = non_negative(s, "quantization_step", 0.0, "m or rad"),
+          .noise_sigma = non_negative(s, "noise_sigma", 0.0, "m or rad")};
+}
+
+// The master's encoders, for the torque limiter's noise bound: a map for all joints or a list
+// per joint; absent, each joint is taken to have the slave's encoder (passivity.friction).
+void read_master_encoder(const Section& p, ControllerParameters& c) {
+  for (int i = 0; i < c.joints; ++i) {
+    const auto& f = c.slave_friction[static_cast<std::size_t>(i)];
+    c.master_encoder[static_cast<std::size_t>(i)] = {.quantization_step = f.quantization_step, .noise_sigma = f.noise_sigma};
+  }
+  c.master_encoder_from_slave = !p.has("master_encoder");
+  if (!p.has("master_encoder")) return;
+  if (p.node()["master_encoder"].IsSequence()) {
+    const auto joints = p.sequence("master_encoder");
+    if (static_cast<int>(joints.size()) != c.joints) {
+      p.fail_at("master_encoder", "a list of " + std::to_string(joints.size()),
+                "one entry per master joint (" + std::to_string(c.joints) + ") or a single map for all");
+    }
+    for (int i = 0; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = read_encoder(joints[static_cast<std::size_t>(i)]);
+  } else {
+    const auto e = read_encoder(p.child("master_encoder"));
+    for (int i = 0; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = e;
+  }
+}
+
 void read_passivity(const Section& p, ControllerParameters& c) {
-  p.allow_only({"tank", "damper", "estimator", "friction"});
+  p.allow_only({"tank", "damper", "estimator", "friction", "master_encoder"});
   if (p.has("tank")) {
     const Section t = p.child("tank");
     t.allow_only({"initial_energy", "desired_energy", "limit_torques", "prediction_margin"});
@@ -97,6 +125,7 @@ void read_passivity(const Section& p, ControllerParameters& c) {
   } else {
     for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
   }
+  read_master_encoder(p, c);
 }
 
 }  // namespace
@@ -125,8 +154,12 @@ ControllerParameters read_controller(const Section& root) {
     c.gains.force_scale = gain_vector(t, "force_scale", c.joints, 1.0);
     t.check("", [&] { c.gains.validate(c.joints); });
   }
-  if (root.has("passivity")) read_passivity(root.child("passivity"), c);
-  else for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
+  if (root.has("passivity")) {
+    read_passivity(root.child("passivity"), c);
+  } else {
+    for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
+    for (int i = 1; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = c.master_encoder[0];
+  }
   root.check("", [&] { c.validate(); });
   return c;
 }

@@ -650,6 +650,15 @@ std::string describe(const TeleopdConfig& cfg) {
     << (t.limit_torques ? "yes" : "no") << ", prediction margin " << num(t.prediction_margin) << "; damper alpha "
     << num(t.damper_gain) << ", max damping "
     << num(t.max_damping > 0 ? t.max_damping : t.damper_gain * t.desired_energy) << "\n";
+  const auto errors = control::BilateralController::displacement_errors(c);
+  for (int j = 0; j < c.joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const auto& me = c.master_encoder[i];
+    o << "limiter joint " << j << ": a measured displacement is off by at most " << num(errors.master[i])
+      << " at the master, " << num(errors.slave[i]) << " at the slave (5 sqrt(2) sigma + step); master encoder step "
+      << num(me.quantization_step) << ", sigma " << num(me.noise_sigma)
+      << (c.master_encoder_from_slave ? " (the slave's: passivity.master_encoder not given)" : "") << "\n";
+  }
   const auto& sf = cfg.safety;
   auto limit = [](double v) { return v > 0 ? num(v) : std::string("unchecked"); };
   o << "safety: feedback held at most " << sf.max_missed_cycles << " cycles, max position error "

@@ -51,6 +51,7 @@ ControllerParameters ControllerParameters::paper_table1() {
   p.tank.damper_gain = 100.0;                            // alpha
   p.slave_friction[0] = FrictionModel{.coulomb = 0.1, .viscous = 2.0,  // b_cs, b_vs
                                       .quantization_step = 9.58e-5, .noise_sigma = 5e-4};
+  p.master_encoder[0] = EncoderNoise{.quantization_step = 9.58e-5, .noise_sigma = 5e-4};
   return p;
 }
 
@@ -63,6 +64,21 @@ void ControllerParameters::validate() const {
   tank.validate();
   estimator.validate("estimator");
   for (int i = 0; i < joints; ++i) slave_friction[static_cast<std::size_t>(i)].validate(slave_joint(i));
+  for (int i = 0; i < joints; ++i) {
+    const auto& e = master_encoder[static_cast<std::size_t>(i)];
+    const std::string where = "master encoder " + std::to_string(i);
+    require_non_negative(where + ".quantization_step", e.quantization_step);
+    require_non_negative(where + ".noise_sigma", e.noise_sigma);
+  }
+}
+
+DisplacementErrors BilateralController::displacement_errors(const ControllerParameters& p) noexcept {
+  DisplacementErrors e;
+  for (std::size_t j = 0; j < kMaxJoints; ++j) {
+    e.master[j] = displacement_error_bound(p.master_encoder[j].noise_sigma, p.master_encoder[j].quantization_step);
+    e.slave[j] = displacement_error_bound(p.slave_friction[j].noise_sigma, p.slave_friction[j].quantization_step);
+  }
+  return e;
 }
 
 BilateralController::BilateralController(const ControllerParameters& params)
@@ -70,7 +86,8 @@ BilateralController::BilateralController(const ControllerParameters& params)
       master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "master velocity"),
       slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "slave velocity"),
       transparency_(params.joints, params.gains),
-      passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators),
+      passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators,
+                 displacement_errors(params)),
       friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity}) {
     v->setZero(params.joints);
@@ -91,6 +108,7 @@ void BilateralController::check_retune(const ControllerParameters& current, cons
 void BilateralController::apply_checked_retune(const ControllerParameters& next) noexcept {
   transparency_.set_gains_unchecked(next.gains);
   passivity_.set_settings_unchecked(next.tank);
+  passivity_.set_displacement_errors(displacement_errors(next));
   for (int i = 0; i < next.joints; ++i) {
     friction_[static_cast<std::size_t>(i)].set_model_unchecked(next.slave_friction[static_cast<std::size_t>(i)]);
   }

@@ -83,13 +83,14 @@ void FrictionEnergyEstimator::reset() noexcept {
   periods_ = 0;
   head_ = 0;
   compensated_ = {};
+  credited_ = {};
   uncompensated_ = {};
 }
 
 double FrictionEnergyEstimator::update(double measured_position, int periods) noexcept {
   const int window = settings_.kind == EstimatorKind::windowed ? settings_.window : 1;
   const int ring = window + 1;
-  const double before = compensated_.total();
+  const double before = credited_.total();
 
   if (samples_seen_ > 0) periods_ += periods < 1 ? 1 : periods;
   history_[static_cast<std::size_t>(head_)] = measured_position;
@@ -102,7 +103,9 @@ double FrictionEnergyEstimator::update(double measured_position, int periods) no
     ++samples_seen_;
   }
   head_ = (head_ + 1) % ring;
-  return compensated_.total() - before;
+  credited_.coulomb = std::max(credited_.coulomb, compensated_.coulomb);
+  credited_.viscous = std::max(credited_.viscous, compensated_.viscous);
+  return credited_.total() - before;
 }
 
 void FrictionEnergyEstimator::account(double displacement, std::int64_t periods, double weight) noexcept {

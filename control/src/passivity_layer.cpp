@@ -16,6 +16,10 @@ double ActuatorModel::realize(double torque) const noexcept {
   return std::clamp(std::round(torque / torque_step), -steps_max, steps_max) * torque_step;
 }
 
+double displacement_error_bound(double noise_sigma, double quantization_step) noexcept {
+  return 5.0 * std::sqrt(2.0) * noise_sigma + quantization_step;
+}
+
 void ActuatorModel::validate(const std::string& where) const {
   require_non_negative(where + ".torque_step", torque_step);
   if (!(torque_limit > 0.0)) {
@@ -32,9 +36,10 @@ void TankSettings::validate(const std::string& where) const {
 }
 
 PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& settings,
-                               int actuation_delay_periods, const Actuators& actuators)
+                               int actuation_delay_periods, const Actuators& actuators,
+                               const DisplacementErrors& errors)
     : joints_(joints), period_s_(period_s), delay_(actuation_delay_periods), settings_(settings),
-      actuators_(actuators) {
+      actuators_(actuators), errors_(errors) {
   require_in_range("joints", joints, 1, kMaxJoints);
   for (int i = 0; i < joints; ++i) {
     actuators.master[static_cast<std::size_t>(i)].validate("master actuator " + std::to_string(i));
@@ -67,10 +72,18 @@ void PassivityLayer::zero_applied_torques() noexcept {
   out_.slave_torque.setZero();
 }
 
-double PassivityLayer::predicted_draw(const JointVector& master, const JointVector& slave,
-                                      const JointVector& vm, const JointVector& vs) const noexcept {
-  const double power = master.cwiseProduct(vm).cwiseMax(0.0).sum() + slave.cwiseProduct(vs).cwiseMax(0.0).sum();
-  return settings_.prediction_margin * period_s_ * power;
+// A torque may draw unless it opposes the motion by more than the uncertainty of the coming
+// displacement (its worst booking is 0): also one at rest, which draws as soon as its joint moves.
+bool PassivityLayer::may_draw(double torque, double velocity, double displacement_error) const noexcept {
+  return torque != 0.0 && (torque * velocity >= 0.0 || worst_booking(torque, velocity, displacement_error) > 0.0);
+}
+
+// tau·dq with dq = v·T predicted, within a margin, and measured with an error of at most delta:
+// tau·dq <= tau·v·T + |tau|·((margin - 1)·|v|·T + delta). With delta = 0 and margin 2 this is the
+// old prediction for a torque along the motion (margin·tau·v·T) and 0 for one against it.
+double PassivityLayer::worst_booking(double torque, double velocity, double displacement_error) const noexcept {
+  const double spread = (settings_.prediction_margin - 1.0) * std::abs(velocity) * period_s_ + displacement_error;
+  return std::max(0.0, torque * velocity * period_s_ + std::abs(torque) * spread);
 }
 
 const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
@@ -107,20 +120,32 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
   JointVector& slave = delay_ == 1 ? pending_slave_ : applied_slave_;
   damper = -out_.damping * *in.master_velocity;
 
-  // 3. Torque limiting: only torques predicted to draw from the tank are scaled. With a delay the
-  // torques already commanded act first, so their predicted draw is set aside.
+  // 3. Torque limiting. A joint's command (at the master: transparency and damper, one torque)
+  // whose worst booking is > 0 may draw from the tank; all of those are scaled alike so that
+  // their worst bookings, and those of the torques already commanded (they act first, with the
+  // delay), fit in the tank. A command that can only feed the tank is left alone.
+  const JointVector& vm = *in.master_velocity;
+  const JointVector& vs = *in.slave_velocity;
+  auto clamped = [](const ActuatorModel& a, double t) { return std::clamp(t, -a.torque_limit, a.torque_limit); };
   out_.torque_scale = 1.0;
   if (settings_.limit_torques) {
     double available = energy_.tank;
-    if (delay_ == 1) {
-      available -= predicted_draw(applied_master_transparency_, applied_slave_, *in.master_velocity,
-                                  *in.slave_velocity);
+    double draw = 0.0;
+    for (int i = 0; i < joints_; ++i) {
+      const auto j = static_cast<std::size_t>(i);
+      if (delay_ == 1) {
+        available -= worst_booking(applied_master_transparency_[i] + applied_master_damper_[i], vm[i], errors_.master[j]) +
+                     worst_booking(applied_slave_[i], vs[i], errors_.slave[j]);
+      }
+      // Rounding to the drive's step may add half a step to what is scaled here.
+      available -= 0.5 * actuators_.master[j].torque_step *
+                       (settings_.prediction_margin * std::abs(vm[i]) * period_s_ + errors_.master[j]) +
+                   0.5 * actuators_.slave[j].torque_step *
+                       (settings_.prediction_margin * std::abs(vs[i]) * period_s_ + errors_.slave[j]);
+      draw += worst_booking(clamped(actuators_.master[j], (*in.master_request)[i] + damper[i]), vm[i], errors_.master[j]) +
+              worst_booking(clamped(actuators_.slave[j], (*in.slave_request)[i]), vs[i], errors_.slave[j]);
     }
-    available = std::max(available, 0.0);
-    const double draw = predicted_draw(*in.master_request, *in.slave_request, *in.master_velocity,
-                                       *in.slave_velocity);
-    // An empty tank stops every drawing torque, also those of joints at rest (they would start
-    // drawing within the period).
+    // An empty tank stops every torque that may draw, also those of joints at rest.
     if (available <= 0.0) {
       out_.torque_scale = 0.0;
     } else if (draw > available) {
@@ -131,19 +156,20 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
   out_.saturated = 0;
   for (int i = 0; i < joints_; ++i) {
     const auto j = static_cast<std::size_t>(i);
-    const double m = (*in.master_request)[i];
-    const double s = (*in.slave_request)[i];
-    // A torque along (or at) the motion draws from the tank; one against it feeds the tank.
-    const double m_limited = m * (*in.master_velocity)[i] >= 0.0 ? scale * m : m;
-    const double s_limited = s * (*in.slave_velocity)[i] >= 0.0 ? scale * s : s;
-    // What the drives will apply, and so what is booked: the master's damper and transparency
-    // torques are one command; the damper keeps its own part of the books.
-    const double m_total = actuators_.master[j].realize(m_limited + damper[i]);
-    const double s_total = actuators_.slave[j].realize(s_limited);
-    out_.saturated += (std::abs(m_limited + damper[i]) > actuators_.master[j].torque_limit) +
-                      (std::abs(s_limited) > actuators_.slave[j].torque_limit);
+    const double m_request = (*in.master_request)[i] + damper[i];
+    const double s_request = (*in.slave_request)[i];
+    out_.saturated += (std::abs(m_request) > actuators_.master[j].torque_limit) +
+                      (std::abs(s_request) > actuators_.slave[j].torque_limit);
+    const double m_clamped = clamped(actuators_.master[j], m_request);
+    const double s_clamped = clamped(actuators_.slave[j], s_request);
+    const double m_scale = may_draw(m_clamped, vm[i], errors_.master[j]) ? scale : 1.0;
+    const double s_scale = may_draw(s_clamped, vs[i], errors_.slave[j]) ? scale : 1.0;
+    // What the drives will apply, and so what is booked; the damper keeps its own part of the
+    // books (scaled with its command), the rest of the master's torque is transparency.
+    const double m_total = actuators_.master[j].realize(m_scale * m_clamped);
+    damper[i] = m_clamped != 0.0 ? damper[i] * (m_scale * m_clamped) / m_request : 0.0;
     master[i] = m_total - damper[i];
-    slave[i] = s_total;
+    slave[i] = actuators_.slave[j].realize(s_scale * s_clamped);
   }
   out_.master_torque = master + damper;
   out_.slave_torque = slave;

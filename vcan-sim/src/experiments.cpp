@@ -141,7 +141,7 @@ std::vector<Fig4Result> run_fig4(const Fig4Setup& setup, std::uint64_t seed, con
     const double measured = encoder.measure(position);
     for (std::size_t e = 0; e < estimators.size(); ++e) {
       (void)estimators[e].update(measured);
-      const auto& comp = estimators[e].compensated();
+      const auto& comp = estimators[e].credited();  // what the tank is given
       auto& r = results[e];
       r.coulomb.max_excess_J = std::max(r.coulomb.max_excess_J, comp.coulomb - physical_coulomb);
       r.viscous.max_excess_J = std::max(r.viscous.max_excess_J, comp.viscous - physical_viscous);
@@ -163,8 +163,8 @@ std::vector<Fig4Result> run_fig4(const Fig4Setup& setup, std::uint64_t seed, con
     r.viscous.physical_J = physical_viscous;
     r.coulomb.uncompensated_J = estimators[e].uncompensated().coulomb;
     r.viscous.uncompensated_J = estimators[e].uncompensated().viscous;
-    r.coulomb.compensated_J = estimators[e].compensated().coulomb;
-    r.viscous.compensated_J = estimators[e].compensated().viscous;
+    r.coulomb.compensated_J = estimators[e].credited().coulomb;
+    r.viscous.compensated_J = estimators[e].credited().viscous;
   }
   return results;
 }

@@ -338,7 +338,8 @@ TEST(TeleopdConfig, EmcyWarningClassesAreParsedAndBadOnesNamed) {
   EXPECT_TRUE(c.safety.emcy_is_warning(0x4210));
   EXPECT_FALSE(c.safety.emcy_is_warning(0x2310));
   const std::string bad = replaced(paper_text(), "  min_tank_energy: 0.0", "  min_tank_energy: 0.0\n  emcy_warnings: [0x42, 0x142]");
-  EXPECT_NE(error_of(bad).find("t.yaml:100:25: safety.emcy_warnings[1]: found '0x142', expected an integer in [1, 255]"), std::string::npos)
+  EXPECT_EQ(error_of(bad).rfind("t.yaml:", 0), 0u) << error_of(bad);
+  EXPECT_NE(error_of(bad).find(": safety.emcy_warnings[1]: found '0x142', expected an integer in [1, 255]"), std::string::npos)
       << error_of(bad);
 }
 

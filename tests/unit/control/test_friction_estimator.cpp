@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -76,19 +77,20 @@ TEST(FrictionEstimator, PrintedEquation12GoesNegativeAndSquaresPositive) {
 TEST(FrictionEstimator, CumulativeLowerBoundOfEquation22) {
   FrictionEnergyEstimator e(kModel, settings(EstimatorKind::exact), kT);
   // A real displacement, then standstill: each standstill sample's compensated estimate is
-  // negative, so the running sum gives energy back, but never below zero.
+  // negative, so the running sum falls, but never below zero; what was credited stays.
   double handed = feed(e, {0.0, 0.003});
   const double after_motion = e.compensated().total();
   ASSERT_GT(after_motion, 0.0);
   for (int i = 0; i < 100; ++i) {
     const double step = e.update(0.003);
-    EXPECT_LE(step, 0.0);
+    EXPECT_EQ(step, 0.0);
     handed += step;
     EXPECT_GE(e.compensated().coulomb, 0.0);
     EXPECT_GE(e.compensated().viscous, 0.0);
   }
   EXPECT_EQ(e.compensated().total(), 0.0);
-  EXPECT_NEAR(handed, 0.0, 1e-15);  // what went into the tank came back out
+  EXPECT_NEAR(handed, after_motion, 1e-15);  // credited once, never taken back
+  EXPECT_NEAR(e.credited().total(), after_motion, 1e-15);
 }
 
 TEST(FrictionEstimator, WindowedUsesTheDisplacementOverTheWindow) {
@@ -219,4 +221,30 @@ TEST(FrictionEstimator, RefusesBadParametersNamingThem) {
 }
 
 }  // namespace
+// At standstill the compensated estimate falls (its noise terms, with their margin, exceed what
+// the noise measures); what was credited stays: the tank is never debited by the estimator.
+TEST(FrictionEstimator, CreditIsTheRunningMaximumAndNeverFalls) {
+  EstimatorSettings settings;
+  settings.kind = EstimatorKind::windowed;
+  settings.window = 10;
+  FrictionEnergyEstimator e(FrictionModel{.coulomb = 0.1, .viscous = 2.0, .quantization_step = 0.0, .noise_sigma = 1e-4},
+                            settings, kT);
+  double credited = 0.0;
+  for (int k = 0; k <= 200; ++k) credited += e.update(1e-3 * k);  // 1 m/s: well above the noise
+  EXPECT_GT(credited, 0.0);
+  EXPECT_DOUBLE_EQ(credited, e.credited().total());
+  double peak = e.compensated().total();
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> noise(0.0, 1e-4);
+  for (int k = 0; k < 5000; ++k) {
+    const double step = e.update(0.2 + noise(rng));  // at rest, noisy
+    EXPECT_GE(step, 0.0);
+    credited += step;
+    peak = std::max(peak, e.compensated().total());
+  }
+  EXPECT_LT(e.compensated().total(), peak - 0.003);  // the bound fell at standstill...
+  EXPECT_NEAR(e.credited().total(), credited, 1e-12);
+  EXPECT_GE(e.credited().total(), peak);            // ...the credit did not
+}
+
 }  // namespace teleop::control

@@ -85,6 +85,36 @@ TEST(PassivityLayer, TheMastersCommandIsRealizedAsOneTorque) {
   EXPECT_NEAR(e.injected_master - e.damper_extracted, applied * 0.02, 1e-15);
 }
 
+// At rest a torque predicts no work, but its displacement is measured with noise: the books can
+// take |tau|·delta. With a nearly empty tank the limiter scales the torque so that even the worst
+// measurement error (+delta) books no more than the tank holds.
+TEST(PassivityLayer, LimiterReservesForTheMeasurementErrorOfADisplacement) {
+  TankSettings settings;
+  settings.initial_energy = 1e-3;
+  settings.desired_energy = 0.0;  // no damper
+  settings.limit_torques = true;
+  const double delta = displacement_error_bound(5e-4, 0.0);
+  EXPECT_NEAR(delta, 5.0 * std::sqrt(2.0) * 5e-4, 1e-15);
+  DisplacementErrors errors;
+  errors.master[0] = errors.slave[0] = delta;
+  PassivityLayer layer(1, kT, settings, /*actuation_delay_periods=*/0, {}, errors);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({10.0})};
+  const auto& out = layer.step(s.input());
+  EXPECT_NEAR(out.slave_torque[0], 1e-3 / delta, 1e-12);  // |tau|·delta = what the tank holds
+  EXPECT_LT(out.torque_scale, 1.0);
+  s.qs = vec({delta});  // the worst the noise can do
+  (void)layer.step(s.input());
+  EXPECT_GE(layer.energy().tank, -1e-15);
+  // Without the reserve (errors 0) the torque is not limited at rest, and the same noise books
+  // 10 N x delta = 35 mJ from a 1 mJ tank.
+  PassivityLayer blind(1, kT, settings, 0);
+  Step b{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({10.0})};
+  EXPECT_EQ(blind.step(b.input()).slave_torque[0], 10.0);
+  b.qs = vec({delta});
+  (void)blind.step(b.input());
+  EXPECT_LT(blind.energy().tank, -0.03);
+}
+
 TEST(PassivityLayer, BooksTheWorkOfTheTorqueAppliedDuringThePeriod) {
   PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0);
   Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({2.0}), vec({-3.0})};

@@ -116,5 +116,32 @@ TEST(Sweep, DefaultEstimatorNeverOverclaimsWhileThePaperDoesAtSlowMotion) {
   RecordProperty("paper_standstill_excess_J", std::to_string(paper_worst));
 }
 
+// The limiter's promise across gains: slave stiffness {100, 1000, 3000, 10000} x damping {10, 100}
+// on the §V scenario, 20 seeds each: the tank never goes below zero (with limit_torques, the
+// default). Where gains are unusable this shows as lost transparency, not as energy from nowhere.
+TEST(Sec5Gains, TankNeverBelowZeroAcrossStiffnessDampingAndSeeds) {
+  for (double stiffness : {100.0, 1000.0, 3000.0, 10000.0}) {
+    for (double damping : {10.0, 100.0}) {
+      double worst = 1e9;
+      std::uint64_t worst_seed = 0;
+      for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+        auto p = ControllerParameters::paper_table1();
+        p.gains = control::TransparencyGains::uniform(1, stiffness, damping);
+        const auto r = run_closed_loop(p, PlantModel::paper_table1(), 20.0, seed);
+        if (r.tank_min_J < worst) {
+          worst = r.tank_min_J;
+          worst_seed = seed;
+        }
+        ASSERT_EQ(r.non_finite_steps, 0);
+      }
+      EXPECT_GE(worst, 0.0) << "stiffness " << stiffness << ", damping " << damping << ": tank min " << worst
+                            << " J at seed " << worst_seed;
+      RecordProperty("tank_min_J_k" + std::to_string(static_cast<int>(stiffness)) + "_b" +
+                         std::to_string(static_cast<int>(damping)),
+                     std::to_string(worst));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace teleop::sim

@@ -88,7 +88,7 @@ reference:
   mode: relative
 
 safety:
-  max_missed_cycles: @MAX_MISSED_CYCLES@   # about 50 ms of held feedback at any rate (timing.sh); scenario 2 checks detection against it
+  max_missed_cycles: @MAX_MISSED_CYCLES@   # about 100 ms of held feedback at any rate (timing.sh); scenario 2 checks detection against it
   max_position_error: 0.5
   max_velocity: 5.0
   min_tank_energy: 0.0

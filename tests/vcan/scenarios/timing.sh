@@ -18,7 +18,8 @@
 # Everything that scales with the period is derived here, in one place, and filled into the
 # configs and their .expect files (render_configs: @RATE_HZ@, ...):
 #   FEEDBACK_DEADLINE_US  half the period (the TPDOs' wait; the rest is for compute and send)
-#   MAX_MISSED_CYCLES     about 50 ms of held feedback, at least 10 periods
+#   MAX_MISSED_CYCLES     about 100 ms of held feedback, at least 10 periods (the force sensor's
+#                         TPDOs, sent last by the emulator, come late in bursts under TCG)
 #   SYNC_TIMEOUT_MS       the drives' SYNC monitor: 50 ms, at least 10 periods
 # choose_timing sets and exports VCAN_RATE_HZ, the variables above, VCAN_TIMING (one line: the
 # choice and why) and VCAN_CONFIGS (the rendered configs, $VCAN_WORK/configs).
@@ -31,7 +32,7 @@ timing_for_rate() {
   VCAN_RATE_HZ=$1
   _period_us=$((1000000 / VCAN_RATE_HZ))
   VCAN_FEEDBACK_DEADLINE_US=$((_period_us / 2))
-  VCAN_MAX_MISSED_CYCLES=$(( (50000 + _period_us - 1) / _period_us ))
+  VCAN_MAX_MISSED_CYCLES=$(( (100000 + _period_us - 1) / _period_us ))
   [ "$VCAN_MAX_MISSED_CYCLES" -ge 10 ] || VCAN_MAX_MISSED_CYCLES=10
   VCAN_SYNC_TIMEOUT_MS=$(( 10 * _period_us / 1000 ))
   [ "$VCAN_SYNC_TIMEOUT_MS" -ge 50 ] || VCAN_SYNC_TIMEOUT_MS=50

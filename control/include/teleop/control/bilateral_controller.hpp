@@ -14,6 +14,12 @@
 
 namespace teleop::control {
 
+struct EncoderNoise {
+  double quantization_step = 0.0;  // m or rad
+  double noise_sigma = 0.0;        // m or rad
+  bool operator==(const EncoderNoise&) const = default;
+};
+
 struct ControllerParameters {
   int joints = 1;
   double period_s = 1e-3;
@@ -28,6 +34,10 @@ struct ControllerParameters {
   // The drives' torque step and limit per joint (from the devices' config); continuous and
   // unlimited by default (teleop-sim, where nothing quantizes).
   Actuators actuators;
+  // The master's encoders (the slave's are in slave_friction): the torque limiter bounds what
+  // measurement error can book (displacement_error_bound()).
+  std::array<EncoderNoise, kMaxJoints> master_encoder{};
+  bool master_encoder_from_slave = true;  // not configured: taken as the slave's (said at --check-config)
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -74,6 +84,9 @@ struct ControlOutput {
 class BilateralController {
  public:
   explicit BilateralController(const ControllerParameters& params);
+
+  // The limiter's bound on the measurement error of one displacement, per joint.
+  [[nodiscard]] static DisplacementErrors displacement_errors(const ControllerParameters& params) noexcept;
 
   // Real-time. On a non-finite input or output the torques are zero and nothing is booked.
   [[nodiscard]] StepStatus step(const Measurements& in) noexcept;

@@ -62,14 +62,20 @@ class FrictionEnergyEstimator {
                           double period_s, const std::string& where = "friction estimator");
 
   // Real-time. Takes the position measured at this sample and returns the energy to move into the
-  // tank now: the change of the cumulative compensated estimate (negative when eq. 22's running
-  // sum gives back what noise made it claim). The first call only sets the reference; returns 0.
+  // tank now, >= 0: the rise of credited(), the running maximum of the cumulative compensated
+  // estimate. The estimate is a lower bound on what friction has dissipated at every sample, and
+  // dissipation only grows, so its running maximum is one too; the estimate itself falls at
+  // standstill (the noise terms, with their margin, exceed what noise measures), and debiting
+  // that fall drained the tank of a joint at rest below zero. The first call only sets the
+  // reference; returns 0.
   // `periods` is how many control periods passed since the previous sample (more than 1 after
   // an overrun): the viscous bound divides by the real time a displacement took.
   [[nodiscard]] double update(double measured_position, int periods = 1) noexcept;
 
-  // Cumulative noise-compensated estimate: what has been reclaimed.
+  // Cumulative noise-compensated estimate (eq. 22: each component's running sum, floored at 0).
   [[nodiscard]] const FrictionEnergy& compensated() const noexcept { return compensated_; }
+  // What has been reclaimed: each component's running maximum of compensated().
+  [[nodiscard]] const FrictionEnergy& credited() const noexcept { return credited_; }
   // Cumulative eq. 7 and 9 on the same displacements without any compensation (for Fig. 4).
   [[nodiscard]] const FrictionEnergy& uncompensated() const noexcept { return uncompensated_; }
 
@@ -106,6 +112,7 @@ class FrictionEnergyEstimator {
   int head_ = 0;
 
   FrictionEnergy compensated_;
+  FrictionEnergy credited_;
   FrictionEnergy uncompensated_;
 };
 

@@ -4,8 +4,9 @@
 //   1. books the work the actuators did during the last period, tau(k-1)·Δq(k) (eq. 2), at master
 //      and slave (eq. 3), and the friction energy reclaimed at the slave (Fig. 3, eq. 21);
 //   2. runs the modulated damper (eq. 1) on the master when the tank is below H_d;
-//   3. with limit_torques, scales the requested torques so that the work they are predicted to do
-//      in the coming period cannot take the tank below zero (the paper's example ran without it).
+//   3. with limit_torques, scales the torques so that the most the books can take for them (the
+//      predicted displacement with a margin, plus the measurement error of a displacement) cannot
+//      take the tank below zero (the paper's example ran without it; docs/design.md "The limiter").
 // Actuation delay: over CANopen a torque computed at SYNC k is applied from SYNC k+1 on (the
 // drives latch RPDOs at the next SYNC), so the work booked at k+2 belongs to the command of k.
 // Pairing each displacement with the torque really applied during it is what keeps the books
@@ -88,11 +89,21 @@ struct Actuators {
   bool operator==(const Actuators&) const = default;
 };
 
+// The largest error of one measured displacement (the difference of two samples), m or rad: five
+// standard deviations of the difference of two samples' white noise, plus one quantization step.
+// The books can take |tau| times this more (or less) than the motion did.
+[[nodiscard]] double displacement_error_bound(double noise_sigma, double quantization_step) noexcept;
+
+struct DisplacementErrors {
+  std::array<double, kMaxJoints> master{};  // displacement_error_bound() per joint; 0 = exact
+  std::array<double, kMaxJoints> slave{};
+};
+
 class PassivityLayer {
  public:
   // actuation_delay_periods: 1 over CANopen CST (see above), 0 when a command acts at once.
   PassivityLayer(int joints, double period_s, const TankSettings& settings, int actuation_delay_periods,
-                 const Actuators& actuators = {});
+                 const Actuators& actuators = {}, const DisplacementErrors& errors = {});
 
   // Real-time. The first call sets the position reference and books no work.
   [[nodiscard]] const PassivityOutput& step(const PassivityInput& in) noexcept;
@@ -102,6 +113,7 @@ class PassivityLayer {
   // Takes new tank settings between steps (reload); the tank level and the sums stay.
   void set_settings(const TankSettings& settings);
   void set_settings_unchecked(const TankSettings& settings) noexcept { settings_ = settings; }  // validated
+  void set_displacement_errors(const DisplacementErrors& errors) noexcept { errors_ = errors; }
   // Safe stop: nothing is applied any more, so nothing more is booked.
   void zero_applied_torques() noexcept;
   // A new start after a stop: zero torques and a new position reference; the tank and the sums
@@ -112,14 +124,16 @@ class PassivityLayer {
   }
 
  private:
-  [[nodiscard]] double predicted_draw(const JointVector& master, const JointVector& slave,
-                                      const JointVector& vm, const JointVector& vs) const noexcept;
+  // The most the books can take for `torque` over the coming period (>= 0).
+  [[nodiscard]] double worst_booking(double torque, double velocity, double displacement_error) const noexcept;
+  [[nodiscard]] bool may_draw(double torque, double velocity, double displacement_error) const noexcept;
 
   int joints_;
   double period_s_;
   int delay_;
   TankSettings settings_;
   Actuators actuators_;
+  DisplacementErrors errors_;
   bool started_ = false;
   JointVector last_master_position_;
   JointVector last_slave_position_;
