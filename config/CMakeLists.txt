@@ -9,6 +9,7 @@ configure_file(src/default_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_con
 add_library(teleop_config
   src/control_config.cpp
   src/teleopd_config.cpp
+  src/rules.cpp
   src/yaml_reader.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/default_config.cpp
 )

@@ -41,6 +41,17 @@ realtime:
   cpu: 1                   # SET: an isolated core (isolcpus=1 nohz_full=1 on the kernel command line)
   lock_memory: true
 
+# Safety before the buses and devices: the reader refuses a file without them, so a file cut
+# short anywhere inside this section is refused, never run with a truncated limit.
+safety:
+  max_missed_cycles: 3       # feedback held at most 3 periods, then safe stop
+  max_position_error: 0.5    # rad between master and slave
+  max_velocity: 3.0          # rad/s
+  min_tank_energy: 0.0
+  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
+  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
+  # emcy_warnings: [0x42]  # e.g. device temperature
+
 buses:
   # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 325 per drive (TPDO1, TPDO2,
   # RPDO1) + 135 for the force sensor's 8-byte TPDO:
@@ -57,7 +68,7 @@ devices:
       - bus: can0
         node: 1                      # SET: the drive's node id (DIP switches or its own config tool)
         counts_per_unit: 2607.594    # SET: encoder counts per motor rad (16384 counts/rev / 2π)
-        velocity_counts_per_unit: 0  # 0x606C units per motor rad/s; 0 = same as counts_per_unit
+        # velocity_counts_per_unit: 0x606C units per motor rad/s; absent = same as counts_per_unit
         gear_ratio: 50               # SET: motor rad per joint rad; negative reverses the axis
         rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
@@ -95,15 +106,6 @@ canopen:
 
 reference:
   mode: relative             # positions relative to those at start; absolute uses the drives'
-
-safety:
-  max_missed_cycles: 3       # feedback held at most 3 periods, then safe stop
-  max_position_error: 0.5    # rad between master and slave
-  max_velocity: 3.0          # rad/s
-  min_tank_energy: 0.0
-  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
-  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
-  # emcy_warnings: [0x42]  # e.g. device temperature
 
 telemetry:
   csv: /var/log/teleopd/trace.csv

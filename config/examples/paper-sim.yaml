@@ -49,6 +49,17 @@ realtime:
   cpu: -1                  # no pinning
   lock_memory: true
 
+# Safety before the buses and devices: the reader refuses a file without them, so a file cut
+# short anywhere inside this section is refused, never run with a truncated limit.
+safety:
+  max_missed_cycles: 3
+  max_position_error: 0.5  # m
+  max_velocity: 5.0        # m/s
+  min_tank_energy: 0.0
+  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
+  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
+  # emcy_warnings: [0x42]  # e.g. device temperature
+
 buses:
   # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
   # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).
@@ -94,15 +105,6 @@ canopen:                   # the defaults, spelled out
 
 reference:
   mode: relative           # both devices start at 0
-
-safety:
-  max_missed_cycles: 3
-  max_position_error: 0.5  # m
-  max_velocity: 5.0        # m/s
-  min_tank_energy: 0.0
-  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
-  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
-  # emcy_warnings: [0x42]  # e.g. device temperature
 
 telemetry:                 # off: no trace files
   csv: ""

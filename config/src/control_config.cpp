@@ -1,5 +1,7 @@
 #include "teleop/config/control_config.hpp"
 
+#include <cstdio>
+
 #include "teleop/control/parameter_error.hpp"
 
 namespace teleop::config {
@@ -8,48 +10,33 @@ namespace {
 using control::ControllerParameters;
 using control::JointVector;
 
-JointVector joint_vector(const Section& s, const std::string& key, int joints, double fallback) {
-  const auto values = s.has(key) ? s.numbers(key, joints) : std::vector<double>(static_cast<std::size_t>(joints), fallback);
+std::string hz(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  return text;
+}
+
+// Transparency gains: one number for all joints or a list, each under its rule (rules.hpp).
+JointVector gain_vector(const Section& s, const std::string& key, int joints, double fallback) {
+  const auto values = s.has(key) ? s.ruled_numbers(key, joints) : std::vector<double>(static_cast<std::size_t>(joints), fallback);
   JointVector v(joints);
   for (int i = 0; i < joints; ++i) v[i] = values[static_cast<std::size_t>(i)];
   return v;
 }
 
-// A number >= 0, checked at its key so that the message points at the value as written.
-double non_negative(const Section& s, const std::string& key, double fallback, const std::string& unit) {
-  const double v = s.number_or(key, fallback);
-  s.require(key, v >= 0.0, "a number >= 0" + (unit.empty() ? std::string() : " (" + unit + ")"));
-  return v;
-}
-
-// Transparency gains: >= 0 each, an error pointing at the offending list entry.
-JointVector gain_vector(const Section& s, const std::string& key, int joints, double fallback) {
-  const JointVector v = joint_vector(s, key, joints, fallback);
-  for (int i = 0; i < joints; ++i) {
-    if (v[i] >= 0.0) continue;
-    const YAML::Node n = s.node()[key];
-    if (!n.IsSequence()) s.require(key, false, "a number >= 0");
-    const YAML::Node item = n[static_cast<std::size_t>(i)];
-    const Section entry(s.file(), item, s.path() + "." + key + "[" + std::to_string(i) + "]");
-    throw ConfigError(entry.location() + ": found '" + item.Scalar() + "', expected a number >= 0");
-  }
-  return v;
-}
-
 control::FrictionModel read_friction(const Section& s, const control::FrictionModel& fallback) {
   s.allow_only({"coulomb", "viscous", "quantization_step", "noise_sigma"});
-  control::FrictionModel m{.coulomb = non_negative(s, "coulomb", fallback.coulomb, "N or N·m"),
-                           .viscous = non_negative(s, "viscous", fallback.viscous, "N·s/m or N·m·s/rad"),
-                           .quantization_step = non_negative(s, "quantization_step", fallback.quantization_step, "m or rad"),
-                           .noise_sigma = non_negative(s, "noise_sigma", fallback.noise_sigma, "m or rad")};
+  control::FrictionModel m{.coulomb = s.ruled_or("coulomb", fallback.coulomb),
+                           .viscous = s.ruled_or("viscous", fallback.viscous),
+                           .quantization_step = s.ruled_or("quantization_step", fallback.quantization_step),
+                           .noise_sigma = s.ruled_or("noise_sigma", fallback.noise_sigma)};
   s.check("", [&] { m.validate("friction"); });
   return m;
 }
 
 control::EncoderNoise read_encoder(const Section& s) {
   s.allow_only({"quantization_step", "noise_sigma"});
-  return {.quantization_step = non_negative(s, "quantization_step", 0.0, "m or rad"),
-          .noise_sigma = non_negative(s, "noise_sigma", 0.0, "m or rad")};
+  return {.quantization_step = s.ruled_or("quantization_step", 0.0), .noise_sigma = s.ruled_or("noise_sigma", 0.0)};
 }
 
 // The master's encoders, for the torque limiter's noise bound: a map for all joints or a list
@@ -79,17 +66,16 @@ void read_passivity(const Section& p, ControllerParameters& c) {
   if (p.has("tank")) {
     const Section t = p.child("tank");
     t.allow_only({"initial_energy", "desired_energy", "limit_torques", "prediction_margin"});
-    c.tank.initial_energy = non_negative(t, "initial_energy", c.tank.initial_energy, "J");
-    c.tank.desired_energy = non_negative(t, "desired_energy", c.tank.desired_energy, "J");
+    c.tank.initial_energy = t.ruled_or("initial_energy", c.tank.initial_energy);
+    c.tank.desired_energy = t.ruled_or("desired_energy", c.tank.desired_energy);
     c.tank.limit_torques = t.boolean_or("limit_torques", c.tank.limit_torques);
-    c.tank.prediction_margin = t.number_or("prediction_margin", c.tank.prediction_margin);
-    t.require("prediction_margin", c.tank.prediction_margin >= 1.0, "a factor >= 1");
+    c.tank.prediction_margin = t.ruled_or("prediction_margin", c.tank.prediction_margin);
   }
   if (p.has("damper")) {
     const Section d = p.child("damper");
     d.allow_only({"alpha", "max_damping"});
-    c.tank.damper_gain = non_negative(d, "alpha", c.tank.damper_gain, "N·s/(m·J)");
-    c.tank.max_damping = non_negative(d, "max_damping", c.tank.max_damping, "N·s/m, 0 = alpha·H_d");
+    c.tank.damper_gain = d.ruled_or("alpha", c.tank.damper_gain);
+    c.tank.max_damping = d.ruled_or("max_damping", c.tank.max_damping);
   }
   p.check("", [&] { c.tank.validate("passivity"); });
   if (p.has("estimator")) {
@@ -104,7 +90,7 @@ void read_passivity(const Section& p, ControllerParameters& c) {
     }
     c.estimator.window = static_cast<int>(
         e.integer_in_or("window", 1, control::EstimatorSettings::kMaxWindow, c.estimator.window));
-    c.estimator.noise_margin = non_negative(e, "noise_margin", c.estimator.noise_margin, "");
+    c.estimator.noise_margin = e.ruled_or("noise_margin", c.estimator.noise_margin);
     e.check("", [&] { c.estimator.validate("passivity.estimator"); });
   }
   if (p.has("friction")) {
@@ -133,16 +119,14 @@ void read_passivity(const Section& p, ControllerParameters& c) {
 ControllerParameters read_controller(const Section& root) {
   ControllerParameters c = ControllerParameters::paper_table1();
   c.joints = static_cast<int>(root.integer_in_or("joints", 1, control::kMaxJoints, 1));
-  const double rate = root.number_or("rate_hz", 1.0 / c.period_s);
-  root.require("rate_hz", rate > 0.0, "a rate > 0 Hz");
+  const double rate = root.ruled_or("rate_hz", 1.0 / c.period_s);
   c.period_s = 1.0 / rate;
 
   if (root.has("velocity")) {
     const Section v = root.child("velocity");
     v.allow_only({"cutoff_hz"});
-    c.velocity_cutoff_hz = v.number_or("cutoff_hz", c.velocity_cutoff_hz);
-    v.require("cutoff_hz", c.velocity_cutoff_hz > 0.0 && c.velocity_cutoff_hz < 0.5 * rate,
-              "a cutoff > 0 Hz and below half the rate");
+    c.velocity_cutoff_hz = v.ruled_or("cutoff_hz", c.velocity_cutoff_hz);
+    v.require("cutoff_hz", c.velocity_cutoff_hz < 0.5 * rate, "a cutoff below half the rate (" + hz(0.5 * rate) + " Hz)");
   }
 
   c.gains = control::TransparencyGains::uniform(c.joints, 100.0, 10.0);

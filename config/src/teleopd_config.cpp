@@ -1,5 +1,7 @@
 #include "teleop/config/teleopd_config.hpp"
 
+#include "teleop/config/rules.hpp"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -49,22 +51,6 @@ bool valid_interface(const std::string& name) {
   return std::none_of(name.begin(), name.end(), [](char c) {
     return c == '/' || c == ':' || static_cast<unsigned char>(c) <= ' ' || c == 0x7F;
   });
-}
-
-// A list of numbers (or one number for all) whose every entry must satisfy `ok`; the error points
-// at the entry.
-template <class Predicate>
-std::vector<double> checked_numbers(const Section& s, const std::string& key, int count, Predicate ok,
-                                    const std::string& expected) {
-  const std::vector<double> values = s.numbers(key, count);
-  for (std::size_t i = 0; i < values.size(); ++i) {
-    if (ok(values[i])) continue;
-    const YAML::Node n = s.node()[key];
-    if (!n.IsSequence()) s.require(key, false, expected);
-    const Section entry(s.file(), n[i], s.path() + "." + key + "[" + std::to_string(i) + "]");
-    throw ConfigError(entry.location() + ": found '" + n[i].Scalar() + "', expected " + expected);
-  }
-  return values;
 }
 
 std::string side_name(bool master) { return master ? "master" : "slave"; }
@@ -140,18 +126,13 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses) {
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
   auto& u = a.units;
-  u.counts_per_unit = s.number("counts_per_unit");
-  s.require("counts_per_unit", u.counts_per_unit > 0.0, "encoder counts per m or rad (motor side), > 0");
-  u.velocity_counts_per_unit = s.number_or("velocity_counts_per_unit", 0.0);
-  s.require("velocity_counts_per_unit", u.velocity_counts_per_unit >= 0.0,
-            "0x606C units per m/s or rad/s, > 0 (or 0 for counts_per_unit)");
-  u.gear_ratio = s.number_or("gear_ratio", u.gear_ratio);
-  s.require("gear_ratio", u.gear_ratio != 0.0, "motor units per joint unit, non-zero (negative reverses)");
-  u.rated_torque_mnm = s.number("rated_torque_mnm");
-  s.require("rated_torque_mnm", u.rated_torque_mnm > 0.0, "the drive's rated torque (0x6076) in mN·m or mN, > 0");
+  u.counts_per_unit = s.ruled("counts_per_unit");
+  u.velocity_counts_per_unit = s.ruled_or("velocity_counts_per_unit", 0.0);  // absent: counts_per_unit
+  u.gear_ratio = s.ruled_or("gear_ratio", u.gear_ratio);
+  u.rated_torque_mnm = s.ruled("rated_torque_mnm");
   u.torque_limit_per_mille = static_cast<double>(s.integer_in_or("torque_limit_per_mille", 1, 32767, 1000));
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
-  a.position_offset = s.number_or("position_offset", a.position_offset);
+  a.position_offset = s.ruled_or("position_offset", a.position_offset);
   return a;
 }
 
@@ -188,12 +169,11 @@ ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const st
             "a first TPDO that leaves room for " + std::to_string(frames) + " TPDOs (" + std::to_string(c.axes) +
                 " " + raw + " axes) up to TPDO4");
   if (s.has("scale")) {
-    const auto scale = checked_numbers(s, "scale", c.axes, [](double v) { return v != 0.0; },
-                                       "a non-zero number (N or N·m per raw count)");
+    const auto scale = s.ruled_numbers("scale", c.axes);
     std::copy(scale.begin(), scale.end(), c.scale.begin());
   }
   if (s.has("offset")) {
-    const auto offset = s.numbers("offset", c.axes);
+    const auto offset = s.ruled_numbers("offset", c.axes);
     std::copy(offset.begin(), offset.end(), c.offset.begin());
   }
   return f;
@@ -282,18 +262,18 @@ ReferenceMode read_reference(const Section& root) {
 
 SafetyConfig read_safety(const Section& root) {
   SafetyConfig c;
-  if (!root.has("safety")) return c;
+  // Safety limits have no silent defaults: a file cut short, or a section forgotten, is refused
+  // rather than run with limits nobody chose. A limit that is not to be checked says `off`.
+  if (!root.has("safety")) {
+    root.fail_at("safety", "nothing",
+                 "a map {max_missed_cycles, max_position_error, max_velocity, min_tank_energy} (required)");
+  }
   const Section s = root.child("safety");
   s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "emcy_warnings"});
-  c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in_or("max_missed_cycles", 0, 1000, c.max_missed_cycles));
-  auto non_negative = [&](const char* key, double& v, const char* unit) {
-    v = s.number_or(key, v);
-    s.require(key, v >= 0.0, std::string("a number >= 0 (") + unit + ", 0 = unchecked)");
-  };
-  non_negative("max_position_error", c.max_position_error, "m or rad");
-  non_negative("max_velocity", c.max_velocity, "m/s or rad/s");
-  c.min_tank_energy = s.number_or("min_tank_energy", c.min_tank_energy);
-  s.require("min_tank_energy", c.min_tank_energy >= 0.0, "a number >= 0 (J)");
+  c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in("max_missed_cycles", 0, 1000));
+  c.max_position_error = s.ruled("max_position_error");
+  c.max_velocity = s.ruled("max_velocity");
+  c.min_tank_energy = s.ruled("min_tank_energy");
   if (s.has("emcy_warnings")) {
     for (const long v : s.integers_in("emcy_warnings", 0x01, 0xFF)) c.emcy_warning_classes.push_back(static_cast<std::uint8_t>(v));
   }
@@ -307,8 +287,7 @@ TelemetryConfig read_telemetry(const Section& root) {
   s.allow_only({"csv", "candump", "stats_period_s", "status_socket"});
   c.csv = s.text_or("csv", c.csv);
   c.candump = s.text_or("candump", c.candump);
-  c.stats_period_s = s.number_or("stats_period_s", c.stats_period_s);
-  s.require("stats_period_s", c.stats_period_s >= 0.0, "a period >= 0 s (0 = no statistics)");
+  c.stats_period_s = s.ruled_or("stats_period_s", c.stats_period_s);  // off: no statistics
   c.status_socket = s.text_or("status_socket", c.status_socket);
   s.require("status_socket", c.status_socket.size() <= kMaxSocketPath,
             "a socket path of at most " + std::to_string(kMaxSocketPath) + " characters");
@@ -811,11 +790,15 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
 }
 
 const std::vector<std::string>& setting_keys() {
-  static const std::vector<std::string> keys{
-      "passivity.friction.coulomb",       "passivity.friction.viscous",     "passivity.friction.quantization_step",
-      "passivity.friction.noise_sigma",   "transparency.slave_stiffness",   "transparency.slave_damping",
-      "transparency.force_scale",         "passivity.tank.desired_energy",  "passivity.tank.prediction_margin",
-      "passivity.tank.limit_torques",     "passivity.damper.alpha",         "passivity.damper.max_damping"};
+  // The tunable rules (rules.cpp), and the one tunable switch.
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> k;
+    for (const NumberRule& r : number_rules()) {
+      if (r.tunable) k.emplace_back(r.key);
+    }
+    k.emplace_back("passivity.tank.limit_torques");
+    return k;
+  }();
   return keys;
 }
 
@@ -862,29 +845,12 @@ control::ControllerParameters apply_setting(const control::ControllerParameters&
   const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
   if (ec != std::errc() || end != value.data() + value.size() || !std::isfinite(v)) throw refuse("a finite number");
 
+  const NumberRule& rule = *find_rule(base);  // every numeric settable key is a tunable rule
+  if (!rule.admits(v)) throw refuse(rule.expected());
+  const bool per_joint = base.starts_with("transparency.") || base.starts_with("passivity.friction.");
   const int from = joint < 0 ? 0 : joint;
-  const int to = joint < 0 ? current.joints : joint + 1;
-  const std::string field = base.substr(base.rfind('.') + 1);
-  if (base.starts_with("passivity.friction.")) {
-    if (v < 0) throw refuse("a number >= 0");
-    for (int j = from; j < to; ++j) {
-      auto& m = p.slave_friction[static_cast<std::size_t>(j)];
-      (field == "coulomb" ? m.coulomb : field == "viscous" ? m.viscous : field == "quantization_step" ? m.quantization_step : m.noise_sigma) = v;
-    }
-  } else if (base.starts_with("transparency.")) {
-    if (v < 0) throw refuse("a number >= 0");
-    auto& g = field == "slave_stiffness" ? p.gains.slave_stiffness : field == "slave_damping" ? p.gains.slave_damping : p.gains.force_scale;
-    for (int j = from; j < to; ++j) g[j] = v;
-  } else if (base == "passivity.tank.desired_energy") {
-    p.tank.desired_energy = v;
-  } else if (base == "passivity.tank.prediction_margin") {
-    if (v < 1) throw refuse("a factor >= 1");
-    p.tank.prediction_margin = v;
-  } else if (base == "passivity.damper.alpha") {
-    p.tank.damper_gain = v;
-  } else {
-    p.tank.max_damping = v;
-  }
+  const int to = per_joint ? (joint < 0 ? current.joints : joint + 1) : 1;
+  for (int j = from; j < to; ++j) rule.field(p, j) = v;
   try {
     p.validate();
   } catch (const control::ParameterError& e) {

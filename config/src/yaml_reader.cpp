@@ -1,8 +1,11 @@
 #include "teleop/config/yaml_reader.hpp"
 
+#include "teleop/config/rules.hpp"
+
 #include <charconv>
 #include <limits>
 #include <cmath>
+#include <stdexcept>
 #include <fstream>
 #include <set>
 #include <string_view>
@@ -165,6 +168,46 @@ std::vector<double> Section::numbers(const std::string& key, int count) const {
     if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], v) || !std::isfinite(v)) {
       throw ConfigError(where(n[i], key_path(key) + "[" + std::to_string(i) + "]") + ": found " +
                         describe(n[i]) + ", expected a finite number");
+    }
+    out.push_back(v);
+  }
+  return out;
+}
+
+namespace {
+const NumberRule& rule_of(const std::string& key_path) {
+  const NumberRule* r = find_rule(key_path);
+  if (r == nullptr) throw std::logic_error("no rule for configuration key " + key_path + " (rules.cpp)");
+  return *r;
+}
+}  // namespace
+
+double Section::ruled(const std::string& key) const {
+  const NumberRule& r = rule_of(key_path(key));
+  const YAML::Node n = value(key);
+  if (r.may_be_off && n.Scalar() == "off") return 0.0;
+  double v = 0.0;
+  if (!YAML::convert<double>::decode(n, v) || !r.admits(v)) fail_at(key, describe(n), r.expected());
+  return v;
+}
+
+double Section::ruled_or(const std::string& key, double fallback) const { return has(key) ? ruled(key) : fallback; }
+
+std::vector<double> Section::ruled_numbers(const std::string& key, int count) const {
+  const NumberRule& r = rule_of(key_path(key));
+  const YAML::Node n = node_[key];
+  if (!n.IsDefined()) fail("missing key '" + key + "'");
+  if (n.IsScalar()) return std::vector<double>(static_cast<std::size_t>(count), ruled(key));
+  if (!n.IsSequence() || n.size() != static_cast<std::size_t>(count)) {
+    fail_at(key, describe(n) + (n.IsSequence() ? " of " + std::to_string(n.size()) : ""),
+            "a number or a list of " + std::to_string(count) + " numbers (one per joint), each " + r.expected());
+  }
+  std::vector<double> out;
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    double v = 0.0;
+    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], v) || !r.admits(v)) {
+      throw ConfigError(where(n[i], key_path(key) + "[" + std::to_string(i) + "]") + ": found " + describe(n[i]) +
+                        ", expected " + r.expected());
     }
     out.push_back(v);
   }

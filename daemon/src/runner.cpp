@@ -20,6 +20,7 @@
 #include <optional>
 #include <thread>
 
+#include "teleop/config/rules.hpp"
 #include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/daemon/control_server.hpp"
 #include "teleop/daemon/log.hpp"
@@ -174,6 +175,7 @@ class DaemonControl final : public ControlApi {
     try {
       auto next = config::apply_setting(params_, key, value);
       if (!teleop_.post_retune(next)) return {false, "a previous change is still pending; try again"};
+      log_changes("teleopctl set", params_, next);
       params_ = std::move(next);
       return {true, key + " = " + value};
     } catch (const std::exception& e) {
@@ -188,8 +190,23 @@ class DaemonControl final : public ControlApi {
     } catch (const std::exception& e) {
       return {false, e.what()};
     }
+    log_changes("SIGHUP", params_, next);
     params_ = next;
     return {true, "reloaded"};
+  }
+
+  // Every accepted change as "key: old → new" (notice); a friction parameter raised at run time is
+  // a warning: too high a value credits the tank with energy friction never dissipated.
+  static void log_changes(const char* source, const control::ControllerParameters& before,
+                          const control::ControllerParameters& after) {
+    for (const auto& change : config::tunable_changes(before, after)) {
+      if (change.raises_friction()) {
+        log_warning("%s: %s (friction raised while running: above the device's real friction the tank is "
+                    "credited with energy never dissipated)", source, change.text().c_str());
+      } else {
+        log_notice("%s: %s", source, change.text().c_str());
+      }
+    }
   }
 
  private:

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <string>
 
+#include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/runner.hpp"
@@ -16,7 +17,8 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]\n"
-    "       teleopd --check-config FILE\n";
+    "       teleopd --check-config FILE\n"
+    "       teleopd --list-keys          # every number the config accepts: unit, range, tunable\n";
 
 int usage(const std::string& problem) {
   std::fprintf(stderr, "teleopd: %s\n%s", problem.c_str(), kUsage);
@@ -57,6 +59,9 @@ int main(int argc, char** argv) {
       options.status_line = true;
     } else if (arg == "--no-status-line") {
       options.status_line = false;
+    } else if (arg == "--list-keys") {
+      std::fputs(teleop::config::list_keys().c_str(), stdout);
+      return 0;
     } else if (arg == "--help" || arg == "-h") {
       std::fputs(kUsage, stdout);
       return 0;

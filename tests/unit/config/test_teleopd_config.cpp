@@ -1,12 +1,14 @@
 // The example configurations, the derived figures of --check-config, reload and `teleopctl set`.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <string>
 
+#include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
 
 namespace teleop::config {
@@ -137,7 +139,7 @@ TEST(CheckConfigCommand, PrintsTheFiguresOrTheError) {
   std::ostringstream out2, err2;
   const std::string bad = (std::filesystem::path(TELEOP_CONFIG_BAD_DIR) / "rate_zero.yaml").string();
   EXPECT_EQ(check_config_command(bad, out2, err2), 1);
-  EXPECT_EQ(err2.str(), bad + ":1:10: rate_hz: found '0', expected a rate > 0 Hz\n");
+  EXPECT_EQ(err2.str(), bad + ":1:10: rate_hz: found '0', expected [1, 10000] Hz\n");
   EXPECT_TRUE(out2.str().empty());
 
   std::ostringstream out3, err3;
@@ -297,16 +299,17 @@ TEST(ApplySetting, SetsAllJointsOrOne) {
 
 TEST(ApplySetting, RefusesBadValuesNamingTheKey) {
   EXPECT_EQ(set_error("passivity.friction.noise_sigma", "-1e-4"),
-            "set passivity.friction.noise_sigma: found '-1e-4', expected a number >= 0");
+            "set passivity.friction.noise_sigma: found '-1e-4', expected [0, 0.1] m or rad");
   EXPECT_EQ(set_error("passivity.friction[0].viscous", "nan"),
             "set passivity.friction[0].viscous: found 'nan', expected a finite number");
   EXPECT_EQ(set_error("transparency.slave_damping", "10 N"),
             "set transparency.slave_damping: found '10 N', expected a finite number");
   EXPECT_EQ(set_error("passivity.tank.prediction_margin", "0.5"),
-            "set passivity.tank.prediction_margin: found '0.5', expected a factor >= 1");
+            "set passivity.tank.prediction_margin: found '0.5', expected [1, 100] (factor)");
   EXPECT_EQ(set_error("passivity.tank.desired_energy", "-1"),
-            "set passivity.tank.desired_energy: found '-1', refused: passivity.tank.desired_energy = -1: expected a "
-            "finite number >= 0");
+            "set passivity.tank.desired_energy: found '-1', expected [0, 10] J");
+  EXPECT_EQ(set_error("passivity.friction.coulomb", "1e9"),
+            "set passivity.friction.coulomb: found '1e9', expected [0, 10000] N or N·m");
   EXPECT_EQ(set_error("passivity.tank.limit_torques", "yes"),
             "set passivity.tank.limit_torques: found 'yes', expected true or false");
   EXPECT_EQ(set_error("passivity.friction[2].coulomb", "0.1"),
@@ -315,11 +318,10 @@ TEST(ApplySetting, RefusesBadValuesNamingTheKey) {
 
 TEST(ApplySetting, RefusesUnknownKeysListingTheAcceptedOnes) {
   const std::string accepted =
-      "expected one of: passivity.friction.coulomb, passivity.friction.viscous, "
-      "passivity.friction.quantization_step, passivity.friction.noise_sigma, transparency.slave_stiffness, "
-      "transparency.slave_damping, transparency.force_scale, passivity.tank.desired_energy, "
-      "passivity.tank.prediction_margin, passivity.tank.limit_torques, passivity.damper.alpha, "
-      "passivity.damper.max_damping (friction and transparency keys also take [i] for joint i alone, e.g. "
+      "expected one of: transparency.slave_stiffness, transparency.slave_damping, transparency.force_scale, "
+      "passivity.tank.desired_energy, passivity.tank.prediction_margin, passivity.damper.alpha, "
+      "passivity.damper.max_damping, passivity.friction.coulomb, passivity.friction.viscous, "
+      "passivity.friction.quantization_step, passivity.friction.noise_sigma, passivity.tank.limit_torques (friction and transparency keys also take [i] for joint i alone, e.g. "
       "passivity.friction[0].noise_sigma)";
   EXPECT_EQ(set_error("rate_hz", "500"), "set: unknown key 'rate_hz', " + accepted);
   EXPECT_EQ(set_error("passivity.friction.colomb", "0.1"), "set: unknown key 'passivity.friction.colomb', " + accepted);
@@ -364,6 +366,75 @@ TEST(TeleopdConfig, ActuatorModelsAgreeWithTheDriveCodecExactly) {
           ASSERT_EQ(codec.torque(sent.per_mille), realized) << file << " " << request;
         }
       }
+    }
+  }
+}
+
+// A file cut short: every example cut at every byte is either refused or parses to the safety
+// limits of the whole file. Safety has no silent defaults, and comes before the required buses and
+// devices in the examples, so no cut can leave a limit truncated (0.5 cut to 0.) or defaulted.
+TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimits) {
+  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml"}) {
+    const std::string text = read_text(kExamples / file);
+    const SafetyConfig whole = parse_teleopd_config(text, file).safety;
+    std::size_t accepted = 0;
+    for (std::size_t cut = 0; cut < text.size(); ++cut) {
+      try {
+        const auto c = parse_teleopd_config(text.substr(0, cut), file);
+        ++accepted;
+        ASSERT_EQ(c.safety, whole) << file << " cut after " << cut << " bytes: '"
+                                   << text.substr(cut >= 40 ? cut - 40 : 0, 40) << "|'";
+      } catch (const ConfigError&) {
+      }
+    }
+    RecordProperty(std::string(file) + "_accepted_cuts", std::to_string(accepted));
+    EXPECT_LT(accepted, text.size());
+  }
+}
+
+// Safety limits are required; 0 is no longer "unchecked" (write off), and an impossible value is
+// refused with its range and unit.
+TEST(TeleopdConfig, SafetyLimitsAreRequiredAndOffIsSpelledOut) {
+  const std::string paper = paper_text();
+  EXPECT_NE(error_of(replaced(paper, "  max_velocity: 5.0        # m/s\n", "")).find("safety: missing key 'max_velocity'"),
+            std::string::npos)
+      << error_of(replaced(paper, "  max_velocity: 5.0        # m/s\n", ""));
+  const std::string zero = replaced(paper, "max_position_error: 0.5", "max_position_error: 0");
+  EXPECT_NE(error_of(zero).find("safety.max_position_error: found '0', expected off, or [1e-6, 100] m or rad"),
+            std::string::npos)
+      << error_of(zero);
+  const auto off = parse_teleopd_config(replaced(paper, "max_position_error: 0.5", "max_position_error: off"), "t.yaml");
+  EXPECT_EQ(off.safety.max_position_error, 0.0);  // unchecked
+  const std::string gear = replaced(paper, "gear_ratio: 1", "gear_ratio: 1e308");
+  EXPECT_NE(error_of(gear).find("devices.master.axes[0].gear_ratio: found '1e308', expected +-[0.001, 10000] motor units per joint unit"),
+            std::string::npos)
+      << error_of(gear);
+}
+
+// teleopctl set: the same rule table, the refusal without a location.
+TEST(TeleopdConfig, SetRefusesOutOfRangeValuesWithTheRangeAndUnit) {
+  const auto c = load_teleopd_config((kExamples / "paper-sim.yaml").string());
+  try {
+    (void)apply_setting(c.controller, "passivity.friction.coulomb", "1e9");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "set passivity.friction.coulomb: found '1e9', expected [0, 10000] N or N·m");
+  }
+  const auto p = apply_setting(c.controller, "passivity.friction[0].coulomb", "0.2");
+  EXPECT_EQ(p.slave_friction[0].coulomb, 0.2);
+  const auto changes = tunable_changes(c.controller, p);
+  ASSERT_EQ(changes.size(), 1u);
+  EXPECT_EQ(changes[0].text(), "passivity.friction.coulomb: 0.1 → 0.2");
+  EXPECT_TRUE(changes[0].raises_friction());
+}
+
+// --list-keys prints every rule, and every tunable rule is a `set` key.
+TEST(TeleopdConfig, ListKeysShowsEveryRule) {
+  const std::string listing = list_keys();
+  for (const NumberRule& r : number_rules()) {
+    EXPECT_NE(listing.find(std::string(r.key) + "\t" + std::string(r.unit)), std::string::npos) << r.key;
+    if (r.tunable) {
+      EXPECT_NE(std::find(setting_keys().begin(), setting_keys().end(), std::string(r.key)), setting_keys().end()) << r.key;
     }
   }
 }

@@ -86,9 +86,11 @@ enum class ReferenceMode : std::uint8_t {
 
 struct SafetyConfig {
   std::uint32_t max_missed_cycles = 3;  // feedback held at most this many cycles, then safe stop
-  double max_position_error = 0.5;      // |q_m - q_s| per joint, SI; 0 = unchecked
-  double max_velocity = 5.0;            // per joint, SI/s; 0 = unchecked
+  // In the file all four are required; `off` (read as 0 here) leaves a limit unchecked.
+  double max_position_error = 0.5;      // |q_m - q_s| per joint, SI; 0 = unchecked (`off`)
+  double max_velocity = 5.0;            // per joint, SI/s; 0 = unchecked (`off`)
   double min_tank_energy = 0.0;         // tank below this (J) is a violation
+  bool operator==(const SafetyConfig&) const = default;
   // EMCY policy: any EMCY with an error, from a drive while running, is a safe stop, except those
   // whose error class (the code's high byte, CiA 301: 0x42 temperature of the device, ...) is
   // listed here: those are counted and logged as warnings.
@@ -104,7 +106,7 @@ struct SafetyConfig {
 struct TelemetryConfig {
   std::string csv;                 // trace file (teleop-sim's columns); empty = none
   std::string candump;             // candump-format log of the CAN traffic; empty = none
-  double stats_period_s = 1.0;     // periodic statistics to the journal
+  double stats_period_s = 1.0;     // periodic statistics to the journal; 0 = none (`off`)
   std::string status_socket = "/run/teleopd/teleopd.sock";  // teleopctl; empty = none
 };
 

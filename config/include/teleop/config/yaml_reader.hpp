@@ -41,6 +41,12 @@ class Section {
   [[nodiscard]] std::vector<double> numbers(const std::string& key, int count) const;
 
   // With a default when the key is absent.
+  // A number under its rule (rules.hpp; the rule of this key path must exist): refused with
+  // "found X, expected [a, b] UNIT". `off`, where the rule allows it, reads as 0 (unchecked).
+  [[nodiscard]] double ruled(const std::string& key) const;
+  [[nodiscard]] double ruled_or(const std::string& key, double fallback) const;
+  // One number for all or a list of `count`, each under the key's rule; errors point at the entry.
+  [[nodiscard]] std::vector<double> ruled_numbers(const std::string& key, int count) const;
   // A list (possibly empty) of integers, each in [min, max].
   [[nodiscard]] std::vector<long> integers_in(const std::string& key, long min, long max) const;
   [[nodiscard]] double number_or(const std::string& key, double fallback) const;

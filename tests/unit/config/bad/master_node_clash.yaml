@@ -4,3 +4,5 @@ devices:
   slave: {axes: [{bus: sim0, node: 2, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}
 canopen:
   master_node: 2
+
+safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0}

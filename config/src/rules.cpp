@@ -1,0 +1,167 @@
+#include "teleop/config/rules.hpp"
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+namespace teleop::config {
+namespace {
+
+using P = control::ControllerParameters;
+
+// Ranges: what a real device or a sane setting can be, wide enough for any lab (a 10 kN·m joint,
+// a 1e12-count encoder), narrow enough that a slip of the keyboard (1e308, 1e-300) is refused.
+constexpr std::array kRules{
+    NumberRule{"rate_hz", "Hz", 1.0, 10'000.0, false, false, false, "control rate"},
+    NumberRule{"velocity.cutoff_hz", "Hz", 0.01, 5'000.0, false, false, false,
+               "velocity filter cutoff (also below half the rate)"},
+    NumberRule{"transparency.slave_stiffness", "N/m or N·m/rad", 0.0, 1e6, false, true, false, "k_ps, eq. 26", [](P& p, int j) -> double& { return p.gains.slave_stiffness[j]; }},
+    NumberRule{"transparency.slave_damping", "N·s/m or N·m·s/rad", 0.0, 1e5, false, true, false, "k_ds, eq. 26", [](P& p, int j) -> double& { return p.gains.slave_damping[j]; }},
+    NumberRule{"transparency.force_scale", "(ratio)", 0.0, 1'000.0, false, true, false,
+               "master force per measured interaction force", [](P& p, int j) -> double& { return p.gains.force_scale[j]; }},
+    NumberRule{"passivity.tank.initial_energy", "J", 0.0, 10.0, false, false, false, "H(0)"},
+    NumberRule{"passivity.tank.desired_energy", "J", 0.0, 10.0, false, true, false, "H_d, eq. 1", [](P& p, int) -> double& { return p.tank.desired_energy; }},
+    NumberRule{"passivity.tank.prediction_margin", "(factor)", 1.0, 100.0, false, true, false,
+               "the limiter's margin on a predicted displacement", [](P& p, int) -> double& { return p.tank.prediction_margin; }},
+    NumberRule{"passivity.damper.alpha", "N·s/(m·J)", 0.0, 1e5, false, true, false, "alpha, eq. 1", [](P& p, int) -> double& { return p.tank.damper_gain; }},
+    NumberRule{"passivity.damper.max_damping", "N·s/m or N·m·s/rad", 0.0, 1e5, false, true, false,
+               "cap on d(k); 0 = alpha·H_d", [](P& p, int) -> double& { return p.tank.max_damping; }},
+    NumberRule{"passivity.estimator.noise_margin", "(factor)", 0.0, 100.0, false, false, false,
+               "noise terms scaled by 1 + this"},
+    NumberRule{"passivity.friction.coulomb", "N or N·m", 0.0, 1e4, false, true, false, "b_c of the slave", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].coulomb; }},
+    NumberRule{"passivity.friction.viscous", "N·s/m or N·m·s/rad", 0.0, 1e5, false, true, false, "b_v of the slave", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].viscous; }},
+    NumberRule{"passivity.friction.quantization_step", "m or rad", 0.0, 0.1, false, true, false,
+               "slave encoder resolution Delta_SZ", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].quantization_step; }},
+    NumberRule{"passivity.friction.noise_sigma", "m or rad", 0.0, 0.1, false, true, false,
+               "slave encoder noise sigma", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].noise_sigma; }},
+    NumberRule{"passivity.master_encoder.quantization_step", "m or rad", 0.0, 0.1, false, false, false,
+               "master encoder resolution"},
+    NumberRule{"passivity.master_encoder.noise_sigma", "m or rad", 0.0, 0.1, false, false, false,
+               "master encoder noise sigma"},
+    NumberRule{"devices.<side>.axes.counts_per_unit", "counts per m or rad (motor side)", 1e-3, 1e12, false, false,
+               false, "encoder resolution"},
+    NumberRule{"devices.<side>.axes.velocity_counts_per_unit", "0x606C units per m/s or rad/s", 1e-3, 1e12, false,
+               false, false, "velocity actual scale; absent: counts_per_unit"},
+    NumberRule{"devices.<side>.axes.gear_ratio", "motor units per joint unit", 1e-3, 1e4, true, false, false,
+               "negative reverses the axis"},
+    NumberRule{"devices.<side>.axes.rated_torque_mnm", "mN·m or mN", 1.0, 1e7, false, false, false,
+               "the drive's 0x6076"},
+    NumberRule{"devices.<side>.axes.position_offset", "m or rad", -1e3, 1e3, false, false, false,
+               "added to the measured position (absolute reference)"},
+    NumberRule{"devices.force_sensor.scale", "N or N·m per raw count", 1e-12, 1e6, true, false, false,
+               "force = scale x raw + offset"},
+    NumberRule{"devices.force_sensor.offset", "N or N·m", -1e6, 1e6, false, false, false, "force at raw 0"},
+    NumberRule{"safety.max_position_error", "m or rad", 1e-6, 100.0, false, false, true,
+               "|q_m - q_s| per joint, then safe stop"},
+    NumberRule{"safety.max_velocity", "m/s or rad/s", 1e-6, 1e4, false, false, true, "per joint, then safe stop"},
+    NumberRule{"safety.min_tank_energy", "J", 0.0, 10.0, false, false, false, "tank below this: safe stop"},
+    NumberRule{"telemetry.stats_period_s", "s", 0.1, 86'400.0, false, false, true, "statistics to the journal"},
+};
+
+// %g without its exponent's padding: 1e+06 -> 1e6, 1e-06 -> 1e-6.
+std::string number_text(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%g", v);
+  std::string out(text);
+  const auto e = out.find('e');
+  if (e == std::string::npos) return out;
+  std::string exponent = out.substr(e + 1);
+  const bool negative = exponent[0] == '-';
+  if (exponent[0] == '+' || exponent[0] == '-') exponent.erase(0, 1);
+  while (exponent.size() > 1 && exponent[0] == '0') exponent.erase(0, 1);
+  return out.substr(0, e + 1) + (negative ? "-" : "") + exponent;
+}
+
+}  // namespace
+
+bool NumberRule::admits(double value) const noexcept {
+  if (!std::isfinite(value)) return false;
+  const double v = magnitude ? std::abs(value) : value;
+  return v >= min && v <= max;
+}
+
+std::string NumberRule::expected() const {
+  std::string range = "[" + number_text(min) + ", " + number_text(max) + "]";
+  if (magnitude) range = "+-" + range;
+  std::string text = range + " " + std::string(unit);
+  return may_be_off ? "off, or " + text : text;
+}
+
+std::span<const NumberRule> number_rules() noexcept { return kRules; }
+
+std::string rule_key(std::string_view key_path) {
+  std::string out;
+  out.reserve(key_path.size());
+  int depth = 0;
+  for (const char c : key_path) {
+    if (c == '[') ++depth;
+    else if (c == ']') --depth;
+    else if (depth == 0) out += c;
+  }
+  // Both sides' axes follow one rule.
+  for (const std::string_view side : {"devices.master.", "devices.slave."}) {
+    if (out.starts_with(side)) out.replace(0, side.size(), "devices.<side>.");
+  }
+  return out;
+}
+
+const NumberRule* find_rule(std::string_view key_path) noexcept {
+  std::string key;
+  try {
+    key = rule_key(key_path);
+  } catch (...) {
+    return nullptr;
+  }
+  for (const NumberRule& r : kRules) {
+    if (r.key == key) return &r;
+  }
+  return nullptr;
+}
+
+std::string TunableChange::text() const { return key + ": " + number_text(before) + " → " + number_text(after); }
+
+bool TunableChange::raises_friction() const noexcept {
+  return after > before && key.starts_with("passivity.friction") &&
+         (key.ends_with(".coulomb") || key.ends_with(".viscous"));
+}
+
+std::vector<TunableChange> tunable_changes(const control::ControllerParameters& before,
+                                           const control::ControllerParameters& after) {
+  std::vector<TunableChange> changes;
+  auto a = before;  // field() takes a mutable reference; these are copies
+  auto b = after;
+  for (const NumberRule& r : kRules) {
+    if (r.field == nullptr) continue;
+    const bool per_joint = r.key.starts_with("transparency.") || r.key.starts_with("passivity.friction.");
+    const int joints = per_joint ? a.joints : 1;
+    for (int j = 0; j < joints; ++j) {
+      const double old_value = r.field(a, j);
+      const double new_value = r.field(b, j);
+      if (old_value == new_value) continue;
+      std::string key(r.key);
+      if (per_joint && a.joints > 1) {
+        const auto dot = key.rfind('.');
+        key = r.key.starts_with("transparency.") ? key + "[" + std::to_string(j) + "]"
+                                                  : key.substr(0, dot) + "[" + std::to_string(j) + "]" + key.substr(dot);
+      }
+      changes.push_back({key, old_value, new_value});
+    }
+  }
+  return changes;
+}
+
+std::string list_keys() {
+  std::string out = "key\tunit\trange\tat run time\tmeaning\n";
+  for (const NumberRule& r : kRules) {
+    std::string range = "[" + number_text(r.min) + ", " + number_text(r.max) + "]";
+    if (r.magnitude) range = "+-" + range;
+    if (r.may_be_off) range = "off | " + range;
+    out += std::string(r.key) + "\t" + std::string(r.unit) + "\t" + range + "\t" +
+           (r.tunable ? "SIGHUP, teleopctl set" : "restart") + "\t" + std::string(r.what) + "\n";
+  }
+  return out;
+}
+
+}  // namespace teleop::config
