@@ -134,7 +134,7 @@ std::vector<TunableChange> tunable_changes(const control::ControllerParameters& 
   auto b = after;
   for (const NumberRule& r : kRules) {
     if (r.field == nullptr) continue;
-    const bool per_joint = r.key.starts_with("transparency.") || r.key.starts_with("passivity.friction.");
+    const bool per_joint = r.per_joint();
     const int joints = per_joint ? a.joints : 1;
     for (int j = 0; j < joints; ++j) {
       const double old_value = r.field(a, j);

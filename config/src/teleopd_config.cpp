@@ -847,9 +847,8 @@ control::ControllerParameters apply_setting(const control::ControllerParameters&
 
   const NumberRule& rule = *find_rule(base);  // every numeric settable key is a tunable rule
   if (!rule.admits(v)) throw refuse(rule.expected());
-  const bool per_joint = base.starts_with("transparency.") || base.starts_with("passivity.friction.");
   const int from = joint < 0 ? 0 : joint;
-  const int to = per_joint ? (joint < 0 ? current.joints : joint + 1) : 1;
+  const int to = rule.per_joint() ? (joint < 0 ? current.joints : joint + 1) : 1;
   for (int j = from; j < to; ++j) rule.field(p, j) = v;
   try {
     p.validate();

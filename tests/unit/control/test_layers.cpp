@@ -102,14 +102,21 @@ TEST(BilateralController, HeldSlaveSampleDoesNotInflateTheFrictionEstimate) {
   EXPECT_NEAR(c.friction_estimator(0).compensated().viscous, 2.0 * 0.002 * 0.002 / 2e-3, 1e-15);
 }
 
-// A held sample then the catch-up: the velocity is that of the displacement over both periods
-// (the filter's two-period step), never the spike of 2 dq in one period; a joint that is not held
-// is differentiated as usual in the same steps.
-TEST(BilateralController, HeldSampleKeepsTheVelocityEstimateAndTheCatchUpSpansBothPeriods) {
+// Table I on two identical joints.
+ControllerParameters table1_two_joints() {
   auto p = ControllerParameters::paper_table1();
   p.joints = 2;
   p.gains = TransparencyGains::uniform(2, 100.0, 10.0);
   p.slave_friction[1] = p.slave_friction[0];
+  p.master_encoder[1] = p.master_encoder[0];
+  return p;
+}
+
+// A held sample then the catch-up: the velocity is that of the displacement over both periods
+// (the filter's two-period step), never the spike of 2 dq in one period; a joint that is not held
+// is differentiated as usual in the same steps.
+TEST(BilateralController, HeldSampleKeepsTheVelocityEstimateAndTheCatchUpSpansBothPeriods) {
+  const auto p = table1_two_joints();
   BilateralController c(p);
   Measurements m = at_rest(2);
   ASSERT_EQ(c.step(m), StepStatus::ok);
@@ -130,10 +137,7 @@ TEST(BilateralController, HeldSampleKeepsTheVelocityEstimateAndTheCatchUpSpansBo
 
 // use_drive_velocity is per joint: one joint of a side may report its velocity, the other not.
 TEST(BilateralController, DriveVelocityIsChosenPerJoint) {
-  auto p = ControllerParameters::paper_table1();
-  p.joints = 2;
-  p.gains = TransparencyGains::uniform(2, 100.0, 10.0);
-  p.slave_friction[1] = p.slave_friction[0];
+  const auto p = table1_two_joints();
   BilateralController c(p);
   Measurements m = at_rest(2);
   m.slave.drive_velocity[1] = true;

@@ -30,6 +30,10 @@ struct NumberRule {
   double& (*field)(control::ControllerParameters&, int joint) = nullptr;
 
   [[nodiscard]] bool admits(double value) const noexcept;
+  // A value per joint (transparency gains, the slave's friction), `set` takes KEY[i] for one joint.
+  [[nodiscard]] bool per_joint() const noexcept {
+    return key.starts_with("transparency.") || key.starts_with("passivity.friction.");
+  }
   // What the refusal says after "expected": "[0, 1e+04] N or N·m", "off, or [1e-06, 100] m or rad".
   [[nodiscard]] std::string expected() const;
 };
