@@ -19,6 +19,7 @@
 #include <system_error>
 #include <utility>
 
+#include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 

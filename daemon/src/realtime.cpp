@@ -4,12 +4,17 @@
 #include <sched.h>
 #include <sys/mman.h>
 
+#include <unistd.h>
+
+#include <atomic>
 #include <cerrno>
 #include <cstring>
 #include <stdexcept>
 
 namespace teleop::daemon {
 namespace {
+// The CPU the cycle thread is pinned to, once setup_realtime() pinned it; helper threads leave it.
+std::atomic<int> g_cycle_cpu{-1};
 
 std::string errno_text(int error) { return std::strerror(error); }
 
@@ -55,11 +60,28 @@ RealtimeReport setup_realtime(const config::RealtimeConfig& config) {
     CPU_SET(static_cast<unsigned>(config.cpu), &set);
     if (const int e = pthread_setaffinity_np(pthread_self(), sizeof set, &set); e == 0) {
       report.pinned = true;
+      g_cycle_cpu.store(config.cpu);
     } else {
       problem("pinning to CPU " + std::to_string(config.cpu) + " failed: " + errno_text(e));
     }
   }
   return report;
+}
+
+bool make_current_thread_non_realtime() noexcept {
+  sched_param param{};
+  param.sched_priority = 0;
+  bool ok = pthread_setschedparam(pthread_self(), SCHED_OTHER, &param) == 0;
+  const int cycle_cpu = g_cycle_cpu.load();
+  if (cycle_cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    for (long cpu = 0, n = sysconf(_SC_NPROCESSORS_ONLN); cpu < n && cpu < CPU_SETSIZE; ++cpu) {
+      if (cpu != cycle_cpu) CPU_SET(static_cast<unsigned>(cpu), &set);
+    }
+    if (CPU_COUNT(&set) > 0) ok = pthread_setaffinity_np(pthread_self(), sizeof set, &set) == 0 && ok;
+  }
+  return ok;
 }
 
 }  // namespace teleop::daemon

@@ -7,6 +7,7 @@
 #include <optional>
 #include <utility>
 
+#include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/candump_writer.hpp"
 #include "teleop/daemon/latency_histogram.hpp"
 #include "teleop/daemon/log.hpp"
@@ -32,12 +33,6 @@ struct TelemetryWorker::State {
   LatencyHistogram wakeup_interval, compute_interval;  // since the last periodic log
   std::uint64_t missed_at_last_log = 0, overruns_at_last_log = 0, cycles_at_last_log = 0;
 };
-
-bool make_current_thread_non_realtime() noexcept {
-  sched_param param{};
-  param.sched_priority = 0;
-  return pthread_setschedparam(pthread_self(), SCHED_OTHER, &param) == 0;
-}
 
 TelemetryWorker::TelemetryWorker(SampleRing& samples, CanLogRing& frames, TelemetryOptions options)
     : samples_(samples),

@@ -209,16 +209,11 @@ void Teleoperation::dispatch(std::size_t bus, const ReceivedFrame& rx) noexcept 
   bool for_someone = canopen::is_sync(rx.frame, config_.canopen.cob_ids);  // another master's SYNC: harmless
   for (auto& axis : axes_) {
     if (axis->bus != bus) continue;
-    const auto before = axis->client.cyclic().counters();
-    axis->client.on_frame(rx.frame, rx.timestamp_ns);
-    const auto& after = axis->client.cyclic().counters();
-    const canopen::NodeId node = axis->client.config().node;
-    const std::uint32_t id = rx.frame.id;
-    for_someone = for_someone || after.status_frames != before.status_frames ||
-                  after.motion_frames != before.motion_frames || (id & 0x7FU) == node;
+    for_someone = axis->client.on_frame(rx.frame, rx.timestamp_ns) == drivers::cia402::DriveFeed::taken || for_someone;
   }
   if (force_sensor_ && bus == force_bus_) {
-    for_someone = force_sensor_->on_frame(rx.frame, rx.timestamp_ns) != drivers::ForceFeed::not_for_us || for_someone;
+    const auto feed = force_sensor_->on_frame(rx.frame, rx.timestamp_ns);
+    for_someone = feed == drivers::ForceFeed::updated || feed == drivers::ForceFeed::state || for_someone;
   }
   if (!for_someone) ++totals_.frames_ignored;
 }

@@ -282,30 +282,30 @@ void DriveClient::send_next_sdo(std::int64_t now_ns) noexcept {
   enter(DriveStep::nmt_start, now_ns);
 }
 
-void DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
+DriveFeed DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
   const canopen::CobIds& ids = config_.cob_ids;
   if (const auto hb = canopen::decode_heartbeat(frame, ids)) {
-    if (hb->node == config_.node) on_heartbeat(*hb, now_ns);
-    return;
+    if (hb->node != config_.node) return DriveFeed::not_for_us;
+    on_heartbeat(*hb, now_ns);
+    return DriveFeed::taken;
   }
   if (const auto emcy = canopen::decode_emcy(frame, ids)) {
-    if (emcy->node == config_.node) {
-      last_emcy_ = *emcy;
-      if (emcy->error_code != 0) ++counters_.emergencies;
-    }
-    return;
+    if (emcy->node != config_.node) return DriveFeed::not_for_us;
+    last_emcy_ = *emcy;
+    if (emcy->error_code != 0) ++counters_.emergencies;
+    return DriveFeed::taken;
   }
   switch (sdo_.on_frame(frame)) {
     case canopen::SdoFeed::not_for_us:
       break;
     case canopen::SdoFeed::ignored:
       ++counters_.frames_ignored;
-      return;
+      return DriveFeed::rejected;
     case canopen::SdoFeed::completed:
-      if (step_ != DriveStep::configure) return;
+      if (step_ != DriveStep::configure) return DriveFeed::taken;
       if (!sdo_.result().ok()) {
         fail(FailureReason::sdo_abort, now_ns);
-        return;
+        return DriveFeed::taken;
       }
       if (sdo_.result().index == object::producer_heartbeat_time &&
           config_.heartbeat_producer_ms > 0) {
@@ -314,23 +314,25 @@ void DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept 
       }
       ++next_sdo_;
       send_next_sdo(now_ns);
-      return;
+      return DriveFeed::taken;
   }
   switch (pdo_.on_frame(frame, now_ns)) {
     case PdoFeed::status:
       if (nmt_started_) {
         on_statusword(now_ns);
-      } else {
-        ++counters_.frames_ignored;  // a TPDO before NMT start: stale or foreign
+        return DriveFeed::taken;
       }
-      return;
+      ++counters_.frames_ignored;  // a TPDO before NMT start: stale or foreign
+      return DriveFeed::rejected;
     case PdoFeed::malformed:
       ++counters_.frames_ignored;
-      return;
+      return DriveFeed::rejected;
     case PdoFeed::motion:
+      return DriveFeed::taken;
     case PdoFeed::not_for_us:
-      return;
+      break;
   }
+  return DriveFeed::not_for_us;
 }
 
 void DriveClient::on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns) noexcept {

@@ -47,6 +47,9 @@ void ForceSensorClient::begin_cycle() noexcept {
 }
 
 ForceFeed ForceSensorClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
+  if (const auto hb = canopen::decode_heartbeat(frame, config_.cob_ids); hb && hb->node == config_.node) {
+    return ForceFeed::state;  // its boot-up and heartbeats: known traffic, nothing to do
+  }
   std::size_t index = frame_count_;
   for (std::size_t i = 0; i < frame_count_; ++i) {
     if (frame.id == cob_ids_[i]) index = i;

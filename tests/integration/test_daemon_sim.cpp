@@ -376,23 +376,29 @@ TEST(DaemonOverMemoryBus, EnableLeavesSafeStopWithANewReference) {
   EXPECT_EQ(rig.teleop->state(), RunState::running);
 }
 
+// Garbage is counted exactly: on a clean bus nothing is ignored; then 2000 frames on ids nobody
+// uses, a quarter of them with a drive's node id in the low bits (0x681, 0x682: no service of
+// nodes 1, 2), each counted once, and operation goes on.
 TEST(DaemonOverMemoryBus, GarbageFramesAreCountedAndIgnored) {
   Rig rig(paper_config());
   rig.start();
+  for (int k = 0; k < 500; ++k) rig.step();
+  EXPECT_EQ(rig.teleop->totals().frames_ignored, 0u) << "a clean bus: every frame is someone's";
   drivers::MemoryEndpointOptions garbage;
   garbage.name = "garbage";
   auto& injector = rig.buses[0]->add_endpoint(garbage);
   drivers::SplitMix64 rng(5);
   for (int k = 0; k < 2000; ++k) {
     drivers::CanFrame f;
-    f.id = static_cast<std::uint32_t>(0x7E0 + rng.next() % 8);  // ids nobody uses
+    f.id = k % 4 == 0 ? static_cast<std::uint32_t>(0x681 + (k / 4) % 2)            // node 1 or 2 in the low bits
+                      : static_cast<std::uint32_t>(0x7E0 + rng.next() % 8);        // ids nobody uses
     f.size = static_cast<std::uint8_t>(rng.next() % 9);
     for (std::size_t i = 0; i < f.size; ++i) f.data[i] = static_cast<std::uint8_t>(rng.next());
     (void)injector.send(f);
     rig.step();
   }
   EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
-  EXPECT_GE(rig.teleop->totals().frames_ignored, 2000u);
+  EXPECT_EQ(rig.teleop->totals().frames_ignored, 2000u);
 }
 
 // One drive refuses its configuration while the other is still starting: the other must not be

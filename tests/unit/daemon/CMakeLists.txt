@@ -5,6 +5,7 @@ teleop_add_test(test_daemon_support
   test_trace_writer.cpp
   test_telemetry_worker.cpp
   test_log.cpp
+  test_realtime.cpp
   test_control_server.cpp
   test_teleopctl_render.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp

@@ -73,6 +73,25 @@ DriveConfig config_for(canopen::NodeId node, std::string name = {}) {
   return config;
 }
 
+// on_frame says what it did: the caller counts the frames nobody took (garbage), so a frame
+// with this node's id in its low bits but on no service of it must not count as taken.
+TEST(Cia402Drive, OnFrameSaysWhetherTheFrameWasThisNodes) {
+  DriveClient client(config_for(3));
+  auto frame = [](std::uint32_t id, std::vector<std::uint8_t> bytes) {
+    CanFrame f;
+    f.id = id;
+    f.size = static_cast<std::uint8_t>(bytes.size());
+    for (std::size_t i = 0; i < bytes.size(); ++i) f.data[i] = bytes[i];
+    return f;
+  };
+  EXPECT_EQ(client.on_frame(frame(0x703, {0x7F}), 0), DriveFeed::taken);       // its heartbeat
+  EXPECT_EQ(client.on_frame(frame(0x704, {0x7F}), 0), DriveFeed::not_for_us);  // node 4's
+  EXPECT_EQ(client.on_frame(frame(0x083, {0x10, 0x23, 0x01, 0, 0, 0, 0, 0}), 0), DriveFeed::taken);  // its EMCY
+  EXPECT_EQ(client.counters().emergencies, 1u);
+  EXPECT_EQ(client.on_frame(frame(0x183, {0x37, 0x02, 0, 0, 0, 0}), 0), DriveFeed::rejected);  // TPDO1 before NMT start
+  EXPECT_EQ(client.on_frame(frame(0x683, {1, 2, 3}), 0), DriveFeed::not_for_us);  // node id in the low bits only
+}
+
 TEST(Cia402Drive, StartsUpToOperationEnabledAndBack) {
   Bench bench;
   DriveConfig config = config_for(3, "slave axis 0");

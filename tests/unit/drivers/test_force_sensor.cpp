@@ -37,6 +37,9 @@ TEST(ForceSensor, SingleAxisI32WithScaleAndOffset) {
   EXPECT_EQ(sensor.sample().received_ns, 8);
   EXPECT_EQ(sensor.on_frame(frame_of(0x1A0, {0x18, 0xFC}), 9), ForceFeed::malformed);
   EXPECT_EQ(sensor.on_frame(frame_of(0x1A1, {0x18, 0xFC, 0xFF, 0xFF}), 9), ForceFeed::not_for_us);
+  EXPECT_EQ(sensor.on_frame(frame_of(0x720, {0x00}), 9), ForceFeed::state);       // its boot-up
+  EXPECT_EQ(sensor.on_frame(frame_of(0x720, {0x05}), 9), ForceFeed::state);       // its heartbeat
+  EXPECT_EQ(sensor.on_frame(frame_of(0x721, {0x05}), 9), ForceFeed::not_for_us);  // another node's
   EXPECT_DOUBLE_EQ(sensor.sample().force[0], -1.5);
   EXPECT_EQ(sensor.counters().malformed, 1U);
   sensor.begin_cycle();

@@ -21,6 +21,12 @@ struct RealtimeReport {
 // SCHED_FIFO). Throws std::runtime_error when enforce is set and a step fails.
 RealtimeReport setup_realtime(const config::RealtimeConfig& config);
 
+// For a helper thread (telemetry, control socket, signals, supervisor), which inherits the cycle
+// thread's set-up: back to SCHED_OTHER, and off the cycle's CPU when the cycle is pinned (onto
+// every other online CPU), so that it never competes with the cycle. Returns false
+// if a call failed.
+bool make_current_thread_non_realtime() noexcept;
+
 // Touches `bytes` of stack so that the cycle never takes a page fault growing it.
 void prefault_stack(std::size_t bytes = 256 * 1024) noexcept;
 

@@ -88,8 +88,4 @@ class TelemetryWorker {
   std::thread thread_;
 };
 
-// Lowers the calling thread to SCHED_OTHER: teleopd runs with CPUSchedulingPolicy=fifo, and its
-// helper threads must not compete with the cycle. Returns false if the call failed.
-bool make_current_thread_non_realtime() noexcept;
-
 }  // namespace teleop::daemon

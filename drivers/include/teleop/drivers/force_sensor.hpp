@@ -31,7 +31,9 @@ struct ForceSample {
   std::uint32_t cycles_without_update = 0;  // consecutive completed cycles that were not fresh
 };
 
-enum class ForceFeed : std::uint8_t { not_for_us, updated, malformed };
+// updated: a force TPDO decoded; state: the sensor's own heartbeat or boot-up (0x700 + node);
+// malformed: on a force TPDO id, wrong size or flags (counted, ignored).
+enum class ForceFeed : std::uint8_t { not_for_us, updated, malformed, state };
 
 struct ForceSensorCounters {
   std::uint64_t frames = 0;

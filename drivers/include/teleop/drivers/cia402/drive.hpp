@@ -106,6 +106,13 @@ struct Failure {
   std::optional<canopen::NmtState> last_nmt_state;
 };
 
+// What DriveClient::on_frame did with a frame.
+enum class DriveFeed : std::uint8_t {
+  not_for_us,  // another node's, or no service of this client
+  taken,       // this node's heartbeat, EMCY, SDO response or TPDO, acted on
+  rejected,    // on one of this node's ids, but malformed or not expected now (counted, ignored)
+};
+
 struct DriveClientCounters {
   std::uint64_t frames_ignored = 0;    // this node's ids, but nothing to do with them in this step
   std::uint64_t outbox_overflows = 0;  // must stay 0; a bug if not
@@ -129,8 +136,9 @@ class DriveClient {
   // NMT started): NMT stop, then resting in stopped.
   [[nodiscard]] bool abort_startup(std::int64_t now_ns) noexcept;
 
-  // Every received frame; frames for other nodes are ignored cheaply.
-  void on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
+  // Every received frame; frames for other nodes are ignored cheaply. Says what it did with it,
+  // so that the caller can count the frames nobody took.
+  DriveFeed on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
   // Once per period, after SYNC: checks timeouts and returns the frames to send now (valid until
   // the next call).
   [[nodiscard]] std::span<const CanFrame> poll(std::int64_t now_ns) noexcept;
