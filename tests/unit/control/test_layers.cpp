@@ -217,9 +217,11 @@ TEST(BilateralController, StepMakesNoHeapAllocation) {
       EXPECT_EQ(scope.count(), 0u) << "joints " << joints << " estimator " << to_string(kind);
     }
   }
-  // The counter itself works: it sees an allocation.
+  // The counter itself works: it sees an allocation. A direct call of operator new (unlike a
+  // new-expression such as make_unique's) is one the compiler may not leave out.
   testing::AllocationScope scope;
-  auto p = std::make_unique<int>(1);
+  void* block = ::operator new(64);
+  ::operator delete(block);
   EXPECT_EQ(scope.count(), 1u);
 }
 

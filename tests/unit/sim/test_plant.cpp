@@ -68,10 +68,21 @@ TEST(Plant, SlaveEnergyBooksBalance) {
   EXPECT_NEAR(e.slave_actuator + e.environment, e.slave_friction() + kinetic, 1e-3 * e.slave_friction());
 }
 
-TEST(Plant, MasterFollowsTheUsersSinusoid) {
+// The master is a position source: the user moves it whatever its actuator does (eq. 24), and the
+// actuator's work is the torque times the path. A force of 3 N pushing, then -3 N: the position
+// still follows 0.25 sin t, and the books hold 3 N x (q(1.571) - 0) - 3 N x (q(3.142) - q(1.571)).
+TEST(Plant, MasterFollowsTheUsersSinusoidWhateverItsActuatorDoes) {
   Plant plant(PlantModel::paper_table1());
-  for (int k = 0; k < 1571; ++k) plant.advance(one(0.0), one(0.0), 1e-3);
-  EXPECT_NEAR(plant.master_position()[0], 0.25 * std::sin(1.571), 1e-9);  // q_m = 0.25 sin t
+  for (int k = 0; k < 1571; ++k) plant.advance(one(3.0), one(0.0), 1e-3);
+  const double q1 = plant.master_position()[0];
+  EXPECT_NEAR(q1, 0.25 * std::sin(1.571), 1e-9);  // q_m = 0.25 sin t
+  EXPECT_NEAR(plant.master_velocity()[0], 0.25 * std::cos(1.571), 1e-6);
+  EXPECT_NEAR(plant.energy().master_actuator, 3.0 * q1, 1e-9);
+  for (int k = 0; k < 1571; ++k) plant.advance(one(-3.0), one(0.0), 1e-3);
+  const double q2 = plant.master_position()[0];
+  EXPECT_NEAR(q2, 0.25 * std::sin(3.142), 1e-9);
+  EXPECT_NEAR(plant.energy().master_actuator, 3.0 * q1 - 3.0 * (q2 - q1), 1e-9);
+  EXPECT_EQ(plant.energy().slave_actuator, 0.0);
 }
 
 TEST(Encoder, QuantizesThenAddsSeededNoise) {
