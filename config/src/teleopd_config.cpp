@@ -101,6 +101,11 @@ std::vector<BusConfig> read_buses(const Section& root, Sources& src) {
     for (std::size_t i = 0; i < buses.size(); ++i) {
       s.require("interface", b.is_sim() || buses[i].interface != b.interface,
                 "an interface not used by buses[" + std::to_string(i) + "]");
+      // The in-process emulator and real interfaces do not share a run (the emulated drives live
+      // on MemoryBuses only): refused here, before any link is checked or opened.
+      s.require("interface", b.is_sim() == buses[i].is_sim(),
+                std::string(buses[i].is_sim() ? "'sim'" : "a real interface") + " like buses[" + std::to_string(i) +
+                    "] (interface 'sim' and real interfaces cannot be mixed in one run)");
     }
     b.bitrate = static_cast<std::uint32_t>(s.integer_in_or("bitrate", 10'000, 1'000'000, b.bitrate));
     b.max_load = s.number_or("max_load", b.max_load);

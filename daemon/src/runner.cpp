@@ -134,10 +134,7 @@ BusSet open_buses(const config::TeleopdConfig& config) {
       set.emulator_side.push_back(nullptr);
     }
   }
-  if (set.any_sim && !set.sockets.empty()) {
-    throw std::runtime_error("buses: mixing interface 'sim' with real interfaces is not supported");
-  }
-  return set;
+  return set;  // the config reader refuses a mix of 'sim' and real interfaces
 }
 
 // teleopctl's view of the daemon. Runs on the control server's thread.
