@@ -64,6 +64,14 @@ struct Bench {
   }
 };
 
+CanFrame frame(std::uint32_t id, std::vector<std::uint8_t> bytes) {
+  CanFrame f;
+  f.id = id;
+  f.size = static_cast<std::uint8_t>(bytes.size());
+  for (std::size_t i = 0; i < bytes.size(); ++i) f.data[i] = bytes[i];
+  return f;
+}
+
 DriveConfig config_for(canopen::NodeId node, std::string name = {}) {
   DriveConfig config;
   config.node = node;
@@ -77,13 +85,6 @@ DriveConfig config_for(canopen::NodeId node, std::string name = {}) {
 // with this node's id in its low bits but on no service of it must not count as taken.
 TEST(Cia402Drive, OnFrameSaysWhetherTheFrameWasThisNodes) {
   DriveClient client(config_for(3));
-  auto frame = [](std::uint32_t id, std::vector<std::uint8_t> bytes) {
-    CanFrame f;
-    f.id = id;
-    f.size = static_cast<std::uint8_t>(bytes.size());
-    for (std::size_t i = 0; i < bytes.size(); ++i) f.data[i] = bytes[i];
-    return f;
-  };
   EXPECT_EQ(client.on_frame(frame(0x703, {0x7F}), 0), DriveFeed::taken);       // its heartbeat
   EXPECT_EQ(client.on_frame(frame(0x704, {0x7F}), 0), DriveFeed::not_for_us);  // node 4's
   EXPECT_EQ(client.on_frame(frame(0x083, {0x10, 0x23, 0x01, 0, 0, 0, 0, 0}), 0), DriveFeed::taken);  // its EMCY
@@ -538,13 +539,6 @@ TEST(Cia402Cyclic, CommandFrameBytes) {
 
 TEST(Cia402Cyclic, FeedbackAndFreshness) {
   DrivePdo pdo(3);
-  auto frame = [](std::uint32_t id, std::vector<std::uint8_t> bytes) {
-    CanFrame f;
-    f.id = id;
-    f.size = static_cast<std::uint8_t>(bytes.size());
-    for (std::size_t i = 0; i < bytes.size(); ++i) f.data[i] = bytes[i];
-    return f;
-  };
   pdo.begin_cycle();
   EXPECT_EQ(pdo.on_frame(frame(0x183, {0x37, 0x02, 0x15, 0xCD, 0x5B, 0x07}), 10), PdoFeed::status);
   EXPECT_TRUE(pdo.feedback().status_fresh);
