@@ -1,5 +1,6 @@
 add_library(teleop_control
   src/bilateral_controller.cpp
+  src/energy_balance.cpp
   src/friction_estimator.cpp
   src/parameter_error.cpp
   src/passivity_layer.cpp

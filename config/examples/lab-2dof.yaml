@@ -25,7 +25,7 @@ passivity:
   damper:
     alpha: 100
   estimator:
-    kind: windowed
+    kind: multiwindow
     window: 50             # samples (50 ms at 1 kHz)
     noise_margin: 1.0
   friction:                # of the SLAVE joints, SET from an identification run (joint side)
@@ -34,6 +34,9 @@ passivity:
     # quantization_step = 1 / (counts_per_unit · gear_ratio) below; noise_sigma: the standard
     # deviation of the position at standstill (record it with the drives enabled at zero torque).
     # Underestimating either makes the reclaimed energy non-conservative.
+  balance:                 # the second bound on the reclaim: the slave joints' own energy balance
+    - {slave_mass: 0.02, conservative_force: 0.0}   # SET: upper bounds, joint side (kg·m², N·m):
+    - {slave_mass: 0.02, conservative_force: 0.0}   # inertia incl. the motor's x gear², gravity torque
 
 realtime:
   enforce: true            # refuse to run without SCHED_FIFO, mlockall and the CPU pinning
@@ -48,6 +51,11 @@ safety:
   max_position_error: 0.5    # rad between master and slave
   max_velocity: 3.0          # rad/s
   min_tank_energy: 0.0
+  # Each drive cuts its torque when no RPDO comes for this long (its RPDO1 deadline monitoring,
+  # CiA 301 0x1400:05, written at start-up; EMCY 0x8250): a stall of teleopd is bounded there.
+  # Integer ms, at least 2 periods. The limiter keeps what a torque could draw meanwhile.
+  drive_deadline_ms: 3
+  max_acceleration: 50       # rad/s², the hand at the master included: bounds that reserve (off = unknown)
   # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
   # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
   # emcy_warnings: [0x42]  # e.g. device temperature

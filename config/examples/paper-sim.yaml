@@ -20,14 +20,20 @@ passivity:
   damper:
     alpha: 100             # eq. 1
   estimator:
-    kind: windowed         # none | paper | exact | windowed
-    window: 50             # samples
+    kind: multiwindow      # none | paper | exact | windowed | multiwindow
+    windows: [50, 200, 1000, 5000]   # samples (multiwindow); a long window credits slow motion, later
+    confidence: 0.999      # per hour and joint: the credit stays within tolerance of the truth
+    tolerance: 5.0e-4      # J
+    window: 50             # samples (windowed; also the energy balance's smoothing)
     noise_margin: 1.0      # noise terms scaled by 1 + noise_margin
   friction:                # of the slave device, per joint (a list) or for all (a map)
     coulomb: 0.1           # b_cs, N
     viscous: 2.0           # b_vs, N·s/m
     quantization_step: 9.58e-5   # encoder step, m
     noise_sigma: 5.0e-4          # AWGN standard deviation, m
+  balance:                 # the second bound on the reclaim: the slave's own energy balance
+    slave_mass: 0.1        # kg, an upper bound on the moving mass (Table I: m_s)
+    conservative_force: 0  # N, bound on gravity or a spring on the joint
   master_encoder:          # the master's encoders (a map for all joints, or a list), for the torque
     quantization_step: 9.58e-5   # limiter's bound on what measurement error can book; absent:
     noise_sigma: 5.0e-4          # taken as the slave's (above)
@@ -37,6 +43,11 @@ sim:                       # the emulated plant, user and environment
   substeps: 20             # integration steps per control period
   master: {mass: 0.1, coulomb: 0.0, viscous: 0.1}
   slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0}
+  # Friction the controller's model does not describe (for master and slave; absent = none):
+  #   stribeck: {breakaway: 0.15, velocity: 0.01}  # N at standstill, decaying to coulomb, m/s
+  #   coulomb_negative: 0.06                       # N, Coulomb friction for negative velocity
+  #   ripple: {amplitude: 0.02, period: 0.005}     # N, m: position-dependent friction
+  #   offset: 0.05                                 # N, a constant (conservative) force, like gravity
   environment: {wall_position: -0.2, stiffness: 20, damping: 100}
   user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
   encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}
@@ -56,6 +67,16 @@ safety:
   max_position_error: 0.5  # m
   max_velocity: 5.0        # m/s
   min_tank_energy: 0.0
+  # Each drive cuts its torque when no RPDO comes for this long (its RPDO1 deadline monitoring,
+  # CiA 301 0x1400:05, written at start-up; EMCY 0x8250): a stall of teleopd is bounded there.
+  # Integer ms, at least 2 periods. The limiter keeps what a torque could draw meanwhile.
+  # 20 ms: a development PC without a real-time kernel stalls for a few ms now and then (a real-time
+  # PC can take 3). What that costs: the reserve grows with the deadline squared (docs/design.md
+  # "Stalls"); at 20 ms and 10 m/s² the §V tracking error goes from 22 to 26 mm.
+  drive_deadline_ms: 20
+  # m/s²: the §V hand moves at 0.25 m/s²; the slave under a held torque of 1 N accelerates at
+  # 10 m/s². Set it from your device (torque limit ÷ moving mass) and your user's hand.
+  max_acceleration: 10     # bounds that reserve (off = unknown: then max_velocity, far coarser)
   # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
   # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
   # emcy_warnings: [0x42]  # e.g. device temperature

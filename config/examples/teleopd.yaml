@@ -21,7 +21,7 @@ passivity:
   damper:
     alpha: 100             # eq. 1
   estimator:
-    kind: windowed         # none | paper | exact | windowed
+    kind: multiwindow      # none | paper | exact | windowed | multiwindow
     window: 50             # samples
     noise_margin: 1.0      # noise terms scaled by 1 + noise_margin
   friction:                # of the slave device, per joint (a list) or for all (a map)
@@ -29,6 +29,9 @@ passivity:
     viscous: 2.0           # b_vs, N·s/m
     quantization_step: 9.58e-5   # encoder step, m
     noise_sigma: 5.0e-4          # AWGN standard deviation, m
+  balance:                 # the second bound on the reclaim: the slave's own energy balance
+    slave_mass: 0.1        # kg, an upper bound on the moving mass (Table I: m_s)
+    conservative_force: 0  # N, bound on gravity or a spring on the joint
 
 sim:                       # the emulated plant, user and environment
   duration_s: 20
@@ -54,6 +57,16 @@ safety:
   max_position_error: 0.5  # m
   max_velocity: 5.0        # m/s
   min_tank_energy: 0.0
+  # Each drive cuts its torque when no RPDO comes for this long (its RPDO1 deadline monitoring,
+  # CiA 301 0x1400:05, written at start-up; EMCY 0x8250): a stall of teleopd is bounded there.
+  # Integer ms, at least 2 periods. The limiter keeps what a torque could draw meanwhile.
+  # 20 ms: a development PC without a real-time kernel stalls for a few ms now and then (a real-time
+  # PC can take 3). What that costs: the reserve grows with the deadline squared (docs/design.md
+  # "Stalls"); at 20 ms and 10 m/s² the §V tracking error goes from 22 to 26 mm.
+  drive_deadline_ms: 20
+  # m/s²: the §V hand moves at 0.25 m/s²; the slave under a held torque of 1 N accelerates at
+  # 10 m/s². Set it from your device (torque limit ÷ moving mass) and your user's hand.
+  max_acceleration: 10     # bounds that reserve (off = unknown: then max_velocity, far coarser)
 
 buses:
   # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real

@@ -61,8 +61,33 @@ void read_master_encoder(const Section& p, ControllerParameters& c) {
   }
 }
 
+control::BalanceSettings read_balance(const Section& s) {
+  s.allow_only({"slave_mass", "conservative_force"});
+  return {.mass = s.ruled("slave_mass"), .conservative_force = s.ruled_or("conservative_force", 0.0)};
+}
+
+// The energy balance bound (energy_balance.hpp): a map for all slave joints or a list per joint;
+// absent, the paper's slave (Table I, m_s = 0.1 kg, no conservative force) for every joint.
+void read_balance_section(const Section& p, ControllerParameters& c) {
+  if (!p.has("balance")) {
+    for (int i = 1; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = c.slave_balance[0];
+    return;
+  }
+  if (p.node()["balance"].IsSequence()) {
+    const auto joints = p.sequence("balance");
+    if (static_cast<int>(joints.size()) != c.joints) {
+      p.fail_at("balance", "a list of " + std::to_string(joints.size()),
+                "one entry per slave joint (" + std::to_string(c.joints) + ") or a single map for all");
+    }
+    for (int i = 0; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = read_balance(joints[static_cast<std::size_t>(i)]);
+  } else {
+    const auto b = read_balance(p.child("balance"));
+    for (int i = 0; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = b;
+  }
+}
+
 void read_passivity(const Section& p, ControllerParameters& c) {
-  p.allow_only({"tank", "damper", "estimator", "friction", "master_encoder"});
+  p.allow_only({"tank", "damper", "estimator", "friction", "master_encoder", "balance"});
   if (p.has("tank")) {
     const Section t = p.child("tank");
     t.allow_only({"initial_energy", "desired_energy", "limit_torques", "prediction_margin"});
@@ -80,17 +105,29 @@ void read_passivity(const Section& p, ControllerParameters& c) {
   p.check("", [&] { c.tank.validate("passivity"); });
   if (p.has("estimator")) {
     const Section e = p.child("estimator");
-    e.allow_only({"kind", "window", "noise_margin"});
+    e.allow_only({"kind", "window", "noise_margin", "windows", "confidence", "tolerance"});
     if (e.has("kind")) {
       try {
         c.estimator.kind = control::estimator_kind_from_string(e.text("kind"));
       } catch (const control::ParameterError&) {
-        e.require("kind", false, "one of none, paper, exact, windowed");
+        e.require("kind", false, "one of none, paper, exact, windowed, multiwindow");
       }
     }
     c.estimator.window = static_cast<int>(
         e.integer_in_or("window", 1, control::EstimatorSettings::kMaxWindow, c.estimator.window));
     c.estimator.noise_margin = e.ruled_or("noise_margin", c.estimator.noise_margin);
+    if (e.has("windows")) {  // multiwindow: samples, strictly increasing
+      const auto windows = e.integers_in("windows", 1, control::EstimatorSettings::kMaxLongWindow);
+      const auto capacity = c.estimator.windows.size();
+      bool increasing = true;
+      for (std::size_t i = 1; i < windows.size(); ++i) increasing = increasing && windows[i] > windows[i - 1];
+      e.require("windows", !windows.empty() && windows.size() <= capacity && increasing,
+                "a strictly increasing list of 1 to " + std::to_string(capacity) + " window lengths in samples");
+      c.estimator.window_count = static_cast<int>(windows.size());
+      for (std::size_t i = 0; i < windows.size(); ++i) c.estimator.windows[i] = static_cast<int>(windows[i]);
+    }
+    c.estimator.confidence = e.ruled_or("confidence", c.estimator.confidence);
+    c.estimator.tolerance = e.ruled_or("tolerance", c.estimator.tolerance);
     e.check("", [&] { c.estimator.validate("passivity.estimator"); });
   }
   if (p.has("friction")) {
@@ -112,6 +149,7 @@ void read_passivity(const Section& p, ControllerParameters& c) {
     for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
   }
   read_master_encoder(p, c);
+  read_balance_section(p, c);
 }
 
 }  // namespace
@@ -143,6 +181,7 @@ ControllerParameters read_controller(const Section& root) {
   } else {
     for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
     for (int i = 1; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = c.master_encoder[0];
+    for (int i = 1; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = c.slave_balance[0];
   }
   root.check("", [&] { c.validate(); });
   return c;
@@ -158,10 +197,33 @@ sim::PlantModel read_plant(const Section& root, int joints) {
   auto device = [&](const char* key, sim::DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
-    ds.allow_only({"mass", "coulomb", "viscous"});
+    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset"});
     d.mass = ds.number_or("mass", d.mass);
     d.coulomb = ds.number_or("coulomb", d.coulomb);
     d.viscous = ds.number_or("viscous", d.viscous);
+    // The optional friction terms: each map needs both of its keys (half a model is a typo).
+    if (ds.has("stribeck")) {
+      const Section st = ds.child("stribeck");
+      st.allow_only({"breakaway", "velocity"});
+      d.stribeck_breakaway = st.number("breakaway");
+      d.stribeck_velocity = st.number("velocity");
+      st.require("breakaway", d.stribeck_breakaway >= d.coulomb, "a force >= coulomb (" + hz(d.coulomb) + " N)");
+      st.require("velocity", d.stribeck_velocity > 0.0, "a velocity > 0 m/s");
+    }
+    if (ds.has("coulomb_negative")) {
+      d.coulomb_negative = ds.number("coulomb_negative");
+      ds.require("coulomb_negative", *d.coulomb_negative >= 0.0, "a force >= 0 N");
+    }
+    if (ds.has("ripple")) {
+      const Section r = ds.child("ripple");
+      r.allow_only({"amplitude", "period"});
+      d.ripple_amplitude = r.number("amplitude");
+      d.ripple_period = r.number("period");
+      r.require("amplitude", d.ripple_amplitude >= 0.0, "a force >= 0 N");
+      r.require("period", d.ripple_period > 0.0, "a length > 0 m");
+    }
+    d.offset = ds.number_or("offset", d.offset);
+    ds.check("", [&] { d.validate(std::string("sim.") + key); });
   };
   device("master", m.master);
   device("slave", m.slave);

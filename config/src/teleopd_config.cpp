@@ -265,20 +265,31 @@ ReferenceMode read_reference(const Section& root) {
   return mode == "absolute" ? ReferenceMode::absolute : ReferenceMode::relative;
 }
 
-SafetyConfig read_safety(const Section& root) {
+SafetyConfig read_safety(const Section& root, double period_s) {
   SafetyConfig c;
   // Safety limits have no silent defaults: a file cut short, or a section forgotten, is refused
   // rather than run with limits nobody chose. A limit that is not to be checked says `off`.
   if (!root.has("safety")) {
     root.fail_at("safety", "nothing",
-                 "a map {max_missed_cycles, max_position_error, max_velocity, min_tank_energy} (required)");
+                 "a map {max_missed_cycles, max_position_error, max_velocity, min_tank_energy, drive_deadline_ms} "
+                 "(required)");
   }
   const Section s = root.child("safety");
-  s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "emcy_warnings"});
+  s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "drive_deadline_ms",
+                "max_acceleration", "emcy_warnings"});
   c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in("max_missed_cycles", 0, 1000));
   c.max_position_error = s.ruled("max_position_error");
   c.max_velocity = s.ruled("max_velocity");
   c.min_tank_energy = s.ruled("min_tank_energy");
+  // The drives' RPDO deadline (0x1400:05, UNSIGNED16 ms). One RPDO comes per period, and an
+  // overrun skips whole periods: below 2 periods a single late cycle would cut the torque.
+  const double deadline_ms = s.ruled("drive_deadline_ms");
+  s.require("drive_deadline_ms", deadline_ms == std::floor(deadline_ms), "an integer number of ms in [1, 1000]");
+  s.require("drive_deadline_ms", deadline_ms * 1e3 + 1e-6 >= 2.0 * period_s * 1e6,
+            "at least 2 control periods (" + num(2.0 * period_s * 1e3) + " ms at rate_hz " + num(1.0 / period_s) +
+                "): one late cycle must not cut the drives' torque");
+  c.drive_deadline_ms = static_cast<std::uint32_t>(deadline_ms);
+  c.max_acceleration = s.ruled_or("max_acceleration", 0.0);  // absent or off: unknown
   if (s.has("emcy_warnings")) {
     for (const long v : s.integers_in("emcy_warnings", 0x01, 0xFF)) c.emcy_warning_classes.push_back(static_cast<std::uint8_t>(v));
   }
@@ -432,6 +443,7 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   d.boot_up_timeout_ns = std::int64_t{canopen.boot_timeout_ms} * 1'000'000;
   d.sdo_timeout_ns = std::int64_t{canopen.sdo_timeout_ms} * 1'000'000;
   d.state_timeout_ns = std::int64_t{canopen.state_timeout_ms} * 1'000'000;
+  d.rpdo_deadline_ms = static_cast<std::uint16_t>(safety.drive_deadline_ms);  // 0x1400:05, at most 1000
   return d;
 }
 
@@ -472,7 +484,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.canopen = read_canopen(root, cfg.controller.period_s, src);
   if (cfg.devices.force_sensor) cfg.devices.force_sensor->sensor.cob_ids = cfg.canopen.cob_ids;
   cfg.reference = read_reference(root);
-  cfg.safety = read_safety(root);
+  cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
 
   check_nodes(cfg, src);
@@ -484,6 +496,18 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
     cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
   }
+  // The energy balance counts the environment's work only where a sensor measures it; its error
+  // is half a count of the sensor.
+  for (int j = 0; j < joints; ++j) {
+    auto& b = cfg.controller.slave_balance[static_cast<std::size_t>(j)];
+    b.force_measured = cfg.devices.force_sensor.has_value();
+    b.force_error = b.force_measured ? 0.5 * std::abs(cfg.devices.force_sensor->sensor.scale[static_cast<std::size_t>(j)]) : 0.0;
+  }
+  // How long a torque can act if teleopd stalls (the drives cut it at their RPDO deadline) and how
+  // fast the joints can be meanwhile: the limiter's stall reserve (docs/design.md "Stalls").
+  cfg.controller.stall = {.drive_deadline_s = cfg.safety.drive_deadline_ms * 1e-3,
+                          .max_velocity = cfg.safety.max_velocity,
+                          .max_acceleration = cfg.safety.max_acceleration};
   return cfg;
 }
 
@@ -626,6 +650,19 @@ std::string describe(const TeleopdConfig& cfg) {
       << ", quantization step " << num(m.quantization_step) << ", noise sigma " << num(m.noise_sigma) << "\n";
   }
   for (int j = 0; j < c.joints; ++j) {
+    const auto& b = c.slave_balance[static_cast<std::size_t>(j)];
+    o << "  energy balance joint " << j << ": ";
+    if (!b.enabled()) {
+      o << "off (the reclaim rests on the friction model alone)\n";
+      continue;
+    }
+    o << "slave mass <= " << num(b.mass) << ", conservative force <= " << num(b.conservative_force) << "; "
+      << (b.force_measured ? "force sensor error " + num(b.force_error) + ": a lower bound, the reclaim is the smaller"
+                           : "no force sensor: only a ceiling on friction (friction + environment), the reclaim is "
+                             "the friction model's, capped by it")
+      << "\n";
+  }
+  for (int j = 0; j < c.joints; ++j) {
     o << "transparency joint " << j << ": slave stiffness " << num(c.gains.slave_stiffness[j]) << ", damping "
       << num(c.gains.slave_damping[j]) << ", force scale " << num(c.gains.force_scale[j]) << "\n";
   }
@@ -634,7 +671,7 @@ std::string describe(const TeleopdConfig& cfg) {
     << (t.limit_torques ? "yes" : "no") << ", prediction margin " << num(t.prediction_margin) << "; damper alpha "
     << num(t.damper_gain) << ", max damping "
     << num(t.max_damping > 0 ? t.max_damping : t.damper_gain * t.desired_energy) << "\n";
-  const auto errors = control::BilateralController::displacement_errors(c);
+  const auto errors = control::BilateralController::measurement_errors(c);
   for (int j = 0; j < c.joints; ++j) {
     const auto i = static_cast<std::size_t>(j);
     const auto& me = c.master_encoder[i];
@@ -647,7 +684,10 @@ std::string describe(const TeleopdConfig& cfg) {
   auto limit = [](double v) { return v > 0 ? num(v) : std::string("unchecked"); };
   o << "safety: feedback held at most " << sf.max_missed_cycles << " cycles, max position error "
     << limit(sf.max_position_error) << ", max velocity " << limit(sf.max_velocity) << ", min tank energy "
-    << num(sf.min_tank_energy) << " J; EMCY while running: safe stop";
+    << num(sf.min_tank_energy) << " J; drive RPDO deadline " << sf.drive_deadline_ms
+    << " ms (0x1400:05: no RPDO for longer, torque off), max acceleration "
+    << (sf.max_acceleration > 0 ? num(sf.max_acceleration) : std::string("unknown"))
+    << "; EMCY while running: safe stop";
   if (!sf.emcy_warning_classes.empty()) {
     o << ", except classes";
     for (const std::uint8_t cls : sf.emcy_warning_classes) {
@@ -666,8 +706,17 @@ std::string describe(const TeleopdConfig& cfg) {
   const bool any_sim = std::any_of(cfg.buses.begin(), cfg.buses.end(), [](const BusConfig& b) { return b.is_sim(); });
   if (any_sim) {
     const auto& p = cfg.plant;
+    std::string extra;  // the slave's optional friction terms and offset, only those set
+    if (p.slave.stribeck_breakaway > 0.0) {
+      extra += " breakaway " + num(p.slave.stribeck_breakaway) + " (Stribeck " + num(p.slave.stribeck_velocity) + " m/s)";
+    }
+    if (p.slave.coulomb_negative) extra += " coulomb_negative " + num(*p.slave.coulomb_negative);
+    if (p.slave.ripple_amplitude > 0.0) {
+      extra += " ripple " + num(p.slave.ripple_amplitude) + " per " + num(p.slave.ripple_period) + " m";
+    }
+    if (p.slave.offset != 0.0) extra += " offset " + num(p.slave.offset);
     o << "sim: master mass " << num(p.master.mass) << ", slave mass " << num(p.slave.mass) << " coulomb "
-      << num(p.slave.coulomb) << " viscous " << num(p.slave.viscous) << "; wall at " << num(p.wall.position)
+      << num(p.slave.coulomb) << " viscous " << num(p.slave.viscous) << extra << "; wall at " << num(p.wall.position)
       << (p.wall.enabled ? "" : " (disabled)") << "; user " << num(p.user.amplitude) << " sin(" << num(p.user.omega)
       << " t); encoder step " << num(p.encoder.quantization_step) << " sigma " << num(p.encoder.noise_sigma)
       << "; duration " << num(cfg.sim_duration_s) << " s\n";
@@ -702,6 +751,11 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   note(a.estimator.kind != b.estimator.kind, "passivity.estimator.kind");
   note(a.estimator.window != b.estimator.window, "passivity.estimator.window");
   note(a.estimator.noise_margin != b.estimator.noise_margin, "passivity.estimator.noise_margin");
+  note(a.estimator.windows != b.estimator.windows || a.estimator.window_count != b.estimator.window_count,
+       "passivity.estimator.windows");
+  note(a.estimator.confidence != b.estimator.confidence, "passivity.estimator.confidence");
+  note(a.estimator.tolerance != b.estimator.tolerance, "passivity.estimator.tolerance");
+  note(a.slave_balance != b.slave_balance, "passivity.balance");
   // The tank level is running state: the initial energy only matters at start.
   note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
 
@@ -761,6 +815,7 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   const auto& sb = reloaded.safety;
   note(sa.max_missed_cycles != sb.max_missed_cycles || sa.max_position_error != sb.max_position_error ||
            sa.max_velocity != sb.max_velocity || sa.min_tank_energy != sb.min_tank_energy ||
+           sa.drive_deadline_ms != sb.drive_deadline_ms || sa.max_acceleration != sb.max_acceleration ||
            sa.emcy_warning_classes != sb.emcy_warning_classes,
        "safety");
   const auto& ta = running.telemetry;
@@ -770,15 +825,7 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
        "telemetry");
   const auto& pa = running.plant;
   const auto& pb = reloaded.plant;
-  note(pa.master.mass != pb.master.mass || pa.master.coulomb != pb.master.coulomb ||
-           pa.master.viscous != pb.master.viscous || pa.slave.mass != pb.slave.mass ||
-           pa.slave.coulomb != pb.slave.coulomb || pa.slave.viscous != pb.slave.viscous ||
-           pa.wall.enabled != pb.wall.enabled || pa.wall.position != pb.wall.position ||
-           pa.wall.stiffness != pb.wall.stiffness || pa.wall.damping != pb.wall.damping ||
-           pa.user.amplitude != pb.user.amplitude || pa.user.omega != pb.user.omega ||
-           pa.encoder.quantization_step != pb.encoder.quantization_step ||
-           pa.encoder.noise_sigma != pb.encoder.noise_sigma || pa.substeps != pb.substeps ||
-           running.sim_duration_s != reloaded.sim_duration_s,
+  note(pa != pb || running.sim_duration_s != reloaded.sim_duration_s,
        "sim");
   if (!changed.empty()) {
     throw ConfigError(reloaded.source + ": reload refused: " + joined(changed) +

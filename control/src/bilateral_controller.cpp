@@ -1,5 +1,6 @@
 #include "teleop/control/bilateral_controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -16,6 +17,20 @@ std::array<FrictionEnergyEstimator, kMaxJoints> make_estimators(const Controller
   // Unused joints get a copy of joint 0's model; they are never updated.
   return {FrictionEnergyEstimator(p.slave_friction[static_cast<int>(I) < p.joints ? I : 0], p.estimator,
                                   p.period_s, slave_joint(static_cast<int>(I)))...};
+}
+
+template <std::size_t... I>
+std::array<EnergyBalanceBound, kMaxJoints> make_balances(const ControllerParameters& p, std::index_sequence<I...>) {
+  auto one = [&p](std::size_t j) {
+    const std::size_t used = static_cast<int>(j) < p.joints ? j : 0;
+    const FrictionModel& f = p.slave_friction[used];
+    return EnergyBalanceBound(p.slave_balance[used], f.noise_sigma, f.quantization_step,
+                              VelocityEstimator::noise_sigma(std::hypot(f.noise_sigma, f.quantization_step),
+                                                             p.period_s, p.velocity_cutoff_hz),
+                              VelocityEstimator::lag_s(p.period_s, p.velocity_cutoff_hz), p.estimator.window / 2,
+                              "passivity.balance " + slave_joint(static_cast<int>(j)));
+  };
+  return {one(I)...};
 }
 
 const ControllerParameters& validated(const ControllerParameters& p) {
@@ -52,6 +67,7 @@ ControllerParameters ControllerParameters::paper_table1() {
   p.slave_friction[0] = FrictionModel{.coulomb = 0.1, .viscous = 2.0,  // b_cs, b_vs
                                       .quantization_step = 9.58e-5, .noise_sigma = 5e-4};
   p.master_encoder[0] = EncoderNoise{.quantization_step = 9.58e-5, .noise_sigma = 5e-4};
+  p.slave_balance[0] = BalanceSettings{.mass = 0.1, .conservative_force = 0.0, .force_measured = true};  // m_s
   return p;
 }
 
@@ -64,6 +80,8 @@ void ControllerParameters::validate() const {
   tank.validate();
   estimator.validate("estimator");
   for (int i = 0; i < joints; ++i) slave_friction[static_cast<std::size_t>(i)].validate(slave_joint(i));
+  for (int i = 0; i < joints; ++i) slave_balance[static_cast<std::size_t>(i)].validate("passivity.balance " + slave_joint(i));
+  stall.validate();
   for (int i = 0; i < joints; ++i) {
     const auto& e = master_encoder[static_cast<std::size_t>(i)];
     const std::string where = "master encoder " + std::to_string(i);
@@ -72,11 +90,18 @@ void ControllerParameters::validate() const {
   }
 }
 
-DisplacementErrors BilateralController::displacement_errors(const ControllerParameters& p) noexcept {
-  DisplacementErrors e;
+MeasurementErrors BilateralController::measurement_errors(const ControllerParameters& p) noexcept {
+  MeasurementErrors e;
+  auto velocity_error = [&p](double sigma, double step) {
+    return 5.0 * VelocityEstimator::noise_sigma(std::hypot(sigma, step), p.period_s, p.velocity_cutoff_hz);
+  };
   for (std::size_t j = 0; j < kMaxJoints; ++j) {
-    e.master[j] = displacement_error_bound(p.master_encoder[j].noise_sigma, p.master_encoder[j].quantization_step);
-    e.slave[j] = displacement_error_bound(p.slave_friction[j].noise_sigma, p.slave_friction[j].quantization_step);
+    const auto& me = p.master_encoder[j];
+    const auto& se = p.slave_friction[j];
+    e.master[j] = displacement_error_bound(me.noise_sigma, me.quantization_step);
+    e.slave[j] = displacement_error_bound(se.noise_sigma, se.quantization_step);
+    e.master_velocity[j] = velocity_error(me.noise_sigma, me.quantization_step);
+    e.slave_velocity[j] = velocity_error(se.noise_sigma, se.quantization_step);
   }
   return e;
 }
@@ -87,8 +112,9 @@ BilateralController::BilateralController(const ControllerParameters& params)
       slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "slave velocity"),
       transparency_(params.joints, params.gains),
       passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators,
-                 displacement_errors(params)),
-      friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})) {
+                 measurement_errors(params), params.stall),
+      friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})),
+      balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity}) {
     v->setZero(params.joints);
   }
@@ -97,18 +123,20 @@ BilateralController::BilateralController(const ControllerParameters& params)
 void BilateralController::check_retune(const ControllerParameters& current, const ControllerParameters& next) {
   next.validate();
   if (next.joints != current.joints || next.period_s != current.period_s ||
-      next.estimator.kind != current.estimator.kind || next.estimator.window != current.estimator.window ||
+      next.estimator != current.estimator ||
       next.velocity_cutoff_hz != current.velocity_cutoff_hz ||
-      next.actuation_delay_periods != current.actuation_delay_periods || next.actuators != current.actuators) {
+      next.actuation_delay_periods != current.actuation_delay_periods || next.actuators != current.actuators ||
+      next.slave_balance != current.slave_balance || next.stall != current.stall) {
     throw ParameterError(
-        "retune: joints, period, velocity cutoff, actuators and estimator kind/window cannot change while running");
+        "retune: joints, period, velocity cutoff, actuators, estimator settings, energy balance and stall "
+        "bounds cannot change while running");
   }
 }
 
 void BilateralController::apply_checked_retune(const ControllerParameters& next) noexcept {
   transparency_.set_gains_unchecked(next.gains);
   passivity_.set_settings_unchecked(next.tank);
-  passivity_.set_displacement_errors(displacement_errors(next));
+  passivity_.set_measurement_errors(measurement_errors(next));
   for (int i = 0; i < next.joints; ++i) {
     friction_[static_cast<std::size_t>(i)].set_model_unchecked(next.slave_friction[static_cast<std::size_t>(i)]);
   }
@@ -131,6 +159,7 @@ void BilateralController::restart() noexcept {
   slave_velocity_.restart();
   passivity_.restart();
   for (auto& f : friction_) f.restart();
+  for (auto& b : balance_) b.restart();
   held_periods_.fill(0);
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
@@ -154,13 +183,31 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
 
+  // Reclaim: the running maximum of the smaller of the two lower bounds, per joint.
   double reclaimed = 0.0;
+  out_.model_bound_binding = 0;
+  const JointVector& acting = passivity_.slave_torque_in_effect();
   for (int i = 0; i < params_.joints; ++i) {
     const auto j = static_cast<std::size_t>(i);
     held_periods_[j] += in.periods_elapsed;
     if (in.slave.held[j]) continue;
-    reclaimed += friction_[j].update(in.slave_position[i], held_periods_[j]);
+    (void)friction_[j].update(in.slave_position[i], held_periods_[j]);
     held_periods_[j] = 0;
+    double bound = friction_[j].credited().total();
+    if (params_.slave_balance[j].enabled()) {
+      const double balance = balance_[j].update(BalanceSample{.position = in.slave_position[i],
+                                                              .velocity = out_.slave_velocity[i],
+                                                              .applied_torque = acting[i],
+                                                              .force = in.interaction_force[i]});
+      out_.model_bound_binding += bound <= balance ? 1 : 0;
+      bound = std::min(bound, balance);
+    } else {
+      ++out_.model_bound_binding;
+    }
+    if (bound > credited_[j]) {
+      reclaimed += bound - credited_[j];
+      credited_[j] = bound;
+    }
   }
   out_.reclaimed_this_step = reclaimed;
 

@@ -37,9 +37,9 @@ void TankSettings::validate(const std::string& where) const {
 
 PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& settings,
                                int actuation_delay_periods, const Actuators& actuators,
-                               const DisplacementErrors& errors)
+                               const MeasurementErrors& errors, const StallBounds& stall)
     : joints_(joints), period_s_(period_s), delay_(actuation_delay_periods), settings_(settings),
-      actuators_(actuators), errors_(errors) {
+      actuators_(actuators), errors_(errors), stall_(stall) {
   require_in_range("joints", joints, 1, kMaxJoints);
   for (int i = 0; i < joints; ++i) {
     actuators.master[static_cast<std::size_t>(i)].validate("master actuator " + std::to_string(i));
@@ -48,6 +48,7 @@ PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& 
   require_in_range("actuation_delay_periods", actuation_delay_periods, 0, 1);
   require_positive("period", period_s);
   settings.validate();
+  stall.validate();
   for (JointVector* v : {&last_master_position_, &last_slave_position_, &applied_master_transparency_,
                          &applied_master_damper_, &applied_slave_, &pending_master_transparency_,
                          &pending_master_damper_, &pending_slave_, &out_.master_torque, &out_.slave_torque}) {
@@ -74,16 +75,43 @@ void PassivityLayer::zero_applied_torques() noexcept {
 
 // A torque may draw unless it opposes the motion by more than the uncertainty of the coming
 // displacement (its worst booking is 0): also one at rest, which draws as soon as its joint moves.
-bool PassivityLayer::may_draw(double torque, double velocity, double displacement_error) const noexcept {
-  return torque != 0.0 && (torque * velocity >= 0.0 || worst_booking(torque, velocity, displacement_error) > 0.0);
+bool PassivityLayer::may_draw(double torque, double velocity, double displacement_error,
+                              double velocity_error) const noexcept {
+  return torque != 0.0 &&
+         (torque * velocity >= 0.0 || worst_booking(torque, velocity, displacement_error, velocity_error) > 0.0);
 }
 
 // tau·dq with dq = v·T predicted, within a margin, and measured with an error of at most delta:
 // tau·dq <= tau·v·T + |tau|·((margin - 1)·|v|·T + delta). With delta = 0 and margin 2 this is the
 // old prediction for a torque along the motion (margin·tau·v·T) and 0 for one against it.
-double PassivityLayer::worst_booking(double torque, double velocity, double displacement_error) const noexcept {
-  const double spread = (settings_.prediction_margin - 1.0) * std::abs(velocity) * period_s_ + displacement_error;
-  return std::max(0.0, torque * velocity * period_s_ + std::abs(torque) * spread);
+// A stall: the torque acts for up to h = period + deadline, while the velocity may differ from
+// its estimate by the estimate's noise and by what max_acceleration adds in h; the displacement
+// is also at most max_velocity·h. Without an acceleration bound only max_velocity is left.
+double PassivityLayer::worst_booking(double torque, double velocity, double displacement_error,
+                                     double velocity_error) const noexcept {
+  auto booking = [&](double h, double velocity_uncertainty) {
+    const double spread = ((settings_.prediction_margin - 1.0) * std::abs(velocity) + velocity_uncertainty) * h;
+    return std::max(0.0, torque * velocity * h + std::abs(torque) * (spread + displacement_error));
+  };
+  const double normal = booking(period_s_, 0.0);
+  if (stall_.drive_deadline_s <= 0.0) return normal;
+  const double h = period_s_ + stall_.drive_deadline_s;
+  const double capped = stall_.max_velocity > 0.0 ? std::abs(torque) * (stall_.max_velocity * h + displacement_error)
+                                                  : std::numeric_limits<double>::infinity();
+  const double stalled = stall_.max_acceleration > 0.0
+                             ? std::min(capped, booking(h, velocity_error + stall_.max_acceleration * h))
+                             : capped;
+  return std::max(normal, stalled);
+}
+
+void StallBounds::validate(const std::string& where) const {
+  require_non_negative(where + ".drive_deadline", drive_deadline_s);
+  require_non_negative(where + ".max_velocity", max_velocity);
+  require_non_negative(where + ".max_acceleration", max_acceleration);
+  if (drive_deadline_s > 0.0 && max_velocity <= 0.0 && max_acceleration <= 0.0) {
+    throw ParameterError(where + ": a drive deadline needs max_velocity or max_acceleration to bound what a "
+                                 "torque can draw until the drive cuts it off");
+  }
 }
 
 const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
@@ -134,16 +162,19 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     for (int i = 0; i < joints_; ++i) {
       const auto j = static_cast<std::size_t>(i);
       if (delay_ == 1) {
-        available -= worst_booking(applied_master_transparency_[i] + applied_master_damper_[i], vm[i], errors_.master[j]) +
-                     worst_booking(applied_slave_[i], vs[i], errors_.slave[j]);
+        available -= worst_booking(applied_master_transparency_[i] + applied_master_damper_[i], vm[i],
+                                   errors_.master[j], errors_.master_velocity[j]) +
+                     worst_booking(applied_slave_[i], vs[i], errors_.slave[j], errors_.slave_velocity[j]);
       }
       // Rounding to the drive's step may add half a step to what is scaled here.
       available -= 0.5 * actuators_.master[j].torque_step *
                        (settings_.prediction_margin * std::abs(vm[i]) * period_s_ + errors_.master[j]) +
                    0.5 * actuators_.slave[j].torque_step *
                        (settings_.prediction_margin * std::abs(vs[i]) * period_s_ + errors_.slave[j]);
-      draw += worst_booking(clamped(actuators_.master[j], (*in.master_request)[i] + damper[i]), vm[i], errors_.master[j]) +
-              worst_booking(clamped(actuators_.slave[j], (*in.slave_request)[i]), vs[i], errors_.slave[j]);
+      draw += worst_booking(clamped(actuators_.master[j], (*in.master_request)[i] + damper[i]), vm[i],
+                            errors_.master[j], errors_.master_velocity[j]) +
+              worst_booking(clamped(actuators_.slave[j], (*in.slave_request)[i]), vs[i], errors_.slave[j],
+                            errors_.slave_velocity[j]);
     }
     // An empty tank stops every torque that may draw, also those of joints at rest.
     if (available <= 0.0) {
@@ -162,8 +193,8 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
                       (std::abs(s_request) > actuators_.slave[j].torque_limit);
     const double m_clamped = clamped(actuators_.master[j], m_request);
     const double s_clamped = clamped(actuators_.slave[j], s_request);
-    const double m_scale = may_draw(m_clamped, vm[i], errors_.master[j]) ? scale : 1.0;
-    const double s_scale = may_draw(s_clamped, vs[i], errors_.slave[j]) ? scale : 1.0;
+    const double m_scale = may_draw(m_clamped, vm[i], errors_.master[j], errors_.master_velocity[j]) ? scale : 1.0;
+    const double s_scale = may_draw(s_clamped, vs[i], errors_.slave[j], errors_.slave_velocity[j]) ? scale : 1.0;
     // What the drives will apply, and so what is booked; the damper keeps its own part of the
     // books (scaled with its command), the rest of the master's torque is transparency.
     const double m_total = actuators_.master[j].realize(m_scale * m_clamped);

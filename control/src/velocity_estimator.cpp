@@ -17,9 +17,22 @@ VelocityEstimator::VelocityEstimator(int joints, double period_s, double cutoff_
     throw ParameterError(where + ": velocity_cutoff_hz = " + std::to_string(cutoff_hz) +
                          ": expected below the Nyquist frequency " + std::to_string(0.5 / period_s) + " Hz");
   }
-  smoothing_ = 1.0 - std::exp(-2.0 * std::numbers::pi * cutoff_hz * period_s);
+  smoothing_ = smoothing(period_s, cutoff_hz);
   last_position_.setZero(joints);
   velocity_.setZero(joints);
+}
+
+double VelocityEstimator::smoothing(double period_s, double cutoff_hz) noexcept {
+  return 1.0 - std::exp(-2.0 * std::numbers::pi * cutoff_hz * period_s);
+}
+
+double VelocityEstimator::noise_sigma(double position_sigma, double period_s, double cutoff_hz) noexcept {
+  const double s = smoothing(period_s, cutoff_hz);
+  return s * position_sigma / period_s * std::sqrt(2.0 / (2.0 - s));
+}
+
+double VelocityEstimator::lag_s(double period_s, double cutoff_hz) noexcept {
+  return period_s / smoothing(period_s, cutoff_hz) + 0.5 * period_s;
 }
 
 const JointVector& VelocityEstimator::update(const JointVector& position, int periods,

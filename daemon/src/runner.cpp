@@ -349,6 +349,16 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   // helper threads created below inherit SCHED_FIFO and lower themselves to SCHED_OTHER.
   const auto report = setup_realtime(config.realtime);
   for (const auto& w : report.warnings) log_warning("realtime: %s", w.c_str());
+  // What the reclaim rests on (docs/design.md "The energy balance bound").
+  const auto& balance = config.controller.slave_balance[0];
+  if (!balance.enabled()) {
+    log_notice("reclaim: friction model alone (passivity.balance off)");
+  } else if (!balance.force_measured) {
+    log_notice("reclaim: no force sensor, so the energy balance bounds friction only from above (friction + "
+               "environment): the friction model's estimate, capped by it");
+  } else {
+    log_info("reclaim: the smaller of the friction model's bound and the slave's energy balance");
+  }
   std::unique_ptr<EmbeddedSim> sim;
   if (buses.any_sim) {
     std::vector<drivers::MemoryBus*> memory;
@@ -484,6 +494,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       next += skipped * period;
       overrun = static_cast<std::uint16_t>(std::min<std::int64_t>(skipped, 0xFFFF));
     }
+    // The in-process buses stamp frames with the time they are given: the cycle's SYNC (sent
+    // before the emulator runs) must carry this cycle's time, or the emulator would see a stall
+    // of teleopd only a cycle late, after the SYNC that follows it had latched a torque.
+    for (auto& m : buses.memory) m->set_time_ns(now);
     teleop.cycle(scheduled, overrun);
     const RunState s = teleop.state();
     if (s == RunState::running && !was_running) {

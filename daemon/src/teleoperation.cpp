@@ -319,6 +319,9 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
 
 void Teleoperation::startup_step(std::int64_t now) noexcept {
   send_drive_frames(now);
+  // Drives already enabled wait for the others with zero torque, one RPDO1 per period: their
+  // RPDO deadline monitoring (0x1400:05, safety.drive_deadline_ms) runs from the first RPDO.
+  send_torques(now, /*zero=*/true);
   // A CANopen force sensor waits in pre-operational for NMT start; ask until it answers.
   if (force_sensor_ && !force_fresh() && now >= next_sensor_start_ns_) {
     send(force_bus_, canopen::encode_nmt({canopen::NmtCommand::start, config_.devices.force_sensor->sensor.node},
@@ -341,7 +344,6 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
     stop_effective_ns_ = -1;
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
-    send_torques(now, /*zero=*/true);
   } else if (now >= startup_deadline_ns_) {
     enter_safe_stop(StopCause::startup_timeout, first_pending, now);
   }
@@ -556,6 +558,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     case RunState::stopping: stop_step(wake); break;
     case RunState::stopped: break;
   }
+  if (stall_hook_) stall_hook_(totals_.cycles);  // tests only: a stall after the RPDOs went out
   ++totals_.cycles;
   publish(scheduled_ns, wake, feedback_ns, missed, overrun_periods);
   heartbeat_.fetch_add(1, std::memory_order_relaxed);

@@ -19,6 +19,8 @@ using canopen::NmtState;
 
 constexpr std::uint32_t kCobIdInvalid = 0x80000000U;  // bit 31 of a PDO COB-ID: PDO disabled
 constexpr std::uint8_t kTransmissionSynchronous = 1;  // every SYNC
+constexpr std::uint16_t kRpdo1Communication = 0x1400;  // CiA 301 RPDO1 communication parameter
+constexpr std::uint8_t kEventTimer = 5;                // its sub-index 5: event timer (deadline)
 
 std::string node_label(const DriveConfig& config) {
   std::string label = "node " + std::to_string(config.node);
@@ -152,6 +154,11 @@ DriveClient::DriveClient(DriveConfig config)
     append_mapping_writes(writes, 0x1800, 0x1A00, pdo_.tpdo1());
     append_mapping_writes(writes, 0x1801, 0x1A01, pdo_.tpdo2());
     append_mapping_writes(writes, 0x1400, 0x1600, pdo_.rpdo1());
+  }
+  if (config_.rpdo_deadline_ms != 0) {
+    // After the mapping (which disables and re-enables RPDO1): the event timer may be written
+    // while the PDO is valid, and monitoring starts with the next RPDO1 the drive receives.
+    writes.push_back({kRpdo1Communication, kEventTimer, config_.rpdo_deadline_ms, 2});
   }
   for (const SdoWrite& extra : config_.extra_sdo_writes) {
     if (extra.size < 1 || extra.size > 4) {
@@ -563,6 +570,13 @@ std::string DriveClient::describe_failure(const DriveConfig& config, const Failu
     case FailureReason::sdo_abort:
     case FailureReason::sdo_timeout:
       text += canopen::describe(f.sdo, config.sdo_timeout_ns);
+      if (f.reason == FailureReason::sdo_abort && f.sdo.index == kRpdo1Communication &&
+          f.sdo.subindex == kEventTimer) {
+        // Without it a stall of teleopd leaves the last torque acting until the next RPDO.
+        text += ": the drive lacks RPDO deadline monitoring (0x1400:05 event timer), needed to bound "
+                "a stall of teleopd (safety.drive_deadline_ms); its communication-error reaction 0x6007 "
+                "would be the fallback, which teleopd does not implement";
+      }
       break;
     case FailureReason::no_feedback:
       std::snprintf(buf, sizeof buf, "no statusword (TPDO1 0x%03X) within %lld ms ",

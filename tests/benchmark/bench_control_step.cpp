@@ -41,6 +41,6 @@ BENCHMARK(control_step)
     ->ArgNames({"joints", "estimator"})
     ->ArgsProduct({{1, 7},
                    {static_cast<int>(EstimatorKind::none), static_cast<int>(EstimatorKind::paper),
-                    static_cast<int>(EstimatorKind::windowed)}});
+                    static_cast<int>(EstimatorKind::windowed), static_cast<int>(EstimatorKind::multiwindow)}});
 
 BENCHMARK_MAIN();

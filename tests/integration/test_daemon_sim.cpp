@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <functional>
 #include <memory>
@@ -96,13 +97,26 @@ struct Rig {
     peer = std::make_unique<EmulatorPeer>(*emulator);
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
+    scheduled = clock.now;
     teleop->begin(clock.now);
   }
 
+  // One cycle, then on to the next period as the Runner does: a cycle that ran past its period
+  // (a stall: the hook advanced the clock) is followed at once by the next, the whole periods
+  // that passed skipped and counted as overruns.
   void step() {
     for (auto& b : buses) b->set_time_ns(clock.now);
-    teleop->cycle(clock.now);
-    clock.now += period;
+    teleop->cycle(scheduled, overrun);
+    const std::int64_t next = scheduled + period;
+    overrun = 0;
+    if (clock.now >= next) {
+      const std::int64_t skipped = (clock.now - next) / period;
+      overrun = static_cast<std::uint16_t>(skipped);
+      scheduled = next + skipped * period;
+    } else {
+      clock.now = next;
+      scheduled = next;
+    }
     torque_steps.add(teleop->commanded_master(), teleop->commanded_slave());
   }
   // Steps until `done` or `max_cycles`; returns the cycles taken.
@@ -131,6 +145,8 @@ struct Rig {
   std::unique_ptr<EmulatorPeer> peer;
   std::unique_ptr<Teleoperation> teleop;
   std::int64_t period = 0;
+  std::int64_t scheduled = 0;  // when the next cycle is due
+  std::uint16_t overrun = 0;   // periods skipped before it
   TorqueSteps torque_steps;
 
   // The actuators' work as the tank booked it, and as the plant received it (its exact books).
@@ -465,6 +481,89 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundaryWithoutAllocating) {
   bad.estimator.window = 7;
   EXPECT_THROW((void)rig.teleop->post_retune(bad), control::ParameterError);
 }
+
+// Stalls of teleopd (docs/design.md "Stalls"), injected by the cycle's test hook right after the
+// RPDOs of a cycle went out, on the §V scenario in motion: the drives hold the torques just sent
+// until their RPDO deadline (safety.drive_deadline_ms, 0x1400:05) cuts them, and the emulated
+// plant moves on with the clock meanwhile. Longer than the deadline: the drives fault with EMCY
+// 0x8250 (RPDO timeout) and teleopd safe-stops on it; shorter: nothing but a late cycle. Always:
+// the tank never below zero, and no energy created in the plant (its own books).
+struct StallCase {
+  const char* name;
+  int stall_ms;
+};
+class StallOfTeleopd : public ::testing::TestWithParam<StallCase> {};
+
+TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
+  const StallCase& c = GetParam();
+  Rig rig(paper_config());
+  const std::int64_t deadline_ns = std::int64_t{rig.config.safety.drive_deadline_ms} * 1'000'000;
+  ASSERT_EQ(rig.config.safety.drive_deadline_ms, 20u);  // paper-sim.yaml
+  rig.start();
+  for (int k = 0; k < 3000; ++k) rig.step();  // 3 s into §V: moving, torques not zero
+  ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  ASSERT_GT(rig.applied_torque(), 0.0);
+
+  const std::uint64_t stall_cycle = rig.teleop->totals().cycles;  // the next cycle stalls
+  const std::int64_t stall_ns = std::int64_t{c.stall_ms} * 1'000'000;
+  std::int64_t sent_ns = -1;  // when the last RPDOs before the stall went out
+  rig.teleop->set_stall_hook([&](std::uint64_t cycle) {
+    if (cycle != stall_cycle) return;
+    sent_ns = rig.clock.now;
+    rig.clock.now += stall_ns;  // virtual time: the cycle's thread sleeps this long
+  });
+  rig.step();
+  ASSERT_EQ(sent_ns, rig.clock.now - stall_ns);
+  const double slave_held = rig.emulator->slave_torque()[0];  // latched at this cycle's SYNC: it acts on
+  const std::uint64_t caught_up = rig.emulator->counters().catch_up_periods;
+  rig.step();  // the cycle after the stall: its SYNC shows the emulator the time that passed
+  EXPECT_EQ(rig.emulator->counters().catch_up_periods - caught_up,
+            static_cast<std::uint64_t>(std::max(0, c.stall_ms - 1)));  // whole periods, the plant with the clock
+  const bool past_deadline = stall_ns > deadline_ns;  // no RPDO from sent_ns to the next cycle's
+  if (past_deadline) {
+    rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 5);
+    ASSERT_EQ(rig.teleop->state(), RunState::safe_stop) << c.name;
+    EXPECT_EQ(rig.teleop->stop_cause(), StopCause::drive_failed) << rig.teleop->stop_message();
+    const std::string message = rig.teleop->stop_message();
+    EXPECT_NE(message.find("EMCY 0x8250 RPDO timeout"), std::string::npos) << message;
+    for (bool master : {true, false}) {
+      const auto& node = master ? rig.emulator->master_drive(0) : rig.emulator->slave_drive(0);
+      EXPECT_EQ(node.fault_cause(), sim::FaultCause::rpdo_timeout) << (master ? "master" : "slave");
+      EXPECT_EQ(node.last_emcy_code(), sim::emcy_code::rpdo_timeout);
+      const auto emcy = rig.teleop->drive(master, 0).last_emcy();
+      ASSERT_TRUE(emcy.has_value());
+      EXPECT_EQ(emcy->error_code, 0x8250);  // teleopd received it
+    }
+    // Torque off at the deadline, as the plant integrated it: held until sent + deadline, 0 after.
+    const auto& slave = rig.emulator->slave_drive(0);
+    if (slave_held != 0.0) {
+      EXPECT_NE(slave.torque_at(sent_ns + deadline_ns - 1), 0);
+    }
+    EXPECT_EQ(slave.torque_at(sent_ns + deadline_ns), 0);
+  } else {
+    for (int k = 0; k < 1000; ++k) rig.step();
+    EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+    EXPECT_EQ(rig.emulator->slave_drive(0).fault_cause(), sim::FaultCause::none);
+  }
+  for (int k = 0; k < 200; ++k) rig.step();
+  if (past_deadline) {
+    EXPECT_EQ(rig.applied_torque(), 0.0);
+  }
+  const double tank_min = rig.teleop->controller().energy().tank_min;
+  RecordProperty("tank_min_J", std::to_string(tank_min));
+  std::printf("stall %d ms (deadline %u ms): %s, tank minimum %.6g J, plant actuator work %.6g J, friction "
+              "dissipated %.6g J\n",
+              c.stall_ms, rig.config.safety.drive_deadline_ms,
+              past_deadline ? "drives torque-off, safe stop" : "running",
+              tank_min, rig.plant_actuator_work(), rig.peer->friction_dissipated());
+  EXPECT_GE(tank_min, 0.0) << c.name << ": tank minimum " << tank_min << " J";
+  expect_no_energy_created(rig, c.name);
+}
+
+INSTANTIATE_TEST_SUITE_P(Daemon, StallOfTeleopd,
+                         ::testing::Values(StallCase{"stall_5ms", 5}, StallCase{"stall_15ms", 15},
+                                           StallCase{"stall_30ms", 30}, StallCase{"stall_100ms", 100}),
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
 
 TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
   Rig rig(paper_config());

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Smoke test for vcan-sim/tools/plot_figures.py: run teleop-sim fig4 and sec5
+# Smoke test for vcan-sim/tools/plot_figures.py: run teleop-sim fig4, sec5 and mismatch
 # (none + windowed, 5 s each), plot them, check the three PNGs.
 #
 # usage: test_plot_figures.sh TELEOP_SIM PLOT_FIGURES_PY
@@ -38,12 +38,13 @@ run() {
 run fig4     "$sim" fig4 --duration 5 --out "$work/fig4"
 run none     "$sim" sec5 --estimator none --duration 5 --out "$work/none"
 run windowed "$sim" sec5 --estimator windowed --duration 5 --out "$work/windowed"
+run mismatch "$sim" mismatch --seeds 1 --duration 2 --out "$work/mismatch"
 run plot     "$python" "$script" --fig4 "$work/fig4" --sec5 "$work/none" "$work/windowed" \
-                                 --out "$work/png"
+                                 --mismatch "$work/mismatch" --out "$work/png"
 
 min_bytes=10240
 png_magic='89504e470d0a1a0a'
-for name in fig4.png fig5_fig6.png energy.png; do
+for name in fig4.png fig5_fig6.png energy.png mismatch.png; do
   f=$work/png/$name
   [ -f "$f" ] || die "$name was not written"
   magic=$(head -c 8 "$f" | od -An -tx1 | tr -d ' \n')

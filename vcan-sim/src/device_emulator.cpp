@@ -1,5 +1,6 @@
 #include "teleop/sim/device_emulator.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -152,6 +153,7 @@ void DeviceEmulator::poll(std::int64_t now_ns) noexcept {
       if (count < batch_.size()) break;
     }
   }
+  catch_up(now_ns);  // no SYNC for a while: the motors did not wait
   for (Axis& axis : axes_) axis.node.poll(now_ns);
 }
 
@@ -166,6 +168,9 @@ void DeviceEmulator::dispatch(std::size_t bus, const drivers::ReceivedFrame& rx,
     on_sync(bus, rx.timestamp_ns, now_ns);
     return;
   }
+  // The nodes' timers (RPDO deadline, heartbeat consumer) count from when a frame was sent, not
+  // from when this process got round to reading it.
+  const std::int64_t at = rx.timestamp_ns > 0 && rx.timestamp_ns <= now_ns ? rx.timestamp_ns : now_ns;
   // The most telling answer wins: one node taking the frame makes it handled.
   bool handled = false;
   bool rejected = false;
@@ -174,7 +179,7 @@ void DeviceEmulator::dispatch(std::size_t bus, const drivers::ReceivedFrame& rx,
     rejected = rejected || feed == FrameFeed::malformed || feed == FrameFeed::unexpected;
   };
   for (Axis& axis : axes_) {
-    if (axis.bus == bus) note(axis.node.on_frame(frame, now_ns));
+    if (axis.bus == bus) note(axis.node.on_frame(frame, at));
   }
   if (force_sensor_ && force_sensor_bus_ == bus) note(force_sensor_->on_frame(frame));
   if (handled) {
@@ -190,6 +195,47 @@ double DeviceEmulator::joint_torque(const Axis& axis) const noexcept {
   const drivers::cia402::AxisUnits& units = axis.units.units();
   return static_cast<double>(axis.node.applied_torque_per_mille()) * static_cast<double>(axis.node.rated_torque_mnm()) *
          1e-6 * units.gear_ratio;
+}
+
+double DeviceEmulator::joint_torque_at(const Axis& axis, std::int64_t t_ns) const noexcept {
+  const drivers::cia402::AxisUnits& units = axis.units.units();
+  return static_cast<double>(axis.node.torque_at(t_ns)) * static_cast<double>(axis.node.rated_torque_mnm()) * 1e-6 *
+         units.gear_ratio;
+}
+
+void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
+  const std::int64_t end_ns = start_ns + period_ns_;
+  JointVector master = JointVector::Zero(joints_);
+  JointVector slave = JointVector::Zero(joints_);
+  std::int64_t t = start_ns;
+  while (t < end_ns) {
+    std::int64_t next = end_ns;
+    for (const Axis& axis : axes_) next = std::min(next, axis.node.next_torque_change_ns(t));
+    for (const Axis& axis : axes_) (axis.master ? master : slave)[axis.joint] = joint_torque_at(axis, t);
+    // A whole period as before (period_s_ exactly); a split one by its parts.
+    const double dt = t == start_ns && next == end_ns ? period_s_ : static_cast<double>(next - t) * 1e-9;
+    plant_.advance(master, slave, dt);
+    t = next;
+  }
+  ++counters_.periods;
+}
+
+void DeviceEmulator::catch_up(std::int64_t now_ns) noexcept {
+  if (!any_sync_) return;
+  // The SYNC that would end the current period is a whole period late: that period has passed
+  // with the torques held (the next SYNC, when it comes, ends the one it is in). As the daemon
+  // counts its overruns: a SYNC late by less than a period still steps the plant once.
+  std::uint64_t budget = options_.max_catch_up_periods;
+  while (now_ns - period_start_ns_ >= 2 * period_ns_) {
+    if (budget-- == 0) {
+      period_start_ns_ = now_ns - period_ns_;  // skip the rest of the gap
+      ++counters_.catch_up_skips;
+      break;
+    }
+    advance_period(period_start_ns_);
+    period_start_ns_ += period_ns_;
+    ++counters_.catch_up_periods;
+  }
 }
 
 JointVector DeviceEmulator::master_torque() const noexcept {
@@ -223,15 +269,20 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
   // A period is told by when the SYNC was put on the bus, not by when this process got round to
   // reading it: a late poll on a slow machine reads one cycle's SYNCs of two buses far apart (and
   // by bus, not by time), and must still step the plant once per cycle.
+  (void)now_ns;
+  catch_up(sent_ns);  // a SYNC after a stall: the periods it missed first
   const bool new_period = !any_sync_ || sent_ns - period_start_ns_ >= period_ns_ / 2;
   if (new_period) {
-    plant_.advance(master_torque(), slave_torque(), period_s_);
-    ++counters_.periods;
+    if (any_sync_) advance_period(period_start_ns_);
+    else {
+      plant_.advance(master_torque(), slave_torque(), period_s_);
+      ++counters_.periods;
+    }
     period_start_ns_ = sent_ns;
     any_sync_ = true;
   }
   for (Axis& axis : axes_) {
-    if (axis.bus == bus) axis.node.on_sync(now_ns);
+    if (axis.bus == bus) axis.node.on_sync(sent_ns);  // its SYNC monitor counts from the send time
   }
   for (Axis& axis : axes_) {
     if (axis.bus != bus) continue;

@@ -1,5 +1,6 @@
 #include "teleop/sim/drive_node.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -35,6 +36,7 @@ constexpr ObjectEntry kObjects[] = {
     {0x1016, 1, 4, Access::read_write},  // consumer heartbeat: node << 16 | time ms
     {0x1017, 0, 2, Access::read_write},  // producer heartbeat time, ms
     {0x1400, 0, 1, Access::read_only},   {0x1400, 1, 4, Access::read_write}, {0x1400, 2, 1, Access::read_write},
+    {0x1400, 5, 2, Access::read_write},  // RPDO1 event timer, ms: deadline monitoring (CiA 301)
     {0x1600, 0, 1, Access::read_write},  {0x1600, 1, 4, Access::read_write}, {0x1600, 2, 4, Access::read_write},
     {0x1800, 0, 1, Access::read_only},   {0x1800, 1, 4, Access::read_write}, {0x1800, 2, 1, Access::read_write},
     {0x1801, 0, 1, Access::read_only},   {0x1801, 1, 4, Access::read_write}, {0x1801, 2, 1, Access::read_write},
@@ -109,6 +111,9 @@ Command decode_command(std::uint16_t controlword) noexcept {
   return Command::enable_operation;                                         // xxxx 1111
 }
 
+constexpr std::int64_t kNever = INT64_MAX;
+constexpr std::int64_t kMsNs = 1'000'000;
+
 constexpr std::uint16_t kFaultResetBit = 0x0080;
 constexpr std::uint16_t kRemoteBit = 0x0200;  // statusword bit 9: controlled over the bus
 
@@ -120,6 +125,7 @@ const char* fault_cause_name(FaultCause cause) noexcept {
     case FaultCause::heartbeat_lost: return "master heartbeat lost";
     case FaultCause::sync_lost: return "SYNC lost";
     case FaultCause::injected: return "injected";
+    case FaultCause::rpdo_timeout: return "RPDO timeout";
   }
   return "unknown";
 }
@@ -198,6 +204,7 @@ void DriveNode::reset_communication() noexcept {
   consumer_ = 0;
   consumer_armed_ = false;
   rpdo_pending_ = false;
+  rpdo_deadline_armed_ = false;  // 0x1400:05 is back to 0 with the PDO objects
 }
 
 void DriveNode::reset_application() noexcept {
@@ -265,7 +272,7 @@ FrameFeed DriveNode::on_frame(const CanFrame& frame, std::int64_t now_ns) noexce
   } else if (frame.id == sdo_request_id_) {
     feed = on_sdo_frame(frame, now_ns);
   } else if (frame.id == (pdos_[kRpdo1].cob_id & 0x7FFU)) {
-    feed = on_rpdo1(frame);
+    feed = on_rpdo1(frame, now_ns);
   } else if (consumer_node() != 0 && frame.id == options_.cob_ids.heartbeat_base + consumer_node()) {
     if (drivers::canopen::decode_heartbeat(frame, ids)) {
       on_consumer_heartbeat(now_ns);
@@ -291,18 +298,25 @@ FrameFeed DriveNode::on_frame(const CanFrame& frame, std::int64_t now_ns) noexce
   return feed;
 }
 
-FrameFeed DriveNode::on_rpdo1(const CanFrame& frame) noexcept {
+FrameFeed DriveNode::on_rpdo1(const CanFrame& frame, std::int64_t now_ns) noexcept {
   std::array<std::int64_t, 2> values{};
   const auto mapping = drivers::cia402::default_rpdo1(options_.node, options_.cob_ids);
   if (!drivers::canopen::decode_pdo(mapping, frame, values)) return FrameFeed::malformed;
   if (nmt_ != NmtState::operational || !pdo_active(kRpdo1)) return FrameFeed::unexpected;
+  // An RPDO that comes after the deadline finds the drive already in fault (its timer does not
+  // wait for this node to look at it).
+  supervise(now_ns);
   pending_controlword_ = static_cast<std::uint16_t>(values[0]);
   target_torque_ = static_cast<std::int16_t>(values[1]);
   rpdo_pending_ = true;
+  // CiA 301: deadline monitoring runs from the first RPDO after the event timer was set.
+  rpdo_deadline_armed_ = pdos_[kRpdo1].event_timer_ms > 0;
+  last_rpdo_ns_ = now_ns;
   return FrameFeed::handled;
 }
 
 void DriveNode::on_consumer_heartbeat(std::int64_t now_ns) noexcept {
+  supervise(now_ns);  // a heartbeat after the consumer time comes too late to prevent the fault
   consumer_armed_ = true;
   consumer_last_ns_ = now_ns;
 }
@@ -377,8 +391,9 @@ std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex)
     const PdoObjects& pdo = pdos_[static_cast<std::size_t>(slot)];
     if (is_mapping) return subindex == 0 ? pdo.count : pdo.entries[subindex - 1U];
     switch (subindex) {
-      case 0: return 2;  // highest sub-index
+      case 0: return slot == kRpdo1 ? 5U : 2U;  // highest sub-index (RPDO1 has its event timer)
       case 1: return pdo.cob_id;
+      case 5: return pdo.event_timer_ms;
       default: return pdo.transmission_type;
     }
   }
@@ -449,6 +464,13 @@ std::uint32_t DriveNode::write_pdo_object(std::uint16_t index, std::uint8_t subi
       pdo.cob_id = value;
       return 0;
     }
+    if (subindex == 5) {
+      // RPDO1's event timer, ms (UNSIGNED16, any value; 0 = off). Monitoring starts with the next
+      // RPDO1, not at once (CiA 301).
+      pdo.event_timer_ms = static_cast<std::uint16_t>(value);
+      rpdo_deadline_armed_ = false;
+      return 0;
+    }
     if (value != 1) return abort_code::value_range;  // transmission type: synchronous, every SYNC
     pdo.transmission_type = 1;
     return 0;
@@ -488,9 +510,44 @@ std::uint16_t DriveNode::statusword() const noexcept {
   return kRemoteBit | 0x0018;
 }
 
+bool DriveNode::producing() const noexcept {
+  return powered_ && nmt_ == NmtState::operational && power_ == DriveState::operation_enabled;
+}
+
 std::int16_t DriveNode::applied_torque_per_mille() const noexcept {
-  const bool producing = nmt_ == NmtState::operational && power_ == DriveState::operation_enabled;
-  return producing ? latched_torque_ : std::int16_t{0};
+  return producing() ? latched_torque_ : std::int16_t{0};
+}
+
+// The monitors' expiries, each INT64_MAX when it is off. Each expires strictly after its time
+// (poll: now - last > timeout), so the torque acts up to and including that instant.
+std::int64_t DriveNode::rpdo_deadline_ns() const noexcept {
+  const std::uint16_t ms = pdos_[kRpdo1].event_timer_ms;
+  return rpdo_deadline_armed_ && ms > 0 ? last_rpdo_ns_ + std::int64_t{ms} * kMsNs : kNever;
+}
+std::int64_t DriveNode::sync_deadline_ns() const noexcept {
+  return options_.sync_timeout_ns > 0 ? last_sync_ns_ + options_.sync_timeout_ns : kNever;
+}
+std::int64_t DriveNode::consumer_deadline_ns() const noexcept {
+  const auto ms = static_cast<std::uint16_t>(consumer_ & 0xFFFFU);
+  return consumer_armed_ && ms > 0 ? consumer_last_ns_ + std::int64_t{ms} * kMsNs : kNever;
+}
+
+std::int64_t DriveNode::monitor_cutoff_ns() const noexcept {
+  if (!producing()) return kNever;
+  return std::min({rpdo_deadline_ns(), sync_deadline_ns(), consumer_deadline_ns()});
+}
+
+std::int16_t DriveNode::torque_at(std::int64_t t_ns) const noexcept {
+  if (t_ns < off_ns_) return off_torque_;  // cut at off_ns_, noticed later: it acted until then
+  return t_ns < monitor_cutoff_ns() ? applied_torque_per_mille() : std::int16_t{0};
+}
+
+std::int64_t DriveNode::next_torque_change_ns(std::int64_t t_ns) const noexcept {
+  std::int64_t next = kNever;
+  if (off_ns_ > t_ns) next = off_ns_;
+  const std::int64_t cutoff = monitor_cutoff_ns();
+  if (cutoff > t_ns && cutoff < next) next = cutoff;
+  return next;
 }
 
 void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept {
@@ -513,6 +570,7 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
       raise_fault(FaultCause::injected, emcy_code::over_current, now_ns);
     } else {
       power_ = DriveState::operation_enabled;
+      last_rpdo_ns_ = now_ns;  // the deadline runs from here (an enable by SDO has no RPDO)
     }
   };
   const Command command = decode_command(controlword);
@@ -548,8 +606,14 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
   }
 }
 
-void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns) noexcept {
-  (void)now_ns;
+void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns,
+                            std::int64_t off_ns) noexcept {
+  // The plant has been integrated up to the last SYNC at most: keep the torque that acted until
+  // the fault (a monitor's expiry), so that it is not taken away before it went off.
+  if (producing() && latched_torque_ != 0) {
+    off_ns_ = off_ns == INT64_MIN ? now_ns : off_ns;
+    off_torque_ = latched_torque_;
+  }
   power_ = DriveState::fault;  // the fault reaction is immediate: torque off
   latched_torque_ = 0;
   fault_cause_ = cause;
@@ -565,6 +629,8 @@ void DriveNode::inject_fault(std::uint16_t error_code, std::int64_t now_ns) noex
 
 void DriveNode::on_sync(std::int64_t now_ns) noexcept {
   if (!powered_ || nmt_ == NmtState::boot_up) return;
+  // A monitor that expired before this SYNC has cut the torque: the SYNC must not latch a new one.
+  supervise(now_ns);
   ++counters_.syncs;
   last_sync_ns_ = now_ns;
   if (nmt_ != NmtState::operational) return;
@@ -607,15 +673,35 @@ void DriveNode::poll(std::int64_t now_ns) noexcept {
     next_heartbeat_ns_ += period_ns;
     if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + period_ns;
   }
-  const auto consumer_ms = static_cast<std::uint16_t>(consumer_ & 0xFFFFU);
-  if (consumer_armed_ && consumer_ms > 0 &&
-      now_ns - consumer_last_ns_ > std::int64_t{consumer_ms} * 1'000'000) {
-    consumer_armed_ = false;  // one event per loss; the next heartbeat re-arms
-    raise_fault(FaultCause::heartbeat_lost, emcy_code::heartbeat_lost, now_ns);
+  supervise(now_ns);
+}
+
+void DriveNode::supervise(std::int64_t now_ns) noexcept {
+  if (!powered_ || nmt_ == NmtState::boot_up) return;
+  // Several may have expired while nobody looked (a stall of the master): the first one to expire
+  // is the cause, and the torque went off at its expiry.
+  if (producing()) {
+    const std::int64_t rpdo = rpdo_deadline_ns();
+    const std::int64_t sync = sync_deadline_ns();
+    const std::int64_t consumer = consumer_deadline_ns();
+    const std::int64_t first = std::min({rpdo, sync, consumer});
+    if (first != kNever && now_ns > first) {
+      if (first == rpdo) {
+        rpdo_deadline_armed_ = false;  // one event per loss; the next RPDO1 re-arms
+        raise_fault(FaultCause::rpdo_timeout, emcy_code::rpdo_timeout, now_ns, first);
+      } else if (first == sync) {
+        raise_fault(FaultCause::sync_lost, emcy_code::sync_lost, now_ns, first);
+      } else {
+        consumer_armed_ = false;
+        raise_fault(FaultCause::heartbeat_lost, emcy_code::heartbeat_lost, now_ns, first);
+      }
+    }
   }
-  if (options_.sync_timeout_ns > 0 && nmt_ == NmtState::operational &&
-      power_ == DriveState::operation_enabled && now_ns - last_sync_ns_ > options_.sync_timeout_ns) {
-    raise_fault(FaultCause::sync_lost, emcy_code::sync_lost, now_ns);
+  // The heartbeat consumer acts in any state (CiA 301): its own EMCY even when already stopped.
+  const std::int64_t consumer = consumer_deadline_ns();
+  if (consumer != kNever && now_ns > consumer) {
+    consumer_armed_ = false;  // one event per loss; the next heartbeat re-arms
+    raise_fault(FaultCause::heartbeat_lost, emcy_code::heartbeat_lost, now_ns, consumer);
   }
 }
 

@@ -39,6 +39,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   ClosedLoopSummary summary;
   summary.max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
   double force_error_sq = 0.0, tracking_sq = 0.0;
+  long model_binding = 0;
 
   for (long k = 0; k <= steps; ++k) {
     for (int i = 0; i < joints; ++i) {
@@ -48,6 +49,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
     m.interaction_force = plant.interaction_force();
     if (controller.step(m) != control::StepStatus::ok) ++summary.non_finite_steps;
     const auto& out = controller.output();
+    model_binding += out.model_bound_binding;
     const auto& energy = controller.energy();
     if (params.actuation_delay_periods == 0) {
       applied_master = out.master_torque;
@@ -101,12 +103,12 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   summary.tank_final_J = energy.tank;
   summary.injected_master_J = energy.injected_master;
   summary.injected_slave_J = energy.injected_slave;
+  summary.model_bound_active_fraction = static_cast<double>(model_binding) / (samples * joints);
   return summary;
 }
 
 std::vector<Fig4Result> run_fig4(const Fig4Setup& setup, std::uint64_t seed, const Fig4Observer& observe) {
-  const std::vector<EstimatorKind> kinds{EstimatorKind::none, EstimatorKind::paper, EstimatorKind::exact,
-                                         EstimatorKind::windowed};
+  const std::vector<EstimatorKind>& kinds = setup.estimators;
   std::vector<FrictionEnergyEstimator> estimators;
   for (auto kind : kinds) {
     control::EstimatorSettings settings = setup.windowed;
@@ -169,9 +171,79 @@ std::vector<Fig4Result> run_fig4(const Fig4Setup& setup, std::uint64_t seed, con
   return results;
 }
 
+double credit_latency(const std::vector<double>& time_s, const std::vector<double>& dissipated,
+                      const std::vector<double>& reclaimed) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::size_t n = std::min({time_s.size(), dissipated.size(), reclaimed.size()});
+  if (n < 2) return nan;
+  const std::size_t half = n / 2;
+  const double dissipated_late = dissipated[n - 1] - dissipated[half];
+  const double reclaimed_late = reclaimed[n - 1] - reclaimed[half];
+  if (!(dissipated_late > 0.0) || !(reclaimed_late > 0.0)) return nan;
+  const double rho = reclaimed_late / dissipated_late;
+  auto first_reaching = [&](const std::vector<double>& curve, double scale, double level) -> double {
+    for (std::size_t k = 0; k < n; ++k) {
+      if (scale * curve[k] >= level) return time_s[k];
+    }
+    return nan;
+  };
+  double sum = 0.0;
+  int levels = 0;
+  for (int i = 1; i <= 9; ++i) {
+    const double level = 0.1 * i * reclaimed[n - 1];
+    const double delay = first_reaching(reclaimed, 1.0, level) - first_reaching(dissipated, rho, level);
+    if (std::isfinite(delay)) {
+      sum += delay;
+      ++levels;
+    }
+  }
+  return levels > 0 ? sum / levels : nan;
+}
+
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// The estimator of slave joint 0 on the prescribed sinusoid (Fig. 4's set-up): its friction model
+// is the truth and its noise model the encoder; per sample, the physical and the credited energy.
+ClosedLoopSummary open_loop_run(const ControllerParameters& c, double amplitude, double omega, double duration_s,
+                                std::uint64_t seed, std::vector<double>& time_s, std::vector<double>& dissipated,
+                                std::vector<double>& reclaimed) {
+  Fig4Setup setup;
+  setup.amplitude = amplitude;
+  setup.omega = omega;
+  setup.duration_s = duration_s;
+  setup.period_s = c.period_s;
+  setup.friction = c.slave_friction[0];
+  setup.windowed = c.estimator;
+  setup.estimators = {c.estimator.kind};
+  ClosedLoopSummary summary;
+  summary.max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
+  (void)run_fig4(setup, seed, [&](const Fig4Sample& x) {
+    const double physical = x.physical_coulomb + x.physical_viscous;
+    const double credited = x.compensated[0].total();
+    summary.max_reclaim_excess_J = std::max(summary.max_reclaim_excess_J, credited - physical);
+    time_s.push_back(x.time_s);
+    dissipated.push_back(physical);
+    reclaimed.push_back(credited);
+  });
+  summary.duration_s = duration_s;
+  summary.friction_dissipated_J = dissipated.empty() ? 0.0 : dissipated.back();
+  summary.reclaimed_J = reclaimed.empty() ? 0.0 : reclaimed.back();
+  return summary;
+}
+
+}  // namespace
+
 std::vector<SweepCase> run_sweep(const ControllerParameters& controller, const PlantModel& plant,
                                  const SweepSetup& setup, std::uint64_t first_seed) {
   std::vector<SweepCase> cases;
+  std::vector<double> time_s, dissipated, reclaimed;
   for (double amplitude : setup.amplitudes) {
     for (double omega : setup.omegas) {
       for (EstimatorKind kind : setup.estimators) {
@@ -181,14 +253,45 @@ std::vector<SweepCase> run_sweep(const ControllerParameters& controller, const P
         p.user = UserMotion{.amplitude = amplitude, .omega = omega};
         SweepCase sc{.amplitude_m = amplitude, .omega_rad_s = omega, .estimator = kind, .seeds = setup.seeds,
                      .reclaim_ratio = 0.0, .reclaim_ratio_min = std::numeric_limits<double>::infinity(),
-                     .max_excess_J = -std::numeric_limits<double>::infinity(), .friction_dissipated_J = 0.0};
+                     .reclaim_ratio_median = 0.0, .max_excess_J = -std::numeric_limits<double>::infinity(),
+                     .friction_dissipated_J = 0.0, .credit_latency_s = 0.0, .damper_energy_J = 0.0,
+                     .tank_min_J = std::numeric_limits<double>::infinity()};
+        std::vector<double> ratios, latencies;
         for (int s = 0; s < setup.seeds; ++s) {
-          const auto r = run_closed_loop(c, p, setup.duration_s, first_seed + static_cast<std::uint64_t>(s));
+          time_s.clear();
+          dissipated.clear();
+          reclaimed.clear();
+          const auto seed = first_seed + static_cast<std::uint64_t>(s);
+          if (setup.open_loop) {
+            const auto r = open_loop_run(c, amplitude, omega, setup.duration_s, seed, time_s, dissipated, reclaimed);
+            sc.reclaim_ratio += r.reclaim_ratio() / setup.seeds;
+            sc.reclaim_ratio_min = std::min(sc.reclaim_ratio_min, r.reclaim_ratio());
+            sc.max_excess_J = std::max(sc.max_excess_J, r.max_reclaim_excess_J);
+            sc.friction_dissipated_J += r.friction_dissipated_J / setup.seeds;
+            ratios.push_back(r.reclaim_ratio());
+            const double latency = credit_latency(time_s, dissipated, reclaimed);
+            if (std::isfinite(latency)) latencies.push_back(latency);
+            continue;
+          }
+          const auto r = run_closed_loop(c, p, setup.duration_s, first_seed + static_cast<std::uint64_t>(s),
+                                         [&](const ClosedLoopSample& x) {
+                                           time_s.push_back(x.time_s);
+                                           dissipated.push_back(x.friction_dissipated);
+                                           reclaimed.push_back(x.reclaimed);
+                                         });
           sc.reclaim_ratio += r.reclaim_ratio() / setup.seeds;
           sc.reclaim_ratio_min = std::min(sc.reclaim_ratio_min, r.reclaim_ratio());
           sc.max_excess_J = std::max(sc.max_excess_J, r.max_reclaim_excess_J);
           sc.friction_dissipated_J += r.friction_dissipated_J / setup.seeds;
+          sc.damper_energy_J += r.damper_energy_J / setup.seeds;
+          sc.tank_min_J = std::min(sc.tank_min_J, r.tank_min_J);
+          ratios.push_back(r.reclaim_ratio());
+          const double latency = credit_latency(time_s, dissipated, reclaimed);
+          if (std::isfinite(latency)) latencies.push_back(latency);
         }
+        sc.reclaim_ratio_median = median(ratios);
+        sc.credit_latency_s = median(latencies);
+        if (setup.open_loop) sc.damper_energy_J = sc.tank_min_J = std::numeric_limits<double>::quiet_NaN();
         cases.push_back(sc);
       }
     }
@@ -196,4 +299,46 @@ std::vector<SweepCase> run_sweep(const ControllerParameters& controller, const P
   return cases;
 }
 
+std::vector<MismatchPlant> mismatch_plants(const PlantModel& table1) {
+  PlantModel stribeck = table1;
+  stribeck.slave.stribeck_breakaway = 1.5 * table1.slave.coulomb;
+  stribeck.slave.stribeck_velocity = 0.01;
+  PlantModel asymmetric = table1;
+  asymmetric.slave.coulomb = 0.1;
+  asymmetric.slave.coulomb_negative = 0.06;
+  return {{"table1", table1}, {"stribeck", stribeck}, {"asymmetric", asymmetric}};
+}
+
+std::vector<MismatchCase> run_mismatch(const ControllerParameters& controller, const std::vector<MismatchPlant>& plants,
+                                       const MismatchSetup& setup, std::uint64_t first_seed) {
+  std::vector<MismatchCase> cases;
+  for (const auto& [name, plant] : plants) {
+    for (double ratio : setup.ratios) {
+      ControllerParameters c = controller;
+      for (int j = 0; j < c.joints; ++j) {
+        auto& f = c.slave_friction[static_cast<std::size_t>(j)];
+        f.coulomb = ratio * plant.slave.coulomb;
+        f.viscous = ratio * plant.slave.viscous;
+      }
+      std::vector<double> ratios;
+      MismatchCase mc{.plant = name, .ratio = ratio, .seeds = setup.seeds, .reclaim_ratio_min = 0.0,
+                      .reclaim_ratio_median = 0.0, .max_excess_J = -std::numeric_limits<double>::infinity(),
+                      .model_bound_active_fraction = 0.0};
+      for (int s = 0; s < setup.seeds; ++s) {
+        const auto r = run_closed_loop(c, plant, setup.duration_s, first_seed + static_cast<std::uint64_t>(s));
+        ratios.push_back(r.reclaim_ratio());
+        mc.max_excess_J = std::max(mc.max_excess_J, r.max_reclaim_excess_J);
+        mc.model_bound_active_fraction += r.model_bound_active_fraction / setup.seeds;
+      }
+      std::sort(ratios.begin(), ratios.end());
+      const std::size_t n = ratios.size();
+      mc.reclaim_ratio_min = ratios.front();
+      mc.reclaim_ratio_median = n % 2 == 1 ? ratios[n / 2] : 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]);
+      cases.push_back(mc);
+    }
+  }
+  return cases;
+}
+
 }  // namespace teleop::sim
+

@@ -1,6 +1,8 @@
 #include "teleop/sim/plant.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "teleop/control/parameter_error.hpp"
 
@@ -16,13 +18,52 @@ double WallModel::force(double q, double v) const noexcept {
   return -stiffness * penetration - damping * std::abs(penetration) * v;
 }
 
+double DeviceModel::coulomb_magnitude(double direction, double v, double q) const noexcept {
+  double sliding = coulomb;
+  double breakaway = stribeck_breakaway;
+  if (direction < 0.0 && coulomb_negative) {
+    if (breakaway > 0.0) breakaway = breakaway * *coulomb_negative / coulomb;  // coulomb > 0: validate()
+    sliding = *coulomb_negative;
+  }
+  double f = sliding;
+  if (breakaway > 0.0) f += (breakaway - sliding) * std::exp(-std::abs(v) / stribeck_velocity);
+  if (ripple_amplitude > 0.0) f += ripple_amplitude * std::sin(2.0 * std::numbers::pi * q / ripple_period);
+  return std::max(f, 0.0);
+}
+
+void DeviceModel::validate(const std::string& name) const {
+  require_positive(name + ".mass", mass);
+  require_non_negative(name + ".coulomb", coulomb);
+  require_non_negative(name + ".viscous", viscous);
+  require_non_negative(name + ".stribeck.breakaway", stribeck_breakaway);
+  if (stribeck_breakaway > 0.0) {
+    require_positive(name + ".stribeck.velocity", stribeck_velocity);
+    // Below the sliding friction the joint would break away and stop again within a substep.
+    control::require_at_least(name + ".stribeck.breakaway", stribeck_breakaway, coulomb);
+  } else {
+    require_non_negative(name + ".stribeck.velocity", stribeck_velocity);
+  }
+  if (coulomb_negative) {
+    require_non_negative(name + ".coulomb_negative", *coulomb_negative);
+    if (stribeck_breakaway > 0.0 && coulomb == 0.0) {
+      throw control::ParameterError(name + ".coulomb = 0: expected a finite number > 0 with both stribeck and "
+                                    "coulomb_negative set (the negative side's breakaway is "
+                                    "breakaway·coulomb_negative/coulomb)");
+    }
+  }
+  require_non_negative(name + ".ripple.amplitude", ripple_amplitude);
+  if (ripple_amplitude > 0.0) {
+    require_positive(name + ".ripple.period", ripple_period);
+  } else {
+    require_non_negative(name + ".ripple.period", ripple_period);
+  }
+  control::require_finite(name + ".offset", offset);
+}
+
 void PlantModel::validate() const {
   require_in_range("sim.joints", joints, 1, control::kMaxJoints);
-  for (const auto& [name, d] : {std::pair{"sim.master", &master}, std::pair{"sim.slave", &slave}}) {
-    require_positive(std::string(name) + ".mass", d->mass);
-    require_non_negative(std::string(name) + ".coulomb", d->coulomb);
-    require_non_negative(std::string(name) + ".viscous", d->viscous);
-  }
+  master.validate("sim.master");
+  slave.validate("sim.slave");
   control::require_finite("sim.environment.wall_position", wall.position);
   require_non_negative("sim.environment.stiffness", wall.stiffness);
   require_non_negative("sim.environment.damping", wall.damping);
@@ -57,6 +98,10 @@ void Plant::set_master_motion(double t) noexcept {
   vm_.setConstant(u.amplitude * u.omega * std::cos(u.omega * t));
 }
 
+double Plant::slave_kinetic_energy() const noexcept {
+  return 0.5 * model_.slave.mass * vs_.squaredNorm();
+}
+
 JointVector Plant::interaction_force() const noexcept {
   JointVector f(model_.joints);
   for (int i = 0; i < model_.joints; ++i) f[i] = model_.wall.force(qs_[i], vs_[i]);
@@ -74,27 +119,30 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
     energy_.master_actuator += master_torque.dot(0.5 * (vm_before + vm_)) * h;
 
     // Slave: semi-analytic step with stick–slip friction. Velocity is taken linear over the
-    // substep, which makes the energy integrals below exact for that step.
+    // substep and the forces are held at their start-of-substep values, which makes the energy
+    // integrals below those of the step actually taken.
     for (int i = 0; i < model_.joints; ++i) {
       const double q = qs_[i];
       const double v0 = vs_[i];
       const double wall = model_.wall.force(q, v0);
-      const double drive = slave_torque[i] + wall;
+      const double drive = slave_torque[i] + wall + s.offset;
+      const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
+      const double friction = s.coulomb_magnitude(direction, v0, q);  // static friction when v0 = 0
       double v1;
-      if (v0 == 0.0 && std::abs(drive) <= s.coulomb) {
+      if (v0 == 0.0 && std::abs(drive) <= friction) {
         v1 = 0.0;  // sticking: static friction balances the applied force
       } else {
-        const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
-        const double accel = (drive - s.coulomb * direction - s.viscous * v0) / s.mass;
+        const double accel = (drive - friction * direction - s.viscous * v0) / s.mass;
         v1 = v0 + accel * h;
         if (v1 * direction < 0.0) v1 = 0.0;  // friction stops it within the step: no chattering
       }
       const double dq = 0.5 * (v0 + v1) * h;
       const double mean_square = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0;
-      energy_.slave_coulomb += s.coulomb * std::abs(dq);
+      energy_.slave_coulomb += friction * std::abs(dq);
       energy_.slave_viscous += s.viscous * mean_square * h;
       energy_.slave_actuator += slave_torque[i] * dq;
       energy_.environment += wall * dq;
+      energy_.slave_conservative += s.offset * dq;
       qs_[i] = q + dq;
       vs_[i] = v1;
     }

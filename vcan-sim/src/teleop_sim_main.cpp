@@ -1,8 +1,10 @@
 // teleop-sim: the paper's experiments offline, faster than real time, deterministic per --seed.
 //   teleop-sim fig4  --out DIR
 //   teleop-sim sec5  [--estimator NAME] --out DIR
-//   teleop-sim sweep --out DIR [--seeds N]
-// Common: --config FILE --seed N --duration S --estimator NAME --window W
+//   teleop-sim sweep --out DIR [--seeds N] [--amplitudes LIST] [--omegas LIST] [--estimators LIST]
+//                    [--model-only] [--open-loop]
+//   teleop-sim mismatch --out DIR [--seeds N]
+// Common: --config FILE --seed N --duration S --estimator NAME --window W --windows LIST
 // Each writes DIR/summary.json and DIR/trace.csv.
 #include <charconv>
 #include <cmath>
@@ -32,8 +34,11 @@ struct UsageError : std::runtime_error {
 };
 
 constexpr const char* kUsage =
-    "usage: teleop-sim (fig4|sec5|sweep) --out DIR [--config FILE] [--seed N] [--duration S]\n"
-    "                  [--estimator none|paper|exact|windowed] [--window W] [--seeds N]\n";
+    "usage: teleop-sim (fig4|sec5|sweep|mismatch) --out DIR [--config FILE] [--seed N] [--duration S]\n"
+    "                  [--estimator none|paper|exact|windowed|multiwindow] [--window W] [--windows W,W,...]\n"
+    "                  [--seeds N]\n"
+    "       sweep only:  [--amplitudes A,A,...] [--omegas W,W,...] [--estimators NAME,NAME,...] [--model-only]\n"
+    "                    [--open-loop]\n";
 
 struct Options {
   std::string command;
@@ -43,7 +48,13 @@ struct Options {
   std::optional<double> duration;
   std::optional<std::string> estimator;
   std::optional<int> window;
+  std::optional<std::vector<double>> windows;  // multiwindow's window lengths, samples
   int seeds = 20;
+  // sweep: comma-separated lists replacing the defaults; the friction model alone (no energy balance).
+  std::optional<std::vector<double>> amplitudes, omegas;
+  std::optional<std::vector<std::string>> estimators;
+  bool model_only = false;
+  bool open_loop = false;
 };
 
 template <typename T>
@@ -55,11 +66,29 @@ T parse_number(const std::string& option, const std::string& text) {
   return value;
 }
 
+std::vector<std::string> split_list(const std::string& option, const std::string& text) {
+  std::vector<std::string> items;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    items.push_back(text.substr(start, comma == std::string::npos ? std::string::npos : comma - start));
+    if (items.back().empty()) throw UsageError(option + " " + text + ": expected a comma-separated list");
+    if (comma == std::string::npos) return items;
+    start = comma + 1;
+  }
+}
+
+std::vector<double> number_list(const std::string& option, const std::string& text) {
+  std::vector<double> values;
+  for (const auto& item : split_list(option, text)) values.push_back(parse_number<double>(option, item));
+  return values;
+}
+
 Options parse_args(int argc, char** argv) {
   if (argc < 2) throw UsageError("missing command");
   Options o;
   o.command = argv[1];
-  if (o.command != "fig4" && o.command != "sec5" && o.command != "sweep") {
+  if (o.command != "fig4" && o.command != "sec5" && o.command != "sweep" && o.command != "mismatch") {
     throw UsageError("unknown command '" + o.command + "'");
   }
   for (int i = 2; i < argc; ++i) {
@@ -74,12 +103,27 @@ Options parse_args(int argc, char** argv) {
     else if (arg == "--duration") o.duration = parse_number<double>(arg, value());
     else if (arg == "--estimator") o.estimator = value();
     else if (arg == "--window") o.window = parse_number<int>(arg, value());
+    else if (arg == "--windows") o.windows = number_list(arg, value());
     else if (arg == "--seeds") o.seeds = parse_number<int>(arg, value());
+    else if (arg == "--amplitudes") o.amplitudes = number_list(arg, value());
+    else if (arg == "--omegas") o.omegas = number_list(arg, value());
+    else if (arg == "--estimators") o.estimators = split_list(arg, value());
+    else if (arg == "--model-only") o.model_only = true;
+    else if (arg == "--open-loop") o.open_loop = true;
     else throw UsageError("unknown option '" + arg + "'");
   }
   if (o.out.empty()) throw UsageError("--out DIR is required");
   if (o.duration && !(*o.duration > 0.0)) throw UsageError("--duration must be > 0");
   if (o.seeds < 1) throw UsageError("--seeds must be >= 1");
+  if ((o.amplitudes || o.omegas || o.estimators || o.model_only || o.open_loop) && o.command != "sweep") {
+    throw UsageError("--amplitudes, --omegas, --estimators, --model-only and --open-loop are for sweep");
+  }
+  for (double a : o.amplitudes.value_or(std::vector<double>{})) {
+    if (!(a >= 0.0) || !std::isfinite(a)) throw UsageError("--amplitudes: each must be a finite number >= 0");
+  }
+  for (double w : o.omegas.value_or(std::vector<double>{})) {
+    if (!(w > 0.0) || !std::isfinite(w)) throw UsageError("--omegas: each must be a finite number > 0");
+  }
   return o;
 }
 
@@ -139,7 +183,8 @@ void write_fig4(const Options& o, const teleop::config::SimConfig& cfg) {
   sim::Fig4Setup setup;
   setup.duration_s = o.duration.value_or(setup.duration_s);
   setup.windowed = cfg.controller.estimator;
-  std::vector<std::string> names{"none", "paper", "exact", "windowed"};
+  std::vector<std::string> names;
+  for (auto kind : setup.estimators) names.emplace_back(to_string(kind));
   auto trace = open_output(o.out / "trace.csv");
   trace << "time_s,position_m,measured_m,physical_coulomb_J,physical_viscous_J";
   for (const auto& n : names) {
@@ -162,13 +207,18 @@ void write_fig4(const Options& o, const teleop::config::SimConfig& cfg) {
            json_number(c.uncompensated_J) + ", \"compensated_J\": " + json_number(c.compensated_J) +
            ", \"max_excess_J\": " + json_number(c.max_excess_J) + "}";
   };
+  std::string windows;
+  for (int i = 0; i < setup.windowed.window_count; ++i) {
+    windows += (i ? ", " : "") + std::to_string(setup.windowed.windows[static_cast<std::size_t>(i)]);
+  }
   out << "{\n  \"experiment\": \"fig4\",\n  \"seed\": " << o.seed << ",\n  \"window\": " << setup.windowed.window
-      << ",\n  \"noise_margin\": " << json_number(setup.windowed.noise_margin) << ",\n";
+      << ",\n  \"windows\": [" << windows << "],\n  \"noise_margin\": " << json_number(setup.windowed.noise_margin)
+      << ",\n";
   for (std::size_t e = 0; e < results.size(); ++e) {
     const auto& r = results[e];
     out << "  \"" << to_string(r.kind) << "\": {\"coulomb\": " << component(r.coulomb)
         << ", \"viscous\": " << component(r.viscous) << "}" << (e + 1 < results.size() ? ",\n" : "\n");
-    std::printf("fig4 %-8s coulomb: physical %.4f uncompensated %.4f compensated %.4f | viscous: physical %.4f "
+    std::printf("fig4 %-11s coulomb: physical %.4f uncompensated %.4f compensated %.4f | viscous: physical %.4f "
                 "uncompensated %.4f compensated %.4f\n",
                 std::string(to_string(r.kind)).c_str(), r.coulomb.physical_J, r.coulomb.uncompensated_J,
                 r.coulomb.compensated_J, r.viscous.physical_J, r.viscous.uncompensated_J, r.viscous.compensated_J);
@@ -181,28 +231,77 @@ void write_sweep(const Options& o, const teleop::config::SimConfig& cfg) {
   setup.seeds = o.seeds;
   setup.duration_s = cfg.duration_s;
   if (o.estimator) setup.estimators = {teleop::control::estimator_kind_from_string(*o.estimator)};
-  const auto cases = sim::run_sweep(cfg.controller, cfg.plant, setup, o.seed);
+  if (o.estimators) {
+    setup.estimators.clear();
+    for (const auto& name : *o.estimators) setup.estimators.push_back(teleop::control::estimator_kind_from_string(name));
+  }
+  if (o.amplitudes) setup.amplitudes = *o.amplitudes;
+  if (o.omegas) setup.omegas = *o.omegas;
+  auto controller = cfg.controller;
+  if (o.model_only) {
+    for (auto& b : controller.slave_balance) b.mass = 0.0;  // the friction model's bound alone
+  }
+  setup.open_loop = o.open_loop;
+  const auto cases = sim::run_sweep(controller, cfg.plant, setup, o.seed);
   auto trace = open_output(o.out / "trace.csv");  // a row per case (a per-period trace of 1200 runs is too big)
   trace << "amplitude_m,omega_rad_s,estimator,seeds,friction_dissipated_J,reclaim_ratio,reclaim_ratio_min,"
-           "max_excess_J\n";
+           "max_excess_J,reclaim_ratio_median,credit_latency_s,damper_energy_J,tank_min_J\n";
   auto out = open_output(o.out / "summary.json");
   out << "{\n  \"experiment\": \"sweep\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
-      << ",\n  \"duration_s\": " << json_number(setup.duration_s) << ",\n  \"cases\": [\n";
+      << ",\n  \"duration_s\": " << json_number(setup.duration_s)
+      << ",\n  \"loop\": \"" << (o.open_loop ? "open" : "closed") << "\",\n  \"energy_balance\": "
+      << (o.model_only || o.open_loop ? "false" : "true") << ",\n  \"cases\": [\n";
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const auto& c = cases[i];
     const std::string name(to_string(c.estimator));
     trace << c.amplitude_m << ',' << c.omega_rad_s << ',' << name << ',' << c.seeds << ','
           << c.friction_dissipated_J << ',' << c.reclaim_ratio << ',' << c.reclaim_ratio_min << ','
-          << c.max_excess_J << '\n';
+          << c.max_excess_J << ',' << c.reclaim_ratio_median << ',' << c.credit_latency_s << ','
+          << c.damper_energy_J << ',' << c.tank_min_J << '\n';
     out << "    {\"amplitude_m\": " << json_number(c.amplitude_m) << ", \"omega_rad_s\": "
         << json_number(c.omega_rad_s) << ", \"estimator\": \"" << name << "\", \"seeds\": " << c.seeds
         << ", \"friction_dissipated_J\": " << json_number(c.friction_dissipated_J)
         << ", \"reclaim_ratio\": " << json_number(c.reclaim_ratio)
         << ", \"reclaim_ratio_min\": " << json_number(c.reclaim_ratio_min)
-        << ", \"max_excess_J\": " << json_number(c.max_excess_J) << "}" << (i + 1 < cases.size() ? ",\n" : "\n");
-    std::printf("sweep A=%-6g w=%-4g %-8s dissipated %9.5f J  reclaim %6.1f %% (min %6.1f %%)  max excess %+.3e J\n",
+        << ", \"reclaim_ratio_median\": " << json_number(c.reclaim_ratio_median)
+        << ", \"max_excess_J\": " << json_number(c.max_excess_J)
+        << ", \"credit_latency_s\": " << json_number(c.credit_latency_s)
+        << ", \"damper_energy_J\": " << json_number(c.damper_energy_J)
+        << ", \"tank_min_J\": " << json_number(c.tank_min_J) << "}" << (i + 1 < cases.size() ? ",\n" : "\n");
+    std::printf("sweep A=%-6g w=%-4g %-11s dissipated %9.5f J  reclaim %6.1f %% (median %6.1f %%, min %6.1f %%)  "
+                "max excess %+.3e J  latency %.3g s  damper %.4f J  tank min %.4g J\n",
                 c.amplitude_m, c.omega_rad_s, name.c_str(), c.friction_dissipated_J, 100.0 * c.reclaim_ratio,
-                100.0 * c.reclaim_ratio_min, c.max_excess_J);
+                100.0 * c.reclaim_ratio_median, 100.0 * c.reclaim_ratio_min, c.max_excess_J, c.credit_latency_s,
+                c.damper_energy_J, c.tank_min_J);
+  }
+  out << "  ]\n}\n";
+}
+
+// Configured ÷ true friction on three plants; the reclaim must never exceed what was dissipated.
+void write_mismatch(const Options& o, const teleop::config::SimConfig& cfg) {
+  sim::MismatchSetup setup;
+  setup.seeds = o.seeds;
+  setup.duration_s = cfg.duration_s;
+  const auto cases = sim::run_mismatch(cfg.controller, sim::mismatch_plants(cfg.plant), setup, o.seed);
+  auto trace = open_output(o.out / "trace.csv");  // a row per case
+  trace << "plant,ratio,seeds,reclaim_ratio_min,reclaim_ratio_median,max_excess_J,model_bound_active_fraction\n";
+  auto out = open_output(o.out / "summary.json");
+  out << "{\n  \"experiment\": \"mismatch\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
+      << ",\n  \"duration_s\": " << json_number(setup.duration_s) << ",\n  \"cases\": [\n";
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const auto& c = cases[i];
+    trace << c.plant << ',' << c.ratio << ',' << c.seeds << ',' << c.reclaim_ratio_min << ',' << c.reclaim_ratio_median
+          << ',' << c.max_excess_J << ',' << c.model_bound_active_fraction << '\n';
+    out << "    {\"plant\": \"" << c.plant << "\", \"ratio\": " << json_number(c.ratio) << ", \"seeds\": " << c.seeds
+        << ", \"reclaim_ratio_min\": " << json_number(c.reclaim_ratio_min)
+        << ", \"reclaim_ratio_median\": " << json_number(c.reclaim_ratio_median)
+        << ", \"max_excess_J\": " << json_number(c.max_excess_J)
+        << ", \"model_bound_active_fraction\": " << json_number(c.model_bound_active_fraction) << "}"
+        << (i + 1 < cases.size() ? ",\n" : "\n");
+    std::printf("mismatch %-10s ratio %-4g reclaim median %6.1f %% (min %6.1f %%)  max excess %+.3e J  model bound "
+                "active %5.1f %%\n",
+                c.plant.c_str(), c.ratio, 100.0 * c.reclaim_ratio_median, 100.0 * c.reclaim_ratio_min, c.max_excess_J,
+                100.0 * c.model_bound_active_fraction);
   }
   out << "  ]\n}\n";
 }
@@ -216,11 +315,22 @@ int main(int argc, char** argv) {
     if (o.duration) cfg.duration_s = *o.duration;
     if (o.estimator) cfg.controller.estimator.kind = teleop::control::estimator_kind_from_string(*o.estimator);
     if (o.window) cfg.controller.estimator.window = *o.window;
+    if (o.windows) {
+      auto& e = cfg.controller.estimator;
+      if (o.windows->size() > e.windows.size()) throw UsageError("--windows: at most " + std::to_string(e.windows.size()));
+      e.window_count = static_cast<int>(o.windows->size());
+      for (std::size_t i = 0; i < o.windows->size(); ++i) {
+        const double w = (*o.windows)[i];
+        if (w != std::floor(w) || !(w >= 1.0 && w <= 1e9)) throw UsageError("--windows: whole numbers of samples");
+        e.windows[i] = static_cast<int>(w);
+      }
+    }
     cfg.controller.validate();
     std::filesystem::create_directories(o.out);
     if (o.command == "fig4") write_fig4(o, cfg);
     else if (o.command == "sec5") write_sec5(o, cfg);
-    else write_sweep(o, cfg);
+    else if (o.command == "sweep") write_sweep(o, cfg);
+    else write_mismatch(o, cfg);
     std::printf("wrote %s and %s\n", (o.out / "summary.json").c_str(), (o.out / "trace.csv").c_str());
     return 0;
   } catch (const UsageError& e) {

@@ -4,13 +4,18 @@
 //
 // One SocketCanBus per configured bus: its `interface` from the config, or the --interface
 // options in config order (a bus with interface "sim" needs one). The loop waits for frames on
-// all sockets until the next millisecond tick (CLOCK_MONOTONIC), then polls the emulator: the
-// daemon's SYNC steps the plant, so the run is as real-time as the daemon. When the daemon goes
-// away the drives' heartbeat consumer and SYNC monitor stop the motors (fault); when it comes
-// back its NMT reset communication boots them again. SIGINT/SIGTERM end the run cleanly.
+// all sockets until the next tick (CLOCK_MONOTONIC; every millisecond, or every period when that
+// is shorter), then polls the emulator: the daemon's SYNC steps the plant, so the run is as
+// real-time as the daemon. When the daemon stalls, the ticks go on without frames: the emulator
+// sees the SYNCs missing and advances the plant in real time with the torques the drives hold,
+// until their RPDO deadline (0x1400:05), SYNC monitor or heartbeat consumer stops the motors
+// (fault, EMCY; each logged here). When the daemon comes back its NMT reset communication boots
+// them again. SIGINT/SIGTERM end the run cleanly, with the plant's energy books.
 #include <poll.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -138,12 +143,36 @@ int run(const Options& options) {
   const std::int64_t end_ns =
       options.duration_s > 0 ? start_ns + static_cast<std::int64_t>(options.duration_s * 1e9) : -1;
   std::int64_t next_tick_ns = start_ns;
+  // At least once per period, frames or not: a stall of the daemon shows as SYNCs missing, and
+  // the plant must catch up while it lasts, not when the daemon comes back.
+  const std::int64_t period_ns = std::llround(config.controller.period_s * 1e9);
+  const std::int64_t tick_ns = std::max<std::int64_t>(1, std::min(kTickNs, period_ns));
+  // Each drive's fault, logged once as it happens (the vcan tier reads it).
+  std::vector<teleop::sim::FaultCause> causes(2 * static_cast<std::size_t>(emulator.joints()),
+                                              teleop::sim::FaultCause::none);
+  const auto log_faults = [&] {
+    for (int side = 0; side < 2; ++side) {
+      for (int j = 0; j < emulator.joints(); ++j) {
+        const teleop::sim::DriveNode& drive = side == 0 ? emulator.master_drive(j) : emulator.slave_drive(j);
+        auto& seen = causes[static_cast<std::size_t>(side * emulator.joints() + j)];
+        if (drive.fault_cause() == seen) continue;
+        seen = drive.fault_cause();
+        if (seen == teleop::sim::FaultCause::none) continue;
+        const bool silent = drive.nmt_state() == teleop::drivers::canopen::NmtState::stopped;  // CiA 301: no EMCY
+        std::printf("teleop-vcan-sim: %s axis %d (node %d): fault: %s, EMCY 0x%04X%s, plant time %.3f s\n",
+                    side == 0 ? "master" : "slave", j, int{drive.node()}, teleop::sim::fault_cause_name(seen),
+                    unsigned{drive.last_emcy_code()}, silent ? " (not sent: NMT stopped)" : "",
+                    emulator.plant().time());
+        std::fflush(stdout);
+      }
+    }
+  };
   while (g_stop == 0) {
     std::int64_t now_ns = monotonic_now_ns();
     if (end_ns >= 0 && now_ns >= end_ns) break;
     if (now_ns >= next_tick_ns) {
-      next_tick_ns += kTickNs;
-      if (next_tick_ns <= now_ns) next_tick_ns = now_ns + kTickNs;  // late: no burst of ticks
+      next_tick_ns += tick_ns;
+      if (next_tick_ns <= now_ns) next_tick_ns = now_ns + tick_ns;  // late: no burst of ticks
     }
     const std::int64_t wait_ns = next_tick_ns - now_ns;
     const timespec timeout{static_cast<time_t>(wait_ns / 1'000'000'000), static_cast<long>(wait_ns % 1'000'000'000)};
@@ -152,6 +181,7 @@ int run(const Options& options) {
       return 1;
     }
     emulator.poll(monotonic_now_ns());
+    log_faults();
   }
 
   const teleop::sim::EmulatorCounters& counters = emulator.counters();
@@ -163,6 +193,14 @@ int run(const Options& options) {
               static_cast<unsigned long long>(counters.handled), static_cast<unsigned long long>(counters.rejected),
               static_cast<unsigned long long>(counters.unclaimed),
               static_cast<unsigned long long>(counters.error_frames));
+  // The plant's own books (ground truth): what the actuators put in, what friction took out. With
+  // the tank's initial energy, the actuators can have done at most the dissipated energy.
+  const teleop::sim::PlantEnergy& energy = emulator.plant().energy();
+  std::printf("teleop-vcan-sim: plant energy: actuators %.6f J (master %.6f J, slave %.6f J), slave friction "
+              "dissipated %.6f J, environment %.6f J; %llu periods caught up without SYNC, plant time %.3f s\n",
+              energy.master_actuator + energy.slave_actuator, energy.master_actuator, energy.slave_actuator,
+              energy.slave_friction(), energy.environment,
+              static_cast<unsigned long long>(counters.catch_up_periods), emulator.plant().time());
   return 0;
 }
 

@@ -2,12 +2,13 @@
 """Plot teleop-sim traces in the manner of Franken, Misra & Stramigioli (IROS 2010).
 
 Usage:
-    plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] --out OUTDIR
+    plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] --out OUTDIR
 
 Inputs are the output directories of
     teleop-sim fig4 --out DIR                      (trace.csv + summary.json)
     teleop-sim sec5 --estimator none --out DIR     (trace.csv + summary.json)
     teleop-sim sec5 --estimator windowed --out DIR (or paper / exact)
+    teleop-sim mismatch --out DIR                  (summary.json)
 
 Outputs (PNG):
     OUTDIR/fig4.png       position, Coulomb and viscous dissipated energy:
@@ -18,6 +19,8 @@ Outputs (PNG):
                           dissipated-energy compensation.                 [--sec5]
     OUTDIR/energy.png     tank level, friction dissipated vs reclaimed and
                           modulated-damper energy for both sec5 runs.     [--sec5]
+    OUTDIR/mismatch.png   reclaim (median, min) and max excess against the
+                          configured / true friction ratio, per plant.    [--mismatch]
 
 Needs only the standard library and matplotlib (Debian: python3-matplotlib,
 which installs for /usr/bin/python3). Rendering is headless (Agg).
@@ -324,6 +327,58 @@ def plot_energy(plt, runs, out_path):
     plt.close(fig)
 
 
+# --------------------------------------------------------------------------- mismatch
+
+MISMATCH_KEYS = ("plant", "ratio", "reclaim_ratio_min", "reclaim_ratio_median", "max_excess_J",
+                 "model_bound_active_fraction")
+
+
+def load_mismatch(directory):
+    path = os.path.join(directory, "summary.json")
+    try:
+        with open(path) as f:
+            summary = json.load(f)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: not JSON: {e}")
+    cases = summary.get("cases")
+    if summary.get("experiment") != "mismatch" or not isinstance(cases, list) or not cases:
+        raise InputError(f"{path}: expected the summary of 'teleop-sim mismatch' with a list of cases")
+    for i, c in enumerate(cases):
+        missing = [k for k in MISMATCH_KEYS if k not in c]
+        if missing:
+            raise InputError(f"{path}: case {i}: missing {', '.join(missing)}")
+    return cases
+
+
+def plot_mismatch(plt, cases, out_path):
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    plants = sorted({c["plant"] for c in cases}, key=[c["plant"] for c in cases].index)
+    for plant in plants:
+        rows = sorted((c for c in cases if c["plant"] == plant), key=lambda c: c["ratio"])
+        ratios = [c["ratio"] for c in rows]
+        line, = top.plot(ratios, [100 * c["reclaim_ratio_median"] for c in rows], marker="o", label=f"{plant} median")
+        top.plot(ratios, [100 * c["reclaim_ratio_min"] for c in rows], ls="--", color=line.get_color(),
+                 label=f"{plant} min")
+        bottom.plot(ratios, [1e3 * (c["max_excess_J"] or 0.0) for c in rows], marker="o", color=line.get_color(),
+                    label=plant)
+    top.axhline(100, color=C_PHYS, lw=0.8)
+    top.set_ylabel("reclaimed / dissipated [%]")
+    top.set_title("friction configured wrong: reclaim through min(model bound, energy balance)")
+    bottom.axhline(1.0, color=C_UNCOMP, lw=0.8, ls=":", label="limit 1 mJ")
+    bottom.set_ylabel("max reclaimed - dissipated [mJ]")
+    bottom.set_xlabel("configured / true friction")
+    for ax in (top, bottom):
+        ax.set_xscale("log")
+        ax.minorticks_off()
+        ax.set_xticks(sorted({c["ratio"] for c in cases}))
+        ax.set_xticklabels([f"{r:g}" for r in sorted({c["ratio"] for c in cases})])
+        style_axes(ax)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+
+
 # --------------------------------------------------------------------------- main
 
 def parse_args(argv):
@@ -334,10 +389,11 @@ def parse_args(argv):
     p.add_argument("--sec5", nargs=2, metavar=("NONE_DIR", "COMPENSATED_DIR"),
                    help="output directories of 'teleop-sim sec5 --estimator none' "
                         "and of a compensated run (e.g. --estimator windowed)")
+    p.add_argument("--mismatch", metavar="DIR", help="output directory of 'teleop-sim mismatch'")
     p.add_argument("--out", metavar="OUTDIR", required=True, help="directory for the PNGs")
     args = p.parse_args(argv)
-    if not args.fig4 and not args.sec5:
-        p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR")
+    if not args.fig4 and not args.sec5 and not args.mismatch:
+        p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR, --mismatch DIR")
     return args
 
 
@@ -362,6 +418,7 @@ def main(argv=None):
             if est[1] == "none":
                 print(f"plot_figures.py: warning: second --sec5 run ({args.sec5[1]}) has "
                       "estimator 'none', expected a compensating estimator", file=sys.stderr)
+        mismatch = load_mismatch(args.mismatch) if args.mismatch else None
         if args.fig4:
             path = os.path.join(args.out, "fig4.png")
             plot_fig4(plt, args.fig4, path)
@@ -372,6 +429,10 @@ def main(argv=None):
             written.append(path)
             path = os.path.join(args.out, "energy.png")
             plot_energy(plt, runs, path)
+            written.append(path)
+        if mismatch:
+            path = os.path.join(args.out, "mismatch.png")
+            plot_mismatch(plt, mismatch, path)
             written.append(path)
     except InputError as e:
         fail(str(e))

@@ -239,6 +239,7 @@ TEST(Tunables, AnythingElseIsRefusedByName) {
   text = replaced(text, "    node: 10\n", "    node: 11\n");
   text = replaced(text, "window: 50", "window: 20");
   text = replaced(text, "max_missed_cycles: 3", "max_missed_cycles: 4");
+  text = replaced(text, "drive_deadline_ms: 20", "drive_deadline_ms: 6");  // 2 periods at 500 Hz at least
   const TeleopdConfig reloaded = parse_teleopd_config(text, "paper-sim.yaml");
   try {
     (void)tunables_from(running, reloaded);
@@ -409,6 +410,43 @@ TEST(TeleopdConfig, SafetyLimitsAreRequiredAndOffIsSpelledOut) {
   EXPECT_NE(error_of(gear).find("devices.master.axes[0].gear_ratio: found '1e308', expected +-[0.001, 10000] motor units per joint unit"),
             std::string::npos)
       << error_of(gear);
+}
+
+// The stall keys: the drive deadline goes to every drive client (0x1400:05) and, with the velocity
+// and acceleration bounds, to the controller's stall reserve; max_acceleration is optional.
+TEST(TeleopdConfig, StallKeysReachTheDrivesAndTheController) {
+  // A real-time PC's figures (paper-sim.yaml has 20 ms and 10 m/s² for a development machine).
+  const std::string paper = replaced(replaced(paper_text(), "drive_deadline_ms: 20", "drive_deadline_ms: 3"),
+                                     "max_acceleration: 10 ", "max_acceleration: 50 ");
+  const auto c = parse_teleopd_config(paper, "p.yaml");
+  EXPECT_EQ(c.safety.drive_deadline_ms, 3u);
+  EXPECT_EQ(c.safety.max_acceleration, 50.0);
+  EXPECT_EQ(c.controller.stall,
+            (control::StallBounds{.drive_deadline_s = 0.003, .max_velocity = 5.0, .max_acceleration = 50.0}));
+  for (bool master : {true, false}) EXPECT_EQ(c.drive_config(master, 0).rpdo_deadline_ms, 3);
+  const std::string off_text = replaced(replaced(paper, "max_acceleration: 50 ", "max_acceleration: off"),
+                                        "max_velocity: 5.0", "max_velocity: off");
+  const auto off = parse_teleopd_config(off_text, "p.yaml");
+  EXPECT_EQ(off.controller.stall,
+            (control::StallBounds{.drive_deadline_s = 0.003, .max_velocity = 0.0, .max_acceleration = 0.0}));
+  const std::string line = paper.substr(paper.find("  max_acceleration:"));
+  const auto absent = parse_teleopd_config(replaced(paper, line.substr(0, line.find('\n') + 1), ""), "p.yaml");
+  EXPECT_EQ(absent.safety.max_acceleration, 0.0);  // unknown
+  const std::string slow_text =
+      replaced(replaced(paper, "rate_hz: 1000", "rate_hz: 250"), "drive_deadline_ms: 3", "drive_deadline_ms: 8");
+  const auto slow = parse_teleopd_config(slow_text, "p.yaml");
+  EXPECT_EQ(slow.drive_config(false, 0).rpdo_deadline_ms, 8);
+  EXPECT_NE(error_of(replaced(paper, "rate_hz: 1000", "rate_hz: 250"))
+                .find("safety.drive_deadline_ms: found '3', expected at least 2 control periods (8 ms at rate_hz 250)"),
+            std::string::npos)
+      << error_of(replaced(paper, "rate_hz: 1000", "rate_hz: 250"));
+  EXPECT_NE(error_of(replaced(paper, "drive_deadline_ms: 3", "drive_deadline_ms: 1001"))
+                .find("safety.drive_deadline_ms: found '1001', expected [1, 1000] ms"),
+            std::string::npos);
+  EXPECT_NE(list_keys().find("safety.drive_deadline_ms\tms\t[1, 1000]\trestart"), std::string::npos);
+  EXPECT_NE(list_keys().find("safety.max_acceleration\tm/s² or rad/s²\toff | [0.001, 1e6]\trestart"),
+            std::string::npos);
+  EXPECT_NE(describe(c).find("drive RPDO deadline 3 ms"), std::string::npos);
 }
 
 // teleopctl set: the same rule table, the refusal without a location.

@@ -1,4 +1,5 @@
 teleop_add_test(test_control
+  test_energy_balance.cpp
   test_friction_estimator.cpp
   test_layers.cpp
   test_passivity_layer.cpp

@@ -95,7 +95,7 @@ TEST(PassivityLayer, LimiterReservesForTheMeasurementErrorOfADisplacement) {
   settings.limit_torques = true;
   const double delta = displacement_error_bound(5e-4, 0.0);
   EXPECT_NEAR(delta, 5.0 * std::sqrt(2.0) * 5e-4, 1e-15);
-  DisplacementErrors errors;
+  MeasurementErrors errors;
   errors.master[0] = errors.slave[0] = delta;
   PassivityLayer layer(1, kT, settings, /*actuation_delay_periods=*/0, {}, errors);
   Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({10.0})};
@@ -242,6 +242,45 @@ TEST(PassivityLayer, RefusesBadSettings) {
   EXPECT_THROW(PassivityLayer(1, 0.0, TankSettings{}, 1), ParameterError);
   EXPECT_THROW(PassivityLayer(0, kT, TankSettings{}, 1), ParameterError);
   EXPECT_THROW(PassivityLayer(1, kT, TankSettings{}, 2), ParameterError);
+}
+
+}  // namespace
+}  // namespace teleop::control
+
+namespace teleop::control {
+namespace {
+
+// A stall: teleopd stops sending, the drive applies the last torque until its RPDO deadline. The
+// limiter keeps in reserve what that torque can draw over period + deadline while the joint
+// accelerates at up to max_acceleration from rest; the worst such motion then books no more
+// than the tank holds.
+TEST(PassivityLayer, StallReserveCoversATorqueActingUntilTheDriveDeadline) {
+  TankSettings settings;
+  settings.initial_energy = 1e-3;
+  settings.desired_energy = 0.0;  // no damper
+  settings.limit_torques = true;
+  const StallBounds stall{.drive_deadline_s = 0.01, .max_velocity = 5.0, .max_acceleration = 10.0};
+  PassivityLayer layer(1, kT, settings, /*actuation_delay_periods=*/0, {}, {}, stall);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({10.0})};
+  const double torque = layer.step(s.input()).slave_torque[0];
+  const double h = kT + stall.drive_deadline_s;
+  EXPECT_NEAR(torque, 1e-3 / (stall.max_acceleration * h * h), 1e-9);
+  // The worst stall: the joint accelerates at the bound along the torque for h.
+  s.qs = vec({0.5 * stall.max_acceleration * h * h});
+  (void)layer.step(s.input());
+  EXPECT_GE(layer.energy().tank, 0.0);
+  // Without the deadline the same torque is limited for one period only, and the stall takes the
+  // tank below zero.
+  PassivityLayer blind(1, kT, settings, 0);
+  s.qs = vec({0.0});
+  EXPECT_GT(blind.step(s.input()).slave_torque[0], 2.0 * torque);
+  s.qs = vec({0.5 * stall.max_acceleration * h * h});
+  (void)blind.step(s.input());
+  EXPECT_LT(blind.energy().tank, 0.0);
+}
+
+TEST(PassivityLayer, ADeadlineNeedsAVelocityOrAccelerationBound) {
+  EXPECT_THROW(PassivityLayer(1, kT, TankSettings{}, 1, {}, {}, StallBounds{.drive_deadline_s = 0.01}), ParameterError);
 }
 
 }  // namespace

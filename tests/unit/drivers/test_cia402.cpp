@@ -220,6 +220,62 @@ TEST(Cia402Drive, SdoAbortFailsWithCodeAndName) {
   EXPECT_EQ(bench.drive().nmt_received.size(), 1U);  // never started
 }
 
+// The RPDO deadline (safety.drive_deadline_ms) goes to RPDO1's event timer, 0x1400:05, an
+// UNSIGNED16 in ms: after the default mapping when that is written too, before the extra writes.
+TEST(Cia402Drive, WritesTheRpdoDeadlineToTheEventTimer) {
+  for (const bool mapping : {false, true}) {
+    Bench bench;
+    DriveConfig config = config_for(5);
+    config.rpdo_deadline_ms = 3;
+    config.write_pdo_mapping = mapping;
+    config.extra_sdo_writes.push_back({0x2000, 1, 7, 1});
+    DriveClient& client = bench.add(config);
+    ASSERT_TRUE(client.begin_startup(bench.now));
+    bench.run_until_idle();
+    ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+    const auto& w = bench.drive().sdo_writes;
+    ASSERT_EQ(w.size(), 2U + (mapping ? 21U : 0U) + 2U) << mapping;
+    const auto& deadline = w[w.size() - 2];
+    EXPECT_EQ(deadline.index, 0x1400) << mapping;
+    EXPECT_EQ(deadline.subindex, 5) << mapping;
+    EXPECT_EQ(deadline.value, 3U) << mapping;
+    EXPECT_EQ(deadline.size, 2) << mapping;
+    EXPECT_EQ(w.back().index, 0x2000) << mapping;
+    EXPECT_EQ(bench.drive().objects.at((0x1400U << 8) | 5U), 3U);
+  }
+  // Not configured (0): not written.
+  Bench bench;
+  DriveClient& client = bench.add(config_for(5));
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  for (const auto& write : bench.drive().sdo_writes) EXPECT_NE(write.index, 0x1400);
+  EXPECT_EQ(client.step(), DriveStep::operation_enabled);
+}
+
+// A drive without the object: the start-up fails before NMT start, and the message names the
+// drive and says what it lacks (the fallback, 0x6007, is not implemented).
+TEST(Cia402Drive, DriveWithoutRpdoDeadlineMonitoringFailsTheStartUp) {
+  Bench bench;
+  DriveConfig config = config_for(3, "slave axis 0");
+  config.rpdo_deadline_ms = 3;
+  DriveClient& client = bench.add(config);
+  bench.drive().abort_write = std::make_pair(std::uint16_t{0x1400}, canopen::sdo_abort::no_subindex);
+  ASSERT_TRUE(client.begin_startup(bench.now));
+  bench.run_until_idle();
+  ASSERT_EQ(client.step(), DriveStep::failed);
+  EXPECT_EQ(client.failure().step, DriveStep::configure);
+  EXPECT_EQ(client.failure().reason, FailureReason::sdo_abort);
+  EXPECT_EQ(client.failure().sdo.index, 0x1400);
+  EXPECT_EQ(client.failure().sdo.subindex, 5);
+  const std::string message = client.failure_message();
+  EXPECT_EQ(message.rfind("node 3 (slave axis 0): SDO write 0x1400:05 = 3 refused: abort 0x06090011", 0), 0U)
+      << message;
+  EXPECT_NE(message.find("the drive lacks RPDO deadline monitoring (0x1400:05 event timer)"), std::string::npos)
+      << message;
+  EXPECT_NE(message.find("0x6007"), std::string::npos) << message;
+  EXPECT_EQ(bench.drive().nmt_received.size(), 1U);  // never started: no torque without the deadline
+}
+
 TEST(Cia402Drive, SdoTimeoutFailsAndAbortsTheTransfer) {
   Bench bench;
   DriveClient& client = bench.add(config_for(3));

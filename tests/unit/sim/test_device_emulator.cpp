@@ -91,6 +91,7 @@ drivers::cia402::DriveConfig drive_config(const config::TeleopdConfig& c, bool m
   d.boot_up_timeout_ns = std::int64_t{c.canopen.boot_timeout_ms} * kMs;
   d.sdo_timeout_ns = std::int64_t{c.canopen.sdo_timeout_ms} * kMs;
   d.state_timeout_ns = std::int64_t{c.canopen.state_timeout_ms} * kMs;
+  d.rpdo_deadline_ms = static_cast<std::uint16_t>(c.safety.drive_deadline_ms);
   return d;
 }
 
@@ -466,28 +467,33 @@ TEST(DeviceEmulator, StopsTheMotorsWhenTheDaemonDisappearsAndBootsWhenItReturns)
   for (int k = 0; k < 100; ++k) daemon.step();
   ASSERT_EQ(daemon.emulator().slave_drive(0).applied_torque_per_mille(), 300);
 
-  // The daemon dies: no SYNC, no heartbeat, no RPDO. The SYNC monitor trips first (20 ms)...
+  // The daemon dies: no SYNC, no heartbeat, no RPDO. The RPDO deadline trips first (3 ms,
+  // 0x1400:05; before the SYNC monitor's 20 ms)...
   daemon.sends_sync = false;
   daemon.sends_heartbeat = false;
   daemon.talks = false;
   daemon.emcys.clear();
-  for (int k = 0; k < 21; ++k) daemon.step();
+  for (int k = 0; k < 5; ++k) daemon.step();
   DriveNode& slave = daemon.emulator().slave_drive(0);
   EXPECT_EQ(slave.drive_state(), DriveState::fault);
-  EXPECT_EQ(slave.fault_cause(), FaultCause::sync_lost);
+  EXPECT_EQ(slave.fault_cause(), FaultCause::rpdo_timeout);
   EXPECT_EQ(slave.applied_torque_per_mille(), 0);
   EXPECT_EQ(daemon.emulator().slave_torque()[0], 0.0);
-  // ...then the heartbeat consumer (200 ms after the last master heartbeat).
+  // ...then the heartbeat consumer (200 ms after the last master heartbeat), in fault too; the
+  // SYNC monitor has nothing left to stop.
   for (int k = 0; k < 250; ++k) daemon.step();
   EXPECT_EQ(slave.fault_cause(), FaultCause::heartbeat_lost);
   std::vector<std::uint16_t> slave_codes;
   for (const auto& emcy : daemon.emcys) {
     if (emcy.node == 11) slave_codes.push_back(emcy.error_code);
   }
-  EXPECT_EQ(slave_codes, (std::vector<std::uint16_t>{emcy_code::sync_lost, emcy_code::heartbeat_lost}));
-  const double frozen = daemon.emulator().plant().time();
+  EXPECT_EQ(slave_codes, (std::vector<std::uint16_t>{emcy_code::rpdo_timeout, emcy_code::heartbeat_lost}));
+  // No SYNC, yet the plant follows the clock (the motors are off, the user still moves).
+  const double before = daemon.emulator().plant().time();
+  const std::uint64_t caught_up = daemon.emulator().counters().catch_up_periods;
   for (int k = 0; k < 50; ++k) daemon.step();
-  EXPECT_EQ(daemon.emulator().plant().time(), frozen);  // no SYNC, no physics
+  EXPECT_NEAR(daemon.emulator().plant().time() - before, 0.050, 1e-9);
+  EXPECT_EQ(daemon.emulator().counters().catch_up_periods - caught_up, 50U);
 
   // A new daemon: reset communication, boot-up, configuration, fault reset, enable.
   daemon.sends_sync = true;
@@ -499,6 +505,93 @@ TEST(DeviceEmulator, StopsTheMotorsWhenTheDaemonDisappearsAndBootsWhenItReturns)
   EXPECT_EQ(slave.drive_state(), DriveState::operation_enabled);
   EXPECT_EQ(slave.error_register(), 0);
   EXPECT_GE(slave.counters().boot_ups_sent, 2U);
+}
+
+// ---- stalls of the daemon: the plant follows the clock ----------------------------------------
+
+// A stall of the daemon right after its RPDOs: nothing comes for 20 ms. The motors go on with the
+// torques they latched until the drives' RPDO deadline (3 ms after the last RPDO1, 0x1400:05)
+// cuts them, and the plant integrates exactly that when the next SYNC shows it the time that
+// passed: the held torque up to the deadline (split inside a period where the deadline falls
+// there), zero after, 21 periods in all. The drives fault with EMCY 0x8250 when they notice.
+TEST(DeviceEmulator, AStallAdvancesThePlantByTheClockWithTheTorqueHeldUntilTheDeadline) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.set_slave_torque(0, 300);
+  for (int k = 0; k < 100; ++k) daemon.step();
+  ASSERT_EQ(daemon.emulator().slave_drive(0).applied_torque_per_mille(), 300);
+  // The last RPDO1 before the stall leaves 0.4 ms into the period (the deadline then ends inside one).
+  const std::int64_t sync_ns = daemon.now();
+  const std::int64_t rpdo_ns = sync_ns + 400'000;
+  daemon.bus(0).set_time_ns(rpdo_ns);
+  for (int j = 0; j < 2; ++j) {
+    DriveClient& client = j == 0 ? daemon.master(0) : daemon.slave(0);
+    (void)daemon.daemon_end(0).send(
+        client.cyclic().command_frame(drivers::cia402::controlword::enable_operation, j == 0 ? 0 : 300));
+  }
+  Plant reference = daemon.emulator().plant();
+  const JointVector master = daemon.emulator().master_torque();
+  const JointVector held = daemon.emulator().slave_torque();
+  const JointVector zero = JointVector::Zero(1);
+  ASSERT_GT(held[0], 0.0);
+  // The stall: 20 ms without a frame from the daemon.
+  daemon.talks = false;
+  const std::uint64_t periods = daemon.emulator().counters().periods;
+  const std::size_t emcys = daemon.emcys.size();
+  for (int k = 0; k < 20; ++k) {
+    daemon.sends_sync = false;
+    daemon.sends_heartbeat = false;
+    daemon.step();
+  }
+  daemon.sends_sync = true;
+  daemon.step();  // the SYNC after the stall (the emulator has caught up meanwhile)
+  for (int k = 0; k < 3; ++k) reference.advance(master, held, 1e-3);
+  reference.advance(master, held, static_cast<double>(400'000) * 1e-9);
+  reference.advance(master, zero, static_cast<double>(600'000) * 1e-9);
+  for (int k = 0; k < 17; ++k) reference.advance(master, zero, 1e-3);
+  EXPECT_EQ(daemon.emulator().counters().periods - periods, 21U);
+  EXPECT_GE(daemon.emulator().counters().catch_up_periods, 20U);
+  EXPECT_DOUBLE_EQ(daemon.emulator().plant().time(), reference.time());
+  EXPECT_EQ(daemon.emulator().plant().slave_position()[0], reference.slave_position()[0]);
+  EXPECT_EQ(daemon.emulator().plant().energy().slave_actuator, reference.energy().slave_actuator);
+  EXPECT_EQ(daemon.emulator().plant().energy().slave_friction(), reference.energy().slave_friction());
+  DriveNode& slave = daemon.emulator().slave_drive(0);
+  EXPECT_EQ(slave.drive_state(), DriveState::fault);
+  EXPECT_EQ(slave.fault_cause(), FaultCause::rpdo_timeout);
+  EXPECT_EQ(slave.last_emcy_code(), emcy_code::rpdo_timeout);
+  EXPECT_NE(slave.error_register() & 0x10U, 0U);  // communication error
+  std::vector<std::uint16_t> codes;
+  for (std::size_t i = emcys; i < daemon.emcys.size(); ++i) codes.push_back(daemon.emcys[i].error_code);
+  EXPECT_EQ(codes, (std::vector<std::uint16_t>{emcy_code::rpdo_timeout, emcy_code::rpdo_timeout}));  // both drives
+  EXPECT_TRUE(daemon.slave(0).failed());  // the client saw the fault in TPDO1
+}
+
+// A stall shorter than the deadline changes nothing but the time: the torque acted throughout,
+// the drives stay enabled.
+TEST(DeviceEmulator, AStallShorterThanTheDeadlineKeepsTheDrivesEnabled) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.set_slave_torque(0, 300);
+  for (int k = 0; k < 100; ++k) daemon.step();
+  Plant reference = daemon.emulator().plant();
+  const JointVector master = daemon.emulator().master_torque();
+  const JointVector held = daemon.emulator().slave_torque();
+  daemon.talks = false;
+  daemon.sends_sync = false;
+  daemon.step();  // 2 ms without SYNC and RPDO: within the 3 ms deadline
+  daemon.talks = true;
+  daemon.sends_sync = true;
+  daemon.step();
+  for (int k = 0; k < 2; ++k) reference.advance(master, held, 1e-3);
+  EXPECT_EQ(daemon.emulator().plant().slave_position()[0], reference.slave_position()[0]);
+  EXPECT_EQ(daemon.emulator().slave_drive(0).drive_state(), DriveState::operation_enabled);
+  EXPECT_EQ(daemon.emulator().slave_drive(0).fault_cause(), FaultCause::none);
+  for (int k = 0; k < 100; ++k) daemon.step();
+  EXPECT_FALSE(daemon.slave(0).failed()) << daemon.failures();
 }
 
 // ---- exact stepping, determinism, allocations ---------------------------------------------------

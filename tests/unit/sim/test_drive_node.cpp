@@ -283,8 +283,9 @@ TEST(DriveNodeSdo, UploadsEveryReadableObjectByteForByte) {
   };
   const Expected table[] = {
       {0x1000, 0, 0x43, 0x00020192}, {0x1001, 0, 0x4F, 0},          {0x1016, 0, 0x4F, 1},
-      {0x1016, 1, 0x43, 0},          {0x1017, 0, 0x4B, 0},          {0x1400, 0, 0x4F, 2},
-      {0x1400, 1, 0x43, 0x205},      {0x1400, 2, 0x4F, 1},          {0x1600, 0, 0x4F, 2},
+      {0x1016, 1, 0x43, 0},          {0x1017, 0, 0x4B, 0},          {0x1400, 0, 0x4F, 5},
+      {0x1400, 1, 0x43, 0x205},      {0x1400, 2, 0x4F, 1},          {0x1400, 5, 0x4B, 0},
+      {0x1600, 0, 0x4F, 2},
       {0x1600, 1, 0x43, 0x60400010}, {0x1600, 2, 0x43, 0x60710010}, {0x1800, 0, 0x4F, 2},
       {0x1800, 1, 0x43, 0x185},      {0x1800, 2, 0x4F, 1},          {0x1801, 1, 0x43, 0x285},
       {0x1801, 2, 0x4F, 1},          {0x1A00, 0, 0x4F, 2},          {0x1A00, 1, 0x43, 0x60410010},
@@ -630,6 +631,152 @@ TEST(DriveNodeMonitoring, NoEmcyInStopped) {
   bench.node().inject_fault(0x2310, 0);
   EXPECT_TRUE(bench.take().empty());
   EXPECT_EQ(bench.node().drive_state(), DriveState::fault);
+}
+
+// ---- RPDO deadline monitoring (CiA 301: 0x1400:05, the event timer of an RPDO) ---------------------
+
+// NodeBench with the SYNC monitor off, the deadline 3 ms written, and enabled with `torque` at
+// t = 10 ms (its last RPDO1 then).
+struct DeadlineBench {
+  explicit DeadlineBench(std::int16_t torque = 200) : bench(options()) {
+    bench.sdo_write_ok(0x1400, 5, 3, 2);
+    bench.now() = 10 * kMs;
+    bench.enable(torque);
+    bench.take();
+  }
+  static DriveNodeOptions options() {
+    DriveNodeOptions o = NodeBench::make_options();
+    o.sync_timeout_ns = 0;
+    return o;
+  }
+  NodeBench bench;
+};
+
+TEST(DriveNodeDeadline, EventTimerIsAnUnsigned16ReadAndWrittenAndResetByResetCommunication) {
+  NodeBench bench;
+  bench.sdo_write_ok(0x1400, 5, 3, 2);
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 5))), sdo_bytes(0x4B, 0x1400, 5, 3));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 0))), sdo_bytes(0x4F, 0x1400, 0, 5));
+  bench.sdo_write_ok(0x1400, 5, 65535, 2);
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 5))), sdo_bytes(0x4B, 0x1400, 5, 65535));
+  // One byte is too little, four too many (abort 0x06070013 / 0x06070012).
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2F, 0x1400, 5, 3))), sdo_bytes(0x80, 0x1400, 5, 0x06070013));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x1400, 5, 3))), sdo_bytes(0x80, 0x1400, 5, 0x06070012));
+  // TPDOs have no event timer here, and RPDO1 no sub-index 3 or 4.
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1800, 5))), sdo_bytes(0x80, 0x1800, 5, 0x06090011));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 3))), sdo_bytes(0x80, 0x1400, 3, 0x06090011));
+  bench.nmt(NmtCommand::reset_communication);
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 5))), sdo_bytes(0x4B, 0x1400, 5, 0));
+}
+
+// No RPDO1 for longer than the event time while operation enabled: fault with EMCY 0x8250, torque
+// off from the deadline's instant on (torque_at), error register generic + communication.
+TEST(DriveNodeDeadline, NoRpdoForLongerThanTheEventTimeStopsTheMotorWithEmcy8250) {
+  DeadlineBench d;
+  NodeBench& bench = d.bench;
+  DriveNode& node = bench.node();
+  EXPECT_EQ(node.applied_torque_per_mille(), 200);
+  const std::int64_t deadline = 13 * kMs;  // 3 ms after the last RPDO1 (10 ms)
+  EXPECT_EQ(node.torque_at(deadline - 1), 200);
+  EXPECT_EQ(node.torque_at(deadline), 0);  // expired, not yet noticed: off all the same
+  EXPECT_EQ(node.next_torque_change_ns(11 * kMs), deadline);
+  node.poll(deadline);  // expires strictly after the event time
+  EXPECT_EQ(node.drive_state(), DriveState::operation_enabled);
+  EXPECT_TRUE(bench.take().empty());
+  node.poll(20 * kMs);  // noticed late
+  EXPECT_EQ(node.drive_state(), DriveState::fault);
+  EXPECT_EQ(node.fault_cause(), FaultCause::rpdo_timeout);
+  EXPECT_EQ(node.applied_torque_per_mille(), 0);
+  EXPECT_EQ(node.error_register(), 0x11);
+  const std::vector<CanFrame> frames = bench.take();
+  ASSERT_EQ(frames.size(), 1U);
+  EXPECT_EQ(frames[0].id, 0x085U);
+  EXPECT_EQ(bytes_of(frames[0]), (Bytes{0x50, 0x82, 0x11, 0, 0, 0, 0, 0}));
+  // The plant, integrating from the last SYNC, still gets the torque up to the deadline.
+  EXPECT_EQ(node.torque_at(12 * kMs), 200);
+  EXPECT_EQ(node.torque_at(deadline), 0);
+  EXPECT_EQ(node.next_torque_change_ns(12 * kMs), deadline);
+  EXPECT_EQ(node.next_torque_change_ns(deadline), INT64_MAX);
+  // One event per loss.
+  node.poll(100 * kMs);
+  EXPECT_TRUE(bench.take().empty());
+  EXPECT_STREQ(fault_cause_name(FaultCause::rpdo_timeout), "RPDO timeout");
+}
+
+// RPDO1s within the event time keep it going; a SYNC or an RPDO after the deadline finds the drive
+// in fault already (it does not latch the new torque).
+TEST(DriveNodeDeadline, RpdosInTimeKeepItEnabledAndALateOneComesTooLate) {
+  DeadlineBench d;
+  NodeBench& bench = d.bench;
+  for (int k = 1; k <= 100; ++k) {
+    bench.now() = (10 + 2 * k) * kMs;  // every 2 ms
+    bench.command(0x0F, 150);
+  }
+  EXPECT_EQ(bench.node().drive_state(), DriveState::operation_enabled);
+  EXPECT_EQ(bench.node().applied_torque_per_mille(), 150);
+  bench.now() = 214 * kMs;  // 4 ms after the last one
+  bench.command(0x0F, 400);
+  EXPECT_EQ(bench.node().drive_state(), DriveState::fault);
+  EXPECT_EQ(bench.node().fault_cause(), FaultCause::rpdo_timeout);
+  EXPECT_EQ(bench.node().applied_torque_per_mille(), 0);
+  EXPECT_EQ(bench.node().torque_at(213 * kMs - 1), 150);  // what acted until the deadline
+  EXPECT_EQ(bench.node().torque_at(213 * kMs), 0);
+}
+
+// CiA 301: monitoring starts with the first RPDO1 after the event timer is written; 0 is off; it
+// acts only while operation is enabled, and restarts when operation is enabled again.
+TEST(DriveNodeDeadline, MonitorsOnlyOnceArmedAndWhileOperationEnabled) {
+  {
+    NodeBench bench(DeadlineBench::options());
+    bench.make_operational();
+    bench.sdo_write_ok(0x6040, 0, 0x06, 2);  // by SDO: no RPDO1
+    bench.sdo_write_ok(0x6040, 0, 0x0F, 2);
+    bench.sdo_write_ok(0x1400, 5, 3, 2);
+    ASSERT_EQ(bench.node().drive_state(), DriveState::operation_enabled);
+    bench.node().poll(1000 * kMs);
+    EXPECT_EQ(bench.node().drive_state(), DriveState::operation_enabled);  // never armed
+  }
+  {
+    DeadlineBench d;  // enabled with the deadline, then shut down (ready to switch on)
+    d.bench.now() = 11 * kMs;
+    d.bench.command(0x06);
+    EXPECT_EQ(d.bench.node().drive_state(), DriveState::ready_to_switch_on);
+    d.bench.node().poll(1000 * kMs);
+    EXPECT_EQ(d.bench.node().fault_cause(), FaultCause::none);
+    // Enabled again after a long rest: the deadline runs from the enable, not from the rest.
+    d.bench.now() = 1000 * kMs;
+    d.bench.command(0x0F, 100);
+    ASSERT_EQ(d.bench.node().drive_state(), DriveState::operation_enabled);
+    d.bench.node().poll(1002 * kMs);
+    EXPECT_EQ(d.bench.node().drive_state(), DriveState::operation_enabled);
+    d.bench.node().poll(1003 * kMs + 1);
+    EXPECT_EQ(d.bench.node().fault_cause(), FaultCause::rpdo_timeout);
+  }
+  {
+    NodeBench bench(DeadlineBench::options());
+    bench.sdo_write_ok(0x1400, 5, 0, 2);  // off
+    bench.enable(100);
+    bench.node().poll(1000 * kMs);
+    EXPECT_EQ(bench.node().drive_state(), DriveState::operation_enabled);
+  }
+}
+
+// Several monitors expired while nobody looked (a stall): the first to expire is the cause, and
+// the torque went off at its instant.
+TEST(DriveNodeDeadline, TheFirstMonitorToExpireIsTheCause) {
+  NodeBench bench;  // SYNC monitor 20 ms
+  bench.sdo_write_ok(0x1400, 5, 30, 2);
+  bench.now() = 10 * kMs;
+  bench.enable(250);
+  bench.take();
+  EXPECT_EQ(bench.node().next_torque_change_ns(10 * kMs), 30 * kMs);  // SYNC at 10 ms + 20 ms
+  bench.node().poll(100 * kMs);
+  EXPECT_EQ(bench.node().fault_cause(), FaultCause::sync_lost);
+  EXPECT_EQ(bench.node().torque_at(29 * kMs), 250);
+  EXPECT_EQ(bench.node().torque_at(30 * kMs), 0);
+  const std::vector<CanFrame> frames = bench.take();
+  ASSERT_EQ(frames.size(), 1U);
+  EXPECT_EQ(bytes_of(frames[0]), (Bytes{0x01, 0xFF, 0x81, 0, 0, 0, 0, 0}));
 }
 
 // ---- malformed frames ---------------------------------------------------------------------------

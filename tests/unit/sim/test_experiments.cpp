@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <vector>
 
 #include "teleop/sim/experiments.hpp"
 
@@ -27,15 +29,17 @@ TEST(Fig4, UncompensatedViscousOvershootsByAbout100Percent) {
 
 TEST(Fig4, ExactAndWindowedStayBelowPhysicalAtEverySample) {
   const auto results = run_fig4(Fig4Setup{}, 1);
-  for (auto kind : {EstimatorKind::exact, EstimatorKind::windowed}) {
+  for (auto kind : {EstimatorKind::exact, EstimatorKind::windowed, EstimatorKind::multiwindow}) {
     const auto& r = find(results, kind);
     EXPECT_LE(r.coulomb.max_excess_J, 0.0) << to_string(kind);
     EXPECT_LE(r.viscous.max_excess_J, 0.0) << to_string(kind);
   }
-  // And the windowed estimate loses little: within 10 % of physical at the end.
-  const auto& w = find(results, EstimatorKind::windowed);
-  EXPECT_GT(w.coulomb.compensated_J, 0.9 * w.coulomb.physical_J);
-  EXPECT_GT(w.viscous.compensated_J, 0.9 * w.viscous.physical_J);
+  // And the windowed estimates lose little: within 10 % of physical at the end.
+  for (auto kind : {EstimatorKind::windowed, EstimatorKind::multiwindow}) {
+    const auto& w = find(results, kind);
+    EXPECT_GT(w.coulomb.compensated_J, 0.9 * w.coulomb.physical_J) << to_string(kind);
+    EXPECT_GT(w.viscous.compensated_J, 0.9 * w.viscous.physical_J) << to_string(kind);
+  }
 }
 
 // `exact` is conservative only in expectation: in the first samples, where one sample's noise
@@ -44,8 +48,10 @@ TEST(Fig4, WindowedHoldsForEverySeedWhereExactDoesNot) {
   double exact_worst = 0.0;
   for (std::uint64_t seed = 1; seed <= 20; ++seed) {
     const auto results = run_fig4(Fig4Setup{}, seed);
-    const auto& w = find(results, EstimatorKind::windowed);
-    EXPECT_LE(std::max(w.coulomb.max_excess_J, w.viscous.max_excess_J), 0.0) << "seed " << seed;
+    for (auto kind : {EstimatorKind::windowed, EstimatorKind::multiwindow}) {
+      const auto& w = find(results, kind);
+      EXPECT_LE(std::max(w.coulomb.max_excess_J, w.viscous.max_excess_J), 0.0) << to_string(kind) << " seed " << seed;
+    }
     const auto& e = find(results, EstimatorKind::exact);
     exact_worst = std::max({exact_worst, e.coulomb.max_excess_J, e.viscous.max_excess_J});
   }
@@ -71,17 +77,21 @@ TEST_F(Sec5, TableIResultsOfTheDefaultEstimator) {
   double none_active = 0.0;
   const auto none = run(EstimatorKind::none, &none_active);
   const auto def = run(ControllerParameters::paper_table1().estimator.kind);
-  EXPECT_EQ(ControllerParameters::paper_table1().estimator.kind, EstimatorKind::windowed);
+  EXPECT_EQ(ControllerParameters::paper_table1().estimator.kind, EstimatorKind::multiwindow);
 
   // `none` reclaims nothing and the damper works throughout.
   EXPECT_EQ(none.reclaimed_J, 0.0);
   EXPECT_GT(none_active, 0.95);
   EXPECT_GT(none.damper_energy_J, 0.9 * none.friction_dissipated_J);
 
-  // The default reclaims >= 90 % of the friction energy without ever claiming more than 1 mJ too much.
+  // The default reclaims >= 97 % of the friction energy without ever claiming more than was dissipated
+  // (`windowed`, the single 50-sample window, reclaims 94 %).
   EXPECT_GT(def.friction_dissipated_J, 1.0);
-  EXPECT_GE(def.reclaim_ratio(), 0.9);
-  EXPECT_LE(def.max_reclaim_excess_J, 1e-3);
+  EXPECT_GE(def.reclaim_ratio(), 0.97);
+  EXPECT_LE(def.max_reclaim_excess_J, 0.0);
+  const auto single = run(EstimatorKind::windowed);
+  EXPECT_GE(single.reclaim_ratio(), 0.9);
+  EXPECT_LE(single.max_reclaim_excess_J, 0.0);
   // Transparency: damper energy and force error at most half of `none`'s.
   EXPECT_LE(def.damper_energy_J, 0.5 * none.damper_energy_J);
   EXPECT_LE(def.rms_force_error_N, 0.5 * none.rms_force_error_N);
@@ -92,21 +102,26 @@ TEST_F(Sec5, TableIResultsOfTheDefaultEstimator) {
 }
 
 TEST_F(Sec5, DeterministicForASeed) {
-  const auto a = run(EstimatorKind::windowed);
-  const auto b = run(EstimatorKind::windowed);
+  const auto a = run(EstimatorKind::multiwindow);
+  const auto b = run(EstimatorKind::multiwindow);
   EXPECT_EQ(a.reclaimed_J, b.reclaimed_J);
   EXPECT_EQ(a.rms_force_error_N, b.rms_force_error_N);
 }
 
+// The friction-model estimators alone (no energy balance bound): the default is a lower bound, the
+// paper's printed one is not.
 TEST(Sweep, DefaultEstimatorNeverOverclaimsWhileThePaperDoesAtSlowMotion) {
-  SweepSetup setup;  // 5 amplitudes x 3 frequencies x 20 seeds, 20 s each
-  setup.estimators = {EstimatorKind::windowed, EstimatorKind::paper};
-  const auto cases = run_sweep(ControllerParameters::paper_table1(), PlantModel::paper_table1(), setup, 1);
+  SweepSetup setup;  // 5 amplitudes x 3 frequencies x 10 seeds, 20 s each (the README's sweep has 50)
+  setup.seeds = 10;
+  setup.estimators = {EstimatorKind::multiwindow, EstimatorKind::paper};
+  ControllerParameters model_only = ControllerParameters::paper_table1();
+  model_only.slave_balance[0].mass = 0.0;
+  const auto cases = run_sweep(model_only, PlantModel::paper_table1(), setup, 1);
   ASSERT_EQ(cases.size(), 5u * 3u * 2u);
   double paper_worst = 0.0;
   for (const auto& c : cases) {
-    EXPECT_EQ(c.seeds, 20);
-    if (c.estimator == EstimatorKind::windowed) {
+    EXPECT_EQ(c.seeds, 10);
+    if (c.estimator == EstimatorKind::multiwindow) {
       EXPECT_LE(c.max_excess_J, 1e-3) << "A=" << c.amplitude_m << " w=" << c.omega_rad_s;
     } else if (c.amplitude_m == 0.0) {
       paper_worst = std::max(paper_worst, c.max_excess_J);
@@ -114,6 +129,92 @@ TEST(Sweep, DefaultEstimatorNeverOverclaimsWhileThePaperDoesAtSlowMotion) {
   }
   EXPECT_GT(paper_worst, 1e-2);  // the printed noise constant overclaims at standstill
   RecordProperty("paper_standstill_excess_J", std::to_string(paper_worst));
+
+  // With the energy balance bound (the default) the same estimator's claim is capped.
+  SweepSetup standstill;
+  standstill.amplitudes = {0.0};
+  standstill.estimators = {EstimatorKind::paper};
+  standstill.seeds = 5;
+  for (const auto& c : run_sweep(ControllerParameters::paper_table1(), PlantModel::paper_table1(), standstill, 1)) {
+    EXPECT_LE(c.max_excess_J, 1e-3) << "w=" << c.omega_rad_s;
+  }
+}
+
+// A credit that follows the dissipation 0.4 s late, at 90 % of it, is 0.4 s late, though it ends
+// short of 90 % of the total.
+TEST(Sweep, CreditLatencyIsTheDelayOfACreditThatFollowsTheDissipation) {
+  std::vector<double> t, d, r;
+  for (int k = 0; k <= 10'000; ++k) {
+    t.push_back(k * 1e-3);
+    d.push_back(0.5 * k * 1e-3);
+    r.push_back(0.9 * 0.5 * std::max(0.0, k * 1e-3 - 0.4));
+  }
+  EXPECT_NEAR(credit_latency(t, d, r), 0.4, 2e-3);
+  EXPECT_TRUE(std::isnan(credit_latency(t, d, std::vector<double>(t.size(), 0.0))));
+}
+
+// The friction estimator alone on the slow, small motions (open loop, 3 seeds): at least
+// 80 % at 2 cm for 0.5 rad/s and up, 90 % at 25 cm down to 0.1 rad/s, never 1 mJ too much, also
+// at standstill where the long windows see only noise.
+TEST(Sweep, MultiwindowReclaimsSlowSmallMotionOpenLoop) {
+  SweepSetup setup;
+  setup.open_loop = true;
+  setup.seeds = 3;
+  setup.amplitudes = {0.0, 0.02, 0.25};
+  setup.omegas = {0.1, 0.5, 1.0, 6.0};
+  setup.estimators = {EstimatorKind::multiwindow};
+  for (const auto& c : run_sweep(ControllerParameters::paper_table1(), PlantModel::paper_table1(), setup, 1)) {
+    SCOPED_TRACE("A=" + std::to_string(c.amplitude_m) + " w=" + std::to_string(c.omega_rad_s));
+    EXPECT_LE(c.max_excess_J, 1e-3);
+    if (c.amplitude_m == 0.02 && c.omega_rad_s >= 0.5) {
+      EXPECT_GE(c.reclaim_ratio_median, 0.8);
+    }
+    if (c.amplitude_m == 0.25) {
+      EXPECT_GE(c.reclaim_ratio_median, 0.9);
+    }
+  }
+}
+
+// A long window credits later: alone, 5000 samples lag the dissipation by seconds (half a window
+// and more: at 1 rad/s a 5 s window also spans a reversal), 50 samples by tens of ms.
+TEST(Sweep, ALongWindowCreditsLater) {
+  SweepSetup setup;
+  setup.open_loop = true;
+  setup.seeds = 1;
+  setup.amplitudes = {0.25};
+  setup.omegas = {1.0};
+  setup.estimators = {EstimatorKind::multiwindow};
+  double latency[2] = {};
+  for (int i = 0; i < 2; ++i) {
+    auto p = ControllerParameters::paper_table1();
+    p.estimator.windows[0] = i == 0 ? 50 : 5000;
+    p.estimator.window_count = 1;
+    const auto cases = run_sweep(p, PlantModel::paper_table1(), setup, 1);
+    ASSERT_EQ(cases.size(), 1U);
+    latency[i] = cases[0].credit_latency_s;
+  }
+  EXPECT_LT(latency[0], 0.1);
+  EXPECT_GT(latency[1], 1.5);
+  EXPECT_LT(latency[1], 6.0);
+}
+
+TEST(Sweep, CasesCarryMedianLatencyDamperAndTank) {
+  SweepSetup setup;
+  setup.seeds = 3;
+  setup.amplitudes = {0.25};
+  setup.omegas = {1.0};
+  setup.estimators = {EstimatorKind::multiwindow, EstimatorKind::none};
+  const auto cases = run_sweep(ControllerParameters::paper_table1(), PlantModel::paper_table1(), setup, 1);
+  ASSERT_EQ(cases.size(), 2U);
+  const auto& m = cases[0];
+  EXPECT_GE(m.reclaim_ratio_median, m.reclaim_ratio_min);
+  EXPECT_GT(m.reclaim_ratio_median, 0.97);
+  EXPECT_GT(m.credit_latency_s, 0.0);
+  EXPECT_LT(m.credit_latency_s, 0.5);
+  EXPECT_GE(m.tank_min_J, 0.0);
+  // The reclaim is what spares the user the damper.
+  EXPECT_LT(m.damper_energy_J, 0.2 * cases[1].damper_energy_J);
+  EXPECT_TRUE(std::isnan(cases[1].credit_latency_s));  // nothing reclaimed
 }
 
 // The limiter's promise across gains: slave stiffness {100, 1000, 3000, 10000} x damping {10, 100}
@@ -140,6 +241,71 @@ TEST(Sec5Gains, TankNeverBelowZeroAcrossStiffnessDampingAndSeeds) {
                          std::to_string(static_cast<int>(damping)),
                      std::to_string(worst));
     }
+  }
+}
+
+}  // namespace
+}  // namespace teleop::sim
+
+// ---- the second bound: the slave's own energy balance ---------------------------------------------
+namespace teleop::sim {
+namespace {
+
+// Friction configured 3x too high: the friction model alone claims far more than was dissipated
+// (the plant's truth); the energy balance bound caps the claim at what was.
+TEST(Mismatch, EnergyBalanceCapsAFrictionModelThatIsTooHigh) {
+  const auto plants = mismatch_plants(PlantModel::paper_table1());
+  ControllerParameters with_balance = ControllerParameters::paper_table1();
+  ControllerParameters model_only = with_balance;
+  model_only.slave_balance[0].mass = 0.0;
+  MismatchSetup setup;
+  setup.ratios = {3.0};
+  setup.seeds = 2;
+  for (const auto& c : run_mismatch(with_balance, plants, setup, 1)) {
+    SCOPED_TRACE(c.plant);
+    EXPECT_LE(c.max_excess_J, 1e-3);
+    EXPECT_GT(c.reclaim_ratio_min, 0.9);  // and the balance still reclaims most of it
+    EXPECT_LT(c.model_bound_active_fraction, 0.1);
+  }
+  for (const auto& c : run_mismatch(model_only, plants, setup, 1)) {
+    SCOPED_TRACE(c.plant);
+    EXPECT_GT(c.max_excess_J, 0.5);  // the model alone creates energy: what the balance prevents
+  }
+}
+
+// At the right friction the model's estimate is the tighter bound most of the time, and the
+// minimum keeps the §V reclaim of the model alone.
+TEST(Mismatch, AtTheTrueFrictionTheReclaimStaysAbove90Percent) {
+  MismatchSetup setup;
+  setup.ratios = {1.0};
+  setup.seeds = 3;
+  const auto cases = run_mismatch(ControllerParameters::paper_table1(), {{"table1", PlantModel::paper_table1()}}, setup, 1);
+  ASSERT_EQ(cases.size(), 1U);
+  EXPECT_GE(cases[0].reclaim_ratio_median, 0.9);
+  EXPECT_LE(cases[0].max_excess_J, 0.0);
+  // With the multiwindow default both bounds are tight, each the smaller for a good share.
+  EXPECT_GT(cases[0].model_bound_active_fraction, 0.2);
+}
+
+// The balance without its noise treatment would not be a bound: against raw positions the
+// noise-driven jitter of the torque books tens of mJ either way; the bound never exceeds the
+// plant's dissipation at any sample, over seeds, with the friction model taken out of the minimum.
+TEST(EnergyBalance, NeverAboveThePlantsDissipationAtAnySample) {
+  ControllerParameters p = ControllerParameters::paper_table1();
+  p.slave_friction[0].coulomb = 100.0;  // the model never binds: the balance alone is credited
+  p.slave_friction[0].viscous = 100.0;
+  // (multiwindow would admit no window for so large a friction and credit nothing at all)
+  p.estimator.kind = EstimatorKind::windowed;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    double worst = -1.0;
+    double last_reclaimed = 0.0, last_dissipated = 0.0;
+    (void)run_closed_loop(p, PlantModel::paper_table1(), 10.0, seed, [&](const ClosedLoopSample& s) {
+      worst = std::max(worst, s.reclaimed - s.friction_dissipated);
+      last_reclaimed = s.reclaimed;
+      last_dissipated = s.friction_dissipated;
+    });
+    EXPECT_LE(worst, 0.0) << "seed " << seed;
+    EXPECT_GT(last_reclaimed, 0.9 * last_dissipated) << "seed " << seed;
   }
 }
 

@@ -23,7 +23,7 @@ passivity:
   damper:
     alpha: 100             # eq. 1
   estimator:
-    kind: windowed         # none | paper | exact | windowed
+    kind: multiwindow      # none | paper | exact | windowed | multiwindow
     window: 50             # samples
     noise_margin: 1.0      # noise terms scaled by 1 + noise_margin
   friction:                # of the slave device, per joint (a list) or for all (a map)
@@ -91,6 +91,8 @@ safety:
   max_position_error: 0.5
   max_velocity: 5.0
   min_tank_energy: 0.0
+  drive_deadline_ms: @DRIVE_DEADLINE_MS@   # drives' RPDO deadline (0x1400:05), from the rate (timing.sh); scenario 6 checks it
+  max_acceleration: 50     # m/s², bounds the limiter's stall reserve
 
 telemetry:
   csv: ""

@@ -5,12 +5,14 @@
 #    timeout: (safety.max_missed_cycles + 1) periods for lost feedback, canopen.
 #    drive_heartbeat_timeout_ms for a lost drive; + VCAN_SLACK_MS. Measured in the capture from
 #    the emulator's last frame to the first RPDO1 after which every torque is zero.
-#  kill-daemon: SIGKILL teleopd in operation. Every emulated drive must stop its motor through its
-#    heartbeat consumer (EMCY 0x8130) within canopen.drive_consumer_timeout_ms + VCAN_SLACK_MS of
-#    teleopd's last heartbeat. cangen keeps SYNC going (every 5 ms, from shortly before the kill)
-#    so that the SYNC monitor (EMCY 0xFF01) does not act first and the drives keep reporting:
+#  kill-daemon: SIGKILL teleopd in operation. Every emulated drive must stop its motor: first by
+#    its RPDO deadline (EMCY 0x8250, safety.drive_deadline_ms after the last RPDO1, so within
+#    master_heartbeat_ms + the deadline + VCAN_SLACK_MS of teleopd's last heartbeat), then its
+#    heartbeat consumer reports too (EMCY 0x8130, within canopen.drive_consumer_timeout_ms +
+#    VCAN_SLACK_MS, not before 0.8 of it). cangen keeps SYNC going (every 5 ms, from shortly before
+#    the kill) so that the SYNC monitor (EMCY 0xFF01) does not act and the drives keep reporting:
 #    their TPDO2 torque actual must be 0 and TPDO1 show the fault bit. Without cangen any EMCY
-#    (0x8130 or 0xFF01) within the timeout passes and the motor checks are skipped.
+#    (0x8250, 0x8130 or 0xFF01) within the timeout passes and the motor checks are skipped.
 . "$(dirname "$0")/common.sh"
 need_teleop kill-emulator kill-daemon || exit 0
 cfg=one-bus
@@ -18,6 +20,8 @@ rate=$(expect_value $cfg rate_hz)
 missed=$(expect_value $cfg max_missed_cycles)
 hb_timeout=$(expect_value $cfg drive_heartbeat_timeout_ms)
 consumer=$(expect_value $cfg drive_consumer_timeout_ms)
+deadline=$(expect_value $cfg drive_deadline_ms)
+master_hb=$(expect_value $cfg master_heartbeat_ms)
 
 # ---- kill the emulator -----------------------------------------------------------------------
 name=kill-emulator
@@ -87,12 +91,22 @@ for node in 1 2; do
   if [ "$at" = none ]; then why="${why}node $node sent no EMCY after teleopd died; "; continue; fi
   awk -v a="$at" -v l="$limit" 'BEGIN{exit !(a <= l)}' || why="${why}node $node EMCY $code only after $at ms (limit $limit ms); "
   if [ -n "$cangen_pid" ]; then
-    [ "$code" = 0x8130 ] || why="${why}node $node EMCY $code, expected 0x8130 (heartbeat consumer); "
-    awk -v a="$at" -v c="$consumer" 'BEGIN{exit !(a >= 0.8 * c)}' || why="${why}node $node EMCY after $at ms: before its consumer time $consumer ms; "
+    # First the RPDO deadline (no RPDO1 since the kill), then the heartbeat consumer.
+    [ "$code" = 0x8250 ] || why="${why}node $node first EMCY $code, expected 0x8250 (RPDO deadline); "
+    dl_limit=$((master_hb + deadline + VCAN_SLACK_MS))
+    awk -v a="$at" -v l="$dl_limit" 'BEGIN{exit !(a <= l)}' || why="${why}node $node EMCY 0x8250 only after $at ms (limit $dl_limit ms); "
+    hb_at=$(echo "$out" | awk -v n=$node '$2 == "emcycode" && $3 == n && $4 == "0x8130" {print $5}')
+    if [ -z "$hb_at" ]; then why="${why}node $node: no EMCY 0x8130 (heartbeat consumer) after the kill; "
+    else
+      awk -v a="$hb_at" -v l="$limit" 'BEGIN{exit !(a <= l)}' || why="${why}node $node EMCY 0x8130 only after $hb_at ms (limit $limit ms); "
+      awk -v a="$hb_at" -v c="$consumer" 'BEGIN{exit !(a >= 0.8 * c)}' || why="${why}node $node EMCY 0x8130 after $hb_at ms: before its consumer time $consumer ms; "
+    fi
     [ "$tpdo2s" -gt 0 ] && [ "$torque" -eq 0 ] || why="${why}node $node torque actual after the EMCY: largest $torque over $tpdo2s TPDO2s, expected 0; "
     [ "$faults" -gt 0 ] || why="${why}node $node statusword never showed the fault bit after the EMCY; "
+    detail="${detail}node $node EMCY $code after $at ms, 0x8130 after ${hb_at:-?} ms; "
+  else
+    detail="${detail}node $node EMCY $code after $at ms; "
   fi
-  detail="${detail}node $node EMCY $code after $at ms; "
 done
 if [ -z "$why" ]; then
   result $name PASS "${detail}limit $limit ms${cangen_pid:+, torque actual 0, fault bit set}"

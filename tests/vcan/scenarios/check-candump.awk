@@ -12,7 +12,8 @@
 #                    after the next SYNC is reported, and fails only above tpdo_miss_max when that
 #                    is set: under TCG the emulator process is not real-time, so late is not lost.
 #   torque/<node>    every RPDO1 has DLC 4 and |target torque| <= the torque limit
-#   startup/<node>   NMT reset communication -> boot-up -> SDO 0x6060=10 (CST), 0x1017, 0x1016:01
+#   startup/<node>   NMT reset communication -> boot-up -> SDO 0x6060=10 (CST), 0x1017, 0x1016:01,
+#                    0x1400:05 = drive_deadline_ms when the expect file has it (RPDO1 deadline)
 #                    (each answered, none aborted) -> NMT start -> controlword 0x06 -> 0x07 -> 0x0F
 #                    -> statusword operation enabled
 #   stop/<node>      after operation: controlword 0x07 -> 0x06 -> NMT stop, zero torque
@@ -40,6 +41,7 @@ FNR == NR {  # the expectations
   if ($1 == "rate_hz") rate_hz = $2
   else if ($1 == "master_node") master_node = $2
   else if ($1 == "master_heartbeat_ms") master_hb_ms = $2
+  else if ($1 == "drive_deadline_ms") deadline_ms = $2  # written to each drive's 0x1400:05
   else if ($1 ~ /_(ms|cycles)$/) next  # timeouts: for the fault scenarios
   else {
     ifaces[++n_ifaces] = $1
@@ -105,6 +107,7 @@ FNR == NR {  # the expectations
     if ((node in t_boot) && key == 24672 * 256 + 0 && byte(data, 4) == 10) sdo_cst[node] = t
     if (key == 4119 * 256) sdo_1017[node] = t
     if (key == 4118 * 256 + 1) sdo_1016[node] = t
+    if (key == 5120 * 256 + 5) { sdo_1400[node] = t; sdo_1400_value[node] = u16(data, 4) }
     next
   }
   if (base == 1408 && len == 8) {  # SDO response
@@ -115,7 +118,7 @@ FNR == NR {  # the expectations
     } else if ((node, key) in pending) {
       delete pending[node, key]
       answered[node]++
-      if ((node in sdo_cst) && (node in sdo_1017) && (node in sdo_1016)) t_sdo_done[node] = t
+      if ((node in sdo_cst) && (node in sdo_1017) && (node in sdo_1016) && (deadline_ms == "" || (node in sdo_1400))) t_sdo_done[node] = t
     }
     next
   }
@@ -202,9 +205,11 @@ END {
   for (d = 1; d <= n_drives; d++) {
     node = drives[d]
     ok = (node in t_reset) && (node in t_boot) && (node in t_sdo_done) && (node in t_start) && (node in t_cw6) && (node in t_cw7) && (node in t_cw15) && (node in t_enabled) && aborts[node] == ""
-    detail = sprintf("reset %s, boot-up %s, SDO done %s (%d answered%s), NMT start %s, cw 0x06 %s, 0x07 %s, 0x0F %s, operation enabled %s",
+    if (deadline_ms != "") ok = ok && (node in sdo_1400) && sdo_1400_value[node] == deadline_ms + 0
+    detail = sprintf("reset %s, boot-up %s, SDO done %s (%d answered%s%s), NMT start %s, cw 0x06 %s, 0x07 %s, 0x0F %s, operation enabled %s",
       (node in t_reset) ? ms(t_reset[node]) : "MISSING", (node in t_boot) ? ms(t_boot[node]) : "MISSING",
       (node in t_sdo_done) ? ms(t_sdo_done[node]) : "MISSING", answered[node], aborts[node] == "" ? "" : ";" aborts[node],
+      deadline_ms == "" ? "" : ((node in sdo_1400) ? sprintf("; 0x1400:05 = %d ms, expected %d", sdo_1400_value[node], deadline_ms) : "; 0x1400:05 MISSING"),
       (node in t_start) ? ms(t_start[node]) : "MISSING", (node in t_cw6) ? ms(t_cw6[node]) : "MISSING",
       (node in t_cw7) ? ms(t_cw7[node]) : "MISSING", (node in t_cw15) ? ms(t_cw15[node]) : "MISSING",
       (node in t_enabled) ? ms(t_enabled[node]) : "MISSING")

@@ -12,6 +12,7 @@
 #   "FAULT emcy <n> <ms after the reference> <code>"  first EMCY of n after the reference, or
 #   "FAULT emcy <n> none"
 #   "FAULT motor <n> <TPDO2s after the EMCY> <largest |torque actual|> <TPDO1s with fault bit>"
+#   "FAULT emcycode <n> <code> <ms after the reference>"  the first EMCY of each code of n after it
 # Times in ms; "none" when it did not happen.
 function hex(s,    i, c, v) {
   v = 0; s = toupper(s)
@@ -51,6 +52,10 @@ END {
       for (k = 1; k <= n_lines; k++) {
         if (T[k] <= ref || length(ID[k]) != 3) continue
         id = hex(ID[k])
+        if (id == 128 + n && length(D[k]) == 16) {
+          c = sprintf("0x%04X", u16(D[k], 0))
+          if (!((n, c) in first_of)) { first_of[n, c] = T[k]; printf "FAULT emcycode %d %s %.1f\n", n, c, (T[k] - ref) * 1000 }
+        }
         if (te < 0 && id == 128 + n && length(D[k]) == 16) { te = T[k]; code = sprintf("0x%04X", u16(D[k], 0)); continue }
         if (te >= 0 && id == 640 + n && length(D[k]) == 12) { m2++; v = i16(D[k], 4); if (v < 0) v = -v; if (v > mx) mx = v }
         if (te >= 0 && id == 384 + n && length(D[k]) >= 4) { sw = u16(D[k], 0); if (int(sw / 8) % 2 == 1) flt++ }

@@ -20,7 +20,13 @@
 #   FEEDBACK_DEADLINE_US  half the period (the TPDOs' wait; the rest is for compute and send)
 #   MAX_MISSED_CYCLES     about 100 ms of held feedback, at least 10 periods (the force sensor's
 #                         TPDOs, sent last by the emulator, come late in bursts under TCG)
-#   SYNC_TIMEOUT_MS       the drives' SYNC monitor: 50 ms, at least 10 periods
+#   DRIVE_DEADLINE_MS     the drives' RPDO deadline (safety.drive_deadline_ms, 0x1400:05): 3
+#                         periods, at least VCAN_DEADLINE_FLOOR_MS (10 ms on a host; 50 ms in the
+#                         VM, whose cycle has gaps of up to ~30 ms under TCG: a deadline below the
+#                         gaps would stop every operation scenario). Below 100 ms: scenario 6
+#                         stalls teleopd for 100 ms and expects the deadline to stop the drives.
+#   SYNC_TIMEOUT_MS       the drives' SYNC monitor: 50 ms, at least 10 periods and twice the RPDO
+#                         deadline (after a stall the deadline must act first: EMCY 0x8250)
 # choose_timing sets and exports VCAN_RATE_HZ, the variables above, VCAN_TIMING (one line: the
 # choice and why) and VCAN_CONFIGS (the rendered configs, $VCAN_WORK/configs).
 : "${VCAN_RATES:=1000 500 250}"
@@ -34,9 +40,13 @@ timing_for_rate() {
   VCAN_FEEDBACK_DEADLINE_US=$((_period_us / 2))
   VCAN_MAX_MISSED_CYCLES=$(( (100000 + _period_us - 1) / _period_us ))
   [ "$VCAN_MAX_MISSED_CYCLES" -ge 10 ] || VCAN_MAX_MISSED_CYCLES=10
+  if [ -n "${VCAN_IN_VM:-}" ]; then _floor=${VCAN_DEADLINE_FLOOR_MS:-50}; else _floor=${VCAN_DEADLINE_FLOOR_MS:-10}; fi
+  VCAN_DRIVE_DEADLINE_MS=$(( (3 * _period_us + 999) / 1000 ))
+  [ "$VCAN_DRIVE_DEADLINE_MS" -ge "$_floor" ] || VCAN_DRIVE_DEADLINE_MS=$_floor
   VCAN_SYNC_TIMEOUT_MS=$(( 10 * _period_us / 1000 ))
   [ "$VCAN_SYNC_TIMEOUT_MS" -ge 50 ] || VCAN_SYNC_TIMEOUT_MS=50
-  export VCAN_RATE_HZ VCAN_FEEDBACK_DEADLINE_US VCAN_MAX_MISSED_CYCLES VCAN_SYNC_TIMEOUT_MS
+  [ "$VCAN_SYNC_TIMEOUT_MS" -ge $((2 * VCAN_DRIVE_DEADLINE_MS)) ] || VCAN_SYNC_TIMEOUT_MS=$((2 * VCAN_DRIVE_DEADLINE_MS))
+  export VCAN_RATE_HZ VCAN_FEEDBACK_DEADLINE_US VCAN_MAX_MISSED_CYCLES VCAN_SYNC_TIMEOUT_MS VCAN_DRIVE_DEADLINE_MS
 }
 
 # render_configs DIR: the config templates with the current timing, into DIR.
@@ -46,7 +56,8 @@ render_configs() {
     _out="$1/$(basename "$_t")"
     cp "$_t" "$_out"
     sed -i -e "s|@RATE_HZ@|$VCAN_RATE_HZ|g" -e "s|@FEEDBACK_DEADLINE_US@|$VCAN_FEEDBACK_DEADLINE_US|g" \
-      -e "s|@MAX_MISSED_CYCLES@|$VCAN_MAX_MISSED_CYCLES|g" -e "s|@SYNC_TIMEOUT_MS@|$VCAN_SYNC_TIMEOUT_MS|g" "$_out"
+      -e "s|@MAX_MISSED_CYCLES@|$VCAN_MAX_MISSED_CYCLES|g" -e "s|@SYNC_TIMEOUT_MS@|$VCAN_SYNC_TIMEOUT_MS|g" \
+      -e "s|@DRIVE_DEADLINE_MS@|$VCAN_DRIVE_DEADLINE_MS|g" "$_out"
   done
 }
 
@@ -95,7 +106,7 @@ choose_timing() {
     timing_for_rate "$_chosen"
     VCAN_TIMING="rate $VCAN_RATE_HZ Hz ($_why)"
   fi
-  VCAN_TIMING="$VCAN_TIMING; feedback deadline $VCAN_FEEDBACK_DEADLINE_US us, feedback held at most $VCAN_MAX_MISSED_CYCLES cycles, drives' SYNC timeout $VCAN_SYNC_TIMEOUT_MS ms"
+  VCAN_TIMING="$VCAN_TIMING; feedback deadline $VCAN_FEEDBACK_DEADLINE_US us, feedback held at most $VCAN_MAX_MISSED_CYCLES cycles, drives' SYNC timeout $VCAN_SYNC_TIMEOUT_MS ms, drives' RPDO deadline $VCAN_DRIVE_DEADLINE_MS ms"
   VCAN_CONFIGS=$VCAN_WORK/configs
   render_configs "$VCAN_CONFIGS"
   export VCAN_CONFIGS VCAN_TIMING

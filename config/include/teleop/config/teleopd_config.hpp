@@ -10,7 +10,7 @@
 //   canopen:   heartbeats, timeouts, feedback deadline, COB-ID bases (cob_ids: {nmt, sync, emcy,
 //              tpdo1..tpdo4, rpdo1..rpdo4, sdo_request, sdo_response, heartbeat}; decimal or 0x..)
 //   reference: {mode: relative|absolute}
-//   safety:    {max_missed_cycles, position/velocity/torque limits}
+//   safety:    {max_missed_cycles, position/velocity/torque limits, drive_deadline_ms, max_acceleration}
 //   telemetry: {csv, candump, stats_period_s, status_socket}
 //   sim:       plant, user, environment, encoder, for the emulator
 #include <cstdint>
@@ -90,6 +90,11 @@ struct SafetyConfig {
   double max_position_error = 0.5;      // |q_m - q_s| per joint, SI; 0 = unchecked (`off`)
   double max_velocity = 5.0;            // per joint, SI/s; 0 = unchecked (`off`)
   double min_tank_energy = 0.0;         // tank below this (J) is a violation
+  // Required: each drive's RPDO deadline monitoring (CiA 301 0x1400:05, event timer of RPDO1):
+  // a drive that gets no RPDO for this long cuts its torque (EMCY 0x8250), so a stall of teleopd
+  // is bounded in the drive. At least 2 control periods (one skipped period must not trip it).
+  std::uint32_t drive_deadline_ms = 3;
+  double max_acceleration = 0.0;        // per joint, SI/s²; optional, 0 = unknown (`off` or absent)
   bool operator==(const SafetyConfig&) const = default;
   // EMCY policy: any EMCY with an error, from a drive while running, is a safe stop, except those
   // whose error class (the code's high byte, CiA 301: 0x42 temperature of the device, ...) is

@@ -1,11 +1,15 @@
 #pragma once
 // The two-layer bilateral controller of one master–slave pair, one call per control period:
 // velocity estimation -> Transparency Layer -> friction reclaim -> Passivity Layer.
+// The reclaim of a slave joint is the smaller of two lower bounds on what its friction
+// dissipated: the friction model's (friction_estimator.hpp) and the joint's energy balance
+// (energy_balance.hpp), credited as their running maximum.
 // Construct (and validate) at start-up; step() is noexcept and allocation-free.
 #include <array>
 #include <cstdint>
 #include <string>
 
+#include "teleop/control/energy_balance.hpp"
 #include "teleop/control/friction_estimator.hpp"
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/control/passivity_layer.hpp"
@@ -31,6 +35,8 @@ struct ControllerParameters {
   TankSettings tank;
   EstimatorSettings estimator;
   std::array<FrictionModel, kMaxJoints> slave_friction{};  // first `joints` used
+  // The energy balance bound per slave joint; mass 0 = none (the friction model alone).
+  std::array<BalanceSettings, kMaxJoints> slave_balance{};
   // The drives' torque step and limit per joint (from the devices' config); continuous and
   // unlimited by default (teleop-sim, where nothing quantizes).
   Actuators actuators;
@@ -38,6 +44,9 @@ struct ControllerParameters {
   // measurement error can book (displacement_error_bound()).
   std::array<EncoderNoise, kMaxJoints> master_encoder{};
   bool master_encoder_from_slave = true;  // not configured: taken as the slave's (said at --check-config)
+  // How long a commanded torque can act if teleopd stalls, and how far the joints can move
+  // meanwhile: the limiter keeps that in reserve (docs/design.md "Stalls").
+  StallBounds stall;
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -78,15 +87,16 @@ struct ControlOutput {
   double damping = 0.0;
   double torque_scale = 1.0;
   double reclaimed_this_step = 0.0;
-  int saturated = 0;  // joints whose torque this step was clamped to its actuator's limit
+  int saturated = 0;
+  int model_bound_binding = 0;  // joints whose friction-model bound was the smaller one this step  // joints whose torque this step was clamped to its actuator's limit
 };
 
 class BilateralController {
  public:
   explicit BilateralController(const ControllerParameters& params);
 
-  // The limiter's bound on the measurement error of one displacement, per joint.
-  [[nodiscard]] static DisplacementErrors displacement_errors(const ControllerParameters& params) noexcept;
+  // The limiter's bounds on the measurement error of one displacement and of a velocity estimate.
+  [[nodiscard]] static MeasurementErrors measurement_errors(const ControllerParameters& params) noexcept;
 
   // Real-time. On a non-finite input or output the torques are zero and nothing is booked.
   [[nodiscard]] StepStatus step(const Measurements& in) noexcept;
@@ -95,6 +105,11 @@ class BilateralController {
   [[nodiscard]] const FrictionEnergyEstimator& friction_estimator(int joint) const noexcept {
     return friction_[static_cast<std::size_t>(joint)];
   }
+  [[nodiscard]] const EnergyBalanceBound& energy_balance(int joint) const noexcept {
+    return balance_[static_cast<std::size_t>(joint)];
+  }
+  // What has been reclaimed at a slave joint: the running maximum of the smaller bound.
+  [[nodiscard]] double credited(int joint) const noexcept { return credited_[static_cast<std::size_t>(joint)]; }
   [[nodiscard]] const ControllerParameters& parameters() const noexcept { return params_; }
   [[nodiscard]] int joints() const noexcept { return params_.joints; }
 
@@ -118,6 +133,8 @@ class BilateralController {
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
   std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
+  std::array<EnergyBalanceBound, kMaxJoints> balance_;
+  std::array<double, kMaxJoints> credited_{};
   std::array<int, kMaxJoints> held_periods_{};  // periods since each joint's last real sample
   ControlOutput out_;
 };

@@ -36,6 +36,19 @@ struct ActuatorModel {
   bool operator==(const ActuatorModel&) const = default;
 };
 
+// A torque sent to a drive acts until the next one arrives, or, if teleopd stalls, until the drive's
+// RPDO deadline monitoring (CiA 301, 0x1400:05) cuts it off. The limiter reserves what a torque
+// could draw over period + deadline, with the joint's velocity known to within its estimate's
+// noise plus what max_acceleration adds over that time (max_velocity bounds it when the
+// acceleration is not known).
+struct StallBounds {
+  double drive_deadline_s = 0.0;  // 0: a command acts one period only (teleop-sim: no stalls)
+  double max_velocity = 0.0;      // m/s or rad/s, every joint; 0 = unknown
+  double max_acceleration = 0.0;  // m/s² or rad/s², every joint (the user's hand at the master); 0 = unknown
+  void validate(const std::string& where = "safety") const;
+  bool operator==(const StallBounds&) const = default;
+};
+
 struct TankSettings {
   // H(0), J. The paper starts empty; teleopd starts with a little, because the first damper
   // strokes are booked with encoder noise (about |tau|·3 sigma per period, ~1 mJ with Table I)
@@ -94,16 +107,20 @@ struct Actuators {
 // The books can take |tau| times this more (or less) than the motion did.
 [[nodiscard]] double displacement_error_bound(double noise_sigma, double quantization_step) noexcept;
 
-struct DisplacementErrors {
+struct MeasurementErrors {
   std::array<double, kMaxJoints> master{};  // displacement_error_bound() per joint; 0 = exact
   std::array<double, kMaxJoints> slave{};
+  // Five standard deviations of each velocity estimate's noise (for the stall reserve).
+  std::array<double, kMaxJoints> master_velocity{};
+  std::array<double, kMaxJoints> slave_velocity{};
 };
 
 class PassivityLayer {
  public:
   // actuation_delay_periods: 1 over CANopen CST (see above), 0 when a command acts at once.
   PassivityLayer(int joints, double period_s, const TankSettings& settings, int actuation_delay_periods,
-                 const Actuators& actuators = {}, const DisplacementErrors& errors = {});
+                 const Actuators& actuators = {}, const MeasurementErrors& errors = {},
+                 const StallBounds& stall = {});
 
   // Real-time. The first call sets the position reference and books no work.
   [[nodiscard]] const PassivityOutput& step(const PassivityInput& in) noexcept;
@@ -113,7 +130,10 @@ class PassivityLayer {
   // Takes new tank settings between steps (reload); the tank level and the sums stay.
   void set_settings(const TankSettings& settings);
   void set_settings_unchecked(const TankSettings& settings) noexcept { settings_ = settings; }  // validated
-  void set_displacement_errors(const DisplacementErrors& errors) noexcept { errors_ = errors; }
+  void set_measurement_errors(const MeasurementErrors& errors) noexcept { errors_ = errors; }
+  // The slave torques that acted during the period ending at the next step()'s sample (the
+  // ones that step() books): for the energy balance bound, read before step().
+  [[nodiscard]] const JointVector& slave_torque_in_effect() const noexcept { return applied_slave_; }
   // Safe stop: nothing is applied any more, so nothing more is booked.
   void zero_applied_torques() noexcept;
   // A new start after a stop: zero torques and a new position reference; the tank and the sums
@@ -124,16 +144,20 @@ class PassivityLayer {
   }
 
  private:
-  // The most the books can take for `torque` over the coming period (>= 0).
-  [[nodiscard]] double worst_booking(double torque, double velocity, double displacement_error) const noexcept;
-  [[nodiscard]] bool may_draw(double torque, double velocity, double displacement_error) const noexcept;
+  // The most the books can take for `torque` over the coming period (>= 0), or, with a drive
+  // deadline, over period + deadline if teleopd stalls, whichever is more.
+  [[nodiscard]] double worst_booking(double torque, double velocity, double displacement_error,
+                                     double velocity_error) const noexcept;
+  [[nodiscard]] bool may_draw(double torque, double velocity, double displacement_error,
+                              double velocity_error) const noexcept;
 
   int joints_;
   double period_s_;
   int delay_;
   TankSettings settings_;
   Actuators actuators_;
-  DisplacementErrors errors_;
+  MeasurementErrors errors_;
+  StallBounds stall_;
   bool started_ = false;
   JointVector last_master_position_;
   JointVector last_slave_position_;

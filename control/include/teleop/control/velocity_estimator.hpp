@@ -22,6 +22,15 @@ class VelocityEstimator {
   [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1,
                                           const HeldMask& held = {}) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
+
+  // The filter's step towards a new difference: 1 - exp(-2 pi f_c T).
+  [[nodiscard]] static double smoothing(double period_s, double cutoff_hz) noexcept;
+  // Standard deviation of the estimate's response to white position noise of position_sigma:
+  // the estimate is s/T·(n_k - s·sum (1-s)^(i-1) n_k-i), so (s sigma/T)·sqrt(2/(2 - s)).
+  [[nodiscard]] static double noise_sigma(double position_sigma, double period_s, double cutoff_hz) noexcept;
+  // How far the estimate lags the velocity: the filter's time constant T/s, plus half a period
+  // (a difference is the mean velocity over the period).
+  [[nodiscard]] static double lag_s(double period_s, double cutoff_hz) noexcept;
   // Forget the reference (a new start): the next update() returns zero velocity again.
   void restart() noexcept {
     started_ = false;

@@ -16,6 +16,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -132,6 +133,13 @@ class Teleoperation {
   // the caller's thread (throws control::ParameterError); false if another change is pending.
   bool post_retune(const control::ControllerParameters& params);
 
+  // Tests only (not reachable from the config file or the command line): called in every cycle
+  // right after its RPDOs went out, with the cycle's number (totals().cycles before it ends).
+  // A hook that sleeps, or advances a virtual clock, is a stall of teleopd at the worst moment:
+  // the torques just sent act until the drives' RPDO deadline cuts them (docs/design.md
+  // "Stalls"). Set it while no cycle runs; it runs on the cycle's thread.
+  void set_stall_hook(std::function<void(std::uint64_t cycle)> hook) { stall_hook_ = std::move(hook); }
+
  private:
   struct Axis;
   void startup_step(std::int64_t now) noexcept;
@@ -183,6 +191,7 @@ class Teleoperation {
   std::atomic<Mailbox> retune_state_{Mailbox::free};
   control::ControllerParameters retune_params_;
   std::atomic<std::uint64_t> heartbeat_{0};
+  std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
   struct StopRecord {

@@ -6,4 +6,4 @@ canopen:
   cob_ids:
     rpdo1: 0x180   # the same base as TPDO1
 
-safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0}
+safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0, drive_deadline_ms: 3}

@@ -17,6 +17,16 @@
 // in whatever order this process reads them. Over the MemoryBus a run is exact
 // and as fast as the CPU allows; on a SocketCAN interface the daemon's SYNC sets real time.
 //
+// Stalls (docs/design.md "Stalls"): when the daemon stalls no SYNC and no RPDO come, yet a motor
+// goes on with the torque it holds until its drive cuts it off. So the plant follows the clock:
+// when a SYNC is a whole period late (by its send time, or by the time poll() is given),
+// the plant advances the missing whole periods with each drive's torque_at(): the latched
+// torque until that drive's RPDO deadline, SYNC monitor or heartbeat consumer expires (a step is
+// split at that instant), then zero. The drive's fault and EMCY follow when it notices, at this
+// poll. In-process (polled from the daemon's cycle) this happens at the first poll after the
+// stall; teleop-vcan-sim polls at least once per period and catches up in real time. The plant's
+// energy books integrate exactly the torques that acted, catch-ups included.
+//
 // Reported position of an axis: Encoder(q) (paper model) converted to counts with its AxisUnits,
 // so configs for the paper use counts_per_unit much finer than the quantization step. Applied
 // torque: per mille × 0x6076 (the node's current value) × 1e-6 × gear ratio, as UnitConverter.
@@ -42,12 +52,18 @@ namespace teleop::sim {
 struct EmulatorOptions {
   std::uint64_t seed = 1;  // encoder noise: master joint i uses derive_seed(seed, 2i), slave 2i+1
   std::size_t max_frames_per_poll = 4096;  // per bus, so that a flooded bus cannot stall poll()
+  // A catch-up after a stall integrates at most this many periods in one poll (60 s at 1 kHz);
+  // the rest of a longer gap is skipped, the plant at rest in it (every drive's monitors have cut
+  // its torque long before). Bounds poll() when the clock jumps.
+  std::uint64_t max_catch_up_periods = 60'000;
 };
 
 struct EmulatorCounters {
   std::uint64_t frames_received = 0;
   std::uint64_t syncs = 0;
   std::uint64_t periods = 0;     // plant steps
+  std::uint64_t catch_up_periods = 0;  // of those, stepped without a SYNC (the daemon was late)
+  std::uint64_t catch_up_skips = 0;    // gaps longer than max_catch_up_periods (time skipped)
   std::uint64_t handled = 0;     // taken by a node
   std::uint64_t rejected = 0;    // on a node's id but malformed or unexpected (the node counts why)
   std::uint64_t unclaimed = 0;   // no node of that bus listens to the id
@@ -95,6 +111,12 @@ class DeviceEmulator {
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, std::int64_t now_ns) noexcept;
   void on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept;
   [[nodiscard]] double joint_torque(const Axis& axis) const noexcept;
+  [[nodiscard]] double joint_torque_at(const Axis& axis, std::int64_t t_ns) const noexcept;
+  // Advances the plant over the period that begins at start_ns (bus time), each drive's torque as
+  // it acted, split where one goes off.
+  void advance_period(std::int64_t start_ns) noexcept;
+  // The periods that ended a whole period before now_ns without a SYNC.
+  void catch_up(std::int64_t now_ns) noexcept;
   void sample(Axis& axis) noexcept;
 
   std::vector<drivers::CanBus*> buses_;

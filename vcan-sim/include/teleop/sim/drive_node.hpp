@@ -22,10 +22,14 @@
 //   - quick stop active stays until disable voltage (quick stop option code 5..8 behaviour, no
 //     return through enable operation);
 //   - leaving NMT operational switches the power stage off (switch on disabled) unless in fault;
-//   - the heartbeat consumer (CiA 301: armed by the first heartbeat after configuration) and the
-//     SYNC monitor (only while operational and operation enabled) both stop the motor: zero
-//     torque, fault, EMCY (0x8130 heartbeat, 0xFF01 SYNC lost), error register set. EMCY is sent
-//     in pre-operational and operational only (CiA 301 forbids it in stopped);
+//   - the heartbeat consumer (CiA 301: armed by the first heartbeat after configuration), the
+//     SYNC monitor and RPDO1's deadline monitoring (CiA 301: the event timer 0x1400:05 of an RPDO;
+//     armed by the first RPDO1 after it is written, restarted when operation is enabled; the last
+//     two only while operational and operation enabled) all stop the motor: zero torque, fault,
+//     EMCY (0x8130 heartbeat, 0xFF01 SYNC lost, 0x8250 RPDO timeout), error register set. The
+//     torque goes off at the instant the monitor expires (torque_at()), the fault and its EMCY
+//     when the node notices it: at its next poll(), frame or SYNC. EMCY is sent in
+//     pre-operational and operational only (CiA 301 forbids it in stopped);
 //   - reset communication restores 0x1016, 0x1017 and the PDO objects, not the drive state (a
 //     fault survives it); reset node also restores the application (mode, controlword, torque,
 //     fault cleared);
@@ -49,6 +53,7 @@ namespace emcy_code {
 inline constexpr std::uint16_t error_reset = 0x0000;     // after a fault reset
 inline constexpr std::uint16_t heartbeat_lost = 0x8130;  // CiA 301 life guard / heartbeat error
 inline constexpr std::uint16_t sync_lost = 0xFF01;       // device specific: SYNC stayed away
+inline constexpr std::uint16_t rpdo_timeout = 0x8250;    // CiA 301: RPDO timeout (0x1400:05 deadline)
 inline constexpr std::uint16_t over_current = 0x2310;    // what fault_on_enable reports
 }  // namespace emcy_code
 
@@ -61,7 +66,7 @@ enum class FrameFeed : std::uint8_t {
   malformed,   // on one of this node's ids but does not decode: wrong size, flags (counted)
 };
 
-enum class FaultCause : std::uint8_t { none, heartbeat_lost, sync_lost, injected };
+enum class FaultCause : std::uint8_t { none, heartbeat_lost, sync_lost, injected, rpdo_timeout };
 
 struct DriveNodeOptions {
   drivers::canopen::NodeId node = 1;  // 1..127
@@ -116,8 +121,17 @@ class DriveNode {
   void set_motion(std::int32_t position_counts, std::int32_t velocity) noexcept;
   // TPDO1 (statusword, position) and TPDO2 (velocity, torque actual), in NMT operational only.
   void send_tpdos() noexcept;
-  // Timers: heartbeat producer, heartbeat consumer, SYNC monitor. Call at least once per period.
+  // Timers: heartbeat producer, heartbeat consumer, SYNC monitor, RPDO deadline. Call at least
+  // once per period.
   void poll(std::int64_t now_ns) noexcept;
+  // The torque (per mille) the motor produces at time t, for a t not before the last SYNC (the
+  // plant integrates from there): the latched torque until a monitor expires, even one the node
+  // has not noticed yet (a real drive's timer runs on its own; this node looks at it when polled),
+  // 0 from that instant.
+  [[nodiscard]] std::int16_t torque_at(std::int64_t t_ns) const noexcept;
+  // The first instant after t at which torque_at() changes by itself (a monitor expiring, or the
+  // expiry of one already noticed), or INT64_MAX: where the plant splits its step.
+  [[nodiscard]] std::int64_t next_torque_change_ns(std::int64_t t_ns) const noexcept;
 
   // Enters fault now: zero torque, EMCY `error_code`, error register set.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns) noexcept;
@@ -151,6 +165,7 @@ class DriveNode {
   struct PdoObjects {
     std::uint32_t cob_id = 0;  // 0x1400/0x18xx:01, bit 31 = disabled
     std::uint8_t transmission_type = 1;
+    std::uint16_t event_timer_ms = 0;       // 0x14xx:05 (RPDO1 only here): deadline, 0 = off
     std::uint8_t count = 0;                 // 0x16xx/0x1Axx:00
     std::array<std::uint32_t, 2> entries{};  // 0x16xx/0x1Axx:01..02 (index << 16 | sub << 8 | bits)
   };
@@ -162,7 +177,7 @@ class DriveNode {
   void set_nmt(drivers::canopen::NmtState state) noexcept;
   [[nodiscard]] FrameFeed on_nmt(const drivers::canopen::NmtMessage& message, std::int64_t now_ns) noexcept;
   [[nodiscard]] FrameFeed on_sdo_frame(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
-  [[nodiscard]] FrameFeed on_rpdo1(const drivers::CanFrame& frame) noexcept;
+  [[nodiscard]] FrameFeed on_rpdo1(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
   void on_consumer_heartbeat(std::int64_t now_ns) noexcept;
   void answer_sdo(const drivers::canopen::SdoMessage& request, std::int64_t now_ns) noexcept;
   void send_sdo_abort(std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept;
@@ -175,7 +190,17 @@ class DriveNode {
   [[nodiscard]] bool pdo_active(PdoSlot slot) const noexcept;
   [[nodiscard]] std::uint32_t consumer_node() const noexcept { return (consumer_ >> 16U) & 0xFFU; }
   void apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept;
-  void raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns) noexcept;
+  // `off_ns`: when the torque went off (a monitor's expiry, noticed at now_ns); default now.
+  void raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns,
+                   std::int64_t off_ns = INT64_MIN) noexcept;
+  // Heartbeat consumer, SYNC monitor, RPDO deadline: faults for those expired by now_ns.
+  void supervise(std::int64_t now_ns) noexcept;
+  [[nodiscard]] bool producing() const noexcept;
+  // The earliest expiry of the monitors that would cut the torque now; INT64_MAX when none.
+  [[nodiscard]] std::int64_t monitor_cutoff_ns() const noexcept;
+  [[nodiscard]] std::int64_t rpdo_deadline_ns() const noexcept;
+  [[nodiscard]] std::int64_t sync_deadline_ns() const noexcept;
+  [[nodiscard]] std::int64_t consumer_deadline_ns() const noexcept;
   void send_emcy(std::uint16_t error_code) noexcept;
 
   drivers::CanBus& bus_;
@@ -214,6 +239,11 @@ class DriveNode {
   bool rpdo_pending_ = false;           // an RPDO1 arrived since the last SYNC
   std::uint16_t pending_controlword_ = 0;
   std::int64_t last_sync_ns_ = 0;
+  bool rpdo_deadline_armed_ = false;    // an RPDO1 arrived since 0x1400:05 was set (CiA 301)
+  std::int64_t last_rpdo_ns_ = 0;       // when (or when operation was last enabled)
+  // The torque a monitor cut at off_ns_ (noticed later): the plant still integrates it before then.
+  std::int64_t off_ns_ = INT64_MIN;
+  std::int16_t off_torque_ = 0;
 
   DriveNodeCounters counters_{};
 };

@@ -10,8 +10,8 @@
 //
 // Start-up (docs/design.md "CAN profile"): NMT reset communication → boot-up → SDO configuration
 // (0x6060 = CST, 0x1017 producer time, 0x1016:01 consumer time, optional default PDO mapping,
-// extra writes) → NMT start → first statusword (fault → fault reset 0x00, 0x80) → controlword
-// 0x06 → 0x07 → 0x0F, each step waiting for its statusword. Any failure stops in step `failed`
+// RPDO1 deadline 0x1400:05, extra writes) → NMT start → first statusword (fault → fault reset
+// 0x00, 0x80) → controlword 0x06 → 0x07 → 0x0F, each step waiting for its statusword. Any failure stops in step `failed`
 // with a Failure naming the step and the reason; failure_message() formats it.
 #include <array>
 #include <cstdint>
@@ -44,6 +44,12 @@ struct DriveConfig {
   canopen::NodeId consumer_heartbeat_node = 0;  // 0x1016:01: the master's heartbeat node; 0 = skip
   std::uint16_t consumer_heartbeat_ms = 0;
   bool write_pdo_mapping = false;  // write the default TPDO1/TPDO2/RPDO1 mapping (type 1, sync)
+  // RPDO1's event timer, 0x1400:05 (UNSIGNED16 ms). CiA 301: for an RPDO it is deadline
+  // monitoring, so a drive that gets no RPDO1 for this long stops producing torque by itself
+  // (a stall of the master is bounded in the drive). 0 = not written. A drive that aborts the
+  // write lacks it, and the start-up fails: the fallback, the communication-error reaction 0x6007
+  // (abort connection option code), is not implemented.
+  std::uint16_t rpdo_deadline_ms = 0;
   std::vector<SdoWrite> extra_sdo_writes;  // vendor settings, written last
   std::int64_t boot_up_timeout_ns = 500'000'000;
   std::int64_t sdo_timeout_ns = 100'000'000;

@@ -1,0 +1,71 @@
+// The energy balance bound on synthetic, exactly known motion (the closed loop against the plant's
+// truth is in tests/unit/sim/test_experiments.cpp).
+#include <gtest/gtest.h>
+
+#include "teleop/control/energy_balance.hpp"
+#include "teleop/control/parameter_error.hpp"
+
+namespace teleop::control {
+namespace {
+
+constexpr double kT = 1e-3;
+
+// A joint moved at constant velocity v by a torque that balances friction F (and, if set, a
+// conservative force opposing the motion). Returns the bound after `seconds`.
+double bound_after(const BalanceSettings& settings, double friction, double gravity, double seconds) {
+  EnergyBalanceBound balance(settings, 0.0, 0.0, 0.0, 0.0, 25);
+  const double v = 0.1;
+  double last = 0.0;
+  const long steps = static_cast<long>(seconds / kT);
+  for (long k = 0; k <= steps; ++k) {
+    last = balance.update({.position = v * kT * static_cast<double>(k), .velocity = v,
+                           .applied_torque = friction + gravity, .force = 0.0});
+  }
+  return last;
+}
+
+TEST(EnergyBalance, ExactMeasurementsBoundTheFrictionWorkLessTheKineticEnergy) {
+  const BalanceSettings s{.mass = 0.5, .conservative_force = 0.0, .force_measured = false};
+  const double friction = 0.2, seconds = 10.0;
+  const double dissipated = friction * 0.1 * seconds;
+  const double b = bound_after(s, friction, 0.0, seconds);
+  EXPECT_LE(b, dissipated);
+  // What is missing: the kinetic energy at the end, and the work before the first window filled
+  // (2h+1 samples) and after its centre (h samples).
+  EXPECT_GT(b, dissipated - 0.5 * 0.5 * 0.1 * 0.1 - friction * 0.1 * 80 * kT);
+}
+
+// Lifting against gravity stores energy, which the balance must not count as dissipated: with the
+// conservative force declared, the bound stays below the friction's work; without, it would not.
+TEST(EnergyBalance, ADeclaredConservativeForceIsNotCountedAsDissipation) {
+  const double friction = 0.2, gravity = 0.5, seconds = 5.0;
+  const double dissipated = friction * 0.1 * seconds;
+  const BalanceSettings undeclared{.mass = 0.5, .conservative_force = 0.0, .force_measured = false};
+  const BalanceSettings declared{.mass = 0.5, .conservative_force = gravity, .force_measured = false};
+  EXPECT_GT(bound_after(undeclared, friction, gravity, seconds), dissipated);
+  EXPECT_LE(bound_after(declared, friction, gravity, seconds), dissipated);
+}
+
+// A stop keeps what was certified; the new segment starts from nothing (its kinetic energy
+// reference is new).
+TEST(EnergyBalance, RestartKeepsWhatWasCertified) {
+  const BalanceSettings s{.mass = 0.5, .conservative_force = 0.0, .force_measured = false};
+  EnergyBalanceBound balance(s, 0.0, 0.0, 0.0, 0.0, 2);
+  for (int k = 0; k <= 1000; ++k) (void)balance.update({.position = 1e-4 * k, .velocity = 0.1, .applied_torque = 0.2, .force = 0.0});
+  const double before = balance.bound();
+  EXPECT_GT(before, 0.0);
+  balance.restart();
+  EXPECT_DOUBLE_EQ(balance.bound(), before);
+  (void)balance.update({.position = 5.0, .velocity = 0.0, .applied_torque = 0.0, .force = 0.0});
+  EXPECT_DOUBLE_EQ(balance.bound(), before);
+}
+
+TEST(EnergyBalance, RefusesBadSettings) {
+  EXPECT_THROW(EnergyBalanceBound({.mass = -1.0}, 0.0, 0.0, 0.0, 0.0, 1), ParameterError);
+  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0, .conservative_force = -1.0}, 0.0, 0.0, 0.0, 0.0, 1), ParameterError);
+  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0}, 0.0, 0.0, 0.0, 0.0, EnergyBalanceBound::kMaxHalfWindow + 1),
+               ParameterError);
+}
+
+}  // namespace
+}  // namespace teleop::control
