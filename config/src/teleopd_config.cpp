@@ -642,6 +642,14 @@ std::string describe(const TeleopdConfig& cfg) {
   if (e.kind == control::EstimatorKind::windowed) {
     o << ", window " << e.window << " samples (" << num(e.window * c.period_s * 1e3) << " ms), noise margin "
       << num(e.noise_margin) << " (noise terms x " << num(1.0 + e.noise_margin) << ")";
+  } else if (e.kind == control::EstimatorKind::multiwindow) {
+    o << ", windows";
+    for (int i = 0; i < e.window_count; ++i) {
+      const int w = e.windows[static_cast<std::size_t>(i)];
+      o << (i == 0 ? " " : ", ") << w << " (" << num(w * c.period_s) << " s)";
+    }
+    o << " samples, noise margin " << num(e.noise_margin) << ", confidence " << num(e.confidence)
+      << " per hour and joint within " << num(e.tolerance) << " J";
   }
   o << "\n";
   for (int j = 0; j < c.joints; ++j) {
