@@ -1,3 +1,12 @@
+# What the emulated devices are (PlantModel and its parts, validated): all that the config reader
+# needs of the simulator, so teleop::config links this and not the physics.
+add_library(teleop_plant_model src/plant_model.cpp)
+add_library(teleop::plant_model ALIAS teleop_plant_model)
+set_target_properties(teleop_plant_model PROPERTIES EXPORT_NAME plant_model)
+target_include_directories(teleop_plant_model PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(teleop_plant_model PUBLIC teleop::control PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+
 # Device physics and the paper's experiments (library), and the offline simulator teleop-sim.
 # The CiA 402 drive and force-sensor nodes live here too: they need only the drivers.
 add_library(teleop_sim
@@ -10,11 +19,11 @@ add_library(teleop::sim ALIAS teleop_sim)
 set_target_properties(teleop_sim PROPERTIES EXPORT_NAME sim)
 target_include_directories(teleop_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_sim PUBLIC teleop::control teleop::drivers PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+target_link_libraries(teleop_sim PUBLIC teleop::plant_model teleop::control teleop::drivers
+  PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 
-# The device emulator is built from a TeleopdConfig. It is a library of its own because
-# teleop::config already depends on teleop::sim (the `sim:` section is a PlantModel): putting it
-# into teleop_sim would make the two libraries depend on each other.
+# The device emulator is built from a TeleopdConfig, so it depends on teleop::config, which the
+# physics library (and teleop-sim's experiments) do not need.
 add_library(teleop_emulator
   src/device_emulator.cpp
 )
@@ -31,7 +40,7 @@ add_executable(teleop-vcan-sim src/teleop_vcan_sim_main.cpp)
 target_link_libraries(teleop-vcan-sim PRIVATE teleop::emulator teleop::sim teleop::config teleop::drivers
   teleop_build_flags)
 
-install(TARGETS teleop_sim teleop_emulator EXPORT teleopTargets)
+install(TARGETS teleop_plant_model teleop_sim teleop_emulator EXPORT teleopTargets)
 install(TARGETS teleop-sim teleop-vcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(PROGRAMS tools/plot_figures.py DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd RENAME teleop-plot-figures)

@@ -6,7 +6,7 @@
 
 #include "teleop/config/yaml_reader.hpp"
 #include "teleop/control/bilateral_controller.hpp"
-#include "teleop/sim/plant.hpp"
+#include "teleop/sim/plant_model.hpp"
 
 namespace teleop::config {
 

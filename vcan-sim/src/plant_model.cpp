@@ -1,0 +1,78 @@
+#include "teleop/sim/plant_model.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "teleop/control/joint_vector.hpp"
+#include "teleop/control/parameter_error.hpp"
+
+namespace teleop::sim {
+
+using control::require_in_range;
+using control::require_non_negative;
+using control::require_positive;
+
+double WallModel::force(double q, double v) const noexcept {
+  const double penetration = q - position;
+  if (!enabled || penetration >= 0.0) return 0.0;
+  return -stiffness * penetration - damping * std::abs(penetration) * v;
+}
+
+double DeviceModel::coulomb_magnitude(double direction, double v, double q) const noexcept {
+  double sliding = coulomb;
+  double breakaway = stribeck_breakaway;
+  if (direction < 0.0 && coulomb_negative) {
+    if (breakaway > 0.0) breakaway = breakaway * *coulomb_negative / coulomb;  // coulomb > 0: validate()
+    sliding = *coulomb_negative;
+  }
+  double f = sliding;
+  if (breakaway > 0.0) f += (breakaway - sliding) * std::exp(-std::abs(v) / stribeck_velocity);
+  if (ripple_amplitude > 0.0) f += ripple_amplitude * std::sin(2.0 * std::numbers::pi * q / ripple_period);
+  return std::max(f, 0.0);
+}
+
+void DeviceModel::validate(const std::string& name) const {
+  require_positive(name + ".mass", mass);
+  require_non_negative(name + ".coulomb", coulomb);
+  require_non_negative(name + ".viscous", viscous);
+  require_non_negative(name + ".stribeck.breakaway", stribeck_breakaway);
+  if (stribeck_breakaway > 0.0) {
+    require_positive(name + ".stribeck.velocity", stribeck_velocity);
+    // Below the sliding friction the joint would break away and stop again within a substep.
+    control::require_at_least(name + ".stribeck.breakaway", stribeck_breakaway, coulomb);
+  } else {
+    require_non_negative(name + ".stribeck.velocity", stribeck_velocity);
+  }
+  if (coulomb_negative) {
+    require_non_negative(name + ".coulomb_negative", *coulomb_negative);
+    if (stribeck_breakaway > 0.0 && coulomb == 0.0) {
+      throw control::ParameterError(name + ".coulomb = 0: expected a finite number > 0 with both stribeck and "
+                                    "coulomb_negative set (the negative side's breakaway is "
+                                    "breakaway·coulomb_negative/coulomb)");
+    }
+  }
+  require_non_negative(name + ".ripple.amplitude", ripple_amplitude);
+  if (ripple_amplitude > 0.0) {
+    require_positive(name + ".ripple.period", ripple_period);
+  } else {
+    require_non_negative(name + ".ripple.period", ripple_period);
+  }
+  control::require_finite(name + ".offset", offset);
+}
+
+void PlantModel::validate() const {
+  require_in_range("sim.joints", joints, 1, control::kMaxJoints);
+  master.validate("sim.master");
+  slave.validate("sim.slave");
+  control::require_finite("sim.environment.wall_position", wall.position);
+  require_non_negative("sim.environment.stiffness", wall.stiffness);
+  require_non_negative("sim.environment.damping", wall.damping);
+  require_non_negative("sim.user.amplitude", user.amplitude);
+  control::require_finite("sim.user.omega", user.omega);
+  require_non_negative("sim.encoder.quantization_step", encoder.quantization_step);
+  require_non_negative("sim.encoder.noise_sigma", encoder.noise_sigma);
+  require_in_range("sim.substeps", substeps, 1, 10000);
+}
+
+}  // namespace teleop::sim
