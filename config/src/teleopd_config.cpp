@@ -769,72 +769,24 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
 
   const auto& ra = running.realtime;
   const auto& rb = reloaded.realtime;
-  note(ra.enforce != rb.enforce || ra.priority != rb.priority || ra.cpu != rb.cpu || ra.lock_memory != rb.lock_memory,
-       "realtime");
-  bool buses_differ = running.buses.size() != reloaded.buses.size();
-  for (std::size_t i = 0; !buses_differ && i < running.buses.size(); ++i) {
-    const auto& x = running.buses[i];
-    const auto& y = reloaded.buses[i];
-    buses_differ = x.name != y.name || x.interface != y.interface || x.bitrate != y.bitrate ||
-                   x.max_load != y.max_load || x.restart_ms != y.restart_ms;
-  }
-  note(buses_differ, "buses");
+  // Whole structs compared (operator== = default): a field added later cannot be forgotten here.
+  note(ra != rb, "realtime");
+  note(running.buses != reloaded.buses, "buses");
   for (bool master : {true, false}) {
     const auto& xs = master ? running.devices.master : running.devices.slave;
     const auto& ys = master ? reloaded.devices.master : reloaded.devices.slave;
     for (std::size_t i = 0; i < std::min(xs.size(), ys.size()); ++i) {
-      const auto& x = xs[i];
-      const auto& y = ys[i];
-      const auto& ux = x.units;
-      const auto& uy = y.units;
-      note(x.bus != y.bus || x.node != y.node || ux.counts_per_unit != uy.counts_per_unit ||
-               ux.velocity_counts_per_unit != uy.velocity_counts_per_unit || ux.gear_ratio != uy.gear_ratio ||
-               ux.rated_torque_mnm != uy.rated_torque_mnm || ux.torque_limit_per_mille != uy.torque_limit_per_mille ||
-               x.use_drive_velocity != y.use_drive_velocity || x.position_offset != y.position_offset,
-           "devices." + side_name(master) + ".axes[" + std::to_string(i) + "]");
+      note(xs[i] != ys[i], "devices." + side_name(master) + ".axes[" + std::to_string(i) + "]");
     }
   }
-  const auto& fa = running.devices.force_sensor;
-  const auto& fb = reloaded.devices.force_sensor;
-  bool sensor_differs = fa.has_value() != fb.has_value();
-  if (fa && fb) {
-    const auto& x = fa->sensor;
-    const auto& y = fb->sensor;
-    sensor_differs = fa->bus != fb->bus || x.node != y.node || x.axes != y.axes || x.raw_type != y.raw_type ||
-                     x.first_tpdo != y.first_tpdo || x.scale != y.scale || x.offset != y.offset;
-  }
-  note(sensor_differs, "devices.force_sensor");
-  const auto& ca = running.canopen;
-  const auto& cb = reloaded.canopen;
-  const auto& ia = ca.cob_ids;
-  const auto& ib = cb.cob_ids;
-  note(ca.master_node != cb.master_node || ca.master_heartbeat_ms != cb.master_heartbeat_ms ||
-           ca.drive_heartbeat_ms != cb.drive_heartbeat_ms || ca.drive_heartbeat_timeout_ms != cb.drive_heartbeat_timeout_ms ||
-           ca.drive_consumer_timeout_ms != cb.drive_consumer_timeout_ms || ca.sync_timeout_ms != cb.sync_timeout_ms ||
-           ca.boot_timeout_ms != cb.boot_timeout_ms || ca.sdo_timeout_ms != cb.sdo_timeout_ms ||
-           ca.state_timeout_ms != cb.state_timeout_ms || ca.feedback_deadline_us != cb.feedback_deadline_us ||
-           ca.write_pdo_mapping != cb.write_pdo_mapping || ia.nmt != ib.nmt || ia.sync != ib.sync ||
-           ia.emcy_base != ib.emcy_base || ia.tpdo_base != ib.tpdo_base || ia.rpdo_base != ib.rpdo_base ||
-           ia.sdo_request_base != ib.sdo_request_base || ia.sdo_response_base != ib.sdo_response_base ||
-           ia.heartbeat_base != ib.heartbeat_base,
-       "canopen");
+  note(running.devices.force_sensor != reloaded.devices.force_sensor, "devices.force_sensor");
+  note(running.canopen != reloaded.canopen, "canopen");
   note(running.reference != reloaded.reference, "reference.mode");
   const auto& sa = running.safety;
   const auto& sb = reloaded.safety;
-  note(sa.max_missed_cycles != sb.max_missed_cycles || sa.max_position_error != sb.max_position_error ||
-           sa.max_velocity != sb.max_velocity || sa.min_tank_energy != sb.min_tank_energy ||
-           sa.drive_deadline_ms != sb.drive_deadline_ms || sa.max_acceleration != sb.max_acceleration ||
-           sa.emcy_warning_classes != sb.emcy_warning_classes,
-       "safety");
-  const auto& ta = running.telemetry;
-  const auto& tb = reloaded.telemetry;
-  note(ta.csv != tb.csv || ta.candump != tb.candump || ta.stats_period_s != tb.stats_period_s ||
-           ta.status_socket != tb.status_socket,
-       "telemetry");
-  const auto& pa = running.plant;
-  const auto& pb = reloaded.plant;
-  note(pa != pb || running.sim_duration_s != reloaded.sim_duration_s,
-       "sim");
+  note(sa != sb, "safety");
+  note(running.telemetry != reloaded.telemetry, "telemetry");
+  note(running.plant != reloaded.plant || running.sim_duration_s != reloaded.sim_duration_s, "sim");
   if (!changed.empty()) {
     throw ConfigError(reloaded.source + ": reload refused: " + joined(changed) +
                       (changed.size() == 1 ? " changed and needs" : " changed and need") +

@@ -33,6 +33,7 @@ struct RealtimeConfig {
   int priority = 80;        // SCHED_FIFO 1..99
   int cpu = -1;             // CPU to pin the cycle thread to; -1 = no pinning
   bool lock_memory = true;  // mlockall(MCL_CURRENT | MCL_FUTURE)
+  bool operator==(const RealtimeConfig&) const = default;
 };
 
 struct BusConfig {
@@ -42,6 +43,7 @@ struct BusConfig {
   double max_load = 0.7;       // fraction of the bitrate the cyclic traffic may use
   std::uint32_t restart_ms = 100;  // link restart after bus-off (libsocketcan), 0 = manual
   [[nodiscard]] bool is_sim() const noexcept { return interface == "sim"; }
+  bool operator==(const BusConfig&) const = default;
 };
 
 struct AxisConfig {
@@ -50,11 +52,13 @@ struct AxisConfig {
   drivers::cia402::AxisUnits units;  // counts per unit, gear ratio, rated torque, torque limit
   bool use_drive_velocity = false;   // velocity actual (TPDO2) instead of differentiation
   double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
+  bool operator==(const AxisConfig&) const = default;
 };
 
 struct ForceSensorDeviceConfig {
   std::string bus;
   drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset
+  bool operator==(const ForceSensorDeviceConfig&) const = default;
 };
 
 struct DevicesConfig {
@@ -77,6 +81,7 @@ struct CanopenConfig {
   std::uint32_t feedback_deadline_us = 500;       // TPDOs are collected until this far into the period
                                                   // (when absent: 500, or half the period if shorter)
   bool write_pdo_mapping = false;
+  bool operator==(const CanopenConfig&) const = default;
 };
 
 enum class ReferenceMode : std::uint8_t {
@@ -113,6 +118,7 @@ struct TelemetryConfig {
   std::string candump;             // candump-format log of the CAN traffic; empty = none
   double stats_period_s = 1.0;     // periodic statistics to the journal; 0 = none (`off`)
   std::string status_socket = "/run/teleopd/teleopd.sock";  // teleopctl; empty = none
+  bool operator==(const TelemetryConfig&) const = default;
 };
 
 struct TeleopdConfig {

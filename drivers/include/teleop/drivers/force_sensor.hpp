@@ -21,6 +21,7 @@ struct ForceSensorConfig {
   std::uint8_t first_tpdo = 1;  // 1..4; more axes continue on the next TPDOs
   std::array<double, kMaxAxes> scale{1, 1, 1, 1, 1, 1};  // SI (N or N·m) per raw count
   std::array<double, kMaxAxes> offset{};                 // SI, added after scaling
+  bool operator==(const ForceSensorConfig&) const = default;
 };
 
 struct ForceSample {

@@ -25,6 +25,7 @@ struct CobIds {
   std::uint16_t sdo_request_base = 0x600;   // client -> server
   std::uint16_t sdo_response_base = 0x580;  // server -> client
   std::uint16_t heartbeat_base = 0x700;
+  bool operator==(const CobIds&) const = default;
 };
 
 // ---- NMT -------------------------------------------------------------------------------------

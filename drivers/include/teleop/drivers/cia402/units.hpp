@@ -12,6 +12,7 @@ struct AxisUnits {
   double gear_ratio = 1.0;                // motor units per joint unit; negative reverses the axis
   double rated_torque_mnm = 0.0;          // 0x6076, mN·m (or mN for a linear motor)
   double torque_limit_per_mille = 1000;   // commands saturate here (and at the i16 range)
+  bool operator==(const AxisUnits&) const = default;
 };
 
 enum class TorqueConversion : std::uint8_t {
