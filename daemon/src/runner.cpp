@@ -293,6 +293,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"feedback_arrival\": " << pct(stats.feedback_arrival) << ",\n"
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"
+      << "  \"longest_overrun_periods\": " << t.longest_overrun << ",\n"
       << "  \"saturated_torques\": " << t.saturated_torques << ",\n"
       << "  \"emcy_warnings\": " << t.emcy_warnings << ",\n"
       << "  \"frames_received\": " << t.frames_received << ",\n"

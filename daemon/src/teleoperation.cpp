@@ -491,6 +491,7 @@ void Teleoperation::stop_step(std::int64_t now) noexcept {
 void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_periods) noexcept {
   const std::int64_t wake = clock_.now_ns();
   totals_.overruns += overrun_periods;
+  totals_.longest_overrun = std::max(totals_.longest_overrun, overrun_periods);
   apply_pending_retune();
 
   // Requests from other threads, at the cycle boundary.

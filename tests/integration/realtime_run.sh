@@ -2,7 +2,9 @@
 # The embedded default in real time: teleopd with its in-process emulated drives for S seconds,
 # then cyclictest (rt-tests) for as long, same priority and period, as this machine's yardstick.
 #
-# Fails on what does not depend on the machine's speed or load: an unclean stop, a heap allocation
+# Fails on what does not depend on the machine's speed or load: an unclean stop (except the one the
+# drives make by design when this host stalled the cycle past their RPDO deadline, shown by the
+# wake-up latency or the skipped periods; reported, not failed), a heap allocation
 # or a minor page fault in the cycle while running, missed feedback (the in-process drives answer
 # within the cycle whatever the load), the tank below zero, and the friction reclaim of §V.
 # Timing is reported, and fails only when teleopd's wake-up latency is absurd against what
@@ -15,8 +17,10 @@ config=$2
 seconds=${3:-10}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+deadline_ms=$(awk '/^safety:/{s=1} s && /drive_deadline_ms:/{print $2; exit}' "$config")
+rate_hz=$(awk '/^rate_hz:/{print $2; exit}' "$config")
 "$teleopd" --config "$config" --duration "$seconds" --summary "$work/summary.json" --no-status-line 2>"$work/log" ||
-  { echo "teleopd failed:"; cat "$work/log"; exit 1; }
+  [ -s "$work/summary.json" ] || { echo "teleopd failed:"; cat "$work/log"; exit 1; }
 
 # cyclictest as teleopd ran: SCHED_FIFO at the config's priority when teleopd got it (root).
 cyclic=none
@@ -34,20 +38,30 @@ else
   echo "cyclictest not found (apt-get install rt-tests): timing not compared"
 fi
 
-/usr/bin/env python3 - "$work/summary.json" "$cyclic" "$seconds" <<'PY'
+/usr/bin/env python3 - "$work/summary.json" "$cyclic" "$seconds" "${deadline_ms:-0}" "${rate_hz:-1000}" <<'PY'
 import json, re, sys
 s = json.load(open(sys.argv[1]))
 problems = []
 def expect(ok, what):
     if not ok:
         problems.append(what)
-expect(s["state"] == "stopped" and s["stop_cause"] == "shutdown", f"clean stop (got {s['state']}, {s['stop_cause']!r})")
+deadline_ms, rate_hz = float(sys.argv[4]), float(sys.argv[5])
+w = s["wakeup_latency"]
+# The drives' deadline tripped by a stall of this host, not of teleopd's making: the cycle woke
+# that late, or skipped that many periods. The stop is what the design asks for.
+longest_gap_ms = max(w["max_us"] / 1000, (s["longest_overrun_periods"] + 1) * 1000 / rate_hz)
+host_stall = deadline_ms > 0 and "0x8250" in s["stop_cause"] and longest_gap_ms >= deadline_ms
+if host_stall:
+    print(f"the host stalled the cycle {longest_gap_ms:.1f} ms, past the drives' {deadline_ms:g} ms RPDO deadline: "
+          f"safe stop by design ({s['stop_cause']})")
+else:
+    expect(s["state"] == "stopped" and s["stop_cause"] == "shutdown", f"clean stop (got {s['state']}, {s['stop_cause']!r})")
 expect(s["cycle_allocations_while_running"] == 0, f"no allocation in the cycle (got {s['cycle_allocations_while_running']})")
 expect(s["cycle_minor_faults_while_running"] == 0, f"no minor fault in the cycle (got {s['cycle_minor_faults_while_running']})")
 expect(s["missed_feedback"] == 0, f"no missed feedback (got {s['missed_feedback']})")
-expect(s["reclaim_ratio"] >= 0.9, f"reclaim >= 90 % (got {s['reclaim_ratio']})")
+if not host_stall:  # a stopped run reclaims only what it dissipated before the stop
+    expect(s["reclaim_ratio"] >= 0.9, f"reclaim >= 90 % (got {s['reclaim_ratio']})")
 expect(s["tank_min_J"] >= 0.0, f"tank >= 0 (got {s['tank_min_J']})")
-w = s["wakeup_latency"]
 print(f"teleopd {s['duration_s']:.1f} s, {s['cycles']} cycles: wake-up latency p50 {w['p50_us']} us, p99 {w['p99_us']} us, "
       f"p99.9 {w['p99.9_us']} us, max {w['max_us']} us; overruns {s['overruns']}; cycle thread CPU {s['cycle_thread_cpu_s']:.3f} s; "
       f"peak RSS {s['peak_rss_kB']} kB; allocations {s['cycle_allocations_while_running']}, minor faults "

@@ -80,6 +80,7 @@ struct CycleTotals {
   std::uint64_t cycles = 0;
   std::uint64_t missed_feedback = 0;
   std::uint64_t overruns = 0;
+  std::uint16_t longest_overrun = 0;  // most periods skipped at once (a stall of the host or of teleopd)
   std::uint64_t saturated_torques = 0;
   std::uint64_t frames_received = 0;
   std::uint64_t frames_ignored = 0;  // not for any client: unknown ids, garbage
