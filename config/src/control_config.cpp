@@ -1,5 +1,6 @@
 #include "teleop/config/control_config.hpp"
 
+#include <array>
 #include <cstdio>
 
 #include "teleop/control/parameter_error.hpp"
@@ -39,51 +40,35 @@ control::EncoderNoise read_encoder(const Section& s) {
   return {.quantization_step = s.ruled_or("quantization_step", 0.0), .noise_sigma = s.ruled_or("noise_sigma", 0.0)};
 }
 
-// The master's encoders, for the torque limiter's noise bound: a map for all joints or a list
-// per joint; absent, each joint is taken to have the slave's encoder (passivity.friction).
-void read_master_encoder(const Section& p, ControllerParameters& c) {
-  for (int i = 0; i < c.joints; ++i) {
-    const auto& f = c.slave_friction[static_cast<std::size_t>(i)];
-    c.master_encoder[static_cast<std::size_t>(i)] = {.quantization_step = f.quantization_step, .noise_sigma = f.noise_sigma};
-  }
-  c.master_encoder_from_slave = !p.has("master_encoder");
-  if (!p.has("master_encoder")) return;
-  if (p.node()["master_encoder"].IsSequence()) {
-    const auto joints = p.sequence("master_encoder");
-    if (static_cast<int>(joints.size()) != c.joints) {
-      p.fail_at("master_encoder", "a list of " + std::to_string(joints.size()),
-                "one entry per master joint (" + std::to_string(c.joints) + ") or a single map for all");
+// A per-joint section: one map for every joint, or a list with one entry per joint. `whose` names
+// the joints in the message ("slave", "master"). Returns false, leaving `out` alone, when absent.
+template <typename T, typename Read>
+bool read_per_joint(const Section& p, const std::string& key, int joints, const std::string& whose,
+                    std::array<T, control::kMaxJoints>& out, Read read) {
+  if (!p.has(key)) return false;
+  if (p.node()[key].IsSequence()) {
+    const auto entries = p.sequence(key);
+    if (static_cast<int>(entries.size()) != joints) {
+      p.fail_at(key, "a list of " + std::to_string(entries.size()),
+                "one entry per " + whose + " joint (" + std::to_string(joints) + ") or a single map for all");
     }
-    for (int i = 0; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = read_encoder(joints[static_cast<std::size_t>(i)]);
+    for (int i = 0; i < joints; ++i) out[static_cast<std::size_t>(i)] = read(entries[static_cast<std::size_t>(i)]);
   } else {
-    const auto e = read_encoder(p.child("master_encoder"));
-    for (int i = 0; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = e;
+    const T one = read(p.child(key));
+    for (int i = 0; i < joints; ++i) out[static_cast<std::size_t>(i)] = one;
   }
+  return true;
+}
+
+// Joint 0's value for every joint (a section that was absent).
+template <typename T>
+void copy_joint_zero(std::array<T, control::kMaxJoints>& values, int joints) {
+  for (int i = 1; i < joints; ++i) values[static_cast<std::size_t>(i)] = values[0];
 }
 
 control::BalanceSettings read_balance(const Section& s) {
   s.allow_only({"slave_mass", "conservative_force"});
   return {.mass = s.ruled("slave_mass"), .conservative_force = s.ruled_or("conservative_force", 0.0)};
-}
-
-// The energy balance bound (energy_balance.hpp): a map for all slave joints or a list per joint;
-// absent, the paper's slave (Table I, m_s = 0.1 kg, no conservative force) for every joint.
-void read_balance_section(const Section& p, ControllerParameters& c) {
-  if (!p.has("balance")) {
-    for (int i = 1; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = c.slave_balance[0];
-    return;
-  }
-  if (p.node()["balance"].IsSequence()) {
-    const auto joints = p.sequence("balance");
-    if (static_cast<int>(joints.size()) != c.joints) {
-      p.fail_at("balance", "a list of " + std::to_string(joints.size()),
-                "one entry per slave joint (" + std::to_string(c.joints) + ") or a single map for all");
-    }
-    for (int i = 0; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = read_balance(joints[static_cast<std::size_t>(i)]);
-  } else {
-    const auto b = read_balance(p.child("balance"));
-    for (int i = 0; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = b;
-  }
 }
 
 void read_passivity(const Section& p, ControllerParameters& c) {
@@ -130,26 +115,23 @@ void read_passivity(const Section& p, ControllerParameters& c) {
     c.estimator.tolerance = e.ruled_or("tolerance", c.estimator.tolerance);
     e.check("", [&] { c.estimator.validate("passivity.estimator"); });
   }
-  if (p.has("friction")) {
-    const YAML::Node f = p.node()["friction"];
-    if (f.IsSequence()) {
-      const auto joints = p.sequence("friction");
-      if (static_cast<int>(joints.size()) != c.joints) {
-        p.fail_at("friction", "a list of " + std::to_string(joints.size()),
-                  "one entry per slave joint (" + std::to_string(c.joints) + ") or a single map for all");
-      }
-      for (int i = 0; i < c.joints; ++i) {
-        c.slave_friction[static_cast<std::size_t>(i)] = read_friction(joints[static_cast<std::size_t>(i)], c.slave_friction[0]);
-      }
-    } else {
-      const auto m = read_friction(p.child("friction"), c.slave_friction[0]);
-      for (int i = 0; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = m;
-    }
-  } else {
-    for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
+  // Absent: the paper's (Table I) for every joint. A list entry takes what it does not give from
+  // joint 0's.
+  const bool friction = read_per_joint(p, "friction", c.joints, "slave", c.slave_friction,
+                                       [&c](const Section& s) { return read_friction(s, c.slave_friction[0]); });
+  if (!friction) copy_joint_zero(c.slave_friction, c.joints);
+  // The master's encoders, for the torque limiter's noise bound; absent, each joint is taken to
+  // have the slave's encoder (passivity.friction).
+  for (int i = 0; i < c.joints; ++i) {
+    const auto& f = c.slave_friction[static_cast<std::size_t>(i)];
+    c.master_encoder[static_cast<std::size_t>(i)] = {.quantization_step = f.quantization_step, .noise_sigma = f.noise_sigma};
   }
-  read_master_encoder(p, c);
-  read_balance_section(p, c);
+  c.master_encoder_from_slave = !read_per_joint(p, "master_encoder", c.joints, "master", c.master_encoder, read_encoder);
+  // The energy balance bound (energy_balance.hpp); absent, the paper's slave (m_s = 0.1 kg, no
+  // conservative force) for every joint.
+  if (!read_per_joint(p, "balance", c.joints, "slave", c.slave_balance, read_balance)) {
+    copy_joint_zero(c.slave_balance, c.joints);
+  }
 }
 
 }  // namespace
@@ -179,9 +161,9 @@ ControllerParameters read_controller(const Section& root) {
   if (root.has("passivity")) {
     read_passivity(root.child("passivity"), c);
   } else {
-    for (int i = 1; i < c.joints; ++i) c.slave_friction[static_cast<std::size_t>(i)] = c.slave_friction[0];
-    for (int i = 1; i < c.joints; ++i) c.master_encoder[static_cast<std::size_t>(i)] = c.master_encoder[0];
-    for (int i = 1; i < c.joints; ++i) c.slave_balance[static_cast<std::size_t>(i)] = c.slave_balance[0];
+    copy_joint_zero(c.slave_friction, c.joints);
+    copy_joint_zero(c.master_encoder, c.joints);
+    copy_joint_zero(c.slave_balance, c.joints);
   }
   root.check("", [&] { c.validate(); });
   return c;
