@@ -10,6 +10,7 @@ joints: 2                  # one master axis and one slave axis per joint
 
 velocity:
   cutoff_hz: 20
+  slow_cutoff_hz: 2
 
 transparency:
   slave_stiffness: [40, 40]  # k_ps per joint, N·m/rad (SET: start low, raise while stable)

@@ -5,6 +5,7 @@ joints: 1
 
 velocity:
   cutoff_hz: 20            # filtered differentiation, for the PD and the damper
+  slow_cutoff_hz: 2        # its quiet path for slow motion (2 stages; off = cutoff_hz alone)
 
 transparency:              # eq. 26
   slave_stiffness: 100     # k_ps, N/m (one value for all joints, or a list per joint)

@@ -144,9 +144,12 @@ ControllerParameters read_controller(const Section& root) {
 
   if (root.has("velocity")) {
     const Section v = root.child("velocity");
-    v.allow_only({"cutoff_hz"});
+    v.allow_only({"cutoff_hz", "slow_cutoff_hz"});
     c.velocity_cutoff_hz = v.ruled_or("cutoff_hz", c.velocity_cutoff_hz);
     v.require("cutoff_hz", c.velocity_cutoff_hz < 0.5 * rate, "a cutoff below half the rate (" + hz(0.5 * rate) + " Hz)");
+    c.velocity_slow_cutoff_hz = v.ruled_or("slow_cutoff_hz", c.velocity_slow_cutoff_hz);
+    v.require("slow_cutoff_hz", c.velocity_slow_cutoff_hz < c.velocity_cutoff_hz,
+              "off, or a cutoff below cutoff_hz (" + hz(c.velocity_cutoff_hz) + " Hz)");
   }
 
   c.gains = control::TransparencyGains::uniform(c.joints, 100.0, 10.0);

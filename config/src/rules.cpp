@@ -17,6 +17,8 @@ constexpr std::array kRules{
     NumberRule{"rate_hz", "Hz", 1.0, 10'000.0, false, false, false, "control rate"},
     NumberRule{"velocity.cutoff_hz", "Hz", 0.01, 5'000.0, false, false, false,
                "velocity filter cutoff (also below half the rate)"},
+    NumberRule{"velocity.slow_cutoff_hz", "Hz", 0.01, 5'000.0, false, false, true,
+               "the quiet path for slow motion, two stages (off: the cutoff_hz filter alone)"},
     NumberRule{"transparency.slave_stiffness", "N/m or N·m/rad", 0.0, 1e6, false, true, false, "k_ps, eq. 26", [](P& p, int j) -> double& { return p.gains.slave_stiffness[j]; }},
     NumberRule{"transparency.slave_damping", "N·s/m or N·m·s/rad", 0.0, 1e5, false, true, false, "k_ds, eq. 26", [](P& p, int j) -> double& { return p.gains.slave_damping[j]; }},
     NumberRule{"transparency.force_scale", "(ratio)", 0.0, 1'000.0, false, true, false,

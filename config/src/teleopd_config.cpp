@@ -560,7 +560,9 @@ std::string describe(const TeleopdConfig& cfg) {
   const double rate = 1.0 / c.period_s;
   o << "units: positions in m (linear joints) or rad (rotary), forces in N or N·m\n";
   o << "control: " << c.joints << (c.joints == 1 ? " joint" : " joints") << " at " << num(rate) << " Hz (period "
-    << num(c.period_s * 1e6) << " us), velocity cutoff " << num(c.velocity_cutoff_hz) << " Hz, reference "
+    << num(c.period_s * 1e6) << " us), velocity cutoff " << num(c.velocity_cutoff_hz) << " Hz"
+    << (c.velocity_slow_cutoff_hz > 0.0 ? ", slow-motion path 2 stages at " + num(c.velocity_slow_cutoff_hz) + " Hz" : "")
+    << ", reference "
     << (cfg.reference == ReferenceMode::absolute ? "absolute" : "relative") << "\n";
   o << "realtime: " << (cfg.realtime.enforce ? "enforced" : "not enforced (warnings only)") << ", SCHED_FIFO priority "
     << cfg.realtime.priority << ", cpu " << (cfg.realtime.cpu < 0 ? "not pinned" : std::to_string(cfg.realtime.cpu))
@@ -755,6 +757,7 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   note(a.joints != b.joints, "joints");
   note(a.period_s != b.period_s, "rate_hz");
   note(a.velocity_cutoff_hz != b.velocity_cutoff_hz, "velocity.cutoff_hz");
+  note(a.velocity_slow_cutoff_hz != b.velocity_slow_cutoff_hz, "velocity.slow_cutoff_hz");
   note(a.actuation_delay_periods != b.actuation_delay_periods, "actuation delay");
   note(a.estimator.kind != b.estimator.kind, "passivity.estimator.kind");
   note(a.estimator.window != b.estimator.window, "passivity.estimator.window");

@@ -24,13 +24,22 @@ std::array<EnergyBalanceBound, kMaxJoints> make_balances(const ControllerParamet
   auto one = [&p](std::size_t j) {
     const std::size_t used = static_cast<int>(j) < p.joints ? j : 0;
     const FrictionModel& f = p.slave_friction[used];
-    return EnergyBalanceBound(p.slave_balance[used], f.noise_sigma, f.quantization_step,
-                              VelocityEstimator::noise_sigma(std::hypot(f.noise_sigma, f.quantization_step),
-                                                             p.period_s, p.velocity_cutoff_hz),
-                              VelocityEstimator::lag_s(p.period_s, p.velocity_cutoff_hz), p.estimator.window / 2,
+    return EnergyBalanceBound(p.slave_balance[used], f.noise_sigma, f.quantization_step, p.estimator.window / 2,
                               "passivity.balance " + slave_joint(static_cast<int>(j)));
   };
   return {one(I)...};
+}
+
+// Each joint's position noise as white noise, for the velocity estimates' error bounds.
+std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p) {
+  std::array<double, kMaxJoints> s{};
+  for (std::size_t j = 0; j < kMaxJoints; ++j) s[j] = std::hypot(p.master_encoder[j].noise_sigma, p.master_encoder[j].quantization_step);
+  return s;
+}
+std::array<double, kMaxJoints> slave_position_sigma(const ControllerParameters& p) {
+  std::array<double, kMaxJoints> s{};
+  for (std::size_t j = 0; j < kMaxJoints; ++j) s[j] = std::hypot(p.slave_friction[j].noise_sigma, p.slave_friction[j].quantization_step);
+  return s;
 }
 
 const ControllerParameters& validated(const ControllerParameters& p) {
@@ -75,6 +84,7 @@ void ControllerParameters::validate() const {
   require_in_range("joints", joints, 1, kMaxJoints);
   require_positive("period", period_s);
   require_positive("velocity_cutoff_hz", velocity_cutoff_hz);
+  require_non_negative("velocity_slow_cutoff_hz", velocity_slow_cutoff_hz);
   require_in_range("actuation_delay_periods", actuation_delay_periods, 0, 1);
   gains.validate(joints);
   tank.validate();
@@ -92,8 +102,11 @@ void ControllerParameters::validate() const {
 
 MeasurementErrors BilateralController::measurement_errors(const ControllerParameters& p) noexcept {
   MeasurementErrors e;
+  // The limiter predicts from the fast path (velocity_estimator.hpp): its noise, and its lag
+  // behind the largest acceleration the stall bounds allow.
   auto velocity_error = [&p](double sigma, double step) {
-    return 5.0 * VelocityEstimator::noise_sigma(std::hypot(sigma, step), p.period_s, p.velocity_cutoff_hz);
+    return 5.0 * VelocityEstimator::noise_sigma(std::hypot(sigma, step), p.period_s, p.velocity_cutoff_hz) +
+           p.stall.max_acceleration * VelocityEstimator::lag_s(p.period_s, p.velocity_cutoff_hz);
   };
   for (std::size_t j = 0; j < kMaxJoints; ++j) {
     const auto& me = p.master_encoder[j];
@@ -108,14 +121,17 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
 
 BilateralController::BilateralController(const ControllerParameters& params)
     : params_(validated(params)),
-      master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "master velocity"),
-      slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, "slave velocity"),
+      master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, params.velocity_slow_cutoff_hz,
+                       master_position_sigma(params), "master velocity"),
+      slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, params.velocity_slow_cutoff_hz,
+                      slave_position_sigma(params), "slave velocity"),
       transparency_(params.joints, params.gains),
       passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators,
                  measurement_errors(params), params.stall),
       friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})),
       balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})) {
-  for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity}) {
+  for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity,
+                         &predicting_master_velocity_, &predicting_slave_velocity_}) {
     v->setZero(params.joints);
   }
 }
@@ -125,6 +141,7 @@ void BilateralController::check_retune(const ControllerParameters& current, cons
   if (next.joints != current.joints || next.period_s != current.period_s ||
       next.estimator != current.estimator ||
       next.velocity_cutoff_hz != current.velocity_cutoff_hz ||
+      next.velocity_slow_cutoff_hz != current.velocity_slow_cutoff_hz ||
       next.actuation_delay_periods != current.actuation_delay_periods || next.actuators != current.actuators ||
       next.slave_balance != current.slave_balance || next.stall != current.stall) {
     throw ParameterError(
@@ -179,6 +196,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const JointVector& vs = slave_velocity_.update(in.slave_position, in.periods_elapsed, in.slave.held);
   choose_velocity(vm, in.master_velocity, in.master, out_.master_velocity);
   choose_velocity(vs, in.slave_velocity, in.slave, out_.slave_velocity);
+  choose_velocity(master_velocity_.fast_velocity(), in.master_velocity, in.master, predicting_master_velocity_);
+  choose_velocity(slave_velocity_.fast_velocity(), in.slave_velocity, in.slave, predicting_slave_velocity_);
 
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
@@ -195,8 +214,14 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
     held_periods_[j] = 0;
     double bound = friction_[j].credited().total();
     if (params_.slave_balance[j].enabled()) {
+      // A drive's own velocity: taken to be as noisy, and to lag as much, as the worst estimate.
+      const bool drive = in.slave.drive_velocity[j];
       const double balance = balance_[j].update(BalanceSample{.position = in.slave_position[i],
                                                               .velocity = out_.slave_velocity[i],
+                                                              .velocity_sigma = drive ? slave_velocity_.largest_noise_sigma(i)
+                                                                                      : slave_velocity_.noise_sigma(i),
+                                                              .velocity_lag_s = drive ? slave_velocity_.largest_lag_s()
+                                                                                      : slave_velocity_.lag_s(i),
                                                               .applied_torque = acting[i],
                                                               .force = in.interaction_force[i]});
       out_.model_bound_binding += bound <= balance ? 1 : 0;
@@ -214,11 +239,12 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const PassivityOutput& p = passivity_.step(PassivityInput{
       .master_position = &in.master_position,
       .slave_position = &in.slave_position,
-      .master_velocity = &out_.master_velocity,
-      .slave_velocity = &out_.slave_velocity,
+      .master_velocity = &predicting_master_velocity_,
+      .slave_velocity = &predicting_slave_velocity_,
       .master_request = &request.master,
       .slave_request = &request.slave,
       .reclaimed_energy = reclaimed,
+      .damper_velocity = &out_.master_velocity,
   });
   out_.damping = p.damping;
   out_.torque_scale = p.torque_scale;

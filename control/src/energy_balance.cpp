@@ -19,20 +19,15 @@ void BalanceSettings::validate(const std::string& where) const {
 }
 
 EnergyBalanceBound::EnergyBalanceBound(const BalanceSettings& settings, double position_sigma,
-                                       double quantization_step, double velocity_sigma, double lag_s,
-                                       int half_window, const std::string& where)
+                                       double quantization_step, int half_window, const std::string& where)
     : settings_(settings),
       sigma_eff_(std::hypot(position_sigma, quantization_step)),
       quantization_(quantization_step),
       displacement_error_(displacement_error_bound(position_sigma, quantization_step)),
-      velocity_error_(kSigmas * velocity_sigma),
-      lag_s_(lag_s),
       half_(half_window) {
   settings.validate(where);
   require_non_negative(where + ": position sigma", position_sigma);
   require_non_negative(where + ": quantization step", quantization_step);
-  require_non_negative(where + ": velocity sigma", velocity_sigma);
-  require_non_negative(where + ": velocity lag", lag_s);
   require_in_range(where + ": half window", half_window, 0, kMaxHalfWindow);
 }
 
@@ -54,6 +49,8 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   positions_[at(k)] = s.position;
   forces_g_[at(k)] = g;
   velocities_[at(k)] = s.velocity;
+  velocity_errors_[at(k)] = kSigmas * s.velocity_sigma;
+  velocity_lags_[at(k)] = s.velocity_lag_s;
   position_sum_ += s.position;
   if (k >= span) position_sum_ -= positions_[at(k - span)];
   if (k + 1 < span) return bound();
@@ -88,8 +85,8 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   // Kinetic energy at c from above: the estimate, its noise, and its lag behind an acceleration
   // of at most (|G| + F_c)/m (friction only ever slows the joint).
   const double m = settings_.mass;
-  const double lag = (std::abs(g_c) + settings_.conservative_force) / m * lag_s_;
-  const double speed = std::abs(velocities_[at(c)]) + velocity_error_ + lag;
+  const double lag = (std::abs(g_c) + settings_.conservative_force) / m * velocity_lags_[at(c)];
+  const double speed = std::abs(velocities_[at(c)]) + velocity_errors_[at(c)] + lag;
   const double kinetic = 0.5 * m * speed * speed;
   const double stored = settings_.conservative_force * (std::abs(smoothed - start_smoothed_) + displacement_error_);
   current_ = work_ - noise - force_error - kinetic - stored;

@@ -146,7 +146,7 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
   JointVector& damper = delay_ == 1 ? pending_master_damper_ : applied_master_damper_;
   JointVector& master = delay_ == 1 ? pending_master_transparency_ : applied_master_transparency_;
   JointVector& slave = delay_ == 1 ? pending_slave_ : applied_slave_;
-  damper = -out_.damping * *in.master_velocity;
+  damper = -out_.damping * *(in.damper_velocity != nullptr ? in.damper_velocity : in.master_velocity);
 
   // 3. Torque limiting. A joint's command (at the master: transparency and damper, one torque)
   // whose worst booking is > 0 may draw from the tank; all of those are scaled alike so that

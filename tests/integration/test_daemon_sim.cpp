@@ -179,20 +179,43 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   rig.start();
   const double t0 = rig.emulator->plant().time();
   const long cycles = std::lround(20.0 / rig.config.controller.period_s);
-  for (long k = 0; k < cycles; ++k) rig.step();
+  // The force error after the first second: the start differs by design (above), and its
+  // transient (the user already moving at full speed while the estimates start from rest) is most
+  // of a 20 s run's RMS.
+  const long settle = std::lround(1.0 / rig.config.controller.period_s);
+  double settle_sq = 0.0;
+  std::uint64_t settle_cycles = 0;
+  for (long k = 0; k < cycles; ++k) {
+    rig.step();
+    if (k + 1 == settle) {
+      settle_sq = rig.teleop->totals().force_error_sq;
+      settle_cycles = rig.teleop->totals().running_cycles;
+    }
+  }
   ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
   EXPECT_EQ(rig.teleop->totals().missed_feedback, 0u);
 
-  const auto offline = sim::run_closed_loop(rig.config.controller, rig.config.plant, 20.0, 1);
+  double offline_sq = 0.0;
+  long offline_n = 0;
+  const auto offline = sim::run_closed_loop(rig.config.controller, rig.config.plant, 20.0, 1,
+                                            [&](const sim::ClosedLoopSample& s) {
+                                              if (s.time_s < 1.0) return;
+                                              const double error = s.master_torque - s.environment_force;
+                                              offline_sq += error * error;
+                                              ++offline_n;
+                                            });
+  const double offline_rms = std::sqrt(offline_sq / static_cast<double>(offline_n));
   const auto& e = rig.teleop->controller().energy();
   const double dissipated = rig.peer->friction_dissipated();
-  const double rms = std::sqrt(rig.teleop->totals().force_error_sq / static_cast<double>(rig.teleop->totals().running_cycles));
+  const double rms = std::sqrt((rig.teleop->totals().force_error_sq - settle_sq) /
+                               static_cast<double>(rig.teleop->totals().running_cycles - settle_cycles));
   RecordProperty("dissipated_J", std::to_string(dissipated));
   RecordProperty("reclaimed_J", std::to_string(e.reclaimed));
   // Stated tolerance: 5 % on energies, 10 % on the RMS force error; the same hard limits as sec5.
   EXPECT_NEAR(dissipated, offline.friction_dissipated_J, 0.05 * offline.friction_dissipated_J);
   EXPECT_NEAR(e.reclaimed, offline.reclaimed_J, 0.05 * offline.reclaimed_J);
-  EXPECT_NEAR(rms, offline.rms_force_error_N, 0.10 * offline.rms_force_error_N);
+  RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
+  EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
   EXPECT_GE(e.reclaimed / dissipated, 0.9);
   EXPECT_LE(rig.teleop->totals().max_reclaim_excess, 1e-3);
   EXPECT_GE(e.tank_min, 0.0);

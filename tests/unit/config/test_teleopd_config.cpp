@@ -191,6 +191,17 @@ TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
   EXPECT_EQ(c.canopen.feedback_deadline_us, 400U);
 }
 
+TEST(Parse, TheSlowVelocityPathIsOnByDefaultAndOffByTheWord) {
+  const std::string slow_line = "  slow_cutoff_hz: 2        # its quiet path for slow motion (2 stages; off = cutoff_hz alone)\n";
+  ASSERT_NE(paper_text().find(slow_line), std::string::npos);
+  EXPECT_EQ(parse_teleopd_config(paper_text(), "p.yaml").controller.velocity_slow_cutoff_hz, 2.0);
+  EXPECT_EQ(parse_teleopd_config(replaced(paper_text(), slow_line, ""), "p.yaml").controller.velocity_slow_cutoff_hz,
+            2.0);
+  const TeleopdConfig off = parse_teleopd_config(replaced(paper_text(), slow_line, "  slow_cutoff_hz: off\n"), "p.yaml");
+  EXPECT_EQ(off.controller.velocity_slow_cutoff_hz, 0.0);
+  EXPECT_NE(describe(off).find("velocity cutoff 20 Hz, reference"), std::string::npos);
+}
+
 TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
   std::string text = replaced(paper_text(), "joints: 1", "joints: 2");
   text = replaced(text, "  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}",

@@ -13,12 +13,12 @@ constexpr double kT = 1e-3;
 // A joint moved at constant velocity v by a torque that balances friction F (and, if set, a
 // conservative force opposing the motion). Returns the bound after `seconds`.
 double bound_after(const BalanceSettings& settings, double friction, double gravity, double seconds) {
-  EnergyBalanceBound balance(settings, 0.0, 0.0, 0.0, 0.0, 25);
+  EnergyBalanceBound balance(settings, 0.0, 0.0, 25);
   const double v = 0.1;
   double last = 0.0;
   const long steps = static_cast<long>(seconds / kT);
   for (long k = 0; k <= steps; ++k) {
-    last = balance.update({.position = v * kT * static_cast<double>(k), .velocity = v,
+    last = balance.update({.position = v * kT * static_cast<double>(k), .velocity = v, .velocity_sigma = 0.0, .velocity_lag_s = 0.0,
                            .applied_torque = friction + gravity, .force = 0.0});
   }
   return last;
@@ -50,20 +50,20 @@ TEST(EnergyBalance, ADeclaredConservativeForceIsNotCountedAsDissipation) {
 // reference is new).
 TEST(EnergyBalance, RestartKeepsWhatWasCertified) {
   const BalanceSettings s{.mass = 0.5, .conservative_force = 0.0, .force_measured = false};
-  EnergyBalanceBound balance(s, 0.0, 0.0, 0.0, 0.0, 2);
-  for (int k = 0; k <= 1000; ++k) (void)balance.update({.position = 1e-4 * k, .velocity = 0.1, .applied_torque = 0.2, .force = 0.0});
+  EnergyBalanceBound balance(s, 0.0, 0.0, 2);
+  for (int k = 0; k <= 1000; ++k) (void)balance.update({.position = 1e-4 * k, .velocity = 0.1, .velocity_sigma = 0.0, .velocity_lag_s = 0.0, .applied_torque = 0.2, .force = 0.0});
   const double before = balance.bound();
   EXPECT_GT(before, 0.0);
   balance.restart();
   EXPECT_DOUBLE_EQ(balance.bound(), before);
-  (void)balance.update({.position = 5.0, .velocity = 0.0, .applied_torque = 0.0, .force = 0.0});
+  (void)balance.update({.position = 5.0, .velocity = 0.0, .velocity_sigma = 0.0, .velocity_lag_s = 0.0, .applied_torque = 0.0, .force = 0.0});
   EXPECT_DOUBLE_EQ(balance.bound(), before);
 }
 
 TEST(EnergyBalance, RefusesBadSettings) {
-  EXPECT_THROW(EnergyBalanceBound({.mass = -1.0}, 0.0, 0.0, 0.0, 0.0, 1), ParameterError);
-  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0, .conservative_force = -1.0}, 0.0, 0.0, 0.0, 0.0, 1), ParameterError);
-  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0}, 0.0, 0.0, 0.0, 0.0, EnergyBalanceBound::kMaxHalfWindow + 1),
+  EXPECT_THROW(EnergyBalanceBound({.mass = -1.0}, 0.0, 0.0, 1), ParameterError);
+  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0, .conservative_force = -1.0}, 0.0, 0.0, 1), ParameterError);
+  EXPECT_THROW(EnergyBalanceBound({.mass = 1.0}, 0.0, 0.0, EnergyBalanceBound::kMaxHalfWindow + 1),
                ParameterError);
 }
 

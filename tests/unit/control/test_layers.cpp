@@ -5,6 +5,7 @@
 #include <limits>
 #include <memory>
 #include <numbers>
+#include <random>
 
 #include "allocation_counter.hpp"
 #include "teleop/control/bilateral_controller.hpp"
@@ -62,6 +63,110 @@ TEST(VelocityEstimator, RefusesCutoffAtOrAboveNyquist) {
   EXPECT_THROW(VelocityEstimator(1, 1e-3, 0.0), ParameterError);
 }
 
+// The slow path, as configured by default: 20 Hz fast, 2 x 2 Hz slow, Table I's encoder noise.
+constexpr double kT = 1e-3, kFastHz = 20.0, kSlowHz = 2.0, kSigma = 5e-4;
+std::array<double, kMaxJoints> table1_sigma() {
+  std::array<double, kMaxJoints> s{};
+  s.fill(kSigma);
+  return s;
+}
+
+struct NoiseFigures {
+  double estimate_sd;  // of the estimate at standstill
+  double change_sd;    // of its change per period: what the PD and the damper make torque jitter of
+  double reported_sd;  // the root mean square of what the estimator reported as its noise sigma
+  double slow_only_sd; // of the estimate over the periods it reported as all slow path
+  double beyond_3;     // fractions of the periods with the estimate beyond 3 and 5 reported sigma
+  double beyond_5;
+};
+
+NoiseFigures standstill_noise(VelocityEstimator& v, double slow_sigma, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, kSigma);
+  double sum_sq = 0.0, change_sq = 0.0, reported_sq = 0.0, slow_sq = 0.0, last = 0.0;
+  long slow_n = 0, beyond_3 = 0, beyond_5 = 0;
+  const int settle = 5000, n = 200000;
+  for (int k = 0; k < settle + n; ++k) {
+    const double e = v.update(vec({noise(rng)}))[0];
+    if (k >= settle) {
+      sum_sq += e * e;
+      change_sq += (e - last) * (e - last);
+      reported_sq += v.noise_sigma(0) * v.noise_sigma(0);
+      beyond_3 += std::abs(e) > 3.0 * v.noise_sigma(0);
+      beyond_5 += std::abs(e) > 5.0 * v.noise_sigma(0);
+      if (v.noise_sigma(0) == slow_sigma) {
+        slow_sq += e * e;
+        ++slow_n;
+      }
+    }
+    last = e;
+  }
+  return {std::sqrt(sum_sq / n), std::sqrt(change_sq / n), std::sqrt(reported_sq / n),
+          slow_n > 0 ? std::sqrt(slow_sq / static_cast<double>(slow_n)) : 0.0,
+          static_cast<double>(beyond_3) / n, static_cast<double>(beyond_5) / n};
+}
+
+TEST(VelocityEstimator, TheSlowPathsNoiseIsWhatItReportsAndFarBelowTheFastPaths) {
+  const double fast_sigma = VelocityEstimator::noise_sigma(kSigma, kT, kFastHz, 1);
+  const double slow_sigma = VelocityEstimator::noise_sigma(kSigma, kT, kSlowHz, 2);
+  VelocityEstimator fast(1, kT, kFastHz, 0.0, table1_sigma());
+  VelocityEstimator blended(1, kT, kFastHz, kSlowHz, table1_sigma());
+  const NoiseFigures f = standstill_noise(fast, -1.0, 7);
+  const NoiseFigures b = standstill_noise(blended, slow_sigma, 7);
+  // Each path's sigma as the formulas give it, from white position noise over 200 000 periods.
+  EXPECT_NEAR(f.estimate_sd, fast_sigma, 0.05 * fast_sigma);
+  EXPECT_NEAR(b.slow_only_sd, slow_sigma, 0.1 * slow_sigma);
+  // What the blend reports bounds its error as a Gaussian's sigma would: a noise spike of the
+  // fast path past 4 sigma blends some of it in, and the bound with it (its RMS is not the sigma
+  // of such a spike, but the bound's 5-sigma event stays as rare).
+  EXPECT_LT(b.beyond_3, 2 * 0.0027);
+  EXPECT_LT(b.beyond_5, 1e-5);
+  EXPECT_GT(b.reported_sd, slow_sigma);
+  EXPECT_LT(b.estimate_sd, f.estimate_sd / 10.0);
+  // The jitter per period is what drains a tank through the books (docs/design.md "Velocity").
+  EXPECT_LT(b.change_sd, f.change_sd / 100.0);
+}
+
+TEST(VelocityEstimator, FollowsQuickMotionWithTheFastPathsLag) {
+  VelocityEstimator blended(1, kT, kFastHz, kSlowHz, table1_sigma());
+  for (int k = 0; k < 3000; ++k) (void)blended.update(vec({1.0 * k * kT}));  // 1 m/s, 16 sigma_f
+  EXPECT_NEAR(blended.velocity()[0], 1.0, 1e-6);
+  EXPECT_DOUBLE_EQ(blended.lag_s(0), VelocityEstimator::lag_s(kT, kFastHz, 1));
+  EXPECT_DOUBLE_EQ(blended.noise_sigma(0), VelocityEstimator::noise_sigma(kSigma, kT, kFastHz, 1));
+}
+
+// The claim the energy balance relies on: behind an acceleration of at most a, the estimate is
+// off by at most a x lag_s() as it reports it, also while it moves between the paths.
+TEST(VelocityEstimator, ItsErrorBehindABoundedAccelerationStaysWithinTheReportedLag) {
+  VelocityEstimator blended(1, kT, kFastHz, kSlowHz, table1_sigma());
+  const double amplitude = 0.1, omega = 2.0;  // peak 0.2 m/s: through both paths every half cycle
+  const double a_max = amplitude * omega * omega;
+  auto position = [&](double t) { return amplitude * std::sin(omega * t); };
+  double worst_ratio = 0.0;
+  int slow_samples = 0, fast_samples = 0, blended_samples = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const double t = k * kT;
+    const double estimate = blended.update(vec({position(t)}))[0];
+    if (k < 2000) continue;  // the start from rest is a step, not a bounded acceleration
+    const double mean_velocity = (position(t) - position(t - kT)) / kT;  // what a difference measures
+    worst_ratio = std::max(worst_ratio, std::abs(estimate - mean_velocity) / (a_max * blended.lag_s(0)));
+    const double lag = blended.lag_s(0);
+    slow_samples += lag == VelocityEstimator::lag_s(kT, kSlowHz, 2);
+    fast_samples += lag == VelocityEstimator::lag_s(kT, kFastHz, 1);
+    blended_samples += lag != VelocityEstimator::lag_s(kT, kSlowHz, 2) && lag != VelocityEstimator::lag_s(kT, kFastHz, 1);
+  }
+  EXPECT_LE(worst_ratio, 1.0);
+  EXPECT_GT(worst_ratio, 0.05);  // the bound is not vacuous
+  EXPECT_GT(slow_samples, 0);
+  EXPECT_GT(fast_samples, 0);
+  EXPECT_GT(blended_samples, 0);
+}
+
+TEST(VelocityEstimator, RefusesASlowCutoffAtOrAboveNyquist) {
+  EXPECT_THROW(VelocityEstimator(1, 1e-3, 20.0, 500.0), ParameterError);
+  EXPECT_THROW(VelocityEstimator(1, 1e-3, 20.0, -1.0), ParameterError);
+}
+
 Measurements at_rest(int joints) {
   Measurements m;
   m.master_position = JointVector::Zero(joints);
@@ -116,7 +221,8 @@ ControllerParameters table1_two_joints() {
 // (the filter's two-period step), never the spike of 2 dq in one period; a joint that is not held
 // is differentiated as usual in the same steps.
 TEST(BilateralController, HeldSampleKeepsTheVelocityEstimateAndTheCatchUpSpansBothPeriods) {
-  const auto p = table1_two_joints();
+  auto p = table1_two_joints();
+  p.velocity_slow_cutoff_hz = 0.0;  // the fast path alone, whose steps are easy to write down
   BilateralController c(p);
   Measurements m = at_rest(2);
   ASSERT_EQ(c.step(m), StepStatus::ok);

@@ -175,6 +175,35 @@ TEST(Sweep, MultiwindowReclaimsSlowSmallMotionOpenLoop) {
   }
 }
 
+// The same in the closed loop (both bounds, the default two-path velocity estimate; 5 seeds):
+// the slave follows and is credited. The truth is the plant's friction. With the 20 Hz estimate
+// alone its torque jitter emptied the tank through the books and the slave stopped: 0 % at
+// 2 cm below 6 rad/s and at 25 cm, 0.1 rad/s (docs/design.md "Velocity").
+TEST(Sweep, ClosedLoopReclaimsSlowSmallMotionWithTheQuietVelocity) {
+  SweepSetup setup;
+  setup.seeds = 5;
+  setup.amplitudes = {0.0, 0.02, 0.25};
+  setup.omegas = {0.1, 0.5, 1.0};
+  setup.estimators = {EstimatorKind::multiwindow};
+  for (const bool quiet : {true, false}) {
+    auto p = ControllerParameters::paper_table1();
+    if (!quiet) p.velocity_slow_cutoff_hz = 0.0;
+    for (const auto& c : run_sweep(p, PlantModel::paper_table1(), setup, 1)) {
+      SCOPED_TRACE("A=" + std::to_string(c.amplitude_m) + " w=" + std::to_string(c.omega_rad_s) +
+                   (quiet ? " two paths" : " fast path alone"));
+      EXPECT_LE(c.max_excess_J, 0.0);
+      EXPECT_GE(c.tank_min_J, 0.0);
+      const bool required = (c.amplitude_m == 0.02 && c.omega_rad_s >= 0.5) || c.amplitude_m == 0.25;
+      if (!required) continue;
+      if (quiet) {
+        EXPECT_GE(c.reclaim_ratio_median, c.amplitude_m == 0.25 ? 0.9 : 0.8);
+      } else if (c.amplitude_m == 0.02 || c.omega_rad_s == 0.1) {
+        EXPECT_LT(c.reclaim_ratio_median, 0.5);  // what the slow path is for
+      }
+    }
+  }
+}
+
 // A long window credits later: alone, 5000 samples lag the dissipation by seconds (half a window
 // and more: at 1 rad/s a 5 s window also spans a reversal), 50 samples by tens of ms.
 TEST(Sweep, ALongWindowCreditsLater) {

@@ -27,7 +27,8 @@ struct EncoderNoise {
 struct ControllerParameters {
   int joints = 1;
   double period_s = 1e-3;
-  double velocity_cutoff_hz = 20.0;  // for filtered differentiation
+  double velocity_cutoff_hz = 20.0;  // filtered differentiation, the fast path (velocity_estimator.hpp)
+  double velocity_slow_cutoff_hz = 2.0;  // its slow path, two stages; 0 = the fast path alone
   // Periods between computing a torque and its taking effect: 1 for CANopen CST, where the drives
   // apply an RPDO at the next SYNC (see passivity_layer.hpp); 0 for a direct actuator.
   int actuation_delay_periods = 1;
@@ -134,6 +135,7 @@ class BilateralController {
   PassivityLayer passivity_;
   std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
   std::array<EnergyBalanceBound, kMaxJoints> balance_;
+  JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
   std::array<double, kMaxJoints> credited_{};
   std::array<int, kMaxJoints> held_periods_{};  // periods since each joint's last real sample
   ControlOutput out_;

@@ -36,18 +36,18 @@ struct BalanceSettings {
 struct BalanceSample {
   double position;         // measured
   double velocity;         // estimate
+  double velocity_sigma;   // the standard deviation of its noise
+  double velocity_lag_s;   // how far it can lag the velocity per unit of acceleration
   double applied_torque;   // what acted during the period that just ended (booked)
   double force;            // measured interaction force (environment on joint); ignored without sensor
 };
 
 class EnergyBalanceBound {
  public:
-  // position_sigma and quantization_step: the joint's encoder; velocity_sigma: the standard
-  // deviation of the velocity estimate's noise; lag_s: the velocity estimate's time constant.
-  // half_window: h, samples (the moving average spans 2h+1).
+  // position_sigma and quantization_step: the joint's encoder. half_window: h, samples (the
+  // moving average spans 2h+1).
   EnergyBalanceBound(const BalanceSettings& settings, double position_sigma, double quantization_step,
-                     double velocity_sigma, double lag_s, int half_window,
-                     const std::string& where = "energy balance");
+                     int half_window, const std::string& where = "energy balance");
   static constexpr int kMaxHalfWindow = 512;
 
   // Real-time. Returns the current bound (J, may be negative early on). The first call after
@@ -66,14 +66,14 @@ class EnergyBalanceBound {
   double sigma_eff_;       // position error as noise: sqrt(sigma² + Δ²)
   double quantization_;
   double displacement_error_;
-  double velocity_error_;  // five sigma of the velocity estimate
-  double lag_s_;
   int half_;
 
   static constexpr std::size_t kRing = 2 * kMaxHalfWindow + 2;
   std::array<double, kRing> positions_{};   // measured, last 2h+1
   std::array<double, kRing> forces_g_{};    // G of the period ending at each sample, last 2h+2
   std::array<double, kRing> velocities_{};  // estimates, last h+1
+  std::array<double, kRing> velocity_errors_{};  // their five sigma
+  std::array<double, kRing> velocity_lags_{};
   long samples_ = 0;          // since the (re)start
   double position_sum_ = 0.0; // of the last 2h+1 positions
   double last_force_ = 0.0;

@@ -81,11 +81,16 @@ struct EnergyBookkeeping {
 struct PassivityInput {
   const JointVector* master_position;  // measured at this sample
   const JointVector* slave_position;
-  const JointVector* master_velocity;  // estimates, for the damper and the work prediction
+  // Estimates the limiter predicts the coming displacement from: little lag (their errors are
+  // MeasurementErrors' velocity errors).
+  const JointVector* master_velocity;
   const JointVector* slave_velocity;
   const JointVector* master_request;   // transparency layer's desired torques
   const JointVector* slave_request;
   double reclaimed_energy;             // friction energy reclaimed at this sample
+  // The master's velocity the damper acts on: the quiet estimate (less torque jitter, which
+  // would random-walk the books); null = master_velocity.
+  const JointVector* damper_velocity = nullptr;
 };
 
 struct PassivityOutput {
@@ -110,7 +115,8 @@ struct Actuators {
 struct MeasurementErrors {
   std::array<double, kMaxJoints> master{};  // displacement_error_bound() per joint; 0 = exact
   std::array<double, kMaxJoints> slave{};
-  // Five standard deviations of each velocity estimate's noise (for the stall reserve).
+  // How far each predicting velocity (PassivityInput) can be off: five standard deviations of its
+  // noise plus its lag behind the stall bounds' max_acceleration (for the stall reserve).
   std::array<double, kMaxJoints> master_velocity{};
   std::array<double, kMaxJoints> slave_velocity{};
 };

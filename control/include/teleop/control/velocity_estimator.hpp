@@ -1,6 +1,16 @@
 #pragma once
-// Velocity from positions by filtered differentiation: a first-order low-pass on the finite
-// difference. Used when a drive reports no velocity of its own.
+// Velocity from positions by filtered differentiation, used when a drive reports no velocity of
+// its own. Two paths run on the same finite difference:
+//   fast: one first-order low-pass at `cutoff_hz` (little lag, for quick motion);
+//   slow: two first-order stages at `slow_cutoff_hz` (far less noise, and its per-period
+//         change, which the PD and the damper turn into torque jitter, is smaller still).
+// The estimate blends them by the slow path's speed in units of the fast path's noise sigma_f:
+// all slow below 1 sigma_f, all fast above 3 sigma_f. Slow motion, where the fast path's noise
+// would dominate, gets the quiet estimate; quick motion, where lag matters, the fast one. Each
+// path's error behind a bounded acceleration is at most acceleration x its lag (both impulse
+// responses are non-negative), and its noise has a known sigma, so a blend (a convex
+// combination) has at most the same blend of the two: noise_sigma() and lag_s() per joint.
+// Without slow_cutoff_hz (0) the estimate is the fast path alone. docs/design.md "Velocity".
 #include <array>
 #include <string>
 
@@ -10,8 +20,11 @@ namespace teleop::control {
 
 class VelocityEstimator {
  public:
-  // cutoff_hz must be > 0 and below the Nyquist frequency 1/(2 period).
-  VelocityEstimator(int joints, double period_s, double cutoff_hz, const std::string& where = "velocity");
+  // cutoff_hz, slow_cutoff_hz (0 = none) must be > 0 and below the Nyquist frequency 1/(2 period).
+  // position_sigma: each joint's position noise as white noise (sqrt(sigma² + step²)).
+  VelocityEstimator(int joints, double period_s, double cutoff_hz, double slow_cutoff_hz = 0.0,
+                    const std::array<double, kMaxJoints>& position_sigma = {},
+                    const std::string& where = "velocity");
 
   // Real-time. The first call sets the reference and returns zero velocity.
   // `periods`: control periods since the previous call (more than 1 after an overrun).
@@ -22,29 +35,45 @@ class VelocityEstimator {
   [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1,
                                           const HeldMask& held = {}) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
+  // The fast path alone (little lag, for predicting the coming displacement).
+  [[nodiscard]] const JointVector& fast_velocity() const noexcept { return fast_estimate_; }
+  // Per joint, of the estimate now: the standard deviation of its noise, and how far it can lag
+  // the true velocity per unit of acceleration (s).
+  [[nodiscard]] double noise_sigma(int joint) const noexcept;
+  [[nodiscard]] double lag_s(int joint) const noexcept;
 
-  // The filter's step towards a new difference: 1 - exp(-2 pi f_c T).
+  // A first-order stage's step towards its input: 1 - exp(-2 pi f_c T).
   [[nodiscard]] static double smoothing(double period_s, double cutoff_hz) noexcept;
-  // Standard deviation of the estimate's response to white position noise of position_sigma:
-  // the estimate is s/T·(n_k - s·sum (1-s)^(i-1) n_k-i), so (s sigma/T)·sqrt(2/(2 - s)).
-  [[nodiscard]] static double noise_sigma(double position_sigma, double period_s, double cutoff_hz) noexcept;
-  // How far the estimate lags the velocity: the filter's time constant T/s, plus half a period
-  // (a difference is the mean velocity over the period).
-  [[nodiscard]] static double lag_s(double period_s, double cutoff_hz) noexcept;
-  // Forget the reference (a new start): the next update() returns zero velocity again.
-  void restart() noexcept {
-    started_ = false;
-    velocity_.setZero();
-    elapsed_periods_.fill(0);
+  // Standard deviation of one path's response to white position noise of position_sigma:
+  // `stages` first-order stages at cutoff_hz on the finite difference (summed impulse response).
+  [[nodiscard]] static double noise_sigma(double position_sigma, double period_s, double cutoff_hz,
+                                          int stages = 1) noexcept;
+  // How far a path lags the velocity: its stages' time constants T/s, plus half a period (a
+  // difference is the mean velocity over the period).
+  [[nodiscard]] static double lag_s(double period_s, double cutoff_hz, int stages = 1) noexcept;
+  // The most either path can have: the fast path's noise (the larger) and the slow path's lag.
+  [[nodiscard]] double largest_noise_sigma(int joint) const noexcept {
+    return fast_sigma_[static_cast<std::size_t>(joint)];
   }
+  [[nodiscard]] double largest_lag_s() const noexcept { return slow_ > 0.0 ? slow_lag_s_ : fast_lag_s_; }
+
+  // Forget the reference (a new start): the next update() returns zero velocity again.
+  void restart() noexcept;
 
  private:
+  [[nodiscard]] double fast_weight(int joint) const noexcept;
+
   double period_s_;
-  double smoothing_;  // 1 - exp(-2 pi f_c T): the filter's step towards the new difference
+  double fast_;  // each path's step per period (smoothing())
+  double slow_;  // 0: no slow path
+  double fast_lag_s_, slow_lag_s_;
+  std::array<double, kMaxJoints> fast_sigma_{}, slow_sigma_{};
   bool started_ = false;
   JointVector last_position_;  // of each joint's last real sample
+  JointVector fast_estimate_, slow_stage_, slow_estimate_;
   JointVector velocity_;
   std::array<int, kMaxJoints> elapsed_periods_{};  // since each joint's last real sample
+  std::array<double, kMaxJoints> weight_{};  // the fast path's share in the estimate now
 };
 
 }  // namespace teleop::control
