@@ -4,6 +4,7 @@
 #include <cmath>
 #include <utility>
 
+#include "teleop/control/error_bounds.hpp"
 #include "teleop/control/parameter_error.hpp"
 
 namespace teleop::control {
@@ -105,7 +106,7 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
   // The limiter predicts from the fast path (velocity_estimator.hpp): its noise, and its lag
   // behind the largest acceleration the stall bounds allow.
   auto velocity_error = [&p](double sigma, double step) {
-    return 5.0 * VelocityEstimator::noise_sigma(std::hypot(sigma, step), p.period_s, p.velocity_cutoff_hz) +
+    return kBoundSigmas * VelocityEstimator::noise_sigma(std::hypot(sigma, step), p.period_s, p.velocity_cutoff_hz) +
            p.stall.max_acceleration * VelocityEstimator::lag_s(p.period_s, p.velocity_cutoff_hz);
   };
   for (std::size_t j = 0; j < kMaxJoints; ++j) {

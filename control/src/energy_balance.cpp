@@ -3,15 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "teleop/control/error_bounds.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/control/passivity_layer.hpp"
 
 namespace teleop::control {
-namespace {
-// As displacement_error_bound(): five standard deviations.
-constexpr double kSigmas = 5.0;
-}  // namespace
-
 void BalanceSettings::validate(const std::string& where) const {
   require_non_negative(where + ".mass", mass);
   require_non_negative(where + ".conservative_force", conservative_force);
@@ -49,7 +45,7 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   positions_[at(k)] = s.position;
   forces_g_[at(k)] = g;
   velocities_[at(k)] = s.velocity;
-  velocity_errors_[at(k)] = kSigmas * s.velocity_sigma;
+  velocity_errors_[at(k)] = kBoundSigmas * s.velocity_sigma;
   velocity_lags_[at(k)] = s.velocity_lag_s;
   position_sum_ += s.position;
   if (k >= span) position_sum_ -= positions_[at(k - span)];
@@ -79,7 +75,7 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   // quantization (not white when the joint is slow) counted as a worst case there too.
   const double window_sigma = sigma_eff_ / std::sqrt(static_cast<double>(span));
   const double ends = std::abs(first_g_) + std::abs(g_c);
-  const double noise = kSigmas * (sigma_eff_ * std::sqrt(g_spread_) / static_cast<double>(span) + window_sigma * ends) +
+  const double noise = kBoundSigmas * (sigma_eff_ * std::sqrt(g_spread_) / static_cast<double>(span) + window_sigma * ends) +
                        quantization_ * ends;
   const double force_error = settings_.force_measured ? settings_.force_error * travel_ : 0.0;
   // Kinetic energy at c from above: the estimate, its noise, and its lag behind an acceleration

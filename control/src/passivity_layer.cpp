@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "teleop/control/error_bounds.hpp"
 #include "teleop/control/parameter_error.hpp"
 
 namespace teleop::control {
@@ -17,7 +18,7 @@ double ActuatorModel::realize(double torque) const noexcept {
 }
 
 double displacement_error_bound(double noise_sigma, double quantization_step) noexcept {
-  return 5.0 * std::sqrt(2.0) * noise_sigma + quantization_step;
+  return kBoundSigmas * std::sqrt(2.0) * noise_sigma + quantization_step;
 }
 
 void ActuatorModel::validate(const std::string& where) const {
