@@ -523,28 +523,36 @@ TeleopdConfig default_teleopd_config() { return parse_teleopd_config(default_con
 
 // ---- derived figures ---------------------------------------------------------------------------------
 
+namespace {
+std::uint32_t drives_on(const TeleopdConfig& config, const BusConfig& bus) {
+  std::uint32_t drives = 0;
+  for (const auto* side : {&config.devices.master, &config.devices.slave}) {
+    for (const auto& a : *side) drives += a.bus == bus.name ? 1 : 0;
+  }
+  return drives;
+}
+}  // namespace
+
 drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfig& bus) {
   drivers::BusLoadInput in;
   in.bus_name = bus.name;
   in.cycle_rate_hz = 1.0 / config.controller.period_s;
   in.bitrate = bus.bitrate;
   in.limit_fraction = bus.max_load;
-  std::uint32_t drives = 0;
-  for (const auto* side : {&config.devices.master, &config.devices.slave}) {
-    for (const auto& a : *side) drives += a.bus == bus.name ? 1 : 0;
-  }
-  in.frames.push_back({0, 1});  // SYNC
+  const std::uint32_t drives = drives_on(config, bus);
+  constexpr auto kStandard = drivers::CanIdFormat::standard_11bit;
+  in.frames.push_back({0, 1, kStandard, "SYNC"});
   if (drives > 0) {
-    in.frames.push_back({6, drives});  // TPDO1: statusword + position actual
-    in.frames.push_back({6, drives});  // TPDO2: velocity actual + torque actual
-    in.frames.push_back({4, drives});  // RPDO1: controlword + target torque
+    in.frames.push_back({6, drives, kStandard, "TPDO1"});  // statusword + position actual
+    in.frames.push_back({6, drives, kStandard, "TPDO2"});  // velocity actual + torque actual
+    in.frames.push_back({4, drives, kStandard, "RPDO1"});  // controlword + target torque
   }
   if (config.devices.force_sensor && config.devices.force_sensor->bus == bus.name) {
     const auto& s = config.devices.force_sensor->sensor;
     const std::uint32_t bytes = s.raw_type == drivers::ForceRawType::i16 ? 2 : 4;
     const std::uint32_t per_frame = 8 / bytes;
     for (std::uint32_t first = 0; first < s.axes; first += per_frame) {
-      in.frames.push_back({std::min<std::uint32_t>(per_frame, s.axes - first) * bytes, 1});
+      in.frames.push_back({std::min<std::uint32_t>(per_frame, s.axes - first) * bytes, 1, kStandard, "force TPDO"});
     }
   }
   return in;
@@ -578,20 +586,16 @@ std::string describe(const TeleopdConfig& cfg) {
     const drivers::BusLoadInput in = bus_load_input(cfg, bus);
     std::uint32_t frames = 0;
     std::vector<std::string> parts;
-    static const char* const kNames[] = {"SYNC", "TPDO1", "TPDO2", "RPDO1"};
-    const bool has_drives = in.frames.size() > 1 && in.frames[1].data_bytes == 6;
-    for (std::size_t i = 0; i < in.frames.size(); ++i) {
-      const auto& f = in.frames[i];
+    for (const auto& f : in.frames) {
       frames += f.count_per_cycle;
-      const std::string label = (i < 4 && (i == 0 || has_drives)) ? kNames[i] : "force TPDO";
-      parts.push_back((f.count_per_cycle > 1 ? std::to_string(f.count_per_cycle) + " x " : "") + label + " (" +
+      parts.push_back((f.count_per_cycle > 1 ? std::to_string(f.count_per_cycle) + " x " : "") + f.label + " (" +
                       std::to_string(f.data_bytes) + " B, " +
                       std::to_string(drivers::worst_case_frame_bits(f.data_bytes, f.format)) + " bits)");
     }
     o << "  per cycle: " << frames << " frames: " << joined(parts) << "\n";
     o << "  load: " << bus_load(cfg, bus).message << "\n";
     // Heartbeats are not cyclic per period; their share is shown, not checked.
-    std::uint32_t drives = in.frames.size() > 1 && has_drives ? in.frames[1].count_per_cycle : 0;
+    const std::uint32_t drives = drives_on(cfg, bus);
     const double hb_bps = kHeartbeatBits * (1000.0 / co.master_heartbeat_ms + drives * 1000.0 / co.drive_heartbeat_ms);
     o << "  heartbeats (not in the load above): " << num(hb_bps / 1000.0) << " kbit/s = "
       << num(100.0 * hb_bps / bus.bitrate) << " % of the bitrate\n";
@@ -754,19 +758,12 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   };
   const auto& a = running.controller;
   const auto& b = reloaded.controller;
-  note(a.joints != b.joints, "joints");
-  note(a.period_s != b.period_s, "rate_hz");
-  note(a.velocity_cutoff_hz != b.velocity_cutoff_hz, "velocity.cutoff_hz");
-  note(a.velocity_slow_cutoff_hz != b.velocity_slow_cutoff_hz, "velocity.slow_cutoff_hz");
-  note(a.actuation_delay_periods != b.actuation_delay_periods, "actuation delay");
-  note(a.estimator.kind != b.estimator.kind, "passivity.estimator.kind");
-  note(a.estimator.window != b.estimator.window, "passivity.estimator.window");
-  note(a.estimator.noise_margin != b.estimator.noise_margin, "passivity.estimator.noise_margin");
-  note(a.estimator.windows != b.estimator.windows || a.estimator.window_count != b.estimator.window_count,
-       "passivity.estimator.windows");
-  note(a.estimator.confidence != b.estimator.confidence, "passivity.estimator.confidence");
-  note(a.estimator.tolerance != b.estimator.tolerance, "passivity.estimator.tolerance");
-  note(a.slave_balance != b.slave_balance, "passivity.balance");
+  // What needs a new controller: the one list, control's. The devices and safety sections (which
+  // the actuators and stall bounds come from) are compared whole below as well.
+  for (const auto& key : control::fixed_parameter_changes(a, b)) {
+    if (key.starts_with("devices") || key.starts_with("safety")) continue;
+    changed.push_back(key);
+  }
   // The tank level is running state: the initial energy only matters at start.
   note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
 

@@ -225,6 +225,35 @@ TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
   EXPECT_EQ(in.frames[4].data_bytes, 4U);  // two i16 axes in one TPDO
 }
 
+// A force sensor alone on its own bus, three i16 axes in one 6-byte TPDO: the summary names it as
+// the force sensor's frame (it was taken for a drive's TPDO1 by its size) and counts no drive
+// heartbeat on that bus.
+TEST(Describe, AForceSensorAloneOnItsBusIsNamedAndBringsNoDriveHeartbeat) {
+  const std::string axis = "{bus: sim0, node: %, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}";
+  auto axis_node = [&](int node) { return replaced(axis, "%", std::to_string(node)); };
+  const std::string text =
+      "rate_hz: 250\njoints: 3\n"
+      "safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5, min_tank_energy: 0, "
+      "drive_deadline_ms: 20}\n"
+      "buses:\n  - {name: sim0, interface: sim, max_load: 0.9}\n  - {name: sim1, interface: sim, max_load: 0.9}\n"
+      "devices:\n"
+      "  master: {axes: [" + axis_node(1) + ", " + axis_node(2) + ", " + axis_node(3) + "]}\n"
+      "  slave: {axes: [" + axis_node(4) + ", " + axis_node(5) + ", " + axis_node(6) + "]}\n"
+      "  force_sensor: {bus: sim1, node: 10, axes: 3, raw_type: i16, first_tpdo: 1, scale: 0.001, offset: 0}\n";
+  const TeleopdConfig c = parse_teleopd_config(text, "t.yaml");
+  const drivers::BusLoadInput in = bus_load_input(c, c.bus("sim1"));
+  ASSERT_EQ(in.frames.size(), 2U);
+  EXPECT_STREQ(in.frames[1].label, "force TPDO");
+  EXPECT_EQ(in.frames[1].data_bytes, 6U);
+  const std::string d = describe(c);
+  const auto sim1 = d.find("bus sim1:");
+  ASSERT_NE(sim1, std::string::npos) << d;
+  const std::string block = d.substr(sim1, d.find("\n  nodes:", sim1) - sim1);
+  EXPECT_NE(block.find("2 frames: SYNC (0 B, 55 bits), force TPDO (6 B, 115 bits)"), std::string::npos) << block;
+  // Only teleopd's own heartbeat (50 ms): 65 bits (1 data byte, stuffed) x 20 /s = 1.3 kbit/s.
+  EXPECT_NE(block.find("heartbeats (not in the load above): 1.3 kbit/s"), std::string::npos) << block;
+}
+
 // ---- reload (SIGHUP) ---------------------------------------------------------------------------------
 
 TEST(Tunables, FrictionGainsTankAndDamperMayChange) {

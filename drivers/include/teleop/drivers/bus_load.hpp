@@ -26,6 +26,7 @@ struct CyclicFrame {
   std::uint32_t data_bytes = 8;  // 0..8
   std::uint32_t count_per_cycle = 1;
   CanIdFormat format = CanIdFormat::standard_11bit;
+  const char* label = "";  // what the frame is ("SYNC", "TPDO1", ...), for the configuration summary
 };
 
 struct BusLoadInput {
