@@ -137,17 +137,41 @@ BilateralController::BilateralController(const ControllerParameters& params)
   }
 }
 
+std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, const ControllerParameters& b) {
+  std::vector<std::string> changed;
+  auto note = [&](bool differs, const char* key) {
+    if (differs) changed.emplace_back(key);
+  };
+  note(a.joints != b.joints, "joints");
+  note(a.period_s != b.period_s, "rate_hz");
+  note(a.velocity_cutoff_hz != b.velocity_cutoff_hz, "velocity.cutoff_hz");
+  note(a.velocity_slow_cutoff_hz != b.velocity_slow_cutoff_hz, "velocity.slow_cutoff_hz");
+  note(a.actuation_delay_periods != b.actuation_delay_periods, "actuation delay");
+  const auto& ea = a.estimator;
+  const auto& eb = b.estimator;
+  const std::size_t before = changed.size();
+  note(ea.kind != eb.kind, "passivity.estimator.kind");
+  note(ea.window != eb.window, "passivity.estimator.window");
+  note(ea.noise_margin != eb.noise_margin, "passivity.estimator.noise_margin");
+  note(ea.windows != eb.windows || ea.window_count != eb.window_count, "passivity.estimator.windows");
+  note(ea.confidence != eb.confidence, "passivity.estimator.confidence");
+  note(ea.tolerance != eb.tolerance, "passivity.estimator.tolerance");
+  // Any other estimator setting (operator== = default: one added later cannot be missed here).
+  note(changed.size() == before && ea != eb, "passivity.estimator");
+  note(a.slave_balance != b.slave_balance, "passivity.balance");
+  note(a.actuators != b.actuators, "devices (torque step and limit)");
+  note(a.stall != b.stall, "safety (drive deadline, max velocity, max acceleration)");
+  note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
+  return changed;
+}
+
 void BilateralController::check_retune(const ControllerParameters& current, const ControllerParameters& next) {
   next.validate();
-  if (next.joints != current.joints || next.period_s != current.period_s ||
-      next.estimator != current.estimator ||
-      next.velocity_cutoff_hz != current.velocity_cutoff_hz ||
-      next.velocity_slow_cutoff_hz != current.velocity_slow_cutoff_hz ||
-      next.actuation_delay_periods != current.actuation_delay_periods || next.actuators != current.actuators ||
-      next.slave_balance != current.slave_balance || next.stall != current.stall) {
-    throw ParameterError(
-        "retune: joints, period, velocity cutoff, actuators, estimator settings, energy balance and stall "
-        "bounds cannot change while running");
+  const auto changed = fixed_parameter_changes(current, next);
+  if (!changed.empty()) {
+    std::string keys;
+    for (const auto& k : changed) keys += (keys.empty() ? "" : ", ") + k;
+    throw ParameterError("retune: " + keys + " cannot change while running");
   }
 }
 
@@ -155,8 +179,11 @@ void BilateralController::apply_checked_retune(const ControllerParameters& next)
   transparency_.set_gains_unchecked(next.gains);
   passivity_.set_settings_unchecked(next.tank);
   passivity_.set_measurement_errors(measurement_errors(next));
+  slave_velocity_.set_position_sigma(slave_position_sigma(next));
   for (int i = 0; i < next.joints; ++i) {
-    friction_[static_cast<std::size_t>(i)].set_model_unchecked(next.slave_friction[static_cast<std::size_t>(i)]);
+    const auto j = static_cast<std::size_t>(i);
+    friction_[j].set_model_unchecked(next.slave_friction[j]);
+    balance_[j].set_encoder_unchecked(next.slave_friction[j].noise_sigma, next.slave_friction[j].quantization_step);
   }
   params_ = next;
 }

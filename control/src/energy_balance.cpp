@@ -27,6 +27,12 @@ EnergyBalanceBound::EnergyBalanceBound(const BalanceSettings& settings, double p
   require_in_range(where + ": half window", half_window, 0, kMaxHalfWindow);
 }
 
+void EnergyBalanceBound::set_encoder_unchecked(double position_sigma, double quantization_step) noexcept {
+  sigma_eff_ = std::hypot(position_sigma, quantization_step);
+  quantization_ = quantization_step;
+  displacement_error_ = displacement_error_bound(position_sigma, quantization_step);
+}
+
 void EnergyBalanceBound::restart() noexcept {
   base_ += std::max(0.0, segment_max_);
   samples_ = 0;

@@ -35,11 +35,10 @@ VelocityEstimator::VelocityEstimator(int joints, double period_s, double cutoff_
   slow_ = slow_cutoff_hz > 0.0 ? smoothing(period_s, slow_cutoff_hz) : 0.0;
   fast_lag_s_ = lag_s(period_s, cutoff_hz, 1);
   slow_lag_s_ = slow_cutoff_hz > 0.0 ? lag_s(period_s, slow_cutoff_hz, 2) : fast_lag_s_;
-  for (std::size_t j = 0; j < kMaxJoints; ++j) {
-    require_non_negative(where + ": position sigma", position_sigma[j]);
-    fast_sigma_[j] = noise_sigma(position_sigma[j], period_s, cutoff_hz, 1);
-    slow_sigma_[j] = slow_cutoff_hz > 0.0 ? noise_sigma(position_sigma[j], period_s, slow_cutoff_hz, 2) : fast_sigma_[j];
-  }
+  fast_gain_ = noise_sigma(1.0, period_s, cutoff_hz, 1);
+  slow_gain_ = slow_cutoff_hz > 0.0 ? noise_sigma(1.0, period_s, slow_cutoff_hz, 2) : fast_gain_;
+  for (std::size_t j = 0; j < kMaxJoints; ++j) require_non_negative(where + ": position sigma", position_sigma[j]);
+  set_position_sigma(position_sigma);
   for (JointVector* v : {&last_position_, &fast_estimate_, &slow_stage_, &slow_estimate_, &velocity_}) {
     v->setZero(joints);
   }
@@ -96,6 +95,13 @@ double VelocityEstimator::noise_sigma(int joint) const noexcept {
 double VelocityEstimator::lag_s(int joint) const noexcept {
   const double w = weight_[static_cast<std::size_t>(joint)];
   return w * fast_lag_s_ + (1.0 - w) * slow_lag_s_;
+}
+
+void VelocityEstimator::set_position_sigma(const std::array<double, kMaxJoints>& position_sigma) noexcept {
+  for (std::size_t j = 0; j < kMaxJoints; ++j) {
+    fast_sigma_[j] = fast_gain_ * position_sigma[j];
+    slow_sigma_[j] = slow_gain_ * position_sigma[j];
+  }
 }
 
 void VelocityEstimator::restart() noexcept {

@@ -6,6 +6,7 @@
 #include <memory>
 #include <numbers>
 #include <random>
+#include <vector>
 
 #include "allocation_counter.hpp"
 #include "teleop/control/bilateral_controller.hpp"
@@ -284,6 +285,45 @@ TEST(BilateralController, RetuneValidatesBeforeChangingAnything) {
   auto structural = p;
   structural.estimator.window = 10;
   EXPECT_THROW(c.retune(structural), ParameterError);
+}
+
+// What needs a new controller is one list, named by configuration keys; a retune names what it refuses.
+TEST(BilateralController, RetuneNamesEveryFixedParameterItRefuses) {
+  const auto p = ControllerParameters::paper_table1();
+  auto next = p;
+  next.velocity_slow_cutoff_hz = 3.0;
+  next.estimator.confidence = 0.99;
+  next.master_encoder[0].noise_sigma = 1e-3;
+  EXPECT_EQ(fixed_parameter_changes(p, next),
+            (std::vector<std::string>{"velocity.slow_cutoff_hz", "passivity.estimator.confidence",
+                                      "passivity.master_encoder"}));
+  BilateralController c(p);
+  try {
+    c.retune(next);
+    FAIL();
+  } catch (const ParameterError& e) {
+    EXPECT_STREQ(e.what(), "retune: velocity.slow_cutoff_hz, passivity.estimator.confidence, "
+                           "passivity.master_encoder cannot change while running");
+  }
+  EXPECT_TRUE(fixed_parameter_changes(p, p).empty());
+}
+
+// The slave's encoder noise is tunable: after a retune the energy balance and the velocity
+// estimate's reported noise use the new sigma, so a noisier encoder makes the bound lower at once.
+TEST(BilateralController, RetunedEncoderNoiseReachesTheBalanceBound) {
+  const auto p = ControllerParameters::paper_table1();
+  auto noisier = p;
+  noisier.slave_friction[0].noise_sigma = 4.0 * p.slave_friction[0].noise_sigma;
+  BilateralController plain(p), retuned(p);
+  retuned.retune(noisier);
+  Measurements m = at_rest(1);
+  for (int k = 0; k < 3000; ++k) {  // the slave driven at 0.1 m/s against its friction
+    m.slave_position[0] = 1e-4 * k;
+    m.master_position[0] = 1e-4 * k + 0.01;
+    ASSERT_EQ(plain.step(m), StepStatus::ok);
+    ASSERT_EQ(retuned.step(m), StepStatus::ok);
+  }
+  EXPECT_LT(retuned.energy_balance(0).bound(), plain.energy_balance(0).bound() - 1e-4);
 }
 
 TEST(BilateralController, RefusesBadParametersNamingThem) {

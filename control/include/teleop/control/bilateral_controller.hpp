@@ -8,6 +8,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "teleop/control/energy_balance.hpp"
 #include "teleop/control/friction_estimator.hpp"
@@ -54,6 +55,12 @@ struct ControllerParameters {
   // Throws ParameterError naming the parameter, the value and what was expected.
   void validate() const;
 };
+
+// The parameters a running controller cannot take (they size or shape its state: a new controller
+// is needed), named by their configuration keys: those that differ between a and b. The one list
+// for BilateralController::check_retune and the config's reload.
+[[nodiscard]] std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a,
+                                                               const ControllerParameters& b);
 
 // Per joint of one side: is this sample real, and whose velocity to use.
 struct SideSample {

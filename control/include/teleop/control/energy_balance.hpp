@@ -59,6 +59,8 @@ class EnergyBalanceBound {
   // only grows) is kept, the balance starts over from the new state.
   void restart() noexcept;
   void set_settings_unchecked(const BalanceSettings& settings) noexcept { settings_ = settings; }
+  // A retuned encoder (real-time; validated by the caller): the noise terms use it from now on.
+  void set_encoder_unchecked(double position_sigma, double quantization_step) noexcept;
   [[nodiscard]] const BalanceSettings& settings() const noexcept { return settings_; }
 
  private:

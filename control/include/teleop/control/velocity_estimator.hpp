@@ -59,6 +59,8 @@ class VelocityEstimator {
 
   // Forget the reference (a new start): the next update() returns zero velocity again.
   void restart() noexcept;
+  // A retuned encoder noise (real-time: each path's sigma is proportional to it).
+  void set_position_sigma(const std::array<double, kMaxJoints>& position_sigma) noexcept;
 
  private:
   [[nodiscard]] double fast_weight(int joint) const noexcept;
@@ -67,6 +69,7 @@ class VelocityEstimator {
   double fast_;  // each path's step per period (smoothing())
   double slow_;  // 0: no slow path
   double fast_lag_s_, slow_lag_s_;
+  double fast_gain_, slow_gain_;  // each path's noise sigma per unit of position sigma
   std::array<double, kMaxJoints> fast_sigma_{}, slow_sigma_{};
   bool started_ = false;
   JointVector last_position_;  // of each joint's last real sample
