@@ -1,4 +1,4 @@
-#include "teleop/config/control_config.hpp"
+#include "control_sections.hpp"
 
 #include <array>
 #include <cstdio>

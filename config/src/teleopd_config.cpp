@@ -11,6 +11,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "control_sections.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"

@@ -1,4 +1,4 @@
-#include "teleop/config/yaml_reader.hpp"
+#include "yaml_reader.hpp"
 
 #include "teleop/config/rules.hpp"
 

@@ -4,16 +4,11 @@
 // The defaults are the paper's (§V, Table I), so an empty file is the paper's setup.
 #include <string>
 
-#include "teleop/config/yaml_reader.hpp"
+#include "teleop/config/config_error.hpp"
 #include "teleop/control/bilateral_controller.hpp"
 #include "teleop/sim/plant_model.hpp"
 
 namespace teleop::config {
-
-// Reads rate_hz, joints, velocity, transparency and passivity from the document's root.
-[[nodiscard]] control::ControllerParameters read_controller(const Section& root);
-// Reads the optional `sim` section (plant, user motion, environment, encoder).
-[[nodiscard]] sim::PlantModel read_plant(const Section& root, int joints);
 
 struct SimConfig {
   control::ControllerParameters controller = control::ControllerParameters::paper_table1();
@@ -24,7 +19,6 @@ struct SimConfig {
 };
 
 // For teleop-sim: a file holding only the sections above (and `sim.duration_s`).
-[[nodiscard]] SimConfig read_sim_config(const Section& root);
 [[nodiscard]] SimConfig load_sim_config(const std::string& file);
 [[nodiscard]] SimConfig parse_sim_config(const std::string& text, const std::string& name);
 

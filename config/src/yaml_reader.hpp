@@ -2,20 +2,17 @@
 // Strict reading of a YAML document into typed values. Every error names the file, line, column
 // and key path, says what was found and what was expected; keys a section does not know are
 // errors, so that a typo never silently becomes a default.
+// Private to config/: the public headers are free of YAML.
 #include <yaml-cpp/yaml.h>
 
 #include <functional>
 #include <initializer_list>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
-namespace teleop::config {
+#include "teleop/config/config_error.hpp"
 
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+namespace teleop::config {
 
 // A node together with where it came from.
 class Section {
