@@ -4,26 +4,22 @@
 
 namespace teleop::drivers::canopen {
 
-std::optional<Emcy> EmcyConsumer::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
+EmcyFeed EmcyConsumer::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
   const auto emcy = decode_emcy(frame, ids_);
   if (!emcy) {
-    const bool in_range = !frame.extended && frame.id > ids_.emcy_base &&
-                          frame.id <= static_cast<std::uint32_t>(ids_.emcy_base) + 127U;
-    if (in_range) ++counters_.malformed;
-    return std::nullopt;
+    const auto own_id = static_cast<std::uint32_t>(ids_.emcy_base) + node_;
+    if (!frame.extended && !frame.error && frame.id == own_id) ++counters_.malformed;
+    return EmcyFeed::not_emcy;
+  }
+  if (emcy->node != node_) {
+    ++counters_.other_nodes;
+    return EmcyFeed::other_node;
   }
   ++counters_.received;
-  EmcyNodeStatus& status = nodes_[emcy->node];
-  status.any = true;
-  status.active = emcy->error_code != 0x0000;
-  status.last = *emcy;
-  status.last_ns = now_ns;
-  ++status.count;
-  return emcy;
-}
-
-const EmcyNodeStatus& EmcyConsumer::node(NodeId node) const noexcept {
-  return nodes_[node & 0x7FU];
+  if (emcy->error_code != 0x0000) ++counters_.errors;
+  last_ = *emcy;
+  last_ns_ = now_ns;
+  return EmcyFeed::received;
 }
 
 std::string describe(const Emcy& emcy) {

@@ -1,73 +1,51 @@
 #include "teleop/drivers/canopen/heartbeat.hpp"
 
 namespace teleop::drivers::canopen {
-namespace {
-constexpr bool valid_node(NodeId node) noexcept { return node >= 1 && node <= 127; }
-}  // namespace
 
-void HeartbeatConsumer::monitor(NodeId node, std::int64_t timeout_ns) noexcept {
-  if (!valid_node(node)) return;
-  HeartbeatNodeStatus& status = nodes_[node];
-  status.monitored = true;
-  status.seen = false;
-  status.lost = false;
-  status.timeout_ns = timeout_ns < 0 ? 0 : timeout_ns;
-}
-
-void HeartbeatConsumer::forget(NodeId node) noexcept {
-  if (valid_node(node)) nodes_[node] = HeartbeatNodeStatus{};
+void HeartbeatConsumer::monitor(std::int64_t timeout_ns, std::int64_t now_ns) noexcept {
+  status_.monitored = true;
+  status_.lost = false;
+  status_.timeout_ns = timeout_ns < 0 ? 0 : timeout_ns;
+  status_.last_ns = now_ns;
 }
 
 HeartbeatEvent HeartbeatConsumer::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
   const auto hb = decode_heartbeat(frame, ids_);
   if (!hb) {
-    const bool in_range = !frame.extended && frame.id > ids_.heartbeat_base &&
-                          frame.id <= static_cast<std::uint32_t>(ids_.heartbeat_base) + 127U;
-    if (in_range) ++counters_.malformed;
+    const auto own_id = static_cast<std::uint32_t>(ids_.heartbeat_base) + node_;
+    if (!frame.extended && !frame.error && frame.id == own_id) ++counters_.malformed;
     return {};
   }
-  HeartbeatNodeStatus& status = nodes_[hb->node];
-  if (!status.monitored) {
-    ++counters_.unmonitored;
-    return {};
+  if (hb->node != node_) {
+    ++counters_.other_nodes;
+    return {HeartbeatEventKind::other_node, hb->node, hb->state, hb->state};
   }
   ++counters_.heartbeats;
-  HeartbeatEvent event{HeartbeatEventKind::heartbeat, hb->node, hb->state, status.state};
-  status.last_ns = now_ns;
+  HeartbeatEvent event{HeartbeatEventKind::heartbeat, hb->node, hb->state, status_.state};
   if (hb->state == NmtState::boot_up) {
     event.kind = HeartbeatEventKind::boot_up;
-    ++status.boot_ups;
-    status.seen = false;  // re-arm: wait for the first real heartbeat
-    status.lost = false;
+    ++counters_.boot_ups;
   } else {
-    if (status.lost) {
+    if (status_.lost) {
       event.kind = HeartbeatEventKind::recovered;
-    } else if (status.seen && hb->state != status.state) {
+    } else if (status_.heard && hb->state != status_.state) {
       event.kind = HeartbeatEventKind::state_changed;
     }
-    status.seen = true;
-    status.lost = false;
+    status_.lost = false;
+    status_.last_ns = now_ns;
   }
-  status.state = hb->state;
+  status_.heard = true;
+  status_.state = hb->state;
   return event;
 }
 
-std::size_t HeartbeatConsumer::poll(std::int64_t now_ns, std::span<NodeId> newly_lost) noexcept {
-  std::size_t lost_now = 0;
-  for (std::size_t id = 1; id < nodes_.size(); ++id) {
-    HeartbeatNodeStatus& status = nodes_[id];
-    if (!status.monitored || !status.seen || status.lost || status.timeout_ns == 0) continue;
-    if (now_ns - status.last_ns <= status.timeout_ns) continue;
-    status.lost = true;
+bool HeartbeatConsumer::poll(std::int64_t now_ns) noexcept {
+  if (status_.monitored && !status_.lost && status_.timeout_ns > 0 &&
+      now_ns - status_.last_ns > status_.timeout_ns) {
+    status_.lost = true;
     ++counters_.losses;
-    if (lost_now < newly_lost.size()) newly_lost[lost_now] = static_cast<NodeId>(id);
-    ++lost_now;
   }
-  return lost_now;
-}
-
-const HeartbeatNodeStatus& HeartbeatConsumer::node(NodeId node) const noexcept {
-  return nodes_[node & 0x7FU];
+  return status_.lost;
 }
 
 }  // namespace teleop::drivers::canopen

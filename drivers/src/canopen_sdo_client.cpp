@@ -1,6 +1,5 @@
 #include <time.h>
 
-#include <algorithm>
 #include <cstdio>
 
 #include "teleop/drivers/canopen/sdo_client.hpp"
@@ -134,8 +133,6 @@ std::string describe(const SdoResult& result, std::int64_t timeout_ns) {
         return text + detail;
       }
       return text + " timed out: no response";
-    case SdoStatus::send_failed:
-      return text + " failed: the bus refused the request frame";
   }
   return text;
 }
@@ -144,49 +141,6 @@ std::int64_t monotonic_now_ns() noexcept {
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-namespace {
-SdoResult run_blocking(CanBus& bus, SdoClient& client, std::optional<CanFrame> request,
-                       std::int64_t deadline_ns) noexcept {
-  if (!request) return client.result();  // a transfer is already running: report its state
-  if (bus.send(*request) != SendStatus::sent) {
-    (void)client.cancel();  // nothing reached the server: no abort to send
-    SdoResult failed = client.result();
-    failed.status = SdoStatus::send_failed;
-    failed.abort_code = 0;
-    return failed;
-  }
-  const std::int64_t client_deadline = monotonic_now_ns() + client.timeout_ns();
-  while (client.busy()) {
-    const std::int64_t now = monotonic_now_ns();
-    std::optional<CanFrame> abort = client.poll(now);
-    if (!abort && now >= deadline_ns) abort = client.cancel();
-    if (abort) {
-      (void)bus.send(*abort);  // best effort: tells the server to drop the transfer
-      break;
-    }
-    ReceivedFrame received;
-    if (bus.receive(received, std::min(deadline_ns, client_deadline)) == ReceiveStatus::frame) {
-      (void)client.on_frame(received.frame);
-    }
-  }
-  return client.result();
-}
-}  // namespace
-
-SdoResult sdo_download_blocking(CanBus& bus, SdoClient& client, std::uint16_t index,
-                                std::uint8_t subindex, std::uint32_t value, std::uint8_t size,
-                                std::int64_t deadline_ns) noexcept {
-  return run_blocking(bus, client,
-                      client.start_download(index, subindex, value, size, monotonic_now_ns()),
-                      deadline_ns);
-}
-
-SdoResult sdo_upload_blocking(CanBus& bus, SdoClient& client, std::uint16_t index,
-                              std::uint8_t subindex, std::int64_t deadline_ns) noexcept {
-  return run_blocking(bus, client, client.start_upload(index, subindex, monotonic_now_ns()),
-                      deadline_ns);
 }
 
 }  // namespace teleop::drivers::canopen

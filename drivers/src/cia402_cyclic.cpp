@@ -42,13 +42,6 @@ DrivePdo::DrivePdo(canopen::NodeId node, const canopen::CobIds& ids) noexcept
       rpdo1_(default_rpdo1(node, ids)) {}
 
 void DrivePdo::begin_cycle() noexcept {
-  if (cycle_started_) {
-    feedback_.cycles_without_status =
-        feedback_.status_fresh ? 0 : feedback_.cycles_without_status + 1;
-    feedback_.cycles_without_motion =
-        feedback_.motion_fresh ? 0 : feedback_.cycles_without_motion + 1;
-  }
-  cycle_started_ = true;
   feedback_.status_fresh = false;
   feedback_.motion_fresh = false;
 }

@@ -2,7 +2,6 @@
 #include <stdexcept>
 #include <utility>
 
-#include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 
 namespace teleop::drivers::cia402 {
@@ -122,7 +121,9 @@ std::string_view step_name(DriveStep step) noexcept {
 DriveClient::DriveClient(DriveConfig config)
     : config_(std::move(config)),
       sdo_(config_.node, config_.cob_ids, config_.sdo_timeout_ns),
-      pdo_(config_.node, config_.cob_ids) {
+      pdo_(config_.node, config_.cob_ids),
+      heartbeat_(config_.node, config_.cob_ids),
+      emcy_(config_.node, config_.cob_ids) {
   if (config_.node < 1 || config_.node > 127) invalid(config_, "node id must be 1..127");
   if (config_.boot_up_timeout_ns <= 0) invalid(config_, "boot_up_timeout must be > 0");
   if (config_.sdo_timeout_ns <= 0) invalid(config_, "sdo_timeout must be > 0");
@@ -202,8 +203,8 @@ void DriveClient::fail(FailureReason reason, std::int64_t now_ns) noexcept {
   failure_.have_statusword = pdo_.feedback().ever_received;
   failure_.controlword = last_controlword_;
   failure_.waited_ns = now_ns - step_started_ns_;
-  failure_.last_emcy = last_emcy_;
-  failure_.last_nmt_state = last_nmt_state_;
+  failure_.last_emcy = emcy_.last();
+  failure_.last_nmt_state = heartbeat_.status().last_state();
   if (sdo_.busy()) (void)sdo_.cancel();  // the transfer no longer matters
   // Leave the drive without power rather than in whatever the last command was.
   if (nmt_started_) {
@@ -220,9 +221,8 @@ bool DriveClient::begin_startup(std::int64_t now_ns) noexcept {
   if (sdo_.busy()) (void)sdo_.cancel();
   failure_ = Failure{};
   pdo_ = DrivePdo(config_.node, config_.cob_ids);  // no stale feedback from an earlier run
-  heartbeat_monitored_ = false;
-  last_nmt_state_.reset();
-  last_emcy_.reset();
+  heartbeat_.reset();  // not monitored until the producer time is written
+  emcy_.reset();
   nmt_started_ = false;
   last_controlword_ = 0;
   next_sdo_ = 0;
@@ -290,17 +290,20 @@ void DriveClient::send_next_sdo(std::int64_t now_ns) noexcept {
 }
 
 DriveFeed DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
-  const canopen::CobIds& ids = config_.cob_ids;
-  if (const auto hb = canopen::decode_heartbeat(frame, ids)) {
-    if (hb->node != config_.node) return DriveFeed::not_for_us;
-    on_heartbeat(*hb, now_ns);
+  const canopen::HeartbeatEvent hb = heartbeat_.on_frame(frame, now_ns);
+  if (hb.kind == canopen::HeartbeatEventKind::other_node) return DriveFeed::not_for_us;
+  if (hb.kind != canopen::HeartbeatEventKind::none) {
+    on_heartbeat(hb, now_ns);
     return DriveFeed::taken;
   }
-  if (const auto emcy = canopen::decode_emcy(frame, ids)) {
-    if (emcy->node != config_.node) return DriveFeed::not_for_us;
-    last_emcy_ = *emcy;
-    if (emcy->error_code != 0) ++counters_.emergencies;
-    return DriveFeed::taken;
+  switch (emcy_.on_frame(frame, now_ns)) {
+    case canopen::EmcyFeed::other_node:
+      return DriveFeed::not_for_us;
+    case canopen::EmcyFeed::received:
+      counters_.emergencies = emcy_.counters().errors;  // the consumer's count, shown here too
+      return DriveFeed::taken;
+    case canopen::EmcyFeed::not_emcy:
+      break;
   }
   switch (sdo_.on_frame(frame)) {
     case canopen::SdoFeed::not_for_us:
@@ -316,8 +319,7 @@ DriveFeed DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noex
       }
       if (sdo_.result().index == object::producer_heartbeat_time &&
           config_.heartbeat_producer_ms > 0) {
-        heartbeat_monitored_ = true;  // the node must heartbeat from now on
-        heartbeat_deadline_ns_ = now_ns + heartbeat_timeout_ns_;
+        heartbeat_.monitor(heartbeat_timeout_ns_, now_ns);  // the node must heartbeat from now on
       }
       ++next_sdo_;
       send_next_sdo(now_ns);
@@ -342,8 +344,9 @@ DriveFeed DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noex
   return DriveFeed::not_for_us;
 }
 
-void DriveClient::on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns) noexcept {
-  last_nmt_state_ = hb.state;
+// The consumer has recorded the state and restarted its timeout (not for a boot-up); what is
+// left is what the heartbeat means for the sequence.
+void DriveClient::on_heartbeat(const canopen::HeartbeatEvent& hb, std::int64_t now_ns) noexcept {
   const bool resting_inactive =
       step_ == DriveStep::idle || step_ == DriveStep::stopped || step_ == DriveStep::failed;
   if (hb.state == NmtState::boot_up) {
@@ -358,7 +361,6 @@ void DriveClient::on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns
     }
     return;
   }
-  if (heartbeat_monitored_) heartbeat_deadline_ns_ = now_ns + heartbeat_timeout_ns_;
   // A TPDO1 proves the node was operational; a later heartbeat saying otherwise means someone
   // else changed its NMT state.
   if (!resting_inactive && nmt_started_ && pdo_.feedback().ever_received &&
@@ -479,7 +481,7 @@ void DriveClient::check_timeouts(std::int64_t now_ns) noexcept {
   const bool resting_inactive =
       step_ == DriveStep::idle || step_ == DriveStep::stopped || step_ == DriveStep::failed;
   if (resting_inactive) return;
-  if (heartbeat_monitored_ && now_ns > heartbeat_deadline_ns_) {
+  if (heartbeat_.poll(now_ns)) {
     fail(FailureReason::heartbeat_lost, now_ns);
     return;
   }

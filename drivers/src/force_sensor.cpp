@@ -9,12 +9,13 @@ namespace {
 [[noreturn]] void invalid(const ForceSensorConfig& config, const std::string& what) {
   throw std::invalid_argument("force sensor node " + std::to_string(config.node) + ": " + what);
 }
+
+std::uint8_t raw_bits(ForceRawType type) noexcept { return type == ForceRawType::i16 ? 16 : 32; }
 }  // namespace
 
 ForceSensorClient::ForceSensorClient(const ForceSensorConfig& config)
     : config_(config),
-      bytes_per_axis_(config.raw_type == ForceRawType::i16 ? 2 : 4),
-      axes_per_frame_(CanFrame::kClassicMaxData / bytes_per_axis_),
+      axes_per_frame_(CanFrame::kClassicMaxData * 8U / raw_bits(config.raw_type)),
       frame_count_((config.axes + axes_per_frame_ - 1) / axes_per_frame_) {
   if (config.node < 1 || config.node > 127) invalid(config, "node id must be 1..127");
   if (config.axes < 1 || config.axes > ForceSensorConfig::kMaxAxes)
@@ -33,15 +34,20 @@ ForceSensorClient::ForceSensorClient(const ForceSensorConfig& config)
     }
   }
   for (std::size_t frame = 0; frame < frame_count_; ++frame) {
-    cob_ids_[frame] = static_cast<std::uint16_t>(
+    canopen::PdoMapping& mapping = tpdos_[frame];
+    mapping.cob_id = static_cast<std::uint16_t>(
         config.cob_ids.tpdo_base[config.first_tpdo - 1 + frame] + config.node);
+    const std::size_t first_axis = frame * axes_per_frame_;
+    const std::size_t axes_here =
+        config.axes - first_axis < axes_per_frame_ ? config.axes - first_axis : axes_per_frame_;
+    for (std::size_t k = 0; k < axes_here; ++k) {
+      mapping.entries[k] = {0, 0, raw_bits(config.raw_type), true};  // no object: raw values
+    }
+    mapping.count = static_cast<std::uint8_t>(axes_here);
   }
 }
 
 void ForceSensorClient::begin_cycle() noexcept {
-  if (cycle_started_)
-    sample_.cycles_without_update = sample_.fresh ? 0 : sample_.cycles_without_update + 1;
-  cycle_started_ = true;
   sample_.fresh = false;
   received_mask_ = 0;
 }
@@ -52,30 +58,19 @@ ForceFeed ForceSensorClient::on_frame(const CanFrame& frame, std::int64_t now_ns
   }
   std::size_t index = frame_count_;
   for (std::size_t i = 0; i < frame_count_; ++i) {
-    if (frame.id == cob_ids_[i]) index = i;
+    if (frame.id == tpdos_[i].cob_id) index = i;
   }
   if (index == frame_count_ || frame.extended) return ForceFeed::not_for_us;
-  const std::size_t first_axis = index * axes_per_frame_;
-  const std::size_t axes_here =
-      config_.axes - first_axis < axes_per_frame_ ? config_.axes - first_axis : axes_per_frame_;
-  if (frame.remote || frame.error || frame.fd || frame.size != axes_here * bytes_per_axis_) {
+  const canopen::PdoMapping& mapping = tpdos_[index];
+  std::array<std::int64_t, canopen::PdoMapping::kMaxEntries> raw{};
+  if (!canopen::decode_pdo(mapping, frame, raw)) {  // wrong size or flags
     ++counters_.malformed;
     return ForceFeed::malformed;
   }
-  for (std::size_t k = 0; k < axes_here; ++k) {
-    const std::uint8_t* bytes = &frame.data[k * bytes_per_axis_];
-    std::int32_t raw = 0;
-    if (bytes_per_axis_ == 2) {
-      raw = static_cast<std::int16_t>(static_cast<std::uint16_t>(bytes[0] | (bytes[1] << 8U)));
-    } else {
-      raw = static_cast<std::int32_t>(static_cast<std::uint32_t>(bytes[0]) |
-                                      (static_cast<std::uint32_t>(bytes[1]) << 8U) |
-                                      (static_cast<std::uint32_t>(bytes[2]) << 16U) |
-                                      (static_cast<std::uint32_t>(bytes[3]) << 24U));
-    }
-    const std::size_t axis = first_axis + k;
-    sample_.raw[axis] = raw;
-    sample_.force[axis] = static_cast<double>(raw) * config_.scale[axis] + config_.offset[axis];
+  for (std::size_t k = 0; k < mapping.count; ++k) {
+    const std::size_t axis = index * axes_per_frame_ + k;
+    sample_.raw[axis] = static_cast<std::int32_t>(raw[k]);  // sign-extended from i16 or i32
+    sample_.force[axis] = static_cast<double>(raw[k]) * config_.scale[axis] + config_.offset[axis];
   }
   ++counters_.frames;
   received_mask_ = static_cast<std::uint8_t>(received_mask_ | (1U << index));

@@ -29,9 +29,9 @@ void check(bool invariant) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   canopen::SdoClient sdo(3, {}, 100'000'000);
   (void)sdo.start_upload(0x6041, 0, 0);
-  canopen::HeartbeatConsumer heartbeats;
-  heartbeats.monitor(3, 300'000'000);
-  canopen::EmcyConsumer emcys;
+  canopen::HeartbeatConsumer heartbeats(3);
+  heartbeats.monitor(300'000'000, 0);
+  canopen::EmcyConsumer emcys(3);
   cia402::DrivePdo pdo(3);
   ForceSensorConfig sensor_config;
   sensor_config.node = 3;
@@ -44,7 +44,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   cia402::DriveClient drive(drive_config);
   std::int64_t now = 0;
   (void)drive.begin_startup(now);
-  std::array<canopen::NodeId, 8> lost{};
 
   for (std::size_t offset = 0; offset + kRecordSize <= size; offset += kRecordSize) {
     const std::uint8_t* record = data + offset;
@@ -101,7 +100,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     (void)sdo.on_frame(frame);
     (void)sdo.poll(now);
     (void)heartbeats.on_frame(frame, now);
-    (void)heartbeats.poll(now, lost);
+    (void)heartbeats.poll(now);
     (void)emcys.on_frame(frame, now);
     (void)pdo.on_frame(frame, now);
     (void)sensor.on_frame(frame, now);

@@ -14,6 +14,7 @@ using drivers::canopen::NmtCommand;
 using drivers::canopen::NmtState;
 using drivers::canopen::SdoKind;
 using drivers::canopen::SdoMessage;
+using Command = drivers::cia402::ControlCommand;
 using drivers::cia402::DriveState;
 namespace abort_code = drivers::canopen::sdo_abort;
 namespace object = drivers::cia402::object;
@@ -100,22 +101,8 @@ std::uint8_t error_register_bits(std::uint16_t error_code) noexcept {
   return bits;
 }
 
-// CiA 402 controlword commands (bits 0-3; bit 7 = fault reset handled separately).
-enum class Command : std::uint8_t { disable_voltage, quick_stop, shutdown, switch_on, enable_operation };
-
-Command decode_command(std::uint16_t controlword) noexcept {
-  if ((controlword & 0x0002U) == 0) return Command::disable_voltage;        // xxxx xx0x
-  if ((controlword & 0x0006U) == 0x0002U) return Command::quick_stop;       // xxxx x01x
-  if ((controlword & 0x0007U) == 0x0006U) return Command::shutdown;         // xxxx x110
-  if ((controlword & 0x000FU) == 0x0007U) return Command::switch_on;        // xxxx 0111
-  return Command::enable_operation;                                         // xxxx 1111
-}
-
 constexpr std::int64_t kNever = INT64_MAX;
 constexpr std::int64_t kMsNs = 1'000'000;
-
-constexpr std::uint16_t kFaultResetBit = 0x0080;
-constexpr std::uint16_t kRemoteBit = 0x0200;  // statusword bit 9: controlled over the bus
 
 }  // namespace
 
@@ -496,18 +483,12 @@ bool DriveNode::pdo_active(PdoSlot slot) const noexcept {
 // ---- CiA 402 ------------------------------------------------------------------------------------
 
 std::uint16_t DriveNode::statusword() const noexcept {
-  switch (power_) {
-    case DriveState::not_ready_to_switch_on: return kRemoteBit;
-    case DriveState::switch_on_disabled: return kRemoteBit | 0x0040;
-    case DriveState::ready_to_switch_on: return kRemoteBit | 0x0031;
-    case DriveState::switched_on: return kRemoteBit | 0x0033;
-    case DriveState::operation_enabled: return kRemoteBit | 0x0037;
-    case DriveState::quick_stop_active: return kRemoteBit | 0x0017;
-    case DriveState::fault_reaction_active: return kRemoteBit | 0x001F;
-    case DriveState::fault:
-    case DriveState::unknown: return kRemoteBit | 0x0018;
-  }
-  return kRemoteBit | 0x0018;
+  // Remote: controlled over the bus. Voltage is applied from ready to switch on up, and in fault.
+  const bool voltage =
+      power_ != DriveState::not_ready_to_switch_on && power_ != DriveState::switch_on_disabled;
+  namespace bit = drivers::cia402::statusword_bit;
+  return drivers::cia402::encode_statusword(
+      power_, static_cast<std::uint16_t>(bit::remote | (voltage ? bit::voltage_enabled : 0U)));
 }
 
 bool DriveNode::producing() const noexcept {
@@ -551,7 +532,7 @@ std::int64_t DriveNode::next_torque_change_ns(std::int64_t t_ns) const noexcept 
 }
 
 void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept {
-  const bool fault_reset_edge = (controlword & kFaultResetBit) != 0 && (controlword_ & kFaultResetBit) == 0;
+  const bool fault_reset_edge = drivers::cia402::is_fault_reset_edge(controlword_, controlword);
   controlword_ = controlword;
   if (power_ == DriveState::fault || power_ == DriveState::fault_reaction_active) {
     if (!fault_reset_edge) return;
@@ -573,7 +554,7 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
       last_rpdo_ns_ = now_ns;  // the deadline runs from here (an enable by SDO has no RPDO)
     }
   };
-  const Command command = decode_command(controlword);
+  const Command command = drivers::cia402::decode_controlword(controlword);
   switch (power_) {
     case DriveState::not_ready_to_switch_on:
     case DriveState::switch_on_disabled:

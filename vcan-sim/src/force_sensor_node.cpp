@@ -15,17 +15,7 @@ ForceSensorNode::ForceSensorNode(drivers::CanBus& bus, const drivers::ForceSenso
   // The client's constructor holds the validation and the frame layout: one place for both sides.
   const drivers::ForceSensorClient layout(config);
   frame_count_ = layout.frame_count();
-  const std::uint8_t bits = config.raw_type == drivers::ForceRawType::i16 ? 16 : 32;
-  const std::size_t axes_per_frame = CanFrame::kClassicMaxData / (bits / 8U);
-  for (std::size_t frame = 0; frame < frame_count_; ++frame) {
-    drivers::canopen::PdoMapping& mapping = tpdos_[frame];
-    mapping.cob_id = layout.cob_id(frame);
-    const std::size_t first_axis = frame * axes_per_frame;
-    const std::size_t axes_here =
-        config.axes - first_axis < axes_per_frame ? config.axes - first_axis : axes_per_frame;
-    for (std::size_t k = 0; k < axes_here; ++k) mapping.entries[k] = {0, 0, bits, true};
-    mapping.count = static_cast<std::uint8_t>(axes_here);
-  }
+  for (std::size_t frame = 0; frame < frame_count_; ++frame) tpdos_[frame] = layout.tpdo(frame);
 }
 
 void ForceSensorNode::send(const CanFrame& frame) noexcept {

@@ -49,22 +49,27 @@ class FakeDrive {
   std::map<std::uint32_t, std::uint32_t> objects;  // (index << 8 | sub) -> value
   std::int32_t position = 1000;
 
+  // Remote and voltage enabled in every state, switch on disabled too: masks must cope.
   std::uint16_t statusword() const {
+    return encode_statusword(drive_state(),
+                             statusword_bit::remote | statusword_bit::voltage_enabled);
+  }
+  DriveState drive_state() const {
     switch (power) {
       case Power::switch_on_disabled:
-        return 0x0250;  // + remote, voltage bits: masks must cope
+        return DriveState::switch_on_disabled;
       case Power::ready:
-        return 0x0231;
+        return DriveState::ready_to_switch_on;
       case Power::switched_on:
-        return 0x0233;
+        return DriveState::switched_on;
       case Power::operation_enabled:
-        return 0x0237;
+        return DriveState::operation_enabled;
       case Power::quick_stop_active:
-        return 0x0217;
+        return DriveState::quick_stop_active;
       case Power::fault:
-        return 0x0218;
+        return DriveState::fault;
     }
-    return 0;
+    return DriveState::unknown;
   }
 
   void on_frame(const CanFrame& frame, std::int64_t now_ns) {
@@ -173,33 +178,32 @@ class FakeDrive {
   }
 
   void apply(std::uint16_t cw) {
-    const bool fault_reset_edge = (cw & 0x80) != 0 && (last_controlword_ & 0x80) == 0;
     if (power == Power::fault) {
-      if (fault_reset_edge && !fault_sticky) power = Power::switch_on_disabled;
+      if (is_fault_reset_edge(last_controlword_, cw) && !fault_sticky) {
+        power = Power::switch_on_disabled;
+      }
       return;
     }
-    if ((cw & 0x02) == 0) {  // disable voltage
+    const ControlCommand command = decode_controlword(cw);
+    if (command == ControlCommand::disable_voltage) {
       power = Power::switch_on_disabled;
       return;
     }
-    if ((cw & 0x06) == 0x02) {  // quick stop
+    if (command == ControlCommand::quick_stop) {
       const bool stays = power == Power::operation_enabled || power == Power::quick_stop_active;
       power = stays ? Power::quick_stop_active : Power::switch_on_disabled;
       return;
     }
     if (power == Power::quick_stop_active) return;  // only disable voltage leaves it here
-    switch (cw & 0x0F) {
-      case 0x06:
-        power = (power == Power::switch_on_disabled || power == Power::switched_on ||
-                 power == Power::operation_enabled || power == Power::ready)
-                    ? Power::ready
-                    : power;
+    switch (command) {
+      case ControlCommand::shutdown:
+        power = Power::ready;
         break;
-      case 0x07:
+      case ControlCommand::switch_on:
         if ((power == Power::ready && !ignores_switch_on) || power == Power::operation_enabled)
           power = Power::switched_on;
         break;
-      case 0x0F:
+      case ControlCommand::enable_operation:
         if (power == Power::switched_on) {
           if (fault_on_enable)
             go_fault();

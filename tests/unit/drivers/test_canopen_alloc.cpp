@@ -10,7 +10,6 @@
 #include "alloc_counter.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/canopen/heartbeat.hpp"
-#include "teleop/drivers/canopen/sync.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/cia402/units.hpp"
 #include "teleop/drivers/force_sensor.hpp"
@@ -56,12 +55,11 @@ TEST(CanopenAllocation, StartUpAndCycleAllocateNothing) {
   ForceSensorConfig sensor_config;
   sensor_config.node = 0x20;
   ForceSensorClient sensor(sensor_config);
-  canopen::HeartbeatConsumer heartbeats;
-  heartbeats.monitor(3, 300 * kMs);
-  canopen::EmcyConsumer emcys;
-  canopen::SyncProducer sync;
+  canopen::HeartbeatConsumer heartbeats(3);
+  heartbeats.monitor(300 * kMs, 0);
+  canopen::EmcyConsumer emcys(3);
+  const CanFrame sync = canopen::encode_sync();
   CountingBus bus;
-  std::array<canopen::NodeId, 4> lost{};
 
   // Start-up after construction: driven by hand-fed frames.
   teleop::test::AllocationCounter startup_counter;
@@ -100,7 +98,7 @@ TEST(CanopenAllocation, StartUpAndCycleAllocateNothing) {
   double checksum = 0;
   for (int cycle = 0; cycle < 10'000; ++cycle) {
     now += kMs;
-    (void)sync.send(bus);
+    (void)bus.send(sync);
     client.cyclic().begin_cycle();
     sensor.begin_cycle();
     for (const CanFrame* f : {&status, &motion, &force, &heartbeat, &emcy}) {
@@ -109,7 +107,7 @@ TEST(CanopenAllocation, StartUpAndCycleAllocateNothing) {
       (void)heartbeats.on_frame(*f, now);
       (void)emcys.on_frame(*f, now);
     }
-    (void)heartbeats.poll(now, lost);
+    (void)heartbeats.poll(now);
     const auto& fb = client.cyclic().feedback();
     checksum += converter.position(fb.position_counts) + converter.velocity(fb.velocity) +
                 converter.torque(fb.torque_per_mille) + sensor.sample().force[0];

@@ -82,9 +82,9 @@ TEST(CanopenRandomFrames, MillionFramesChangeNothingButCounters) {
 
   SdoClient sdo(3);
   ASSERT_TRUE(sdo.start_download(0x6060, 0, 10, 1, 0).has_value());
-  HeartbeatConsumer heartbeats;
-  heartbeats.monitor(3, 1'000'000'000);
-  EmcyConsumer emcys;
+  HeartbeatConsumer heartbeats(3);
+  heartbeats.monitor(1'000'000'000, 0);
+  EmcyConsumer emcys(3);
   cia402::DrivePdo pdo(3);
   ForceSensorConfig sensor_config;
   sensor_config.node = 0x20;
@@ -130,9 +130,9 @@ TEST(CanopenRandomFrames, MillionFramesChangeNothingButCounters) {
   // Every valid heartbeat (except the skipped boot-ups) was accounted for exactly once.
   EXPECT_GT(valid_heartbeats, 1000U);
   const auto& hc = heartbeats.counters();
-  EXPECT_LE(hc.heartbeats + hc.unmonitored, valid_heartbeats);
-  EXPECT_GE(hc.heartbeats + hc.unmonitored + skipped, valid_heartbeats);
-  EXPECT_EQ(emcys.counters().received, valid_emcys);
+  EXPECT_LE(hc.heartbeats + hc.other_nodes, valid_heartbeats);
+  EXPECT_GE(hc.heartbeats + hc.other_nodes + skipped, valid_heartbeats);
+  EXPECT_EQ(emcys.counters().received + emcys.counters().other_nodes, valid_emcys);
   EXPECT_GT(valid_emcys, 1000U);
   const auto& pc = pdo.counters();
   EXPECT_EQ(pc.status_frames + pc.motion_frames + pc.malformed, pdo_frames);

@@ -580,6 +580,68 @@ TEST(Cia402Statusword, ControlwordValues) {
   EXPECT_EQ(controlword::fault_reset, 0x80);
 }
 
+// CiA 402's statusword table, with the "don't care" bits 0: what the device side encodes.
+TEST(Cia402Statusword, EncodesEveryStateBitExactAndDecodesItBack) {
+  struct Row {
+    DriveState state;
+    std::uint16_t bits;
+  };
+  const Row table[] = {
+      {DriveState::not_ready_to_switch_on, 0x0000}, {DriveState::switch_on_disabled, 0x0040},
+      {DriveState::ready_to_switch_on, 0x0021},     {DriveState::switched_on, 0x0023},
+      {DriveState::operation_enabled, 0x0027},      {DriveState::quick_stop_active, 0x0007},
+      {DriveState::fault_reaction_active, 0x000F},  {DriveState::fault, 0x0008},
+  };
+  for (const Row& row : table) {
+    SCOPED_TRACE(std::string(state_name(row.state)));
+    EXPECT_EQ(encode_statusword(row.state), row.bits);
+    EXPECT_EQ(decode_statusword(row.bits), row.state);
+    // Flags land as given and never change the state; bits of the state's mask in them are ignored.
+    for (std::uint32_t flags = 0; flags <= 0xFFFF; ++flags) {
+      const std::uint16_t word = encode_statusword(row.state, static_cast<std::uint16_t>(flags));
+      ASSERT_EQ(word & 0x6FU, row.bits);
+      ASSERT_EQ(word & ~0x6FU, flags & ~0x6FU);
+      ASSERT_EQ(decode_statusword(word), row.state);
+    }
+  }
+  EXPECT_EQ(encode_statusword(DriveState::unknown), 0x0008);  // no pattern of its own: fault
+  EXPECT_EQ(encode_statusword(DriveState::operation_enabled,
+                              statusword_bit::remote | statusword_bit::voltage_enabled),
+            0x0237);
+  EXPECT_EQ(encode_statusword(DriveState::ready_to_switch_on, 0xFFFF), 0xFFB1);
+}
+
+// CiA 402's controlword table: every value of bits 0-3 (the others don't care) to its command.
+TEST(Cia402Controlword, DecodesEveryCommandOfTheTable) {
+  const ControlCommand by_low_nibble[16] = {
+      ControlCommand::disable_voltage,  ControlCommand::disable_voltage,  // 0000, 0001
+      ControlCommand::quick_stop,       ControlCommand::quick_stop,       // 0010, 0011
+      ControlCommand::disable_voltage,  ControlCommand::disable_voltage,  // 0100, 0101
+      ControlCommand::shutdown,         ControlCommand::switch_on,        // 0110, 0111
+      ControlCommand::disable_voltage,  ControlCommand::disable_voltage,  // 1000, 1001
+      ControlCommand::quick_stop,       ControlCommand::quick_stop,       // 1010, 1011
+      ControlCommand::disable_voltage,  ControlCommand::disable_voltage,  // 1100, 1101
+      ControlCommand::shutdown,         ControlCommand::enable_operation,  // 1110, 1111
+  };
+  for (std::uint32_t word = 0; word <= 0xFFFF; ++word) {
+    ASSERT_EQ(decode_controlword(static_cast<std::uint16_t>(word)), by_low_nibble[word & 0x0FU])
+        << "controlword 0x" << std::hex << word;
+  }
+  // The client's constants are the table's commands.
+  EXPECT_EQ(decode_controlword(controlword::disable_voltage), ControlCommand::disable_voltage);
+  EXPECT_EQ(decode_controlword(controlword::quick_stop), ControlCommand::quick_stop);
+  EXPECT_EQ(decode_controlword(controlword::shutdown), ControlCommand::shutdown);
+  EXPECT_EQ(decode_controlword(controlword::switch_on), ControlCommand::switch_on);
+  EXPECT_EQ(decode_controlword(controlword::disable_operation), ControlCommand::switch_on);
+  EXPECT_EQ(decode_controlword(controlword::enable_operation), ControlCommand::enable_operation);
+  // Fault reset: the rising edge of bit 7 only.
+  EXPECT_TRUE(is_fault_reset_edge(controlword::disable_voltage, controlword::fault_reset));
+  EXPECT_TRUE(is_fault_reset_edge(0x000F, 0x008F));
+  EXPECT_FALSE(is_fault_reset_edge(controlword::fault_reset, controlword::fault_reset));
+  EXPECT_FALSE(is_fault_reset_edge(controlword::fault_reset, controlword::disable_voltage));
+  EXPECT_FALSE(is_fault_reset_edge(0x0000, 0x007F));
+}
+
 // ---- cyclic ------------------------------------------------------------------------------------
 
 TEST(Cia402Cyclic, CommandFrameBytes) {
@@ -617,14 +679,9 @@ TEST(Cia402Cyclic, FeedbackAndFreshness) {
   pdo.begin_cycle();
   EXPECT_FALSE(pdo.feedback().status_fresh);
   EXPECT_FALSE(pdo.feedback().motion_fresh);
-  pdo.begin_cycle();
-  EXPECT_EQ(pdo.feedback().cycles_without_status, 1U);  // the first cycle had a TPDO1
   (void)pdo.on_frame(frame(0x183, {0x37, 0x02, 0, 0, 0, 0}), 13);
   (void)pdo.on_frame(frame(0x183, {0x37, 0x02, 0, 0, 0, 0}), 14);
   EXPECT_EQ(pdo.counters().duplicates, 1U);
-  pdo.begin_cycle();
-  EXPECT_EQ(pdo.feedback().cycles_without_status, 0U);
-  EXPECT_EQ(pdo.feedback().cycles_without_motion, 2U);
 }
 
 }  // namespace

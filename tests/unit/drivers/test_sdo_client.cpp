@@ -1,8 +1,6 @@
-// SDO expedited client: success, abort (code and name), timeout, unexpected responses, and the
-// blocking helper over a scripted CanBus.
+// SDO expedited client: success, abort (code and name), timeout, unexpected responses.
 #include <gtest/gtest.h>
 
-#include <deque>
 #include <vector>
 
 #include "teleop/drivers/canopen/sdo_client.hpp"
@@ -112,75 +110,6 @@ TEST(SdoClient, UnexpectedResponsesAreCountedAndIgnored) {
   // The real response still completes the transfer.
   EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})), SdoFeed::completed);
   EXPECT_TRUE(client.result().ok());
-}
-
-// A CanBus whose "server" answers requests from a script.
-class ScriptedBus final : public CanBus {
- public:
-  std::deque<CanFrame> replies;
-  std::vector<CanFrame> sent;
-  bool refuse_send = false;
-
-  SendStatus send(const CanFrame& frame) noexcept override {
-    if (refuse_send) return SendStatus::failed;
-    sent.push_back(frame);
-    return SendStatus::sent;
-  }
-  ReceiveStatus receive(ReceivedFrame& out, std::int64_t deadline_ns) noexcept override {
-    if (replies.empty()) {
-      // Behave like a real bus: wait out the deadline.
-      while (monotonic_now_ns() < deadline_ns) {
-      }
-      return ReceiveStatus::timeout;
-    }
-    out.frame = replies.front();
-    replies.pop_front();
-    return ReceiveStatus::frame;
-  }
-  std::size_t receive_batch(std::span<ReceivedFrame>) noexcept override { return 0; }
-  BusCounters counters() const noexcept override { return {}; }
-  std::string_view name() const noexcept override { return "scripted"; }
-};
-
-TEST(SdoClientBlocking, DownloadAndUploadOverABus) {
-  ScriptedBus bus;
-  SdoClient client(3, {}, 50 * kMs);
-  CanFrame heartbeat;  // unrelated traffic is skipped
-  heartbeat.id = 0x703;
-  heartbeat.size = 1;
-  heartbeat.data[0] = 0x7F;
-  bus.replies = {heartbeat, response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})};
-  const SdoResult write =
-      sdo_download_blocking(bus, client, 0x6060, 0, 10, 1, monotonic_now_ns() + 1000 * kMs);
-  EXPECT_TRUE(write.ok());
-  ASSERT_EQ(bus.sent.size(), 1U);
-  EXPECT_EQ(bus.sent[0].data[0], 0x2F);
-
-  bus.replies = {response(3, {0x4B, 0x41, 0x60, 0x00, 0x37, 0x02, 0, 0})};
-  const SdoResult read =
-      sdo_upload_blocking(bus, client, 0x6041, 0, monotonic_now_ns() + 1000 * kMs);
-  EXPECT_TRUE(read.ok());
-  EXPECT_EQ(read.value, 0x0237U);
-}
-
-TEST(SdoClientBlocking, TimeoutAndSendFailure) {
-  ScriptedBus bus;
-  SdoClient client(3, {}, 20 * kMs);
-  const std::int64_t start = monotonic_now_ns();
-  const SdoResult result =
-      sdo_download_blocking(bus, client, 0x1017, 0, 100, 2, start + 1000 * kMs);
-  EXPECT_EQ(result.status, SdoStatus::timed_out);
-  EXPECT_GE(monotonic_now_ns() - start, 20 * kMs);
-  ASSERT_EQ(bus.sent.size(), 2U);  // request, then the abort
-  EXPECT_EQ(bus.sent[1].data[0], 0x80);
-
-  bus.refuse_send = true;
-  const SdoResult refused =
-      sdo_download_blocking(bus, client, 0x1017, 0, 100, 2, monotonic_now_ns() + 1000 * kMs);
-  EXPECT_EQ(refused.status, SdoStatus::send_failed);
-  EXPECT_FALSE(client.busy());
-  EXPECT_EQ(describe(refused),
-            "SDO write 0x1017:00 = 100 failed: the bus refused the request frame");
 }
 
 }  // namespace

@@ -904,9 +904,11 @@ TEST(ForceSensorNode, SaturatesI16AndObeysNmt) {
   sensor.send_tpdos();
   EXPECT_EQ(master.receive(received, 0), drivers::ReceiveStatus::timeout);
   EXPECT_EQ(sensor.on_frame(drivers::canopen::encode_nmt({NmtCommand::start, 0})), FrameFeed::handled);
+  sensor.set_force(0, -1.0);  // -100
   sensor.send_tpdos();
   ASSERT_EQ(master.receive(received, 0), drivers::ReceiveStatus::frame);
   EXPECT_EQ(received.frame.id, 0x195U);  // TPDO1 of node 21
+  EXPECT_EQ(bytes_of(received.frame), (Bytes{0x9C, 0xFF}));
   // Anything on its SDO channel gets "object does not exist".
   EXPECT_EQ(sensor.on_frame(sdo_request(0x40, 0x1000, 0)), FrameFeed::not_for_us);  // node 5's channel
   CanFrame request = sdo_request(0x40, 0x1000, 0);

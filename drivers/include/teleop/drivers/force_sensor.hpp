@@ -1,8 +1,10 @@
 #pragma once
 // Force-sensor client: the slave's interaction force from one or more TPDOs of a sensor node.
 // Each axis is a raw i16 or i32 (little-endian, packed in axis order over consecutive TPDOs
-// starting at `first_tpdo`); SI value = raw × scale + offset. Construction validates and may throw;
-// the per-cycle calls are noexcept and allocation-free.
+// starting at `first_tpdo`); SI value = raw × scale + offset. The constructor lays the TPDOs out
+// as PDO mappings (tpdo()), decoded with the shared codec and encoded with it by the emulated
+// sensor: one description of the frames. Construction validates and may throw; the per-cycle
+// calls are noexcept and allocation-free.
 #include <array>
 #include <cstdint>
 
@@ -29,7 +31,6 @@ struct ForceSample {
   std::array<std::int32_t, ForceSensorConfig::kMaxAxes> raw{};
   bool fresh = false;                       // every TPDO of the sensor arrived since begin_cycle()
   std::int64_t received_ns = 0;             // time of the last TPDO
-  std::uint32_t cycles_without_update = 0;  // consecutive completed cycles that were not fresh
 };
 
 // updated: a force TPDO decoded; state: the sensor's own heartbeat or boot-up (0x700 + node);
@@ -52,17 +53,21 @@ class ForceSensorClient {
   [[nodiscard]] const ForceSample& sample() const noexcept { return sample_; }
   [[nodiscard]] const ForceSensorCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] std::size_t frame_count() const noexcept { return frame_count_; }
-  [[nodiscard]] std::uint16_t cob_id(std::size_t frame) const noexcept { return cob_ids_[frame]; }
+  [[nodiscard]] std::uint16_t cob_id(std::size_t frame) const noexcept {
+    return tpdos_[frame].cob_id;
+  }
+  // TPDO `frame` (0..frame_count() - 1): one signed entry of the raw width per axis it carries.
+  [[nodiscard]] const canopen::PdoMapping& tpdo(std::size_t frame) const noexcept {
+    return tpdos_[frame];
+  }
   [[nodiscard]] const ForceSensorConfig& config() const noexcept { return config_; }
 
  private:
   ForceSensorConfig config_;
-  std::size_t bytes_per_axis_;
   std::size_t axes_per_frame_;
   std::size_t frame_count_;
-  std::array<std::uint16_t, 4> cob_ids_{};
+  std::array<canopen::PdoMapping, 4> tpdos_{};
   std::uint8_t received_mask_ = 0;  // frames seen this cycle
-  bool cycle_started_ = false;
   ForceSample sample_{};
   ForceSensorCounters counters_{};
 };

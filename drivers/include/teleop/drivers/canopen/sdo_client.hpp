@@ -21,7 +21,6 @@ enum class SdoStatus : std::uint8_t {
   done,         // confirmed (download) or value received (upload)
   aborted,      // the server aborted: abort_code says why
   timed_out,    // no matching response before the deadline; the client sent an abort 0x05040000
-  send_failed,  // blocking helpers only: the bus refused the request frame
 };
 
 struct SdoResult {
@@ -95,15 +94,6 @@ class SdoClient {
 // "SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of parameter exceeded",
 // "SDO read 0x6076:00 timed out after 100 ms", "SDO write 0x1017:00 = 100 done". Start-up only.
 [[nodiscard]] std::string describe(const SdoResult& result, std::int64_t timeout_ns = 0);
-
-// Start-up convenience: runs one transfer to completion over a bus, waiting at most until
-// `deadline_ns` (CLOCK_MONOTONIC) on top of the client's own timeout. Frames that are not SDO
-// responses for this node are dropped: use it only before the cyclic traffic starts.
-SdoResult sdo_download_blocking(CanBus& bus, SdoClient& client, std::uint16_t index,
-                                std::uint8_t subindex, std::uint32_t value, std::uint8_t size,
-                                std::int64_t deadline_ns) noexcept;
-SdoResult sdo_upload_blocking(CanBus& bus, SdoClient& client, std::uint16_t index,
-                              std::uint8_t subindex, std::int64_t deadline_ns) noexcept;
 
 // CLOCK_MONOTONIC in nanoseconds, the clock of CanBus deadlines and frame timestamps.
 [[nodiscard]] std::int64_t monotonic_now_ns() noexcept;

@@ -19,8 +19,6 @@ struct DriveFeedback {
   bool motion_fresh = false;                // TPDO2 arrived since begin_cycle()
   std::int64_t status_ns = 0;               // receive time of the last TPDO1
   std::int64_t motion_ns = 0;               // receive time of the last TPDO2
-  std::uint32_t cycles_without_status = 0;  // consecutive completed cycles without a TPDO1
-  std::uint32_t cycles_without_motion = 0;  // consecutive completed cycles without a TPDO2
   bool ever_received = false;               // any TPDO1 since construction
 
   [[nodiscard]] bool fresh() const noexcept { return status_fresh && motion_fresh; }
@@ -45,7 +43,7 @@ class DrivePdo {
  public:
   explicit DrivePdo(canopen::NodeId node, const canopen::CobIds& ids = {}) noexcept;
 
-  // Starts a cycle: the previous cycle's frames become stale and misses are counted.
+  // Starts a cycle: the previous cycle's frames become stale.
   void begin_cycle() noexcept;
   [[nodiscard]] PdoFeed on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept;
   // RPDO1 carrying `controlword` and `target_torque_per_mille`, applied by the drive at the next
@@ -65,7 +63,6 @@ class DrivePdo {
   canopen::PdoMapping rpdo1_;
   DriveFeedback feedback_{};
   DrivePdoCounters counters_{};
-  bool cycle_started_ = false;
 };
 
 // The default mappings of docs/design.md ("CAN profile") for one node (also written by the optional mapping step).

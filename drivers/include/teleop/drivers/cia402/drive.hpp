@@ -21,6 +21,8 @@
 #include <vector>
 
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/emcy.hpp"
+#include "teleop/drivers/canopen/heartbeat.hpp"
 #include "teleop/drivers/canopen/sdo_client.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
@@ -166,7 +168,7 @@ class DriveClient {
   [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
   [[nodiscard]] const DriveClientCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const canopen::SdoClient& sdo() const noexcept { return sdo_; }
-  [[nodiscard]] std::optional<canopen::Emcy> last_emcy() const noexcept { return last_emcy_; }
+  [[nodiscard]] std::optional<canopen::Emcy> last_emcy() const noexcept { return emcy_.last(); }
 
  private:
   void enter(DriveStep step, std::int64_t now_ns) noexcept;
@@ -174,13 +176,15 @@ class DriveClient {
   void queue(const CanFrame& frame) noexcept;
   void send_next_sdo(std::int64_t now_ns) noexcept;
   void on_statusword(std::int64_t now_ns) noexcept;
-  void on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns) noexcept;
+  void on_heartbeat(const canopen::HeartbeatEvent& hb, std::int64_t now_ns) noexcept;
   void check_timeouts(std::int64_t now_ns) noexcept;
   [[nodiscard]] std::uint16_t step_controlword() const noexcept;
 
   DriveConfig config_;
   canopen::SdoClient sdo_;
   DrivePdo pdo_;
+  canopen::HeartbeatConsumer heartbeat_;
+  canopen::EmcyConsumer emcy_;
   std::array<SdoWrite, kMaxSdoWrites> sdo_writes_{};
   std::size_t sdo_write_count_ = 0;
   std::size_t next_sdo_ = 0;
@@ -195,11 +199,6 @@ class DriveClient {
   bool nmt_started_ = false;
   bool nmt_reset_sent_ = false;  // poll() has handed out the NMT reset of this start-up  // NMT start sent and no NMT stop since: RPDOs are meaningful
   std::uint16_t last_controlword_ = 0;
-
-  bool heartbeat_monitored_ = false;
-  std::int64_t heartbeat_deadline_ns_ = 0;
-  std::optional<canopen::NmtState> last_nmt_state_;
-  std::optional<canopen::Emcy> last_emcy_;
 
   Failure failure_{};
   DriveClientCounters counters_{};

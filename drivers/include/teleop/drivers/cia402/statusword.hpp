@@ -47,6 +47,47 @@ enum class DriveState : std::uint8_t {
   }
 }
 
+// Statusword bits outside the state's pattern (0x6F) that a device adds (the emulator's).
+namespace statusword_bit {
+inline constexpr std::uint16_t voltage_enabled = 0x0010;  // bit 4: high voltage applied
+inline constexpr std::uint16_t remote = 0x0200;           // bit 9: controlled over the bus
+}  // namespace statusword_bit
+
+// The device side of decode_statusword(): the state's bits of CiA 402's table, the "don't care"
+// quick stop bit (5) left 0, plus `flags` (bits of the state's mask 0x6F in them are ignored, so
+// that the word always decodes to `state`). `unknown` has no pattern: it encodes as fault.
+[[nodiscard]] constexpr std::uint16_t encode_statusword(DriveState state,
+                                                        std::uint16_t flags = 0) noexcept {
+  std::uint16_t bits = 0x0008;  // fault
+  switch (state) {
+    case DriveState::not_ready_to_switch_on:
+      bits = 0x0000;
+      break;
+    case DriveState::switch_on_disabled:
+      bits = 0x0040;
+      break;
+    case DriveState::ready_to_switch_on:
+      bits = 0x0021;
+      break;
+    case DriveState::switched_on:
+      bits = 0x0023;
+      break;
+    case DriveState::operation_enabled:
+      bits = 0x0027;
+      break;
+    case DriveState::quick_stop_active:
+      bits = 0x0007;
+      break;
+    case DriveState::fault_reaction_active:
+      bits = 0x000F;
+      break;
+    case DriveState::fault:
+    case DriveState::unknown:
+      break;
+  }
+  return static_cast<std::uint16_t>(bits | (flags & ~0x006FU));
+}
+
 [[nodiscard]] constexpr bool is_fault(DriveState state) noexcept {
   return state == DriveState::fault || state == DriveState::fault_reaction_active;
 }
@@ -85,6 +126,31 @@ inline constexpr std::uint16_t disable_operation = 0x0007;
 inline constexpr std::uint16_t enable_operation = 0x000F;
 inline constexpr std::uint16_t fault_reset = 0x0080;  // acts on the rising edge of bit 7
 }  // namespace controlword
+
+// What bits 0-3 of a controlword command (CiA 402's table; bit 7, fault reset, is an edge: see
+// is_fault_reset_edge()). switch_on is also "disable operation": the same bits, the state decides.
+enum class ControlCommand : std::uint8_t {
+  disable_voltage,   // xxxx xx0x
+  quick_stop,        // xxxx x01x
+  shutdown,          // xxxx x110
+  switch_on,         // xxxx 0111
+  enable_operation,  // xxxx 1111
+};
+
+[[nodiscard]] constexpr ControlCommand decode_controlword(std::uint16_t controlword) noexcept {
+  if ((controlword & 0x0002U) == 0) return ControlCommand::disable_voltage;
+  if ((controlword & 0x0006U) == 0x0002U) return ControlCommand::quick_stop;
+  if ((controlword & 0x0007U) == 0x0006U) return ControlCommand::shutdown;
+  if ((controlword & 0x000FU) == 0x0007U) return ControlCommand::switch_on;
+  return ControlCommand::enable_operation;
+}
+
+// Fault reset acts on the rising edge of bit 7, from the previous controlword to this one.
+[[nodiscard]] constexpr bool is_fault_reset_edge(std::uint16_t previous,
+                                                 std::uint16_t controlword) noexcept {
+  return (controlword & controlword::fault_reset) != 0 &&
+         (previous & controlword::fault_reset) == 0;
+}
 
 // Object dictionary entries this client uses (docs/design.md "CAN profile").
 namespace object {
