@@ -14,6 +14,10 @@ add_library(teleop_daemon
   # --- cycle (lead) ---
   src/realtime.cpp
   src/teleoperation.cpp
+  src/feedback_collector.cpp
+  src/axis_io.cpp
+  src/drive_fleet.cpp
+  src/safety_supervisor.cpp
 )
 add_library(teleop::daemon ALIAS teleop_daemon)
 set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)
@@ -32,6 +36,6 @@ install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 target_link_libraries(teleop_daemon PUBLIC teleop::config)
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/allocation_counter.cpp)
-target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator PkgConfig::LIBSYSTEMD teleop_build_flags)
+target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator_config PkgConfig::LIBSYSTEMD teleop_build_flags)
 install(TARGETS teleopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # --- end cycle (lead) ---

@@ -22,14 +22,22 @@ target_include_directories(teleop_sim PUBLIC
 target_link_libraries(teleop_sim PUBLIC teleop::plant_model teleop::control teleop::drivers
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 
-# The device emulator is built from a TeleopdConfig, so it depends on teleop::config, which the
-# physics library (and teleop-sim's experiments) do not need.
+# The CAN device emulator: built from its own EmulatorSetup, so it needs no config.
 add_library(teleop_emulator
   src/device_emulator.cpp
 )
 add_library(teleop::emulator ALIAS teleop_emulator)
 set_target_properties(teleop_emulator PROPERTIES EXPORT_NAME emulator)
-target_link_libraries(teleop_emulator PUBLIC teleop::sim teleop::config teleop::drivers
+target_link_libraries(teleop_emulator PUBLIC teleop::sim teleop::drivers
+  PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+
+# A teleopd configuration's EmulatorSetup: for teleopd's embedded default and teleop-vcan-sim.
+add_library(teleop_emulator_config
+  src/emulator_config.cpp
+)
+add_library(teleop::emulator_config ALIAS teleop_emulator_config)
+set_target_properties(teleop_emulator_config PROPERTIES EXPORT_NAME emulator_config)
+target_link_libraries(teleop_emulator_config PUBLIC teleop::emulator teleop::config
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 
 add_executable(teleop-sim src/teleop_sim_main.cpp)
@@ -37,10 +45,10 @@ target_link_libraries(teleop-sim PRIVATE teleop::sim teleop::config teleop_build
 
 # The emulator as its own process on SocketCAN interfaces (tests/vcan, lab set-ups).
 add_executable(teleop-vcan-sim src/teleop_vcan_sim_main.cpp)
-target_link_libraries(teleop-vcan-sim PRIVATE teleop::emulator teleop::sim teleop::config teleop::drivers
+target_link_libraries(teleop-vcan-sim PRIVATE teleop::emulator_config teleop::sim teleop::config teleop::drivers
   teleop_build_flags)
 
-install(TARGETS teleop_plant_model teleop_sim teleop_emulator EXPORT teleopTargets)
+install(TARGETS teleop_plant_model teleop_sim teleop_emulator teleop_emulator_config EXPORT teleopTargets)
 install(TARGETS teleop-sim teleop-vcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(PROGRAMS tools/plot_figures.py DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd RENAME teleop-plot-figures)

@@ -13,6 +13,7 @@
 
 #include "control_sections.hpp"
 #include "teleop/control/parameter_error.hpp"
+#include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 
@@ -315,13 +316,20 @@ TelemetryConfig read_telemetry(const Section& root) {
 // ---- consistency across sections ----------------------------------------------------------------
 
 void check_nodes(const TeleopdConfig& cfg, const Sources& src) {
+  using drivers::canopen::NodeClaim;
   for (std::size_t b = 0; b < cfg.buses.size(); ++b) {
     const BusConfig& bus = cfg.buses[b];
-    std::map<int, const Section*> used;  // node id -> the device section that has it
-    auto claim = [&](int node, const Section& at) {
-      const auto [it, fresh] = used.emplace(node, &at);
-      at.require("node", fresh, "a node id not yet used on bus " + bus.name + " (" + it->second->path() + " has " +
-                                    std::to_string(node) + ")");
+    // The one uniqueness rule (drivers' find_node_clash), checked claim by claim so that the
+    // error points at the device that repeats a node.
+    std::vector<NodeClaim> claims;
+    std::vector<const Section*> at;  // the device section of each claim
+    auto claim = [&](int node, const Section& section) {
+      claims.push_back({b, static_cast<drivers::canopen::NodeId>(node)});
+      at.push_back(&section);
+      if (const auto clash = drivers::canopen::find_node_clash(claims)) {
+        section.require("node", false, "a node id not yet used on bus " + bus.name + " (" + at[clash->first]->path() +
+                                           " has " + std::to_string(node) + ")");
+      }
     };
     for (bool master : {true, false}) {
       const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
@@ -333,17 +341,19 @@ void check_nodes(const TeleopdConfig& cfg, const Sources& src) {
     if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
       claim(cfg.devices.force_sensor->sensor.node, *src.sensor);
     }
-    if (used.empty()) src.bus[b].require("name", false, "a bus that carries at least one device (remove unused buses)");
+    if (claims.empty()) src.bus[b].require("name", false, "a bus that carries at least one device (remove unused buses)");
     // teleopd's own heartbeat goes out on every bus.
     const int own = cfg.canopen.master_node;
-    const auto it = used.find(own);
-    if (it == used.end()) continue;
+    claims.push_back({b, static_cast<drivers::canopen::NodeId>(own)});
+    const auto clash = drivers::canopen::find_node_clash(claims);
+    if (!clash) continue;
+    const Section& device = *at[clash->first];
     if (src.canopen && src.canopen->has("master_node")) {
-      src.canopen->require("master_node", false, "a node id used by no device (" + it->second->path() + " on bus " +
+      src.canopen->require("master_node", false, "a node id used by no device (" + device.path() + " on bus " +
                                                      bus.name + " has " + std::to_string(own) + ")");
     }
-    it->second->require("node", false, "a node id other than teleopd's own (canopen.master_node, default " +
-                                           std::to_string(own) + ")");
+    device.require("node", false, "a node id other than teleopd's own (canopen.master_node, default " +
+                                      std::to_string(own) + ")");
   }
 }
 

@@ -7,6 +7,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <cmath>
@@ -32,6 +33,7 @@
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/emulator_config.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -51,25 +53,38 @@ sim::EmulatorOptions emulator_options(std::uint64_t seed) {
   return o;
 }
 
-// The emulated devices of the "sim" buses, run in the cycle's thread right after SYNC.
+// The emulated devices of the "sim" buses, run in the cycle's thread right after SYNC. It also
+// keeps the simulation's ground truth for the run summary: the plant's friction, and how far the
+// controller's reclaim ever got ahead of it.
 class EmbeddedSim final : public SimPeer {
  public:
   EmbeddedSim(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
               std::vector<drivers::MemoryBus*> memory_buses, std::uint64_t seed)
-      : emulator_(config, buses, emulator_options(seed)), memory_buses_(std::move(memory_buses)) {}
+      : emulator_(sim::emulator_setup(config), buses, emulator_options(seed)), memory_buses_(std::move(memory_buses)) {}
   void poll(std::int64_t now_ns) noexcept override {
     // The MemoryBus has no clock: frames are stamped with the time the emulator answers.
     for (auto* bus : memory_buses_) bus->set_time_ns(now_ns);
     emulator_.poll(now_ns);
   }
-  [[nodiscard]] double friction_dissipated() const noexcept override {
-    return emulator_.plant().energy().slave_friction();
+  // Physically dissipated friction energy in the slave so far.
+  [[nodiscard]] double friction_dissipated() const noexcept { return emulator_.plant().energy().slave_friction(); }
+  // After each cycle (real-time safe): a cycle whose controller step reached the drives compares
+  // what it reclaimed with what the plant dissipated.
+  void observe(const Teleoperation& teleop) noexcept {
+    const std::uint64_t running = teleop.totals().running_cycles;
+    if (running == running_cycles_seen_) return;
+    running_cycles_seen_ = running;
+    max_reclaim_excess_ = std::max(max_reclaim_excess_, teleop.controller().energy().reclaimed - friction_dissipated());
   }
+  // Max over the running cycles of reclaimed - physically dissipated.
+  [[nodiscard]] double max_reclaim_excess() const noexcept { return max_reclaim_excess_; }
   [[nodiscard]] std::string describe() const { return emulator_.describe(); }
 
  private:
   sim::DeviceEmulator emulator_;
   std::vector<drivers::MemoryBus*> memory_buses_;
+  std::uint64_t running_cycles_seen_ = 0;
+  double max_reclaim_excess_ = 0.0;
 };
 
 // Everything that stands between the configuration and a Teleoperation: the buses.
@@ -254,7 +269,7 @@ void check_output_path(const std::string& what, const std::string& path) {
 // Written to PATH.tmp, checked after the close, then renamed over PATH: a full disk or an I/O
 // error gives an error and no truncated file. Returns false (and says why) when it failed.
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
-                   const SimPeer* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults,
+                   const EmbeddedSim* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults,
                    std::uint64_t cycle_allocations) {
   const auto& e = teleop.controller().energy();
   const auto& t = teleop.totals();
@@ -285,7 +300,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << number(t.running_cycles ? std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles)) : NAN) << ",\n"
       << "  \"tank_min_J\": " << number(e.tank_min) << ",\n"
       << "  \"tank_final_J\": " << number(e.tank) << ",\n"
-      << "  \"max_reclaim_excess_J\": " << number(sim ? t.max_reclaim_excess : NAN) << ",\n"
+      << "  \"max_reclaim_excess_J\": " << number(sim ? sim->max_reclaim_excess() : NAN) << ",\n"
       << "  \"injected_master_J\": " << number(e.injected_master) << ",\n"
       << "  \"injected_slave_J\": " << number(e.injected_slave) << ",\n"
       << "  \"wakeup_latency\": " << pct(stats.wakeup_latency) << ",\n"
@@ -500,6 +515,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     // of teleopd only a cycle late, after the SYNC that follows it had latched a torque.
     for (auto& m : buses.memory) m->set_time_ns(now);
     teleop.cycle(scheduled, overrun);
+    if (sim) sim->observe(teleop);
     const RunState s = teleop.state();
     if (s == RunState::running && !was_running) {
       was_running = true;

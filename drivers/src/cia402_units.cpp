@@ -15,6 +15,21 @@ void require(bool ok, const char* field, double value, const char* expectation) 
   }
 }
 
+// 1 ‰ of a rated motor torque (mN·m) in N·m, times the gear ratio on the joint side.
+double joint_torque_per_mille(double rated_torque_mnm, double gear_ratio) noexcept {
+  return rated_torque_mnm * 1e-6 * gear_ratio;
+}
+
+// A rounded value as an i32 object: NaN is 0, the rest saturates.
+std::int32_t saturate_i32(double rounded) noexcept {
+  if (std::isnan(rounded)) return 0;
+  constexpr double kMin = std::numeric_limits<std::int32_t>::min();
+  constexpr double kMax = std::numeric_limits<std::int32_t>::max();
+  if (rounded <= kMin) return std::numeric_limits<std::int32_t>::min();
+  if (rounded >= kMax) return std::numeric_limits<std::int32_t>::max();
+  return static_cast<std::int32_t>(rounded);
+}
+
 }  // namespace
 
 UnitConverter::UnitConverter(const AxisUnits& units) : units_(units) {
@@ -29,12 +44,11 @@ UnitConverter::UnitConverter(const AxisUnits& units) : units_(units) {
           units.rated_torque_mnm, "expected a finite value > 0 (object 0x6076, mN·m)");
   require(units.torque_limit_per_mille >= 1 && units.torque_limit_per_mille <= 32767,
           "torque_limit_per_mille", units.torque_limit_per_mille, "expected 1..32767");
-  const double velocity_counts =
+  velocity_counts_per_unit_ =
       units.velocity_counts_per_unit > 0 ? units.velocity_counts_per_unit : units.counts_per_unit;
   joint_units_per_count_ = 1.0 / (units.counts_per_unit * units.gear_ratio);
-  joint_velocity_per_unit_ = 1.0 / (velocity_counts * units.gear_ratio);
-  // 1 ‰ of rated motor torque in N·m, times the gear ratio on the joint side.
-  joint_torque_per_mille_ = units.rated_torque_mnm * 1e-6 * units.gear_ratio;
+  joint_velocity_per_unit_ = 1.0 / (velocity_counts_per_unit_ * units.gear_ratio);
+  joint_torque_per_mille_ = joint_torque_per_mille(units.rated_torque_mnm, units.gear_ratio);
   limit_per_mille_ = std::floor(units.torque_limit_per_mille);
 }
 
@@ -50,21 +64,24 @@ double UnitConverter::displacement(std::int32_t now, std::int32_t before) const 
 }
 
 std::int32_t UnitConverter::counts(double position) const noexcept {
-  const double raw = std::round(position / joint_units_per_count_);
-  if (std::isnan(raw)) return 0;
-  constexpr double kMin = std::numeric_limits<std::int32_t>::min();
-  constexpr double kMax = std::numeric_limits<std::int32_t>::max();
-  if (raw <= kMin) return std::numeric_limits<std::int32_t>::min();
-  if (raw >= kMax) return std::numeric_limits<std::int32_t>::max();
-  return static_cast<std::int32_t>(raw);
+  return saturate_i32(std::round(position / joint_units_per_count_));
 }
 
 double UnitConverter::velocity(std::int32_t velocity_actual) const noexcept {
   return static_cast<double>(velocity_actual) * joint_velocity_per_unit_;
 }
 
+std::int32_t UnitConverter::velocity_actual(double joint_velocity) const noexcept {
+  return saturate_i32(std::round(joint_velocity * units_.gear_ratio * velocity_counts_per_unit_));
+}
+
 double UnitConverter::torque(std::int16_t per_mille) const noexcept {
   return static_cast<double>(per_mille) * joint_torque_per_mille_;
+}
+
+double UnitConverter::torque(std::int16_t per_mille, std::uint32_t rated_torque_mnm) const noexcept {
+  return static_cast<double>(per_mille) *
+         joint_torque_per_mille(static_cast<double>(rated_torque_mnm), units_.gear_ratio);
 }
 
 TorqueCommand UnitConverter::torque_command(double joint_torque) const noexcept {

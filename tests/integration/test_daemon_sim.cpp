@@ -16,6 +16,7 @@
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/emulator_config.hpp"
 #include "teleop/sim/experiments.hpp"
 
 #ifndef TELEOP_SOURCE_DIR
@@ -35,7 +36,7 @@ class EmulatorPeer final : public SimPeer {
  public:
   explicit EmulatorPeer(sim::DeviceEmulator& e) : emulator(e) {}
   void poll(std::int64_t now_ns) noexcept override { emulator.poll(now_ns); }
-  [[nodiscard]] double friction_dissipated() const noexcept override {
+  [[nodiscard]] double friction_dissipated() const noexcept {
     return emulator.plant().energy().slave_friction();
   }
   sim::DeviceEmulator& emulator;
@@ -93,7 +94,8 @@ struct Rig {
     }
     sim::EmulatorOptions emulator_options;
     emulator_options.seed = seed;
-    emulator = std::make_unique<sim::DeviceEmulator>(devices ? *devices : config, device_endpoints, emulator_options);
+    emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(devices ? *devices : config), device_endpoints,
+                                                     emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
@@ -107,6 +109,12 @@ struct Rig {
   void step() {
     for (auto& b : buses) b->set_time_ns(clock.now);
     teleop->cycle(scheduled, overrun);
+    // The simulation's ground truth, observed as the runner does: after each running cycle.
+    if (teleop->totals().running_cycles != running_cycles_seen) {
+      running_cycles_seen = teleop->totals().running_cycles;
+      max_reclaim_excess =
+          std::max(max_reclaim_excess, teleop->controller().energy().reclaimed - peer->friction_dissipated());
+    }
     const std::int64_t next = scheduled + period;
     overrun = 0;
     if (clock.now >= next) {
@@ -148,6 +156,8 @@ struct Rig {
   std::int64_t scheduled = 0;  // when the next cycle is due
   std::uint16_t overrun = 0;   // periods skipped before it
   TorqueSteps torque_steps;
+  std::uint64_t running_cycles_seen = 0;
+  double max_reclaim_excess = 0.0;  // max over the running cycles of reclaimed - physically dissipated
 
   // The actuators' work as the tank booked it, and as the plant received it (its exact books).
   [[nodiscard]] double booked_actuator_work() const {
@@ -217,7 +227,7 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
   EXPECT_GE(e.reclaimed / dissipated, 0.9);
-  EXPECT_LE(rig.teleop->totals().max_reclaim_excess, 1e-3);
+  EXPECT_LE(rig.max_reclaim_excess, 1e-3);
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }

@@ -2,117 +2,105 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 
+#include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/sim/experiments.hpp"
 
 namespace teleop::sim {
 namespace {
 
-[[noreturn]] void invalid(const config::TeleopdConfig& config, const std::string& what) {
-  const std::string where = config.source.empty() ? std::string("emulator") : "emulator (" + config.source + ")";
+[[noreturn]] void invalid(const EmulatorSetup& setup, const std::string& what) {
+  const std::string where = setup.source.empty() ? std::string("emulator") : "emulator (" + setup.source + ")";
   throw std::invalid_argument(where + ": " + what);
 }
 
-std::size_t bus_index(const config::TeleopdConfig& config, const std::string& name, const std::string& user) {
-  for (std::size_t i = 0; i < config.buses.size(); ++i) {
-    if (config.buses[i].name == name) return i;
+std::size_t bus_index(const EmulatorSetup& setup, const std::string& name, const std::string& user) {
+  for (std::size_t i = 0; i < setup.buses.size(); ++i) {
+    if (setup.buses[i] == name) return i;
   }
-  invalid(config, user + ": no bus named '" + name + "'");
+  invalid(setup, user + ": no bus named '" + name + "'");
 }
 
-std::int32_t saturate_i32(double value) noexcept {
-  if (std::isnan(value)) return 0;
-  constexpr double kMin = std::numeric_limits<std::int32_t>::min();
-  constexpr double kMax = std::numeric_limits<std::int32_t>::max();
-  if (value <= kMin) return std::numeric_limits<std::int32_t>::min();
-  if (value >= kMax) return std::numeric_limits<std::int32_t>::max();
-  return static_cast<std::int32_t>(value);
-}
-
-std::uint32_t rated_torque_object(const config::TeleopdConfig& config, const drivers::cia402::AxisUnits& units,
+std::uint32_t rated_torque_object(const EmulatorSetup& setup, const drivers::cia402::AxisUnits& units,
                                   const std::string& name) {
   const double rounded = std::round(units.rated_torque_mnm);
   if (!(rounded >= 1.0 && rounded <= 4'294'967'295.0)) {
-    invalid(config, name + ": rated_torque_mnm must be 1..4294967295 (object 0x6076 is u32 mN·m)");
+    invalid(setup, name + ": rated_torque_mnm must be 1..4294967295 (object 0x6076 is u32 mN·m)");
   }
   return static_cast<std::uint32_t>(rounded);
 }
 
 }  // namespace
 
-DeviceEmulator::DeviceEmulator(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
+DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::CanBus* const> buses,
                                const EmulatorOptions& options)
     : buses_(buses.begin(), buses.end()),
       options_(options),
-      cob_ids_(config.canopen.cob_ids),
-      plant_(config.plant) {
-  if (config.buses.empty()) invalid(config, "no buses configured");
-  if (config.buses.size() > kMaxBuses) {
-    invalid(config, std::to_string(config.buses.size()) + " buses, at most " + std::to_string(kMaxBuses));
+      cob_ids_(setup.cob_ids),
+      plant_(setup.plant) {
+  if (setup.buses.empty()) invalid(setup, "no buses configured");
+  if (setup.buses.size() > kMaxBuses) {
+    invalid(setup, std::to_string(setup.buses.size()) + " buses, at most " + std::to_string(kMaxBuses));
   }
-  if (buses_.size() != config.buses.size()) {
-    invalid(config, std::to_string(config.buses.size()) + " buses configured but " +
-                        std::to_string(buses_.size()) + " given");
+  if (buses_.size() != setup.buses.size()) {
+    invalid(setup, std::to_string(setup.buses.size()) + " buses configured but " +
+                       std::to_string(buses_.size()) + " given");
   }
   for (std::size_t i = 0; i < buses_.size(); ++i) {
-    if (buses_[i] == nullptr) invalid(config, "bus '" + config.buses[i].name + "' is null");
-    bus_labels_.push_back("bus '" + config.buses[i].name + "' (" + std::string(buses_[i]->name()) + ")");
+    if (buses_[i] == nullptr) invalid(setup, "bus '" + setup.buses[i] + "' is null");
+    bus_labels_.push_back("bus '" + setup.buses[i] + "' (" + std::string(buses_[i]->name()) + ")");
   }
-  const std::size_t joints = config.devices.master.size();
-  if (joints == 0 || config.devices.slave.size() != joints) {
-    invalid(config, "devices.master has " + std::to_string(joints) + " axes and devices.slave " +
-                        std::to_string(config.devices.slave.size()) + "; both need one per joint (>= 1)");
+  const std::size_t joints = setup.master.size();
+  if (joints == 0 || setup.slave.size() != joints) {
+    invalid(setup, std::to_string(joints) + " master and " + std::to_string(setup.slave.size()) +
+                       " slave axes; both sides need one per joint (>= 1)");
   }
-  if (config.plant.joints != static_cast<int>(joints)) {
-    invalid(config, "sim.joints is " + std::to_string(config.plant.joints) + " but the devices have " +
-                        std::to_string(joints) + " axes per side");
+  if (setup.plant.joints != static_cast<int>(joints)) {
+    invalid(setup, "the plant has " + std::to_string(setup.plant.joints) + " joints but the devices have " +
+                       std::to_string(joints) + " axes per side");
   }
   joints_ = static_cast<int>(joints);
-  period_s_ = config.controller.period_s;
-  if (!(period_s_ > 0.0) || !std::isfinite(period_s_)) invalid(config, "the control period must be > 0");
+  period_s_ = setup.period_s;
+  if (!(period_s_ > 0.0) || !std::isfinite(period_s_)) invalid(setup, "the control period must be > 0");
   period_ns_ = std::llround(period_s_ * 1e9);
 
+  std::vector<drivers::canopen::NodeClaim> claims;  // axes in order, then the force sensor
   axes_.reserve(2 * joints);
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
-    const std::vector<config::AxisConfig>& axes = master ? config.devices.master : config.devices.slave;
+    const std::vector<EmulatedAxis>& axes = master ? setup.master : setup.slave;
     for (std::size_t joint = 0; joint < joints; ++joint) {
-      const config::AxisConfig& axis = axes[joint];
+      const EmulatedAxis& axis = axes[joint];
       const std::string name = std::string(master ? "master" : "slave") + " axis " + std::to_string(joint);
       DriveNodeOptions node_options;
       node_options.node = axis.node;
       node_options.cob_ids = cob_ids_;
-      node_options.rated_torque_mnm = rated_torque_object(config, axis.units, name);
-      node_options.sync_timeout_ns = std::int64_t{config.canopen.sync_timeout_ms} * 1'000'000;
-      const std::size_t bus = bus_index(config, axis.bus, name);
+      node_options.rated_torque_mnm = rated_torque_object(setup, axis.units, name);
+      node_options.sync_timeout_ns = setup.sync_timeout_ns;
+      const std::size_t bus = bus_index(setup, axis.bus, name);
       const std::uint64_t stream = 2 * joint + (master ? 0 : 1);
       axes_.push_back(Axis{master, static_cast<int>(joint), bus, name, DriveNode(*buses_[bus], node_options),
                            drivers::cia402::UnitConverter(axis.units),
-                           Encoder(config.plant.encoder, derive_seed(options.seed, stream))});
+                           Encoder(setup.plant.encoder, derive_seed(options.seed, stream))});
+      claims.push_back({bus, axis.node});
     }
   }
-  if (config.devices.force_sensor) {
-    const config::ForceSensorDeviceConfig& sensor = *config.devices.force_sensor;
-    force_sensor_bus_ = bus_index(config, sensor.bus, "force sensor");
-    drivers::ForceSensorConfig sensor_config = sensor.sensor;
+  if (setup.force_sensor) {
+    force_sensor_bus_ = bus_index(setup, setup.force_sensor->bus, "force sensor");
+    drivers::ForceSensorConfig sensor_config = setup.force_sensor->sensor;
     sensor_config.cob_ids = cob_ids_;
     force_sensor_.emplace(*buses_[force_sensor_bus_], sensor_config);
+    claims.push_back({force_sensor_bus_, sensor_config.node});
   }
 
-  // Node ids are unique per bus (the config check says so too; the emulator cannot work otherwise).
-  for (std::size_t a = 0; a < axes_.size(); ++a) {
-    for (std::size_t b = a + 1; b < axes_.size(); ++b) {
-      if (axes_[a].bus == axes_[b].bus && axes_[a].node.node() == axes_[b].node.node()) {
-        invalid(config, axes_[a].name + " and " + axes_[b].name + " share node " +
-                            std::to_string(axes_[a].node.node()) + " on " + bus_labels_[axes_[a].bus]);
-      }
-    }
-    if (force_sensor_ && force_sensor_bus_ == axes_[a].bus && force_sensor_->config().node == axes_[a].node.node()) {
-      invalid(config, "the force sensor and " + axes_[a].name + " share node " +
-                          std::to_string(axes_[a].node.node()) + " on " + bus_labels_[axes_[a].bus]);
-    }
+  // A setup built by hand has not been through the config check: the same rule, checked here.
+  if (const auto clash = drivers::canopen::find_node_clash(claims)) {
+    const auto name = [&](std::size_t claim) {
+      return claim < axes_.size() ? axes_[claim].name : std::string("the force sensor");
+    };
+    invalid(setup, name(clash->first) + " and " + name(clash->second) + " share node " +
+                       std::to_string(claims[clash->first].node) + " on " + bus_labels_[claims[clash->first].bus]);
   }
 }
 
@@ -191,16 +179,8 @@ void DeviceEmulator::dispatch(std::size_t bus, const drivers::ReceivedFrame& rx,
   }
 }
 
-double DeviceEmulator::joint_torque(const Axis& axis) const noexcept {
-  const drivers::cia402::AxisUnits& units = axis.units.units();
-  return static_cast<double>(axis.node.applied_torque_per_mille()) * static_cast<double>(axis.node.rated_torque_mnm()) *
-         1e-6 * units.gear_ratio;
-}
-
-double DeviceEmulator::joint_torque_at(const Axis& axis, std::int64_t t_ns) const noexcept {
-  const drivers::cia402::AxisUnits& units = axis.units.units();
-  return static_cast<double>(axis.node.torque_at(t_ns)) * static_cast<double>(axis.node.rated_torque_mnm()) * 1e-6 *
-         units.gear_ratio;
+double DeviceEmulator::joint_torque(const Axis& axis, std::int16_t per_mille) noexcept {
+  return axis.units.torque(per_mille, axis.node.rated_torque_mnm());  // 0x6076 as it is now
 }
 
 void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
@@ -211,7 +191,9 @@ void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
   while (t < end_ns) {
     std::int64_t next = end_ns;
     for (const Axis& axis : axes_) next = std::min(next, axis.node.next_torque_change_ns(t));
-    for (const Axis& axis : axes_) (axis.master ? master : slave)[axis.joint] = joint_torque_at(axis, t);
+    for (const Axis& axis : axes_) {
+      (axis.master ? master : slave)[axis.joint] = joint_torque(axis, axis.node.torque_at(t));
+    }
     // A whole period as before (period_s_ exactly); a split one by its parts.
     const double dt = t == start_ns && next == end_ns ? period_s_ : static_cast<double>(next - t) * 1e-9;
     plant_.advance(master, slave, dt);
@@ -241,7 +223,7 @@ void DeviceEmulator::catch_up(std::int64_t now_ns) noexcept {
 JointVector DeviceEmulator::master_torque() const noexcept {
   JointVector torque = JointVector::Zero(joints_);
   for (const Axis& axis : axes_) {
-    if (axis.master) torque[axis.joint] = joint_torque(axis);
+    if (axis.master) torque[axis.joint] = joint_torque(axis, axis.node.applied_torque_per_mille());
   }
   return torque;
 }
@@ -249,7 +231,7 @@ JointVector DeviceEmulator::master_torque() const noexcept {
 JointVector DeviceEmulator::slave_torque() const noexcept {
   JointVector torque = JointVector::Zero(joints_);
   for (const Axis& axis : axes_) {
-    if (!axis.master) torque[axis.joint] = joint_torque(axis);
+    if (!axis.master) torque[axis.joint] = joint_torque(axis, axis.node.applied_torque_per_mille());
   }
   return torque;
 }
@@ -257,11 +239,7 @@ JointVector DeviceEmulator::slave_torque() const noexcept {
 void DeviceEmulator::sample(Axis& axis) noexcept {
   const double position = axis.master ? plant_.master_position()[axis.joint] : plant_.slave_position()[axis.joint];
   const double velocity = axis.master ? plant_.master_velocity()[axis.joint] : plant_.slave_velocity()[axis.joint];
-  const drivers::cia402::AxisUnits& units = axis.units.units();
-  const double velocity_counts_per_unit =
-      units.velocity_counts_per_unit > 0 ? units.velocity_counts_per_unit : units.counts_per_unit;
-  axis.node.set_motion(axis.units.counts(axis.encoder.measure(position)),
-                       saturate_i32(std::round(velocity * units.gear_ratio * velocity_counts_per_unit)));
+  axis.node.set_motion(axis.units.counts(axis.encoder.measure(position)), axis.units.velocity_actual(velocity));
 }
 
 void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept {

@@ -30,6 +30,7 @@
 #include "teleop/drivers/canopen/sdo_client.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/emulator_config.hpp"
 
 namespace {
 
@@ -123,7 +124,8 @@ int run(const Options& options) {
   }
   teleop::sim::EmulatorOptions emulator_options;
   emulator_options.seed = options.seed;
-  teleop::sim::DeviceEmulator emulator(config, buses, emulator_options);
+  const teleop::sim::EmulatorSetup setup = teleop::sim::emulator_setup(config);
+  teleop::sim::DeviceEmulator emulator(setup, buses, emulator_options);
   std::printf("teleop-vcan-sim: emulating %s (%d joint%s, seed %llu)\n%s", options.config.c_str(),
               emulator.joints(), emulator.joints() == 1 ? "" : "s",
               static_cast<unsigned long long>(options.seed), emulator.describe().c_str());
@@ -145,7 +147,7 @@ int run(const Options& options) {
   std::int64_t next_tick_ns = start_ns;
   // At least once per period, frames or not: a stall of the daemon shows as SYNCs missing, and
   // the plant must catch up while it lasts, not when the daemon comes back.
-  const std::int64_t period_ns = std::llround(config.controller.period_s * 1e9);
+  const std::int64_t period_ns = std::llround(setup.period_s * 1e9);
   const std::int64_t tick_ns = std::max<std::int64_t>(1, std::min(kTickNs, period_ns));
   // Each drive's fault, logged once as it happens (the vcan tier reads it).
   std::vector<teleop::sim::FaultCause> causes(2 * static_cast<std::size_t>(emulator.joints()),

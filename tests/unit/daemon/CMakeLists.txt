@@ -12,3 +12,6 @@ teleop_add_test(test_daemon_support
 )
 target_link_libraries(test_daemon_support PRIVATE teleop::daemon)
 target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
+
+teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp)
+target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::daemon)

@@ -33,6 +33,36 @@ TEST(Cia402Units, PositionAndVelocity) {
               1e-12);  // 600 rpm motor = 1 joint rev/s
 }
 
+// The inverse of velocity(), as an emulated drive reports 0x606C: nearest count, saturated.
+TEST(Cia402Units, VelocityActualIsTheNearestCountOfAJointVelocity) {
+  const UnitConverter c(example_axis());
+  EXPECT_EQ(c.velocity_actual(2 * std::numbers::pi / 10), 4096);  // 0.1 joint rev/s = 1 motor rev/s
+  EXPECT_EQ(c.velocity_actual(-2 * std::numbers::pi / 10), -4096);
+  for (std::int32_t counts = -200'000; counts <= 200'000; counts += 7) {
+    ASSERT_EQ(c.velocity_actual(c.velocity(counts)), counts) << counts;
+  }
+  AxisUnits plain;
+  plain.counts_per_unit = 1e7;  // counts per m, as the emulator's tests
+  plain.rated_torque_mnm = 1000;
+  const UnitConverter linear(plain);
+  EXPECT_EQ(linear.velocity_actual(0.05), 500'000);
+  EXPECT_EQ(linear.velocity_actual(0.12345678951), 1'234'568);
+  AxisUnits quarter = plain;
+  quarter.counts_per_unit = 4;  // exact products: 0.625 m/s is 2.5 counts/s
+  EXPECT_EQ(UnitConverter(quarter).velocity_actual(0.625), 3);  // halves away from zero
+  EXPECT_EQ(UnitConverter(quarter).velocity_actual(-0.625), -3);
+  EXPECT_EQ(UnitConverter(quarter).velocity_actual(0.6), 2);
+  EXPECT_EQ(linear.velocity_actual(1e3), std::numeric_limits<std::int32_t>::max());
+  EXPECT_EQ(linear.velocity_actual(-1e3), std::numeric_limits<std::int32_t>::min());
+  EXPECT_EQ(linear.velocity_actual(std::numeric_limits<double>::infinity()), std::numeric_limits<std::int32_t>::max());
+  EXPECT_EQ(linear.velocity_actual(std::numeric_limits<double>::quiet_NaN()), 0);
+  AxisUnits rpm = example_axis();
+  rpm.velocity_counts_per_unit = 60.0 / (2 * std::numbers::pi);  // 0x606C in rpm
+  EXPECT_EQ(UnitConverter(rpm).velocity_actual(2 * std::numbers::pi), 600);  // 1 joint rev/s
+  rpm.gear_ratio = -10.0;
+  EXPECT_EQ(UnitConverter(rpm).velocity_actual(2 * std::numbers::pi), -600);
+}
+
 TEST(Cia402Units, DisplacementAcrossTheI32Wrap) {
   const UnitConverter c(example_axis());
   const double per_count = 2 * std::numbers::pi / 40960;
@@ -67,6 +97,21 @@ TEST(Cia402Units, TorquePerMille) {
   cmd = c.torque_command(std::numeric_limits<double>::infinity());
   EXPECT_EQ(cmd.status, TorqueConversion::not_finite);
   EXPECT_NEAR(c.torque_limit(), 4.0, 1e-12);
+}
+
+// A drive whose 0x6076 was written applies its per mille of the new value; with the configured
+// value it is torque(per_mille), to the bit.
+TEST(Cia402Units, TorqueOfTheDrivesCurrentRatedTorque) {
+  const UnitConverter c(example_axis());
+  for (int per_mille = -1000; per_mille <= 1000; ++per_mille) {
+    const auto value = static_cast<std::int16_t>(per_mille);
+    ASSERT_EQ(c.torque(value, 500), c.torque(value)) << per_mille;
+  }
+  EXPECT_NEAR(c.torque(1000, 1000), 10.0, 1e-12);  // 1 N·m motor, gear 10
+  EXPECT_NEAR(c.torque(-200, 250), -0.5, 1e-12);
+  AxisUnits reversed = example_axis();
+  reversed.gear_ratio = -1.0;
+  EXPECT_NEAR(UnitConverter(reversed).torque(100, 500), -0.05, 1e-12);
 }
 
 TEST(Cia402Units, I16RangeAndReversedAxis) {

@@ -8,4 +8,4 @@ teleop_add_test(test_emulator
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_emulator PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
-target_link_libraries(test_emulator PRIVATE teleop::emulator teleop::sim teleop::drivers)
+target_link_libraries(test_emulator PRIVATE teleop::emulator_config teleop::sim teleop::drivers)

@@ -16,10 +16,12 @@
 #include "allocation_counter.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/emulator_config.hpp"
 
 namespace teleop::sim {
 namespace {
@@ -122,7 +124,7 @@ class Daemon {
     }
     EmulatorOptions options;
     options.seed = seed;
-    emulator_ = std::make_unique<DeviceEmulator>(config_, emulator_ends, options);
+    emulator_ = std::make_unique<DeviceEmulator>(emulator_setup(config_), emulator_ends, options);
     make_clients();
     sensor_ = std::make_unique<drivers::ForceSensorClient>(config_.devices.force_sensor->sensor);
   }
@@ -339,29 +341,123 @@ TEST(DeviceEmulator, DescribesWhatItEmulates) {
             "force sensor = node 20 (2 axes)\n");
 }
 
+// A setup as emulator_setup() makes it of make_config(1): one bus "can", nodes 1, 11 and 20.
+EmulatorSetup make_setup() {
+  EmulatorSetup setup;
+  setup.source = "hand-made";
+  setup.buses = {"can"};
+  const config::AxisConfig a = axis("can", 1);
+  setup.master.push_back({"can", 1, a.units});
+  setup.slave.push_back({"can", 11, a.units});
+  EmulatedForceSensor sensor;
+  sensor.bus = "can";
+  sensor.sensor.node = 20;
+  setup.force_sensor = sensor;
+  return setup;
+}
+
+std::string refusal(const EmulatorSetup& setup, std::span<drivers::CanBus* const> buses) {
+  try {
+    DeviceEmulator emulator(setup, buses);
+  } catch (const std::invalid_argument& error) {
+    return error.what();
+  }
+  return "no exception";
+}
+
+TEST(DeviceEmulator, TakesTheSetupOfItsConfig) {
+  config::TeleopdConfig c = make_config(2, true);
+  c.controller.period_s = 2e-3;
+  c.canopen.sync_timeout_ms = 35;
+  c.canopen.cob_ids.tpdo_base[0] = 0x1A0;
+  const EmulatorSetup setup = emulator_setup(c);
+  EXPECT_EQ(setup.source, "test.yaml");
+  EXPECT_EQ(setup.buses, (std::vector<std::string>{"master", "slave"}));
+  ASSERT_EQ(setup.master.size(), 2U);
+  ASSERT_EQ(setup.slave.size(), 2U);
+  EXPECT_EQ(setup.master[1].bus, "master");
+  EXPECT_EQ(setup.master[1].node, 2);
+  EXPECT_EQ(setup.slave[0].bus, "slave");
+  EXPECT_EQ(setup.slave[0].node, 11);
+  EXPECT_EQ(setup.slave[0].units, c.devices.slave[0].units);
+  ASSERT_TRUE(setup.force_sensor);
+  EXPECT_EQ(setup.force_sensor->bus, "slave");
+  EXPECT_EQ(setup.force_sensor->sensor, c.devices.force_sensor->sensor);
+  EXPECT_EQ(setup.plant, c.plant);
+  EXPECT_EQ(setup.period_s, 2e-3);
+  EXPECT_EQ(setup.cob_ids, c.canopen.cob_ids);
+  EXPECT_EQ(setup.sync_timeout_ns, 35'000'000);
+}
+
 TEST(DeviceEmulator, RefusesInconsistentConfigs) {
   MemoryBus bus;
   drivers::CanBus* end = &bus.add_endpoint(named("emu"));
+  const std::span<drivers::CanBus* const> one(&end, 1);
   config::TeleopdConfig c = make_config(1);
   c.devices.slave[0].node = 1;  // same as master axis 0
-  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  EXPECT_EQ(refusal(emulator_setup(c), one),
+            "emulator (test.yaml): master axis 0 and slave axis 0 share node 1 on bus 'can' (emu)");
   c = make_config(1);
   c.devices.slave[0].bus = "nowhere";
-  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  EXPECT_EQ(refusal(emulator_setup(c), one), "emulator (test.yaml): slave axis 0: no bus named 'nowhere'");
   c = make_config(2);
   c.plant.joints = 1;
-  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
+  EXPECT_EQ(refusal(emulator_setup(c), one),
+            "emulator (test.yaml): the plant has 1 joints but the devices have 2 axes per side");
   c = make_config(1, true);  // two buses, one endpoint
-  EXPECT_THROW(DeviceEmulator(c, std::span<drivers::CanBus* const>(&end, 1)), std::invalid_argument);
-  try {
-    c = make_config(1);
-    c.devices.slave[0].node = 1;
-    DeviceEmulator emulator(c, std::span<drivers::CanBus* const>(&end, 1));
-    ADD_FAILURE() << "no exception";
-  } catch (const std::invalid_argument& error) {
-    EXPECT_STREQ(error.what(),
-                 "emulator (test.yaml): master axis 0 and slave axis 0 share node 1 on bus 'can' (emu)");
-  }
+  EXPECT_EQ(refusal(emulator_setup(c), one), "emulator (test.yaml): 2 buses configured but 1 given");
+}
+
+// A setup built by hand has not been through the config reader: the emulator checks it itself.
+TEST(DeviceEmulator, RefusesInconsistentSetups) {
+  MemoryBus bus;
+  drivers::CanBus* end = &bus.add_endpoint(named("emu"));
+  const std::span<drivers::CanBus* const> one(&end, 1);
+  EXPECT_EQ(refusal(make_setup(), one), "no exception");
+  EmulatorSetup setup = make_setup();
+  setup.force_sensor->sensor.node = 11;
+  EXPECT_EQ(refusal(setup, one),
+            "emulator (hand-made): slave axis 0 and the force sensor share node 11 on bus 'can' (emu)");
+  setup = make_setup();
+  setup.source.clear();
+  setup.force_sensor->bus = "other";
+  EXPECT_EQ(refusal(setup, one), "emulator: force sensor: no bus named 'other'");
+  setup = make_setup();
+  setup.slave.clear();
+  EXPECT_EQ(refusal(setup, one),
+            "emulator (hand-made): 1 master and 0 slave axes; both sides need one per joint (>= 1)");
+  setup = make_setup();
+  setup.period_s = 0.0;
+  EXPECT_EQ(refusal(setup, one), "emulator (hand-made): the control period must be > 0");
+  setup = make_setup();
+  setup.master[0].units.rated_torque_mnm = 0.4;
+  EXPECT_EQ(refusal(setup, one),
+            "emulator (hand-made): master axis 0: rated_torque_mnm must be 1..4294967295 (object 0x6076 is u32 "
+            "mN·m)");
+  setup = make_setup();
+  setup.buses.clear();
+  EXPECT_EQ(refusal(setup, {}), "emulator (hand-made): no buses configured");
+  // The same node on two buses is two devices.
+  MemoryBus second;
+  drivers::CanBus* ends[] = {end, &second.add_endpoint(named("emu2"))};
+  setup = make_setup();
+  setup.buses.push_back("other");
+  setup.slave[0].bus = "other";
+  setup.slave[0].node = 1;
+  EXPECT_EQ(refusal(setup, ends), "no exception");
+}
+
+// The node-id rule that config's reader and the emulator share (drivers/canopen/node_ids.hpp).
+TEST(NodeIds, TheFirstRepeatedClaimOnOneBusWithTheClaimItRepeats) {
+  using drivers::canopen::find_node_clash;
+  using drivers::canopen::NodeClaim;
+  using drivers::canopen::NodeClash;
+  static constexpr NodeClaim unique[] = {{0, 1}, {0, 2}, {1, 1}, {1, 2}};
+  EXPECT_FALSE(find_node_clash(unique));
+  EXPECT_FALSE(find_node_clash({}));
+  const NodeClaim clashes[] = {{0, 1}, {0, 2}, {1, 2}, {0, 2}, {0, 1}};
+  EXPECT_EQ(find_node_clash(clashes), (NodeClash{1, 3}));
+  static_assert(find_node_clash(std::span<const NodeClaim>(unique)) == std::nullopt);
 }
 
 // ---- the clients' failure messages --------------------------------------------------------------

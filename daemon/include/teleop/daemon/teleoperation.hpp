@@ -7,6 +7,10 @@
 // Time is passed in, so the same code runs in real time (the Runner sleeps between calls) and
 // faster than real time in tests (virtual time over the MemoryBus).
 //
+// This class orchestrates; the jobs are elsewhere: FeedbackCollector (receive, dispatch, the
+// freshness rule), AxisIo (SI <-> PDO per axis, the held sample), SafetySupervisor (the checks,
+// pure), DriveFleet (sequencing of the drives). Here: the states, the mailbox, telemetry.
+//
 // States: starting -> running <-> degraded -> safe_stop -> (enable) starting ... ; stopping ->
 // stopped on shutdown. Safe stop zeroes the torques in the cycle that sees its cause (applied at
 // the next SYNC) and then disables the drives.
@@ -25,6 +29,11 @@
 
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/bilateral_controller.hpp"
+#include "teleop/daemon/axis_io.hpp"
+#include "teleop/daemon/drive_fleet.hpp"
+#include "teleop/daemon/feedback_collector.hpp"
+#include "teleop/daemon/safety_supervisor.hpp"
+#include "teleop/daemon/stop_cause.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
@@ -33,46 +42,13 @@
 
 namespace teleop::daemon {
 
-enum class StopCause : std::uint8_t {
-  none,
-  startup_failed,    // a drive failed a start-up step
-  drive_failed,      // a drive fault, lost heartbeat or unexpected state while running
-  emergency,         // an EMCY with an error while running (safety.emcy_warnings: the exceptions)
-  feedback_lost,     // feedback missing for more than safety.max_missed_cycles
-  bus_off,           // a bus reported bus-off
-  non_finite,        // a non-finite measurement or command
-  tank_violation,    // the tank went below safety.min_tank_energy
-  startup_timeout,   // start-up did not complete in time (a drive or the force sensor silent)
-  position_error,    // |q_m - q_s| above safety.max_position_error
-  velocity_limit,    // a joint above safety.max_velocity
-  operator_stop,     // teleopctl stop
-  shutdown,          // SIGTERM / SIGINT / end of --duration
-};
-[[nodiscard]] const char* to_string(StopCause cause) noexcept;
-
-// One configured bus as the cycle uses it.
-struct BusPort {
-  drivers::CanBus* bus = nullptr;
-  std::string name;  // config name, e.g. "sim0"
-  // True for the MemoryBus: nothing arrives while the cycle waits (the emulator runs only when
-  // polled), so the cycle stops collecting as soon as the queue is empty.
-  bool frames_arrive_only_when_polled = false;
-};
-
-// The emulated devices when they run in-process (buses with interface "sim").
+// The emulated devices when they run in-process (buses with interface "sim"). The cycle only
+// lets them run; their ground truth (the plant's energies) is the simulation side's to observe.
 class SimPeer {
  public:
   virtual ~SimPeer() = default;
   // Lets the emulator take the frames sent so far and answer (real-time safe).
   virtual void poll(std::int64_t now_ns) noexcept = 0;
-  // Physically dissipated friction energy in the slave so far (for the run summary).
-  [[nodiscard]] virtual double friction_dissipated() const noexcept = 0;
-};
-
-class Clock {
- public:
-  virtual ~Clock() = default;
-  [[nodiscard]] virtual std::int64_t now_ns() const noexcept = 0;
 };
 
 // Running totals kept by the cycle (read at the end of a run, or by tests between cycles).
@@ -86,16 +62,43 @@ struct CycleTotals {
   std::uint64_t frames_ignored = 0;  // not for any client: unknown ids, garbage
   std::uint64_t error_frames = 0;
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
-  std::uint64_t running_cycles = 0;
-  double max_reclaim_excess = 0.0;   // with a SimPeer: max of reclaimed - physically dissipated
+  std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
 };
 
-class Teleoperation {
+// What the cycle needs of the configuration, bus names resolved to indices of the BusPorts.
+struct TeleoperationParams {
+  struct Axis {
+    drivers::cia402::DriveConfig drive;
+    drivers::cia402::AxisUnits units;
+    std::size_t bus = 0;
+    bool use_drive_velocity = false;
+    double position_offset = 0.0;  // SI, absolute reference only
+  };
+  struct ForceSensor {
+    drivers::ForceSensorConfig sensor;
+    std::size_t bus = 0;
+  };
+  std::size_t buses = 0;  // configured buses: one BusPort each
+  control::ControllerParameters controller;
+  std::vector<Axis> master, slave;  // one per joint
+  std::optional<ForceSensor> force_sensor;
+  bool relative_reference = true;  // config::ReferenceMode::relative
+  config::CanopenConfig canopen;
+  config::SafetyConfig safety;
+};
+// Throws (start-up boundary) on a bus name that is not configured.
+[[nodiscard]] TeleoperationParams teleoperation_params(const config::TeleopdConfig& config);
+
+class Teleoperation : private FeedbackCollector::Events {
  public:
-  // Throws (start-up boundary) on a configuration the drivers refuse.
+  // Throws (start-up boundary) on a configuration the drivers refuse. One BusPort per configured
+  // bus, in the configuration's order.
+  Teleoperation(TeleoperationParams params, std::vector<BusPort> buses, SimPeer* sim, const Clock& clock,
+                SampleRing* samples = nullptr, CanLogRing* can_log = nullptr);
   Teleoperation(const config::TeleopdConfig& config, std::vector<BusPort> buses, SimPeer* sim,
-                const Clock& clock, SampleRing* samples = nullptr, CanLogRing* can_log = nullptr);
+                const Clock& clock, SampleRing* samples = nullptr, CanLogRing* can_log = nullptr)
+      : Teleoperation(teleoperation_params(config), std::move(buses), sim, clock, samples, can_log) {}
   ~Teleoperation();
 
   // Begins the start-up sequence of every drive (NMT reset, boot-up, SDO config, enable).
@@ -148,33 +151,30 @@ class Teleoperation {
   void stop_step(std::int64_t now) noexcept;
   void enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept;
   void send(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now) noexcept;
-  void collect_feedback(std::int64_t deadline_ns) noexcept;
-  [[nodiscard]] bool axis_fresh(const Axis& axis) const noexcept;
-  [[nodiscard]] bool force_fresh() const noexcept;
-  [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
-  void begin_stop_sequences(std::int64_t now) noexcept;
+  void on_bus_off(std::int64_t ns) noexcept override;
   void publish_stop_record() noexcept;
-  void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
   void send_drive_frames(std::int64_t now) noexcept;
   void send_torques(std::int64_t now, bool zero) noexcept;
-  [[nodiscard]] bool all_feedback_fresh() const noexcept;
   void capture_reference() noexcept;
   void apply_pending_retune() noexcept;
   void publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
                std::uint16_t overrun) noexcept;
 
-  config::TeleopdConfig config_;
+  TeleoperationParams params_;
   std::vector<BusPort> buses_;
   SimPeer* sim_;
   const Clock& clock_;
   SampleRing* samples_;
   CanLogRing* can_log_;
   std::int64_t period_ns_;
+  SafetyLimits limits_;
+  FeedbackCollector feedback_;  // reads buses_, the axes' clients and the force sensor
 
   std::vector<std::unique_ptr<Axis>> axes_;  // master axes, then slave axes
+  DriveFleet fleet_;                         // the axes' clients, in the same order
   std::optional<drivers::ForceSensorClient> force_sensor_;
   std::size_t force_bus_ = 0;
-  std::uint32_t force_consecutive_missed_ = 0;  // the drives' rule (Axis::consecutive_missed)
+  std::uint32_t force_consecutive_missed_ = 0;  // the drives' rule (AxisIo::held_cycles)
   std::unique_ptr<control::BilateralController> controller_;
   control::Measurements measurements_;
   control::JointVector commanded_master_, commanded_slave_;
@@ -210,11 +210,9 @@ class Teleoperation {
 
   std::int64_t next_master_heartbeat_ns_ = 0;
   std::int64_t next_sensor_start_ns_ = 0;
-  std::int64_t sync_ns_ = 0;             // when this cycle's SYNC went out: older frames are stale
   std::int64_t stop_effective_ns_ = -1;  // when the drives apply the zero torque of a safe stop
   std::int64_t startup_deadline_ns_ = 0;
   CycleTotals totals_;
-  std::array<drivers::ReceivedFrame, 32> batch_{};
 };
 
 }  // namespace teleop::daemon

@@ -1,16 +1,17 @@
 #pragma once
-// Both devices of a teleopd configuration, emulated on CAN: one DriveNode per master and slave
-// axis, the force-sensor node, the device physics (Plant) and one encoder per axis, on one CanBus
-// per configured bus (`buses[i]` carries config.buses[i]).
+// The emulated devices of an EmulatorSetup on CAN: one DriveNode per master and slave axis, the
+// force-sensor node, the device physics (Plant) and one encoder per axis, on one CanBus per bus
+// of the setup (`buses[i]` carries setup.buses[i]). A teleopd configuration becomes a setup in
+// emulator_config.hpp; the emulator itself knows nothing of config/.
 //
 // Stepped by SYNC: the first SYNC of a period (on any bus)
-//   1. advances the plant one control period (config.controller.period_s) with the torques the
-//      drives apply now, i.e. those latched at the previous SYNC (zero where not enabled);
+//   1. advances the plant one control period (setup.period_s) with the torques the drives
+//      apply now, i.e. those latched at the previous SYNC (zero where not enabled);
 //   2. then, for every SYNC, the drives of that bus latch their newest RPDO1 (controlword and
 //      torque) for the coming period;
 //   3. samples position (encoder model: quantization + AWGN, in counts), velocity (true, in
 //      0x606C units) and torque actual and sends TPDO1/TPDO2 of each drive of that bus in NMT
-//      operational (master axes, then slave axes, in config order), then the force sensor's TPDOs.
+//      operational (master axes, then slave axes, in setup order), then the force sensor's TPDOs.
 // A SYNC starts a new period when it was sent (its receive timestamp: the kernel's on SocketCAN,
 // the virtual time over the MemoryBus) at least half a period after the SYNC that began the
 // current one; so the SYNCs of one cycle on several buses step the plant once, however late and
@@ -27,11 +28,13 @@
 // stall; teleop-vcan-sim polls at least once per period and catches up in real time. The plant's
 // energy books integrate exactly the torques that acted, catch-ups included.
 //
-// Reported position of an axis: Encoder(q) (paper model) converted to counts with its AxisUnits,
-// so configs for the paper use counts_per_unit much finer than the quantization step. Applied
-// torque: per mille × 0x6076 (the node's current value) × 1e-6 × gear ratio, as UnitConverter.
+// Every conversion is the axis's UnitConverter (drivers/cia402/units.hpp), the one the daemon
+// uses: reported position Encoder(q) in counts (so configs for the paper use counts_per_unit much
+// finer than the quantization step), velocity in 0x606C units, applied torque from per mille and
+// the node's current 0x6076 (rated_torque_mnm rounded at power-on).
 //
-// Real-time: poll() is noexcept and allocates nothing; construction throws std::invalid_argument.
+// Real-time: poll() is noexcept and allocates nothing; construction throws std::invalid_argument
+// naming the setup's source and what was expected.
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -40,14 +43,41 @@
 #include <string>
 #include <vector>
 
-#include "teleop/config/teleopd_config.hpp"
 #include "teleop/drivers/can_bus.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/cia402/units.hpp"
+#include "teleop/drivers/force_sensor.hpp"
 #include "teleop/sim/drive_node.hpp"
 #include "teleop/sim/force_sensor_node.hpp"
 #include "teleop/sim/plant.hpp"
+#include "teleop/sim/plant_model.hpp"
 
 namespace teleop::sim {
+
+// One emulated CiA 402 drive.
+struct EmulatedAxis {
+  std::string bus;                   // one of EmulatorSetup::buses
+  drivers::canopen::NodeId node = 1;  // unique on its bus (canopen/node_ids.hpp)
+  drivers::cia402::AxisUnits units;  // counts, gear ratio, rated torque (0x6076, rounded)
+};
+
+struct EmulatedForceSensor {
+  std::string bus;                   // one of EmulatorSetup::buses
+  drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset; COB-IDs: the setup's
+};
+
+// What the emulated devices are, and the CANopen timing they need.
+struct EmulatorSetup {
+  std::string source;                // for messages ("emulator (source): ..."); may be empty
+  std::vector<std::string> buses;    // bus names, in the order of the CanBus span (1..kMaxBuses)
+  std::vector<EmulatedAxis> master;  // one per joint
+  std::vector<EmulatedAxis> slave;   // one per joint
+  std::optional<EmulatedForceSensor> force_sensor;  // none: no sensor node
+  PlantModel plant;                  // plant.joints must equal the axes per side
+  double period_s = 1e-3;            // control period: one plant step per period
+  drivers::canopen::CobIds cob_ids{};
+  std::int64_t sync_timeout_ns = 20'000'000;  // the drives' SYNC monitor while enabled; 0 = off
+};
 
 struct EmulatorOptions {
   std::uint64_t seed = 1;  // encoder noise: master joint i uses derive_seed(seed, 2i), slave 2i+1
@@ -74,7 +104,8 @@ class DeviceEmulator {
  public:
   static constexpr std::size_t kMaxBuses = 8;
 
-  DeviceEmulator(const config::TeleopdConfig& config, std::span<drivers::CanBus* const> buses,
+  // Node ids must be unique per bus and every bus name known; the setup is not kept.
+  DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::CanBus* const> buses,
                  const EmulatorOptions& options = {});
   DeviceEmulator(const DeviceEmulator&) = delete;
   DeviceEmulator& operator=(const DeviceEmulator&) = delete;
@@ -110,8 +141,7 @@ class DeviceEmulator {
 
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, std::int64_t now_ns) noexcept;
   void on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept;
-  [[nodiscard]] double joint_torque(const Axis& axis) const noexcept;
-  [[nodiscard]] double joint_torque_at(const Axis& axis, std::int64_t t_ns) const noexcept;
+  [[nodiscard]] static double joint_torque(const Axis& axis, std::int16_t per_mille) noexcept;
   // Advances the plant over the period that begins at start_ns (bus time), each drive's torque as
   // it acted, split where one goes off.
   void advance_period(std::int64_t start_ns) noexcept;

@@ -38,8 +38,14 @@ class UnitConverter {
   // Nearest count value of a joint position, saturated to the i32 range.
   [[nodiscard]] std::int32_t counts(double position) const noexcept;
   [[nodiscard]] double velocity(std::int32_t velocity_actual) const noexcept;
+  // Nearest 0x606C value of a joint velocity, saturated to the i32 range (NaN: 0); what an
+  // emulated drive reports.
+  [[nodiscard]] std::int32_t velocity_actual(double joint_velocity) const noexcept;
   // Joint torque (or force) of a per-mille value (0x6071 / 0x6077).
   [[nodiscard]] double torque(std::int16_t per_mille) const noexcept;
+  // The same for a drive whose 0x6076 now holds `rated_torque_mnm` (an emulated drive honours
+  // an SDO write of it); bit for bit torque(per_mille) when that is the configured value.
+  [[nodiscard]] double torque(std::int16_t per_mille, std::uint32_t rated_torque_mnm) const noexcept;
   [[nodiscard]] TorqueCommand torque_command(double joint_torque) const noexcept;
 
   // The joint torque that corresponds to the configured limit.
@@ -49,6 +55,7 @@ class UnitConverter {
  private:
   AxisUnits units_;
   double joint_units_per_count_;
+  double velocity_counts_per_unit_;  // 0x606C units per motor unit/s (the default resolved)
   double joint_velocity_per_unit_;
   double joint_torque_per_mille_;  // N·m (joint side) per 1 ‰ of rated motor torque
   double limit_per_mille_;

@@ -1,0 +1,96 @@
+#pragma once
+// What came back after this cycle's SYNC: the receive loop up to the feedback deadline, the
+// dispatch of each frame to the clients, and the one freshness rule (docs/design.md "Held and
+// late samples"): a sample is fresh only if it arrived after this cycle's SYNC.
+//
+// Real-time after construction: begin_cycle(), collect() and the queries allocate nothing.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "teleop/daemon/telemetry.hpp"
+#include "teleop/drivers/can_bus.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
+#include "teleop/drivers/force_sensor.hpp"
+
+namespace teleop::daemon {
+
+// One configured bus as the cycle uses it.
+struct BusPort {
+  drivers::CanBus* bus = nullptr;
+  std::string name;  // config name, e.g. "sim0"
+  // True for the MemoryBus: nothing arrives while the cycle waits (the emulator runs only when
+  // polled), so the cycle stops collecting as soon as the queue is empty.
+  bool frames_arrive_only_when_polled = false;
+};
+
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  [[nodiscard]] virtual std::int64_t now_ns() const noexcept = 0;
+};
+
+// Frames seen by collect(), for CycleTotals.
+struct FrameCounts {
+  std::uint64_t received = 0;
+  std::uint64_t ignored = 0;  // not for any client: unknown ids, garbage
+  std::uint64_t error_frames = 0;
+};
+
+class FeedbackCollector {
+ public:
+  // What collect() reports while it runs (on the cycle's thread).
+  class Events {
+   public:
+    // A bus reported bus-off; `ns` is the error frame's time.
+    virtual void on_bus_off(std::int64_t ns) noexcept = 0;
+
+   protected:
+    ~Events() = default;
+  };
+
+  // `buses`, the clients and `can_log` must outlive the collector.
+  FeedbackCollector(std::span<const BusPort> buses, const drivers::canopen::CobIds& cob_ids, const Clock& clock,
+                    CanLogRing* can_log);
+  // Start-up boundary. Drives are numbered in the order they are added (the cycle's axes).
+  void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
+  void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
+
+  // Right after SYNC went out on every bus: older frames are stale from now on.
+  void begin_cycle(std::int64_t sync_ns) noexcept;
+  // Receives and dispatches until every sample is fresh or the deadline passed.
+  void collect(std::int64_t deadline_ns, Events& events) noexcept;
+
+  [[nodiscard]] bool drive_fresh(std::size_t axis) const noexcept;
+  [[nodiscard]] bool force_fresh() const noexcept;  // true without a force sensor
+  [[nodiscard]] bool all_fresh() const noexcept;
+  // When the last sample arrived, after SYNC; -1 if one is not fresh.
+  [[nodiscard]] std::int64_t arrival_ns() const noexcept;
+  [[nodiscard]] const FrameCounts& counts() const noexcept { return counts_; }
+
+ private:
+  struct Drive {
+    drivers::cia402::DriveClient* client;
+    std::size_t bus;
+    bool use_drive_velocity;  // its TPDO2 (velocity actual) must be fresh too
+  };
+  [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
+  void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
+
+  std::span<const BusPort> buses_;
+  drivers::canopen::CobIds cob_ids_;
+  const Clock& clock_;
+  CanLogRing* can_log_;
+  std::vector<Drive> drives_;
+  drivers::ForceSensorClient* force_sensor_ = nullptr;
+  std::size_t force_bus_ = 0;
+  std::int64_t sync_ns_ = 0;
+  FrameCounts counts_;
+  std::array<drivers::ReceivedFrame, 32> batch_{};
+};
+
+}  // namespace teleop::daemon
