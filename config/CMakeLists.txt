@@ -9,6 +9,8 @@ configure_file(src/default_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_con
 add_library(teleop_config
   src/control_config.cpp
   src/teleopd_config.cpp
+  src/describe.cpp
+  src/reload.cpp
   src/rules.cpp
   src/yaml_reader.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/default_config.cpp

@@ -1,0 +1,241 @@
+// The derived figures (bus loads) and the configuration summary (teleopd --check-config).
+#include <cmath>
+#include <ostream>
+#include <sstream>
+
+#include "config_text.hpp"
+#include "teleop/config/rules.hpp"
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/drivers/bus_load.hpp"
+
+namespace teleop::config {
+
+// ---- derived figures ---------------------------------------------------------------------------------
+
+namespace {
+std::uint32_t drives_on(const TeleopdConfig& config, const BusConfig& bus) {
+  std::uint32_t drives = 0;
+  for (const auto* side : {&config.devices.master, &config.devices.slave}) {
+    for (const auto& a : *side) drives += a.bus == bus.name ? 1 : 0;
+  }
+  return drives;
+}
+}  // namespace
+
+drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfig& bus) {
+  drivers::BusLoadInput in;
+  in.bus_name = bus.name;
+  in.cycle_rate_hz = 1.0 / config.controller.period_s;
+  in.bitrate = bus.bitrate;
+  in.limit_fraction = bus.max_load;
+  const std::uint32_t drives = drives_on(config, bus);
+  constexpr auto kStandard = drivers::CanIdFormat::standard_11bit;
+  in.frames.push_back({0, 1, kStandard, "SYNC"});
+  if (drives > 0) {
+    in.frames.push_back({6, drives, kStandard, "TPDO1"});  // statusword + position actual
+    in.frames.push_back({6, drives, kStandard, "TPDO2"});  // velocity actual + torque actual
+    in.frames.push_back({4, drives, kStandard, "RPDO1"});  // controlword + target torque
+  }
+  if (config.devices.force_sensor && config.devices.force_sensor->bus == bus.name) {
+    const auto& s = config.devices.force_sensor->sensor;
+    const std::uint32_t bytes = s.raw_type == drivers::ForceRawType::i16 ? 2 : 4;
+    const std::uint32_t per_frame = 8 / bytes;
+    for (std::uint32_t first = 0; first < s.axes; first += per_frame) {
+      in.frames.push_back({std::min<std::uint32_t>(per_frame, s.axes - first) * bytes, 1, kStandard, "force TPDO"});
+    }
+  }
+  return in;
+}
+
+drivers::BusLoadReport bus_load(const TeleopdConfig& config, const BusConfig& bus) {
+  return drivers::check_bus_load(bus_load_input(config, bus));
+}
+
+std::string describe(const TeleopdConfig& cfg) {
+  std::ostringstream o;
+  const auto& c = cfg.controller;
+  const double rate = 1.0 / c.period_s;
+  o << "units: positions in m (linear joints) or rad (rotary), forces in N or N·m\n";
+  o << "control: " << c.joints << (c.joints == 1 ? " joint" : " joints") << " at " << num(rate) << " Hz (period "
+    << num(c.period_s * 1e6) << " us), velocity cutoff " << num(c.velocity_cutoff_hz) << " Hz"
+    << (c.velocity_slow_cutoff_hz > 0.0 ? ", slow-motion path 2 stages at " + num(c.velocity_slow_cutoff_hz) + " Hz" : "")
+    << ", reference "
+    << (cfg.reference == ReferenceMode::absolute ? "absolute" : "relative") << "\n";
+  o << "realtime: " << (cfg.realtime.enforce ? "enforced" : "not enforced (warnings only)") << ", SCHED_FIFO priority "
+    << cfg.realtime.priority << ", cpu " << (cfg.realtime.cpu < 0 ? "not pinned" : std::to_string(cfg.realtime.cpu))
+    << ", lock memory " << (cfg.realtime.lock_memory ? "yes" : "no") << "\n";
+
+  const auto& co = cfg.canopen;
+  constexpr double kHeartbeatBits = drivers::worst_case_frame_bits(1, drivers::CanIdFormat::standard_11bit);
+  for (const BusConfig& bus : cfg.buses) {
+    o << "bus " << bus.name << ": " << (bus.is_sim() ? "in-process emulator (sim)" : "interface " + bus.interface)
+      << ", " << (bus.bitrate >= 1'000'000 ? num(bus.bitrate / 1e6) + " Mbit/s" : num(bus.bitrate / 1e3) + " kbit/s")
+      << ", restart after bus-off "
+      << (bus.restart_ms == 0 ? std::string("manual") : std::to_string(bus.restart_ms) + " ms") << "\n";
+    const drivers::BusLoadInput in = bus_load_input(cfg, bus);
+    std::uint32_t frames = 0;
+    std::vector<std::string> parts;
+    for (const auto& f : in.frames) {
+      frames += f.count_per_cycle;
+      parts.push_back((f.count_per_cycle > 1 ? std::to_string(f.count_per_cycle) + " x " : "") + f.label + " (" +
+                      std::to_string(f.data_bytes) + " B, " +
+                      std::to_string(drivers::worst_case_frame_bits(f.data_bytes, f.format)) + " bits)");
+    }
+    o << "  per cycle: " << frames << " frames: " << joined(parts) << "\n";
+    o << "  load: " << bus_load(cfg, bus).message << "\n";
+    // Heartbeats are not cyclic per period; their share is shown, not checked.
+    const std::uint32_t drives = drives_on(cfg, bus);
+    const double hb_bps = kHeartbeatBits * (1000.0 / co.master_heartbeat_ms + drives * 1000.0 / co.drive_heartbeat_ms);
+    o << "  heartbeats (not in the load above): " << num(hb_bps / 1000.0) << " kbit/s = "
+      << num(100.0 * hb_bps / bus.bitrate) << " % of the bitrate\n";
+    std::vector<std::string> nodes;
+    for (bool master : {true, false}) {
+      const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
+      for (std::size_t j = 0; j < axes.size(); ++j) {
+        if (axes[j].bus == bus.name) nodes.push_back(std::to_string(axes[j].node) + " " + side_name(master) + " axis " + std::to_string(j));
+      }
+    }
+    if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
+      nodes.push_back(std::to_string(cfg.devices.force_sensor->sensor.node) + " force sensor");
+    }
+    nodes.push_back(std::to_string(co.master_node) + " teleopd");
+    o << "  nodes: " << joined(nodes) << "\n";
+  }
+
+  for (bool master : {true, false}) {
+    const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      const AxisConfig& a = axes[j];
+      const drivers::cia402::UnitConverter u(a.units);
+      o << side_name(master) << " axis " << j << ": bus " << a.bus << " node " << int{a.node} << ": "
+        << num(u.position(1)) << " per count, velocity " << num(u.velocity(1)) << " per unit of 0x606C"
+        << (a.use_drive_velocity ? " (used)" : " (differentiated instead)") << ", torque " << num(u.torque(1))
+        << " per mille, limit +-" << num(a.units.torque_limit_per_mille) << " per mille = +-" << num(u.torque_limit())
+        << ", offset " << num(a.position_offset) << "\n";
+    }
+  }
+  if (const auto& f = cfg.devices.force_sensor) {
+    const auto& s = f->sensor;
+    std::vector<std::string> scales;
+    for (std::size_t i = 0; i < s.axes; ++i) scales.push_back(num(s.scale[i]) + " x raw + " + num(s.offset[i]));
+    o << "force sensor: bus " << f->bus << " node " << int{s.node} << ", " << int{s.axes}
+      << (s.raw_type == drivers::ForceRawType::i16 ? " i16" : " i32") << (s.axes == 1 ? " axis" : " axes")
+      << " from TPDO" << int{s.first_tpdo} << " (" << hex(s.cob_ids.tpdo_base[s.first_tpdo - 1U] + s.node)
+      << "), force = " << joined(scales, "; ") << "\n";
+  } else {
+    o << "force sensor: none (interaction force taken as zero)\n";
+  }
+  o << "canopen: teleopd node " << int{co.master_node} << " heartbeat " << co.master_heartbeat_ms
+    << " ms (drives stop after " << co.drive_consumer_timeout_ms << " ms without it); drive heartbeat "
+    << co.drive_heartbeat_ms << " ms, lost after " << co.drive_heartbeat_timeout_ms << " ms; feedback deadline "
+    << co.feedback_deadline_us << " us into the period; timeouts boot " << co.boot_timeout_ms << " ms, SDO "
+    << co.sdo_timeout_ms << " ms, state " << co.state_timeout_ms << " ms; PDO mapping "
+    << (co.write_pdo_mapping ? "written" : "as configured in the drives") << "\n";
+
+  const auto& e = c.estimator;
+  o << "estimator: " << control::to_string(e.kind);
+  if (e.kind == control::EstimatorKind::windowed) {
+    o << ", window " << e.window << " samples (" << num(e.window * c.period_s * 1e3) << " ms), noise margin "
+      << num(e.noise_margin) << " (noise terms x " << num(1.0 + e.noise_margin) << ")";
+  } else if (e.kind == control::EstimatorKind::multiwindow) {
+    o << ", windows";
+    for (int i = 0; i < e.window_count; ++i) {
+      const int w = e.windows[static_cast<std::size_t>(i)];
+      o << (i == 0 ? " " : ", ") << w << " (" << num(w * c.period_s) << " s)";
+    }
+    o << " samples, noise margin " << num(e.noise_margin) << ", confidence " << num(e.confidence)
+      << " per hour and joint within " << num(e.tolerance) << " J";
+  }
+  o << "\n";
+  for (int j = 0; j < c.joints; ++j) {
+    const auto& m = c.slave_friction[static_cast<std::size_t>(j)];
+    o << "  slave joint " << j << ": coulomb " << num(m.coulomb) << ", viscous " << num(m.viscous)
+      << ", quantization step " << num(m.quantization_step) << ", noise sigma " << num(m.noise_sigma) << "\n";
+  }
+  for (int j = 0; j < c.joints; ++j) {
+    const auto& b = c.slave_balance[static_cast<std::size_t>(j)];
+    o << "  energy balance joint " << j << ": ";
+    if (!b.enabled()) {
+      o << "off (the reclaim rests on the friction model alone)\n";
+      continue;
+    }
+    o << "slave mass <= " << num(b.mass) << ", conservative force <= " << num(b.conservative_force) << "; "
+      << (b.force_measured ? "force sensor error " + num(b.force_error) + ": a lower bound, the reclaim is the smaller"
+                           : "no force sensor: only a ceiling on friction (friction + environment), the reclaim is "
+                             "the friction model's, capped by it")
+      << "\n";
+  }
+  for (int j = 0; j < c.joints; ++j) {
+    o << "transparency joint " << j << ": slave stiffness " << num(c.gains.slave_stiffness[j]) << ", damping "
+      << num(c.gains.slave_damping[j]) << ", force scale " << num(c.gains.force_scale[j]) << "\n";
+  }
+  const auto& t = c.tank;
+  o << "tank: initial " << num(t.initial_energy) << " J, desired " << num(t.desired_energy) << " J, limit torques "
+    << (t.limit_torques ? "yes" : "no") << ", prediction margin " << num(t.prediction_margin) << "; damper alpha "
+    << num(t.damper_gain) << ", max damping "
+    << num(t.max_damping > 0 ? t.max_damping : t.damper_gain * t.desired_energy) << "\n";
+  const auto errors = control::BilateralController::measurement_errors(c);
+  for (int j = 0; j < c.joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    const auto& me = c.master_encoder[i];
+    o << "limiter joint " << j << ": a measured displacement is off by at most " << num(errors.master[i])
+      << " at the master, " << num(errors.slave[i]) << " at the slave (5 sqrt(2) sigma + step); master encoder step "
+      << num(me.quantization_step) << ", sigma " << num(me.noise_sigma)
+      << (c.master_encoder_from_slave ? " (the slave's: passivity.master_encoder not given)" : "") << "\n";
+  }
+  const auto& sf = cfg.safety;
+  auto limit = [](double v) { return v > 0 ? num(v) : std::string("unchecked"); };
+  o << "safety: feedback held at most " << sf.max_missed_cycles << " cycles, max position error "
+    << limit(sf.max_position_error) << ", max velocity " << limit(sf.max_velocity) << ", min tank energy "
+    << num(sf.min_tank_energy) << " J; drive RPDO deadline " << sf.drive_deadline_ms
+    << " ms (0x1400:05: no RPDO for longer, torque off), max acceleration "
+    << (sf.max_acceleration > 0 ? num(sf.max_acceleration) : std::string("unknown"))
+    << "; EMCY while running: safe stop";
+  if (!sf.emcy_warning_classes.empty()) {
+    o << ", except classes";
+    for (const std::uint8_t cls : sf.emcy_warning_classes) {
+      char text[8];
+      std::snprintf(text, sizeof text, " 0x%02X", static_cast<unsigned>(cls));
+      o << text;
+    }
+    o << " (warnings)";
+  }
+  o << "\n";
+  const auto& tl = cfg.telemetry;
+  auto file = [](const std::string& f) { return f.empty() ? std::string("off") : f; };
+  o << "telemetry: csv " << file(tl.csv) << ", candump " << file(tl.candump) << ", statistics "
+    << (tl.stats_period_s > 0 ? "every " + num(tl.stats_period_s) + " s" : std::string("off")) << ", status socket "
+    << file(tl.status_socket) << "\n";
+  const bool any_sim = std::any_of(cfg.buses.begin(), cfg.buses.end(), [](const BusConfig& b) { return b.is_sim(); });
+  if (any_sim) {
+    const auto& p = cfg.plant;
+    std::string extra;  // the slave's optional friction terms and offset, only those set
+    if (p.slave.stribeck_breakaway > 0.0) {
+      extra += " breakaway " + num(p.slave.stribeck_breakaway) + " (Stribeck " + num(p.slave.stribeck_velocity) + " m/s)";
+    }
+    if (p.slave.coulomb_negative) extra += " coulomb_negative " + num(*p.slave.coulomb_negative);
+    if (p.slave.ripple_amplitude > 0.0) {
+      extra += " ripple " + num(p.slave.ripple_amplitude) + " per " + num(p.slave.ripple_period) + " m";
+    }
+    if (p.slave.offset != 0.0) extra += " offset " + num(p.slave.offset);
+    o << "sim: master mass " << num(p.master.mass) << ", slave mass " << num(p.slave.mass) << " coulomb "
+      << num(p.slave.coulomb) << " viscous " << num(p.slave.viscous) << extra << "; wall at " << num(p.wall.position)
+      << (p.wall.enabled ? "" : " (disabled)") << "; user " << num(p.user.amplitude) << " sin(" << num(p.user.omega)
+      << " t); encoder step " << num(p.encoder.quantization_step) << " sigma " << num(p.encoder.noise_sigma)
+      << "; duration " << num(cfg.sim_duration_s) << " s\n";
+  }
+  return o.str();
+}
+
+int check_config_command(const std::string& file, std::ostream& out, std::ostream& err) {
+  try {
+    const TeleopdConfig config = load_teleopd_config(file);
+    out << file << ": valid\n" << describe(config);
+    return 0;
+  } catch (const ConfigError& e) {
+    err << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace teleop::config
