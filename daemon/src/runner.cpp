@@ -1,3 +1,6 @@
+// teleopd's process around the cycle: start-up (config, real time, buses, the embedded emulator),
+// the threads (signals, control socket, telemetry, supervisor), reload, and the run summary.
+// Above 500 lines because it is the one place those are wired together (docs/design.md "Architecture").
 #include "teleop/daemon/runner.hpp"
 
 #include <pthread.h>

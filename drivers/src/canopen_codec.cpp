@@ -1,6 +1,8 @@
 // CANopen (CiA 301) frame codecs. Every decoder first checks that the frame is a plain classic data
 // frame (no extended id, no RTR, no error flag, no FD) and has exactly the size its kind requires,
 // so no decoder ever reads past `size` bytes or past the classic 8-byte payload.
+// One file above 500 lines on purpose: every CiA 301 object's encoder and decoder side by side,
+// so that a frame's layout is described in one place (codec.hpp's rule).
 #include "teleop/drivers/canopen/codec.hpp"
 
 namespace teleop::drivers::canopen {

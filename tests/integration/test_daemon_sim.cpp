@@ -1,5 +1,6 @@
 // The daemon's cycle and the emulated drives in one process over the MemoryBus, in virtual time
 // (faster than real time): the §V scenario end to end through CANopen, and every safety trigger.
+// (Above 500 lines: one rig, one file; each safety trigger is a short test on it.)
 #include <gtest/gtest.h>
 
 #include <algorithm>

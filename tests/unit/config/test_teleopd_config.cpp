@@ -1,4 +1,5 @@
 // The example configurations, the derived figures of --check-config, reload and `teleopctl set`.
+// (Above 500 lines: one test file per public header of config/.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
