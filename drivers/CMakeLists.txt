@@ -22,6 +22,6 @@ add_library(teleop::drivers ALIAS teleop_drivers)
 set_target_properties(teleop_drivers PROPERTIES EXPORT_NAME drivers LINKER_LANGUAGE CXX)
 target_include_directories(teleop_drivers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_drivers PRIVATE PkgConfig::LIBSOCKETCAN $<BUILD_INTERFACE:teleop_build_flags>)
+target_link_libraries(teleop_drivers PUBLIC teleop::error PRIVATE PkgConfig::LIBSOCKETCAN $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_drivers EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

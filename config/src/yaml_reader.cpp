@@ -1,6 +1,7 @@
 #include "yaml_reader.hpp"
 
 #include "teleop/config/rules.hpp"
+#include "teleop/error.hpp"
 
 #include <charconv>
 #include <limits>
@@ -264,7 +265,8 @@ void Section::require(const std::string& key, bool ok, const std::string& expect
 void Section::check(const std::string& key, const std::function<void()>& validate) const {
   try {
     validate();
-  } catch (const std::invalid_argument& e) {
+  } catch (const teleop::Error& e) {  // a parameter refused by control/, drivers/ or the emulator
+    if (e.kind() != ErrorKind::parameter) throw;
     const YAML::Node n = has(key) ? node_[key] : node_;
     throw ConfigError(where(n, key.empty() ? path_ : key_path(key)) + ": " + e.what());
   }

@@ -65,7 +65,8 @@ class Section {
   [[nodiscard]] std::string location(const std::string& key = "") const;
   [[nodiscard]] const std::string& file() const noexcept { return file_; }
 
-  // Runs `check` (e.g. a ParameterError-throwing validate()) and relocates its error here.
+  // Runs `check` (a validate() or constructor that throws a teleop::Error of kind parameter) and
+  // relocates its error here; any other error passes through unchanged.
   void check(const std::string& key, const std::function<void()>& validate) const;
 
   // Elements of a sequence as sections (each must be a map).

@@ -38,8 +38,8 @@ class JsonReader {
 
  private:
   [[noreturn]] void fail(const std::string& what) const {
-    throw std::invalid_argument("malformed response at offset " + std::to_string(pos_) + ": " +
-                                what);
+    throw Error(ErrorKind::protocol,
+                "malformed response at offset " + std::to_string(pos_) + ": " + what);
   }
   void skip_ws() {
     while (pos_ < s_.size() &&
@@ -165,7 +165,8 @@ double num(const JsonObject& o, std::string_view key) {
   if (v == nullptr) return 0.0;
   if (const double* d = std::get_if<double>(&v->v)) return *d;
   if (std::holds_alternative<std::nullptr_t>(v->v)) return std::numeric_limits<double>::quiet_NaN();
-  throw std::invalid_argument("malformed response: \"" + std::string(key) + "\" is not a number");
+  throw Error(ErrorKind::protocol,
+              "malformed response: \"" + std::string(key) + "\" is not a number");
 }
 std::uint64_t count(const JsonObject& o, std::string_view key) {
   const double d = num(o, key);
@@ -175,7 +176,8 @@ std::string str(const JsonObject& o, std::string_view key) {
   const JsonValue* v = find(o, key);
   if (v == nullptr) return {};
   if (const std::string* s = std::get_if<std::string>(&v->v)) return *s;
-  throw std::invalid_argument("malformed response: \"" + std::string(key) + "\" is not a string");
+  throw Error(ErrorKind::protocol,
+              "malformed response: \"" + std::string(key) + "\" is not a string");
 }
 LatencyPercentiles percentiles(const JsonObject& o, std::string_view key) {
   LatencyPercentiles p;
@@ -183,8 +185,8 @@ LatencyPercentiles percentiles(const JsonObject& o, std::string_view key) {
   if (v == nullptr) return p;
   const auto* inner = std::get_if<std::shared_ptr<JsonObject>>(&v->v);
   if (inner == nullptr)
-    throw std::invalid_argument("malformed response: \"" + std::string(key) +
-                                "\" is not an object");
+    throw Error(ErrorKind::protocol,
+                "malformed response: \"" + std::string(key) + "\" is not an object");
   p.p50_us = num(**inner, "p50_us");
   p.p99_us = num(**inner, "p99_us");
   p.p999_us = num(**inner, "p999_us");
@@ -221,11 +223,11 @@ std::optional<RunState> parse_run_state(std::string_view name) noexcept {
 ControlResponse parse_response(std::string_view json) {
   const JsonValue doc = JsonReader(json).document();
   const auto* root = std::get_if<std::shared_ptr<JsonObject>>(&doc.v);
-  if (root == nullptr) throw std::invalid_argument("malformed response: not a JSON object");
+  if (root == nullptr) throw Error(ErrorKind::protocol, "malformed response: not a JSON object");
   const JsonObject& o = **root;
   const JsonValue* ok = find(o, "ok");
   if (ok == nullptr || !std::holds_alternative<bool>(ok->v)) {
-    throw std::invalid_argument("malformed response: no \"ok\" field");
+    throw Error(ErrorKind::protocol, "malformed response: no \"ok\" field");
   }
   ControlResponse r;
   r.ok = std::get<bool>(ok->v);
@@ -235,7 +237,9 @@ ControlResponse parse_response(std::string_view json) {
     StatusSnapshot s;
     const std::string state = str(o, "state");
     const auto parsed = parse_run_state(state);
-    if (!parsed) throw std::invalid_argument("malformed response: unknown state \"" + state + "\"");
+    if (!parsed) {
+      throw Error(ErrorKind::protocol, "malformed response: unknown state \"" + state + "\"");
+    }
     s.state = *parsed;
     s.state_cause = str(o, "state_cause");
     s.rate_hz = num(o, "rate_hz");

@@ -1,24 +1,91 @@
 #include "teleop/daemon/feedback_collector.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "teleop/drivers/error_frame.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::daemon {
 
 using drivers::ReceivedFrame;
 
+namespace {
+
+std::string hex(unsigned id) {
+  char text[16];
+  std::snprintf(text, sizeof text, "0x%03X", id);
+  return text;
+}
+
+std::string name_of(const drivers::cia402::DriveClient& drive) {
+  return "node " + std::to_string(drive.config().node) + " (" + drive.config().name + ")";
+}
+
+std::string name_of(const drivers::ForceSensorClient& sensor) {
+  return "force sensor node " + std::to_string(sensor.config().node);
+}
+
+}  // namespace
+
 FeedbackCollector::FeedbackCollector(std::span<const BusPort> buses, const drivers::canopen::CobIds& cob_ids,
                                      const Clock& clock, CanLogRing* can_log)
-    : buses_(buses), cob_ids_(cob_ids), clock_(clock), can_log_(can_log) {}
+    : buses_(buses), cob_ids_(cob_ids), clock_(clock), can_log_(can_log) {
+  RouteTable nobody;
+  nobody.fill(kNobody);
+  routes_.assign(buses_.size(), nobody);
+  // SYNC holds its id too, so that a client on the SYNC id is a start-up error like any other clash.
+  const std::array<std::uint16_t, 1> sync{cob_ids_.sync};
+  for (std::size_t b = 0; b < routes_.size(); ++b) {
+    check_claim(b, sync, kSync, "SYNC");
+    routes_[b][cob_ids_.sync] = kSync;
+  }
+}
+
+// The rule of config's check_cob_ids (one COB-ID, one object per bus), applied to what the clients
+// consume: the config checks the file with its locations, this the setup the cycle runs, hand-built
+// ones included. With unique node ids and the default bases no two clients meet.
+template <typename Ids>
+void FeedbackCollector::check_claim(std::size_t bus, const Ids& ids, Route route, const std::string& who) const {
+  if (bus >= routes_.size()) {
+    throw Error(ErrorKind::usage, who + ": on bus " + std::to_string(bus) + ", but the collector has " +
+                                      std::to_string(routes_.size()) + " buses");
+  }
+  for (const std::uint16_t id : ids) {
+    if (id >= kCobIds) {
+      throw Error(ErrorKind::usage, "found COB-ID " + hex(id) + " on bus " + buses_[bus].name + " for " + who +
+                                        ", expected an 11-bit identifier");
+    }
+    const Route holder = routes_[bus][id];
+    if (holder != kNobody && holder != route) {
+      throw Error(ErrorKind::usage, "found COB-ID " + hex(id) + " on bus " + buses_[bus].name + " for both " +
+                                        route_name(holder) + " and " + who + ", expected distinct identifiers");
+    }
+  }
+}
+
+std::string FeedbackCollector::route_name(Route route) const {
+  if (route == kSync) return "SYNC";
+  if (route == kForceSensor) return name_of(*force_sensor_);
+  return name_of(*drives_[route].client);
+}
 
 void FeedbackCollector::add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity) {
+  const auto route = static_cast<Route>(drives_.size());
+  if (drives_.size() >= kSync) throw Error(ErrorKind::usage, name_of(client) + ": more drives than the table holds");
+  const auto ids = client.consumed_cob_ids();
+  check_claim(bus, ids, route, name_of(client));
   drives_.push_back(Drive{&client, bus, use_drive_velocity});
+  for (const std::uint16_t id : ids) routes_[bus][id] = route;
 }
 
 void FeedbackCollector::set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus) {
+  const auto ids = sensor.consumed_cob_ids();
+  check_claim(bus, ids, kForceSensor, name_of(sensor));  // a sensor set before gives its ids up
+  for (auto& table : routes_) std::replace(table.begin(), table.end(), kForceSensor, kNobody);
   force_sensor_ = &sensor;
   force_bus_ = bus;
+  for (const std::uint16_t id : ids) routes_[bus][id] = kForceSensor;
 }
 
 void FeedbackCollector::begin_cycle(std::int64_t sync_ns) noexcept {
@@ -36,14 +103,18 @@ void FeedbackCollector::dispatch(std::size_t bus, const ReceivedFrame& rx, Event
     if (info && info->bus_off) events.on_bus_off(rx.timestamp_ns);
     return;
   }
-  bool for_someone = drivers::canopen::is_sync(rx.frame, cob_ids_);  // another master's SYNC: harmless
-  for (auto& d : drives_) {
-    if (d.bus != bus) continue;
-    for_someone = d.client->on_frame(rx.frame, rx.timestamp_ns) == drivers::cia402::DriveFeed::taken || for_someone;
-  }
-  if (force_sensor_ && bus == force_bus_) {
+  // The clients take standard (11-bit) frames only; what the id's client does not take (rejected,
+  // malformed) is ignored, like a frame on an id nobody registered.
+  const bool routable = !rx.frame.extended && rx.frame.id < kCobIds;
+  const Route route = routable ? routes_[bus][rx.frame.id] : kNobody;
+  bool for_someone = false;
+  if (route == kSync) {
+    for_someone = drivers::canopen::is_sync(rx.frame, cob_ids_);  // another master's SYNC: harmless
+  } else if (route == kForceSensor) {
     const auto feed = force_sensor_->on_frame(rx.frame, rx.timestamp_ns);
-    for_someone = feed == drivers::ForceFeed::updated || feed == drivers::ForceFeed::state || for_someone;
+    for_someone = feed == drivers::ForceFeed::updated || feed == drivers::ForceFeed::state;
+  } else if (route != kNobody) {
+    for_someone = drives_[route].client->on_frame(rx.frame, rx.timestamp_ns) == drivers::cia402::DriveFeed::taken;
   }
   if (!for_someone) ++counts_.ignored;
 }

@@ -9,7 +9,8 @@
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <stdexcept>
+
+#include "teleop/error.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -30,7 +31,7 @@ void prefault_stack(std::size_t bytes) noexcept {
 RealtimeReport setup_realtime(const config::RealtimeConfig& config) {
   RealtimeReport report;
   auto problem = [&](const std::string& what) {
-    if (config.enforce) throw std::runtime_error("realtime (enforce: true): " + what);
+    if (config.enforce) throw Error(ErrorKind::system, "realtime (enforce: true): " + what);
     report.warnings.push_back(what);
   };
 

@@ -26,6 +26,7 @@
 
 #include "teleop/config/rules.hpp"
 #include "teleop/daemon/allocation_counter.hpp"
+#include "teleop/error.hpp"
 #include "teleop/daemon/control_server.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
@@ -117,7 +118,7 @@ void check_link(const config::BusConfig& bus) {
     log_info("%s: controller state %s, bitrate %u bit/s, restart-ms %u", bus.interface.c_str(),
              std::string(drivers::to_string(state)).c_str(), bitrate, link->restart_ms());
     if (bitrate != bus.bitrate) {
-      throw std::runtime_error(bus.interface + ": the link runs at " + std::to_string(bitrate) +
+      throw Error(ErrorKind::can, bus.interface + ": the link runs at " + std::to_string(bitrate) +
                                " bit/s, the configuration says " + std::to_string(bus.bitrate) +
                                " (set it in 80-can0.network or in buses[].bitrate)");
     }
@@ -261,11 +262,11 @@ void check_output_path(const std::string& what, const std::string& path) {
   const std::filesystem::path file(path);
   const std::filesystem::path dir = file.has_parent_path() ? file.parent_path() : std::filesystem::path(".");
   if (::access(dir.c_str(), W_OK | X_OK) != 0) {
-    throw std::runtime_error(what + " " + path + ": cannot create it in " + dir.string() + ": " +
+    throw Error(ErrorKind::system, what + " " + path + ": cannot create it in " + dir.string() + ": " +
                              std::strerror(errno));
   }
   if (::access(file.c_str(), F_OK) == 0 && ::access(file.c_str(), W_OK) != 0) {
-    throw std::runtime_error(what + " " + path + ": exists and is not writable: " + std::strerror(errno));
+    throw Error(ErrorKind::system, what + " " + path + ": exists and is not writable: " + std::strerror(errno));
   }
 }
 

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
 
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::daemon {
 
@@ -45,7 +45,7 @@ std::size_t bus_index(const config::TeleopdConfig& config, const std::string& na
   for (std::size_t i = 0; i < config.buses.size(); ++i) {
     if (config.buses[i].name == name) return i;
   }
-  throw std::invalid_argument("no bus named '" + name + "'");
+  throw Error(ErrorKind::usage, "no bus named '" + name + "'");
 }
 
 SafetyLimits safety_limits(const config::SafetyConfig& safety) {
@@ -89,15 +89,15 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     : params_(std::move(params)), buses_(std::move(buses)), sim_(sim), clock_(clock), samples_(samples),
       can_log_(can_log), period_ns_(std::llround(params_.controller.period_s * 1e9)),
       limits_(safety_limits(params_.safety)), feedback_(buses_, params_.canopen.cob_ids, clock, can_log) {
-  if (buses_.size() != params_.buses) throw std::invalid_argument("one BusPort per configured bus");
+  if (buses_.size() != params_.buses) throw Error(ErrorKind::usage, "one BusPort per configured bus");
   const int joints = params_.controller.joints;
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
     const auto& axes = master ? params_.master : params_.slave;
-    if (axes.size() != static_cast<std::size_t>(joints)) throw std::invalid_argument("one axis per joint and side");
+    if (axes.size() != static_cast<std::size_t>(joints)) throw Error(ErrorKind::usage, "one axis per joint and side");
     for (int j = 0; j < joints; ++j) {
       const auto& a = axes[static_cast<std::size_t>(j)];
-      if (a.bus >= buses_.size()) throw std::invalid_argument("an axis on a bus without a BusPort");
+      if (a.bus >= buses_.size()) throw Error(ErrorKind::usage, "an axis on a bus without a BusPort");
       AxisIo io(a.units, params_.relative_reference, a.position_offset, a.use_drive_velocity);
       axes_.push_back(std::make_unique<Axis>(a.drive, io, a.bus, master, j));
       feedback_.add_drive(axes_.back()->client, axes_.back()->bus, a.use_drive_velocity);
@@ -105,14 +105,14 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     }
   }
   if (params_.force_sensor) {
-    if (params_.force_sensor->bus >= buses_.size()) throw std::invalid_argument("a force sensor on a bus without a BusPort");
+    if (params_.force_sensor->bus >= buses_.size()) throw Error(ErrorKind::usage, "a force sensor on a bus without a BusPort");
     force_sensor_.emplace(params_.force_sensor->sensor);
     force_bus_ = params_.force_sensor->bus;
     feedback_.set_force_sensor(*force_sensor_, force_bus_);
   }
   controller_ = std::make_unique<control::BilateralController>(params_.controller);
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
-  if (joints > control::kMaxJoints) throw std::invalid_argument("more joints than control::kMaxJoints");
+  if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
                   &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
                   &commanded_slave_}) {

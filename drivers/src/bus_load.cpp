@@ -3,7 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <stdexcept>
+
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 
@@ -40,7 +41,7 @@ std::string percent_text(double fraction) {
 }
 
 [[noreturn]] void refuse(const BusLoadInput& input, const std::string& why) {
-  throw std::invalid_argument(input.bus_name + ": bus load check: " + why);
+  throw Error(ErrorKind::parameter, input.bus_name + ": bus load check: " + why);
 }
 
 }  // namespace

@@ -12,7 +12,7 @@ std::string compose(std::string_view interface, std::string_view reason) {
 }  // namespace
 
 CanError::CanError(std::string_view interface, std::string_view reason, int system_error)
-    : std::runtime_error(compose(interface, reason)),
+    : Error(ErrorKind::can, compose(interface, reason)),
       interface_(interface),
       system_error_(system_error) {}
 

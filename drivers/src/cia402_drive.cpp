@@ -1,8 +1,11 @@
+// The CiA 402 drive client: boot (NMT, SDO configuration), the state machine to operation enabled
+// and back, fault handling, heartbeat and EMCY through the canopen consumers, the cyclic PDOs.
+// Above 500 lines because the start-up sequence and its failure messages read best in one place.
 #include <cstdio>
-#include <stdexcept>
 #include <utility>
 
 #include "teleop/drivers/cia402/drive.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers::cia402 {
 namespace {
@@ -28,7 +31,7 @@ std::string node_label(const DriveConfig& config) {
 }
 
 [[noreturn]] void invalid(const DriveConfig& config, const std::string& what) {
-  throw std::invalid_argument("drive " + node_label(config) + ": " + what);
+  throw Error(ErrorKind::parameter, "drive " + node_label(config) + ": " + what);
 }
 
 // How far up the power state machine a state is, for the way down: a step is satisfied when the

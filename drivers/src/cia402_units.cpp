@@ -1,17 +1,17 @@
 #include <cmath>
 #include <limits>
-#include <stdexcept>
 #include <string>
 
 #include "teleop/drivers/cia402/units.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers::cia402 {
 namespace {
 
 void require(bool ok, const char* field, double value, const char* expectation) {
   if (!ok) {
-    throw std::invalid_argument(std::string("axis units: ") + field + " = " +
-                                std::to_string(value) + ": " + expectation);
+    throw Error(ErrorKind::parameter, std::string("axis units: ") + field + " = " +
+                                          std::to_string(value) + ": " + expectation);
   }
 }
 

@@ -1,13 +1,15 @@
 #include "teleop/drivers/force_sensor.hpp"
 
 #include <cmath>
-#include <stdexcept>
 #include <string>
+
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 namespace {
 [[noreturn]] void invalid(const ForceSensorConfig& config, const std::string& what) {
-  throw std::invalid_argument("force sensor node " + std::to_string(config.node) + ": " + what);
+  throw Error(ErrorKind::parameter,
+              "force sensor node " + std::to_string(config.node) + ": " + what);
 }
 
 std::uint8_t raw_bits(ForceRawType type) noexcept { return type == ForceRawType::i16 ? 16 : 32; }

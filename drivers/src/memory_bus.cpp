@@ -1,8 +1,7 @@
 #include "teleop/drivers/memory_bus.hpp"
 
-#include <stdexcept>
-
 #include "teleop/drivers/error_frame.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 
@@ -15,8 +14,8 @@ MemoryBus::Endpoint::Endpoint(EndpointKey, MemoryBus& bus, const MemoryEndpointO
       error_classes_(options.error_classes),
       queue_(options.queue_capacity) {
   if (options.queue_capacity == 0) {
-    throw std::invalid_argument("memory bus endpoint '" + options.name +
-                                "': queue_capacity must be at least 1");
+    throw Error(ErrorKind::parameter,
+                "memory bus endpoint '" + options.name + "': queue_capacity must be at least 1");
   }
 }
 
@@ -75,8 +74,8 @@ MemoryBus::Endpoint& MemoryBus::add_endpoint(const MemoryEndpointOptions& option
 namespace {
 void require_probability(double probability, const char* what) {
   if (!(probability >= 0.0 && probability <= 1.0)) {
-    throw std::invalid_argument(std::string("memory bus: ") + what + " probability " +
-                                std::to_string(probability) + " is outside [0, 1]");
+    throw Error(ErrorKind::parameter, std::string("memory bus: ") + what + " probability " +
+                                          std::to_string(probability) + " is outside [0, 1]");
   }
 }
 }  // namespace
@@ -93,8 +92,8 @@ void MemoryBus::set_drop_probability(double probability) {
 void MemoryBus::set_corruption(double probability, int byte_index, std::uint8_t xor_mask) {
   require_probability(probability, "corruption");
   if (byte_index >= static_cast<int>(CanFrame::kClassicMaxData)) {
-    throw std::invalid_argument("memory bus: corruption byte index " + std::to_string(byte_index) +
-                                " is past a classic frame");
+    throw Error(ErrorKind::parameter, "memory bus: corruption byte index " +
+                                          std::to_string(byte_index) + " is past a classic frame");
   }
   corruption_probability_ = probability;
   corruption_byte_ = byte_index;
@@ -103,7 +102,8 @@ void MemoryBus::set_corruption(double probability, int byte_index, std::uint8_t 
 
 void MemoryBus::set_delay_frames(std::size_t frames) {
   if (frames + 1 > delay_line_.size()) {
-    throw std::invalid_argument(
+    throw Error(
+        ErrorKind::parameter,
         "memory bus: delay of " + std::to_string(frames) +
         " frames exceeds max_delay_frames = " + std::to_string(delay_line_.size() - 1));
   }

@@ -15,9 +15,10 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
-#include <stdexcept>
 #include <string>
 #include <utility>
+
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 
@@ -117,7 +118,8 @@ std::string hex(std::uint32_t value) {
 can_filter to_kernel_filter(const CanIdFilter& filter, std::string_view interface) {
   const std::uint32_t id_bits = filter.extended ? CAN_EFF_MASK : CAN_SFF_MASK;
   if ((filter.id & ~id_bits) != 0) {
-    throw std::invalid_argument(
+    throw Error(
+        ErrorKind::parameter,
         std::string(interface) + ": CAN filter id " + hex(filter.id) +
         (filter.extended ? " does not fit 29 bits" : " does not fit 11 bits (extended id?)"));
   }

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <stdexcept>
 
 #include "teleop/drivers/canopen/node_ids.hpp"
+#include "teleop/error.hpp"
 #include "teleop/sim/experiments.hpp"
 
 namespace teleop::sim {
@@ -12,7 +12,7 @@ namespace {
 
 [[noreturn]] void invalid(const EmulatorSetup& setup, const std::string& what) {
   const std::string where = setup.source.empty() ? std::string("emulator") : "emulator (" + setup.source + ")";
-  throw std::invalid_argument(where + ": " + what);
+  throw Error(ErrorKind::parameter, where + ": " + what);
 }
 
 std::size_t bus_index(const EmulatorSetup& setup, const std::string& name, const std::string& user) {

@@ -1,10 +1,13 @@
+// One emulated CiA 402 drive: its object dictionary and SDO server, NMT, the CiA 402 state machine,
+// the monitors (SYNC, RPDO deadline, heartbeat consumer) and the cyclic PDOs. Above 500 lines
+// because a node is one state machine whose parts read each other's state.
 #include "teleop/sim/drive_node.hpp"
 
 #include <algorithm>
-#include <stdexcept>
 #include <string>
 
 #include "teleop/drivers/cia402/cyclic.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::sim {
 namespace {
@@ -126,13 +129,13 @@ DriveNode::DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options)
       emcy_id_(static_cast<std::uint16_t>(options.cob_ids.emcy_base + options.node)),
       rated_torque_mnm_(options.rated_torque_mnm) {
   if (options.node < 1 || options.node > 127) {
-    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": node id must be 1..127");
+    throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) + ": node id must be 1..127");
   }
   if (options.rated_torque_mnm == 0) {
-    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": rated torque must be > 0");
+    throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) + ": rated torque must be > 0");
   }
   if (options.sync_timeout_ns < 0) {
-    throw std::invalid_argument("drive node " + std::to_string(options.node) + ": sync timeout must be >= 0");
+    throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) + ": sync timeout must be >= 0");
   }
   const drivers::canopen::PdoMapping defaults[kPdoSlots] = {
       drivers::cia402::default_rpdo1(options.node, options.cob_ids),

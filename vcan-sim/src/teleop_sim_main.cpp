@@ -22,6 +22,7 @@
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/sim/experiments.hpp"
 #include "teleop/config/control_config.hpp"
+#include "teleop/error.hpp"
 
 namespace {
 
@@ -29,8 +30,8 @@ using teleop::control::EstimatorKind;
 using teleop::control::ParameterError;
 namespace sim = teleop::sim;
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
+struct UsageError : teleop::Error {
+  explicit UsageError(const std::string& what) : Error(teleop::ErrorKind::usage, what) {}
 };
 
 constexpr const char* kUsage =
@@ -136,7 +137,7 @@ std::string json_number(double v) {
 
 std::ofstream open_output(const std::filesystem::path& path) {
   std::ofstream f(path);
-  if (!f) throw std::runtime_error(path.string() + ": cannot open for writing");
+  if (!f) throw teleop::Error(teleop::ErrorKind::system, path.string() + ": cannot open for writing");
   f.precision(10);
   return f;
 }

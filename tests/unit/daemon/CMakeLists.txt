@@ -8,10 +8,12 @@ teleop_add_test(test_daemon_support
   test_realtime.cpp
   test_control_server.cpp
   test_teleopctl_render.cpp
+  test_errors.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_link_libraries(test_daemon_support PRIVATE teleop::daemon)
 target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
 
-teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp)
+teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp
+  test_frame_routing.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::daemon)

@@ -14,6 +14,7 @@
 
 #include "teleop/daemon/control_client.hpp"
 #include "teleop/daemon/control_server.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -153,9 +154,9 @@ TEST(ControlProtocol, AccessPolicy) {
 }
 
 TEST(ControlProtocol, ParseResponseRejectsGarbage) {
-  EXPECT_THROW((void)parse_response("not json"), std::invalid_argument);
-  EXPECT_THROW((void)parse_response("{\"message\":\"x\"}"), std::invalid_argument);
-  EXPECT_THROW((void)parse_response("{\"ok\":true,\"state\":\"flying\"}"), std::invalid_argument);
+  EXPECT_THROW((void)parse_response("not json"), Error);
+  EXPECT_THROW((void)parse_response("{\"message\":\"x\"}"), Error);
+  EXPECT_THROW((void)parse_response("{\"ok\":true,\"state\":\"flying\"}"), Error);
   const ControlResponse r = parse_response("{\"ok\":false,\"error\":\"no\\\"pe\"}");
   EXPECT_FALSE(r.ok);
   EXPECT_EQ(r.error, "no\"pe");

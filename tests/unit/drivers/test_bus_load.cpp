@@ -4,6 +4,7 @@
 #include <string>
 
 #include "teleop/drivers/bus_load.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 namespace {
@@ -106,8 +107,9 @@ TEST(CheckBusLoad, ALoadExactlyAtTheLimitIsAccepted) {
 void expect_invalid(const BusLoadInput& input, const std::string& expected) {
   try {
     (void)check_bus_load(input);
-    ADD_FAILURE() << "expected std::invalid_argument: " << expected;
-  } catch (const std::invalid_argument& e) {
+    ADD_FAILURE() << "expected a parameter Error: " << expected;
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_EQ(std::string(e.what()), expected);
   }
 }

@@ -1,5 +1,6 @@
 // CiA 402 drive client against a scripted fake drive: start-up to operation enabled and back,
 // quick stop, fault reset, and every failure path with the message it must produce.
+// (Above 500 lines: one scripted fake drive and every path of the client against it.)
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -8,6 +9,7 @@
 
 #include "cia402_fake_drive.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers::cia402 {
 namespace {
@@ -524,13 +526,14 @@ TEST(Cia402Drive, MalformedAndForeignFramesAreCountedAndIgnored) {
 
 TEST(Cia402Drive, ConfigurationErrorsNameNodeAndField) {
   DriveConfig config = config_for(0);
-  EXPECT_THROW({ DriveClient c(config); }, std::invalid_argument);
+  EXPECT_THROW({ DriveClient c(config); }, Error);
   config = config_for(3, "slave axis 0");
   config.heartbeat_timeout_ns = 50 * kMs;
   try {
     DriveClient c(config);
-    FAIL() << "expected std::invalid_argument";
-  } catch (const std::invalid_argument& e) {
+    FAIL() << "expected a parameter Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_STREQ(e.what(),
                  "drive node 3 (slave axis 0): heartbeat_timeout (50 ms) must exceed the producer "
                  "time (100 ms)");
@@ -539,8 +542,9 @@ TEST(Cia402Drive, ConfigurationErrorsNameNodeAndField) {
   config.extra_sdo_writes.push_back({0x2000, 1, 5, 8});
   try {
     DriveClient c(config);
-    FAIL() << "expected std::invalid_argument";
-  } catch (const std::invalid_argument& e) {
+    FAIL() << "expected a parameter Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_STREQ(e.what(), "drive node 3: extra SDO write 0x2000:01: size must be 1..4 bytes");
   }
 }

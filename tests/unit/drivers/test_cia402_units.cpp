@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "teleop/drivers/cia402/units.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers::cia402 {
 namespace {
@@ -129,21 +130,22 @@ TEST(Cia402Units, I16RangeAndReversedAxis) {
 TEST(Cia402Units, RejectsBadParametersByName) {
   AxisUnits units = example_axis();
   units.counts_per_unit = 0;
-  EXPECT_THROW({ UnitConverter c(units); }, std::invalid_argument);
+  EXPECT_THROW({ UnitConverter c(units); }, Error);
   units = example_axis();
   units.rated_torque_mnm = -5;
   try {
     UnitConverter c(units);
     FAIL();
-  } catch (const std::invalid_argument& e) {
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_NE(std::string(e.what()).find("rated_torque_mnm = -5"), std::string::npos) << e.what();
   }
   units = example_axis();
   units.torque_limit_per_mille = 40000;
-  EXPECT_THROW({ UnitConverter c(units); }, std::invalid_argument);
+  EXPECT_THROW({ UnitConverter c(units); }, Error);
   units = example_axis();
   units.gear_ratio = 0;
-  EXPECT_THROW({ UnitConverter c(units); }, std::invalid_argument);
+  EXPECT_THROW({ UnitConverter c(units); }, Error);
 }
 
 }  // namespace

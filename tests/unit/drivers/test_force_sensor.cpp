@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "teleop/drivers/force_sensor.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 namespace {
@@ -153,15 +154,16 @@ TEST(ForceSensor, RejectsImpossibleConfigurations) {
   try {
     ForceSensorClient sensor(config);
     FAIL();
-  } catch (const std::invalid_argument& e) {
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_STREQ(e.what(),
                  "force sensor node 34: 6 axes need 3 TPDOs starting at TPDO3, beyond TPDO4");
   }
   config.first_tpdo = 1;
   config.scale[4] = 0;
-  EXPECT_THROW({ ForceSensorClient sensor(config); }, std::invalid_argument);
+  EXPECT_THROW({ ForceSensorClient sensor(config); }, Error);
   config = {};
-  EXPECT_THROW({ ForceSensorClient sensor(config); }, std::invalid_argument);  // node 0
+  EXPECT_THROW({ ForceSensorClient sensor(config); }, Error);  // node 0
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include "alloc_counter.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 namespace {
@@ -324,7 +325,7 @@ TEST(MemoryBusFaults, ChangingTheDelayReleasesHeldFrames) {
   EXPECT_EQ(drain_ids(pair.rx), (std::vector<std::uint32_t>{1, 2}));
   pair.send_ids(3, 3);
   EXPECT_EQ(drain_ids(pair.rx), (std::vector<std::uint32_t>{3}));
-  EXPECT_THROW(pair.bus.set_delay_frames(9), std::invalid_argument);  // max_delay_frames = 8
+  EXPECT_THROW(pair.bus.set_delay_frames(9), Error);  // max_delay_frames = 8
 }
 
 TEST(MemoryBusFaults, SilenceDropsTheNextNFrames) {
@@ -394,10 +395,10 @@ TEST(MemoryBusFaults, BusOffIsReportedToAllAndStopsTrafficUntilRestart) {
 
 TEST(MemoryBusFaults, RejectsMeaninglessSettings) {
   MemoryBus bus;
-  EXPECT_THROW(bus.set_drop_probability(1.5), std::invalid_argument);
-  EXPECT_THROW(bus.set_drop_probability(-0.1), std::invalid_argument);
-  EXPECT_THROW(bus.set_corruption(0.5, 8), std::invalid_argument);
-  EXPECT_THROW(bus.add_endpoint(named("none", 0)), std::invalid_argument);
+  EXPECT_THROW(bus.set_drop_probability(1.5), Error);
+  EXPECT_THROW(bus.set_drop_probability(-0.1), Error);
+  EXPECT_THROW(bus.set_corruption(0.5, 8), Error);
+  EXPECT_THROW(bus.add_endpoint(named("none", 0)), Error);
 }
 
 // ---- real-time claim ---------------------------------------------------------------------

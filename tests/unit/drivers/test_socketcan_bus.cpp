@@ -11,6 +11,7 @@
 #include <string>
 
 #include "teleop/drivers/socketcan_bus.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::drivers {
 namespace {
@@ -81,7 +82,8 @@ TEST(SocketCanBusOpen, FiltersThatCannotBeValidAreRefused) {
   try {
     SocketCanBus bus(options);
     ADD_FAILURE() << "an 11-bit filter with id 0x800 was accepted";
-  } catch (const std::invalid_argument& e) {
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::parameter);
     EXPECT_STREQ(e.what(), "can0: CAN filter id 0x800 does not fit 11 bits (extended id?)");
   }
 

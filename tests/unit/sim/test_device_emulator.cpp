@@ -2,6 +2,7 @@
 // MemoryBus: start-up to operation enabled and back for 1-DOF and 2-DOF configs, the clients'
 // failure messages for injected faults, the daemon going away and coming back, exact stepping by
 // SYNC, zero allocations per cycle, and 1e5 seeded malformed frames.
+// (Above 500 lines: one fixture for the emulator and its clients, and the cases on it.)
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -20,6 +21,7 @@
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 #include "teleop/drivers/memory_bus.hpp"
+#include "teleop/error.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
 
@@ -359,7 +361,8 @@ EmulatorSetup make_setup() {
 std::string refusal(const EmulatorSetup& setup, std::span<drivers::CanBus* const> buses) {
   try {
     DeviceEmulator emulator(setup, buses);
-  } catch (const std::invalid_argument& error) {
+  } catch (const Error& error) {
+    EXPECT_EQ(error.kind(), ErrorKind::parameter);
     return error.what();
   }
   return "no exception";

@@ -1,5 +1,6 @@
 // DriveNode and ForceSensorNode on their own: SDO server answers byte for byte, NMT and boot-up,
 // the CiA 402 state machine, heartbeat/SYNC loss, PDO mapping objects, malformed frames.
+// (Above 500 lines: the node's dictionary is checked object by object, byte for byte.)
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,6 +14,7 @@
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 #include "teleop/drivers/memory_bus.hpp"
+#include "teleop/error.hpp"
 #include "teleop/sim/drive_node.hpp"
 #include "teleop/sim/force_sensor_node.hpp"
 
@@ -831,12 +833,12 @@ TEST(DriveNodeOptionsCheck, RefusesBadNodeIds) {
   auto& endpoint = bus.add_endpoint(named("node"));
   DriveNodeOptions options;
   options.node = 0;
-  EXPECT_THROW(DriveNode(endpoint, options), std::invalid_argument);
+  EXPECT_THROW(DriveNode(endpoint, options), Error);
   options.node = 128;
-  EXPECT_THROW(DriveNode(endpoint, options), std::invalid_argument);
+  EXPECT_THROW(DriveNode(endpoint, options), Error);
   options.node = 1;
   options.rated_torque_mnm = 0;
-  EXPECT_THROW(DriveNode(endpoint, options), std::invalid_argument);
+  EXPECT_THROW(DriveNode(endpoint, options), Error);
 }
 
 // ---- force sensor node --------------------------------------------------------------------------

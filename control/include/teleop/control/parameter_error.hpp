@@ -1,14 +1,17 @@
 #pragma once
 // The one exception type of the control library. Thrown only by constructors and validate()
-// functions (the configuration boundary), never by a step function.
-#include <stdexcept>
+// functions (the configuration boundary), never by a step function. A teleop::Error of kind
+// parameter (teleop/error.hpp).
 #include <string>
+
+#include "teleop/error.hpp"
 
 namespace teleop::control {
 
-class ParameterError : public std::invalid_argument {
+class ParameterError : public Error {
  public:
-  using std::invalid_argument::invalid_argument;
+  explicit ParameterError(const std::string& what) : Error(ErrorKind::parameter, what) {}
+  explicit ParameterError(const char* what) : Error(ErrorKind::parameter, what) {}
 };
 
 // Each check names the parameter (e.g. "slave joint 0: friction.noise_sigma") and the value found.

@@ -2,21 +2,21 @@
 // Client side of the control socket protocol (see control_server.hpp): what teleopctl uses.
 #include <chrono>
 #include <optional>
-#include <stdexcept>
 #include <string>
 #include <string_view>
 
 #include "teleop/daemon/control_api.hpp"
+#include "teleop/error.hpp"
 
 namespace teleop::daemon {
 
 // Connecting, sending or receiving failed. `stage` says which; `error` is the errno; what() is
-// the reason without the socket path (the caller knows it).
-class ControlClientError : public std::runtime_error {
+// the reason without the socket path (the caller knows it). A teleop::Error of kind system.
+class ControlClientError : public Error {
  public:
   enum class Stage { connect, send, receive };
   ControlClientError(Stage stage, int error, const std::string& what)
-      : std::runtime_error(what), stage_(stage), error_(error) {}
+      : Error(ErrorKind::system, what), stage_(stage), error_(error) {}
   [[nodiscard]] Stage stage() const noexcept { return stage_; }
   [[nodiscard]] int error() const noexcept { return error_; }
 
@@ -37,7 +37,7 @@ struct ControlResponse {
   std::optional<StatusSnapshot> status;  // when the reply carries a state (status)
 };
 
-// Parses a response line. Throws std::invalid_argument on malformed JSON or a missing "ok".
+// Parses a response line. Throws teleop::Error (kind protocol) on malformed JSON or a missing "ok".
 [[nodiscard]] ControlResponse parse_response(std::string_view json);
 
 [[nodiscard]] std::optional<RunState> parse_run_state(std::string_view name) noexcept;

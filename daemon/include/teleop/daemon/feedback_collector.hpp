@@ -3,6 +3,10 @@
 // dispatch of each frame to the clients, and the one freshness rule (docs/design.md "Held and
 // late samples"): a sample is fresh only if it arrived after this cycle's SYNC.
 //
+// Routing: a table per bus from 11-bit COB-ID to the one client that consumes it (what each client
+// lists in consumed_cob_ids()), filled at start-up by add_drive() and set_force_sensor(); a frame
+// goes to its id's client only, SYNC is recognised, and a frame on any other id is ignored.
+//
 // Real-time after construction: begin_cycle(), collect() and the queries allocate nothing.
 #include <array>
 #include <cstddef>
@@ -53,10 +57,13 @@ class FeedbackCollector {
     ~Events() = default;
   };
 
-  // `buses`, the clients and `can_log` must outlive the collector.
+  // `buses`, the clients and `can_log` must outlive the collector. Allocates the routing tables.
   FeedbackCollector(std::span<const BusPort> buses, const drivers::canopen::CobIds& cob_ids, const Clock& clock,
                     CanLogRing* can_log);
-  // Start-up boundary. Drives are numbered in the order they are added (the cycle's axes).
+  // Start-up boundary. Drives are numbered in the order they are added (the cycle's axes). Each
+  // client's COB-IDs enter its bus's table; an id already taken on that bus (by another client or
+  // SYNC: possible only with custom COB-ID bases) or beyond 11 bits throws teleop::Error naming
+  // both, and the collector is left as it was.
   void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
   void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
 
@@ -78,6 +85,20 @@ class FeedbackCollector {
     std::size_t bus;
     bool use_drive_velocity;  // its TPDO2 (velocity actual) must be fresh too
   };
+  // A table entry: an index into drives_, or one of these.
+  using Route = std::uint16_t;
+  static constexpr Route kNobody = 0xFFFF;
+  static constexpr Route kForceSensor = 0xFFFE;
+  static constexpr Route kSync = 0xFFFD;
+  static constexpr std::size_t kCobIds = 2048;  // 11-bit identifiers
+  // Flat, not a sorted vector searched by bisection: the lookup is one load, with no branches that
+  // depend on the id, and a bus's table is 4 KiB (a cycle on a few buses keeps them in L1/L2).
+  using RouteTable = std::array<Route, kCobIds>;
+
+  // Start-up: throws unless `who` (to be entered as `route`) may take every id of `ids` on `bus`.
+  template <typename Ids>
+  void check_claim(std::size_t bus, const Ids& ids, Route route, const std::string& who) const;
+  [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
 
@@ -86,6 +107,7 @@ class FeedbackCollector {
   const Clock& clock_;
   CanLogRing* can_log_;
   std::vector<Drive> drives_;
+  std::vector<RouteTable> routes_;  // one per bus
   drivers::ForceSensorClient* force_sensor_ = nullptr;
   std::size_t force_bus_ = 0;
   std::int64_t sync_ns_ = 0;

@@ -18,7 +18,7 @@ struct RealtimeReport {
 };
 
 // Call on the cycle thread, after every other thread has been created (they must not inherit
-// SCHED_FIFO). Throws std::runtime_error when enforce is set and a step fails.
+// SCHED_FIFO). Throws teleop::Error (kind system) when enforce is set and a step fails.
 RealtimeReport setup_realtime(const config::RealtimeConfig& config);
 
 // For a helper thread (telemetry, control socket, signals, supervisor), which inherits the cycle

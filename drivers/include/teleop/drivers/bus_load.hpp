@@ -47,7 +47,7 @@ struct BusLoadReport {
   std::string message;
 };
 
-// Throws std::invalid_argument for inputs that describe no bus (rate or bitrate not positive,
+// Throws a parameter Error for inputs that describe no bus (rate or bitrate not positive,
 // more than 8 data bytes, a limit outside (0, 1]); the message names the bus and the value.
 [[nodiscard]] BusLoadReport check_bus_load(const BusLoadInput& input);
 

@@ -1,13 +1,16 @@
 #pragma once
 // The one exception type of the CAN transport. Thrown only at the start-up boundary (opening a
-// socket, configuring a link); nothing that runs in the cycle throws.
-#include <stdexcept>
+// socket, configuring a link); nothing that runs in the cycle throws. A teleop::Error of kind can.
+// (The drivers' other start-up refusals, of a setting they cannot work with, are teleop::Errors of
+// kind parameter.)
 #include <string>
 #include <string_view>
 
+#include "teleop/error.hpp"
+
 namespace teleop::drivers {
 
-class CanError : public std::runtime_error {
+class CanError : public Error {
  public:
   // what() reads "<interface>: <reason>", e.g. "vcan0: no such interface".
   CanError(std::string_view interface, std::string_view reason, int system_error = 0);

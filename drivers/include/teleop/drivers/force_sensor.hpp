@@ -42,9 +42,18 @@ struct ForceSensorCounters {
   std::uint64_t malformed = 0;  // right COB-ID, wrong size or flags
 };
 
+// The COB-IDs a ForceSensorClient acts on: a fixed-capacity list, iterable (safe to loop over the
+// value an accessor returns).
+struct ForceSensorCobIds {
+  std::array<std::uint16_t, 5> ids{};  // heartbeat, then the TPDOs; first `count` valid
+  std::size_t count = 0;
+  [[nodiscard]] const std::uint16_t* begin() const noexcept { return ids.data(); }
+  [[nodiscard]] const std::uint16_t* end() const noexcept { return ids.data() + count; }
+};
+
 class ForceSensorClient {
  public:
-  // Throws std::invalid_argument naming the field when the configuration cannot work.
+  // Throws a parameter Error naming the field when the configuration cannot work.
   explicit ForceSensorClient(const ForceSensorConfig& config);
 
   void begin_cycle() noexcept;
@@ -61,6 +70,16 @@ class ForceSensorClient {
     return tpdos_[frame];
   }
   [[nodiscard]] const ForceSensorConfig& config() const noexcept { return config_; }
+  // The COB-IDs on_frame() acts on (everything else is not_for_us): the sensor's heartbeat (from
+  // the codec's encoder), then its TPDOs (tpdo()), so that a receiver can route frames here by id.
+  [[nodiscard]] ForceSensorCobIds consumed_cob_ids() const noexcept {
+    ForceSensorCobIds list;
+    list.ids[list.count++] = static_cast<std::uint16_t>(
+        canopen::encode_heartbeat({config_.node, canopen::NmtState::operational}, config_.cob_ids)
+            .id);
+    for (std::size_t i = 0; i < frame_count_; ++i) list.ids[list.count++] = tpdos_[i].cob_id;
+    return list;
+  }
 
  private:
   ForceSensorConfig config_;

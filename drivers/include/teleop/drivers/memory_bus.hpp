@@ -110,7 +110,7 @@ class MemoryBus {
   // Holds each frame back until `frames` further frames have been sent on the bus; it is
   // delivered right after the last of them. With a fault filter, the frames it does not select
   // are not held and so overtake the held ones (a TPDO that misses its deadline, for instance).
-  // Changing the delay first releases every frame held. Throws std::invalid_argument above
+  // Changing the delay first releases every frame held. Throws a parameter Error above
   // MemoryBusOptions::max_delay_frames.
   void set_delay_frames(std::size_t frames);
   void release_delayed_frames() noexcept;  // deliver every held frame now

@@ -59,7 +59,7 @@ enum class SocketCanStep : std::uint8_t {
 class SocketCanBus final : public CanBus {
  public:
   // Throws CanError ("vcan0: no such interface", "can0: socket(PF_CAN): address family not
-  // supported — ...") and std::invalid_argument for a filter that cannot be valid.
+  // supported — ...") and a parameter Error for a filter that cannot be valid.
   explicit SocketCanBus(const SocketCanOptions& options);
   ~SocketCanBus() override;
   SocketCanBus(const SocketCanBus&) = delete;

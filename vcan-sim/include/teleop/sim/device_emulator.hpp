@@ -33,7 +33,7 @@
 // finer than the quantization step), velocity in 0x606C units, applied torque from per mille and
 // the node's current 0x6076 (rated_torque_mnm rounded at power-on).
 //
-// Real-time: poll() is noexcept and allocates nothing; construction throws std::invalid_argument
+// Real-time: poll() is noexcept and allocates nothing; construction throws a parameter Error
 // naming the setup's source and what was expected.
 #include <array>
 #include <cstdint>

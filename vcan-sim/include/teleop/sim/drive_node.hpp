@@ -106,7 +106,7 @@ class DriveNode {
  public:
   static constexpr std::uint32_t kPdoDisabled = 0x8000'0000U;  // bit 31 of a PDO COB-ID
 
-  // Throws std::invalid_argument for a node id outside 1..127 or a rated torque of 0. The node is
+  // Throws a parameter Error for a node id outside 1..127 or a rated torque of 0. The node is
   // powered off (silent) until power_on().
   DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options);
 

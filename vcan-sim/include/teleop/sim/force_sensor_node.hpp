@@ -30,7 +30,7 @@ struct ForceSensorNodeCounters {
 
 class ForceSensorNode {
  public:
-  // Validates like the client (std::invalid_argument naming the field).
+  // Validates like the client (a parameter Error naming the field).
   ForceSensorNode(drivers::CanBus& bus, const drivers::ForceSensorConfig& config);
 
   void power_on() noexcept;

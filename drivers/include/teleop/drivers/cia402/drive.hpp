@@ -131,7 +131,7 @@ class DriveClient {
  public:
   static constexpr std::size_t kMaxSdoWrites = 40;
 
-  // Validates the configuration; throws std::invalid_argument naming the node and the field.
+  // Validates the configuration; throws a parameter Error naming the node and the field.
   explicit DriveClient(DriveConfig config);
 
   // Sequences. Each returns false (and changes nothing) when not allowed in the current step.
@@ -165,6 +165,18 @@ class DriveClient {
 
   [[nodiscard]] DrivePdo& cyclic() noexcept { return pdo_; }
   [[nodiscard]] const DrivePdo& cyclic() const noexcept { return pdo_; }
+  // The COB-IDs on_frame() acts on (everything else is not_for_us): heartbeat, EMCY, SDO response,
+  // TPDO1, TPDO2, in that order. Taken from the codec's encoders and the PDO mappings the client
+  // decodes with, so a receiver can route frames here by id (the daemon's FeedbackCollector).
+  [[nodiscard]] std::array<std::uint16_t, 5> consumed_cob_ids() const noexcept {
+    const auto id = [](const CanFrame& frame) { return static_cast<std::uint16_t>(frame.id); };
+    const canopen::NodeId n = config_.node;
+    const canopen::CobIds& ids = config_.cob_ids;
+    return {id(canopen::encode_heartbeat({n, canopen::NmtState::operational}, ids)),
+            id(canopen::encode_emcy({n}, ids)),
+            id(canopen::encode_sdo({canopen::SdoKind::download_response, n}, false, ids)),
+            pdo_.tpdo1().cob_id, pdo_.tpdo2().cob_id};
+  }
   [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
   [[nodiscard]] const DriveClientCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const canopen::SdoClient& sdo() const noexcept { return sdo_; }

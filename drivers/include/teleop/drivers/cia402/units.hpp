@@ -28,7 +28,7 @@ struct TorqueCommand {
 
 class UnitConverter {
  public:
-  // Throws std::invalid_argument naming the field and its value.
+  // Throws a parameter Error naming the field and its value.
   explicit UnitConverter(const AxisUnits& units);
 
   // Joint position of an absolute count value.
