@@ -25,4 +25,4 @@ add_executable(fuzz_canopen_decoders
 target_include_directories(fuzz_canopen_decoders PRIVATE ${TELEOP_DRIVERS_DIR}/include)
 target_compile_options(fuzz_canopen_decoders PRIVATE ${TELEOP_FUZZ_FLAGS})
 target_link_options(fuzz_canopen_decoders PRIVATE ${TELEOP_FUZZ_FLAGS})
-target_link_libraries(fuzz_canopen_decoders PRIVATE teleop_build_flags)
+target_link_libraries(fuzz_canopen_decoders PRIVATE teleop::error teleop_build_flags)
