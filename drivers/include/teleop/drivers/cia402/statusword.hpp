@@ -1,6 +1,7 @@
 #pragma once
 // CiA 402 device control: the power state machine as the statusword reports it (0x6041) and the
 // controlword commands that move it (0x6040). Pure, constexpr, real-time safe.
+#include <array>
 #include <cstdint>
 #include <string_view>
 
@@ -18,33 +19,31 @@ enum class DriveState : std::uint8_t {
   unknown,  // a bit pattern CiA 402 does not define
 };
 
-// CiA 402 statusword decoding: bits 0-3, 5 and 6 (mask 0x6F), or 0x4F where bit 5 (quick stop)
-// is "don't care".
+// CiA 402's table of the statusword (0x6041): each state's bits 0-3, 5 and 6 (mask 0x6F), or
+// 0x4F where bit 5 (quick stop) is "don't care". The one statement of it, for both directions.
+struct StatusPattern {
+  DriveState state;
+  std::uint16_t mask;
+  std::uint16_t value;
+};
+inline constexpr std::array<StatusPattern, 8> kStatusPatterns{{
+    {DriveState::not_ready_to_switch_on, 0x4F, 0x00},
+    {DriveState::switch_on_disabled, 0x4F, 0x40},
+    {DriveState::ready_to_switch_on, 0x6F, 0x21},
+    {DriveState::switched_on, 0x6F, 0x23},
+    {DriveState::operation_enabled, 0x6F, 0x27},
+    {DriveState::quick_stop_active, 0x6F, 0x07},
+    {DriveState::fault_reaction_active, 0x4F, 0x0F},
+    {DriveState::fault, 0x4F, 0x08},
+}};
+
+// No two patterns match one word (their values differ under the common mask 0x4F), so the
+// table's order does not matter.
 [[nodiscard]] constexpr DriveState decode_statusword(std::uint16_t statusword) noexcept {
-  switch (statusword & 0x4FU) {
-    case 0x00:
-      return DriveState::not_ready_to_switch_on;
-    case 0x40:
-      return DriveState::switch_on_disabled;
-    case 0x0F:
-      return DriveState::fault_reaction_active;
-    case 0x08:
-      return DriveState::fault;
-    default:
-      break;
+  for (const auto& p : kStatusPatterns) {
+    if ((statusword & p.mask) == p.value) return p.state;
   }
-  switch (statusword & 0x6FU) {
-    case 0x21:
-      return DriveState::ready_to_switch_on;
-    case 0x23:
-      return DriveState::switched_on;
-    case 0x27:
-      return DriveState::operation_enabled;
-    case 0x07:
-      return DriveState::quick_stop_active;
-    default:
-      return DriveState::unknown;
-  }
+  return DriveState::unknown;
 }
 
 // Statusword bits outside the state's pattern (0x6F) that a device adds (the emulator's).
@@ -58,32 +57,9 @@ inline constexpr std::uint16_t remote = 0x0200;           // bit 9: controlled o
 // that the word always decodes to `state`). `unknown` has no pattern: it encodes as fault.
 [[nodiscard]] constexpr std::uint16_t encode_statusword(DriveState state,
                                                         std::uint16_t flags = 0) noexcept {
-  std::uint16_t bits = 0x0008;  // fault
-  switch (state) {
-    case DriveState::not_ready_to_switch_on:
-      bits = 0x0000;
-      break;
-    case DriveState::switch_on_disabled:
-      bits = 0x0040;
-      break;
-    case DriveState::ready_to_switch_on:
-      bits = 0x0021;
-      break;
-    case DriveState::switched_on:
-      bits = 0x0023;
-      break;
-    case DriveState::operation_enabled:
-      bits = 0x0027;
-      break;
-    case DriveState::quick_stop_active:
-      bits = 0x0007;
-      break;
-    case DriveState::fault_reaction_active:
-      bits = 0x000F;
-      break;
-    case DriveState::fault:
-    case DriveState::unknown:
-      break;
+  std::uint16_t bits = 0x0008;  // fault (and `unknown`)
+  for (const auto& p : kStatusPatterns) {
+    if (p.state == state) bits = p.value;
   }
   return static_cast<std::uint16_t>(bits | (flags & ~0x006FU));
 }
