@@ -122,6 +122,8 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
 
 BilateralController::BilateralController(const ControllerParameters& params)
     : params_(validated(params)),
+      master_motion_(params.joints),
+      slave_motion_(params.joints),
       master_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, params.velocity_slow_cutoff_hz,
                        master_position_sigma(params), "master velocity"),
       slave_velocity_(params.joints, params.period_s, params.velocity_cutoff_hz, params.velocity_slow_cutoff_hz,
@@ -200,12 +202,13 @@ void BilateralController::zero_torques() noexcept {
 }
 
 void BilateralController::restart() noexcept {
+  master_motion_.restart();
+  slave_motion_.restart();
   master_velocity_.restart();
   slave_velocity_.restart();
   passivity_.restart();
   for (auto& f : friction_) f.restart();
   for (auto& b : balance_) b.restart();
-  held_periods_.fill(0);
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
 }
@@ -220,8 +223,10 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
     return StepStatus::non_finite_input;
   }
 
-  const JointVector& vm = master_velocity_.update(in.master_position, in.periods_elapsed, in.master.held);
-  const JointVector& vs = slave_velocity_.update(in.slave_position, in.periods_elapsed, in.slave.held);
+  const JointMotion& master_motion = master_motion_.update(in.master_position, in.periods_elapsed, in.master.held);
+  const JointMotion& slave_motion = slave_motion_.update(in.slave_position, in.periods_elapsed, in.slave.held);
+  const JointVector& vm = master_velocity_.update(master_motion);
+  const JointVector& vs = slave_velocity_.update(slave_motion);
   choose_velocity(vm, in.master_velocity, in.master, out_.master_velocity);
   choose_velocity(vs, in.slave_velocity, in.slave, out_.slave_velocity);
   choose_velocity(master_velocity_.fast_velocity(), in.master_velocity, in.master, predicting_master_velocity_);
@@ -236,10 +241,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const JointVector& acting = passivity_.slave_torque_in_effect();
   for (int i = 0; i < params_.joints; ++i) {
     const auto j = static_cast<std::size_t>(i);
-    held_periods_[j] += in.periods_elapsed;
-    if (in.slave.held[j]) continue;
-    (void)friction_[j].update(in.slave_position[i], held_periods_[j]);
-    held_periods_[j] = 0;
+    if (slave_motion.held[j] > 0) continue;  // no new sample: the next real one spans the wait
+    (void)friction_[j].update(in.slave_position[i], std::max(1, slave_motion.span[j]));
     double bound = friction_[j].credited().total();
     if (params_.slave_balance[j].enabled()) {
       // A drive's own velocity: taken to be as noisy, and to lag as much, as the worst estimate.
@@ -265,8 +268,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   out_.reclaimed_this_step = reclaimed;
 
   const PassivityOutput& p = passivity_.step(PassivityInput{
-      .master_position = &in.master_position,
-      .slave_position = &in.slave_position,
+      .master_motion = &master_motion,
+      .slave_motion = &slave_motion,
       .master_velocity = &predicting_master_velocity_,
       .slave_velocity = &predicting_slave_velocity_,
       .master_request = &request.master,

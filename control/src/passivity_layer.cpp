@@ -50,7 +50,7 @@ PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& 
   require_positive("period", period_s);
   settings.validate();
   stall.validate();
-  for (JointVector* v : {&last_master_position_, &last_slave_position_, &applied_master_transparency_,
+  for (JointVector* v : {&applied_master_transparency_,
                          &applied_master_damper_, &applied_slave_, &pending_master_transparency_,
                          &pending_master_damper_, &pending_slave_, &out_.master_torque, &out_.slave_torque}) {
     v->setZero(joints);
@@ -115,24 +115,54 @@ void StallBounds::validate(const std::string& where) const {
   }
 }
 
-const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
-  // 1. A-posteriori energy exchange of the period that just ended (eq. 2-3) and reclaim.
-  if (started_) {
-    const auto dq_master = *in.master_position - last_master_position_;
-    const auto dq_slave = *in.slave_position - last_slave_position_;
-    const double master_work = applied_master_transparency_.dot(dq_master);
-    const double damper_work = applied_master_damper_.dot(dq_master);  // <= 0 when it extracts
-    const double slave_work = applied_slave_.dot(dq_slave);
-    energy_.injected_master += master_work;
-    energy_.injected_slave += slave_work;
-    energy_.damper_extracted -= damper_work;
-    energy_.reclaimed += in.reclaimed_energy;
-    energy_.tank += in.reclaimed_energy - master_work - damper_work - slave_work;
-    energy_.tank_min = std::min(energy_.tank_min, energy_.tank);
+// A held sample books nothing; its torque waits, as the range of torques in effect while held.
+// The catch-up's displacement is dq = sum dq_i over the held periods and the last one, with the
+// torques tau_i in effect during each and tau_n during the last. Its work is
+//   sum tau_i·dq_i = tau_n·dq + sum (tau_i - tau_n)·dq_i <= tau_n·dq + max|tau_i - tau_n|·D·p,
+// where D bounds one period's displacement and p is the number of held periods. D is the stall
+// bounds' max_velocity·T (the same assumption the stall reserve makes); without it, |dq| (the
+// motion taken to be monotone over the held periods).
+double PassivityLayer::booked_work(double torque, double displacement, int span, int held_periods,
+                                   HeldTorques& held) const noexcept {
+  if (span <= 0) {
+    if (held_periods <= 0) return 0.0;  // the first sample: nothing has moved yet
+    held.min = held.periods > 0 ? std::min(held.min, torque) : torque;
+    held.max = held.periods > 0 ? std::max(held.max, torque) : torque;
+    held.periods = held_periods;
+    return 0.0;
   }
-  started_ = true;
-  last_master_position_ = *in.master_position;
-  last_slave_position_ = *in.slave_position;
+  double work = torque * displacement;
+  if (held.periods > 0) {
+    const double per_period = stall_.max_velocity > 0.0 ? stall_.max_velocity * period_s_ : std::abs(displacement);
+    work += std::max(std::abs(held.max - torque), std::abs(torque - held.min)) * per_period * held.periods;
+    held = {};
+  }
+  return work;
+}
+
+const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
+  // 1. A-posteriori energy exchange of the period that just ended (eq. 2-3) and reclaim. What a
+  // held sample's uncertainty adds is the master's transparency work (the damper's share stays
+  // what its own torque did).
+  const JointMotion& mm = *in.master_motion;
+  const JointMotion& ms = *in.slave_motion;
+  double master_work = 0.0, damper_work = 0.0, slave_work = 0.0;
+  for (int i = 0; i < joints_; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    const double transparency = applied_master_transparency_[i];
+    const double damper = applied_master_damper_[i];
+    const double master_total = booked_work(transparency + damper, mm.displacement[i], mm.span[j], mm.held[j],
+                                            master_held_[j]);
+    damper_work += damper * mm.displacement[i];
+    master_work += master_total - damper * mm.displacement[i];
+    slave_work += booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j], slave_held_[j]);
+  }
+  energy_.injected_master += master_work;
+  energy_.injected_slave += slave_work;
+  energy_.damper_extracted -= damper_work;  // >= 0 when it extracts
+  energy_.reclaimed += in.reclaimed_energy;
+  energy_.tank += in.reclaimed_energy - master_work - damper_work - slave_work;
+  energy_.tank_min = std::min(energy_.tank_min, energy_.tank);
   if (delay_ == 1) {  // what was commanded last time is in effect from now on
     applied_master_transparency_ = pending_master_transparency_;
     applied_master_damper_ = pending_master_damper_;

@@ -39,7 +39,7 @@ VelocityEstimator::VelocityEstimator(int joints, double period_s, double cutoff_
   slow_gain_ = slow_cutoff_hz > 0.0 ? noise_sigma(1.0, period_s, slow_cutoff_hz, 2) : fast_gain_;
   for (std::size_t j = 0; j < kMaxJoints; ++j) require_non_negative(where + ": position sigma", position_sigma[j]);
   set_position_sigma(position_sigma);
-  for (JointVector* v : {&last_position_, &fast_estimate_, &slow_stage_, &slow_estimate_, &velocity_}) {
+  for (JointVector* v : {&fast_estimate_, &slow_stage_, &slow_estimate_, &velocity_}) {
     v->setZero(joints);
   }
   weight_.fill(slow_ > 0.0 ? 0.0 : 1.0);
@@ -105,26 +105,16 @@ void VelocityEstimator::set_position_sigma(const std::array<double, kMaxJoints>&
 }
 
 void VelocityEstimator::restart() noexcept {
-  started_ = false;
   for (JointVector* v : {&fast_estimate_, &slow_stage_, &slow_estimate_, &velocity_}) v->setZero();
-  elapsed_periods_.fill(0);
   weight_.fill(slow_ > 0.0 ? 0.0 : 1.0);
 }
 
-const JointVector& VelocityEstimator::update(const JointVector& position, int periods,
-                                            const HeldMask& held) noexcept {
-  const int step = periods < 1 ? 1 : periods;
-  for (int i = 0; i < position.size(); ++i) {
+const JointVector& VelocityEstimator::update(const JointMotion& motion) noexcept {
+  for (int i = 0; i < velocity_.size(); ++i) {
     const auto j = static_cast<std::size_t>(i);
-    if (!started_) {
-      last_position_[i] = position[i];
-      elapsed_periods_[j] = 0;
-      continue;
-    }
-    elapsed_periods_[j] += step;
-    if (held[j]) continue;
-    const int n = elapsed_periods_[j];
-    const double difference = (position[i] - last_position_[i]) / (n * period_s_);
+    const int n = motion.span[j];
+    if (n <= 0) continue;  // held, or no reference yet
+    const double difference = motion.displacement[i] / (n * period_s_);
     fast_estimate_[i] += step_over(fast_, n) * (difference - fast_estimate_[i]);
     if (slow_ > 0.0) {
       const double s = step_over(slow_, n);
@@ -133,10 +123,7 @@ const JointVector& VelocityEstimator::update(const JointVector& position, int pe
     }
     const double w = weight_[j] = fast_weight(i);
     velocity_[i] = w * fast_estimate_[i] + (1.0 - w) * slow_estimate_[i];
-    last_position_[i] = position[i];
-    elapsed_periods_[j] = 0;
   }
-  started_ = true;
   return velocity_;
 }
 

@@ -76,6 +76,7 @@ void FeedbackCollector::add_drive(drivers::cia402::DriveClient& client, std::siz
   const auto ids = client.consumed_cob_ids();
   check_claim(bus, ids, route, name_of(client));
   drives_.push_back(Drive{&client, bus, use_drive_velocity});
+  held_cycles_.push_back(0);
   for (const std::uint16_t id : ids) routes_[bus][id] = route;
 }
 
@@ -163,7 +164,7 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
         if (n < batch_.size()) break;
       }
     }
-    if (all_fresh() || clock_.now_ns() >= deadline_ns) return;
+    if (all_fresh() || clock_.now_ns() >= deadline_ns) break;
     // Wait on a bus whose feedback is still missing and that can deliver while we wait.
     std::size_t waiting = buses_.size();
     for (std::size_t b = 0; b < buses_.size(); ++b) {
@@ -172,10 +173,21 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
         break;
       }
     }
-    if (waiting == buses_.size()) return;  // only in-memory buses: nothing more can arrive
+    if (waiting == buses_.size()) break;  // only in-memory buses: nothing more can arrive
     ReceivedFrame rx;
     if (buses_[waiting].bus->receive(rx, deadline_ns) == drivers::ReceiveStatus::frame) dispatch(waiting, rx, events);
   }
+  count_held_cycles();
+}
+
+void FeedbackCollector::count_held_cycles() noexcept {
+  for (std::size_t i = 0; i < drives_.size(); ++i) held_cycles_[i] = drive_fresh(i) ? 0 : held_cycles_[i] + 1;
+  force_held_cycles_ = force_fresh() ? 0 : force_held_cycles_ + 1;
+}
+
+void FeedbackCollector::reset_held_cycles() noexcept {
+  std::fill(held_cycles_.begin(), held_cycles_.end(), 0U);
+  force_held_cycles_ = 0;
 }
 
 }  // namespace teleop::daemon

@@ -233,7 +233,7 @@ void Teleoperation::capture_reference() noexcept {
     axis->io.capture_reference(axis->client.cyclic().feedback().position_counts);
     axis->emergencies_seen = axis->client.counters().emergencies;  // only EMCYs while running count
   }
-  force_consecutive_missed_ = 0;
+  feedback_.reset_held_cycles();
   controller_->restart();
   commanded_master_.setZero();
   commanded_slave_.setZero();
@@ -294,11 +294,11 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
       const auto emcy = axis.client.last_emcy();
       f.emergency = !(emcy && params_.safety.emcy_is_warning(emcy->error_code));
     }
-    f.missed_cycles = feedback_.drive_fresh(i) ? 0 : axis.io.held_cycles() + 1;
+    f.missed_cycles = feedback_.held_cycles(i);
   }
-  // The drives' rule: a sensor whose TPDOs always come late is lost after max_missed_cycles like
-  // a drive (not degraded for ever).
-  const std::uint32_t force_missed = force_sensor_ && !feedback_.force_fresh() ? force_consecutive_missed_ + 1 : 0;
+  // The same counter and limit for the sensor: one whose TPDOs always come late is lost after
+  // max_missed_cycles like a drive (not degraded for ever).
+  const std::uint32_t force_missed = feedback_.force_held_cycles();
   SafetyInputs safety{.axes = std::span(facts).first(axes_.size()), .force_missed_cycles = force_missed,
                       .step = nullptr, .limits = limits_};
   const SafetyVerdict verdict = SafetySupervisor::check(safety);
@@ -321,22 +321,17 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
       }
     }
     if (cause && verdict.cause == StopCause::emergency) break;
-    if (facts[i].missed_cycles == 0) {
-      axis.io.take(axis.client.cyclic().feedback());
-    } else {
-      axis.io.hold();
-      ++missing;
-    }
+    const JointSample& sample = axis.io.update(axis.client.cyclic().feedback(), facts[i].missed_cycles);
+    if (sample.held_cycles > 0) ++missing;
     if (cause) break;  // feedback lost
     auto& m = measurements_;
     auto& side = axis.master ? m.master : m.slave;
-    side.held[static_cast<std::size_t>(axis.joint)] = axis.io.held_cycles() > 0;
-    side.drive_velocity[static_cast<std::size_t>(axis.joint)] = axis.io.use_drive_velocity();
-    (axis.master ? m.master_position : m.slave_position)[axis.joint] = axis.io.position();
-    (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = axis.io.velocity();
+    side.held[static_cast<std::size_t>(axis.joint)] = sample.held_cycles > 0;
+    side.drive_velocity[static_cast<std::size_t>(axis.joint)] = sample.drive_velocity;
+    (axis.master ? m.master_position : m.slave_position)[axis.joint] = sample.position;
+    (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = sample.velocity;
   }
   if (force_sensor_ && verdict.axis < 0) {
-    force_consecutive_missed_ = force_missed;
     if (force_missed > 0) ++missing;
     if (!verdict) {
       const auto& sample = force_sensor_->sample();

@@ -47,15 +47,17 @@ TEST(TransparencyLayer, RefusesGainsOfTheWrongSizeOrSign) {
 
 TEST(VelocityEstimator, ConvergesToTheSlopeOfARamp) {
   VelocityEstimator v(1, 1e-3, 20.0);
-  for (int k = 0; k < 2000; ++k) (void)v.update(vec({0.3 * k * 1e-3}));
+  MotionTracker m(1);
+  for (int k = 0; k < 2000; ++k) (void)v.update(m.update(vec({0.3 * k * 1e-3})));
   EXPECT_NEAR(v.velocity()[0], 0.3, 1e-9);
 }
 
 TEST(VelocityEstimator, FirstOrderStepResponse) {
   const double T = 1e-3, fc = 10.0;
   VelocityEstimator v(1, T, fc);
-  (void)v.update(vec({0.0}));
-  (void)v.update(vec({1e-3}));  // one sample of 1 m/s
+  MotionTracker m(1);
+  (void)v.update(m.update(vec({0.0})));
+  (void)v.update(m.update(vec({1e-3})));  // one sample of 1 m/s
   EXPECT_NEAR(v.velocity()[0], 1.0 - std::exp(-2.0 * M_PI * fc * T), 1e-12);
 }
 
@@ -84,11 +86,12 @@ struct NoiseFigures {
 NoiseFigures standstill_noise(VelocityEstimator& v, double slow_sigma, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> noise(0.0, kSigma);
+  MotionTracker m(1);
   double sum_sq = 0.0, change_sq = 0.0, reported_sq = 0.0, slow_sq = 0.0, last = 0.0;
   long slow_n = 0, beyond_3 = 0, beyond_5 = 0;
   const int settle = 5000, n = 200000;
   for (int k = 0; k < settle + n; ++k) {
-    const double e = v.update(vec({noise(rng)}))[0];
+    const double e = v.update(m.update(vec({noise(rng)})))[0];
     if (k >= settle) {
       sum_sq += e * e;
       change_sq += (e - last) * (e - last);
@@ -130,7 +133,8 @@ TEST(VelocityEstimator, TheSlowPathsNoiseIsWhatItReportsAndFarBelowTheFastPaths)
 
 TEST(VelocityEstimator, FollowsQuickMotionWithTheFastPathsLag) {
   VelocityEstimator blended(1, kT, kFastHz, kSlowHz, table1_sigma());
-  for (int k = 0; k < 3000; ++k) (void)blended.update(vec({1.0 * k * kT}));  // 1 m/s, 16 sigma_f
+  MotionTracker m(1);
+  for (int k = 0; k < 3000; ++k) (void)blended.update(m.update(vec({1.0 * k * kT})));  // 1 m/s, 16 sigma_f
   EXPECT_NEAR(blended.velocity()[0], 1.0, 1e-6);
   EXPECT_DOUBLE_EQ(blended.lag_s(0), VelocityEstimator::lag_s(kT, kFastHz, 1));
   EXPECT_DOUBLE_EQ(blended.noise_sigma(0), VelocityEstimator::noise_sigma(kSigma, kT, kFastHz, 1));
@@ -140,6 +144,7 @@ TEST(VelocityEstimator, FollowsQuickMotionWithTheFastPathsLag) {
 // off by at most a x lag_s() as it reports it, also while it moves between the paths.
 TEST(VelocityEstimator, ItsErrorBehindABoundedAccelerationStaysWithinTheReportedLag) {
   VelocityEstimator blended(1, kT, kFastHz, kSlowHz, table1_sigma());
+  MotionTracker m(1);
   const double amplitude = 0.1, omega = 2.0;  // peak 0.2 m/s: through both paths every half cycle
   const double a_max = amplitude * omega * omega;
   auto position = [&](double t) { return amplitude * std::sin(omega * t); };
@@ -147,7 +152,7 @@ TEST(VelocityEstimator, ItsErrorBehindABoundedAccelerationStaysWithinTheReported
   int slow_samples = 0, fast_samples = 0, blended_samples = 0;
   for (int k = 0; k < 20000; ++k) {
     const double t = k * kT;
-    const double estimate = blended.update(vec({position(t)}))[0];
+    const double estimate = blended.update(m.update(vec({position(t)})))[0];
     if (k < 2000) continue;  // the start from rest is a step, not a bounded acceleration
     const double mean_velocity = (position(t) - position(t - kT)) / kT;  // what a difference measures
     worst_ratio = std::max(worst_ratio, std::abs(estimate - mean_velocity) / (a_max * blended.lag_s(0)));

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "teleop/control/parameter_error.hpp"
@@ -19,10 +20,17 @@ JointVector vec(std::initializer_list<double> values) {
   return v;
 }
 
+// One layer's inputs, positions turned into motions as the controller does (MotionTracker).
 struct Step {
   JointVector qm, qs, vm, vs, rm, rs;
   double reclaimed = 0.0;
-  PassivityInput input() const { return {&qm, &qs, &vm, &vs, &rm, &rs, reclaimed}; }
+  std::optional<MotionTracker> master_motion{}, slave_motion{};
+  PassivityInput input(const HeldMask& master_held = {}, const HeldMask& slave_held = {}) {
+    if (!master_motion) master_motion.emplace(static_cast<int>(qm.size()));
+    if (!slave_motion) slave_motion.emplace(static_cast<int>(qs.size()));
+    return {&master_motion->update(qm, 1, master_held), &slave_motion->update(qs, 1, slave_held), &vm, &vs,
+            &rm, &rs, reclaimed};
+  }
 };
 
 TankSettings unlimited(double initial = 1.0) {
@@ -207,6 +215,7 @@ TEST(PassivityLayer, EnergyBalanceInvariant) {
     std::mt19937_64 rng(3);
     std::normal_distribution<double> n(0.0, 1.0);
     JointVector qm = JointVector::Zero(3), qs = JointVector::Zero(3);
+    MotionTracker master_motion(3), slave_motion(3);
     for (int k = 0; k < 5000; ++k) {
       JointVector vm(3), vs(3), rm(3), rs(3);
       for (int i = 0; i < 3; ++i) {
@@ -218,7 +227,10 @@ TEST(PassivityLayer, EnergyBalanceInvariant) {
       qm += vm * kT + JointVector::Constant(3, 1e-4 * n(rng));
       qs += vs * kT;
       const double reclaimed = std::abs(n(rng)) * 1e-5;
-      const PassivityInput in{&qm, &qs, &vm, &vs, &rm, &rs, reclaimed};
+      HeldMask held{};
+      held[static_cast<std::size_t>(k % 3)] = k % 7 == 0;  // now and then a sample held
+      const PassivityInput in{&master_motion.update(qm, 1, held), &slave_motion.update(qs, 1, held), &vm, &vs,
+                              &rm, &rs, reclaimed};
       (void)layer.step(in);
       const auto& e = layer.energy();
       ASSERT_NEAR(e.tank, 0.05 + e.damper_extracted + e.reclaimed - e.injected_master - e.injected_slave, 1e-12);
@@ -272,11 +284,77 @@ TEST(PassivityLayer, StallReserveCoversATorqueActingUntilTheDriveDeadline) {
   // Without the deadline the same torque is limited for one period only, and the stall takes the
   // tank below zero.
   PassivityLayer blind(1, kT, settings, 0);
+  s.master_motion.reset();  // a new layer: a new reference
+  s.slave_motion.reset();
   s.qs = vec({0.0});
   EXPECT_GT(blind.step(s.input()).slave_torque[0], 2.0 * torque);
   s.qs = vec({0.5 * stall.max_acceleration * h * h});
   (void)blind.step(s.input());
   EXPECT_LT(blind.energy().tank, 0.0);
+}
+
+// A held sample (feedback missed) books nothing; the catch-up books the whole displacement with
+// the torque in effect then. The torques in effect while held did other work, and the layer adds
+// the most they could have done differently: here the joint moved +d under +1 N while its sample
+// was held, then stood under -1 N. Booking -1 N·d, the truth being +1 N·d, would credit the tank
+// with 2 N·d that never flowed.
+TEST(PassivityLayer, AHeldSampleIsBookedAtCatchUpWithTheWorstTheTorquesMeanwhileCouldDo) {
+  const double d = 1e-3;  // m per period: 1 m/s
+  const StallBounds stall{.max_velocity = 1.0};
+  PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0, {}, {}, stall);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({1.0})};
+  (void)layer.step(s.input());  // reference; +1 N from now
+  s.rs = vec({-1.0});
+  HeldMask held{};
+  held[0] = true;
+  (void)layer.step(s.input({}, held));  // truly at +d, sample held at 0; -1 N from now
+  EXPECT_EQ(layer.energy().injected_slave, 0.0);
+  s.qs = vec({d});  // caught up: it stood still under -1 N
+  (void)layer.step(s.input());
+  const double truth = 1.0 * d;
+  const double booked = layer.energy().injected_slave;
+  EXPECT_GE(booked, truth);
+  EXPECT_NEAR(booked, -1.0 * d + 2.0 * stall.max_velocity * kT, 1e-15);  // -1 N·d + |Δtau|·D
+}
+
+// The same, at random: torques, motions within max_velocity, held samples on any joint, with and
+// without the actuation delay. Whenever every sample is real again, what the books took from the
+// tank is not less than the work the torques in effect really did.
+TEST(PassivityLayer, HeldSamplesNeverBookLessThanTheTorquesDid) {
+  const int joints = 3;
+  const StallBounds stall{.max_velocity = 0.5};
+  for (int delay : {0, 1}) {
+    PassivityLayer layer(joints, kT, unlimited(), delay, {}, {}, stall);
+    MotionTracker master_motion(joints), slave_motion(joints);
+    std::mt19937_64 rng(11 + static_cast<unsigned>(delay));
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    const JointVector zero = JointVector::Zero(joints);  // the master stands: only the slave works
+    JointVector q = JointVector::Zero(joints), last_q = q, seen = q, rs(joints);
+    double truth = 0.0;
+    int catch_ups = 0;
+    for (int k = 0; k < 20000; ++k) {
+      // The period that just ended, with the torque that acted during it.
+      if (k > 0) truth += layer.slave_torque_in_effect().dot(q - last_q);
+      HeldMask held{};
+      bool any_held = false;
+      for (int i = 0; i < joints; ++i) {
+        const auto j = static_cast<std::size_t>(i);
+        held[j] = k > 0 && unit(rng) > 0.6;
+        any_held = any_held || held[j];
+        if (!held[j]) seen[i] = q[i];
+        rs[i] = 5.0 * unit(rng);
+      }
+      const JointMotion& ms = slave_motion.update(seen, 1, held);
+      for (int i = 0; i < joints; ++i) catch_ups += ms.span[static_cast<std::size_t>(i)] > 1;
+      (void)layer.step(PassivityInput{&master_motion.update(zero), &ms, &zero, &zero, &zero, &rs, 0.0});
+      if (!any_held) {
+        ASSERT_GE(layer.energy().injected_slave, truth - 1e-12) << "delay " << delay << ", step " << k;
+      }
+      last_q = q;
+      for (int i = 0; i < joints; ++i) q[i] += stall.max_velocity * kT * unit(rng);
+    }
+    EXPECT_GT(catch_ups, 1000);  // the case under test happened
+  }
 }
 
 TEST(PassivityLayer, ADeadlineNeedsAVelocityOrAccelerationBound) {

@@ -95,6 +95,27 @@ TEST(FeedbackCollector, ALateAnswerToThePreviousSyncIsStale) {
   EXPECT_EQ(b.collector->arrival_ns(), -1);
 }
 
+// A sensor whose TPDOs always answer the previous SYNC is missing in every cycle: the one counter
+// grows (the safety limit applies to it, as to a drive), and a fresh sample resets it.
+TEST(FeedbackCollector, CountsTheCyclesASampleHasBeenMissingLateOnesIncluded) {
+  Bench b;
+  for (std::int64_t k = 1; k <= 3; ++k) {
+    b.device_sends_at(k * 1000 - 1, force_frame(0x1A0));  // late, every time
+    b.collector->begin_cycle(k * 1000);
+    b.collector->collect(k * 1000 + 500, b.events);
+    EXPECT_EQ(b.collector->force_held_cycles(), static_cast<std::uint32_t>(k));
+  }
+  b.collector->begin_cycle(4000);
+  b.device_sends_at(4100, force_frame(0x1A0));
+  b.collector->collect(4500, b.events);
+  EXPECT_EQ(b.collector->force_held_cycles(), 0u);
+  b.collector->begin_cycle(5000);
+  b.collector->collect(5500, b.events);
+  EXPECT_EQ(b.collector->force_held_cycles(), 1u);
+  b.collector->reset_held_cycles();  // a new start
+  EXPECT_EQ(b.collector->force_held_cycles(), 0u);
+}
+
 TEST(FeedbackCollector, FramesForNobodyAreCountedSyncsAreNot) {
   Bench b;
   b.collector->begin_cycle(1000);

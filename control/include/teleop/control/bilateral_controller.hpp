@@ -66,9 +66,10 @@ struct ControllerParameters {
 struct SideSample {
   // Held: this joint's feedback missed this period and its position is the last real one. Every
   // estimator waits for the next real sample and lets it span the whole time since the last
-  // (a held sample followed by a catch-up would otherwise read as 0 then 2 dq: a velocity spike,
-  // and a friction claim of (2 dq)^2 for 2 dq^2).
-  std::array<bool, kMaxJoints> held{};
+  // (joint_motion.hpp: a held sample followed by a catch-up would otherwise read as 0 then 2 dq:
+  // a velocity spike, a friction claim of (2 dq)^2 for 2 dq^2, and work booked with the wrong
+  // torque).
+  HeldMask held{};
   // The drive reports this joint's velocity (velocity actual): used instead of differentiation.
   std::array<bool, kMaxJoints> drive_velocity{};
 };
@@ -136,6 +137,7 @@ class BilateralController {
 
  private:
   ControllerParameters params_;
+  MotionTracker master_motion_, slave_motion_;  // the one record of each joint's last real sample
   VelocityEstimator master_velocity_;
   VelocityEstimator slave_velocity_;
   TransparencyLayer transparency_;
@@ -144,7 +146,6 @@ class BilateralController {
   std::array<EnergyBalanceBound, kMaxJoints> balance_;
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
   std::array<double, kMaxJoints> credited_{};
-  std::array<int, kMaxJoints> held_periods_{};  // periods since each joint's last real sample
   ControlOutput out_;
 };
 

@@ -18,6 +18,7 @@
 #include <limits>
 #include <string>
 
+#include "teleop/control/joint_motion.hpp"
 #include "teleop/control/joint_vector.hpp"
 
 namespace teleop::control {
@@ -79,8 +80,11 @@ struct EnergyBookkeeping {
 };
 
 struct PassivityInput {
-  const JointVector* master_position;  // measured at this sample
-  const JointVector* slave_position;
+  // What each joint moved since its last real sample (MotionTracker). While a joint's sample is
+  // held nothing is booked for it; the catch-up books the whole displacement with the torque in
+  // effect, plus the most the held periods' other torques could have done differently.
+  const JointMotion* master_motion;
+  const JointMotion* slave_motion;
   // Estimates the limiter predicts the coming displacement from: little lag (their errors are
   // MeasurementErrors' velocity errors).
   const JointVector* master_velocity;
@@ -128,7 +132,7 @@ class PassivityLayer {
                  const Actuators& actuators = {}, const MeasurementErrors& errors = {},
                  const StallBounds& stall = {});
 
-  // Real-time. The first call sets the position reference and books no work.
+  // Real-time. Nothing is booked before the motions carry a displacement.
   [[nodiscard]] const PassivityOutput& step(const PassivityInput& in) noexcept;
 
   [[nodiscard]] const EnergyBookkeeping& energy() const noexcept { return energy_; }
@@ -146,7 +150,7 @@ class PassivityLayer {
   // stay (energy is neither made nor lost by stopping).
   void restart() noexcept {
     zero_applied_torques();
-    started_ = false;
+    master_held_ = slave_held_ = {};
   }
 
  private:
@@ -164,9 +168,17 @@ class PassivityLayer {
   Actuators actuators_;
   MeasurementErrors errors_;
   StallBounds stall_;
-  bool started_ = false;
-  JointVector last_master_position_;
-  JointVector last_slave_position_;
+  // Per joint while its sample is held: the torques in effect meanwhile, not booked yet.
+  struct HeldTorques {
+    int periods = 0;  // spanned by the held samples; 0 = not held
+    double min = 0.0, max = 0.0;
+  };
+  using HeldJoints = std::array<HeldTorques, kMaxJoints>;
+  // The work of one joint's displacement over the period that just ended (or, after held
+  // samples, over all of them), with the torque in effect now; see step().
+  [[nodiscard]] double booked_work(double torque, double displacement, int span, int held_periods,
+                                   HeldTorques& held) const noexcept;
+  HeldJoints master_held_{}, slave_held_{};
   // The torques in effect during the period that just ended (transparency part and damper part at
   // the master), and, with a delay, those commanded but not yet in effect.
   JointVector applied_master_transparency_, applied_master_damper_, applied_slave_;

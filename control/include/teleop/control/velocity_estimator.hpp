@@ -14,6 +14,7 @@
 #include <array>
 #include <string>
 
+#include "teleop/control/joint_motion.hpp"
 #include "teleop/control/joint_vector.hpp"
 
 namespace teleop::control {
@@ -26,14 +27,10 @@ class VelocityEstimator {
                     const std::array<double, kMaxJoints>& position_sigma = {},
                     const std::string& where = "velocity");
 
-  // Real-time. The first call sets the reference and returns zero velocity.
-  // `periods`: control periods since the previous call (more than 1 after an overrun).
-  // `held`: joints whose position is held (their feedback is missing): their estimate stays, and
-  // the next real sample is differentiated over the whole time since the last one, rather than
-  // a zero step followed by a double one.
-  using HeldMask = std::array<bool, kMaxJoints>;
-  [[nodiscard]] const JointVector& update(const JointVector& position, int periods = 1,
-                                          const HeldMask& held = {}) noexcept;
+  // Real-time. Each joint with a new real sample differentiates its displacement over the span
+  // since its last one; a held joint keeps its estimate (MotionTracker: a held sample followed by
+  // a catch-up is one difference, not a zero step and a double one). No motion yet: zero.
+  [[nodiscard]] const JointVector& update(const JointMotion& motion) noexcept;
   [[nodiscard]] const JointVector& velocity() const noexcept { return velocity_; }
   // The fast path alone (little lag, for predicting the coming displacement).
   [[nodiscard]] const JointVector& fast_velocity() const noexcept { return fast_estimate_; }
@@ -57,7 +54,7 @@ class VelocityEstimator {
   }
   [[nodiscard]] double largest_lag_s() const noexcept { return slow_ > 0.0 ? slow_lag_s_ : fast_lag_s_; }
 
-  // Forget the reference (a new start): the next update() returns zero velocity again.
+  // A new start: the estimates back to zero.
   void restart() noexcept;
   // A retuned encoder noise (real-time: each path's sigma is proportional to it).
   void set_position_sigma(const std::array<double, kMaxJoints>& position_sigma) noexcept;
@@ -71,11 +68,8 @@ class VelocityEstimator {
   double fast_lag_s_, slow_lag_s_;
   double fast_gain_, slow_gain_;  // each path's noise sigma per unit of position sigma
   std::array<double, kMaxJoints> fast_sigma_{}, slow_sigma_{};
-  bool started_ = false;
-  JointVector last_position_;  // of each joint's last real sample
   JointVector fast_estimate_, slow_stage_, slow_estimate_;
   JointVector velocity_;
-  std::array<int, kMaxJoints> elapsed_periods_{};  // since each joint's last real sample
   std::array<double, kMaxJoints> weight_{};  // the fast path's share in the estimate now
 };
 

@@ -1,8 +1,8 @@
 #pragma once
 // One axis between SI and its PDOs: counts -> position (relative to the reference taken at start,
 // or absolute plus an offset), velocity actual -> velocity, torque -> per mille (exact: the
-// controller already realized the torque as the drive applies it). It also holds the last sample
-// while feedback is missing, and counts for how many cycles.
+// controller already realized the torque as the drive applies it). Its JointSample is what the
+// cycle hands the controller: the last real sample, held while feedback is missing.
 //
 // Real-time after construction (the constructor throws on units the drivers refuse).
 #include <cstdint>
@@ -12,6 +12,16 @@
 
 namespace teleop::daemon {
 
+// One joint's sample, in SI. Freshness is decided once, by the FeedbackCollector (arrived since
+// this cycle's SYNC), and counted there; the sample carries the count.
+struct JointSample {
+  double position = 0.0;
+  double velocity = 0.0;         // the drive's own (velocity actual), when the axis uses it; else 0
+  bool drive_velocity = false;   // per joint: use_drive_velocity of its axis
+  std::uint32_t held_cycles = 0; // 0: fresh; n: the last real sample, held for n cycles
+  std::int64_t timestamp_ns = 0; // when the real sample's TPDO arrived (receive time)
+};
+
 class AxisIo {
  public:
   // `relative`: positions from the reference captured at start (both sides start at 0);
@@ -20,16 +30,10 @@ class AxisIo {
 
   // A new position reference, at rest: what a missing sample is held at until the first fresh one.
   void capture_reference(std::int32_t counts) noexcept;
-  // A fresh sample.
-  void take(const drivers::cia402::DriveFeedback& feedback) noexcept;
-  // No fresh sample this cycle: the last one is held one more cycle.
-  void hold() noexcept { ++held_cycles_; }
+  // This cycle's sample: `held_cycles` 0 takes the drive's feedback, more holds the last one.
+  const JointSample& update(const drivers::cia402::DriveFeedback& feedback, std::uint32_t held_cycles) noexcept;
 
-  [[nodiscard]] double position() const noexcept { return position_; }  // SI
-  [[nodiscard]] double velocity() const noexcept { return velocity_; }  // the drive's, if it is used
-  [[nodiscard]] std::uint32_t held_cycles() const noexcept { return held_cycles_; }  // 0: fresh
-  [[nodiscard]] bool use_drive_velocity() const noexcept { return use_drive_velocity_; }
-
+  [[nodiscard]] const JointSample& sample() const noexcept { return sample_; }
   [[nodiscard]] drivers::cia402::TorqueCommand torque_command(double torque) const noexcept {
     return converter_.torque_command(torque);
   }
@@ -38,11 +42,8 @@ class AxisIo {
   drivers::cia402::UnitConverter converter_;
   bool relative_;
   double position_offset_;
-  bool use_drive_velocity_;
   std::int32_t reference_counts_ = 0;
-  double position_ = 0.0;
-  double velocity_ = 0.0;
-  std::uint32_t held_cycles_ = 0;
+  JointSample sample_;
 };
 
 }  // namespace teleop::daemon

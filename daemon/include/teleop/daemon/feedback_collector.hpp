@@ -69,12 +69,19 @@ class FeedbackCollector {
 
   // Right after SYNC went out on every bus: older frames are stale from now on.
   void begin_cycle(std::int64_t sync_ns) noexcept;
-  // Receives and dispatches until every sample is fresh or the deadline passed.
+  // Receives and dispatches until every sample is fresh or the deadline passed; then counts, per
+  // sample, the cycles it has been missing.
   void collect(std::int64_t deadline_ns, Events& events) noexcept;
 
   [[nodiscard]] bool drive_fresh(std::size_t axis) const noexcept;
   [[nodiscard]] bool force_fresh() const noexcept;  // true without a force sensor
   [[nodiscard]] bool all_fresh() const noexcept;
+  // The one counter of missing feedback (the safety limit max_missed_cycles applies to it): the
+  // cycles in a row, up to this one, whose sample was not fresh; 0 = fresh now.
+  [[nodiscard]] std::uint32_t held_cycles(std::size_t axis) const noexcept { return held_cycles_[axis]; }
+  [[nodiscard]] std::uint32_t force_held_cycles() const noexcept { return force_held_cycles_; }
+  // A new start (the reference is taken from fresh samples): nothing is missing.
+  void reset_held_cycles() noexcept;
   // When the last sample arrived, after SYNC; -1 if one is not fresh.
   [[nodiscard]] std::int64_t arrival_ns() const noexcept;
   [[nodiscard]] const FrameCounts& counts() const noexcept { return counts_; }
@@ -101,12 +108,15 @@ class FeedbackCollector {
   [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
+  void count_held_cycles() noexcept;
 
   std::span<const BusPort> buses_;
   drivers::canopen::CobIds cob_ids_;
   const Clock& clock_;
   CanLogRing* can_log_;
   std::vector<Drive> drives_;
+  std::vector<std::uint32_t> held_cycles_;  // per drive
+  std::uint32_t force_held_cycles_ = 0;
   std::vector<RouteTable> routes_;  // one per bus
   drivers::ForceSensorClient* force_sensor_ = nullptr;
   std::size_t force_bus_ = 0;

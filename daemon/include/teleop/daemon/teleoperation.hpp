@@ -8,7 +8,7 @@
 // faster than real time in tests (virtual time over the MemoryBus).
 //
 // This class orchestrates; the jobs are elsewhere: FeedbackCollector (receive, dispatch, the
-// freshness rule), AxisIo (SI <-> PDO per axis, the held sample), SafetySupervisor (the checks,
+// freshness rule and its one counter), AxisIo (SI <-> PDO per axis, the JointSample), SafetySupervisor (the checks,
 // pure), DriveFleet (sequencing of the drives). Here: the states, the mailbox, telemetry.
 //
 // States: starting -> running <-> degraded -> safe_stop -> (enable) starting ... ; stopping ->
@@ -174,7 +174,6 @@ class Teleoperation : private FeedbackCollector::Events {
   DriveFleet fleet_;                         // the axes' clients, in the same order
   std::optional<drivers::ForceSensorClient> force_sensor_;
   std::size_t force_bus_ = 0;
-  std::uint32_t force_consecutive_missed_ = 0;  // the drives' rule (AxisIo::held_cycles)
   std::unique_ptr<control::BilateralController> controller_;
   control::Measurements measurements_;
   control::JointVector commanded_master_, commanded_slave_;
