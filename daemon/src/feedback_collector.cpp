@@ -66,18 +66,23 @@ void FeedbackCollector::check_claim(std::size_t bus, const Ids& ids, Route route
 
 std::string FeedbackCollector::route_name(Route route) const {
   if (route == kSync) return "SYNC";
+  if (route == kOurCommand) return "an RPDO";
   if (route == kForceSensor) return name_of(*force_sensor_);
   return name_of(*drives_[route].client);
 }
 
 void FeedbackCollector::add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity) {
   const auto route = static_cast<Route>(drives_.size());
-  if (drives_.size() >= kSync) throw Error(ErrorKind::usage, name_of(client) + ": more drives than the table holds");
+  if (drives_.size() >= kOurCommand) throw Error(ErrorKind::usage, name_of(client) + ": more drives than the table holds");
   const auto ids = client.consumed_cob_ids();
   check_claim(bus, ids, route, name_of(client));
+  // Its RPDO1 too: a frame on it comes from another master.
+  const std::array<std::uint16_t, 1> command{static_cast<std::uint16_t>(client.cyclic().rpdo1().cob_id)};
+  check_claim(bus, command, kOurCommand, name_of(client) + " RPDO1");
   drives_.push_back(Drive{&client, bus, use_drive_velocity});
   held_cycles_.push_back(0);
   for (const std::uint16_t id : ids) routes_[bus][id] = route;
+  routes_[bus][command[0]] = kOurCommand;
 }
 
 void FeedbackCollector::set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus) {
@@ -109,8 +114,11 @@ void FeedbackCollector::dispatch(std::size_t bus, const ReceivedFrame& rx, Event
   const bool routable = !rx.frame.extended && rx.frame.id < kCobIds;
   const Route route = routable ? routes_[bus][rx.frame.id] : kNobody;
   bool for_someone = false;
-  if (route == kSync) {
-    for_someone = drivers::canopen::is_sync(rx.frame, cob_ids_);  // another master's SYNC: harmless
+  if (route == kSync || route == kOurCommand) {
+    // Only another master sends these: its SYNCs make our drives sample and latch out of step,
+    // its RPDOs command them. Counted; the cycle safe-stops above safety.max_foreign_frames.
+    for_someone = route == kOurCommand || drivers::canopen::is_sync(rx.frame, cob_ids_);
+    if (for_someone) ++counts_.foreign;
   } else if (route == kForceSensor) {
     const auto feed = force_sensor_->on_frame(rx.frame, rx.timestamp_ns);
     for_someone = feed == drivers::ForceFeed::updated || feed == drivers::ForceFeed::state;

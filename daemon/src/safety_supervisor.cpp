@@ -18,6 +18,7 @@ const char* to_string(StopCause cause) noexcept {
     case StopCause::startup_timeout: return "start-up did not complete in time";
     case StopCause::position_error: return "master-slave position error above its limit";
     case StopCause::velocity_limit: return "joint velocity above its limit";
+    case StopCause::foreign_master: return "another CANopen master on the bus (SYNC or RPDO not sent by teleopd)";
     case StopCause::operator_stop: return "operator stop";
     case StopCause::shutdown: return "shutdown";
   }
@@ -34,6 +35,7 @@ SafetyVerdict SafetySupervisor::check(const SafetyInputs& in) noexcept {
     if (a.missed_cycles > limits.max_missed_cycles) return {StopCause::feedback_lost, axis};
   }
   if (in.force_missed_cycles > limits.max_missed_cycles) return {StopCause::feedback_lost, -1};
+  if (in.foreign_frames > limits.max_foreign_frames) return {StopCause::foreign_master, -1};
   if (!in.step) return {};
 
   const auto& s = *in.step;

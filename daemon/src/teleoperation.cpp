@@ -234,6 +234,7 @@ void Teleoperation::capture_reference() noexcept {
     axis->emergencies_seen = axis->client.counters().emergencies;  // only EMCYs while running count
   }
   feedback_.reset_held_cycles();
+  foreign_at_start_ = feedback_.counts().foreign;
   controller_->restart();
   commanded_master_.setZero();
   commanded_slave_.setZero();
@@ -300,7 +301,8 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   // max_missed_cycles like a drive (not degraded for ever).
   const std::uint32_t force_missed = feedback_.force_held_cycles();
   SafetyInputs safety{.axes = std::span(facts).first(axes_.size()), .force_missed_cycles = force_missed,
-                      .step = nullptr, .limits = limits_};
+                      .foreign_frames = feedback_.counts().foreign - foreign_at_start_, .step = nullptr,
+                      .limits = limits_};
   const SafetyVerdict verdict = SafetySupervisor::check(safety);
 
   // Book the facts, axis by axis, up to what the supervisor stops on.
@@ -429,6 +431,10 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   totals_.frames_received = feedback_.counts().received;
   totals_.frames_ignored = feedback_.counts().ignored;
   totals_.error_frames = feedback_.counts().error_frames;
+  if (feedback_.counts().foreign != totals_.foreign_frames) {
+    totals_.foreign_frames = feedback_.counts().foreign;
+    foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
+  }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
 
   std::uint16_t missed = 0;

@@ -451,6 +451,31 @@ TEST(DaemonOverMemoryBus, GarbageFramesAreCountedAndIgnored) {
   EXPECT_EQ(rig.teleop->totals().frames_ignored, 2000u);
 }
 
+// A second master on the bus (its SYNCs make the drives sample and latch out of step with ours):
+// a few of its frames are counted and tolerated, one more than safety.max_foreign_frames stops,
+// naming the cause, and the drives' torque goes to zero.
+TEST(DaemonOverMemoryBus, AnotherMastersSyncsStopAboveTheirLimit) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 200; ++k) rig.step();
+  drivers::MemoryEndpointOptions other;
+  other.name = "other master";
+  auto& intruder = rig.buses[0]->add_endpoint(other);
+  const std::uint32_t tolerated = SafetyLimits{}.max_foreign_frames;
+  for (std::uint32_t k = 0; k < tolerated; ++k) {
+    ASSERT_EQ(intruder.send(drivers::canopen::encode_sync({})), drivers::SendStatus::sent);
+    rig.step();
+  }
+  EXPECT_EQ(rig.teleop->totals().foreign_frames, tolerated);
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  ASSERT_EQ(intruder.send(drivers::canopen::encode_sync({})), drivers::SendStatus::sent);
+  rig.step();
+  EXPECT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::foreign_master);
+  EXPECT_NE(rig.teleop->stop_message().find("another CANopen master"), std::string::npos) << rig.teleop->stop_message();
+  EXPECT_LT(rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100), 100);
+}
+
 // One drive refuses its configuration while the other is still starting: the other must not be
 // left enabled (it finishes its start-up after the stop began).
 TEST(DaemonOverMemoryBus, StartupFailureLeavesNoOtherDriveEnabled) {

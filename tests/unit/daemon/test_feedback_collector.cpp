@@ -116,16 +116,17 @@ TEST(FeedbackCollector, CountsTheCyclesASampleHasBeenMissingLateOnesIncluded) {
   EXPECT_EQ(b.collector->force_held_cycles(), 0u);
 }
 
-TEST(FeedbackCollector, FramesForNobodyAreCountedSyncsAreNot) {
+TEST(FeedbackCollector, FramesForNobodyAreCountedAnotherMastersSyncsAsForeign) {
   Bench b;
   b.collector->begin_cycle(1000);
   drivers::CanFrame sync;
   sync.id = 0x080;
-  b.device_sends_at(1100, sync);                // another master's SYNC: harmless
+  b.device_sends_at(1100, sync);                // another master's SYNC (ours never come back)
   b.device_sends_at(1100, force_frame(0x1A5));  // nobody's
   b.collector->collect(1500, b.events);
   EXPECT_EQ(b.collector->counts().received, 2u);
   EXPECT_EQ(b.collector->counts().ignored, 1u);
+  EXPECT_EQ(b.collector->counts().foreign, 1u);
 }
 
 TEST(FeedbackCollector, BusOffIsReportedWithItsTime) {

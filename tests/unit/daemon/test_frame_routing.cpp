@@ -100,6 +100,14 @@ struct Bench {
     return found;
   }
 
+  // A drive's RPDO1 on `bus`: only another master sends it (counted foreign, like its SYNC).
+  [[nodiscard]] bool our_command(std::size_t bus, std::uint32_t id) const {
+    for (std::size_t i = 0; i < drives.size(); ++i) {
+      if (bus_of_drive[i] == bus && drives[i]->cyclic().rpdo1().cob_id == id) return true;
+    }
+    return false;
+  }
+
   // What each client shows of the frames it got: counters, decoded values, step.
   [[nodiscard]] std::vector<std::vector<std::int64_t>> digests() const {
     std::vector<std::vector<std::int64_t>> all;
@@ -159,6 +167,7 @@ TEST(FrameRouting, EveryRegisteredCobIdReachesItsClientOnlyAndOthersNobody) {
     for (std::uint32_t id = 0; id < 0x800; ++id) {
       const auto owner = b.owner(bus, id);
       const bool sync = id == drivers::canopen::CobIds{}.sync;
+      const bool command = b.our_command(bus, id);
       if (owner) ++registered;
       bool reached = false;
       for (const CanFrame& f : shapes_on(id)) {
@@ -176,8 +185,8 @@ TEST(FrameRouting, EveryRegisteredCobIdReachesItsClientOnlyAndOthersNobody) {
           }
         }
         if (!owner) {
-          const bool a_sync = sync && f.size <= 1;
-          EXPECT_EQ(taken, a_sync) << "bus " << bus << " " << hex(id) << " size " << int{f.size};
+          const bool foreign = (sync && f.size <= 1) || command;
+          EXPECT_EQ(taken, foreign) << "bus " << bus << " " << hex(id) << " size " << int{f.size};
         }
       }
       if (owner) {
@@ -187,6 +196,11 @@ TEST(FrameRouting, EveryRegisteredCobIdReachesItsClientOnlyAndOthersNobody) {
   }
   EXPECT_EQ(registered, 5u + 5u + 3u + 5u);  // two drives and the sensor on sim0, one drive on sim1
   EXPECT_EQ(b.collector->counts().received, 2u * 0x800u * shapes_on(0).size());
+  // Another master's frames: each SYNC shape of at most one byte on both buses, and every shape
+  // on the three RPDO1s.
+  std::uint64_t sync_shapes = 0;
+  for (const CanFrame& f : shapes_on(drivers::canopen::CobIds{}.sync)) sync_shapes += f.size <= 1 ? 1 : 0;
+  EXPECT_EQ(b.collector->counts().foreign, 2 * sync_shapes + 3 * shapes_on(0x201).size());
 }
 
 // The frames the daemon's clean bus carries are each taken by their client (none ignored), the
@@ -222,6 +236,10 @@ TEST(FrameRouting, ServicesOfEachClientAreTakenGarbageIsNot) {
   b.deliver(1, tpdo2, 10);
   EXPECT_EQ(b.collector->counts().ignored, 2u);
   EXPECT_EQ(b.collector->counts().received, 10u);
+  EXPECT_EQ(b.collector->counts().foreign, 1u);  // the SYNC: another master's
+  b.deliver(0, b.drives[1]->cyclic().command_frame(0x000F, 100), 11);  // an RPDO1 to node 2
+  EXPECT_EQ(b.collector->counts().foreign, 2u);
+  EXPECT_EQ(b.collector->counts().ignored, 2u);
 }
 
 // Custom COB-ID bases can put two objects on one id; the table refuses, naming both, and keeps

@@ -31,11 +31,13 @@ struct Cycle {
     return SafetySupervisor::check(inputs(&step));
   }
   SafetyInputs inputs(const StepSafetyFacts* s) const {
-    return SafetyInputs{.axes = axes, .force_missed_cycles = force_missed, .step = s, .limits = limits};
+    return SafetyInputs{.axes = axes, .force_missed_cycles = force_missed, .foreign_frames = foreign, .step = s,
+                        .limits = limits};
   }
 
   std::array<AxisSafetyFacts, 4> axes{};
   std::uint32_t force_missed = 0;
+  std::uint64_t foreign = 0;
   SafetyLimits limits;
   StepSafetyFacts step;
   std::array<double, 2> master_position{0.3, -0.2}, slave_position{0.3, -0.2};
@@ -89,6 +91,16 @@ TEST(SafetySupervisor, ForceSensorFollowsTheDrivesRuleAndNamesNoAxis) {
   EXPECT_EQ(c.check_feedback(), none);
   c.force_missed = 4;
   EXPECT_EQ(c.check_feedback(), stop(StopCause::feedback_lost, -1));
+}
+
+TEST(SafetySupervisor, AnotherMastersFramesTripAboveTheirLimitAndNameNoAxis) {
+  Cycle f;
+  f.foreign = f.limits.max_foreign_frames;
+  EXPECT_FALSE(f.check_feedback());
+  f.foreign += 1;
+  EXPECT_EQ(f.check_feedback(), (SafetyVerdict{StopCause::foreign_master, -1}));
+  f.axes[0].drive_down = true;  // a drive down is named first
+  EXPECT_EQ(f.check_feedback(), (SafetyVerdict{StopCause::drive_failed, 0}));
 }
 
 TEST(SafetySupervisor, NonFiniteStep) {

@@ -43,6 +43,10 @@ struct FrameCounts {
   std::uint64_t received = 0;
   std::uint64_t ignored = 0;  // not for any client: unknown ids, garbage
   std::uint64_t error_frames = 0;
+  // Another CANopen master on the bus: a SYNC, or an RPDO to one of our drives, that teleopd did
+  // not send (a bus never hands a sender its own frames back: SocketCAN's CAN_RAW_RECV_OWN_MSGS
+  // is off, the MemoryBus does not echo).
+  std::uint64_t foreign = 0;
 };
 
 class FeedbackCollector {
@@ -97,6 +101,7 @@ class FeedbackCollector {
   static constexpr Route kNobody = 0xFFFF;
   static constexpr Route kForceSensor = 0xFFFE;
   static constexpr Route kSync = 0xFFFD;
+  static constexpr Route kOurCommand = 0xFFFC;  // a drive's RPDO1: we send it, nobody else may
   static constexpr std::size_t kCobIds = 2048;  // 11-bit identifiers
   // Flat, not a sorted vector searched by bisection: the lookup is one load, with no branches that
   // depend on the id, and a bus's table is 4 KiB (a cycle on a few buses keeps them in L1/L2).

@@ -5,7 +5,7 @@
 //
 // Order (the first that trips is the cause): each axis in turn (master axes, then slave axes) for
 // a drive down, an EMCY that is not a warning, feedback missing too long; the force sensor's
-// feedback; then, once the controller stepped: a non-finite value, the tank, and each joint in
+// feedback; frames of another master; then, once the controller stepped: a non-finite value, the tank, and each joint in
 // turn for the position error and the velocity (master before slave).
 #include <cstdint>
 #include <span>
@@ -20,6 +20,8 @@ struct SafetyLimits {
   double max_position_error = 0.0;      // |q_m - q_s| per joint, SI; 0 = off
   double max_velocity = 0.0;            // |v| per joint, SI/s; 0 = off
   double min_tank_energy = 0.0;         // J; below it is a violation
+  // SYNCs and RPDOs of another master tolerated while running (logged), before a safe stop.
+  std::uint32_t max_foreign_frames = 3;
 };
 
 // One drive this cycle.
@@ -40,6 +42,7 @@ struct StepSafetyFacts {
 struct SafetyInputs {
   std::span<const AxisSafetyFacts> axes;  // master axes, then slave axes
   std::uint32_t force_missed_cycles = 0;  // the force sensor's, like a drive's; 0 without one
+  std::uint64_t foreign_frames = 0;       // another master's SYNCs and RPDOs since running began
   const StepSafetyFacts* step = nullptr;  // null before the controller stepped
   SafetyLimits limits;
 };

@@ -17,6 +17,7 @@ enum class StopCause : std::uint8_t {
   startup_timeout,   // start-up did not complete in time (a drive or the force sensor silent)
   position_error,    // |q_m - q_s| above safety.max_position_error
   velocity_limit,    // a joint above safety.max_velocity
+  foreign_master,    // SYNCs or RPDOs of another CANopen master, above safety.max_foreign_frames
   operator_stop,     // teleopctl stop
   shutdown,          // SIGTERM / SIGINT / end of --duration
 };

@@ -61,6 +61,7 @@ struct CycleTotals {
   std::uint64_t frames_received = 0;
   std::uint64_t frames_ignored = 0;  // not for any client: unknown ids, garbage
   std::uint64_t error_frames = 0;
+  std::uint64_t foreign_frames = 0;  // SYNCs and RPDOs of another master (FrameCounts::foreign)
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
   std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
@@ -125,6 +126,8 @@ class Teleoperation : private FeedbackCollector::Events {
   // EMCY warnings (safety.emcy_warnings) for the log, from any thread: how many so far, and the
   // last one as node << 16 | error code.
   [[nodiscard]] std::uint64_t emcy_warnings() const noexcept { return emcy_warnings_.load(std::memory_order_relaxed); }
+  // Frames of another CANopen master seen so far (for the log, from any thread).
+  [[nodiscard]] std::uint64_t foreign_frames() const noexcept { return foreign_frames_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t last_emcy_warning() const noexcept {
     return last_emcy_warning_.load(std::memory_order_relaxed);
   }
@@ -191,6 +194,8 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<Mailbox> retune_state_{Mailbox::free};
   control::ControllerParameters retune_params_;
   std::atomic<std::uint64_t> heartbeat_{0};
+  std::atomic<std::uint64_t> foreign_frames_{0};
+  std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
