@@ -118,23 +118,38 @@ void StallBounds::validate(const std::string& where) const {
 // A held sample books nothing; its torque waits, as the range of torques in effect while held.
 // The catch-up's displacement is dq = sum dq_i over the held periods and the last one, with the
 // torques tau_i in effect during each and tau_n during the last. Its work is
-//   sum tau_i·dq_i = tau_n·dq + sum (tau_i - tau_n)·dq_i <= tau_n·dq + max|tau_i - tau_n|·D·p,
-// where D bounds one period's displacement and p is the number of held periods. D is the stall
-// bounds' max_velocity·T (the same assumption the stall reserve makes); without it, |dq| (the
-// motion taken to be monotone over the held periods).
-double PassivityLayer::booked_work(double torque, double displacement, int span, int held_periods,
+//   sum tau_i·dq_i = tau_n·dq + sum (tau_i - tau_n)·dq_i <= tau_n·dq + max|tau_i - tau_n|·sum D_i,
+// where D_i bounds the joint's displacement in held period i: from the velocity at the last real
+// sample (within its error) and max_acceleration, capped by max_velocity: the stall reserve's
+// assumptions (docs/design.md "Held samples"). Without either, |dq| (monotone motion assumed).
+double PassivityLayer::reach(int from, int to, double speed) const noexcept {
+  const double a = stall_.max_acceleration, cap = stall_.max_velocity, T = period_s_;
+  if (to <= from) return 0.0;
+  if (a <= 0.0) return cap > 0.0 ? cap * T * (to - from) : std::numeric_limits<double>::infinity();
+  // Periods i whose bound (speed + a i T) is below the cap, then the rest at the cap.
+  int last_free = to;
+  if (cap > 0.0) last_free = std::clamp(static_cast<int>(std::floor((cap - speed) / (a * T))), from, to);
+  const auto triangle = [](double n) { return n * (n + 1.0) / 2.0; };
+  const double free = (last_free - from) * speed * T + a * T * T * (triangle(last_free) - triangle(from));
+  return free + (cap > 0.0 ? cap * T * (to - last_free) : 0.0);
+}
+
+double PassivityLayer::booked_work(double torque, double displacement, int span, int held_periods, double speed,
                                    HeldTorques& held) const noexcept {
   if (span <= 0) {
     if (held_periods <= 0) return 0.0;  // the first sample: nothing has moved yet
-    held.min = held.periods > 0 ? std::min(held.min, torque) : torque;
-    held.max = held.periods > 0 ? std::max(held.max, torque) : torque;
+    const bool first = held.periods == 0;
+    if (first) held.speed = speed;  // the estimate stays as it was at the last real sample
+    held.min = first ? torque : std::min(held.min, torque);
+    held.max = first ? torque : std::max(held.max, torque);
+    held.reach += reach(held.periods, held_periods, held.speed);
     held.periods = held_periods;
     return 0.0;
   }
   double work = torque * displacement;
   if (held.periods > 0) {
-    const double per_period = stall_.max_velocity > 0.0 ? stall_.max_velocity * period_s_ : std::abs(displacement);
-    work += std::max(std::abs(held.max - torque), std::abs(torque - held.min)) * per_period * held.periods;
+    const double moved = std::isfinite(held.reach) ? held.reach : std::abs(displacement);
+    work += std::max(std::abs(held.max - torque), std::abs(torque - held.min)) * moved;
     held = {};
   }
   return work;
@@ -151,11 +166,14 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     const auto j = static_cast<std::size_t>(i);
     const double transparency = applied_master_transparency_[i];
     const double damper = applied_master_damper_[i];
+    const double master_speed = std::abs((*in.master_velocity)[i]) + errors_.master_velocity[j];
+    const double slave_speed = std::abs((*in.slave_velocity)[i]) + errors_.slave_velocity[j];
     const double master_total = booked_work(transparency + damper, mm.displacement[i], mm.span[j], mm.held[j],
-                                            master_held_[j]);
+                                            master_speed, master_held_[j]);
     damper_work += damper * mm.displacement[i];
     master_work += master_total - damper * mm.displacement[i];
-    slave_work += booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j], slave_held_[j]);
+    slave_work += booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j], slave_speed,
+                              slave_held_[j]);
   }
   energy_.injected_master += master_work;
   energy_.injected_slave += slave_work;

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -317,44 +318,70 @@ TEST(PassivityLayer, AHeldSampleIsBookedAtCatchUpWithTheWorstTheTorquesMeanwhile
   EXPECT_NEAR(booked, -1.0 * d + 2.0 * stall.max_velocity * kT, 1e-15);  // -1 N·d + |Δtau|·D
 }
 
-// The same, at random: torques, motions within max_velocity, held samples on any joint, with and
-// without the actuation delay. Whenever every sample is real again, what the books took from the
-// tank is not less than the work the torques in effect really did.
+// The same, at random: torques, motions within the stall bounds (max_velocity alone, or with
+// max_acceleration, which bounds each held period's displacement from the last real velocity),
+// held samples on any joint, with and without the actuation delay. Whenever every sample is real
+// again, what the books took from the tank is not less than the work the torques really did.
 TEST(PassivityLayer, HeldSamplesNeverBookLessThanTheTorquesDid) {
   const int joints = 3;
-  const StallBounds stall{.max_velocity = 0.5};
-  for (int delay : {0, 1}) {
-    PassivityLayer layer(joints, kT, unlimited(), delay, {}, {}, stall);
-    MotionTracker master_motion(joints), slave_motion(joints);
-    std::mt19937_64 rng(11 + static_cast<unsigned>(delay));
-    std::uniform_real_distribution<double> unit(-1.0, 1.0);
-    const JointVector zero = JointVector::Zero(joints);  // the master stands: only the slave works
-    JointVector q = JointVector::Zero(joints), last_q = q, seen = q, rs(joints);
-    double truth = 0.0;
-    int catch_ups = 0;
-    for (int k = 0; k < 20000; ++k) {
-      // The period that just ended, with the torque that acted during it.
-      if (k > 0) truth += layer.slave_torque_in_effect().dot(q - last_q);
-      HeldMask held{};
-      bool any_held = false;
-      for (int i = 0; i < joints; ++i) {
-        const auto j = static_cast<std::size_t>(i);
-        held[j] = k > 0 && unit(rng) > 0.6;
-        any_held = any_held || held[j];
-        if (!held[j]) seen[i] = q[i];
-        rs[i] = 5.0 * unit(rng);
+  for (const double acceleration : {0.0, 20.0}) {
+    for (int delay : {0, 1}) {
+      const StallBounds stall{.max_velocity = 0.5, .max_acceleration = acceleration};
+      PassivityLayer layer(joints, kT, unlimited(), delay, {}, {}, stall);
+      MotionTracker master_motion(joints), slave_motion(joints);
+      std::mt19937_64 rng(11 + static_cast<unsigned>(delay));
+      std::uniform_real_distribution<double> unit(-1.0, 1.0);
+      const JointVector zero = JointVector::Zero(joints);  // the master stands: only the slave works
+      JointVector q = JointVector::Zero(joints), last_q = q, seen = q, rs(joints), v = zero;
+      double truth = 0.0;
+      int catch_ups = 0;
+      for (int k = 0; k < 20000; ++k) {
+        // The period that just ended, with the torque that acted during it.
+        if (k > 0) truth += layer.slave_torque_in_effect().dot(q - last_q);
+        HeldMask held{};
+        bool any_held = false;
+        for (int i = 0; i < joints; ++i) {
+          const auto j = static_cast<std::size_t>(i);
+          held[j] = k > 0 && unit(rng) > 0.6;
+          any_held = any_held || held[j];
+          if (!held[j]) seen[i] = q[i];
+          rs[i] = 5.0 * unit(rng);
+        }
+        const JointMotion& ms = slave_motion.update(seen, 1, held);
+        for (int i = 0; i < joints; ++i) catch_ups += ms.span[static_cast<std::size_t>(i)] > 1;
+        (void)layer.step(PassivityInput{&master_motion.update(zero), &ms, &zero, &v, &zero, &rs, 0.0});
+        if (!any_held) {
+          ASSERT_GE(layer.energy().injected_slave, truth - 1e-12)
+              << "acceleration " << acceleration << ", delay " << delay << ", step " << k;
+        }
+        // The coming period: velocity within the bounds, constant over the period.
+        last_q = q;
+        for (int i = 0; i < joints; ++i) {
+          v[i] = acceleration > 0.0 ? std::clamp(v[i] + acceleration * kT * unit(rng), -0.5, 0.5) : 0.5 * unit(rng);
+          q[i] += v[i] * kT;
+        }
       }
-      const JointMotion& ms = slave_motion.update(seen, 1, held);
-      for (int i = 0; i < joints; ++i) catch_ups += ms.span[static_cast<std::size_t>(i)] > 1;
-      (void)layer.step(PassivityInput{&master_motion.update(zero), &ms, &zero, &zero, &zero, &rs, 0.0});
-      if (!any_held) {
-        ASSERT_GE(layer.energy().injected_slave, truth - 1e-12) << "delay " << delay << ", step " << k;
-      }
-      last_q = q;
-      for (int i = 0; i < joints; ++i) q[i] += stall.max_velocity * kT * unit(rng);
+      EXPECT_GT(catch_ups, 1000);  // the case under test happened
     }
-    EXPECT_GT(catch_ups, 1000);  // the case under test happened
   }
+}
+
+// With max_acceleration known, a held period is bounded by the last real velocity and what the
+// acceleration adds, far tighter than max_velocity: the surplus of one held period at rest is
+// |Δtau|·(v_err + a·T)·T, not |Δtau|·v_max·T.
+TEST(PassivityLayer, TheAccelerationBoundTightensAHeldPeriodsSurplus) {
+  const StallBounds stall{.max_velocity = 5.0, .max_acceleration = 10.0};
+  MeasurementErrors errors;
+  errors.slave_velocity[0] = 0.01;
+  PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0, {}, errors, stall);
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({0.0}), vec({1.0})};
+  (void)layer.step(s.input());
+  s.rs = vec({-1.0});
+  HeldMask held{};
+  held[0] = true;
+  (void)layer.step(s.input({}, held));
+  (void)layer.step(s.input());  // caught up, it had not moved
+  EXPECT_NEAR(layer.energy().injected_slave, 2.0 * (0.01 + 10.0 * kT) * kT, 1e-15);
 }
 
 TEST(PassivityLayer, ADeadlineNeedsAVelocityOrAccelerationBound) {

@@ -172,12 +172,17 @@ class PassivityLayer {
   struct HeldTorques {
     int periods = 0;  // spanned by the held samples; 0 = not held
     double min = 0.0, max = 0.0;
+    double speed = 0.0;  // |velocity| + its error at the last real sample
+    double reach = 0.0;  // the most the joint can have moved in each held period, summed
   };
   using HeldJoints = std::array<HeldTorques, kMaxJoints>;
   // The work of one joint's displacement over the period that just ended (or, after held
   // samples, over all of them), with the torque in effect now; see step().
   [[nodiscard]] double booked_work(double torque, double displacement, int span, int held_periods,
-                                   HeldTorques& held) const noexcept;
+                                   double speed, HeldTorques& held) const noexcept;
+  // Sum over periods from+1 .. to since the last real sample of the most a joint moves in one:
+  // (speed + max_acceleration·i·T)·T, capped at max_velocity·T; infinity if neither bound is known.
+  [[nodiscard]] double reach(int from, int to, double speed) const noexcept;
   HeldJoints master_held_{}, slave_held_{};
   // The torques in effect during the period that just ended (transparency part and damper part at
   // the master), and, with a delay, those commanded but not yet in effect.
