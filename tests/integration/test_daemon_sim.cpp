@@ -19,6 +19,7 @@
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
 #include "teleop/sim/experiments.hpp"
+#include "teleop/sim/reclaim_audit.hpp"
 
 #ifndef TELEOP_SOURCE_DIR
 #error "TELEOP_SOURCE_DIR must point at the repository"
@@ -113,8 +114,7 @@ struct Rig {
     // The simulation's ground truth, observed as the runner does: after each running cycle.
     if (teleop->totals().running_cycles != running_cycles_seen) {
       running_cycles_seen = teleop->totals().running_cycles;
-      max_reclaim_excess =
-          std::max(max_reclaim_excess, teleop->controller().energy().reclaimed - peer->friction_dissipated());
+      reclaim_audit.observe(teleop->controller().energy().reclaimed, peer->friction_dissipated());
     }
     const std::int64_t next = scheduled + period;
     overrun = 0;
@@ -158,7 +158,7 @@ struct Rig {
   std::uint16_t overrun = 0;   // periods skipped before it
   TorqueSteps torque_steps;
   std::uint64_t running_cycles_seen = 0;
-  double max_reclaim_excess = 0.0;  // max over the running cycles of reclaimed - physically dissipated
+  sim::ReclaimAudit reclaim_audit;  // over the running cycles
 
   // The actuators' work as the tank booked it, and as the plant received it (its exact books).
   [[nodiscard]] double booked_actuator_work() const {
@@ -228,7 +228,7 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
   EXPECT_GE(e.reclaimed / dissipated, 0.9);
-  EXPECT_LE(rig.max_reclaim_excess, 1e-3);
+  EXPECT_LE(rig.reclaim_audit.max_excess_J(), 1e-3);
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }

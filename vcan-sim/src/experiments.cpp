@@ -1,5 +1,7 @@
 #include "teleop/sim/experiments.hpp"
 
+#include "teleop/sim/reclaim_audit.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -37,7 +39,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   m.master_position.setZero(joints);
   m.slave_position.setZero(joints);
   ClosedLoopSummary summary;
-  summary.max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
+  ReclaimAudit audit;
   double force_error_sq = 0.0, tracking_sq = 0.0;
   long model_binding = 0;
 
@@ -62,7 +64,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
     commanded_slave = out.slave_torque;
     const double dissipated = plant.energy().slave_friction();
 
-    summary.max_reclaim_excess_J = std::max(summary.max_reclaim_excess_J, energy.reclaimed - dissipated);
+    audit.observe(energy.reclaimed, dissipated);
     const double force_error = applied_master[0] - m.interaction_force[0];
     force_error_sq += force_error * force_error;
     const double tracking = plant.master_position()[0] - plant.slave_position()[0];
@@ -94,6 +96,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   const auto& energy = controller.energy();
   const double samples = static_cast<double>(steps + 1);
   summary.duration_s = plant.time();
+  summary.max_reclaim_excess_J = audit.max_excess_J();
   summary.friction_dissipated_J = plant.energy().slave_friction();
   summary.reclaimed_J = energy.reclaimed;
   summary.damper_energy_J = energy.damper_extracted;
@@ -223,16 +226,17 @@ ClosedLoopSummary open_loop_run(const ControllerParameters& c, double amplitude,
   setup.windowed = c.estimator;
   setup.estimators = {c.estimator.kind};
   ClosedLoopSummary summary;
-  summary.max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
+  ReclaimAudit audit;
   (void)run_fig4(setup, seed, [&](const Fig4Sample& x) {
     const double physical = x.physical_coulomb + x.physical_viscous;
     const double credited = x.compensated[0].total();
-    summary.max_reclaim_excess_J = std::max(summary.max_reclaim_excess_J, credited - physical);
+    audit.observe(credited, physical);
     time_s.push_back(x.time_s);
     dissipated.push_back(physical);
     reclaimed.push_back(credited);
   });
   summary.duration_s = duration_s;
+  summary.max_reclaim_excess_J = audit.max_excess_J();
   summary.friction_dissipated_J = dissipated.empty() ? 0.0 : dissipated.back();
   summary.reclaimed_J = reclaimed.empty() ? 0.0 : reclaimed.back();
   return summary;
