@@ -11,6 +11,8 @@ install(DIRECTORY error/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_library(teleop_control
   src/bilateral_controller.cpp
+  src/calibration_controller.cpp
+  src/calibration_fit.cpp
   src/energy_balance.cpp
   src/friction_estimator.cpp
   src/parameter_error.cpp

@@ -55,6 +55,7 @@ EstimatorKind estimator_kind_from_string(std::string_view name) {
 
 void FrictionModel::validate(const std::string& where) const {
   require_non_negative(where + ": friction.coulomb", coulomb);
+  if (coulomb_negative) require_non_negative(where + ": friction.coulomb_negative", *coulomb_negative);
   require_non_negative(where + ": friction.viscous", viscous);
   require_non_negative(where + ": noise.quantization_step", quantization_step);
   require_non_negative(where + ": noise.sigma", noise_sigma);
@@ -146,7 +147,7 @@ void FrictionEnergyEstimator::set_model_unchecked(const FrictionModel& model) no
         // Per block term, in J: drift, variance factor and scale of each component's noise.
         const double ends = 3600.0 / (period_s_ * w.block);
         const double r = w.blocks;
-        const double kc = model.coulomb / r;
+        const double kc = model.coulomb_max() / r;  // the larger side's: a bound for either
         const double kv = model.viscous / (r * w.length * period_s_);
         const double coulomb = stretch_probability(kc * m * mean_abs, 4.0 * kc * kc * sigma_b2, 0.0, eps, ends);
         const double viscous = stretch_probability(kv * m * mean_sq, 4.0 * kv * kv * mean_sq * mean_sq,
@@ -233,7 +234,7 @@ void FrictionEnergyEstimator::account(Window& w, bool first, double displacement
 
   // Eq. 7 and 9 without compensation.
   if (first) {
-    uncompensated_.coulomb += w.weight * model_.coulomb * magnitude;
+    uncompensated_.coulomb += w.weight * model_.coulomb_for(displacement) * magnitude;
     uncompensated_.viscous += w.weight * model_.viscous * magnitude * magnitude / span_s;
   }
   if (settings_.kind == EstimatorKind::none) return;
@@ -243,7 +244,7 @@ void FrictionEnergyEstimator::account(Window& w, bool first, double displacement
   double reduced = magnitude - model_.quantization_step;
   if (quantization_clamped_) reduced = std::max(reduced, 0.0);
 
-  const double coulomb_step = model_.coulomb * (std::abs(reduced) - w.coulomb_noise);
+  const double coulomb_step = model_.coulomb_for(displacement) * (std::abs(reduced) - w.coulomb_noise);
   const double viscous_step = model_.viscous * (reduced * reduced - w.viscous_noise) / span_s;
   // Eq. 22: the running sums never go below zero.
   w.compensated.coulomb = std::max(0.0, w.compensated.coulomb + w.weight * coulomb_step);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
@@ -246,7 +247,12 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   cause_axis_ = axis;
   cause_.store(cause, std::memory_order_release);
   state_.store(RunState::safe_stop, std::memory_order_release);
-  // Zero torque now: the drives apply it at the next SYNC, then they are disabled.
+  // Zero torque now: the drives apply it at the next SYNC, then they are disabled. A calibration
+  // ends here (it is not resumed by enable: its record would have a gap).
+  for (auto* calibration : calibration_) {
+    if (calibration && !calibration->status().finished()) calibration->abort();
+  }
+  if (!calibration_.empty()) calibration_finished_.store(true, std::memory_order_release);
   controller_->zero_torques();
   commanded_master_.setZero();
   commanded_slave_.setZero();
@@ -349,7 +355,14 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   totals_.missed_feedback += missing;
   state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
   measurements_.periods_elapsed = periods_elapsed;
+  if (calibration_.empty()) {
+    teleoperation_step(now, safety);
+  } else {
+    calibration_step(now, periods_elapsed, safety);
+  }
+}
 
+void Teleoperation::teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept {
   const bool finite = controller_->step(measurements_) == control::StepStatus::ok;
   const auto& out = controller_->output();
   const auto& energy = controller_->energy();
@@ -371,6 +384,60 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   ++totals_.running_cycles;
   const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
   totals_.force_error_sq += force_error * force_error;
+}
+
+void Teleoperation::set_calibration(std::vector<control::CalibrationController*> per_axis) {
+  if (per_axis.size() != axes_.size()) throw Error(ErrorKind::usage, "one calibration entry per axis");
+  calibration_ = std::move(per_axis);
+  calibration_status_.assign(axes_.size(), control::CalibrationStatus{});
+  calibration_finished_.store(false, std::memory_order_release);
+}
+
+control::CalibrationStatus Teleoperation::calibration_status(std::size_t axis) const noexcept {
+  control::CalibrationStatus copy;
+  if (axis >= calibration_status_.size()) return copy;
+  for (;;) {  // seqlock read, as stop_message()
+    const std::uint32_t before = calibration_seq_.load(std::memory_order_acquire);
+    if (before & 1U) continue;
+    copy = calibration_status_[axis];
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (calibration_seq_.load(std::memory_order_relaxed) == before) return copy;
+  }
+}
+
+void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept {
+  // The checks that apply to one axis moving alone: non-finite values and the drives' (above).
+  StepSafetyFacts step{.finite = true, .tank = std::numeric_limits<double>::infinity(), .master_position = {},
+                       .slave_position = {}, .master_velocity = {}, .slave_velocity = {}};
+  SafetyLimits limits = safety.limits;
+  limits.max_position_error = 0.0;
+  limits.max_velocity = 0.0;
+  safety.limits = limits;
+  safety.step = &step;
+  bool finished = true;
+  calibration_seq_.fetch_add(1, std::memory_order_relaxed);  // odd: writing
+  std::atomic_thread_fence(std::memory_order_release);
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    const auto& axis = *axes_[i];
+    double torque = 0.0;
+    if (control::CalibrationController* calibration = calibration_[i]) {
+      const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
+      const control::CalibrationStatus status = calibration->step(axis.io.sample().position, force, periods_elapsed);
+      calibration_status_[i] = status;
+      finished = finished && status.finished();
+      torque = status.torque;
+      step.finite = step.finite && std::isfinite(torque);
+    }
+    (axis.master ? commanded_master_ : commanded_slave_)[axis.joint] = torque;
+  }
+  calibration_seq_.fetch_add(1, std::memory_order_release);  // even: done
+  if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
+    enter_safe_stop(after.cause, after.axis, now);
+    return;
+  }
+  send_torques(now, /*zero=*/false);
+  ++totals_.running_cycles;
+  calibration_finished_.store(finished, std::memory_order_release);
 }
 
 void Teleoperation::stop_step(std::int64_t now) noexcept {

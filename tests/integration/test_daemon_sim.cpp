@@ -12,6 +12,8 @@
 
 #include "allocation_counter.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/control/calibration_controller.hpp"
+#include "teleop/control/calibration_fit.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/drivers/error_frame.hpp"
@@ -474,6 +476,48 @@ TEST(DaemonOverMemoryBus, AnotherMastersSyncsStopAboveTheirLimit) {
   EXPECT_EQ(rig.teleop->stop_cause(), StopCause::foreign_master);
   EXPECT_NE(rig.teleop->stop_message().find("another CANopen master"), std::string::npos) << rig.teleop->stop_message();
   EXPECT_LT(rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100), 100);
+}
+
+// teleopd calibrate's cycle: the calibration controller in place of the bilateral one, through the
+// same CANopen start-up, PDOs and safety, against the emulated slave. The fit of its record finds
+// the emulator's friction (paper-sim: 0.1 N Coulomb, 2 N·s/m, sigma 0.5 mm), and its bounds are
+// on the safe side of it. Quick settings: 20 s of device time at most.
+TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsFriction) {
+  Rig rig(paper_config());
+  control::CalibrationSettings settings;
+  settings.travel_min = -0.15;  // the wall is at -0.2
+  settings.travel_max = 0.3;
+  settings.max_velocity = 0.5;
+  settings.max_torque = 3.0;
+  control::CalibrationController slave(settings.quick(), rig.config.controller.period_s);
+  rig.teleop->set_calibration({nullptr, &slave});
+  rig.start();
+  const int cycles = rig.run_until([&] { return rig.teleop->calibration_finished(); }, 25'000);
+  ASSERT_TRUE(rig.teleop->calibration_finished()) << "after " << cycles << " cycles";
+  ASSERT_EQ(slave.status().phase, control::CalibrationPhase::done) << control::to_string(slave.status().stop);
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_LE(cycles * rig.config.controller.period_s, 20.0);
+
+  const auto& units = rig.config.devices.slave[0].units;
+  const control::CalibrationFitInput input{
+      .samples = slave.record(),
+      .plan = std::span(slave.plan()).first(static_cast<std::size_t>(slave.segment_count())),
+      .period_s = rig.config.controller.period_s,
+      .quantization_step = 1.0 / (units.counts_per_unit * std::abs(units.gear_ratio))};
+  const control::CalibrationResult result = control::analyse_calibration(input);
+  ASSERT_TRUE(result.ok) << result.failure;
+  const auto& fit = result.fit;
+  std::printf("calibrated through the cycle: I+ %.4f (>= %.4f) I- %.4f (>= %.4f) b_v %.3f (>= %.3f) sigma %.2e (<= %.2e)\n",
+              fit.coulomb_positive.estimate, fit.coulomb_positive.bound, fit.coulomb_negative.estimate,
+              fit.coulomb_negative.bound, fit.viscous.estimate, fit.viscous.bound, result.noise.sigma.estimate,
+              result.noise.sigma.bound);
+  EXPECT_NEAR(fit.coulomb_positive.estimate, 0.1, 0.01);
+  EXPECT_NEAR(fit.coulomb_negative.estimate, 0.1, 0.01);
+  EXPECT_NEAR(fit.viscous.estimate, 2.0, 0.2);
+  EXPECT_NEAR(result.noise.sigma.estimate, 5e-4, 5e-5);
+  EXPECT_LE(result.written.coulomb, 0.1);
+  EXPECT_LE(result.written.viscous, 2.0);
+  EXPECT_GE(result.written.noise_sigma, 5e-4);
 }
 
 // One drive refuses its configuration while the other is still starting: the other must not be

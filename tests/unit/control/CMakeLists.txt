@@ -1,6 +1,8 @@
 teleop_add_test(test_control
   test_energy_balance.cpp
   test_friction_estimator.cpp
+  test_friction_asymmetric.cpp
+  test_calibration_fit.cpp
   test_layers.cpp
   test_passivity_layer.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp

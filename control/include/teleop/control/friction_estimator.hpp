@@ -26,6 +26,7 @@
 // All apply the cumulative lower bound of eq. 22, per friction component.
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -44,7 +45,18 @@ struct FrictionModel {
   double viscous = 0.0;            // b_v
   double quantization_step = 0.0;  // Delta_SZ, encoder resolution
   double noise_sigma = 0.0;        // sigma of the additive white Gaussian position noise
+  // b_c for motion in the negative direction; unset = coulomb. A window's displacement d > 0 has
+  // moved forward at least d (whatever it did in between), so b_c+ |d| is still a lower bound on
+  // its Coulomb dissipation, and b_c- |d| for d < 0: the sign of d picks the coefficient.
+  std::optional<double> coulomb_negative = std::nullopt;
 
+  // The Coulomb coefficient for a displacement of this sign.
+  [[nodiscard]] double coulomb_for(double displacement) const noexcept {
+    return displacement < 0.0 && coulomb_negative ? *coulomb_negative : coulomb;
+  }
+  [[nodiscard]] double coulomb_max() const noexcept {
+    return coulomb_negative && *coulomb_negative > coulomb ? *coulomb_negative : coulomb;
+  }
   void validate(const std::string& where) const;
 };
 

@@ -29,6 +29,7 @@
 
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/bilateral_controller.hpp"
+#include "teleop/control/calibration_controller.hpp"
 #include "teleop/daemon/axis_io.hpp"
 #include "teleop/daemon/drive_fleet.hpp"
 #include "teleop/daemon/feedback_collector.hpp"
@@ -140,6 +141,19 @@ class Teleoperation : private FeedbackCollector::Events {
   // the caller's thread (throws control::ParameterError); false if another change is pending.
   bool post_retune(const control::ControllerParameters& params);
 
+  // teleopd calibrate: per axis (master axes, then slave axes) a calibration controller, or null
+  // for an axis that holds zero torque. Set before begin(); the controllers must outlive the
+  // cycle. The cycle then runs them in place of the bilateral controller, behind the same
+  // start-up, safety checks and stops (the master-slave position error excepted: the sides move
+  // apart on purpose; the joint velocity limit is the calibration's own max_velocity).
+  void set_calibration(std::vector<control::CalibrationController*> per_axis);
+  // Every calibrated axis is done or stopped (any thread).
+  [[nodiscard]] bool calibration_finished() const noexcept {
+    return calibration_finished_.load(std::memory_order_acquire);
+  }
+  // The last status of axis `axis`'s calibration (any thread; a copy the cycle publishes).
+  [[nodiscard]] control::CalibrationStatus calibration_status(std::size_t axis) const noexcept;
+
   // Tests only (not reachable from the config file or the command line): called in every cycle
   // right after its RPDOs went out, with the cycle's number (totals().cycles before it ends).
   // A hook that sleeps, or advances a virtual clock, is a stall of teleopd at the worst moment:
@@ -151,6 +165,9 @@ class Teleoperation : private FeedbackCollector::Events {
   struct Axis;
   void startup_step(std::int64_t now) noexcept;
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
+  // The controller's part of control_step: the bilateral controller, or the calibration.
+  void teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept;
+  void calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept;
   void stop_step(std::int64_t now) noexcept;
   void enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept;
   void send(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now) noexcept;
@@ -195,6 +212,11 @@ class Teleoperation : private FeedbackCollector::Events {
   control::ControllerParameters retune_params_;
   std::atomic<std::uint64_t> heartbeat_{0};
   std::atomic<std::uint64_t> foreign_frames_{0};
+  std::vector<control::CalibrationController*> calibration_;  // per axis; empty: teleoperation
+  std::atomic<bool> calibration_finished_{false};
+  // Each calibrated axis's last status, for other threads, under a seqlock.
+  std::vector<control::CalibrationStatus> calibration_status_;
+  mutable std::atomic<std::uint32_t> calibration_seq_{0};
   std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
 
