@@ -7,11 +7,14 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS examples/teleopd.
 configure_file(src/default_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_config.cpp @ONLY)
 
 add_library(teleop_config
+  src/calibration_section.cpp
   src/control_config.cpp
   src/teleopd_config.cpp
   src/describe.cpp
+  src/drive_setup.cpp
   src/reload.cpp
   src/rules.cpp
+  src/sim_drives.cpp
   src/yaml_reader.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/default_config.cpp
 )

@@ -4,9 +4,11 @@ find_package(Threads REQUIRED)
 # the cycle. Non-real-time code (see each header), linked into teleopd and teleopctl.
 add_library(teleop_daemon
   # --- telemetry, control socket, teleopctl support ---
+  src/calibration_report.cpp
   src/candump_writer.cpp
   src/control_client.cpp
   src/control_server.cpp
+  src/instance_lock.cpp
   src/latency_histogram.cpp
   src/log.cpp
   src/telemetry_worker.cpp
@@ -35,7 +37,9 @@ install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # --- cycle (lead) ---
 target_link_libraries(teleop_daemon PUBLIC teleop::config)
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/allocation_counter.cpp)
+add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/calibration_run.cpp src/allocation_counter.cpp)
 target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator_config PkgConfig::LIBSYSTEMD teleop_build_flags)
+# The calibration plot tool: installed beside bin/ (share/teleopd), else this source tree's.
+target_compile_definitions(teleopd PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 install(TARGETS teleopd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # --- end cycle (lead) ---

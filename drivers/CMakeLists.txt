@@ -10,6 +10,8 @@ add_library(teleop_drivers
   src/socketcan_bus.cpp
   # --- CANopen and CiA 402 clients ---
   src/canopen_codec.cpp
+  src/canopen_eds.cpp
+  src/canopen_eds_write.cpp
   src/canopen_sdo_client.cpp
   src/canopen_heartbeat.cpp
   src/canopen_emcy.cpp

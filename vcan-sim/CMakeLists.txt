@@ -13,6 +13,8 @@ add_library(teleop_sim
   src/experiments.cpp
   src/plant.cpp
   src/drive_node.cpp
+  src/drive_sdo.cpp
+  src/object_dictionary.cpp
   src/force_sensor_node.cpp
 )
 add_library(teleop::sim ALIAS teleop_sim)
@@ -25,6 +27,7 @@ target_link_libraries(teleop_sim PUBLIC teleop::plant_model teleop::control tele
 # The CAN device emulator: built from its own EmulatorSetup, so it needs no config.
 add_library(teleop_emulator
   src/device_emulator.cpp
+  src/eds_export.cpp
 )
 add_library(teleop::emulator ALIAS teleop_emulator)
 set_target_properties(teleop_emulator PROPERTIES EXPORT_NAME emulator)

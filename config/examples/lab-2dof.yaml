@@ -61,6 +61,24 @@ safety:
   # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
   # emcy_warnings: [0x42]  # e.g. device temperature
 
+# `teleopd calibrate --config FILE --out DIR`: measures friction and encoder noise on each chosen
+# axis and writes the passivity.friction fragment with conservative bounds (README "Tuning friction
+# and noise"). Before the buses and devices, like safety: a file cut short here is refused.
+calibration:
+  travel: [-0.5, 0.5]      # SET: rad, required: the window each joint stays in (relative to the start)
+  max_velocity: 1.0        # SET: rad/s, required: a stop above it; the velocities top at 0.8 of it
+  max_torque: 2.0          # SET: N·m, required: a stop when the command reaches it
+  standstill_s: 10         # phase 1: noise sigma, quantization, drift
+  hold: false              # true: hold the position in phase 1 (a joint under gravity)
+  levels: 6                # velocities log-spaced from 10 sigma/s (or give `velocities: [...]`)
+  segment_s: 5.5           # per level and direction: about 80 s per axis
+  settle_s: 0.5
+  acceleration: 5          # rad/s²
+  stiffness: 20            # SET: N·m/rad, the velocity loop's PD
+  damping: 1               # SET: N·m·s/rad
+  contact_force: 0.2       # N: a segment where the force sensor reads more is excluded
+  quick: {standstill_s: 3, segment_s: 1.8, levels: 4}
+
 buses:
   # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 325 per drive (TPDO1, TPDO2,
   # RPDO1) + 135 for the force sensor's 8-byte TPDO:
@@ -83,6 +101,14 @@ devices:
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
         use_drive_velocity: false    # true: use 0x606C instead of differentiating positions
         position_offset: 0           # rad, added to the measured joint position (absolute mode)
+        # Real-drive setup (each optional; README "Bringing up a real drive"):
+        # identity: {vendor: 0x000000FB, product: 0x63050000}   # 0x1018 must match (any of
+        #                                # vendor, product, revision, serial); read and logged anyway
+        # sdo:                           # written at boot after the PDO mapping, each read back
+        #   - {index: 0x3001, sub: 1, type: u16, value: 800}     # e.g. a current-loop gain
+        #   - {index: 0x2200, sub: 0, type: u8, value: 0}        # the drive's own friction
+        #                                # compensation OFF: the tank already books friction
+        # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
       - {bus: can0, node: 2, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
          torque_limit_per_mille: 1000}
   slave:

@@ -82,6 +82,26 @@ safety:
   # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
   # emcy_warnings: [0x42]  # e.g. device temperature
 
+# `teleopd calibrate --config FILE --out DIR`: measures friction and encoder noise on each chosen
+# axis and writes the passivity.friction fragment with conservative bounds (README "Tuning friction
+# and noise"). Before the buses and devices, like safety: a file cut short here is refused.
+calibration:
+  travel: [-0.15, 0.15]    # m, required: the window each axis stays in (positions as teleopd sees
+                           # them: relative to the start in reference.mode relative); clear of the wall
+  max_velocity: 0.4        # m/s, required: a stop above it; the velocities top at 0.8 of it
+  max_torque: 3.0          # N, required: a stop when the command reaches it
+  standstill_s: 10         # phase 1: noise sigma, quantization, drift
+  hold: false              # true: hold the position in phase 1 (a joint under gravity)
+  # velocities: [0.005, 0.012, 0.03, 0.07, 0.15, 0.32]  # m/s; absent: `levels` log-spaced from 10 sigma/s
+  levels: 6
+  segment_s: 5.5           # per level and direction; 10 s + 6 x 2 x 5.5 s: about 80 s per axis
+  settle_s: 0.5            # after each reversal, before samples count
+  acceleration: 5          # m/s², the reference's ramps
+  stiffness: 50            # N/m, the velocity loop's PD
+  damping: 5               # N·s/m
+  contact_force: 0.05      # N: a segment where the force sensor reads more is excluded
+  quick: {standstill_s: 3, segment_s: 1.8, levels: 4}   # --quick: about 18 s per axis, wider bounds
+
 buses:
   # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
   # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).

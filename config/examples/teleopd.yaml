@@ -69,6 +69,26 @@ safety:
   # 10 m/s². Set it from your device (torque limit ÷ moving mass) and your user's hand.
   max_acceleration: 10     # bounds that reserve (off = unknown: then max_velocity, far coarser)
 
+# `teleopd calibrate --config FILE --out DIR`: measures friction and encoder noise on each chosen
+# axis and writes the passivity.friction fragment with conservative bounds (README "Tuning friction
+# and noise"). Before the buses and devices, like safety: a file cut short here is refused.
+calibration:
+  travel: [-0.15, 0.15]    # m, required: the window each axis stays in (positions as teleopd sees
+                           # them: relative to the start in reference.mode relative); clear of the wall
+  max_velocity: 0.4        # m/s, required: a stop above it; the velocities top at 0.8 of it
+  max_torque: 3.0          # N, required: a stop when the command reaches it
+  standstill_s: 10         # phase 1: noise sigma, quantization, drift
+  hold: false              # true: hold the position in phase 1 (a joint under gravity)
+  # velocities: [0.005, 0.012, 0.03, 0.07, 0.15, 0.32]  # m/s; absent: `levels` log-spaced from 10 sigma/s
+  levels: 6
+  segment_s: 5.5           # per level and direction; 10 s + 6 x 2 x 5.5 s: about 80 s per axis
+  settle_s: 0.5            # after each reversal, before samples count
+  acceleration: 5          # m/s², the reference's ramps
+  stiffness: 50            # N/m, the velocity loop's PD
+  damping: 5               # N·s/m
+  contact_force: 0.05      # N: a segment where the force sensor reads more is excluded
+  quick: {standstill_s: 3, segment_s: 1.8, levels: 4}   # --quick: about 18 s per axis, wider bounds
+
 buses:
   # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
   # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).
@@ -86,6 +106,10 @@ devices:
         torque_limit_per_mille: 3000 # 30 N
         use_drive_velocity: false    # differentiate positions (velocity.cutoff_hz)
         position_offset: 0
+        # A real drive may add (README "Bringing up a real drive"):
+        # identity: {vendor: 0x9A, serial: 1234}        # 0x1018 fields that must match
+        # sdo: [{index: 0x3001, sub: 1, type: u16, value: 800}]  # boot writes, each read back
+        # eds: epos4.eds                                 # checked by teleopd --check-config
   slave:
     axes:
       - {bus: sim0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,

@@ -26,11 +26,18 @@ JointVector gain_vector(const Section& s, const std::string& key, int joints, do
 }
 
 control::FrictionModel read_friction(const Section& s, const control::FrictionModel& fallback) {
-  s.allow_only({"coulomb", "viscous", "quantization_step", "noise_sigma"});
+  s.allow_only({"coulomb", "coulomb_negative", "viscous", "quantization_step", "noise_sigma"});
   control::FrictionModel m{.coulomb = s.ruled_or("coulomb", fallback.coulomb),
                            .viscous = s.ruled_or("viscous", fallback.viscous),
                            .quantization_step = s.ruled_or("quantization_step", fallback.quantization_step),
                            .noise_sigma = s.ruled_or("noise_sigma", fallback.noise_sigma)};
+  // Absent: equal to this entry's coulomb; joint 0's only when the entry gives no coulomb either
+  // (a negative side left over from another joint's higher friction would overclaim).
+  if (s.has("coulomb_negative")) {
+    m.coulomb_negative = s.ruled("coulomb_negative");
+  } else if (!s.has("coulomb")) {
+    m.coulomb_negative = fallback.coulomb_negative;
+  }
   s.check("", [&] { m.validate("friction"); });
   return m;
 }
@@ -177,7 +184,7 @@ sim::PlantModel read_plant(const Section& root, int joints) {
   m.joints = joints;
   if (!root.has("sim")) return m;
   const Section s = root.child("sim");
-  s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder"});
+  s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder", "drives"});
   m.substeps = static_cast<int>(s.integer_or("substeps", m.substeps));
   auto device = [&](const char* key, sim::DeviceModel& d) {
     if (!s.has(key)) return;
@@ -240,7 +247,7 @@ SimConfig read_sim_config(const Section& root) {
   // teleopd's own sections are accepted and ignored, so that one file serves both programs
   // (teleopd checks them; see teleopd_config.hpp).
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim", "realtime", "buses",
-                   "devices", "canopen", "reference", "safety", "telemetry"});
+                   "devices", "canopen", "reference", "safety", "telemetry", "calibration"});
   SimConfig cfg;
   cfg.controller = read_controller(root);
   cfg.plant = read_plant(root, cfg.controller.joints);

@@ -149,7 +149,9 @@ std::string describe(const TeleopdConfig& cfg) {
   o << "\n";
   for (int j = 0; j < c.joints; ++j) {
     const auto& m = c.slave_friction[static_cast<std::size_t>(j)];
-    o << "  slave joint " << j << ": coulomb " << num(m.coulomb) << ", viscous " << num(m.viscous)
+    o << "  slave joint " << j << ": coulomb " << num(m.coulomb);
+    if (m.coulomb_negative) o << " (negative direction " << num(*m.coulomb_negative) << ")";
+    o << ", viscous " << num(m.viscous)
       << ", quantization step " << num(m.quantization_step) << ", noise sigma " << num(m.noise_sigma) << "\n";
   }
   for (int j = 0; j < c.joints; ++j) {
@@ -230,7 +232,8 @@ std::string describe(const TeleopdConfig& cfg) {
 int check_config_command(const std::string& file, std::ostream& out, std::ostream& err) {
   try {
     const TeleopdConfig config = load_teleopd_config(file);
-    out << file << ": valid\n" << describe(config);
+    const std::string eds = check_eds_files(config);  // the axes' `eds:` files (drive_setup.cpp)
+    out << file << ": valid\n" << eds << describe(config);
     return 0;
   } catch (const ConfigError& e) {
     err << e.what() << "\n";

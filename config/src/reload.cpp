@@ -48,7 +48,9 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   const auto& sb = reloaded.safety;
   note(sa != sb, "safety");
   note(running.telemetry != reloaded.telemetry, "telemetry");
-  note(running.plant != reloaded.plant || running.sim_duration_s != reloaded.sim_duration_s, "sim");
+  note(running.plant != reloaded.plant || running.sim_duration_s != reloaded.sim_duration_s ||
+           running.sim_drives != reloaded.sim_drives,
+       "sim");
   if (!changed.empty()) {
     throw ConfigError(reloaded.source + ": reload refused: " + joined(changed) +
                       (changed.size() == 1 ? " changed and needs" : " changed and need") +

@@ -37,6 +37,10 @@ constexpr std::array kRules{
     NumberRule{"passivity.estimator.tolerance", "J", 1e-9, 1.0, false, false, false,
                "multiwindow: the friction credit's allowed excess over what was dissipated, per joint"},
     NumberRule{"passivity.friction.coulomb", "N or N·m", 0.0, 1e4, false, true, false, "b_c of the slave", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].coulomb; }},
+    // No field: it may be absent (it then follows coulomb). SIGHUP reloads it with the friction
+    // section; `teleopctl set` does not take it.
+    NumberRule{"passivity.friction.coulomb_negative", "N or N·m", 0.0, 1e4, false, false, false,
+               "b_c of the slave for negative velocity; absent: coulomb (SIGHUP reloads it, teleopctl set does not)"},
     NumberRule{"passivity.friction.viscous", "N·s/m or N·m·s/rad", 0.0, 1e5, false, true, false, "b_v of the slave", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].viscous; }},
     NumberRule{"passivity.friction.quantization_step", "m or rad", 0.0, 0.1, false, true, false,
                "slave encoder resolution Delta_SZ", [](P& p, int j) -> double& { return p.slave_friction[static_cast<std::size_t>(j)].quantization_step; }},
@@ -72,6 +76,23 @@ constexpr std::array kRules{
                "RPDO deadline in each drive (0x1400:05; an integer, >= 2 periods): torque off when no RPDO comes for longer"},
     NumberRule{"safety.max_acceleration", "m/s² or rad/s²", 1e-3, 1e6, false, false, true,
                "per joint, the user's hand included: bounds the limiter's stall reserve; off = unknown"},
+    // teleopd calibrate (calibration_config.hpp).
+    NumberRule{"calibration.travel", "m or rad", -1e3, 1e3, false, false, false, "[min, max]: the window each axis stays in"},
+    NumberRule{"calibration.max_velocity", "m/s or rad/s", 1e-6, 1e3, false, false, false,
+               "stop above it; the default velocities top at 0.8 of it"},
+    NumberRule{"calibration.max_torque", "N or N·m", 1e-6, 1e5, false, false, false, "stop when the command reaches it"},
+    NumberRule{"calibration.standstill_s", "s", 0.5, 3'600.0, false, false, false, "phase 1: noise and drift"},
+    NumberRule{"calibration.velocities", "m/s or rad/s", 1e-9, 1e3, false, false, false,
+               "phase 2 levels; absent: log-spaced from 10 sigma/s"},
+    NumberRule{"calibration.segment_s", "s", 0.1, 3'600.0, false, false, false, "per level and direction"},
+    NumberRule{"calibration.settle_s", "s", 0.0, 60.0, false, false, false, "after a reversal, before samples count"},
+    NumberRule{"calibration.acceleration", "m/s² or rad/s²", 1e-3, 1e6, false, false, false, "of the reference's ramps"},
+    NumberRule{"calibration.stiffness", "N/m or N·m/rad", 1e-3, 1e6, false, false, false, "the velocity loop's P"},
+    NumberRule{"calibration.damping", "N·s/m or N·m·s/rad", 0.0, 1e5, false, false, false, "the velocity loop's D"},
+    NumberRule{"calibration.contact_force", "N or N·m", 1e-9, 1e6, false, false, false,
+               "force sensor above it: the segment is excluded"},
+    NumberRule{"calibration.quick.standstill_s", "s", 0.5, 3'600.0, false, false, false, "--quick: phase 1"},
+    NumberRule{"calibration.quick.segment_s", "s", 0.1, 3'600.0, false, false, false, "--quick: per level and direction"},
     NumberRule{"telemetry.stats_period_s", "s", 0.1, 86'400.0, false, false, true, "statistics to the journal"},
 };
 

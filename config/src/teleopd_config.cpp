@@ -4,6 +4,7 @@
 #include "teleop/config/teleopd_config.hpp"
 
 #include "teleop/config/rules.hpp"
+#include "sim_drives.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -11,8 +12,10 @@
 #include <map>
 #include <sstream>
 
+#include "calibration_section.hpp"
 #include "config_text.hpp"
 #include "control_sections.hpp"
+#include "drive_setup.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
@@ -108,7 +111,7 @@ void read_bus_name(const Section& s, const std::vector<BusConfig>& buses, std::s
 
 AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
-                "torque_limit_per_mille", "use_drive_velocity", "position_offset"});
+                "torque_limit_per_mille", "use_drive_velocity", "position_offset", "identity", "sdo", "eds"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -120,6 +123,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses) {
   u.torque_limit_per_mille = static_cast<double>(s.integer_in_or("torque_limit_per_mille", 1, 32767, 1000));
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
+  read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
   return a;
 }
 
@@ -258,7 +262,7 @@ SafetyConfig read_safety(const Section& root, double period_s) {
   }
   const Section s = root.child("safety");
   s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "drive_deadline_ms",
-                "max_acceleration", "emcy_warnings"});
+                "max_acceleration", "emcy_warnings", "max_foreign_frames"});
   c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in("max_missed_cycles", 0, 1000));
   c.max_position_error = s.ruled("max_position_error");
   c.max_velocity = s.ruled("max_velocity");
@@ -272,6 +276,7 @@ SafetyConfig read_safety(const Section& root, double period_s) {
                 "): one late cycle must not cut the drives' torque");
   c.drive_deadline_ms = static_cast<std::uint32_t>(deadline_ms);
   c.max_acceleration = s.ruled_or("max_acceleration", 0.0);  // absent or off: unknown
+  c.max_foreign_frames = static_cast<std::uint32_t>(s.integer_in_or("max_foreign_frames", 0, 1'000'000, 3));
   if (s.has("emcy_warnings")) {
     for (const long v : s.integers_in("emcy_warnings", 0x01, 0xFF)) c.emcy_warning_classes.push_back(static_cast<std::uint8_t>(v));
   }
@@ -435,6 +440,9 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   d.sdo_timeout_ns = std::int64_t{canopen.sdo_timeout_ms} * 1'000'000;
   d.state_timeout_ns = std::int64_t{canopen.state_timeout_ms} * 1'000'000;
   d.rpdo_deadline_ms = static_cast<std::uint16_t>(safety.drive_deadline_ms);  // 0x1400:05, at most 1000
+  d.check_device = true;  // 0x1000, 0x6502, 0x1018 at boot
+  d.identity = a.identity;
+  d.extra_sdo_writes = sdo_writes(a);
   return d;
 }
 
@@ -450,7 +458,7 @@ control::ActuatorModel actuator_model(const drivers::cia402::AxisUnits& units) {
 TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& name) {
   const Section root = parse_document(text, name);
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "realtime", "buses", "devices",
-                   "canopen", "reference", "safety", "telemetry", "sim"});
+                   "canopen", "reference", "safety", "telemetry", "sim", "calibration"});
   TeleopdConfig cfg;
   cfg.source = name;
   // The control and sim sections, read exactly as teleop-sim reads them.
@@ -477,6 +485,8 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.reference = read_reference(root);
   cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
+  cfg.calibration = read_calibration(root);
+  cfg.sim_drives = read_sim_drives(root, cfg);
 
   check_nodes(cfg, src);
   check_cob_ids(cfg, src);

@@ -342,6 +342,7 @@ std::string send_request(const std::string& socket_path, std::string_view reques
     }
     const ssize_t n = ::recv(sock.fd, buf, sizeof buf, MSG_DONTWAIT);
     if (n < 0 && (errno == EINTR || errno == EAGAIN)) continue;
+    if (n < 0 && errno == ECONNRESET) break;  // the server closed: what it sent is all there is
     if (n < 0)
       throw ControlClientError(Stage::receive, errno, std::string("recv: ") + std::strerror(errno));
     if (n == 0) break;

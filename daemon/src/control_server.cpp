@@ -1,3 +1,6 @@
+// The control socket: the protocol's JSON, access control (SO_PEERCRED at accept) and the one
+// thread's poll loop over every client. Above 500 lines because the wire format and the server
+// that speaks it stay in one place (control_server.hpp describes both).
 #include "teleop/daemon/control_server.hpp"
 
 #include <grp.h>
@@ -131,45 +134,9 @@ std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
   return groups;
 }
 
-// Creates the missing directories of `dir` with `mode`; returns the ones it created.
-std::vector<std::string> make_parent_dirs(const std::string& dir, mode_t mode) {
-  std::vector<std::string> created;
-  if (dir.empty()) return created;
-  std::size_t pos = 0;
-  while (pos != std::string::npos) {
-    pos = dir.find('/', pos + 1);
-    const std::string part = dir.substr(0, pos);
-    if (part.empty()) continue;
-    if (::mkdir(part.c_str(), mode) == 0) {
-      created.push_back(part);
-    } else if (errno != EEXIST) {
-      throw sys_error(errno, "control socket directory " + part);
-    }
-  }
-  return created;
-}
-
-// Non-blocking socket: waits up to `timeout` in total for room to write; a client that does not
-// read its reply is dropped then.
-bool write_all(int fd, std::string_view data,
-               std::chrono::milliseconds timeout = std::chrono::milliseconds{1000}) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (!data.empty()) {
-    const ssize_t n = ::send(fd, data.data(), data.size(), MSG_NOSIGNAL);
-    if (n > 0) {
-      data.remove_prefix(static_cast<std::size_t>(n));
-      continue;
-    }
-    if (n < 0 && errno == EINTR) continue;
-    if (n < 0 && errno == EAGAIN) {
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-          deadline - std::chrono::steady_clock::now());
-      pollfd pfd{fd, POLLOUT, 0};
-      if (left.count() > 0 && ::poll(&pfd, 1, static_cast<int>(left.count())) >= 0) continue;
-    }
-    return false;
-  }
-  return true;
+// Best effort, for a client being dropped: one non-blocking send, whatever fits.
+void send_once(int fd, std::string_view data) {
+  [[maybe_unused]] const ssize_t n = ::send(fd, data.data(), data.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
 }
 
 }  // namespace
@@ -289,11 +256,33 @@ std::string check_access(const PeerCredentials& peer, const AccessPolicy& policy
 
 // --- server ---
 
+std::vector<std::string> make_runtime_directory(const std::string& dir, const std::string& group) {
+  std::vector<std::string> created;
+  std::optional<gid_t> gid;
+  std::size_t pos = 0;
+  while (pos != std::string::npos) {
+    pos = dir.find('/', pos + 1);
+    const std::string part = dir.substr(0, pos);
+    if (part.empty()) continue;
+    if (::mkdir(part.c_str(), 0750) != 0) {
+      if (errno == EEXIST) continue;
+      throw sys_error(errno, part);
+    }
+    created.push_back(part);
+    if (!gid) gid = lookup_group(group);
+    if (gid && ::chown(part.c_str(), static_cast<uid_t>(-1), *gid) != 0) {
+      log_warning("directory %s: cannot set group %s: %s", part.c_str(), group.c_str(), std::strerror(errno));
+    }
+  }
+  return created;
+}
+
 ControlServer::ControlServer(ControlApi& api, ControlServerOptions options)
     : api_(api), options_(std::move(options)) {
   policy_.allow_root = options_.allow_root;
   if (options_.allow_own_uid) policy_.allow_uid = ::geteuid();
   policy_.allow_gid = lookup_group(options_.group);
+  if (options_.max_clients == 0) options_.max_clients = 1;
   start();
 }
 
@@ -305,12 +294,10 @@ void ControlServer::start() {
 
   const auto slash = path.rfind('/');
   if (slash != std::string::npos && slash > 0) {
-    for (const auto& dir : make_parent_dirs(path.substr(0, slash), 0750)) {
-      if (policy_.allow_gid &&
-          ::chown(dir.c_str(), static_cast<uid_t>(-1), *policy_.allow_gid) != 0) {
-        log_warning("control socket directory %s: cannot set group %s: %s", dir.c_str(),
-                    options_.group.c_str(), std::strerror(errno));
-      }
+    try {
+      (void)make_runtime_directory(path.substr(0, slash), policy_.allow_gid ? options_.group : "");
+    } catch (const std::system_error& e) {
+      throw sys_error(e.code().value(), std::string("control socket directory ") + e.what());
     }
   }
 
@@ -344,7 +331,9 @@ void ControlServer::start() {
     log_warning("control socket %s: cannot set group %s (%s): only root can use it", path.c_str(),
                 options_.group.c_str(), std::strerror(errno));
   }
-  if (::chmod(path.c_str(), 0660) != 0 || ::listen(fd, 8) != 0 || ::stat(path.c_str(), &st) != 0) {
+  // The backlog holds connections between two polls: room for every slot.
+  const int backlog = static_cast<int>(std::min<std::size_t>(options_.max_clients + 8, SOMAXCONN));
+  if (::chmod(path.c_str(), 0660) != 0 || ::listen(fd, backlog) != 0 || ::stat(path.c_str(), &st) != 0) {
     const int err = errno;
     ::close(fd);
     ::unlink(path.c_str());
@@ -354,9 +343,13 @@ void ControlServer::start() {
   socket_ino_ = st.st_ino;
 
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
-  if (wake_fd_ < 0) {
+  reserve_fd_ = ::eventfd(0, EFD_CLOEXEC);
+  if (wake_fd_ < 0 || reserve_fd_ < 0) {
     const int err = errno;
     ::close(fd);
+    if (wake_fd_ >= 0) ::close(wake_fd_);
+    if (reserve_fd_ >= 0) ::close(reserve_fd_);
+    wake_fd_ = reserve_fd_ = -1;
     ::unlink(path.c_str());
     throw sys_error(err, "control socket " + path + ": eventfd");
   }
@@ -365,6 +358,7 @@ void ControlServer::start() {
     log_notice("control socket %s: group %s does not exist; only root%s may use it", path.c_str(),
                options_.group.c_str(), policy_.allow_uid ? " and the daemon's user" : "");
   }
+  clients_.reserve(options_.max_clients);
   thread_ = std::thread([this] { run(); });
 }
 
@@ -374,6 +368,8 @@ void ControlServer::stop() {
     [[maybe_unused]] const ssize_t n = ::write(wake_fd_, &one, sizeof one);
     thread_.join();
   }
+  for (auto& c : clients_) close_client(c);
+  clients_.clear();
   if (listen_fd_ >= 0) {
     ::close(listen_fd_);
     listen_fd_ = -1;
@@ -384,86 +380,197 @@ void ControlServer::stop() {
       ::unlink(options_.socket_path.c_str());
     }
   }
-  if (wake_fd_ >= 0) {
-    ::close(wake_fd_);
-    wake_fd_ = -1;
+  for (int* fd : {&wake_fd_, &reserve_fd_}) {
+    if (*fd >= 0) ::close(*fd);
+    *fd = -1;
   }
 }
 
 void ControlServer::run() {
+  using Clock = std::chrono::steady_clock;
   make_current_thread_non_realtime();
   pthread_setname_np(pthread_self(), "teleopd-ctl");
+  std::vector<pollfd> fds;
+  fds.reserve(options_.max_clients + 2);
   for (;;) {
-    pollfd fds[2] = {{listen_fd_, POLLIN, 0}, {wake_fd_, POLLIN, 0}};
-    if (::poll(fds, 2, -1) < 0) {
+    auto now = Clock::now();
+    // Past its deadline: a client still sending gets a last word, one that does not read its
+    // reply none. Either way it is dropped.
+    for (auto& c : clients_) {
+      if (c.fd < 0 || now < c.deadline) continue;
+      if (!c.replying) send_once(c.fd, error_json("timeout: no complete request line") + "\n");
+      close_client(c);
+    }
+    std::erase_if(clients_, [](const Client& c) { return c.fd < 0; });
+
+    const bool listening = now >= accept_paused_until_;
+    Clock::time_point wake_at = listening ? Clock::time_point::max() : accept_paused_until_;
+    fds.clear();
+    fds.push_back({wake_fd_, POLLIN, 0});
+    fds.push_back({listening ? listen_fd_ : -1, POLLIN, 0});  // poll ignores a negative fd
+    for (const auto& c : clients_) {
+      fds.push_back({c.fd, static_cast<short>(c.replying ? POLLOUT : POLLIN), 0});
+      wake_at = std::min(wake_at, c.deadline);
+    }
+    int timeout_ms = -1;
+    if (wake_at != Clock::time_point::max()) {
+      // Rounded up: a deadline less than 1 ms away must not become a poll(0) loop.
+      timeout_ms = static_cast<int>(std::max<std::int64_t>(
+          0, std::chrono::ceil<std::chrono::milliseconds>(wake_at - now).count()));
+    }
+    if (::poll(fds.data(), fds.size(), timeout_ms) < 0) {
       if (errno == EINTR) continue;
       log_error("control socket: poll: %s; control server stopped", std::strerror(errno));
       return;
     }
-    if (fds[1].revents != 0) return;
-    if ((fds[0].revents & POLLIN) == 0) continue;
-    const int client = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
-    if (client < 0) continue;  // EAGAIN, ECONNABORTED, EMFILE...: try again on the next event
-    serve(client);
-    ::close(client);
+    if (fds[0].revents != 0) return;
+    // The clients polled (in the same order in clients_; accepting below only appends).
+    const std::size_t polled = clients_.size();
+    for (std::size_t i = 0; i < polled; ++i) {
+      Client& c = clients_[i];
+      const short ev = fds[i + 2].revents;
+      if (ev == 0 || c.fd < 0) continue;
+      if (c.replying) {
+        flush(c);
+      } else {
+        on_readable(c);
+      }
+    }
+    std::erase_if(clients_, [](const Client& c) { return c.fd < 0; });
+    now = Clock::now();
+    if (listening && (fds[1].revents & POLLIN) != 0) accept_clients(now);
   }
 }
 
-void ControlServer::serve(int client) {
+void ControlServer::accept_clients(std::chrono::steady_clock::time_point now) {
+  // A few per wake-up: one poll round for the clients between batches.
+  for (std::size_t i = 0; i < options_.max_clients; ++i) {
+    int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+    if (fd < 0 && (errno == EMFILE || errno == ENFILE)) {
+      if (!out_of_fds_) {
+        log_warning("control socket: out of file descriptors (%s): one client at a time on a spare one, "
+                    "else accepting retried every 100 ms",
+                    std::strerror(errno));
+      }
+      out_of_fds_ = true;
+      if (reserve_fd_ >= 0) {  // give up the spare descriptor for this one client
+        ::close(reserve_fd_);
+        reserve_fd_ = -1;
+        fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
+      }
+      if (fd < 0) {
+        // The connection waits in the backlog: poll for it again only in 100 ms (no busy loop).
+        accept_paused_until_ = now + std::chrono::milliseconds(100);
+        return;
+      }
+    }
+    if (fd < 0) {
+      if (errno == EINTR || errno == ECONNABORTED) continue;
+      return;  // EAGAIN: none left
+    }
+    if (out_of_fds_ && reserve_fd_ >= 0) {  // accepted without the spare
+      out_of_fds_ = false;
+      log_notice("control socket: file descriptors available again");
+    }
+    admit(fd, now);
+  }
+}
+
+void ControlServer::admit(int fd, std::chrono::steady_clock::time_point now) {
+  if (clients_.size() >= options_.max_clients) {
+    // Every slot taken: the oldest client still silent makes room (replies in flight finish).
+    auto oldest = clients_.end();
+    for (auto it = clients_.begin(); it != clients_.end(); ++it) {
+      if (!it->replying && (oldest == clients_.end() || it->deadline < oldest->deadline)) oldest = it;
+    }
+    if (oldest == clients_.end()) {
+      send_once(fd, error_json("busy: too many connections") + "\n");
+      ::close(fd);
+      return;
+    }
+    send_once(oldest->fd, error_json("dropped: too many connections, and this one sent nothing") + "\n");
+    close_client(*oldest);
+    clients_.erase(oldest);
+  }
+  Client& c = clients_.emplace_back();
+  c.fd = fd;
+  c.deadline = now + options_.client_timeout;
+  // Who it is, before anything of it is read.
   ucred cred{};
   socklen_t len = sizeof cred;
-  if (::getsockopt(client, SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0) {
-    write_all(client, error_json("cannot read peer credentials") + "\n");
+  if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cred, &len) != 0) {
+    c.reply = error_json(std::string("cannot read peer credentials: ") + std::strerror(errno)) + "\n";
+    c.replying = true;
+    flush(c);
     return;
   }
-  // Read one line within the deadline; the socket is non-blocking, poll() waits.
-  const auto deadline = std::chrono::steady_clock::now() + options_.client_timeout;
-  std::string line;
-  char buf[512];
-  bool complete = false;
-  while (!complete) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-        deadline - std::chrono::steady_clock::now());
-    if (left.count() <= 0) {
-      write_all(client, error_json("timeout: no complete request line") + "\n");
-      return;
-    }
-    pollfd pfd{client, POLLIN, 0};
-    const int ready = ::poll(&pfd, 1, static_cast<int>(left.count()));
-    if (ready < 0 && errno != EINTR) return;
-    if (ready <= 0) continue;
-    const ssize_t n = ::recv(client, buf, sizeof buf, 0);
-    if (n < 0) {
-      if (errno == EINTR || errno == EAGAIN) continue;
-      return;
-    }
-    if (n == 0) break;  // EOF: a last line without '\n' counts
-    const std::string_view chunk(buf, static_cast<std::size_t>(n));
-    const auto nl = chunk.find('\n');
-    line.append(chunk.substr(0, nl));
-    complete = nl != std::string_view::npos;
-    if (line.size() > kMaxRequestLine) {
-      write_all(client, error_json("request line longer than " + std::to_string(kMaxRequestLine) +
-                                   " bytes") +
-                            "\n");
-      return;
-    }
-  }
-  // The access check comes after reading the request, so that the client is not writing into a
-  // closed socket (EPIPE) when the refusal arrives.
   PeerCredentials peer{cred.pid, cred.uid, cred.gid, {}};
-  if (!(policy_.allow_root && peer.uid == 0) &&
-      !(policy_.allow_uid && peer.uid == *policy_.allow_uid)) {
-    peer.groups = peer_groups(client, peer.uid, peer.gid);
+  if (!(policy_.allow_root && peer.uid == 0) && !(policy_.allow_uid && peer.uid == *policy_.allow_uid)) {
+    peer.groups = peer_groups(fd, peer.uid, peer.gid);
   }
   if (const std::string why = check_access(peer, policy_); !why.empty()) {
     log_warning("control socket: refused pid %d uid %u: %s", static_cast<int>(peer.pid),
                 static_cast<unsigned>(peer.uid), why.c_str());
-    write_all(client, error_json(why) + "\n", options_.client_timeout);
+    c.reply = error_json(why) + "\n";
+    c.replying = true;
+    flush(c);
+  }
+}
+
+void ControlServer::on_readable(Client& c) {
+  char buf[512];
+  for (;;) {
+    const ssize_t n = ::recv(c.fd, buf, sizeof buf, MSG_DONTWAIT);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN) return;  // the rest of the line later
+      close_client(c);
+      return;
+    }
+    bool complete = n == 0;  // EOF: a last line without '\n' counts
+    if (n > 0) {
+      const std::string_view chunk(buf, static_cast<std::size_t>(n));
+      const auto nl = chunk.find('\n');
+      c.line.append(chunk.substr(0, nl));
+      complete = nl != std::string_view::npos;
+    }
+    if (c.line.size() > kMaxRequestLine) {
+      c.reply = error_json("request line longer than " + std::to_string(kMaxRequestLine) + " bytes") + "\n";
+    } else if (complete) {
+      c.reply = handle_request(api_, c.line) + "\n";
+    } else {
+      continue;
+    }
+    c.replying = true;
+    flush(c);
     return;
   }
+}
 
-  write_all(client, handle_request(api_, line) + "\n", options_.client_timeout);
+void ControlServer::flush(Client& c) {
+  while (c.sent < c.reply.size()) {
+    const ssize_t n = ::send(c.fd, c.reply.data() + c.sent, c.reply.size() - c.sent, MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n > 0) {
+      c.sent += static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno == EAGAIN) return;  // the rest when POLLOUT says so
+    break;                                 // the client is gone
+  }
+  close_client(c);
+}
+
+void ControlServer::close_client(Client& c) {
+  if (c.fd < 0) return;
+  // Unread input at close would turn the peer's end of the reply into ECONNRESET: drop it first
+  // (a refused client's request, never parsed, or what follows the line).
+  char sink[1024];
+  for (int i = 0; i < 16 && ::recv(c.fd, sink, sizeof sink, MSG_DONTWAIT) > 0; ++i) {
+  }
+  ::close(c.fd);
+  c.fd = -1;
+  if (reserve_fd_ < 0) reserve_fd_ = ::eventfd(0, EFD_CLOEXEC);  // a descriptor is free: the spare back
 }
 
 }  // namespace teleop::daemon

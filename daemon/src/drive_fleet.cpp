@@ -60,4 +60,12 @@ bool DriveFleet::all_shut_down() const noexcept {
   return true;
 }
 
+std::vector<std::string> DriveFleet::describe_identities() const {
+  std::vector<std::string> lines;
+  for (const auto* d : drives_) {
+    lines.push_back(drivers::cia402::DriveClient::describe_identity(d->config(), d->identity()));
+  }
+  return lines;
+}
+
 }  // namespace teleop::daemon

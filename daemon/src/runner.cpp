@@ -28,6 +28,7 @@
 #include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/error.hpp"
 #include "teleop/daemon/control_server.hpp"
+#include "teleop/daemon/instance_lock.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
@@ -38,6 +39,7 @@
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
+#include "teleop/sim/reclaim_audit.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -78,17 +80,17 @@ class EmbeddedSim final : public SimPeer {
     const std::uint64_t running = teleop.totals().running_cycles;
     if (running == running_cycles_seen_) return;
     running_cycles_seen_ = running;
-    max_reclaim_excess_ = std::max(max_reclaim_excess_, teleop.controller().energy().reclaimed - friction_dissipated());
+    audit_.observe(teleop.controller().energy().reclaimed, friction_dissipated());
   }
   // Max over the running cycles of reclaimed - physically dissipated.
-  [[nodiscard]] double max_reclaim_excess() const noexcept { return max_reclaim_excess_; }
+  [[nodiscard]] double max_reclaim_excess() const noexcept { return audit_.max_excess_J(); }
   [[nodiscard]] std::string describe() const { return emulator_.describe(); }
 
  private:
   sim::DeviceEmulator emulator_;
   std::vector<drivers::MemoryBus*> memory_buses_;
   std::uint64_t running_cycles_seen_ = 0;
-  double max_reclaim_excess_ = 0.0;
+  sim::ReclaimAudit audit_;
 };
 
 // Everything that stands between the configuration and a Teleoperation: the buses.
@@ -361,6 +363,13 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
+  // A calibration's settings and output directory are checked before anything is touched.
+  std::unique_ptr<CalibrationRun> calibration;
+  if (options.calibrate) calibration = std::make_unique<CalibrationRun>(config, *options.calibrate);
+  // One teleopd per set of buses, refused before anything is touched (instance_lock.hpp).
+  sd_notify(0, "STATUS=taking the instance locks, checking outputs, opening the buses");
+  const InstanceLock instance_lock = lock_instance(config.buses, options.config_path);
+  for (const auto& file : instance_lock.files()) log_info("instance lock %s", file.c_str());
   check_output_path("summary", options.summary_path);
   check_output_path("telemetry.csv", config.telemetry.csv);
   check_output_path("telemetry.candump", config.telemetry.candump);
@@ -391,6 +400,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   auto can_log = std::make_unique<CanLogRing>();
   Teleoperation teleop(config, buses.ports, sim.get(), clock, samples.get(),
                        config.telemetry.candump.empty() ? nullptr : can_log.get());
+  if (calibration) teleop.set_calibration(calibration->per_axis());
 
   TelemetryOptions topts;
   topts.trace_path = config.telemetry.csv;
@@ -438,6 +448,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   });
 
   // Supervisor: proof-of-life watchdog from the cycle's own progress, READY, STATUS, status line.
+  // READY=1 only once every drive is in operation enabled: a start-up that fails never sends it,
+  // and the process ends (below), so `systemctl start` of the Type=notify unit fails.
+  sd_notify(0, "STATUS=starting the drives: NMT reset, SDO configuration, enable");
   const std::int64_t start_ns = clock.now_ns();
   std::thread supervisor([&] {
     (void)make_current_thread_non_realtime();
@@ -445,9 +458,21 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     bool ready = false, stopping = false;
     RunState last_state = RunState::starting;
     int ticks = 0;
-    std::uint64_t emcy_warnings_logged = 0;
+    std::uint64_t emcy_warnings_logged = 0, foreign_logged = 0;
+    bool calibration_end_asked = false;
     while (!done.load()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (const std::uint64_t n = teleop.foreign_frames(); n != foreign_logged) {
+        log_warning("another CANopen master on a bus: %llu SYNC or RPDO frames not sent by teleopd so far (more than "
+                    "safety.max_foreign_frames = %u while running stop)",
+                    static_cast<unsigned long long>(n), config.safety.max_foreign_frames);
+        foreign_logged = n;
+      }
+      if (calibration && !calibration_end_asked && teleop.calibration_finished()) {
+        calibration_end_asked = true;
+        log_notice("calibrate: %s", calibration->status_line(teleop).c_str());
+        teleop.request_shutdown();
+      }
       if (const std::uint64_t n = teleop.emcy_warnings(); n != emcy_warnings_logged) {
         const std::uint32_t last = teleop.last_emcy_warning();
         drivers::canopen::Emcy emcy{};
@@ -463,29 +488,37 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       const RunState s = teleop.state();
       if (!ready && teleop.reached_running()) {
         ready = true;
-        sd_notify(0, "READY=1\nSTATUS=running");
+        sd_notify(0, "READY=1\nSTATUS=running: all drives in operation enabled");
         log_notice("all drives in operation enabled: running");
-      }
-      if (s == RunState::safe_stop && last_state != RunState::safe_stop) {
-        log_error("safe stop: %s", teleop.stop_message().c_str());
-        // A start-up that failed is still "up" for systemd: in safe stop, waiting for enable.
-        if (!ready) {
-          ready = true;
-          sd_notify(0, "READY=1");
+        for (const std::string& line : teleop.describe_identities()) {
+          if (line.find("warning") != std::string::npos) {
+            log_warning("%s", line.c_str());
+          } else {
+            log_info("%s", line.c_str());
+          }
         }
       }
+      const bool changed = s != last_state;
+      // (A safe stop before READY is a failed start-up: said once, by the cycle's thread, below.)
+      if (s == RunState::safe_stop && changed && ready) log_error("safe stop: %s", teleop.stop_message().c_str());
       if (!stopping && (s == RunState::stopping || s == RunState::stopped)) {
         stopping = true;
         sd_notify(0, "STOPPING=1");
       }
       last_state = s;
-      if (++ticks % 10 == 0) {
-        const std::string status = std::string("STATUS=") + to_string(s) + " " + teleop.stop_message();
+      ++ticks;
+      if (changed || ticks % 10 == 0) {
+        const std::string cause = teleop.stop_message();
+        std::string status = std::string("STATUS=") + (ready ? "" : "start-up: ") + to_string(s);
+        if (!ready && s == RunState::starting) status += ": NMT reset, SDO configuration, enable";
+        if (!cause.empty() && s != RunState::running) status += ": " + cause;
         sd_notify(0, status.c_str());
       }
       if (options.status_line && ticks % 5 == 0) {
         const double elapsed = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
-        std::fprintf(stderr, "\r%s", status_line(telemetry.snapshot(), elapsed).c_str());
+        const std::string line = calibration && ready ? calibration->status_line(teleop)
+                                                      : status_line(telemetry.snapshot(), elapsed);
+        std::fprintf(stderr, "\r%s\x1b[K", line.c_str());
       }
     }
   });
@@ -533,6 +566,12 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       cycle_faults = thread_usage().minor_faults - running_faults_start;
     }
     last_state = s;
+    // A failed start-up ends the run: there is no operation to come back to, and systemd (no
+    // READY=1) sees the start fail and applies Restart=. A safe stop after running waits for enable.
+    if (!end_requested && s == RunState::safe_stop && !teleop.reached_running()) {
+      end_requested = true;
+      teleop.request_shutdown();
+    }
     if (!end_requested && now >= end_ns) {
       end_requested = true;
       teleop.request_shutdown();
@@ -543,6 +582,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   done = true;
   supervisor.join();
   signal_thread.join();
+  if (!teleop.reached_running() && teleop.stop_cause() != StopCause::shutdown) {
+    const std::string why = teleop.stop_message();
+    log_error("start-up failed (no READY=1 sent): %s", why.c_str());
+    sd_notifyf(0, "STATUS=start-up failed: %s", why.c_str());
+  }
   if (server) server->stop();
   telemetry.stop();
   if (options.status_line) std::fprintf(stderr, "\n");
@@ -569,7 +613,16 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   // 0 when the run ended as asked (shutdown, or an operator's stop) and kept all its outputs; 1
   // after a fault, when the drives never reached operation enabled, or when an output was lost.
   const StopCause cause = teleop.stop_cause();
-  const bool clean = was_running && (cause == StopCause::shutdown || cause == StopCause::operator_stop);
+  bool clean = was_running && (cause == StopCause::shutdown || cause == StopCause::operator_stop);
+  if (calibration) {
+    try {
+      // Off the cycle (its thread has left the loop): the records are final.
+      clean = calibration->finish(teleop, options.config_path) && clean && cause == StopCause::shutdown;
+    } catch (const std::exception& error) {
+      log_error("calibrate: %s", error.what());
+      clean = false;
+    }
+  }
   if (!outputs_ok) log_error("an output (summary, trace or candump log) could not be written: exit status 1");
   return clean && outputs_ok ? 0 : 1;
 }

@@ -1,6 +1,8 @@
 // teleopd: the 1 kHz bilateral telemanipulation daemon.
 //   teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]
 //   teleopd --check-config FILE
+//   teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]
+#include <systemd/sd-daemon.h>
 #include <unistd.h>
 
 #include <charconv>
@@ -18,6 +20,8 @@ namespace {
 constexpr const char* kUsage =
     "usage: teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]\n"
     "       teleopd --check-config FILE\n"
+    "       teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]\n"
+    "                                    # measure friction and noise, write DIR/calibration.yaml\n"
     "       teleopd --list-keys          # every number the config accepts: unit, range, tunable\n";
 
 int usage(const std::string& problem) {
@@ -31,7 +35,12 @@ int main(int argc, char** argv) {
   teleop::daemon::RunOptions options;
   std::string check;
   options.status_line = isatty(STDERR_FILENO) == 1;
-  for (int i = 1; i < argc; ++i) {
+  int first = 1;
+  if (argc > 1 && std::string(argv[1]) == "calibrate") {
+    options.calibrate = teleop::daemon::CalibrateOptions{};
+    first = 2;
+  }
+  for (int i = first; i < argc; ++i) {
     const std::string arg = argv[i];
     auto value = [&](std::string& out) {
       if (i + 1 >= argc) return false;
@@ -55,6 +64,15 @@ int main(int argc, char** argv) {
       if (!value(v) || std::from_chars(v.data(), v.data() + v.size(), options.sim_seed).ec != std::errc()) {
         return usage("--seed needs an integer");
       }
+    } else if (options.calibrate && arg == "--out") {
+      if (!value(options.calibrate->out_dir)) return usage("--out needs a directory");
+    } else if (options.calibrate && arg == "--axes") {
+      if (!value(v) || (v != "slave" && v != "master" && v != "all")) return usage("--axes needs slave, master or all");
+      options.calibrate->axes = v == "all"      ? teleop::daemon::CalibrateAxes::all
+                                : v == "master" ? teleop::daemon::CalibrateAxes::master
+                                                : teleop::daemon::CalibrateAxes::slave;
+    } else if (options.calibrate && arg == "--quick") {
+      options.calibrate->quick = true;
     } else if (arg == "--status-line") {
       options.status_line = true;
     } else if (arg == "--no-status-line") {
@@ -73,12 +91,17 @@ int main(int argc, char** argv) {
     // The error alone on stderr, as a compiler gives it: FILE:LINE:COL: key: found, expected.
     if (!check.empty()) return teleop::config::check_config_command(check, std::cout, std::cerr);
     if (options.config_path.empty()) return usage("--config FILE is required");
+    if (options.calibrate && options.calibrate->out_dir.empty()) return usage("calibrate: --out DIR is required");
+    if (options.calibrate && !check.empty()) return usage("calibrate and --check-config do not go together");
     teleop::daemon::set_log_identifier("teleopd");
     // A bad configuration stops here: nothing has touched a bus, no motor is enabled.
     const auto config = teleop::config::load_teleopd_config(options.config_path);
     return teleop::daemon::run_teleopd(config, options);
   } catch (const std::exception& e) {
+    // A refused start (a second instance, a missing interface, a bad file) never sent READY=1:
+    // for systemd the start fails, with this as the unit's status line.
     std::fprintf(stderr, "<3>teleopd: %s\n", e.what());
+    sd_notifyf(0, "STATUS=failed: %s", e.what());
     return 1;
   }
 }

@@ -53,7 +53,8 @@ SafetyLimits safety_limits(const config::SafetyConfig& safety) {
   return SafetyLimits{.max_missed_cycles = safety.max_missed_cycles,
                       .max_position_error = safety.max_position_error,
                       .max_velocity = safety.max_velocity,
-                      .min_tank_energy = safety.min_tank_energy};
+                      .min_tank_energy = safety.min_tank_energy,
+                      .max_foreign_frames = safety.max_foreign_frames};
 }
 
 std::span<const double> values(const control::JointVector& v) noexcept {

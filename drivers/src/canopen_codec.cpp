@@ -76,14 +76,49 @@ bool is_known_nmt_state(std::uint8_t byte) noexcept {
   return false;
 }
 
-// CiA 301 SDO command byte layouts (expedited initiate only).
+// CiA 301 SDO command byte layouts: the command specifier in bits 7..5.
+constexpr std::uint8_t kCcsDownloadSegment = 0;   // client: download segment
 constexpr std::uint8_t kCcsDownloadInitiate = 1;  // client: download initiate request
 constexpr std::uint8_t kCcsUploadInitiate = 2;    // client: upload initiate request
+constexpr std::uint8_t kCcsUploadSegment = 3;     // client: upload segment request
+constexpr std::uint8_t kScsUploadSegment = 0;     // server: upload segment
+constexpr std::uint8_t kScsDownloadSegment = 1;   // server: download segment response
 constexpr std::uint8_t kScsUploadInitiate = 2;    // server: upload initiate response
 constexpr std::uint8_t kScsDownloadInitiate = 3;  // server: download initiate response
 constexpr std::uint8_t kCsAbort = 4;              // either: abort transfer (0x80)
 constexpr std::uint8_t kBitExpedited = 0x02;
 constexpr std::uint8_t kBitSizeIndicated = 0x01;
+constexpr std::uint8_t kBitToggle = 0x10;
+constexpr std::uint8_t kBitLastSegment = 0x01;
+
+// Segment command byte: cs, toggle (bit 4), n = bytes without data (bits 3..1), c (bit 0).
+std::uint8_t segment_command(std::uint8_t cs, const SdoMessage& msg) noexcept {
+  const std::uint8_t size = msg.size > 7 ? 7 : msg.size;
+  return static_cast<std::uint8_t>((cs << 5U) | (msg.toggle ? kBitToggle : 0U) | ((7U - size) << 1U) |
+                                   (msg.last ? kBitLastSegment : 0U));
+}
+
+void put_segment(CanFrame& frame, const SdoMessage& msg) noexcept {
+  const std::uint8_t size = msg.size > 7 ? 7 : msg.size;
+  for (std::size_t i = 0; i < size; ++i) frame.data[1 + i] = msg.data[i];
+}
+
+void get_segment(const CanFrame& frame, SdoMessage& msg) noexcept {
+  const std::uint8_t command = frame.data[0];
+  msg.toggle = (command & kBitToggle) != 0;
+  msg.last = (command & kBitLastSegment) != 0;
+  msg.size = static_cast<std::uint8_t>(7U - ((command >> 1U) & 0x07U));
+  for (std::size_t i = 0; i < msg.size; ++i) msg.data[i] = frame.data[1 + i];
+}
+
+// Initiate of a segmented transfer (e = 0): n must be 0, reserved bit 4 clear.
+bool parse_segmented_initiate(std::uint8_t command, const std::uint8_t* payload, SdoMessage& msg) noexcept {
+  if ((command & 0x1EU) != 0) return false;
+  const bool indicated = (command & kBitSizeIndicated) != 0;
+  msg.size = indicated ? 4 : 0;
+  msg.value = indicated ? get_u32(payload) : 0;
+  return true;
+}
 
 // Command byte of an expedited initiate carrying data: cs in bits 7..5, n (bytes that do NOT carry
 // data) in bits 3..2, e and s in bits 1..0.
@@ -155,6 +190,10 @@ CanFrame encode_sdo(const SdoMessage& msg, bool to_server, const CobIds& ids) no
   const std::uint16_t base = to_server ? ids.sdo_request_base : ids.sdo_response_base;
   CanFrame frame = make_frame(static_cast<std::uint32_t>(base) + msg.node, 8);
   const std::uint8_t size = msg.size > 4 ? 4 : msg.size;
+  const auto initiate_segmented = [&](std::uint8_t cs) {
+    frame.data[0] = static_cast<std::uint8_t>((cs << 5U) | (msg.size != 0 ? kBitSizeIndicated : 0U));
+    if (msg.size != 0) put_u32(&frame.data[4], msg.value);
+  };
   switch (msg.kind) {
     case SdoKind::download_request:
       frame.data[0] = expedited_command(kCcsDownloadInitiate, size);
@@ -174,6 +213,24 @@ CanFrame encode_sdo(const SdoMessage& msg, bool to_server, const CobIds& ids) no
       frame.data[0] = static_cast<std::uint8_t>(kCsAbort << 5U);
       put_u32(&frame.data[4], msg.abort_code);
       break;
+    case SdoKind::download_initiate:
+      initiate_segmented(kCcsDownloadInitiate);
+      break;
+    case SdoKind::upload_initiate_response:
+      initiate_segmented(kScsUploadInitiate);
+      break;
+    case SdoKind::download_segment:
+    case SdoKind::upload_segment:
+      // Segments carry no index: bytes 1..7 are data (unused ones zero).
+      frame.data[0] = segment_command(msg.kind == SdoKind::download_segment ? kCcsDownloadSegment : kScsUploadSegment, msg);
+      put_segment(frame, msg);
+      return frame;
+    case SdoKind::download_segment_response:
+    case SdoKind::upload_segment_request: {
+      const std::uint8_t cs = msg.kind == SdoKind::download_segment_response ? kScsDownloadSegment : kCcsUploadSegment;
+      frame.data[0] = static_cast<std::uint8_t>((cs << 5U) | (msg.toggle ? kBitToggle : 0U));
+      return frame;  // bytes 1..7 reserved (zero)
+    }
   }
   put_u16(&frame.data[1], msg.index);
   frame.data[3] = msg.subindex;
@@ -192,10 +249,28 @@ std::optional<DecodedSdo> decode_sdo(const CanFrame& frame, const CobIds& ids) n
 
   SdoMessage msg{};
   msg.node = node;
-  msg.index = get_u16(&frame.data[1]);
-  msg.subindex = frame.data[3];
   const std::uint8_t command = frame.data[0];
   const auto cs = static_cast<std::uint8_t>(command >> 5U);
+  // Segments first: they carry data where the others carry index:sub.
+  if (to_server && cs == kCcsDownloadSegment) {
+    msg.kind = SdoKind::download_segment;
+    get_segment(frame, msg);
+    return DecodedSdo{msg, to_server};
+  }
+  if (!to_server && cs == kScsUploadSegment) {
+    msg.kind = SdoKind::upload_segment;
+    get_segment(frame, msg);
+    return DecodedSdo{msg, to_server};
+  }
+  if ((to_server && cs == kCcsUploadSegment) || (!to_server && cs == kScsDownloadSegment)) {
+    if ((command & 0x0FU) != 0) return std::nullopt;
+    msg.kind = to_server ? SdoKind::upload_segment_request : SdoKind::download_segment_response;
+    msg.toggle = (command & kBitToggle) != 0;
+    return DecodedSdo{msg, to_server};
+  }
+
+  msg.index = get_u16(&frame.data[1]);
+  msg.subindex = frame.data[3];
   const std::uint32_t payload = get_u32(&frame.data[4]);
 
   if (command == (kCsAbort << 5U)) {
@@ -204,6 +279,11 @@ std::optional<DecodedSdo> decode_sdo(const CanFrame& frame, const CobIds& ids) n
     return DecodedSdo{msg, to_server};
   }
   if (to_server && cs == kCcsDownloadInitiate) {
+    if ((command & kBitExpedited) == 0) {
+      if (!parse_segmented_initiate(command, &frame.data[4], msg)) return std::nullopt;
+      msg.kind = SdoKind::download_initiate;
+      return DecodedSdo{msg, to_server};
+    }
     if (!parse_expedited_size(command, msg.size)) return std::nullopt;
     msg.kind = SdoKind::download_request;
   } else if (to_server && command == (kCcsUploadInitiate << 5U)) {
@@ -213,6 +293,11 @@ std::optional<DecodedSdo> decode_sdo(const CanFrame& frame, const CobIds& ids) n
     msg.kind = SdoKind::download_response;
     return DecodedSdo{msg, to_server};
   } else if (!to_server && cs == kScsUploadInitiate) {
+    if ((command & kBitExpedited) == 0) {
+      if (!parse_segmented_initiate(command, &frame.data[4], msg)) return std::nullopt;
+      msg.kind = SdoKind::upload_initiate_response;
+      return DecodedSdo{msg, to_server};
+    }
     if (!parse_expedited_size(command, msg.size)) return std::nullopt;
     msg.kind = SdoKind::upload_response;
   } else {

@@ -26,3 +26,14 @@ target_include_directories(fuzz_canopen_decoders PRIVATE ${TELEOP_DRIVERS_DIR}/i
 target_compile_options(fuzz_canopen_decoders PRIVATE ${TELEOP_FUZZ_FLAGS})
 target_link_options(fuzz_canopen_decoders PRIVATE ${TELEOP_FUZZ_FLAGS})
 target_link_libraries(fuzz_canopen_decoders PRIVATE teleop::error teleop_build_flags)
+
+# The CiA 306 EDS reader (text input) and its writer.
+add_executable(fuzz_eds_parser
+  fuzz_eds_parser.cpp
+  ${TELEOP_DRIVERS_DIR}/src/canopen_eds.cpp
+  ${TELEOP_DRIVERS_DIR}/src/canopen_eds_write.cpp
+)
+target_include_directories(fuzz_eds_parser PRIVATE ${TELEOP_DRIVERS_DIR}/include)
+target_compile_options(fuzz_eds_parser PRIVATE ${TELEOP_FUZZ_FLAGS})
+target_link_options(fuzz_eds_parser PRIVATE ${TELEOP_FUZZ_FLAGS})
+target_link_libraries(fuzz_eds_parser PRIVATE teleop::error teleop_build_flags)

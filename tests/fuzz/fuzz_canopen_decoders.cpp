@@ -92,7 +92,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           canopen::decode_sdo(canopen::encode_sdo(decoded->message, decoded->to_server));
       check(again.has_value() && again->message.kind == decoded->message.kind &&
             again->message.index == decoded->message.index &&
-            again->message.value == decoded->message.value);
+            again->message.value == decoded->message.value &&
+            again->message.toggle == decoded->message.toggle && again->message.last == decoded->message.last);
+      const bool segment = decoded->message.kind == canopen::SdoKind::download_segment ||
+                           decoded->message.kind == canopen::SdoKind::upload_segment;
+      if (segment) {
+        check(decoded->message.size <= 7 && again->message.size == decoded->message.size);
+        for (std::size_t i = 0; i < decoded->message.size; ++i) check(again->message.data[i] == decoded->message.data[i]);
+      }
     }
     std::array<std::int64_t, 2> values{};
     (void)canopen::decode_pdo(pdo.tpdo1(), frame, values);

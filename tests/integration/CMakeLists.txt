@@ -6,12 +6,30 @@ target_link_libraries(test_integration PRIVATE teleop::daemon teleop::emulator_c
   teleop_build_flags)
 gtest_discover_tests(test_integration DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration)
 
+# teleopd as systemd runs it (NOTIFY_SOCKET read by the test): READY=1 only in operation, never
+# on a failed start-up; teleopctl stop beside 20 silent control-socket clients.
+add_executable(test_teleopd_service test_teleopd_service.cpp)
+target_compile_definitions(test_teleopd_service PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TELEOPD_BIN="$<TARGET_FILE:teleopd>" TELEOPCTL_BIN="$<TARGET_FILE:teleopctl>")
+target_link_libraries(test_teleopd_service PRIVATE teleop::daemon GTest::gtest GTest::gtest_main teleop_build_flags)
+add_dependencies(test_teleopd_service teleopd teleopctl)
+gtest_discover_tests(test_teleopd_service DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration TIMEOUT 60)
+
+# One teleopd per set of buses: a second on the same config is refused, a killed one's lock is not
+# in the way (instance_lock.hpp).
+add_test(NAME teleopd_instance_lock
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/instance_lock_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_instance_lock PROPERTIES LABELS integration TIMEOUT 120)
+
 # The embedded default for 10 s in real time (wall clock): teleopd's own summary must show no
 # allocation and no minor fault in the cycle. The README's 60 s run is the same with 60.
 add_test(NAME teleopd_realtime_run
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/realtime_run.sh $<TARGET_FILE:teleopd>
           ${PROJECT_SOURCE_DIR}/config/examples/paper-sim.yaml 10)
 set_tests_properties(teleopd_realtime_run PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
+# The tests' teleopd instances take their locks in the build tree, not /run/teleopd: builds that
+# run the same config at once (two build dirs, a run by hand) do not refuse each other.
+set_tests_properties(teleopd_realtime_run PROPERTIES ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
 
 add_test(NAME teleopd_check_config
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
@@ -20,4 +38,5 @@ set_tests_properties(teleopd_check_config PROPERTIES LABELS integration TIMEOUT 
 # Outputs that cannot be written: refused at start, or a non-zero exit and no truncated file.
 add_test(NAME teleopd_outputs
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/outputs_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
-set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77)
+set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77
+  ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)

@@ -41,10 +41,13 @@ run windowed "$sim" sec5 --estimator windowed --duration 5 --out "$work/windowed
 run mismatch "$sim" mismatch --seeds 1 --duration 2 --out "$work/mismatch"
 run plot     "$python" "$script" --fig4 "$work/fig4" --sec5 "$work/none" "$work/windowed" \
                                  --mismatch "$work/mismatch" --out "$work/png"
+# teleopd calibrate's figure, from a Table I calibration's calibration.json (a fixture written by
+# test_calibration_accuracy with TELEOP_CALIBRATION_OUT).
+run calibration "$python" "$script" --calibration "$(dirname "$0")/calibration_table1.json" --out "$work/png"
 
 min_bytes=10240
 png_magic='89504e470d0a1a0a'
-for name in fig4.png fig5_fig6.png energy.png mismatch.png; do
+for name in fig4.png fig5_fig6.png energy.png mismatch.png calibration.png; do
   f=$work/png/$name
   [ -f "$f" ] || die "$name was not written"
   magic=$(head -c 8 "$f" | od -An -tx1 | tr -d ' \n')

@@ -78,6 +78,8 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
       node_options.cob_ids = cob_ids_;
       node_options.rated_torque_mnm = rated_torque_object(setup, axis.units, name);
       node_options.sync_timeout_ns = setup.sync_timeout_ns;
+      node_options.identity = axis.identity;
+      node_options.quirks = axis.quirks;
       const std::size_t bus = bus_index(setup, axis.bus, name);
       const std::uint64_t stream = 2 * joint + (master ? 0 : 1);
       axes_.push_back(Axis{master, static_cast<int>(joint), bus, name, DriveNode(*buses_[bus], node_options),

@@ -22,70 +22,6 @@ using drivers::cia402::DriveState;
 namespace abort_code = drivers::canopen::sdo_abort;
 namespace object = drivers::cia402::object;
 
-enum class Access : std::uint8_t { read_only, read_write };
-
-struct ObjectEntry {
-  std::uint16_t index;
-  std::uint8_t subindex;
-  std::uint8_t size;  // bytes
-  Access access;
-};
-
-// The object dictionary. Values live in DriveNode; this table says what exists, its size and
-// whether it may be written. Mapping objects list the two entries of the default mapping only.
-constexpr ObjectEntry kObjects[] = {
-    {0x1000, 0, 4, Access::read_only},   // device type
-    {0x1001, 0, 1, Access::read_only},   // error register
-    {0x1016, 0, 1, Access::read_only},   // consumer heartbeat: highest sub-index
-    {0x1016, 1, 4, Access::read_write},  // consumer heartbeat: node << 16 | time ms
-    {0x1017, 0, 2, Access::read_write},  // producer heartbeat time, ms
-    {0x1400, 0, 1, Access::read_only},   {0x1400, 1, 4, Access::read_write}, {0x1400, 2, 1, Access::read_write},
-    {0x1400, 5, 2, Access::read_write},  // RPDO1 event timer, ms: deadline monitoring (CiA 301)
-    {0x1600, 0, 1, Access::read_write},  {0x1600, 1, 4, Access::read_write}, {0x1600, 2, 4, Access::read_write},
-    {0x1800, 0, 1, Access::read_only},   {0x1800, 1, 4, Access::read_write}, {0x1800, 2, 1, Access::read_write},
-    {0x1801, 0, 1, Access::read_only},   {0x1801, 1, 4, Access::read_write}, {0x1801, 2, 1, Access::read_write},
-    {0x1A00, 0, 1, Access::read_write},  {0x1A00, 1, 4, Access::read_write}, {0x1A00, 2, 4, Access::read_write},
-    {0x1A01, 0, 1, Access::read_write},  {0x1A01, 1, 4, Access::read_write}, {0x1A01, 2, 4, Access::read_write},
-    {object::controlword, 0, 2, Access::read_write},
-    {object::statusword, 0, 2, Access::read_only},
-    {object::modes_of_operation, 0, 1, Access::read_write},
-    {object::modes_of_operation_display, 0, 1, Access::read_only},
-    {object::position_actual, 0, 4, Access::read_only},
-    {object::velocity_actual, 0, 4, Access::read_only},
-    {object::target_torque, 0, 2, Access::read_write},
-    {object::rated_torque, 0, 4, Access::read_write},
-    {object::torque_actual, 0, 2, Access::read_only},
-};
-
-bool object_exists(std::uint16_t index) noexcept {
-  for (const ObjectEntry& entry : kObjects) {
-    if (entry.index == index) return true;
-  }
-  return false;
-}
-
-const ObjectEntry* find_entry(std::uint16_t index, std::uint8_t subindex) noexcept {
-  for (const ObjectEntry& entry : kObjects) {
-    if (entry.index == index && entry.subindex == subindex) return &entry;
-  }
-  return nullptr;
-}
-
-// Which PDO a communication (0x14xx/0x18xx) or mapping (0x16xx/0x1Axx) object belongs to.
-constexpr int kNoPdo = -1;
-int pdo_slot_of(std::uint16_t index, bool& is_mapping) noexcept {
-  is_mapping = false;
-  switch (index) {
-    case 0x1400: return 0;
-    case 0x1800: return 1;
-    case 0x1801: return 2;
-    case 0x1600: is_mapping = true; return 0;
-    case 0x1A00: is_mapping = true; return 1;
-    case 0x1A01: is_mapping = true; return 2;
-    default: return kNoPdo;
-  }
-}
-
 std::uint32_t mapping_entry(const drivers::canopen::PdoEntry& entry) noexcept {
   return (std::uint32_t{entry.index} << 16U) | (std::uint32_t{entry.subindex} << 8U) | entry.bits;
 }
@@ -137,6 +73,16 @@ DriveNode::DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options)
   if (options.sync_timeout_ns < 0) {
     throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) + ": sync timeout must be >= 0");
   }
+  for (const std::string* text : {&options.device_name, &options.hardware_version, &options.software_version}) {
+    if (text->size() > kMaxValueBytes) {
+      throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) + ": '" + *text +
+                                            "' is longer than " + std::to_string(kMaxValueBytes) + " bytes");
+    }
+  }
+  if (options.quirks.fault_at_power_on != 0 && options.quirks.fault_at_power_on < 0x1000) {
+    throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) +
+                                          ": fault_at_power_on must be an error code 0x1000..0xFFFF");
+  }
   const drivers::canopen::PdoMapping defaults[kPdoSlots] = {
       drivers::cia402::default_rpdo1(options.node, options.cob_ids),
       drivers::cia402::default_tpdo1(options.node, options.cob_ids),
@@ -181,11 +127,26 @@ void DriveNode::power_on(std::int64_t now_ns) noexcept {
 
 void DriveNode::boot(std::int64_t now_ns) noexcept {
   set_nmt(NmtState::boot_up);
+  transfer_.kind = SdoTransfer::Kind::none;
+  boot_pending_ = false;
   if (!faults_.boot_up) return;  // stuck in initialisation: the master sees no boot-up
+  if (options_.quirks.late_boot_ms > 0) {
+    // A slow initialisation: silent (no SDO, no heartbeat) until the boot-up goes out at poll().
+    boot_pending_ = true;
+    boot_due_ns_ = now_ns + std::int64_t{options_.quirks.late_boot_ms} * kMsNs;
+    return;
+  }
+  send_boot_up(now_ns);
+}
+
+void DriveNode::send_boot_up(std::int64_t now_ns) noexcept {
+  boot_pending_ = false;
   send(drivers::canopen::encode_heartbeat({options_.node, NmtState::boot_up}, options_.cob_ids));
   ++counters_.boot_ups_sent;
   set_nmt(NmtState::pre_operational);
   next_heartbeat_ns_ = now_ns + std::int64_t{heartbeat_ms_} * 1'000'000;
+  // A fault present since power-on is announced as soon as EMCY may be sent.
+  if (power_ == DriveState::fault && error_code_ != 0) send_emcy(error_code_);
 }
 
 void DriveNode::reset_communication() noexcept {
@@ -205,14 +166,27 @@ void DriveNode::reset_application() noexcept {
   target_torque_ = 0;
   latched_torque_ = 0;
   rated_torque_mnm_ = options_.rated_torque_mnm;
+  max_torque_ = options_.max_torque_per_mille;
+  torque_clamped_ = false;
   error_register_ = 0;
+  error_code_ = 0;
   fault_cause_ = FaultCause::none;
+  power_pending_ = false;
+  quirk_syncs_ = 0;
+  if (options_.quirks.fault_at_power_on != 0) {
+    // A fault the drive found while initialising (an encoder, a supply): in fault from the start.
+    power_ = DriveState::fault;
+    error_code_ = options_.quirks.fault_at_power_on;
+    error_register_ = error_register_bits(error_code_);
+    fault_cause_ = FaultCause::injected;
+  }
 }
 
 void DriveNode::set_nmt(NmtState state) noexcept {
   // Without NMT operational nobody commands the drive: switch the power stage off.
   if (nmt_ == NmtState::operational && state != NmtState::operational && power_ != DriveState::fault) {
     power_ = DriveState::switch_on_disabled;
+    power_pending_ = false;
   }
   if (state != NmtState::operational) rpdo_pending_ = false;
   nmt_ = state;
@@ -311,173 +285,6 @@ void DriveNode::on_consumer_heartbeat(std::int64_t now_ns) noexcept {
   consumer_last_ns_ = now_ns;
 }
 
-// ---- SDO server ---------------------------------------------------------------------------------
-
-FrameFeed DriveNode::on_sdo_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
-  const auto decoded = drivers::canopen::decode_sdo(frame, options_.cob_ids);
-  if (nmt_ != NmtState::pre_operational && nmt_ != NmtState::operational) {
-    return decoded ? FrameFeed::unexpected : FrameFeed::malformed;  // SDO is off in stopped
-  }
-  if (!decoded) {
-    // An 8-byte request with a command specifier we do not serve (segmented, block, garbage):
-    // CiA 301 answers with an abort so that the client does not wait for its timeout.
-    if (frame.size == 8 && !frame.remote && !frame.fd) {
-      const auto index = static_cast<std::uint16_t>(frame.data[1] | (frame.data[2] << 8U));
-      send_sdo_abort(index, frame.data[3], abort_code::bad_command);
-    }
-    return FrameFeed::malformed;
-  }
-  const SdoMessage& request = decoded->message;
-  if (request.kind == SdoKind::abort) return FrameFeed::handled;  // nothing in progress to abort
-  ++counters_.sdo_requests;
-  answer_sdo(request, now_ns);
-  return FrameFeed::handled;
-}
-
-void DriveNode::answer_sdo(const SdoMessage& request, std::int64_t now_ns) noexcept {
-  if (faults_.abort_sdo_index != 0 && request.index == faults_.abort_sdo_index) {
-    send_sdo_abort(request.index, request.subindex, faults_.abort_sdo_code);
-    return;
-  }
-  const ObjectEntry* entry = find_entry(request.index, request.subindex);
-  if (entry == nullptr) {
-    send_sdo_abort(request.index, request.subindex,
-                   object_exists(request.index) ? abort_code::no_subindex : abort_code::no_object);
-    return;
-  }
-  if (request.kind == SdoKind::upload_request) {
-    SdoMessage response{SdoKind::upload_response, options_.node, request.index, request.subindex,
-                        read_object(request.index, request.subindex), entry->size, 0};
-    send(drivers::canopen::encode_sdo(response, false, options_.cob_ids));
-    return;
-  }
-  // download_request
-  if (entry->access == Access::read_only) {
-    send_sdo_abort(request.index, request.subindex, abort_code::read_only);
-    return;
-  }
-  std::uint32_t code = 0;
-  if (request.size == 0) {
-    // Size not indicated: four bytes are taken, which only fits a 4-byte object.
-    if (entry->size != 4) code = abort_code::length_mismatch;
-  } else if (request.size > entry->size) {
-    code = abort_code::length_too_high;
-  } else if (request.size < entry->size) {
-    code = abort_code::length_too_low;
-  }
-  if (code == 0) code = write_object(request.index, request.subindex, request.value, now_ns);
-  if (code != 0) {
-    send_sdo_abort(request.index, request.subindex, code);
-    return;
-  }
-  SdoMessage response{SdoKind::download_response, options_.node, request.index, request.subindex, 0, 0, 0};
-  send(drivers::canopen::encode_sdo(response, false, options_.cob_ids));
-}
-
-std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex) const noexcept {
-  bool is_mapping = false;
-  const int slot = pdo_slot_of(index, is_mapping);
-  if (slot != kNoPdo) {
-    const PdoObjects& pdo = pdos_[static_cast<std::size_t>(slot)];
-    if (is_mapping) return subindex == 0 ? pdo.count : pdo.entries[subindex - 1U];
-    switch (subindex) {
-      case 0: return slot == kRpdo1 ? 5U : 2U;  // highest sub-index (RPDO1 has its event timer)
-      case 1: return pdo.cob_id;
-      case 5: return pdo.event_timer_ms;
-      default: return pdo.transmission_type;
-    }
-  }
-  switch (index) {
-    case 0x1000: return options_.device_type;
-    case 0x1001: return error_register_;
-    case 0x1016: return subindex == 0 ? 1U : consumer_;
-    case 0x1017: return heartbeat_ms_;
-    case object::controlword: return controlword_;
-    case object::statusword: return statusword();
-    case object::modes_of_operation:
-    case object::modes_of_operation_display: return static_cast<std::uint8_t>(mode_);
-    case object::position_actual: return static_cast<std::uint32_t>(position_counts_);
-    case object::velocity_actual: return static_cast<std::uint32_t>(velocity_);
-    case object::target_torque: return static_cast<std::uint16_t>(target_torque_);
-    case object::rated_torque: return rated_torque_mnm_;
-    case object::torque_actual: return static_cast<std::uint16_t>(applied_torque_per_mille());
-    default: return 0;
-  }
-}
-
-std::uint32_t DriveNode::write_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
-                                      std::int64_t now_ns) noexcept {
-  bool is_mapping = false;
-  if (pdo_slot_of(index, is_mapping) != kNoPdo) return write_pdo_object(index, subindex, value);
-  switch (index) {
-    case 0x1016: {
-      const std::uint32_t node = (value >> 16U) & 0xFFU;
-      if ((value & 0xFF00'0000U) != 0 || node > 127) return abort_code::value_range;
-      consumer_ = value;
-      consumer_armed_ = false;  // CiA 301: monitoring starts with the next heartbeat
-      return 0;
-    }
-    case 0x1017:
-      heartbeat_ms_ = static_cast<std::uint16_t>(value);
-      next_heartbeat_ns_ = now_ns;  // first heartbeat at the next poll
-      return 0;
-    case object::controlword:
-      apply_controlword(static_cast<std::uint16_t>(value), now_ns);
-      return 0;
-    case object::modes_of_operation: {
-      const auto mode = static_cast<std::int8_t>(static_cast<std::uint8_t>(value));
-      if (mode != 0 && mode != drivers::cia402::kModeCyclicSynchronousTorque) return abort_code::value_range;
-      if (power_ == DriveState::operation_enabled && mode != mode_) return abort_code::device_state;
-      mode_ = mode;
-      return 0;
-    }
-    case object::target_torque:
-      target_torque_ = static_cast<std::int16_t>(static_cast<std::uint16_t>(value));
-      return 0;
-    case object::rated_torque:
-      if (value == 0) return abort_code::value_range;
-      rated_torque_mnm_ = value;
-      return 0;
-    default: return abort_code::unsupported_access;  // not reached: the table says read-only
-  }
-}
-
-std::uint32_t DriveNode::write_pdo_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value) noexcept {
-  bool is_mapping = false;
-  const auto slot = static_cast<std::size_t>(pdo_slot_of(index, is_mapping));
-  PdoObjects& pdo = pdos_[slot];
-  const PdoObjects& default_pdo = default_pdos_[slot];
-  if (!is_mapping) {
-    if (subindex == 1) {
-      // Only the default COB-ID is supported; bit 31 switches the PDO off and on.
-      if ((value & ~kPdoDisabled) != default_pdo.cob_id) return abort_code::value_range;
-      pdo.cob_id = value;
-      return 0;
-    }
-    if (subindex == 5) {
-      // RPDO1's event timer, ms (UNSIGNED16, any value; 0 = off). Monitoring starts with the next
-      // RPDO1, not at once (CiA 301).
-      pdo.event_timer_ms = static_cast<std::uint16_t>(value);
-      rpdo_deadline_armed_ = false;
-      return 0;
-    }
-    if (value != 1) return abort_code::value_range;  // transmission type: synchronous, every SYNC
-    pdo.transmission_type = 1;
-    return 0;
-  }
-  // CiA 301: the mapping changes only while the PDO is disabled, entries only while the count is 0.
-  if ((pdo.cob_id & kPdoDisabled) == 0) return abort_code::device_state;
-  if (subindex == 0) {
-    if (value != 0 && value != default_pdo.count) return abort_code::value_range;
-    pdo.count = static_cast<std::uint8_t>(value);
-    return 0;
-  }
-  if (pdo.count != 0) return abort_code::device_state;
-  if (value != default_pdo.entries[subindex - 1U]) return abort_code::not_mappable;
-  pdo.entries[subindex - 1U] = value;
-  return 0;
-}
-
 bool DriveNode::pdo_active(PdoSlot slot) const noexcept {
   const PdoObjects& pdo = pdos_[slot];
   return (pdo.cob_id & kPdoDisabled) == 0 && pdo.count == default_pdos_[slot].count;
@@ -487,11 +294,22 @@ bool DriveNode::pdo_active(PdoSlot slot) const noexcept {
 
 std::uint16_t DriveNode::statusword() const noexcept {
   // Remote: controlled over the bus. Voltage is applied from ready to switch on up, and in fault.
-  const bool voltage =
-      power_ != DriveState::not_ready_to_switch_on && power_ != DriveState::switch_on_disabled;
+  const DriveQuirks& q = options_.quirks;
+  const bool voltage = power_ != DriveState::not_ready_to_switch_on && power_ != DriveState::switch_on_disabled &&
+                       !q.voltage_missing;
+  const bool enabled = power_ == DriveState::operation_enabled;
   namespace bit = drivers::cia402::statusword_bit;
-  return drivers::cia402::encode_statusword(
-      power_, static_cast<std::uint16_t>(bit::remote | (voltage ? bit::voltage_enabled : 0U)));
+  std::uint16_t flags = 0;
+  if (!q.remote_clear) flags |= bit::remote;
+  if (voltage) flags |= bit::voltage_enabled;
+  if (q.warning_toggle && ((quirk_syncs_ / 64U) % 2U) == 1U) flags |= 0x0080U;  // bit 7 warning
+  if (q.manufacturer_bits) {
+    flags |= 0xC000U;                                         // bits 14, 15
+    if (((quirk_syncs_ / 32U) % 2U) == 1U) flags |= 0x0100U;  // bit 8
+  }
+  if (enabled && q.target_reached) flags |= 0x0400U;                          // bit 10
+  if (enabled && (q.internal_limit || torque_clamped_)) flags |= 0x0800U;     // bit 11
+  return drivers::cia402::encode_statusword(power_, flags);
 }
 
 bool DriveNode::producing() const noexcept {
@@ -537,14 +355,30 @@ std::int64_t DriveNode::next_torque_change_ns(std::int64_t t_ns) const noexcept 
 void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns) noexcept {
   const bool fault_reset_edge = drivers::cia402::is_fault_reset_edge(controlword_, controlword);
   controlword_ = controlword;
+  if (options_.quirks.remote_clear) {
+    ++counters_.commands_refused;  // local control: the bus's controlword does nothing
+    return;
+  }
   if (power_ == DriveState::fault || power_ == DriveState::fault_reaction_active) {
     if (!fault_reset_edge) return;
+    if (options_.quirks.fault_at_power_on != 0 && error_code_ == options_.quirks.fault_at_power_on &&
+        !options_.quirks.fault_clearable) {
+      send_emcy(error_code_);  // the cause is still there: the fault stays, announced again
+      return;
+    }
     power_ = DriveState::switch_on_disabled;  // transition 15
+    power_pending_ = false;
     error_register_ = 0;
+    error_code_ = 0;
     fault_cause_ = FaultCause::none;
     send_emcy(emcy_code::error_reset);
     return;
   }
+  // slow_transitions_ms: the state machine works on the state the drive is heading for; the
+  // statusword shows it once the transition's time is up (poll()).
+  const DriveState shown = power_;
+  if (power_pending_) power_ = pending_power_;
+  const DriveState before = power_;
   const bool cst = mode_ == drivers::cia402::kModeCyclicSynchronousTorque;
   const auto enable = [&] {
     if (!cst) {
@@ -561,7 +395,11 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
   switch (power_) {
     case DriveState::not_ready_to_switch_on:
     case DriveState::switch_on_disabled:
-      if (command == Command::shutdown) power_ = DriveState::ready_to_switch_on;  // 2
+      if (command == Command::shutdown && options_.quirks.voltage_missing) {
+        ++counters_.commands_refused;  // STO low: no power stage to switch on
+      } else if (command == Command::shutdown) {
+        power_ = DriveState::ready_to_switch_on;  // 2
+      }
       break;
     case DriveState::ready_to_switch_on:
       if (command == Command::switch_on) power_ = DriveState::switched_on;  // 3
@@ -588,6 +426,19 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
       break;
     default: break;
   }
+  const std::uint32_t slow_ms = options_.quirks.slow_transitions_ms;
+  if (slow_ms == 0 || power_ == DriveState::fault) {
+    power_pending_ = false;
+    return;
+  }
+  if (power_ == shown) {
+    power_pending_ = false;  // back where it is: nothing to show
+  } else if (!power_pending_ || power_ != before) {
+    pending_power_ = power_;  // a new destination: its time starts now
+    power_pending_ = true;
+    power_due_ns_ = now_ns + std::int64_t{slow_ms} * kMsNs;
+  }
+  power_ = shown;
 }
 
 void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int64_t now_ns,
@@ -599,7 +450,9 @@ void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int
     off_torque_ = latched_torque_;
   }
   power_ = DriveState::fault;  // the fault reaction is immediate: torque off
+  power_pending_ = false;
   latched_torque_ = 0;
+  error_code_ = error_code;
   fault_cause_ = cause;
   error_register_ = static_cast<std::uint8_t>(error_register_ | error_register_bits(error_code));
   send_emcy(error_code);
@@ -609,6 +462,13 @@ void DriveNode::inject_fault(std::uint16_t error_code, std::int64_t now_ns) noex
   raise_fault(FaultCause::injected, error_code, now_ns);
 }
 
+void DriveNode::set_power(DriveState state, std::int64_t now_ns) noexcept {
+  if (state == DriveState::operation_enabled && power_ != DriveState::operation_enabled) {
+    last_rpdo_ns_ = now_ns;  // the deadline runs from the enable the master sees
+  }
+  power_ = state;
+}
+
 // ---- cyclic -------------------------------------------------------------------------------------
 
 void DriveNode::on_sync(std::int64_t now_ns) noexcept {
@@ -616,6 +476,7 @@ void DriveNode::on_sync(std::int64_t now_ns) noexcept {
   // A monitor that expired before this SYNC has cut the torque: the SYNC must not latch a new one.
   supervise(now_ns);
   ++counters_.syncs;
+  ++quirk_syncs_;
   last_sync_ns_ = now_ns;
   if (nmt_ != NmtState::operational) return;
   if (rpdo_pending_) {
@@ -623,7 +484,11 @@ void DriveNode::on_sync(std::int64_t now_ns) noexcept {
     rpdo_pending_ = false;
   }
   // The newest target torque (RPDO or SDO) acts from this SYNC to the next one.
-  latched_torque_ = power_ == DriveState::operation_enabled ? target_torque_ : std::int16_t{0};
+  // 0x6072 limits it (CiA 402); the statusword says so (bit 11, internal limit active).
+  const std::int16_t limit = static_cast<std::int16_t>(std::min<std::uint16_t>(max_torque_, 0x7FFF));
+  const std::int16_t target = std::clamp<std::int16_t>(target_torque_, static_cast<std::int16_t>(-limit), limit);
+  torque_clamped_ = target != target_torque_;
+  latched_torque_ = power_ == DriveState::operation_enabled ? target : std::int16_t{0};
 }
 
 void DriveNode::set_motion(std::int32_t position_counts, std::int32_t velocity) noexcept {
@@ -646,7 +511,18 @@ void DriveNode::send_tpdos() noexcept {
 }
 
 void DriveNode::poll(std::int64_t now_ns) noexcept {
+  if (powered_ && boot_pending_ && now_ns >= boot_due_ns_) send_boot_up(now_ns);
   if (!powered_ || nmt_ == NmtState::boot_up) return;
+  if (power_pending_ && now_ns >= power_due_ns_) {
+    power_pending_ = false;
+    set_power(pending_power_, now_ns);
+  }
+  if (transfer_.kind != SdoTransfer::Kind::none && options_.sdo_timeout_ns > 0 &&
+      now_ns - transfer_.last_ns > options_.sdo_timeout_ns) {
+    // The client went silent in a segmented transfer: end it, and say so (CiA 301).
+    transfer_.kind = SdoTransfer::Kind::none;
+    send_sdo_abort(transfer_.entry->index, transfer_.entry->subindex, drivers::canopen::sdo_abort::timeout);
+  }
   if (heartbeat_ms_ > 0 && now_ns >= next_heartbeat_ns_) {
     if (faults_.heartbeat) {
       send(drivers::canopen::encode_heartbeat({options_.node, nmt_}, options_.cob_ids));

@@ -2,16 +2,28 @@
 
 namespace teleop::sim {
 
+namespace {
+
+// The axis with its `sim.drives` entry (identity, quirks), if it has one.
+EmulatedAxis emulated(const config::TeleopdConfig& config, const config::AxisConfig& axis) {
+  EmulatedAxis emulated{axis.bus, axis.node, axis.units};
+  for (const SimDriveSettings& drive : config.sim_drives) {
+    if (drive.node == axis.node && (drive.bus.empty() || drive.bus == axis.bus)) {
+      emulated.identity = drive.identity;
+      emulated.quirks = drive.quirks;
+    }
+  }
+  return emulated;
+}
+
+}  // namespace
+
 EmulatorSetup emulator_setup(const config::TeleopdConfig& config) {
   EmulatorSetup setup;
   setup.source = config.source;
   for (const config::BusConfig& bus : config.buses) setup.buses.push_back(bus.name);
-  for (const config::AxisConfig& axis : config.devices.master) {
-    setup.master.push_back({axis.bus, axis.node, axis.units});
-  }
-  for (const config::AxisConfig& axis : config.devices.slave) {
-    setup.slave.push_back({axis.bus, axis.node, axis.units});
-  }
+  for (const config::AxisConfig& axis : config.devices.master) setup.master.push_back(emulated(config, axis));
+  for (const config::AxisConfig& axis : config.devices.slave) setup.slave.push_back(emulated(config, axis));
   if (const auto& sensor = config.devices.force_sensor) {
     setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor};
   }

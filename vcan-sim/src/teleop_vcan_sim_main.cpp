@@ -1,7 +1,10 @@
 // teleop-vcan-sim: the device emulator as its own process on SocketCAN interfaces.
 //
 //   teleop-vcan-sim --config FILE [--interface IFACE]... [--duration S] [--seed N]
+//   teleop-vcan-sim --config FILE --write-eds DIR
 //
+// --write-eds writes one EDS (CiA 306) per emulated drive, DIR/node-<id>.eds, from the object
+// dictionary the drives answer SDO from, and exits without touching CAN.
 // One SocketCanBus per configured bus: its `interface` from the config, or the --interface
 // options in config order (a bus with interface "sim" needs one). The loop waits for frames on
 // all sockets until the next tick (CLOCK_MONOTONIC; every millisecond, or every period when that
@@ -30,6 +33,7 @@
 #include "teleop/drivers/canopen/sdo_client.hpp"
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/eds_export.hpp"
 #include "teleop/sim/emulator_config.hpp"
 
 namespace {
@@ -44,13 +48,16 @@ struct Options {
   std::vector<std::string> interfaces;
   double duration_s = 0.0;  // 0 = until a signal
   std::uint64_t seed = 1;
+  std::string write_eds;  // directory; non-empty: write the EDS files and exit
 };
 
 void usage(std::FILE* out) {
   std::fprintf(out,
                "usage: teleop-vcan-sim --config FILE [--interface IFACE]... [--duration S] [--seed N]\n"
+               "       teleop-vcan-sim --config FILE --write-eds DIR\n"
                "  Emulates the master and slave CiA 402 drives and the force sensor of FILE on\n"
-               "  SocketCAN. --interface overrides the configured interfaces in config order.\n");
+               "  SocketCAN. --interface overrides the configured interfaces in config order.\n"
+               "  --write-eds writes DIR/node-<id>.eds (CiA 306) for each emulated drive and exits.\n");
 }
 
 bool parse(int argc, char** argv, Options& options) {
@@ -68,7 +75,8 @@ bool parse(int argc, char** argv, Options& options) {
       std::exit(0);
     }
     const char* v = nullptr;
-    if (arg == "--config" || arg == "--interface" || arg == "--duration" || arg == "--seed") {
+    if (arg == "--config" || arg == "--interface" || arg == "--duration" || arg == "--seed" ||
+        arg == "--write-eds") {
       v = value();
       if (v == nullptr) return false;
     } else {
@@ -78,6 +86,8 @@ bool parse(int argc, char** argv, Options& options) {
     char* end = nullptr;
     if (arg == "--config") {
       options.config = v;
+    } else if (arg == "--write-eds") {
+      options.write_eds = v;
     } else if (arg == "--interface") {
       options.interfaces.emplace_back(v);
     } else if (arg == "--duration") {
@@ -103,6 +113,13 @@ bool parse(int argc, char** argv, Options& options) {
 
 int run(const Options& options) {
   const teleop::config::TeleopdConfig config = teleop::config::load_teleopd_config(options.config);
+  if (!options.write_eds.empty()) {
+    const teleop::sim::EmulatorSetup setup = teleop::sim::emulator_setup(config);
+    for (const std::string& path : teleop::sim::write_drive_eds_files(setup, options.write_eds)) {
+      std::printf("teleop-vcan-sim: wrote %s\n", path.c_str());
+    }
+    return 0;
+  }
   if (options.interfaces.size() > config.buses.size()) {
     std::fprintf(stderr, "teleop-vcan-sim: %zu --interface options but %s configures %zu buses\n",
                  options.interfaces.size(), options.config.c_str(), config.buses.size());

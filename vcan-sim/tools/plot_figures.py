@@ -3,12 +3,14 @@
 
 Usage:
     plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] --out OUTDIR
+    plot_figures.py --calibration DIR/calibration.json --out DIR
 
 Inputs are the output directories of
     teleop-sim fig4 --out DIR                      (trace.csv + summary.json)
     teleop-sim sec5 --estimator none --out DIR     (trace.csv + summary.json)
     teleop-sim sec5 --estimator windowed --out DIR (or paper / exact)
     teleop-sim mismatch --out DIR                  (summary.json)
+    teleopd calibrate --out DIR                    (calibration.json)
 
 Outputs (PNG):
     OUTDIR/fig4.png       position, Coulomb and viscous dissipated energy:
@@ -21,6 +23,10 @@ Outputs (PNG):
                           modulated-damper energy for both sec5 runs.     [--sec5]
     OUTDIR/mismatch.png   reclaim (median, min) and max excess against the
                           configured / true friction ratio, per plant.    [--mismatch]
+    OUTDIR/calibration.png per calibrated axis: torque against velocity with the
+                          fit and its lower bound; torque against position
+                          (ripple); the standstill noise histogram with its
+                          Gaussian.                                        [--calibration]
 
 Needs only the standard library and matplotlib (Debian: python3-matplotlib,
 which installs for /usr/bin/python3). Rendering is headless (Agg).
@@ -30,6 +36,7 @@ Exit status: 0 on success, 1 on a missing/malformed input, 2 on bad usage.
 import argparse
 import csv
 import json
+import math
 import os
 import sys
 
@@ -379,6 +386,93 @@ def plot_mismatch(plt, cases, out_path):
     plt.close(fig)
 
 
+# --------------------------------------------------------------------------- calibration
+
+def load_calibration(path):
+    """Read teleopd calibrate's calibration.json; check the keys the plot needs."""
+    if not os.path.isfile(path):
+        raise InputError(f"missing file {path}")
+    try:
+        with open(path) as f:
+            data = json.load(f)
+    except json.JSONDecodeError as e:
+        raise InputError(f"{path}: not JSON: {e}") from None
+    axes = data.get("axes")
+    if not isinstance(axes, list) or not axes:
+        raise InputError(f"{path}: expected a non-empty list 'axes'")
+    for a in axes:
+        for key in ("side", "axis", "coulomb", "coulomb_negative", "viscous", "noise_sigma", "segments",
+                    "ripple", "noise_histogram"):
+            if key not in a:
+                raise InputError(f"{path}: axis {a.get('side', '?')} {a.get('axis', '?')}: missing '{key}'")
+    return data
+
+
+def plot_calibration(plt, data, path):
+    axes = data["axes"]
+    fig, grid = plt.subplots(len(axes), 3, figsize=(15, 4.2 * len(axes)), squeeze=False)
+    for row, a in zip(grid, axes):
+        name = f"{a['side']} axis {a['axis']}"
+        # Torque against velocity: the segments with their errors, the fit and its lower bound.
+        ax = row[0]
+        segs = a["segments"]
+        for kind, colour, label in (("in_fit", "C0", "in the fit"), ("stribeck", "C3", "Stribeck (above the fit)"),
+                                    ("contact", "C7", "contact (excluded)")):
+            pts = [s for s in segs if s.get(kind)]
+            if pts:
+                ax.errorbar([s["velocity"] for s in pts], [s["mean_torque"] for s in pts],
+                            yerr=[2 * s["standard_error"] for s in pts], fmt="o", ms=4, color=colour,
+                            label=label)
+        vmax = max([abs(s["velocity"]) for s in segs] or [1.0])
+        ip, im, bv = a["coulomb"], a["coulomb_negative"], a["viscous"]
+        for sign in (1, -1):
+            v = [sign * vmax * k / 50 for k in range(1, 51)]
+            fit = [(ip["estimate"] if sign > 0 else -im["estimate"]) + bv["estimate"] * x for x in v]
+            low = [sign * ((ip["lower_bound"] if sign > 0 else im["lower_bound"]) + bv["lower_bound"] * abs(x))
+                   for x in v]
+            ax.plot(v, fit, "k-", lw=1, label="fit" if sign > 0 else None)
+            ax.plot(v, low, "k--", lw=1, label="95 % lower bound (magnitude)" if sign > 0 else None)
+        ax.axhline(0, color="0.8", lw=0.5)
+        ax.axvline(0, color="0.8", lw=0.5)
+        ax.set_xlabel("velocity (m/s or rad/s)")
+        ax.set_ylabel("mean torque (N or N·m)")
+        ax.set_title(f"{name}: I+ {ip['estimate']:.4g} (≥ {ip['lower_bound']:.4g}), "
+                     f"I- {im['estimate']:.4g} (≥ {im['lower_bound']:.4g}), b_v {bv['estimate']:.4g}",
+                     fontsize=9)
+        ax.legend(fontsize=7)
+        # Torque against position: the friction's variation along the travel.
+        ax = row[1]
+        rp = a["ripple"]
+        ax.plot(rp.get("position", []), rp.get("residual", []), "C1.-", lw=0.8)
+        ax.axhline(0, color="0.8", lw=0.5)
+        ax.set_xlabel("position (m or rad)")
+        ax.set_ylabel("friction - its segment mean (N or N·m)")
+        sig = "significant" if rp.get("significant") else "not significant"
+        ax.set_title(f"ripple: amplitude {rp.get('amplitude', 0):.3g} ({sig})", fontsize=9)
+        # Standstill noise: histogram and the Gaussian of the estimated sigma.
+        ax = row[2]
+        h = a["noise_histogram"]
+        centre, count = h.get("centre", []), h.get("count", [])
+        if len(centre) > 1:
+            width = centre[1] - centre[0]
+            ax.bar(centre, count, width=width, color="C2", alpha=0.6, label="standstill positions (detrended)")
+            sigma = a["noise_sigma"]["estimate"]
+            total = sum(count)
+            if sigma > 0:
+                xs = [centre[0] + (centre[-1] - centre[0]) * k / 200 for k in range(201)]
+                ys = [total * width * math.exp(-0.5 * (x / sigma) ** 2) / (sigma * math.sqrt(2 * math.pi)) for x in xs]
+                ax.plot(xs, ys, "k-", lw=1, label=f"Gaussian, sigma {sigma:.3g}")
+        ax.set_xlabel("position - trend (m or rad)")
+        ax.set_ylabel("samples")
+        ax.set_title(f"noise sigma {a['noise_sigma']['estimate']:.3g} (≤ {a['noise_sigma']['upper_bound']:.3g}), "
+                     f"step {a.get('quantization_step', 0):.3g}", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"teleopd calibrate, {data.get('date', '')}{' --quick' if data.get('quick') else ''}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # --------------------------------------------------------------------------- main
 
 def parse_args(argv):
@@ -390,10 +484,12 @@ def parse_args(argv):
                    help="output directories of 'teleop-sim sec5 --estimator none' "
                         "and of a compensated run (e.g. --estimator windowed)")
     p.add_argument("--mismatch", metavar="DIR", help="output directory of 'teleop-sim mismatch'")
+    p.add_argument("--calibration", metavar="JSON", help="calibration.json of 'teleopd calibrate'")
     p.add_argument("--out", metavar="OUTDIR", required=True, help="directory for the PNGs")
     args = p.parse_args(argv)
-    if not args.fig4 and not args.sec5 and not args.mismatch:
-        p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR, --mismatch DIR")
+    if not args.fig4 and not args.sec5 and not args.mismatch and not args.calibration:
+        p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR, --mismatch DIR, "
+                "--calibration JSON")
     return args
 
 
@@ -419,6 +515,7 @@ def main(argv=None):
                 print(f"plot_figures.py: warning: second --sec5 run ({args.sec5[1]}) has "
                       "estimator 'none', expected a compensating estimator", file=sys.stderr)
         mismatch = load_mismatch(args.mismatch) if args.mismatch else None
+        calibration = load_calibration(args.calibration) if args.calibration else None
         if args.fig4:
             path = os.path.join(args.out, "fig4.png")
             plot_fig4(plt, args.fig4, path)
@@ -433,6 +530,10 @@ def main(argv=None):
         if mismatch:
             path = os.path.join(args.out, "mismatch.png")
             plot_mismatch(plt, mismatch, path)
+            written.append(path)
+        if calibration:
+            path = os.path.join(args.out, "calibration.png")
+            plot_calibration(plt, calibration, path)
             written.append(path)
     except InputError as e:
         fail(str(e))

@@ -7,6 +7,7 @@ teleop_add_test(test_daemon_support
   test_log.cpp
   test_realtime.cpp
   test_control_server.cpp
+  test_instance_lock.cpp
   test_teleopctl_render.cpp
   test_errors.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
@@ -17,3 +18,8 @@ target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp
   test_frame_routing.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::daemon)
+
+# Issue 11: calibrate's outputs; the fragment is pasted into the examples (read from the source tree).
+teleop_add_test(test_calibration_report test_calibration_report.cpp)
+target_link_libraries(test_calibration_report PRIVATE teleop::daemon teleop::config)
+target_compile_definitions(test_calibration_report PRIVATE TELEOP_CONFIG_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/config/examples")

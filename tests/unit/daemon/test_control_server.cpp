@@ -1,16 +1,25 @@
 #include <gtest/gtest.h>
+#include <dirent.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 #include "teleop/daemon/control_client.hpp"
 #include "teleop/daemon/control_server.hpp"
@@ -29,6 +38,7 @@ class FakeApi : public ControlApi {
   CommandResult stop() override {
     std::lock_guard lock(mutex);
     ++stop_calls;
+    last_stop = std::chrono::steady_clock::now();
     return {true, "safe stop requested"};
   }
   CommandResult enable() override {
@@ -51,6 +61,7 @@ class FakeApi : public ControlApi {
   int status_calls = 0, stop_calls = 0, enable_calls = 0;
   bool refuse_enable = false;
   std::string last_key, last_value;
+  std::chrono::steady_clock::time_point last_stop;
 };
 
 StatusSnapshot example_status() {
@@ -231,23 +242,185 @@ TEST_F(ControlServerTest, RefusesPeersOutsideThePolicy) {
   EXPECT_EQ(api.stop_calls, 0);
 }
 
-TEST_F(ControlServerTest, StuckClientTimesOutAndOthersAreServed) {
-  ControlServer server(api, options);
-  const int stuck = ::socket(AF_UNIX, SOCK_STREAM, 0);
+// A client connected to the server's socket; -1 if the connect failed.
+int connect_to(const std::string& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
   sockaddr_un addr{};
   addr.sun_family = AF_UNIX;
-  std::strcpy(addr.sun_path, options.socket_path.c_str());
-  ASSERT_EQ(::connect(stuck, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  std::strcpy(addr.sun_path, path.c_str());
+  if (fd >= 0 && ::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof addr) == 0) return fd;
+  if (fd >= 0) ::close(fd);
+  return -1;
+}
+
+// What the server sent, up to its '\n' or its close, waiting at most `timeout`.
+std::string read_reply(int fd, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  std::string out;
+  char buf[512];
+  while (out.find('\n') == std::string::npos) {
+    const auto left = std::chrono::ceil<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    pollfd pfd{fd, POLLIN, 0};
+    if (left.count() <= 0 || ::poll(&pfd, 1, static_cast<int>(left.count())) <= 0) break;
+    const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+  return out;
+}
+
+double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+TEST_F(ControlServerTest, StuckClientTimesOutAndOthersAreServed) {
+  ControlServer server(api, options);
+  const int stuck = connect_to(options.socket_path);
+  ASSERT_GE(stuck, 0);
   ASSERT_EQ(::send(stuck, "sta", 3, 0), 3);  // no newline, and nothing more
   const auto t0 = std::chrono::steady_clock::now();
   const std::string reply = send_request(options.socket_path, "status", std::chrono::seconds(5));
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  // Not after the stuck one's 300 ms: beside it.
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(150));
   EXPECT_TRUE(parse_response(reply).ok);
   char buf[256] = {};
   const ssize_t n = ::recv(stuck, buf, sizeof buf - 1, 0);
   ASSERT_GT(n, 0);
   EXPECT_EQ(std::string(buf), "{\"ok\":false,\"error\":\"timeout: no complete request line\"}\n");
   ::close(stuck);
+}
+
+// The operator's stop never waits behind other clients: 20 connections that send nothing (and
+// would each hold a one-at-a-time server for its whole client_timeout, 5 s here) are open while
+// stops are sent. Latency: from the start of send_request to the ControlApi's stop() call.
+TEST_F(ControlServerTest, TwentySilentClientsDoNotDelayAStop) {
+  options.client_timeout = std::chrono::seconds(5);
+  ControlServer server(api, options);
+  std::vector<int> silent;
+  for (int i = 0; i < 20; ++i) {
+    silent.push_back(connect_to(options.socket_path));
+    ASSERT_GE(silent.back(), 0);
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // all accepted and waiting
+  std::vector<double> latency_ms, round_trip_ms;
+  for (int i = 0; i < 20; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string reply = send_request(options.socket_path, "stop", std::chrono::seconds(5));
+    const auto t1 = std::chrono::steady_clock::now();
+    EXPECT_EQ(reply, "{\"ok\":true,\"message\":\"safe stop requested\"}");
+    std::lock_guard lock(api.mutex);
+    EXPECT_EQ(api.stop_calls, i + 1);
+    latency_ms.push_back(ms_between(t0, api.last_stop));
+    round_trip_ms.push_back(ms_between(t0, t1));
+  }
+  std::sort(latency_ms.begin(), latency_ms.end());
+  std::sort(round_trip_ms.begin(), round_trip_ms.end());
+  std::printf("stop with 20 silent clients connected, 20 requests: request to stop() median %.3f ms, max %.3f ms; "
+              "round trip median %.3f ms, max %.3f ms (bound 100 ms)\n",
+              latency_ms[10], latency_ms.back(), round_trip_ms[10], round_trip_ms.back());
+  EXPECT_LT(latency_ms.back(), 100.0);
+  EXPECT_LT(round_trip_ms.back(), 100.0);
+  // The silent ones were served too, not dropped: still connected, no reply yet.
+  for (const int fd : silent) {
+    char c = 0;
+    const ssize_t n = ::recv(fd, &c, 1, MSG_DONTWAIT);
+    const int err = errno;
+    EXPECT_EQ(n, -1);
+    EXPECT_EQ(err, EAGAIN);
+    ::close(fd);
+  }
+}
+
+// SO_PEERCRED at accept: a refused peer hears so at once, without sending anything (a check after
+// the request would wait for the line, and time out).
+TEST_F(ControlServerTest, CredentialsAreCheckedAtAcceptBeforeReading) {
+  options.allow_root = false;
+  options.allow_own_uid = false;
+  options.group = "";
+  options.client_timeout = std::chrono::seconds(5);
+  ControlServer server(api, options);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int fd = connect_to(options.socket_path);
+  ASSERT_GE(fd, 0);
+  const std::string reply = read_reply(fd, std::chrono::seconds(2));
+  const double ms = ms_between(t0, std::chrono::steady_clock::now());
+  EXPECT_NE(reply.find("permission denied: uid"), std::string::npos) << reply;
+  EXPECT_LT(ms, 500.0) << "the refusal came after " << ms << " ms";
+  ::close(fd);
+}
+
+TEST_F(ControlServerTest, WithEverySlotTakenTheOldestSilentClientMakesRoom) {
+  options.max_clients = 4;
+  options.client_timeout = std::chrono::seconds(5);
+  ControlServer server(api, options);
+  std::vector<int> silent;
+  for (int i = 0; i < 4; ++i) {
+    silent.push_back(connect_to(options.socket_path));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // accepted in this order
+  }
+  EXPECT_TRUE(parse_response(send_request(options.socket_path, "status", std::chrono::seconds(1))).ok);
+  EXPECT_EQ(read_reply(silent[0], std::chrono::seconds(1)),
+            "{\"ok\":false,\"error\":\"dropped: too many connections, and this one sent nothing\"}\n");
+  char c = 0;
+  EXPECT_EQ(::recv(silent[1], &c, 1, MSG_DONTWAIT), -1);  // the others still wait
+  for (const int fd : silent) ::close(fd);
+}
+
+// Out of file descriptors: the server neither spins on the connection it cannot accept nor stays
+// stuck once descriptors are back. The process's descriptors are used up here, after the
+// client sockets were made (connect needs none).
+TEST_F(ControlServerTest, OutOfFileDescriptorsNeitherSpinsNorStaysStuck) {
+  options.client_timeout = std::chrono::milliseconds(1500);
+  ControlServer server(api, options);
+  const int silent = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  const int waiting = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(silent, 0);
+  ASSERT_GE(waiting, 0);
+  int highest = 0;
+  if (DIR* d = ::opendir("/proc/self/fd")) {
+    while (const dirent* e = ::readdir(d)) highest = std::max(highest, std::atoi(e->d_name));
+    ::closedir(d);
+  }
+  rlimit old{};
+  ASSERT_EQ(::getrlimit(RLIMIT_NOFILE, &old), 0);
+  rlimit low = old;
+  low.rlim_cur = static_cast<rlim_t>(highest + 8);
+  ASSERT_EQ(::setrlimit(RLIMIT_NOFILE, &low), 0);
+  std::vector<int> fillers;
+  for (int fd; (fd = ::open("/dev/null", O_RDONLY | O_CLOEXEC)) >= 0;) fillers.push_back(fd);
+  ASSERT_EQ(errno, EMFILE);
+
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strcpy(addr.sun_path, options.socket_path.c_str());
+  const auto* sa = reinterpret_cast<const sockaddr*>(&addr);
+  ASSERT_EQ(::connect(silent, sa, sizeof addr), 0);  // accepted on the server's spare descriptor
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ASSERT_EQ(::connect(waiting, sa, sizeof addr), 0);  // cannot be accepted while `silent` holds it
+  ASSERT_EQ(::send(waiting, "status\n", 7, MSG_NOSIGNAL), 7);
+  rusage before{}, after{};
+  ::getrusage(RUSAGE_SELF, &before);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  ::getrusage(RUSAGE_SELF, &after);
+  auto cpu_ms = [](const rusage& r) {
+    return (static_cast<double>(r.ru_utime.tv_sec + r.ru_stime.tv_sec) * 1e3 +
+            static_cast<double>(r.ru_utime.tv_usec + r.ru_stime.tv_usec) * 1e-3);
+  };
+  const double burnt = cpu_ms(after) - cpu_ms(before);
+  // The silent client's timeout frees a descriptor: then the waiting one is served.
+  const std::string reply = read_reply(waiting, std::chrono::seconds(3));
+  for (const int fd : fillers) ::close(fd);
+  ::setrlimit(RLIMIT_NOFILE, &old);
+  std::printf("out of descriptors for 500 ms with a connection pending: %.1f ms of CPU (a spinning accept: ~500)\n",
+              burnt);
+  EXPECT_LT(burnt, 100.0);
+  EXPECT_TRUE(parse_response(reply.substr(0, reply.find('\n'))).ok) << reply;
+  EXPECT_EQ(read_reply(silent, std::chrono::seconds(1)),
+            "{\"ok\":false,\"error\":\"timeout: no complete request line\"}\n");
+  ::close(silent);
+  ::close(waiting);
+  // And served as usual afterwards.
+  EXPECT_TRUE(parse_response(send_request(options.socket_path, "status", std::chrono::seconds(1))).ok);
 }
 
 TEST_F(ControlServerTest, StaleSocketIsReplacedLiveOneRefused) {

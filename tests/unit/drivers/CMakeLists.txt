@@ -8,11 +8,13 @@ teleop_add_test(test_drivers
   test_socketcan_vcan.cpp
   # --- CANopen and CiA 402 ---
   test_canopen_codec.cpp
+  test_canopen_eds.cpp
   test_canopen_alloc.cpp
   test_canopen_random.cpp
   test_sdo_client.cpp
   test_heartbeat.cpp
   test_cia402.cpp
+  test_cia402_quirks.cpp
   test_cia402_units.cpp
   test_force_sensor.cpp
   test_consumed_cob_ids.cpp

@@ -38,6 +38,14 @@ class FakeDrive {
   std::int64_t heartbeat_stops_at_ns = -1;  // stop producing after this time
   std::uint16_t emcy_on_fault = 0x2310;
   Power power = Power::switch_on_disabled;
+  // Real drives' quirks (tests/unit/drivers/test_cia402_quirks.cpp):
+  std::uint16_t status_flags = statusword_bit::remote | statusword_bit::voltage_enabled;
+  std::uint16_t toggling_bits = 0;   // XORed into the statusword at every other SYNC
+  bool sto_active = false;           // voltage bit clear; shutdown (transition 2) refused
+  int transition_delay_syncs = 0;    // a commanded state change takes effect this many SYNCs late
+  std::int64_t boot_up_delay_ns = 0; // the boot-up after a reset comes this late (via tick())
+  // Accepts a write to this index but keeps this value (a clamped or read-only parameter).
+  std::optional<std::pair<std::uint16_t, std::uint32_t>> keeps_value;
 
   // --- observations ---
   std::vector<canopen::NmtCommand> nmt_received;
@@ -51,8 +59,10 @@ class FakeDrive {
 
   // Remote and voltage enabled in every state, switch on disabled too: masks must cope.
   std::uint16_t statusword() const {
-    return encode_statusword(drive_state(),
-                             statusword_bit::remote | statusword_bit::voltage_enabled);
+    std::uint16_t flags = status_flags;
+    if (sto_active) flags &= static_cast<std::uint16_t>(~statusword_bit::voltage_enabled);
+    if (toggle_phase_) flags ^= toggling_bits;
+    return encode_statusword(drive_state(), flags);
   }
   DriveState drive_state() const {
     switch (power) {
@@ -82,8 +92,11 @@ class FakeDrive {
         case canopen::NmtCommand::reset_node:
           heartbeat_ms_ = 0;
           nmt = canopen::NmtState::pre_operational;
-          if (sends_boot_up)
+          if (sends_boot_up && boot_up_delay_ns > 0) {
+            boot_up_at_ns_ = now_ns + boot_up_delay_ns;
+          } else if (sends_boot_up) {
             out_.push_back(canopen::encode_heartbeat({node_, canopen::NmtState::boot_up}));
+          }
           break;
         case canopen::NmtCommand::start:
           nmt = canopen::NmtState::operational;
@@ -115,6 +128,10 @@ class FakeDrive {
 
   // Heartbeat production; call once per millisecond.
   void tick(std::int64_t now_ns) {
+    if (boot_up_at_ns_ >= 0 && now_ns >= boot_up_at_ns_) {
+      boot_up_at_ns_ = -1;
+      out_.push_back(canopen::encode_heartbeat({node_, canopen::NmtState::boot_up}));
+    }
     if (heartbeat_ms_ == 0) return;
     if (heartbeat_stops_at_ns >= 0 && now_ns >= heartbeat_stops_at_ns) return;
     if (now_ns >= next_heartbeat_ns_) {
@@ -140,7 +157,8 @@ class FakeDrive {
             false));
         return;
       }
-      objects[(std::uint32_t{msg.index} << 8) | msg.subindex] = msg.value;
+      objects[(std::uint32_t{msg.index} << 8) | msg.subindex] =
+          keeps_value && keeps_value->first == msg.index ? keeps_value->second : msg.value;
       if (msg.index == 0x1017) {
         heartbeat_ms_ = static_cast<std::uint16_t>(msg.value);
         next_heartbeat_ns_ = 0;
@@ -163,12 +181,22 @@ class FakeDrive {
 
   void on_sync() {
     if (nmt != canopen::NmtState::operational) return;
+    toggle_phase_ = !toggle_phase_;
     if (pending_controlword_) {
-      apply(*pending_controlword_);
+      // A slow drive: the controlword must stand this many SYNCs before it acts.
+      if (*pending_controlword_ != delayed_controlword_) {
+        delayed_controlword_ = *pending_controlword_;
+        delay_left_ = transition_delay_syncs;
+      }
+      if (delay_left_ > 0) {
+        --delay_left_;
+      } else {
+        apply(*pending_controlword_);
+      }
       if (controlwords_applied.empty() || controlwords_applied.back() != *pending_controlword_) {
         controlwords_applied.push_back(*pending_controlword_);
       }
-      last_controlword_ = *pending_controlword_;
+      if (delay_left_ == 0) last_controlword_ = *pending_controlword_;
     }
     if (!sends_tpdos) return;
     const std::array<std::int64_t, 2> tpdo1{statusword(), position};
@@ -197,7 +225,7 @@ class FakeDrive {
     if (power == Power::quick_stop_active) return;  // only disable voltage leaves it here
     switch (command) {
       case ControlCommand::shutdown:
-        power = Power::ready;
+        if (!sto_active) power = Power::ready;  // with STO low, transition 2 is refused
         break;
       case ControlCommand::switch_on:
         if ((power == Power::ready && !ignores_switch_on) || power == Power::operation_enabled)
@@ -224,6 +252,10 @@ class FakeDrive {
   std::int64_t next_heartbeat_ns_ = 0;
   std::optional<std::uint16_t> pending_controlword_;
   std::uint16_t last_controlword_ = 0;
+  bool toggle_phase_ = false;
+  std::int64_t boot_up_at_ns_ = -1;
+  std::uint16_t delayed_controlword_ = 0xFFFF;
+  int delay_left_ = 0;
 };
 
 }  // namespace teleop::drivers::cia402::testing

@@ -243,6 +243,76 @@ TEST(CanopenCodecSdo, AbortBothDirections) {
   EXPECT_EQ(c->message.abort_code, 0x05040000U);
 }
 
+// CiA 301 7.2.4.3.3..7: initiate with e = 0 and s = 1 carries the byte count; segments carry
+// t (bit 4), n (bits 3..1: bytes without data), c (bit 0) and data in bytes 1..7.
+TEST(CanopenCodecSdo, SegmentedDownload) {
+  SdoMessage init{SdoKind::download_initiate, 3, 0x1008, 0x00, 10, 4, 0};
+  EXPECT_EQ(bytes_of(encode_sdo(init, true)),
+            (std::vector<std::uint8_t>{0x21, 0x08, 0x10, 0x00, 0x0A, 0x00, 0x00, 0x00}));
+  const auto d = decode_sdo(frame_of(0x603, {0x21, 0x08, 0x10, 0x00, 0x0A, 0, 0, 0}));
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->message.kind, SdoKind::download_initiate);
+  EXPECT_EQ(d->message.value, 10U);
+  EXPECT_EQ(d->message.size, 4);
+  const auto unsized = decode_sdo(frame_of(0x603, {0x20, 0x08, 0x10, 0x00, 0xFF, 0, 0, 0}));
+  ASSERT_TRUE(unsized);
+  EXPECT_EQ(unsized->message.kind, SdoKind::download_initiate);
+  EXPECT_EQ(unsized->message.size, 0);
+  EXPECT_EQ(unsized->message.value, 0U);
+
+  SdoMessage seg{SdoKind::download_segment, 3};
+  seg.toggle = true;
+  seg.last = true;
+  seg.size = 3;
+  seg.data = {'a', 'b', 'c', 0, 0, 0, 0};
+  // toggle 1, n = 4 (0x08), c = 1: 0x10 | 0x08 | 0x01.
+  EXPECT_EQ(bytes_of(encode_sdo(seg, true)),
+            (std::vector<std::uint8_t>{0x19, 'a', 'b', 'c', 0, 0, 0, 0}));
+  const auto s = decode_sdo(frame_of(0x603, {0x00, 1, 2, 3, 4, 5, 6, 7}));
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->message.kind, SdoKind::download_segment);
+  EXPECT_FALSE(s->message.toggle);
+  EXPECT_FALSE(s->message.last);
+  EXPECT_EQ(s->message.size, 7);
+  EXPECT_EQ(s->message.data[6], 7);
+
+  SdoMessage ack{SdoKind::download_segment_response, 3};
+  ack.toggle = true;
+  EXPECT_EQ(bytes_of(encode_sdo(ack, false)), (std::vector<std::uint8_t>{0x30, 0, 0, 0, 0, 0, 0, 0}));
+  const auto a = decode_sdo(frame_of(0x583, {0x20, 0, 0, 0, 0, 0, 0, 0}));
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->message.kind, SdoKind::download_segment_response);
+  EXPECT_FALSE(a->message.toggle);
+}
+
+TEST(CanopenCodecSdo, SegmentedUpload) {
+  SdoMessage init{SdoKind::upload_initiate_response, 2, 0x1008, 0x00, 0x1C, 4, 0};
+  EXPECT_EQ(bytes_of(encode_sdo(init, false)),
+            (std::vector<std::uint8_t>{0x41, 0x08, 0x10, 0x00, 0x1C, 0x00, 0x00, 0x00}));
+  const auto i = decode_sdo(frame_of(0x582, {0x41, 0x08, 0x10, 0x00, 0x1C, 0, 0, 0}));
+  ASSERT_TRUE(i);
+  EXPECT_EQ(i->message.kind, SdoKind::upload_initiate_response);
+  EXPECT_EQ(i->message.value, 0x1CU);
+
+  SdoMessage req{SdoKind::upload_segment_request, 2};
+  req.toggle = true;
+  EXPECT_EQ(bytes_of(encode_sdo(req, true)), (std::vector<std::uint8_t>{0x70, 0, 0, 0, 0, 0, 0, 0}));
+  const auto r = decode_sdo(frame_of(0x602, {0x60, 0, 0, 0, 0, 0, 0, 0}));
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->message.kind, SdoKind::upload_segment_request);
+  EXPECT_FALSE(r->message.toggle);
+
+  // Last segment with 2 bytes: toggle 1, n = 5 (0x0A), c = 1.
+  const auto s = decode_sdo(frame_of(0x582, {0x1B, 'h', 'i', 0, 0, 0, 0, 0}));
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->message.kind, SdoKind::upload_segment);
+  EXPECT_TRUE(s->message.toggle);
+  EXPECT_TRUE(s->message.last);
+  EXPECT_EQ(s->message.size, 2);
+  EXPECT_EQ(s->message.data[0], 'h');
+  EXPECT_EQ(s->message.data[1], 'i');
+}
+
 TEST(CanopenCodecSdo, RejectsMalformed) {
   EXPECT_FALSE(decode_sdo(frame_of(0x583, {0x60, 0x60, 0x60, 0x00})));                 // DLC 4
   EXPECT_FALSE(decode_sdo(frame_of(0x583, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0, 0})));  // DLC 9
@@ -252,11 +322,17 @@ TEST(CanopenCodecSdo, RejectsMalformed) {
   EXPECT_FALSE(decode_sdo(
       frame_of(0x583, {0x2F, 0x60, 0x60, 0x00, 0x0A, 0, 0, 0})));  // request on response channel
   EXPECT_FALSE(decode_sdo(
-      frame_of(0x603, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})));  // response on request channel
-  EXPECT_FALSE(
-      decode_sdo(frame_of(0x603, {0x21, 0x60, 0x60, 0x00, 0x08, 0, 0, 0})));  // segmented download
-  EXPECT_FALSE(
-      decode_sdo(frame_of(0x583, {0x41, 0x60, 0x60, 0x00, 0x08, 0, 0, 0})));  // segmented upload
+      frame_of(0x603, {0x4B, 0x60, 0x60, 0x00, 0, 0, 0, 0})));  // response on request channel
+  EXPECT_FALSE(decode_sdo(
+      frame_of(0x603, {0x25, 0x60, 0x60, 0x00, 0x08, 0, 0, 0})));  // segmented initiate with n
+  EXPECT_FALSE(decode_sdo(
+      frame_of(0x583, {0x45, 0x60, 0x60, 0x00, 0x08, 0, 0, 0})));  // segmented initiate with n
+  EXPECT_FALSE(decode_sdo(
+      frame_of(0x603, {0x61, 0x60, 0x60, 0x00, 0, 0, 0, 0})));  // upload segment request, junk bits
+  EXPECT_FALSE(decode_sdo(
+      frame_of(0x583, {0x22, 0x60, 0x60, 0x00, 0, 0, 0, 0})));  // download segment response, junk
+  EXPECT_FALSE(decode_sdo(
+      frame_of(0x603, {0xC0, 0x60, 0x60, 0x00, 0, 0, 0, 0})));  // block download
   EXPECT_FALSE(
       decode_sdo(frame_of(0x583, {0x46, 0x60, 0x60, 0x00, 0x08, 0, 0, 0})));  // n without s
   EXPECT_FALSE(

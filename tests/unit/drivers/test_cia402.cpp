@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "cia402_bench.hpp"
 #include "cia402_fake_drive.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/error.hpp"
@@ -15,56 +16,9 @@ namespace teleop::drivers::cia402 {
 namespace {
 
 using canopen::NmtCommand;
+using testing::Bench;  // one bus, any number of clients and fake drives (cia402_bench.hpp)
 using testing::FakeDrive;
 constexpr std::int64_t kMs = 1'000'000;
-
-// One bus, any number of clients and fake drives; every frame reaches everybody (as on CAN).
-struct Bench {
-  std::vector<std::unique_ptr<DriveClient>> clients;
-  std::vector<std::unique_ptr<FakeDrive>> drives;
-  std::int64_t now = 0;
-
-  DriveClient& add(DriveConfig config) {
-    drives.push_back(std::make_unique<FakeDrive>(config.node));
-    clients.push_back(std::make_unique<DriveClient>(std::move(config)));
-    return *clients.back();
-  }
-  FakeDrive& drive(std::size_t i = 0) { return *drives[i]; }
-  DriveClient& client(std::size_t i = 0) { return *clients[i]; }
-
-  void deliver_to_clients(const std::vector<CanFrame>& frames) {
-    for (const CanFrame& f : frames) {
-      for (auto& c : clients) c->on_frame(f, now);
-    }
-  }
-  void deliver_to_drives(const CanFrame& f) {
-    for (auto& d : drives) d->on_frame(f, now);
-  }
-  // One 1 ms period: SYNC, drive output, client polls (their frames reach the drives at once).
-  void cycle() {
-    now += kMs;
-    deliver_to_drives(canopen::encode_sync());
-    for (auto& d : drives) d->tick(now);
-    for (auto& d : drives) deliver_to_clients(d->take());
-    for (auto& c : clients) {
-      const auto out = c->poll(now);
-      const std::vector<CanFrame> copy(out.begin(), out.end());
-      for (const CanFrame& f : copy) deliver_to_drives(f);
-    }
-    // Immediate responses (SDO) come back within the same period.
-    for (auto& d : drives) deliver_to_clients(d->take());
-  }
-  // Runs until every client rests (or the cycle budget is spent); returns cycles used.
-  int run_until_idle(int max_cycles = 5000) {
-    for (int i = 0; i < max_cycles; ++i) {
-      cycle();
-      bool any_busy = false;
-      for (auto& c : clients) any_busy = any_busy || c->busy();
-      if (!any_busy) return i + 1;
-    }
-    return max_cycles;
-  }
-};
 
 CanFrame frame(std::uint32_t id, std::vector<std::uint8_t> bytes) {
   CanFrame f;

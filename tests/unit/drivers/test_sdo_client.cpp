@@ -1,4 +1,5 @@
-// SDO expedited client: success, abort (code and name), timeout, unexpected responses.
+// SDO client: expedited success, abort (code and name), timeout, unexpected responses; segmented
+// upload and download (toggle, lengths, aborts the client sends), against hand-written frames.
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -110,6 +111,116 @@ TEST(SdoClient, UnexpectedResponsesAreCountedAndIgnored) {
   // The real response still completes the transfer.
   EXPECT_EQ(client.on_frame(response(3, {0x60, 0x60, 0x60, 0x00, 0, 0, 0, 0})), SdoFeed::completed);
   EXPECT_TRUE(client.result().ok());
+}
+
+// CiA 301 segmented upload of a 10-byte string: initiate (0x41, size 10), segment requests 0x60 /
+// 0x70, segments with n and c.
+TEST(SdoClient, SegmentedUploadCollectsSegments) {
+  SdoClient client(2, {}, 100 * kMs);
+  (void)client.start_upload(0x1008, 0x00, 0);
+  EXPECT_EQ(client.on_frame(response(2, {0x41, 0x08, 0x10, 0x00, 10, 0, 0, 0})), SdoFeed::progressed);
+  auto request = client.poll(1 * kMs);
+  ASSERT_TRUE(request.has_value());
+  EXPECT_EQ(bytes_of(*request), (std::vector<std::uint8_t>{0x60, 0, 0, 0, 0, 0, 0, 0}));
+  EXPECT_FALSE(client.poll(2 * kMs).has_value());  // sent once
+  // 7 bytes, toggle 0, not last.
+  EXPECT_EQ(client.on_frame(response(2, {0x00, 't', 'e', 'l', 'e', 'o', 'p', '-'})), SdoFeed::progressed);
+  request = client.poll(3 * kMs);
+  ASSERT_TRUE(request.has_value());
+  EXPECT_EQ(bytes_of(*request), (std::vector<std::uint8_t>{0x70, 0, 0, 0, 0, 0, 0, 0}));
+  // 3 bytes (n = 4), toggle 1, last.
+  EXPECT_EQ(client.on_frame(response(2, {0x19, 's', 'i', 'm', 0, 0, 0, 0})), SdoFeed::completed);
+  EXPECT_TRUE(client.result().ok());
+  EXPECT_TRUE(client.result().segmented);
+  EXPECT_EQ(client.result().length, 10U);
+  EXPECT_EQ(client.text(), "teleop-sim");
+  EXPECT_EQ(describe(client.result()), "SDO read 0x1008:00 = 10 bytes");
+  EXPECT_FALSE(client.poll(4 * kMs).has_value());
+}
+
+TEST(SdoClient, SegmentedUploadTimeoutRestartsPerSegment) {
+  SdoClient client(2, {}, 100 * kMs);
+  (void)client.start_upload(0x1008, 0x00, 0);
+  EXPECT_EQ(client.on_frame(response(2, {0x41, 0x08, 0x10, 0x00, 10, 0, 0, 0})), SdoFeed::progressed);
+  ASSERT_TRUE(client.poll(90 * kMs).has_value());   // the segment request, sent at 90 ms
+  EXPECT_FALSE(client.poll(150 * kMs).has_value());  // its own 100 ms: not over yet
+  const auto abort = client.poll(190 * kMs);
+  ASSERT_TRUE(abort.has_value());
+  EXPECT_EQ(bytes_of(*abort), (std::vector<std::uint8_t>{0x80, 0x08, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05}));
+  EXPECT_EQ(client.status(), SdoStatus::timed_out);
+}
+
+TEST(SdoClient, SegmentedUploadToggleErrorAborts) {
+  SdoClient client(2);
+  (void)client.start_upload(0x1008, 0x00, 0);
+  (void)client.on_frame(response(2, {0x41, 0x08, 0x10, 0x00, 10, 0, 0, 0}));
+  (void)client.poll(0);
+  // Toggle 1 where 0 was due.
+  EXPECT_EQ(client.on_frame(response(2, {0x10, 't', 'e', 'l', 'e', 'o', 'p', '-'})), SdoFeed::completed);
+  EXPECT_EQ(client.status(), SdoStatus::aborted);
+  EXPECT_EQ(client.result().abort_code, 0x05030000U);
+  const auto abort = client.poll(0);
+  ASSERT_TRUE(abort.has_value());
+  EXPECT_EQ(bytes_of(*abort), (std::vector<std::uint8_t>{0x80, 0x08, 0x10, 0x00, 0x00, 0x00, 0x03, 0x05}));
+}
+
+TEST(SdoClient, SegmentedUploadLengthMismatchAborts) {
+  SdoClient client(2);
+  (void)client.start_upload(0x1008, 0x00, 0);
+  (void)client.on_frame(response(2, {0x41, 0x08, 0x10, 0x00, 10, 0, 0, 0}));
+  (void)client.poll(0);
+  EXPECT_EQ(client.on_frame(response(2, {0x0B, 'a', 'b', 0, 0, 0, 0, 0})), SdoFeed::completed);  // 2, last
+  EXPECT_EQ(client.result().abort_code, 0x06070010U);
+  ASSERT_TRUE(client.poll(0).has_value());
+  // Too long for the client's buffer: refused at the initiate.
+  (void)client.start_upload(0x1008, 0x00, 0);
+  EXPECT_EQ(client.on_frame(response(2, {0x41, 0x08, 0x10, 0x00, 0x00, 0x10, 0, 0})), SdoFeed::completed);
+  EXPECT_EQ(client.result().abort_code, 0x05040005U);
+}
+
+TEST(SdoClient, SegmentedDownloadSendsSegmentsWithToggle) {
+  SdoClient client(3);
+  const std::vector<std::uint8_t> data{'0', '1', '2', '3', '4', '5', '6', '7', '8'};
+  const auto initiate = client.start_download_data(0x2100, 0x01, data, 0);
+  ASSERT_TRUE(initiate.has_value());
+  EXPECT_EQ(bytes_of(*initiate), (std::vector<std::uint8_t>{0x21, 0x00, 0x21, 0x01, 9, 0, 0, 0}));
+  EXPECT_FALSE(client.poll(0).has_value());  // nothing before the server answers
+  // A segment response before the initiate was confirmed is unexpected.
+  EXPECT_EQ(client.on_frame(response(3, {0x20, 0, 0, 0, 0, 0, 0, 0})), SdoFeed::ignored);
+  EXPECT_EQ(client.on_frame(response(3, {0x60, 0x00, 0x21, 0x01, 0, 0, 0, 0})), SdoFeed::progressed);
+  auto segment = client.poll(0);
+  ASSERT_TRUE(segment.has_value());
+  EXPECT_EQ(bytes_of(*segment), (std::vector<std::uint8_t>{0x00, '0', '1', '2', '3', '4', '5', '6'}));
+  EXPECT_EQ(client.on_frame(response(3, {0x20, 0, 0, 0, 0, 0, 0, 0})), SdoFeed::progressed);
+  segment = client.poll(0);
+  ASSERT_TRUE(segment.has_value());
+  // toggle 1, n = 5, c = 1: 0x10 | 0x0A | 0x01.
+  EXPECT_EQ(bytes_of(*segment), (std::vector<std::uint8_t>{0x1B, '7', '8', 0, 0, 0, 0, 0}));
+  EXPECT_EQ(client.on_frame(response(3, {0x30, 0, 0, 0, 0, 0, 0, 0})), SdoFeed::completed);
+  EXPECT_TRUE(client.result().ok());
+  EXPECT_EQ(describe(client.result()), "SDO write 0x2100:01 (9 bytes) done");
+}
+
+TEST(SdoClient, SegmentedDownloadServerAbortAndToggleError) {
+  SdoClient client(3);
+  const std::vector<std::uint8_t> data(20, 'x');
+  (void)client.start_download_data(0x1008, 0x00, data, 0);
+  EXPECT_EQ(client.on_frame(response(3, {0x80, 0x08, 0x10, 0x00, 0x02, 0x00, 0x01, 0x06})), SdoFeed::completed);
+  EXPECT_EQ(client.result().abort_code, 0x06010002U);
+  EXPECT_FALSE(client.poll(0).has_value());  // the server aborted: nothing to send
+  (void)client.start_download_data(0x2100, 0x00, data, 0);
+  (void)client.on_frame(response(3, {0x60, 0x00, 0x21, 0x00, 0, 0, 0, 0}));
+  (void)client.poll(0);
+  EXPECT_EQ(client.on_frame(response(3, {0x30, 0, 0, 0, 0, 0, 0, 0})), SdoFeed::completed);  // toggle 1
+  EXPECT_EQ(client.result().abort_code, 0x05030000U);
+  // Short data goes expedited unless segmented is asked for; empty or too long is refused.
+  const auto expedited = client.start_download_data(0x6072, 0x00, std::vector<std::uint8_t>{0xE8, 0x03}, 0);
+  ASSERT_TRUE(expedited.has_value());
+  EXPECT_EQ(bytes_of(*expedited), (std::vector<std::uint8_t>{0x2B, 0x72, 0x60, 0x00, 0xE8, 0x03, 0, 0}));
+  (void)client.cancel();
+  EXPECT_FALSE(client.start_download_data(0x2100, 0, std::vector<std::uint8_t>{}, 0).has_value());
+  EXPECT_FALSE(
+      client.start_download_data(0x2100, 0, std::vector<std::uint8_t>(SdoClient::kMaxData + 1, 0), 0).has_value());
 }
 
 }  // namespace

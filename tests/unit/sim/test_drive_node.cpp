@@ -351,7 +351,9 @@ TEST(DriveNodeSdo, AbortsWritesToReadOnlyObjects) {
 TEST(DriveNodeSdo, AbortsValuesOutOfRange) {
   NodeBench bench;
   EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2F, 0x6060, 0, 8))), sdo_bytes(0x80, 0x6060, 0, 0x06090030));
-  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x6076, 0, 0))), sdo_bytes(0x80, 0x6076, 0, 0x06090030));
+  // Below the table's LowLimit (rated torque 0) and above its HighLimit (max torque 0x8000).
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x6076, 0, 0))), sdo_bytes(0x80, 0x6076, 0, 0x06090032));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2B, 0x6072, 0, 0x8000))), sdo_bytes(0x80, 0x6072, 0, 0x06090031));
   EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x1016, 1, 0x01800064))),
             sdo_bytes(0x80, 0x1016, 1, 0x06090030));
 }
@@ -379,7 +381,7 @@ TEST(DriveNodeSdo, PdoMappingObjectsAcceptTheDefaultMappingOnly) {
   EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x1A00, 2, 0x60770010))),
             sdo_bytes(0x80, 0x1A00, 2, 0x06040041));  // not the default entry
   bench.sdo_write_ok(0x1A00, 2, 0x60640020, 4);
-  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2F, 0x1A00, 0, 3))), sdo_bytes(0x80, 0x1A00, 0, 0x06090030));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2F, 0x1A00, 0, 3))), sdo_bytes(0x80, 0x1A00, 0, 0x06090031));
   bench.sdo_write_ok(0x1A00, 0, 2, 1);
   EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x23, 0x1A00, 1, 0x60410010))),
             sdo_bytes(0x80, 0x1A00, 1, 0x08000022));  // count != 0

@@ -7,24 +7,31 @@
 //   realtime:  {enforce, priority, cpu, lock_memory}
 //   buses:     [{name, interface, bitrate, max_load, restart_ms}]   interface "sim" = in-process
 //   devices:   {master: {axes: [...]}, slave: {axes: [...]}, force_sensor: {...}}
+//              an axis may add identity: {vendor, product, revision, serial}, sdo: [{index, sub,
+//              type, value}] and eds: FILE (drive_setup.cpp)
 //   canopen:   heartbeats, timeouts, feedback deadline, COB-ID bases (cob_ids: {nmt, sync, emcy,
 //              tpdo1..tpdo4, rpdo1..rpdo4, sdo_request, sdo_response, heartbeat}; decimal or 0x..)
 //   reference: {mode: relative|absolute}
 //   safety:    {max_missed_cycles, position/velocity/torque limits, drive_deadline_ms, max_acceleration}
 //   telemetry: {csv, candump, stats_period_s, status_socket}
-//   sim:       plant, user, environment, encoder, for the emulator
+//   sim:       plant, user, environment, encoder, for the emulator; drives: [{node, bus, identity,
+//              quirks}] the emulated drives' 0x1018 and real-drive quirks (sim_drives.cpp)
+//   calibration: teleopd calibrate's settings (calibration_config.hpp)
 #include <cstdint>
 #include <iosfwd>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "teleop/config/calibration_config.hpp"
 #include "teleop/config/control_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/eds.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/cia402/units.hpp"
 #include "teleop/drivers/force_sensor.hpp"
+#include "teleop/sim/drive_quirks.hpp"
 
 namespace teleop::config {
 
@@ -46,12 +53,29 @@ struct BusConfig {
   bool operator==(const BusConfig&) const = default;
 };
 
+// One `sdo:` entry of an axis: an object the drive is set to at boot (after the PDO mapping),
+// read back to verify. Integer types of at most 4 bytes (expedited SDO).
+struct SdoEntry {
+  std::uint16_t index = 0;
+  std::uint8_t subindex = 0;
+  drivers::canopen::DataType type = drivers::canopen::DataType::unsigned8;
+  std::int64_t value = 0;
+  std::string where;  // "FILE:LINE:COL: devices.master.axes[0].sdo[1]", for messages
+  bool operator==(const SdoEntry&) const = default;
+};
+
 struct AxisConfig {
   std::string bus;             // a BusConfig::name
   drivers::canopen::NodeId node = 0;
   drivers::cia402::AxisUnits units;  // counts per unit, gear ratio, rated torque, torque limit
   bool use_drive_velocity = false;   // velocity actual (TPDO2) instead of differentiation
   double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
+  // Boot-time setup of a real drive (config/src/drive_setup.cpp): the identity it must have
+  // (0x1018, each field optional), vendor objects to set, and its EDS for --check-config.
+  drivers::cia402::ExpectedIdentity identity;
+  std::vector<SdoEntry> sdo;
+  std::string eds;        // path (relative ones from the config file's directory); empty = none
+  std::string eds_where;  // "FILE:LINE:COL: devices.master.axes[0].eds"
   bool operator==(const AxisConfig&) const = default;
 };
 
@@ -100,6 +124,9 @@ struct SafetyConfig {
   // is bounded in the drive. At least 2 control periods (one skipped period must not trip it).
   std::uint32_t drive_deadline_ms = 3;
   double max_acceleration = 0.0;        // per joint, SI/s²; optional, 0 = unknown (`off` or absent)
+  // SYNCs or RPDOs of another CANopen master tolerated while running (each logged), then safe
+  // stop. Optional; 0 stops at the first.
+  std::uint32_t max_foreign_frames = 3;
   bool operator==(const SafetyConfig&) const = default;
   // EMCY policy: any EMCY with an error, from a drive while running, is a safe stop, except those
   // whose error class (the code's high byte, CiA 301: 0x42 temperature of the device, ...) is
@@ -133,6 +160,8 @@ struct TeleopdConfig {
   TelemetryConfig telemetry;
   sim::PlantModel plant;       // the `sim` section, used for buses with interface "sim"
   double sim_duration_s = 20;  // sim.duration_s
+  std::vector<sim::SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks
+  std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)
 
   [[nodiscard]] const BusConfig& bus(const std::string& name) const;  // throws ConfigError
   // Drive client settings for an axis (name "master axis 0" etc.), from the canopen section.
@@ -159,8 +188,14 @@ struct TeleopdConfig {
 // the estimator's settings, the torque limits.
 [[nodiscard]] std::string describe(const TeleopdConfig& config);
 
+// Each axis with an `eds:` file: the PDO mapping teleopd uses and its `sdo:` entries checked
+// against the EDS (object exists, access, type, range, PDO-mappable). Returns one line per
+// checked file; throws ConfigError listing every mismatch, each "FILE:LINE:COL: key: ..." with
+// the EDS's FILE:LINE. Not part of parsing: the EDS may not exist yet (the emulator writes it).
+[[nodiscard]] std::string check_eds_files(const TeleopdConfig& config);
+
 // `teleopd --check-config FILE`: prints describe() to `out` and returns 0, or prints the error to
-// `err` and returns 1.
+// `err` and returns 1. Checks the `eds:` files too (check_eds_files).
 [[nodiscard]] int check_config_command(const std::string& file, std::ostream& out, std::ostream& err);
 
 // The tunables a running daemon accepts (SIGHUP reload, teleopctl set): friction, noise, gains,

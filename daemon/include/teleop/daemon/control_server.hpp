@@ -13,11 +13,17 @@
 //   anything refused or malformed: {"ok":false,"error":"..."}
 //
 // Access: the socket is mode 0660, group "teleopd" when that group exists, and every peer's
-// credentials (SO_PEERCRED) are checked: root, the daemon's own user, or a member of the group.
-// The file mode already keeps others out; the check also holds if someone loosens the mode.
+// credentials (SO_PEERCRED) are checked at accept, before anything is read: root, the daemon's
+// own user, or a member of the group. A refused peer gets {"ok":false,"error":"permission
+// denied: ..."} and the connection is closed; its request is never parsed. The file mode already
+// keeps others out; the check also holds if someone loosens the mode.
 //
-// NOT real-time: one thread accepts and serves connections one at a time. A client that sends
-// nothing is dropped after client_timeout, so it delays others by at most that much.
+// NOT real-time: one thread serves up to max_clients connections at once (poll(2) over the
+// listening socket and every client). Each client has client_timeout from its accept to send its
+// line and take its reply, then it is dropped: a client that sends nothing holds a slot, never
+// the others' turn. With every slot taken, a new connection evicts the oldest silent one. Out of
+// file descriptors (EMFILE/ENFILE), a reserve descriptor is given up to accept one more client,
+// and accepting pauses 100 ms at a time until descriptors are back: never a busy loop.
 // ControlApi calls are made from this thread.
 #include <sys/types.h>
 
@@ -65,12 +71,19 @@ struct AccessPolicy {
 // Empty when allowed, else why not (for the refusal message).
 [[nodiscard]] std::string check_access(const PeerCredentials& peer, const AccessPolicy& policy);
 
+// Creates the missing directories of `dir` with mode 0750 and gives each one it created group
+// `group` (when that group exists; a warning if it cannot). Returns the directories created.
+// Throws std::system_error naming the directory. The control socket's directory and the
+// instance locks' (/run/teleopd, as the unit's RuntimeDirectory= makes it).
+std::vector<std::string> make_runtime_directory(const std::string& dir, const std::string& group);
+
 // --- server ---
 
 struct ControlServerOptions {
   std::string socket_path = kDefaultControlSocket;
   std::string group = kControlGroup;  // socket group and allowed group; empty = none
-  std::chrono::milliseconds client_timeout{1000};
+  std::chrono::milliseconds client_timeout{1000};  // from accept to the reply's last byte
+  std::size_t max_clients = 32;                     // connections served at once
   bool allow_own_uid = true;  // the daemon's effective uid may connect
   bool allow_root = true;
 };
@@ -92,15 +105,31 @@ class ControlServer {
   [[nodiscard]] const AccessPolicy& policy() const noexcept { return policy_; }
 
  private:
+  struct Client {
+    int fd = -1;
+    std::chrono::steady_clock::time_point deadline;  // accept + client_timeout
+    std::string line;                                // the request so far
+    std::string reply;                               // queued: written, then the connection closes
+    std::size_t sent = 0;
+    bool replying = false;
+  };
   void start();
   void run();
-  void serve(int client);
+  void accept_clients(std::chrono::steady_clock::time_point now);
+  void admit(int fd, std::chrono::steady_clock::time_point now);
+  void on_readable(Client& client);
+  void flush(Client& client);
+  void close_client(Client& client);
 
   ControlApi& api_;
   ControlServerOptions options_;
   AccessPolicy policy_;
   int listen_fd_ = -1;
   int wake_fd_ = -1;  // eventfd: stop() makes it readable
+  int reserve_fd_ = -1;  // a spare descriptor, given up to accept a client when out of them
+  bool out_of_fds_ = false;
+  std::chrono::steady_clock::time_point accept_paused_until_{};
+  std::vector<Client> clients_;  // the server thread's only
   dev_t socket_dev_ = 0;
   ino_t socket_ino_ = 0;
   std::thread thread_;

@@ -6,6 +6,7 @@
 // Real-time after construction; drives are numbered in the order they are added (the cycle's axes).
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "teleop/drivers/cia402/drive.hpp"
@@ -35,6 +36,12 @@ class DriveFleet {
   void begin_stop_sequences(std::int64_t now, bool shutting_down) noexcept;
   // The shutdown is over: every drive stopped, idle or failed.
   [[nodiscard]] bool all_shut_down() const noexcept;
+  // Each drive's identity as its start-up read it (device type, modes, 0x1018, warnings), one
+  // line per drive for the log; the calibration records DeviceIdentity itself. Not real-time:
+  // call once the start-up has passed the device check (e.g. when running is reached).
+  [[nodiscard]] std::vector<std::string> describe_identities() const;
+  [[nodiscard]] std::size_t size() const noexcept { return drives_.size(); }
+  [[nodiscard]] const drivers::cia402::DriveClient& drive(std::size_t i) const { return *drives_.at(i); }
 
  private:
   std::vector<drivers::cia402::DriveClient*> drives_;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/calibration_run.hpp"
 
 namespace teleop::daemon {
 
@@ -16,11 +17,17 @@ struct RunOptions {
   std::string summary_path;            // write the run summary JSON here (empty = none)
   bool status_line = false;            // a live status line on stderr (interactive runs)
   std::uint64_t sim_seed = 1;          // encoder noise of the in-process emulator
+  // teleopd calibrate: the calibration controllers in place of teleoperation; the run ends when
+  // every chosen axis is done or stopped, and writes its report (calibration_run.hpp).
+  std::optional<CalibrateOptions> calibrate;
 };
 
 // Returns the process exit code: 0 after a clean stop, 1 when the run went through a safe stop
-// that was not left again (teleopctl enable) or never reached running. A safe stop does not end
-// the process: it waits in safe stop for `enable` or the end of the run.
+// that was not left again (teleopctl enable) or never reached running. A safe stop after running
+// does not end the process: it waits in safe stop for `enable` or the end of the run. A failed
+// start-up (before every drive was in operation enabled) ends it, without READY=1 for systemd.
+// First of all it takes the instance locks (instance_lock.hpp): a second teleopd on the same
+// buses throws InstanceLockError before any bus is touched.
 int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options);
 
 }  // namespace teleop::daemon

@@ -127,6 +127,9 @@ class Teleoperation : private FeedbackCollector::Events {
   // EMCY warnings (safety.emcy_warnings) for the log, from any thread: how many so far, and the
   // last one as node << 16 | error code.
   [[nodiscard]] std::uint64_t emcy_warnings() const noexcept { return emcy_warnings_.load(std::memory_order_relaxed); }
+  // One line per drive: what its start-up read of 0x1000, 0x6502 and 0x1018 found, with any
+  // warning. Any thread once reached_running() (the start-up wrote it before); not real-time.
+  [[nodiscard]] std::vector<std::string> describe_identities() const { return fleet_.describe_identities(); }
   // Frames of another CANopen master seen so far (for the log, from any thread).
   [[nodiscard]] std::uint64_t foreign_frames() const noexcept { return foreign_frames_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t last_emcy_warning() const noexcept {

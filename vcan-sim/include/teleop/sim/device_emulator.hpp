@@ -59,6 +59,8 @@ struct EmulatedAxis {
   std::string bus;                   // one of EmulatorSetup::buses
   drivers::canopen::NodeId node = 1;  // unique on its bus (canopen/node_ids.hpp)
   drivers::cia402::AxisUnits units;  // counts, gear ratio, rated torque (0x6076, rounded)
+  DriveIdentity identity{};          // 0x1018
+  DriveQuirks quirks{};              // how it departs from the textbook (none by default)
 };
 
 struct EmulatedForceSensor {

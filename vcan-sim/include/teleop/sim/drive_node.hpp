@@ -1,15 +1,26 @@
 #pragma once
 // One emulated CiA 402 drive node on a CanBus (the device side of drivers/cia402/drive.hpp):
-//   - object dictionary: a small fixed table (see the table in drive_node.cpp), with an expedited
-//     SDO server that aborts unknown objects (0x06020000) and sub-indices (0x06090011), writes to
-//     read-only objects (0x06010002), wrong sizes (0x06070012 too high, 0x06070013 too low,
-//     0x06070010 size not indicated for an object shorter than 4 bytes) and bad values
-//     (0x06090030);
+//   - object dictionary: the table of object_dictionary.hpp (CiA 301: 0x1000, 0x1001, 0x1008,
+//     0x1009, 0x100A, 0x1016, 0x1017, 0x1018; the PDO objects; CiA 402: 0x603F, 0x6040, 0x6041,
+//     0x6060, 0x6061, 0x6064, 0x606C, 0x6071, 0x6072, 0x6076, 0x6077, 0x6502), with an SDO server
+//     for expedited and segmented transfers, both directions, that aborts unknown objects
+//     (0x06020000) and sub-indices (0x06090011), writes to read-only objects (0x06010002), reads
+//     of write-only ones (0x06010001), wrong sizes (0x06070012 too high, 0x06070013 too low,
+//     0x06070010 size not indicated for an object shorter than 4 bytes, or a segmented length
+//     other than indicated), values outside the table's limits (0x06090031 above, 0x06090032
+//     below) or otherwise refused (0x06090030), a toggle bit not alternated (0x05030000), a
+//     segmented transfer left silent for sdo_timeout_ns (0x05040000) and command specifiers it
+//     does not serve (block transfers, segments with no transfer: 0x05040001);
 //   - NMT slave: boot-up heartbeat at power-on and after reset node / reset communication, then
 //     pre-operational; start, stop, enter pre-operational. SDO works in pre-operational and
 //     operational, PDOs only in operational;
 //   - heartbeat producer (0x1017) and consumer of the master's heartbeat (0x1016:01), SYNC monitor;
-//   - CiA 402 power state machine driven by the controlword (RPDO1 or SDO 0x6040).
+//   - CiA 402 power state machine driven by the controlword (RPDO1 or SDO 0x6040); the target
+//     torque is clamped to 0x6072 (statusword bit 11 while it clamps);
+//   - the quirks of real drives (options.quirks, drive_quirks.hpp), each off by default:
+//     statusword bits that are not failures (7, 8, 10, 11, 14, 15), slow transitions, a fault at
+//     power-on (persistent or clearable), remote (bit 9) clear, STO low (bit 4 clear, shutdown
+//     refused), a late boot-up, no CST in 0x6502.
 //
 // Timing model: the RPDO1 received in a period is applied at the next SYNC (transmission type 1):
 // the owner calls on_sync() for every SYNC, then sets the motion (set_motion()) and calls
@@ -40,11 +51,15 @@
 // once on the bus, in the order the events happen.
 #include <array>
 #include <cstdint>
+#include <span>
+#include <string>
 
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/can_frame.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
+#include "teleop/sim/drive_quirks.hpp"
+#include "teleop/sim/object_dictionary.hpp"
 
 namespace teleop::sim {
 
@@ -75,6 +90,13 @@ struct DriveNodeOptions {
   std::int64_t sync_timeout_ns = 20'000'000;   // SYNC monitor while enabled; 0 = off
   std::uint16_t default_heartbeat_ms = 0;      // 0x1017 after (re)boot; CiA 301 default 0 = off
   std::uint32_t device_type = 0x0002'0192;     // 0x1000: CiA 402 (0x192), servo drive (2)
+  DriveIdentity identity{};                    // 0x1018
+  std::string device_name = "teleop emulated CiA 402 drive";  // 0x1008 (at most kMaxValueBytes)
+  std::string hardware_version = "emulator";                  // 0x1009
+  std::string software_version = "teleop-vcan-sim";           // 0x100A
+  std::uint16_t max_torque_per_mille = 0x7FFF;  // 0x6072 at power-on: the torque is clamped to it
+  std::int64_t sdo_timeout_ns = 1'000'000'000;  // a segmented transfer silent this long: 0x05040000
+  DriveQuirks quirks{};
 };
 
 // Fault injection for tests and experiments. Changing a knob takes effect at the next event.
@@ -99,12 +121,15 @@ struct DriveNodeCounters {
   std::uint64_t emcys_sent = 0;
   std::uint64_t tpdos_sent = 0;
   std::uint64_t enables_refused = 0;  // enable operation while not in CST
+  std::uint64_t commands_refused = 0;  // controlwords a quirk ignored (remote clear, STO low)
   std::uint64_t send_failures = 0;    // the bus refused a frame (it is lost)
 };
 
 class DriveNode {
  public:
   static constexpr std::uint32_t kPdoDisabled = 0x8000'0000U;  // bit 31 of a PDO COB-ID
+  static constexpr std::size_t kMaxValueBytes = 64;  // the longest object value (strings)
+  static constexpr std::uint32_t kModeBitCst = 1U << 9U;  // 0x6502 bit 9: cyclic sync. torque
 
   // Throws a parameter Error for a node id outside 1..127 or a rated torque of 0. The node is
   // powered off (silent) until power_on().
@@ -158,6 +183,11 @@ class DriveNode {
   [[nodiscard]] std::uint32_t consumer_heartbeat() const noexcept { return consumer_; }  // 0x1016:01
   [[nodiscard]] const DriveNodeCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const DriveNodeOptions& options() const noexcept { return options_; }
+  [[nodiscard]] std::uint16_t error_code() const noexcept { return error_code_; }  // 0x603F
+  [[nodiscard]] std::uint16_t max_torque_per_mille() const noexcept { return max_torque_; }
+  // What an SDO upload of `entry` returns now: its bytes (little-endian; strings without a NUL)
+  // in `out`, and their count.
+  [[nodiscard]] std::size_t read_value(const OdEntry& entry, std::span<std::uint8_t> out) const noexcept;
 
  private:
   // PDOs of the default mapping: RPDO1 (0x1400/0x1600), TPDO1 (0x1800/0x1A00), TPDO2 (0x1801/0x1A01).
@@ -179,7 +209,24 @@ class DriveNode {
   [[nodiscard]] FrameFeed on_sdo_frame(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
   [[nodiscard]] FrameFeed on_rpdo1(const drivers::CanFrame& frame, std::int64_t now_ns) noexcept;
   void on_consumer_heartbeat(std::int64_t now_ns) noexcept;
+  // A segmented transfer in progress (CiA 301: one per SDO channel).
+  struct SdoTransfer {
+    enum class Kind : std::uint8_t { none, download, upload } kind = Kind::none;
+    const OdEntry* entry = nullptr;
+    bool toggle = false;          // of the next segment
+    std::uint32_t length = 0;     // download: bytes indicated (0 = not); upload: bytes to send
+    std::uint32_t offset = 0;     // bytes received / sent
+    std::int64_t last_ns = 0;     // the last request of the transfer
+    std::array<std::uint8_t, kMaxValueBytes> data{};
+  };
   void answer_sdo(const drivers::canopen::SdoMessage& request, std::int64_t now_ns) noexcept;
+  void on_sdo_segment(const drivers::canopen::SdoMessage& request, std::int64_t now_ns) noexcept;
+  // Checks length, limits and writes; sends the response (to `last_segment` when a segmented
+  // download ends, else the expedited one) or the abort.
+  void finish_download(const OdEntry& entry, std::span<const std::uint8_t> bytes, bool size_indicated,
+                       const drivers::canopen::SdoMessage* last_segment, std::int64_t now_ns) noexcept;
+  [[nodiscard]] std::uint32_t supported_modes() const noexcept;
+  void set_power(drivers::cia402::DriveState state, std::int64_t now_ns) noexcept;
   void send_sdo_abort(std::uint16_t index, std::uint8_t subindex, std::uint32_t code) noexcept;
   // 0 = written; otherwise the SDO abort code.
   [[nodiscard]] std::uint32_t write_object(std::uint16_t index, std::uint8_t subindex, std::uint32_t value,
@@ -202,6 +249,7 @@ class DriveNode {
   [[nodiscard]] std::int64_t sync_deadline_ns() const noexcept;
   [[nodiscard]] std::int64_t consumer_deadline_ns() const noexcept;
   void send_emcy(std::uint16_t error_code) noexcept;
+  void send_boot_up(std::int64_t now_ns) noexcept;
 
   drivers::CanBus& bus_;
   DriveNodeOptions options_;
@@ -244,6 +292,18 @@ class DriveNode {
   // The torque a monitor cut at off_ns_ (noticed later): the plant still integrates it before then.
   std::int64_t off_ns_ = INT64_MIN;
   std::int16_t off_torque_ = 0;
+
+  // Quirks, SDO, CiA 402 extras.
+  SdoTransfer transfer_{};
+  std::uint16_t error_code_ = 0;        // 0x603F: the last fault's code, 0 after a reset
+  std::uint16_t max_torque_ = 0x7FFF;   // 0x6072
+  bool torque_clamped_ = false;         // the latched torque was limited by 0x6072 (bit 11)
+  std::uint64_t quirk_syncs_ = 0;       // SYNCs since power-on: the toggling bits' clock
+  bool power_pending_ = false;          // slow_transitions_ms: a state change not shown yet
+  drivers::cia402::DriveState pending_power_ = drivers::cia402::DriveState::switch_on_disabled;
+  std::int64_t power_due_ns_ = 0;
+  bool boot_pending_ = false;           // late_boot_ms: the boot-up is still to come
+  std::int64_t boot_due_ns_ = 0;
 
   DriveNodeCounters counters_{};
 };

@@ -61,22 +61,36 @@ struct Heartbeat {
 [[nodiscard]] CanFrame encode_heartbeat(const Heartbeat& hb, const CobIds& ids = {}) noexcept;
 [[nodiscard]] std::optional<Heartbeat> decode_heartbeat(const CanFrame& frame, const CobIds& ids = {}) noexcept;
 
-// ---- SDO, expedited transfers only (1..4 data bytes) -------------------------------------------
+// ---- SDO: expedited and segmented transfers (CiA 301 7.2.4.3) -------------------------------
+// Block transfers are not supported: their command specifiers (5, 6) do not decode, and a server
+// answers them with abort 0x05040001.
 enum class SdoKind : std::uint8_t {
-  download_request,   // client -> server: write `value` (size bytes) to index:sub
-  download_response,  // server -> client: write acknowledged
+  download_request,   // client -> server: expedited write of `value` (size bytes) to index:sub
+  download_response,  // server -> client: initiate download acknowledged (expedited or segmented)
   upload_request,     // client -> server: read index:sub
-  upload_response,    // server -> client: `value` (size bytes) of index:sub
+  upload_response,    // server -> client: expedited `value` (size bytes) of index:sub
   abort,              // either direction: `abort_code`
+  // Segmented transfers. An initiate carries index:sub and the byte count in `value` (size != 0:
+  // the count is indicated, s = 1; size 0: not indicated). Segments carry no index: `toggle`
+  // alternates from 0, `data[0..size)` holds 0..7 bytes, `last` marks the final segment (c = 1).
+  download_initiate,          // client -> server: a segmented write of `value` bytes follows
+  download_segment,           // client -> server: toggle, last, data
+  download_segment_response,  // server -> client: toggle of the segment acknowledged
+  upload_initiate_response,   // server -> client: a segmented read of `value` bytes follows
+  upload_segment_request,     // client -> server: toggle
+  upload_segment,             // server -> client: toggle, last, data
 };
 struct SdoMessage {
   SdoKind kind;
   NodeId node;  // the server's node id
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  std::uint32_t value = 0;  // little-endian payload, zero-extended
+  std::uint32_t value = 0;  // little-endian payload, zero-extended; byte count of an initiate
   std::uint8_t size = 0;    // 1..4 for download_request / upload_response; 0 = size not indicated
   std::uint32_t abort_code = 0;
+  bool toggle = false;                // segments and their responses
+  bool last = false;                  // segments: no more segments to follow
+  std::array<std::uint8_t, 7> data{};  // segments: data[0..size), size 0..7
 };
 // Requests travel on sdo_request_base + node, responses and server aborts on sdo_response_base +
 // node; `to_server` selects the direction of an abort.
@@ -87,13 +101,15 @@ struct DecodedSdo {
   bool to_server;
 };
 [[nodiscard]] std::optional<DecodedSdo> decode_sdo(const CanFrame& frame, const CobIds& ids = {}) noexcept;
-// CiA 301 abort code names, e.g. 0x06020000 -> "object does not exist in the object dictionary".
+// CiA 301 abort code names, e.g. 0x06020000 -> "object does not exist in the object dictionary":
+// the one table of abort codes in words (the client's messages and teleopd's boot checks use it).
 [[nodiscard]] std::string_view sdo_abort_text(std::uint32_t abort_code) noexcept;
 
 namespace sdo_abort {
 inline constexpr std::uint32_t toggle_bit = 0x05030000;
 inline constexpr std::uint32_t timeout = 0x05040000;
 inline constexpr std::uint32_t bad_command = 0x05040001;
+inline constexpr std::uint32_t out_of_memory = 0x05040005;
 inline constexpr std::uint32_t unsupported_access = 0x06010000;
 inline constexpr std::uint32_t write_only = 0x06010001;
 inline constexpr std::uint32_t read_only = 0x06010002;
@@ -104,6 +120,8 @@ inline constexpr std::uint32_t length_too_high = 0x06070012;
 inline constexpr std::uint32_t length_too_low = 0x06070013;
 inline constexpr std::uint32_t no_subindex = 0x06090011;
 inline constexpr std::uint32_t value_range = 0x06090030;
+inline constexpr std::uint32_t value_too_high = 0x06090031;
+inline constexpr std::uint32_t value_too_low = 0x06090032;
 inline constexpr std::uint32_t general = 0x08000000;
 inline constexpr std::uint32_t device_state = 0x08000022;
 }  // namespace sdo_abort

@@ -8,9 +8,10 @@
 // sends the controlword with zero torque); in operation_enabled the caller sends RPDO1 itself via
 // cyclic().command_frame(controlword::enable_operation, torque).
 //
-// Start-up (docs/design.md "CAN profile"): NMT reset communication → boot-up → SDO configuration
+// Start-up (docs/design.md "CAN profile"): NMT reset communication → boot-up → device check
+// (check_device: 0x1000, 0x6502, 0x1018) → SDO configuration
 // (0x6060 = CST, 0x1017 producer time, 0x1016:01 consumer time, optional default PDO mapping,
-// RPDO1 deadline 0x1400:05, extra writes) → NMT start → first statusword (fault → fault reset
+// RPDO1 deadline 0x1400:05, extra writes each read back) → NMT start → first statusword (fault → fault reset
 // 0x00, 0x80) → controlword 0x06 → 0x07 → 0x0F, each step waiting for its statusword. Any failure stops in step `failed`
 // with a Failure naming the step and the reason; failure_message() formats it.
 #include <array>
@@ -34,6 +35,39 @@ struct SdoWrite {
   std::uint8_t subindex = 0;
   std::uint32_t value = 0;
   std::uint8_t size = 0;  // 1, 2 or 4 bytes
+  // Where the entry was configured ("lab.yaml:31:9 (devices.master.axes[0].sdo[1])"), named by
+  // every failure of it; empty for the client's own writes.
+  std::string origin{};
+  bool operator==(const SdoWrite&) const = default;
+};
+
+// CiA 301 0x1018 identity object, subs 1-4.
+enum class IdentityField : std::uint8_t { vendor, product, revision, serial };
+inline constexpr std::size_t kIdentityFields = 4;
+[[nodiscard]] std::string_view identity_field_name(IdentityField field) noexcept;
+
+// Identity values a lab expects of a drive (the axis's `identity:`); an empty field is not checked.
+struct ExpectedIdentity {
+  std::array<std::optional<std::uint32_t>, kIdentityFields> fields{};
+  [[nodiscard]] bool any() const noexcept {
+    for (const auto& f : fields) {
+      if (f) return true;
+    }
+    return false;
+  }
+  bool operator==(const ExpectedIdentity&) const = default;
+};
+
+// What the start-up read from the drive before configuring it (check_device). Plain values: it
+// is copied out of the cycle thread for the log and the calibration record.
+struct DeviceIdentity {
+  bool device_type_read = false;
+  std::uint32_t device_type = 0;  // 0x1000; low 16 bits 0x0192 = CiA 402
+  bool supported_modes_read = false;  // false: the drive has no 0x6502 (a warning)
+  std::uint32_t supported_modes = 0;  // 0x6502; bit 9 = cyclic synchronous torque
+  bool identity_read = false;         // false: the drive has no 0x1018 (a warning)
+  std::array<std::optional<std::uint32_t>, kIdentityFields> fields{};  // subs 1-4 (2-4 optional)
+  bool operator==(const DeviceIdentity&) const = default;
 };
 
 struct DriveConfig {
@@ -52,7 +86,12 @@ struct DriveConfig {
   // write lacks it, and the start-up fails: the fallback, the communication-error reaction 0x6007
   // (abort connection option code), is not implemented.
   std::uint16_t rpdo_deadline_ms = 0;
-  std::vector<SdoWrite> extra_sdo_writes;  // vendor settings, written last
+  std::vector<SdoWrite> extra_sdo_writes;  // vendor settings (`sdo:`), written last, each read back
+  // Before any write: read 0x1000 (refuse a device that is not CiA 402), 0x6502 (refuse one
+  // without mode_of_operation; absent: a warning) and 0x1018 (checked against `identity`;
+  // absent: a warning). Off by default for hand-fed tests; teleopd always turns it on.
+  bool check_device = false;
+  ExpectedIdentity identity;
   std::int64_t boot_up_timeout_ns = 500'000'000;
   std::int64_t sdo_timeout_ns = 100'000'000;
   std::int64_t state_timeout_ns = 500'000'000;  // per controlword step
@@ -99,6 +138,12 @@ enum class FailureReason : std::uint8_t {
   unexpected_boot_up,    // the node rebooted in the middle of a sequence
   unexpected_nmt_state,  // heartbeat reports stopped / pre-operational after NMT start
   unexpected_state,      // the drive left operation enabled on its own (not a fault)
+  not_a_drive,           // 0x1000 unreadable or not CiA 402 (failure.sdo holds the read)
+  mode_not_supported,    // 0x6502 lacks the configured mode (failure.sdo.value: the modes)
+  identity_mismatch,     // 0x1018 differs from the configured identity (identity_* below)
+  readback_mismatch,     // an `sdo:` entry read back a different value (failure.sdo: the read)
+  not_remote,            // statusword bit 9 (remote) clear: the drive ignores the bus
+  voltage_missing,       // statusword bit 4 (voltage enabled) clear: STO low or no power stage
 };
 
 struct Failure {
@@ -112,6 +157,11 @@ struct Failure {
   std::int64_t waited_ns = 0;     // how long the step waited
   std::optional<canopen::Emcy> last_emcy;
   std::optional<canopen::NmtState> last_nmt_state;
+  int sdo_entry = -1;  // the failing entry of DriveConfig::extra_sdo_writes, -1 = none
+  std::optional<std::uint16_t> error_code;  // 0x603F, read after a fault at start-up
+  IdentityField identity_field = IdentityField::vendor;  // identity_mismatch
+  std::uint32_t identity_expected = 0;
+  std::optional<std::uint32_t> identity_found;  // nullopt: the drive does not have it
 };
 
 // What DriveClient::on_frame did with a frame.
@@ -130,6 +180,8 @@ struct DriveClientCounters {
 class DriveClient {
  public:
   static constexpr std::size_t kMaxSdoWrites = 40;
+  // Reads before the writes (0x1000, 0x6502, 0x1018:1-4) and a read-back per `sdo:` entry.
+  static constexpr std::size_t kMaxBootTransfers = 2 * kMaxSdoWrites + 6;
 
   // Validates the configuration; throws a parameter Error naming the node and the field.
   explicit DriveClient(DriveConfig config);
@@ -177,6 +229,14 @@ class DriveClient {
             id(canopen::encode_sdo({canopen::SdoKind::download_response, n}, false, ids)),
             pdo_.tpdo1().cob_id, pdo_.tpdo2().cob_id};
   }
+  // What the start-up read of the drive (check_device); valid once the configuration step began
+  // its writes. describe_identity() formats it with its warnings for the log.
+  [[nodiscard]] const DeviceIdentity& identity() const noexcept { return identity_; }
+  // "node 1 (master axis 0): device type 0x00020192 (CiA 402), supported modes cyclic synchronous
+  // torque (cst), vendor 0x000000FB, product ..., revision ..., serial ..." plus "; warning: ..."
+  // for each of 0x6502 and 0x1018 the drive lacks.
+  [[nodiscard]] static std::string describe_identity(const DriveConfig& config,
+                                                     const DeviceIdentity& identity);
   [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
   [[nodiscard]] const DriveClientCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const canopen::SdoClient& sdo() const noexcept { return sdo_; }
@@ -185,8 +245,22 @@ class DriveClient {
  private:
   void enter(DriveStep step, std::int64_t now_ns) noexcept;
   void fail(FailureReason reason, std::int64_t now_ns) noexcept;
+  void fail_with_error_code(FailureReason reason, std::int64_t now_ns) noexcept;
   void queue(const CanFrame& frame) noexcept;
+  // One SDO transfer of the configuration step: a check read, a write, or a write's read-back.
+  enum class BootKind : std::uint8_t { device_type, supported_modes, identity, write, read_back };
+  struct BootTransfer {
+    BootKind kind = BootKind::write;
+    std::uint16_t index = 0;
+    std::uint8_t subindex = 0;
+    std::uint32_t value = 0;
+    std::uint8_t size = 0;
+    int entry = -1;  // index into config_.extra_sdo_writes, -1 = the client's own
+  };
   void send_next_sdo(std::int64_t now_ns) noexcept;
+  void on_boot_transfer_done(std::int64_t now_ns) noexcept;  // configure: an SDO transfer ended
+  [[nodiscard]] FailureReason power_up_timeout_reason() const noexcept;
+  [[nodiscard]] bool sdo_timed_out(std::int64_t now_ns) noexcept;
   void on_statusword(std::int64_t now_ns) noexcept;
   void on_heartbeat(const canopen::HeartbeatEvent& hb, std::int64_t now_ns) noexcept;
   void check_timeouts(std::int64_t now_ns) noexcept;
@@ -197,9 +271,14 @@ class DriveClient {
   DrivePdo pdo_;
   canopen::HeartbeatConsumer heartbeat_;
   canopen::EmcyConsumer emcy_;
-  std::array<SdoWrite, kMaxSdoWrites> sdo_writes_{};
-  std::size_t sdo_write_count_ = 0;
+  std::array<BootTransfer, kMaxBootTransfers> boot_{};
+  std::size_t boot_count_ = 0;
   std::size_t next_sdo_ = 0;
+  DeviceIdentity identity_{};
+  bool reading_error_code_ = false;  // a fault in the start-up: 0x603F upload in progress, then fail
+  FailureReason pending_failure_ = FailureReason::none;  // given once the 0x603F read ends
+  std::optional<std::uint16_t> failure_error_code_;       // the 0x603F read, for the next fail()
+  IdentityField failure_identity_field_ = IdentityField::vendor;
   std::int64_t heartbeat_timeout_ns_ = 0;
 
   DriveStep step_ = DriveStep::idle;

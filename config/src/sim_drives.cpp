@@ -1,0 +1,85 @@
+// `sim.drives`: what each emulated drive says it is (0x1018) and the quirks of real drives it
+// imitates (issue 12). Only the emulator reads it; teleopd itself never does.
+//
+//   sim:
+//     drives:
+//       - node: 1
+//         bus: can0                 # only when node 1 is on several buses
+//         identity: {vendor: 0x9A, product: 0x402, revision: 0x10000, serial: 7}
+//         quirks: {voltage_missing: true, slow_transitions_ms: 80}
+#include "sim_drives.hpp"
+
+#include <string>
+
+namespace teleop::config {
+
+std::vector<sim::SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg) {
+  std::vector<sim::SimDriveSettings> drives;
+  if (!root.has("sim")) return drives;
+  const Section s = root.child("sim");
+  if (!s.has("drives")) return drives;
+  const std::vector<Section> entries = s.sequence("drives");
+  for (const Section& e : entries) {
+    e.allow_only({"node", "bus", "identity", "quirks"});
+    sim::SimDriveSettings d;
+    d.where = e.location();
+    d.node = static_cast<int>(e.integer_in("node", 1, 127));
+    d.bus = e.text_or("bus", "");
+    // The drive must be one the config has: a quirk for a node nobody emulates is a typo.
+    int matches = 0;
+    std::string buses;
+    for (const auto* side : {&cfg.devices.master, &cfg.devices.slave}) {
+      for (const AxisConfig& axis : *side) {
+        if (axis.node != d.node || (!d.bus.empty() && axis.bus != d.bus)) continue;
+        ++matches;
+        buses += (buses.empty() ? "" : ", ") + axis.bus;
+      }
+    }
+    if (matches == 0) {
+      e.fail_at(d.bus.empty() ? "node" : "bus", e.found(d.bus.empty() ? "node" : "bus"),
+                "the node id of a master or slave axis" + std::string(d.bus.empty() ? "" : " on that bus"));
+    }
+    if (matches > 1) e.fail_at("node", e.found("node"), "a bus: as well (node " + std::to_string(d.node) +
+                                                            " is on " + buses + ")");
+    for (const sim::SimDriveSettings& other : drives) {
+      if (other.node == d.node && (other.bus == d.bus || other.bus.empty() || d.bus.empty())) {
+        e.fail_at("node", e.found("node"), "one entry per drive (the other is at " + other.where + ")");
+      }
+    }
+    if (e.has("identity")) {
+      const Section i = e.child("identity");
+      i.allow_only({"vendor", "product", "revision", "serial"});
+      constexpr long kU32 = 0xFFFF'FFFFL;
+      d.identity.vendor = static_cast<std::uint32_t>(i.integer_in_or("vendor", 0, kU32, d.identity.vendor));
+      d.identity.product = static_cast<std::uint32_t>(i.integer_in_or("product", 0, kU32, d.identity.product));
+      d.identity.revision = static_cast<std::uint32_t>(i.integer_in_or("revision", 0, kU32, d.identity.revision));
+      if (i.has("serial")) d.identity.serial = static_cast<std::uint32_t>(i.integer_in("serial", 0, kU32));
+    }
+    if (e.has("quirks")) {
+      const Section q = e.child("quirks");
+      q.allow_only({"warning_toggle", "manufacturer_bits", "target_reached", "internal_limit",
+                    "slow_transitions_ms", "fault_at_power_on", "fault_clearable", "remote_clear",
+                    "voltage_missing", "late_boot_ms", "no_cst"});
+      sim::DriveQuirks& k = d.quirks;
+      k.warning_toggle = q.boolean_or("warning_toggle", false);
+      k.manufacturer_bits = q.boolean_or("manufacturer_bits", false);
+      k.target_reached = q.boolean_or("target_reached", false);
+      k.internal_limit = q.boolean_or("internal_limit", false);
+      k.slow_transitions_ms = static_cast<std::uint32_t>(q.integer_in_or("slow_transitions_ms", 0, 60'000, 0));
+      if (q.has("fault_at_power_on")) {
+        k.fault_at_power_on = static_cast<std::uint16_t>(q.integer_in("fault_at_power_on", 0x1000, 0xFFFF));
+      }
+      k.fault_clearable = q.boolean_or("fault_clearable", false);
+      q.require("fault_clearable", !q.has("fault_clearable") || k.fault_at_power_on != 0,
+                "fault_at_power_on as well (fault_clearable says whether that fault clears)");
+      k.remote_clear = q.boolean_or("remote_clear", false);
+      k.voltage_missing = q.boolean_or("voltage_missing", false);
+      k.late_boot_ms = static_cast<std::uint32_t>(q.integer_in_or("late_boot_ms", 0, 60'000, 0));
+      k.no_cst = q.boolean_or("no_cst", false);
+    }
+    drives.push_back(std::move(d));
+  }
+  return drives;
+}
+
+}  // namespace teleop::config

@@ -1,0 +1,102 @@
+# vcan tier (tests/vcan), scenario 07-real-drives: one-bus.yaml's setup with real-drive knobs. The
+# scenario fills in MASTER_EXTRA (the master axis's identity, sdo and eds keys, each ", key: v")
+# and SIM_DRIVES (sim.drives entries: the emulated drives' identity and quirks), both between @
+# signs, besides the rate and feedback-deadline placeholders (scenarios/timing.sh) and CANDUMP. Its timeouts are
+# generous and fixed: it tests what teleopd says at boot, the timing scenarios test the timeouts.
+rate_hz: @RATE_HZ@            # chosen by scenarios/timing.sh from what the machine sustains
+joints: 1
+
+velocity:
+  cutoff_hz: 20            # filtered differentiation, for the PD and the damper
+
+transparency:              # eq. 26
+  slave_stiffness: 100     # k_ps, N/m (one value for all joints, or a list per joint)
+  slave_damping: 10        # k_ds, N·s/m
+  force_scale: 1           # master force = force_scale · measured interaction force
+
+passivity:
+  tank:
+    initial_energy: 0.01   # J; covers the encoder noise in the first damper strokes
+    desired_energy: 0.1    # H_d, J
+    limit_torques: true    # never let requested work take the tank below zero
+    prediction_margin: 2
+  damper:
+    alpha: 100             # eq. 1
+  estimator:
+    kind: multiwindow      # none | paper | exact | windowed | multiwindow
+    window: 50             # samples
+    noise_margin: 1.0      # noise terms scaled by 1 + noise_margin
+  friction:                # of the slave device, per joint (a list) or for all (a map)
+    coulomb: 0.1           # b_cs, N
+    viscous: 2.0           # b_vs, N·s/m
+    quantization_step: 9.58e-5   # encoder step, m
+    noise_sigma: 5.0e-4          # AWGN standard deviation, m
+
+sim:                       # the emulated plant, user and environment
+  duration_s: 20           # teleop-vcan-sim runs until stopped; teleopd gets --duration
+  substeps: 20             # integration steps per control period
+  master: {mass: 0.1, coulomb: 0.0, viscous: 0.1}
+  slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0}
+  environment: {wall_position: -0.2, stiffness: 20, damping: 100}
+  user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
+  encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}
+  drives: [@SIM_DRIVES@]   # what each emulated drive says it is, and its quirks
+
+# ---- teleopd --------------------------------------------------------------------------------
+
+realtime:
+  enforce: false           # the VM and CI machines: warn, do not refuse
+  priority: 80
+  cpu: -1
+  lock_memory: false
+
+buses:
+  - {name: bus0, interface: vcan0, bitrate: 1000000, max_load: 0.9, restart_ms: 0}
+
+devices:
+  master:
+    axes:
+      - {bus: bus0, node: 1, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0 @MASTER_EXTRA@}
+  slave:
+    axes:
+      - {bus: bus0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+  force_sensor:
+    bus: bus0
+    node: 10
+    axes: 1
+    raw_type: i32
+    first_tpdo: 1
+    scale: 0.001
+    offset: 0
+
+canopen:
+  master_node: 127
+  master_heartbeat_ms: 50
+  drive_heartbeat_ms: 100
+  drive_heartbeat_timeout_ms: 1000 # generous: this scenario tests the boot, scenario 2 the timeouts
+  drive_consumer_timeout_ms: 1000  # generous (see above)
+  sync_timeout_ms: 600             # generous: at least twice drive_deadline_ms
+  boot_timeout_ms: 5000            # TCG: boots and SDOs take longer than on hardware
+  sdo_timeout_ms: 500
+  state_timeout_ms: 2000
+  feedback_deadline_us: @FEEDBACK_DEADLINE_US@   # half the period (timing.sh)
+  write_pdo_mapping: false
+
+reference:
+  mode: relative
+
+safety:
+  max_missed_cycles: 250           # generous: TCG under load has gaps of 100 ms and more
+  max_position_error: 0.5
+  max_velocity: 5.0
+  min_tank_energy: 0.0
+  drive_deadline_ms: 250           # generous: one drive waits enabled while the other boots slowly; scenario 6 checks the deadline
+  max_acceleration: 50     # m/s², bounds the limiter's stall reserve
+
+telemetry:
+  csv: ""
+  candump: "@CANDUMP@"     # filled in by the scenario (make_config)
+  stats_period_s: 1.0
+  status_socket: ""
