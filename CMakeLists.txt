@@ -34,7 +34,7 @@ add_subdirectory(control)
 add_subdirectory(drivers)
 add_subdirectory(vcan-sim)
 add_subdirectory(config)
-foreach(dir daemon systemd)
+foreach(dir daemon systemd docs/man)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
@@ -63,3 +63,6 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/teleopConfigVersion
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/teleopConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/teleopConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleop)
+
+# The Debian package (CPack): cmake --build BUILD --target package.
+include(systemd/packaging.cmake)

@@ -14,7 +14,9 @@ install(FILES teleopd.service teleopd-vcan-sim.service DESTINATION ${TELEOP_SYST
 install(FILES teleopd.sysusers.conf DESTINATION ${TELEOP_SYSUSERSDIR} RENAME teleopd.conf)
 # Examples only: copying them to /etc/systemd/network is the lab's decision (names, bitrate).
 install(FILES 80-vcan0.netdev 80-vcan0.network 80-can0.network
-  DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd/networkd)
+  DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+# The units' Documentation=file:///usr/share/doc/teleopd/README.md.
+install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 if(TELEOP_BUILD_TESTS)
   enable_testing()  # harmless if the top level already did; needed if it does so after us
