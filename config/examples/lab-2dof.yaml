@@ -57,6 +57,7 @@ safety:
   # Integer ms, at least 2 periods. The limiter keeps what a torque could draw meanwhile.
   drive_deadline_ms: 3
   max_acceleration: 50       # rad/s², the hand at the master included: bounds that reserve (off = unknown)
+  # require_calibrated_drive: true  # refuse a slave drive other than passivity.friction.calibrated_on
   # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
   # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
   # emcy_warnings: [0x42]  # e.g. device temperature

@@ -1,5 +1,6 @@
 // The `calibration:` section (calibration_config.hpp), read by parse_teleopd_config.
 #include <cmath>
+#include <cstdio>
 
 #include "calibration_section.hpp"
 #include "config_text.hpp"
@@ -75,6 +76,31 @@ control::CalibrationSettings calibration_settings(const TeleopdConfig& config, b
 
 double quantization_step(const AxisConfig& axis) {
   return 1.0 / (axis.units.counts_per_unit * std::abs(axis.units.gear_ratio));
+}
+
+std::string calibrated_drive_mismatch(const AxisConfig& axis, int joint, const drivers::cia402::DeviceIdentity& found) {
+  if (!axis.calibrated_on.any()) return {};
+  const auto hex = [](std::optional<std::uint32_t> v) {
+    if (!v) return std::string("none");
+    char text[16];
+    std::snprintf(text, sizeof text, "0x%08X", *v);
+    return std::string(text);
+  };
+  std::string expected, seen, differs;
+  for (std::size_t f = 0; f < axis.calibrated_on.fields.size(); ++f) {
+    const auto& want = axis.calibrated_on.fields[f];
+    if (!want) continue;
+    const std::string name(drivers::cia402::identity_field_name(static_cast<drivers::cia402::IdentityField>(f)));
+    const std::optional<std::uint32_t> got = found.identity_read ? found.fields[f] : std::nullopt;
+    expected += " " + name + " " + hex(want);
+    seen += " " + name + " " + hex(got);
+    if (got != want) differs += (differs.empty() ? "" : ", ") + name;
+  }
+  if (differs.empty()) return {};
+  return "slave axis " + std::to_string(joint) + ": passivity.friction was calibrated on the drive with" + expected +
+         ", but this drive has" + seen + " (" + differs +
+         " differ): calibrate again, or its friction may be too high for this drive "
+         "(safety.require_calibrated_drive: true refuses it)";
 }
 
 }  // namespace teleop::config

@@ -26,7 +26,8 @@ JointVector gain_vector(const Section& s, const std::string& key, int joints, do
 }
 
 control::FrictionModel read_friction(const Section& s, const control::FrictionModel& fallback) {
-  s.allow_only({"coulomb", "coulomb_negative", "viscous", "quantization_step", "noise_sigma"});
+  // calibrated_on: the drive's identity, read by teleopd's reader (teleopd_config.cpp).
+  s.allow_only({"coulomb", "coulomb_negative", "viscous", "quantization_step", "noise_sigma", "calibrated_on"});
   control::FrictionModel m{.coulomb = s.ruled_or("coulomb", fallback.coulomb),
                            .viscous = s.ruled_or("viscous", fallback.viscous),
                            .quantization_step = s.ruled_or("quantization_step", fallback.quantization_step),

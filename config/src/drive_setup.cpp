@@ -51,16 +51,20 @@ std::string hex32(std::uint32_t v) {
 
 }  // namespace
 
-void read_drive_setup(const Section& s, AxisConfig& a) {
-  if (s.has("identity")) {
-    const Section id = s.child("identity");
-    id.allow_only({"vendor", "product", "revision", "serial"});
-    for (std::size_t f = 0; f < drivers::cia402::kIdentityFields; ++f) {
-      const std::string key(drivers::cia402::identity_field_name(static_cast<IdentityField>(f)));
-      if (id.has(key)) a.identity.fields[f] = static_cast<std::uint32_t>(id.integer_in(key, 0, 0xFFFF'FFFFL));
-    }
-    if (!a.identity.any()) s.require("identity", false, "at least one of vendor, product, revision, serial");
+drivers::cia402::ExpectedIdentity read_identity(const Section& s, const std::string& key) {
+  drivers::cia402::ExpectedIdentity identity;
+  const Section id = s.child(key);
+  id.allow_only({"vendor", "product", "revision", "serial"});
+  for (std::size_t f = 0; f < drivers::cia402::kIdentityFields; ++f) {
+    const std::string field(drivers::cia402::identity_field_name(static_cast<IdentityField>(f)));
+    if (id.has(field)) identity.fields[f] = static_cast<std::uint32_t>(id.integer_in(field, 0, 0xFFFF'FFFFL));
   }
+  if (!identity.any()) s.require(key, false, "at least one of vendor, product, revision, serial");
+  return identity;
+}
+
+void read_drive_setup(const Section& s, AxisConfig& a) {
+  if (s.has("identity")) a.identity = read_identity(s, "identity");
   if (s.has("sdo")) {
     for (const Section& e : s.sequence("sdo")) {
       e.allow_only({"index", "sub", "type", "value"});

@@ -8,6 +8,9 @@
 
 namespace teleop::config {
 
+// An identity map {vendor, product, revision, serial}, each field optional, at least one.
+[[nodiscard]] drivers::cia402::ExpectedIdentity read_identity(const Section& parent, const std::string& key);
+
 // Reads `identity:`, `sdo:` and `eds:` of one axis section into `axis` (each optional).
 void read_drive_setup(const Section& section, AxisConfig& axis);
 

@@ -262,7 +262,7 @@ SafetyConfig read_safety(const Section& root, double period_s) {
   }
   const Section s = root.child("safety");
   s.allow_only({"max_missed_cycles", "max_position_error", "max_velocity", "min_tank_energy", "drive_deadline_ms",
-                "max_acceleration", "emcy_warnings", "max_foreign_frames"});
+                "max_acceleration", "emcy_warnings", "max_foreign_frames", "require_calibrated_drive"});
   c.max_missed_cycles = static_cast<std::uint32_t>(s.integer_in("max_missed_cycles", 0, 1000));
   c.max_position_error = s.ruled("max_position_error");
   c.max_velocity = s.ruled("max_velocity");
@@ -277,6 +277,7 @@ SafetyConfig read_safety(const Section& root, double period_s) {
   c.drive_deadline_ms = static_cast<std::uint32_t>(deadline_ms);
   c.max_acceleration = s.ruled_or("max_acceleration", 0.0);  // absent or off: unknown
   c.max_foreign_frames = static_cast<std::uint32_t>(s.integer_in_or("max_foreign_frames", 0, 1'000'000, 3));
+  c.require_calibrated_drive = s.boolean_or("require_calibrated_drive", false);
   if (s.has("emcy_warnings")) {
     for (const long v : s.integers_in("emcy_warnings", 0x01, 0xFF)) c.emcy_warning_classes.push_back(static_cast<std::uint8_t>(v));
   }
@@ -442,6 +443,13 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   d.rpdo_deadline_ms = static_cast<std::uint16_t>(safety.drive_deadline_ms);  // 0x1400:05, at most 1000
   d.check_device = true;  // 0x1000, 0x6502, 0x1018 at boot
   d.identity = a.identity;
+  // Friction calibrated on another drive overclaims on this one: with require_calibrated_drive,
+  // its identity is one the drive must have (the fields identity: does not set already).
+  if (!master && safety.require_calibrated_drive) {
+    for (std::size_t f = 0; f < d.identity.fields.size(); ++f) {
+      if (!d.identity.fields[f]) d.identity.fields[f] = a.calibrated_on.fields[f];
+    }
+  }
   d.extra_sdo_writes = sdo_writes(a);
   return d;
 }
@@ -452,6 +460,25 @@ namespace {
 control::ActuatorModel actuator_model(const drivers::cia402::AxisUnits& units) {
   const drivers::cia402::UnitConverter converter(units);
   return {.torque_step = std::abs(converter.torque(1)), .torque_limit = converter.torque_limit()};
+}
+}  // namespace
+
+namespace {
+// passivity.friction.calibrated_on (teleopd calibrate writes it): one map for every slave joint,
+// or per entry of a friction list. The friction values themselves are read with the controller.
+void read_calibrated_on(const Section& root, std::vector<AxisConfig>& slave) {
+  if (!root.has("passivity")) return;
+  const Section p = root.child("passivity");
+  if (!p.has("friction")) return;
+  if (p.node()["friction"].IsSequence()) {
+    const auto entries = p.sequence("friction");
+    for (std::size_t j = 0; j < entries.size() && j < slave.size(); ++j) {
+      if (entries[j].has("calibrated_on")) slave[j].calibrated_on = read_identity(entries[j], "calibrated_on");
+    }
+  } else if (const Section f = p.child("friction"); f.has("calibrated_on")) {
+    const auto identity = read_identity(f, "calibrated_on");
+    for (auto& axis : slave) axis.calibrated_on = identity;
+  }
 }
 }  // namespace
 
@@ -487,6 +514,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);
   cfg.sim_drives = read_sim_drives(root, cfg);
+  read_calibrated_on(root, cfg.devices.slave);
 
   check_nodes(cfg, src);
   check_cob_ids(cfg, src);

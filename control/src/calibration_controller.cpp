@@ -186,31 +186,39 @@ void CalibrationController::begin_friction() noexcept {
   status_.segments = 2 * level_count_;
 }
 
-CalibrationStatus CalibrationController::step(double position, double force, int periods) noexcept {
+CalibrationStatus CalibrationController::step(double position, double force, int periods, bool held) noexcept {
   if (status_.finished()) {
     status_.torque = 0.0;
     return status_;
   }
   const double dt = period_s_ * std::max(periods, 1);
   if (!std::isfinite(position) || !std::isfinite(force)) return stop(CalibrationStop::non_finite, position);
+  // A held sample (feedback missing: the last real position again) moves nothing: the next real
+  // one is differentiated over the whole time since the last, and held ones are not recorded.
   if (started_) {
     time_ += dt;
-    velocity_ += alpha_ * ((position - last_position_) / dt - velocity_);
+    since_real_ += dt;
+    if (!held) velocity_ += alpha_ * ((position - last_position_) / since_real_ - velocity_);
   } else {
     hold_position_ = position;
   }
   started_ = true;
-  last_position_ = position;
+  if (!held) {
+    last_position_ = position;
+    since_real_ = 0.0;
+  }
   const CalibrationSettings& s = settings_;
   if (position < s.travel_min || position > s.travel_max) return stop(CalibrationStop::travel, position);
   if (std::abs(velocity_) > s.max_velocity) return stop(CalibrationStop::velocity, velocity_);
 
   double torque = 0.0;
-  if (status_.phase == CalibrationPhase::standstill) {
+  if (status_.phase == CalibrationPhase::standstill && !held) {
     ++n_;
     const double d = position - mean_;
     mean_ += d / static_cast<double>(n_);
     m2_ += d * (position - mean_);
+  }
+  if (status_.phase == CalibrationPhase::standstill) {
     if (s.hold) torque = kGentleHold * (s.stiffness * (hold_position_ - position) - s.damping * velocity_);
     status_.time_left_s = (s.standstill_s - time_) + level_count_plan() * 2.0 * s.segment_s;
     if (time_ >= s.standstill_s) begin_friction();
@@ -258,7 +266,7 @@ CalibrationStatus CalibrationController::step(double position, double force, int
   }
   if (std::abs(torque) >= s.max_torque) return stop(CalibrationStop::torque, torque);
   status_.torque = torque;
-  push(position, torque, force);
+  if (!held) push(position, torque, force);
   return status_;
 }
 

@@ -138,6 +138,10 @@ std::string calibration_yaml(const CalibrationReport& r) {
     friction << lead << "noise_sigma: " << g(w.noise_sigma) << "   # sigma " << g(n.sigma.estimate)
              << ", upper bound " << g(n.sigma.bound) << (n.quantization_dominated ? ", quantization-dominated" : "")
              << "\n";
+    if (a.identity) {  // compared with the drive's 0x1018 at boot (safety.require_calibrated_drive)
+      friction << lead << "calibrated_on: {vendor: " << hex(a.identity->vendor) << ", product: " << hex(a.identity->product)
+               << ", serial: " << hex(a.identity->serial) << "}\n";
+    }
     for (const auto& note : a.result.notes) friction << lead << "# " << note << "\n";
   }
   std::ostringstream encoder;

@@ -24,6 +24,7 @@
 #include <optional>
 #include <thread>
 
+#include "teleop/config/calibration_config.hpp"
 #include "teleop/config/rules.hpp"
 #include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/error.hpp"
@@ -496,6 +497,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
           } else {
             log_info("%s", line.c_str());
           }
+        }
+        for (int j = 0; j < config.controller.joints; ++j) {
+          const auto& axis = config.devices.slave[static_cast<std::size_t>(j)];
+          const std::string mismatch = config::calibrated_drive_mismatch(axis, j, teleop.drive(false, j).identity());
+          if (!mismatch.empty()) log_warning("%s", mismatch.c_str());
         }
       }
       const bool changed = s != last_state;

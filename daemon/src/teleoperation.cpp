@@ -407,13 +407,17 @@ control::CalibrationStatus Teleoperation::calibration_status(std::size_t axis) c
 }
 
 void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept {
-  // The checks that apply to one axis moving alone: non-finite values and the drives' (above).
-  StepSafetyFacts step{.finite = true, .tank = std::numeric_limits<double>::infinity(), .master_position = {},
-                       .slave_position = {}, .master_velocity = {}, .slave_velocity = {}};
-  SafetyLimits limits = safety.limits;
-  limits.max_position_error = 0.0;
-  limits.max_velocity = 0.0;
-  safety.limits = limits;
+  // The checks that apply to axes moving on their own: the drives' (above), non-finite values and
+  // safety.max_velocity on each calibrated joint's filtered velocity; not the tank (the
+  // calibration's torques are not booked) nor the master-slave position error.
+  std::array<double, control::kMaxJoints> positions{}, master_velocity{}, slave_velocity{};
+  const auto joints = static_cast<std::size_t>(params_.controller.joints);
+  StepSafetyFacts step{.finite = true, .tank = std::numeric_limits<double>::infinity(),
+                       .master_position = std::span(positions).first(joints),
+                       .slave_position = std::span(positions).first(joints),
+                       .master_velocity = std::span(master_velocity).first(joints),
+                       .slave_velocity = std::span(slave_velocity).first(joints)};
+  safety.limits.max_position_error = 0.0;
   safety.step = &step;
   bool finished = true;
   calibration_seq_.fetch_add(1, std::memory_order_relaxed);  // odd: writing
@@ -423,11 +427,14 @@ void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, Safe
     double torque = 0.0;
     if (control::CalibrationController* calibration = calibration_[i]) {
       const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
-      const control::CalibrationStatus status = calibration->step(axis.io.sample().position, force, periods_elapsed);
+      const JointSample& sample = axis.io.sample();
+      const control::CalibrationStatus status =
+          calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0);
       calibration_status_[i] = status;
       finished = finished && status.finished();
       torque = status.torque;
       step.finite = step.finite && std::isfinite(torque);
+      (axis.master ? master_velocity : slave_velocity)[static_cast<std::size_t>(axis.joint)] = calibration->velocity();
     }
     (axis.master ? commanded_master_ : commanded_slave_)[axis.joint] = torque;
   }

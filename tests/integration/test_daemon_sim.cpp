@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "allocation_counter.hpp"
+#include "teleop/config/calibration_config.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/calibration_controller.hpp"
 #include "teleop/control/calibration_fit.hpp"
@@ -518,6 +519,55 @@ TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsF
   EXPECT_LE(result.written.coulomb, 0.1);
   EXPECT_LE(result.written.viscous, 2.0);
   EXPECT_GE(result.written.noise_sigma, 5e-4);
+}
+
+// teleopd's own safety triggers apply during a calibration: here safety.max_velocity, below the
+// calibration's fastest segment, stops it (velocity limit, torque zero) and ends the calibration.
+TEST(DaemonOverMemoryBus, ACalibrationFasterThanSafetyMaxVelocityIsStopped) {
+  auto config = paper_config();
+  config.safety.max_velocity = 0.2;  // far above the filtered noise (~0.016 m/s), below the top segment (0.4)
+  Rig rig(config);
+  control::CalibrationSettings settings;
+  settings.travel_min = -0.15;
+  settings.travel_max = 0.3;
+  settings.max_velocity = 0.5;  // the calibration's own limit is above safety's
+  settings.max_torque = 3.0;
+  control::CalibrationController slave(settings.quick(), rig.config.controller.period_s);
+  rig.teleop->set_calibration({nullptr, &slave});
+  rig.start();
+  rig.run_until([&] { return rig.teleop->calibration_finished(); }, 25'000);
+  EXPECT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::velocity_limit) << rig.teleop->stop_message();
+  EXPECT_EQ(slave.status().phase, control::CalibrationPhase::stopped);
+  // In the friction phase, past the standstill: the segments' speed, not the noise, tripped it.
+  EXPECT_GT(slave.elapsed_s(), settings.quick().standstill_s) << slave.elapsed_s();
+  EXPECT_LT(rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100), 100);
+}
+
+// Friction calibrated on another drive: with safety.require_calibrated_drive the slave's drive is
+// refused at boot, naming the identity field, what was expected and what it has; without, it runs
+// (the runner logs the warning: config::calibrated_drive_mismatch).
+TEST(DaemonOverMemoryBus, AFrictionCalibratedOnAnotherDriveIsRefusedWhenRequired) {
+  auto config = paper_config();
+  config.devices.slave[0].calibrated_on.fields[0] = 0x9B;  // the emulated drives report vendor 0
+  config.safety.require_calibrated_drive = true;
+  Rig refused(config);
+  refused.run_until([&] { return refused.teleop->state() == RunState::safe_stop; }, 5000);
+  ASSERT_EQ(refused.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(refused.teleop->stop_cause(), StopCause::startup_failed);
+  EXPECT_NE(refused.teleop->stop_message().find("identity vendor (0x1018:01): expected 0x0000009B, found 0x00000000"),
+            std::string::npos)
+      << refused.teleop->stop_message();
+  config.safety.require_calibrated_drive = false;
+  Rig warned(config);
+  warned.start();
+  const std::string warning = config::calibrated_drive_mismatch(config.devices.slave[0], 0,
+                                                                warned.teleop->drive(false, 0).identity());
+  EXPECT_NE(warning.find("calibrated on the drive with vendor 0x0000009B, but this drive has vendor 0x00000000"),
+            std::string::npos)
+      << warning;
+  config.devices.slave[0].calibrated_on.fields[0] = warned.teleop->drive(false, 0).identity().fields[0];
+  EXPECT_EQ(config::calibrated_drive_mismatch(config.devices.slave[0], 0, warned.teleop->drive(false, 0).identity()), "");
 }
 
 // One drive refuses its configuration while the other is still starting: the other must not be

@@ -104,6 +104,11 @@ TEST(CalibrationReport, FragmentPastedIntoEachExampleIsAcceptedAndHoldsTheWritte
       EXPECT_DOUBLE_EQ(f.quantization_step, 1e-7);
     }
     EXPECT_NE(fragment.find("vendor 0x0000009A product 0x00001234 serial 0x0000002A"), std::string::npos) << fragment;
+    // The identity it was calibrated on, for the boot's comparison (every slave joint of a map,
+    // the first entry of a list).
+    EXPECT_EQ(cfg.devices.slave[0].calibrated_on.fields[0], 0x9Au) << name;
+    EXPECT_EQ(cfg.devices.slave[0].calibrated_on.fields[1], 0x1234u) << name;
+    EXPECT_EQ(cfg.devices.slave[0].calibrated_on.fields[3], 42u) << name;
     EXPECT_NE(fragment.find("2026-12-15T21:00:00Z"), std::string::npos);
     EXPECT_NE(fragment.find("lower bound 0.095"), std::string::npos) << fragment;
   }

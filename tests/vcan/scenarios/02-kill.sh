@@ -68,14 +68,17 @@ if ! wait_operation "$dir" 1 2; then
   exit 0
 fi
 sleep 1
+# cangen keeps SYNC going once teleopd is gone (before, while teleopd runs, its SYNCs would be
+# another master's, and teleopd safe-stops on them: safety.max_foreign_frames).
+echo "killing teleopd (pid $DAEMON_PID) with SIGKILL"
+kill -KILL "$DAEMON_PID"
 cangen_pid=""
 if need_tool cangen; then
   cangen "$IFACE0" -I 080 -L 0 -g 5 >/dev/null 2>&1 &
   cangen_pid=$!
-  sleep 0.3
+  echo "cangen keeps SYNC going"
 fi
-echo "killing teleopd (pid $DAEMON_PID) with SIGKILL${cangen_pid:+, cangen keeps SYNC going}"
-kill -KILL "$DAEMON_PID"; wait "$DAEMON_PID" 2>/dev/null; DAEMON_PID=""
+wait "$DAEMON_PID" 2>/dev/null; DAEMON_PID=""
 sleep $(( (consumer + VCAN_SLACK_MS) / 1000 + 2 ))
 stop_pid "$cangen_pid"
 end_run "$dir"

@@ -14,7 +14,10 @@ cat >>"$dir/teleopd.yaml" <<'YAML'
 
 calibration:
   travel: [-0.15, 0.15]    # clear of the wall at -0.2
-  max_velocity: 0.4
+  # Headroom above the fastest segment: under TCG a quarter of the samples can be held or late,
+  # and the wake-ups jitter by milliseconds: the filtered velocity overshoots more than on a PC.
+  velocities: [0.01, 0.03, 0.08, 0.2]
+  max_velocity: 0.8
   max_torque: 3.0
 YAML
 start_candump "$dir/capture.log" "$IFACE0"

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "teleop/control/calibration_controller.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
 
 namespace teleop::config {
 
@@ -20,6 +21,11 @@ struct CalibrationConfig {
 // The settings `teleopd calibrate [--quick]` runs with; throws ConfigError naming the file when the
 // config has no calibration section.
 [[nodiscard]] control::CalibrationSettings calibration_settings(const TeleopdConfig& config, bool quick);
+// A slave drive that is not the one its friction was calibrated on (passivity.friction.
+// calibrated_on against what the drive's 0x1018 gave): the warning, naming both; empty when they
+// agree or nothing was recorded. With safety.require_calibrated_drive the boot refuses instead.
+[[nodiscard]] std::string calibrated_drive_mismatch(const AxisConfig& axis, int joint,
+                                                    const drivers::cia402::DeviceIdentity& found);
 // One count of an axis's encoder in joint units: 1 / (counts_per_unit |gear_ratio|).
 [[nodiscard]] double quantization_step(const AxisConfig& axis);
 

@@ -76,6 +76,9 @@ struct AxisConfig {
   std::vector<SdoEntry> sdo;
   std::string eds;        // path (relative ones from the config file's directory); empty = none
   std::string eds_where;  // "FILE:LINE:COL: devices.master.axes[0].eds"
+  // Slave axes: the drive its friction was calibrated on (passivity.friction.calibrated_on,
+  // written by teleopd calibrate); compared at boot with 0x1018 (safety.require_calibrated_drive).
+  drivers::cia402::ExpectedIdentity calibrated_on;
   bool operator==(const AxisConfig&) const = default;
 };
 
@@ -127,6 +130,9 @@ struct SafetyConfig {
   // SYNCs or RPDOs of another CANopen master tolerated while running (each logged), then safe
   // stop. Optional; 0 stops at the first.
   std::uint32_t max_foreign_frames = 3;
+  // A slave drive whose 0x1018 differs from its friction's calibrated_on: refused at boot (true)
+  // or a warning (false, the default).
+  bool require_calibrated_drive = false;
   bool operator==(const SafetyConfig&) const = default;
   // EMCY policy: any EMCY with an error, from a drive while running, is a safe stop, except those
   // whose error class (the code's high byte, CiA 301: 0x42 temperature of the device, ...) is

@@ -94,8 +94,9 @@ class CalibrationController {
   CalibrationController(const CalibrationSettings& settings, double period_s);
 
   // Real-time. `position` measured this period, `force` from the force sensor (0 without),
-  // `periods` control periods since the previous call (> 1 after an overrun).
-  [[nodiscard]] CalibrationStatus step(double position, double force = 0.0, int periods = 1) noexcept;
+  // `periods` control periods since the previous call (> 1 after an overrun). `held`: the
+  // position is the last real one again (feedback missing): not differentiated, not recorded.
+  [[nodiscard]] CalibrationStatus step(double position, double force = 0.0, int periods = 1, bool held = false) noexcept;
   // Stops now (Ctrl-C, teleopctl stop, a teleopd safety trigger): zero torque from here on.
   void abort() noexcept;
 
@@ -108,6 +109,8 @@ class CalibrationController {
   [[nodiscard]] int segment_count() const noexcept { return 2 * level_count_; }
   [[nodiscard]] double standstill_sigma() const noexcept;  // online estimate from phase 1
   [[nodiscard]] double elapsed_s() const noexcept { return time_; }
+  // The joint's velocity as the controller filters it (velocity_cutoff_hz), for safety checks.
+  [[nodiscard]] double velocity() const noexcept { return velocity_; }
   [[nodiscard]] const CalibrationSettings& settings() const noexcept { return settings_; }
   // Upper bound of the device time a calibration with these settings takes, s.
   [[nodiscard]] static double planned_duration_s(const CalibrationSettings& settings) noexcept;
@@ -128,6 +131,7 @@ class CalibrationController {
   bool started_ = false;
   double last_position_ = 0.0;
   double velocity_ = 0.0;  // filtered
+  double since_real_ = 0.0;  // s since the last real (not held) sample
   // Phase 1: running mean and variance of the positions (Welford).
   long n_ = 0;
   double mean_ = 0.0, m2_ = 0.0;

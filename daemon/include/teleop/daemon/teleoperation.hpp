@@ -148,7 +148,7 @@ class Teleoperation : private FeedbackCollector::Events {
   // for an axis that holds zero torque. Set before begin(); the controllers must outlive the
   // cycle. The cycle then runs them in place of the bilateral controller, behind the same
   // start-up, safety checks and stops (the master-slave position error excepted: the sides move
-  // apart on purpose; the joint velocity limit is the calibration's own max_velocity).
+  // apart on purpose; safety.max_velocity applies to each calibration's filtered velocity).
   void set_calibration(std::vector<control::CalibrationController*> per_axis);
   // Every calibrated axis is done or stopped (any thread).
   [[nodiscard]] bool calibration_finished() const noexcept {
