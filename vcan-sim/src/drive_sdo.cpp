@@ -260,7 +260,7 @@ std::size_t DriveNode::read_value(const OdEntry& entry, std::span<std::uint8_t> 
   }
   const std::size_t n = std::min<std::size_t>(drivers::canopen::data_type_size(entry.type), out.size());
   const std::uint32_t value = read_object(entry.index, entry.subindex);
-  for (std::size_t i = 0; i < n; ++i) out[i] = i < 4 ? static_cast<std::uint8_t>(value >> (8U * i)) : 0;
+  for (std::size_t i = 0; i < n; ++i) out[i] = i < 4 ? static_cast<std::uint8_t>(value >> (8U * i)) : std::uint8_t{0};
   return n;
 }
 
