@@ -219,6 +219,7 @@ void DeviceEmulator::catch_up(std::int64_t now_ns) noexcept {
     advance_period(period_start_ns_);
     period_start_ns_ += period_ns_;
     ++counters_.catch_up_periods;
+    period_buses_ = 0;
   }
 }
 
@@ -251,8 +252,14 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
   // by bus, not by time), and must still step the plant once per cycle.
   (void)now_ns;
   catch_up(sent_ns);  // a SYNC after a stall: the periods it missed first
-  const bool new_period = !any_sync_ || sent_ns - period_start_ns_ >= period_ns_ / 2;
+  // A bus sends one SYNC per cycle: a second one on it is the next cycle even when it follows
+  // closely (a SYNC sent late by over half a period, then the next on time). Merged, those two
+  // cycles would step the plant once, and the plant's time would fall behind the daemon's.
+  const std::uint64_t bus_bit = std::uint64_t{1} << bus;
+  const bool new_period =
+      !any_sync_ || (period_buses_ & bus_bit) != 0 || sent_ns - period_start_ns_ >= period_ns_ / 2;
   if (new_period) {
+    period_buses_ = 0;
     if (any_sync_) advance_period(period_start_ns_);
     else {
       plant_.advance(master_torque(), slave_torque(), period_s_);
@@ -261,6 +268,7 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
     period_start_ns_ = sent_ns;
     any_sync_ = true;
   }
+  period_buses_ |= bus_bit;
   for (Axis& axis : axes_) {
     if (axis.bus == bus) axis.node.on_sync(sent_ns);  // its SYNC monitor counts from the send time
   }

@@ -153,7 +153,8 @@ class Daemon {
 
   void step() {
     now_ += kMs;
-    for (auto& bus : buses_) bus->set_time_ns(now_);
+    // The daemon's SYNC (and everything after it in this cycle) late by sync_late_ns.
+    for (auto& bus : buses_) bus->set_time_ns(now_ + sync_late_ns);
     if (sends_sync) {
       for (auto* end : daemon_ends_) (void)end->send(drivers::canopen::encode_sync(config_.canopen.cob_ids));
     }
@@ -166,7 +167,7 @@ class Daemon {
     }
     {
       const testing::AllocationScope scope;
-      emulator_->poll(now_);
+      emulator_->poll(now_ + sync_late_ns);
       emulator_allocations += scope.count();
     }
     sensor_->begin_cycle();
@@ -237,6 +238,7 @@ class Daemon {
   const config::TeleopdConfig& config() const { return config_; }
 
   bool sends_sync = true;
+  std::int64_t sync_late_ns = 0;
   bool sends_heartbeat = true;
   bool talks = true;  // false: the daemon only listens (it crashed, the bus is still there)
   std::size_t emulator_allocations = 0;
@@ -711,6 +713,26 @@ TEST(DeviceEmulator, OneSyncAdvancesThePlantOnePeriodWithTheLatchedTorques) {
   }
   EXPECT_EQ(daemon.emulator().plant().energy().slave_actuator, reference.energy().slave_actuator);
   EXPECT_NE(reference.energy().slave_actuator, 0.0);
+}
+
+// A SYNC late by more than half a period, then the next one on time, 0.4 periods after it: two
+// cycles of the daemon, two plant periods. (Merged, the plant's time would fall behind the
+// daemon's by a period each time; under a loaded machine's jitter that biased what a calibration
+// measured.)
+TEST(DeviceEmulator, EachSyncOfABusStepsThePlantOnceHoweverCloseTheyCome) {
+  Daemon daemon(make_config(1));
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  for (int k = 0; k < 10; ++k) daemon.step();
+  const std::uint64_t periods = daemon.emulator().counters().periods;
+  const double time = daemon.emulator().plant().time();
+  for (int k = 0; k < 20; ++k) {
+    daemon.sync_late_ns = k % 2 == 0 ? 600'000 : 0;
+    daemon.step();
+  }
+  EXPECT_EQ(daemon.emulator().counters().periods - periods, 20U);
+  EXPECT_NEAR(daemon.emulator().plant().time() - time, 20e-3, 1e-12);
 }
 
 TEST(DeviceEmulator, RunsAreDeterministicForASeedAndDifferAcrossSeeds) {

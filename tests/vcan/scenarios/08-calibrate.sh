@@ -2,8 +2,9 @@
 # Scenario 8 (issue 11): `teleopd calibrate --quick` against teleop-vcan-sim over vcan, through the
 # same buses, start-up, safety and real-time cycle as a run.
 #   calibrate-quick  the slave axis of configs/one-bus.yaml (0.1 N Coulomb, 2 N·s/m, sigma 0.5 mm):
-#                    exit status 0, DIR/calibration.yaml and .json written, the written Coulomb and
-#                    viscous values at most the emulator's (a lower bound) and not far below it
+#                    exit status 0, DIR/calibration.yaml and .json written, the fit's estimates
+#                    within 4 standard errors of the emulator's values, the written Coulomb and
+#                    viscous values at or below the estimates and not far below the truth
 . "$(dirname "$0")/common.sh"
 need_teleop calibrate-quick || exit 0
 
@@ -34,16 +35,33 @@ why=""
 yaml="$dir/out/calibration.yaml"
 [ -s "$yaml" ] || why="${why}no calibration.yaml; "
 [ -s "$dir/out/calibration.json" ] || why="${why}no calibration.json; "
-coulomb=$(awk '$1 == "coulomb:" {print $2; exit}' "$yaml" 2>/dev/null)
-viscous=$(awk '$1 == "viscous:" {print $2; exit}' "$yaml" 2>/dev/null)
-if [ -n "$coulomb" ] && [ -n "$viscous" ]; then
-  awk -v c="$coulomb" -v v="$viscous" 'BEGIN{exit !(c <= 0.1 && c >= 0.05 && v <= 2.0 && v >= 1.0)}' ||
-    why="${why}written coulomb $coulomb viscous $viscous: expected at most the emulator's 0.1 N and 2 N·s/m, and not far below; "
+# The fit's estimates with their standard errors, from the fragment's comments:
+#   "# fit I+ A +- a (lower bound ..), I- B +- b (lower bound ..)" and "viscous: W   # fit V +- v, ..."
+fit=$(awk '
+  $1 == "coulomb:" && c == "" {c = $2}
+  $1 == "#" && $2 == "fit" && $3 == "I+" {ip = $4; sp = $6; gsub(/[(),]/, "", sp); im = $11; sm = $13}
+  $1 == "viscous:" && v == "" {v = $2; vf = $5; vs = $7; gsub(/,/, "", vs)}
+  END {print c, v, ip, sp, im, sm, vf, vs}' "$yaml" 2>/dev/null)
+set -- $fit
+if [ $# -eq 8 ]; then
+  coulomb=$1 viscous=$2
+  # A 95 % one-sided bound lies above the truth in 5 % of honest calibrations, so the check is not
+  # "bound <= truth" (that fails one run in ten, by design) but what makes the bound right: each
+  # estimate within 4 of its standard errors of the emulator's value (unbiased, honest errors;
+  # 1 in 10^4), each written value at or below its estimate, and not far below the truth.
+  verdict=$(awk -v c="$1" -v v="$2" -v ip="$3" -v sp="$4" -v im="$5" -v sm="$6" -v vf="$7" -v vs="$8" 'BEGIN {
+    zp = (ip - 0.1) / sp; zm = (im - 0.1) / sm; zv = (vf - 2.0) / vs
+    ok = zp * zp <= 16 && zm * zm <= 16 && zv * zv <= 16 && c <= ip && c <= im && v <= vf && c >= 0.05 && v >= 1.0
+    printf "%s z(I+) %+.2f z(I-) %+.2f z(b_v) %+.2f\n", ok ? "ok" : "bad", zp, zm, zv }')
+  zs=${verdict#* }
+  case $verdict in ok*) ;; *)
+    why="${why}written coulomb $coulomb viscous $viscous, fit I+ $3 +- $4, I- $5 +- $6, b_v $7 +- $8 ($zs): expected each estimate within 4 standard errors of the emulator's 0.1 N and 2 N·s/m, the written values at or below the estimates and not far below the truth; " ;;
+  esac
 else
-  why="${why}no coulomb/viscous in calibration.yaml; "
+  why="${why}no coulomb/viscous and fit comments in calibration.yaml; "
 fi
 if [ -z "$why" ]; then
-  result calibrate-quick PASS "written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0); $(grep -c . "$yaml") lines of fragment"
+  result calibrate-quick PASS "written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0; $zs); $(grep -c . "$yaml") lines of fragment"
 else
   show "$dir/teleopd.log" "teleopd calibrate"
   [ -s "$yaml" ] && show "$yaml" "calibration.yaml"

@@ -14,8 +14,9 @@
 //      operational (master axes, then slave axes, in setup order), then the force sensor's TPDOs.
 // A SYNC starts a new period when it was sent (its receive timestamp: the kernel's on SocketCAN,
 // the virtual time over the MemoryBus) at least half a period after the SYNC that began the
-// current one; so the SYNCs of one cycle on several buses step the plant once, however late and
-// in whatever order this process reads them. Over the MemoryBus a run is exact
+// current one, or when its bus has already sent the current period's SYNC; so the SYNCs of one
+// cycle on several buses step the plant once, however late and in whatever order this process
+// reads them, and each cycle steps it once however its SYNC jitters. Over the MemoryBus a run is exact
 // and as fast as the CPU allows; on a SocketCAN interface the daemon's SYNC sets real time.
 //
 // Stalls (docs/design.md "Stalls"): when the daemon stalls no SYNC and no RPDO come, yet a motor
@@ -166,6 +167,7 @@ class DeviceEmulator {
   bool powered_ = false;
   bool any_sync_ = false;
   std::int64_t period_start_ns_ = 0;  // send time of the SYNC that began the current period
+  std::uint64_t period_buses_ = 0;    // bit per bus: its SYNC of the current period has come
   std::array<drivers::ReceivedFrame, 64> batch_{};
   EmulatorCounters counters_{};
 };
