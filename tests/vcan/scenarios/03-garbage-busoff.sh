@@ -62,4 +62,11 @@ case $cause in bus-off*) ;; *) why="${why}stop_cause '$cause', expected 'bus-off
 if [ -z "$zero" ] || [ "$zero" = none ]; then why="${why}torques never all zero after the bus-off frame; "
 elif ! awk -v z="$zero" -v l="$VCAN_SLACK_MS" 'BEGIN{exit !(z <= l)}'; then why="${why}torques zero only $zero ms after bus-off (limit $VCAN_SLACK_MS ms); "; fi
 if [ -z "$why" ]; then result $name PASS "safe stop (bus-off): torques zero after $zero ms, disable after $disable ms"
-else show_run "$dir"; result $name FAIL "${why%; }"; fi
+else
+  # What the result line must carry (a CI log keeps its tail): did teleopd get the error frame, and
+  # what did it say about its state around it.
+  seen="teleopd counted $(json_get "$dir/summary.json" error_frames) error frames; run $(json_get "$dir/summary.json" duration_s) s"
+  said=$(grep -E 'bus-off|bus off|error frame|safe stop|safe_stop|-> safe|stopping' "$dir/teleopd.log" | head -n 3 | tr '\n' '|')
+  show_run "$dir"
+  result $name FAIL "${why}$seen; its log: ${said:-nothing on it}; error frame at $(echo "$out" | awk '$2 == "reference_ms" {print $3}') ms of the capture"
+fi
