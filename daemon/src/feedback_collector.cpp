@@ -94,6 +94,12 @@ void FeedbackCollector::set_force_sensor(drivers::ForceSensorClient& sensor, std
   for (const std::uint16_t id : ids) routes_[bus][id] = kForceSensor;
 }
 
+std::uint64_t FeedbackCollector::receive_drops() const noexcept {
+  std::uint64_t drops = 0;
+  for (const auto& port : buses_) drops += port.bus->counters().frames_dropped;
+  return drops;
+}
+
 void FeedbackCollector::begin_cycle(std::int64_t sync_ns) noexcept {
   sync_ns_ = sync_ns;
   for (auto& d : drives_) d.client->cyclic().begin_cycle();

@@ -321,6 +321,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"frames_received\": " << t.frames_received << ",\n"
       << "  \"frames_ignored\": " << t.frames_ignored << ",\n"
       << "  \"error_frames\": " << t.error_frames << ",\n"
+      << "  \"frames_dropped_on_receive\": " << t.receive_drops << ",\n"
       << "  \"telemetry_samples_dropped\": " << stats.samples_dropped << ",\n"
       << "  \"telemetry_frames_dropped\": " << stats.frames_dropped << ",\n"
       << "  \"cycle_thread_cpu_s\": " << number(cycle_usage.cpu_s) << ",\n"
@@ -459,7 +460,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     bool ready = false, stopping = false;
     RunState last_state = RunState::starting;
     int ticks = 0;
-    std::uint64_t emcy_warnings_logged = 0, foreign_logged = 0;
+    std::uint64_t emcy_warnings_logged = 0, foreign_logged = 0, drops_logged = 0;
     bool calibration_end_asked = false;
     while (!done.load()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -468,6 +469,13 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
                     "safety.max_foreign_frames = %u while running stop)",
                     static_cast<unsigned long long>(n), config.safety.max_foreign_frames);
         foreign_logged = n;
+      }
+      if (const std::uint64_t n = teleop.receive_drops(); n != drops_logged) {
+        // A dropped frame may have been an EMCY or a bus-off error frame; a bus that is really
+        // off stops the feedback too, and that safe-stops within safety.max_missed_cycles.
+        log_warning("CAN receive queue overflowed: %llu frames dropped before teleopd read them so far",
+                    static_cast<unsigned long long>(n));
+        drops_logged = n;
       }
       if (calibration && !calibration_end_asked && teleop.calibration_finished()) {
         calibration_end_asked = true;

@@ -506,6 +506,10 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   totals_.frames_received = feedback_.counts().received;
   totals_.frames_ignored = feedback_.counts().ignored;
   totals_.error_frames = feedback_.counts().error_frames;
+  if (const std::uint64_t drops = feedback_.receive_drops(); drops != totals_.receive_drops) {
+    totals_.receive_drops = drops;
+    receive_drops_.store(drops, std::memory_order_relaxed);
+  }
   if (feedback_.counts().foreign != totals_.foreign_frames) {
     totals_.foreign_frames = feedback_.counts().foreign;
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);

@@ -139,5 +139,18 @@ TEST(FeedbackCollector, BusOffIsReportedWithItsTime) {
   EXPECT_EQ(b.events.bus_off_ns[0], 1200);
 }
 
+// A bus-off frame lost in a full receive queue cannot be reported; the loss itself is counted.
+TEST(FeedbackCollector, FramesTheBusDroppedUnreadAreCounted) {
+  Bench b;
+  EXPECT_EQ(b.collector->receive_drops(), 0u);
+  const std::size_t capacity = endpoint("daemon").queue_capacity;
+  for (std::size_t i = 0; i < capacity + 3; ++i) b.device_sends_at(1100, force_frame(0x1A5));
+  EXPECT_EQ(b.collector->receive_drops(), 3u);
+  b.collector->begin_cycle(1000);
+  b.collector->collect(1500, b.events);
+  EXPECT_EQ(b.collector->counts().received, capacity);
+  EXPECT_EQ(b.collector->receive_drops(), 3u);
+}
+
 }  // namespace
 }  // namespace teleop::daemon

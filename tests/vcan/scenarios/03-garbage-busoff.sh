@@ -65,7 +65,7 @@ if [ -z "$why" ]; then result $name PASS "safe stop (bus-off): torques zero afte
 else
   # What the result line must carry (a CI log keeps its tail): did teleopd get the error frame, and
   # what did it say about its state around it.
-  seen="teleopd counted $(json_get "$dir/summary.json" error_frames) error frames; run $(json_get "$dir/summary.json" duration_s) s"
+  seen="teleopd counted $(json_get "$dir/summary.json" error_frames) error frames, $(json_get "$dir/summary.json" frames_dropped_on_receive) dropped unread; run $(json_get "$dir/summary.json" duration_s) s"
   said=$(grep -E 'bus-off|bus off|error frame|safe stop|safe_stop|-> safe|stopping' "$dir/teleopd.log" | head -n 3 | tr '\n' '|')
   show_run "$dir"
   result $name FAIL "${why}$seen; its log: ${said:-nothing on it}; error frame at $(echo "$out" | awk '$2 == "reference_ms" {print $3}') ms of the capture"

@@ -89,6 +89,9 @@ class FeedbackCollector {
   // When the last sample arrived, after SYNC; -1 if one is not fresh.
   [[nodiscard]] std::int64_t arrival_ns() const noexcept;
   [[nodiscard]] const FrameCounts& counts() const noexcept { return counts_; }
+  // Frames the buses dropped before teleopd read them (the kernel's receive queue overflowed, or
+  // the in-memory queue): any of them may have been an EMCY or a bus-off error frame.
+  [[nodiscard]] std::uint64_t receive_drops() const noexcept;
 
  private:
   struct Drive {

@@ -63,6 +63,7 @@ struct CycleTotals {
   std::uint64_t frames_ignored = 0;  // not for any client: unknown ids, garbage
   std::uint64_t error_frames = 0;
   std::uint64_t foreign_frames = 0;  // SYNCs and RPDOs of another master (FrameCounts::foreign)
+  std::uint64_t receive_drops = 0;   // frames the buses dropped unread (FeedbackCollector::receive_drops)
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
   std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
@@ -132,6 +133,8 @@ class Teleoperation : private FeedbackCollector::Events {
   [[nodiscard]] std::vector<std::string> describe_identities() const { return fleet_.describe_identities(); }
   // Frames of another CANopen master seen so far (for the log, from any thread).
   [[nodiscard]] std::uint64_t foreign_frames() const noexcept { return foreign_frames_.load(std::memory_order_relaxed); }
+  // Frames the buses dropped before the cycle read them (for the log, from any thread).
+  [[nodiscard]] std::uint64_t receive_drops() const noexcept { return receive_drops_.load(std::memory_order_relaxed); }
   [[nodiscard]] std::uint32_t last_emcy_warning() const noexcept {
     return last_emcy_warning_.load(std::memory_order_relaxed);
   }
@@ -215,6 +218,7 @@ class Teleoperation : private FeedbackCollector::Events {
   control::ControllerParameters retune_params_;
   std::atomic<std::uint64_t> heartbeat_{0};
   std::atomic<std::uint64_t> foreign_frames_{0};
+  std::atomic<std::uint64_t> receive_drops_{0};
   std::vector<control::CalibrationController*> calibration_;  // per axis; empty: teleoperation
   std::atomic<bool> calibration_finished_{false};
   // Each calibrated axis's last status, for other threads, under a seqlock.
