@@ -3,8 +3,9 @@
 # then cyclictest (rt-tests) for as long, same priority and period, as this machine's yardstick.
 #
 # Fails on what does not depend on the machine's speed or load: an unclean stop (except the one the
-# drives make by design when this host stalled the cycle past their RPDO deadline, shown by the
-# wake-up latency or the skipped periods; reported, not failed), a heap allocation
+# drives make by design when this host stalled the cycle past their RPDO deadline or their SYNC
+# monitor's timeout, shown by the wake-up latency or the skipped periods; reported, not failed),
+# a heap allocation
 # or a minor page fault in the cycle while running, missed feedback (the in-process drives answer
 # within the cycle whatever the load), the tank below zero, and the friction reclaim of §V.
 # Timing is reported, and fails only when teleopd's wake-up latency is absurd against what
@@ -18,6 +19,7 @@ seconds=${3:-10}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 deadline_ms=$(awk '/^safety:/{s=1} s && /drive_deadline_ms:/{print $2; exit}' "$config")
+sync_timeout_ms=$(awk '/^canopen:/{s=1} s && /sync_timeout_ms:/{print $2; exit}' "$config")
 rate_hz=$(awk '/^rate_hz:/{print $2; exit}' "$config")
 "$teleopd" --config "$config" --duration "$seconds" --summary "$work/summary.json" --no-status-line 2>"$work/log" ||
   [ -s "$work/summary.json" ] || { echo "teleopd failed:"; cat "$work/log"; exit 1; }
@@ -38,21 +40,26 @@ else
   echo "cyclictest not found (apt-get install rt-tests): timing not compared"
 fi
 
-/usr/bin/env python3 - "$work/summary.json" "$cyclic" "$seconds" "${deadline_ms:-0}" "${rate_hz:-1000}" <<'PY'
+/usr/bin/env python3 - "$work/summary.json" "$cyclic" "$seconds" "${deadline_ms:-0}" "${rate_hz:-1000}" \
+  "${sync_timeout_ms:-0}" <<'PY'
 import json, re, sys
 s = json.load(open(sys.argv[1]))
 problems = []
 def expect(ok, what):
     if not ok:
         problems.append(what)
-deadline_ms, rate_hz = float(sys.argv[4]), float(sys.argv[5])
+deadline_ms, rate_hz, sync_timeout_ms = float(sys.argv[4]), float(sys.argv[5]), float(sys.argv[6])
 w = s["wakeup_latency"]
-# The drives' deadline tripped by a stall of this host, not of teleopd's making: the cycle woke
-# that late, or skipped that many periods. The stop is what the design asks for.
+# The drives' RPDO deadline (EMCY 0x8250) or SYNC monitor (EMCY 0xFF01) tripped by a stall of
+# this host, not of teleopd's making: the cycle woke that late, or skipped that many periods. The
+# stop is what the design asks for; whichever of the two timeouts comes first takes it.
 longest_gap_ms = max(w["max_us"] / 1000, (s["longest_overrun_periods"] + 1) * 1000 / rate_hz)
-host_stall = deadline_ms > 0 and "0x8250" in s["stop_cause"] and longest_gap_ms >= deadline_ms
+monitors = [("0x8250", deadline_ms, "RPDO deadline"), ("0xFF01", sync_timeout_ms, "SYNC monitor timeout")]
+tripped = [(limit, name) for code, limit, name in monitors
+           if limit > 0 and code in s["stop_cause"] and longest_gap_ms >= limit]
+host_stall = bool(tripped)
 if host_stall:
-    print(f"the host stalled the cycle {longest_gap_ms:.1f} ms, past the drives' {deadline_ms:g} ms RPDO deadline: "
+    print(f"the host stalled the cycle {longest_gap_ms:.1f} ms, past the drives' {tripped[0][0]:g} ms {tripped[0][1]}: "
           f"safe stop by design ({s['stop_cause']})")
 else:
     expect(s["state"] == "stopped" and s["stop_cause"] == "shutdown", f"clean stop (got {s['state']}, {s['stop_cause']!r})")
