@@ -13,10 +13,12 @@ add_library(teleop_control
   src/bilateral_controller.cpp
   src/calibration_controller.cpp
   src/calibration_fit.cpp
+  src/energy_exchange.cpp
   src/energy_balance.cpp
   src/friction_estimator.cpp
   src/parameter_error.cpp
   src/passivity_layer.cpp
+  src/side_controller.cpp
   src/transparency_layer.cpp
   src/velocity_estimator.cpp
 )

@@ -10,6 +10,8 @@ target_link_libraries(teleop_plant_model PUBLIC teleop::control PRIVATE $<BUILD_
 # Device physics and the paper's experiments (library), and the offline simulator teleop-sim.
 # The CiA 402 drive and force-sensor nodes live here too: they need only the drivers.
 add_library(teleop_sim
+  src/channel_model.cpp
+  src/delay_experiment.cpp
   src/experiments.cpp
   src/plant.cpp
   src/drive_node.cpp

@@ -31,7 +31,8 @@ std::array<EnergyBalanceBound, kMaxJoints> make_balances(const ControllerParamet
   return {one(I)...};
 }
 
-// Each joint's position noise as white noise, for the velocity estimates' error bounds.
+}  // namespace
+
 std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p) {
   std::array<double, kMaxJoints> s{};
   for (std::size_t j = 0; j < kMaxJoints; ++j) s[j] = std::hypot(p.master_encoder[j].noise_sigma, p.master_encoder[j].quantization_step);
@@ -42,6 +43,8 @@ std::array<double, kMaxJoints> slave_position_sigma(const ControllerParameters& 
   for (std::size_t j = 0; j < kMaxJoints; ++j) s[j] = std::hypot(p.slave_friction[j].noise_sigma, p.slave_friction[j].quantization_step);
   return s;
 }
+
+namespace {
 
 const ControllerParameters& validated(const ControllerParameters& p) {
   p.validate();
@@ -120,6 +123,60 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
   return e;
 }
 
+SlaveReclaim::SlaveReclaim(const ControllerParameters& params)
+    : joints_(params.joints),
+      friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})),
+      balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})) {}
+
+void SlaveReclaim::apply_checked_retune(const ControllerParameters& next) noexcept {
+  for (int i = 0; i < joints_; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    friction_[j].set_model_unchecked(next.slave_friction[j]);
+    balance_[j].set_encoder_unchecked(next.slave_friction[j].noise_sigma, next.slave_friction[j].quantization_step);
+  }
+}
+
+void SlaveReclaim::restart() noexcept {
+  for (auto& f : friction_) f.restart();
+  for (auto& b : balance_) b.restart();
+}
+
+SlaveReclaim::Update SlaveReclaim::update(const JointVector& slave_position, const JointMotion& slave_motion,
+                                          const JointVector& slave_velocity, const SideSample& slave,
+                                          const VelocityEstimator& velocity_estimator, const JointVector& acting,
+                                          const JointVector& interaction_force) noexcept {
+  // Reclaim: the running maximum of the smaller of the two lower bounds, per joint.
+  double reclaimed = 0.0;
+  int binding = 0;
+  for (int i = 0; i < joints_; ++i) {
+    const auto j = static_cast<std::size_t>(i);
+    if (slave_motion.held[j] > 0) continue;  // no new sample: the next real one spans the wait
+    (void)friction_[j].update(slave_position[i], std::max(1, slave_motion.span[j]));
+    double bound = friction_[j].credited().total();
+    if (balance_[j].settings().enabled()) {
+      // A drive's own velocity: taken to be as noisy, and to lag as much, as the worst estimate.
+      const bool drive = slave.drive_velocity[j];
+      const double balance = balance_[j].update(BalanceSample{.position = slave_position[i],
+                                                              .velocity = slave_velocity[i],
+                                                              .velocity_sigma = drive ? velocity_estimator.largest_noise_sigma(i)
+                                                                                      : velocity_estimator.noise_sigma(i),
+                                                              .velocity_lag_s = drive ? velocity_estimator.largest_lag_s()
+                                                                                      : velocity_estimator.lag_s(i),
+                                                              .applied_torque = acting[i],
+                                                              .force = interaction_force[i]});
+      binding += bound <= balance ? 1 : 0;
+      bound = std::min(bound, balance);
+    } else {
+      ++binding;
+    }
+    if (bound > credited_[j]) {
+      reclaimed += bound - credited_[j];
+      credited_[j] = bound;
+    }
+  }
+  return Update{.reclaimed = reclaimed, .model_bound_binding = binding};
+}
+
 BilateralController::BilateralController(const ControllerParameters& params)
     : params_(validated(params)),
       master_motion_(params.joints),
@@ -131,8 +188,7 @@ BilateralController::BilateralController(const ControllerParameters& params)
       transparency_(params.joints, params.gains),
       passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators,
                  measurement_errors(params), params.stall),
-      friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})),
-      balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})) {
+      reclaim_(params) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity,
                          &predicting_master_velocity_, &predicting_slave_velocity_}) {
     v->setZero(params.joints);
@@ -182,11 +238,7 @@ void BilateralController::apply_checked_retune(const ControllerParameters& next)
   passivity_.set_settings_unchecked(next.tank);
   passivity_.set_measurement_errors(measurement_errors(next));
   slave_velocity_.set_position_sigma(slave_position_sigma(next));
-  for (int i = 0; i < next.joints; ++i) {
-    const auto j = static_cast<std::size_t>(i);
-    friction_[j].set_model_unchecked(next.slave_friction[j]);
-    balance_[j].set_encoder_unchecked(next.slave_friction[j].noise_sigma, next.slave_friction[j].quantization_step);
-  }
+  reclaim_.apply_checked_retune(next);
   params_ = next;
 }
 
@@ -207,8 +259,7 @@ void BilateralController::restart() noexcept {
   master_velocity_.restart();
   slave_velocity_.restart();
   passivity_.restart();
-  for (auto& f : friction_) f.restart();
-  for (auto& b : balance_) b.restart();
+  reclaim_.restart();
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
 }
@@ -235,36 +286,11 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
 
-  // Reclaim: the running maximum of the smaller of the two lower bounds, per joint.
-  double reclaimed = 0.0;
-  out_.model_bound_binding = 0;
-  const JointVector& acting = passivity_.slave_torque_in_effect();
-  for (int i = 0; i < params_.joints; ++i) {
-    const auto j = static_cast<std::size_t>(i);
-    if (slave_motion.held[j] > 0) continue;  // no new sample: the next real one spans the wait
-    (void)friction_[j].update(in.slave_position[i], std::max(1, slave_motion.span[j]));
-    double bound = friction_[j].credited().total();
-    if (params_.slave_balance[j].enabled()) {
-      // A drive's own velocity: taken to be as noisy, and to lag as much, as the worst estimate.
-      const bool drive = in.slave.drive_velocity[j];
-      const double balance = balance_[j].update(BalanceSample{.position = in.slave_position[i],
-                                                              .velocity = out_.slave_velocity[i],
-                                                              .velocity_sigma = drive ? slave_velocity_.largest_noise_sigma(i)
-                                                                                      : slave_velocity_.noise_sigma(i),
-                                                              .velocity_lag_s = drive ? slave_velocity_.largest_lag_s()
-                                                                                      : slave_velocity_.lag_s(i),
-                                                              .applied_torque = acting[i],
-                                                              .force = in.interaction_force[i]});
-      out_.model_bound_binding += bound <= balance ? 1 : 0;
-      bound = std::min(bound, balance);
-    } else {
-      ++out_.model_bound_binding;
-    }
-    if (bound > credited_[j]) {
-      reclaimed += bound - credited_[j];
-      credited_[j] = bound;
-    }
-  }
+  const SlaveReclaim::Update reclaim =
+      reclaim_.update(in.slave_position, slave_motion, out_.slave_velocity, in.slave, slave_velocity_,
+                      passivity_.slave_torque_in_effect(), in.interaction_force);
+  const double reclaimed = reclaim.reclaimed;
+  out_.model_bound_binding = reclaim.model_bound_binding;
   out_.reclaimed_this_step = reclaimed;
 
   const PassivityOutput& p = passivity_.step(PassivityInput{

@@ -56,6 +56,25 @@ PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& 
     v->setZero(joints);
   }
   energy_.tank = energy_.tank_min = settings.initial_energy;
+  spare_ = 0.0;  // nothing is sent before a step has reserved for its torques
+}
+
+double PassivityLayer::credit_received(double quantum_J) noexcept {
+  if (!(quantum_J > 0.0) || !std::isfinite(quantum_J)) return 0.0;
+  energy_.tank += quantum_J;
+  energy_.received += quantum_J;
+  spare_ += quantum_J;  // the reserve was met before it came
+  return quantum_J;
+}
+
+double PassivityLayer::take_to_send(double quantum_J) noexcept {
+  const double taken = quantum_J > 0.0 ? std::min(quantum_J, spare_) : 0.0;  // NaN: nothing
+  if (!(taken > 0.0)) return 0.0;
+  spare_ -= taken;
+  energy_.tank -= taken;
+  energy_.sent += taken;
+  energy_.tank_min = std::min(energy_.tank_min, energy_.tank);
+  return taken;
 }
 
 void PassivityLayer::set_settings(const TankSettings& settings) {
@@ -231,6 +250,9 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     } else if (draw > available) {
       out_.torque_scale = available / draw;
     }
+    spare_ = std::max(0.0, available - draw);
+  } else {
+    spare_ = std::max(0.0, energy_.tank);
   }
   const double scale = out_.torque_scale;
   out_.saturated = 0;

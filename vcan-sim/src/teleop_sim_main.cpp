@@ -4,6 +4,7 @@
 //   teleop-sim sweep --out DIR [--seeds N] [--amplitudes LIST] [--omegas LIST] [--estimators LIST]
 //                    [--model-only] [--open-loop]
 //   teleop-sim mismatch --out DIR [--seeds N]
+//   teleop-sim delay --out DIR [--seeds N]   (master and slave on two PCs, issue 14)
 // Common: --config FILE --seed N --duration S --estimator NAME --window W --windows LIST
 // Each writes DIR/summary.json and DIR/trace.csv.
 #include <charconv>
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "teleop/control/parameter_error.hpp"
+#include "teleop/sim/delay_experiment.hpp"
 #include "teleop/sim/experiments.hpp"
 #include "teleop/config/control_config.hpp"
 #include "teleop/error.hpp"
@@ -35,7 +37,7 @@ struct UsageError : teleop::Error {
 };
 
 constexpr const char* kUsage =
-    "usage: teleop-sim (fig4|sec5|sweep|mismatch) --out DIR [--config FILE] [--seed N] [--duration S]\n"
+    "usage: teleop-sim (fig4|sec5|sweep|mismatch|delay) --out DIR [--config FILE] [--seed N] [--duration S]\n"
     "                  [--estimator none|paper|exact|windowed|multiwindow] [--window W] [--windows W,W,...]\n"
     "                  [--seeds N]\n"
     "       sweep only:  [--amplitudes A,A,...] [--omegas W,W,...] [--estimators NAME,NAME,...] [--model-only]\n"
@@ -89,7 +91,8 @@ Options parse_args(int argc, char** argv) {
   if (argc < 2) throw UsageError("missing command");
   Options o;
   o.command = argv[1];
-  if (o.command != "fig4" && o.command != "sec5" && o.command != "sweep" && o.command != "mismatch") {
+  if (o.command != "fig4" && o.command != "sec5" && o.command != "sweep" && o.command != "mismatch" &&
+      o.command != "delay") {
     throw UsageError("unknown command '" + o.command + "'");
   }
   for (int i = 2; i < argc; ++i) {
@@ -307,6 +310,57 @@ void write_mismatch(const Options& o, const teleop::config::SimConfig& cfg) {
   out << "  ]\n}\n";
 }
 
+// Master and slave on two PCs: two tanks over delayed, jittery, lossy channels (issue 14). Per
+// case the worst over seeds of the tanks' minima and the created energy, the mean of the errors;
+// under the table (and as `local`) the local controller's errors on the same seeds.
+void write_delay(const Options& o, const teleop::config::SimConfig& cfg) {
+  sim::DelaySetup setup;
+  setup.seeds = o.seeds;
+  setup.options.duration_s = cfg.duration_s;
+  const auto cases = sim::run_delay(cfg.controller, cfg.plant, setup, o.seed);
+  auto trace = open_output(o.out / "trace.csv");  // a row per case
+  trace << "delay_ms,jitter,loss,seeds,tank_min_master_J,tank_min_slave_J,energy_created_J,rms_force_error_N,"
+           "rms_position_error_m,mean_remote_age_s\n";
+  auto out = open_output(o.out / "summary.json");
+  // The local controller (one shared tank, no channel) on the same scenario and seeds, for comparison.
+  double local_force = 0.0, local_position = 0.0;
+  for (int k = 0; k < setup.seeds; ++k) {
+    const auto r = sim::run_closed_loop(cfg.controller, cfg.plant, setup.options.duration_s,
+                                        o.seed + static_cast<std::uint64_t>(k));
+    local_force += r.rms_force_error_N / setup.seeds;
+    local_position += r.rms_tracking_error_m / setup.seeds;
+  }
+  out << "{\n  \"experiment\": \"delay\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
+      << ",\n  \"duration_s\": " << json_number(setup.options.duration_s)
+      << ",\n  \"local\": {\"rms_force_error_N\": " << json_number(local_force)
+      << ", \"rms_position_error_m\": " << json_number(local_position) << "}"
+      << ",\n  \"delay\": \"round trip, ms\",\n  \"over_seeds\": {\"tank_min_master_J\": \"min\", \"tank_min_slave_J\": "
+         "\"min\", \"energy_created_J\": \"max\", \"rms_force_error_N\": \"mean\", \"rms_position_error_m\": "
+         "\"mean\"},\n  \"cases\": [\n";
+  std::printf("%9s %7s %6s %14s %13s %16s %12s %14s %10s\n", "delay_ms", "jitter", "loss", "tank_min_mst_J",
+              "tank_min_slv_J", "energy_created_J", "rms_force_N", "rms_position_m", "age_ms");
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const auto& c = cases[i];
+    trace << c.link.round_trip_ms << ',' << c.link.jitter << ',' << c.link.loss << ',' << c.seeds << ','
+          << c.tank_min_master_J << ',' << c.tank_min_slave_J << ',' << c.energy_created_J << ','
+          << c.rms_force_error_N << ',' << c.rms_position_error_m << ',' << c.mean_remote_age_s << '\n';
+    out << "    {\"delay_ms\": " << json_number(c.link.round_trip_ms) << ", \"jitter\": " << json_number(c.link.jitter)
+        << ", \"loss\": " << json_number(c.link.loss) << ", \"seeds\": " << c.seeds
+        << ", \"tank_min_master_J\": " << json_number(c.tank_min_master_J)
+        << ", \"tank_min_slave_J\": " << json_number(c.tank_min_slave_J)
+        << ", \"energy_created_J\": " << json_number(c.energy_created_J)
+        << ", \"rms_force_error_N\": " << json_number(c.rms_force_error_N)
+        << ", \"rms_position_error_m\": " << json_number(c.rms_position_error_m)
+        << ", \"mean_remote_age_s\": " << json_number(c.mean_remote_age_s) << "}"
+        << (i + 1 < cases.size() ? ",\n" : "\n");
+    std::printf("%9g %7g %6g %14.4g %13.4g %16.4g %12.4f %14.5f %10.1f\n", c.link.round_trip_ms, c.link.jitter,
+                c.link.loss, c.tank_min_master_J, c.tank_min_slave_J, c.energy_created_J, c.rms_force_error_N,
+                c.rms_position_error_m, 1e3 * c.mean_remote_age_s);
+  }
+  std::printf("%-70s %12.4f %14.5f   (one shared tank, same seeds)\n", "local", local_force, local_position);
+  out << "  ]\n}\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -331,6 +385,7 @@ int main(int argc, char** argv) {
     if (o.command == "fig4") write_fig4(o, cfg);
     else if (o.command == "sec5") write_sec5(o, cfg);
     else if (o.command == "sweep") write_sweep(o, cfg);
+    else if (o.command == "delay") write_delay(o, cfg);
     else write_mismatch(o, cfg);
     std::printf("wrote %s and %s\n", (o.out / "summary.json").c_str(), (o.out / "trace.csv").c_str());
     return 0;

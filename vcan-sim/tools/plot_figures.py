@@ -2,7 +2,7 @@
 """Plot teleop-sim traces in the manner of Franken, Misra & Stramigioli (IROS 2010).
 
 Usage:
-    plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] --out OUTDIR
+    plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] [--delay DIR] --out OUTDIR
     plot_figures.py --calibration DIR/calibration.json --out DIR
 
 Inputs are the output directories of
@@ -10,6 +10,7 @@ Inputs are the output directories of
     teleop-sim sec5 --estimator none --out DIR     (trace.csv + summary.json)
     teleop-sim sec5 --estimator windowed --out DIR (or paper / exact)
     teleop-sim mismatch --out DIR                  (summary.json)
+    teleop-sim delay --out DIR                     (summary.json)
     teleopd calibrate --out DIR                    (calibration.json)
 
 Outputs (PNG):
@@ -23,6 +24,10 @@ Outputs (PNG):
                           modulated-damper energy for both sec5 runs.     [--sec5]
     OUTDIR/mismatch.png   reclaim (median, min) and max excess against the
                           configured / true friction ratio, per plant.    [--mismatch]
+    OUTDIR/delay.png      RMS position and force error against round-trip
+                          delay, per jitter and loss, with the local
+                          controller's on the same seeds; below, both tanks'
+                          minimum and the energy created (ground truth).   [--delay]
     OUTDIR/calibration.png per calibrated axis: torque against velocity with the
                           fit and its lower bound; torque against position
                           (ripple); the standstill noise histogram with its
@@ -123,15 +128,20 @@ def read_trace(directory, columns):
     return dict(zip(columns, data))
 
 
-def read_summary(directory, keys):
+def load_summary_json(directory):
+    """DIR/summary.json as written by teleop-sim, and its path (for messages)."""
     path = os.path.join(directory, "summary.json")
     if not os.path.isfile(path):
         raise InputError(f"missing file {path}")
     try:
         with open(path) as f:
-            summary = json.load(f)
+            return json.load(f), path
     except json.JSONDecodeError as e:
         raise InputError(f"{path}: invalid JSON ({e})") from None
+
+
+def read_summary(directory, keys):
+    summary, path = load_summary_json(directory)
     missing = [k for k in keys if k not in summary]
     if missing:
         raise InputError(f"{path}: missing key(s) {', '.join(missing)}")
@@ -386,6 +396,63 @@ def plot_mismatch(plt, cases, out_path):
     plt.close(fig)
 
 
+# --------------------------------------------------------------------------- delay
+
+DELAY_KEYS = ("delay_ms", "jitter", "loss", "tank_min_master_J", "tank_min_slave_J", "energy_created_J",
+              "rms_force_error_N", "rms_position_error_m")
+
+
+def load_delay(directory):
+    summary, path = load_summary_json(directory)
+    cases = summary.get("cases")
+    if summary.get("experiment") != "delay" or not isinstance(cases, list) or not cases:
+        raise InputError(f"{path}: expected the summary of 'teleop-sim delay' with a list of cases")
+    for i, c in enumerate(cases):
+        missing = [k for k in DELAY_KEYS if k not in c]
+        if missing:
+            raise InputError(f"{path}: case {i}: missing {', '.join(missing)}")
+    # The local controller on the same seeds (one shared tank), if the summary has it.
+    local = summary.get("local")
+    if local is not None and (not isinstance(local, dict) or
+                              any(k not in local for k in ("rms_force_error_N", "rms_position_error_m"))):
+        raise InputError(f"{path}: 'local': expected rms_force_error_N and rms_position_error_m")
+    return cases, local
+
+
+def plot_delay(plt, delay, out_path):
+    cases, local = delay
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    top, middle, bottom = axes
+    links = sorted({(c["jitter"], c["loss"]) for c in cases})
+    for jitter, loss in links:
+        rows = sorted((c for c in cases if c["jitter"] == jitter and c["loss"] == loss), key=lambda c: c["delay_ms"])
+        delays = [c["delay_ms"] for c in rows]
+        label = f"jitter {100 * jitter:g} %, loss {100 * loss:g} %"
+        ls = "-" if jitter == 0 else "--"
+        line, = top.plot(delays, [1e3 * c["rms_position_error_m"] for c in rows], marker="o", ls=ls, label=label)
+        middle.plot(delays, [c["rms_force_error_N"] for c in rows], marker="o", ls=ls, color=line.get_color())
+        bottom.plot(delays, [1e3 * min(c["tank_min_master_J"], c["tank_min_slave_J"]) for c in rows], marker="o",
+                    ls=ls, color=line.get_color())
+        bottom.plot(delays, [1e3 * c["energy_created_J"] for c in rows], marker="x", ls=":", color=line.get_color())
+    if local is not None:
+        top.axhline(1e3 * local["rms_position_error_m"], color=C_PHYS, lw=0.8, ls="-.", label="local, one tank")
+        middle.axhline(local["rms_force_error_N"], color=C_PHYS, lw=0.8, ls="-.")
+    top.set_ylabel("RMS master - slave position [mm]")
+    top.set_title("master and slave on two PCs: tracking against round-trip delay")
+    middle.set_ylabel("RMS master force - environment force [N]")
+    bottom.axhline(0.0, color=C_PHYS, lw=0.8)
+    bottom.axhline(1.0, color=C_UNCOMP, lw=0.8, ls=":", label="limit 1 mJ")
+    bottom.set_ylabel("tank min (o), created (x) [mJ]")
+    bottom.set_xlabel("round-trip delay [ms]")
+    for ax in axes:
+        style_axes(ax)
+    top.legend(fontsize=7, ncol=2)
+    bottom.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=120)
+    plt.close(fig)
+
+
 # --------------------------------------------------------------------------- calibration
 
 def load_calibration(path):
@@ -484,12 +551,13 @@ def parse_args(argv):
                    help="output directories of 'teleop-sim sec5 --estimator none' "
                         "and of a compensated run (e.g. --estimator windowed)")
     p.add_argument("--mismatch", metavar="DIR", help="output directory of 'teleop-sim mismatch'")
+    p.add_argument("--delay", metavar="DIR", help="output directory of 'teleop-sim delay'")
     p.add_argument("--calibration", metavar="JSON", help="calibration.json of 'teleopd calibrate'")
     p.add_argument("--out", metavar="OUTDIR", required=True, help="directory for the PNGs")
     args = p.parse_args(argv)
-    if not args.fig4 and not args.sec5 and not args.mismatch and not args.calibration:
+    if not args.fig4 and not args.sec5 and not args.mismatch and not args.delay and not args.calibration:
         p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR, --mismatch DIR, "
-                "--calibration JSON")
+                "--delay DIR, --calibration JSON")
     return args
 
 
@@ -515,6 +583,7 @@ def main(argv=None):
                 print(f"plot_figures.py: warning: second --sec5 run ({args.sec5[1]}) has "
                       "estimator 'none', expected a compensating estimator", file=sys.stderr)
         mismatch = load_mismatch(args.mismatch) if args.mismatch else None
+        delay = load_delay(args.delay) if args.delay else None
         calibration = load_calibration(args.calibration) if args.calibration else None
         if args.fig4:
             path = os.path.join(args.out, "fig4.png")
@@ -530,6 +599,10 @@ def main(argv=None):
         if mismatch:
             path = os.path.join(args.out, "mismatch.png")
             plot_mismatch(plt, mismatch, path)
+            written.append(path)
+        if delay:
+            path = os.path.join(args.out, "delay.png")
+            plot_delay(plt, delay, path)
             written.append(path)
         if calibration:
             path = os.path.join(args.out, "calibration.png")

@@ -5,6 +5,7 @@ teleop_add_test(test_control
   test_calibration_fit.cpp
   test_layers.cpp
   test_passivity_layer.cpp
+  test_energy_exchange.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_control PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

@@ -1,4 +1,4 @@
-teleop_add_test(test_sim test_plant.cpp test_experiments.cpp)
+teleop_add_test(test_sim test_plant.cpp test_experiments.cpp test_delay_experiment.cpp)
 # Issue 11: the calibration controller and its analysis against the plant, in lockstep.
 teleop_add_test(test_calibration_accuracy test_calibration_accuracy.cpp)
 target_link_libraries(test_calibration_accuracy PRIVATE teleop::sim teleop::daemon teleop::config)

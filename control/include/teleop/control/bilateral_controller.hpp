@@ -62,6 +62,11 @@ struct ControllerParameters {
 [[nodiscard]] std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a,
                                                                const ControllerParameters& b);
 
+// Each joint's position noise as white noise (sqrt(sigma² + step²)), for the velocity estimates'
+// error bounds: the master's encoders, and the slave's (in slave_friction).
+[[nodiscard]] std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p);
+[[nodiscard]] std::array<double, kMaxJoints> slave_position_sigma(const ControllerParameters& p);
+
 // Per joint of one side: is this sample real, and whose velocity to use.
 struct SideSample {
   // Held: this joint's feedback missed this period and its position is the last real one. Every
@@ -100,6 +105,39 @@ struct ControlOutput {
   int model_bound_binding = 0;  // joints whose friction-model bound was the smaller one this step  // joints whose torque this step was clamped to its actuator's limit
 };
 
+// The slave's friction reclaim: per joint the running maximum of the smaller of the two lower
+// bounds (friction model, energy balance). One implementation for the local controller and the
+// slave side of a master–slave pair on two PCs (side_controller.hpp).
+class SlaveReclaim {
+ public:
+  explicit SlaveReclaim(const ControllerParameters& params);  // validated parameters
+
+  struct Update {
+    double reclaimed = 0.0;       // to credit now, >= 0
+    int model_bound_binding = 0;  // joints whose friction-model bound was the smaller one
+  };
+  // Real-time, before the passivity layer's step (acting: the torques it will book now).
+  [[nodiscard]] Update update(const JointVector& slave_position, const JointMotion& slave_motion,
+                              const JointVector& slave_velocity, const SideSample& slave,
+                              const VelocityEstimator& velocity_estimator, const JointVector& acting,
+                              const JointVector& interaction_force) noexcept;
+  [[nodiscard]] const FrictionEnergyEstimator& friction_estimator(int joint) const noexcept {
+    return friction_[static_cast<std::size_t>(joint)];
+  }
+  [[nodiscard]] const EnergyBalanceBound& energy_balance(int joint) const noexcept {
+    return balance_[static_cast<std::size_t>(joint)];
+  }
+  [[nodiscard]] double credited(int joint) const noexcept { return credited_[static_cast<std::size_t>(joint)]; }
+  void apply_checked_retune(const ControllerParameters& next) noexcept;  // friction models, encoders
+  void restart() noexcept;
+
+ private:
+  int joints_;
+  std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
+  std::array<EnergyBalanceBound, kMaxJoints> balance_;
+  std::array<double, kMaxJoints> credited_{};
+};
+
 class BilateralController {
  public:
   explicit BilateralController(const ControllerParameters& params);
@@ -112,13 +150,13 @@ class BilateralController {
   [[nodiscard]] const ControlOutput& output() const noexcept { return out_; }
   [[nodiscard]] const EnergyBookkeeping& energy() const noexcept { return passivity_.energy(); }
   [[nodiscard]] const FrictionEnergyEstimator& friction_estimator(int joint) const noexcept {
-    return friction_[static_cast<std::size_t>(joint)];
+    return reclaim_.friction_estimator(joint);
   }
   [[nodiscard]] const EnergyBalanceBound& energy_balance(int joint) const noexcept {
-    return balance_[static_cast<std::size_t>(joint)];
+    return reclaim_.energy_balance(joint);
   }
   // What has been reclaimed at a slave joint: the running maximum of the smaller bound.
-  [[nodiscard]] double credited(int joint) const noexcept { return credited_[static_cast<std::size_t>(joint)]; }
+  [[nodiscard]] double credited(int joint) const noexcept { return reclaim_.credited(joint); }
   [[nodiscard]] const ControllerParameters& parameters() const noexcept { return params_; }
   [[nodiscard]] int joints() const noexcept { return params_.joints; }
 
@@ -142,10 +180,8 @@ class BilateralController {
   VelocityEstimator slave_velocity_;
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
-  std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
-  std::array<EnergyBalanceBound, kMaxJoints> balance_;
+  SlaveReclaim reclaim_;
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
-  std::array<double, kMaxJoints> credited_{};
   ControlOutput out_;
 };
 

@@ -69,13 +69,17 @@ struct TankSettings {
 };
 
 // Cumulative energy balance since start. Invariant (checked by the tests):
-//   tank = initial + damper_extracted + reclaimed - injected_master - injected_slave.
+//   tank = initial + damper_extracted + reclaimed + received - sent - injected_master - injected_slave.
+// received and sent stay 0 with one shared tank (local); with a tank per side they are the
+// energy exchanged with the other side's tank (energy_exchange.hpp).
 struct EnergyBookkeeping {
   double tank = 0.0;
   double injected_master = 0.0;   // work of the master's transparency torques (damper excluded)
   double injected_slave = 0.0;    // work of the slave's torques
   double damper_extracted = 0.0;  // energy the modulated damper took from the user
   double reclaimed = 0.0;         // friction energy moved into the tank
+  double received = 0.0;          // energy credited from the other side's tank
+  double sent = 0.0;              // energy taken out to send to the other side's tank
   double tank_min = 0.0;
 };
 
@@ -144,6 +148,17 @@ class PassivityLayer {
   // The slave torques that acted during the period ending at the next step()'s sample (the
   // ones that step() books): for the energy balance bound, read before step().
   [[nodiscard]] const JointVector& slave_torque_in_effect() const noexcept { return applied_slave_; }
+  // Energy exchange with another tank (a tank per side, energy_exchange.hpp), between steps.
+  // Real-time. Credits a quantum that has certainly arrived; ignores one that is not finite
+  // and > 0. Returns what was credited.
+  double credit_received(double quantum_J) noexcept;
+  // Takes up to `quantum_J` out of the tank to send now, never more than the last step left
+  // beyond what its limiter reserved for the torques in flight (spare_energy()): sending cannot
+  // break the limiter's promise. Returns what was taken (>= 0).
+  [[nodiscard]] double take_to_send(double quantum_J) noexcept;
+  // What the tank holds beyond the limiter's reserve for the torques commanded and in effect
+  // (all of it >= 0 without limit_torques), after the last step and the exchanges since.
+  [[nodiscard]] double spare_energy() const noexcept { return spare_; }
   // Safe stop: nothing is applied any more, so nothing more is booked.
   void zero_applied_torques() noexcept;
   // A new start after a stop: zero torques and a new position reference; the tank and the sums
@@ -189,6 +204,7 @@ class PassivityLayer {
   JointVector applied_master_transparency_, applied_master_damper_, applied_slave_;
   JointVector pending_master_transparency_, pending_master_damper_, pending_slave_;
   EnergyBookkeeping energy_;
+  double spare_ = 0.0;  // see spare_energy()
   PassivityOutput out_;
 };
 
