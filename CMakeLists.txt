@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(teleopd VERSION 0.1.0 LANGUAGES CXX)
+project(teleopd VERSION 0.1.0 LANGUAGES C CXX)  # C: the DDS types idlc generates
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -50,12 +50,14 @@ endif()
 
 include(CMakePackageConfigHelpers)
 install(EXPORT teleopTargets NAMESPACE teleop:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/teleop)
-# What the exported targets link: Eigen (control), libsocketcan (drivers), yaml-cpp (config).
+# What the exported targets link: Eigen (control), libsocketcan (drivers), yaml-cpp (config),
+# Cyclone DDS (dds_link).
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/teleopConfig.cmake
   "include(CMakeFindDependencyMacro)\n"
   "find_dependency(Eigen3 3.4 NO_MODULE)\n"
   "find_dependency(Threads)\n"
   "find_dependency(yaml-cpp)\n"
+  "find_dependency(CycloneDDS 0.10)\n"
   "find_dependency(PkgConfig)\n"
   "pkg_check_modules(LIBSOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)\n"
   "include(\${CMAKE_CURRENT_LIST_DIR}/teleopTargets.cmake)\n")

@@ -8,6 +8,7 @@ add_library(teleop_drivers
   src/link_control.cpp
   src/memory_bus.cpp
   src/socketcan_bus.cpp
+  src/network_settings.cpp  # the master–slave link's settings (the link: network/)
   # --- CANopen and CiA 402 clients ---
   src/canopen_codec.cpp
   src/canopen_eds.cpp
@@ -27,3 +28,6 @@ target_include_directories(teleop_drivers PUBLIC
 target_link_libraries(teleop_drivers PUBLIC teleop::error PRIVATE PkgConfig::LIBSOCKETCAN $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_drivers EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# The master–slave DDS link (issue 14): its own library, teleop::dds_link, the only one that links
+# Cyclone DDS.
+add_subdirectory(network)

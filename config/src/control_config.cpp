@@ -248,7 +248,7 @@ SimConfig read_sim_config(const Section& root) {
   // teleopd's own sections are accepted and ignored, so that one file serves both programs
   // (teleopd checks them; see teleopd_config.hpp).
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim", "realtime", "buses",
-                   "devices", "canopen", "reference", "safety", "telemetry", "calibration"});
+                   "devices", "canopen", "reference", "safety", "telemetry", "calibration", "role", "network"});
   SimConfig cfg;
   cfg.controller = read_controller(root);
   cfg.plant = read_plant(root, cfg.controller.joints);

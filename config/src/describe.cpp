@@ -1,5 +1,6 @@
 // The derived figures (bus loads) and the configuration summary (teleopd --check-config).
 #include <cmath>
+#include <cstdio>
 #include <ostream>
 #include <sstream>
 
@@ -208,6 +209,19 @@ std::string describe(const TeleopdConfig& cfg) {
   o << "telemetry: csv " << file(tl.csv) << ", candump " << file(tl.candump) << ", statistics "
     << (tl.stats_period_s > 0 ? "every " + num(tl.stats_period_s) + " s" : std::string("off")) << ", status socket "
     << file(tl.status_socket) << "\n";
+  if (const auto role = link_role(cfg.role)) {
+    const auto& n = cfg.network;
+    const auto qos = [](const drivers::TopicQos& q) {
+      return std::string(drivers::to_string(q.reliability)) + ", keep last " + std::to_string(q.depth);
+    };
+    char hash[24];
+    std::snprintf(hash, sizeof hash, "0x%016llx", static_cast<unsigned long long>(network_config_hash(cfg)));
+    o << "network: role " << to_string(cfg.role) << ", DDS domain " << n.domain_id << ", partition "
+      << (n.partition.empty() ? std::string("(default)") : "'" + n.partition + "'") << "; sends "
+      << drivers::state_topic(n, *role) << " (" << qos(n.state) << ") and " << drivers::energy_topic(n, *role) << " ("
+      << qos(n.energy) << "), reads the " << drivers::to_string(drivers::peer_of(*role)) << "'s; peer timeout "
+      << n.timeout_ms << " ms; config hash " << hash << " (the peer's must be the same)\n";
+  }
   const bool any_sim = std::any_of(cfg.buses.begin(), cfg.buses.end(), [](const BusConfig& b) { return b.is_sim(); });
   if (any_sim) {
     const auto& p = cfg.plant;

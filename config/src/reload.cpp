@@ -48,6 +48,8 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   const auto& sb = reloaded.safety;
   note(sa != sb, "safety");
   note(running.telemetry != reloaded.telemetry, "telemetry");
+  note(running.role != reloaded.role, "role");
+  note(running.network != reloaded.network, "network");
   note(running.plant != reloaded.plant || running.sim_duration_s != reloaded.sim_duration_s ||
            running.sim_drives != reloaded.sim_drives,
        "sim");

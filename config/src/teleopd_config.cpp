@@ -16,6 +16,7 @@
 #include "config_text.hpp"
 #include "control_sections.hpp"
 #include "drive_setup.hpp"
+#include "network_section.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
@@ -485,7 +486,7 @@ void read_calibrated_on(const Section& root, std::vector<AxisConfig>& slave) {
 TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& name) {
   const Section root = parse_document(text, name);
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "realtime", "buses", "devices",
-                   "canopen", "reference", "safety", "telemetry", "sim", "calibration"});
+                   "canopen", "reference", "safety", "telemetry", "sim", "calibration", "role", "network"});
   TeleopdConfig cfg;
   cfg.source = name;
   // The control and sim sections, read exactly as teleop-sim reads them.
@@ -513,6 +514,8 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);
+  cfg.role = read_role(root);
+  cfg.network = read_network(root, cfg.role, cfg.controller.period_s);
   cfg.sim_drives = read_sim_drives(root, cfg);
   read_calibrated_on(root, cfg.devices.slave);
 

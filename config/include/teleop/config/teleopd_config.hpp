@@ -17,6 +17,7 @@
 //   sim:       plant, user, environment, encoder, for the emulator; drives: [{node, bus, identity,
 //              quirks}] the emulated drives' 0x1018 and real-drive quirks (sim_drives.cpp)
 //   calibration: teleopd calibrate's settings (calibration_config.hpp)
+//   role, network: local, or one side of a master–slave pair over DDS (network_config.hpp)
 #include <cstdint>
 #include <iosfwd>
 #include <optional>
@@ -25,6 +26,7 @@
 
 #include "teleop/config/calibration_config.hpp"
 #include "teleop/config/control_config.hpp"
+#include "teleop/config/network_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/eds.hpp"
@@ -168,6 +170,8 @@ struct TeleopdConfig {
   double sim_duration_s = 20;  // sim.duration_s
   std::vector<sim::SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks
   std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)
+  Role role = Role::local;           // network_config.hpp
+  drivers::NetworkSettings network;  // read with role master or slave (or given with local)
 
   [[nodiscard]] const BusConfig& bus(const std::string& name) const;  // throws ConfigError
   // Drive client settings for an axis (name "master axis 0" etc.), from the canopen section.

@@ -12,6 +12,7 @@
 
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/drivers/can_frame.hpp"
+#include "teleop/drivers/spsc_ring.hpp"
 
 namespace teleop::daemon {
 
@@ -45,39 +46,8 @@ struct CanLogRecord {
   drivers::CanFrame frame;
 };
 
-// Lock-free ring for one producer thread and one consumer thread. Capacity is a power of two.
-template <typename T, std::size_t Capacity>
-class SpscRing {
-  static_assert((Capacity & (Capacity - 1)) == 0, "capacity must be a power of two");
-
- public:
-  // Producer side, real-time: never blocks; false (and counted) when full.
-  [[nodiscard]] bool try_push(const T& item) noexcept {
-    const std::size_t head = head_.load(std::memory_order_relaxed);
-    if (head - tail_.load(std::memory_order_acquire) == Capacity) {
-      dropped_.fetch_add(1, std::memory_order_relaxed);
-      return false;
-    }
-    slots_[head & (Capacity - 1)] = item;
-    head_.store(head + 1, std::memory_order_release);
-    return true;
-  }
-  // Consumer side.
-  [[nodiscard]] bool try_pop(T& out) noexcept {
-    const std::size_t tail = tail_.load(std::memory_order_relaxed);
-    if (tail == head_.load(std::memory_order_acquire)) return false;
-    out = slots_[tail & (Capacity - 1)];
-    tail_.store(tail + 1, std::memory_order_release);
-    return true;
-  }
-  [[nodiscard]] std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
-
- private:
-  alignas(64) std::atomic<std::size_t> head_{0};
-  alignas(64) std::atomic<std::size_t> tail_{0};
-  alignas(64) std::atomic<std::uint64_t> dropped_{0};
-  std::array<T, Capacity> slots_{};
-};
+// The lock-free SPSC ring (drivers/spsc_ring.hpp), shared with the DDS link.
+using drivers::SpscRing;
 
 using SampleRing = SpscRing<CycleSample, 4096>;     // 4 s at 1 kHz
 using CanLogRing = SpscRing<CanLogRecord, 16384>;   // ~3 s of 5 frames per cycle
