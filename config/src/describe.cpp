@@ -220,7 +220,9 @@ std::string describe(const TeleopdConfig& cfg) {
       << (n.partition.empty() ? std::string("(default)") : "'" + n.partition + "'") << "; sends "
       << drivers::state_topic(n, *role) << " (" << qos(n.state) << ") and " << drivers::energy_topic(n, *role) << " ("
       << qos(n.energy) << "), reads the " << drivers::to_string(drivers::peer_of(*role)) << "'s; peer timeout "
-      << n.timeout_ms << " ms; config hash " << hash << " (the peer's must be the same)\n";
+      << n.timeout_ms << " ms; config hash " << hash << " (the peer's must be the same)\n"
+      << "network: note: teleopd does not run this role yet (only role local); see the README, "
+         "\"Master and slave on two PCs\"\n";
   }
   const bool any_sim = std::any_of(cfg.buses.begin(), cfg.buses.end(), [](const BusConfig& b) { return b.is_sim(); });
   if (any_sim) {

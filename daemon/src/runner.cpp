@@ -365,6 +365,14 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
+  // The two-PC roles have their link and their control (drivers/network, control/side_controller)
+  // but no cycle yet: refused before anything is touched, rather than run as local.
+  if (config.role != config::Role::local) {
+    throw Error(ErrorKind::configuration,
+                options.config_path + ": role: " + config::to_string(config.role) +
+                    ": teleopd does not run the master-slave mode over DDS yet, only role: local (README, "
+                    "\"Master and slave on two PCs\")");
+  }
   // A calibration's settings and output directory are checked before anything is touched.
   std::unique_ptr<CalibrationRun> calibration;
   if (options.calibrate) calibration = std::make_unique<CalibrationRun>(config, *options.calibrate);
