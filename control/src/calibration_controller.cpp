@@ -5,6 +5,7 @@
 #include <numbers>
 #include <sstream>
 
+#include "teleop/control/calibration_fit.hpp"
 #include "teleop/control/parameter_error.hpp"
 
 namespace teleop::control {
@@ -113,8 +114,9 @@ void CalibrationSettings::validate(const std::string& where) const {
 
 double CalibrationController::planned_duration_s(const CalibrationSettings& s) noexcept {
   const int levels = s.velocity_count > 0 ? s.velocity_count : s.levels;
-  // A level ends once both directions had segment_s; its last pass can run past by one pass.
-  return s.standstill_s + levels * 3.0 * s.segment_s;
+  // A level ends once both directions had segment_s and the settled samples the fit needs, or
+  // kSegmentStretch x segment_s each without them; its last pass can run past by one pass.
+  return s.standstill_s + levels * (2.0 * kSegmentStretch + 1.0) * s.segment_s;
 }
 
 CalibrationController::CalibrationController(const CalibrationSettings& settings, double period_s)
@@ -131,7 +133,7 @@ double CalibrationController::standstill_sigma() const noexcept {
   return n_ > 1 ? std::sqrt(m2_ / static_cast<double>(n_ - 1)) : 0.0;
 }
 
-void CalibrationController::push(double position, double torque, double force) noexcept {
+void CalibrationController::push(double position, double torque, double force, bool held) noexcept {
   if (record_.size() == record_.capacity()) {
     ++dropped_;  // never reallocate in the cycle
     return;
@@ -140,10 +142,12 @@ void CalibrationController::push(double position, double torque, double force) n
   const double target = direction_ * plan_[static_cast<std::size_t>(2 * level_)].velocity;
   const bool settled = friction ? (reference_velocity_ == target && cruise_time_ >= settings_.settle_s)
                                 : time_ >= std::min(0.5, 0.2 * settings_.standstill_s);
+  if (friction && settled) ++settled_samples_[direction_ < 0 ? 1 : 0];
   record_.push_back({.time = time_, .position = position, .torque = torque, .force = force,
                      .reference_velocity = friction ? reference_velocity_ : 0.0,
                      .segment = static_cast<std::int16_t>(friction ? 2 * level_ + (direction_ < 0 ? 1 : 0) : -1),
-                     .settled = settled});
+                     .settled = settled,
+                     .held = held});
 }
 
 CalibrationStatus CalibrationController::stop(CalibrationStop why, double value) noexcept {
@@ -240,7 +244,13 @@ CalibrationStatus CalibrationController::step(double position, double force, int
     // segment_s; the level once both directions had segment_s.
     const double stopping = reference_velocity_ * std::abs(reference_velocity_) / (2.0 * s.acceleration);
     const bool edge = direction_ > 0 ? reference_ + stopping >= reverse_high_ : reference_ + stopping <= reverse_low_;
-    const bool both = direction_time_[0] >= s.segment_s && direction_time_[1] >= s.segment_s;
+    // A loaded host holds or skips samples: a direction goes on past segment_s until it has the
+    // settled samples the fit needs (calibration_fit.hpp), up to kSegmentStretch x segment_s.
+    const auto direction_done = [&](std::size_t d) {
+      return direction_time_[d] >= s.segment_s &&
+             (settled_samples_[d] >= kCalibrationMinSegmentSamples || direction_time_[d] >= kSegmentStretch * s.segment_s);
+    };
+    const bool both = direction_done(0) && direction_done(1);
     if (both) {
       if (++level_ == level_count_) {
         status_.phase = CalibrationPhase::done;
@@ -250,6 +260,7 @@ CalibrationStatus CalibrationController::step(double position, double force, int
         return status_;
       }
       direction_time_[0] = direction_time_[1] = 0.0;
+      settled_samples_[0] = settled_samples_[1] = 0;
       pass_time_ = 0.0;
       cruise_time_ = 0.0;
       // The next level starts towards the side with more room.
@@ -266,7 +277,7 @@ CalibrationStatus CalibrationController::step(double position, double force, int
   }
   if (std::abs(torque) >= s.max_torque) return stop(CalibrationStop::torque, torque);
   status_.torque = torque;
-  if (!held) push(position, torque, force);
+  push(position, torque, force, held);
   return status_;
 }
 

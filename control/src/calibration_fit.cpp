@@ -13,8 +13,8 @@ namespace teleop::control {
 namespace {
 
 constexpr int kMaxBatches = 20;
-constexpr int kMinBatches = 5;
-constexpr int kMinBatchSamples = 50;
+constexpr int kMinBatches = kCalibrationMinBatches;
+constexpr int kMinBatchSamples = kCalibrationBatchSamples;
 constexpr double kSignificant = 2.0;  // standard errors: a Stribeck segment, an asymmetry, a low segment
 constexpr int kRippleBins = 100;  // 3 mm over a 0.3 m window: finer than a cogging period
 
@@ -56,7 +56,7 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
   r.quantization_step = in.quantization_step;
   std::vector<double> t, q;
   for (const auto& s : in.samples) {
-    if (s.segment < 0 && s.settled) {
+    if (s.segment < 0 && s.settled && !s.held) {
       t.push_back(s.time);
       q.push_back(s.position);
     }
@@ -143,15 +143,20 @@ SegmentResult analyse_segment(int index, double velocity, const std::vector<cons
   std::size_t start = 0;
   for (std::size_t i = 1; i <= samples.size(); ++i) {
     if (i == samples.size() || samples[i]->time - samples[i - 1]->time > 1.5 * in.period_s) {
-      if (i - start > 2) {
-        double mt = 0.0, mq = 0.0;
+      // The real positions of the pass only (a held sample repeats the last one).
+      double mt = 0.0, mq = 0.0;
+      std::size_t real = 0;
+      for (std::size_t k = start; k < i; ++k) {
+        if (samples[k]->held) continue;
+        mt += samples[k]->time;
+        mq += samples[k]->position;
+        ++real;
+      }
+      if (real > 2) {
+        mt /= static_cast<double>(real);
+        mq /= static_cast<double>(real);
         for (std::size_t k = start; k < i; ++k) {
-          mt += samples[k]->time;
-          mq += samples[k]->position;
-        }
-        mt /= static_cast<double>(i - start);
-        mq /= static_cast<double>(i - start);
-        for (std::size_t k = start; k < i; ++k) {
+          if (samples[k]->held) continue;
           sxx += (samples[k]->time - mt) * (samples[k]->time - mt);
           sxy += (samples[k]->time - mt) * (samples[k]->position - mq);
         }
@@ -351,6 +356,7 @@ CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
     for (const auto& s : out.segments) {
       if (!s.in_fit || std::abs(s.velocity) > ripple_speed) continue;
       for (const auto* x : by_segment[s.index]) {
+        if (x->held) continue;
         lo = std::min(lo, x->position);
         hi = std::max(hi, x->position);
       }
@@ -363,6 +369,7 @@ CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
         const std::size_t side = s.velocity > 0 ? 0 : 1;
         const double direction = s.velocity > 0 ? 1.0 : -1.0;
         for (const auto* x : by_segment[s.index]) {
+          if (x->held) continue;  // its position is not where its torque acted
           const int bin = std::min(kRippleBins - 1, static_cast<int>((x->position - lo) / (hi - lo) * kRippleBins));
           sum[side][static_cast<std::size_t>(bin)] += direction * (x->torque - s.mean_torque);
           ++count[side][static_cast<std::size_t>(bin)];

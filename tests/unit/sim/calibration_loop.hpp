@@ -28,8 +28,10 @@ inline PlantModel calibration_plant(DeviceModel slave) {
   return m;
 }
 
+// held_of_three: of every three samples, this many are held (the feedback missed: the controller
+// sees the last real position and records nothing), as on a loaded host.
 inline CalibrationRun run_calibration(const PlantModel& model, const control::CalibrationSettings& settings,
-                                      std::uint64_t seed, double period_s = 1e-3) {
+                                      std::uint64_t seed, double period_s = 1e-3, int held_of_three = 0) {
   control::CalibrationController controller(settings, period_s);
   Plant plant(model);
   Encoder encoder(model.encoder, derive_seed(seed, 1));
@@ -37,9 +39,11 @@ inline CalibrationRun run_calibration(const PlantModel& model, const control::Ca
   control::JointVector applied = zero;
   CalibrationRun run;
   const long limit = static_cast<long>(control::CalibrationController::planned_duration_s(settings) / period_s) + 10;
+  double last_real = encoder.measure(plant.slave_position()[0]);
   for (long k = 0; k < limit; ++k) {
-    const double q = encoder.measure(plant.slave_position()[0]);
-    run.status = controller.step(q, plant.interaction_force()[0]);
+    const bool held = k % 3 < held_of_three;
+    if (!held) last_real = encoder.measure(plant.slave_position()[0]);
+    run.status = controller.step(last_real, plant.interaction_force()[0], 1, held);
     plant.advance(zero, applied, period_s);  // the torque of the previous sample acts now
     applied[0] = run.status.torque;
     if (run.status.finished()) break;

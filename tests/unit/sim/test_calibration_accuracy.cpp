@@ -165,6 +165,25 @@ TEST(CalibrationAccuracy, QuickTakesAtMost20sWithWiderBounds) {
   EXPECT_LE(quick.result.written.coulomb, 0.1);
 }
 
+// A loaded host: two samples of three held, at 250 Hz. The torques of held periods acted and
+// count (left out, the loop's harder push on a stale position read viscous friction 11 % low:
+// 1.775 +- 0.016 against 2.0), their positions do not; every segment keeps enough samples.
+TEST(CalibrationAccuracy, HeldSamplesCountTheirTorqueNotTheirPosition) {
+  const auto loaded = run_calibration(calibration_plant(table1()), calibration_settings().quick(), 7, 4e-3, 2);
+  print("Table I --quick, 250 Hz, 2 of 3 samples held", loaded);
+  ASSERT_EQ(loaded.status.phase, CalibrationPhase::done);
+  ASSERT_TRUE(loaded.result.ok) << loaded.result.failure;
+  for (const auto& s : loaded.result.segments) {
+    EXPECT_FALSE(s.too_short) << "segment " << s.index << " (" << s.velocity << " per s): " << s.samples << " samples";
+  }
+  const auto& fit = loaded.result.fit;
+  EXPECT_NEAR(fit.coulomb_positive.estimate, 0.1, 4 * fit.coulomb_positive.standard_error);
+  EXPECT_NEAR(fit.coulomb_negative.estimate, 0.1, 4 * fit.coulomb_negative.standard_error);
+  EXPECT_NEAR(fit.viscous.estimate, 2.0, 4 * fit.viscous.standard_error);
+  EXPECT_LE(loaded.result.written.coulomb, std::min(fit.coulomb_positive.estimate, fit.coulomb_negative.estimate));
+  EXPECT_LE(loaded.result.written.viscous, fit.viscous.estimate);
+}
+
 TEST(CalibrationAccuracy, SegmentsInContactWithTheWallAreExcluded) {
   PlantModel m = calibration_plant(table1());
   m.wall.enabled = true;

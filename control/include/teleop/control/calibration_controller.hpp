@@ -81,6 +81,10 @@ struct CalibrationSample {
   double reference_velocity = 0.0;
   std::int16_t segment = -1;  // -1 standstill, else the 0-based segment (2 level + (dir < 0))
   bool settled = false;   // counts for the analysis
+  // The feedback missed this period: `position` is the last real one. The torque acted all the
+  // same and counts for the segment's mean (leaving held periods out biases it: their stale
+  // position makes the loop push harder, by about stiffness x v x T); the position does not.
+  bool held = false;
 };
 
 // A planned segment: a level in one direction.
@@ -121,7 +125,7 @@ class CalibrationController {
     return settings_.velocity_count > 0 ? settings_.velocity_count : settings_.levels;
   }
   CalibrationStatus stop(CalibrationStop why, double value) noexcept;
-  void push(double position, double torque, double force) noexcept;
+  void push(double position, double torque, double force, bool held) noexcept;
 
   CalibrationSettings settings_;
   double period_s_;
@@ -143,6 +147,9 @@ class CalibrationController {
   int direction_ = 1;
   double reference_ = 0.0, reference_velocity_ = 0.0;
   double direction_time_[2] = {0.0, 0.0};  // time spent per direction in this level (+, -)
+  int settled_samples_[2] = {0, 0};         // recorded settled samples per direction in this level
+  // A direction short of settled samples (held or skipped ones) goes on up to this x segment_s.
+  static constexpr double kSegmentStretch = 6.0;
   double pass_time_ = 0.0;                 // since the last reversal
   double cruise_time_ = 0.0;               // since the reference reached its target velocity
   double reverse_low_ = 0.0, reverse_high_ = 0.0;

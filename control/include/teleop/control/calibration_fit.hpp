@@ -33,6 +33,13 @@ namespace teleop::control {
 [[nodiscard]] double student_t_quantile(double p, double dof) noexcept;
 [[nodiscard]] double chi_square_quantile(double p, double dof) noexcept;  // Wilson–Hilferty
 
+// A segment's mean torque and its standard error come from batch means: at least this many
+// batches of this many settled samples, or the segment is left out of the fit (too_short). The
+// controller keeps a level going until each direction has them (calibration_controller.hpp).
+inline constexpr int kCalibrationMinBatches = 5;
+inline constexpr int kCalibrationBatchSamples = 50;
+inline constexpr int kCalibrationMinSegmentSamples = kCalibrationMinBatches * kCalibrationBatchSamples;
+
 struct CalibrationFitInput {
   std::span<const CalibrationSample> samples;
   std::span<const CalibrationSegmentPlan> plan;  // the controller's, segment_count() of them
