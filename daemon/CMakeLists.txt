@@ -25,7 +25,7 @@ add_library(teleop::daemon ALIAS teleop_daemon)
 set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)
 target_include_directories(teleop_daemon PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_daemon PUBLIC teleop::control teleop::drivers Threads::Threads
+target_link_libraries(teleop_daemon PUBLIC teleop::control teleop::drivers teleop::dds_link Threads::Threads
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_daemon EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

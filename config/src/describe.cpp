@@ -123,8 +123,14 @@ std::string describe(const TeleopdConfig& cfg) {
       << (s.raw_type == drivers::ForceRawType::i16 ? " i16" : " i32") << (s.axes == 1 ? " axis" : " axes")
       << " from TPDO" << int{s.first_tpdo} << " (" << hex(s.cob_ids.tpdo_base[s.first_tpdo - 1U] + s.node)
       << "), force = " << joined(scales, "; ") << "\n";
+  } else if (cfg.role == Role::master) {
+    o << "force sensor: none at the master (the slave's, if any, is the slave teleopd's)\n";
   } else {
     o << "force sensor: none (interaction force taken as zero)\n";
+  }
+  if (cfg.role != Role::local) {
+    o << "devices: the " << to_string(cfg.role) << "'s only (role " << to_string(cfg.role) << "; the "
+      << (cfg.role == Role::master ? "slave" : "master") << "'s are driven by the other teleopd)\n";
   }
   o << "canopen: teleopd node " << int{co.master_node} << " heartbeat " << co.master_heartbeat_ms
     << " ms (drives stop after " << co.drive_consumer_timeout_ms << " ms without it); drive heartbeat "
@@ -220,9 +226,7 @@ std::string describe(const TeleopdConfig& cfg) {
       << (n.partition.empty() ? std::string("(default)") : "'" + n.partition + "'") << "; sends "
       << drivers::state_topic(n, *role) << " (" << qos(n.state) << ") and " << drivers::energy_topic(n, *role) << " ("
       << qos(n.energy) << "), reads the " << drivers::to_string(drivers::peer_of(*role)) << "'s; peer timeout "
-      << n.timeout_ms << " ms; config hash " << hash << " (the peer's must be the same)\n"
-      << "network: note: teleopd does not run this role yet (only role local); see the README, "
-         "\"Master and slave on two PCs\"\n";
+      << n.timeout_ms << " ms; config hash " << hash << " (the peer's must be the same)\n";
   }
   const bool any_sim = std::any_of(cfg.buses.begin(), cfg.buses.end(), [](const BusConfig& b) { return b.is_sim(); });
   if (any_sim) {

@@ -171,6 +171,38 @@ ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const st
   return f;
 }
 
+// devices: both sides with role local; with master or slave only that side's (the force sensor is
+// the slave's). The other side's devices are refused, not ignored: they belong in the other
+// teleopd's config, and a config that lists them here would suggest this one drives them.
+void read_devices(const Section& root, TeleopdConfig& cfg, Sources& src) {
+  const int joints = cfg.controller.joints;
+  const bool has_master = cfg.role != Role::slave;
+  const bool has_slave = cfg.role != Role::master;
+  if (!root.has("devices")) {
+    root.fail_at("devices", "nothing",
+                 cfg.role == Role::local ? "a map {master, slave, force_sensor} (required)"
+                 : has_master            ? "a map {master} (required with role master)"
+                                         : "a map {slave, force_sensor} (required with role slave)");
+  }
+  const Section devices = root.child("devices");
+  devices.allow_only({"master", "slave", "force_sensor"});
+  const std::string role = to_string(cfg.role);
+  const auto refuse = [&](const char* key, const std::string& what) {
+    devices.fail_at(key, devices.found(key),
+                    "no " + what + " with role " + role + " (this teleopd drives only the " + role +
+                        "'s devices; the other side's belong in the other teleopd's config)");
+  };
+  if (!has_master && devices.has("master")) refuse("master", "master device");
+  if (!has_slave && devices.has("slave")) refuse("slave", "slave device");
+  if (!has_slave && devices.has("force_sensor")) refuse("force_sensor", "force sensor (it is the slave's)");
+  if (has_master) cfg.devices.master = read_side(devices, true, joints, cfg.buses, src.master_axes);
+  if (has_slave) cfg.devices.slave = read_side(devices, false, joints, cfg.buses, src.slave_axes);
+  if (devices.has("force_sensor")) {
+    src.sensor = devices.child("force_sensor");
+    cfg.devices.force_sensor = read_force_sensor(*src.sensor, joints, cfg.buses);
+  }
+}
+
 drivers::canopen::CobIds read_cob_ids(const Section& s) {
   s.allow_only({"nmt", "sync", "emcy", "tpdo1", "tpdo2", "tpdo3", "tpdo4", "rpdo1", "rpdo2", "rpdo3", "rpdo4",
                 "sdo_request", "sdo_response", "heartbeat"});
@@ -400,10 +432,10 @@ void check_bus_loads(const TeleopdConfig& cfg, const Sources& src) {
 void check_driver_settings(const TeleopdConfig& cfg, const Section& root) {
   root.check("devices", [&] {
     for (bool master : {true, false}) {
-      for (int j = 0; j < cfg.controller.joints; ++j) {
-        const drivers::cia402::DriveClient client(cfg.drive_config(master, j));
-        const drivers::cia402::UnitConverter units(
-            (master ? cfg.devices.master : cfg.devices.slave)[static_cast<std::size_t>(j)].units);
+      const auto& axes = master ? cfg.devices.master : cfg.devices.slave;  // empty: the other teleopd's side
+      for (std::size_t j = 0; j < axes.size(); ++j) {
+        const drivers::cia402::DriveClient client(cfg.drive_config(master, static_cast<int>(j)));
+        const drivers::cia402::UnitConverter units(axes[j].units);
       }
     }
     if (cfg.devices.force_sensor) {
@@ -499,23 +531,16 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   Sources src;
   cfg.realtime = read_realtime(root);
   cfg.buses = read_buses(root, src);
-  if (!root.has("devices")) root.fail_at("devices", "nothing", "a map {master, slave, force_sensor} (required)");
-  const Section devices = root.child("devices");
-  devices.allow_only({"master", "slave", "force_sensor"});
-  cfg.devices.master = read_side(devices, true, joints, cfg.buses, src.master_axes);
-  cfg.devices.slave = read_side(devices, false, joints, cfg.buses, src.slave_axes);
-  if (devices.has("force_sensor")) {
-    src.sensor = devices.child("force_sensor");
-    cfg.devices.force_sensor = read_force_sensor(*src.sensor, joints, cfg.buses);
-  }
+  // The role first: with master or slave, devices: holds only that side's (network_config.hpp).
+  cfg.role = read_role(root);
+  cfg.network = read_network(root, cfg.role, cfg.controller.period_s);
+  read_devices(root, cfg, src);
   cfg.canopen = read_canopen(root, cfg.controller.period_s, src);
   if (cfg.devices.force_sensor) cfg.devices.force_sensor->sensor.cob_ids = cfg.canopen.cob_ids;
   cfg.reference = read_reference(root);
   cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);
-  cfg.role = read_role(root);
-  cfg.network = read_network(root, cfg.role, cfg.controller.period_s);
   cfg.sim_drives = read_sim_drives(root, cfg);
   read_calibrated_on(root, cfg.devices.slave);
 
@@ -523,9 +548,11 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   check_cob_ids(cfg, src);
   check_bus_loads(cfg, src);
   check_driver_settings(cfg, root);
-  for (int j = 0; j < joints; ++j) {
-    const auto i = static_cast<std::size_t>(j);
+  // A side another teleopd drives keeps the default model: this one never commands its torques.
+  for (std::size_t i = 0; i < cfg.devices.master.size(); ++i) {
     cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
+  }
+  for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
   }
   // The energy balance counts the environment's work only where a sensor measures it; its error

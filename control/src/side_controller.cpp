@@ -97,7 +97,7 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
     zero_torques();
     return StepStatus::non_finite_input;
   }
-  const JointMotion& motion = motion_.update(in.position, in.periods_elapsed);
+  const JointMotion& motion = motion_.update(in.position, in.periods_elapsed, in.held);
   const JointVector& v = velocity_.update(motion);
   const JointVector& predicting = velocity_.fast_velocity();
   out_.velocity = v;
@@ -120,7 +120,7 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
 
   out_.reclaimed_this_step = 0.0;
   if (!master) {
-    out_.reclaimed_this_step = reclaim_.update(in.position, motion, v, SideSample{}, velocity_,
+    out_.reclaimed_this_step = reclaim_.update(in.position, motion, v, SideSample{.held = in.held}, velocity_,
                                                passivity_.slave_torque_in_effect(), force)
                                    .reclaimed;
   }

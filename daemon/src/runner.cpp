@@ -52,6 +52,12 @@ class MonotonicClock final : public Clock {
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
   }
+  // The records' send times to the peer: the clock chrony or PTP keeps in step across the PCs.
+  [[nodiscard]] std::int64_t realtime_ns() const noexcept override {
+    timespec ts{};
+    clock_gettime(CLOCK_REALTIME, &ts);
+    return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  }
 };
 
 sim::EmulatorOptions emulator_options(std::uint64_t seed) {
@@ -81,7 +87,7 @@ class EmbeddedSim final : public SimPeer {
     const std::uint64_t running = teleop.totals().running_cycles;
     if (running == running_cycles_seen_) return;
     running_cycles_seen_ = running;
-    audit_.observe(teleop.controller().energy().reclaimed, friction_dissipated());
+    audit_.observe(teleop.energy().reclaimed, friction_dissipated());
   }
   // Max over the running cycles of reclaimed - physically dissipated.
   [[nodiscard]] double max_reclaim_excess() const noexcept { return audit_.max_excess_J(); }
@@ -276,10 +282,12 @@ void check_output_path(const std::string& what, const std::string& path) {
 // Written to PATH.tmp, checked after the close, then renamed over PATH: a full disk or an I/O
 // error gives an error and no truncated file. Returns false (and says why) when it failed.
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
-                   const EmbeddedSim* sim, double duration_s, const ThreadUsage& cycle_usage, long cycle_minor_faults,
-                   std::uint64_t cycle_allocations) {
-  const auto& e = teleop.controller().energy();
+                   const EmbeddedSim* sim, const DdsPeerLink* link, double duration_s, const ThreadUsage& cycle_usage,
+                   long cycle_minor_faults, std::uint64_t cycle_allocations) {
+  const auto& e = teleop.energy();
   const auto& t = teleop.totals();
+  // The force error is the master's torque against the slave's force: none at the slave.
+  const bool slave_side = link && link->link().settings().role == drivers::LinkRole::slave;
   rusage self{};
   getrusage(RUSAGE_SELF, &self);
   const std::string tmp = path + ".tmp";
@@ -304,7 +312,9 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"reclaim_ratio\": " << number(sim ? e.reclaimed / dissipated : NAN) << ",\n"
       << "  \"damper_energy_J\": " << number(e.damper_extracted) << ",\n"
       << "  \"rms_force_error_N\": "
-      << number(t.running_cycles ? std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles)) : NAN) << ",\n"
+      << number(t.running_cycles && !slave_side ? std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles))
+                                                : NAN)
+      << ",\n"
       << "  \"tank_min_J\": " << number(e.tank_min) << ",\n"
       << "  \"tank_final_J\": " << number(e.tank) << ",\n"
       << "  \"max_reclaim_excess_J\": " << number(sim ? sim->max_reclaim_excess() : NAN) << ",\n"
@@ -327,7 +337,21 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"cycle_thread_cpu_s\": " << number(cycle_usage.cpu_s) << ",\n"
       << "  \"cycle_minor_faults_while_running\": " << cycle_minor_faults << ",\n"
       << "  \"cycle_allocations_while_running\": " << cycle_allocations << ",\n"
-      << "  \"peak_rss_kB\": " << self.ru_maxrss << "\n"
+      << "  \"peak_rss_kB\": " << self.ru_maxrss << (link ? ",\n" : "\n");
+  if (link) {  // role master or slave: the link to the peer, as the link and as the cycle counted it
+    const drivers::DdsLinkCounters c = link->link().counters();
+    out << "  \"peer\": {\"role\": \"" << drivers::to_string(link->link().settings().role) << "\", "
+        << "\"sent_state\": " << c.sent_state << ", \"sent_energy\": " << c.sent_energy
+        << ", \"received_state\": " << c.received_state << ", \"received_energy\": " << c.received_energy
+        << ", \"dropped_outgoing_state\": " << c.dropped_outgoing_state
+        << ", \"dropped_outgoing_energy\": " << c.dropped_outgoing_energy
+        << ", \"dropped_incoming_state\": " << c.dropped_incoming_state
+        << ", \"dropped_incoming_energy\": " << c.dropped_incoming_energy << ", \"refused\": " << c.refused
+        << ", \"write_errors\": " << c.write_errors << ", \"cycle_states_received\": " << t.peer_states_received
+        << ", \"cycle_energy_received\": " << t.peer_energy_received << ", \"energy_sent_J\": " << number(e.sent)
+        << ", \"energy_received_J\": " << number(e.received) << "}\n";
+  }
+  out
       << "}\n";
   out.close();
   if (out.fail()) {
@@ -365,13 +389,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  // The two-PC roles have their link and their control (drivers/network, control/side_controller)
-  // but no cycle yet: refused before anything is touched, rather than run as local.
-  if (config.role != config::Role::local) {
-    throw Error(ErrorKind::configuration,
-                options.config_path + ": role: " + config::to_string(config.role) +
-                    ": teleopd does not run the master-slave mode over DDS yet, only role: local (README, "
-                    "\"Master and slave on two PCs\")");
+  if (options.calibrate && config.role != config::Role::local) {
+    throw Error(ErrorKind::configuration, options.config_path + ": role: " + config::to_string(config.role) +
+                                              ": teleopd calibrate runs with role local only (both devices on one PC)");
   }
   // A calibration's settings and output directory are checked before anything is touched.
   std::unique_ptr<CalibrationRun> calibration;
@@ -384,6 +404,15 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   check_output_path("telemetry.csv", config.telemetry.csv);
   check_output_path("telemetry.candump", config.telemetry.candump);
   BusSet buses = open_buses(config);
+  // Role master or slave: the DDS link to the peer. Before the real-time set-up, so that its
+  // threads and Cyclone's stay SCHED_OTHER and unpinned; the cycle only touches its rings.
+  std::unique_ptr<DdsPeerLink> link;
+  if (const auto link_role = config::link_role(config.role)) {
+    link = std::make_unique<DdsPeerLink>(drivers::DdsLinkSettings{
+        .role = *link_role, .network = config.network, .config_hash = config::network_config_hash(config)});
+    log_info("network: role %s, DDS domain %u, peer timeout %u ms", config::to_string(config.role),
+             static_cast<unsigned>(config.network.domain_id), static_cast<unsigned>(config.network.timeout_ms));
+  }
   // Before any thread exists: a refusal (realtime.enforce) ends the process cleanly here. The
   // helper threads created below inherit SCHED_FIFO and lower themselves to SCHED_OTHER.
   const auto report = setup_realtime(config.realtime);
@@ -411,6 +440,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   Teleoperation teleop(config, buses.ports, sim.get(), clock, samples.get(),
                        config.telemetry.candump.empty() ? nullptr : can_log.get());
   if (calibration) teleop.set_calibration(calibration->per_axis());
+  if (link) teleop.set_peer_link(link.get());
 
   TelemetryOptions topts;
   topts.trace_path = config.telemetry.csv;
@@ -514,9 +544,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
             log_info("%s", line.c_str());
           }
         }
-        for (int j = 0; j < config.controller.joints; ++j) {
-          const auto& axis = config.devices.slave[static_cast<std::size_t>(j)];
-          const std::string mismatch = config::calibrated_drive_mismatch(axis, j, teleop.drive(false, j).identity());
+        for (std::size_t j = 0; j < config.devices.slave.size(); ++j) {  // none with role master
+          const auto& axis = config.devices.slave[j];
+          const int joint = static_cast<int>(j);
+          const std::string mismatch =
+              config::calibrated_drive_mismatch(axis, joint, teleop.drive(false, joint).identity());
           if (!mismatch.empty()) log_warning("%s", mismatch.c_str());
         }
       }
@@ -617,11 +649,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   const auto stats = telemetry.snapshot();
   bool outputs_ok = !stats.trace_failed && !stats.candump_failed;
   if (!options.summary_path.empty()) {
-    outputs_ok = write_summary(options.summary_path, teleop, stats, sim.get(), duration, usage, cycle_faults,
-                               cycle_allocations) &&
+    outputs_ok = write_summary(options.summary_path, teleop, stats, sim.get(), link.get(), duration, usage,
+                               cycle_faults, cycle_allocations) &&
                  outputs_ok;
   }
-  const auto& e = teleop.controller().energy();
+  const auto& e = teleop.energy();
   std::fprintf(stdout,
                "teleopd: %.1f s, %llu cycles; reclaimed %.4f J%s; damper %.4f J; tank min %.4f J; wake-up latency "
                "p50 %.1f us p99 %.1f us p99.9 %.1f us max %.1f us; overruns %llu; missed feedback %llu; %s\n",

@@ -21,6 +21,8 @@ const char* to_string(StopCause cause) noexcept {
     case StopCause::foreign_master: return "another CANopen master on the bus (SYNC or RPDO not sent by teleopd)";
     case StopCause::operator_stop: return "operator stop";
     case StopCause::shutdown: return "shutdown";
+    case StopCause::peer_lost: return "peer lost";
+    case StopCause::peer_refused: return "peer refused";
   }
   return "?";
 }

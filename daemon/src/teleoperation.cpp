@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "teleop/control/parameter_error.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
@@ -67,13 +68,16 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
   TeleoperationParams p;
   p.buses = config.buses.size();
   p.controller = config.controller;
+  p.role = config.role;
+  p.peer_timeout_ns = std::int64_t{config.network.timeout_ms} * 1'000'000;
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
-    for (int j = 0; j < config.controller.joints; ++j) {
-      const auto& a = (master ? config.devices.master : config.devices.slave)[static_cast<std::size_t>(j)];
+    const auto& axes = master ? config.devices.master : config.devices.slave;  // none: the other teleopd's side
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      const auto& a = axes[j];
       (master ? p.master : p.slave)
-          .push_back({config.drive_config(master, j), a.units, bus_index(config, a.bus), a.use_drive_velocity,
-                      a.position_offset});
+          .push_back({config.drive_config(master, static_cast<int>(j)), a.units, bus_index(config, a.bus),
+                      a.use_drive_velocity, a.position_offset});
     }
   }
   if (config.devices.force_sensor) {
@@ -93,15 +97,19 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
       limits_(safety_limits(params_.safety)), feedback_(buses_, params_.canopen.cob_ids, clock, can_log) {
   if (buses_.size() != params_.buses) throw Error(ErrorKind::usage, "one BusPort per configured bus");
   const int joints = params_.controller.joints;
+  const bool local = params_.role == config::Role::local;
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
     const auto& axes = master ? params_.master : params_.slave;
-    if (axes.size() != static_cast<std::size_t>(joints)) throw Error(ErrorKind::usage, "one axis per joint and side");
-    for (int j = 0; j < joints; ++j) {
-      const auto& a = axes[static_cast<std::size_t>(j)];
+    const bool here = local || (params_.role == config::Role::master) == master;
+    if (axes.size() != (here ? static_cast<std::size_t>(joints) : 0U)) {
+      throw Error(ErrorKind::usage, "one axis per joint and side (none for the side the other teleopd drives)");
+    }
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      const auto& a = axes[j];
       if (a.bus >= buses_.size()) throw Error(ErrorKind::usage, "an axis on a bus without a BusPort");
       AxisIo io(a.units, params_.relative_reference, a.position_offset, a.use_drive_velocity);
-      axes_.push_back(std::make_unique<Axis>(a.drive, io, a.bus, master, j));
+      axes_.push_back(std::make_unique<Axis>(a.drive, io, a.bus, master, static_cast<int>(j)));
       feedback_.add_drive(axes_.back()->client, axes_.back()->bus, a.use_drive_velocity);
       fleet_.add(axes_.back()->client);
     }
@@ -112,21 +120,41 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     force_bus_ = params_.force_sensor->bus;
     feedback_.set_force_sensor(*force_sensor_, force_bus_);
   }
-  controller_ = std::make_unique<control::BilateralController>(params_.controller);
+  if (local) {
+    controller_ = std::make_unique<control::BilateralController>(params_.controller);
+  } else {
+    if (params_.peer_timeout_ns <= 0) throw Error(ErrorKind::usage, "role master or slave needs a peer timeout");
+    side_ = std::make_unique<control::SideController>(
+        params_.role == config::Role::master ? control::Side::master : control::Side::slave, params_.controller,
+        params_.exchange);
+  }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
                   &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
-                  &commanded_slave_}) {
+                  &commanded_slave_, &side_in_.position, &side_in_.interaction_force, &state_record_.position,
+                  &state_record_.velocity, &state_record_.force, &state_record_.desired_force}) {
     v->setZero(joints);
   }
+}
+
+const control::EnergyBookkeeping& Teleoperation::energy() const noexcept {
+  return side_ ? side_->energy() : controller_->energy();
+}
+
+void Teleoperation::set_peer_link(PeerLink* link) {
+  if (!side_ || link == nullptr) throw Error(ErrorKind::usage, "a peer link is for role master or slave only");
+  link_ = link;
+  refused_seen_ = link->refused();  // refusals before the cycle existed are the log's, not a stop
 }
 
 Teleoperation::~Teleoperation() = default;
 
 const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const noexcept {
-  const std::size_t i = static_cast<std::size_t>(joint + (master ? 0 : params_.controller.joints));
-  return axes_[i]->client;
+  for (const auto& axis : axes_) {
+    if (axis->master == master && axis->joint == joint) return axis->client;
+  }
+  return axes_.front()->client;  // not one of this teleopd's axes (role master or slave): a misuse
 }
 
 std::string Teleoperation::stop_message() const {
@@ -149,6 +177,11 @@ std::string Teleoperation::stop_message() const {
     if (r.emcy) message += ": " + canopen::describe(*r.emcy);
   } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && force_sensor_)) {
     message += ": force sensor silent";
+  } else if (r.cause == StopCause::peer_lost) {
+    message += ": peer silent for " + std::to_string(r.peer_silence_ns / 1'000'000) + " ms (network.timeout_ms " +
+               std::to_string(params_.peer_timeout_ns / 1'000'000) + ")";
+  } else if (r.cause == StopCause::peer_refused && link_) {
+    message += ": " + link_->last_refusal();
   }
   return message;
 }
@@ -164,6 +197,7 @@ void Teleoperation::publish_stop_record() noexcept {
       cause_axis_ >= 0 && client.failed() && (c == StopCause::drive_failed || c == StopCause::startup_failed);
   if (stop_record_.drive_failure) stop_record_.failure = client.failure();
   stop_record_.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
+  stop_record_.peer_silence_ns = peer_silence_ns_;
   stop_record_seq_.fetch_add(1, std::memory_order_release);  // even: done
 }
 
@@ -175,6 +209,7 @@ void Teleoperation::request_enable() noexcept { enable_requested_.store(true, st
 void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
 
 bool Teleoperation::post_retune(const control::ControllerParameters& params) {
+  if (side_) throw control::ParameterError("a retune is not supported with role master or slave (yet): restart both");
   // Checked here, so that the cycle only copies (params_ never change after construction).
   control::BilateralController::check_retune(params_.controller, params);
   Mailbox expected = Mailbox::free;
@@ -205,6 +240,7 @@ std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
 }  // namespace
 
 void Teleoperation::begin(std::int64_t now_ns) {
+  if (side_ && link_ == nullptr) throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link)");
   state_.store(RunState::starting, std::memory_order_release);
   fleet_.begin_startup(now_ns);
   next_master_heartbeat_ns_ = now_ns;
@@ -231,13 +267,17 @@ void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
 }
 
 void Teleoperation::capture_reference() noexcept {
+  // Role master or slave: the reference of the first start is kept through a stop and enable, so
+  // that this side's positions, as the side controller and the peer see them, stay continuous.
+  const bool keep = side_ && reference_captured_;
+  reference_captured_ = true;
   for (auto& axis : axes_) {
-    axis->io.capture_reference(axis->client.cyclic().feedback().position_counts);
+    if (!keep) axis->io.capture_reference(axis->client.cyclic().feedback().position_counts);
     axis->emergencies_seen = axis->client.counters().emergencies;  // only EMCYs while running count
   }
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
-  controller_->restart();
+  if (controller_) controller_->restart();
   commanded_master_.setZero();
   commanded_slave_.setZero();
 }
@@ -254,7 +294,12 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
     if (calibration && !calibration->status().finished()) calibration->abort();
   }
   if (!calibration_.empty()) calibration_finished_.store(true, std::memory_order_release);
-  controller_->zero_torques();
+  waiting_for_peer_ = false;
+  if (side_) {
+    side_->zero_torques();
+  } else {
+    controller_->zero_torques();
+  }
   commanded_master_.setZero();
   commanded_slave_.setZero();
   send_torques(now, /*zero=*/true);
@@ -281,6 +326,13 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
   if (progress.pending < 0 && feedback_.all_fresh()) {
     capture_reference();
     stop_effective_ns_ = -1;
+    if (side_) {
+      // The drives hold zero torque and the side controller runs (its records go out) until the
+      // peer's first record since this start: exchange_with_peer() then lets it run.
+      waiting_for_peer_ = true;
+      peer_heard_.store(false, std::memory_order_release);
+      return;
+    }
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
   } else if (now >= startup_deadline_ns_) {
@@ -354,9 +406,11 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
     return;
   }
   totals_.missed_feedback += missing;
-  state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
+  if (!waiting_for_peer_) state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
   measurements_.periods_elapsed = periods_elapsed;
-  if (calibration_.empty()) {
+  if (side_) {
+    side_step(now, safety);
+  } else if (calibration_.empty()) {
     teleoperation_step(now, safety);
   } else {
     calibration_step(now, periods_elapsed, safety);
@@ -385,6 +439,139 @@ void Teleoperation::teleoperation_step(std::int64_t now, SafetyInputs& safety) n
   ++totals_.running_cycles;
   const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
   totals_.force_error_sq += force_error * force_error;
+}
+
+void Teleoperation::side_step(std::int64_t now, SafetyInputs& safety) noexcept {
+  const bool master = params_.role == config::Role::master;
+  side_in_.position = master ? measurements_.master_position : measurements_.slave_position;
+  side_in_.interaction_force = measurements_.interaction_force;
+  side_in_.periods_elapsed = measurements_.periods_elapsed;
+  side_in_.held = master ? measurements_.master.held : measurements_.slave.held;
+  const bool finite = side_->step(side_in_, 1e-9 * static_cast<double>(clock_.realtime_ns())) == control::StepStatus::ok;
+  const auto& out = side_->output();
+  (master ? measurements_.master_velocity : measurements_.slave_velocity) = out.velocity;
+  // The other side as the peer last reported it (delayed) stands in for it in the telemetry and
+  // in the checks (position error, velocity); before its first state, this side's own.
+  if (const control::StateRecord* remote = side_->state_receiver().latest()) {
+    (master ? measurements_.slave_position : measurements_.master_position) = remote->position;
+    (master ? measurements_.slave_velocity : measurements_.master_velocity) = remote->velocity;
+    if (master) measurements_.interaction_force = remote->force;  // the slave's sensor
+  } else {
+    (master ? measurements_.slave_position : measurements_.master_position) = side_in_.position;
+    (master ? measurements_.slave_velocity : measurements_.master_velocity) = out.velocity;
+  }
+  const StepSafetyFacts step{.finite = finite, .tank = side_->energy().tank,
+                             .master_position = values(measurements_.master_position),
+                             .slave_position = values(measurements_.slave_position),
+                             .master_velocity = values(measurements_.master_velocity),
+                             .slave_velocity = values(measurements_.slave_velocity)};
+  safety.step = &step;
+  if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
+    enter_safe_stop(after.cause, after.axis, now);
+    return;
+  }
+  control::JointVector& commanded = master ? commanded_master_ : commanded_slave_;
+  if (waiting_for_peer_) {
+    side_->zero_torques();  // nothing is applied, so nothing is booked
+    commanded.setZero();
+  } else {
+    commanded = out.torque;
+    totals_.saturated_torques += static_cast<std::uint64_t>(out.saturated);
+  }
+  send_torques(now, /*zero=*/false);
+  push_records();
+  if (waiting_for_peer_) return;
+  ++totals_.running_cycles;
+  if (master) {  // the master's torque against the slave's force as the slave measured it (delayed)
+    const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
+    totals_.force_error_sq += force_error * force_error;
+  }
+}
+
+void Teleoperation::push_records() noexcept {
+  if (!side_->output().sent) return;
+  const bool master = params_.role == config::Role::master;
+  const control::StateRecord& r = side_->state_to_send();
+  drivers::StateMessage& m = state_message_;
+  m.sequence = r.sequence;
+  m.send_time_ns = std::llround(r.send_time_s * 1e9);
+  m.joints = static_cast<std::uint8_t>(params_.controller.joints);
+  // JointState's effort: from the slave its measured force (what the master's eq. 26 scales), from
+  // the master the force its Transparency Layer asks of the slave (for inspection).
+  for (int j = 0; j < params_.controller.joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    m.position[i] = r.position[j];
+    m.velocity[i] = r.velocity[j];
+    m.effort[i] = master ? r.desired_force[j] : r.force[j];
+  }
+  if (link_->try_push_state(m)) {
+    ++totals_.peer_states_sent;
+  } else {
+    ++totals_.peer_push_refused;
+  }
+  const control::EnergyRecord& e = side_->energy_to_send();
+  energy_message_ = drivers::EnergyMessage{.sequence = e.sequence, .quantum_J = e.quantum_J,
+                                           .sender_tank_J = e.sender_tank_J, .acknowledged = e.acknowledged};
+  // Refused by a full ring, the quantum is lost: it has left the tank already, which is safe.
+  if (link_->try_push_energy(energy_message_)) {
+    ++totals_.peer_energy_sent;
+  } else {
+    ++totals_.peer_push_refused;
+  }
+}
+
+void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
+  const bool master = params_.role == config::Role::master;
+  const double now_s = 1e-9 * static_cast<double>(clock_.realtime_ns());
+  const int joints = params_.controller.joints;
+  bool heard = false;
+  while (link_->poll_state(state_message_)) {
+    heard = true;
+    ++totals_.peer_states_received;
+    const drivers::StateMessage& m = state_message_;
+    control::StateRecord& r = state_record_;
+    if (m.joints != joints) {
+      r.position.setConstant(std::numeric_limits<double>::quiet_NaN());  // refused (counted) by the controller
+    } else {
+      for (int j = 0; j < joints; ++j) {
+        const auto i = static_cast<std::size_t>(j);
+        r.position[j] = m.position[i];
+        r.velocity[j] = m.velocity[i];
+        r.force[j] = master ? m.effort[i] : 0.0;  // the master has no sensor
+        r.desired_force[j] = master ? 0.0 : m.effort[i];
+      }
+    }
+    r.sequence = m.sequence;
+    r.send_time_s = 1e-9 * static_cast<double>(m.send_time_ns);
+    side_->receive_state(r, now_s);
+  }
+  while (link_->poll_energy(energy_message_)) {
+    heard = true;
+    ++totals_.peer_energy_received;
+    const drivers::EnergyMessage& m = energy_message_;
+    // Credited once per sequence number, whatever the state: the quantum has left the peer's tank.
+    (void)side_->receive_energy(control::EnergyRecord{.sequence = m.sequence, .quantum_J = m.quantum_J,
+                                                      .sender_tank_J = m.sender_tank_J,
+                                                      .acknowledged = m.acknowledged});
+  }
+  if (heard) last_heard_ns_ = now;
+  if (const std::uint64_t refused = link_->refused(); refused != refused_seen_) {
+    refused_seen_ = refused;
+    enter_safe_stop(StopCause::peer_refused, -1, now);
+    return;
+  }
+  if (waiting_for_peer_ && heard) {
+    waiting_for_peer_ = false;
+    peer_heard_.store(true, std::memory_order_release);
+    reached_running_.store(true, std::memory_order_release);
+    state_.store(RunState::running, std::memory_order_release);
+    return;
+  }
+  const RunState s = state();
+  if ((s == RunState::running || s == RunState::degraded) && now - last_heard_ns_ > params_.peer_timeout_ns) {
+    peer_silence_ns_ = now - last_heard_ns_;
+    enter_safe_stop(StopCause::peer_lost, -1, now);
+  }
 }
 
 void Teleoperation::set_calibration(std::vector<control::CalibrationController*> per_axis) {
@@ -515,10 +702,17 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
   }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
+  if (side_) exchange_with_peer(wake);
 
   std::uint16_t missed = 0;
   switch (state()) {
-    case RunState::starting: startup_step(wake); break;
+    case RunState::starting:
+      if (waiting_for_peer_) {
+        control_step(wake, 1 + overrun_periods);  // zero torque, records out
+      } else {
+        startup_step(wake);
+      }
+      break;
     case RunState::running:
     case RunState::degraded: {
       const auto before = totals_.missed_feedback;
@@ -553,11 +747,10 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
     s.master_torque[i] = commanded_master_[j];
     s.slave_torque[i] = commanded_slave_[j];
   }
-  const auto& e = controller_->energy();
-  const auto& out = controller_->output();
+  const auto& e = energy();
   s.tank = e.tank;
-  s.damping = out.damping;
-  s.torque_scale = out.torque_scale;
+  s.damping = side_ ? side_->output().damping : controller_->output().damping;
+  s.torque_scale = side_ ? side_->output().torque_scale : controller_->output().torque_scale;
   s.reclaimed = e.reclaimed;
   s.damper_extracted = e.damper_extracted;
   s.injected_master = e.injected_master;

@@ -1,5 +1,5 @@
 # Tier 2: the daemon's cycle and the emulated drives in one process over the MemoryBus.
-add_executable(test_integration test_daemon_sim.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
+add_executable(test_integration test_daemon_sim.cpp test_two_sides.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_include_directories(test_integration PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(test_integration PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(test_integration PRIVATE teleop::daemon teleop::emulator_config GTest::gtest GTest::gtest_main
@@ -40,3 +40,9 @@ add_test(NAME teleopd_outputs
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/outputs_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77
   ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
+
+# role master and role slave as two teleopd processes over DDS on loopback: both run and exchange,
+# a killed slave is a peer-lost stop at the master (two_pc_cli.sh).
+add_test(NAME teleopd_two_pc
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/two_pc_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_two_pc PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)

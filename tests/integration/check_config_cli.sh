@@ -29,23 +29,26 @@ while IFS=$'\t' read -r file expected; do
 done < expected.txt
 echo "$checked bad configs checked, $failures failures"
 
-# role: master is a valid config that teleopd does not run yet: --check-config says so, a run is
-# refused (exit 1, the reason named) before any bus is opened.
+# role: master with the master's devices only is a valid config: --check-config names the role,
+# its topics and says the devices are the master's only (the run itself: two_pc_cli.sh).
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-{ cat "$src/config/examples/paper-sim.yaml"
+# The master's side of paper-sim.yaml: its devices only (the slave's and the force sensor are the
+# slave teleopd's; a role: master config that lists them is refused, bad/role_*.yaml).
+{ awk '/^devices:/ { devices = 1 } devices && /^  slave:/ { skip = 1 } /^canopen:/ { skip = devices = 0 } !skip' "$src/config/examples/paper-sim.yaml"
   printf '\nrole: master\nnetwork:\n  timeout_ms: 100\n'; } >"$work/master.yaml"
-if out=$("$teleopd" --check-config "$work/master.yaml" 2>&1) && grep -q "does not run this role yet" <<<"$out"; then
-  echo "ok   role: master: valid, and said not to run yet"
+if out=$("$teleopd" --check-config "$work/master.yaml" 2>&1) && grep -q "network: role master" <<<"$out" &&
+   grep -q "devices: the master's only" <<<"$out" && ! grep -q "does not run" <<<"$out"; then
+  echo "ok   role: master: valid, the master's devices only"
 else
   echo "FAIL role: master --check-config: $out"; failures=$((failures + 1))
 fi
-out=$(TELEOPD_LOCK_DIR=$work timeout 20 "$teleopd" --config "$work/master.yaml" --duration 1 2>&1)
+# teleopd calibrate needs both devices: refused with role master before anything is touched.
+out=$(TELEOPD_LOCK_DIR=$work timeout 20 "$teleopd" calibrate --config "$work/master.yaml" --out "$work/cal" 2>&1)
 status=$?
-if [ "$status" -eq 1 ] && grep -q "role: master: teleopd does not run the master-slave mode" <<<"$out" &&
-   ! grep -q "operation enabled" <<<"$out"; then
-  echo "ok   role: master: the run is refused before anything moves"
+if [ "$status" -ne 0 ] && grep -q "teleopd calibrate runs with role local only" <<<"$out"; then
+  echo "ok   role: master: calibrate refused"
 else
-  echo "FAIL role: master run: exit $status, said: $out"; failures=$((failures + 1))
+  echo "FAIL role: master calibrate: exit $status, said: $out"; failures=$((failures + 1))
 fi
 [ "$failures" -eq 0 ] && [ "$checked" -ge 30 ]

@@ -51,10 +51,13 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
     if (buses_[i] == nullptr) invalid(setup, "bus '" + setup.buses[i] + "' is null");
     bus_labels_.push_back("bus '" + setup.buses[i] + "' (" + std::string(buses_[i]->name()) + ")");
   }
-  const std::size_t joints = setup.master.size();
-  if (joints == 0 || setup.slave.size() != joints) {
-    invalid(setup, std::to_string(joints) + " master and " + std::to_string(setup.slave.size()) +
-                       " slave axes; both sides need one per joint (>= 1)");
+  // One side may have no axes: another process drives it (teleopd's role master or slave). The
+  // plant still integrates both sides; the absent side's drives do not exist, its torque is zero.
+  const std::size_t joints = std::max(setup.master.size(), setup.slave.size());
+  const auto per_joint = [joints](std::size_t axes) { return axes == 0 || axes == joints; };
+  if (joints == 0 || !per_joint(setup.master.size()) || !per_joint(setup.slave.size())) {
+    invalid(setup, std::to_string(setup.master.size()) + " master and " + std::to_string(setup.slave.size()) +
+                       " slave axes; each side needs one per joint (>= 1), or none when another process drives it");
   }
   if (setup.plant.joints != static_cast<int>(joints)) {
     invalid(setup, "the plant has " + std::to_string(setup.plant.joints) + " joints but the devices have " +
@@ -70,7 +73,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
     const std::vector<EmulatedAxis>& axes = master ? setup.master : setup.slave;
-    for (std::size_t joint = 0; joint < joints; ++joint) {
+    for (std::size_t joint = 0; joint < axes.size(); ++joint) {
       const EmulatedAxis& axis = axes[joint];
       const std::string name = std::string(master ? "master" : "slave") + " axis " + std::to_string(joint);
       DriveNodeOptions node_options;

@@ -271,6 +271,34 @@ TEST(SideController, DuplicatedEnergyRecordsNeverAddTwice) {
   EXPECT_NEAR(master.output().remote_age_s, kT, 1e-12);
 }
 
+// A held sample (the feedback missed) is not a standstill: the velocity estimate waits for the
+// next real sample instead of reading a zero step and then a double one (joint_motion.hpp). The
+// same repeated positions without the flag show the difference the wiring makes.
+TEST(SideController, HeldSamplesWaitForTheNextRealOne) {
+  auto p = ControllerParameters::paper_table1();
+  SideController flagged(Side::slave, p, ExchangeSettings{});
+  SideController unflagged(Side::slave, p, ExchangeSettings{});
+  SideMeasurements ms;
+  ms.position.setZero(1);
+  ms.interaction_force.setZero(1);
+  double spread_flagged = 0.0, spread_unflagged = 0.0, last = 0.0;
+  for (int k = 0; k < 3000; ++k) {
+    const bool held = k > 1000 && k % 3 == 1;
+    if (!held) last = 0.1 * k * kT;  // 0.1 m/s; a held sample repeats the last real position
+    ms.position[0] = last;
+    ms.held[0] = held;
+    ASSERT_EQ(flagged.step(ms, k * kT), StepStatus::ok);
+    ms.held[0] = false;
+    ASSERT_EQ(unflagged.step(ms, k * kT), StepStatus::ok);
+    if (k > 1500) {
+      spread_flagged = std::max(spread_flagged, std::abs(flagged.output().velocity[0] - 0.1));
+      spread_unflagged = std::max(spread_unflagged, std::abs(unflagged.output().velocity[0] - 0.1));
+    }
+  }
+  EXPECT_LT(spread_flagged, 0.01);
+  EXPECT_GT(spread_unflagged, 3 * spread_flagged);
+}
+
 TEST(SideController, StepAndExchangeMakeNoHeapAllocation) {
   auto p = ControllerParameters::paper_table1();
   auto master = std::make_unique<SideController>(Side::master, p, ExchangeSettings{});

@@ -128,16 +128,18 @@ class Daemon {
     options.seed = seed;
     emulator_ = std::make_unique<DeviceEmulator>(emulator_setup(config_), emulator_ends, options);
     make_clients();
-    sensor_ = std::make_unique<drivers::ForceSensorClient>(config_.devices.force_sensor->sensor);
+    drivers::ForceSensorConfig sensor;  // none in the config: a client that nothing answers
+    if (config_.devices.force_sensor) sensor = config_.devices.force_sensor->sensor;
+    sensor_ = std::make_unique<drivers::ForceSensorClient>(sensor);
   }
 
   // A fresh set of clients, as a restarted daemon has.
   void make_clients() {
     clients_.clear();
     for (int side = 0; side < 2; ++side) {
-      for (int j = 0; j < config_.plant.joints; ++j) {
-        const bool master = side == 0;
-        const auto& axes = master ? config_.devices.master : config_.devices.slave;
+      const bool master = side == 0;
+      const auto& axes = master ? config_.devices.master : config_.devices.slave;  // may be empty: one side
+      for (int j = 0; j < static_cast<int>(axes.size()); ++j) {
         clients_.push_back(Client{std::make_unique<DriveClient>(drive_config(config_, master, j)),
                                   bus_of(config_, axes[static_cast<std::size_t>(j)].bus), 0});
       }
@@ -226,10 +228,9 @@ class Daemon {
   }
 
   DriveClient& master(int j) { return *clients_[static_cast<std::size_t>(j)].drive; }
-  DriveClient& slave(int j) { return *clients_[static_cast<std::size_t>(config_.plant.joints + j)].drive; }
-  void set_slave_torque(int j, std::int16_t per_mille) {
-    clients_[static_cast<std::size_t>(config_.plant.joints + j)].torque_per_mille = per_mille;
-  }
+  // The slave axes are the last ones (there may be no master axes).
+  DriveClient& slave(int j) { return *clients_[slave_index(j)].drive; }
+  void set_slave_torque(int j, std::int16_t per_mille) { clients_[slave_index(j)].torque_per_mille = per_mille; }
   DeviceEmulator& emulator() { return *emulator_; }
   drivers::ForceSensorClient& sensor() { return *sensor_; }
   MemoryBus& bus(std::size_t b) { return *buses_[b]; }
@@ -259,6 +260,9 @@ class Daemon {
   std::unique_ptr<drivers::ForceSensorClient> sensor_;
   std::int64_t now_ = 0;
   std::int64_t next_heartbeat_ns_ = 0;
+  std::size_t slave_index(int j) const {
+    return clients_.size() - static_cast<std::size_t>(config_.plant.joints) + static_cast<std::size_t>(j);
+  }
 };
 
 // |measured - true| for the encoder model (quantization + AWGN) and the count resolution.
@@ -428,9 +432,17 @@ TEST(DeviceEmulator, RefusesInconsistentSetups) {
   setup.force_sensor->bus = "other";
   EXPECT_EQ(refusal(setup, one), "emulator: force sensor: no bus named 'other'");
   setup = make_setup();
+  setup.slave.push_back(setup.slave.front());
+  setup.slave.back().node = 3;
+  EXPECT_EQ(refusal(setup, one),
+            "emulator (hand-made): 1 master and 2 slave axes; each side needs one per joint (>= 1), or none when "
+            "another process drives it");
+  setup = make_setup();
+  setup.master.clear();
   setup.slave.clear();
   EXPECT_EQ(refusal(setup, one),
-            "emulator (hand-made): 1 master and 0 slave axes; both sides need one per joint (>= 1)");
+            "emulator (hand-made): 0 master and 0 slave axes; each side needs one per joint (>= 1), or none when "
+            "another process drives it");
   setup = make_setup();
   setup.period_s = 0.0;
   EXPECT_EQ(refusal(setup, one), "emulator (hand-made): the control period must be > 0");
@@ -693,6 +705,33 @@ TEST(DeviceEmulator, AStallShorterThanTheDeadlineKeepsTheDrivesEnabled) {
   EXPECT_EQ(daemon.emulator().slave_drive(0).fault_cause(), FaultCause::none);
   for (int k = 0; k < 100; ++k) daemon.step();
   EXPECT_FALSE(daemon.slave(0).failed()) << daemon.failures();
+}
+
+// teleopd with role slave: the emulator has the slave's drives and sensor only. The plant still
+// integrates both sides, the master side without a drive (zero torque, never any frame).
+TEST(DeviceEmulator, OneSideOnlyEmulatesThatSidesDevices) {
+  config::TeleopdConfig c = make_config(1);
+  c.devices.master.clear();
+  Daemon daemon(c);
+  EXPECT_EQ(daemon.emulator().describe(),
+            "bus 'can' (emulator-can): slave axis 0 = node 11, force sensor = node 20 (1 axis)\n");
+  daemon.step();
+  daemon.begin_startup();
+  ASSERT_TRUE(daemon.all_in(DriveStep::operation_enabled)) << daemon.failures();
+  daemon.set_slave_torque(0, 200);
+  for (int k = 0; k < 300; ++k) daemon.step();
+  const Plant& plant = daemon.emulator().plant();
+  EXPECT_DOUBLE_EQ(daemon.emulator().slave_torque()[0], 0.2);
+  EXPECT_GT(plant.energy().slave_actuator, 0.0);  // the slave's drive pushed its joint
+  EXPECT_EQ(plant.energy().master_actuator, 0.0);  // nothing drives the master side
+  EXPECT_EQ(daemon.emulator().master_torque()[0], 0.0);
+  const drivers::cia402::UnitConverter units(daemon.config().devices.slave[0].units);
+  EXPECT_NEAR(units.position(daemon.slave(0).cyclic().feedback().position_counts), plant.slave_position()[0],
+              encoder_bound(daemon.config()));
+  EXPECT_NE(plant.slave_position()[0], 0.0);
+  for (const CanFrame& f : daemon.log) EXPECT_NE(f.id & 0x7FU, 1U) << "a frame of node 1 (no master drive)";
+  EXPECT_EQ(daemon.emulator().counters().rejected, 0U);
+  EXPECT_EQ(daemon.emulator_allocations, 0U);
 }
 
 // ---- exact stepping, determinism, allocations ---------------------------------------------------

@@ -59,6 +59,9 @@ struct SideMeasurements {
   JointVector position;           // this side's encoders
   JointVector interaction_force;  // slave: the force sensor; ignored at the master
   int periods_elapsed = 1;
+  // Per joint: the feedback missed and `position` is the last real one (SideSample::held): the
+  // motion, the velocity, the reclaim and the books wait for the next real sample.
+  HeldMask held{};
 };
 
 struct SideOutput {

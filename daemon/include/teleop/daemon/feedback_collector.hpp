@@ -36,6 +36,9 @@ class Clock {
  public:
   virtual ~Clock() = default;
   [[nodiscard]] virtual std::int64_t now_ns() const noexcept = 0;
+  // The clock both sides of a master–slave pair share (CLOCK_REALTIME, synchronised by chrony or
+  // PTP): the send times of the records to the peer. A virtual clock is its own.
+  [[nodiscard]] virtual std::int64_t realtime_ns() const noexcept { return now_ns(); }
 };
 
 // Frames seen by collect(), for CycleTotals.

@@ -20,6 +20,8 @@ enum class StopCause : std::uint8_t {
   foreign_master,    // SYNCs or RPDOs of another CANopen master, above safety.max_foreign_frames
   operator_stop,     // teleopctl stop
   shutdown,          // SIGTERM / SIGINT / end of --duration
+  peer_lost,         // role master/slave: no record from the peer for network.timeout_ms
+  peer_refused,      // role master/slave: the link refused the peer's records (config hash, protocol)
 };
 [[nodiscard]] const char* to_string(StopCause cause) noexcept;
 

@@ -7,6 +7,11 @@
 // Time is passed in, so the same code runs in real time (the Runner sleeps between calls) and
 // faster than real time in tests (virtual time over the MemoryBus).
 //
+// With role master or slave (issue 14) only that side's drives are here, the per-side controller
+// (control/side_controller.hpp) runs in place of the two-sided one, and the other side is a
+// PeerLink: its records drained and this side's pushed each period, the start held at zero torque
+// until the peer is heard, its silence or refusal a safe stop (docs/design.md "Roles").
+//
 // This class orchestrates; the jobs are elsewhere: FeedbackCollector (receive, dispatch, the
 // freshness rule and its one counter), AxisIo (SI <-> PDO per axis, the JointSample), SafetySupervisor (the checks,
 // pure), DriveFleet (sequencing of the drives). Here: the states, the mailbox, telemetry.
@@ -30,9 +35,11 @@
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/bilateral_controller.hpp"
 #include "teleop/control/calibration_controller.hpp"
+#include "teleop/control/side_controller.hpp"
 #include "teleop/daemon/axis_io.hpp"
 #include "teleop/daemon/drive_fleet.hpp"
 #include "teleop/daemon/feedback_collector.hpp"
+#include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/safety_supervisor.hpp"
 #include "teleop/daemon/stop_cause.hpp"
 #include "teleop/daemon/telemetry.hpp"
@@ -67,6 +74,10 @@ struct CycleTotals {
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
   std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
+  // Role master or slave: records exchanged with the peer, as the cycle saw them.
+  std::uint64_t peer_states_sent = 0, peer_energy_sent = 0;          // pushed to the link
+  std::uint64_t peer_push_refused = 0;                               // the link's ring was full
+  std::uint64_t peer_states_received = 0, peer_energy_received = 0;  // polled from the link
 };
 
 // What the cycle needs of the configuration, bus names resolved to indices of the BusPorts.
@@ -84,7 +95,12 @@ struct TeleoperationParams {
   };
   std::size_t buses = 0;  // configured buses: one BusPort each
   control::ControllerParameters controller;
-  std::vector<Axis> master, slave;  // one per joint
+  // local: both sides here (BilateralController); master or slave: this side only, the other over
+  // a PeerLink (SideController). docs/design.md "Roles".
+  config::Role role = config::Role::local;
+  std::int64_t peer_timeout_ns = 0;  // network.timeout_ms (role master or slave)
+  control::ExchangeSettings exchange;
+  std::vector<Axis> master, slave;  // one per joint; with role master or slave the other side has none
   std::optional<ForceSensor> force_sensor;
   bool relative_reference = true;  // config::ReferenceMode::relative
   config::CanopenConfig canopen;
@@ -118,7 +134,17 @@ class Teleoperation : private FeedbackCollector::Events {
   // publishes when it stops); not real-time: allocates.
   [[nodiscard]] std::string stop_message() const;
   [[nodiscard]] const CycleTotals& totals() const noexcept { return totals_; }
+  // Role local only (the two-side controller).
   [[nodiscard]] const control::BilateralController& controller() const noexcept { return *controller_; }
+  // This teleopd's tank and its books, whatever the role.
+  [[nodiscard]] const control::EnergyBookkeeping& energy() const noexcept;
+  // Role master or slave only: this side's controller.
+  [[nodiscard]] const control::SideController* side_controller() const noexcept { return side_.get(); }
+  // Role master or slave: the link to the peer, set before begin() and outliving the cycle
+  // (throws without one, or with one for role local).
+  void set_peer_link(PeerLink* link);
+  // The peer's first record since the last start or enable has arrived (any thread).
+  [[nodiscard]] bool peer_heard() const noexcept { return peer_heard_.load(std::memory_order_acquire); }
   [[nodiscard]] const drivers::cia402::DriveClient& drive(bool master, int joint) const noexcept;
   // The torques commanded in the last cycle (SI), for tests.
   [[nodiscard]] const control::JointVector& commanded_master() const noexcept { return commanded_master_; }
@@ -173,6 +199,11 @@ class Teleoperation : private FeedbackCollector::Events {
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
   // The controller's part of control_step: the bilateral controller, or the calibration.
   void teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept;
+  void side_step(std::int64_t now, SafetyInputs& safety) noexcept;
+  // Role master or slave, every cycle: drains the peer's records into the side controller, and
+  // stops on silence or on a refused peer.
+  void exchange_with_peer(std::int64_t now) noexcept;
+  void push_records() noexcept;
   void calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept;
   void stop_step(std::int64_t now) noexcept;
   void enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept;
@@ -200,7 +231,19 @@ class Teleoperation : private FeedbackCollector::Events {
   DriveFleet fleet_;                         // the axes' clients, in the same order
   std::optional<drivers::ForceSensorClient> force_sensor_;
   std::size_t force_bus_ = 0;
-  std::unique_ptr<control::BilateralController> controller_;
+  std::unique_ptr<control::BilateralController> controller_;  // role local
+  std::unique_ptr<control::SideController> side_;              // role master or slave
+  PeerLink* link_ = nullptr;
+  drivers::StateMessage state_message_;  // the cycle's scratch records (no allocation)
+  drivers::EnergyMessage energy_message_;
+  control::StateRecord state_record_;
+  control::SideMeasurements side_in_;
+  std::atomic<bool> peer_heard_{false};
+  bool waiting_for_peer_ = false;       // drives enabled at zero torque until the peer is heard
+  std::int64_t last_heard_ns_ = 0;      // the cycle that last polled a record of the peer
+  std::uint64_t refused_seen_ = 0;      // the link's refusals already acted on
+  std::int64_t peer_silence_ns_ = 0;    // for the stop message of peer_lost
+  bool reference_captured_ = false;
   control::Measurements measurements_;
   control::JointVector commanded_master_, commanded_slave_;
 
@@ -234,6 +277,7 @@ class Teleoperation : private FeedbackCollector::Events {
     bool drive_failure = false;  // `failure` is the cause's own account
     drivers::cia402::Failure failure;
     std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
+    std::int64_t peer_silence_ns = 0;            // peer_lost: how long the peer had been silent
   };
   StopRecord stop_record_;
   std::atomic<std::uint32_t> stop_record_seq_{0};

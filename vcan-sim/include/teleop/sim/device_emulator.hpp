@@ -73,8 +73,8 @@ struct EmulatedForceSensor {
 struct EmulatorSetup {
   std::string source;                // for messages ("emulator (source): ..."); may be empty
   std::vector<std::string> buses;    // bus names, in the order of the CanBus span (1..kMaxBuses)
-  std::vector<EmulatedAxis> master;  // one per joint
-  std::vector<EmulatedAxis> slave;   // one per joint
+  std::vector<EmulatedAxis> master;  // one per joint, or none: another process drives that side
+  std::vector<EmulatedAxis> slave;   // one per joint, or none (not both)
   std::optional<EmulatedForceSensor> force_sensor;  // none: no sensor node
   PlantModel plant;                  // plant.joints must equal the axes per side
   double period_s = 1e-3;            // control period: one plant step per period
@@ -118,9 +118,10 @@ class DeviceEmulator {
   void poll(std::int64_t now_ns) noexcept;
 
   [[nodiscard]] int joints() const noexcept { return joints_; }
+  // Only for a side the setup has axes for.
   [[nodiscard]] DriveNode& master_drive(int joint) noexcept { return axes_[static_cast<std::size_t>(joint)].node; }
   [[nodiscard]] DriveNode& slave_drive(int joint) noexcept {
-    return axes_[static_cast<std::size_t>(joints_ + joint)].node;
+    return axes_[axes_.size() - static_cast<std::size_t>(joints_) + static_cast<std::size_t>(joint)].node;
   }
   [[nodiscard]] ForceSensorNode* force_sensor() noexcept { return force_sensor_ ? &*force_sensor_ : nullptr; }
   [[nodiscard]] const Plant& plant() const noexcept { return plant_; }
@@ -160,7 +161,7 @@ class DeviceEmulator {
   EmulatorOptions options_;
   drivers::canopen::CobIds cob_ids_;
   Plant plant_;
-  std::vector<Axis> axes_;  // master axes 0..N-1, then slave axes 0..N-1
+  std::vector<Axis> axes_;  // master axes 0..N-1, then slave axes 0..N-1 (a side may have none)
   std::optional<ForceSensorNode> force_sensor_;
   std::size_t force_sensor_bus_ = 0;
 

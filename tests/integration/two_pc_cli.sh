@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# role master and role slave as two teleopd processes on one host (issue 14), over Cyclone DDS on
+# loopback (multicast off, unicast discovery to 127.0.0.1, a domain and partition of this run).
+# Each drives its own side's emulated devices on an in-process sim bus; the plants are not coupled
+# (each emulator's plant has only its own side's drives), so the §V figures are printed, not
+# compared with a local run.
+#   1. both run 6 s: both reach running, exchange records (summary peer counters > 0), both tanks >= 0,
+#      no allocation in either cycle while running;
+#   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause.
+#   two_pc_cli.sh TELEOPD SOURCE_DIR
+set -uo pipefail
+teleopd=$1
+src=$2
+work=$(mktemp -d)
+pids=()
+cleanup() {
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null; done
+  rm -rf "$work"
+}
+trap cleanup EXIT
+export TELEOPD_LOCK_DIR=$work
+export CYCLONEDDS_URI='<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
+domain=$((200 + $$ % 30))
+network="network: {domain_id: $domain, partition: two_pc_$$, timeout_ms: 100}"
+paper=$src/config/examples/paper-sim.yaml
+# Each side's devices only (the force sensor is the slave's).
+{ awk '/^devices:/ { d = 1 } d && /^  slave:/ { skip = 1 } /^canopen:/ { skip = d = 0 } !skip' "$paper"
+  printf '\nrole: master\n%s\n' "$network"; } >"$work/master.yaml"
+{ awk '/^devices:/ { d = 1 } d && /^  master:/ { skip = 1 } d && /^  slave:/ { skip = 0 } /^canopen:/ { d = 0 } !skip' "$paper"
+  printf '\nrole: slave\n%s\n' "$network"; } >"$work/slave.yaml"
+failures=0
+fail() { echo "FAIL $*"; failures=$((failures + 1)); }
+field() { sed -n "s/.*\"$2\": \([^,}]*\).*/\1/p" "$1" | head -1; }
+wait_running() {  # LOG... : each says running within 30 s
+  for _ in $(seq 300); do
+    local all=1
+    for log in "$@"; do grep -q "operation enabled: running" "$log" || all=0; done
+    [ "$all" -eq 1 ] && return 0
+    sleep 0.1
+  done
+  return 1
+}
+
+# 1. Both for 4 s after they are up.
+"$teleopd" --config "$work/master.yaml" --duration 6 --summary "$work/m.json" --no-status-line 2>"$work/m.log" &
+pids+=($!)
+"$teleopd" --config "$work/slave.yaml" --duration 6 --summary "$work/s.json" --no-status-line 2>"$work/s.log" &
+pids+=($!)
+wait_running "$work/m.log" "$work/s.log" || fail "run 1: not both running: $(tail -3 "$work/m.log") / $(tail -3 "$work/s.log")"
+wait "${pids[0]}" "${pids[1]}"
+pids=()
+for side in m s; do
+  json=$work/$side.json
+  if [ ! -s "$json" ]; then fail "run 1: no summary of $side"; cat "$work/$side.log"; continue; fi
+  received=$(field "$json" received_state)
+  energy=$(field "$json" received_energy)
+  tank_min=$(field "$json" tank_min_J)
+  running=$(field "$json" running_cycles)
+  echo "run 1 $side: running_cycles $running, received_state $received, received_energy $energy, tank_min_J $tank_min," \
+       "rms_force_error_N $(field "$json" rms_force_error_N), stop: $(field "$json" stop_cause)"
+  [ "${received:-0}" -gt 0 ] && [ "${energy:-0}" -gt 0 ] && [ "${running:-0}" -gt 0 ] || fail "run 1 $side: no exchange"
+  awk -v t="$tank_min" 'BEGIN { exit !(t >= 0) }' || fail "run 1 $side: tank_min_J $tank_min < 0"
+  allocations=$(field "$json" cycle_allocations_while_running)
+  [ "$allocations" = 0 ] || fail "run 1 $side: $allocations allocations in the cycle while running"
+done
+
+# 2. The slave killed: the master stops on silence.
+"$teleopd" --config "$work/master.yaml" --duration 20 --summary "$work/m2.json" --no-status-line 2>"$work/m2.log" &
+pids+=($!)
+"$teleopd" --config "$work/slave.yaml" --duration 20 --no-status-line 2>"$work/s2.log" &
+pids+=($!)
+if wait_running "$work/m2.log" "$work/s2.log"; then
+  sleep 1
+  kill -KILL "${pids[1]}"
+  for _ in $(seq 50); do grep -q "safe stop" "$work/m2.log" && break; sleep 0.1; done
+  kill -TERM "${pids[0]}"
+  wait "${pids[0]}"
+  cause=$(field "$work/m2.json" stop_cause)
+  echo "run 2 master: stop_cause $cause"
+  grep -q "peer lost: peer silent for" <<<"$cause" || fail "run 2: master's stop cause: $cause; log: $(tail -5 "$work/m2.log")"
+else
+  fail "run 2: not both running: $(tail -3 "$work/m2.log") / $(tail -3 "$work/s2.log")"
+fi
+pids=()
+[ "$failures" -eq 0 ]

@@ -1,0 +1,8 @@
+rate_hz: 1000
+buses: [{name: sim0, interface: sim, max_load: 0.9}]
+devices:
+  master: {axes: [{bus: sim0, node: 1, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}
+  force_sensor: {bus: sim0, node: 10, axes: 1}
+safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0, drive_deadline_ms: 3}
+role: master
+network: {timeout_ms: 50}
