@@ -16,7 +16,10 @@ transparency:              # eq. 26
 
 passivity:
   tank:
-    initial_energy: 0.01   # J; covers the encoder noise in the first damper strokes
+    # J. 0.03, not the examples' 0.01: under TCG most samples are held (390 of 519 at 171 Hz on
+    # a loaded host), and booking each held period at its worst case costs the tank up to ~9 mJ
+    # before the damper refills it (tank min 1.0 mJ of 10 mJ seen). The books stay as strict.
+    initial_energy: 0.03
     desired_energy: 0.1    # H_d, J
     limit_torques: true    # never let requested work take the tank below zero
     prediction_margin: 2
