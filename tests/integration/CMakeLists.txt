@@ -41,8 +41,9 @@ add_test(NAME teleopd_outputs
 set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77
   ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
 
-# role master and role slave as two teleopd processes over DDS on loopback: both run and exchange,
-# a killed slave is a peer-lost stop at the master (two_pc_cli.sh).
+# role master and role slave as two teleopd processes over DDS: both run and exchange,
+# a killed slave is a peer-lost stop at the master, a cut link one at both (two_pc_cli.sh; in two
+# network namespaces joined by a veth pair when run as root).
 add_test(NAME teleopd_two_pc
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/two_pc_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_two_pc PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)

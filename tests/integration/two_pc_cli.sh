@@ -1,25 +1,59 @@
 #!/usr/bin/env bash
-# role master and role slave as two teleopd processes on one host (issue 14), over Cyclone DDS on
-# loopback (multicast off, unicast discovery to 127.0.0.1, a domain and partition of this run).
+# role master and role slave as two teleopd processes on one host (issue 14), over Cyclone DDS
+# (multicast off, unicast discovery to the peer's address, a domain and partition of this run):
+# as root, each in its own network namespace, the two joined by a veth pair, as two PCs on a
+# link; otherwise (no root, no `ip netns`) both on loopback, and it says so.
 # Each drives its own side's emulated devices on an in-process sim bus; the plants are not coupled
 # (each emulator's plant has only its own side's drives), so the §V figures are printed, not
 # compared with a local run.
 #   1. both run 6 s: both reach running, exchange records (summary peer counters > 0), both tanks >= 0,
 #      no allocation in either cycle while running;
-#   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause.
+#   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause;
+#   3. (namespaces only) the link cut (the veth pair down) while both run: both safe-stop with the
+#      peer-lost cause.
 #   two_pc_cli.sh TELEOPD SOURCE_DIR
 set -uo pipefail
 teleopd=$1
 src=$2
 work=$(mktemp -d)
 pids=()
+ns_m=tpc$$m ns_s=tpc$$s veth_m=tpm$$ veth_s=tps$$
+netns=0
 cleanup() {
   for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null; done
+  if [ "$netns" -eq 1 ]; then ip netns del "$ns_m" 2>/dev/null; ip netns del "$ns_s" 2>/dev/null; fi
   rm -rf "$work"
 }
 trap cleanup EXIT
 export TELEOPD_LOCK_DIR=$work
-export CYCLONEDDS_URI='<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer Address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>'
+cyclone_uri() {  # INTERFACE PEER_ADDRESS
+  echo "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"$1\"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer Address=\"$2\"/></Peers></Discovery></Domain></CycloneDDS>"
+}
+if [ "$(id -u)" -eq 0 ] && ip netns add "$ns_m" 2>/dev/null; then
+  netns=1
+  ip netns add "$ns_s" && ip link add "$veth_m" netns "$ns_m" type veth peer name "$veth_s" netns "$ns_s" &&
+    ip -n "$ns_m" addr add 10.77.0.1/24 dev "$veth_m" && ip -n "$ns_s" addr add 10.77.0.2/24 dev "$veth_s" &&
+    ip -n "$ns_m" link set "$veth_m" up && ip -n "$ns_s" link set "$veth_s" up &&
+    ip -n "$ns_m" link set lo up && ip -n "$ns_s" link set lo up || { echo "FAIL setting up the namespaces"; exit 1; }
+  echo "two network namespaces joined by a veth pair: master 10.77.0.1 ($veth_m), slave 10.77.0.2 ($veth_s)"
+  uri_m=$(cyclone_uri "$veth_m" 10.77.0.2) uri_s=$(cyclone_uri "$veth_s" 10.77.0.1)
+else
+  echo "not root or no ip netns: both on loopback"
+  uri_m=$(cyclone_uri lo 127.0.0.1) uri_s=$uri_m
+fi
+# side m|s ARGS...: teleopd for that side (in its namespace), in the background; its pid in pids.
+side() {
+  local s=$1
+  shift
+  if [ "$netns" -eq 1 ]; then
+    local ns=$ns_m uri=$uri_m
+    [ "$s" = s ] && ns=$ns_s uri=$uri_s
+    CYCLONEDDS_URI=$uri ip netns exec "$ns" "$teleopd" "$@" &
+  else
+    CYCLONEDDS_URI=$uri_m "$teleopd" "$@" &
+  fi
+  pids+=($!)
+}
 domain=$((200 + $$ % 30))
 network="network: {domain_id: $domain, partition: two_pc_$$, timeout_ms: 100}"
 paper=$src/config/examples/paper-sim.yaml
@@ -42,10 +76,8 @@ wait_running() {  # LOG... : each says running within 30 s
 }
 
 # 1. Both for 4 s after they are up.
-"$teleopd" --config "$work/master.yaml" --duration 6 --summary "$work/m.json" --no-status-line 2>"$work/m.log" &
-pids+=($!)
-"$teleopd" --config "$work/slave.yaml" --duration 6 --summary "$work/s.json" --no-status-line 2>"$work/s.log" &
-pids+=($!)
+side m --config "$work/master.yaml" --duration 6 --summary "$work/m.json" --no-status-line 2>"$work/m.log"
+side s --config "$work/slave.yaml" --duration 6 --summary "$work/s.json" --no-status-line 2>"$work/s.log"
 wait_running "$work/m.log" "$work/s.log" || fail "run 1: not both running: $(tail -3 "$work/m.log") / $(tail -3 "$work/s.log")"
 wait "${pids[0]}" "${pids[1]}"
 pids=()
@@ -65,10 +97,8 @@ for side in m s; do
 done
 
 # 2. The slave killed: the master stops on silence.
-"$teleopd" --config "$work/master.yaml" --duration 20 --summary "$work/m2.json" --no-status-line 2>"$work/m2.log" &
-pids+=($!)
-"$teleopd" --config "$work/slave.yaml" --duration 20 --no-status-line 2>"$work/s2.log" &
-pids+=($!)
+side m --config "$work/master.yaml" --duration 20 --summary "$work/m2.json" --no-status-line 2>"$work/m2.log"
+side s --config "$work/slave.yaml" --duration 20 --no-status-line 2>"$work/s2.log"
 if wait_running "$work/m2.log" "$work/s2.log"; then
   sleep 1
   kill -KILL "${pids[1]}"
@@ -82,4 +112,25 @@ else
   fail "run 2: not both running: $(tail -3 "$work/m2.log") / $(tail -3 "$work/s2.log")"
 fi
 pids=()
+
+# 3. The link cut: each side stops on its own silence check.
+if [ "$netns" -eq 1 ]; then
+  side m --config "$work/master.yaml" --duration 20 --summary "$work/m3.json" --no-status-line 2>"$work/m3.log"
+  side s --config "$work/slave.yaml" --duration 20 --summary "$work/s3.json" --no-status-line 2>"$work/s3.log"
+  if wait_running "$work/m3.log" "$work/s3.log"; then
+    sleep 1
+    ip -n "$ns_m" link set "$veth_m" down
+    for _ in $(seq 50); do grep -q "safe stop" "$work/m3.log" && grep -q "safe stop" "$work/s3.log" && break; sleep 0.1; done
+    kill -TERM "${pids[@]}"
+    wait "${pids[@]}"
+    for s in m s; do
+      cause=$(field "$work/${s}3.json" stop_cause)
+      echo "run 3 $s (link cut): stop_cause $cause"
+      grep -q "peer lost: peer silent for" <<<"$cause" || fail "run 3 $s: stop cause after the link cut: $cause"
+    done
+  else
+    fail "run 3: not both running: $(tail -3 "$work/m3.log") / $(tail -3 "$work/s3.log")"
+  fi
+  pids=()
+fi
 [ "$failures" -eq 0 ]
