@@ -55,7 +55,7 @@ PassivityLayer::PassivityLayer(int joints, double period_s, const TankSettings& 
                          &pending_master_damper_, &pending_slave_, &out_.master_torque, &out_.slave_torque}) {
     v->setZero(joints);
   }
-  energy_.tank = energy_.tank_min = settings.initial_energy;
+  energy_.initial = energy_.tank = energy_.tank_min = settings.initial_energy;
   spare_ = 0.0;  // nothing is sent before a step has reserved for its torques
 }
 

@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -84,6 +85,10 @@ class EmbeddedSim final : public SimPeer {
   // After each cycle (real-time safe): a cycle whose controller step reached the drives compares
   // what it reclaimed with what the plant dissipated.
   void observe(const Teleoperation& teleop) noexcept {
+    const sim::PlantEnergy& p = emulator_.plant().energy();
+    const control::EnergyBookkeeping& books = teleop.energy();
+    energy_created_ = std::max(energy_created_, p.master_actuator - p.environment - (books.received - books.sent) -
+                                                    books.initial - initial_kinetic_);
     const std::uint64_t running = teleop.totals().running_cycles;
     if (running == running_cycles_seen_) return;
     running_cycles_seen_ = running;
@@ -91,6 +96,12 @@ class EmbeddedSim final : public SimPeer {
   }
   // Max over the running cycles of reclaimed - physically dissipated.
   [[nodiscard]] double max_reclaim_excess() const noexcept { return audit_.max_excess_J(); }
+  // Max over the run of the energy created (teleop-sim's energy_created_J): what this process's
+  // devices delivered to the user and the environment (the master actuator's work less the wall's
+  // on the slave: plant truth) beyond what was stored at the start. With role master or slave the
+  // plant has one side's drives, and the energy its tank received net from the peer counts as put
+  // in (docs/design.md "Roles").
+  [[nodiscard]] double energy_created() const noexcept { return energy_created_; }
   [[nodiscard]] std::string describe() const { return emulator_.describe(); }
 
  private:
@@ -98,6 +109,8 @@ class EmbeddedSim final : public SimPeer {
   std::vector<drivers::MemoryBus*> memory_buses_;
   std::uint64_t running_cycles_seen_ = 0;
   sim::ReclaimAudit audit_;
+  double energy_created_ = -std::numeric_limits<double>::infinity();
+  double initial_kinetic_ = emulator_.plant().slave_kinetic_energy();
 };
 
 // Everything that stands between the configuration and a Teleoperation: the buses.
@@ -315,9 +328,13 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << number(t.running_cycles && !slave_side ? std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles))
                                                 : NAN)
       << ",\n"
+      << "  \"rms_position_error_m\": "
+      << number(t.running_cycles ? std::sqrt(t.position_error_sq / static_cast<double>(t.running_cycles)) : NAN)
+      << ",\n"
       << "  \"tank_min_J\": " << number(e.tank_min) << ",\n"
       << "  \"tank_final_J\": " << number(e.tank) << ",\n"
       << "  \"max_reclaim_excess_J\": " << number(sim ? sim->max_reclaim_excess() : NAN) << ",\n"
+      << "  \"energy_created_J\": " << number(sim ? sim->energy_created() : NAN) << ",\n"
       << "  \"injected_master_J\": " << number(e.injected_master) << ",\n"
       << "  \"injected_slave_J\": " << number(e.injected_slave) << ",\n"
       << "  \"wakeup_latency\": " << pct(stats.wakeup_latency) << ",\n"
@@ -349,7 +366,11 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
         << ", \"dropped_incoming_energy\": " << c.dropped_incoming_energy << ", \"refused\": " << c.refused
         << ", \"write_errors\": " << c.write_errors << ", \"cycle_states_received\": " << t.peer_states_received
         << ", \"cycle_energy_received\": " << t.peer_energy_received << ", \"energy_sent_J\": " << number(e.sent)
-        << ", \"energy_received_J\": " << number(e.received) << "}\n";
+        << ", \"energy_received_J\": " << number(e.received)
+        << ", \"delay_mean_ms\": "
+        << number(t.peer_delay_samples ? 1e3 * t.peer_delay_sum_s / static_cast<double>(t.peer_delay_samples) : NAN)
+        << ", \"delay_max_ms\": " << number(1e3 * t.peer_delay_max_s)
+        << ", \"longest_silence_ms\": " << number(1e-6 * static_cast<double>(t.peer_longest_silence_ns)) << "}\n";
   }
   out
       << "}\n";

@@ -436,9 +436,20 @@ void Teleoperation::teleoperation_step(std::int64_t now, SafetyInputs& safety) n
   totals_.saturated_torques += static_cast<std::uint64_t>(out.saturated);
   send_torques(now, /*zero=*/false);
 
+  count_running_cycle(/*with_force=*/true);
+}
+
+// Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
+// against the slave's measured force, the master's position against the slave's (with a role,
+// the other side's as its peer last reported it, delayed).
+void Teleoperation::count_running_cycle(bool with_force) noexcept {
   ++totals_.running_cycles;
-  const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
-  totals_.force_error_sq += force_error * force_error;
+  if (with_force) {
+    const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
+    totals_.force_error_sq += force_error * force_error;
+  }
+  const double position_error = measurements_.master_position[0] - measurements_.slave_position[0];
+  totals_.position_error_sq += position_error * position_error;
 }
 
 void Teleoperation::side_step(std::int64_t now, SafetyInputs& safety) noexcept {
@@ -481,11 +492,7 @@ void Teleoperation::side_step(std::int64_t now, SafetyInputs& safety) noexcept {
   send_torques(now, /*zero=*/false);
   push_records();
   if (waiting_for_peer_) return;
-  ++totals_.running_cycles;
-  if (master) {  // the master's torque against the slave's force as the slave measured it (delayed)
-    const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
-    totals_.force_error_sq += force_error * force_error;
-  }
+  count_running_cycle(/*with_force=*/master);  // the slave side has no master torque
 }
 
 void Teleoperation::push_records() noexcept {
@@ -544,6 +551,11 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     r.sequence = m.sequence;
     r.send_time_s = 1e-9 * static_cast<double>(m.send_time_ns);
     side_->receive_state(r, now_s);
+    if (const double age = now_s - r.send_time_s; std::isfinite(age)) {
+      totals_.peer_delay_sum_s += age;
+      ++totals_.peer_delay_samples;
+      totals_.peer_delay_max_s = std::max(totals_.peer_delay_max_s, age);
+    }
   }
   while (link_->poll_energy(energy_message_)) {
     heard = true;
@@ -553,6 +565,10 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     (void)side_->receive_energy(control::EnergyRecord{.sequence = m.sequence, .quantum_J = m.quantum_J,
                                                       .sender_tank_J = m.sender_tank_J,
                                                       .acknowledged = m.acknowledged});
+  }
+  const RunState s = state();
+  if (s == RunState::running || s == RunState::degraded) {
+    totals_.peer_longest_silence_ns = std::max(totals_.peer_longest_silence_ns, now - last_heard_ns_);
   }
   if (heard) last_heard_ns_ = now;
   if (const std::uint64_t refused = link_->refused(); refused != refused_seen_) {
@@ -567,7 +583,6 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     state_.store(RunState::running, std::memory_order_release);
     return;
   }
-  const RunState s = state();
   if ((s == RunState::running || s == RunState::degraded) && now - last_heard_ns_ > params_.peer_timeout_ns) {
     peer_silence_ns_ = now - last_heard_ns_;
     enter_safe_stop(StopCause::peer_lost, -1, now);

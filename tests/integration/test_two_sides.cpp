@@ -79,11 +79,18 @@ class MemoryPeerLink final : public PeerLink {
   Wire& in_;
 };
 
-std::string side_text(config::Role role) {
+// paper-sim.yaml for ROLE; drive_deadline_ms > 0 replaces the file's safety.drive_deadline_ms.
+std::string side_text(config::Role role, int drive_deadline_ms = 0) {
   std::ifstream in(std::string(TELEOP_SOURCE_DIR) + "/config/examples/paper-sim.yaml");
   std::stringstream s;
   s << in.rdbuf();
   std::string text = s.str();
+  if (drive_deadline_ms > 0) {
+    const std::string key = "  drive_deadline_ms: ";
+    const std::size_t at = text.find(key);
+    EXPECT_NE(at, std::string::npos) << "paper-sim.yaml has no " << key;
+    if (at != std::string::npos) text.replace(at, text.find('\n', at) - at, key + std::to_string(drive_deadline_ms));
+  }
   if (role == config::Role::local) return text;
   const std::size_t master = text.find("  master:\n    axes:"), slave = text.find("  slave:\n    axes:");
   const std::size_t end = text.find("\ncanopen:");
@@ -103,8 +110,8 @@ class EmulatorPeer final : public SimPeer {
 };
 
 struct Side {
-  Side(config::Role role, const VirtualClock& clock, Wire& out, Wire& in)
-      : config(config::parse_teleopd_config(side_text(role), "side.yaml")),
+  Side(config::Role role, const VirtualClock& clock, Wire& out, Wire& in, int drive_deadline_ms = 0)
+      : config(config::parse_teleopd_config(side_text(role, drive_deadline_ms), "side.yaml")),
         link(out, in) {
     config.telemetry.status_socket.clear();
     auto& bus = buses.emplace_back(std::make_unique<drivers::MemoryBus>());
@@ -132,7 +139,9 @@ struct Side {
 };
 
 struct Pair {
-  Pair() : master(config::Role::master, clock, to_slave, to_master), slave(config::Role::slave, clock, to_master, to_slave) {
+  explicit Pair(int drive_deadline_ms = 0)
+      : master(config::Role::master, clock, to_slave, to_master, drive_deadline_ms),
+        slave(config::Role::slave, clock, to_master, to_slave, drive_deadline_ms) {
     period = std::llround(master.config.controller.period_s * 1e9);
   }
   void begin(bool with_slave = true) {
@@ -153,60 +162,119 @@ struct Pair {
   std::int64_t period = 0;
 };
 
-TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
-  Pair pair;
+// §V's figures over `cycles` running cycles, from the plants' truth where they hold it: tracking
+// (the master's joint against the slave's), the master's torque against the slave's measured force
+// (as the summary's rms_force_error_N), the share of the slave's friction reclaimed.
+struct Section5Figures {
+  double tracking_rms_m = 0.0, force_rms_N = 0.0, reclaim_ratio = 0.0, tank_min_master_J = 0.0, tank_min_slave_J = 0.0;
+};
+
+double rms_force(const Teleoperation& master_side) {
+  const auto& t = master_side.totals();
+  return std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles));
+}
+
+// The same cycles of role local, both sides in one plant: `startup` cycles, then `cycles` measured.
+Section5Figures local_section5(int drive_deadline_ms, int startup, int cycles, std::int64_t period) {
+  VirtualClock clock;
+  Wire unused_out, unused_in;
+  Side local(config::Role::local, clock, unused_out, unused_in, drive_deadline_ms);
+  local.teleop->begin(clock.now);
+  for (int i = 0; i < startup; ++i, clock.now += period) local.cycle(clock.now);
+  EXPECT_EQ(local.teleop->state(), RunState::running);
+  double sq = 0.0;
+  for (int i = 0; i < cycles; ++i, clock.now += period) {
+    local.cycle(clock.now);
+    const double e = local.emulator->plant().master_position()[0] - local.emulator->plant().slave_position()[0];
+    sq += e * e;
+  }
+  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
+  const auto& plant = local.emulator->plant();
+  return {.tracking_rms_m = std::sqrt(sq / cycles),
+          .force_rms_N = rms_force(*local.teleop),
+          .reclaim_ratio = local.teleop->energy().reclaimed / plant.energy().slave_friction(),
+          .tank_min_master_J = local.teleop->energy().tank_min,
+          .tank_min_slave_J = local.teleop->energy().tank_min};
+}
+
+// Both sides until running, then `cycles` with no allocation in either; the figures.
+Section5Figures pair_section5(Pair& pair, int cycles, int& startup) {
   pair.begin();
-  int k = 0;
-  for (; k < 10'000 && !pair.both_running(); ++k) pair.step();
-  ASSERT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
+  startup = 0;
+  for (; startup < 10'000 && !pair.both_running(); ++startup) pair.step();
+  EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   std::size_t allocations = 0;
-  double tracking_sq = 0.0;
-  const int cycles = 5000;
+  double sq = 0.0;
   for (int i = 0; i < cycles; ++i) {
     const testing::AllocationScope scope;
     pair.step();
     allocations += scope.count();
-    // The plants' truth: the master's joint (moved by the user) against the slave's (driven).
     const double e = pair.master.emulator->plant().master_position()[0] - pair.slave.emulator->plant().slave_position()[0];
-    tracking_sq += e * e;
+    sq += e * e;
   }
-  ASSERT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
+  EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   EXPECT_EQ(allocations, 0U);
+  return {.tracking_rms_m = std::sqrt(sq / cycles),
+          .force_rms_N = rms_force(*pair.master.teleop),
+          .reclaim_ratio = pair.slave.teleop->energy().reclaimed / pair.slave.emulator->plant().energy().slave_friction(),
+          .tank_min_master_J = pair.master.teleop->energy().tank_min,
+          .tank_min_slave_J = pair.slave.teleop->energy().tank_min};
+}
+
+void print(const char* what, const Section5Figures& f) {
+  std::printf("%s: tracking %.4f m, force error %.4f N, reclaimed %.1f %%, tank min %.4f / %.4f J\n", what,
+              f.tracking_rms_m, f.force_rms_N, 100.0 * f.reclaim_ratio, f.tank_min_master_J, f.tank_min_slave_J);
+}
+
+TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
+  Pair pair;  // the embedded default's 20 ms drive deadline
+  int startup = 0;
+  const int cycles = 5000;
+  const Section5Figures two = pair_section5(pair, cycles, startup);
   const auto& m = pair.master.teleop->totals();
   const auto& s = pair.slave.teleop->totals();
   EXPECT_GT(m.peer_states_received, 0U);
   EXPECT_GT(m.peer_energy_received, 0U);
   EXPECT_GT(s.peer_states_received, 0U);
   EXPECT_EQ(m.peer_push_refused + s.peer_push_refused, 0U);
-  EXPECT_GE(pair.master.teleop->energy().tank_min, 0.0);
-  EXPECT_GE(pair.slave.teleop->energy().tank_min, 0.0);
-  // The slave follows the master: the user moves it by a few cm; the tracking error is well below.
+  EXPECT_GE(two.tank_min_master_J, 0.0);
+  EXPECT_GE(two.tank_min_slave_J, 0.0);
   const auto& master_plant = pair.master.emulator->plant();
   const auto& slave_plant = pair.slave.emulator->plant();
   EXPECT_NE(master_plant.energy().master_actuator, 0.0);  // the master's drive fed back the wall
   EXPECT_NE(slave_plant.energy().slave_actuator, 0.0);  // the slave's drive did the moving
   EXPECT_EQ(slave_plant.energy().master_actuator, 0.0);  // no master drive at the slave
-  const double rms = std::sqrt(tracking_sq / cycles);
-  // The same cycles of role local, both sides in one plant.
-  VirtualClock clock;
-  Wire unused_out, unused_in;
-  Side local(config::Role::local, clock, unused_out, unused_in);
-  local.teleop->begin(clock.now);
-  for (int i = 0; i < k; ++i, clock.now += pair.period) local.cycle(clock.now);
-  ASSERT_EQ(local.teleop->state(), RunState::running);
-  double local_sq = 0.0;
-  for (int i = 0; i < cycles; ++i, clock.now += pair.period) {
-    local.cycle(clock.now);
-    const double e = local.emulator->plant().master_position()[0] - local.emulator->plant().slave_position()[0];
-    local_sq += e * e;
-  }
-  const double local_rms = std::sqrt(local_sq / cycles);
-  RecordProperty("rms_tracking_m", std::to_string(rms));
-  RecordProperty("rms_tracking_local_m", std::to_string(local_rms));
-  std::printf("rms tracking: two sides %.6f m, local %.6f m\n", rms, local_rms);
-  // Not within 10 % of local (measured: 0.0355 m against 0.0474 m, better): the split tanks and
-  // the per-side velocity estimates differ from the local controller. Checked: no worse than local.
-  EXPECT_LT(rms, 1.10 * local_rms);
+  const Section5Figures local = local_section5(0, startup, cycles, pair.period);
+  print("two sides, 20 ms drive deadline", two);
+  print("local, 20 ms drive deadline", local);
+  RecordProperty("rms_tracking_m", std::to_string(two.tracking_rms_m));
+  RecordProperty("rms_tracking_local_m", std::to_string(local.tracking_rms_m));
+  // With the 20 ms deadline the stall reserve (docs/design.md "Stalls"; not in the paper) binds
+  // often, and the two differ by design: the local limiter scales master and slave torques alike
+  // (bound in 7.8 % of the cycles of 20 s), the split ones each side's own (master 1.6 %, slave
+  // 8.4 %), so the slave spends more on tracking and the master's damper takes it from the user.
+  // Measured over these 5 s: tracking 0.035 m against 0.047 m, force error 0.24 N against 0.19 N;
+  // over 20 s 0.027 against 0.031 m and 0.12 against 0.10 N. The 10 % check is the next test's.
+  EXPECT_LT(two.tracking_rms_m, 1.10 * local.tracking_rms_m);
+}
+
+// §V as the paper runs it: a drive deadline of 2 ms, so that the stall reserve (not in the paper)
+// stays small. 20 s of §V, its wall contact included: tracking, force error and reclaim within 10 %
+// of role local on the same cycles, both tanks >= 0.
+TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline) {
+  Pair pair(/*drive_deadline_ms=*/2);
+  int startup = 0;
+  const int cycles = 20'000;
+  const Section5Figures two = pair_section5(pair, cycles, startup);
+  const Section5Figures local = local_section5(2, startup, cycles, pair.period);
+  print("two sides, 2 ms drive deadline", two);
+  print("local, 2 ms drive deadline", local);
+  EXPECT_GE(two.tank_min_master_J, 0.0);
+  EXPECT_GE(two.tank_min_slave_J, 0.0);
+  EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
+  EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
+  EXPECT_NEAR(two.reclaim_ratio, local.reclaim_ratio, 0.10 * local.reclaim_ratio);
+  EXPECT_GT(local.reclaim_ratio, 0.5);  // the comparison is of a reclaim that works
 }
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {

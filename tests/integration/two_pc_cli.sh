@@ -3,12 +3,15 @@
 # (multicast off, unicast discovery to the peer's address, a domain and partition of this run):
 # as root, each in its own network namespace, the two joined by a veth pair, as two PCs on a
 # link; otherwise (no root, no `ip netns`) both on loopback, and it says so.
-# Each drives its own side's emulated devices on an in-process sim bus; the plants are not coupled
-# (each emulator's plant has only its own side's drives), so the §V figures are printed, not
-# compared with a local run.
+# Each drives its own side's emulated devices on an in-process sim bus (each emulator's plant has
+# its own side's drives: the master's joint is the §V user's position source, the slave's meets
+# the wall).
 #   1. both run 6 s: both reach running, exchange records (summary peer counters > 0), both tanks >= 0,
-#      no allocation in either cycle while running;
-#   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause;
+#      no allocation in either cycle while running, no energy created on either side (each one's
+#      plant truth net of what its tank received) and neither received more than the other sent;
+#      then role local for 6 s: the §V figures side by side, the slave's reclaim within 10 % of local's;
+#   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause (runs 2
+#      and 3 with drive monitors that outlast this shared host's stalls: they test the link);
 #   3. (namespaces only) the link cut (the veth pair down) while both run: both safe-stop with the
 #      peer-lost cause.
 #   two_pc_cli.sh TELEOPD SOURCE_DIR
@@ -26,9 +29,8 @@ cleanup() {
 }
 trap cleanup EXIT
 export TELEOPD_LOCK_DIR=$work
-cyclone_uri() {  # INTERFACE PEER_ADDRESS
-  echo "<CycloneDDS><Domain Id=\"any\"><General><Interfaces><NetworkInterface name=\"$1\"/></Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer Address=\"$2\"/></Peers></Discovery></Domain></CycloneDDS>"
-}
+# shellcheck source=../vcan/scenarios/two-pc-lib.sh
+. "$src/tests/vcan/scenarios/two-pc-lib.sh"
 if [ "$(id -u)" -eq 0 ] && ip netns add "$ns_m" 2>/dev/null; then
   netns=1
   ip netns add "$ns_s" && ip link add "$veth_m" netns "$ns_m" type veth peer name "$veth_s" netns "$ns_s" &&
@@ -58,10 +60,17 @@ domain=$((200 + $$ % 30))
 network="network: {domain_id: $domain, partition: two_pc_$$, timeout_ms: 100}"
 paper=$src/config/examples/paper-sim.yaml
 # Each side's devices only (the force sensor is the slave's).
-{ awk '/^devices:/ { d = 1 } d && /^  slave:/ { skip = 1 } /^canopen:/ { skip = d = 0 } !skip' "$paper"
-  printf '\nrole: master\n%s\n' "$network"; } >"$work/master.yaml"
-{ awk '/^devices:/ { d = 1 } d && /^  master:/ { skip = 1 } d && /^  slave:/ { skip = 0 } /^canopen:/ { d = 0 } !skip' "$paper"
-  printf '\nrole: slave\n%s\n' "$network"; } >"$work/slave.yaml"
+for role in master slave; do
+  { awk -v role=$role -f "$src/tests/vcan/scenarios/role-config.awk" "$paper"
+    printf '\nrole: %s\n%s\n' $role "$network"; } >"$work/$role.yaml"
+  # Runs 2 and 3 test the link's supervision: drives' monitors that outlast this shared host's
+  # stalls (20 ms and more happen), so that a drive's deadline does not take the stop first.
+  sed -e 's/^\(  drive_deadline_ms:\) .*/\1 100/' -e 's/^\(  sync_timeout_ms:\) .*/\1 250/' \
+      -e 's/^\(  max_missed_cycles:\) .*/\1 50/' "$work/$role.yaml" >"$work/$role-tolerant.yaml"
+  for key in "drive_deadline_ms: 100" "sync_timeout_ms: 250" "max_missed_cycles: 50"; do
+    grep -q "^ *$key" "$work/$role-tolerant.yaml" || { echo "FAIL: '$key' not set in $role-tolerant.yaml"; exit 1; }
+  done
+done
 failures=0
 fail() { echo "FAIL $*"; failures=$((failures + 1)); }
 field() { sed -n "s/.*\"$2\": \([^,}]*\).*/\1/p" "$1" | head -1; }
@@ -89,16 +98,43 @@ for side in m s; do
   tank_min=$(field "$json" tank_min_J)
   running=$(field "$json" running_cycles)
   echo "run 1 $side: running_cycles $running, received_state $received, received_energy $energy, tank_min_J $tank_min," \
-       "rms_force_error_N $(field "$json" rms_force_error_N), stop: $(field "$json" stop_cause)"
+       "rms_force_error_N $(field "$json" rms_force_error_N), rms_position_error_m $(field "$json" rms_position_error_m)," \
+       "reclaim_ratio $(field "$json" reclaim_ratio), delay_mean_ms $(field "$json" delay_mean_ms)," \
+       "longest_silence_ms $(field "$json" longest_silence_ms), energy_created_J $(field "$json" energy_created_J), stop: $(field "$json" stop_cause)"
   [ "${received:-0}" -gt 0 ] && [ "${energy:-0}" -gt 0 ] && [ "${running:-0}" -gt 0 ] || fail "run 1 $side: no exchange"
   awk -v t="$tank_min" 'BEGIN { exit !(t >= 0) }' || fail "run 1 $side: tank_min_J $tank_min < 0"
   allocations=$(field "$json" cycle_allocations_while_running)
   [ "$allocations" = 0 ] || fail "run 1 $side: $allocations allocations in the cycle while running"
+  # The plant's truth, net of what the tank received from the peer (docs/design.md "Roles").
+  created=$(field "$json" energy_created_J)
+  awk -v c="$created" 'BEGIN { exit !(c ~ /^-?[0-9.]+(e-?[0-9]+)?$/ && c <= 1e-3) }' ||
+    fail "run 1 $side: energy_created_J '$created', expected a number <= 1e-3 J"
 done
+for pair in "m s" "s m"; do
+  set -- $pair
+  got=$(field "$work/$1.json" energy_received_J) gave=$(field "$work/$2.json" energy_sent_J)
+  awk -v r="$got" -v g="$gave" 'BEGIN { exit !(r != "" && g != "" && r <= g + 1e-12) }' ||
+    fail "run 1: $1 received '$got' J, more than $2 sent ('$gave' J)"
+done
+# §V of role local over the same time, for the figures side by side. Not a 10 % check: at the
+# embedded default's 20 ms drive deadline (which this shared host needs in real time) the split
+# and the local limiter differ by design; the 10 % check runs in virtual time at 2 ms
+# (test_two_sides.cpp). The reclaim does not depend on it: within 10 % of local's.
+"$teleopd" --config "$paper" --duration 6 --summary "$work/local.json" --no-status-line 2>"$work/local.log"
+local_cause=$(field "$work/local.json" stop_cause)
+echo "run 1 local: rms_force_error_N $(field "$work/local.json" rms_force_error_N)," \
+     "rms_position_error_m $(field "$work/local.json" rms_position_error_m), reclaim_ratio $(field "$work/local.json" reclaim_ratio), stop: $local_cause"
+if [ "$local_cause" = '"shutdown"' ]; then
+  awk -v two="$(field "$work/s.json" reclaim_ratio)" -v one="$(field "$work/local.json" reclaim_ratio)" \
+    'BEGIN { exit !(two >= 0.9 * one && two <= 1.1 * one) }' ||
+    fail "run 1: the slave reclaimed $(field "$work/s.json" reclaim_ratio) of its friction, local $(field "$work/local.json" reclaim_ratio)"
+else
+  echo "run 1 local: stopped by $local_cause (a host stall past the drives' deadline?): no reclaim comparison"
+fi
 
 # 2. The slave killed: the master stops on silence.
-side m --config "$work/master.yaml" --duration 20 --summary "$work/m2.json" --no-status-line 2>"$work/m2.log"
-side s --config "$work/slave.yaml" --duration 20 --no-status-line 2>"$work/s2.log"
+side m --config "$work/master-tolerant.yaml" --duration 20 --summary "$work/m2.json" --no-status-line 2>"$work/m2.log"
+side s --config "$work/slave-tolerant.yaml" --duration 20 --no-status-line 2>"$work/s2.log"
 if wait_running "$work/m2.log" "$work/s2.log"; then
   sleep 1
   kill -KILL "${pids[1]}"
@@ -115,8 +151,8 @@ pids=()
 
 # 3. The link cut: each side stops on its own silence check.
 if [ "$netns" -eq 1 ]; then
-  side m --config "$work/master.yaml" --duration 20 --summary "$work/m3.json" --no-status-line 2>"$work/m3.log"
-  side s --config "$work/slave.yaml" --duration 20 --summary "$work/s3.json" --no-status-line 2>"$work/s3.log"
+  side m --config "$work/master-tolerant.yaml" --duration 20 --summary "$work/m3.json" --no-status-line 2>"$work/m3.log"
+  side s --config "$work/slave-tolerant.yaml" --duration 20 --summary "$work/s3.json" --no-status-line 2>"$work/s3.log"
   if wait_running "$work/m3.log" "$work/s3.log"; then
     sleep 1
     ip -n "$ns_m" link set "$veth_m" down

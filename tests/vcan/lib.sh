@@ -8,8 +8,13 @@ VCAN_REPO_ROOT=$(cd "$VCAN_TIER_DIR/../.." && pwd)
 VCAN_PROJECT_BINARIES=(teleopd teleop-vcan-sim test_drivers)
 # can-utils the scenarios use (cangen: optional load generator).
 VCAN_CAN_UTILS=(candump cansend canplayer cangen)
-# The kernel modules, in insmod order (vcan needs can-dev; can-raw needs can).
-VCAN_MODULES=(net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan)
+# The kernel modules, in insmod order (vcan needs can-dev; can-raw needs can; veth and sch_netem,
+# for scenario 9's two network namespaces with delay and loss, need nothing).
+VCAN_MODULES=(net/can/can net/can/can-raw drivers/net/can/dev/can-dev drivers/net/can/vcan drivers/net/veth
+  net/sched/sch_netem)
+# iproute2's ip (the documented syntax, `ip link add dev X type vcan`; busybox's applet otherwise)
+# and tc (netem), where the host has them.
+VCAN_NET_TOOLS=(ip tc)
 
 vlog() { printf 'vcan: %s\n' "$*" >&2; }
 vdie() { printf 'vcan: error: %s\n' "$*" >&2; exit 2; }

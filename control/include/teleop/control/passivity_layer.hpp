@@ -73,6 +73,7 @@ struct TankSettings {
 // received and sent stay 0 with one shared tank (local); with a tank per side they are the
 // energy exchanged with the other side's tank (energy_exchange.hpp).
 struct EnergyBookkeeping {
+  double initial = 0.0;           // the tank's energy at the start
   double tank = 0.0;
   double injected_master = 0.0;   // work of the master's transparency torques (damper excluded)
   double injected_slave = 0.0;    // work of the slave's torques

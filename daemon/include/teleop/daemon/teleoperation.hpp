@@ -72,12 +72,18 @@ struct CycleTotals {
   std::uint64_t foreign_frames = 0;  // SYNCs and RPDOs of another master (FrameCounts::foreign)
   std::uint64_t receive_drops = 0;   // frames the buses dropped unread (FeedbackCollector::receive_drops)
   double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
+  double position_error_sq = 0.0;    // sum over running cycles of (master - slave position)^2, joint 0
   std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
   // Role master or slave: records exchanged with the peer, as the cycle saw them.
   std::uint64_t peer_states_sent = 0, peer_energy_sent = 0;          // pushed to the link
   std::uint64_t peer_push_refused = 0;                               // the link's ring was full
   std::uint64_t peer_states_received = 0, peer_energy_received = 0;  // polled from the link
+  std::int64_t peer_longest_silence_ns = 0;  // running or degraded: the longest wait for a record
+  // Age of the peer's states on arrival (this clock's now - the peer's send time, so it holds the
+  // two clocks' offset: docs/design.md "Two tanks over a delayed channel"), summed, and its maximum.
+  double peer_delay_sum_s = 0.0, peer_delay_max_s = 0.0;
+  std::uint64_t peer_delay_samples = 0;
 };
 
 // What the cycle needs of the configuration, bus names resolved to indices of the BusPorts.
@@ -200,6 +206,7 @@ class Teleoperation : private FeedbackCollector::Events {
   // The controller's part of control_step: the bilateral controller, or the calibration.
   void teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept;
   void side_step(std::int64_t now, SafetyInputs& safety) noexcept;
+  void count_running_cycle(bool with_force) noexcept;
   // Role master or slave, every cycle: drains the peer's records into the side controller, and
   // stops on silence or on a refused peer.
   void exchange_with_peer(std::int64_t now) noexcept;
