@@ -13,7 +13,8 @@ void ExchangeSettings::validate(const std::string& where) const {
   }
 }
 
-EnergySender::EnergySender(const ExchangeSettings& settings) : settings_(settings) {
+EnergySender::EnergySender(const ExchangeSettings& settings)
+    : settings_(settings), next_sequence_(settings.first_sequence) {
   settings.validate("exchange");
 }
 
@@ -21,11 +22,12 @@ double EnergySender::peer_estimate(const PeerReport& report) const noexcept {
   if (!report.heard) return 0.0;
   // An acknowledgement of records not sent yet is wrong: the report alone, nothing in flight.
   if (report.acknowledged > next_sequence_) return report.tank_J;
-  const std::uint64_t oldest = next_sequence_ > kHistory ? next_sequence_ - kHistory : 0;
+  const std::uint64_t first = settings_.first_sequence;
+  const std::uint64_t oldest = std::max(first, next_sequence_ - first > kHistory ? next_sequence_ - kHistory : first);
   double arrived = 0.0;  // sent_total_ when the last acknowledged record left
   if (report.acknowledged > oldest) {
     arrived = sent_through_[(report.acknowledged - 1) % kHistory];
-  } else if (oldest > 0) {
+  } else if (oldest > first) {
     arrived = sent_through_[oldest % kHistory];  // older than remembered: the history in flight
   }
   return report.tank_J + std::max(0.0, sent_total_ - arrived);

@@ -65,7 +65,8 @@ SideController::SideController(Side side, const ControllerParameters& params, co
       passivity_(params.joints, params.period_s, side_tank(side, params), params.actuation_delay_periods,
                  params.actuators, side_errors(side, params), params.stall),
       reclaim_(params),
-      sender_(exchange) {
+      sender_(exchange),
+      next_state_sequence_(exchange.first_sequence) {
   idle_.displacement.setZero(joints_);
   for (JointVector* v : {&zero_, &request_, &remote_request_, &out_.torque, &out_.velocity, &state_out_.position,
                          &state_out_.velocity, &state_out_.force, &state_out_.desired_force}) {
@@ -73,16 +74,16 @@ SideController::SideController(Side side, const ControllerParameters& params, co
   }
 }
 
-void SideController::receive_state(const StateRecord& record, double now_s) noexcept {
+bool SideController::receive_state(const StateRecord& record, double now_s) noexcept {
   bool usable = std::isfinite(record.send_time_s);
   for (const JointVector* v : {&record.position, &record.velocity, &record.force}) {
     usable = usable && v->size() == joints_ && v->allFinite();
   }
   if (!usable) {
     ++refused_states_;
-    return;
+    return false;
   }
-  (void)state_in_.receive(record, now_s);
+  return state_in_.receive(record, now_s);
 }
 
 void SideController::zero_torques() noexcept {

@@ -124,9 +124,13 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     controller_ = std::make_unique<control::BilateralController>(params_.controller);
   } else {
     if (params_.peer_timeout_ns <= 0) throw Error(ErrorKind::usage, "role master or slave needs a peer timeout");
+    // Records numbered from this start's time in microseconds: a restarted teleopd numbers above
+    // its predecessor, so the peer takes it as new (control/energy_exchange.hpp, first_sequence).
+    control::ExchangeSettings exchange = params_.exchange;
+    exchange.first_sequence = static_cast<std::uint64_t>(std::max<std::int64_t>(0, clock_.realtime_ns() / 1000));
     side_ = std::make_unique<control::SideController>(
         params_.role == config::Role::master ? control::Side::master : control::Side::slave, params_.controller,
-        params_.exchange);
+        exchange);
   }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
@@ -531,9 +535,10 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
   const bool master = params_.role == config::Role::master;
   const double now_s = 1e-9 * static_cast<double>(clock_.realtime_ns());
   const int joints = params_.controller.joints;
+  // Heard: a state newer than any before (a restarted peer numbers above its predecessor; records
+  // that are all old say nothing about the peer now). Energy records alone are not the peer's state.
   bool heard = false;
   while (link_->poll_state(state_message_)) {
-    heard = true;
     ++totals_.peer_states_received;
     const drivers::StateMessage& m = state_message_;
     control::StateRecord& r = state_record_;
@@ -550,7 +555,7 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     }
     r.sequence = m.sequence;
     r.send_time_s = 1e-9 * static_cast<double>(m.send_time_ns);
-    side_->receive_state(r, now_s);
+    heard = side_->receive_state(r, now_s) || heard;
     if (const double age = now_s - r.send_time_s; std::isfinite(age)) {
       totals_.peer_delay_sum_s += age;
       ++totals_.peer_delay_samples;
@@ -558,7 +563,6 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     }
   }
   while (link_->poll_energy(energy_message_)) {
-    heard = true;
     ++totals_.peer_energy_received;
     const drivers::EnergyMessage& m = energy_message_;
     // Credited once per sequence number, whatever the state: the quantum has left the peer's tank.

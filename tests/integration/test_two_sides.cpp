@@ -329,6 +329,54 @@ TEST(TwoSides, SilenceSafeStopsEachSideWithinTheTimeoutPlusTwoCycles) {
   EXPECT_GE(pair.slave.teleop->energy().tank_min, 0.0);
 }
 
+// A peer process that died and was started again (systemd's Restart=): its records number from its
+// own start time, above its predecessor's, so this side takes them as new once enabled again, and
+// energy flows both ways. (Numbered from 0 again, as before, this side's receivers took the new
+// slave's states as old: the master never heard it and waited for good.)
+TEST(TwoSides, APeerThatRestartedIsHeardAfterAnEnable) {
+  VirtualClock clock;
+  Wire to_slave, to_master;
+  Side master(config::Role::master, clock, to_slave, to_master);
+  auto slave = std::make_unique<Side>(config::Role::slave, clock, to_master, to_slave);
+  const std::int64_t period = std::llround(master.config.controller.period_s * 1e9);
+  auto step = [&] {
+    master.cycle(clock.now);
+    if (slave) slave->cycle(clock.now);
+    clock.now += period;
+  };
+  auto both_running = [&] {
+    return master.teleop->state() == RunState::running && slave && slave->teleop->state() == RunState::running;
+  };
+  master.teleop->begin(clock.now);
+  slave->teleop->begin(clock.now);
+  int startup = 0;
+  for (; startup < 10'000 && !both_running(); ++startup) step();
+  const int ran = 3 * startup + 1000;  // the old slave numbered its records well past a new start
+  for (int k = 0; k < ran; ++k) step();
+  ASSERT_TRUE(both_running());
+
+  slave.reset();  // the slave process dies
+  for (int k = 0; k < 1000 && master.teleop->state() == RunState::running; ++k) step();
+  ASSERT_EQ(master.teleop->stop_cause(), StopCause::peer_lost) << master.teleop->stop_message();
+  for (int k = 0; k < 300; ++k) step();
+
+  slave = std::make_unique<Side>(config::Role::slave, clock, to_master, to_slave);  // started again
+  slave->teleop->begin(clock.now);
+  master.teleop->request_enable();
+  const double received_before = master.teleop->energy().received;
+  int restart = 0;
+  for (; restart < 10'000 && !both_running(); ++restart) step();
+  ASSERT_TRUE(both_running()) << master.teleop->stop_message() << " / " << slave->teleop->stop_message();
+  // As soon as the new slave is up: not once its numbers pass the old one's, `ran` cycles later.
+  EXPECT_LE(restart, startup + 100) << "first start " << startup << " cycles";
+  for (int k = 0; k < 2000; ++k) step();
+  EXPECT_TRUE(both_running()) << master.teleop->stop_message() << " / " << slave->teleop->stop_message();
+  EXPECT_GT(master.teleop->energy().received, received_before);  // the new slave's quanta were credited
+  EXPECT_GT(slave->teleop->energy().received, 0.0);
+  EXPECT_GE(master.teleop->energy().tank_min, 0.0);
+  EXPECT_GE(slave->teleop->energy().tank_min, 0.0);
+}
+
 TEST(TwoSides, ARefusedPeerIsASafeStopWithTheLinksReason) {
   Pair pair;
   pair.begin();

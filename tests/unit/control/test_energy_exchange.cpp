@@ -147,6 +147,35 @@ TEST(EnergySender, CountsWhatIsInFlightSinceThePeersAcknowledgement) {
   EXPECT_DOUBLE_EQ(tx.peer_estimate(report(0)), 0.05);
 }
 
+// Numbered from first_sequence (teleopd: its start time in us): the in-flight count is the same
+// as from 0, and a receiver that saw a predecessor numbered lower takes the new records as new
+// while the predecessor's duplicates stay old.
+TEST(EnergySender, NumbersFromTheFirstSequenceAndARestartedSenderIsTakenAsNew) {
+  const std::uint64_t first = 1'797'000'000'000'000;  // 2026-12 in us since 1970
+  auto t = layer(1.0);
+  EnergySender tx({.send_fraction = 0.2, .first_sequence = first});
+  const EnergyReceiver low = heard(0.0);
+  double sent[3];
+  for (double& q : sent) q = tx.send(*t, low).quantum_J;  // records first .. first + 2
+  const auto report = [](std::uint64_t acknowledged) {
+    return PeerReport{.heard = true, .sequence = 9, .tank_J = 0.05, .acknowledged = acknowledged};
+  };
+  EXPECT_DOUBLE_EQ(tx.peer_estimate(report(0)), 0.05 + sent[0] + sent[1] + sent[2]);  // none acknowledged
+  EXPECT_NEAR(tx.peer_estimate(report(first + 2)), 0.05 + sent[2], 1e-15);
+  EXPECT_DOUBLE_EQ(tx.peer_estimate(report(first + 3)), 0.05);
+
+  auto receiving = layer(0.0);
+  EnergyReceiver rx;
+  for (std::uint64_t k = 0; k < 500; ++k) (void)rx.receive({.sequence = k, .quantum_J = 1e-3}, *receiving);
+  const double before = receiving->energy().tank;
+  // The restarted sender numbers from its own, later start: credited.
+  EXPECT_DOUBLE_EQ(rx.receive({.sequence = first, .quantum_J = 2e-3}, *receiving), 2e-3);
+  // Its predecessor's records, late or duplicated: never.
+  EXPECT_EQ(rx.receive({.sequence = 499, .quantum_J = 1e-3}, *receiving), 0.0);
+  EXPECT_EQ(rx.receive({.sequence = 500, .quantum_J = 1e-3}, *receiving), 0.0);
+  EXPECT_DOUBLE_EQ(receiving->energy().tank, before + 2e-3);
+}
+
 TEST(EnergyReceiver, TheNewestRecordIsThePeersReportAndABadLevelIsNone) {
   auto t = layer(0.0);
   EnergyReceiver rx;

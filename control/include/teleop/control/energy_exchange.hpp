@@ -22,7 +22,7 @@ namespace teleop::control {
 
 // One record of the energy channel.
 struct EnergyRecord {
-  std::uint64_t sequence = 0;  // per sender, +1 a period from 0
+  std::uint64_t sequence = 0;  // per sender, +1 a period from ExchangeSettings::first_sequence
   double quantum_J = 0.0;      // taken out of the sender's tank when sent, >= 0
   // Hints for the peer's policy, never credited. The sender's tank after this quantum left it,
   // with every record of the peer's up to `acknowledged` credited (or lost) in it:
@@ -42,6 +42,11 @@ struct EnergyRecord {
 // follows them later. Without a report from the peer nothing is sent.
 struct ExchangeSettings {
   double send_fraction = 0.05;  // per period, in [0, 1]
+  // The sequence of this side's first state and energy records. teleopd starts at its start time
+  // in microseconds (CLOCK_REALTIME): one record a period is far slower than the clock, so a
+  // restarted process numbers above everything its predecessor sent, and the peer's receivers
+  // take it as new instead of old (its old duplicates stay old).
+  std::uint64_t first_sequence = 0;
   void validate(const std::string& where) const;
 };
 

@@ -84,8 +84,9 @@ class SideController {
   SideController(Side side, const ControllerParameters& params, const ExchangeSettings& exchange);
 
   // Real-time, as records arrive (between steps). A state record whose vectors are not one value
-  // per joint, or not finite, is refused (counted): the Transparency Layer never sees it.
-  void receive_state(const StateRecord& record, double now_s) noexcept;
+  // per joint, or not finite, is refused (counted): the Transparency Layer never sees it. True
+  // when the record is the newest so far (taken); false when refused or older than one taken.
+  bool receive_state(const StateRecord& record, double now_s) noexcept;
   double receive_energy(const EnergyRecord& record) noexcept { return energy_in_.receive(record, passivity_); }
 
   // Real-time, once a period: books the last period, runs the Transparency Layer on the latest
