@@ -14,7 +14,12 @@ first=""
 cleanup() { [ -n "$first" ] && kill -9 "$first" 2>/dev/null; rm -rf "$work"; }
 trap cleanup EXIT
 fail() { echo "FAILED: $*"; for f in "$work"/err*; do echo "--- $f"; cat "$f"; done; exit 1; }
-sed -e 's|^\(  *status_socket:\).*|\1 ""|' "$root/config/examples/paper-sim.yaml" > "$work/config.yaml"
+# The locks are the subject: drives' monitors that outlast host stalls (stall-tolerant.sed).
+sed -e 's|^\(  *status_socket:\).*|\1 ""|' -f "$root/tests/integration/stall-tolerant.sed" \
+  "$root/config/examples/paper-sim.yaml" > "$work/config.yaml"
+for key in "drive_deadline_ms: 100" "sync_timeout_ms: 250" "max_missed_cycles: 50"; do
+  grep -q "^ *$key" "$work/config.yaml" || { echo "FAILED: '$key' not set in config.yaml"; exit 1; }
+done
 
 # Waits up to 20 s for "all drives in operation enabled" in FILE while PID lives.
 wait_running() {

@@ -63,10 +63,8 @@ paper=$src/config/examples/paper-sim.yaml
 for role in master slave; do
   { awk -v role=$role -f "$src/tests/vcan/scenarios/role-config.awk" "$paper"
     printf '\nrole: %s\n%s\n' $role "$network"; } >"$work/$role.yaml"
-  # Runs 2 and 3 test the link's supervision: drives' monitors that outlast this shared host's
-  # stalls (20 ms and more happen), so that a drive's deadline does not take the stop first.
-  sed -e 's/^\(  drive_deadline_ms:\) .*/\1 100/' -e 's/^\(  sync_timeout_ms:\) .*/\1 250/' \
-      -e 's/^\(  max_missed_cycles:\) .*/\1 50/' "$work/$role.yaml" >"$work/$role-tolerant.yaml"
+  # Runs 2 and 3 test the link's supervision: drives' monitors that outlast host stalls.
+  sed -f "$src/tests/integration/stall-tolerant.sed" "$work/$role.yaml" >"$work/$role-tolerant.yaml"
   for key in "drive_deadline_ms: 100" "sync_timeout_ms: 250" "max_missed_cycles: 50"; do
     grep -q "^ *$key" "$work/$role-tolerant.yaml" || { echo "FAIL: '$key' not set in $role-tolerant.yaml"; exit 1; }
   done
