@@ -86,6 +86,15 @@ bool SideController::receive_state(const StateRecord& record, double now_s) noex
   return state_in_.receive(record, now_s);
 }
 
+void SideController::apply_checked_retune(const ControllerParameters& next) noexcept {
+  const bool master = side_ == Side::master;
+  transparency_.set_gains_unchecked(next.gains);
+  passivity_.set_settings_unchecked(side_tank(side_, next));
+  passivity_.set_measurement_errors(side_errors(side_, next));
+  velocity_.set_position_sigma(master ? master_position_sigma(next) : slave_position_sigma(next));
+  if (!master) reclaim_.apply_checked_retune(next);
+}
+
 void SideController::zero_torques() noexcept {
   passivity_.zero_applied_torques();
   out_.torque.setZero();

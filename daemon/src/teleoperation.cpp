@@ -213,7 +213,6 @@ void Teleoperation::request_enable() noexcept { enable_requested_.store(true, st
 void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
 
 bool Teleoperation::post_retune(const control::ControllerParameters& params) {
-  if (side_) throw control::ParameterError("a retune is not supported with role master or slave (yet): restart both");
   // Checked here, so that the cycle only copies (params_ never change after construction).
   control::BilateralController::check_retune(params_.controller, params);
   Mailbox expected = Mailbox::free;
@@ -225,7 +224,11 @@ bool Teleoperation::post_retune(const control::ControllerParameters& params) {
 
 void Teleoperation::apply_pending_retune() noexcept {
   if (retune_state_.load(std::memory_order_acquire) != Mailbox::ready) return;
-  controller_->apply_checked_retune(retune_params_);
+  if (side_) {
+    side_->apply_checked_retune(retune_params_);
+  } else {
+    controller_->apply_checked_retune(retune_params_);
+  }
   retune_state_.store(Mailbox::free, std::memory_order_release);
 }
 

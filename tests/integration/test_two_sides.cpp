@@ -16,6 +16,7 @@
 
 #include "allocation_counter.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/drivers/memory_bus.hpp"
@@ -375,6 +376,26 @@ TEST(TwoSides, APeerThatRestartedIsHeardAfterAnEnable) {
   EXPECT_GT(slave->teleop->energy().received, 0.0);
   EXPECT_GE(master.teleop->energy().tank_min, 0.0);
   EXPECT_GE(slave->teleop->energy().tank_min, 0.0);
+}
+
+// A reload on one PC (SIGHUP, teleopctl set) retunes that side while both run: the slave's new
+// stiffness reaches its cycle, the pair runs on, and a parameter no running controller takes is
+// refused by name as with role local.
+TEST(TwoSides, EachSideTakesARetuneOfItsOwnWhileBothRun) {
+  Pair pair;
+  pair.begin();
+  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  for (int k = 0; k < 500; ++k) pair.step();
+  ASSERT_TRUE(pair.both_running());
+  auto stiffer = pair.slave.config.controller;
+  stiffer.gains.slave_stiffness *= 1.5;
+  EXPECT_TRUE(pair.slave.teleop->post_retune(stiffer));
+  for (int k = 0; k < 2000; ++k) pair.step();
+  EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
+  EXPECT_GE(pair.slave.teleop->energy().tank_min, 0.0);
+  auto other_rate = pair.master.config.controller;
+  other_rate.period_s *= 2.0;
+  EXPECT_THROW((void)pair.master.teleop->post_retune(other_rate), control::ParameterError);
 }
 
 TEST(TwoSides, ARefusedPeerIsASafeStopWithTheLinksReason) {

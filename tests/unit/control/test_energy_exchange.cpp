@@ -303,6 +303,56 @@ TEST(SideController, DuplicatedEnergyRecordsNeverAddTwice) {
 // A held sample (the feedback missed) is not a standstill: the velocity estimate waits for the
 // next real sample instead of reading a zero step and then a double one (joint_motion.hpp). The
 // same repeated positions without the flag show the difference the wiring makes.
+// A reload on one PC retunes that side: the slave's PD follows the new stiffness at once (the
+// torque on the same 1 cm error doubles with k_ps), and a friction model of 0 reclaims nothing.
+TEST(SideController, ARetuneTakesThisSidesNewGainsAndFriction) {
+  auto p = ControllerParameters::paper_table1();
+  p.tank.initial_energy = 1.0;  // the limiter leaves these torques alone
+  auto stiffer = p;
+  stiffer.gains = TransparencyGains::uniform(1, 2.0 * p.gains.slave_stiffness[0], p.gains.slave_damping[0]);
+  SideController as_before(Side::slave, p, ExchangeSettings{});
+  SideController retuned(Side::slave, p, ExchangeSettings{});
+  BilateralController::check_retune(p, stiffer);
+  retuned.apply_checked_retune(stiffer);
+  StateRecord master_at;
+  master_at.position = JointVector::Constant(1, 0.01);
+  master_at.velocity = master_at.force = master_at.desired_force = JointVector::Zero(1);
+  SideMeasurements ms;
+  ms.position.setZero(1);
+  ms.interaction_force.setZero(1);
+  for (SideController* c : {&as_before, &retuned}) {
+    c->receive_state(master_at, 0.0);
+    ASSERT_EQ(c->step(ms, kT), StepStatus::ok);
+  }
+  EXPECT_NEAR(as_before.output().torque[0], p.gains.slave_stiffness[0] * 0.01, 0.05);
+  EXPECT_NEAR(retuned.output().torque[0], 2.0 * as_before.output().torque[0], 0.05);
+
+  // Sliding at 0.1 m/s, pushed by the PD 1 cm behind the master (the actuator's work is what the
+  // energy balance lets the reclaim take): reclaim with Table I's friction, none once the model is
+  // retuned to 0.
+  master_at.velocity[0] = 0.1;
+  auto frictionless = p;
+  frictionless.slave_friction[0].coulomb = frictionless.slave_friction[0].viscous = 0.0;
+  BilateralController::check_retune(p, frictionless);
+  SideController reclaiming(Side::slave, p, ExchangeSettings{});
+  SideController none(Side::slave, p, ExchangeSettings{});
+  none.apply_checked_retune(frictionless);
+  double reclaimed = 0.0, reclaimed_none = 0.0;
+  for (int k = 1; k < 3000; ++k) {
+    ms.position[0] = 0.1 * k * kT;
+    master_at.position[0] = ms.position[0] + 0.01;
+    master_at.sequence = static_cast<std::uint64_t>(k);
+    for (SideController* c : {&reclaiming, &none}) {
+      c->receive_state(master_at, k * kT);
+      ASSERT_EQ(c->step(ms, k * kT), StepStatus::ok);
+    }
+    reclaimed += reclaiming.output().reclaimed_this_step;
+    reclaimed_none += none.output().reclaimed_this_step;
+  }
+  EXPECT_GT(reclaimed, 0.0);
+  EXPECT_EQ(reclaimed_none, 0.0);
+}
+
 TEST(SideController, HeldSamplesWaitForTheNextRealOne) {
   auto p = ControllerParameters::paper_table1();
   SideController flagged(Side::slave, p, ExchangeSettings{});

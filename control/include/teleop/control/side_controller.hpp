@@ -103,6 +103,10 @@ class SideController {
   [[nodiscard]] const StateReceiver& state_receiver() const noexcept { return state_in_; }
   [[nodiscard]] long refused_states() const noexcept { return refused_states_; }
   [[nodiscard]] Side side() const noexcept { return side_; }
+  // A reload's tunables (gains, tank, friction models, encoders), checked beforehand by
+  // BilateralController::check_retune: this side's part of them, as at construction. Between
+  // steps; the tank's level and sums stay. Each side retunes its own (systemctl reload on each PC).
+  void apply_checked_retune(const ControllerParameters& next) noexcept;
   // Safe stop: no torque is applied any more, so none is booked.
   void zero_torques() noexcept;
 
