@@ -33,6 +33,20 @@ std::array<EnergyBalanceBound, kMaxJoints> make_balances(const ControllerParamet
 
 }  // namespace
 
+void choose_velocity(const JointVector& estimate, const JointVector& reported, const DriveVelocityMask& use_reported,
+                     JointVector& out) noexcept {
+  for (int i = 0; i < estimate.size(); ++i) {
+    out[i] = use_reported[static_cast<std::size_t>(i)] ? reported[i] : estimate[i];
+  }
+}
+
+bool reported_finite(const JointVector& reported, const DriveVelocityMask& use_reported) noexcept {
+  for (int i = 0; i < reported.size(); ++i) {
+    if (use_reported[static_cast<std::size_t>(i)] && !std::isfinite(reported[i])) return false;
+  }
+  return true;
+}
+
 std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p) {
   std::array<double, kMaxJoints> s{};
   for (std::size_t j = 0; j < kMaxJoints; ++j) s[j] = std::hypot(p.master_encoder[j].noise_sigma, p.master_encoder[j].quantization_step);
@@ -53,20 +67,6 @@ const ControllerParameters& validated(const ControllerParameters& p) {
 
 bool all_finite(const JointVector& v) noexcept { return v.allFinite(); }
 
-// The drive's velocity where the side reports it, else the estimate; non-finite only if used.
-void choose_velocity(const JointVector& estimate, const JointVector& reported, const SideSample& side,
-                     JointVector& out) noexcept {
-  for (int i = 0; i < estimate.size(); ++i) {
-    out[i] = side.drive_velocity[static_cast<std::size_t>(i)] ? reported[i] : estimate[i];
-  }
-}
-
-bool reported_finite(const JointVector& reported, const SideSample& side) noexcept {
-  for (int i = 0; i < reported.size(); ++i) {
-    if (side.drive_velocity[static_cast<std::size_t>(i)] && !std::isfinite(reported[i])) return false;
-  }
-  return true;
-}
 
 }  // namespace
 
@@ -267,8 +267,8 @@ void BilateralController::restart() noexcept {
 StepStatus BilateralController::step(const Measurements& in) noexcept {
   const bool finite = all_finite(in.master_position) && all_finite(in.slave_position) &&
                       all_finite(in.interaction_force) &&
-                      reported_finite(in.master_velocity, in.master) &&
-                      reported_finite(in.slave_velocity, in.slave);
+                      reported_finite(in.master_velocity, in.master.drive_velocity) &&
+                      reported_finite(in.slave_velocity, in.slave.drive_velocity);
   if (!finite) {
     zero_torques();
     return StepStatus::non_finite_input;
@@ -278,10 +278,10 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   const JointMotion& slave_motion = slave_motion_.update(in.slave_position, in.periods_elapsed, in.slave.held);
   const JointVector& vm = master_velocity_.update(master_motion);
   const JointVector& vs = slave_velocity_.update(slave_motion);
-  choose_velocity(vm, in.master_velocity, in.master, out_.master_velocity);
-  choose_velocity(vs, in.slave_velocity, in.slave, out_.slave_velocity);
-  choose_velocity(master_velocity_.fast_velocity(), in.master_velocity, in.master, predicting_master_velocity_);
-  choose_velocity(slave_velocity_.fast_velocity(), in.slave_velocity, in.slave, predicting_slave_velocity_);
+  choose_velocity(vm, in.master_velocity, in.master.drive_velocity, out_.master_velocity);
+  choose_velocity(vs, in.slave_velocity, in.slave.drive_velocity, out_.slave_velocity);
+  choose_velocity(master_velocity_.fast_velocity(), in.master_velocity, in.master.drive_velocity, predicting_master_velocity_);
+  choose_velocity(slave_velocity_.fast_velocity(), in.slave_velocity, in.slave.drive_velocity, predicting_slave_velocity_);
 
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);

@@ -68,7 +68,8 @@ SideController::SideController(Side side, const ControllerParameters& params, co
       sender_(exchange),
       next_state_sequence_(exchange.first_sequence) {
   idle_.displacement.setZero(joints_);
-  for (JointVector* v : {&zero_, &request_, &remote_request_, &out_.torque, &out_.velocity, &state_out_.position,
+  for (JointVector* v : {&zero_, &request_, &remote_request_, &velocity_used_, &predicting_, &out_.torque,
+                         &out_.velocity, &state_out_.position,
                          &state_out_.velocity, &state_out_.force, &state_out_.desired_force}) {
     v->setZero(joints_);
   }
@@ -103,13 +104,16 @@ void SideController::zero_torques() noexcept {
 StepStatus SideController::step(const SideMeasurements& in, double now_s) noexcept {
   const bool master = side_ == Side::master;
   out_.sent = false;
-  if (!in.position.allFinite() || (!master && !in.interaction_force.allFinite()) || !std::isfinite(now_s)) {
+  if (!in.position.allFinite() || (!master && !in.interaction_force.allFinite()) || !std::isfinite(now_s) ||
+      !reported_finite(in.velocity, in.drive_velocity)) {
     zero_torques();
     return StepStatus::non_finite_input;
   }
   const JointMotion& motion = motion_.update(in.position, in.periods_elapsed, in.held);
-  const JointVector& v = velocity_.update(motion);
-  const JointVector& predicting = velocity_.fast_velocity();
+  choose_velocity(velocity_.update(motion), in.velocity, in.drive_velocity, velocity_used_);
+  choose_velocity(velocity_.fast_velocity(), in.velocity, in.drive_velocity, predicting_);
+  const JointVector& v = velocity_used_;
+  const JointVector& predicting = predicting_;
   out_.velocity = v;
 
   // Transparency on the delayed remote state; before the first one the reference is this side's
@@ -130,9 +134,9 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
 
   out_.reclaimed_this_step = 0.0;
   if (!master) {
-    out_.reclaimed_this_step = reclaim_.update(in.position, motion, v, SideSample{.held = in.held}, velocity_,
-                                               passivity_.slave_torque_in_effect(), force)
-                                   .reclaimed;
+    const SideSample sample{.held = in.held, .drive_velocity = in.drive_velocity};
+    out_.reclaimed_this_step =
+        reclaim_.update(in.position, motion, v, sample, velocity_, passivity_.slave_torque_in_effect(), force).reclaimed;
   }
   const PassivityOutput& p = passivity_.step(PassivityInput{
       .master_motion = master ? &motion : &idle_,

@@ -136,7 +136,8 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
                   &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
-                  &commanded_slave_, &side_in_.position, &side_in_.interaction_force, &state_record_.position,
+                  &commanded_slave_, &side_in_.position, &side_in_.velocity, &side_in_.interaction_force,
+                  &state_record_.position,
                   &state_record_.velocity, &state_record_.force, &state_record_.desired_force}) {
     v->setZero(joints);
   }
@@ -465,6 +466,8 @@ void Teleoperation::side_step(std::int64_t now, SafetyInputs& safety) noexcept {
   side_in_.interaction_force = measurements_.interaction_force;
   side_in_.periods_elapsed = measurements_.periods_elapsed;
   side_in_.held = master ? measurements_.master.held : measurements_.slave.held;
+  side_in_.drive_velocity = master ? measurements_.master.drive_velocity : measurements_.slave.drive_velocity;
+  side_in_.velocity = master ? measurements_.master_velocity : measurements_.slave_velocity;  // the drives'
   const bool finite = side_->step(side_in_, 1e-9 * static_cast<double>(clock_.realtime_ns())) == control::StepStatus::ok;
   const auto& out = side_->output();
   (master ? measurements_.master_velocity : measurements_.slave_velocity) = out.velocity;

@@ -80,18 +80,30 @@ class MemoryPeerLink final : public PeerLink {
   Wire& in_;
 };
 
-// paper-sim.yaml for ROLE; drive_deadline_ms > 0 replaces the file's safety.drive_deadline_ms.
-std::string side_text(config::Role role, int drive_deadline_ms = 0) {
+// What a test changes in paper-sim.yaml.
+struct SideOptions {
+  int drive_deadline_ms = 0;        // > 0: replaces safety.drive_deadline_ms
+  bool use_drive_velocity = false;  // true: every axis uses its drive's velocity
+};
+
+// Replaces every "KEY VALUE" line's value (KEY with its indentation and colon).
+void set_every(std::string& text, const std::string& key, const std::string& value) {
+  std::size_t at = text.find(key);
+  EXPECT_NE(at, std::string::npos) << "paper-sim.yaml has no " << key;
+  for (; at != std::string::npos; at = text.find(key, at + 1)) {
+    const std::size_t end = text.find_first_of(",}\n", at + key.size());
+    text.replace(at + key.size(), end - at - key.size(), " " + value);
+  }
+}
+
+// paper-sim.yaml for ROLE with OPTIONS.
+std::string side_text(config::Role role, const SideOptions& options = {}) {
   std::ifstream in(std::string(TELEOP_SOURCE_DIR) + "/config/examples/paper-sim.yaml");
   std::stringstream s;
   s << in.rdbuf();
   std::string text = s.str();
-  if (drive_deadline_ms > 0) {
-    const std::string key = "  drive_deadline_ms: ";
-    const std::size_t at = text.find(key);
-    EXPECT_NE(at, std::string::npos) << "paper-sim.yaml has no " << key;
-    if (at != std::string::npos) text.replace(at, text.find('\n', at) - at, key + std::to_string(drive_deadline_ms));
-  }
+  if (options.drive_deadline_ms > 0) set_every(text, "  drive_deadline_ms:", std::to_string(options.drive_deadline_ms));
+  if (options.use_drive_velocity) set_every(text, "use_drive_velocity:", "true");
   if (role == config::Role::local) return text;
   const std::size_t master = text.find("  master:\n    axes:"), slave = text.find("  slave:\n    axes:");
   const std::size_t end = text.find("\ncanopen:");
@@ -111,8 +123,8 @@ class EmulatorPeer final : public SimPeer {
 };
 
 struct Side {
-  Side(config::Role role, const VirtualClock& clock, Wire& out, Wire& in, int drive_deadline_ms = 0)
-      : config(config::parse_teleopd_config(side_text(role, drive_deadline_ms), "side.yaml")),
+  Side(config::Role role, const VirtualClock& clock, Wire& out, Wire& in, const SideOptions& options = {})
+      : config(config::parse_teleopd_config(side_text(role, options), "side.yaml")),
         link(out, in) {
     config.telemetry.status_socket.clear();
     auto& bus = buses.emplace_back(std::make_unique<drivers::MemoryBus>());
@@ -140,9 +152,9 @@ struct Side {
 };
 
 struct Pair {
-  explicit Pair(int drive_deadline_ms = 0)
-      : master(config::Role::master, clock, to_slave, to_master, drive_deadline_ms),
-        slave(config::Role::slave, clock, to_master, to_slave, drive_deadline_ms) {
+  explicit Pair(const SideOptions& options = {})
+      : master(config::Role::master, clock, to_slave, to_master, options),
+        slave(config::Role::slave, clock, to_master, to_slave, options) {
     period = std::llround(master.config.controller.period_s * 1e9);
   }
   void begin(bool with_slave = true) {
@@ -176,10 +188,10 @@ double rms_force(const Teleoperation& master_side) {
 }
 
 // The same cycles of role local, both sides in one plant: `startup` cycles, then `cycles` measured.
-Section5Figures local_section5(int drive_deadline_ms, int startup, int cycles, std::int64_t period) {
+Section5Figures local_section5(const SideOptions& options, int startup, int cycles, std::int64_t period) {
   VirtualClock clock;
   Wire unused_out, unused_in;
-  Side local(config::Role::local, clock, unused_out, unused_in, drive_deadline_ms);
+  Side local(config::Role::local, clock, unused_out, unused_in, options);
   local.teleop->begin(clock.now);
   for (int i = 0; i < startup; ++i, clock.now += period) local.cycle(clock.now);
   EXPECT_EQ(local.teleop->state(), RunState::running);
@@ -245,7 +257,7 @@ TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
   EXPECT_NE(master_plant.energy().master_actuator, 0.0);  // the master's drive fed back the wall
   EXPECT_NE(slave_plant.energy().slave_actuator, 0.0);  // the slave's drive did the moving
   EXPECT_EQ(slave_plant.energy().master_actuator, 0.0);  // no master drive at the slave
-  const Section5Figures local = local_section5(0, startup, cycles, pair.period);
+  const Section5Figures local = local_section5({}, startup, cycles, pair.period);
   print("two sides, 20 ms drive deadline", two);
   print("local, 20 ms drive deadline", local);
   RecordProperty("rms_tracking_m", std::to_string(two.tracking_rms_m));
@@ -263,11 +275,12 @@ TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
 // stays small. 20 s of §V, its wall contact included: tracking, force error and reclaim within 10 %
 // of role local on the same cycles, both tanks >= 0.
 TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline) {
-  Pair pair(/*drive_deadline_ms=*/2);
+  const SideOptions short_deadline{.drive_deadline_ms = 2};
+  Pair pair(short_deadline);
   int startup = 0;
   const int cycles = 20'000;
   const Section5Figures two = pair_section5(pair, cycles, startup);
-  const Section5Figures local = local_section5(2, startup, cycles, pair.period);
+  const Section5Figures local = local_section5(short_deadline, startup, cycles, pair.period);
   print("two sides, 2 ms drive deadline", two);
   print("local, 2 ms drive deadline", local);
   EXPECT_GE(two.tank_min_master_J, 0.0);
@@ -276,6 +289,25 @@ TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline
   EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
   EXPECT_NEAR(two.reclaim_ratio, local.reclaim_ratio, 0.10 * local.reclaim_ratio);
   EXPECT_GT(local.reclaim_ratio, 0.5);  // the comparison is of a reclaim that works
+}
+
+// use_drive_velocity with a role, as with local: each side's drives report velocity actual and
+// the side controller uses it. §V at the short deadline, within 10 % of local with the same
+// setting, tanks >= 0.
+TEST(TwoSides, DriveReportedVelocitiesServeBothSidesAsInLocal) {
+  const SideOptions drives{.drive_deadline_ms = 2, .use_drive_velocity = true};
+  Pair pair(drives);
+  ASSERT_TRUE(pair.master.config.devices.master.front().use_drive_velocity);
+  int startup = 0;
+  const int cycles = 10'000;
+  const Section5Figures two = pair_section5(pair, cycles, startup);
+  const Section5Figures local = local_section5(drives, startup, cycles, pair.period);
+  print("two sides, drives' velocities", two);
+  print("local, drives' velocities", local);
+  EXPECT_GE(two.tank_min_master_J, 0.0);
+  EXPECT_GE(two.tank_min_slave_J, 0.0);
+  EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
+  EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
 }
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {

@@ -353,6 +353,31 @@ TEST(SideController, ARetuneTakesThisSidesNewGainsAndFriction) {
   EXPECT_EQ(reclaimed_none, 0.0);
 }
 
+// use_drive_velocity per joint, as with role local: the drive's velocity instead of the
+// estimate, for the PD, the state sent to the peer and the books; a non-finite one where it is
+// used is a non-finite input (zero torque), where it is not it is never read.
+TEST(SideController, UsesTheDrivesVelocityWhereTheJointSaysSo) {
+  const auto p = ControllerParameters::paper_table1();
+  SideController slave(Side::slave, p, ExchangeSettings{});
+  SideMeasurements ms;
+  ms.position.setZero(1);
+  ms.interaction_force.setZero(1);
+  ms.velocity = JointVector::Constant(1, 0.37);
+  ms.drive_velocity[0] = true;
+  for (int k = 0; k < 5; ++k) {
+    ms.position[0] = 1e-4 * k;  // differentiated: 0.1 m/s
+    ASSERT_EQ(slave.step(ms, k * kT), StepStatus::ok);
+    EXPECT_EQ(slave.output().velocity[0], 0.37);
+    EXPECT_EQ(slave.state_to_send().velocity[0], 0.37);
+  }
+  ms.velocity[0] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(slave.step(ms, 5 * kT), StepStatus::non_finite_input);
+  EXPECT_EQ(slave.output().torque[0], 0.0);
+  ms.drive_velocity[0] = false;  // not used: never read
+  EXPECT_EQ(slave.step(ms, 6 * kT), StepStatus::ok);
+  EXPECT_NE(slave.output().velocity[0], 0.37);
+}
+
 TEST(SideController, HeldSamplesWaitForTheNextRealOne) {
   auto p = ControllerParameters::paper_table1();
   SideController flagged(Side::slave, p, ExchangeSettings{});

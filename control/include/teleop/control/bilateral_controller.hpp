@@ -67,6 +67,9 @@ struct ControllerParameters {
 [[nodiscard]] std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p);
 [[nodiscard]] std::array<double, kMaxJoints> slave_position_sigma(const ControllerParameters& p);
 
+// Per joint: the drive's own velocity is used (use_drive_velocity).
+using DriveVelocityMask = std::array<bool, kMaxJoints>;
+
 // Per joint of one side: is this sample real, and whose velocity to use.
 struct SideSample {
   // Held: this joint's feedback missed this period and its position is the last real one. Every
@@ -76,8 +79,14 @@ struct SideSample {
   // torque).
   HeldMask held{};
   // The drive reports this joint's velocity (velocity actual): used instead of differentiation.
-  std::array<bool, kMaxJoints> drive_velocity{};
+  DriveVelocityMask drive_velocity{};
 };
+
+// The drive's velocity for the joints that use it, the estimate for the others; the drive's must
+// be finite where it is used (reported_finite), the others are never read.
+void choose_velocity(const JointVector& estimate, const JointVector& reported, const DriveVelocityMask& use_reported,
+                     JointVector& out) noexcept;
+[[nodiscard]] bool reported_finite(const JointVector& reported, const DriveVelocityMask& use_reported) noexcept;
 
 struct Measurements {
   JointVector master_position;

@@ -62,6 +62,10 @@ struct SideMeasurements {
   // Per joint: the feedback missed and `position` is the last real one (SideSample::held): the
   // motion, the velocity, the reclaim and the books wait for the next real sample.
   HeldMask held{};
+  // Per joint: the drive reports its velocity (use_drive_velocity), used instead of the estimate;
+  // `velocity` holds it (read for those joints only).
+  DriveVelocityMask drive_velocity{};
+  JointVector velocity;
 };
 
 struct SideOutput {
@@ -123,6 +127,7 @@ class SideController {
   StateReceiver state_in_;
   JointMotion idle_;  // the other side's half of the passivity layer: nothing moves, nothing is booked
   JointVector zero_, request_, remote_request_;
+  JointVector velocity_used_, predicting_;  // the drive's where reported, else the estimate's blend / fast path
   StateRecord state_out_;
   EnergyRecord energy_out_;
   std::uint64_t next_state_sequence_ = 0;
