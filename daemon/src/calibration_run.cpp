@@ -25,21 +25,34 @@ CalibrationRun::CalibrationRun(const config::TeleopdConfig& config, CalibrateOpt
                                        (ec ? ": " + ec.message() : std::string()));
   }
   const int joints = config.controller.joints;
+  // With role master or slave this PC drives one side's axes (Teleoperation's axes: master then
+  // slave, those it has); --axes all means those.
+  const bool has_master = config.role != config::Role::slave, has_slave = config.role != config::Role::master;
+  if (options_.axes != CalibrateAxes::all && !(options_.axes == CalibrateAxes::master ? has_master : has_slave)) {
+    const char* asked = options_.axes == CalibrateAxes::master ? "master" : "slave";
+    throw Error(ErrorKind::configuration,
+                std::string("calibrate --axes ") + asked + ": this teleopd (role " + config::to_string(config.role) +
+                    ") drives no " + asked + " axes; calibrate them on the other PC, or give --axes " +
+                    (has_master ? "master" : "slave"));
+  }
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
+    if (!(master ? has_master : has_slave)) continue;
     const bool chosen = options_.axes == CalibrateAxes::all || (master == (options_.axes == CalibrateAxes::master));
     if (!chosen) continue;
     for (int j = 0; j < joints; ++j) {
-      axes_.push_back(Axis{master, j, static_cast<std::size_t>(j + (master ? 0 : joints)),
+      const int index = j + (master || !has_master ? 0 : joints);
+      axes_.push_back(Axis{master, j, static_cast<std::size_t>(index),
                            std::make_unique<control::CalibrationController>(settings, config.controller.period_s)});
     }
   }
+  axes_in_cycle_ = static_cast<std::size_t>(((has_master ? 1 : 0) + (has_slave ? 1 : 0)) * joints);
 }
 
 CalibrationRun::~CalibrationRun() = default;
 
 std::vector<control::CalibrationController*> CalibrationRun::per_axis() const {
-  std::vector<control::CalibrationController*> all(2 * static_cast<std::size_t>(config_.controller.joints), nullptr);
+  std::vector<control::CalibrationController*> all(axes_in_cycle_, nullptr);
   for (const auto& a : axes_) all[a.index] = a.controller.get();
   return all;
 }

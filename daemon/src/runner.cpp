@@ -410,10 +410,6 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  if (options.calibrate && config.role != config::Role::local) {
-    throw Error(ErrorKind::configuration, options.config_path + ": role: " + config::to_string(config.role) +
-                                              ": teleopd calibrate runs with role local only (both devices on one PC)");
-  }
   // A calibration's settings and output directory are checked before anything is touched.
   std::unique_ptr<CalibrationRun> calibration;
   if (options.calibrate) calibration = std::make_unique<CalibrationRun>(config, *options.calibrate);
@@ -427,8 +423,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   BusSet buses = open_buses(config);
   // Role master or slave: the DDS link to the peer. Before the real-time set-up, so that its
   // threads and Cyclone's stay SCHED_OTHER and unpinned; the cycle only touches its rings.
+  // A calibration needs no peer: with role master or slave it calibrates this PC's axes alone.
   std::unique_ptr<DdsPeerLink> link;
-  if (const auto link_role = config::link_role(config.role)) {
+  if (const auto link_role = config::link_role(config.role); link_role && !calibration) {
     link = std::make_unique<DdsPeerLink>(drivers::DdsLinkSettings{
         .role = *link_role, .network = config.network, .config_hash = config::network_config_hash(config)});
     log_info("network: role %s, DDS domain %u, peer timeout %u ms", config::to_string(config.role),

@@ -248,7 +248,9 @@ std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
 }  // namespace
 
 void Teleoperation::begin(std::int64_t now_ns) {
-  if (side_ && link_ == nullptr) throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link)");
+  if (side_ && link_ == nullptr && calibration_.empty()) {
+    throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link), unless it calibrates");
+  }
   state_.store(RunState::starting, std::memory_order_release);
   fleet_.begin_startup(now_ns);
   next_master_heartbeat_ns_ = now_ns;
@@ -334,7 +336,7 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
   if (progress.pending < 0 && feedback_.all_fresh()) {
     capture_reference();
     stop_effective_ns_ = -1;
-    if (side_) {
+    if (side_ && calibration_.empty()) {
       // The drives hold zero torque and the side controller runs (its records go out) until the
       // peer's first record since this start: exchange_with_peer() then lets it run.
       waiting_for_peer_ = true;
@@ -416,12 +418,12 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   totals_.missed_feedback += missing;
   if (!waiting_for_peer_) state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
   measurements_.periods_elapsed = periods_elapsed;
-  if (side_) {
+  if (!calibration_.empty()) {
+    calibration_step(now, periods_elapsed, safety);  // this side's axes, any role: no peer needed
+  } else if (side_) {
     side_step(now, safety);
-  } else if (calibration_.empty()) {
-    teleoperation_step(now, safety);
   } else {
-    calibration_step(now, periods_elapsed, safety);
+    teleoperation_step(now, safety);
   }
 }
 
@@ -727,7 +729,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
   }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
-  if (side_) exchange_with_peer(wake);
+  if (side_ && link_ && calibration_.empty()) exchange_with_peer(wake);  // a calibration needs no peer
 
   std::uint16_t missed = 0;
   switch (state()) {

@@ -43,12 +43,13 @@ if out=$("$teleopd" --check-config "$work/master.yaml" 2>&1) && grep -q "network
 else
   echo "FAIL role: master --check-config: $out"; failures=$((failures + 1))
 fi
-# teleopd calibrate needs both devices: refused with role master before anything is touched.
+# teleopd calibrate with role master calibrates the master's axes; the default --axes slave is
+# refused before anything is touched, saying what to give instead.
 out=$(TELEOPD_LOCK_DIR=$work timeout 20 "$teleopd" calibrate --config "$work/master.yaml" --out "$work/cal" 2>&1)
 status=$?
-if [ "$status" -ne 0 ] && grep -q "teleopd calibrate runs with role local only" <<<"$out"; then
-  echo "ok   role: master: calibrate refused"
+if [ "$status" -ne 0 ] && grep -q "calibrate --axes slave: this teleopd (role master) drives no slave axes; calibrate them on the other PC, or give --axes master" <<<"$out"; then
+  echo "ok   role: master: calibrate --axes slave refused"
 else
-  echo "FAIL role: master calibrate: exit $status, said: $out"; failures=$((failures + 1))
+  echo "FAIL role: master calibrate --axes slave: exit $status, said: $out"; failures=$((failures + 1))
 fi
 [ "$failures" -eq 0 ] && [ "$checked" -ge 30 ]

@@ -11,11 +11,14 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <span>
 #include <sstream>
 #include <string>
 
 #include "allocation_counter.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/control/calibration_controller.hpp"
+#include "teleop/control/calibration_fit.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/teleoperation.hpp"
@@ -428,6 +431,42 @@ TEST(TwoSides, EachSideTakesARetuneOfItsOwnWhileBothRun) {
   auto other_rate = pair.master.config.controller;
   other_rate.period_s *= 2.0;
   EXPECT_THROW((void)pair.master.teleop->post_retune(other_rate), control::ParameterError);
+}
+
+// teleopd calibrate on the slave's PC (role slave): this side's axes alone, no peer needed, the
+// emulated slave's friction found (paper-sim: 0.1 N, 2 N·s/m) with bounds on the safe side.
+TEST(TwoSides, TheSlavesPcCalibratesItsAxesWithoutAPeer) {
+  VirtualClock clock;
+  Wire unused_out, unused_in;
+  Side slave(config::Role::slave, clock, unused_out, unused_in);
+  control::CalibrationSettings settings;
+  settings.travel_min = -0.15;  // the wall is at -0.2
+  settings.travel_max = 0.3;
+  settings.max_velocity = 0.5;
+  settings.max_torque = 3.0;
+  control::CalibrationController calibration(settings.quick(), slave.config.controller.period_s);
+  slave.teleop->set_calibration({&calibration});  // the one axis this teleopd drives
+  slave.teleop->begin(clock.now);
+  const std::int64_t period = std::llround(slave.config.controller.period_s * 1e9);
+  int cycles = 0;
+  for (; cycles < 25'000 && !slave.teleop->calibration_finished(); ++cycles, clock.now += period) slave.cycle(clock.now);
+  ASSERT_TRUE(slave.teleop->calibration_finished()) << slave.teleop->stop_message();
+  ASSERT_EQ(calibration.status().phase, control::CalibrationPhase::done) << control::to_string(calibration.status().stop);
+  EXPECT_EQ(slave.teleop->state(), RunState::running) << slave.teleop->stop_message();
+  EXPECT_EQ(slave.teleop->totals().peer_states_received, 0U);
+  std::printf("calibrated on the slave's PC in %d cycles\n", cycles);
+  EXPECT_GT(cycles, 5000);  // the quick plan's standstill and segments, in device time
+  const auto& units = slave.config.devices.slave[0].units;
+  const control::CalibrationResult result = control::analyse_calibration(control::CalibrationFitInput{
+      .samples = calibration.record(),
+      .plan = std::span(calibration.plan()).first(static_cast<std::size_t>(calibration.segment_count())),
+      .period_s = slave.config.controller.period_s,
+      .quantization_step = 1.0 / (units.counts_per_unit * std::abs(units.gear_ratio))});
+  ASSERT_TRUE(result.ok) << result.failure;
+  EXPECT_NEAR(result.fit.coulomb_positive.estimate, 0.1, 0.01);
+  EXPECT_NEAR(result.fit.viscous.estimate, 2.0, 0.2);
+  EXPECT_LE(result.written.coulomb, 0.1);
+  EXPECT_LE(result.written.viscous, 2.0);
 }
 
 TEST(TwoSides, ARefusedPeerIsASafeStopWithTheLinksReason) {

@@ -49,6 +49,7 @@ class CalibrationRun {
   const config::TeleopdConfig& config_;
   CalibrateOptions options_;
   std::vector<Axis> axes_;
+  std::size_t axes_in_cycle_ = 0;  // Teleoperation's axes: both sides', or this PC's side's
 };
 
 // The plot tool, installed (share/teleopd/teleop-plot-figures beside bin/) or in the source tree.
