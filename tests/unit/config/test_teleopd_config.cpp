@@ -10,6 +10,7 @@
 #include <string>
 
 #include "teleop/config/rules.hpp"
+#include "teleop/config/network_config.hpp"
 #include "teleop/config/teleopd_config.hpp"
 
 namespace teleop::config {
@@ -412,11 +413,33 @@ TEST(TeleopdConfig, ActuatorModelsAgreeWithTheDriveCodecExactly) {
   }
 }
 
+// The two-PC examples: one side's devices each, lab-2dof's for that side, and one config hash,
+// so that each PC's teleopd takes the other as its peer.
+TEST(TeleopdConfig, TheTwoPcExamplesAreLab2dofSplitWithOneConfigHash) {
+  const TeleopdConfig lab = load_teleopd_config((kExamples / "lab-2dof.yaml").string());
+  const TeleopdConfig master = load_teleopd_config((kExamples / "lab-2pc-master.yaml").string());
+  const TeleopdConfig slave = load_teleopd_config((kExamples / "lab-2pc-slave.yaml").string());
+  EXPECT_EQ(master.role, Role::master);
+  EXPECT_EQ(slave.role, Role::slave);
+  EXPECT_EQ(master.devices.master.size(), lab.devices.master.size());
+  EXPECT_TRUE(master.devices.slave.empty());
+  EXPECT_FALSE(master.devices.force_sensor.has_value());
+  EXPECT_TRUE(slave.devices.master.empty());
+  EXPECT_EQ(slave.devices.slave.size(), lab.devices.slave.size());
+  EXPECT_TRUE(slave.devices.force_sensor.has_value());
+  EXPECT_EQ(network_config_hash(master), network_config_hash(slave));
+  EXPECT_EQ(master.controller.period_s, lab.controller.period_s);
+  EXPECT_EQ(master.controller.gains.slave_stiffness, lab.controller.gains.slave_stiffness);
+  EXPECT_EQ(slave.controller.gains.slave_stiffness, lab.controller.gains.slave_stiffness);
+  EXPECT_EQ(master.safety, lab.safety);
+  EXPECT_EQ(slave.safety, lab.safety);
+}
+
 // A file cut short: every example cut at every byte is either refused or parses to the safety
 // limits of the whole file. Safety has no silent defaults, and comes before the required buses and
 // devices in the examples, so no cut can leave a limit truncated (0.5 cut to 0.) or defaulted.
 TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimits) {
-  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml"}) {
+  for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml", "lab-2pc-master.yaml", "lab-2pc-slave.yaml"}) {
     const std::string text = read_text(kExamples / file);
     const SafetyConfig whole = parse_teleopd_config(text, file).safety;
     std::size_t accepted = 0;

@@ -1,0 +1,147 @@
+# teleopd on the master's PC of a two-PC pair (README "Master and slave on two PCs"): the master's drives on can0.
+# The slave's PC runs lab-2pc-slave.yaml, the same file but for its devices and its role; the
+# two must agree on rate_hz, joints and network (their config hash says so: a peer that differs is
+# refused). Everything else is as in lab-2dof.yaml (values marked SET are this lab's hardware).
+# Both PCs' clocks synchronised (chrony, or PTP on a lab network): the delay is measured from the
+# peer's send times. Cyclone DDS takes its interface and peers from CYCLONEDDS_URI (a systemd
+# drop-in with Environment=); the firewall between the PCs must pass UDP 7400 + 250 x domain_id
+# and up. Check with
+#   teleopd --check-config /etc/teleopd/teleopd.yaml
+# Units: joint positions in rad (rotary joints; m for linear ones), torques in N·m (N).
+
+rate_hz: 1000              # control and SYNC rate
+joints: 2                  # one master axis and one slave axis per joint
+
+velocity:
+  cutoff_hz: 20
+  slow_cutoff_hz: 2
+
+transparency:
+  slave_stiffness: [40, 40]  # k_ps per joint, N·m/rad (SET: start low, raise while stable)
+  slave_damping: [2, 2]      # k_ds, N·m·s/rad
+  force_scale: [1, 1]        # master torque = force_scale · measured interaction torque
+
+passivity:
+  tank:
+    initial_energy: 0.01
+    desired_energy: 0.1    # H_d, J
+    limit_torques: true    # keep on with real hardware
+    prediction_margin: 2
+  damper:
+    alpha: 100
+  estimator:
+    kind: multiwindow
+    window: 50             # samples (50 ms at 1 kHz)
+    noise_margin: 1.0
+  friction:                # of the SLAVE joints, SET from an identification run (joint side)
+    - {coulomb: 0.05, viscous: 0.02, quantization_step: 7.67e-6, noise_sigma: 5.0e-6}
+    - {coulomb: 0.05, viscous: 0.02, quantization_step: 7.67e-6, noise_sigma: 5.0e-6}
+    # quantization_step = 1 / (counts_per_unit · gear_ratio) below; noise_sigma: the standard
+    # deviation of the position at standstill (record it with the drives enabled at zero torque).
+    # Underestimating either makes the reclaimed energy non-conservative.
+  balance:                 # the second bound on the reclaim: the slave joints' own energy balance
+    - {slave_mass: 0.02, conservative_force: 0.0}   # SET: upper bounds, joint side (kg·m², N·m):
+    - {slave_mass: 0.02, conservative_force: 0.0}   # inertia incl. the motor's x gear², gravity torque
+
+realtime:
+  enforce: true            # refuse to run without SCHED_FIFO, mlockall and the CPU pinning
+  priority: 80             # SCHED_FIFO 1..99; above the CAN interrupt threads' default 50
+  cpu: 1                   # SET: an isolated core (isolcpus=1 nohz_full=1 on the kernel command line)
+  lock_memory: true
+
+# Safety before the buses and devices: the reader refuses a file without them, so a file cut
+# short anywhere inside this section is refused, never run with a truncated limit.
+safety:
+  max_missed_cycles: 3       # feedback held at most 3 periods, then safe stop
+  max_position_error: 0.5    # rad between master and slave
+  max_velocity: 3.0          # rad/s
+  min_tank_energy: 0.0
+  # Each drive cuts its torque when no RPDO comes for this long (its RPDO1 deadline monitoring,
+  # CiA 301 0x1400:05, written at start-up; EMCY 0x8250): a stall of teleopd is bounded there.
+  # Integer ms, at least 2 periods. The limiter keeps what a torque could draw meanwhile.
+  drive_deadline_ms: 3
+  max_acceleration: 50       # rad/s², the hand at the master included: bounds that reserve (off = unknown)
+  # require_calibrated_drive: true  # refuse a slave drive other than passivity.friction.calibrated_on
+  # Any EMCY with an error from a drive while running is a safe stop, except the classes (the
+  # error code's high byte, CiA 301) listed here, which are counted and logged as warnings:
+  # emcy_warnings: [0x42]  # e.g. device temperature
+
+# `teleopd calibrate --config FILE --out DIR`: measures friction and encoder noise on each chosen
+# axis and writes the passivity.friction fragment with conservative bounds (README "Tuning friction
+# and noise"). Before the buses and devices, like safety: a file cut short here is refused.
+calibration:
+  travel: [-0.5, 0.5]      # SET: rad, required: the window each joint stays in (relative to the start)
+  max_velocity: 1.0        # SET: rad/s, required: a stop above it; the velocities top at 0.8 of it
+  max_torque: 2.0          # SET: N·m, required: a stop when the command reaches it
+  standstill_s: 10         # phase 1: noise sigma, quantization, drift
+  hold: false              # true: hold the position in phase 1 (a joint under gravity)
+  levels: 6                # velocities log-spaced from 10 sigma/s (or give `velocities: [...]`)
+  segment_s: 5.5           # per level and direction: about 80 s per axis
+  settle_s: 0.5
+  acceleration: 5          # rad/s²
+  stiffness: 20            # SET: N·m/rad, the velocity loop's PD
+  damping: 1               # SET: N·m·s/rad
+  contact_force: 0.2       # N: a segment where the force sensor reads more is excluded
+  quick: {standstill_s: 3, segment_s: 1.8, levels: 4}
+
+buses:
+  # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 325 per drive (TPDO1, TPDO2,
+  # RPDO1) + 135 for the force sensor's 8-byte TPDO:
+  #   can0: 55 + 2·325       = 705 bits per cycle = 70.5 % of 1 Mbit/s
+  #   can1: 55 + 2·325 + 135 = 840 bits per cycle = 84 %
+  # Real frames stuff fewer bits than the worst case, and only cyclic traffic runs on these buses,
+  # so the limit is 90 %. A third joint per bus does not fit at 1 kHz: add a bus.
+  - {name: can0, interface: can0, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+
+devices:
+  master:
+    axes:
+      - bus: can0
+        node: 1                      # SET: the drive's node id (DIP switches or its own config tool)
+        counts_per_unit: 2607.594    # SET: encoder counts per motor rad (16384 counts/rev / 2π)
+        # velocity_counts_per_unit: 0x606C units per motor rad/s; absent = same as counts_per_unit
+        gear_ratio: 50               # SET: motor rad per joint rad; negative reverses the axis
+        rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
+        torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
+        use_drive_velocity: false    # true: use 0x606C instead of differentiating positions
+        position_offset: 0           # rad, added to the measured joint position (absolute mode)
+        # Real-drive setup (each optional; README "Bringing up a real drive"):
+        # identity: {vendor: 0x000000FB, product: 0x63050000}   # 0x1018 must match (any of
+        #                                # vendor, product, revision, serial); read and logged anyway
+        # sdo:                           # written at boot after the PDO mapping, each read back
+        #   - {index: 0x3001, sub: 1, type: u16, value: 800}     # e.g. a current-loop gain
+        #   - {index: 0x2200, sub: 0, type: u8, value: 0}        # the drive's own friction
+        #                                # compensation OFF: the tank already books friction
+        # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
+      - {bus: can0, node: 2, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
+         torque_limit_per_mille: 1000}
+canopen:
+  master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
+  master_heartbeat_ms: 50
+  drive_heartbeat_ms: 100    # written to each drive's 0x1017
+  drive_heartbeat_timeout_ms: 300
+  drive_consumer_timeout_ms: 200  # written to 0x1016: the drives stop without teleopd's heartbeat
+  boot_timeout_ms: 2000
+  sdo_timeout_ms: 100
+  state_timeout_ms: 500
+  feedback_deadline_us: 500  # TPDOs later than this into the period count as missing
+  write_pdo_mapping: true    # write the default TPDO1/TPDO2/RPDO1 mapping at start-up
+  # cob_ids: {tpdo1: 0x180, rpdo1: 0x200}   # only if the drives do not use the CiA 301 defaults
+
+reference:
+  mode: relative             # positions relative to those at start; absolute uses the drives'
+
+telemetry:
+  csv: /var/log/teleopd/trace.csv
+  candump: /var/log/teleopd/can.log
+  stats_period_s: 1.0
+  status_socket: /run/teleopd/teleopd.sock
+
+role: master                # local (both devices on this PC, the default) | master | slave
+network:                    # the DDS link to the slave's PC (both PCs: the same values)
+  domain_id: 0              # 0..232; other pairs on the same network: another domain or partition
+  partition: ""             # empty: the default partition, the only one ROS 2 sees
+  topic_prefix: teleopd     # rt/teleopd/master/state, rt/teleopd/master/energy
+  timeout_ms: 100           # the peer silent this long safe-stops both sides (summary: longest_silence_ms)
+  state: {reliability: best_effort, depth: 1}
+  energy: {reliability: reliable, depth: 64}
