@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "allocation_counter.hpp"
+#include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/calibration_controller.hpp"
@@ -31,11 +32,7 @@
 namespace teleop::daemon {
 namespace {
 
-class VirtualClock final : public Clock {
- public:
-  [[nodiscard]] std::int64_t now_ns() const noexcept override { return now; }
-  std::int64_t now = 1'000'000'000;
-};
+using teleop::testing::VirtualClock;
 
 class EmulatorPeer final : public SimPeer {
  public:

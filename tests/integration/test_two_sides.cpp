@@ -16,6 +16,7 @@
 #include <string>
 
 #include "allocation_counter.hpp"
+#include "virtual_clock.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/calibration_controller.hpp"
 #include "teleop/control/calibration_fit.hpp"
@@ -33,11 +34,7 @@
 namespace teleop::daemon {
 namespace {
 
-class VirtualClock final : public Clock {
- public:
-  [[nodiscard]] std::int64_t now_ns() const noexcept override { return now; }
-  std::int64_t now = 1'000'000'000;
-};
+using teleop::testing::VirtualClock;
 
 // A bounded one-way channel, delivered at once (no allocation).
 template <typename T>
