@@ -176,8 +176,8 @@ ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const st
 // teleopd's config, and a config that lists them here would suggest this one drives them.
 void read_devices(const Section& root, TeleopdConfig& cfg, Sources& src) {
   const int joints = cfg.controller.joints;
-  const bool has_master = cfg.role != Role::slave;
-  const bool has_slave = cfg.role != Role::master;
+  const bool has_master = drives_side(cfg.role, /*master=*/true);
+  const bool has_slave = drives_side(cfg.role, /*master=*/false);
   if (!root.has("devices")) {
     root.fail_at("devices", "nothing",
                  cfg.role == Role::local ? "a map {master, slave, force_sensor} (required)"

@@ -101,7 +101,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
     const auto& axes = master ? params_.master : params_.slave;
-    const bool here = local || (params_.role == config::Role::master) == master;
+    const bool here = config::drives_side(params_.role, master);
     if (axes.size() != (here ? static_cast<std::size_t>(joints) : 0U)) {
       throw Error(ErrorKind::usage, "one axis per joint and side (none for the side the other teleopd drives)");
     }
@@ -248,7 +248,7 @@ std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
 }  // namespace
 
 void Teleoperation::begin(std::int64_t now_ns) {
-  if (side_ && link_ == nullptr && calibration_.empty()) {
+  if (needs_peer() && link_ == nullptr) {
     throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link), unless it calibrates");
   }
   state_.store(RunState::starting, std::memory_order_release);
@@ -336,7 +336,7 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
   if (progress.pending < 0 && feedback_.all_fresh()) {
     capture_reference();
     stop_effective_ns_ = -1;
-    if (side_ && calibration_.empty()) {
+    if (needs_peer()) {
       // The drives hold zero torque and the side controller runs (its records go out) until the
       // peer's first record since this start: exchange_with_peer() then lets it run.
       waiting_for_peer_ = true;
@@ -729,7 +729,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
   }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
-  if (side_ && link_ && calibration_.empty()) exchange_with_peer(wake);  // a calibration needs no peer
+  if (needs_peer() && link_) exchange_with_peer(wake);
 
   std::uint16_t missed = 0;
   switch (state()) {

@@ -21,6 +21,11 @@ struct TeleopdConfig;
 
 enum class Role : std::uint8_t { local, master, slave };
 [[nodiscard]] const char* to_string(Role role) noexcept;
+// Whether a teleopd of this role drives that side's devices (role local: both; master or slave:
+// its own). The config reader, the cycle and the calibration read it here.
+[[nodiscard]] constexpr bool drives_side(Role role, bool master) noexcept {
+  return role == Role::local || (role == Role::master) == master;
+}
 // The link's role; nullopt for local (no network).
 [[nodiscard]] std::optional<drivers::LinkRole> link_role(Role role) noexcept;
 

@@ -207,6 +207,9 @@ class Teleoperation : private FeedbackCollector::Events {
   void teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept;
   void side_step(std::int64_t now, SafetyInputs& safety) noexcept;
   void count_running_cycle(bool with_force) noexcept;
+  // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
+  // A calibration (any role) needs none.
+  [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_.empty(); }
   // Role master or slave, every cycle: drains the peer's records into the side controller, and
   // stops on silence or on a refused peer.
   void exchange_with_peer(std::int64_t now) noexcept;
