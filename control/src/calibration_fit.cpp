@@ -256,6 +256,16 @@ double chi_square_quantile(double p, double dof) noexcept {
   return dof * c * c * c;
 }
 
+CalibrationFitInput fit_input(const CalibrationController& calibration, double period_s,
+                              double quantization_step) noexcept {
+  return CalibrationFitInput{
+      .samples = calibration.record(),
+      .plan = std::span(calibration.plan()).first(static_cast<std::size_t>(calibration.segment_count())),
+      .period_s = period_s,
+      .quantization_step = quantization_step,
+      .contact_force = calibration.settings().contact_force};
+}
+
 CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
   CalibrationResult out;
   out.noise = analyse_noise(in, out.notes);

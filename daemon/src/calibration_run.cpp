@@ -4,7 +4,6 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <span>
 
 #include "teleop/config/calibration_config.hpp"
 #include "teleop/control/calibration_fit.hpp"
@@ -27,7 +26,8 @@ CalibrationRun::CalibrationRun(const config::TeleopdConfig& config, CalibrateOpt
   const int joints = config.controller.joints;
   // With role master or slave this PC drives one side's axes (Teleoperation's axes: master then
   // slave, those it has); --axes all means those.
-  const bool has_master = config.role != config::Role::slave, has_slave = config.role != config::Role::master;
+  const bool has_master = config::drives_side(config.role, /*master=*/true);
+  const bool has_slave = config::drives_side(config.role, /*master=*/false);
   if (options_.axes != CalibrateAxes::all && !(options_.axes == CalibrateAxes::master ? has_master : has_slave)) {
     const char* asked = options_.axes == CalibrateAxes::master ? "master" : "slave";
     throw Error(ErrorKind::configuration,
@@ -88,12 +88,8 @@ bool CalibrationRun::finish(const Teleoperation& teleop, const std::string& conf
     }
     const auto& axis_config = (a.master ? config_.devices.master : config_.devices.slave)[static_cast<std::size_t>(a.joint)];
     if (c.status().phase == control::CalibrationPhase::done) {
-      axis.result = control::analyse_calibration(control::CalibrationFitInput{
-          .samples = c.record(),
-          .plan = std::span(c.plan()).first(static_cast<std::size_t>(c.segment_count())),
-          .period_s = config_.controller.period_s,
-          .quantization_step = config::quantization_step(axis_config),
-          .contact_force = c.settings().contact_force});
+      axis.result = control::analyse_calibration(
+          control::fit_input(c, config_.controller.period_s, config::quantization_step(axis_config)));
       if (!axis.result.ok) log_error("calibrate: %s axis %d: %s", a.master ? "master" : "slave", a.joint,
                                      axis.result.failure.c_str());
     } else {

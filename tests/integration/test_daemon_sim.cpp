@@ -11,6 +11,7 @@
 #include <memory>
 
 #include "allocation_counter.hpp"
+#include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
 #include "teleop/config/teleopd_config.hpp"
@@ -482,11 +483,7 @@ TEST(DaemonOverMemoryBus, AnotherMastersSyncsStopAboveTheirLimit) {
 // on the safe side of it. Quick settings: 20 s of device time at most.
 TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsFriction) {
   Rig rig(paper_config());
-  control::CalibrationSettings settings;
-  settings.travel_min = -0.15;  // the wall is at -0.2
-  settings.travel_max = 0.3;
-  settings.max_velocity = 0.5;
-  settings.max_torque = 3.0;
+  const control::CalibrationSettings settings = testing::paper_sim_calibration_settings();
   control::CalibrationController slave(settings.quick(), rig.config.controller.period_s);
   rig.teleop->set_calibration({nullptr, &slave});
   rig.start();
@@ -496,13 +493,7 @@ TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsF
   EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
   EXPECT_LE(cycles * rig.config.controller.period_s, 20.0);
 
-  const auto& units = rig.config.devices.slave[0].units;
-  const control::CalibrationFitInput input{
-      .samples = slave.record(),
-      .plan = std::span(slave.plan()).first(static_cast<std::size_t>(slave.segment_count())),
-      .period_s = rig.config.controller.period_s,
-      .quantization_step = 1.0 / (units.counts_per_unit * std::abs(units.gear_ratio))};
-  const control::CalibrationResult result = control::analyse_calibration(input);
+  const control::CalibrationResult result = testing::fit_slave_axis(slave, rig.config);
   ASSERT_TRUE(result.ok) << result.failure;
   const auto& fit = result.fit;
   std::printf("calibrated through the cycle: I+ %.4f (>= %.4f) I- %.4f (>= %.4f) b_v %.3f (>= %.3f) sigma %.2e (<= %.2e)\n",
@@ -524,11 +515,7 @@ TEST(DaemonOverMemoryBus, ACalibrationFasterThanSafetyMaxVelocityIsStopped) {
   auto config = paper_config();
   config.safety.max_velocity = 0.2;  // far above the filtered noise (~0.016 m/s), below the top segment (0.4)
   Rig rig(config);
-  control::CalibrationSettings settings;
-  settings.travel_min = -0.15;
-  settings.travel_max = 0.3;
-  settings.max_velocity = 0.5;  // the calibration's own limit is above safety's
-  settings.max_torque = 3.0;
+  const control::CalibrationSettings settings = testing::paper_sim_calibration_settings();  // 0.5 m/s: above safety's
   control::CalibrationController slave(settings.quick(), rig.config.controller.period_s);
   rig.teleop->set_calibration({nullptr, &slave});
   rig.start();

@@ -16,10 +16,9 @@
 #include <string>
 
 #include "allocation_counter.hpp"
+#include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/teleopd_config.hpp"
-#include "teleop/control/calibration_controller.hpp"
-#include "teleop/control/calibration_fit.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/teleoperation.hpp"
@@ -239,6 +238,25 @@ void print(const char* what, const Section5Figures& f) {
               f.tracking_rms_m, f.force_rms_N, 100.0 * f.reclaim_ratio, f.tank_min_master_J, f.tank_min_slave_J);
 }
 
+// `cycles` of §V with OPTIONS for the pair and for role local on the same cycles, printed under
+// LABEL; both tanks of the pair checked >= 0.
+struct Section5Comparison {
+  Section5Figures two, local;
+};
+Section5Comparison compare_with_local(const SideOptions& options, int cycles, const char* label) {
+  Pair pair(options);
+  int startup = 0;
+  Section5Comparison c;
+  c.two = pair_section5(pair, cycles, startup);
+  c.local = local_section5(options, startup, cycles, pair.period);
+  std::printf("%s\n", label);
+  print("  two sides", c.two);
+  print("  local", c.local);
+  EXPECT_GE(c.two.tank_min_master_J, 0.0);
+  EXPECT_GE(c.two.tank_min_slave_J, 0.0);
+  return c;
+}
+
 TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
   Pair pair;  // the embedded default's 20 ms drive deadline
   int startup = 0;
@@ -275,16 +293,7 @@ TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
 // stays small. 20 s of §V, its wall contact included: tracking, force error and reclaim within 10 %
 // of role local on the same cycles, both tanks >= 0.
 TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline) {
-  const SideOptions short_deadline{.drive_deadline_ms = 2};
-  Pair pair(short_deadline);
-  int startup = 0;
-  const int cycles = 20'000;
-  const Section5Figures two = pair_section5(pair, cycles, startup);
-  const Section5Figures local = local_section5(short_deadline, startup, cycles, pair.period);
-  print("two sides, 2 ms drive deadline", two);
-  print("local, 2 ms drive deadline", local);
-  EXPECT_GE(two.tank_min_master_J, 0.0);
-  EXPECT_GE(two.tank_min_slave_J, 0.0);
+  const auto [two, local] = compare_with_local({.drive_deadline_ms = 2}, 20'000, "2 ms drive deadline");
   EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
   EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
   EXPECT_NEAR(two.reclaim_ratio, local.reclaim_ratio, 0.10 * local.reclaim_ratio);
@@ -296,16 +305,9 @@ TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline
 // setting, tanks >= 0.
 TEST(TwoSides, DriveReportedVelocitiesServeBothSidesAsInLocal) {
   const SideOptions drives{.drive_deadline_ms = 2, .use_drive_velocity = true};
-  Pair pair(drives);
-  ASSERT_TRUE(pair.master.config.devices.master.front().use_drive_velocity);
-  int startup = 0;
-  const int cycles = 10'000;
-  const Section5Figures two = pair_section5(pair, cycles, startup);
-  const Section5Figures local = local_section5(drives, startup, cycles, pair.period);
-  print("two sides, drives' velocities", two);
-  print("local, drives' velocities", local);
-  EXPECT_GE(two.tank_min_master_J, 0.0);
-  EXPECT_GE(two.tank_min_slave_J, 0.0);
+  const auto master_config = config::parse_teleopd_config(side_text(config::Role::master, drives), "m.yaml");
+  ASSERT_TRUE(master_config.devices.master.front().use_drive_velocity);
+  const auto [two, local] = compare_with_local(drives, 10'000, "drives' velocities, 2 ms drive deadline");
   EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
   EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
 }
@@ -436,12 +438,8 @@ TEST(TwoSides, TheSlavesPcCalibratesItsAxesWithoutAPeer) {
   VirtualClock clock;
   Wire unused_out, unused_in;
   Side slave(config::Role::slave, clock, unused_out, unused_in);
-  control::CalibrationSettings settings;
-  settings.travel_min = -0.15;  // the wall is at -0.2
-  settings.travel_max = 0.3;
-  settings.max_velocity = 0.5;
-  settings.max_torque = 3.0;
-  control::CalibrationController calibration(settings.quick(), slave.config.controller.period_s);
+  control::CalibrationController calibration(testing::paper_sim_calibration_settings().quick(),
+                                             slave.config.controller.period_s);
   slave.teleop->set_calibration({&calibration});  // the one axis this teleopd drives
   slave.teleop->begin(clock.now);
   const std::int64_t period = std::llround(slave.config.controller.period_s * 1e9);
@@ -453,12 +451,7 @@ TEST(TwoSides, TheSlavesPcCalibratesItsAxesWithoutAPeer) {
   EXPECT_EQ(slave.teleop->totals().peer_states_received, 0U);
   std::printf("calibrated on the slave's PC in %d cycles\n", cycles);
   EXPECT_GT(cycles, 5000);  // the quick plan's standstill and segments, in device time
-  const auto& units = slave.config.devices.slave[0].units;
-  const control::CalibrationResult result = control::analyse_calibration(control::CalibrationFitInput{
-      .samples = calibration.record(),
-      .plan = std::span(calibration.plan()).first(static_cast<std::size_t>(calibration.segment_count())),
-      .period_s = slave.config.controller.period_s,
-      .quantization_step = 1.0 / (units.counts_per_unit * std::abs(units.gear_ratio))});
+  const control::CalibrationResult result = testing::fit_slave_axis(calibration, slave.config);
   ASSERT_TRUE(result.ok) << result.failure;
   EXPECT_NEAR(result.fit.coulomb_positive.estimate, 0.1, 0.01);
   EXPECT_NEAR(result.fit.viscous.estimate, 2.0, 0.2);

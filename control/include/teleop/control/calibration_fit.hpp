@@ -49,6 +49,11 @@ struct CalibrationFitInput {
   double confidence = 0.95;        // of each one-sided bound
 };
 
+// A finished calibration as the fit takes it: the controller's record, its plan and its contact
+// threshold, with the axis's period and quantization step.
+[[nodiscard]] CalibrationFitInput fit_input(const CalibrationController& calibration, double period_s,
+                                            double quantization_step) noexcept;
+
 struct Estimate {
   double estimate = 0.0;
   double bound = 0.0;           // lower bound (friction) or upper bound (noise)
