@@ -292,6 +292,13 @@ void check_output_path(const std::string& what, const std::string& path) {
   }
 }
 
+// A start-up phase as STATUS= for systemctl status, and in the journal too: a status is gone once
+// the next replaces it, the journal keeps the way there.
+void notify_startup_status(const char* text) {
+  sd_notifyf(0, "STATUS=%s", text);
+  log_info("start-up: %s", text);
+}
+
 // Written to PATH.tmp, checked after the close, then renamed over PATH: a full disk or an I/O
 // error gives an error and no truncated file. Returns false (and says why) when it failed.
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
@@ -414,7 +421,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   std::unique_ptr<CalibrationRun> calibration;
   if (options.calibrate) calibration = std::make_unique<CalibrationRun>(config, *options.calibrate);
   // One teleopd per set of buses, refused before anything is touched (instance_lock.hpp).
-  sd_notify(0, "STATUS=taking the instance locks, checking outputs, opening the buses");
+  notify_startup_status("taking the instance locks, checking outputs, opening the buses");
   const InstanceLock instance_lock = lock_instance(config.buses, options.config_path);
   for (const auto& file : instance_lock.files()) log_info("instance lock %s", file.c_str());
   check_output_path("summary", options.summary_path);
@@ -508,7 +515,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   // Supervisor: proof-of-life watchdog from the cycle's own progress, READY, STATUS, status line.
   // READY=1 only once every drive is in operation enabled: a start-up that fails never sends it,
   // and the process ends (below), so `systemctl start` of the Type=notify unit fails.
-  sd_notify(0, "STATUS=starting the drives: NMT reset, SDO configuration, enable");
+  notify_startup_status("starting the drives: NMT reset, SDO configuration, enable");
   const std::int64_t start_ns = clock.now_ns();
   std::thread supervisor([&] {
     (void)make_current_thread_non_realtime();
