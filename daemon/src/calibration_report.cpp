@@ -247,7 +247,15 @@ std::string plot_command(const std::string& dir, const std::string& plot_script)
 std::string calibration_status_line(bool master, int axis, const control::CalibrationStatus& s) {
   char text[160];
   const std::string who = side(master) + " axis " + std::to_string(axis);
-  if (s.phase == control::CalibrationPhase::stopped) {
+  if (s.phase == control::CalibrationPhase::stopped && s.stop == control::CalibrationStop::none) {
+    // Aborted by the run (a safe stop, Ctrl-C): the phase it reached; the caller names the cause.
+    if (s.segment > 0) {
+      std::snprintf(text, sizeof text, "%s: stopped by the run in friction segment %d/%d", who.c_str(), s.segment,
+                    s.segments);
+    } else {
+      std::snprintf(text, sizeof text, "%s: stopped by the run in the standstill phase", who.c_str());
+    }
+  } else if (s.phase == control::CalibrationPhase::stopped) {
     std::snprintf(text, sizeof text, "%s: stopped, %s (%.4g)", who.c_str(), std::string(to_string(s.stop)).c_str(),
                   s.stop_value);
   } else if (s.phase == control::CalibrationPhase::friction) {

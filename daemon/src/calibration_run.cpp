@@ -94,6 +94,9 @@ bool CalibrationRun::finish(const Teleoperation& teleop, const std::string& conf
                                      axis.result.failure.c_str());
     } else {
       axis.result.failure = "not finished: " + calibration_status_line(a.master, a.joint, c.status());
+      if (c.status().stop == control::CalibrationStop::none && teleop.stop_cause() != StopCause::shutdown) {
+        axis.result.failure += ": " + teleop.stop_message();
+      }
       log_error("calibrate: %s", axis.result.failure.c_str());
     }
     ok = ok && axis.result.ok;

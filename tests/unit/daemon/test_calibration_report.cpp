@@ -166,6 +166,11 @@ TEST(CalibrationReport, StatusLineGivesPhaseSegmentAndTimeLeft) {
   s.stop = control::CalibrationStop::torque;
   s.stop_value = 3.0;
   EXPECT_EQ(calibration_status_line(true, 1, s), "master axis 1: stopped, reached calibration.max_torque (3)");
+  // Aborted by the run (a safe stop): where it was, not a reason of its own ("none (0)").
+  s.stop = control::CalibrationStop::none;
+  EXPECT_EQ(calibration_status_line(false, 0, s), "slave axis 0: stopped by the run in friction segment 3/12");
+  s.segment = 0;
+  EXPECT_EQ(calibration_status_line(false, 0, s), "slave axis 0: stopped by the run in the standstill phase");
 }
 
 }  // namespace

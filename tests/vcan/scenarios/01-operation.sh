@@ -4,7 +4,9 @@
 # teleopd's exit status and --summary (state "stopped", stop_cause "shutdown"), and a candump
 # capture (check-candump.awk: SYNC rate, every drive's TPDOs answering every SYNC, RPDO torques
 # within limits, the boot/NMT/SDO sequence, the stop sequence).
-# teleopd's own candump log of the one-bus run is kept for scenario 4.
+# teleopd's own candump log of the one-bus run is kept for scenario 4. A run stopped by a stall of
+# the VM past the drives' deadline (host_stalled, common.sh) is run again once, and the result
+# says so.
 . "$(dirname "$0")/common.sh"
 need_teleop operation-one-bus operation-two-bus || exit 0
 # TCG is not real time: the default minimum SYNC rate is lower in the VM.
@@ -14,9 +16,18 @@ if [ -n "${VCAN_IN_VM:-}" ]; then : "${VCAN_SYNC_RATE_MIN:=0.5}"; else : "${VCAN
 operation() {  # operation CONFIG_NAME
   cfg=$1 name=operation-$1
   dir=$(scenario_dir "$name")
-  start_run "$cfg" "$dir" "$VCAN_DURATION"
-  wait_daemon $((VCAN_DURATION + 90))
-  end_run "$dir"
+  retried=""
+  for attempt in 1 2; do
+    start_run "$cfg" "$dir" "$VCAN_DURATION"
+    wait_daemon $((VCAN_DURATION + 90))
+    end_run "$dir"
+    # Once only, and only on teleopd's own measurement of the stall: a second one fails.
+    [ "$attempt" -eq 1 ] && host_stalled "$dir" "$(expect_value "$cfg" drive_deadline_ms)" || break
+    retried="; run again once: $HOST_STALL"
+    echo "VCAN-RETRY $name: $HOST_STALL"
+    rm -rf "$dir.stalled" && mv "$dir" "$dir.stalled"
+    dir=$(scenario_dir "$name")
+  done
   why=""
   if [ "$DAEMON_RC" -eq 124 ]; then why="teleopd still running 90 s after --duration $VCAN_DURATION; "
   elif [ "$DAEMON_RC" -ne 0 ]; then why="teleopd exit status $DAEMON_RC; "; fi
@@ -44,7 +55,7 @@ operation() {  # operation CONFIG_NAME
   if [ -z "$why" ]; then
     [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
     sync_line=$(awk '$2 ~ /^sync\// {printf "%s%s", sep, substr($0, index($0, $4)); sep = "; "}' "$dir/check.log")
-    result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $sync_line"
+    result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $sync_line$retried"
   else
     show_run "$dir"
     result "$name" FAIL "${why%; }"

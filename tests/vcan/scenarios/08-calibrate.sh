@@ -10,7 +10,14 @@ need_teleop calibrate-quick || exit 0
 
 dir=$(scenario_dir calibrate-quick)
 make_config "$VCAN_CONFIGS/one-bus.yaml" "$dir/teleopd.yaml" "CANDUMP=$dir/teleopd-can.log"
-sed -i "s/interface: vcan0/interface: $IFACE0/" "$dir/teleopd.yaml"
+# The drives' monitors and teleopd's limits outlast the VM's stalls (a 98 ms one stopped this
+# scenario in CI through the 50 ms RPDO deadline): a calibration, unlike teleoperation, pays
+# nothing for a long deadline (no tank reserve), and its subject is the fit. Scenario 6 tests
+# the deadline, scenario 2 the heartbeats.
+sed -i -e "s/interface: vcan0/interface: $IFACE0/" \
+  -e "s/^\(  drive_deadline_ms:\) [0-9]*/\1 250/" -e "s/^\(  sync_timeout_ms:\) [0-9]*/\1 600/" \
+  -e "s/^\(  max_missed_cycles:\) [0-9]*/\1 250/" -e "s/^\(  drive_heartbeat_timeout_ms:\) [0-9]*/\1 1000/" \
+  -e "s/^\(  drive_consumer_timeout_ms:\) [0-9]*/\1 1000/" "$dir/teleopd.yaml"
 cat >>"$dir/teleopd.yaml" <<'YAML'
 
 calibration:

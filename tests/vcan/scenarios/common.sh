@@ -212,6 +212,20 @@ wait_daemon() {
   DAEMON_PID=""
 }
 
+# host_stalled DIR DEADLINE_MS: 0 when teleopd in DIR was stopped by a drive's RPDO deadline (EMCY
+# 0x8250) or SYNC monitor (0xFF01) while its own cycle measured a wake-up latency of at least
+# DEADLINE_MS: the VM, not teleopd, stood still past the deadline (TCG on a loaded host stalls
+# for 100 ms at times). The drives did what they must; what the scenario tests did not happen.
+# Sets HOST_STALL to a sentence saying so. Taken from teleopd's last line ("teleopd: ... max X
+# us; ... stopped: CAUSE"), which a run and a calibration both print.
+host_stalled() {
+  _last=$(grep '^teleopd: .*wake-up latency' "$1/teleopd.log" 2>/dev/null | tail -n 1)
+  case $_last in *"stopped: "*0x8250*|*"stopped: "*0xFF01*) ;; *) return 1 ;; esac
+  _max_us=$(echo "$_last" | sed -n 's/.*wake-up latency.* max \([0-9.]*\) us.*/\1/p')
+  [ -n "$_max_us" ] && awk -v m="$_max_us" -v d="$2" 'BEGIN{exit !(m >= 1000 * d)}' || return 1
+  HOST_STALL="a wake-up $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late, past the drives' $2 ms deadline, stopped it (${_last##*stopped: })"
+}
+
 # show_run DIR: everything of a run, for a failure.
 show_run() {
   show "$1/teleopd.log" "teleopd output"
