@@ -169,6 +169,11 @@ int run(const Options& options) {
   // Each drive's fault, logged once as it happens (the vcan tier reads it).
   std::vector<teleop::sim::FaultCause> causes(2 * static_cast<std::size_t>(emulator.joints()),
                                               teleop::sim::FaultCause::none);
+  // How late this process itself woke: a fault that follows a long gap of ours was a stall of the
+  // whole machine (a VM under TCG), not of the daemon alone. The vcan tier reads it.
+  std::int64_t last_poll_ns = start_ns;
+  std::int64_t poll_gap_ns = 0;
+  std::int64_t longest_poll_gap_ns = 0;
   const auto log_faults = [&] {
     for (int side = 0; side < 2; ++side) {
       for (int j = 0; j < emulator.joints(); ++j) {
@@ -178,10 +183,11 @@ int run(const Options& options) {
         seen = drive.fault_cause();
         if (seen == teleop::sim::FaultCause::none) continue;
         const bool silent = drive.nmt_state() == teleop::drivers::canopen::NmtState::stopped;  // CiA 301: no EMCY
-        std::printf("teleop-vcan-sim: %s axis %d (node %d): fault: %s, EMCY 0x%04X%s, plant time %.3f s\n",
+        std::printf("teleop-vcan-sim: %s axis %d (node %d): fault: %s, EMCY 0x%04X%s, plant time %.3f s; "
+                    "this poll %.1f ms after the previous\n",
                     side == 0 ? "master" : "slave", j, int{drive.node()}, teleop::sim::fault_cause_name(seen),
                     unsigned{drive.last_emcy_code()}, silent ? " (not sent: NMT stopped)" : "",
-                    emulator.plant().time());
+                    emulator.plant().time(), static_cast<double>(poll_gap_ns) * 1e-6);
         std::fflush(stdout);
       }
     }
@@ -199,19 +205,24 @@ int run(const Options& options) {
       std::fprintf(stderr, "teleop-vcan-sim: ppoll: %s\n", std::strerror(errno));
       return 1;
     }
-    emulator.poll(monotonic_now_ns());
+    const std::int64_t polled_ns = monotonic_now_ns();
+    poll_gap_ns = polled_ns - last_poll_ns;
+    longest_poll_gap_ns = std::max(longest_poll_gap_ns, poll_gap_ns);
+    last_poll_ns = polled_ns;
+    emulator.poll(polled_ns);
     log_faults();
   }
 
   const teleop::sim::EmulatorCounters& counters = emulator.counters();
   std::printf("teleop-vcan-sim: stopped after %.3f s: %llu SYNC, %llu periods, %llu frames received "
-              "(%llu handled, %llu rejected, %llu unclaimed, %llu error frames)\n",
+              "(%llu handled, %llu rejected, %llu unclaimed, %llu error frames); longest gap between its polls "
+              "%.1f ms\n",
               static_cast<double>(monotonic_now_ns() - start_ns) * 1e-9,
               static_cast<unsigned long long>(counters.syncs), static_cast<unsigned long long>(counters.periods),
               static_cast<unsigned long long>(counters.frames_received),
               static_cast<unsigned long long>(counters.handled), static_cast<unsigned long long>(counters.rejected),
               static_cast<unsigned long long>(counters.unclaimed),
-              static_cast<unsigned long long>(counters.error_frames));
+              static_cast<unsigned long long>(counters.error_frames), static_cast<double>(longest_poll_gap_ns) * 1e-6);
   // The plant's own books (ground truth): what the actuators put in, what friction took out. With
   // the tank's initial energy, the actuators can have done at most the dissipated energy.
   const teleop::sim::PlantEnergy& energy = emulator.plant().energy();

@@ -15,18 +15,16 @@ if [ -n "${VCAN_IN_VM:-}" ]; then : "${VCAN_SYNC_RATE_MIN:=0.5}"; else : "${VCAN
 
 operation() {  # operation CONFIG_NAME
   cfg=$1 name=operation-$1
-  dir=$(scenario_dir "$name")
   retried=""
   for attempt in 1 2; do
+    dir=$(scenario_dir "$name")
     start_run "$cfg" "$dir" "$VCAN_DURATION"
     wait_daemon $((VCAN_DURATION + 90))
     end_run "$dir"
     # Once only, and only on teleopd's own measurement of the stall: a second one fails.
     [ "$attempt" -eq 1 ] && host_stalled "$dir" "$(expect_value "$cfg" drive_deadline_ms)" || break
     retried="; run again once: $HOST_STALL"
-    echo "VCAN-RETRY $name: $HOST_STALL"
-    rm -rf "$dir.stalled" && mv "$dir" "$dir.stalled"
-    dir=$(scenario_dir "$name")
+    set_aside_stalled "$name" "$dir"
   done
   why=""
   if [ "$DAEMON_RC" -eq 124 ]; then why="teleopd still running 90 s after --duration $VCAN_DURATION; "

@@ -5,6 +5,7 @@
 #    timeout: (safety.max_missed_cycles + 1) periods for lost feedback, canopen.
 #    drive_heartbeat_timeout_ms for a lost drive; + VCAN_SLACK_MS. Measured in the capture from
 #    the emulator's last frame to the first RPDO1 after which every torque is zero.
+#    A run that a stall of the VM stopped before the kill (host_stalled, common.sh) is run again once.
 #  kill-daemon: SIGKILL teleopd in operation. Every emulated drive must stop its motor: first by
 #    its RPDO deadline (EMCY 0x8250, safety.drive_deadline_ms after the last RPDO1, so within
 #    master_heartbeat_ms + the deadline + VCAN_SLACK_MS of teleopd's last heartbeat), then its
@@ -25,17 +26,31 @@ master_hb=$(expect_value $cfg master_heartbeat_ms)
 
 # ---- kill the emulator -----------------------------------------------------------------------
 name=kill-emulator
-dir=$(scenario_dir $name)
-start_run $cfg "$dir" $((VCAN_DURATION + 8))
-if ! wait_operation "$dir" 1 2; then
-  end_run "$dir"; show_run "$dir"
-  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
-else
+# kill_emulator_run: in operation, the emulator killed, until teleopd ends; 1 when it never got
+# to operation.
+kill_emulator_run() {
+  dir=$(scenario_dir $name)
+  start_run $cfg "$dir" $((VCAN_DURATION + 8))
+  if ! wait_operation "$dir" 1 2; then
+    end_run "$dir"; show_run "$dir"
+    return 1
+  fi
   sleep "$VCAN_DURATION"
   echo "killing teleop-vcan-sim (pid $SIM_PID) with SIGKILL"
   kill -KILL "$SIM_PID"; wait "$SIM_PID" 2>/dev/null; SIM_PID=""
   wait_daemon 60
   end_run "$dir"
+}
+retried="" reached=1
+kill_emulator_run || reached=0
+if [ "$reached" -eq 1 ] && host_stalled "$dir" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
+  retried="; run again once: $HOST_STALL"
+  set_aside_stalled "$name" "$dir"
+  kill_emulator_run || reached=0
+fi
+if [ "$reached" -eq 0 ]; then
+  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
+else
   out=$(awk -v mode=device-lost -v drives="1 2" -v sensors=10 -v master=127 \
     -f "$VCAN_SCENARIOS/check-fault.awk" "$dir/capture.log")
   echo "$out"
@@ -52,7 +67,7 @@ else
   if [ "$zero" = none ] || [ -z "$zero" ]; then why="${why}torques never all zero after the emulator died; "
   elif ! awk -v z="$zero" -v l="$limit" 'BEGIN{exit !(z <= l)}'; then why="${why}torques zero only after $zero ms (limit $limit ms); "; fi
   if [ -z "$why" ]; then
-    result $name PASS "safe stop ($cause), torques zero $zero ms after the emulator's last frame (limit $limit ms)"
+    result $name PASS "safe stop ($cause), torques zero $zero ms after the emulator's last frame (limit $limit ms)$retried"
   else
     show_run "$dir"; result $name FAIL "${why%; }"
   fi

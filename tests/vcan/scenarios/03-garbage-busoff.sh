@@ -6,39 +6,51 @@
 #    count them: a summary counter whose key contains "ignored" must be >= the unknown frames.
 #  bus-off-safe-stop: then cansend sends a bus-off error frame (CAN_ERR_BUSOFF): teleopd must go
 #    to safe stop (stop_cause "bus-off") and zero the torques within VCAN_SLACK_MS.
+#  A run that a stall of the VM stopped first (host_stalled, common.sh) is run again once.
 . "$(dirname "$0")/common.sh"
 need_teleop garbage-ignored bus-off-safe-stop || exit 0
 need_tool cansend || { result garbage-ignored SKIP "cansend (can-utils) not installed"; result bus-off-safe-stop SKIP "cansend not installed"; exit 0; }
 cfg=one-bus
 name=garbage-ignored
-dir=$(scenario_dir $name)
-start_run $cfg "$dir" $((VCAN_DURATION + 10))
-if ! wait_operation "$dir" 1 2; then
-  end_run "$dir"; show_run "$dir"
-  result $name FAIL "never reached operation"
-  result bus-off-safe-stop FAIL "never reached operation"
-  exit 0
+deadline=$(expect_value $cfg drive_deadline_ms)
+# garbage_run: the run, from start-up to the bus-off and teleopd's end.
+garbage_run() {
+  dir=$(scenario_dir $name)
+  start_run $cfg "$dir" $((VCAN_DURATION + 10))
+  if ! wait_operation "$dir" 1 2; then
+    end_run "$dir"; show_run "$dir"
+    result $name FAIL "never reached operation"
+    result bus-off-safe-stop FAIL "never reached operation"
+    exit 0
+  fi
+  sleep 1
+  # Unknown to teleopd: ids outside every configured node's COB-IDs.
+  unknown="123#DEADBEEF 7F0# 5F0#0102030405060708 1ABCDEF0#00 12345678#1122 123#R 3FF#R2 5BF#4300100000000000 7E5#01 0FF#FF"
+  n_unknown=0
+  for frame in $unknown; do
+    cansend "$IFACE0" "$frame" || echo "cansend $frame failed"
+    n_unknown=$((n_unknown + 1))
+  done
+  cansend "$IFACE0" 181#01 || true   # TPDO1 of node 1 with 1 byte instead of 6
+  cansend "$IFACE0" 281#0102 || true # TPDO2 of node 1 with 2 bytes instead of 6
+  sleep 1
+  mark=$(wc -l <"$dir/capture.log")
+  sleep 1
+  enabled_after=$(tail -n +"$mark" "$dir/capture.log" | grep -c ' 20[12]#0F00')
+  alive "$DAEMON_PID" && daemon_up=1 || daemon_up=0
+  echo "after the garbage: teleopd running=$daemon_up, RPDO1s with 0x0F in the last second: $enabled_after"
+  echo "injecting bus-off: cansend $IFACE0 20000040#0000000000000000"
+  cansend "$IFACE0" 20000040#0000000000000000 || echo "cansend of the error frame failed"
+  wait_daemon $((VCAN_DURATION + 70))
+  end_run "$dir"
+}
+retried=""
+garbage_run
+if host_stalled "$dir" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
+  retried="; run again once: $HOST_STALL"
+  set_aside_stalled "$name" "$dir"
+  garbage_run
 fi
-sleep 1
-# Unknown to teleopd: ids outside every configured node's COB-IDs.
-unknown="123#DEADBEEF 7F0# 5F0#0102030405060708 1ABCDEF0#00 12345678#1122 123#R 3FF#R2 5BF#4300100000000000 7E5#01 0FF#FF"
-n_unknown=0
-for frame in $unknown; do
-  cansend "$IFACE0" "$frame" || echo "cansend $frame failed"
-  n_unknown=$((n_unknown + 1))
-done
-cansend "$IFACE0" 181#01 || true   # TPDO1 of node 1 with 1 byte instead of 6
-cansend "$IFACE0" 281#0102 || true # TPDO2 of node 1 with 2 bytes instead of 6
-sleep 1
-mark=$(wc -l <"$dir/capture.log")
-sleep 1
-enabled_after=$(tail -n +"$mark" "$dir/capture.log" | grep -c ' 20[12]#0F00')
-alive "$DAEMON_PID" && daemon_up=1 || daemon_up=0
-echo "after the garbage: teleopd running=$daemon_up, RPDO1s with 0x0F in the last second: $enabled_after"
-echo "injecting bus-off: cansend $IFACE0 20000040#0000000000000000"
-cansend "$IFACE0" 20000040#0000000000000000 || echo "cansend of the error frame failed"
-wait_daemon $((VCAN_DURATION + 70))
-end_run "$dir"
 cat "$dir/summary.json" 2>/dev/null
 counters=$(tr -d '\n' <"$dir/summary.json" 2>/dev/null | grep -o '"[A-Za-z_]*ignored[A-Za-z_]*"[[:space:]]*:[[:space:]]*[0-9]*' | tr -d '" ' | tr '\n' ' ')
 ignored=$(echo "$counters" | tr ' ' '\n' | awk -F: 'NF == 2 && $2 + 0 > m {m = $2 + 0} END {print m + 0}')
@@ -47,7 +59,7 @@ why=""
 [ "$enabled_after" -gt 0 ] || why="${why}no RPDO1 with controlword 0x0F after the garbage (left operation); "
 if [ -z "$counters" ]; then why="${why}summary has no *ignored* counter; "
 elif [ "$ignored" -lt "$n_unknown" ]; then why="${why}counted $counters, expected >= $n_unknown; "; fi
-if [ -z "$why" ]; then result $name PASS "$n_unknown unknown + 2 malformed frames: still in operation, counted ($counters)"
+if [ -z "$why" ]; then result $name PASS "$n_unknown unknown + 2 malformed frames: still in operation, counted ($counters)$retried"
 else show_run "$dir"; result $name FAIL "${why%; }"; fi
 
 name=bus-off-safe-stop

@@ -226,6 +226,15 @@ host_stalled() {
   HOST_STALL="a wake-up $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late, past the drives' $2 ms deadline, stopped it (${_last##*stopped: })"
 }
 
+# set_aside_stalled NAME DIR: after host_stalled, the line that says so (VCAN-RETRY), the
+# emulator's fault lines (how late it polled itself: the whole VM stood still, or teleopd alone),
+# and DIR moved to DIR.stalled, out of the way of the run again.
+set_aside_stalled() {
+  echo "VCAN-RETRY $1: $HOST_STALL"
+  grep 'fault:' "$2/sim.log" 2>/dev/null | sed 's/^/  | /'
+  rm -rf "$2.stalled" && mv "$2" "$2.stalled"
+}
+
 # show_run DIR: everything of a run, for a failure.
 show_run() {
   show "$1/teleopd.log" "teleopd output"
