@@ -22,7 +22,7 @@ operation() {  # operation CONFIG_NAME
     wait_daemon $((VCAN_DURATION + 90))
     end_run "$dir"
     # Once only, and only on teleopd's own measurement of the stall: a second one fails.
-    [ "$attempt" -eq 1 ] && host_stalled "$dir" "$(expect_value "$cfg" drive_deadline_ms)" || break
+    [ "$attempt" -eq 1 ] && host_stalled "$dir/teleopd.log" "$(expect_value "$cfg" drive_deadline_ms)" || break
     retried="; run again once: $HOST_STALL"
     set_aside_stalled "$name" "$dir"
   done

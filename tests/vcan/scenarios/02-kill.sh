@@ -5,7 +5,7 @@
 #    timeout: (safety.max_missed_cycles + 1) periods for lost feedback, canopen.
 #    drive_heartbeat_timeout_ms for a lost drive; + VCAN_SLACK_MS. Measured in the capture from
 #    the emulator's last frame to the first RPDO1 after which every torque is zero.
-#    A run that a stall of the VM stopped before the kill (host_stalled, common.sh) is run again once.
+#    A run that a stall of teleopd's vCPU stopped before the kill (host_stalled, common.sh) is run again once.
 #  kill-daemon: SIGKILL teleopd in operation. Every emulated drive must stop its motor: first by
 #    its RPDO deadline (EMCY 0x8250, safety.drive_deadline_ms after the last RPDO1, so within
 #    master_heartbeat_ms + the deadline + VCAN_SLACK_MS of teleopd's last heartbeat), then its
@@ -43,7 +43,7 @@ kill_emulator_run() {
 }
 retried="" reached=1
 kill_emulator_run || reached=0
-if [ "$reached" -eq 1 ] && host_stalled "$dir" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
+if [ "$reached" -eq 1 ] && host_stalled "$dir/teleopd.log" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
   retried="; run again once: $HOST_STALL"
   set_aside_stalled "$name" "$dir"
   kill_emulator_run || reached=0

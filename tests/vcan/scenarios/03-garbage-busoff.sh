@@ -6,7 +6,7 @@
 #    count them: a summary counter whose key contains "ignored" must be >= the unknown frames.
 #  bus-off-safe-stop: then cansend sends a bus-off error frame (CAN_ERR_BUSOFF): teleopd must go
 #    to safe stop (stop_cause "bus-off") and zero the torques within VCAN_SLACK_MS.
-#  A run that a stall of the VM stopped first (host_stalled, common.sh) is run again once.
+#  A run that a stall of teleopd's vCPU stopped first (host_stalled, common.sh) is run again once.
 . "$(dirname "$0")/common.sh"
 need_teleop garbage-ignored bus-off-safe-stop || exit 0
 need_tool cansend || { result garbage-ignored SKIP "cansend (can-utils) not installed"; result bus-off-safe-stop SKIP "cansend not installed"; exit 0; }
@@ -46,7 +46,7 @@ garbage_run() {
 }
 retried=""
 garbage_run
-if host_stalled "$dir" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
+if host_stalled "$dir/teleopd.log" "$deadline"; then  # once, on teleopd's own measurement (common.sh)
   retried="; run again once: $HOST_STALL"
   set_aside_stalled "$name" "$dir"
   garbage_run

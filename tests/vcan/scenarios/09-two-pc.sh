@@ -9,7 +9,8 @@
 #    plant's truth: what its devices delivered to the user and the environment beyond what was
 #    stored at the start and what its tank received net from the peer) <= 1e-3 J, and what each
 #    side received at most what the other sent, which together bound the pair's (docs/design.md
-#    "Roles"). The delay both sides measured from the send times is printed.
+#    "Roles"). The delay both sides measured from the send times is printed. A run that a stall
+#    of the VM stopped (host_stalled, common.sh) is run again once.
 #  two-pc-cut: both running, the link is cut (the master's end of the veth pair down). Each side
 #    must safe-stop by its own silence check, cause "peer lost", after a silence of at most
 #    timeout_ms + 2 periods + 50 ms (TCG's cycle gaps, as the drives' deadline floor), and the
@@ -88,11 +89,27 @@ show_both() { for _s in m s; do show "$dir/$1-$_s.log" "teleopd $_s"; show "$dir
 
 # ---- two-pc-netem --------------------------------------------------------------------------
 name=two-pc-netem
-start netem $((VCAN_DURATION + 4))
+netem_run() {
+  start netem $((VCAN_DURATION + 4))
+  netem_up=1
+  both_running netem || netem_up=0
+  wait_gone "$M_PID" 90; wait_gone "$S_PID" 30
+  stop_pid "$M_PID"; stop_pid "$S_PID"
+}
+netem_run
+# Run once more when a side's own cycle measured a stall past its drives' deadline
+# (host_stalled, common.sh); that run's logs are kept as netem-*.stalled.*.
+retried=""
+for s in m s; do
+  if [ -z "$retried" ] && host_stalled "$dir/netem-$s.log" "$VCAN_DRIVE_DEADLINE_MS"; then
+    retried="; run again once: $s: $HOST_STALL"
+    echo "VCAN-RETRY $name: $s: $HOST_STALL"
+    for f in m.log s.log m.json s.json; do mv "$dir/netem-$f" "$dir/netem-stalled.$f" 2>/dev/null; done
+    netem_run
+  fi
+done
 why=""
-both_running netem || why="not both running within 60 s; "
-wait_gone "$M_PID" 90; wait_gone "$S_PID" 30
-stop_pid "$M_PID"; stop_pid "$S_PID"
+[ "$netem_up" -eq 1 ] || why="not both running within 60 s; "
 created_max=""
 for s in m s; do
   j=$dir/netem-$s.json
@@ -123,7 +140,7 @@ done
 delay=$(json_get "$dir/netem-m.json" delay_mean_ms)
 if [ -z "$why" ]; then
   result $name PASS "netem 50 ms ± 10 ms, 5 % loss each way at $VCAN_RATE_HZ Hz: both ran to their duration, state delay" \
-    "measured $delay ms (master), tanks >= 0, energy created at most $created_max J per side (the plants' books), received <= sent both ways"
+    "measured $delay ms (master), tanks >= 0, energy created at most $created_max J per side (the plants' books), received <= sent both ways$retried"
 else
   show_both netem
   result $name FAIL "${why%; }"

@@ -212,18 +212,21 @@ wait_daemon() {
   DAEMON_PID=""
 }
 
-# host_stalled DIR DEADLINE_MS: 0 when teleopd in DIR was stopped by a drive's RPDO deadline (EMCY
-# 0x8250) or SYNC monitor (0xFF01) while its own cycle measured a wake-up latency of at least
-# DEADLINE_MS: the VM, not teleopd, stood still past the deadline (TCG on a loaded host stalls
-# for 100 ms at times). The drives did what they must; what the scenario tests did not happen.
-# Sets HOST_STALL to a sentence saying so. Taken from teleopd's last line ("teleopd: ... max X
-# us; ... stopped: CAUSE"), which a run and a calibration both print.
+# host_stalled LOG DEADLINE_MS: 0 when the teleopd whose output is LOG was stopped by a drive's RPDO
+# deadline (EMCY 0x8250) or SYNC monitor (0xFF01) while its own cycle measured a wake-up latency
+# of at least DEADLINE_MS. The drives did what they must; what the scenario tests did not happen.
+# Under TCG the host runs each vCPU as a thread beside QEMU's own; seen here: teleopd's cycle 50-98
+# ms late while the emulator polled every 10 ms (its fault line gives its own poll gap), which
+# points at the host leaving teleopd's vCPU unscheduled (inferred, not proven: the guest kernel
+# reported no RT throttling or lockup). Sets HOST_STALL to a sentence saying so.
+# Taken from teleopd's last line ("teleopd: ... max X us; ... stopped: CAUSE"), which a run and a
+# calibration both print.
 host_stalled() {
-  _last=$(grep '^teleopd: .*wake-up latency' "$1/teleopd.log" 2>/dev/null | tail -n 1)
+  _last=$(grep '^teleopd: .*wake-up latency' "$1" 2>/dev/null | tail -n 1)
   case $_last in *"stopped: "*0x8250*|*"stopped: "*0xFF01*) ;; *) return 1 ;; esac
   _max_us=$(echo "$_last" | sed -n 's/.*wake-up latency.* max \([0-9.]*\) us.*/\1/p')
   [ -n "$_max_us" ] && awk -v m="$_max_us" -v d="$2" 'BEGIN{exit !(m >= 1000 * d)}' || return 1
-  HOST_STALL="a wake-up $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late, past the drives' $2 ms deadline, stopped it (${_last##*stopped: })"
+  HOST_STALL="teleopd's cycle woke $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late, past the drives' $2 ms deadline, and they stopped it (${_last##*stopped: })"
 }
 
 # set_aside_stalled NAME DIR: after host_stalled, the line that says so (VCAN-RETRY), the
@@ -232,6 +235,7 @@ host_stalled() {
 set_aside_stalled() {
   echo "VCAN-RETRY $1: $HOST_STALL"
   grep 'fault:' "$2/sim.log" 2>/dev/null | sed 's/^/  | /'
+  show "$2/teleopd.log" "teleopd output of the run set aside"
   rm -rf "$2.stalled" && mv "$2" "$2.stalled"
 }
 
