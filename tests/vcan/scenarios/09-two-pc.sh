@@ -98,7 +98,7 @@ netem_run() {
 }
 netem_run
 # Run once more when a side's own cycle measured a stall past its drives' deadline
-# (host_stalled, common.sh); that run's logs are kept as netem-*.stalled.*.
+# (host_stalled, common.sh); that run's logs are kept as netem-stalled.*.
 retried=""
 for s in m s; do
   if [ -z "$retried" ] && host_stalled "$dir/netem-$s.log" "$VCAN_DRIVE_DEADLINE_MS"; then
