@@ -114,6 +114,9 @@ devices:
          torque_limit_per_mille: 1000}
   slave:
     axes:
+      # With use_drive_velocity: true on a slave axis, upper bounds of that velocity's error may be
+      # declared (both or neither), for the energy balance: velocity_noise_sigma (joint rad/s) and
+      # velocity_lag_ms (the drive's velocity filter). Too low credits energy never dissipated.
       - {bus: can1, node: 3, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
          torque_limit_per_mille: 1000}
       - {bus: can1, node: 4, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,

@@ -110,7 +110,13 @@ std::string describe(const TeleopdConfig& cfg) {
       const drivers::cia402::UnitConverter u(a.units);
       o << side_name(master) << " axis " << j << ": bus " << a.bus << " node " << int{a.node} << ": "
         << num(u.position(1)) << " per count, velocity " << num(u.velocity(1)) << " per unit of 0x606C"
-        << (a.use_drive_velocity ? " (used)" : " (differentiated instead)") << ", torque " << num(u.torque(1))
+        << (a.use_drive_velocity ? " (used)" : " (differentiated instead)")
+        << (!a.use_drive_velocity       ? ""
+            : a.velocity_noise.declared ? ", its noise sigma <= " + num(a.velocity_noise.noise_sigma) + ", lag <= " +
+                                              num(a.velocity_noise.lag_s * 1e3) + " ms (declared)"
+            : master                    ? ""
+                                        : ", its error taken as the worst estimate's (velocity_noise_sigma not given)")
+        << ", torque " << num(u.torque(1))
         << " per mille, limit +-" << num(a.units.torque_limit_per_mille) << " per mille = +-" << num(u.torque_limit())
         << ", offset " << num(a.position_offset) << "\n";
     }

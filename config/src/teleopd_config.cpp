@@ -110,9 +110,24 @@ void read_bus_name(const Section& s, const std::vector<BusConfig>& buses, std::s
             "one of the buses: " + joined(names));
 }
 
-AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses) {
+// What the slave's energy balance takes a drive's velocity error to be (control::DriveVelocityNoise):
+// both keys or neither, only where that velocity is used, and only on the slave (the master's
+// velocity enters no bound that a declaration would change).
+control::DriveVelocityNoise read_drive_velocity_noise(const Section& s, bool master, bool use_drive_velocity) {
+  const bool sigma = s.has("velocity_noise_sigma"), lag = s.has("velocity_lag_ms");
+  if (!sigma && !lag) return {};
+  const std::string key = sigma ? "velocity_noise_sigma" : "velocity_lag_ms";
+  s.require(key, !master, "it on slave axes only (only the slave's energy balance uses it)");
+  s.require(key, use_drive_velocity, "use_drive_velocity: true beside it (it describes the drive's velocity)");
+  s.require(key, sigma && lag,
+            std::string(sigma ? "velocity_lag_ms" : "velocity_noise_sigma") + " beside it (the two bound the drive's velocity error)");
+  return {.declared = true, .noise_sigma = s.ruled("velocity_noise_sigma"), .lag_s = s.ruled("velocity_lag_ms") * 1e-3};
+}
+
+AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool master) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
-                "torque_limit_per_mille", "use_drive_velocity", "position_offset", "identity", "sdo", "eds"});
+                "torque_limit_per_mille", "use_drive_velocity", "velocity_noise_sigma", "velocity_lag_ms",
+                "position_offset", "identity", "sdo", "eds"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -123,6 +138,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses) {
   u.rated_torque_mnm = s.ruled("rated_torque_mnm");
   u.torque_limit_per_mille = static_cast<double>(s.integer_in_or("torque_limit_per_mille", 1, 32767, 1000));
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
+  a.velocity_noise = read_drive_velocity_noise(s, master, a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
   read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
   return a;
@@ -139,7 +155,7 @@ std::vector<AxisConfig> read_side(const Section& devices, bool master, int joint
                  axes_text(static_cast<std::size_t>(joints)) + " (one per joint, joints: " + std::to_string(joints) + ")");
   }
   std::vector<AxisConfig> axes;
-  for (const Section& s : sources) axes.push_back(read_axis(s, buses));
+  for (const Section& s : sources) axes.push_back(read_axis(s, buses, master));
   return axes;
 }
 
@@ -554,6 +570,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   }
   for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
+    cfg.controller.slave_drive_velocity[i] = cfg.devices.slave[i].velocity_noise;
   }
   // The energy balance counts the environment's work only where a sensor measures it; its error
   // is half a count of the sensor.

@@ -84,6 +84,12 @@ ControllerParameters ControllerParameters::paper_table1() {
   return p;
 }
 
+void DriveVelocityNoise::validate(const std::string& where) const {
+  if (!declared) return;
+  require_non_negative(where + ".noise_sigma", noise_sigma);
+  require_non_negative(where + ".lag", lag_s);
+}
+
 void ControllerParameters::validate() const {
   require_in_range("joints", joints, 1, kMaxJoints);
   require_positive("period", period_s);
@@ -95,6 +101,9 @@ void ControllerParameters::validate() const {
   estimator.validate("estimator");
   for (int i = 0; i < joints; ++i) slave_friction[static_cast<std::size_t>(i)].validate(slave_joint(i));
   for (int i = 0; i < joints; ++i) slave_balance[static_cast<std::size_t>(i)].validate("passivity.balance " + slave_joint(i));
+  for (int i = 0; i < joints; ++i) {
+    slave_drive_velocity[static_cast<std::size_t>(i)].validate("drive velocity " + slave_joint(i));
+  }
   stall.validate();
   for (int i = 0; i < joints; ++i) {
     const auto& e = master_encoder[static_cast<std::size_t>(i)];
@@ -126,7 +135,8 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
 SlaveReclaim::SlaveReclaim(const ControllerParameters& params)
     : joints_(params.joints),
       friction_(make_estimators(params, std::make_index_sequence<kMaxJoints>{})),
-      balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})) {}
+      balance_(make_balances(params, std::make_index_sequence<kMaxJoints>{})),
+      drive_velocity_(params.slave_drive_velocity) {}
 
 void SlaveReclaim::apply_checked_retune(const ControllerParameters& next) noexcept {
   for (int i = 0; i < joints_; ++i) {
@@ -154,14 +164,19 @@ SlaveReclaim::Update SlaveReclaim::update(const JointVector& slave_position, con
     (void)friction_[j].update(slave_position[i], std::max(1, slave_motion.span[j]));
     double bound = friction_[j].credited().total();
     if (balance_[j].settings().enabled()) {
-      // A drive's own velocity: taken to be as noisy, and to lag as much, as the worst estimate.
+      // A drive's own velocity: as declared, or else as noisy and as late as the worst estimate.
       const bool drive = slave.drive_velocity[j];
+      const DriveVelocityNoise& declared = drive_velocity_[j];
+      const double sigma = !drive            ? velocity_estimator.noise_sigma(i)
+                           : declared.declared ? declared.noise_sigma
+                                               : velocity_estimator.largest_noise_sigma(i);
+      const double lag = !drive            ? velocity_estimator.lag_s(i)
+                         : declared.declared ? declared.lag_s
+                                             : velocity_estimator.largest_lag_s();
       const double balance = balance_[j].update(BalanceSample{.position = slave_position[i],
                                                               .velocity = slave_velocity[i],
-                                                              .velocity_sigma = drive ? velocity_estimator.largest_noise_sigma(i)
-                                                                                      : velocity_estimator.noise_sigma(i),
-                                                              .velocity_lag_s = drive ? velocity_estimator.largest_lag_s()
-                                                                                      : velocity_estimator.lag_s(i),
+                                                              .velocity_sigma = sigma,
+                                                              .velocity_lag_s = lag,
                                                               .applied_torque = acting[i],
                                                               .force = interaction_force[i]});
       binding += bound <= balance ? 1 : 0;
@@ -220,6 +235,7 @@ std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, 
   note(a.actuators != b.actuators, "devices (torque step and limit)");
   note(a.stall != b.stall, "safety (drive deadline, max velocity, max acceleration)");
   note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
+  note(a.slave_drive_velocity != b.slave_drive_velocity, "devices (velocity_noise_sigma, velocity_lag_ms)");
   return changed;
 }
 

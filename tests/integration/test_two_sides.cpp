@@ -83,6 +83,7 @@ class MemoryPeerLink final : public PeerLink {
 struct SideOptions {
   int drive_deadline_ms = 0;        // > 0: replaces safety.drive_deadline_ms
   bool use_drive_velocity = false;  // true: every axis uses its drive's velocity
+  std::string slave_velocity_noise{};  // with it: the slave axis's velocity_noise_sigma and velocity_lag_ms
 };
 
 // Replaces every "KEY VALUE" line's value (KEY with its indentation and colon).
@@ -103,6 +104,15 @@ std::string side_text(config::Role role, const SideOptions& options = {}) {
   std::string text = s.str();
   if (options.drive_deadline_ms > 0) set_every(text, "  drive_deadline_ms:", std::to_string(options.drive_deadline_ms));
   if (options.use_drive_velocity) set_every(text, "use_drive_velocity:", "true");
+  if (!options.slave_velocity_noise.empty()) {
+    const std::string slave_axis_end = "use_drive_velocity: true, position_offset: 0}";
+    const std::size_t at = text.find(slave_axis_end);
+    EXPECT_NE(at, std::string::npos) << "paper-sim.yaml's slave axis has no " << slave_axis_end;
+    if (at != std::string::npos) {
+      text.replace(at, slave_axis_end.size(),
+                   "use_drive_velocity: true, " + options.slave_velocity_noise + ", position_offset: 0}");
+    }
+  }
   if (role == config::Role::local) return text;
   const std::size_t master = text.find("  master:\n    axes:"), slave = text.find("  slave:\n    axes:");
   const std::size_t end = text.find("\ncanopen:");
@@ -310,6 +320,65 @@ TEST(TwoSides, DriveReportedVelocitiesServeBothSidesAsInLocal) {
   const auto [two, local] = compare_with_local(drives, 10'000, "drives' velocities, 2 ms drive deadline");
   EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
   EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
+}
+
+// §V as role local, `cycles` running, with the running maximum of what the tank was credited
+// beyond what friction had dissipated in the plant (the truth): never above 0 when passive.
+struct ReclaimRun {
+  Section5Figures figures;
+  double max_excess_J = -1.0;
+};
+ReclaimRun local_reclaim_run(const SideOptions& options, int cycles) {
+  VirtualClock clock;
+  Wire unused_out, unused_in;
+  Side local(config::Role::local, clock, unused_out, unused_in, options);
+  const std::int64_t period = std::llround(local.config.controller.period_s * 1e9);
+  local.teleop->begin(clock.now);
+  for (int i = 0; i < 10'000 && local.teleop->state() != RunState::running; ++i, clock.now += period) {
+    local.cycle(clock.now);
+  }
+  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
+  ReclaimRun run;
+  double sq = 0.0;
+  for (int i = 0; i < cycles; ++i, clock.now += period) {
+    local.cycle(clock.now);
+    const auto& plant = local.emulator->plant();
+    const double e = plant.master_position()[0] - plant.slave_position()[0];
+    sq += e * e;
+    run.max_excess_J = std::max(run.max_excess_J, local.teleop->energy().reclaimed - plant.energy().slave_friction());
+  }
+  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
+  run.figures = {.tracking_rms_m = std::sqrt(sq / cycles),
+                 .force_rms_N = rms_force(*local.teleop),
+                 .reclaim_ratio = local.teleop->energy().reclaimed / local.emulator->plant().energy().slave_friction(),
+                 .tank_min_master_J = local.teleop->energy().tank_min,
+                 .tank_min_slave_J = local.teleop->energy().tank_min};
+  return run;
+}
+
+// A slave drive's velocity with its error declared (velocity_noise_sigma, velocity_lag_ms): the
+// emulator reports the plant's velocity at the SYNC, quantized to 0x606C's 1e-7 m/s, so 1e-6 m/s
+// and no lag bound it from above. The energy balance then uses that instead of the estimator's
+// worst path: the bound on the reclaim is tighter, the tank holds more, and the master's damper
+// takes less from the user. Against the plant's own books, the tank is never credited more than
+// friction has dissipated, with the declaration or without.
+TEST(DriveVelocity, ADeclaredErrorBoundReclaimsMoreAndNeverMoreThanFrictionDissipated) {
+  const int cycles = 20'000;
+  const ReclaimRun differentiated = local_reclaim_run({}, cycles);
+  const ReclaimRun undeclared = local_reclaim_run({.use_drive_velocity = true}, cycles);
+  const ReclaimRun declared = local_reclaim_run(
+      {.use_drive_velocity = true, .slave_velocity_noise = "velocity_noise_sigma: 1.0e-6, velocity_lag_ms: 0"}, cycles);
+  print("differentiated", differentiated.figures);
+  print("drive velocity, error undeclared", undeclared.figures);
+  print("drive velocity, error declared", declared.figures);
+  for (const ReclaimRun* run : {&differentiated, &undeclared, &declared}) {
+    EXPECT_LE(run->max_excess_J, 1e-12);
+    EXPECT_GE(run->figures.tank_min_slave_J, 0.0);
+  }
+  // Measured (paper-sim.yaml's 20 ms drive deadline): force error 0.154 N undeclared, 0.109 N
+  // declared, 0.102 N differentiated; reclaimed 98.0, 98.7 and 98.3 %.
+  EXPECT_GE(declared.figures.reclaim_ratio, undeclared.figures.reclaim_ratio);
+  EXPECT_LT(declared.figures.force_rms_N, 0.9 * undeclared.figures.force_rms_N);
 }
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {

@@ -204,6 +204,28 @@ TEST(Parse, TheSlowVelocityPathIsOnByDefaultAndOffByTheWord) {
   EXPECT_NE(describe(off).find("velocity cutoff 20 Hz, reference"), std::string::npos);
 }
 
+// A slave drive's velocity error as declared reaches the controller (lag in s) and the summary;
+// undeclared, the summary says what is assumed instead; a reload cannot change it.
+TEST(Parse, ADrivesDeclaredVelocityErrorReachesTheController) {
+  const std::string slave_end = "use_drive_velocity: false, position_offset: 0}";
+  const TeleopdConfig declared = parse_teleopd_config(
+      replaced(paper_text(), slave_end,
+               "use_drive_velocity: true, velocity_noise_sigma: 2.0e-4, velocity_lag_ms: 1.5, position_offset: 0}"),
+      "p.yaml");
+  const control::DriveVelocityNoise& d = declared.controller.slave_drive_velocity[0];
+  EXPECT_TRUE(d.declared);
+  EXPECT_DOUBLE_EQ(d.noise_sigma, 2.0e-4);
+  EXPECT_DOUBLE_EQ(d.lag_s, 1.5e-3);
+  EXPECT_NE(describe(declared).find("its noise sigma <= 0.0002, lag <= 1.5 ms (declared)"), std::string::npos)
+      << describe(declared);
+  const TeleopdConfig undeclared = parse_teleopd_config(
+      replaced(paper_text(), slave_end, "use_drive_velocity: true, position_offset: 0}"), "p.yaml");
+  EXPECT_FALSE(undeclared.controller.slave_drive_velocity[0].declared);
+  EXPECT_NE(describe(undeclared).find("its error taken as the worst estimate's"), std::string::npos);
+  EXPECT_EQ(control::fixed_parameter_changes(undeclared.controller, declared.controller),
+            std::vector<std::string>{"devices (velocity_noise_sigma, velocity_lag_ms)"});
+}
+
 TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
   std::string text = replaced(paper_text(), "joints: 1", "joints: 2");
   text = replaced(text, "  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}",

@@ -71,6 +71,7 @@ struct AxisConfig {
   drivers::canopen::NodeId node = 0;
   drivers::cia402::AxisUnits units;  // counts per unit, gear ratio, rated torque, torque limit
   bool use_drive_velocity = false;   // velocity actual (TPDO2) instead of differentiation
+  control::DriveVelocityNoise velocity_noise;  // its error as declared (slave axes; none: the worst estimate's)
   double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
   // Boot-time setup of a real drive (config/src/drive_setup.cpp): the identity it must have
   // (0x1018, each field optional), vendor objects to set, and its EDS for --check-config.

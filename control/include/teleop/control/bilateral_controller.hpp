@@ -25,6 +25,18 @@ struct EncoderNoise {
   bool operator==(const EncoderNoise&) const = default;
 };
 
+// A drive's own velocity (use_drive_velocity) as its maker or a measurement bounds it: the noise
+// sigma of the reported value and how far it lags the true velocity. Undeclared, the energy
+// balance takes it to be as noisy as the estimator's fast path and as late as its slow path
+// (nothing else is known of it), which weakens the bound on the reclaim.
+struct DriveVelocityNoise {
+  bool declared = false;
+  double noise_sigma = 0.0;  // m/s or rad/s
+  double lag_s = 0.0;
+  void validate(const std::string& where) const;
+  bool operator==(const DriveVelocityNoise&) const = default;
+};
+
 struct ControllerParameters {
   int joints = 1;
   double period_s = 1e-3;
@@ -39,6 +51,8 @@ struct ControllerParameters {
   std::array<FrictionModel, kMaxJoints> slave_friction{};  // first `joints` used
   // The energy balance bound per slave joint; mass 0 = none (the friction model alone).
   std::array<BalanceSettings, kMaxJoints> slave_balance{};
+  // Per slave joint whose drive reports the velocity used: what the balance takes its error to be.
+  std::array<DriveVelocityNoise, kMaxJoints> slave_drive_velocity{};
   // The drives' torque step and limit per joint (from the devices' config); continuous and
   // unlimited by default (teleop-sim, where nothing quantizes).
   Actuators actuators;
@@ -145,6 +159,7 @@ class SlaveReclaim {
   std::array<FrictionEnergyEstimator, kMaxJoints> friction_;
   std::array<EnergyBalanceBound, kMaxJoints> balance_;
   std::array<double, kMaxJoints> credited_{};
+  std::array<DriveVelocityNoise, kMaxJoints> drive_velocity_{};
 };
 
 class BilateralController {

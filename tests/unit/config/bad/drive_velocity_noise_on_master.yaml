@@ -1,0 +1,4 @@
+buses: [{name: sim0, interface: sim, max_load: 0.9}]
+devices:
+  master: {axes: [{bus: sim0, node: 1, counts_per_unit: 1.0e7, rated_torque_mnm: 10000, use_drive_velocity: true, velocity_noise_sigma: 0.001, velocity_lag_ms: 2}]}
+  slave: {axes: [{bus: sim0, node: 2, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}
