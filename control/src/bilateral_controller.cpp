@@ -128,6 +128,12 @@ MeasurementErrors BilateralController::measurement_errors(const ControllerParame
     e.slave[j] = displacement_error_bound(se.noise_sigma, se.quantization_step);
     e.master_velocity[j] = velocity_error(me.noise_sigma, me.quantization_step);
     e.slave_velocity[j] = velocity_error(se.noise_sigma, se.quantization_step);
+    // A slave drive's own velocity predicts in its place: never less than what its declared
+    // error allows (undeclared, nothing more is known than the estimate's).
+    if (const auto& d = p.slave_drive_velocity[j]; d.declared) {
+      e.slave_velocity[j] =
+          std::max(e.slave_velocity[j], kBoundSigmas * d.noise_sigma + p.stall.max_acceleration * d.lag_s);
+    }
   }
   return e;
 }

@@ -274,6 +274,24 @@ TEST(BilateralController, UsesDriveVelocityWhenReported) {
   EXPECT_EQ(c.output().master_velocity[0], 0.0);  // differentiated: first sample
 }
 
+// The limiter predicts a slave joint on its drive's velocity from that velocity: its error bound
+// is at least what the declared noise and lag allow (5 sigma + max_acceleration x lag), never
+// less than the estimate's; undeclared, the estimate's.
+TEST(BilateralController, ADeclaredDriveVelocityErrorNeverNarrowsTheLimitersBound) {
+  auto p = ControllerParameters::paper_table1();
+  p.stall.max_acceleration = 50.0;
+  const auto undeclared = BilateralController::measurement_errors(p);
+  const double estimate = undeclared.slave_velocity[0];
+  ASSERT_GT(estimate, 0.0);
+  p.slave_drive_velocity[0] = {.declared = true, .noise_sigma = 1e-9, .lag_s = 0.0};
+  EXPECT_EQ(BilateralController::measurement_errors(p).slave_velocity[0], estimate);
+  p.slave_drive_velocity[0] = {.declared = true, .noise_sigma = 0.2, .lag_s = 0.004};
+  const double declared = 5.0 * 0.2 + 50.0 * 0.004;
+  ASSERT_GT(declared, estimate);
+  EXPECT_DOUBLE_EQ(BilateralController::measurement_errors(p).slave_velocity[0], declared);
+  EXPECT_EQ(BilateralController::measurement_errors(p).master_velocity[0], undeclared.master_velocity[0]);
+}
+
 TEST(BilateralController, RetuneValidatesBeforeChangingAnything) {
   auto p = ControllerParameters::paper_table1();
   BilateralController c(p);
