@@ -78,6 +78,10 @@ double quantization_step(const AxisConfig& axis) {
   return 1.0 / (axis.units.counts_per_unit * std::abs(axis.units.gear_ratio));
 }
 
+double velocity_quantization_step(const AxisConfig& axis) {
+  return std::abs(drivers::cia402::UnitConverter(axis.units).velocity(1));
+}
+
 std::string calibrated_drive_mismatch(const AxisConfig& axis, int joint, const drivers::cia402::DeviceIdentity& found) {
   if (!axis.calibrated_on.any()) return {};
   const auto hex = [](std::optional<std::uint32_t> v) {

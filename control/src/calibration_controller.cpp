@@ -133,7 +133,8 @@ double CalibrationController::standstill_sigma() const noexcept {
   return n_ > 1 ? std::sqrt(m2_ / static_cast<double>(n_ - 1)) : 0.0;
 }
 
-void CalibrationController::push(double position, double torque, double force, bool held) noexcept {
+void CalibrationController::push(double position, double torque, double force, bool held,
+                                 double drive_velocity) noexcept {
   if (record_.size() == record_.capacity()) {
     ++dropped_;  // never reallocate in the cycle
     return;
@@ -145,6 +146,7 @@ void CalibrationController::push(double position, double torque, double force, b
   if (friction && settled) ++settled_samples_[direction_ < 0 ? 1 : 0];
   record_.push_back({.time = time_, .position = position, .torque = torque, .force = force,
                      .reference_velocity = friction ? reference_velocity_ : 0.0,
+                     .drive_velocity = drive_velocity,
                      .segment = static_cast<std::int16_t>(friction ? 2 * level_ + (direction_ < 0 ? 1 : 0) : -1),
                      .settled = settled,
                      .held = held});
@@ -190,7 +192,8 @@ void CalibrationController::begin_friction() noexcept {
   status_.segments = 2 * level_count_;
 }
 
-CalibrationStatus CalibrationController::step(double position, double force, int periods, bool held) noexcept {
+CalibrationStatus CalibrationController::step(double position, double force, int periods, bool held,
+                                              double drive_velocity) noexcept {
   if (status_.finished()) {
     status_.torque = 0.0;
     return status_;
@@ -277,7 +280,7 @@ CalibrationStatus CalibrationController::step(double position, double force, int
   }
   if (std::abs(torque) >= s.max_torque) return stop(CalibrationStop::torque, torque);
   status_.torque = torque;
-  push(position, torque, force, held);
+  push(position, torque, force, held, drive_velocity);
   return status_;
 }
 

@@ -51,6 +51,62 @@ Line fit_line(std::span<const double> x, std::span<const double> y) {
   return l;
 }
 
+// A sigma about a least-squares line through (t, y), with its one-sided upper bound: chi-square
+// on the sample count reduced by the lag-1 autocorrelation of the residuals.
+struct NoiseAboutLine {
+  Line line;
+  Estimate sigma;
+  std::vector<double> residuals;
+  double lag1_correlation = 0.0, effective_samples = 0.0;
+};
+NoiseAboutLine noise_about_line(const std::vector<double>& t, const std::vector<double>& y, double confidence) {
+  NoiseAboutLine r;
+  r.line = fit_line(t, y);
+  const double mt = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
+  r.residuals.resize(y.size());
+  double ss = 0.0, lag = 0.0;
+  for (std::size_t i = 0; i < y.size(); ++i) {
+    r.residuals[i] = y[i] - r.line.intercept - r.line.slope * (t[i] - mt);
+    ss += r.residuals[i] * r.residuals[i];
+    if (i > 0) lag += r.residuals[i] * r.residuals[i - 1];
+  }
+  const auto n = static_cast<double>(y.size());
+  r.lag1_correlation = ss > 0.0 ? lag / ss : 0.0;
+  const double rho = std::clamp(r.lag1_correlation, 0.0, 0.99);
+  r.effective_samples = n * (1.0 - rho) / (1.0 + rho);
+  const double s2 = r.line.residual_variance;
+  const double dof = std::max(1.0, r.effective_samples - 2.0);
+  r.sigma.estimate = std::sqrt(s2);
+  r.sigma.standard_error = r.sigma.estimate / std::sqrt(2.0 * dof);
+  r.sigma.bound = std::sqrt(dof * s2 / chi_square_quantile(1.0 - confidence, dof));
+  return r;
+}
+
+// The drive's reported velocity over the standstill (held periods left out): its sigma about its
+// trend, at least half a 0x606C unit (noise that never crosses a unit is not seen).
+void analyse_drive_velocity(const CalibrationFitInput& in, NoiseResult& r, std::vector<std::string>& notes) {
+  std::vector<double> t, v;
+  for (const auto& s : in.samples) {
+    if (s.segment < 0 && s.settled && !s.held && std::isfinite(s.drive_velocity)) {
+      t.push_back(s.time);
+      v.push_back(s.drive_velocity);
+    }
+  }
+  r.drive_velocity_samples = static_cast<long>(v.size());
+  if (v.size() < 10) return;
+  r.drive_velocity_sigma = noise_about_line(t, v, in.confidence).sigma;
+  const double step = in.velocity_quantization_step;
+  if (step > 0.0 && r.drive_velocity_sigma.estimate < step) {
+    r.drive_velocity_quantization_dominated = true;
+    r.drive_velocity_sigma.bound = std::max(r.drive_velocity_sigma.bound, 0.5 * step);
+  }
+  notes.push_back(fmt("drive velocity: sigma %.3g at standstill (upper bound %.3g", r.drive_velocity_sigma.estimate,
+                      r.drive_velocity_sigma.bound) +
+                  (r.drive_velocity_quantization_dominated ? ", raised to half a 0x606C unit" : "") +
+                  "); in motion a drive's velocity can be noisier, and its lag is not measured here: declare "
+                  "velocity_lag_ms from its filter");
+}
+
 NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string>& notes) {
   NoiseResult r;
   r.quantization_step = in.quantization_step;
@@ -62,25 +118,16 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
     }
   }
   r.samples = static_cast<long>(q.size());
+  analyse_drive_velocity(in, r, notes);
   if (q.size() < 10) return r;
-  const Line line = fit_line(t, q);
-  const double mt = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
-  std::vector<double> res(q.size());
-  double ss = 0.0, lag = 0.0;
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    res[i] = q[i] - line.intercept - line.slope * (t[i] - mt);
-    ss += res[i] * res[i];
-    if (i > 0) lag += res[i] * res[i - 1];
-  }
+  const NoiseAboutLine about = noise_about_line(t, q, in.confidence);
+  const Line& line = about.line;
+  const std::vector<double>& res = about.residuals;
   const auto n = static_cast<double>(q.size());
-  r.lag1_correlation = ss > 0.0 ? lag / ss : 0.0;
-  const double rho = std::clamp(r.lag1_correlation, 0.0, 0.99);
-  r.effective_samples = n * (1.0 - rho) / (1.0 + rho);
+  r.lag1_correlation = about.lag1_correlation;
+  r.effective_samples = about.effective_samples;
   const double s2 = line.residual_variance;
-  const double dof = std::max(1.0, r.effective_samples - 2.0);
-  r.sigma.estimate = std::sqrt(s2);
-  r.sigma.standard_error = r.sigma.estimate / std::sqrt(2.0 * dof);
-  r.sigma.bound = std::sqrt(dof * s2 / chi_square_quantile(1.0 - in.confidence, dof));
+  r.sigma = about.sigma;
   r.drift = line.slope;
   r.drift_standard_error = line.sxx > 0.0 ? std::sqrt(s2 / line.sxx * n / r.effective_samples) : 0.0;
   const double step = in.quantization_step;
@@ -257,12 +304,13 @@ double chi_square_quantile(double p, double dof) noexcept {
 }
 
 CalibrationFitInput fit_input(const CalibrationController& calibration, double period_s,
-                              double quantization_step) noexcept {
+                              double quantization_step, double velocity_quantization_step) noexcept {
   return CalibrationFitInput{
       .samples = calibration.record(),
       .plan = std::span(calibration.plan()).first(static_cast<std::size_t>(calibration.segment_count())),
       .period_s = period_s,
       .quantization_step = quantization_step,
+      .velocity_quantization_step = velocity_quantization_step,
       .contact_force = calibration.settings().contact_force};
 }
 

@@ -143,6 +143,10 @@ std::string calibration_yaml(const CalibrationReport& r) {
                << ", serial: " << hex(a.identity->serial) << "}\n";
     }
     for (const auto& note : a.result.notes) friction << lead << "# " << note << "\n";
+    if (n.drive_velocity_samples > 0) {  // a devices key, not passivity.friction: for the user to add
+      friction << lead << "# for devices.slave.axes[" << j << "]: velocity_noise_sigma: " << g(n.drive_velocity_sigma.bound)
+               << ", velocity_lag_ms: (the drive's velocity filter)\n";
+    }
   }
   std::ostringstream encoder;
   bool any_master = false;
@@ -185,6 +189,8 @@ std::string calibration_json(const CalibrationReport& r) {
       << ",\n     \"breakaway\": {\"positive\": " << g(res.fit.breakaway_positive) << ", \"negative\": "
       << g(res.fit.breakaway_negative) << ", \"stribeck_below\": " << g(res.fit.stribeck_below) << "}"
       << ",\n     \"noise_sigma\": " << estimate_json(res.noise.sigma, "upper_bound")
+      << ",\n     \"drive_velocity_sigma\": "
+      << (res.noise.drive_velocity_samples > 0 ? estimate_json(res.noise.drive_velocity_sigma, "upper_bound") : "null")
       << ",\n     \"quantization_step\": " << g(res.noise.quantization_step)
       << ", \"quantization_dominated\": " << (res.noise.quantization_dominated ? "true" : "false")
       << ",\n     \"drift\": {\"per_s\": " << g(res.noise.drift) << ", \"standard_error\": " << g(res.noise.drift_standard_error)

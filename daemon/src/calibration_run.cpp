@@ -89,7 +89,8 @@ bool CalibrationRun::finish(const Teleoperation& teleop, const std::string& conf
     const auto& axis_config = (a.master ? config_.devices.master : config_.devices.slave)[static_cast<std::size_t>(a.joint)];
     if (c.status().phase == control::CalibrationPhase::done) {
       axis.result = control::analyse_calibration(
-          control::fit_input(c, config_.controller.period_s, config::quantization_step(axis_config)));
+          control::fit_input(c, config_.controller.period_s, config::quantization_step(axis_config),
+                             config::velocity_quantization_step(axis_config)));
       if (!axis.result.ok) log_error("calibrate: %s axis %d: %s", a.master ? "master" : "slave", a.joint,
                                      axis.result.failure.c_str());
     } else {

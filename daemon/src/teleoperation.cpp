@@ -643,7 +643,8 @@ void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, Safe
       const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
       const JointSample& sample = axis.io.sample();
       const control::CalibrationStatus status =
-          calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0);
+          calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0,
+                            sample.drive_velocity ? sample.velocity : std::numeric_limits<double>::quiet_NaN());
       calibration_status_[i] = status;
       finished = finished && status.finished();
       torque = status.torque;

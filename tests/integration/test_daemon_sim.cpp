@@ -509,6 +509,35 @@ TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsF
   EXPECT_GE(result.written.noise_sigma, 5e-4);
 }
 
+// A slave drive that reports its velocity (use_drive_velocity): the calibration records it and
+// bounds its noise at standstill. The emulator's 0x606C is the plant's velocity, exact to one unit
+// (1e-7 m/s), and the joint rests: quantization-dominated, the bound half a unit.
+TEST(DaemonOverMemoryBus, CalibrationBoundsTheDrivesOwnVelocityNoise) {
+  auto config = paper_config();
+  config.devices.slave[0].use_drive_velocity = true;
+  Rig rig(config);
+  control::CalibrationController slave(testing::paper_sim_calibration_settings().quick(), rig.config.controller.period_s);
+  rig.teleop->set_calibration({nullptr, &slave});
+  rig.start();
+  rig.run_until([&] { return rig.teleop->calibration_finished(); }, 25'000);
+  ASSERT_EQ(slave.status().phase, control::CalibrationPhase::done) << control::to_string(slave.status().stop);
+  const control::CalibrationResult result = testing::fit_slave_axis(slave, rig.config);
+  const double unit = config::velocity_quantization_step(rig.config.devices.slave[0]);
+  std::printf("drive velocity at standstill: %ld samples, sigma %.3g, upper bound %.3g (one 0x606C unit %.3g)\n",
+              result.noise.drive_velocity_samples, result.noise.drive_velocity_sigma.estimate,
+              result.noise.drive_velocity_sigma.bound, unit);
+  EXPECT_GT(result.noise.drive_velocity_samples, 100);
+  EXPECT_GE(result.noise.drive_velocity_sigma.bound, 0.5 * unit);
+  EXPECT_LT(result.noise.drive_velocity_sigma.bound, 1e-4);  // far below the estimator's (~0.02 m/s)
+  // Without use_drive_velocity nothing is recorded of it.
+  Rig differentiated(paper_config());
+  control::CalibrationController other(testing::paper_sim_calibration_settings().quick(), rig.config.controller.period_s);
+  differentiated.teleop->set_calibration({nullptr, &other});
+  differentiated.start();
+  differentiated.run_until([&] { return differentiated.teleop->calibration_finished(); }, 25'000);
+  EXPECT_EQ(testing::fit_slave_axis(other, differentiated.config).noise.drive_velocity_samples, 0);
+}
+
 // teleopd's own safety triggers apply during a calibration: here safety.max_velocity, below the
 // calibration's fastest segment, stops it (velocity limit, torque zero) and ends the calibration.
 TEST(DaemonOverMemoryBus, ACalibrationFasterThanSafetyMaxVelocityIsStopped) {

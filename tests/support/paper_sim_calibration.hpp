@@ -20,8 +20,10 @@ inline control::CalibrationSettings paper_sim_calibration_settings() {
 
 inline control::CalibrationResult fit_slave_axis(const control::CalibrationController& calibration,
                                                  const config::TeleopdConfig& config) {
+  const config::AxisConfig& axis = config.devices.slave.front();
   return control::analyse_calibration(control::fit_input(calibration, config.controller.period_s,
-                                                         config::quantization_step(config.devices.slave.front())));
+                                                         config::quantization_step(axis),
+                                                         config::velocity_quantization_step(axis)));
 }
 
 }  // namespace teleop::testing

@@ -27,6 +27,8 @@ bool has_note(const CalibrationResult& r, const std::string& part) {
 struct Synthetic {
   double sigma = 5e-4;
   double quantization = 0.0;
+  double drive_velocity_sigma = -1.0;   // >= 0: the drive reports its velocity, white noise of this sigma
+  double velocity_quantization = 0.0;   // of that velocity (one 0x606C unit)
   std::vector<double> velocities{0.005, 0.012, 0.03, 0.07, 0.15, 0.32};
   std::function<double(double v, double q)> friction = [](double v, double) {
     return (v > 0 ? 0.1 : -0.1) + 2.0 * v;
@@ -49,6 +51,11 @@ struct Synthetic {
       double q = 0.01 + sigma * unit(rng);
       if (quantization > 0.0) q = std::floor((0.01 + 0.3 * quantization + sigma * unit(rng)) / quantization) * quantization;
       record.push_back({.time = t, .position = q, .segment = -1, .settled = true});
+      if (drive_velocity_sigma >= 0.0) {
+        double v = drive_velocity_sigma * unit(rng);
+        if (velocity_quantization > 0.0) v = std::round(v / velocity_quantization) * velocity_quantization;
+        record.back().drive_velocity = v;
+      }
     }
     double q = 0.0;  // each segment goes on from where the last ended, as the controller's passes do
     for (std::size_t l = 0; l < velocities.size(); ++l) {
@@ -70,7 +77,8 @@ struct Synthetic {
         t += 0.5;  // the reversal, not recorded as settled
       }
     }
-    CalibrationFitInput in{.samples = record, .plan = plan, .period_s = kT, .quantization_step = quantization};
+    CalibrationFitInput in{.samples = record, .plan = plan, .period_s = kT, .quantization_step = quantization,
+                           .velocity_quantization_step = velocity_quantization};
     return analyse_calibration(in);
   }
 };
@@ -196,6 +204,39 @@ TEST(CalibrationFit, NoiseBelowOneCountIsQuantizationDominated) {
   EXPECT_TRUE(r.noise.quantization_dominated);
   EXPECT_GE(r.noise.sigma.bound, 0.5e-4);
   EXPECT_TRUE(has_note(r, "quantization-dominated"));
+}
+
+// A drive's own velocity at standstill: its sigma, with an upper bound that lies above the truth
+// in about 95 % of calibrations (one-sided 95 %), and never below half a 0x606C unit. Without it
+// (NaN in the record) nothing is reported.
+TEST(CalibrationFit, TheDrivesVelocityNoiseIsBoundedFromAbove) {
+  Synthetic s;
+  s.velocities = {0.1};  // the fit is not looked at: the standstill is analysed first
+  s.drive_velocity_sigma = 2e-3;
+  int above = 0;
+  const int seeds = 200;
+  for (int seed = 0; seed < seeds; ++seed) {
+    const auto r = s.analyse(100 + static_cast<std::uint64_t>(seed));
+    ASSERT_EQ(r.noise.drive_velocity_samples, 10000);
+    EXPECT_NEAR(r.noise.drive_velocity_sigma.estimate, 2e-3, 1e-4);
+    EXPECT_GE(r.noise.drive_velocity_sigma.bound, r.noise.drive_velocity_sigma.estimate);
+    above += r.noise.drive_velocity_sigma.bound >= 2e-3 ? 1 : 0;
+  }
+  std::printf("drive velocity sigma bound above the truth in %d of %d calibrations\n", above, seeds);
+  EXPECT_GE(above, 180);  // 95 % expected: 190; 180 is 2.3 standard deviations below
+  EXPECT_LT(above, seeds);  // a bound that is always above is not a 95 % one
+
+  s.drive_velocity_sigma = 1e-7;
+  s.velocity_quantization = 1e-4;
+  const auto quantized = s.analyse(7);
+  EXPECT_TRUE(quantized.noise.drive_velocity_quantization_dominated);
+  EXPECT_GE(quantized.noise.drive_velocity_sigma.bound, 0.5e-4);
+  EXPECT_TRUE(has_note(quantized, "raised to half a 0x606C unit"));
+
+  s.drive_velocity_sigma = -1.0;
+  const auto none = s.analyse(8);
+  EXPECT_EQ(none.noise.drive_velocity_samples, 0);
+  EXPECT_FALSE(has_note(none, "drive velocity"));
 }
 
 TEST(CalibrationFit, TooFewSegmentsIsAFailureNotAFit) {

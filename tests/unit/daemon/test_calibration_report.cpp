@@ -126,6 +126,25 @@ TEST(CalibrationReport, JsonHasTheAxesAndWhatWasWritten) {
   }
 }
 
+// A drive that reported its velocity: its standstill noise bound is written as the devices key
+// to add (a comment: it is no passivity.friction key), and in the JSON; without, null.
+TEST(CalibrationReport, TheDrivesVelocityNoiseIsOfferedForItsAxis) {
+  CalibrationReport report{.date = "d", .config = "c", .joints = 1, .axes = {}};
+  report.axes.push_back(axis(false, 0, 0.095));
+  EXPECT_NE(calibration_json(report).find("\"drive_velocity_sigma\": null"), std::string::npos);
+  EXPECT_EQ(calibration_yaml(report).find("velocity_noise_sigma"), std::string::npos);
+  auto& noise = report.axes[0].result.noise;
+  noise.drive_velocity_samples = 2500;
+  noise.drive_velocity_sigma = {.estimate = 1e-4, .bound = 1.2e-4, .standard_error = 2e-6};
+  EXPECT_NE(calibration_yaml(report).find(
+                "# for devices.slave.axes[0]: velocity_noise_sigma: 0.00012, velocity_lag_ms: (the drive's velocity filter)"),
+            std::string::npos)
+      << calibration_yaml(report);
+  EXPECT_NE(calibration_json(report).find("\"drive_velocity_sigma\": {\"estimate\": 0.0001, \"upper_bound\": 0.00012"),
+            std::string::npos)
+      << calibration_json(report);
+}
+
 TEST(CalibrationReport, AnAxisThatStoppedWritesNoFrictionAndSaysWhy) {
   CalibrationReport report{.date = "d", .config = "c", .joints = 1, .axes = {}};
   report.axes.push_back(axis(false, 0, 0.095));

@@ -28,5 +28,7 @@ struct CalibrationConfig {
                                                     const drivers::cia402::DeviceIdentity& found);
 // One count of an axis's encoder in joint units: 1 / (counts_per_unit |gear_ratio|).
 [[nodiscard]] double quantization_step(const AxisConfig& axis);
+// One unit of its velocity actual (0x606C) in joint units per s.
+[[nodiscard]] double velocity_quantization_step(const AxisConfig& axis);
 
 }  // namespace teleop::config

@@ -15,6 +15,7 @@
 // The analysis of the record is calibration_fit.hpp, off the cycle.
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -79,6 +80,9 @@ struct CalibrationSample {
   double torque = 0.0;    // commanded in this step (acts from the next, as over CANopen)
   double force = 0.0;     // force sensor (0 without one)
   double reference_velocity = 0.0;
+  // The drive's own velocity (velocity actual, use_drive_velocity), NaN when not reported: its
+  // noise at standstill is measured (calibration_fit.hpp).
+  double drive_velocity = std::numeric_limits<double>::quiet_NaN();
   std::int16_t segment = -1;  // -1 standstill, else the 0-based segment (2 level + (dir < 0))
   bool settled = false;   // counts for the analysis
   // The feedback missed this period: `position` is the last real one. The torque acted all the
@@ -100,7 +104,9 @@ class CalibrationController {
   // Real-time. `position` measured this period, `force` from the force sensor (0 without),
   // `periods` control periods since the previous call (> 1 after an overrun). `held`: the
   // position is the last real one again (feedback missing): not differentiated, not recorded.
-  [[nodiscard]] CalibrationStatus step(double position, double force = 0.0, int periods = 1, bool held = false) noexcept;
+  // `drive_velocity`: the drive's own, NaN when it reports none.
+  [[nodiscard]] CalibrationStatus step(double position, double force = 0.0, int periods = 1, bool held = false,
+                                       double drive_velocity = std::numeric_limits<double>::quiet_NaN()) noexcept;
   // Stops now (Ctrl-C, teleopctl stop, a teleopd safety trigger): zero torque from here on.
   void abort() noexcept;
 
@@ -125,7 +131,7 @@ class CalibrationController {
     return settings_.velocity_count > 0 ? settings_.velocity_count : settings_.levels;
   }
   CalibrationStatus stop(CalibrationStop why, double value) noexcept;
-  void push(double position, double torque, double force, bool held) noexcept;
+  void push(double position, double torque, double force, bool held, double drive_velocity) noexcept;
 
   CalibrationSettings settings_;
   double period_s_;

@@ -4,7 +4,9 @@
 // Standstill: the encoder noise sigma from the detrended positions, with a one-sided upper
 // confidence bound (chi-square, with the sample count reduced by the lag-1 autocorrelation), the
 // quantization step, whether sigma is below one count (quantization-dominated: the bound is then
-// at least half a count, since noise that never crosses a count boundary is not seen), the drift.
+// at least half a count, since noise that never crosses a count boundary is not seen), the drift;
+// and where the drive reports its velocity, that velocity's noise sigma the same way (about its
+// mean; at least half a 0x606C unit), for the axis's velocity_noise_sigma.
 //
 // Friction: per segment (velocity level, direction) after settling, the mean torque and its
 // standard error from batch means (consecutive samples are correlated through the loop: the naive
@@ -45,6 +47,7 @@ struct CalibrationFitInput {
   std::span<const CalibrationSegmentPlan> plan;  // the controller's, segment_count() of them
   double period_s = 1e-3;
   double quantization_step = 0.0;  // one count in joint units: 1 / (counts_per_unit |gear_ratio|); 0 = unknown
+  double velocity_quantization_step = 0.0;  // one 0x606C unit in joint units per s; 0 = unknown
   double contact_force = 0.05;     // |force| above this in a segment: excluded
   double confidence = 0.95;        // of each one-sided bound
 };
@@ -52,7 +55,7 @@ struct CalibrationFitInput {
 // A finished calibration as the fit takes it: the controller's record, its plan and its contact
 // threshold, with the axis's period and quantization step.
 [[nodiscard]] CalibrationFitInput fit_input(const CalibrationController& calibration, double period_s,
-                                            double quantization_step) noexcept;
+                                            double quantization_step, double velocity_quantization_step = 0.0) noexcept;
 
 struct Estimate {
   double estimate = 0.0;
@@ -69,6 +72,11 @@ struct NoiseResult {
   double lag1_correlation = 0.0;
   double effective_samples = 0.0;
   long samples = 0;
+  // The drive's own velocity at standstill (m/s or rad/s; bound = upper): drive_velocity_samples 0
+  // when it reported none.
+  Estimate drive_velocity_sigma;
+  long drive_velocity_samples = 0;
+  bool drive_velocity_quantization_dominated = false;
   // Histogram of the detrended positions, for the plot: bin centres and counts.
   std::vector<double> histogram_centre;
   std::vector<long> histogram_count;
