@@ -215,10 +215,11 @@ wait_daemon() {
 # host_stalled LOG DEADLINE_MS: 0 when the teleopd whose output is LOG was stopped by a drive's RPDO
 # deadline (EMCY 0x8250) or SYNC monitor (0xFF01) while its own cycle measured a wake-up latency
 # of at least DEADLINE_MS. The drives did what they must; what the scenario tests did not happen.
-# Under TCG the host runs each vCPU as a thread beside QEMU's own; seen here: teleopd's cycle 50-98
-# ms late while the emulator polled every 10 ms (its fault line gives its own poll gap), which
-# points at the host leaving teleopd's vCPU unscheduled (inferred, not proven: the guest kernel
-# reported no RT throttling or lockup). Sets HOST_STALL to a sentence saying so.
+# Seen here: teleopd's cycle 50-98 ms late while the emulator polled every 10 ms (its fault line
+# gives its own poll gap), once right at the start of operation. Inferred, not proven: TCG
+# translating the running cycle's code on its first pass, or the host leaving teleopd's vCPU
+# unscheduled (the guest kernel reported no RT throttling or lockup). Sets HOST_STALL to a
+# sentence saying so.
 # Taken from teleopd's last line ("teleopd: ... max X us; ... stopped: CAUSE"), which a run and a
 # calibration both print.
 host_stalled() {
