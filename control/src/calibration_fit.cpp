@@ -82,29 +82,46 @@ NoiseAboutLine noise_about_line(const std::vector<double>& t, const std::vector<
   return r;
 }
 
-// The drive's reported velocity over the standstill (held periods left out): its sigma about its
-// trend, at least half a 0x606C unit (noise that never crosses a unit is not seen).
-void analyse_drive_velocity(const CalibrationFitInput& in, NoiseResult& r, std::vector<std::string>& notes) {
-  std::vector<double> t, v;
+// The drive's reported velocity over the standstill (held periods left out): the RMS of its error
+// against the joint's true velocity there (`truth`: a significant drift, else 0), so that a bias
+// counts as much as noise does (the balance adds 5 sigma to |v|: a bias against the motion
+// understates the kinetic energy just as noise would). Upper bound: chi-square on the sample count
+// reduced by the lag-1 autocorrelation of that error. Below one 0x606C unit nothing is seen of the
+// error at rest.
+void analyse_drive_velocity(const CalibrationFitInput& in, double truth, NoiseResult& r,
+                            std::vector<std::string>& notes) {
+  std::vector<double> e;
   for (const auto& s : in.samples) {
-    if (s.segment < 0 && s.settled && !s.held && std::isfinite(s.drive_velocity)) {
-      t.push_back(s.time);
-      v.push_back(s.drive_velocity);
-    }
+    if (s.segment < 0 && s.settled && !s.held && std::isfinite(s.drive_velocity)) e.push_back(s.drive_velocity - truth);
   }
-  r.drive_velocity_samples = static_cast<long>(v.size());
-  if (v.size() < 10) return;
-  r.drive_velocity_sigma = noise_about_line(t, v, in.confidence).sigma;
+  r.drive_velocity_samples = static_cast<long>(e.size());
+  if (e.size() < 10) return;
+  double ss = 0.0, lag = 0.0;
+  for (std::size_t i = 0; i < e.size(); ++i) {
+    ss += e[i] * e[i];
+    if (i > 0) lag += e[i] * e[i - 1];
+  }
+  const auto n = static_cast<double>(e.size());
+  const double rho = ss > 0.0 ? std::clamp(lag / ss, 0.0, 0.99) : 0.0;
+  const double dof = std::max(1.0, n * (1.0 - rho) / (1.0 + rho));
+  auto& sigma = r.drive_velocity_sigma;
+  sigma.estimate = std::sqrt(ss / n);
+  sigma.standard_error = sigma.estimate / std::sqrt(2.0 * dof);
+  sigma.bound = std::sqrt(dof * (ss / n) / chi_square_quantile(1.0 - in.confidence, dof));
   const double step = in.velocity_quantization_step;
-  if (step > 0.0 && r.drive_velocity_sigma.estimate < step) {
-    r.drive_velocity_quantization_dominated = true;
-    r.drive_velocity_sigma.bound = std::max(r.drive_velocity_sigma.bound, 0.5 * step);
+  r.drive_velocity_quantization_dominated = step > 0.0 && sigma.estimate < step;
+  if (r.drive_velocity_quantization_dominated) {
+    sigma.bound = std::max(sigma.bound, 0.5 * step);
+    notes.push_back(fmt("drive velocity: its error at standstill, %.3g, is below one 0x606C unit (%.3g): nothing is "
+                        "seen of it at rest, so no velocity_noise_sigma is offered; take one from the drive's "
+                        "datasheet",
+                        sigma.estimate, step));
+    return;
   }
-  notes.push_back(fmt("drive velocity: sigma %.3g at standstill (upper bound %.3g", r.drive_velocity_sigma.estimate,
-                      r.drive_velocity_sigma.bound) +
-                  (r.drive_velocity_quantization_dominated ? ", raised to half a 0x606C unit" : "") +
-                  "); in motion a drive's velocity can be noisier, and its lag is not measured here: declare "
-                  "velocity_lag_ms from its filter");
+  notes.push_back(fmt("drive velocity: RMS error %.3g at standstill (upper bound %.3g, bias included); in motion a "
+                      "drive's velocity can be noisier, and its lag is not measured here: declare velocity_lag_ms "
+                      "from its filter",
+                      sigma.estimate, sigma.bound));
 }
 
 NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string>& notes) {
@@ -118,8 +135,10 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
     }
   }
   r.samples = static_cast<long>(q.size());
-  analyse_drive_velocity(in, r, notes);
-  if (q.size() < 10) return r;
+  if (q.size() < 10) {
+    analyse_drive_velocity(in, 0.0, r, notes);
+    return r;
+  }
   const NoiseAboutLine about = noise_about_line(t, q, in.confidence);
   const Line& line = about.line;
   const std::vector<double>& res = about.residuals;
@@ -130,6 +149,10 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
   r.sigma = about.sigma;
   r.drift = line.slope;
   r.drift_standard_error = line.sxx > 0.0 ? std::sqrt(s2 / line.sxx * n / r.effective_samples) : 0.0;
+  // The joint's true velocity at rest: its drift where that is significant, else 0 (an
+  // insignificant slope is the encoder's noise, not motion).
+  const bool drifting = r.drift_standard_error > 0.0 && std::abs(r.drift) > 3.0 * r.drift_standard_error;
+  analyse_drive_velocity(in, drifting ? r.drift : 0.0, r, notes);
   const double step = in.quantization_step;
   if (step > 0.0 && r.sigma.estimate < step) {
     r.quantization_dominated = true;
@@ -138,7 +161,7 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
                         "raised to half a count (%.3g), since noise that does not cross a count is not seen",
                         r.sigma.estimate, step, r.sigma.bound));
   }
-  if (std::abs(r.drift) > 3.0 * r.drift_standard_error && r.drift_standard_error > 0.0) {
+  if (drifting) {
     notes.push_back(fmt("noise: the standstill drifted by %.3g per s (%.3g over the phase): a joint creeping under "
                         "a load, or a warming encoder; sigma is taken about the drift",
                         r.drift, r.drift * (t.back() - t.front())));

@@ -143,7 +143,8 @@ std::string calibration_yaml(const CalibrationReport& r) {
                << ", serial: " << hex(a.identity->serial) << "}\n";
     }
     for (const auto& note : a.result.notes) friction << lead << "# " << note << "\n";
-    if (n.drive_velocity_samples > 0) {  // a devices key, not passivity.friction: for the user to add
+    // A devices key, not passivity.friction: for the user to add (the notes say why when none is).
+    if (n.drive_velocity_samples > 0 && !n.drive_velocity_quantization_dominated) {
       friction << lead << "# for devices.slave.axes[" << j << "]: velocity_noise_sigma: " << g(n.drive_velocity_sigma.bound)
                << ", velocity_lag_ms: (the drive's velocity filter)\n";
     }
@@ -191,6 +192,8 @@ std::string calibration_json(const CalibrationReport& r) {
       << ",\n     \"noise_sigma\": " << estimate_json(res.noise.sigma, "upper_bound")
       << ",\n     \"drive_velocity_sigma\": "
       << (res.noise.drive_velocity_samples > 0 ? estimate_json(res.noise.drive_velocity_sigma, "upper_bound") : "null")
+      << ", \"drive_velocity_quantization_dominated\": "
+      << (res.noise.drive_velocity_quantization_dominated ? "true" : "false")
       << ",\n     \"quantization_step\": " << g(res.noise.quantization_step)
       << ", \"quantization_dominated\": " << (res.noise.quantization_dominated ? "true" : "false")
       << ",\n     \"drift\": {\"per_s\": " << g(res.noise.drift) << ", \"standard_error\": " << g(res.noise.drift_standard_error)

@@ -510,8 +510,8 @@ TEST(DaemonOverMemoryBus, CalibratesTheSlaveThroughTheCycleAndFindsTheEmulatorsF
 }
 
 // A slave drive that reports its velocity (use_drive_velocity): the calibration records it and
-// bounds its noise at standstill. The emulator's 0x606C is the plant's velocity, exact to one unit
-// (1e-7 m/s), and the joint rests: quantization-dominated, the bound half a unit.
+// bounds its error at standstill. The emulator's 0x606C is the plant's velocity, exact to one unit
+// (1e-7 m/s), and the joint rests: quantization-dominated, the bound half a unit, nothing offered.
 TEST(DaemonOverMemoryBus, CalibrationBoundsTheDrivesOwnVelocityNoise) {
   auto config = paper_config();
   config.devices.slave[0].use_drive_velocity = true;
@@ -527,6 +527,7 @@ TEST(DaemonOverMemoryBus, CalibrationBoundsTheDrivesOwnVelocityNoise) {
               result.noise.drive_velocity_samples, result.noise.drive_velocity_sigma.estimate,
               result.noise.drive_velocity_sigma.bound, unit);
   EXPECT_GT(result.noise.drive_velocity_samples, 100);
+  EXPECT_TRUE(result.noise.drive_velocity_quantization_dominated);
   EXPECT_GE(result.noise.drive_velocity_sigma.bound, 0.5 * unit);
   EXPECT_LT(result.noise.drive_velocity_sigma.bound, 1e-4);  // far below the estimator's (~0.02 m/s)
   // Without use_drive_velocity nothing is recorded of it.

@@ -322,6 +322,19 @@ TEST(TwoSides, DriveReportedVelocitiesServeBothSidesAsInLocal) {
   EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
 }
 
+// The same with the slave drive's velocity error declared: the slave's side controller takes it
+// (SlaveReclaim and the limiter, as local does), and the pair stays within 10 % of local.
+TEST(TwoSides, ADeclaredDriveVelocityErrorServesTheSlavesSideAsInLocal) {
+  const SideOptions drives{.drive_deadline_ms = 2, .use_drive_velocity = true,
+                           .slave_velocity_noise = "velocity_noise_sigma: 1.0e-6, velocity_lag_ms: 0"};
+  const auto slave_config = config::parse_teleopd_config(side_text(config::Role::slave, drives), "s.yaml");
+  ASSERT_TRUE(slave_config.controller.slave_drive_velocity[0].declared);
+  const auto [two, local] = compare_with_local(drives, 10'000, "drives' velocities, the slave's error declared");
+  EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
+  EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
+  EXPECT_NEAR(two.reclaim_ratio, local.reclaim_ratio, 0.10 * local.reclaim_ratio);
+}
+
 // §V as role local, `cycles` running, with the running maximum of what the tank was credited
 // beyond what friction had dissipated in the plant (the truth): never above 0 when passive.
 struct ReclaimRun {

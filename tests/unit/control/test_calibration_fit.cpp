@@ -28,6 +28,7 @@ struct Synthetic {
   double sigma = 5e-4;
   double quantization = 0.0;
   double drive_velocity_sigma = -1.0;   // >= 0: the drive reports its velocity, white noise of this sigma
+  double drive_velocity_bias = 0.0;     // added to it
   double velocity_quantization = 0.0;   // of that velocity (one 0x606C unit)
   std::vector<double> velocities{0.005, 0.012, 0.03, 0.07, 0.15, 0.32};
   std::function<double(double v, double q)> friction = [](double v, double) {
@@ -52,7 +53,7 @@ struct Synthetic {
       if (quantization > 0.0) q = std::floor((0.01 + 0.3 * quantization + sigma * unit(rng)) / quantization) * quantization;
       record.push_back({.time = t, .position = q, .segment = -1, .settled = true});
       if (drive_velocity_sigma >= 0.0) {
-        double v = drive_velocity_sigma * unit(rng);
+        double v = drive_velocity_bias + drive_velocity_sigma * unit(rng);
         if (velocity_quantization > 0.0) v = std::round(v / velocity_quantization) * velocity_quantization;
         record.back().drive_velocity = v;
       }
@@ -206,9 +207,9 @@ TEST(CalibrationFit, NoiseBelowOneCountIsQuantizationDominated) {
   EXPECT_TRUE(has_note(r, "quantization-dominated"));
 }
 
-// A drive's own velocity at standstill: its sigma, with an upper bound that lies above the truth
-// in about 95 % of calibrations (one-sided 95 %), and never below half a 0x606C unit. Without it
-// (NaN in the record) nothing is reported.
+// A drive's own velocity at standstill: the RMS of its error, with an upper bound that lies above
+// the truth in about 95 % of calibrations (one-sided 95 %); a bias counts in it; below one 0x606C
+// unit it is quantization-dominated and nothing is offered. Without it (NaN) nothing is reported.
 TEST(CalibrationFit, TheDrivesVelocityNoiseIsBoundedFromAbove) {
   Synthetic s;
   s.velocities = {0.1};  // the fit is not looked at: the standstill is analysed first
@@ -231,7 +232,17 @@ TEST(CalibrationFit, TheDrivesVelocityNoiseIsBoundedFromAbove) {
   const auto quantized = s.analyse(7);
   EXPECT_TRUE(quantized.noise.drive_velocity_quantization_dominated);
   EXPECT_GE(quantized.noise.drive_velocity_sigma.bound, 0.5e-4);
-  EXPECT_TRUE(has_note(quantized, "raised to half a 0x606C unit"));
+  EXPECT_TRUE(has_note(quantized, "no velocity_noise_sigma is offered"));
+
+  // A bias (the drive's velocity offset at rest) counts as error: RMS sqrt(sigma² + bias²).
+  s.drive_velocity_sigma = 2e-3;
+  s.velocity_quantization = 0.0;
+  s.drive_velocity_bias = 3e-3;
+  const auto biased = s.analyse(9);
+  EXPECT_NEAR(biased.noise.drive_velocity_sigma.estimate, std::hypot(2e-3, 3e-3), 1e-4);
+  EXPECT_GE(biased.noise.drive_velocity_sigma.bound, std::hypot(2e-3, 3e-3));
+  EXPECT_FALSE(biased.noise.drive_velocity_quantization_dominated);
+  s.drive_velocity_bias = 0.0;
 
   s.drive_velocity_sigma = -1.0;
   const auto none = s.analyse(8);

@@ -143,6 +143,10 @@ TEST(CalibrationReport, TheDrivesVelocityNoiseIsOfferedForItsAxis) {
   EXPECT_NE(calibration_json(report).find("\"drive_velocity_sigma\": {\"estimate\": 0.0001, \"upper_bound\": 0.00012"),
             std::string::npos)
       << calibration_json(report);
+  // Below one 0x606C unit at rest nothing is seen of the error: none offered.
+  noise.drive_velocity_quantization_dominated = true;
+  EXPECT_EQ(calibration_yaml(report).find("velocity_noise_sigma"), std::string::npos) << calibration_yaml(report);
+  EXPECT_NE(calibration_json(report).find("\"drive_velocity_quantization_dominated\": true"), std::string::npos);
 }
 
 TEST(CalibrationReport, AnAxisThatStoppedWritesNoFrictionAndSaysWhy) {

@@ -56,7 +56,7 @@ operation() {  # operation CONFIG_NAME
     result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $sync_line$retried"
   else
     show_run "$dir"
-    result "$name" FAIL "${why%; }"
+    result "$name" FAIL "${why%; }$retried"
   fi
 }
 

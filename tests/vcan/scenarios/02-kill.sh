@@ -49,7 +49,7 @@ if [ "$reached" -eq 1 ] && host_stalled "$dir/teleopd.log" "$deadline"; then  # 
   kill_emulator_run || reached=0
 fi
 if [ "$reached" -eq 0 ]; then
-  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
+  result $name FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)$retried"
 else
   out=$(awk -v mode=device-lost -v drives="1 2" -v sensors=10 -v master=127 \
     -f "$VCAN_SCENARIOS/check-fault.awk" "$dir/capture.log")
@@ -69,7 +69,7 @@ else
   if [ -z "$why" ]; then
     result $name PASS "safe stop ($cause), torques zero $zero ms after the emulator's last frame (limit $limit ms)$retried"
   else
-    show_run "$dir"; result $name FAIL "${why%; }"
+    show_run "$dir"; result $name FAIL "${why%; }$retried"
   fi
 fi
 

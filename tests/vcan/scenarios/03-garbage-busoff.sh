@@ -60,7 +60,7 @@ why=""
 if [ -z "$counters" ]; then why="${why}summary has no *ignored* counter; "
 elif [ "$ignored" -lt "$n_unknown" ]; then why="${why}counted $counters, expected >= $n_unknown; "; fi
 if [ -z "$why" ]; then result $name PASS "$n_unknown unknown + 2 malformed frames: still in operation, counted ($counters)$retried"
-else show_run "$dir"; result $name FAIL "${why%; }"; fi
+else show_run "$dir"; result $name FAIL "${why%; }$retried"; fi
 
 name=bus-off-safe-stop
 out=$(awk -v mode=error-frame -v drives="1 2" -v sensors=10 -v master=127 -f "$VCAN_SCENARIOS/check-fault.awk" "$dir/capture.log")
@@ -73,12 +73,12 @@ echo "$out" | grep -q 'reference none' && why="the capture holds no error frame 
 case $cause in bus-off*) ;; *) why="${why}stop_cause '$cause', expected 'bus-off'; " ;; esac
 if [ -z "$zero" ] || [ "$zero" = none ]; then why="${why}torques never all zero after the bus-off frame; "
 elif ! awk -v z="$zero" -v l="$VCAN_SLACK_MS" 'BEGIN{exit !(z <= l)}'; then why="${why}torques zero only $zero ms after bus-off (limit $VCAN_SLACK_MS ms); "; fi
-if [ -z "$why" ]; then result $name PASS "safe stop (bus-off): torques zero after $zero ms, disable after $disable ms"
+if [ -z "$why" ]; then result $name PASS "safe stop (bus-off): torques zero after $zero ms, disable after $disable ms$retried"
 else
   # What the result line must carry (a CI log keeps its tail): did teleopd get the error frame, and
   # what did it say about its state around it.
   seen="teleopd counted $(json_get "$dir/summary.json" error_frames) error frames, $(json_get "$dir/summary.json" frames_dropped_on_receive) dropped unread; run $(json_get "$dir/summary.json" duration_s) s"
   said=$(grep -E 'bus-off|bus off|error frame|safe stop|safe_stop|-> safe|stopping' "$dir/teleopd.log" | head -n 3 | tr '\n' '|')
   show_run "$dir"
-  result $name FAIL "${why}$seen; its log: ${said:-nothing on it}; error frame at $(echo "$out" | awk '$2 == "reference_ms" {print $3}') ms of the capture"
+  result $name FAIL "${why}$seen; its log: ${said:-nothing on it}; error frame at $(echo "$out" | awk '$2 == "reference_ms" {print $3}') ms of the capture$retried"
 fi

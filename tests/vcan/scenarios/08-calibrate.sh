@@ -18,6 +18,10 @@ sed -i -e "s/interface: vcan0/interface: $IFACE0/" \
   -e "s/^\(  drive_deadline_ms:\) [0-9]*/\1 250/" -e "s/^\(  sync_timeout_ms:\) [0-9]*/\1 600/" \
   -e "s/^\(  max_missed_cycles:\) [0-9]*/\1 250/" -e "s/^\(  drive_heartbeat_timeout_ms:\) [0-9]*/\1 1000/" \
   -e "s/^\(  drive_consumer_timeout_ms:\) [0-9]*/\1 1000/" "$dir/teleopd.yaml"
+for kv in "drive_deadline_ms: 250" "sync_timeout_ms: 600" "max_missed_cycles: 250" "drive_heartbeat_timeout_ms: 1000" \
+          "drive_consumer_timeout_ms: 1000"; do  # a key that moved fails here, not as a short monitor
+  grep -q "^  $kv\( \|$\)" "$dir/teleopd.yaml" || { result calibrate-quick FAIL "the config has no '$kv' after the edit"; exit 0; }
+done
 cat >>"$dir/teleopd.yaml" <<'YAML'
 
 calibration:

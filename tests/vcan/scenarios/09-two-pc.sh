@@ -143,7 +143,7 @@ if [ -z "$why" ]; then
     "measured $delay ms (master), tanks >= 0, energy created at most $created_max J per side (the plants' books), received <= sent both ways$retried"
 else
   show_both netem
-  result $name FAIL "${why%; }"
+  result $name FAIL "${why%; }$retried"
 fi
 
 # ---- two-pc-cut ----------------------------------------------------------------------------

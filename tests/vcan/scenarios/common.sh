@@ -213,21 +213,23 @@ wait_daemon() {
 }
 
 # host_stalled LOG DEADLINE_MS: 0 when the teleopd whose output is LOG was stopped by a drive's RPDO
-# deadline (EMCY 0x8250) or SYNC monitor (0xFF01) while its own cycle measured a wake-up latency
-# of at least DEADLINE_MS. The drives did what they must; what the scenario tests did not happen.
-# Seen here: teleopd's cycle 50-98 ms late while the emulator polled every 10 ms (its fault line
-# gives its own poll gap), once right at the start of operation. Inferred, not proven: TCG
-# translating the running cycle's code on its first pass, or the host leaving teleopd's vCPU
-# unscheduled (the guest kernel reported no RT throttling or lockup). Sets HOST_STALL to a
-# sentence saying so.
-# Taken from teleopd's last line ("teleopd: ... max X us; ... stopped: CAUSE"), which a run and a
-# calibration both print.
+# deadline (EMCY 0x8250) or SYNC monitor (0xFF01) while its own cycle woke at least DEADLINE_MS
+# late in the statistics interval of the stop (the first stats line after "-> safe_stop"; without
+# one, the run's worst, from teleopd's last line "teleopd: ... max X us; ... stopped: CAUSE").
+# The drives did what they must; what the scenario tests did not happen. Seen here: teleopd's
+# cycle 50-98 ms late while the emulator polled every 10 ms (its fault line gives its own poll
+# gap), once right at the start of operation. Inferred, not proven: TCG translating the running
+# cycle's code on its first pass, or the host leaving teleopd's vCPU unscheduled (the guest kernel
+# reported no RT throttling or lockup). Sets HOST_STALL to a sentence saying so, with the
+# interval's compute time (a cycle that blocks inside itself shows there).
 host_stalled() {
   _last=$(grep '^teleopd: .*wake-up latency' "$1" 2>/dev/null | tail -n 1)
   case $_last in *"stopped: "*0x8250*|*"stopped: "*0xFF01*) ;; *) return 1 ;; esac
-  _max_us=$(echo "$_last" | sed -n 's/.*wake-up latency.* max \([0-9.]*\) us.*/\1/p')
+  _stats=$(awk '/-> safe_stop/ {seen = 1; next} seen && /stats .*wake-up latency/ {print; exit}' "$1")
+  _max_us=$(echo "${_stats:-$_last}" | sed -n 's/.*wake-up latency[^;]* max \([0-9.]*\) us.*/\1/p')
+  _compute_us=$(echo "$_stats" | sed -n 's/.*compute [^;]* max \([0-9.]*\) us.*/\1/p')
   [ -n "$_max_us" ] && awk -v m="$_max_us" -v d="$2" 'BEGIN{exit !(m >= 1000 * d)}' || return 1
-  HOST_STALL="teleopd's cycle woke $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late, past the drives' $2 ms deadline, and they stopped it (${_last##*stopped: })"
+  HOST_STALL="teleopd's cycle woke $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late$( [ -n "$_stats" ] && echo " in the interval of the stop (compute max $(awk -v m="${_compute_us:-0}" 'BEGIN{printf "%.1f", m / 1000}') ms)"), past the drives' $2 ms deadline, and they stopped it (${_last##*stopped: })"
 }
 
 # set_aside_stalled NAME DIR: after host_stalled, the line that says so (VCAN-RETRY), the

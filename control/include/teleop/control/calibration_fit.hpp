@@ -5,8 +5,9 @@
 // confidence bound (chi-square, with the sample count reduced by the lag-1 autocorrelation), the
 // quantization step, whether sigma is below one count (quantization-dominated: the bound is then
 // at least half a count, since noise that never crosses a count boundary is not seen), the drift;
-// and where the drive reports its velocity, that velocity's noise sigma the same way (about its
-// mean; at least half a 0x606C unit), for the axis's velocity_noise_sigma.
+// and where the drive reports its velocity, the RMS of its error against the positions' drift
+// (bias included), bounded the same way, for the axis's velocity_noise_sigma (none offered below
+// one 0x606C unit: nothing of the error is seen at rest).
 //
 // Friction: per segment (velocity level, direction) after settling, the mean torque and its
 // standard error from batch means (consecutive samples are correlated through the loop: the naive
@@ -72,8 +73,9 @@ struct NoiseResult {
   double lag1_correlation = 0.0;
   double effective_samples = 0.0;
   long samples = 0;
-  // The drive's own velocity at standstill (m/s or rad/s; bound = upper): drive_velocity_samples 0
-  // when it reported none.
+  // The drive's own velocity at standstill: the RMS of its error against the drift (m/s or rad/s;
+  // bound = upper); drive_velocity_samples 0 when it reported none; quantization-dominated: below
+  // one 0x606C unit, nothing to offer.
   Estimate drive_velocity_sigma;
   long drive_velocity_samples = 0;
   bool drive_velocity_quantization_dominated = false;
