@@ -253,6 +253,18 @@ std::string plot_command(const std::string& dir, const std::string& plot_script)
   return python + " '" + plot_script + "' --calibration '" + dir + "/calibration.json' --out '" + dir + "'";
 }
 
+std::string calibration_disturbance(std::uint64_t cycles, std::uint64_t overrun_periods) {
+  const auto periods = static_cast<double>(cycles + overrun_periods);
+  const double share = periods > 0.0 ? static_cast<double>(overrun_periods) / periods : 0.0;
+  if (share <= kCalibrationMaxOverrunShare) return {};
+  char text[256];
+  std::snprintf(text, sizeof text,
+                "the cycle was too disturbed for a fit: %.1f %% of its periods overran (at most %.0f %%), which "
+                "biases viscous friction upwards; calibrate on an unloaded machine",
+                100.0 * share, 100.0 * kCalibrationMaxOverrunShare);
+  return text;
+}
+
 std::string calibration_status_line(bool master, int axis, const control::CalibrationStatus& s) {
   char text[160];
   const std::string who = side(master) + " axis " + std::to_string(axis);

@@ -73,6 +73,7 @@ bool CalibrationRun::finish(const Teleoperation& teleop, const std::string& conf
   report.quick = options_.quick;
   report.joints = config_.controller.joints;
   bool ok = true;
+  const std::string disturbed = calibration_disturbance(teleop.totals().cycles, teleop.totals().overruns);
   for (const auto& a : axes_) {
     const control::CalibrationController& c = *a.controller;
     AxisCalibration axis;
@@ -91,6 +92,10 @@ bool CalibrationRun::finish(const Teleoperation& teleop, const std::string& conf
       axis.result = control::analyse_calibration(
           control::fit_input(c, config_.controller.period_s, config::quantization_step(axis_config),
                              config::velocity_quantization_step(axis_config)));
+      if (axis.result.ok && !disturbed.empty()) {  // the figures stay in the JSON; nothing is written
+        axis.result.ok = false;
+        axis.result.failure = disturbed;
+      }
       if (!axis.result.ok) log_error("calibrate: %s axis %d: %s", a.master ? "master" : "slave", a.joint,
                                      axis.result.failure.c_str());
     } else {

@@ -149,6 +149,18 @@ TEST(CalibrationReport, TheDrivesVelocityNoiseIsOfferedForItsAxis) {
   EXPECT_NE(calibration_json(report).find("\"drive_velocity_quantization_dominated\": true"), std::string::npos);
 }
 
+// A run whose cycle overran more than 5 % of its periods writes nothing, and says why with the
+// share; the vcan tier's loaded-VM case (695 of 5287 periods) is refused, a stress-ng run's
+// (27 of 5133) is not.
+TEST(CalibrationReport, ADisturbedCycleIsRefusedWithItsShare) {
+  EXPECT_EQ(calibration_disturbance(5106, 27), "");
+  EXPECT_EQ(calibration_disturbance(0, 0), "");
+  EXPECT_EQ(calibration_disturbance(950, 50), "");  // 5 %: at the limit
+  EXPECT_EQ(calibration_disturbance(4592, 695),
+            "the cycle was too disturbed for a fit: 13.1 % of its periods overran (at most 5 %), which biases "
+            "viscous friction upwards; calibrate on an unloaded machine");
+}
+
 TEST(CalibrationReport, AnAxisThatStoppedWritesNoFrictionAndSaysWhy) {
   CalibrationReport report{.date = "d", .config = "c", .joints = 1, .axes = {}};
   report.axes.push_back(axis(false, 0, 0.095));

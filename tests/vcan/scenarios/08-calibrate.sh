@@ -4,7 +4,8 @@
 #   calibrate-quick  the slave axis of configs/one-bus.yaml (0.1 N Coulomb, 2 N·s/m, sigma 0.5 mm):
 #                    exit status 0, DIR/calibration.yaml and .json written, no estimate of the fit
 #                    more than 4 standard errors above the emulator's values, the written Coulomb and
-#                    viscous values at or below the estimates and not far below the truth
+#                    viscous values at or below the estimates and not far below the truth. A run
+#                    teleopd refused as too disturbed (overruns) is run once more, and said so.
 . "$(dirname "$0")/common.sh"
 need_teleop calibrate-quick || exit 0
 
@@ -32,14 +33,28 @@ calibration:
   max_velocity: 0.8
   max_torque: 3.0
 YAML
-start_candump "$dir/capture.log" "$IFACE0"
-"$SIM" --config "$dir/teleopd.yaml" --interface "$IFACE0" >"$dir/sim.log" 2>&1 &
-SIM_PID=$!
-wait_for_line "$dir/sim.log" 'emulating' 20 || echo "teleop-vcan-sim did not say 'emulating' within 20 s"
-"$TELEOPD" calibrate --config "$dir/teleopd.yaml" --out "$dir/out" --axes slave --quick >"$dir/teleopd.log" 2>&1 &
-DAEMON_PID=$!
-wait_daemon 150
-end_run "$dir"
+calibrate_run() {
+  rm -rf "$dir/out"
+  start_candump "$dir/capture.log" "$IFACE0"
+  "$SIM" --config "$dir/teleopd.yaml" --interface "$IFACE0" >"$dir/sim.log" 2>&1 &
+  SIM_PID=$!
+  wait_for_line "$dir/sim.log" 'emulating' 20 || echo "teleop-vcan-sim did not say 'emulating' within 20 s"
+  "$TELEOPD" calibrate --config "$dir/teleopd.yaml" --out "$dir/out" --axes slave --quick >"$dir/teleopd.log" 2>&1 &
+  DAEMON_PID=$!
+  wait_daemon 150
+  end_run "$dir"
+}
+calibrate_run
+# teleopd refuses to fit a record whose cycle overran too often (README "Calibrate on an unloaded
+# machine"): right for the product, but the fit was not tested. Once more, and the result says so.
+retried=""
+refusal=$(grep -o 'the cycle was too disturbed for a fit: [^;]*' "$dir/teleopd.log" | head -n 1)
+if [ -n "$refusal" ]; then
+  retried="; run again once: $refusal"
+  echo "VCAN-RETRY calibrate-quick: $refusal"
+  cp "$dir/teleopd.log" "$dir/teleopd.refused.log"
+  calibrate_run
+fi
 
 why=""
 [ "$DAEMON_RC" -eq 0 ] || why="teleopd calibrate exit status $DAEMON_RC; "
@@ -74,10 +89,13 @@ if [ $# -eq 8 ]; then
 else
   why="${why}no coulomb/viscous and fit comments in calibration.yaml; "
 fi
+# How well the cycle held its period (a disturbed one biases the fit: README "Calibrate on an
+# unloaded machine"): teleopd's own count.
+held=$(sed -n 's/^teleopd: .* \([0-9]*\) cycles;.* overruns \([0-9]*\); missed feedback \([0-9]*\);.*/\1 cycles, \2 periods overrun, \3 samples held/p' "$dir/teleopd.log")
 if [ -z "$why" ]; then
-  result calibrate-quick PASS "written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0; $zs); $(grep -c . "$yaml") lines of fragment"
+  result calibrate-quick PASS "written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0; $zs); $(grep -c . "$yaml") lines of fragment; ${held:-no summary line}$retried"
 else
   show "$dir/teleopd.log" "teleopd calibrate"
   [ -s "$yaml" ] && show "$yaml" "calibration.yaml"
-  result calibrate-quick FAIL "${why%; }"
+  result calibrate-quick FAIL "${why%; }; ${held:-no summary line}$retried"
 fi

@@ -51,4 +51,12 @@ void write_calibration_report(const CalibrationReport& report, const std::string
 // The status line: "slave axis 0: friction, segment 3/12, 52 s left" (or the stop's reason).
 [[nodiscard]] std::string calibration_status_line(bool master, int axis, const control::CalibrationStatus& status);
 
+// A cycle that cannot hold its period biases the fit: lower Coulomb, higher viscous friction (in
+// lockstep with overruns every 4th step, b_v +3 %; in the vcan tier on a VM whose host was
+// building, 13 % of the periods overrun, b_v +11 %, 4.4 standard errors, the written bound above
+// the truth; calibrations under stress-ng --cpu 1 overran 0.2-0.5 % and fitted within 1.5). Above
+// this share of the run's periods overrun, nothing is written: "" or the reason.
+inline constexpr double kCalibrationMaxOverrunShare = 0.05;
+[[nodiscard]] std::string calibration_disturbance(std::uint64_t cycles, std::uint64_t overrun_periods);
+
 }  // namespace teleop::daemon
