@@ -51,34 +51,45 @@ Line fit_line(std::span<const double> x, std::span<const double> y) {
   return l;
 }
 
-// A sigma about a least-squares line through (t, y), with its one-sided upper bound: chi-square
-// on the sample count reduced by the lag-1 autocorrelation of the residuals.
+// A sigma from the residuals of a fit of `fitted` parameters (0: about a known value), with its
+// one-sided upper bound: chi-square on the sample count reduced by the residuals' lag-1
+// autocorrelation, less the parameters fitted.
+struct NoiseBound {
+  Estimate sigma;
+  double lag1_correlation = 0.0, effective_samples = 0.0;
+};
+NoiseBound noise_bound(const std::vector<double>& residuals, int fitted, double confidence) {
+  double ss = 0.0, lag = 0.0;
+  for (std::size_t i = 0; i < residuals.size(); ++i) {
+    ss += residuals[i] * residuals[i];
+    if (i > 0) lag += residuals[i] * residuals[i - 1];
+  }
+  NoiseBound r;
+  const auto n = static_cast<double>(residuals.size());
+  r.lag1_correlation = ss > 0.0 ? lag / ss : 0.0;
+  const double rho = std::clamp(r.lag1_correlation, 0.0, 0.99);
+  r.effective_samples = n * (1.0 - rho) / (1.0 + rho);
+  const double s2 = ss / (n - fitted);
+  const double dof = std::max(1.0, r.effective_samples - fitted);
+  r.sigma.estimate = std::sqrt(s2);
+  r.sigma.standard_error = r.sigma.estimate / std::sqrt(2.0 * dof);
+  r.sigma.bound = std::sqrt(dof * s2 / chi_square_quantile(1.0 - confidence, dof));
+  return r;
+}
+
+// The noise of y about its least-squares line through (t, y).
 struct NoiseAboutLine {
   Line line;
-  Estimate sigma;
   std::vector<double> residuals;
-  double lag1_correlation = 0.0, effective_samples = 0.0;
+  NoiseBound noise;
 };
 NoiseAboutLine noise_about_line(const std::vector<double>& t, const std::vector<double>& y, double confidence) {
   NoiseAboutLine r;
   r.line = fit_line(t, y);
   const double mt = std::accumulate(t.begin(), t.end(), 0.0) / static_cast<double>(t.size());
   r.residuals.resize(y.size());
-  double ss = 0.0, lag = 0.0;
-  for (std::size_t i = 0; i < y.size(); ++i) {
-    r.residuals[i] = y[i] - r.line.intercept - r.line.slope * (t[i] - mt);
-    ss += r.residuals[i] * r.residuals[i];
-    if (i > 0) lag += r.residuals[i] * r.residuals[i - 1];
-  }
-  const auto n = static_cast<double>(y.size());
-  r.lag1_correlation = ss > 0.0 ? lag / ss : 0.0;
-  const double rho = std::clamp(r.lag1_correlation, 0.0, 0.99);
-  r.effective_samples = n * (1.0 - rho) / (1.0 + rho);
-  const double s2 = r.line.residual_variance;
-  const double dof = std::max(1.0, r.effective_samples - 2.0);
-  r.sigma.estimate = std::sqrt(s2);
-  r.sigma.standard_error = r.sigma.estimate / std::sqrt(2.0 * dof);
-  r.sigma.bound = std::sqrt(dof * s2 / chi_square_quantile(1.0 - confidence, dof));
+  for (std::size_t i = 0; i < y.size(); ++i) r.residuals[i] = y[i] - r.line.intercept - r.line.slope * (t[i] - mt);
+  r.noise = noise_bound(r.residuals, 2, confidence);
   return r;
 }
 
@@ -86,8 +97,8 @@ NoiseAboutLine noise_about_line(const std::vector<double>& t, const std::vector<
 // against the joint's true velocity there (`truth`: a significant drift, else 0), so that a bias
 // counts as much as noise does (the balance adds 5 sigma to |v|: a bias against the motion
 // understates the kinetic energy just as noise would). Upper bound: chi-square on the sample count
-// reduced by the lag-1 autocorrelation of that error. Below one 0x606C unit nothing is seen of the
-// error at rest.
+// reduced by the lag-1 autocorrelation of that error (noise_bound). Below one 0x606C unit nothing
+// is seen of the error at rest.
 void analyse_drive_velocity(const CalibrationFitInput& in, double truth, NoiseResult& r,
                             std::vector<std::string>& notes) {
   std::vector<double> e;
@@ -96,18 +107,8 @@ void analyse_drive_velocity(const CalibrationFitInput& in, double truth, NoiseRe
   }
   r.drive_velocity_samples = static_cast<long>(e.size());
   if (e.size() < 10) return;
-  double ss = 0.0, lag = 0.0;
-  for (std::size_t i = 0; i < e.size(); ++i) {
-    ss += e[i] * e[i];
-    if (i > 0) lag += e[i] * e[i - 1];
-  }
-  const auto n = static_cast<double>(e.size());
-  const double rho = ss > 0.0 ? std::clamp(lag / ss, 0.0, 0.99) : 0.0;
-  const double dof = std::max(1.0, n * (1.0 - rho) / (1.0 + rho));
   auto& sigma = r.drive_velocity_sigma;
-  sigma.estimate = std::sqrt(ss / n);
-  sigma.standard_error = sigma.estimate / std::sqrt(2.0 * dof);
-  sigma.bound = std::sqrt(dof * (ss / n) / chi_square_quantile(1.0 - in.confidence, dof));
+  sigma = noise_bound(e, 0, in.confidence).sigma;
   const double step = in.velocity_quantization_step;
   r.drive_velocity_quantization_dominated = step > 0.0 && sigma.estimate < step;
   if (r.drive_velocity_quantization_dominated) {
@@ -143,10 +144,10 @@ NoiseResult analyse_noise(const CalibrationFitInput& in, std::vector<std::string
   const Line& line = about.line;
   const std::vector<double>& res = about.residuals;
   const auto n = static_cast<double>(q.size());
-  r.lag1_correlation = about.lag1_correlation;
-  r.effective_samples = about.effective_samples;
+  r.lag1_correlation = about.noise.lag1_correlation;
+  r.effective_samples = about.noise.effective_samples;
   const double s2 = line.residual_variance;
-  r.sigma = about.sigma;
+  r.sigma = about.noise.sigma;
   r.drift = line.slope;
   r.drift_standard_error = line.sxx > 0.0 ? std::sqrt(s2 / line.sxx * n / r.effective_samples) : 0.0;
   // The joint's true velocity at rest: its drift where that is significant, else 0 (an
