@@ -5,11 +5,13 @@
 // peer, silence is a safe stop on each side, a refused peer stops with the link's reason.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <span>
 #include <sstream>
@@ -178,6 +180,12 @@ struct Pair {
   bool both_running() const {
     return master.teleop->state() == RunState::running && slave.teleop->state() == RunState::running;
   }
+  // Steps until both run (at most 10,000 cycles); the cycles it took.
+  int step_until_both_running() {
+    int steps = 0;
+    for (; steps < 10'000 && !both_running(); ++steps) step();
+    return steps;
+  }
   VirtualClock clock;
   Wire to_slave, to_master;
   Side master, slave;
@@ -187,60 +195,79 @@ struct Pair {
 // §V's figures over `cycles` running cycles, from the plants' truth where they hold it: tracking
 // (the master's joint against the slave's), the master's torque against the slave's measured force
 // (as the summary's rms_force_error_N), the share of the slave's friction reclaimed.
+// Also the running maximum, over those cycles, of what the slave's tank was credited beyond what
+// friction had dissipated in its plant (the truth): never above 0 when passive.
 struct Section5Figures {
   double tracking_rms_m = 0.0, force_rms_N = 0.0, reclaim_ratio = 0.0, tank_min_master_J = 0.0, tank_min_slave_J = 0.0;
+  double max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
 };
+
+double reclaim_excess(const Teleoperation& slave_side, const sim::Plant& slave_plant) {
+  return slave_side.energy().reclaimed - slave_plant.energy().slave_friction();
+}
 
 double rms_force(const Teleoperation& master_side) {
   const auto& t = master_side.totals();
   return std::sqrt(t.force_error_sq / static_cast<double>(t.running_cycles));
 }
 
-// The same cycles of role local, both sides in one plant: `startup` cycles, then `cycles` measured.
-Section5Figures local_section5(const SideOptions& options, int startup, int cycles, std::int64_t period) {
+// Role local, both sides in one plant: `startup` cycles (a pair's, to compare on the same cycles;
+// kUntilRunning: until it runs, at most 10,000), then `cycles` measured.
+constexpr int kUntilRunning = -1;
+Section5Figures local_section5(const SideOptions& options, int startup, int cycles) {
   VirtualClock clock;
   Wire unused_out, unused_in;
   Side local(config::Role::local, clock, unused_out, unused_in, options);
+  const std::int64_t period = std::llround(local.config.controller.period_s * 1e9);
+  const auto& plant = local.emulator->plant();
   local.teleop->begin(clock.now);
-  for (int i = 0; i < startup; ++i, clock.now += period) local.cycle(clock.now);
-  EXPECT_EQ(local.teleop->state(), RunState::running);
+  const int limit = startup == kUntilRunning ? 10'000 : startup;
+  for (int i = 0; i < limit && !(startup == kUntilRunning && local.teleop->state() == RunState::running);
+       ++i, clock.now += period) {
+    local.cycle(clock.now);
+  }
+  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
+  Section5Figures f;
   double sq = 0.0;
   for (int i = 0; i < cycles; ++i, clock.now += period) {
     local.cycle(clock.now);
-    const double e = local.emulator->plant().master_position()[0] - local.emulator->plant().slave_position()[0];
+    const double e = plant.master_position()[0] - plant.slave_position()[0];
     sq += e * e;
+    f.max_reclaim_excess_J = std::max(f.max_reclaim_excess_J, reclaim_excess(*local.teleop, plant));
   }
   EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
-  const auto& plant = local.emulator->plant();
-  return {.tracking_rms_m = std::sqrt(sq / cycles),
-          .force_rms_N = rms_force(*local.teleop),
-          .reclaim_ratio = local.teleop->energy().reclaimed / plant.energy().slave_friction(),
-          .tank_min_master_J = local.teleop->energy().tank_min,
-          .tank_min_slave_J = local.teleop->energy().tank_min};
+  f.tracking_rms_m = std::sqrt(sq / cycles);
+  f.force_rms_N = rms_force(*local.teleop);
+  f.reclaim_ratio = local.teleop->energy().reclaimed / plant.energy().slave_friction();
+  f.tank_min_master_J = f.tank_min_slave_J = local.teleop->energy().tank_min;
+  return f;
 }
 
 // Both sides until running, then `cycles` with no allocation in either; the figures.
 Section5Figures pair_section5(Pair& pair, int cycles, int& startup) {
   pair.begin();
-  startup = 0;
-  for (; startup < 10'000 && !pair.both_running(); ++startup) pair.step();
+  startup = pair.step_until_both_running();
   EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   std::size_t allocations = 0;
   double sq = 0.0;
+  Section5Figures f;
+  const auto& slave_plant = pair.slave.emulator->plant();
   for (int i = 0; i < cycles; ++i) {
     const testing::AllocationScope scope;
     pair.step();
     allocations += scope.count();
-    const double e = pair.master.emulator->plant().master_position()[0] - pair.slave.emulator->plant().slave_position()[0];
+    const double e = pair.master.emulator->plant().master_position()[0] - slave_plant.slave_position()[0];
     sq += e * e;
+    f.max_reclaim_excess_J = std::max(f.max_reclaim_excess_J, reclaim_excess(*pair.slave.teleop, slave_plant));
   }
   EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   EXPECT_EQ(allocations, 0U);
-  return {.tracking_rms_m = std::sqrt(sq / cycles),
-          .force_rms_N = rms_force(*pair.master.teleop),
-          .reclaim_ratio = pair.slave.teleop->energy().reclaimed / pair.slave.emulator->plant().energy().slave_friction(),
-          .tank_min_master_J = pair.master.teleop->energy().tank_min,
-          .tank_min_slave_J = pair.slave.teleop->energy().tank_min};
+  f.tracking_rms_m = std::sqrt(sq / cycles);
+  f.force_rms_N = rms_force(*pair.master.teleop);
+  f.reclaim_ratio = pair.slave.teleop->energy().reclaimed / slave_plant.energy().slave_friction();
+  f.tank_min_master_J = pair.master.teleop->energy().tank_min;
+  f.tank_min_slave_J = pair.slave.teleop->energy().tank_min;
+  return f;
 }
 
 void print(const char* what, const Section5Figures& f) {
@@ -249,7 +276,7 @@ void print(const char* what, const Section5Figures& f) {
 }
 
 // `cycles` of §V with OPTIONS for the pair and for role local on the same cycles, printed under
-// LABEL; both tanks of the pair checked >= 0.
+// LABEL; both tanks of the pair checked >= 0, and each slave's credit against its plant.
 struct Section5Comparison {
   Section5Figures two, local;
 };
@@ -258,12 +285,14 @@ Section5Comparison compare_with_local(const SideOptions& options, int cycles, co
   int startup = 0;
   Section5Comparison c;
   c.two = pair_section5(pair, cycles, startup);
-  c.local = local_section5(options, startup, cycles, pair.period);
+  c.local = local_section5(options, startup, cycles);
   std::printf("%s\n", label);
   print("  two sides", c.two);
   print("  local", c.local);
   EXPECT_GE(c.two.tank_min_master_J, 0.0);
   EXPECT_GE(c.two.tank_min_slave_J, 0.0);
+  EXPECT_LE(c.two.max_reclaim_excess_J, 1e-12);  // the slave's plant: credited <= dissipated
+  EXPECT_LE(c.local.max_reclaim_excess_J, 1e-12);
   return c;
 }
 
@@ -285,7 +314,7 @@ TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
   EXPECT_NE(master_plant.energy().master_actuator, 0.0);  // the master's drive fed back the wall
   EXPECT_NE(slave_plant.energy().slave_actuator, 0.0);  // the slave's drive did the moving
   EXPECT_EQ(slave_plant.energy().master_actuator, 0.0);  // no master drive at the slave
-  const Section5Figures local = local_section5({}, startup, cycles, pair.period);
+  const Section5Figures local = local_section5({}, startup, cycles);
   print("two sides, 20 ms drive deadline", two);
   print("local, 20 ms drive deadline", local);
   RecordProperty("rms_tracking_m", std::to_string(two.tracking_rms_m));
@@ -335,40 +364,6 @@ TEST(TwoSides, ADeclaredDriveVelocityErrorServesTheSlavesSideAsInLocal) {
   EXPECT_NEAR(two.reclaim_ratio, local.reclaim_ratio, 0.10 * local.reclaim_ratio);
 }
 
-// §V as role local, `cycles` running, with the running maximum of what the tank was credited
-// beyond what friction had dissipated in the plant (the truth): never above 0 when passive.
-struct ReclaimRun {
-  Section5Figures figures;
-  double max_excess_J = -1.0;
-};
-ReclaimRun local_reclaim_run(const SideOptions& options, int cycles) {
-  VirtualClock clock;
-  Wire unused_out, unused_in;
-  Side local(config::Role::local, clock, unused_out, unused_in, options);
-  const std::int64_t period = std::llround(local.config.controller.period_s * 1e9);
-  local.teleop->begin(clock.now);
-  for (int i = 0; i < 10'000 && local.teleop->state() != RunState::running; ++i, clock.now += period) {
-    local.cycle(clock.now);
-  }
-  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
-  ReclaimRun run;
-  double sq = 0.0;
-  for (int i = 0; i < cycles; ++i, clock.now += period) {
-    local.cycle(clock.now);
-    const auto& plant = local.emulator->plant();
-    const double e = plant.master_position()[0] - plant.slave_position()[0];
-    sq += e * e;
-    run.max_excess_J = std::max(run.max_excess_J, local.teleop->energy().reclaimed - plant.energy().slave_friction());
-  }
-  EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
-  run.figures = {.tracking_rms_m = std::sqrt(sq / cycles),
-                 .force_rms_N = rms_force(*local.teleop),
-                 .reclaim_ratio = local.teleop->energy().reclaimed / local.emulator->plant().energy().slave_friction(),
-                 .tank_min_master_J = local.teleop->energy().tank_min,
-                 .tank_min_slave_J = local.teleop->energy().tank_min};
-  return run;
-}
-
 // A slave drive's velocity with its error declared (velocity_noise_sigma, velocity_lag_ms): the
 // emulator reports the plant's velocity at the SYNC, quantized to 0x606C's 1e-7 m/s, so 1e-6 m/s
 // and no lag bound it from above. The energy balance then uses that instead of the estimator's
@@ -377,21 +372,22 @@ ReclaimRun local_reclaim_run(const SideOptions& options, int cycles) {
 // friction has dissipated, with the declaration or without.
 TEST(DriveVelocity, ADeclaredErrorBoundReclaimsMoreAndNeverMoreThanFrictionDissipated) {
   const int cycles = 20'000;
-  const ReclaimRun differentiated = local_reclaim_run({}, cycles);
-  const ReclaimRun undeclared = local_reclaim_run({.use_drive_velocity = true}, cycles);
-  const ReclaimRun declared = local_reclaim_run(
-      {.use_drive_velocity = true, .slave_velocity_noise = "velocity_noise_sigma: 1.0e-6, velocity_lag_ms: 0"}, cycles);
-  print("differentiated", differentiated.figures);
-  print("drive velocity, error undeclared", undeclared.figures);
-  print("drive velocity, error declared", declared.figures);
-  for (const ReclaimRun* run : {&differentiated, &undeclared, &declared}) {
-    EXPECT_LE(run->max_excess_J, 1e-12);
-    EXPECT_GE(run->figures.tank_min_slave_J, 0.0);
+  const Section5Figures differentiated = local_section5({}, kUntilRunning, cycles);
+  const Section5Figures undeclared = local_section5({.use_drive_velocity = true}, kUntilRunning, cycles);
+  const Section5Figures declared = local_section5(
+      {.use_drive_velocity = true, .slave_velocity_noise = "velocity_noise_sigma: 1.0e-6, velocity_lag_ms: 0"},
+      kUntilRunning, cycles);
+  print("differentiated", differentiated);
+  print("drive velocity, error undeclared", undeclared);
+  print("drive velocity, error declared", declared);
+  for (const Section5Figures* run : {&differentiated, &undeclared, &declared}) {
+    EXPECT_LE(run->max_reclaim_excess_J, 1e-12);
+    EXPECT_GE(run->tank_min_slave_J, 0.0);
   }
   // Measured (paper-sim.yaml's 20 ms drive deadline): force error 0.154 N undeclared, 0.109 N
   // declared, 0.102 N differentiated; reclaimed 98.0, 98.7 and 98.3 %.
-  EXPECT_GE(declared.figures.reclaim_ratio, undeclared.figures.reclaim_ratio);
-  EXPECT_LT(declared.figures.force_rms_N, 0.9 * undeclared.figures.force_rms_N);
+  EXPECT_GE(declared.reclaim_ratio, undeclared.reclaim_ratio);
+  EXPECT_LT(declared.force_rms_N, 0.9 * undeclared.force_rms_N);
 }
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {
@@ -405,14 +401,14 @@ TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {
   EXPECT_EQ(pair.master.emulator->plant().energy().master_actuator, 0.0);  // the truth: no work done
   EXPECT_GT(pair.master.teleop->totals().peer_states_sent, 0U);            // its records go out meanwhile
   pair.slave.teleop->begin(pair.clock.now);
-  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  pair.step_until_both_running();
   EXPECT_TRUE(pair.both_running());
 }
 
 TEST(TwoSides, SilenceSafeStopsEachSideWithinTheTimeoutPlusTwoCycles) {
   Pair pair;
   pair.begin();
-  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  pair.step_until_both_running();
   for (int k = 0; k < 1000; ++k) pair.step();
   ASSERT_TRUE(pair.both_running());
   pair.master.link.cut = pair.slave.link.cut = true;
@@ -438,7 +434,7 @@ TEST(TwoSides, SilenceSafeStopsEachSideWithinTheTimeoutPlusTwoCycles) {
   EXPECT_EQ(pair.master.teleop->state(), RunState::starting);
   EXPECT_EQ(pair.slave.teleop->state(), RunState::safe_stop);
   pair.slave.teleop->request_enable();
-  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  pair.step_until_both_running();
   EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   for (int k = 0; k < 1000; ++k) pair.step();
   EXPECT_TRUE(pair.both_running());
@@ -500,7 +496,7 @@ TEST(TwoSides, APeerThatRestartedIsHeardAfterAnEnable) {
 TEST(TwoSides, EachSideTakesARetuneOfItsOwnWhileBothRun) {
   Pair pair;
   pair.begin();
-  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  pair.step_until_both_running();
   for (int k = 0; k < 500; ++k) pair.step();
   ASSERT_TRUE(pair.both_running());
   auto stiffer = pair.slave.config.controller;
@@ -544,7 +540,7 @@ TEST(TwoSides, TheSlavesPcCalibratesItsAxesWithoutAPeer) {
 TEST(TwoSides, ARefusedPeerIsASafeStopWithTheLinksReason) {
   Pair pair;
   pair.begin();
-  for (int k = 0; k < 10'000 && !pair.both_running(); ++k) pair.step();
+  pair.step_until_both_running();
   ASSERT_TRUE(pair.both_running());
   pair.master.link.refusals = 1;
   pair.step();
