@@ -10,6 +10,9 @@
 #      no allocation in either cycle while running, no energy created on either side (each one's
 #      plant truth net of what its tank received) and neither received more than the other sent;
 #      then role local for 6 s: the §V figures side by side, the slave's reclaim within 10 % of local's;
+#      (only when all three ran to their duration: a 37 ms stall under ctest -j2 once faulted run
+#      1's master through the embedded default's 20 ms deadline; run 1 keeps it, because a
+#      stall-tolerant 100 ms one leaves the limiter's stall reserve no torque to reclaim with);
 #   2. kill -KILL the slave while both run: the master safe-stops with the peer-lost cause (runs 2
 #      and 3 with drive monitors that outlast this shared host's stalls: they test the link);
 #   3. (namespaces only) the link cut (the veth pair down) while both run: both safe-stop with the
@@ -60,14 +63,17 @@ domain=$((200 + $$ % 30))
 network="network: {domain_id: $domain, partition: two_pc_$$, timeout_ms: 100}"
 paper=$src/config/examples/paper-sim.yaml
 # Each side's devices only (the force sensor is the slave's).
+# tolerant IN OUT: IN with stall-tolerant.sed's monitors, each key checked (one that moved fails here).
+tolerant() {
+  sed -f "$src/tests/integration/stall-tolerant.sed" "$1" >"$2"
+  for key in "drive_deadline_ms: 100" "sync_timeout_ms: 250" "max_missed_cycles: 50"; do
+    grep -q "^ *$key" "$2" || { echo "FAIL: '$key' not set in $2"; exit 1; }
+  done
+}
 for role in master slave; do
   { awk -v role=$role -f "$src/tests/vcan/scenarios/role-config.awk" "$paper"
     printf '\nrole: %s\n%s\n' $role "$network"; } >"$work/$role.yaml"
-  # Runs 2 and 3 test the link's supervision: drives' monitors that outlast host stalls.
-  sed -f "$src/tests/integration/stall-tolerant.sed" "$work/$role.yaml" >"$work/$role-tolerant.yaml"
-  for key in "drive_deadline_ms: 100" "sync_timeout_ms: 250" "max_missed_cycles: 50"; do
-    grep -q "^ *$key" "$work/$role-tolerant.yaml" || { echo "FAIL: '$key' not set in $role-tolerant.yaml"; exit 1; }
-  done
+  tolerant "$work/$role.yaml" "$work/$role-tolerant.yaml"
 done
 failures=0
 fail() { echo "FAIL $*"; failures=$((failures + 1)); }
@@ -117,17 +123,19 @@ done
 # §V of role local over the same time, for the figures side by side. Not a 10 % check: at the
 # embedded default's 20 ms drive deadline (which this shared host needs in real time) the split
 # and the local limiter differ by design; the 10 % check runs in virtual time at 2 ms
-# (test_two_sides.cpp). The reclaim does not depend on it: within 10 % of local's.
+# (test_two_sides.cpp). The reclaim does not depend on it: within 10 % of local's, when all
+# three ran to their duration, of a reclaim that works (local's above half).
 "$teleopd" --config "$paper" --duration 6 --summary "$work/local.json" --no-status-line 2>"$work/local.log"
 local_cause=$(field "$work/local.json" stop_cause)
 echo "run 1 local: rms_force_error_N $(field "$work/local.json" rms_force_error_N)," \
      "rms_position_error_m $(field "$work/local.json" rms_position_error_m), reclaim_ratio $(field "$work/local.json" reclaim_ratio), stop: $local_cause"
-if [ "$local_cause" = '"shutdown"' ]; then
+stops="$(field "$work/m.json" stop_cause) $(field "$work/s.json" stop_cause) $local_cause"
+if [ "$stops" = '"shutdown" "shutdown" "shutdown"' ]; then
   awk -v two="$(field "$work/s.json" reclaim_ratio)" -v one="$(field "$work/local.json" reclaim_ratio)" \
-    'BEGIN { exit !(two >= 0.9 * one && two <= 1.1 * one) }' ||
+    'BEGIN { exit !(one > 0.5 && two >= 0.9 * one && two <= 1.1 * one) }' ||
     fail "run 1: the slave reclaimed $(field "$work/s.json" reclaim_ratio) of its friction, local $(field "$work/local.json" reclaim_ratio)"
 else
-  echo "run 1 local: stopped by $local_cause (a host stall past the drives' deadline?): no reclaim comparison"
+  echo "run 1: stopped by $stops (master, slave, local; a host stall past the drives' deadline?): no reclaim comparison"
 fi
 
 # 2. The slave killed: the master stops on silence.
