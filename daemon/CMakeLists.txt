@@ -20,6 +20,7 @@ add_library(teleop_daemon
   src/axis_io.cpp
   src/drive_fleet.cpp
   src/safety_supervisor.cpp
+  src/stall_account.cpp
 )
 add_library(teleop::daemon ALIAS teleop_daemon)
 set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)

@@ -102,6 +102,7 @@ std::uint64_t FeedbackCollector::receive_drops() const noexcept {
 
 void FeedbackCollector::begin_cycle(std::int64_t sync_ns) noexcept {
   sync_ns_ = sync_ns;
+  waited_ns_ = waited_late_ns_ = 0;
   for (auto& d : drives_) d.client->cyclic().begin_cycle();
   if (force_sensor_) force_sensor_->begin_cycle();
 }
@@ -189,7 +190,12 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
     }
     if (waiting == buses_.size()) break;  // only in-memory buses: nothing more can arrive
     ReceivedFrame rx;
-    if (buses_[waiting].bus->receive(rx, deadline_ns) == drivers::ReceiveStatus::frame) dispatch(waiting, rx, events);
+    const std::int64_t wait_start = clock_.now_ns();
+    const drivers::ReceiveStatus status = buses_[waiting].bus->receive(rx, deadline_ns);
+    const std::int64_t wait_end = clock_.now_ns();
+    waited_ns_ += std::max<std::int64_t>(0, std::min(wait_end, deadline_ns) - wait_start);
+    waited_late_ns_ += std::max<std::int64_t>(0, wait_end - std::max(deadline_ns, wait_start));
+    if (status == drivers::ReceiveStatus::frame) dispatch(waiting, rx, events);
   }
   count_held_cycles();
 }

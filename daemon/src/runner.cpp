@@ -33,6 +33,7 @@
 #include "teleop/daemon/instance_lock.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
+#include "teleop/daemon/stall_account.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
@@ -303,7 +304,8 @@ void notify_startup_status(const char* text) {
 // error gives an error and no truncated file. Returns false (and says why) when it failed.
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
                    const EmbeddedSim* sim, const DdsPeerLink* link, double duration_s, const ThreadUsage& cycle_usage,
-                   long cycle_minor_faults, std::uint64_t cycle_allocations) {
+                   long cycle_minor_faults, std::uint64_t cycle_allocations, const StallTotals& stalls,
+                   bool run_delay_known) {
   const auto& e = teleop.energy();
   const auto& t = teleop.totals();
   // The force error is the master's torque against the slave's force: none at the slave.
@@ -321,6 +323,14 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
            number(p.p999_us) + ", \"max_us\": " + number(p.max_us) + ", \"samples\": " + std::to_string(p.samples) + "}";
   };
   const double dissipated = sim ? sim->friction_dissipated() : NAN;
+  auto stall = [](const Stall& x) {
+    auto ms = [](std::int64_t ns) { return number(1e-6 * static_cast<double>(ns)); };
+    return "{\"length_ms\": " + ms(x.length_ns) + ", \"teleopd_ms\": " + ms(x.teleopd_ns) + ", \"host_ms\": " +
+           ms(x.host_ns) + ", \"cpu_ms\": " + ms(x.cpu_ns) + ", \"run_delay_ms\": " + ms(x.run_delay_ns) +
+           ", \"woken_late_ms\": " + ms(x.woken_late_ns) + ", \"feedback_wait_ms\": " + ms(x.waited_ns) +
+           ", \"voluntary_switches\": " + std::to_string(x.voluntary_switches) +
+           ", \"involuntary_switches\": " + std::to_string(x.involuntary_switches) + "}";
+  };
   out << "{\n"
       << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
       << "  \"stop_cause\": " << json_quote(teleop.stop_message()) << ",\n"
@@ -350,6 +360,10 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"
       << "  \"longest_overrun_periods\": " << t.longest_overrun << ",\n"
+      << "  \"stalls\": {\"host\": " << stalls.host << ", \"teleopd\": " << stalls.teleopd
+      << ", \"run_delay_known\": " << (run_delay_known ? "true" : "false") << ", \"unaccounted_cycles\": " << stalls.unread
+      << ",\n    \"longest_host\": " << stall(stalls.longest_host)
+      << ",\n    \"longest_teleopd\": " << stall(stalls.longest_teleopd) << "},\n"
       << "  \"saturated_torques\": " << t.saturated_torques << ",\n"
       << "  \"emcy_warnings\": " << t.emcy_warnings << ",\n"
       << "  \"frames_received\": " << t.frames_received << ",\n"
@@ -408,6 +422,58 @@ std::string status_line(const TelemetryStats& stats, double elapsed_s) {
   return buf;
 }
 
+// TELEOPD_TEST_STALL=MS[@S][:spin]: a test hook, never set by a unit file or a config. Once,
+// S seconds (default 1) after running began, the cycle thread stalls for MS ms right after its
+// RPDOs went out: asleep (blocking, as a lock or I/O would), or spinning (its own CPU time). The
+// tests use it for a stall that is teleopd's own (the stall attribution must say so), and for a
+// cycle that stops while the process lives (the watchdog must fire). Said loudly when armed.
+struct TestStall {
+  double after_s = 1.0;
+  long ms = 0;
+  bool spin = false;
+};
+std::optional<TestStall> test_stall_from_environment() {
+  const char* text = std::getenv("TELEOPD_TEST_STALL");
+  if (!text || !*text) return std::nullopt;
+  TestStall t;
+  char* rest = nullptr;
+  t.ms = std::strtol(text, &rest, 10);
+  bool ok = rest != text && t.ms > 0;
+  if (ok && *rest == '@') {
+    const char* after = rest + 1;
+    t.after_s = std::strtod(after, &rest);
+    ok = rest != after && t.after_s >= 0;
+  }
+  if (ok && *rest == ':') {
+    t.spin = std::strcmp(rest + 1, "spin") == 0;
+    ok = t.spin || std::strcmp(rest + 1, "sleep") == 0;
+  } else if (ok) {
+    ok = *rest == '\0';
+  }
+  if (!ok) {
+    throw Error(ErrorKind::usage, std::string("TELEOPD_TEST_STALL: found '") + text +
+                                      "', expected MS[@S][:spin|:sleep] (a test hook: unset it)");
+  }
+  return t;
+}
+
+void stall_cycle_thread(const TestStall& t) noexcept {
+  timespec start{};
+  clock_gettime(CLOCK_MONOTONIC, &start);
+  const std::int64_t end = static_cast<std::int64_t>(start.tv_sec) * 1'000'000'000 + start.tv_nsec + t.ms * 1'000'000;
+  if (!t.spin) {
+    const timespec until{static_cast<time_t>(end / 1'000'000'000), static_cast<long>(end % 1'000'000'000)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &until, nullptr) == EINTR) {
+    }
+    return;
+  }
+  for (;;) {
+    timespec now{};
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    if (static_cast<std::int64_t>(now.tv_sec) * 1'000'000'000 + now.tv_nsec >= end) return;
+  }
+}
+
 }  // namespace
 
 int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) {
@@ -417,6 +483,8 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&signals, s);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
+  // A test hook's setting, refused before anything is touched.
+  const std::optional<TestStall> test_stall = test_stall_from_environment();
   // A calibration's settings and output directory are checked before anything is touched.
   std::unique_ptr<CalibrationRun> calibration;
   if (options.calibrate) calibration = std::make_unique<CalibrationRun>(config, *options.calibrate);
@@ -466,6 +534,25 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
                        config.telemetry.candump.empty() ? nullptr : can_log.get());
   if (calibration) teleop.set_calibration(calibration->per_axis());
   if (link) teleop.set_peer_link(link.get());
+  // The cycle's own account of its time, on this thread (the cycle's): stall_account.hpp.
+  KernelThreadTimes cycle_thread_times;
+  if (!cycle_thread_times.has_run_delay()) {
+    log_warning("stalls: no /proc/thread-self/schedstat on this kernel: no stall is the host's by run delay");
+  }
+  CycleAccountant accountant(cycle_thread_times, std::llround(config.controller.period_s * 1e9));
+  teleop.set_accountant(&accountant);
+  if (test_stall) {
+    log_warning("TELEOPD_TEST_STALL (a test hook): the cycle will stall %ld ms (%s), %.3g s after running began",
+                test_stall->ms, test_stall->spin ? "spinning" : "asleep", test_stall->after_s);
+    teleop.set_stall_hook([&teleop, &clock, t = *test_stall, since = std::int64_t{-1}, done = false](std::uint64_t) mutable {
+      if (done || teleop.state() != RunState::running) return;
+      const std::int64_t now = clock.now_ns();
+      if (since < 0) since = now;
+      if (static_cast<double>(now - since) * 1e-9 < t.after_s) return;
+      done = true;
+      stall_cycle_thread(t);
+    });
+  }
 
   TelemetryOptions topts;
   topts.trace_path = config.telemetry.csv;
@@ -675,18 +762,24 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   bool outputs_ok = !stats.trace_failed && !stats.candump_failed;
   if (!options.summary_path.empty()) {
     outputs_ok = write_summary(options.summary_path, teleop, stats, sim.get(), link.get(), duration, usage,
-                               cycle_faults, cycle_allocations) &&
+                               cycle_faults, cycle_allocations, accountant.totals(),
+                               cycle_thread_times.has_run_delay()) &&
                  outputs_ok;
   }
   const auto& e = teleop.energy();
   std::fprintf(stdout,
                "teleopd: %.1f s, %llu cycles; reclaimed %.4f J%s; damper %.4f J; tank min %.4f J; wake-up latency "
-               "p50 %.1f us p99 %.1f us p99.9 %.1f us max %.1f us; overruns %llu; missed feedback %llu; %s\n",
+               "p50 %.1f us p99 %.1f us p99.9 %.1f us max %.1f us; overruns %llu; missed feedback %llu; stalls host %llu "
+               "(longest %.1f ms), teleopd %llu (longest %.1f ms); %s\n",
                duration, static_cast<unsigned long long>(teleop.totals().cycles), e.reclaimed,
                sim ? (" of " + number(sim->friction_dissipated()) + " J dissipated").c_str() : "", e.damper_extracted,
                e.tank_min, stats.wakeup_latency.p50_us, stats.wakeup_latency.p99_us, stats.wakeup_latency.p999_us,
                stats.wakeup_latency.max_us, static_cast<unsigned long long>(teleop.totals().overruns),
                static_cast<unsigned long long>(teleop.totals().missed_feedback),
+               static_cast<unsigned long long>(accountant.totals().host),
+               1e-6 * static_cast<double>(accountant.totals().longest_host.length_ns),
+               static_cast<unsigned long long>(accountant.totals().teleopd),
+               1e-6 * static_cast<double>(accountant.totals().longest_teleopd.length_ns),
                teleop.stop_cause() == StopCause::shutdown ? "stopped cleanly"
                                                           : ("stopped: " + teleop.stop_message()).c_str());
   // 0 when the run ended as asked (shutdown, or an operator's stop) and kept all its outputs; 1

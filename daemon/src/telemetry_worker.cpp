@@ -4,6 +4,7 @@
 #include <sched.h>
 
 #include <array>
+#include <cstdio>
 #include <optional>
 #include <utility>
 
@@ -32,7 +33,29 @@ struct TelemetryWorker::State {
   LatencyHistogram wakeup, compute, arrival;           // since start
   LatencyHistogram wakeup_interval, compute_interval;  // since the last periodic log
   std::uint64_t missed_at_last_log = 0, overruns_at_last_log = 0, cycles_at_last_log = 0;
+  // Stalls in the interval: by owner, the longest, and how many were logged one by one.
+  std::uint64_t stalls_host = 0, stalls_teleopd = 0;
+  CycleSample longest_stall;
+  int stalls_logged = 0;
 };
+
+namespace {
+// A stall this long is logged on its own line with its evidence (at most kStallLinesPerInterval
+// per statistics interval; the rest are counted in the stats line).
+constexpr std::int32_t kStallLogNs = 5'000'000;
+constexpr int kStallLinesPerInterval = 5;
+
+std::string describe_stall(const CycleSample& s) {
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "%.1f ms, %s's: teleopd %.1f ms, host %.1f ms (cpu %.1f ms, run delay %.1f ms, woken late %.1f ms; "
+                "%d voluntary, %d involuntary switches)",
+                1e-6 * s.stall_ns, to_string(s.stall_owner), 1e-6 * s.stall_teleopd_ns, 1e-6 * s.stall_host_ns,
+                1e-6 * s.stall_cpu_ns, 1e-6 * s.stall_run_delay_ns, 1e-6 * s.stall_woken_late_ns,
+                s.stall_voluntary_switches, s.stall_involuntary_switches);
+  return text;
+}
+}  // namespace
 
 TelemetryWorker::TelemetryWorker(SampleRing& samples, CanLogRing& frames, TelemetryOptions options)
     : samples_(samples),
@@ -179,6 +202,16 @@ void TelemetryWorker::consume(const CycleSample& sample) {
   if (sample.feedback_arrival_ns >= 0) s.arrival.record(sample.feedback_arrival_ns);
   s.wakeup_interval.record(sample.wakeup_latency_ns);
   s.compute_interval.record(sample.compute_ns);
+  if (sample.stall_owner != StallOwner::none) {
+    ++(sample.stall_owner == StallOwner::host ? s.stalls_host : s.stalls_teleopd);
+    ++(sample.stall_owner == StallOwner::host ? s.stats.stalls_host : s.stats.stalls_teleopd);
+    if (sample.stall_ns > s.longest_stall.stall_ns) s.longest_stall = sample;
+    if (sample.stall_ns >= kStallLogNs && s.stalls_logged < kStallLinesPerInterval) {
+      ++s.stalls_logged;
+      log_warning("stall at cycle %llu: %s", static_cast<unsigned long long>(sample.cycle),
+                  describe_stall(sample).c_str());
+    }
+  }
 }
 
 void TelemetryWorker::log_stats(double interval_s) {
@@ -195,17 +228,23 @@ void TelemetryWorker::log_stats(double interval_s) {
   s.overruns_at_last_log = st.overruns;
   s.wakeup_interval.reset();
   s.compute_interval.reset();
+  const std::uint64_t stalls_host = s.stalls_host, stalls_teleopd = s.stalls_teleopd;
+  const std::string longest = stalls_host + stalls_teleopd ? ", longest " + describe_stall(s.longest_stall) : "";
+  s.stalls_host = s.stalls_teleopd = 0;
+  s.longest_stall = CycleSample{};
+  s.stalls_logged = 0;
   lock.unlock();
 
   using ull = unsigned long long;
   log_info(
       "stats %.1f s: state %s, cycles %llu (+%llu), wake-up latency %s; compute %s; "
-      "missed feedback %llu (+%llu), overruns %llu (+%llu), dropped samples %llu frames %llu; "
-      "tank %.6g J, reclaimed %.6g J, damper %.6g J",
+      "missed feedback %llu (+%llu), overruns %llu (+%llu), stalls +%llu (host %llu, teleopd %llu%s), "
+      "dropped samples %llu frames %llu; tank %.6g J, reclaimed %.6g J, damper %.6g J",
       interval_s, st.have_sample ? to_string(st.last.state) : "no samples",
       static_cast<ull>(st.cycles), static_cast<ull>(d_cycles), wake.c_str(), comp.c_str(),
       static_cast<ull>(st.missed_feedback), static_cast<ull>(d_missed),
-      static_cast<ull>(st.overruns), static_cast<ull>(d_overruns),
+      static_cast<ull>(st.overruns), static_cast<ull>(d_overruns), static_cast<ull>(stalls_host + stalls_teleopd),
+      static_cast<ull>(stalls_host), static_cast<ull>(stalls_teleopd), longest.c_str(),
       static_cast<ull>(st.samples_dropped), static_cast<ull>(st.frames_dropped), st.last.tank,
       st.last.reclaimed, st.last.damper_extracted);
 }

@@ -760,6 +760,13 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
 
 void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
                             std::uint16_t overrun) noexcept {
+  const std::int64_t end = clock_.now_ns();
+  const Stall stall = accountant_ ? accountant_->end_cycle(CycleTimeline{.scheduled_ns = scheduled,
+                                                                          .wake_ns = wake,
+                                                                          .end_ns = end,
+                                                                          .waited_ns = feedback_.waited_ns(),
+                                                                          .waited_late_ns = feedback_.waited_late_ns()})
+                                  : Stall{};
   if (!samples_) return;
   CycleSample s;
   s.cycle = totals_.cycles;
@@ -787,7 +794,17 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
     return static_cast<std::int32_t>(std::clamp<std::int64_t>(v, INT32_MIN, INT32_MAX));
   };
   s.wakeup_latency_ns = clamp32(wake - scheduled);
-  s.compute_ns = clamp32(clock_.now_ns() - wake);
+  s.compute_ns = clamp32(end - wake);
+  auto clamp16 = [](std::int64_t v) { return static_cast<std::int16_t>(std::clamp<std::int64_t>(v, 0, INT16_MAX)); };
+  s.stall_owner = stall.owner;
+  s.stall_ns = clamp32(stall.length_ns);
+  s.stall_host_ns = clamp32(stall.host_ns);
+  s.stall_teleopd_ns = clamp32(stall.teleopd_ns);
+  s.stall_cpu_ns = clamp32(stall.cpu_ns);
+  s.stall_run_delay_ns = clamp32(stall.run_delay_ns);
+  s.stall_woken_late_ns = clamp32(stall.woken_late_ns);
+  s.stall_voluntary_switches = clamp16(stall.voluntary_switches);
+  s.stall_involuntary_switches = clamp16(stall.involuntary_switches);
   s.feedback_arrival_ns = clamp32(feedback_ns);
   s.missed_feedback = missed;
   s.overrun_periods = overrun;

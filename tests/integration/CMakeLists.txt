@@ -23,8 +23,10 @@ set_tests_properties(teleopd_instance_lock PROPERTIES LABELS integration TIMEOUT
 
 # The embedded default for 10 s in real time (wall clock): teleopd's own summary must show no
 # allocation and no minor fault in the cycle. The README's 60 s run is the same with 60.
+add_executable(fifo_hog fifo_hog.cpp)
+target_link_libraries(fifo_hog PRIVATE teleop_build_flags)
 add_test(NAME teleopd_realtime_run
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/realtime_run.sh $<TARGET_FILE:teleopd>
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/realtime_run.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:fifo_hog>
           ${PROJECT_SOURCE_DIR}/config/examples/paper-sim.yaml 10)
 set_tests_properties(teleopd_realtime_run PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
 # The tests' teleopd instances take their locks in the build tree, not /run/teleopd: builds that

@@ -95,6 +95,10 @@ class FeedbackCollector {
   // Frames the buses dropped before teleopd read them (the kernel's receive queue overflowed, or
   // the in-memory queue): any of them may have been an EMCY or a bus-off error frame.
   [[nodiscard]] std::uint64_t receive_drops() const noexcept;
+  // This cycle's waits on a bus for feedback (stall_account.hpp): the time spent in them up to
+  // the deadline (intended), and past it (the kernel woke the cycle late: the host's).
+  [[nodiscard]] std::int64_t waited_ns() const noexcept { return waited_ns_; }
+  [[nodiscard]] std::int64_t waited_late_ns() const noexcept { return waited_late_ns_; }
 
  private:
   struct Drive {
@@ -132,6 +136,7 @@ class FeedbackCollector {
   drivers::ForceSensorClient* force_sensor_ = nullptr;
   std::size_t force_bus_ = 0;
   std::int64_t sync_ns_ = 0;
+  std::int64_t waited_ns_ = 0, waited_late_ns_ = 0;
   FrameCounts counts_;
   std::array<drivers::ReceivedFrame, 32> batch_{};
 };

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "teleop/control/joint_vector.hpp"
+#include "teleop/daemon/stall_account.hpp"
 #include "teleop/drivers/can_frame.hpp"
 #include "teleop/drivers/spsc_ring.hpp"
 
@@ -36,6 +37,12 @@ struct CycleSample {
   std::int32_t wakeup_latency_ns = 0, compute_ns = 0, feedback_arrival_ns = -1;
   std::uint16_t missed_feedback = 0;  // feedback frames that did not arrive by the deadline
   std::uint16_t overrun_periods = 0;  // whole periods skipped before this cycle
+  // A cycle that ran past the next period's start, and whose it was (stall_account.hpp); owner
+  // none (and zeros) otherwise, or where the cycle does not account for itself (virtual time).
+  StallOwner stall_owner = StallOwner::none;
+  std::int32_t stall_ns = 0, stall_host_ns = 0, stall_teleopd_ns = 0;
+  std::int32_t stall_cpu_ns = 0, stall_run_delay_ns = 0, stall_woken_late_ns = 0;
+  std::int16_t stall_voluntary_switches = 0, stall_involuntary_switches = 0;
 };
 
 // A CAN frame the cycle sent or received, for the candump-format log.

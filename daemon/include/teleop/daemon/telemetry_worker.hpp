@@ -42,6 +42,7 @@ struct TelemetryStats {
   CycleSample last;                                                   // the most recent sample
   LatencyPercentiles wakeup_latency, compute_time, feedback_arrival;  // since start
   std::uint64_t missed_feedback = 0, overruns = 0;
+  std::uint64_t stalls_host = 0, stalls_teleopd = 0;  // stall_account.hpp, as the samples said
   std::uint64_t samples_dropped = 0, frames_dropped = 0;  // ring drops, from the rings' counters
   std::uint64_t frames_logged = 0;
   std::uint64_t trace_rows = 0, candump_lines = 0;

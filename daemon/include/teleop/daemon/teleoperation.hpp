@@ -198,6 +198,9 @@ class Teleoperation : private FeedbackCollector::Events {
   // the torques just sent act until the drives' RPDO deadline cuts them (docs/design.md
   // "Stalls"). Set it while no cycle runs; it runs on the cycle's thread.
   void set_stall_hook(std::function<void(std::uint64_t cycle)> hook) { stall_hook_ = std::move(hook); }
+  // The real cycle accounts for its own time (stall_account.hpp): each sample then says whether
+  // the cycle stalled and whose the stall was. Set before begin(); must outlive the cycle.
+  void set_accountant(CycleAccountant* accountant) noexcept { accountant_ = accountant; }
 
  private:
   struct Axis;
@@ -279,6 +282,7 @@ class Teleoperation : private FeedbackCollector::Events {
   mutable std::atomic<std::uint32_t> calibration_seq_{0};
   std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
+  CycleAccountant* accountant_ = nullptr;
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
   struct StopRecord {
