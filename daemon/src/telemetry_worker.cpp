@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <optional>
@@ -37,11 +38,13 @@ struct TelemetryWorker::State {
   std::uint64_t stalls_host = 0, stalls_teleopd = 0;
   CycleSample longest_stall;
   int stalls_logged = 0;
+  std::int32_t longest_logged_ns = 0;
 };
 
 namespace {
 // A stall this long is logged on its own line with its evidence (at most kStallLinesPerInterval
-// per statistics interval; the rest are counted in the stats line).
+// per statistics interval, then only one longer than all logged; the rest are counted in the
+// stats line).
 constexpr std::int32_t kStallLogNs = 5'000'000;
 constexpr int kStallLinesPerInterval = 5;
 
@@ -206,8 +209,12 @@ void TelemetryWorker::consume(const CycleSample& sample) {
     ++(sample.stall_owner == StallOwner::host ? s.stalls_host : s.stalls_teleopd);
     ++(sample.stall_owner == StallOwner::host ? s.stats.stalls_host : s.stats.stalls_teleopd);
     if (sample.stall_ns > s.longest_stall.stall_ns) s.longest_stall = sample;
-    if (sample.stall_ns >= kStallLogNs && s.stalls_logged < kStallLinesPerInterval) {
+    // Past the interval's quota, a stall longer than every one logged is still logged: the
+    // longest (the one that may have stopped the drives) is never left out.
+    if (sample.stall_ns >= kStallLogNs &&
+        (s.stalls_logged < kStallLinesPerInterval || sample.stall_ns > s.longest_logged_ns)) {
       ++s.stalls_logged;
+      s.longest_logged_ns = std::max(s.longest_logged_ns, sample.stall_ns);
       log_warning("stall at cycle %llu: %s", static_cast<unsigned long long>(sample.cycle),
                   describe_stall(sample).c_str());
     }
@@ -233,6 +240,7 @@ void TelemetryWorker::log_stats(double interval_s) {
   s.stalls_host = s.stalls_teleopd = 0;
   s.longest_stall = CycleSample{};
   s.stalls_logged = 0;
+  s.longest_logged_ns = 0;
   lock.unlock();
 
   using ull = unsigned long long;

@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: operation-one-bus operation-two-bus   (declared: run-all fails a name without a result line)
 # Scenario 1: teleop-vcan-sim and teleopd as separate processes, on one bus (vcan0) and on two
 # (vcan0 + vcan1): start-up to operation enabled, VCAN_DURATION s running, clean stop. Checked:
 # teleopd's exit status and --summary (state "stopped", stop_cause "shutdown"), and a candump

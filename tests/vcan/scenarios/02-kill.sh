@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: kill-emulator kill-daemon   (declared: run-all fails a name without a result line)
 # Scenario 2 (one-bus config):
 #  kill-emulator: SIGKILL teleop-vcan-sim in operation. teleopd must go to safe stop (summary
 #    stop_cause "feedback lost" or "drive failed") and zero the torques within its configured

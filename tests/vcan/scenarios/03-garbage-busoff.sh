@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: garbage-ignored bus-off-safe-stop   (declared: run-all fails a name without a result line)
 # Scenario 3 (one-bus config), one teleopd run:
 #  garbage-ignored: in operation, cansend injects frames that belong to nobody (unknown 11- and
 #    29-bit ids, remote requests, an SDO response nobody asked for) and a malformed TPDO1 (wrong

@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: replay   (declared: run-all fails a name without a result line)
 # Scenario 4: canplayer replays teleopd's own candump-format log (telemetry.candump of scenario
 # 1's one-bus run) onto a fresh vcan (VCAN_REPLAY_IFACE, which nobody else uses), and candump
 # there must see exactly the same frames in the same order (ids, flags, data; not timestamps).

@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: driver-tests   (declared: run-all fails a name without a result line)
 # Scenario 5: the driver tests that need a real kernel CAN interface (test_drivers, the
 # SocketCanVcan and LinkControlVcan suites, on ${IFACE0}), and the LinkControl suite, whose
 # "lo is not CAN" check needs a kernel that knows the link type. One result per test
@@ -28,6 +29,10 @@ skipped=$(grep -c '^\[  SKIPPED \] [A-Za-z]*\.' "$dir/gtest.log")
 if [ "$rc" -ne 0 ] || [ "$failed" -gt 0 ]; then
   show "$dir/gtest.log" "test_drivers output"
   result $name FAIL "test_drivers exit $rc: $passed passed, $failed failed, $skipped skipped"
+elif [ "$skipped" -gt 0 ]; then
+  # On a kernel with vcan every one of these can run: a skip means the test never met the bus.
+  show "$dir/gtest.log" "test_drivers output"
+  result $name FAIL "$skipped of the vcan tests skipped on a kernel that has vcan ($passed passed)"
 elif [ "$passed" -eq 0 ]; then
   show "$dir/gtest.log" "test_drivers output"
   result $name FAIL "no test passed ($skipped skipped): the filter '$filter' matched nothing usable"

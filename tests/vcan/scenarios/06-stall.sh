@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: stall-long stall-short   (declared: run-all fails a name without a result line)
 # Scenario 6 (one-bus config): stalls of teleopd, by SIGSTOP and SIGCONT in operation
 # (docs/design.md "Stalls"). teleop-vcan-sim polls every period with or without frames, so it sees
 # the SYNCs missing, advances its plant in real time with the torques the drives hold, and each

@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: real-drives-eds real-drives-tolerated real-drives-refused   (declared: run-all fails a name without a result line)
 # Scenario 7 (issue 12): teleopd against emulated drives that behave like real ones, one quirk per
 # drive (sim.drives in configs/real-drives.yaml), and an `eds:` file written by the emulator.
 #   real-drives-eds        teleop-vcan-sim --write-eds DIR writes node-1.eds; `teleopd --check-config`

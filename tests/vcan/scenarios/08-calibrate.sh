@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: calibrate-quick   (declared: run-all fails a name without a result line)
 # Scenario 8 (issue 11): `teleopd calibrate --quick` against teleop-vcan-sim over vcan, through the
 # same buses, start-up, safety and real-time cycle as a run.
 #   calibrate-quick  the slave axis of configs/one-bus.yaml (0.1 N Coulomb, 2 N·s/m, sigma 0.5 mm):

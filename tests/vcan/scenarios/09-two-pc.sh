@@ -1,4 +1,5 @@
 #!/bin/sh
+# VCAN-RESULTS: two-pc-netem two-pc-cut   (declared: run-all fails a name without a result line)
 # Scenario 9 (issue 14): role master and role slave as two teleopd processes over Cyclone DDS, each
 # in its own network namespace, joined by a veth pair as two PCs on a link, each driving its own
 # side's emulated devices on an in-process sim bus (the embedded default's §V config, cut per role,

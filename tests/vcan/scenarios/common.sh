@@ -212,24 +212,37 @@ wait_daemon() {
   DAEMON_PID=""
 }
 
-# host_stalled LOG DEADLINE_MS: 0 when the teleopd whose output is LOG was stopped by a drive's RPDO
-# deadline (EMCY 0x8250) or SYNC monitor (0xFF01) while its own cycle woke at least DEADLINE_MS
-# late in the statistics interval of the stop (the first stats line after "-> safe_stop"; without
-# one, the run's worst, from teleopd's last line "teleopd: ... max X us; ... stopped: CAUSE").
-# The drives did what they must; what the scenario tests did not happen. Seen here: teleopd's
-# cycle 50-98 ms late while the emulator polled every 10 ms (its fault line gives its own poll
-# gap), once right at the start of operation. Inferred, not proven: TCG translating the running
-# cycle's code on its first pass, or the host leaving teleopd's vCPU unscheduled (the guest kernel
-# reported no RT throttling or lockup). Sets HOST_STALL to a sentence saying so, with the
-# interval's compute time (a cycle that blocks inside itself shows there).
+# host_stalled LOG DEADLINE_MS: 0 when the teleopd whose output is LOG was stopped by a drive's
+# RPDO deadline (EMCY 0x8250) or SYNC monitor (0xFF01), the last stall teleopd logged before its
+# safe stop ("stall at cycle N: L ms, OWNER's: ...", stall_account.hpp) lasted at least
+# DEADLINE_MS, and its evidence gives it to the host: run delay (the thread runnable and not
+# running) or a late wake-up from an intended wait (the VM stood still). The drives did what they
+# must; what the scenario tests did not happen. A stall that the evidence gives teleopd (its CPU
+# time, blocking outside its waits) is not excused: it returns 1, with HOST_STALL saying why, for
+# the failure. There is no whole-run fallback: without such a stall line, no excuse. And one run
+# again per tier run at most (VCAN_WORK/retries): a second stall fails. Sets HOST_STALL to a
+# sentence with the evidence and, where the emulator logged a fault, its own longest poll gap (the
+# whole VM stood still when that is as long).
 host_stalled() {
+  HOST_STALL=""
   _last=$(grep '^teleopd: .*wake-up latency' "$1" 2>/dev/null | tail -n 1)
   case $_last in *"stopped: "*0x8250*|*"stopped: "*0xFF01*) ;; *) return 1 ;; esac
-  _stats=$(awk '/-> safe_stop/ {seen = 1; next} seen && /stats .*wake-up latency/ {print; exit}' "$1")
-  _max_us=$(echo "${_stats:-$_last}" | sed -n 's/.*wake-up latency[^;]* max \([0-9.]*\) us.*/\1/p')
-  _compute_us=$(echo "$_stats" | sed -n 's/.*compute [^;]* max \([0-9.]*\) us.*/\1/p')
-  [ -n "$_max_us" ] && awk -v m="$_max_us" -v d="$2" 'BEGIN{exit !(m >= 1000 * d)}' || return 1
-  HOST_STALL="teleopd's cycle woke $(awk -v m="$_max_us" 'BEGIN{printf "%.1f", m / 1000}') ms late$( [ -n "$_stats" ] && echo " in the interval of the stop (compute max $(awk -v m="${_compute_us:-0}" 'BEGIN{printf "%.1f", m / 1000}') ms)"), past the drives' $2 ms deadline, and they stopped it (${_last##*stopped: })"
+  _stall=$(awk '/-> safe_stop/ {exit} /stall at cycle/ {line = $0} END {print line}' "$1")
+  [ -n "$_stall" ] || return 1
+  _ms=$(echo "$_stall" | sed -n 's/.*stall at cycle [0-9]*: \([0-9.]*\) ms.*/\1/p')
+  awk -v m="${_ms:-0}" -v d="$2" 'BEGIN{exit !(m >= d)}' || return 1
+  _evidence=${_stall#*stall at cycle }
+  case $_stall in
+    *", host's:"*) ;;
+    *) HOST_STALL="the stall that stopped the drives was teleopd's own, not the host's: $_evidence"; return 1 ;;
+  esac
+  _retries=$(cat "$VCAN_WORK/retries" 2>/dev/null || echo 0)
+  if [ "$_retries" -ge 1 ]; then
+    HOST_STALL="a host stall ($_evidence), but this tier run has already been run again once"
+    return 1
+  fi
+  echo $((_retries + 1)) >"$VCAN_WORK/retries"
+  HOST_STALL="a stall of the host stopped the drives (${_last##*stopped: }): cycle $_evidence, past their $2 ms deadline"
 }
 
 # set_aside_stalled NAME DIR: after host_stalled, the line that says so (VCAN-RETRY), the
