@@ -356,6 +356,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"injected_slave_J\": " << number(e.injected_slave) << ",\n"
       << "  \"wakeup_latency\": " << pct(stats.wakeup_latency) << ",\n"
       << "  \"compute_time\": " << pct(stats.compute_time) << ",\n"
+      << "  \"cycle_cpu_time\": " << pct(stats.cycle_cpu_time) << ",\n"
       << "  \"feedback_arrival\": " << pct(stats.feedback_arrival) << ",\n"
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"

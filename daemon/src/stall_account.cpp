@@ -55,8 +55,8 @@ Stall StallAccounting::end_cycle(const CycleTimeline& cycle, const ThreadTimes& 
     // end of its work.
     const std::int64_t start = std::max(cycle.scheduled_ns, previous_end_ns_);
     s.length_ns = cycle.end_ns - start;
+    s.cpu_ns = at_end.cpu_ns - previous_.cpu_ns;  // every cycle: it sleeps on none
     if (s.length_ns >= period_ns_) {
-      s.cpu_ns = at_end.cpu_ns - previous_.cpu_ns;
       s.run_delay_ns = at_end.run_delay_ns - previous_.run_delay_ns;
       s.voluntary_switches = at_end.voluntary_switches - previous_.voluntary_switches;
       s.involuntary_switches = at_end.involuntary_switches - previous_.involuntary_switches;

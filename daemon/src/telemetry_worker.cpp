@@ -31,7 +31,7 @@ struct TelemetryWorker::State {
 
   // Under mutex_.
   TelemetryStats stats;
-  LatencyHistogram wakeup, compute, arrival;           // since start
+  LatencyHistogram wakeup, compute, arrival, cpu;      // since start
   LatencyHistogram wakeup_interval, compute_interval;  // since the last periodic log
   std::uint64_t missed_at_last_log = 0, overruns_at_last_log = 0, cycles_at_last_log = 0;
   // Stalls in the interval: by owner, the longest, and how many were logged one by one.
@@ -54,7 +54,7 @@ std::string describe_stall(const CycleSample& s) {
                 "%.1f ms, %s's: teleopd %.1f ms, host %.1f ms (cpu %.1f ms, run delay %.1f ms, woken late %.1f ms; "
                 "%d voluntary, %d involuntary switches)",
                 1e-6 * s.stall_ns, to_string(s.stall_owner), 1e-6 * s.stall_teleopd_ns, 1e-6 * s.stall_host_ns,
-                1e-6 * s.stall_cpu_ns, 1e-6 * s.stall_run_delay_ns, 1e-6 * s.stall_woken_late_ns,
+                1e-6 * s.cpu_ns, 1e-6 * s.stall_run_delay_ns, 1e-6 * s.stall_woken_late_ns,
                 s.stall_voluntary_switches, s.stall_involuntary_switches);
   return text;
 }
@@ -203,6 +203,7 @@ void TelemetryWorker::consume(const CycleSample& sample) {
   s.wakeup.record(sample.wakeup_latency_ns);
   s.compute.record(sample.compute_ns);
   if (sample.feedback_arrival_ns >= 0) s.arrival.record(sample.feedback_arrival_ns);
+  if (sample.cpu_ns >= 0) s.cpu.record(sample.cpu_ns);
   s.wakeup_interval.record(sample.wakeup_latency_ns);
   s.compute_interval.record(sample.compute_ns);
   if (sample.stall_owner != StallOwner::none) {
@@ -263,6 +264,7 @@ TelemetryStats TelemetryWorker::snapshot() const {
   st.wakeup_latency = state_->wakeup.percentiles();
   st.compute_time = state_->compute.percentiles();
   st.feedback_arrival = state_->arrival.percentiles();
+  st.cycle_cpu_time = state_->cpu.percentiles();
   return st;
 }
 

@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_control_step bench_control_step.cpp)
 target_link_libraries(bench_control_step PRIVATE teleop::control benchmark::benchmark teleop_build_flags)
+add_executable(bench_cycle_accounting bench_cycle_accounting.cpp)
+target_link_libraries(bench_cycle_accounting PRIVATE teleop::daemon benchmark::benchmark teleop_build_flags)

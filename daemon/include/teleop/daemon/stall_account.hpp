@@ -62,7 +62,8 @@ enum class StallOwner : std::uint8_t { none, host, teleopd };
 struct Stall {
   std::int64_t length_ns = 0;      // from when the cycle could start (its schedule, or the end of
                                    // the one before, whichever is later) to the end of its work
-  std::int64_t cpu_ns = 0;         // the thread's CPU time in that window
+  std::int64_t cpu_ns = 0;         // the thread's CPU time in that window (set for every cycle,
+                                   // a stall or not: the cycle's own cost)
   std::int64_t run_delay_ns = 0;   // runnable, not running
   std::int64_t woken_late_ns = 0;  // in an intended wait past its deadline (sleep + feedback waits)
   std::int64_t host_ns = 0;        // max(run delay, woken late): the host's, at least

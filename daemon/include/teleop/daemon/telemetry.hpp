@@ -37,11 +37,14 @@ struct CycleSample {
   std::int32_t wakeup_latency_ns = 0, compute_ns = 0, feedback_arrival_ns = -1;
   std::uint16_t missed_feedback = 0;  // feedback frames that did not arrive by the deadline
   std::uint16_t overrun_periods = 0;  // whole periods skipped before this cycle
+  // The cycle thread's CPU time in this cycle; -1 where the cycle does not account for itself
+  // (virtual time).
+  std::int32_t cpu_ns = -1;
   // A cycle that ran past the next period's start, and whose it was (stall_account.hpp); owner
-  // none (and zeros) otherwise, or where the cycle does not account for itself (virtual time).
+  // none (and zeros) otherwise.
   StallOwner stall_owner = StallOwner::none;
   std::int32_t stall_ns = 0, stall_host_ns = 0, stall_teleopd_ns = 0;
-  std::int32_t stall_cpu_ns = 0, stall_run_delay_ns = 0, stall_woken_late_ns = 0;
+  std::int32_t stall_run_delay_ns = 0, stall_woken_late_ns = 0;
   std::int16_t stall_voluntary_switches = 0, stall_involuntary_switches = 0;
 };
 

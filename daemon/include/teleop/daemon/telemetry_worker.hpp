@@ -41,6 +41,7 @@ struct TelemetryStats {
   bool have_sample = false;
   CycleSample last;                                                   // the most recent sample
   LatencyPercentiles wakeup_latency, compute_time, feedback_arrival;  // since start
+  LatencyPercentiles cycle_cpu_time;  // the cycle thread's CPU time per cycle (none in virtual time)
   std::uint64_t missed_feedback = 0, overruns = 0;
   std::uint64_t stalls_host = 0, stalls_teleopd = 0;  // stall_account.hpp, as the samples said
   std::uint64_t samples_dropped = 0, frames_dropped = 0;  // ring drops, from the rings' counters
