@@ -7,7 +7,8 @@
 # its own side's drives: the master's joint is the §V user's position source, the slave's meets
 # the wall).
 #   1. both run 6 s: both reach running, exchange records (summary peer counters > 0), both tanks >= 0,
-#      no allocation in either cycle while running, no energy created on either side (each one's
+#      no allocation in either cycle while running, each side stopped as asked or by the drives on
+#      a stall its own accounting gives the host, no energy created on either side (each one's
 #      plant truth net of what its tank received) and neither received more than the other sent;
 #      then role local for 6 s: the §V figures side by side, the slave's reclaim within 10 % of local's;
 #      (only when all three ran to their duration: a 37 ms stall under ctest -j2 once faulted run
@@ -78,6 +79,24 @@ done
 failures=0
 fail() { echo "FAIL $*"; failures=$((failures + 1)); }
 field() { sed -n "s/.*\"$2\": \([^,}]*\).*/\1/p" "$1" | head -1; }
+# why_stopped JSON: nothing when the run stopped as asked (shutdown), or when the drives' monitors
+# (EMCY 0x8250 / 0xFF01) stopped it on a stall that its own accounting gives the host and that
+# lasted as long as the paper config's monitors (20 ms): docs/design.md "Whose stall". Otherwise
+# says why that stop is a failure.
+why_stopped() {
+  python3 - "$1" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+cause, st = s["stop_cause"], s["stalls"]
+own, host = st["longest_teleopd"], st["longest_host"]
+if cause == "shutdown":
+    sys.exit(0)
+if ("0x8250" in cause or "0xFF01" in cause) and host["length_ms"] >= 20 and own["length_ms"] < 5:
+    sys.exit(0)
+print(f"stopped by {cause!r}; longest stall of the host's {host['length_ms']:.1f} ms (run delay {host['run_delay_ms']:.1f}, "
+      f"woken late {host['woken_late_ms']:.1f}), of teleopd's own {own['length_ms']:.1f} ms (cpu {own['cpu_ms']:.1f})")
+PY
+}
 wait_running() {  # LOG... : each says running within 30 s
   for _ in $(seq 300); do
     local all=1
@@ -106,6 +125,8 @@ for side in m s; do
        "reclaim_ratio $(field "$json" reclaim_ratio), delay_mean_ms $(field "$json" delay_mean_ms)," \
        "longest_silence_ms $(field "$json" longest_silence_ms), energy_created_J $(field "$json" energy_created_J), stop: $(field "$json" stop_cause)"
   [ "${received:-0}" -gt 0 ] && [ "${energy:-0}" -gt 0 ] && [ "${running:-0}" -gt 0 ] || fail "run 1 $side: no exchange"
+  why=$(why_stopped "$json") || fail "run 1 $side: could not read the stop of $json"
+  [ -z "$why" ] || fail "run 1 $side: $why"
   awk -v t="$tank_min" 'BEGIN { exit !(t >= 0) }' || fail "run 1 $side: tank_min_J $tank_min < 0"
   allocations=$(field "$json" cycle_allocations_while_running)
   [ "$allocations" = 0 ] || fail "run 1 $side: $allocations allocations in the cycle while running"
@@ -127,6 +148,8 @@ done
 # three ran to their duration, of a reclaim that works (local's above half).
 "$teleopd" --config "$paper" --duration 6 --summary "$work/local.json" --no-status-line 2>"$work/local.log"
 local_cause=$(field "$work/local.json" stop_cause)
+why=$(why_stopped "$work/local.json") || fail "run 1 local: could not read the stop of local.json"
+[ -z "$why" ] || fail "run 1 local: $why"
 echo "run 1 local: rms_force_error_N $(field "$work/local.json" rms_force_error_N)," \
      "rms_position_error_m $(field "$work/local.json" rms_position_error_m), reclaim_ratio $(field "$work/local.json" reclaim_ratio), stop: $local_cause"
 stops="$(field "$work/m.json" stop_cause) $(field "$work/s.json" stop_cause) $local_cause"
@@ -135,7 +158,7 @@ if [ "$stops" = '"shutdown" "shutdown" "shutdown"' ]; then
     'BEGIN { exit !(one > 0.5 && two >= 0.9 * one && two <= 1.1 * one) }' ||
     fail "run 1: the slave reclaimed $(field "$work/s.json" reclaim_ratio) of its friction, local $(field "$work/local.json" reclaim_ratio)"
 else
-  echo "run 1: stopped by $stops (master, slave, local; a host stall past the drives' deadline?): no reclaim comparison"
+  echo "run 1: stopped by $stops (master, slave, local; a host stall past the drives' deadline, by its evidence): no reclaim comparison"
 fi
 
 # 2. The slave killed: the master stops on silence.
