@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <string>
 #include <functional>
+#include <limits>
 #include <memory>
 
 #include "allocation_counter.hpp"
@@ -23,8 +24,8 @@
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/experiments.hpp"
-#include "teleop/sim/reclaim_audit.hpp"
 
 #ifndef TELEOP_SOURCE_DIR
 #error "TELEOP_SOURCE_DIR must point at the repository"
@@ -61,6 +62,7 @@ struct TorqueSteps {
   void add(const control::JointVector& master, const control::JointVector& slave) {
     if (last_master.size() == master.size()) {
       sum_squares += (master - last_master).squaredNorm() + (slave - last_slave).squaredNorm();
+      sum_abs += (master - last_master).cwiseAbs().sum() + (slave - last_slave).cwiseAbs().sum();
     }
     max_abs = std::max({max_abs, master.cwiseAbs().maxCoeff(), slave.cwiseAbs().maxCoeff()});
     last_master = master;
@@ -72,8 +74,15 @@ struct TorqueSteps {
                                    encoder.quantization_step * encoder.quantization_step / 12.0);
     return 5.0 * sigma * std::sqrt(sum_squares) + 4.0 * 5.0 * sigma * max_abs;
   }
+  // Without encoder noise the measurement error is the quantization's alone, deterministic and
+  // within one step (the encoder rounds towards minus infinity): the difference is at most
+  // step·sum |d tau| plus the two end terms, step·|tau| each.
+  [[nodiscard]] double quantization_bound(const sim::EncoderModel& encoder) const {
+    return encoder.quantization_step * (sum_abs + 2.0 * max_abs);
+  }
   control::JointVector last_master, last_slave;
   double sum_squares = 0.0;
+  double sum_abs = 0.0;
   double max_abs = 0.0;
 };
 
@@ -83,6 +92,7 @@ struct Rig {
   explicit Rig(const config::TeleopdConfig& c, std::uint64_t seed = 1,
                const config::TeleopdConfig* devices = nullptr)
       : config(c) {
+    encoder_count = config::quantization_step(config.devices.slave[0]);
     for (const auto& b : config.buses) {
       drivers::MemoryBusOptions bus_options;
       bus_options.seed = seed;
@@ -100,6 +110,7 @@ struct Rig {
     emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(devices ? *devices : config), device_endpoints,
                                                      emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant(), config.controller.tank.initial_energy);
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
     scheduled = clock.now;
@@ -112,11 +123,11 @@ struct Rig {
   void step() {
     for (auto& b : buses) b->set_time_ns(clock.now);
     teleop->cycle(scheduled, overrun);
-    // The simulation's ground truth, observed as the runner does: after each running cycle.
-    if (teleop->totals().running_cycles != running_cycles_seen) {
-      running_cycles_seen = teleop->totals().running_cycles;
-      reclaim_audit.observe(teleop->controller().energy().reclaimed, peer->friction_dissipated());
-    }
+    // The simulation's ground truth, observed as the runner does: after each cycle; the reclaim
+    // after each running one.
+    const bool ran = teleop->totals().running_cycles != running_cycles_seen;
+    running_cycles_seen = teleop->totals().running_cycles;
+    audit->observe(emulator->plant(), teleop->controller().energy(), ran);
     const std::int64_t next = scheduled + period;
     overrun = 0;
     if (clock.now >= next) {
@@ -128,6 +139,7 @@ struct Rig {
       scheduled = next;
     }
     torque_steps.add(teleop->commanded_master(), teleop->commanded_slave());
+    window_steps.add(teleop->commanded_master(), teleop->commanded_slave());
   }
   // Steps until `done` or `max_cycles`; returns the cycles taken.
   int run_until(const std::function<bool()>& done, int max_cycles) {
@@ -159,7 +171,22 @@ struct Rig {
   std::uint16_t overrun = 0;   // periods skipped before it
   TorqueSteps torque_steps;
   std::uint64_t running_cycles_seen = 0;
-  sim::ReclaimAudit reclaim_audit;  // over the running cycles
+  std::unique_ptr<sim::EnergyAudit> audit;  // the plant's truth: energy created, reclaim excess
+  TorqueSteps window_steps;  // since the last begin_window()
+  double encoder_count = 0.0;  // one count of the drives' 0x6064, m
+  // Every rig checks the reclaim against the plant: never more than the friction really
+  // dissipated, beyond the estimator's tolerance (passivity.estimator.tolerance, 0.5 mJ: its
+  // promise, with probability 0.999 per hour). A positive control that trips it on purpose clears
+  // this and checks the audit itself.
+  bool check_reclaim_audit = true;
+  ~Rig() {
+    if (check_reclaim_audit && std::isfinite(audit->max_reclaim_excess_J())) {
+      EXPECT_LE(audit->max_reclaim_excess_J(), reclaim_bound())
+          << "reclaimed beyond the friction the plant dissipated (ReclaimAudit)";
+    }
+  }
+  [[nodiscard]] double reclaim_bound() const { return config.controller.estimator.tolerance; }
+  [[nodiscard]] bool noise_free() const { return config.plant.encoder.noise_sigma == 0.0; }
 
   // The actuators' work as the tank booked it, and as the plant received it (its exact books).
   [[nodiscard]] double booked_actuator_work() const {
@@ -171,16 +198,41 @@ struct Rig {
     return p.master_actuator + p.slave_actuator;
   }
   [[nodiscard]] double books_noise_bound() const { return torque_steps.bound(config.plant.encoder); }
+  // How far the books may be from the plant's actuator work. Encoder noise: books_noise_bound().
+  // Without noise the error is the encoder's quantization, deterministic; in motion a sample
+  // crosses ~2.6 steps of 9.58e-5 m (§V at 0.25 m/s), so it is taken as white with the uniform
+  // error's sigma, step/sqrt(12), the same 5 sigma bound (3.4 mJ over 10 s of §V; its worst
+  // case, step·sum |d tau|, is 0.1 J, useless). Without quantization either, what is left is
+  // the drives' 0x6064 count (1e-7 m), bounded by its worst case, and the one-period pairing of
+  // torque and displacement, which is exact: a few µJ.
+  [[nodiscard]] double books_bound() const {
+    if (!noise_free() || config.plant.encoder.quantization_step > 0.0) return books_noise_bound();
+    sim::EncoderModel count;
+    count.quantization_step = encoder_count;
+    count.noise_sigma = 0.0;
+    return torque_steps.quantization_bound(count);
+  }
+  void begin_window() { window_steps = TorqueSteps{}; }
 };
 
-// Passivity against the plant's truth: what the actuators put into the devices is at most the
-// tank's initial energy plus the friction energy really dissipated, up to the books' noise bound.
+// The plant's truth, with no noise in the books: a noise-free run may create at most this (J).
+// The tank's initial energy is stored energy (passivity holds with respect to it), so this is
+// over what was stored at the start: the plant's books are exact to the integrator, and what is
+// left is what the books can miss without noise (books_bound(): ~1 mJ of quantization).
+constexpr double kNoiseFreeCreatedBound = 1e-3;
+
+// Passivity against the plant's truth (sim::EnergyAudit): at no time did the devices put out
+// at their ports (user, environment) more than was stored at the start, up to the books' noise
+// bound with encoder noise, kNoiseFreeCreatedBound without.
+double created_bound(const Rig& rig) {
+  return rig.noise_free() ? kNoiseFreeCreatedBound : rig.books_noise_bound();
+}
 void expect_no_energy_created(const Rig& rig, const std::string& what) {
-  const double in = rig.plant_actuator_work();
-  const double allowed = rig.config.controller.tank.initial_energy + rig.peer->friction_dissipated();
-  EXPECT_LE(in, allowed + rig.books_noise_bound())
-      << what << ": the actuators did " << in << " J of work on the plant, the tank had " << allowed
-      << " J (initial + friction dissipated), noise bound " << rig.books_noise_bound() << " J";
+  const double created = rig.audit->max_energy_created_J();
+  EXPECT_LE(created, created_bound(rig))
+      << what << ": energy created (plant truth) " << created << " J, bound " << created_bound(rig) << " J; "
+      << "the actuators did " << rig.plant_actuator_work() << " J of work on the plant, friction dissipated "
+      << rig.peer->friction_dissipated() << " J";
 }
 
 // The §V figures through CANopen agree with teleop-sim's (no CAN) within the stated tolerance.
@@ -229,23 +281,26 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
   EXPECT_GE(e.reclaimed / dissipated, 0.9);
-  EXPECT_LE(rig.reclaim_audit.max_excess_J(), 1e-3);
+  EXPECT_LE(rig.audit->max_reclaim_excess_J(), 1e-3);
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }
 
 // The books against the plant's truth: the actuator work the tank booked is the work the plant
-// received, within the noise bound; over §V, and over a run whose stiffness saturates the slave's
-// drive (booking the request instead of the clamped torque fails this by joules).
+// received, within books_bound(); over §V, over a run whose stiffness saturates the slave's drive
+// (booking the request instead of the clamped torque fails this by joules), and at Sec5Gains'
+// stiffest gain (10 000 N/m, where books and plant are most likely to part). Each with the
+// encoder's noise, without it (the quantization alone: to the millijoule), and exact (no
+// quantization either: to the microjoule). No energy created, by the plant's truth.
+enum class Encoder { noisy, quantized, exact };
 struct BooksCase {
   const char* name;
   double stiffness;
   double torque_limit_per_mille;
+  Encoder encoder = Encoder::noisy;
 };
-class BooksAgainstThePlant : public ::testing::TestWithParam<BooksCase> {};
 
-TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
-  const BooksCase& c = GetParam();
+config::TeleopdConfig books_config(const BooksCase& c) {
   auto config = paper_config();
   config.controller.gains.slave_stiffness[0] = c.stiffness;
   for (auto* side : {&config.devices.master, &config.devices.slave}) {
@@ -254,16 +309,31 @@ TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
   config.controller.actuators.master[0].torque_limit = 0.01 * c.torque_limit_per_mille;  // 10 N rated
   config.controller.actuators.slave[0].torque_limit = 0.01 * c.torque_limit_per_mille;
   config.safety.max_position_error = 0.0;
-  Rig rig(config);
+  if (c.encoder != Encoder::noisy) config.plant.encoder.noise_sigma = 0.0;  // the same plant otherwise
+  if (c.encoder == Encoder::exact) config.plant.encoder.quantization_step = 0.0;
+  return config;
+}
+
+class BooksAgainstThePlant : public ::testing::TestWithParam<BooksCase> {};
+
+TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
+  const BooksCase& c = GetParam();
+  Rig rig(books_config(c));
   rig.start();
   for (int k = 0; k < 10000; ++k) rig.step();
   const double booked = rig.booked_actuator_work();
   const double plant = rig.plant_actuator_work();
   RecordProperty("booked_J", std::to_string(booked));
   RecordProperty("plant_J", std::to_string(plant));
-  RecordProperty("noise_bound_J", std::to_string(rig.books_noise_bound()));
+  RecordProperty("books_bound_J", std::to_string(rig.books_bound()));
+  RecordProperty("energy_created_J", std::to_string(rig.audit->max_energy_created_J()));
   RecordProperty("saturated", std::to_string(rig.teleop->totals().saturated_torques));
-  EXPECT_NEAR(booked, plant, rig.books_noise_bound())
+  std::printf("%s: booked %.6f J, plant %.6f J, difference %.3g J (bound %.3g J); energy created %.3g J (bound "
+              "%.3g J), reclaim excess %.3g J\n",
+              c.name, booked, plant, booked - plant, rig.books_bound(), rig.audit->max_energy_created_J(),
+              created_bound(rig), rig.audit->max_reclaim_excess_J());
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_NEAR(booked, plant, rig.books_bound())
       << c.name << ": " << rig.teleop->totals().saturated_torques << " saturated torques";
   if (c.torque_limit_per_mille < 1000) {
     EXPECT_GT(rig.teleop->totals().saturated_torques, 100u);
@@ -272,9 +342,113 @@ TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
   expect_no_energy_created(rig, c.name);
 }
 
-INSTANTIATE_TEST_SUITE_P(Daemon, BooksAgainstThePlant,
-                         ::testing::Values(BooksCase{"section5", 100.0, 3000}, BooksCase{"saturating", 1000.0, 30}),
-                         [](const auto& param_info) { return std::string(param_info.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, BooksAgainstThePlant,
+    ::testing::Values(BooksCase{"section5", 100.0, 3000}, BooksCase{"saturating", 1000.0, 30},
+                      BooksCase{"stiff", 10000.0, 3000},
+                      BooksCase{"section5_noise_free", 100.0, 3000, Encoder::quantized},
+                      BooksCase{"saturating_noise_free", 1000.0, 30, Encoder::quantized},
+                      BooksCase{"stiff_noise_free", 10000.0, 3000, Encoder::quantized},
+                      BooksCase{"section5_exact_encoder", 100.0, 3000, Encoder::exact},
+                      BooksCase{"stiff_exact_encoder", 10000.0, 3000, Encoder::exact}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// Positive control of the books' check: the controller not told the drives' torque limit books
+// the clamped torque's request, not what acted; noise-free, the check that passes above (8 µJ
+// against its 0.47 mJ bound) reports twice its bound.
+TEST(DaemonOverMemoryBus, BooksOfTheRequestNotWhatActedFailTheBooksCheck) {
+  auto config = books_config({"saturating_noise_free", 1000.0, 30, Encoder::quantized});
+  config.controller.actuators.master[0].torque_limit = std::numeric_limits<double>::infinity();
+  config.controller.actuators.slave[0].torque_limit = std::numeric_limits<double>::infinity();
+  Rig rig(config);
+  rig.check_reclaim_audit = false;  // not this control's subject
+  rig.start();
+  for (int k = 0; k < 10000; ++k) rig.step();
+  const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
+  std::printf("books of the request: booked - plant %.3g J (bound %.3g J)\n", difference, rig.books_bound());
+  EXPECT_GT(std::abs(difference), rig.books_bound());  // measured: 10.3 mJ against 4.8 mJ
+}
+
+// A stiff undamped wall (200 N/m, no damping; the user at 3 rad/s, as the delay experiment's
+// stiff wall) through teleopd's cycle: the slave bounces off it every stroke, where the PD's
+// sampled, one-period-late stiffness is active and the damper and limiter have to hold the loop
+// passive. The plant's energy created stays within created_bound(): 1 mJ without encoder noise,
+// the books' noise bound with it; at the Sec5Gains' stiffest gain too (10 000 N/m, the limiter
+// binding). Positive controls, the same runs with a mechanism off, must trip the same checks:
+//  - the limiter off at 10 000 N/m: the tank goes below zero, the plant creates tens of mJ
+//    (the safety's tank check stops the run, after the fact);
+//  - the slave's friction configured 3 times the plant's and the energy balance guard off: the
+//    reclaim over-credits (audit excess in joules) and, with the damper idle on a full tank, the
+//    loop spends it at the ports.
+struct WallCase {
+  const char* name;
+  double stiffness;
+  bool noise = false;
+  std::function<void(config::TeleopdConfig&)> switch_off{};  // set: a positive control
+};
+class StiffUndampedWall : public ::testing::TestWithParam<WallCase> {};
+
+TEST_P(StiffUndampedWall, ThePlantCreatesNoEnergy) {
+  const WallCase& c = GetParam();
+  auto config = paper_config();
+  config.plant.wall.stiffness = 200.0;
+  config.plant.wall.damping = 0.0;
+  config.plant.user.omega = 3.0;
+  if (!c.noise) config.plant.encoder.noise_sigma = 0.0;
+  config.controller.gains.slave_stiffness[0] = c.stiffness;
+  config.safety.max_position_error = 0.0;
+  config.safety.max_velocity = 5.0;
+  if (c.switch_off) c.switch_off(config);
+  Rig rig(config);
+  rig.check_reclaim_audit = !c.switch_off;  // a control checks the audit itself, below
+  rig.start();
+  for (int k = 0; k < 5000 && rig.teleop->state() == RunState::running; ++k) rig.step();
+  const double created = rig.audit->max_energy_created_J();
+  const double excess = rig.audit->max_reclaim_excess_J();
+  RecordProperty("energy_created_J", std::to_string(created));
+  RecordProperty("reclaim_excess_J", std::to_string(excess));
+  std::printf("%s: energy created %.3g J (bound %.3g J), reclaim excess %.3g J (bound %.3g J), tank min %.3g J, %s\n",
+              c.name, created, created_bound(rig), excess, rig.reclaim_bound(),
+              rig.teleop->controller().energy().tank_min, rig.teleop->stop_message().c_str());
+  if (!c.switch_off) {
+    EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+    EXPECT_GT(rig.plant_actuator_work(), 0.5);  // it did push against the wall
+    EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);
+    expect_no_energy_created(rig, c.name);
+  } else {
+    EXPECT_GT(created, created_bound(rig)) << c.name << ": the check did not trip";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, StiffUndampedWall,
+    ::testing::Values(WallCase{"section5_gains", 100.0}, WallCase{"section5_gains_noisy", 100.0, true},
+                      WallCase{"stiff_gains", 10000.0},
+                      WallCase{"stiff_gains_no_limiter", 10000.0, false,
+                               [](config::TeleopdConfig& c) { c.controller.tank.limit_torques = false; }},
+                      WallCase{"friction_overestimated", 100.0, false,
+                               [](config::TeleopdConfig& c) {
+                                 c.controller.slave_friction[0].coulomb *= 3.0;
+                                 c.controller.slave_friction[0].viscous *= 3.0;
+                                 c.controller.slave_balance[0].mass = 0.0;  // the guard against a wrong model
+                               }}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// The reclaim audit's positive control: with the friction over-estimated and the energy balance
+// guard off, every rig's reclaim check (Rig::~Rig) trips: excess far above the 0.5 mJ tolerance.
+TEST(DaemonOverMemoryBus, AnOverestimatedFrictionTripsTheReclaimAudit) {
+  auto config = paper_config();
+  config.controller.slave_friction[0].coulomb *= 1.5;
+  config.controller.slave_friction[0].viscous *= 1.5;
+  config.controller.slave_balance[0].mass = 0.0;
+  Rig rig(config);
+  rig.check_reclaim_audit = false;
+  rig.start();
+  for (int k = 0; k < 3000; ++k) rig.step();
+  std::printf("friction 1.5 x the plant's: reclaim excess %.3g J (bound %.3g J)\n", rig.audit->max_reclaim_excess_J(),
+              rig.reclaim_bound());
+  EXPECT_GT(rig.audit->max_reclaim_excess_J(), 10.0 * rig.reclaim_bound());
+}
 
 TEST(DaemonOverMemoryBus, TheCycleMakesNoHeapAllocation) {
   Rig rig(paper_config());
@@ -744,3 +918,4 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
 
 }  // namespace
 }  // namespace teleop::daemon
+
