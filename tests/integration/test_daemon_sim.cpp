@@ -139,7 +139,6 @@ struct Rig {
       scheduled = next;
     }
     torque_steps.add(teleop->commanded_master(), teleop->commanded_slave());
-    window_steps.add(teleop->commanded_master(), teleop->commanded_slave());
   }
   // Steps until `done` or `max_cycles`; returns the cycles taken.
   int run_until(const std::function<bool()>& done, int max_cycles) {
@@ -172,7 +171,6 @@ struct Rig {
   TorqueSteps torque_steps;
   std::uint64_t running_cycles_seen = 0;
   std::unique_ptr<sim::EnergyAudit> audit;  // the plant's truth: energy created, reclaim excess
-  TorqueSteps window_steps;  // since the last begin_window()
   double encoder_count = 0.0;  // one count of the drives' 0x6064, m
   // Every rig checks the reclaim against the plant: never more than the friction really
   // dissipated, beyond the estimator's tolerance (passivity.estimator.tolerance, 0.5 mJ: its
@@ -212,7 +210,6 @@ struct Rig {
     count.noise_sigma = 0.0;
     return torque_steps.quantization_bound(count);
   }
-  void begin_window() { window_steps = TorqueSteps{}; }
 };
 
 // The plant's truth, with no noise in the books: a noise-free run may create at most this (J).
@@ -824,24 +821,51 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundaryWithoutAllocating) {
 }
 
 // Stalls of teleopd (docs/design.md "Stalls"), injected by the cycle's test hook right after the
-// RPDOs of a cycle went out, on the §V scenario in motion: the drives hold the torques just sent
-// until their RPDO deadline (safety.drive_deadline_ms, 0x1400:05) cuts them, and the emulated
-// plant moves on with the clock meanwhile. Longer than the deadline: the drives fault with EMCY
-// 0x8250 (RPDO timeout) and teleopd safe-stops on it; shorter: nothing but a late cycle. Always:
-// the tank never below zero, and no energy created in the plant (its own books).
+// RPDOs of a cycle went out, on the §V scenario in motion: the drives hold the torques latched at
+// that cycle's SYNC until their RPDO deadline (safety.drive_deadline_ms, 0x1400:05) cuts them, and
+// the emulated plant moves on with the clock meanwhile. Longer than the deadline: the drives fault
+// with EMCY 0x8250 (RPDO timeout) and teleopd safe-stops on it; shorter: nothing but a late cycle.
+//
+// The energy checks are over the stall's window (from its cycle's SYNC to 1200 cycles on, or to the
+// stop and 200 cycles after), not over the run, whose minimum is the start-up dip:
+//  - the held torques' work, plant truth, over the stall: at most what they can do in
+//    h = min(stall, deadline), sum_j |tau_j|·(|v_j|·h + a_j·h²/2) with v_j the joint's velocity at the
+//    stall's start and a_j the most it can gain per second from the held torque alone (|tau|/m at
+//    the slave, out of contact here; A·omega² at the master, a position source). It grows with the
+//    stall up to the deadline and not past it: the drive's deadline is what bounds a stall;
+//  - the books: shorter than the deadline, the cycle after the stall books the held torques' work
+//    from the measured displacement over the stall, so within what one displacement's error can
+//    book, sum_j |tau_j|·delta with delta = 5·sqrt(2)·sigma + step (the limiter's; 65 µJ without
+//    noise); longer, nothing of it is booked (the drives fault, teleopd stops): the work the books
+//    missed over the window (plant actuator work less booked) is the held work, and the tank at
+//    the stall's start covers it;
+//  - the tank never below zero over the window, and the plant's energy created over the window at
+//    most the tank at its start (plus created_bound(): the books' noise, or 1 mJ without).
+// Positive control: the drives' deadline and SYNC monitor off (teleopd does not write 0x1400:05, the
+// emulator monitors no SYNC; the limiter still reserves for 20 ms): a 100 ms stall's held torques
+// act for 100 ms and the first check reports them above its bound.
 struct StallCase {
   const char* name;
   int stall_ms;
+  bool noise = true;
+  bool monitors_off = false;  // the positive control
 };
 class StallOfTeleopd : public ::testing::TestWithParam<StallCase> {};
 
 TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
   const StallCase& c = GetParam();
-  Rig rig(paper_config());
-  const std::int64_t deadline_ns = std::int64_t{rig.config.safety.drive_deadline_ms} * 1'000'000;
-  ASSERT_EQ(rig.config.safety.drive_deadline_ms, 20u);  // paper-sim.yaml
+  auto config = paper_config();
+  if (!c.noise) config.plant.encoder.noise_sigma = 0.0;
+  auto devices = config;
+  if (c.monitors_off) {
+    config.safety.drive_deadline_ms = 0;   // not written to the drives; controller.stall keeps 20 ms
+    devices.canopen.sync_timeout_ms = 0;   // the emulated drives' SYNC monitor
+  }
+  Rig rig(config, 1, &devices);
+  const std::int64_t deadline_ns = std::int64_t{paper_config().safety.drive_deadline_ms} * 1'000'000;
+  ASSERT_EQ(deadline_ns, 20'000'000);  // paper-sim.yaml
   rig.start();
-  for (int k = 0; k < 3000; ++k) rig.step();  // 3 s into §V: moving, torques not zero
+  for (int k = 0; k < 3000; ++k) rig.step();  // 3 s into §V: moving, torques not zero, no contact
   ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
   ASSERT_GT(rig.applied_torque(), 0.0);
 
@@ -855,12 +879,29 @@ TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
   });
   rig.step();
   ASSERT_EQ(sent_ns, rig.clock.now - stall_ns);
-  const double slave_held = rig.emulator->slave_torque()[0];  // latched at this cycle's SYNC: it acts on
+  // The window starts at the stall cycle's SYNC: the plant is there, and the torques latched at it
+  // are those held through the stall.
+  const auto& plant = rig.emulator->plant();
+  const double slave_held = rig.emulator->slave_torque()[0];
+  const double master_held = rig.emulator->master_torque()[0];
+  const double slave_speed = std::abs(plant.slave_velocity()[0]), master_speed = std::abs(plant.master_velocity()[0]);
+  const double work_at_start = rig.plant_actuator_work(), booked_at_start = rig.booked_actuator_work();
+  const double created_at_start = rig.audit->energy_created_J();
+  const double tank_at_start = rig.teleop->controller().energy().tank;
+  double tank_min = tank_at_start;
   const std::uint64_t caught_up = rig.emulator->counters().catch_up_periods;
   rig.step();  // the cycle after the stall: its SYNC shows the emulator the time that passed
+  const double held_work = rig.plant_actuator_work() - work_at_start;
+  const double booked_for_stall = rig.booked_actuator_work() - booked_at_start;  // by the catch-up
   EXPECT_EQ(rig.emulator->counters().catch_up_periods - caught_up,
             static_cast<std::uint64_t>(std::max(0, c.stall_ms - 1)));  // whole periods, the plant with the clock
-  const bool past_deadline = stall_ns > deadline_ns;  // no RPDO from sent_ns to the next cycle's
+  const bool past_deadline = !c.monitors_off && stall_ns > deadline_ns;  // no RPDO from sent_ns to the next cycle's
+  auto step_window = [&](int cycles) {
+    for (int k = 0; k < cycles; ++k) {
+      rig.step();
+      tank_min = std::min(tank_min, rig.teleop->controller().energy().tank);
+    }
+  };
   if (past_deadline) {
     rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 5);
     ASSERT_EQ(rig.teleop->state(), RunState::safe_stop) << c.name;
@@ -881,30 +922,65 @@ TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
       EXPECT_NE(slave.torque_at(sent_ns + deadline_ns - 1), 0);
     }
     EXPECT_EQ(slave.torque_at(sent_ns + deadline_ns), 0);
+    step_window(200);
+    EXPECT_EQ(rig.applied_torque(), 0.0);
   } else {
-    for (int k = 0; k < 1000; ++k) rig.step();
+    step_window(1000);
     EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
     EXPECT_EQ(rig.emulator->slave_drive(0).fault_cause(), sim::FaultCause::none);
+    step_window(200);
   }
-  for (int k = 0; k < 200; ++k) rig.step();
+
+  // What the held torques can do in the time they act (above).
+  const double acting_s = 1e-9 * static_cast<double>(c.monitors_off ? stall_ns : std::min(stall_ns, deadline_ns));
+  const auto& model = plant.model();
+  const double slave_accel = std::abs(slave_held) / model.slave.mass;
+  const double master_accel = model.user.amplitude * model.user.omega * model.user.omega;
+  auto reach = [&](double deadline_s) {
+    return std::abs(slave_held) * (slave_speed * deadline_s + 0.5 * slave_accel * deadline_s * deadline_s) +
+           std::abs(master_held) * (master_speed * deadline_s + 0.5 * master_accel * deadline_s * deadline_s);
+  };
+  const double held_bound = reach(std::min(acting_s, 1e-9 * static_cast<double>(deadline_ns)));
+  const double unbooked = (rig.plant_actuator_work() - work_at_start) - (rig.booked_actuator_work() - booked_at_start);
+  const double delta = control::displacement_error_bound(rig.config.plant.encoder.noise_sigma,
+                                                         rig.config.plant.encoder.quantization_step);
+  const double catch_up_bound = (std::abs(slave_held) + std::abs(master_held)) * delta;
+  const double created_in_window = rig.audit->energy_created_J() - created_at_start;
+  RecordProperty("held_work_J", std::to_string(held_work));
+  RecordProperty("booked_for_stall_J", std::to_string(booked_for_stall));
+  RecordProperty("tank_min_in_window_J", std::to_string(tank_min));
+  std::printf("%s (deadline %u ms): %s; held torques' work %.4g J (bound %.4g J at %.0f ms), booked for it %.4g J "
+              "(within %.2g J), unbooked over the window %.3g J, tank at the start %.4g J, its minimum over the "
+              "window %.4g J, energy created over the window %.3g J\n",
+              c.name, rig.config.safety.drive_deadline_ms,
+              past_deadline ? "drives torque-off, safe stop" : "running", held_work, held_bound,
+              1e3 * std::min(acting_s, 1e-9 * static_cast<double>(deadline_ns)), booked_for_stall, catch_up_bound,
+              unbooked, tank_at_start, tank_min, created_in_window);
+  if (c.monitors_off) {
+    EXPECT_GT(held_work, held_bound) << c.name << ": the check did not trip";
+    return;
+  }
+  EXPECT_LE(held_work, held_bound) << c.name;
   if (past_deadline) {
-    EXPECT_EQ(rig.applied_torque(), 0.0);
+    EXPECT_NEAR(booked_for_stall, 0.0, catch_up_bound) << "a stall past the deadline is not booked";
+    EXPECT_NEAR(unbooked, held_work, catch_up_bound);
+    EXPECT_LE(unbooked, tank_at_start);
+  } else {
+    EXPECT_NEAR(booked_for_stall, held_work, catch_up_bound) << "the catch-up books the stall";
   }
-  const double tank_min = rig.teleop->controller().energy().tank_min;
-  RecordProperty("tank_min_J", std::to_string(tank_min));
-  std::printf("stall %d ms (deadline %u ms): %s, tank minimum %.6g J, plant actuator work %.6g J, friction "
-              "dissipated %.6g J\n",
-              c.stall_ms, rig.config.safety.drive_deadline_ms,
-              past_deadline ? "drives torque-off, safe stop" : "running",
-              tank_min, rig.plant_actuator_work(), rig.peer->friction_dissipated());
-  EXPECT_GE(tank_min, 0.0) << c.name << ": tank minimum " << tank_min << " J";
+  EXPECT_GE(tank_min, 0.0) << c.name << ": tank minimum over the stall's window " << tank_min << " J";
+  EXPECT_LE(created_in_window, tank_at_start + created_bound(rig)) << c.name;
   expect_no_energy_created(rig, c.name);
 }
 
-INSTANTIATE_TEST_SUITE_P(Daemon, StallOfTeleopd,
-                         ::testing::Values(StallCase{"stall_5ms", 5}, StallCase{"stall_15ms", 15},
-                                           StallCase{"stall_30ms", 30}, StallCase{"stall_100ms", 100}),
-                         [](const auto& param_info) { return std::string(param_info.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, StallOfTeleopd,
+    ::testing::Values(StallCase{"stall_5ms", 5}, StallCase{"stall_15ms", 15}, StallCase{"stall_30ms", 30},
+                      StallCase{"stall_100ms", 100}, StallCase{"stall_5ms_noise_free", 5, false},
+                      StallCase{"stall_15ms_noise_free", 15, false}, StallCase{"stall_30ms_noise_free", 30, false},
+                      StallCase{"stall_100ms_noise_free", 100, false},
+                      StallCase{"stall_100ms_no_drive_deadline", 100, false, true}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
 
 TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
   Rig rig(paper_config());
