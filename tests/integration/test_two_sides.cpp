@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <span>
@@ -27,6 +28,7 @@
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
+#include "teleop/sim/energy_audit.hpp"
 
 #ifndef TELEOP_SOURCE_DIR
 #error "TELEOP_SOURCE_DIR must point at the repository"
@@ -86,6 +88,7 @@ struct SideOptions {
   int drive_deadline_ms = 0;        // > 0: replaces safety.drive_deadline_ms
   bool use_drive_velocity = false;  // true: every axis uses its drive's velocity
   std::string slave_velocity_noise{};  // with it: the slave axis's velocity_noise_sigma and velocity_lag_ms
+  std::function<void(config::TeleopdConfig&)> tweak{};  // on the parsed config, before anything is built
 };
 
 // Replaces every "KEY VALUE" line's value (KEY with its indentation and colon).
@@ -138,6 +141,7 @@ struct Side {
       : config(config::parse_teleopd_config(side_text(role, options), "side.yaml")),
         link(out, in) {
     config.telemetry.status_socket.clear();
+    if (options.tweak) options.tweak(config);
     auto& bus = buses.emplace_back(std::make_unique<drivers::MemoryBus>());
     drivers::MemoryEndpointOptions endpoint;
     endpoint.name = config.buses.front().name;
@@ -146,21 +150,54 @@ struct Side {
     drivers::CanBus* device_side = &bus->add_endpoint(endpoint);
     emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(config), std::span(&device_side, 1));
     peer = std::make_unique<EmulatorPeer>(*emulator);
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant(), config.controller.tank.initial_energy);
     teleop = std::make_unique<Teleoperation>(config, std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
                                              peer.get(), clock);
     if (role != config::Role::local) teleop->set_peer_link(&link);
   }
+  // Every side checks its reclaim against its plant (sim::EnergyAudit): never more than the
+  // friction really dissipated, beyond the estimator's tolerance (0.5 mJ). A positive control
+  // that trips it clears check_reclaim_audit and checks the audit itself.
+  ~Side() {
+    if (check_reclaim_audit && std::isfinite(audit->max_reclaim_excess_J())) {
+      EXPECT_LE(audit->max_reclaim_excess_J(), config.controller.estimator.tolerance)
+          << "reclaimed beyond the friction the plant dissipated (ReclaimAudit)";
+    }
+  }
+  Side(const Side&) = delete;
+  Side& operator=(const Side&) = delete;
   void cycle(std::int64_t now) {
     buses.front()->set_time_ns(now);
     teleop->cycle(now);
+    // The plant's truth after each cycle as teleopd's embedded emulator keeps it; the reclaim
+    // after each running one. With a role the audit's energy created is net of what this side's
+    // tank received from the peer (received - sent).
+    const bool ran = teleop->totals().running_cycles != running_cycles_seen;
+    running_cycles_seen = teleop->totals().running_cycles;
+    audit->observe(emulator->plant(), teleop->energy(), ran);
   }
   config::TeleopdConfig config;
   MemoryPeerLink link;
   std::vector<std::unique_ptr<drivers::MemoryBus>> buses;
   std::unique_ptr<sim::DeviceEmulator> emulator;
   std::unique_ptr<EmulatorPeer> peer;
+  std::unique_ptr<sim::EnergyAudit> audit;
   std::unique_ptr<Teleoperation> teleop;
+  std::uint64_t running_cycles_seen = 0;
+  bool check_reclaim_audit = true;
 };
+
+// The pair's energy created, from the plants of both sides (sim::energy_delivered_net: each
+// plant's port work and what its slave holds, its own drives' only): what the two put out at the
+// user and the environment beyond what both tanks and the slave held at the start. No net
+// receipt: the link carries no physical energy, and energy sent and not (yet) received is held
+// by neither tank. Each side's own figure (its audit) counts its net receipt from the other as
+// put in; since a record arrives only after it was sent, the sides' net receipts sum to at most
+// zero, and the pair's is at most the sum of the sides' (docs/design.md "Roles").
+double pair_energy_created(const Side& master, const Side& slave) {
+  return sim::energy_delivered_net(master.emulator->plant()) + sim::energy_delivered_net(slave.emulator->plant()) -
+         master.audit->stored_at_start_J() - slave.audit->stored_at_start_J();
+}
 
 struct Pair {
   explicit Pair(const SideOptions& options = {})
@@ -176,6 +213,7 @@ struct Pair {
     master.cycle(clock.now);
     if (with_slave) slave.cycle(clock.now);
     clock.now += period;
+    max_energy_created_J = std::max(max_energy_created_J, pair_energy_created(master, slave));
   }
   bool both_running() const {
     return master.teleop->state() == RunState::running && slave.teleop->state() == RunState::running;
@@ -190,21 +228,25 @@ struct Pair {
   Wire to_slave, to_master;
   Side master, slave;
   std::int64_t period = 0;
+  double max_energy_created_J = -std::numeric_limits<double>::infinity();  // pair_energy_created, over the steps
 };
 
 // §V's figures over `cycles` running cycles, from the plants' truth where they hold it: tracking
 // (the master's joint against the slave's), the master's torque against the slave's measured force
 // (as the summary's rms_force_error_N), the share of the slave's friction reclaimed.
-// Also the running maximum, over those cycles, of what the slave's tank was credited beyond what
-// friction had dissipated in its plant (the truth): never above 0 when passive.
+// Also the plants' truth (sim::EnergyAudit) over the run: the most the slave's tank was ever
+// credited beyond what friction had dissipated in its plant, and the most energy created, by
+// each side net of its receipts and by the pair (pair_energy_created; local: its one plant).
 struct Section5Figures {
   double tracking_rms_m = 0.0, force_rms_N = 0.0, reclaim_ratio = 0.0, tank_min_master_J = 0.0, tank_min_slave_J = 0.0;
   double max_reclaim_excess_J = -std::numeric_limits<double>::infinity();
+  double created_master_J = 0.0, created_slave_J = 0.0, created_J = 0.0;
 };
 
-double reclaim_excess(const Teleoperation& slave_side, const sim::Plant& slave_plant) {
-  return slave_side.energy().reclaimed - slave_plant.energy().slave_friction();
-}
+// The plants' energy created, J: the bound of teleop-sim delay's and the vcan tier's scenario 9
+// (energy_created_J <= 1e-3 J). The tanks start at 10 mJ each and the figure is about minus what
+// they hold, so it is the promise itself: nothing out beyond what was stored.
+constexpr double kCreatedBound = 1e-3;
 
 double rms_force(const Teleoperation& master_side) {
   const auto& t = master_side.totals();
@@ -233,8 +275,9 @@ Section5Figures local_section5(const SideOptions& options, int startup, int cycl
     local.cycle(clock.now);
     const double e = plant.master_position()[0] - plant.slave_position()[0];
     sq += e * e;
-    f.max_reclaim_excess_J = std::max(f.max_reclaim_excess_J, reclaim_excess(*local.teleop, plant));
   }
+  f.max_reclaim_excess_J = local.audit->max_reclaim_excess_J();
+  f.created_J = f.created_master_J = f.created_slave_J = local.audit->max_energy_created_J();
   EXPECT_EQ(local.teleop->state(), RunState::running) << local.teleop->stop_message();
   f.tracking_rms_m = std::sqrt(sq / cycles);
   f.force_rms_N = rms_force(*local.teleop);
@@ -258,8 +301,11 @@ Section5Figures pair_section5(Pair& pair, int cycles, int& startup) {
     allocations += scope.count();
     const double e = pair.master.emulator->plant().master_position()[0] - slave_plant.slave_position()[0];
     sq += e * e;
-    f.max_reclaim_excess_J = std::max(f.max_reclaim_excess_J, reclaim_excess(*pair.slave.teleop, slave_plant));
   }
+  f.max_reclaim_excess_J = pair.slave.audit->max_reclaim_excess_J();
+  f.created_master_J = pair.master.audit->max_energy_created_J();
+  f.created_slave_J = pair.slave.audit->max_energy_created_J();
+  f.created_J = pair.max_energy_created_J;
   EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
   EXPECT_EQ(allocations, 0U);
   f.tracking_rms_m = std::sqrt(sq / cycles);
@@ -271,8 +317,22 @@ Section5Figures pair_section5(Pair& pair, int cycles, int& startup) {
 }
 
 void print(const char* what, const Section5Figures& f) {
-  std::printf("%s: tracking %.4f m, force error %.4f N, reclaimed %.1f %%, tank min %.4f / %.4f J\n", what,
-              f.tracking_rms_m, f.force_rms_N, 100.0 * f.reclaim_ratio, f.tank_min_master_J, f.tank_min_slave_J);
+  std::printf("%s: tracking %.4f m, force error %.4f N, reclaimed %.1f %%, tank min %.4f / %.4f J, energy created "
+              "%.3g J (master %.3g, slave %.3g)\n",
+              what, f.tracking_rms_m, f.force_rms_N, 100.0 * f.reclaim_ratio, f.tank_min_master_J, f.tank_min_slave_J,
+              f.created_J, f.created_master_J, f.created_slave_J);
+}
+
+// The plants' verdict on a pair: no energy created by the pair, nor by either side net of its
+// receipts, and the link accounted: neither tank received more than the other's sent.
+void expect_pair_creates_no_energy(const Pair& pair, const Section5Figures& f) {
+  EXPECT_LE(f.created_J, kCreatedBound) << "the pair, by both plants";
+  EXPECT_LE(f.created_master_J, kCreatedBound) << "the master's side, net of its receipts";
+  EXPECT_LE(f.created_slave_J, kCreatedBound) << "the slave's side, net of its receipts";
+  const auto& m = pair.master.teleop->energy();
+  const auto& s = pair.slave.teleop->energy();
+  EXPECT_LE(m.received, s.sent);
+  EXPECT_LE(s.received, m.sent);
 }
 
 // `cycles` of §V with OPTIONS for the pair and for role local on the same cycles, printed under
@@ -293,6 +353,8 @@ Section5Comparison compare_with_local(const SideOptions& options, int cycles, co
   EXPECT_GE(c.two.tank_min_slave_J, 0.0);
   EXPECT_LE(c.two.max_reclaim_excess_J, 1e-12);  // the slave's plant: credited <= dissipated
   EXPECT_LE(c.local.max_reclaim_excess_J, 1e-12);
+  expect_pair_creates_no_energy(pair, c.two);
+  EXPECT_LE(c.local.created_J, kCreatedBound);
   return c;
 }
 
@@ -309,6 +371,7 @@ TEST(TwoSides, BothRunTheSection5ScenarioExchangeAndKeepTheirTanks) {
   EXPECT_EQ(m.peer_push_refused + s.peer_push_refused, 0U);
   EXPECT_GE(two.tank_min_master_J, 0.0);
   EXPECT_GE(two.tank_min_slave_J, 0.0);
+  expect_pair_creates_no_energy(pair, two);
   const auto& master_plant = pair.master.emulator->plant();
   const auto& slave_plant = pair.slave.emulator->plant();
   EXPECT_NE(master_plant.energy().master_actuator, 0.0);  // the master's drive fed back the wall
@@ -382,6 +445,7 @@ TEST(DriveVelocity, ADeclaredErrorBoundReclaimsMoreAndNeverMoreThanFrictionDissi
   print("drive velocity, error declared", declared);
   for (const Section5Figures* run : {&differentiated, &undeclared, &declared}) {
     EXPECT_LE(run->max_reclaim_excess_J, 1e-12);
+    EXPECT_LE(run->created_J, kCreatedBound);
     EXPECT_GE(run->tank_min_slave_J, 0.0);
   }
   // Measured (paper-sim.yaml's 20 ms drive deadline): force error 0.154 N undeclared, 0.109 N
@@ -389,6 +453,64 @@ TEST(DriveVelocity, ADeclaredErrorBoundReclaimsMoreAndNeverMoreThanFrictionDissi
   EXPECT_GE(declared.reclaim_ratio, undeclared.reclaim_ratio);
   EXPECT_LT(declared.force_rms_N, 0.9 * undeclared.force_rms_N);
 }
+
+// The pair's energy by the plants of both sides (pair_energy_created), with what crossed the link
+// accounted (each side net of its receipts; neither received more than the other sent), on §V and
+// on the stiff undamped wall (200 N/m, no damping, the user at 3 rad/s), noise-free: at most
+// kCreatedBound. Positive control: the slave's friction configured 3 times the plant's and its
+// energy balance guard off, on the wall: the slave's tank is credited joules that were never
+// dissipated, it sends them on, the master spends them, and both checks trip (the pair's and the
+// slave side's reclaim audit).
+struct PairCase {
+  const char* name;
+  bool stiff_wall = false;
+  bool overestimated_friction = false;  // the positive control
+};
+class PairEnergy : public ::testing::TestWithParam<PairCase> {};
+
+TEST_P(PairEnergy, ThePlantsOfBothSidesCreateNoEnergy) {
+  const PairCase& c = GetParam();
+  SideOptions options{.drive_deadline_ms = 2};
+  options.tweak = [c](config::TeleopdConfig& config) {
+    config.plant.encoder.noise_sigma = 0.0;
+    if (c.stiff_wall) {
+      config.plant.wall.stiffness = 200.0;
+      config.plant.wall.damping = 0.0;
+      config.plant.user.omega = 3.0;
+      config.safety.max_position_error = 0.0;
+      config.safety.max_velocity = 5.0;
+    }
+    if (c.overestimated_friction) {
+      config.controller.slave_friction[0].coulomb *= 3.0;
+      config.controller.slave_friction[0].viscous *= 3.0;
+      config.controller.slave_balance[0].mass = 0.0;
+    }
+  };
+  Pair pair(options);
+  pair.slave.check_reclaim_audit = !c.overestimated_friction;
+  int startup = 0;
+  const Section5Figures f = pair_section5(pair, 5000, startup);
+  print(c.name, f);
+  const auto& m = pair.master.teleop->energy();
+  const auto& s = pair.slave.teleop->energy();
+  std::printf("  sent master %.4f J slave %.4f J, received master %.4f J slave %.4f J, slave reclaim excess %.3g J\n",
+              m.sent, s.sent, m.received, s.received, pair.slave.audit->max_reclaim_excess_J());
+  EXPECT_GT(s.sent, 0.0);
+  EXPECT_GT(m.sent, 0.0);
+  if (!c.overestimated_friction) {
+    expect_pair_creates_no_energy(pair, f);
+    EXPECT_GE(f.tank_min_master_J, 0.0);
+    EXPECT_GE(f.tank_min_slave_J, 0.0);
+  } else {
+    EXPECT_GT(f.created_J, kCreatedBound) << "the pair's check did not trip";
+    EXPECT_GT(pair.slave.audit->max_reclaim_excess_J(), pair.slave.config.controller.estimator.tolerance);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(TwoSides, PairEnergy,
+                         ::testing::Values(PairCase{"section5_noise_free"}, PairCase{"stiff_wall_noise_free", true},
+                                           PairCase{"stiff_wall_friction_overestimated", true, true}),
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {
   Pair pair;
