@@ -6,6 +6,7 @@
 
 #include "teleop/control/side_controller.hpp"
 #include "teleop/sim/channel_model.hpp"
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/experiments.hpp"
 
 namespace teleop::sim {
@@ -114,8 +115,8 @@ DelayRun run_delay_once(const control::ControllerParameters& params, const Plant
                           .torque_scale_slave = slave.output().torque_scale});
     }
     if (k < steps) plant.advance(applied_master, applied_slave, T);
-    const PlantEnergy& e = plant.energy();
-    run.energy_created_J = std::max(run.energy_created_J, e.master_actuator - e.environment - stored_at_start);
+    // One plant, both sides' drives: the pair's figure, no net receipt (energy_audit.hpp).
+    run.energy_created_J = std::max(run.energy_created_J, energy_created(plant, stored_at_start));
   }
 
   const double samples = static_cast<double>(steps + 1);

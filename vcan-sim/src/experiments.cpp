@@ -1,5 +1,6 @@
 #include "teleop/sim/experiments.hpp"
 
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/reclaim_audit.hpp"
 
 #include <algorithm>
@@ -39,7 +40,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   m.master_position.setZero(joints);
   m.slave_position.setZero(joints);
   ClosedLoopSummary summary;
-  ReclaimAudit audit;
+  EnergyAudit audit(plant, controller.energy().initial);
   double force_error_sq = 0.0, tracking_sq = 0.0;
   long model_binding = 0;
 
@@ -64,7 +65,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
     commanded_slave = out.slave_torque;
     const double dissipated = plant.energy().slave_friction();
 
-    audit.observe(energy.reclaimed, dissipated);
+    audit.observe(plant, energy);
     const double force_error = applied_master[0] - m.interaction_force[0];
     force_error_sq += force_error * force_error;
     const double tracking = plant.master_position()[0] - plant.slave_position()[0];
@@ -96,7 +97,8 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   const auto& energy = controller.energy();
   const double samples = static_cast<double>(steps + 1);
   summary.duration_s = plant.time();
-  summary.max_reclaim_excess_J = audit.max_excess_J();
+  summary.max_reclaim_excess_J = audit.max_reclaim_excess_J();
+  summary.max_energy_created_J = audit.max_energy_created_J();
   summary.friction_dissipated_J = plant.energy().slave_friction();
   summary.reclaimed_J = energy.reclaimed;
   summary.damper_energy_J = energy.damper_extracted;

@@ -1,6 +1,8 @@
 // The paper's experiments, checked against what the control-core issue asks them to show.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -248,27 +250,97 @@ TEST(Sweep, CasesCarryMedianLatencyDamperAndTank) {
 
 // The limiter's promise across gains: slave stiffness {100, 1000, 3000, 10000} x damping {10, 100}
 // on the §V scenario, 20 seeds each: the tank never goes below zero (with limit_torques, the
-// default). Where gains are unusable this shows as lost transparency, not as energy from nowhere.
+// default). Where gains are unusable this shows as lost transparency, not as energy from nowhere,
+// and the plant says so too (energy_audit.hpp; the ledger's tank alone would not see books that
+// part from the plant): the friction credited never beyond what was dissipated (the estimator's
+// tolerance, 0.5 mJ), and the energy created at most the books' noise bound. The limiter keeps the
+// books' tank >= 0; the plant's true work differs from the books by the torques' work on the
+// encoder's error, sum e(k)·(tau(k-2) - tau(k-1)) (docs/design.md "The books' noise bound"), zero
+// mean, 5 standard deviations sigma_e·sqrt(sum d tau²) plus the end terms. At 10 000 N/m, where the
+// limiter holds the tank at zero, the plant does receive some of that: up to 5.9 mJ (seed 17),
+// within its bound. Noise-free the books are the plant's to the quantization and the energy
+// created is at most 1 mJ (NoiseFreeCreatesAtMostAMillijoule).
+struct TorqueSteps {
+  void add(double master, double slave) {
+    if (any) sum_squares += (master - last_master) * (master - last_master) + (slave - last_slave) * (slave - last_slave);
+    max_abs = std::max({max_abs, std::abs(master), std::abs(slave)});
+    last_master = master;
+    last_slave = slave;
+    any = true;
+  }
+  [[nodiscard]] double bound(const EncoderModel& e) const {
+    const double sigma = std::sqrt(e.noise_sigma * e.noise_sigma + e.quantization_step * e.quantization_step / 12.0);
+    return 5.0 * sigma * std::sqrt(sum_squares) + 4.0 * 5.0 * sigma * max_abs;
+  }
+  double last_master = 0.0, last_slave = 0.0, sum_squares = 0.0, max_abs = 0.0;
+  bool any = false;
+};
+
 TEST(Sec5Gains, TankNeverBelowZeroAcrossStiffnessDampingAndSeeds) {
+  const double tolerance = ControllerParameters::paper_table1().estimator.tolerance;
   for (double stiffness : {100.0, 1000.0, 3000.0, 10000.0}) {
     for (double damping : {10.0, 100.0}) {
-      double worst = 1e9;
-      std::uint64_t worst_seed = 0;
+      double worst = 1e9, most_created = -1e9, its_bound = 0.0, most_excess = -1e9;
+      std::uint64_t worst_seed = 0, created_seed = 0;
       for (std::uint64_t seed = 1; seed <= 20; ++seed) {
         auto p = ControllerParameters::paper_table1();
         p.gains = control::TransparencyGains::uniform(1, stiffness, damping);
-        const auto r = run_closed_loop(p, PlantModel::paper_table1(), 20.0, seed);
+        TorqueSteps steps;
+        const auto r = run_closed_loop(p, PlantModel::paper_table1(), 20.0, seed,
+                                       [&](const ClosedLoopSample& x) { steps.add(x.master_torque, x.slave_torque); });
         if (r.tank_min_J < worst) {
           worst = r.tank_min_J;
           worst_seed = seed;
         }
+        const double bound = steps.bound(PlantModel::paper_table1().encoder);
+        EXPECT_LE(r.max_energy_created_J, bound) << "stiffness " << stiffness << ", damping " << damping << ", seed "
+                                                 << seed << ": energy created (plant truth)";
+        if (r.max_energy_created_J > most_created) {
+          most_created = r.max_energy_created_J;
+          its_bound = bound;
+          created_seed = seed;
+        }
+        most_excess = std::max(most_excess, r.max_reclaim_excess_J);
         ASSERT_EQ(r.non_finite_steps, 0);
       }
       EXPECT_GE(worst, 0.0) << "stiffness " << stiffness << ", damping " << damping << ": tank min " << worst
                             << " J at seed " << worst_seed;
+      EXPECT_LE(most_excess, tolerance) << "stiffness " << stiffness << ", damping " << damping;
+      std::printf("k %g b %g: tank min %.4g J, energy created %.3g J (seed %lu, noise bound %.3g J), reclaim excess "
+                  "%.3g J\n",
+                  stiffness, damping, worst, most_created, static_cast<unsigned long>(created_seed), its_bound,
+                  most_excess);
       RecordProperty("tank_min_J_k" + std::to_string(static_cast<int>(stiffness)) + "_b" +
                          std::to_string(static_cast<int>(damping)),
                      std::to_string(worst));
+    }
+  }
+}
+
+// The same gains on the same plant with the encoder's noise off (its quantization kept): the plant
+// creates at most 1 mJ at any gain. Positive control: the limiter off (limit_torques: false) at
+// the stiffest gains, and the same check reports the energy the sampled, delayed stiffness creates.
+TEST(Sec5Gains, NoiseFreeCreatesAtMostAMillijoule) {
+  auto plant = PlantModel::paper_table1();
+  plant.encoder.noise_sigma = 0.0;
+  for (bool limiter : {true, false}) {
+    for (double stiffness : {100.0, 1000.0, 3000.0, 10000.0}) {
+      for (double damping : {10.0, 100.0}) {
+        if (!limiter && stiffness < 10000.0) continue;
+        auto p = ControllerParameters::paper_table1();
+        p.gains = control::TransparencyGains::uniform(1, stiffness, damping);
+        p.tank.limit_torques = limiter;
+        const auto r = run_closed_loop(p, plant, 20.0, 1);
+        std::printf("noise-free, limiter %s, k %g b %g: tank min %.4g J, energy created %.3g J, reclaim excess %.3g J\n",
+                    limiter ? "on" : "off", stiffness, damping, r.tank_min_J, r.max_energy_created_J,
+                    r.max_reclaim_excess_J);
+        if (limiter) {
+          EXPECT_LE(r.max_energy_created_J, 1e-3) << "stiffness " << stiffness << ", damping " << damping;
+          EXPECT_LE(r.max_reclaim_excess_J, p.estimator.tolerance);
+        } else {
+          EXPECT_GT(r.max_energy_created_J, 1e-3) << "the check did not trip: stiffness " << stiffness;
+        }
+      }
     }
   }
 }

@@ -39,6 +39,7 @@ struct ClosedLoopSummary {
   double tank_min_J = 0.0;
   double tank_final_J = 0.0;
   double max_reclaim_excess_J = 0.0;   // max over time of reclaimed - physically dissipated
+  double max_energy_created_J = 0.0;   // max over time of the plant's energy created (energy_audit.hpp)
   double injected_master_J = 0.0;
   double injected_slave_J = 0.0;
   double rms_tracking_error_m = 0.0;   // master minus slave position
