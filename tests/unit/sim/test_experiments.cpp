@@ -100,6 +100,9 @@ TEST_F(Sec5, TableIResultsOfTheDefaultEstimator) {
   // Limiting on: the tank never goes below zero.
   EXPECT_GE(def.tank_min_J, 0.0);
   EXPECT_GE(none.tank_min_J, 0.0);
+  // And the plant's verdict (energy_audit.hpp): nothing out beyond what was stored at the start.
+  EXPECT_LE(def.max_energy_created_J, 1e-3);
+  EXPECT_LE(none.max_energy_created_J, 1e-3);
   EXPECT_EQ(def.non_finite_steps, 0);
 }
 
