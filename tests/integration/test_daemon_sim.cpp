@@ -151,6 +151,7 @@ struct Rig {
   void start() {
     const int cycles = run_until([&] { return teleop->state() == RunState::running; }, 5000);
     ASSERT_EQ(teleop->state(), RunState::running) << "after " << cycles << " cycles: " << teleop->stop_message();
+    EXPECT_EQ(teleop->controller().energy().initial, config.controller.tank.initial_energy);  // the audit's
   }
   // Largest |torque| the emulated drives apply now, in SI.
   double applied_torque() const {

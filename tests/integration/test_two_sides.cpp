@@ -291,6 +291,9 @@ Section5Figures pair_section5(Pair& pair, int cycles, int& startup) {
   pair.begin();
   startup = pair.step_until_both_running();
   EXPECT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
+  for (const Side* side : {&pair.master, &pair.slave}) {  // what the audits took as stored at the start
+    EXPECT_EQ(side->teleop->energy().initial, side->config.controller.tank.initial_energy);
+  }
   std::size_t allocations = 0;
   double sq = 0.0;
   Section5Figures f;
