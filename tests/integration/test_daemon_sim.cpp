@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "allocation_counter.hpp"
+#include "books_noise.hpp"
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
@@ -52,39 +53,7 @@ config::TeleopdConfig paper_config() {
   return c;
 }
 
-// The noise bound on the books. The tank books tau(k-1)·(m(k+1) - m(k)) with m the measured
-// positions; the plant's truth is the same with the true positions. Their difference is the
-// torques' work on the measurement error e = m - x, summed by parts sum e(k)·(tau(k-2) - tau(k-1))
-// plus two end terms; tau(k-1), tau(k-2) do not depend on e(k) (one period of actuation delay), so
-// it is zero-mean with a standard deviation of sigma_e·sqrt(sum (d tau)^2). sigma_e is the
-// encoder's: AWGN sigma and the quantization step (dithered by that noise) as its step^2/12.
-struct TorqueSteps {
-  void add(const control::JointVector& master, const control::JointVector& slave) {
-    if (last_master.size() == master.size()) {
-      sum_squares += (master - last_master).squaredNorm() + (slave - last_slave).squaredNorm();
-      sum_abs += (master - last_master).cwiseAbs().sum() + (slave - last_slave).cwiseAbs().sum();
-    }
-    max_abs = std::max({max_abs, master.cwiseAbs().maxCoeff(), slave.cwiseAbs().maxCoeff()});
-    last_master = master;
-    last_slave = slave;
-  }
-  // 5 standard deviations of the sum, and the end terms at 5 sigma each.
-  [[nodiscard]] double bound(const sim::EncoderModel& encoder) const {
-    const double sigma = std::sqrt(encoder.noise_sigma * encoder.noise_sigma +
-                                   encoder.quantization_step * encoder.quantization_step / 12.0);
-    return 5.0 * sigma * std::sqrt(sum_squares) + 4.0 * 5.0 * sigma * max_abs;
-  }
-  // Without encoder noise the measurement error is the quantization's alone, deterministic and
-  // within one step (the encoder rounds towards minus infinity): the difference is at most
-  // step·sum |d tau| plus the two end terms, step·|tau| each.
-  [[nodiscard]] double quantization_bound(const sim::EncoderModel& encoder) const {
-    return encoder.quantization_step * (sum_abs + 2.0 * max_abs);
-  }
-  control::JointVector last_master, last_slave;
-  double sum_squares = 0.0;
-  double sum_abs = 0.0;
-  double max_abs = 0.0;
-};
+using teleop::testing::TorqueSteps;
 
 // Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
 struct Rig {
