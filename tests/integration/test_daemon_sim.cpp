@@ -79,7 +79,7 @@ struct Rig {
     emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(devices ? *devices : config), device_endpoints,
                                                      emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
-    audit = std::make_unique<sim::EnergyAudit>(emulator->plant(), config.controller.tank.initial_energy);
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
     scheduled = clock.now;
@@ -120,7 +120,7 @@ struct Rig {
   void start() {
     const int cycles = run_until([&] { return teleop->state() == RunState::running; }, 5000);
     ASSERT_EQ(teleop->state(), RunState::running) << "after " << cycles << " cycles: " << teleop->stop_message();
-    EXPECT_EQ(teleop->controller().energy().initial, config.controller.tank.initial_energy);  // the audit's
+    EXPECT_EQ(audit->stored_at_start_J(), teleop->controller().energy().initial);  // what the audit counts as stored
   }
   // Largest |torque| the emulated drives apply now, in SI.
   double applied_torque() const {

@@ -154,9 +154,7 @@ struct Side {
     teleop = std::make_unique<Teleoperation>(config, std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
                                              peer.get(), clock);
     if (role != config::Role::local) teleop->set_peer_link(&link);
-    // What this side's tank holds at the start: with a role, each side's tank starts with half
-    // of passivity.tank.initial_energy.
-    audit = std::make_unique<sim::EnergyAudit>(emulator->plant(), teleop->energy().initial);
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
   }
   // Every side checks its reclaim against its plant (sim::EnergyAudit): never more than the
   // friction really dissipated, beyond the estimator's tolerance (0.5 mJ). A positive control

@@ -40,7 +40,7 @@ ClosedLoopSummary run_closed_loop(const ControllerParameters& params, const Plan
   m.master_position.setZero(joints);
   m.slave_position.setZero(joints);
   ClosedLoopSummary summary;
-  EnergyAudit audit(plant, controller.energy().initial);
+  EnergyAudit audit(plant);
   double force_error_sq = 0.0, tracking_sq = 0.0;
   long model_binding = 0;
 

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <vector>
 
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/experiments.hpp"
 
 namespace teleop::sim {
@@ -411,6 +412,46 @@ TEST(EnergyBalance, NeverAboveThePlantsDissipationAtAnySample) {
     EXPECT_LE(worst, 0.0) << "seed " << seed;
     EXPECT_GT(last_reclaimed, 0.9 * last_dissipated) << "seed " << seed;
   }
+}
+
+}  // namespace
+}  // namespace teleop::sim
+
+// ---- the plant's verdict (energy_audit.hpp) -------------------------------------------------------
+namespace teleop::sim {
+namespace {
+
+// Energy created is what the ports got (the master actuator's work on the user, the slave's on the
+// environment) plus what the slave holds, beyond what was stored and received: a slave pushed by
+// its drive with nothing booked has created its kinetic energy (its friction dissipated the rest
+// inside); a net receipt from a peer pays for as much.
+TEST(EnergyAudit, CountsWhatThePortsGotAndTheSlaveHoldsBeyondWhatWasStoredAndReceived) {
+  PlantModel model = PlantModel::paper_table1();
+  model.wall.enabled = false;
+  Plant plant(model);
+  EnergyAudit audit(plant);
+  control::EnergyBookkeeping books;
+  books.initial = 0.01;
+  audit.observe(plant, books, false);
+  EXPECT_DOUBLE_EQ(audit.energy_created_J(), -0.01);
+  EXPECT_DOUBLE_EQ(audit.stored_at_start_J(), 0.01);
+  const JointVector push = JointVector::Constant(1, 2.0), none = JointVector::Zero(1);
+  for (int k = 0; k < 300; ++k) plant.advance(none, push, 1e-3);
+  audit.observe(plant, books, false);
+  const double expected = plant.energy().master_actuator - plant.energy().environment + plant.slave_kinetic_energy() - 0.01;
+  EXPECT_NEAR(audit.energy_created_J(), expected, 1e-12);
+  EXPECT_GT(plant.slave_kinetic_energy(), 0.01);  // more than was stored: created
+  EXPECT_GT(audit.max_energy_created_J(), 0.0);
+  books.received = 1.0;  // a peer's quanta pay for it
+  audit.observe(plant, books, false);
+  EXPECT_LT(audit.energy_created_J(), 0.0);
+  EXPECT_GT(audit.max_energy_created_J(), 0.0);  // the maximum stays
+  // The reclaim: credited beyond what friction dissipated.
+  books.reclaimed = plant.energy().slave_friction() + 0.002;
+  audit.observe(plant, books, /*reached_plant=*/false);
+  EXPECT_FALSE(std::isfinite(audit.max_reclaim_excess_J()));  // not a step that reached the plant
+  audit.observe(plant, books);
+  EXPECT_NEAR(audit.max_reclaim_excess_J(), 0.002, 1e-12);
 }
 
 }  // namespace

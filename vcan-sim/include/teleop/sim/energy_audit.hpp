@@ -41,19 +41,21 @@ namespace teleop::sim {
 
 class EnergyAudit {
  public:
-  // At the start: the tank's initial energy (and the plant's kinetic energy, read now).
-  EnergyAudit(const Plant& plant, double initial_tank_J) noexcept
-      : stored_at_start_J_(initial_tank_J + plant.slave_kinetic_energy()) {}
+  // At the start: the plant's kinetic energy is read now; the tank's initial energy is the books'
+  // (EnergyBookkeeping::initial: with a role each side's tank starts with half the configured).
+  explicit EnergyAudit(const Plant& plant) noexcept : initial_kinetic_J_(plant.slave_kinetic_energy()) {}
 
   // After each step (real-time safe). `reached_plant`: this step's controller output reached the
   // plant's drives (a running cycle), so its reclaim is compared with the friction dissipated.
   void observe(const Plant& plant, const control::EnergyBookkeeping& books, bool reached_plant = true) noexcept {
-    last_created_J_ = energy_created(plant, stored_at_start_J_, books.received - books.sent);
+    initial_tank_J_ = books.initial;
+    last_created_J_ = energy_created(plant, stored_at_start_J(), books.received - books.sent);
     max_created_J_ = std::max(max_created_J_, last_created_J_);
     if (reached_plant) reclaim_.observe(books.reclaimed, plant.energy().slave_friction());
   }
 
-  [[nodiscard]] double stored_at_start_J() const noexcept { return stored_at_start_J_; }
+  // What the tank and the slave held at the start (the tank's as of the last observation).
+  [[nodiscard]] double stored_at_start_J() const noexcept { return initial_tank_J_ + initial_kinetic_J_; }
   // Energy created at the last observation, and the most over all of them (-infinity before one).
   [[nodiscard]] double energy_created_J() const noexcept { return last_created_J_; }
   [[nodiscard]] double max_energy_created_J() const noexcept { return max_created_J_; }
@@ -61,7 +63,8 @@ class EnergyAudit {
   [[nodiscard]] double max_reclaim_excess_J() const noexcept { return reclaim_.max_excess_J(); }
 
  private:
-  double stored_at_start_J_;
+  double initial_kinetic_J_;
+  double initial_tank_J_ = 0.0;
   double last_created_J_ = -std::numeric_limits<double>::infinity();
   double max_created_J_ = -std::numeric_limits<double>::infinity();
   ReclaimAudit reclaim_;
