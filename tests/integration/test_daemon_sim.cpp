@@ -336,6 +336,22 @@ TEST(DaemonOverMemoryBus, BooksOfTheRequestNotWhatActedFailTheBooksCheck) {
   EXPECT_GT(std::abs(difference), rig.books_bound());  // measured: 10.3 mJ against 4.8 mJ
 }
 
+// Positive control of the exact-encoder check (the one-period pairing): a controller that books
+// each displacement with the torque it computed at its start (actuation_delay_periods: 0) while
+// the drives apply it one period later pairs every displacement with the wrong torque.
+TEST(DaemonOverMemoryBus, BooksPairedWithTheWrongTorqueFailTheExactCheck) {
+  auto config = books_config({"section5_exact_encoder", 100.0, 3000, Encoder::exact});
+  config.controller.actuation_delay_periods = 0;
+  Rig rig(config);
+  rig.check_reclaim_audit = false;
+  rig.start();
+  for (int k = 0; k < 10000; ++k) rig.step();
+  const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
+  std::printf("books paired with the wrong torque: booked - plant %.3g J (bound %.3g J)\n", difference,
+              rig.books_bound());
+  EXPECT_GT(std::abs(difference), rig.books_bound());
+}
+
 // A stiff undamped wall (200 N/m, no damping; the user at 3 rad/s, as the delay experiment's
 // stiff wall) through teleopd's cycle: the slave bounces off it every stroke, where the PD's
 // sampled, one-period-late stiffness is active and the damper and limiter have to hold the loop
