@@ -170,7 +170,9 @@ struct Rig {
   // Without noise the error is the encoder's quantization, deterministic; in motion a sample
   // crosses ~2.6 steps of 9.58e-5 m (§V at 0.25 m/s), so it is taken as white with the uniform
   // error's sigma, step/sqrt(12), the same 5 sigma bound (3.4 mJ over 10 s of §V; its worst
-  // case, step·sum |d tau|, is 0.1 J, useless). Without quantization either, what is left is
+  // case, step·sum |d tau|, is 0.1 J, useless). A model, not a proof: near reversals the error is
+  // correlated from sample to sample (over 8 seeds §V differs by at most 1.7 mJ against bounds of
+  // 3.0 to 4.7 mJ, of either sign; the two-sided pair's slave over 20 s by 3.0 mJ against 1.45). Without quantization either, what is left is
   // the drives' 0x6064 count (1e-7 m), bounded by its worst case, and the one-period pairing of
   // torque and displacement, which is exact: a few µJ.
   [[nodiscard]] double books_bound() const {
