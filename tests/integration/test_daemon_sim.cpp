@@ -8,9 +8,11 @@
 #include <cstdio>
 #include <string>
 #include <functional>
+#include <limits>
 #include <memory>
 
 #include "allocation_counter.hpp"
+#include "books_noise.hpp"
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
@@ -23,8 +25,8 @@
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/experiments.hpp"
-#include "teleop/sim/reclaim_audit.hpp"
 
 #ifndef TELEOP_SOURCE_DIR
 #error "TELEOP_SOURCE_DIR must point at the repository"
@@ -51,31 +53,7 @@ config::TeleopdConfig paper_config() {
   return c;
 }
 
-// The noise bound on the books. The tank books tau(k-1)·(m(k+1) - m(k)) with m the measured
-// positions; the plant's truth is the same with the true positions. Their difference is the
-// torques' work on the measurement error e = m - x, summed by parts sum e(k)·(tau(k-2) - tau(k-1))
-// plus two end terms; tau(k-1), tau(k-2) do not depend on e(k) (one period of actuation delay), so
-// it is zero-mean with a standard deviation of sigma_e·sqrt(sum (d tau)^2). sigma_e is the
-// encoder's: AWGN sigma and the quantization step (dithered by that noise) as its step^2/12.
-struct TorqueSteps {
-  void add(const control::JointVector& master, const control::JointVector& slave) {
-    if (last_master.size() == master.size()) {
-      sum_squares += (master - last_master).squaredNorm() + (slave - last_slave).squaredNorm();
-    }
-    max_abs = std::max({max_abs, master.cwiseAbs().maxCoeff(), slave.cwiseAbs().maxCoeff()});
-    last_master = master;
-    last_slave = slave;
-  }
-  // 5 standard deviations of the sum, and the end terms at 5 sigma each.
-  [[nodiscard]] double bound(const sim::EncoderModel& encoder) const {
-    const double sigma = std::sqrt(encoder.noise_sigma * encoder.noise_sigma +
-                                   encoder.quantization_step * encoder.quantization_step / 12.0);
-    return 5.0 * sigma * std::sqrt(sum_squares) + 4.0 * 5.0 * sigma * max_abs;
-  }
-  control::JointVector last_master, last_slave;
-  double sum_squares = 0.0;
-  double max_abs = 0.0;
-};
+using teleop::testing::TorqueSteps;
 
 // Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
 struct Rig {
@@ -83,6 +61,7 @@ struct Rig {
   explicit Rig(const config::TeleopdConfig& c, std::uint64_t seed = 1,
                const config::TeleopdConfig* devices = nullptr)
       : config(c) {
+    encoder_count = config::quantization_step(config.devices.slave[0]);
     for (const auto& b : config.buses) {
       drivers::MemoryBusOptions bus_options;
       bus_options.seed = seed;
@@ -100,6 +79,7 @@ struct Rig {
     emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(devices ? *devices : config), device_endpoints,
                                                      emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
     teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
     scheduled = clock.now;
@@ -112,11 +92,11 @@ struct Rig {
   void step() {
     for (auto& b : buses) b->set_time_ns(clock.now);
     teleop->cycle(scheduled, overrun);
-    // The simulation's ground truth, observed as the runner does: after each running cycle.
-    if (teleop->totals().running_cycles != running_cycles_seen) {
-      running_cycles_seen = teleop->totals().running_cycles;
-      reclaim_audit.observe(teleop->controller().energy().reclaimed, peer->friction_dissipated());
-    }
+    // The simulation's ground truth, observed as the runner does: after each cycle; the reclaim
+    // after each running one.
+    const bool ran = teleop->totals().running_cycles != running_cycles_seen;
+    running_cycles_seen = teleop->totals().running_cycles;
+    audit->observe(emulator->plant(), teleop->controller().energy(), ran);
     const std::int64_t next = scheduled + period;
     overrun = 0;
     if (clock.now >= next) {
@@ -140,6 +120,7 @@ struct Rig {
   void start() {
     const int cycles = run_until([&] { return teleop->state() == RunState::running; }, 5000);
     ASSERT_EQ(teleop->state(), RunState::running) << "after " << cycles << " cycles: " << teleop->stop_message();
+    EXPECT_EQ(audit->stored_at_start_J(), teleop->controller().energy().initial);  // what the audit counts as stored
   }
   // Largest |torque| the emulated drives apply now, in SI.
   double applied_torque() const {
@@ -159,7 +140,21 @@ struct Rig {
   std::uint16_t overrun = 0;   // periods skipped before it
   TorqueSteps torque_steps;
   std::uint64_t running_cycles_seen = 0;
-  sim::ReclaimAudit reclaim_audit;  // over the running cycles
+  std::unique_ptr<sim::EnergyAudit> audit;  // the plant's truth: energy created, reclaim excess
+  double encoder_count = 0.0;  // one count of the drives' 0x6064, m
+  // Every rig checks the reclaim against the plant: never more than the friction really
+  // dissipated, beyond the estimator's tolerance (passivity.estimator.tolerance, 0.5 mJ: its
+  // promise, with probability 0.999 per hour). A positive control that trips it on purpose clears
+  // this and checks the audit itself.
+  bool check_reclaim_audit = true;
+  ~Rig() {
+    if (check_reclaim_audit && std::isfinite(audit->max_reclaim_excess_J())) {
+      EXPECT_LE(audit->max_reclaim_excess_J(), reclaim_bound())
+          << "reclaimed beyond the friction the plant dissipated (ReclaimAudit)";
+    }
+  }
+  [[nodiscard]] double reclaim_bound() const { return config.controller.estimator.tolerance; }
+  [[nodiscard]] bool noise_free() const { return config.plant.encoder.noise_sigma == 0.0; }
 
   // The actuators' work as the tank booked it, and as the plant received it (its exact books).
   [[nodiscard]] double booked_actuator_work() const {
@@ -171,16 +166,42 @@ struct Rig {
     return p.master_actuator + p.slave_actuator;
   }
   [[nodiscard]] double books_noise_bound() const { return torque_steps.bound(config.plant.encoder); }
+  // How far the books may be from the plant's actuator work. Encoder noise: books_noise_bound().
+  // Without noise the error is the encoder's quantization, deterministic; in motion a sample
+  // crosses ~2.6 steps of 9.58e-5 m (§V at 0.25 m/s), so it is taken as white with the uniform
+  // error's sigma, step/sqrt(12), the same 5 sigma bound (3.4 mJ over 10 s of §V; its worst
+  // case, step·sum |d tau|, is 0.1 J, useless). A model, not a proof: near reversals the error is
+  // correlated from sample to sample (over 8 seeds §V differs by at most 1.7 mJ against bounds of
+  // 3.0 to 4.7 mJ, of either sign; the two-sided pair's slave over 20 s by 3.0 mJ against 1.45). Without quantization either, what is left is
+  // the drives' 0x6064 count (1e-7 m), bounded by its worst case, and the one-period pairing of
+  // torque and displacement, which is exact: a few µJ.
+  [[nodiscard]] double books_bound() const {
+    if (!noise_free() || config.plant.encoder.quantization_step > 0.0) return books_noise_bound();
+    sim::EncoderModel count;
+    count.quantization_step = encoder_count;
+    count.noise_sigma = 0.0;
+    return torque_steps.quantization_bound(count);
+  }
 };
 
-// Passivity against the plant's truth: what the actuators put into the devices is at most the
-// tank's initial energy plus the friction energy really dissipated, up to the books' noise bound.
+// The plant's truth, with no noise in the books: a noise-free run may create at most this (J).
+// The tank's initial energy is stored energy (passivity holds with respect to it), so this is
+// over what was stored at the start: the plant's books are exact to the integrator, and what is
+// left is what the books can miss without noise (books_bound(): ~1 mJ of quantization).
+constexpr double kNoiseFreeCreatedBound = 1e-3;
+
+// Passivity against the plant's truth (sim::EnergyAudit): at no time did the devices put out
+// at their ports (user, environment) more than was stored at the start, up to the books' noise
+// bound with encoder noise, kNoiseFreeCreatedBound without.
+double created_bound(const Rig& rig) {
+  return rig.noise_free() ? kNoiseFreeCreatedBound : rig.books_noise_bound();
+}
 void expect_no_energy_created(const Rig& rig, const std::string& what) {
-  const double in = rig.plant_actuator_work();
-  const double allowed = rig.config.controller.tank.initial_energy + rig.peer->friction_dissipated();
-  EXPECT_LE(in, allowed + rig.books_noise_bound())
-      << what << ": the actuators did " << in << " J of work on the plant, the tank had " << allowed
-      << " J (initial + friction dissipated), noise bound " << rig.books_noise_bound() << " J";
+  const double created = rig.audit->max_energy_created_J();
+  EXPECT_LE(created, created_bound(rig))
+      << what << ": energy created (plant truth) " << created << " J, bound " << created_bound(rig) << " J; "
+      << "the actuators did " << rig.plant_actuator_work() << " J of work on the plant, friction dissipated "
+      << rig.peer->friction_dissipated() << " J";
 }
 
 // The §V figures through CANopen agree with teleop-sim's (no CAN) within the stated tolerance.
@@ -229,23 +250,26 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
   EXPECT_GE(e.reclaimed / dissipated, 0.9);
-  EXPECT_LE(rig.reclaim_audit.max_excess_J(), 1e-3);
+  EXPECT_LE(rig.audit->max_reclaim_excess_J(), 1e-3);
   EXPECT_GE(e.tank_min, 0.0);
   EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }
 
 // The books against the plant's truth: the actuator work the tank booked is the work the plant
-// received, within the noise bound; over §V, and over a run whose stiffness saturates the slave's
-// drive (booking the request instead of the clamped torque fails this by joules).
+// received, within books_bound(); over §V, over a run whose stiffness saturates the slave's drive
+// (booking the request instead of the clamped torque fails this by joules), and at Sec5Gains'
+// stiffest gain (10 000 N/m, where books and plant are most likely to part). Each with the
+// encoder's noise, without it (the quantization alone: to the millijoule), and exact (no
+// quantization either: to the microjoule). No energy created, by the plant's truth.
+enum class Encoder { noisy, quantized, exact };
 struct BooksCase {
   const char* name;
   double stiffness;
   double torque_limit_per_mille;
+  Encoder encoder = Encoder::noisy;
 };
-class BooksAgainstThePlant : public ::testing::TestWithParam<BooksCase> {};
 
-TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
-  const BooksCase& c = GetParam();
+config::TeleopdConfig books_config(const BooksCase& c) {
   auto config = paper_config();
   config.controller.gains.slave_stiffness[0] = c.stiffness;
   for (auto* side : {&config.devices.master, &config.devices.slave}) {
@@ -254,16 +278,31 @@ TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
   config.controller.actuators.master[0].torque_limit = 0.01 * c.torque_limit_per_mille;  // 10 N rated
   config.controller.actuators.slave[0].torque_limit = 0.01 * c.torque_limit_per_mille;
   config.safety.max_position_error = 0.0;
-  Rig rig(config);
+  if (c.encoder != Encoder::noisy) config.plant.encoder.noise_sigma = 0.0;  // the same plant otherwise
+  if (c.encoder == Encoder::exact) config.plant.encoder.quantization_step = 0.0;
+  return config;
+}
+
+class BooksAgainstThePlant : public ::testing::TestWithParam<BooksCase> {};
+
+TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
+  const BooksCase& c = GetParam();
+  Rig rig(books_config(c));
   rig.start();
   for (int k = 0; k < 10000; ++k) rig.step();
   const double booked = rig.booked_actuator_work();
   const double plant = rig.plant_actuator_work();
   RecordProperty("booked_J", std::to_string(booked));
   RecordProperty("plant_J", std::to_string(plant));
-  RecordProperty("noise_bound_J", std::to_string(rig.books_noise_bound()));
+  RecordProperty("books_bound_J", std::to_string(rig.books_bound()));
+  RecordProperty("energy_created_J", std::to_string(rig.audit->max_energy_created_J()));
   RecordProperty("saturated", std::to_string(rig.teleop->totals().saturated_torques));
-  EXPECT_NEAR(booked, plant, rig.books_noise_bound())
+  std::printf("%s: booked %.6f J, plant %.6f J, difference %.3g J (bound %.3g J); energy created %.3g J (bound "
+              "%.3g J), reclaim excess %.3g J\n",
+              c.name, booked, plant, booked - plant, rig.books_bound(), rig.audit->max_energy_created_J(),
+              created_bound(rig), rig.audit->max_reclaim_excess_J());
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  EXPECT_NEAR(booked, plant, rig.books_bound())
       << c.name << ": " << rig.teleop->totals().saturated_torques << " saturated torques";
   if (c.torque_limit_per_mille < 1000) {
     EXPECT_GT(rig.teleop->totals().saturated_torques, 100u);
@@ -272,9 +311,129 @@ TEST_P(BooksAgainstThePlant, BookedActuatorWorkIsWhatThePlantReceived) {
   expect_no_energy_created(rig, c.name);
 }
 
-INSTANTIATE_TEST_SUITE_P(Daemon, BooksAgainstThePlant,
-                         ::testing::Values(BooksCase{"section5", 100.0, 3000}, BooksCase{"saturating", 1000.0, 30}),
-                         [](const auto& param_info) { return std::string(param_info.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, BooksAgainstThePlant,
+    ::testing::Values(BooksCase{"section5", 100.0, 3000}, BooksCase{"saturating", 1000.0, 30},
+                      BooksCase{"stiff", 10000.0, 3000},
+                      BooksCase{"section5_noise_free", 100.0, 3000, Encoder::quantized},
+                      BooksCase{"saturating_noise_free", 1000.0, 30, Encoder::quantized},
+                      BooksCase{"stiff_noise_free", 10000.0, 3000, Encoder::quantized},
+                      BooksCase{"section5_exact_encoder", 100.0, 3000, Encoder::exact},
+                      BooksCase{"stiff_exact_encoder", 10000.0, 3000, Encoder::exact}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// Positive control of the books' check: the controller not told the drives' torque limit books
+// the clamped torque's request, not what acted; noise-free, the check that passes above (8 µJ
+// against its 0.47 mJ bound) reports twice its bound.
+TEST(DaemonOverMemoryBus, BooksOfTheRequestNotWhatActedFailTheBooksCheck) {
+  auto config = books_config({"saturating_noise_free", 1000.0, 30, Encoder::quantized});
+  config.controller.actuators.master[0].torque_limit = std::numeric_limits<double>::infinity();
+  config.controller.actuators.slave[0].torque_limit = std::numeric_limits<double>::infinity();
+  Rig rig(config);
+  rig.check_reclaim_audit = false;  // not this control's subject
+  rig.start();
+  for (int k = 0; k < 10000; ++k) rig.step();
+  const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
+  std::printf("books of the request: booked - plant %.3g J (bound %.3g J)\n", difference, rig.books_bound());
+  EXPECT_GT(std::abs(difference), rig.books_bound());  // measured: 10.3 mJ against 4.8 mJ
+}
+
+// Positive control of the exact-encoder check (the one-period pairing): a controller that books
+// each displacement with the torque it computed at its start (actuation_delay_periods: 0) while
+// the drives apply it one period later pairs every displacement with the wrong torque.
+TEST(DaemonOverMemoryBus, BooksPairedWithTheWrongTorqueFailTheExactCheck) {
+  auto config = books_config({"section5_exact_encoder", 100.0, 3000, Encoder::exact});
+  config.controller.actuation_delay_periods = 0;
+  Rig rig(config);
+  rig.check_reclaim_audit = false;
+  rig.start();
+  for (int k = 0; k < 10000; ++k) rig.step();
+  const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
+  std::printf("books paired with the wrong torque: booked - plant %.3g J (bound %.3g J)\n", difference,
+              rig.books_bound());
+  EXPECT_GT(std::abs(difference), rig.books_bound());
+}
+
+// A stiff undamped wall (200 N/m, no damping; the user at 3 rad/s, as the delay experiment's
+// stiff wall) through teleopd's cycle: the slave bounces off it every stroke, where the PD's
+// sampled, one-period-late stiffness is active and the damper and limiter have to hold the loop
+// passive. The plant's energy created stays within created_bound(): 1 mJ without encoder noise,
+// the books' noise bound with it; at the Sec5Gains' stiffest gain too (10 000 N/m, the limiter
+// binding). Positive controls, the same runs with a mechanism off, must trip the same checks:
+//  - the limiter off at 10 000 N/m: the tank goes below zero, the plant creates tens of mJ
+//    (the safety's tank check stops the run, after the fact);
+//  - the slave's friction configured 3 times the plant's and the energy balance guard off: the
+//    reclaim over-credits (audit excess in joules) and, with the damper idle on a full tank, the
+//    loop spends it at the ports.
+struct WallCase {
+  const char* name;
+  double stiffness;
+  bool noise = false;
+  std::function<void(config::TeleopdConfig&)> switch_off{};  // set: a positive control
+};
+class StiffUndampedWall : public ::testing::TestWithParam<WallCase> {};
+
+TEST_P(StiffUndampedWall, ThePlantCreatesNoEnergy) {
+  const WallCase& c = GetParam();
+  auto config = paper_config();
+  config.plant.wall.stiffness = 200.0;
+  config.plant.wall.damping = 0.0;
+  config.plant.user.omega = 3.0;
+  if (!c.noise) config.plant.encoder.noise_sigma = 0.0;
+  config.controller.gains.slave_stiffness[0] = c.stiffness;
+  config.safety.max_position_error = 0.0;
+  config.safety.max_velocity = 5.0;
+  if (c.switch_off) c.switch_off(config);
+  Rig rig(config);
+  rig.check_reclaim_audit = !c.switch_off;  // a control checks the audit itself, below
+  rig.start();
+  for (int k = 0; k < 5000 && rig.teleop->state() == RunState::running; ++k) rig.step();
+  const double created = rig.audit->max_energy_created_J();
+  const double excess = rig.audit->max_reclaim_excess_J();
+  RecordProperty("energy_created_J", std::to_string(created));
+  RecordProperty("reclaim_excess_J", std::to_string(excess));
+  std::printf("%s: energy created %.3g J (bound %.3g J), reclaim excess %.3g J (bound %.3g J), tank min %.3g J, %s\n",
+              c.name, created, created_bound(rig), excess, rig.reclaim_bound(),
+              rig.teleop->controller().energy().tank_min, rig.teleop->stop_message().c_str());
+  if (!c.switch_off) {
+    EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+    EXPECT_GT(rig.plant_actuator_work(), 0.5);  // it did push against the wall
+    EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);
+    expect_no_energy_created(rig, c.name);
+  } else {
+    EXPECT_GT(created, created_bound(rig)) << c.name << ": the check did not trip";
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, StiffUndampedWall,
+    ::testing::Values(WallCase{"section5_gains", 100.0}, WallCase{"section5_gains_noisy", 100.0, true},
+                      WallCase{"stiff_gains", 10000.0},
+                      WallCase{"stiff_gains_no_limiter", 10000.0, false,
+                               [](config::TeleopdConfig& c) { c.controller.tank.limit_torques = false; }},
+                      WallCase{"friction_overestimated", 100.0, false,
+                               [](config::TeleopdConfig& c) {
+                                 c.controller.slave_friction[0].coulomb *= 3.0;
+                                 c.controller.slave_friction[0].viscous *= 3.0;
+                                 c.controller.slave_balance[0].mass = 0.0;  // the guard against a wrong model
+                               }}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// The reclaim audit's positive control: with the friction over-estimated and the energy balance
+// guard off, every rig's reclaim check (Rig::~Rig) trips: excess far above the 0.5 mJ tolerance.
+TEST(DaemonOverMemoryBus, AnOverestimatedFrictionTripsTheReclaimAudit) {
+  auto config = paper_config();
+  config.controller.slave_friction[0].coulomb *= 1.5;
+  config.controller.slave_friction[0].viscous *= 1.5;
+  config.controller.slave_balance[0].mass = 0.0;
+  Rig rig(config);
+  rig.check_reclaim_audit = false;
+  rig.start();
+  for (int k = 0; k < 3000; ++k) rig.step();
+  std::printf("friction 1.5 x the plant's: reclaim excess %.3g J (bound %.3g J)\n", rig.audit->max_reclaim_excess_J(),
+              rig.reclaim_bound());
+  EXPECT_GT(rig.audit->max_reclaim_excess_J(), 10.0 * rig.reclaim_bound());
+}
 
 TEST(DaemonOverMemoryBus, TheCycleMakesNoHeapAllocation) {
   Rig rig(paper_config());
@@ -650,24 +809,51 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundaryWithoutAllocating) {
 }
 
 // Stalls of teleopd (docs/design.md "Stalls"), injected by the cycle's test hook right after the
-// RPDOs of a cycle went out, on the §V scenario in motion: the drives hold the torques just sent
-// until their RPDO deadline (safety.drive_deadline_ms, 0x1400:05) cuts them, and the emulated
-// plant moves on with the clock meanwhile. Longer than the deadline: the drives fault with EMCY
-// 0x8250 (RPDO timeout) and teleopd safe-stops on it; shorter: nothing but a late cycle. Always:
-// the tank never below zero, and no energy created in the plant (its own books).
+// RPDOs of a cycle went out, on the §V scenario in motion: the drives hold the torques latched at
+// that cycle's SYNC until their RPDO deadline (safety.drive_deadline_ms, 0x1400:05) cuts them, and
+// the emulated plant moves on with the clock meanwhile. Longer than the deadline: the drives fault
+// with EMCY 0x8250 (RPDO timeout) and teleopd safe-stops on it; shorter: nothing but a late cycle.
+//
+// The energy checks are over the stall's window (from its cycle's SYNC to 1200 cycles on, or to the
+// stop and 200 cycles after), not over the run, whose minimum is the start-up dip:
+//  - the held torques' work, plant truth, over the stall: at most what they can do in
+//    h = min(stall, deadline), sum_j |tau_j|·(|v_j|·h + a_j·h²/2) with v_j the joint's velocity at the
+//    stall's start and a_j the most it can gain per second from the held torque alone (|tau|/m at
+//    the slave, out of contact here; A·omega² at the master, a position source). It grows with the
+//    stall up to the deadline and not past it: the drive's deadline is what bounds a stall;
+//  - the books: shorter than the deadline, the cycle after the stall books the held torques' work
+//    from the measured displacement over the stall, so within what one displacement's error can
+//    book, sum_j |tau_j|·delta with delta = 5·sqrt(2)·sigma + step (the limiter's; 65 µJ without
+//    noise); longer, nothing of it is booked (the drives fault, teleopd stops): the work the books
+//    missed over the window (plant actuator work less booked) is the held work, and the tank at
+//    the stall's start covers it;
+//  - the tank never below zero over the window, and the plant's energy created over the window at
+//    most the tank at its start (plus created_bound(): the books' noise, or 1 mJ without).
+// Positive control: the drives' deadline and SYNC monitor off (teleopd does not write 0x1400:05, the
+// emulator monitors no SYNC; the limiter still reserves for 20 ms): a 100 ms stall's held torques
+// act for 100 ms and the first check reports them above its bound.
 struct StallCase {
   const char* name;
   int stall_ms;
+  bool noise = true;
+  bool monitors_off = false;  // the positive control
 };
 class StallOfTeleopd : public ::testing::TestWithParam<StallCase> {};
 
 TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
   const StallCase& c = GetParam();
-  Rig rig(paper_config());
-  const std::int64_t deadline_ns = std::int64_t{rig.config.safety.drive_deadline_ms} * 1'000'000;
-  ASSERT_EQ(rig.config.safety.drive_deadline_ms, 20u);  // paper-sim.yaml
+  auto config = paper_config();
+  if (!c.noise) config.plant.encoder.noise_sigma = 0.0;
+  auto devices = config;
+  if (c.monitors_off) {
+    config.safety.drive_deadline_ms = 0;   // not written to the drives; controller.stall keeps 20 ms
+    devices.canopen.sync_timeout_ms = 0;   // the emulated drives' SYNC monitor
+  }
+  Rig rig(config, 1, &devices);
+  const std::int64_t deadline_ns = std::int64_t{paper_config().safety.drive_deadline_ms} * 1'000'000;
+  ASSERT_EQ(deadline_ns, 20'000'000);  // paper-sim.yaml
   rig.start();
-  for (int k = 0; k < 3000; ++k) rig.step();  // 3 s into §V: moving, torques not zero
+  for (int k = 0; k < 3000; ++k) rig.step();  // 3 s into §V: moving, torques not zero, no contact
   ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
   ASSERT_GT(rig.applied_torque(), 0.0);
 
@@ -681,12 +867,29 @@ TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
   });
   rig.step();
   ASSERT_EQ(sent_ns, rig.clock.now - stall_ns);
-  const double slave_held = rig.emulator->slave_torque()[0];  // latched at this cycle's SYNC: it acts on
+  // The window starts at the stall cycle's SYNC: the plant is there, and the torques latched at it
+  // are those held through the stall.
+  const auto& plant = rig.emulator->plant();
+  const double slave_held = rig.emulator->slave_torque()[0];
+  const double master_held = rig.emulator->master_torque()[0];
+  const double slave_speed = std::abs(plant.slave_velocity()[0]), master_speed = std::abs(plant.master_velocity()[0]);
+  const double work_at_start = rig.plant_actuator_work(), booked_at_start = rig.booked_actuator_work();
+  const double created_at_start = rig.audit->energy_created_J();
+  const double tank_at_start = rig.teleop->controller().energy().tank;
+  double tank_min = tank_at_start;
   const std::uint64_t caught_up = rig.emulator->counters().catch_up_periods;
   rig.step();  // the cycle after the stall: its SYNC shows the emulator the time that passed
+  const double held_work = rig.plant_actuator_work() - work_at_start;
+  const double booked_for_stall = rig.booked_actuator_work() - booked_at_start;  // by the catch-up
   EXPECT_EQ(rig.emulator->counters().catch_up_periods - caught_up,
             static_cast<std::uint64_t>(std::max(0, c.stall_ms - 1)));  // whole periods, the plant with the clock
-  const bool past_deadline = stall_ns > deadline_ns;  // no RPDO from sent_ns to the next cycle's
+  const bool past_deadline = !c.monitors_off && stall_ns > deadline_ns;  // no RPDO from sent_ns to the next cycle's
+  auto step_window = [&](int cycles) {
+    for (int k = 0; k < cycles; ++k) {
+      rig.step();
+      tank_min = std::min(tank_min, rig.teleop->controller().energy().tank);
+    }
+  };
   if (past_deadline) {
     rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 5);
     ASSERT_EQ(rig.teleop->state(), RunState::safe_stop) << c.name;
@@ -707,30 +910,65 @@ TEST_P(StallOfTeleopd, TheDrivesBoundItAndNoEnergyIsCreated) {
       EXPECT_NE(slave.torque_at(sent_ns + deadline_ns - 1), 0);
     }
     EXPECT_EQ(slave.torque_at(sent_ns + deadline_ns), 0);
+    step_window(200);
+    EXPECT_EQ(rig.applied_torque(), 0.0);
   } else {
-    for (int k = 0; k < 1000; ++k) rig.step();
+    step_window(1000);
     EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
     EXPECT_EQ(rig.emulator->slave_drive(0).fault_cause(), sim::FaultCause::none);
+    step_window(200);
   }
-  for (int k = 0; k < 200; ++k) rig.step();
+
+  // What the held torques can do in the time they act (above).
+  const double acting_s = 1e-9 * static_cast<double>(c.monitors_off ? stall_ns : std::min(stall_ns, deadline_ns));
+  const auto& model = plant.model();
+  const double slave_accel = std::abs(slave_held) / model.slave.mass;
+  const double master_accel = model.user.amplitude * model.user.omega * model.user.omega;
+  auto reach = [&](double deadline_s) {
+    return std::abs(slave_held) * (slave_speed * deadline_s + 0.5 * slave_accel * deadline_s * deadline_s) +
+           std::abs(master_held) * (master_speed * deadline_s + 0.5 * master_accel * deadline_s * deadline_s);
+  };
+  const double held_bound = reach(std::min(acting_s, 1e-9 * static_cast<double>(deadline_ns)));
+  const double unbooked = (rig.plant_actuator_work() - work_at_start) - (rig.booked_actuator_work() - booked_at_start);
+  const double delta = control::displacement_error_bound(rig.config.plant.encoder.noise_sigma,
+                                                         rig.config.plant.encoder.quantization_step);
+  const double catch_up_bound = (std::abs(slave_held) + std::abs(master_held)) * delta;
+  const double created_in_window = rig.audit->energy_created_J() - created_at_start;
+  RecordProperty("held_work_J", std::to_string(held_work));
+  RecordProperty("booked_for_stall_J", std::to_string(booked_for_stall));
+  RecordProperty("tank_min_in_window_J", std::to_string(tank_min));
+  std::printf("%s (deadline %u ms): %s; held torques' work %.4g J (bound %.4g J at %.0f ms), booked for it %.4g J "
+              "(within %.2g J), unbooked over the window %.3g J, tank at the start %.4g J, its minimum over the "
+              "window %.4g J, energy created over the window %.3g J\n",
+              c.name, rig.config.safety.drive_deadline_ms,
+              past_deadline ? "drives torque-off, safe stop" : "running", held_work, held_bound,
+              1e3 * std::min(acting_s, 1e-9 * static_cast<double>(deadline_ns)), booked_for_stall, catch_up_bound,
+              unbooked, tank_at_start, tank_min, created_in_window);
+  if (c.monitors_off) {
+    EXPECT_GT(held_work, held_bound) << c.name << ": the check did not trip";
+    return;
+  }
+  EXPECT_LE(held_work, held_bound) << c.name;
   if (past_deadline) {
-    EXPECT_EQ(rig.applied_torque(), 0.0);
+    EXPECT_NEAR(booked_for_stall, 0.0, catch_up_bound) << "a stall past the deadline is not booked";
+    EXPECT_NEAR(unbooked, held_work, catch_up_bound);
+    EXPECT_LE(unbooked, tank_at_start);
+  } else {
+    EXPECT_NEAR(booked_for_stall, held_work, catch_up_bound) << "the catch-up books the stall";
   }
-  const double tank_min = rig.teleop->controller().energy().tank_min;
-  RecordProperty("tank_min_J", std::to_string(tank_min));
-  std::printf("stall %d ms (deadline %u ms): %s, tank minimum %.6g J, plant actuator work %.6g J, friction "
-              "dissipated %.6g J\n",
-              c.stall_ms, rig.config.safety.drive_deadline_ms,
-              past_deadline ? "drives torque-off, safe stop" : "running",
-              tank_min, rig.plant_actuator_work(), rig.peer->friction_dissipated());
-  EXPECT_GE(tank_min, 0.0) << c.name << ": tank minimum " << tank_min << " J";
+  EXPECT_GE(tank_min, 0.0) << c.name << ": tank minimum over the stall's window " << tank_min << " J";
+  EXPECT_LE(created_in_window, tank_at_start + created_bound(rig)) << c.name;
   expect_no_energy_created(rig, c.name);
 }
 
-INSTANTIATE_TEST_SUITE_P(Daemon, StallOfTeleopd,
-                         ::testing::Values(StallCase{"stall_5ms", 5}, StallCase{"stall_15ms", 15},
-                                           StallCase{"stall_30ms", 30}, StallCase{"stall_100ms", 100}),
-                         [](const auto& param_info) { return std::string(param_info.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Daemon, StallOfTeleopd,
+    ::testing::Values(StallCase{"stall_5ms", 5}, StallCase{"stall_15ms", 15}, StallCase{"stall_30ms", 30},
+                      StallCase{"stall_100ms", 100}, StallCase{"stall_5ms_noise_free", 5, false},
+                      StallCase{"stall_15ms_noise_free", 15, false}, StallCase{"stall_30ms_noise_free", 30, false},
+                      StallCase{"stall_100ms_noise_free", 100, false},
+                      StallCase{"stall_100ms_no_drive_deadline", 100, false, true}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
 
 TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
   Rig rig(paper_config());
@@ -744,3 +982,4 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
 
 }  // namespace
 }  // namespace teleop::daemon
+
