@@ -42,7 +42,7 @@
 #include "teleop/drivers/socketcan_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
-#include "teleop/sim/reclaim_audit.hpp"
+#include "teleop/sim/energy_audit.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -83,35 +83,27 @@ class EmbeddedSim final : public SimPeer {
   }
   // Physically dissipated friction energy in the slave so far.
   [[nodiscard]] double friction_dissipated() const noexcept { return emulator_.plant().energy().slave_friction(); }
-  // After each cycle (real-time safe): a cycle whose controller step reached the drives compares
-  // what it reclaimed with what the plant dissipated.
+  // After each cycle (real-time safe): the plant's truth against the books (sim::EnergyAudit, the
+  // one audit of every rig): energy created, and, for a cycle whose controller step reached the
+  // drives, what it reclaimed against what the plant dissipated.
   void observe(const Teleoperation& teleop) noexcept {
-    const sim::PlantEnergy& p = emulator_.plant().energy();
-    const control::EnergyBookkeeping& books = teleop.energy();
-    energy_created_ = std::max(energy_created_, p.master_actuator - p.environment - (books.received - books.sent) -
-                                                    books.initial - initial_kinetic_);
     const std::uint64_t running = teleop.totals().running_cycles;
-    if (running == running_cycles_seen_) return;
+    audit_.observe(emulator_.plant(), teleop.energy(), running != running_cycles_seen_);
     running_cycles_seen_ = running;
-    audit_.observe(teleop.energy().reclaimed, friction_dissipated());
   }
   // Max over the running cycles of reclaimed - physically dissipated.
-  [[nodiscard]] double max_reclaim_excess() const noexcept { return audit_.max_excess_J(); }
+  [[nodiscard]] double max_reclaim_excess() const noexcept { return audit_.max_reclaim_excess_J(); }
   // Max over the run of the energy created (teleop-sim's energy_created_J): what this process's
-  // devices delivered to the user and the environment (the master actuator's work less the wall's
-  // on the slave: plant truth) beyond what was stored at the start. With role master or slave the
-  // plant has one side's drives, and the energy its tank received net from the peer counts as put
-  // in (docs/design.md "Roles").
-  [[nodiscard]] double energy_created() const noexcept { return energy_created_; }
+  // devices delivered to the user and the environment beyond what was stored at the start; with
+  // role master or slave, net of what the tank received from the peer (docs/design.md "Roles").
+  [[nodiscard]] double energy_created() const noexcept { return audit_.max_energy_created_J(); }
   [[nodiscard]] std::string describe() const { return emulator_.describe(); }
 
  private:
   sim::DeviceEmulator emulator_;
   std::vector<drivers::MemoryBus*> memory_buses_;
   std::uint64_t running_cycles_seen_ = 0;
-  sim::ReclaimAudit audit_;
-  double energy_created_ = -std::numeric_limits<double>::infinity();
-  double initial_kinetic_ = emulator_.plant().slave_kinetic_energy();
+  sim::EnergyAudit audit_{emulator_.plant()};
 };
 
 // Everything that stands between the configuration and a Teleoperation: the buses.
