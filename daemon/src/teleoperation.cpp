@@ -358,8 +358,8 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
     const auto& axis = *axes_[i];
     auto& f = facts[i];
     f.drive_down = axis.client.failed() || axis.client.step() != DriveStep::operation_enabled;
-    // EMCY policy (docs/design.md "Safety"): an emergency while running stops, unless its class
-    // is one the config lists as a warning.
+    // EMCY policy (docs/design.md "Configuration and safety"): an emergency while running stops,
+    // unless its class is one the config lists as a warning.
     if (axis.client.counters().emergencies != axis.emergencies_seen) {
       const auto emcy = axis.client.last_emcy();
       f.emergency = !(emcy && params_.safety.emcy_is_warning(emcy->error_code));

@@ -1,7 +1,7 @@
 #pragma once
 // What came back after this cycle's SYNC: the receive loop up to the feedback deadline, the
-// dispatch of each frame to the clients, and the one freshness rule (docs/design.md "Held and
-// late samples"): a sample is fresh only if it arrived after this cycle's SYNC.
+// dispatch of each frame to the clients, and the one freshness rule (docs/design.md "Held
+// samples"): a sample is fresh only if it arrived after this cycle's SYNC.
 //
 // Routing: a table per bus from 11-bit COB-ID to the one client that consumes it (what each client
 // lists in consumed_cob_ids()), filled at start-up by add_drive() and set_force_sensor(); a frame

@@ -10,7 +10,7 @@
 //     wait (a lock, a page fault, I/O).
 // The host's share is a lower bound (run delay and a late wake-up may overlap: the larger counts),
 // teleopd's an upper bound: a stall is the host's only when the evidence says so.
-// docs/design.md "Stalls: whose".
+// docs/design.md "Stalls", "Whose stall".
 #include <cstdint>
 
 namespace teleop::daemon {
