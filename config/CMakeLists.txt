@@ -14,6 +14,7 @@ add_library(teleop_config
   src/describe.cpp
   src/drive_setup.cpp
   src/reload.cpp
+  src/required_keys.cpp
   src/rules.cpp
   src/sim_drives.cpp
   src/yaml_reader.cpp

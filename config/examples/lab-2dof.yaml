@@ -91,12 +91,23 @@ buses:
   - {name: can1, interface: can1, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
 
 devices:
+  # The force sensor first: the reader requires the axes after it, so a file cut short before the
+  # last axis is refused, and a cut can never drop the (optional) sensor.
+  force_sensor:              # reports each slave joint's interaction torque, joint order
+    bus: can1
+    node: 10                 # SET
+    axes: 2                  # one per joint
+    raw_type: i32            # SET: two i32 in one 8-byte TPDO (the sensor's data sheet or EDS)
+    first_tpdo: 1            # SET: its first TPDO with forces (its PDO mapping)
+    scale: [1.0e-4, 1.0e-4]  # SET: N·m per raw count (calibration sheet)
+    offset: [0, 0]           # SET: N·m, the reading at no load
   master:
     axes:
       - bus: can0
         node: 1                      # SET: the drive's node id (DIP switches or its own config tool)
         counts_per_unit: 2607.594    # SET: encoder counts per motor rad (16384 counts/rev / 2π)
-        # velocity_counts_per_unit: 0x606C units per motor rad/s; absent = same as counts_per_unit
+        velocity_counts_per_unit: 2607.594  # SET: 0x606C units per motor rad/s (the drive's velocity
+                                     # unit: counts/s = counts_per_unit, rpm = 9.549)
         gear_ratio: 50               # SET: motor rad per joint rad; negative reverses the axis
         rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
@@ -110,25 +121,17 @@ devices:
         #   - {index: 0x2200, sub: 0, type: u8, value: 0}        # the drive's own friction
         #                                # compensation OFF: the tank already books friction
         # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
-      - {bus: can0, node: 2, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
+      - {bus: can0, node: 2, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
   slave:
     axes:
       # With use_drive_velocity: true on a slave axis, upper bounds of that velocity's error may be
       # declared (both or neither), for the energy balance: velocity_noise_sigma (joint rad/s) and
       # velocity_lag_ms (the drive's velocity filter). Too low credits energy never dissipated.
-      - {bus: can1, node: 3, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
-      - {bus: can1, node: 4, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
-  force_sensor:              # reports each slave joint's interaction torque, joint order
-    bus: can1
-    node: 10                 # SET
-    axes: 2                  # one per joint
-    raw_type: i32            # two i32 in one 8-byte TPDO
-    first_tpdo: 1
-    scale: [1.0e-4, 1.0e-4]  # SET: N·m per raw count (calibration sheet)
-    offset: [0, 0]           # SET: N·m, the reading at no load
+      - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+      - {bus: can1, node: 4, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
 
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch

@@ -99,7 +99,8 @@ devices:
       - bus: can0
         node: 1                      # SET: the drive's node id (DIP switches or its own config tool)
         counts_per_unit: 2607.594    # SET: encoder counts per motor rad (16384 counts/rev / 2π)
-        # velocity_counts_per_unit: 0x606C units per motor rad/s; absent = same as counts_per_unit
+        velocity_counts_per_unit: 2607.594  # SET: 0x606C units per motor rad/s (the drive's velocity
+                                     # unit: counts/s = counts_per_unit, rpm = 9.549)
         gear_ratio: 50               # SET: motor rad per joint rad; negative reverses the axis
         rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
@@ -113,8 +114,8 @@ devices:
         #   - {index: 0x2200, sub: 0, type: u8, value: 0}        # the drive's own friction
         #                                # compensation OFF: the tank already books friction
         # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
-      - {bus: can0, node: 2, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
+      - {bus: can0, node: 2, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
   master_heartbeat_ms: 50

@@ -94,20 +94,22 @@ buses:
   - {name: can1, interface: can1, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
 
 devices:
-  slave:
-    axes:
-      - {bus: can1, node: 3, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
-      - {bus: can1, node: 4, counts_per_unit: 2607.594, gear_ratio: 50, rated_torque_mnm: 180,
-         torque_limit_per_mille: 1000}
+  # The force sensor first: the reader requires the axes after it, so a file cut short before the
+  # last axis is refused, and a cut can never drop the (optional) sensor.
   force_sensor:              # reports each slave joint's interaction torque, joint order
     bus: can1
     node: 10                 # SET
     axes: 2                  # one per joint
-    raw_type: i32            # two i32 in one 8-byte TPDO
-    first_tpdo: 1
+    raw_type: i32            # SET: two i32 in one 8-byte TPDO (the sensor's data sheet or EDS)
+    first_tpdo: 1            # SET: its first TPDO with forces (its PDO mapping)
     scale: [1.0e-4, 1.0e-4]  # SET: N·m per raw count (calibration sheet)
     offset: [0, 0]           # SET: N·m, the reading at no load
+  slave:
+    axes:
+      - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+      - {bus: can1, node: 4, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
 
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch

@@ -114,6 +114,7 @@ devices:
         node: 1
         counts_per_unit: 1.0e7       # counts per m: finer than the paper's 9.58e-5 m step, which the
                                      # emulator's encoder model applies in SI (sim.encoder)
+        velocity_counts_per_unit: 1.0e7  # 0x606C units per m/s (the emulated drive reports counts/s)
         gear_ratio: 1
         rated_torque_mnm: 10000      # 0x6076: 10 N, so 1 per mille = 0.01 N
         torque_limit_per_mille: 3000 # 30 N
@@ -121,8 +122,8 @@ devices:
         position_offset: 0
   slave:
     axes:
-      - {bus: sim0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
-         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+      - {bus: sim0, node: 2, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7, gear_ratio: 1,
+         rated_torque_mnm: 10000, torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
   force_sensor:
     bus: sim0
     node: 10

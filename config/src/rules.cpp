@@ -100,6 +100,57 @@ constexpr std::array kRules{
     NumberRule{"telemetry.stats_period_s", "s", 0.1, 86'400.0, false, false, true, "statistics to the journal"},
 };
 
+// Required with real buses (rules.hpp): the example configs' SET values and every scale that
+// turns counts into SI. Parents before their keys' siblings only matter for the order of errors.
+constexpr std::array kRequired{
+    RequiredKey{"realtime.cpu", "",
+                "the isolated core the cycle runs on (isolcpus= and nohz_full= on the kernel command line), or -1 "
+                "for no pinning"},
+    RequiredKey{"transparency.slave_stiffness", "",
+                "k_ps per joint for this arm: start low on the real pair and raise it while it stays stable"},
+    RequiredKey{"passivity.friction.coulomb", "",
+                "the slave joint's Coulomb friction, joint side: measure it with `teleopd calibrate` (README "
+                "\"Tuning friction and noise\"); too high credits the tank with energy never dissipated"},
+    RequiredKey{"passivity.friction.viscous", "",
+                "the slave joint's viscous friction, joint side: measure it with `teleopd calibrate`; too high "
+                "credits the tank with energy never dissipated"},
+    RequiredKey{"passivity.friction.quantization_step", "",
+                "the slave joint's encoder step: 1 / (counts_per_unit x |gear_ratio|) of its axis (teleopd "
+                "--check-config prints it)"},
+    RequiredKey{"passivity.friction.noise_sigma", "",
+                "the standard deviation of the slave joint's position at standstill, drives enabled at zero torque "
+                "(`teleopd calibrate` measures it)"},
+    RequiredKey{"passivity.balance.slave_mass", "",
+                "an upper bound of the slave joint's moving mass or inertia, joint side (the motor's x gear² "
+                "included), from the arm's data or CAD"},
+    RequiredKey{"passivity.balance.conservative_force", "",
+                "an upper bound of gravity or a spring acting on the slave joint, joint side (0 when there is none)"},
+    RequiredKey{"calibration.stiffness", "calibration",
+                "the P of the calibration's velocity loop for this arm: start low, raise it while the axis "
+                "follows its reference"},
+    RequiredKey{"calibration.damping", "calibration", "the D of the calibration's velocity loop for this arm"},
+    RequiredKey{"devices.<side>.axes.counts_per_unit", "devices.<side>",
+                "encoder counts per motor rad (or m): the encoder's counts per revolution / 2π, from the drive's "
+                "or encoder's data sheet"},
+    RequiredKey{"devices.<side>.axes.velocity_counts_per_unit", "devices.<side>",
+                "the drive's velocity actual (0x606C) in units per motor rad/s (or m/s), from its manual: "
+                "counts_per_unit when it reports counts/s, 60/2π = 9.549 when it reports rpm"},
+    RequiredKey{"devices.<side>.axes.gear_ratio", "devices.<side>",
+                "motor turns per joint turn, from the gearbox's data sheet (negative reverses the axis)"},
+    RequiredKey{"devices.<side>.axes.rated_torque_mnm", "devices.<side>",
+                "the drive's rated torque, object 0x6076 in mN·m (motor side), from its data sheet or read from "
+                "the drive"},
+    RequiredKey{"devices.force_sensor.raw_type", "devices.force_sensor",
+                "the type of the sensor's raw values in its TPDOs, from its data sheet or EDS"},
+    RequiredKey{"devices.force_sensor.first_tpdo", "devices.force_sensor",
+                "the sensor's first TPDO that carries the forces, from its PDO mapping"},
+    RequiredKey{"devices.force_sensor.scale", "devices.force_sensor",
+                "N or N·m per raw count, per axis, from the sensor's calibration sheet"},
+    RequiredKey{"devices.force_sensor.offset", "devices.force_sensor",
+                "N or N·m at raw 0, per axis: the reading at no load, from the calibration sheet or a zero "
+                "measurement"},
+};
+
 // %g without its exponent's padding: 1e+06 -> 1e6, 1e-06 -> 1e-6.
 std::string number_text(double v) {
   char text[32];
@@ -130,6 +181,7 @@ std::string NumberRule::expected() const {
 }
 
 std::span<const NumberRule> number_rules() noexcept { return kRules; }
+std::span<const RequiredKey> required_with_real_buses() noexcept { return kRequired; }
 
 std::string rule_key(std::string_view key_path) {
   std::string out;

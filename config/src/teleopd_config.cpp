@@ -17,6 +17,7 @@
 #include "control_sections.hpp"
 #include "drive_setup.hpp"
 #include "network_section.hpp"
+#include "required_keys.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
@@ -549,6 +550,8 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.buses = read_buses(root, src);
   // The role first: with master or slave, devices: holds only that side's (network_config.hpp).
   cfg.role = read_role(root);
+  // Real drives' constants before any reader takes a default for one (rules.hpp, RequiredKey).
+  require_real_bus_keys(root, cfg.buses, cfg.role);
   cfg.network = read_network(root, cfg.role, cfg.controller.period_s);
   read_devices(root, cfg, src);
   cfg.canopen = read_canopen(root, cfg.controller.period_s, src);

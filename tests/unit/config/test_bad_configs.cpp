@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
 
 namespace teleop::config {
@@ -84,6 +85,23 @@ TEST(BadConfigCorpus, EveryMessageNamesItsFileAndPosition) {
     // file:LINE:COL
     const std::string rest = c.message.substr(c.file.size() + 1);
     EXPECT_TRUE(!rest.empty() && std::isdigit(static_cast<unsigned char>(rest.front()))) << c.message;
+  }
+}
+
+// Every key a real bus requires (rules.hpp) has a case that leaves it out: "FILE:L:C: KEY: found
+// nothing, required with real buses (not sim): what to measure; expected RANGE".
+TEST(BadConfigCorpus, EveryKeyARealBusRequiresHasACase) {
+  const std::string marker = ": found nothing, required with real buses (not sim): ";
+  std::set<std::string> refused;
+  for (const auto& c : load_cases()) {
+    const auto end = c.message.find(marker);
+    if (end == std::string::npos) continue;
+    const auto start = c.message.rfind(": ", end - 1);
+    ASSERT_NE(start, std::string::npos) << c.message;
+    refused.insert(rule_key(c.message.substr(start + 2, end - start - 2)));
+  }
+  for (const RequiredKey& r : required_with_real_buses()) {
+    EXPECT_TRUE(refused.count(std::string(r.key))) << r.key << " has no case in bad/ that leaves it out";
   }
 }
 

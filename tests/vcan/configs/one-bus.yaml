@@ -34,6 +34,9 @@ passivity:
     viscous: 2.0           # b_vs, N·s/m
     quantization_step: 9.58e-5   # encoder step, m
     noise_sigma: 5.0e-4          # AWGN standard deviation, m
+  balance:                 # the slave's own energy balance (required with a real bus)
+    slave_mass: 0.1        # kg, an upper bound on the moving mass (sim.slave.mass)
+    conservative_force: 0  # N
 
 sim:                       # the emulated plant, user and environment
   duration_s: 20           # teleop-vcan-sim runs until stopped; teleopd gets --duration
@@ -58,11 +61,13 @@ buses:
 devices:
   master:
     axes:
-      - {bus: bus0, node: 1, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+      - {bus: bus0, node: 1, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7,
+         gear_ratio: 1, rated_torque_mnm: 10000,
          torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
   slave:
     axes:
-      - {bus: bus0, node: 2, counts_per_unit: 1.0e7, gear_ratio: 1, rated_torque_mnm: 10000,
+      - {bus: bus0, node: 2, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7,
+         gear_ratio: 1, rated_torque_mnm: 10000,
          torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
   force_sensor:
     bus: bus0

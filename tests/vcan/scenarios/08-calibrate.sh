@@ -32,6 +32,8 @@ calibration:
   velocities: [0.01, 0.03, 0.08, 0.2]
   max_velocity: 0.8
   max_torque: 3.0
+  stiffness: 50            # the velocity loop's PD (required with a real bus: vcan is one)
+  damping: 5
 YAML
 calibrate_run() {
   rm -rf "$dir/out"

@@ -54,6 +54,23 @@ struct TunableChange {
 };
 [[nodiscard]] std::vector<TunableChange> tunable_changes(const control::ControllerParameters& before,
                                                          const control::ControllerParameters& after);
+// What a real drive, gearbox, sensor or arm fixes and no default can know: each key is required
+// when the buses are real CAN interfaces (not `sim`), and refused when absent with `how`: what to
+// measure, or where to find it. Keys as in NumberRule ("devices.<side>.axes.gear_ratio"); a list
+// along the path (axes, a friction list) requires the key in every entry. `within`: the optional
+// section the requirement lives in (a config without a calibration section needs no calibration
+// gains), empty when the path itself is required. The ranges stay in the NumberRule of the key.
+//
+// With `interface: sim` none of this is required: the emulated drives and sensor are built from
+// these same values (vcan-sim's UnitConverter is the daemon's), so a default there converts a
+// torque to counts and back by one factor and cannot disagree with the device.
+struct RequiredKey {
+  std::string_view key;
+  std::string_view within;
+  std::string_view how;
+};
+[[nodiscard]] std::span<const RequiredKey> required_with_real_buses() noexcept;
+
 // `teleopd --list-keys`: one line per rule: key, unit, range, tunable at run time or not.
 [[nodiscard]] std::string list_keys();
 
