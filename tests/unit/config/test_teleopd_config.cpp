@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -457,25 +458,96 @@ TEST(TeleopdConfig, TheTwoPcExamplesAreLab2dofSplitWithOneConfigHash) {
   EXPECT_EQ(slave.safety, lab.safety);
 }
 
-// A file cut short: every example cut at every byte is either refused or parses to the safety
-// limits of the whole file. Safety has no silent defaults, and comes before the required buses and
-// devices in the examples, so no cut can leave a limit truncated (0.5 cut to 0.) or defaulted.
-TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimits) {
+// A file cut short: the first cut of `text` that loads with other safety limits, or (with
+// `devices`) other devices, axes or constants than the whole file; empty when every cut is refused
+// or whole. `accepted` counts the cuts that load.
+std::string first_bad_cut(const std::string& text, const std::string& file, bool devices, std::size_t& accepted) {
+  const TeleopdConfig whole = parse_teleopd_config(text, file);
+  accepted = 0;
+  for (std::size_t cut = 0; cut < text.size(); ++cut) {
+    std::optional<TeleopdConfig> c;
+    try {
+      c = parse_teleopd_config(text.substr(0, cut), file);
+    } catch (const ConfigError&) {
+      continue;
+    }
+    ++accepted;
+    const auto& d = c->devices;
+    const char* differs = c->safety != whole.safety                                      ? "safety"
+                          : !devices                                                     ? nullptr
+                          : d.master != whole.devices.master || d.slave != whole.devices.slave ? "an axis"
+                          : d.force_sensor != whole.devices.force_sensor                   ? "the force sensor"
+                                                                                           : nullptr;
+    if (differs) {
+      return file + " cut after " + std::to_string(cut) + " bytes loads with " + differs + " not as in the whole file: '" +
+             text.substr(cut >= 60 ? cut - 60 : 0, cut >= 60 ? 60 : cut) + "|'";
+    }
+  }
+  return {};
+}
+
+// Every example cut at every byte is refused or loads with the safety limits of the whole file
+// (safety has no silent defaults, and comes before the required buses and devices), and one on
+// real buses also with every device, axis and constant of the whole file: their constants are
+// required (rules.hpp, RequiredKey), and the examples list the optional force sensor before the
+// required axes, so that no cut drops it.
+// The emulated examples (interface: sim) require no device constants: a cut inside their force
+// sensor may leave the emulator's default scale (AnUnrequiredConstantIsWhatTheCutCheckFinds).
+TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimitsAndDevices) {
   for (const char* file : {"paper-sim.yaml", "lab-2dof.yaml", "teleopd.yaml", "lab-2pc-master.yaml", "lab-2pc-slave.yaml"}) {
     const std::string text = read_text(kExamples / file);
-    const SafetyConfig whole = parse_teleopd_config(text, file).safety;
+    const bool real = !parse_teleopd_config(text, file).buses.front().is_sim();
     std::size_t accepted = 0;
-    for (std::size_t cut = 0; cut < text.size(); ++cut) {
-      try {
-        const auto c = parse_teleopd_config(text.substr(0, cut), file);
-        ++accepted;
-        ASSERT_EQ(c.safety, whole) << file << " cut after " << cut << " bytes: '"
-                                   << text.substr(cut >= 40 ? cut - 40 : 0, 40) << "|'";
-      } catch (const ConfigError&) {
-      }
-    }
+    EXPECT_EQ(first_bad_cut(text, file, real, accepted), "");
     RecordProperty(std::string(file) + "_accepted_cuts", std::to_string(accepted));
     EXPECT_LT(accepted, text.size());
+    if (real) {
+      EXPECT_GT(accepted, 0U) << file;  // the check above saw configs that load
+    }
+  }
+}
+
+// The check can fail: on the emulated default, where no device constant is required, it finds the
+// cut inside the force sensor that leaves its scale at the default (1 N per count, not 0.001).
+TEST(TeleopdConfig, AnUnrequiredConstantIsWhatTheCutCheckFinds) {
+  std::size_t accepted = 0;
+  const std::string found = first_bad_cut(read_text(kExamples / "teleopd.yaml"), "teleopd.yaml", true, accepted);
+  EXPECT_NE(found.find("loads with the force sensor not as in the whole file"), std::string::npos) << found;
+}
+
+// lab-2dof.yaml as it was laid out before (the force sensor after the axes): a cut inside the
+// sensor, after first_tpdo, loaded with its scale at 1 N·m per count; now it is refused, naming
+// what to take the scale from. So is the file without a slave axis's gear_ratio (it became 1 where
+// the drive has 50) and without the sensor's scale, raw_type or first_tpdo.
+TEST(TeleopdConfig, ACutOrAGapInARealDevicesConstantsIsRefused) {
+  const std::string lab = read_text(kExamples / "lab-2dof.yaml");
+  const auto sensor_at = lab.find("  force_sensor:");
+  const auto sensor_end = lab.find("  master:", sensor_at);
+  ASSERT_NE(sensor_at, std::string::npos);
+  ASSERT_NE(sensor_end, std::string::npos);
+  std::string old_layout = lab;
+  const std::string sensor = old_layout.substr(sensor_at, sensor_end - sensor_at);
+  old_layout.erase(sensor_at, sensor.size());
+  old_layout.insert(old_layout.find("\ncanopen:") + 1, sensor);
+  const auto first_tpdo = old_layout.find("\n", old_layout.find("    first_tpdo: 1")) + 1;
+  const std::string cut = old_layout.substr(0, first_tpdo);
+  EXPECT_EQ(error_of(cut, "lab-2dof.yaml"),
+            "lab-2dof.yaml:129:5: devices.force_sensor.scale: found nothing, required with real buses (not sim): N or N·m "
+            "per raw count, per axis, from the sensor's calibration sheet; expected +-[1e-12, 1e6] N or N·m per raw count");
+  const std::string no_gear = replaced(lab, "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         gear_ratio: 50, ",
+                                       "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         ");
+  EXPECT_NE(error_of(no_gear, "lab-2dof.yaml")
+                .find("devices.slave.axes[0].gear_ratio: found nothing, required with real buses (not sim): motor turns per "
+                      "joint turn, from the gearbox's data sheet"),
+            std::string::npos)
+      << error_of(no_gear, "lab-2dof.yaml");
+  for (const std::string key : {"raw_type", "first_tpdo", "scale"}) {
+    const auto at = lab.find("    " + key + ":");
+    ASSERT_NE(at, std::string::npos) << key;
+    const std::string without = lab.substr(0, at) + lab.substr(lab.find('\n', at) + 1);
+    EXPECT_NE(error_of(without, "lab-2dof.yaml").find("devices.force_sensor." + key + ": found nothing, required with real buses (not sim)"),
+              std::string::npos)
+        << error_of(without, "lab-2dof.yaml");
   }
 }
 
