@@ -35,6 +35,12 @@ add_test(NAME teleopd_check_config
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/check_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_check_config PROPERTIES LABELS integration TIMEOUT 120)
 
+# README: a bad config never touches a bus. Every bad-config corpus file and lab-2dof.yaml without a
+# gear_ratio, run: exit 1 with the error, no CAN socket, interface or instance lock (strace).
+add_test(NAME teleopd_bad_config_no_bus
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_bad_config_no_bus PROPERTIES LABELS integration TIMEOUT 120)
+
 # Outputs that cannot be written: refused at start, or a non-zero exit and no truncated file.
 add_test(NAME teleopd_outputs
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/outputs_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
