@@ -41,7 +41,15 @@ add_test(NAME teleopd_bad_config_no_bus
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_config_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_bad_config_no_bus PROPERTIES LABELS integration TIMEOUT 120)
 
-# Outputs that cannot be written: refused at start, or a non-zero exit and no truncated file.
+# README: an invalid reload (SIGHUP) is refused and the running values stay; teleopctl set's exit
+# status and its `key: old → new` notice, accepted and refused; a valid reload as the control.
+add_test(NAME teleopd_reload_and_set
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reload_set_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_reload_and_set PROPERTIES LABELS integration TIMEOUT 120)
+
+# Outputs that cannot be written: refused at start, or exit status 1 (a trace or candump log on
+# /dev/full, a summary on a full tmpfs) and no truncated file.
 add_test(NAME teleopd_outputs
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/outputs_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77
