@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Writes that matter: teleopd refuses at start an output it cannot create (before any bus is
-# touched), and a summary or trace that could not be written at the end makes the exit status
-# non-zero and leaves no truncated file. The full-disk case needs a tiny tmpfs (root); without
+# touched), a trace or candump log whose writes fail makes the exit status 1, and a summary that
+# could not be written at the end makes it non-zero and leaves no truncated file. The full-disk case needs a tiny tmpfs (root); without
 # root it is reported and skipped (exit 77), the other checks still run.
 #   outputs_cli.sh TELEOPD REPO_ROOT
 set -euo pipefail
@@ -35,7 +35,33 @@ set -e
 grep -q "telemetry.csv $work/missing/trace.csv: cannot create it" "$work/err2" || { cat "$work/err2"; fail "no clear refusal for the trace"; }
 echo "ok: unwritable trace path refused at start"
 
-# 3. A full disk at the end: the summary cannot be written, the exit status says so, no file.
+# 3. A trace or candump log whose writes fail (/dev/full opens, and every write to it fails with
+# ENOSPC; no root needed): the run says so and its exit status is 1. The control: the same run
+# with both in files exits 0 and writes them, so the status does follow the writes.
+sed -e "s|^\(  *csv:\).*|\1 \"$work/trace.csv\"|; s|^\(  *candump:\).*|\1 \"$work/can.log\"|" \
+  "$work/config.yaml" > "$work/config-files.yaml"
+set +e
+"$teleopd" --config "$work/config-files.yaml" --duration 0.5 --no-status-line >"$work/out-files" 2>"$work/err-files"
+rc=$?
+set -e
+[ "$rc" -eq 0 ] && [ -s "$work/trace.csv" ] && [ -s "$work/can.log" ] ||
+  { cat "$work/err-files"; fail "control: a run with its trace and log in files: exit $rc"; }
+echo "ok: control: trace and candump log written, exit status 0"
+for output in csv candump; do
+  sed -e "s|^\(  *$output:\).*|\1 /dev/full|" "$work/config-files.yaml" > "$work/config-full-$output.yaml"
+  grep -q "^  *$output: /dev/full" "$work/config-full-$output.yaml" || fail "telemetry.$output was not set"
+  set +e
+  "$teleopd" --config "$work/config-full-$output.yaml" --duration 0.5 --no-status-line \
+    >"$work/out-full-$output" 2>"$work/err-full-$output"
+  rc=$?
+  set -e
+  [ "$rc" -eq 1 ] || { cat "$work/err-full-$output"; fail "telemetry.$output on /dev/full: exit status $rc, expected 1"; }
+  what=$([ "$output" = csv ] && echo "trace /dev/full: write failed" || echo "candump log /dev/full: write failed")
+  grep -q "$what" "$work/err-full-$output" || { cat "$work/err-full-$output"; fail "telemetry.$output: no '$what' logged"; }
+  echo "ok: telemetry.$output on a full device: exit status 1, logged: $(grep -o "$what.*" "$work/err-full-$output" | head -1)"
+done
+
+# 4. A full disk at the end: the summary cannot be written, the exit status says so, no file.
 if [ "$(id -u)" -ne 0 ] || ! mkdir -p "$work/tiny" || ! mount -t tmpfs -o size=16k tmpfs "$work/tiny" 2>/dev/null; then
   echo "skipped: the full-disk check needs root to mount a 16 kB tmpfs"
   exit 77
