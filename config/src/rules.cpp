@@ -110,10 +110,11 @@ constexpr std::array kRequired{
                 "k_ps per joint for this arm: start low on the real pair and raise it while it stays stable"},
     RequiredKey{"passivity.friction.coulomb", "",
                 "the slave joint's Coulomb friction, joint side: measure it with `teleopd calibrate` (README "
-                "\"Tuning friction and noise\"); too high credits the tank with energy never dissipated"},
+                "\"Tuning friction and noise\"; 0 until then: nothing is reclaimed); too high credits the tank "
+                "with energy never dissipated"},
     RequiredKey{"passivity.friction.viscous", "",
-                "the slave joint's viscous friction, joint side: measure it with `teleopd calibrate`; too high "
-                "credits the tank with energy never dissipated"},
+                "the slave joint's viscous friction, joint side: measure it with `teleopd calibrate` (0 until then); "
+                "too high credits the tank with energy never dissipated"},
     RequiredKey{"passivity.friction.quantization_step", "",
                 "the slave joint's encoder step: 1 / (counts_per_unit x |gear_ratio|) of its axis (teleopd "
                 "--check-config prints it)"},
