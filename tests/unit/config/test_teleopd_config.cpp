@@ -458,10 +458,14 @@ TEST(TeleopdConfig, TheTwoPcExamplesAreLab2dofSplitWithOneConfigHash) {
   EXPECT_EQ(slave.safety, lab.safety);
 }
 
-// A file cut short: the first cut of `text` that loads with other safety limits, or (with
-// `devices`) other devices, axes or constants than the whole file; empty when every cut is refused
-// or whole. `accepted` counts the cuts that load.
-std::string first_bad_cut(const std::string& text, const std::string& file, bool devices, std::size_t& accepted) {
+// What a cut that loads must keep of the whole file: its safety limits; also every axis and the
+// force sensor (`devices`); also every axis, and the force sensor if the cut has one (`present`:
+// a file that lists the optional sensor last can lose it whole, but never half of it).
+enum class Keeps { safety, devices, present };
+
+// A file cut short: the first cut of `text` that loads without what `keeps` says, as a message;
+// empty when every cut is refused or keeps it. `accepted` counts the cuts that load.
+std::string first_bad_cut(const std::string& text, const std::string& file, Keeps keeps, std::size_t& accepted) {
   const TeleopdConfig whole = parse_teleopd_config(text, file);
   accepted = 0;
   for (std::size_t cut = 0; cut < text.size(); ++cut) {
@@ -473,11 +477,12 @@ std::string first_bad_cut(const std::string& text, const std::string& file, bool
     }
     ++accepted;
     const auto& d = c->devices;
-    const char* differs = c->safety != whole.safety                                      ? "safety"
-                          : !devices                                                     ? nullptr
+    const bool sensor = keeps == Keeps::devices || (keeps == Keeps::present && d.force_sensor);
+    const char* differs = c->safety != whole.safety ? "safety"
+                          : keeps == Keeps::safety  ? nullptr
                           : d.master != whole.devices.master || d.slave != whole.devices.slave ? "an axis"
-                          : d.force_sensor != whole.devices.force_sensor                   ? "the force sensor"
-                                                                                           : nullptr;
+                          : sensor && d.force_sensor != whole.devices.force_sensor            ? "the force sensor"
+                                                                                              : nullptr;
     if (differs) {
       return file + " cut after " + std::to_string(cut) + " bytes loads with " + differs + " not as in the whole file: '" +
              text.substr(cut >= 60 ? cut - 60 : 0, cut >= 60 ? 60 : cut) + "|'";
@@ -498,7 +503,7 @@ TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimitsAndDevi
     const std::string text = read_text(kExamples / file);
     const bool real = !parse_teleopd_config(text, file).buses.front().is_sim();
     std::size_t accepted = 0;
-    EXPECT_EQ(first_bad_cut(text, file, real, accepted), "");
+    EXPECT_EQ(first_bad_cut(text, file, real ? Keeps::devices : Keeps::safety, accepted), "");
     RecordProperty(std::string(file) + "_accepted_cuts", std::to_string(accepted));
     EXPECT_LT(accepted, text.size());
     if (real) {
@@ -511,24 +516,39 @@ TEST(TeleopdConfig, EveryCutOfEveryExampleIsRefusedOrKeepsTheSafetyLimitsAndDevi
 // cut inside the force sensor that leaves its scale at the default (1 N per count, not 0.001).
 TEST(TeleopdConfig, AnUnrequiredConstantIsWhatTheCutCheckFinds) {
   std::size_t accepted = 0;
-  const std::string found = first_bad_cut(read_text(kExamples / "teleopd.yaml"), "teleopd.yaml", true, accepted);
+  const std::string found = first_bad_cut(read_text(kExamples / "teleopd.yaml"), "teleopd.yaml", Keeps::present, accepted);
   EXPECT_NE(found.find("loads with the force sensor not as in the whole file"), std::string::npos) << found;
 }
 
-// lab-2dof.yaml as it was laid out before (the force sensor after the axes): a cut inside the
-// sensor, after first_tpdo, loaded with its scale at 1 N·m per count; now it is refused, naming
-// what to take the scale from. So is the file without a slave axis's gear_ratio (it became 1 where
-// the drive has 50) and without the sensor's scale, raw_type or first_tpdo.
-TEST(TeleopdConfig, ACutOrAGapInARealDevicesConstantsIsRefused) {
-  const std::string lab = read_text(kExamples / "lab-2dof.yaml");
+// lab-2dof.yaml as it was laid out before: the force sensor after the axes, last in devices.
+std::string lab_with_the_sensor_last() {
+  std::string lab = read_text(kExamples / "lab-2dof.yaml");
   const auto sensor_at = lab.find("  force_sensor:");
   const auto sensor_end = lab.find("  master:", sensor_at);
-  ASSERT_NE(sensor_at, std::string::npos);
-  ASSERT_NE(sensor_end, std::string::npos);
-  std::string old_layout = lab;
-  const std::string sensor = old_layout.substr(sensor_at, sensor_end - sensor_at);
-  old_layout.erase(sensor_at, sensor.size());
-  old_layout.insert(old_layout.find("\ncanopen:") + 1, sensor);
+  EXPECT_NE(sensor_at, std::string::npos);
+  EXPECT_NE(sensor_end, std::string::npos);
+  const std::string sensor = lab.substr(sensor_at, sensor_end - sensor_at);
+  lab.erase(sensor_at, sensor.size());
+  lab.insert(lab.find("\ncanopen:") + 1, sensor);
+  return lab;
+}
+
+// The every-byte check on that layout: a cut may drop the optional sensor whole (the reason the
+// examples list it first), but every cut that loads keeps every axis, and the sensor whole if it
+// has one. Before the real-bus requirement, a cut after the sensor's first_tpdo loaded with its
+// scale at the default 1 N·m per count, and this failed.
+TEST(TeleopdConfig, EveryCutOfARealConfigKeepsTheDevicesItLoadsWhole) {
+  std::size_t accepted = 0;
+  EXPECT_EQ(first_bad_cut(lab_with_the_sensor_last(), "lab-2dof.yaml", Keeps::present, accepted), "");
+  EXPECT_GT(accepted, 0U);
+}
+
+// A cut inside that sensor after first_tpdo is refused, naming what to take the scale from. So is
+// lab-2dof.yaml without a slave axis's gear_ratio (it became 1 where the drive has 50) and without
+// the sensor's scale, raw_type or first_tpdo.
+TEST(TeleopdConfig, ACutOrAGapInARealDevicesConstantsIsRefused) {
+  const std::string lab = read_text(kExamples / "lab-2dof.yaml");
+  const std::string old_layout = lab_with_the_sensor_last();
   const auto first_tpdo = old_layout.find("\n", old_layout.find("    first_tpdo: 1")) + 1;
   const std::string cut = old_layout.substr(0, first_tpdo);
   EXPECT_EQ(error_of(cut, "lab-2dof.yaml"),
