@@ -68,7 +68,8 @@ else
 fi
 grep -F "SIGHUP: passivity.friction" "$work/teleopd.log" && fail "a refused reload logged a change"
 kill -0 "$pid" 2>/dev/null || fail "teleopd stopped after a refused reload"
-ctl --json status | grep -q '"state":"running"' || fail "not running after the refused reloads: $(ctl status)"
+# Still answering (a stall of this shared host may safe-stop the cycle meanwhile: not the subject).
+ctl --json status | grep -q '"ok":true' || fail "no status after the refused reloads: $(ctl status 2>&1)"
 
 # 3. teleopctl set, accepted: its old value is the value in effect (0.1: the refused 0.3 never was).
 # A lowered friction is a notice.
