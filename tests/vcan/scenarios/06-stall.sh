@@ -1,5 +1,5 @@
 #!/bin/sh
-# VCAN-RESULTS: stall-long stall-short   (declared: run-all fails a name without a result line)
+# VCAN-RESULTS: stall-long stall-short stall-own   (declared: run-all fails a name without a result line)
 # Scenario 6 (one-bus config): stalls of teleopd, by SIGSTOP and SIGCONT in operation
 # (docs/design.md "Stalls"). teleop-vcan-sim polls every period with or without frames, so it sees
 # the SYNCs missing, advances its plant in real time with the torques the drives hold, and each
@@ -16,11 +16,15 @@
 #    between RPDO1s the capture shows (TCG may stretch a stall): below the deadline they stay
 #    enabled and teleopd runs to a clean stop; past the deadline + 1 ms they stop as above. The
 #    plant and tank checks apply either way.
+#  stall-own: teleopd stalls itself (TELEOPD_TEST_STALL, a test hook: its cycle asleep for twice
+#    the deadline, 1 s into operation, as on a lock). The drives stop it as above; what this
+#    checks is the evidence: teleopd's log gives the stall to teleopd, and the tier's excuse for a
+#    stop by a host stall (host_stalled, common.sh) refuses it.
 . "$(dirname "$0")/common.sh"
-need_teleop stall-long stall-short || exit 0
+need_teleop stall-long stall-short stall-own || exit 0
 cfg=one-bus
 deadline=$(expect_value $cfg drive_deadline_ms)
-[ -n "$deadline" ] || { result stall-long FAIL "no drive_deadline_ms in $cfg.expect"; result stall-short FAIL "no drive_deadline_ms"; exit 0; }
+[ -n "$deadline" ] || { result stall-long FAIL "no drive_deadline_ms in $cfg.expect"; result stall-short FAIL "no drive_deadline_ms"; result stall-own FAIL "no drive_deadline_ms"; exit 0; }
 
 # stall NAME STALL_MS: one run with one stall; prints the result line.
 stall() {
@@ -122,3 +126,46 @@ stall() {
 
 stall stall-long 100
 stall stall-short $((deadline / 3))
+
+# stall-own: a stall made inside teleopd must not pass as the host's.
+own_stall() {
+  name=stall-own stall_ms=$((2 * deadline))
+  dir=$(scenario_dir "$name")
+  export TELEOPD_TEST_STALL="$stall_ms@1"
+  start_run $cfg "$dir" $((VCAN_DURATION + 2))
+  unset TELEOPD_TEST_STALL
+  if ! wait_operation "$dir" 1 2; then
+    end_run "$dir"; show_run "$dir"
+    result "$name" FAIL "never reached operation (no RPDO1 with controlword 0x0F from both drives)"
+    return
+  fi
+  wait_daemon $((VCAN_DURATION + 90))
+  end_run "$dir"
+  why=""
+  # The longest stall teleopd logged (under TCG the start-up has stalls of its own, the host's).
+  line=$(awk '/stall at cycle/ { ms = $0; sub(/.*stall at cycle [0-9]*: /, "", ms); ms += 0; if (ms > best) { best = ms; line = $0 } }
+              END { print line }' "$dir/teleopd.log")
+  ms=$(echo "$line" | sed -n 's/.*stall at cycle [0-9]*: \([0-9.]*\) ms.*/\1/p')
+  case $line in
+    *", teleopd's:"*) awk -v m="${ms:-0}" -v s="$stall_ms" 'BEGIN{exit !(m >= s)}' ||
+                        why="${why}the stall logged is ${ms:-?} ms, shorter than the $stall_ms ms made; " ;;
+    "") why="${why}teleopd logged no stall; " ;;
+    *) why="${why}teleopd gave its own stall to the host: ${line#*stall at cycle }; " ;;
+  esac
+  grep -q 'TELEOPD_TEST_STALL (a test hook)' "$dir/teleopd.log" || why="${why}the test hook was not armed; "
+  cause=$(json_get "$dir/summary.json" stop_cause 2>/dev/null)
+  case $cause in *0x8250*|*0xFF01*) ;; *) why="${why}stop_cause '$cause', expected the drives' monitor (0x8250 or 0xFF01); " ;; esac
+  retries_before=$(cat "$VCAN_WORK/retries" 2>/dev/null || echo 0)
+  if host_stalled "$dir/teleopd.log" "$deadline"; then
+    echo "$retries_before" >"$VCAN_WORK/retries"  # not a real retry: undo the count
+    why="${why}host_stalled excused teleopd's own stall: $HOST_STALL; "
+  fi
+  if [ -z "$why" ]; then
+    [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
+    result "$name" PASS "a ${stall_ms} ms stall made in the cycle: logged as ${line#*stall at cycle }; the drives stopped it ($cause); not excused: $HOST_STALL"
+  else
+    show_run "$dir"
+    result "$name" FAIL "${why%; }"
+  fi
+}
+own_stall

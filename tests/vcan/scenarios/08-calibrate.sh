@@ -11,7 +11,20 @@
 need_teleop calibrate-quick || exit 0
 
 dir=$(scenario_dir calibrate-quick)
-make_config "$VCAN_CONFIGS/one-bus.yaml" "$dir/teleopd.yaml" "CANDUMP=$dir/teleopd-can.log"
+# A calibration needs none of §V's gains: it runs at the highest rate whose period holds what the
+# tier's probe measured (rate_for, timing.sh), down to 100 Hz (at 50 Hz the calibration's velocity
+# loop overshoots its max_velocity: seen on a PC). Without a probe, the tier's rate.
+cal_rate=$VCAN_RATE_HZ cal_why="the tier's rate"
+if [ -n "${VCAN_PROBE_L99:-}" ]; then
+  # shellcheck disable=SC2086
+  cal_rate=$(rate_for "$VCAN_PROBE_L99" "$VCAN_PROBE_C99" "$VCAN_RATE_HEADROOM" $VCAN_CALIBRATE_RATES)
+  cal_why="the highest of $VCAN_CALIBRATE_RATES Hz whose period holds $VCAN_RATE_HEADROOM x (wake-up p99 $VCAN_PROBE_L99 + compute p99 $VCAN_PROBE_C99 us)"
+  [ -n "$cal_rate" ] || { cal_rate=${VCAN_CALIBRATE_RATES##* }; cal_why="none of $VCAN_CALIBRATE_RATES Hz holds the probe's figures: the floor"; }
+fi
+echo "calibrating at $cal_rate Hz: $cal_why"
+timing_for_rate "$cal_rate"
+render_configs "$dir/configs"
+make_config "$dir/configs/one-bus.yaml" "$dir/teleopd.yaml" "CANDUMP=$dir/teleopd-can.log"
 # The drives' monitors and teleopd's limits outlast the VM's stalls (a 98 ms one stopped this
 # scenario in CI through the 50 ms RPDO deadline): a calibration, unlike teleoperation, pays
 # nothing for a long deadline (no tank reserve), and its subject is the fit. Scenario 6 tests
@@ -96,9 +109,9 @@ fi
 # unloaded machine"): teleopd's own count.
 held=$(sed -n 's/^teleopd: .* \([0-9]*\) cycles;.* overruns \([0-9]*\); missed feedback \([0-9]*\);.*/\1 cycles, \2 periods overrun, \3 samples held/p' "$dir/teleopd.log")
 if [ -z "$why" ]; then
-  result calibrate-quick PASS "written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0; $zs); $(grep -c . "$yaml") lines of fragment; ${held:-no summary line}$retried"
+  result calibrate-quick PASS "at $cal_rate Hz: written coulomb $coulomb N, viscous $viscous N·s/m (emulator: 0.1, 2.0; $zs); $(grep -c . "$yaml") lines of fragment; ${held:-no summary line}$retried"
 else
   show "$dir/teleopd.log" "teleopd calibrate"
   [ -s "$yaml" ] && show "$yaml" "calibration.yaml"
-  result calibrate-quick FAIL "${why%; }; ${held:-no summary line}$retried"
+  result calibrate-quick FAIL "at $cal_rate Hz: ${why%; }; ${held:-no summary line}$retried"
 fi

@@ -221,8 +221,8 @@ wait_daemon() {
 # time, blocking outside its waits) is not excused: it returns 1, with HOST_STALL saying why, for
 # the failure. There is no whole-run fallback: without such a stall line, no excuse. And one run
 # again per tier run at most (VCAN_WORK/retries): a second stall fails. Sets HOST_STALL to a
-# sentence with the evidence and, where the emulator logged a fault, its own longest poll gap (the
-# whole VM stood still when that is as long).
+# sentence with the evidence (set_aside_stalled adds the emulator's fault lines, with how late it
+# polled itself: the whole VM stood still when that is as long).
 host_stalled() {
   HOST_STALL=""
   _last=$(grep '^teleopd: .*wake-up latency' "$1" 2>/dev/null | tail -n 1)

@@ -13,6 +13,8 @@
 # below it the §V gains of the configs are no longer stable with a one-period actuation delay
 # (at 100 Hz, k_ds T / m = 1 for the slave and the tank runs out within a second, on any machine).
 # On a host whose kernel has vcan nothing is measured: 1 kHz, as configured for a lab.
+# The probe also gives the cycle's own CPU time per period: its median above VCAN_CPU_BUDGET_US
+# fails the tier (run-all), so that a slower cycle is a failure, not a lower rate.
 # VCAN_RATE_HZ=N (--env) skips the probe.
 #
 # Everything that scales with the period is derived here, in one place, and filled into the
@@ -32,6 +34,13 @@
 : "${VCAN_RATES:=1000 500 250}"
 : "${VCAN_RATE_HEADROOM:=2}"
 : "${VCAN_PROBE_S:=2}"
+# The cycle's CPU time per period (its median in the probe) above which the tier fails. Under TCG
+# the median was 1147 us at 250 Hz with the host's 2 cores loaded 3.5 times over (on a PC: ~25 us
+# on sim buses); a cycle 5 times slower fails.
+: "${VCAN_CPU_BUDGET_US:=5000}"
+# Scenarios that need no particular rate (a calibration: no §V gains) take the rate their cycle
+# holds (rate_for), down to this floor.
+: "${VCAN_CALIBRATE_RATES:=250 200 125 100}"
 
 # timing_for_rate HZ: the period-scaled values for that rate.
 timing_for_rate() {
@@ -78,7 +87,19 @@ probe_cycle() {
   PROBE_OVERRUNS=$(json_get "$_dir/summary.json" overruns)
   PROBE_CYCLES=$(json_get "$_dir/summary.json" cycles)
   PROBE_MISSED=$(json_get "$_dir/summary.json" missed_feedback)
-  [ -n "$PROBE_L99" ] && [ -n "$PROBE_C99" ]
+  PROBE_CPU50=$(grep '"cycle_cpu_time"' "$_dir/summary.json" | sed 's/.*"p50_us": *\([0-9.e+]*\).*/\1/')
+  PROBE_CPU99=$(grep '"cycle_cpu_time"' "$_dir/summary.json" | sed 's/.*"p99_us": *\([0-9.e+]*\).*/\1/')
+  [ -n "$PROBE_L99" ] && [ -n "$PROBE_C99" ] && [ -n "$PROBE_CPU50" ]
+}
+
+# rate_for L99 C99 HEADROOM RATES...: the highest of RATES whose period holds HEADROOM x (the
+# probe's wake-up p99 L99 + compute p99 C99, us), or nothing.
+rate_for() {
+  _need=$(awk -v l="$1" -v c="$2" -v h="$3" 'BEGIN{printf "%.0f", h * (l + c)}')
+  shift 3
+  for _r in "$@"; do
+    if [ $((1000000 / _r)) -ge "$_need" ]; then echo "$_r"; return 0; fi
+  done
 }
 
 choose_timing() {
@@ -94,11 +115,17 @@ choose_timing() {
     VCAN_TIMING="rate $_slowest Hz (the probe did not run; the slowest of $VCAN_RATES)"
   else
     _need=$(awk -v l="$PROBE_L99" -v c="$PROBE_C99" -v h="$VCAN_RATE_HEADROOM" 'BEGIN{printf "%.0f", h * (l + c)}')
-    _chosen=""
-    for _r in $VCAN_RATES; do
-      if [ $((1000000 / _r)) -ge "$_need" ]; then _chosen=$_r; break; fi
-    done
-    _why="probe at $_slowest Hz for $VCAN_PROBE_S s: wake-up p99 ${PROBE_L99} us, compute p99 ${PROBE_C99} us, overruns $PROBE_OVERRUNS and missed feedback $PROBE_MISSED in $PROBE_CYCLES cycles; needs a period >= $VCAN_RATE_HEADROOM x (wake-up p99 + compute p99) = $_need us"
+    # shellcheck disable=SC2086
+    _chosen=$(rate_for "$PROBE_L99" "$PROBE_C99" "$VCAN_RATE_HEADROOM" $VCAN_RATES)
+    _why="probe at $_slowest Hz for $VCAN_PROBE_S s: wake-up p99 ${PROBE_L99} us, compute p99 ${PROBE_C99} us, cycle CPU time p50 ${PROBE_CPU50} us p99 ${PROBE_CPU99} us, overruns $PROBE_OVERRUNS and missed feedback $PROBE_MISSED in $PROBE_CYCLES cycles; needs a period >= $VCAN_RATE_HEADROOM x (wake-up p99 + compute p99) = $_need us"
+    # What teleopd controls is its own CPU time: a slower cycle fails the tier, it does not just
+    # lower the rate. The median, not the tail: a loaded host stretches the tail (TCG counts a
+    # vCPU the host took away as the guest's CPU time), a slower cycle moves the median.
+    if awk -v c="$PROBE_CPU50" -v b="$VCAN_CPU_BUDGET_US" 'BEGIN{exit !(c > b)}'; then
+      VCAN_TIMING_FAILED="the cycle's CPU time p50 is ${PROBE_CPU50} us, over the tier's budget of $VCAN_CPU_BUDGET_US us (VCAN_CPU_BUDGET_US)"
+    fi
+    VCAN_PROBE_L99=$PROBE_L99 VCAN_PROBE_C99=$PROBE_C99
+    export VCAN_PROBE_L99 VCAN_PROBE_C99
     if [ -z "$_chosen" ]; then
       _chosen=$_slowest
       _why="$_why: none of $VCAN_RATES Hz has it, taking the slowest (late feedback is held, and counted)"
