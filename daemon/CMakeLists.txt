@@ -1,12 +1,21 @@
 find_package(Threads REQUIRED)
 
-# Telemetry, statistics, logging and the control socket: everything of the daemon that is not
-# the cycle. Non-real-time code (see each header), linked into teleopd and teleopctl.
+# The control socket's wire format and its client: all that teleopctl links (no configuration,
+# CAN, DDS or cycle; a test checks it with ldd).
+add_library(teleop_control_protocol src/run_state.cpp src/control_protocol.cpp src/control_client.cpp)
+add_library(teleop::control_protocol ALIAS teleop_control_protocol)
+set_target_properties(teleop_control_protocol PROPERTIES EXPORT_NAME control_protocol)
+target_include_directories(teleop_control_protocol PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(teleop_control_protocol PUBLIC teleop::error PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+install(TARGETS teleop_control_protocol EXPORT teleopTargets)
+
+# Telemetry, statistics, logging and the control socket's server, and the cycle: the daemon.
+# Non-real-time code (see each header) apart from the cycle's part, marked below.
 add_library(teleop_daemon
-  # --- telemetry, control socket, teleopctl support ---
+  # --- telemetry, control socket ---
   src/calibration_report.cpp
   src/candump_writer.cpp
-  src/control_client.cpp
   src/control_server.cpp
   src/instance_lock.cpp
   src/latency_histogram.cpp
@@ -26,13 +35,13 @@ add_library(teleop::daemon ALIAS teleop_daemon)
 set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)
 target_include_directories(teleop_daemon PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_daemon PUBLIC teleop::control teleop::drivers teleop::dds_link Threads::Threads
+target_link_libraries(teleop_daemon PUBLIC teleop::control_protocol teleop::control teleop::drivers teleop::dds_link Threads::Threads
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_daemon EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
 add_executable(teleopctl src/teleopctl_main.cpp)
-target_link_libraries(teleopctl PRIVATE teleop::daemon teleop_build_flags)
+target_link_libraries(teleopctl PRIVATE teleop::control_protocol teleop_build_flags)
 install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # --- cycle (lead) ---

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "teleop/daemon/control_client.hpp"
-#include "teleop/daemon/control_server.hpp"
+#include "teleop/daemon/control_protocol.hpp"
 
 namespace {
 

@@ -17,17 +17,6 @@ using drivers::cia402::DriveStep;
 namespace canopen = drivers::canopen;
 namespace cia402 = drivers::cia402;
 
-const char* to_string(RunState state) noexcept {
-  switch (state) {
-    case RunState::starting: return "starting";
-    case RunState::running: return "running";
-    case RunState::degraded: return "degraded";
-    case RunState::safe_stop: return "safe_stop";
-    case RunState::stopping: return "stopping";
-    case RunState::stopped: return "stopped";
-  }
-  return "?";
-}
 
 struct Teleoperation::Axis {
   Axis(const cia402::DriveConfig& drive, AxisIo axis_io, std::size_t bus_index, bool is_master, int joint_index)

@@ -63,3 +63,9 @@ set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SK
 add_test(NAME teleopd_two_pc
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/two_pc_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_two_pc PROPERTIES LABELS integration TIMEOUT 120 RUN_SERIAL TRUE)
+
+# teleopctl is built from the control protocol alone (daemon/CMakeLists.txt): it links none of
+# the configuration (yaml-cpp), the DDS link (Cyclone DDS) or CAN (libsocketcan).
+add_test(NAME teleopctl_links_only_the_protocol
+  COMMAND sh -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | grep -E 'libyaml-cpp|libddsc|libsocketcan'" $<TARGET_FILE:teleopctl>)
+set_tests_properties(teleopctl_links_only_the_protocol PROPERTIES LABELS integration)

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-#include "teleop/daemon/telemetry.hpp"
+#include "teleop/daemon/run_state.hpp"
 
 namespace teleop::daemon {
 

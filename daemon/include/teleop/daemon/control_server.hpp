@@ -35,23 +35,13 @@
 #include <vector>
 
 #include "teleop/daemon/control_api.hpp"
+#include "teleop/daemon/control_protocol.hpp"
 
 namespace teleop::daemon {
-
-inline constexpr const char* kDefaultControlSocket = "/run/teleopd/teleopd.sock";
-inline constexpr const char* kControlGroup = "teleopd";
-inline constexpr std::size_t kMaxRequestLine = 4096;
-
-// --- protocol (pure functions; the server and the tests use them) ---
 
 // The response line (without '\n') for one request line (without '\n'). Never throws: an
 // exception from the ControlApi becomes {"ok":false,"error":"internal error: ..."}.
 [[nodiscard]] std::string handle_request(ControlApi& api, std::string_view line) noexcept;
-[[nodiscard]] std::string status_json(const StatusSnapshot& status);
-[[nodiscard]] std::string result_json(const CommandResult& result);
-[[nodiscard]] std::string error_json(std::string_view message);
-// JSON string literal with quotes and escapes.
-[[nodiscard]] std::string json_quote(std::string_view text);
 
 // --- access control ---
 

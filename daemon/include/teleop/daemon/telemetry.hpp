@@ -11,6 +11,7 @@
 #include <string>
 
 #include "teleop/control/joint_vector.hpp"
+#include "teleop/daemon/run_state.hpp"
 #include "teleop/daemon/stall_account.hpp"
 #include "teleop/drivers/can_frame.hpp"
 #include "teleop/drivers/spsc_ring.hpp"
@@ -19,8 +20,6 @@ namespace teleop::daemon {
 
 inline constexpr int kMaxJoints = control::kMaxJoints;
 
-enum class RunState : std::uint8_t { starting, running, degraded, safe_stop, stopping, stopped };
-[[nodiscard]] const char* to_string(RunState state) noexcept;
 
 // One control period, as the cycle saw it. Plain data, fixed size: copied into the ring.
 struct CycleSample {
