@@ -366,6 +366,37 @@ TEST(PassivityLayer, HeldSamplesNeverBookLessThanTheTorquesDid) {
   }
 }
 
+// A joint held while it speeds up into max_velocity, at the worst the stall bounds allow: each held
+// period i moves it min(v0 + a·i·T, v_max)·T, the acceleration-limited periods first, then the
+// ones at max_velocity. The torque in effect is +1 N while held and -1 N in the period that
+// catches up, so the -1 N alone would book the whole displacement as energy given back: the
+// catch-up must book what the +1 N did in every held period, those at max_velocity included.
+TEST(PassivityLayer, AHeldStretchThatReachesMaxVelocityIsBookedAtMaxVelocity) {
+  const StallBounds stall{.max_velocity = 1.0, .max_acceleration = 10.0};
+  PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/0, {}, {}, stall);
+  const double v0 = 0.97;  // the velocity at the last real sample (exact: no velocity error)
+  Step s{vec({0.0}), vec({0.0}), vec({0.0}), vec({v0}), vec({0.0}), vec({1.0})};
+  (void)layer.step(s.input());  // the last real sample; +1 N from now
+  HeldMask held{};
+  held[0] = true;
+  const int periods = 8;  // 3 periods accelerating, 5 at max_velocity
+  double q = 0.0, truth = 0.0;
+  for (int i = 1; i <= periods; ++i) {
+    const double v = std::min(v0 + stall.max_acceleration * i * kT, stall.max_velocity);
+    truth += layer.slave_torque_in_effect()[0] * v * kT;
+    q += v * kT;
+    s.rs = vec({i == periods ? -1.0 : 1.0});
+    (void)layer.step(s.input({}, held));
+  }
+  truth += layer.slave_torque_in_effect()[0] * stall.max_velocity * kT;  // the catch-up period, at -1 N
+  q += stall.max_velocity * kT;
+  s.qs = vec({q});
+  (void)layer.step(s.input());
+  EXPECT_GT(truth, 0.0);  // the torques put energy in; -1 N times the displacement would say -q
+  EXPECT_GE(layer.energy().injected_slave, truth - 1e-12);
+  EXPECT_NEAR(layer.energy().injected_slave, truth, 1e-9);  // the bound is tight for this motion
+}
+
 // With max_acceleration known, a held period is bounded by the last real velocity and what the
 // acceleration adds, far tighter than max_velocity: the surplus of one held period at rest is
 // |Δtau|·(v_err + a·T)·T, not |Δtau|·v_max·T.
