@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "teleop/daemon/feedback_collector.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 
@@ -93,6 +95,39 @@ TEST(FeedbackCollector, ALateAnswerToThePreviousSyncIsStale) {
   EXPECT_FALSE(b.collector->force_fresh());
   EXPECT_FALSE(b.collector->all_fresh());
   EXPECT_EQ(b.collector->arrival_ns(), -1);
+}
+
+// The same rule for a drive: its TPDO1 that answers the SYNC before but is read in this cycle is
+// not this cycle's position. The axis counts a held cycle (safety.max_missed_cycles applies to it)
+// and the cycle's feedback is incomplete; a TPDO1 after the next SYNC is fresh and ends the hold.
+TEST(FeedbackCollector, ADrivesLateAnswerToThePreviousSyncIsStale) {
+  Bench b;
+  drivers::cia402::DriveConfig config;
+  config.node = 1;
+  config.name = "slave axis 0";
+  drivers::cia402::DriveClient drive(config);
+  b.collector->add_drive(drive, 0, /*use_drive_velocity=*/false);
+  const auto tpdo1 = [&](std::int64_t counts) {
+    return drivers::canopen::encode_pdo(drive.cyclic().tpdo1(), std::vector<std::int64_t>{0x0237, counts});
+  };
+  b.device_sends_at(999, tpdo1(10));           // late: answers the SYNC at 0
+  b.device_sends_at(1200, force_frame(0x1A0));  // the sensor is on time
+  b.collector->begin_cycle(1000);
+  b.collector->collect(1500, b.events);
+  EXPECT_EQ(drive.cyclic().counters().status_frames, 1u);  // read, but stale
+  EXPECT_FALSE(b.collector->drive_fresh(0));
+  EXPECT_FALSE(b.collector->all_fresh());
+  EXPECT_EQ(b.collector->arrival_ns(), -1);
+  EXPECT_EQ(b.collector->held_cycles(0), 1u);
+
+  b.collector->begin_cycle(2000);
+  b.device_sends_at(2100, tpdo1(11));
+  b.device_sends_at(2250, force_frame(0x1A0));
+  b.collector->collect(2500, b.events);
+  EXPECT_TRUE(b.collector->drive_fresh(0));
+  EXPECT_TRUE(b.collector->all_fresh());
+  EXPECT_EQ(b.collector->arrival_ns(), 250);
+  EXPECT_EQ(b.collector->held_cycles(0), 0u);
 }
 
 // A sensor whose TPDOs always answer the previous SYNC is missing in every cycle: the one counter
