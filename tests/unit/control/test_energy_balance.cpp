@@ -35,6 +35,24 @@ TEST(EnergyBalance, ExactMeasurementsBoundTheFrictionWorkLessTheKineticEnergy) {
   EXPECT_GT(b, dissipated - 0.5 * 0.5 * 0.1 * 0.1 - friction * 0.1 * 80 * kT);
 }
 
+// A frictionless joint accelerated from rest by a constant torque: all the work the torque does
+// is the joint's kinetic energy, nothing is dissipated, so the bound on friction stays <= 0 at
+// every sample however much work has been done (here 0.2 N over 2 s: 0.16 J).
+TEST(EnergyBalance, WorkThatBecameKineticEnergyIsNotDissipation) {
+  const BalanceSettings s{.mass = 0.5, .conservative_force = 0.0, .force_measured = false};
+  EnergyBalanceBound balance(s, 0.0, 0.0, 25);
+  const double torque = 0.2, a = torque / s.mass;
+  double work = 0.0;
+  for (long k = 0; k <= 2000; ++k) {
+    const double t = kT * static_cast<double>(k);
+    const double bound = balance.update({.position = 0.5 * a * t * t, .velocity = a * t, .velocity_sigma = 0.0,
+                                         .velocity_lag_s = 0.0, .applied_torque = torque, .force = 0.0});
+    work = torque * 0.5 * a * t * t;
+    ASSERT_LE(bound, 1e-12) << "at t = " << t << " s, after " << work << " J of work";
+  }
+  EXPECT_GT(work, 0.15);
+}
+
 // Lifting against gravity stores energy, which the balance must not count as dissipated: with the
 // conservative force declared, the bound stays below the friction's work; without, it would not.
 TEST(EnergyBalance, ADeclaredConservativeForceIsNotCountedAsDissipation) {
