@@ -7,6 +7,8 @@
 //    `systemctl start` of the Type=notify unit fails.
 //  - 20 clients that connect to the control socket and send nothing do not delay `teleopctl stop`:
 //    the daemon is in safe stop within 100 ms of starting teleopctl.
+//  - WATCHDOG=1 only while the cycle advances: with the cycle thread alone stalled (the test hook
+//    TELEOPD_TEST_STALL), the pings stop for as long, and come back after it.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <poll.h>
@@ -213,6 +215,35 @@ TEST_F(TeleopdService, ReadyOnlyOnceTheDrivesAreInOperation) {
 
 // Start-up timeouts no drive can meet at this rate (17 ms in all, the period is 20 ms): every
 // start fails, in the cycle's own start-up sequence.
+TEST_F(TeleopdService, TheWatchdogIsFedOnlyWhileTheCycleAdvances) {
+  // 1 s after running began, the cycle thread sleeps 2 s; the supervisor's thread, which sends the
+  // pings every 100 ms, goes on. systemd (WatchdogSec=1s) would kill the process in that gap.
+  env_storage.push_back("TELEOPD_TEST_STALL=2000@1");
+  start(config_text, 6);
+  ASSERT_TRUE(wait_for("READY=1", std::chrono::seconds(20))) << transcript();
+  const double ready_ms = messages.back().at_ms;
+  (void)wait_exit(std::chrono::seconds(40));
+  std::vector<double> pings;
+  for (const auto& m : messages) {
+    if (m.at_ms >= ready_ms && m.text.find("WATCHDOG=1") != std::string::npos) pings.push_back(m.at_ms);
+  }
+  ASSERT_GE(pings.size(), 3u) << transcript();
+  double longest = 0.0, longest_end = 0.0;
+  for (std::size_t i = 1; i < pings.size(); ++i) {
+    if (pings[i] - pings[i - 1] > longest) {
+      longest = pings[i] - pings[i - 1];
+      longest_end = pings[i];
+    }
+  }
+  // The gap is the stall (2 s) less a supervisor tick or so; without the stall the pings come
+  // every 100 ms (a loaded host may stretch a few to some hundred ms, never to 1.5 s).
+  EXPECT_GE(longest, 1500.0) << "the watchdog was fed while the cycle stood still\n" << transcript();
+  EXPECT_LE(longest, 4000.0) << transcript();
+  EXPECT_LT(longest_end, pings.back() + 1.0) << transcript();
+  EXPECT_GT(pings.back(), longest_end) << "no ping after the stall: the cycle did not go on\n" << transcript();
+  EXPECT_NE(slurp(dir / "teleopd.log").find("TELEOPD_TEST_STALL (a test hook)"), std::string::npos) << transcript();
+}
+
 TEST_F(TeleopdService, AFailedStartUpNeverSendsReady) {
   std::string config = config_text;
   config = replace_lines(config, "rate_hz:", "rate_hz: 50");
