@@ -10,6 +10,7 @@ add_library(teleop_config
   src/calibration_section.cpp
   src/control_config.cpp
   src/network_section.cpp
+  src/plant_model.cpp
   src/teleopd_config.cpp
   src/describe.cpp
   src/drive_setup.cpp
@@ -25,7 +26,7 @@ set_target_properties(teleop_config PROPERTIES EXPORT_NAME config)
 target_include_directories(teleop_config PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # yaml-cpp is private: the public headers are free of YAML (the reader is src/yaml_reader.hpp).
-target_link_libraries(teleop_config PUBLIC teleop::control teleop::plant_model teleop::drivers
+target_link_libraries(teleop_config PUBLIC teleop::control teleop::drivers
   PRIVATE yaml-cpp $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_config EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -19,3 +19,7 @@ if(TELEOP_BUILD_BENCHMARKS)
   add_subdirectory(benchmark)
 endif()
 add_subdirectory(plot)
+
+# The layering of the top-level parts, on the include graph (docs/design.md "Layers").
+add_test(NAME layering COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES LABELS static)

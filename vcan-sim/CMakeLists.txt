@@ -1,12 +1,3 @@
-# What the emulated devices are (PlantModel and its parts, validated): all that the config reader
-# needs of the simulator, so teleop::config links this and not the physics.
-add_library(teleop_plant_model src/plant_model.cpp)
-add_library(teleop::plant_model ALIAS teleop_plant_model)
-set_target_properties(teleop_plant_model PROPERTIES EXPORT_NAME plant_model)
-target_include_directories(teleop_plant_model PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_plant_model PUBLIC teleop::control PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
-
 # Device physics and the paper's experiments (library), and the offline simulator teleop-sim.
 # The CiA 402 drive and force-sensor nodes live here too: they need only the drivers.
 add_library(teleop_sim
@@ -23,7 +14,7 @@ add_library(teleop::sim ALIAS teleop_sim)
 set_target_properties(teleop_sim PROPERTIES EXPORT_NAME sim)
 target_include_directories(teleop_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_sim PUBLIC teleop::plant_model teleop::control teleop::drivers
+target_link_libraries(teleop_sim PUBLIC teleop::config teleop::control teleop::drivers
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 
 # The CAN device emulator: built from its own EmulatorSetup, so it needs no config.
@@ -53,7 +44,7 @@ add_executable(teleop-vcan-sim src/teleop_vcan_sim_main.cpp)
 target_link_libraries(teleop-vcan-sim PRIVATE teleop::emulator_config teleop::sim teleop::config teleop::drivers
   teleop_build_flags)
 
-install(TARGETS teleop_plant_model teleop_sim teleop_emulator teleop_emulator_config EXPORT teleopTargets)
+install(TARGETS teleop_sim teleop_emulator teleop_emulator_config EXPORT teleopTargets)
 install(TARGETS teleop-sim teleop-vcan-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(PROGRAMS tools/plot_figures.py DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd RENAME teleop-plot-figures)

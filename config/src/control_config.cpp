@@ -180,14 +180,14 @@ ControllerParameters read_controller(const Section& root) {
   return c;
 }
 
-sim::PlantModel read_plant(const Section& root, int joints) {
-  sim::PlantModel m = sim::PlantModel::paper_table1();
+PlantModel read_plant(const Section& root, int joints) {
+  PlantModel m = PlantModel::paper_table1();
   m.joints = joints;
   if (!root.has("sim")) return m;
   const Section s = root.child("sim");
   s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder", "drives"});
   m.substeps = static_cast<int>(s.integer_or("substeps", m.substeps));
-  auto device = [&](const char* key, sim::DeviceModel& d) {
+  auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
     ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset"});

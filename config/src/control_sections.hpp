@@ -9,7 +9,7 @@ namespace teleop::config {
 // Reads rate_hz, joints, velocity, transparency and passivity from the document's root.
 [[nodiscard]] control::ControllerParameters read_controller(const Section& root);
 // Reads the optional `sim` section (plant, user motion, environment, encoder).
-[[nodiscard]] sim::PlantModel read_plant(const Section& root, int joints);
+[[nodiscard]] PlantModel read_plant(const Section& root, int joints);
 [[nodiscard]] SimConfig read_sim_config(const Section& root);
 
 }  // namespace teleop::config

@@ -13,15 +13,15 @@
 
 namespace teleop::config {
 
-std::vector<sim::SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg) {
-  std::vector<sim::SimDriveSettings> drives;
+std::vector<SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg) {
+  std::vector<SimDriveSettings> drives;
   if (!root.has("sim")) return drives;
   const Section s = root.child("sim");
   if (!s.has("drives")) return drives;
   const std::vector<Section> entries = s.sequence("drives");
   for (const Section& e : entries) {
     e.allow_only({"node", "bus", "identity", "quirks"});
-    sim::SimDriveSettings d;
+    SimDriveSettings d;
     d.where = e.location();
     d.node = static_cast<int>(e.integer_in("node", 1, 127));
     d.bus = e.text_or("bus", "");
@@ -41,7 +41,7 @@ std::vector<sim::SimDriveSettings> read_sim_drives(const Section& root, const Te
     }
     if (matches > 1) e.fail_at("node", e.found("node"), "a bus: as well (node " + std::to_string(d.node) +
                                                             " is on " + buses + ")");
-    for (const sim::SimDriveSettings& other : drives) {
+    for (const SimDriveSettings& other : drives) {
       if (other.node == d.node && (other.bus == d.bus || other.bus.empty() || d.bus.empty())) {
         e.fail_at("node", e.found("node"), "one entry per drive (the other is at " + other.where + ")");
       }
@@ -60,7 +60,7 @@ std::vector<sim::SimDriveSettings> read_sim_drives(const Section& root, const Te
       q.allow_only({"warning_toggle", "manufacturer_bits", "target_reached", "internal_limit",
                     "slow_transitions_ms", "fault_at_power_on", "fault_clearable", "remote_clear",
                     "voltage_missing", "late_boot_ms", "no_cst"});
-      sim::DriveQuirks& k = d.quirks;
+      DriveQuirks& k = d.quirks;
       k.warning_toggle = q.boolean_or("warning_toggle", false);
       k.manufacturer_bits = q.boolean_or("manufacturer_bits", false);
       k.target_reached = q.boolean_or("target_reached", false);

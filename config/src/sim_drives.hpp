@@ -9,6 +9,6 @@ namespace teleop::config {
 
 // Reads the optional `sim.drives` list; each entry names a configured axis by node (and bus when
 // the node id is on several buses). Needs cfg.buses and cfg.devices already read.
-[[nodiscard]] std::vector<sim::SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg);
+[[nodiscard]] std::vector<SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg);
 
 }  // namespace teleop::config

@@ -24,6 +24,25 @@ double Encoder::measure(double position) noexcept {
   return measured;
 }
 
+double wall_force(const WallModel& wall, double q, double v) noexcept {
+  const double penetration = q - wall.position;
+  if (!wall.enabled || penetration >= 0.0) return 0.0;
+  return -wall.stiffness * penetration - wall.damping * std::abs(penetration) * v;
+}
+
+double coulomb_magnitude(const DeviceModel& d, double direction, double v, double q) noexcept {
+  double sliding = d.coulomb;
+  double breakaway = d.stribeck_breakaway;
+  if (direction < 0.0 && d.coulomb_negative) {
+    if (breakaway > 0.0) breakaway = breakaway * *d.coulomb_negative / d.coulomb;  // coulomb > 0: validate()
+    sliding = *d.coulomb_negative;
+  }
+  double f = sliding;
+  if (breakaway > 0.0) f += (breakaway - sliding) * std::exp(-std::abs(v) / d.stribeck_velocity);
+  if (d.ripple_amplitude > 0.0) f += d.ripple_amplitude * std::sin(2.0 * std::numbers::pi * q / d.ripple_period);
+  return std::max(f, 0.0);
+}
+
 Plant::Plant(const PlantModel& model) : model_(model) {
   model.validate();
   for (JointVector* v : {&qm_, &vm_, &qs_, &vs_}) v->setZero(model.joints);
@@ -42,7 +61,7 @@ double Plant::slave_kinetic_energy() const noexcept {
 
 JointVector Plant::interaction_force() const noexcept {
   JointVector f(model_.joints);
-  for (int i = 0; i < model_.joints; ++i) f[i] = model_.wall.force(qs_[i], vs_[i]);
+  for (int i = 0; i < model_.joints; ++i) f[i] = wall_force(model_.wall, qs_[i], vs_[i]);
   return f;
 }
 
@@ -62,10 +81,10 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
     for (int i = 0; i < model_.joints; ++i) {
       const double q = qs_[i];
       const double v0 = vs_[i];
-      const double wall = model_.wall.force(q, v0);
+      const double wall = wall_force(model_.wall, q, v0);
       const double drive = slave_torque[i] + wall + s.offset;
       const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
-      const double friction = s.coulomb_magnitude(direction, v0, q);  // static friction when v0 = 0
+      const double friction = coulomb_magnitude(s, direction, v0, q);  // static friction when v0 = 0
       double v1;
       if (v0 == 0.0 && std::abs(drive) <= friction) {
         v1 = 0.0;  // sticking: static friction balances the applied force

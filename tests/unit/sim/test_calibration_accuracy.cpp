@@ -133,7 +133,7 @@ TEST(CalibrationAccuracy, StribeckPlantWritesAtMostTheLowestSlidingFriction) {
   ASSERT_TRUE(run.result.ok) << run.result.failure;
   // The sliding friction F_c(v) falls with |v| towards coulomb: its lowest in the range is at the top.
   double lowest = 1e9;
-  for (const auto& s : run.result.segments) lowest = std::min(lowest, d.coulomb_magnitude(s.velocity, s.velocity, 0.0));
+  for (const auto& s : run.result.segments) lowest = std::min(lowest, sim::coulomb_magnitude(d, s.velocity, s.velocity, 0.0));
   std::printf("[Stribeck] lowest sliding friction in the range %.5f N, written %.5f N\n", lowest, run.result.written.coulomb);
   EXPECT_LE(run.result.written.coulomb, lowest);
   EXPECT_GT(run.result.fit.stribeck_below, 0.0);

@@ -22,9 +22,9 @@ PlantModel free_slave() {
 
 TEST(Plant, WallForceOfEquation25) {
   const WallModel wall;  // q_w = -0.2, k_pe = 20, k_de = 100
-  EXPECT_EQ(wall.force(-0.1, -1.0), 0.0);  // not in contact
+  EXPECT_EQ(wall_force(wall, -0.1, -1.0), 0.0);  // not in contact
   // p = -0.05: -k_pe p - k_de |p| p' = 1.0 - 100 * 0.05 * (-0.3) = 2.5
-  EXPECT_NEAR(wall.force(-0.25, -0.3), 2.5, 1e-12);
+  EXPECT_NEAR(wall_force(wall, -0.25, -0.3), 2.5, 1e-12);
 }
 
 TEST(Plant, SlaveSticksBelowTheCoulombForce) {
@@ -128,7 +128,7 @@ struct ReferenceSlave {
     const DeviceModel& s = m.slave;
     for (int step = 0; step < m.substeps; ++step) {
       const double v0 = v;
-      const double wall = m.wall.force(q, v0);
+      const double wall = wall_force(m.wall, q, v0);
       const double drive = torque + wall;
       double v1;
       if (v0 == 0.0 && std::abs(drive) <= s.coulomb) {
@@ -256,8 +256,8 @@ TEST(PlantFriction, AsymmetricCoulombDissipatesPerMetreAsConfigured) {
   // With Stribeck the negative breakaway scales like the Coulomb level: 0.2 * 0.3 / 0.1 = 0.6.
   m.slave.stribeck_breakaway = 0.2;
   m.slave.stribeck_velocity = 0.01;
-  EXPECT_NEAR(m.slave.coulomb_magnitude(-1.0, 0.0, 0.0), 0.6, 1e-15);
-  EXPECT_NEAR(m.slave.coulomb_magnitude(+1.0, 0.0, 0.0), 0.2, 1e-15);
+  EXPECT_NEAR(coulomb_magnitude(m.slave, -1.0, 0.0, 0.0), 0.6, 1e-15);
+  EXPECT_NEAR(coulomb_magnitude(m.slave, +1.0, 0.0, 0.0), 0.2, 1e-15);
   Plant stuck(m);
   for (int k = 0; k < 500; ++k) stuck.advance(one(0.0), one(-0.55), 1e-3);
   EXPECT_EQ(stuck.slave_velocity()[0], 0.0);

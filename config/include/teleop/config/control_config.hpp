@@ -6,13 +6,13 @@
 
 #include "teleop/config/config_error.hpp"
 #include "teleop/control/bilateral_controller.hpp"
-#include "teleop/sim/plant_model.hpp"
+#include "teleop/config/plant_model.hpp"
 
 namespace teleop::config {
 
 struct SimConfig {
   control::ControllerParameters controller = control::ControllerParameters::paper_table1();
-  sim::PlantModel plant = sim::PlantModel::paper_table1();
+  PlantModel plant = PlantModel::paper_table1();
   double duration_s = 20.0;
 
   static SimConfig paper() { return {}; }

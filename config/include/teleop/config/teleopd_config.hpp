@@ -33,7 +33,7 @@
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/cia402/units.hpp"
 #include "teleop/drivers/force_sensor.hpp"
-#include "teleop/sim/drive_quirks.hpp"
+#include "teleop/config/drive_quirks.hpp"
 
 namespace teleop::config {
 
@@ -167,9 +167,9 @@ struct TeleopdConfig {
   ReferenceMode reference = ReferenceMode::relative;
   SafetyConfig safety;
   TelemetryConfig telemetry;
-  sim::PlantModel plant;       // the `sim` section, used for buses with interface "sim"
+  PlantModel plant;       // the `sim` section, used for buses with interface "sim"
   double sim_duration_s = 20;  // sim.duration_s
-  std::vector<sim::SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks
+  std::vector<SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks
   std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)
   Role role = Role::local;           // network_config.hpp
   drivers::NetworkSettings network;  // read with role master or slave (or given with local)

@@ -1,49 +1,12 @@
 #pragma once
-// What an emulated drive is (identity) and how it departs from the textbook (quirks): the knobs of
-// the `sim.drives` section of a configuration, plain data shared by config/ (which reads them)
-// and the emulator (which acts on them). Header only: teleop::config does not link the emulator.
-#include <cstdint>
-#include <optional>
-#include <string>
+// The emulated drives' identity and quirks (the `sim.drives` section), as the configuration owns
+// them (teleop/config/drive_quirks.hpp), under the emulator's names.
+#include "teleop/config/drive_quirks.hpp"
 
 namespace teleop::sim {
 
-// 0x1018 identity (CiA 301). The emulator's defaults: no registered vendor (0), product 0x402,
-// revision 1.0, serial = node id.
-struct DriveIdentity {
-  std::uint32_t vendor = 0x0000'0000;
-  std::uint32_t product = 0x0000'0402;
-  std::uint32_t revision = 0x0001'0000;
-  std::optional<std::uint32_t> serial;  // none: the node id
-  bool operator==(const DriveIdentity&) const = default;
-};
-
-// Behaviours of real drives (issue 12), each off by default. The statusword bits are those of
-// CiA 402 table 30; "while enabled" means in operation enabled.
-struct DriveQuirks {
-  bool warning_toggle = false;     // bit 7 (warning) toggles every 64 SYNCs, in every state
-  bool manufacturer_bits = false;  // bits 14, 15 set; bit 8 toggles every 32 SYNCs
-  bool target_reached = false;     // bit 10 set while enabled (CST: the torque is reached)
-  bool internal_limit = false;     // bit 11 set while enabled (a current limit acts); without the
-                                   // quirk only while 0x6072 clamps the target torque
-  std::uint32_t slow_transitions_ms = 0;  // a commanded state change shows this much later
-  std::uint16_t fault_at_power_on = 0;    // != 0: in fault from power-on, 0x603F = this code...
-  bool fault_clearable = false;           // ...and a fault reset clears it (false: it stays)
-  bool remote_clear = false;              // bit 9 clear: the controlword is ignored
-  bool voltage_missing = false;           // STO low: bit 4 clear, shutdown refused
-  std::uint32_t late_boot_ms = 0;         // the boot-up message comes this much after power-on
-  bool no_cst = false;                    // 0x6502 without bit 9; 0x6060 = 10 refused
-  bool operator==(const DriveQuirks&) const = default;
-};
-
-// One `sim.drives` entry: which drive, what it is, its quirks.
-struct SimDriveSettings {
-  std::string bus;          // empty: the only bus with that node id
-  int node = 0;             // 1..127
-  DriveIdentity identity;
-  DriveQuirks quirks;
-  std::string where;        // "FILE:LINE" of the entry, for messages
-  bool operator==(const SimDriveSettings&) const = default;
-};
+using config::DriveIdentity;
+using config::DriveQuirks;
+using config::SimDriveSettings;
 
 }  // namespace teleop::sim

@@ -1,36 +1,16 @@
-#include "teleop/sim/plant_model.hpp"
+#include "teleop/config/plant_model.hpp"
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/control/parameter_error.hpp"
 
-namespace teleop::sim {
+namespace teleop::config {
 
 using control::require_in_range;
 using control::require_non_negative;
 using control::require_positive;
-
-double WallModel::force(double q, double v) const noexcept {
-  const double penetration = q - position;
-  if (!enabled || penetration >= 0.0) return 0.0;
-  return -stiffness * penetration - damping * std::abs(penetration) * v;
-}
-
-double DeviceModel::coulomb_magnitude(double direction, double v, double q) const noexcept {
-  double sliding = coulomb;
-  double breakaway = stribeck_breakaway;
-  if (direction < 0.0 && coulomb_negative) {
-    if (breakaway > 0.0) breakaway = breakaway * *coulomb_negative / coulomb;  // coulomb > 0: validate()
-    sliding = *coulomb_negative;
-  }
-  double f = sliding;
-  if (breakaway > 0.0) f += (breakaway - sliding) * std::exp(-std::abs(v) / stribeck_velocity);
-  if (ripple_amplitude > 0.0) f += ripple_amplitude * std::sin(2.0 * std::numbers::pi * q / ripple_period);
-  return std::max(f, 0.0);
-}
 
 void DeviceModel::validate(const std::string& name) const {
   require_positive(name + ".mass", mass);
@@ -75,4 +55,4 @@ void PlantModel::validate() const {
   require_in_range("sim.substeps", substeps, 1, 10000);
 }
 
-}  // namespace teleop::sim
+}  // namespace teleop::config

@@ -1,0 +1,53 @@
+#!/usr/bin/env python3
+"""The layering of the top-level parts (docs/design.md "Layers"), checked on the include graph.
+
+Each part may include its own headers and those of the parts below it, nothing above: control and
+drivers know nothing of each other or of anything else, config reads into their types, the
+simulator (vcan-sim) builds on config, and the daemon wires them all. With that order the graph
+between the parts has no cycle. Every #include "teleop/..." of every source and header of a part
+is checked; a violation names the file, the line and the part it reached.
+    check_layers.py SOURCE_DIR
+"""
+import re
+import sys
+from pathlib import Path
+
+# part (folder) -> the include roots (teleop/<root>/ or teleop/<root>.hpp) it may use
+ALLOWED = {
+    "control": {"control", "error"},
+    "drivers": {"drivers", "error"},
+    "config": {"config", "control", "drivers", "error"},
+    "vcan-sim": {"sim", "config", "control", "drivers", "error"},
+    "daemon": {"daemon", "sim", "config", "control", "drivers", "error"},
+}
+OWN = {"control": "control", "drivers": "drivers", "config": "config", "vcan-sim": "sim", "daemon": "daemon"}
+INCLUDE = re.compile(r'^\s*#\s*include\s+"teleop/([a-z_]+)[/.]')
+
+
+def main() -> int:
+    root = Path(sys.argv[1])
+    problems, files = [], 0
+    for part, allowed in ALLOWED.items():
+        for path in sorted((root / part).rglob("*")):
+            if path.suffix not in {".hpp", ".cpp", ".h", ".in"} or "build" in path.parts:
+                continue
+            files += 1
+            for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
+                m = INCLUDE.match(line)
+                if m and m.group(1) not in allowed:
+                    problems.append(f"{path.relative_to(root)}:{number}: {part} includes teleop/{m.group(1)}/ "
+                                    f"(allowed: {', '.join(sorted(allowed))})")
+    # The order above is a layering only if no part may include one that may include it back.
+    owner = {v: k for k, v in OWN.items()}
+    for part, allowed in ALLOWED.items():
+        for other in allowed - {OWN[part], "error"}:
+            if OWN[part] in ALLOWED[owner[other]]:
+                problems.append(f"the rules let {part} and {owner[other]} include each other")
+    for p in problems:
+        print(p)
+    print(f"layering: {files} files of {len(ALLOWED)} parts, {len(problems)} violations")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
