@@ -152,14 +152,7 @@ const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const no
 }
 
 std::string Teleoperation::stop_message() const {
-  StopRecord r;
-  for (;;) {  // seqlock read: retry if the cycle wrote the record meanwhile
-    const std::uint32_t before = stop_record_seq_.load(std::memory_order_acquire);
-    if (before & 1U) continue;
-    r = stop_record_;
-    std::atomic_thread_fence(std::memory_order_acquire);
-    if (stop_record_seq_.load(std::memory_order_relaxed) == before) break;
-  }
+  const StopRecord r = stop_record_.read();
   if (r.cause == StopCause::none) return {};
   std::string message = to_string(r.cause);
   if (r.axis >= 0) {
@@ -181,18 +174,17 @@ std::string Teleoperation::stop_message() const {
 }
 
 void Teleoperation::publish_stop_record() noexcept {
-  stop_record_seq_.fetch_add(1, std::memory_order_relaxed);  // odd: writing
-  std::atomic_thread_fence(std::memory_order_release);
-  stop_record_.cause = cause_.load(std::memory_order_relaxed);
-  stop_record_.axis = cause_axis_;
-  const auto& client = cause_axis_ >= 0 ? axes_[static_cast<std::size_t>(cause_axis_)]->client : axes_[0]->client;
-  const StopCause c = stop_record_.cause;
-  stop_record_.drive_failure =
-      cause_axis_ >= 0 && client.failed() && (c == StopCause::drive_failed || c == StopCause::startup_failed);
-  if (stop_record_.drive_failure) stop_record_.failure = client.failure();
-  stop_record_.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
-  stop_record_.peer_silence_ns = peer_silence_ns_;
-  stop_record_seq_.fetch_add(1, std::memory_order_release);  // even: done
+  stop_record_.write([&](StopRecord& record) {
+    record.cause = cause_.load(std::memory_order_relaxed);
+    record.axis = cause_axis_;
+    const auto& client = cause_axis_ >= 0 ? axes_[static_cast<std::size_t>(cause_axis_)]->client : axes_[0]->client;
+    const StopCause c = record.cause;
+    record.drive_failure =
+        cause_axis_ >= 0 && client.failed() && (c == StopCause::drive_failed || c == StopCause::startup_failed);
+    if (record.drive_failure) record.failure = client.failure();
+    record.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
+    record.peer_silence_ns = peer_silence_ns_;
+  });
 }
 
 void Teleoperation::request_safe_stop(StopCause cause) noexcept {
@@ -593,20 +585,14 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
 void Teleoperation::set_calibration(std::vector<control::CalibrationController*> per_axis) {
   if (per_axis.size() != axes_.size()) throw Error(ErrorKind::usage, "one calibration entry per axis");
   calibration_ = std::move(per_axis);
-  calibration_status_.assign(axes_.size(), control::CalibrationStatus{});
+  calibration_status_.write([&](auto& statuses) { statuses.assign(axes_.size(), control::CalibrationStatus{}); });
   calibration_finished_.store(false, std::memory_order_release);
 }
 
 control::CalibrationStatus Teleoperation::calibration_status(std::size_t axis) const noexcept {
-  control::CalibrationStatus copy;
-  if (axis >= calibration_status_.size()) return copy;
-  for (;;) {  // seqlock read, as stop_message()
-    const std::uint32_t before = calibration_seq_.load(std::memory_order_acquire);
-    if (before & 1U) continue;
-    copy = calibration_status_[axis];
-    std::atomic_thread_fence(std::memory_order_acquire);
-    if (calibration_seq_.load(std::memory_order_relaxed) == before) return copy;
-  }
+  // The vector's size is fixed before begin(): only its elements change under the seqlock.
+  if (axis >= calibration_.size()) return {};
+  return calibration_status_.read([axis](const auto& statuses) { return statuses[axis]; });
 }
 
 void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept {
@@ -623,26 +609,25 @@ void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, Safe
   safety.limits.max_position_error = 0.0;
   safety.step = &step;
   bool finished = true;
-  calibration_seq_.fetch_add(1, std::memory_order_relaxed);  // odd: writing
-  std::atomic_thread_fence(std::memory_order_release);
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    const auto& axis = *axes_[i];
-    double torque = 0.0;
-    if (control::CalibrationController* calibration = calibration_[i]) {
-      const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
-      const JointSample& sample = axis.io.sample();
-      const control::CalibrationStatus status =
-          calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0,
-                            sample.drive_velocity ? sample.velocity : std::numeric_limits<double>::quiet_NaN());
-      calibration_status_[i] = status;
-      finished = finished && status.finished();
-      torque = status.torque;
-      step.finite = step.finite && std::isfinite(torque);
-      (axis.master ? master_velocity : slave_velocity)[static_cast<std::size_t>(axis.joint)] = calibration->velocity();
+  calibration_status_.write([&](std::vector<control::CalibrationStatus>& statuses) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      const auto& axis = *axes_[i];
+      double torque = 0.0;
+      if (control::CalibrationController* calibration = calibration_[i]) {
+        const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
+        const JointSample& sample = axis.io.sample();
+        const control::CalibrationStatus status =
+            calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0,
+                              sample.drive_velocity ? sample.velocity : std::numeric_limits<double>::quiet_NaN());
+        statuses[i] = status;
+        finished = finished && status.finished();
+        torque = status.torque;
+        step.finite = step.finite && std::isfinite(torque);
+        (axis.master ? master_velocity : slave_velocity)[static_cast<std::size_t>(axis.joint)] = calibration->velocity();
+      }
+      (axis.master ? commanded_master_ : commanded_slave_)[axis.joint] = torque;
     }
-    (axis.master ? commanded_master_ : commanded_slave_)[axis.joint] = torque;
-  }
-  calibration_seq_.fetch_add(1, std::memory_order_release);  // even: done
+  });
   if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
     enter_safe_stop(after.cause, after.axis, now);
     return;

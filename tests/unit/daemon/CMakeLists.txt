@@ -16,7 +16,7 @@ target_link_libraries(test_daemon_support PRIVATE teleop::daemon)
 target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../support)
 
 teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp
-  test_frame_routing.cpp test_stall_account.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
+  test_frame_routing.cpp test_stall_account.cpp test_seqlock.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::daemon)
 
 # Issue 11: calibrate's outputs; the fragment is pasted into the examples (read from the source tree).

@@ -41,6 +41,7 @@
 #include "teleop/daemon/feedback_collector.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/safety_supervisor.hpp"
+#include "teleop/daemon/seqlock.hpp"
 #include "teleop/daemon/stop_cause.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
@@ -278,8 +279,7 @@ class Teleoperation : private FeedbackCollector::Events {
   std::vector<control::CalibrationController*> calibration_;  // per axis; empty: teleoperation
   std::atomic<bool> calibration_finished_{false};
   // Each calibrated axis's last status, for other threads, under a seqlock.
-  std::vector<control::CalibrationStatus> calibration_status_;
-  mutable std::atomic<std::uint32_t> calibration_seq_{0};
+  Seqlock<std::vector<control::CalibrationStatus>> calibration_status_;
   std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
   CycleAccountant* accountant_ = nullptr;
@@ -293,8 +293,7 @@ class Teleoperation : private FeedbackCollector::Events {
     std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
     std::int64_t peer_silence_ns = 0;            // peer_lost: how long the peer had been silent
   };
-  StopRecord stop_record_;
-  std::atomic<std::uint32_t> stop_record_seq_{0};
+  Seqlock<StopRecord> stop_record_;
   std::optional<drivers::canopen::Emcy> cause_emcy_;  // set with cause_ when an EMCY is the cause
   std::atomic<std::uint64_t> emcy_warnings_{0};
   std::atomic<std::uint32_t> last_emcy_warning_{0};
