@@ -765,6 +765,60 @@ TEST(DriveNodeDeadline, MonitorsOnlyOnceArmedAndWhileOperationEnabled) {
   }
 }
 
+// A new master after the old one died (the systemd tier's watchdog restart, issue 21): the old
+// master armed the deadline and stopped, the drive faulted with 0x8250. The new master's start-up
+// resets communication and configures by SDO for longer than the deadline, without RPDOs. CiA
+// 301: NMT reset communication puts 0x1400:05 back to 0, monitoring off; the event timer written
+// again arms with the first RPDO1 after it, and only a drive in operation enabled has a deadline
+// to miss. Nothing of the old master's monitoring carries over, and the new arming works.
+TEST(DriveNodeDeadline, ANewMasterAfterResetCommunicationIsNotHeldToTheOldMastersDeadline) {
+  DeadlineBench d;  // deadline 3 ms, enabled with torque 200 at 10 ms (the old master's last RPDO1)
+  NodeBench& bench = d.bench;
+  DriveNode& node = bench.node();
+  node.poll(20 * kMs);
+  ASSERT_EQ(node.fault_cause(), FaultCause::rpdo_timeout);
+  const auto rpdo_timeouts = [&] {
+    int n = 0;
+    for (const CanFrame& f : bench.take()) n += f.id == 0x085U && f.data[0] == 0x50 && f.data[1] == 0x82;
+    return n;
+  };
+  EXPECT_EQ(rpdo_timeouts(), 1);
+  // The new master, 2 s later: reset communication (the boot-up announces the fault present).
+  bench.now() = 2000 * kMs;
+  bench.nmt(NmtCommand::reset_communication);
+  EXPECT_EQ(node.nmt_state(), NmtState::pre_operational);
+  EXPECT_EQ(node.drive_state(), DriveState::fault);
+  bench.take();
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1400, 5))), sdo_bytes(0x4B, 0x1400, 5, 0));
+  // SDO configuration, 50 ms of it, then NMT start; no RPDO1 for 200 ms.
+  bench.now() = 2050 * kMs;
+  bench.sdo_write_ok(0x1400, 5, 3, 2);
+  bench.now() = 2100 * kMs;
+  bench.make_operational();
+  for (std::int64_t t = 2100; t <= 2300; t += 10) node.poll(t * kMs);
+  EXPECT_EQ(rpdo_timeouts(), 0);
+  // Fault reset and enable by RPDO1 (one every 1 ms), then 100 ms of RPDO1s every 2 ms: enabled.
+  bench.now() = 2300 * kMs;
+  for (const int controlword : {0x00, 0x80, 0x06, 0x07}) {
+    bench.command(static_cast<std::uint16_t>(controlword));
+    bench.now() += kMs;
+  }
+  bench.command(0x0F, 100);
+  ASSERT_EQ(node.drive_state(), DriveState::operation_enabled);
+  for (int k = 1; k <= 50; ++k) {
+    bench.now() += 2 * kMs;
+    bench.command(0x0F, 100);
+    node.poll(bench.now() + kMs);
+  }
+  EXPECT_EQ(node.drive_state(), DriveState::operation_enabled);
+  EXPECT_EQ(node.fault_cause(), FaultCause::none);
+  EXPECT_EQ(rpdo_timeouts(), 0);
+  // The new master's deadline is armed: no RPDO1 for longer than 3 ms faults again.
+  node.poll(bench.now() + 3 * kMs + 1);
+  EXPECT_EQ(node.fault_cause(), FaultCause::rpdo_timeout);
+  EXPECT_EQ(rpdo_timeouts(), 1);
+}
+
 // Several monitors expired while nobody looked (a stall): the first to expire is the cause, and
 // the torque went off at its instant.
 TEST(DriveNodeDeadline, TheFirstMonitorToExpireIsTheCause) {
