@@ -26,8 +26,6 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
     if (key.starts_with("devices") || key.starts_with("safety")) continue;
     changed.push_back(key);
   }
-  // The tank level is running state: the initial energy only matters at start.
-  note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
 
   const auto& ra = running.realtime;
   const auto& rb = reloaded.realtime;

@@ -216,6 +216,15 @@ BilateralController::BilateralController(const ControllerParameters& params)
   }
 }
 
+ControllerParameters with_tunables_of(const ControllerParameters& base, const ControllerParameters& tunables) {
+  ControllerParameters p = base;
+  p.gains = tunables.gains;
+  p.tank = tunables.tank;
+  p.tank.initial_energy = base.tank.initial_energy;  // the level is running state: it matters at start only
+  p.slave_friction = tunables.slave_friction;
+  return p;
+}
+
 std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, const ControllerParameters& b) {
   std::vector<std::string> changed;
   auto note = [&](bool differs, const char* key) {
@@ -242,6 +251,10 @@ std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, 
   note(a.stall != b.stall, "safety (drive deadline, max velocity, max acceleration)");
   note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
   note(a.slave_drive_velocity != b.slave_drive_velocity, "devices (velocity_noise_sigma, velocity_lag_ms)");
+  note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
+  // What the names above miss (a field added later, or one like master_encoder_from_slave): the
+  // partition decides, and anything outside its tunables is fixed.
+  note(changed.empty() && with_tunables_of(a, b) != b, "a parameter that needs a restart");
   return changed;
 }
 

@@ -331,6 +331,28 @@ TEST(BilateralController, RetuneNamesEveryFixedParameterItRefuses) {
   EXPECT_TRUE(fixed_parameter_changes(p, p).empty());
 }
 
+// The partition is stated once (with_tunables_of): a field that no name in the list covers is
+// fixed, not silently tunable. master_encoder_from_slave is such a field; so is any added later.
+TEST(BilateralController, AFieldOutsideTheTunablesIsFixedEvenWhenNoNameCoversIt) {
+  const auto p = ControllerParameters::paper_table1();
+  auto next = p;
+  next.master_encoder_from_slave = !p.master_encoder_from_slave;
+  EXPECT_EQ(fixed_parameter_changes(p, next), (std::vector<std::string>{"a parameter that needs a restart"}));
+  BilateralController c(p);
+  EXPECT_THROW(c.retune(next), ParameterError);
+  // What is tunable passes, all of it at once.
+  auto tuned = p;
+  tuned.gains.slave_stiffness[0] = 80.0;
+  tuned.tank.damper_gain = 2.0 * p.tank.damper_gain + 1.0;
+  tuned.slave_friction[0].viscous = 1.5;
+  EXPECT_TRUE(fixed_parameter_changes(p, tuned).empty());
+  EXPECT_EQ(with_tunables_of(p, tuned), tuned);
+  // The tank's initial energy is not: the level is running state.
+  auto refilled = p;
+  refilled.tank.initial_energy = p.tank.initial_energy + 1.0;
+  EXPECT_EQ(fixed_parameter_changes(p, refilled), (std::vector<std::string>{"passivity.tank.initial_energy"}));
+}
+
 // The slave's encoder noise is tunable: after a retune the energy balance and the velocity
 // estimate's reported noise use the new sigma, so a noisier encoder makes the bound lower at once.
 TEST(BilateralController, RetunedEncoderNoiseReachesTheBalanceBound) {

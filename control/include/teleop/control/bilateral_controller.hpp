@@ -68,7 +68,15 @@ struct ControllerParameters {
   static ControllerParameters paper_table1();
   // Throws ParameterError naming the parameter, the value and what was expected.
   void validate() const;
+  bool operator==(const ControllerParameters&) const = default;
 };
+
+// The partition of ControllerParameters, stated once: `base` with the fields that a running
+// controller may take from `tunables` (the transparency gains, the tank and damper settings but
+// its initial energy, the slave's friction and noise models). Every other field is fixed, a new
+// one included: it needs a restart until it is named here.
+[[nodiscard]] ControllerParameters with_tunables_of(const ControllerParameters& base,
+                                                    const ControllerParameters& tunables);
 
 // The parameters a running controller cannot take (they size or shape its state: a new controller
 // is needed), named by their configuration keys: those that differ between a and b. The one list

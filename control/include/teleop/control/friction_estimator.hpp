@@ -58,6 +58,7 @@ struct FrictionModel {
     return coulomb_negative && *coulomb_negative > coulomb ? *coulomb_negative : coulomb;
   }
   void validate(const std::string& where) const;
+  bool operator==(const FrictionModel&) const = default;
 };
 
 struct EstimatorSettings {

@@ -66,6 +66,7 @@ struct TankSettings {
   double max_damping = 0.0;
 
   void validate(const std::string& where = "passivity") const;
+  bool operator==(const TankSettings&) const = default;
 };
 
 // Cumulative energy balance since start. Invariant (checked by the tests):

@@ -15,6 +15,12 @@ struct TransparencyGains {
   // Gains for `joints` joints, all equal: Table I has k_ps = 100, k_ds = 10.
   static TransparencyGains uniform(int joints, double stiffness, double damping);
   void validate(int joints, const std::string& where = "transparency") const;
+  // Same joints, same gains (Eigen's == needs equal sizes: they are compared first).
+  friend bool operator==(const TransparencyGains& a, const TransparencyGains& b) noexcept {
+    auto same = [](const JointVector& x, const JointVector& y) { return x.size() == y.size() && x == y; };
+    return same(a.slave_stiffness, b.slave_stiffness) && same(a.slave_damping, b.slave_damping) &&
+           same(a.force_scale, b.force_scale);
+  }
 };
 
 struct TransparencyRequest {
