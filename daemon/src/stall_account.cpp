@@ -49,6 +49,7 @@ bool KernelThreadTimes::read(ThreadTimes& out) noexcept {
 
 Stall StallAccounting::end_cycle(const CycleTimeline& cycle, const ThreadTimes& at_end) noexcept {
   Stall s;
+  s.cpu_ns = -1;  // unknown until there is a cycle before to count from
   if (have_previous_) {
     // The window of this cycle's own doing: from when it could start (a cycle that begins late
     // because the one before ran long inherits that lateness; it is the previous cycle's) to the
@@ -77,7 +78,9 @@ Stall CycleAccountant::end_cycle(const CycleTimeline& cycle) noexcept {
   ThreadTimes now;
   if (!source_.read(now)) {
     ++totals_.unread;
-    return {};
+    Stall unknown;
+    unknown.cpu_ns = -1;
+    return unknown;
   }
   const Stall s = stalls_.end_cycle(cycle, now);
   if (s.owner == StallOwner::host) {

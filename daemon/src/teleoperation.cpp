@@ -770,7 +770,7 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
   s.wakeup_latency_ns = clamp32(wake - scheduled);
   s.compute_ns = clamp32(end - wake);
   auto clamp16 = [](std::int64_t v) { return static_cast<std::int16_t>(std::clamp<std::int64_t>(v, 0, INT16_MAX)); };
-  if (accountant_) s.cpu_ns = clamp32(stall.cpu_ns);
+  if (accountant_ && stall.cpu_ns >= 0) s.cpu_ns = clamp32(stall.cpu_ns);
   s.stall_owner = stall.owner;
   s.stall_ns = clamp32(stall.length_ns);
   s.stall_host_ns = clamp32(stall.host_ns);

@@ -39,6 +39,15 @@ TEST(StallAccounting, CyclesThatKeepTheirPeriodAreNoStall) {
   s.normal(100);
 }
 
+TEST(StallAccounting, TheFirstCycleHasNoCpuTimeToCountFrom) {
+  StallAccounting stalls(kPeriod);
+  ThreadTimes t;
+  t.cpu_ns = 5 * kMs;  // the thread's CPU time since it began: not the cycle's
+  EXPECT_EQ(stalls.end_cycle(normal_cycle(0), t).cpu_ns, -1);
+  t.cpu_ns += 50'000;
+  EXPECT_EQ(stalls.end_cycle(normal_cycle(1), t).cpu_ns, 50'000);
+}
+
 TEST(StallAccounting, CpuTimeOfItsOwnIsTeleopds) {
   Script s;
   s.normal(10);
@@ -173,7 +182,9 @@ TEST(CycleAccountant, KeepsTheLongestStallOfEachOwnerWithItsEvidence) {
   source.t.cpu_ns += 50'000;
   EXPECT_EQ(accountant.end_cycle(host).owner, StallOwner::host);
   source.ok = false;
-  EXPECT_EQ(accountant.end_cycle(normal_cycle(40)).owner, StallOwner::none);
+  const Stall unread = accountant.end_cycle(normal_cycle(40));
+  EXPECT_EQ(unread.owner, StallOwner::none);
+  EXPECT_EQ(unread.cpu_ns, -1);  // not a cycle of zero CPU time in the statistics
   EXPECT_EQ(accountant.totals().teleopd, 1U);
   EXPECT_EQ(accountant.totals().host, 1U);
   EXPECT_EQ(accountant.totals().unread, 1U);

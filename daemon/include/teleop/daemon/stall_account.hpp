@@ -63,7 +63,8 @@ struct Stall {
   std::int64_t length_ns = 0;      // from when the cycle could start (its schedule, or the end of
                                    // the one before, whichever is later) to the end of its work
   std::int64_t cpu_ns = 0;         // the thread's CPU time in that window (set for every cycle,
-                                   // a stall or not: the cycle's own cost)
+                                   // a stall or not: the cycle's own cost; -1 when unknown: the
+                                   // first cycle, or counters that could not be read)
   std::int64_t run_delay_ns = 0;   // runnable, not running
   std::int64_t woken_late_ns = 0;  // in an intended wait past its deadline (sleep + feedback waits)
   std::int64_t host_ns = 0;        // max(run delay, woken late): the host's, at least
