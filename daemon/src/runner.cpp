@@ -570,6 +570,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
 
   std::atomic<bool> done{false};
   std::thread signal_thread([&] {
+    pthread_setname_np(pthread_self(), "teleopd-sig");
     (void)make_current_thread_non_realtime();
     const timespec poll{0, 200'000'000};
     while (!done.load()) {
@@ -598,6 +599,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   notify_startup_status("starting the drives: NMT reset, SDO configuration, enable");
   const std::int64_t start_ns = clock.now_ns();
   std::thread supervisor([&] {
+    pthread_setname_np(pthread_self(), "teleopd-sup");  // named: the systemd tier finds it by name
     (void)make_current_thread_non_realtime();
     std::uint64_t last_heartbeat = 0;
     bool ready = false, stopping = false;
