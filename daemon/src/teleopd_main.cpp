@@ -1,6 +1,7 @@
 // teleopd: the 1 kHz bilateral telemanipulation daemon.
 //   teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]
 //   teleopd --check-config FILE
+//   teleopd --virtual-time --config FILE [--duration S] [--seed N]
 //   teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
@@ -14,12 +15,16 @@
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/runner.hpp"
+#include "teleop/daemon/virtual_time_run.hpp"
+#include "teleop/daemon/virtual_time_run.hpp"
 
 namespace {
 
 constexpr const char* kUsage =
     "usage: teleopd --config FILE [--duration S] [--summary FILE] [--seed N] [--status-line]\n"
     "       teleopd --check-config FILE\n"
+    "       teleopd --virtual-time --config FILE [--duration S] [--seed N]\n"
+    "                                    # the cycle against the emulated devices, in virtual time\n"
     "       teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]\n"
     "                                    # measure friction and noise, write DIR/calibration.yaml\n"
     "       teleopd --list-keys          # every number the config accepts: unit, range, tunable\n";
@@ -34,6 +39,7 @@ int usage(const std::string& problem) {
 int main(int argc, char** argv) {
   teleop::daemon::RunOptions options;
   std::string check;
+  bool virtual_time = false;
   options.status_line = isatty(STDERR_FILENO) == 1;
   int first = 1;
   if (argc > 1 && std::string(argv[1]) == "calibrate") {
@@ -73,6 +79,8 @@ int main(int argc, char** argv) {
                                                 : teleop::daemon::CalibrateAxes::slave;
     } else if (options.calibrate && arg == "--quick") {
       options.calibrate->quick = true;
+    } else if (arg == "--virtual-time") {
+      virtual_time = true;
     } else if (arg == "--status-line") {
       options.status_line = true;
     } else if (arg == "--no-status-line") {
@@ -93,9 +101,13 @@ int main(int argc, char** argv) {
     if (options.config_path.empty()) return usage("--config FILE is required");
     if (options.calibrate && options.calibrate->out_dir.empty()) return usage("calibrate: --out DIR is required");
     if (options.calibrate && !check.empty()) return usage("calibrate and --check-config do not go together");
+    if (virtual_time && (options.calibrate || !options.summary_path.empty())) {
+      return usage("--virtual-time prints its figures: no calibrate, no --summary");
+    }
     teleop::daemon::set_log_identifier("teleopd");
     // A bad configuration stops here: nothing has touched a bus, no motor is enabled.
     const auto config = teleop::config::load_teleopd_config(options.config_path);
+    if (virtual_time) return teleop::daemon::run_virtual_time(config, options, stdout);
     return teleop::daemon::run_teleopd(config, options);
   } catch (const std::exception& e) {
     // A refused start (a second instance, a missing interface, a bad file) never sent READY=1:

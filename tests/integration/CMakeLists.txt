@@ -57,6 +57,12 @@ add_test(NAME teleopd_outputs
 set_tests_properties(teleopd_outputs PROPERTIES LABELS integration TIMEOUT 60 SKIP_RETURN_CODE 77
   ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
 
+# teleopd --virtual-time: §V moves the slave, creates nothing, reclaims no more than dissipated;
+# a still user fails the motion check (its positive control); the same seed, the same figures.
+add_test(NAME teleopd_virtual_time
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/virtual_time_cli.sh $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_virtual_time PROPERTIES LABELS integration TIMEOUT 60)
+
 # role master and role slave as two teleopd processes over DDS: both run and exchange,
 # a killed slave is a peer-lost stop at the master, a cut link one at both (two_pc_cli.sh; in two
 # network namespaces joined by a veth pair when run as root).

@@ -5,6 +5,7 @@
 
 #include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/error.hpp"
+#include "teleop/sim/energy_audit.hpp"
 #include "teleop/sim/experiments.hpp"
 
 namespace teleop::sim {
@@ -64,6 +65,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
                        std::to_string(joints) + " axes per side");
   }
   joints_ = static_cast<int>(joints);
+  both_sides_ = !setup.master.empty() && !setup.slave.empty();
   period_s_ = setup.period_s;
   if (!(period_s_ > 0.0) || !std::isfinite(period_s_)) invalid(setup, "the control period must be > 0");
   period_ns_ = std::llround(period_s_ * 1e9);
@@ -188,7 +190,22 @@ double DeviceEmulator::joint_torque(const Axis& axis, std::int16_t per_mille) no
   return axis.units.torque(per_mille, axis.node.rated_torque_mnm());  // 0x6076 as it is now
 }
 
+double OperationTruth::rms_tracking_error_m() const noexcept {
+  return time_s > 0.0 ? std::sqrt(tracking_sq_s / time_s) : 0.0;
+}
+
+bool DeviceEmulator::all_in_operation() const noexcept {
+  return std::all_of(axes_.begin(), axes_.end(), [](const Axis& axis) {
+    return axis.node.drive_state() == drivers::cia402::DriveState::operation_enabled;
+  });
+}
+
 void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
+  const bool in_operation = both_sides_ && all_in_operation();
+  const double friction_before = plant_.energy().slave_friction();
+  const JointVector slave_before = plant_.slave_position();
+  const JointVector slave_velocity_before = plant_.slave_velocity();
+  const double time_before = plant_.time();
   const std::int64_t end_ns = start_ns + period_ns_;
   JointVector master = JointVector::Zero(joints_);
   JointVector slave = JointVector::Zero(joints_);
@@ -205,6 +222,20 @@ void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
     t = next;
   }
   ++counters_.periods;
+  max_delivered_net_J_ = std::max(max_delivered_net_J_, energy_delivered_net(plant_));
+  if (in_operation) {
+    const double dt = plant_.time() - time_before;
+    const JointVector error = plant_.master_position() - plant_.slave_position();
+    truth_.time_s += dt;
+    truth_.tracking_sq_s += error.squaredNorm() * dt;
+    truth_.max_tracking_error_m = std::max(truth_.max_tracking_error_m, error.cwiseAbs().maxCoeff());
+    truth_.slave_friction_J += plant_.energy().slave_friction() - friction_before;
+    truth_.slave_travel_m += (plant_.slave_position() - slave_before).cwiseAbs().sum();
+    if (dt > 0.0) {
+      truth_.max_slave_acceleration = std::max(
+          truth_.max_slave_acceleration, (plant_.slave_velocity() - slave_velocity_before).cwiseAbs().maxCoeff() / dt);
+    }
+  }
 }
 
 void DeviceEmulator::catch_up(std::int64_t now_ns) noexcept {

@@ -227,10 +227,17 @@ int run(const Options& options) {
   // the tank's initial energy, the actuators can have done at most the dissipated energy.
   const teleop::sim::PlantEnergy& energy = emulator.plant().energy();
   std::printf("teleop-vcan-sim: plant energy: actuators %.6f J (master %.6f J, slave %.6f J), slave friction "
-              "dissipated %.6f J, environment %.6f J; %llu periods caught up without SYNC, plant time %.3f s\n",
+              "dissipated %.6f J, environment %.6f J, delivered net max %.6f J; %llu periods caught up without SYNC, "
+              "plant time %.3f s\n",
               energy.master_actuator + energy.slave_actuator, energy.master_actuator, energy.slave_actuator,
-              energy.slave_friction(), energy.environment,
+              energy.slave_friction(), energy.environment, emulator.max_energy_delivered_net_J(),
               static_cast<unsigned long long>(counters.catch_up_periods), emulator.plant().time());
+  // In operation (every drive enabled): what the vcan tier compares with virtual time.
+  const teleop::sim::OperationTruth& truth = emulator.operation_truth();
+  std::printf("teleop-vcan-sim: in operation %.3f s of plant time: tracking error rms %.6f m (max %.6f m), slave "
+              "friction dissipated %.6f J, slave travel %.4f m, slave acceleration max %.2f m/s2\n",
+              truth.time_s, truth.rms_tracking_error_m(), truth.max_tracking_error_m, truth.slave_friction_J,
+              truth.slave_travel_m, truth.max_slave_acceleration);
   return 0;
 }
 

@@ -103,6 +103,20 @@ struct EmulatorCounters {
   std::uint64_t error_frames = 0;
 };
 
+// The plant's truth over the periods that began with every emulated drive in operation enabled
+// (teleoperation proper: not the start-up, not after a stop). Only with both sides emulated.
+// The vcan tier compares it between a run over vcan and the same configuration in virtual time.
+struct OperationTruth {
+  double time_s = 0.0;                // plant time in operation
+  double tracking_sq_s = 0.0;         // integral of |q_m - q_s|^2 over it (all joints), m^2 s
+  double max_tracking_error_m = 0.0;  // max |q_m - q_s| of a joint, at the end of a period
+  double slave_friction_J = 0.0;      // the slave's friction dissipated in it
+  double slave_travel_m = 0.0;        // the slave joints' path length (sum |dq_s| per period)
+  // max |dv_s|/dt of a joint over a period: what safety.max_acceleration claims to bound
+  double max_slave_acceleration = 0.0;
+  [[nodiscard]] double rms_tracking_error_m() const noexcept;
+};
+
 class DeviceEmulator {
  public:
   static constexpr std::size_t kMaxBuses = 8;
@@ -129,6 +143,10 @@ class DeviceEmulator {
   [[nodiscard]] JointVector master_torque() const noexcept;
   [[nodiscard]] JointVector slave_torque() const noexcept;
   [[nodiscard]] const EmulatorCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] const OperationTruth& operation_truth() const noexcept { return truth_; }
+  // Max over the periods so far of energy_delivered_net(plant) (energy_audit.hpp): less the tank's
+  // initial energy, the run's energy created by the plant's truth (its passivity: <= 0).
+  [[nodiscard]] double max_energy_delivered_net_J() const noexcept { return max_delivered_net_J_; }
   // What runs where, one line per bus: for the start-up message. Allocates.
   [[nodiscard]] std::string describe() const;
 
@@ -152,6 +170,7 @@ class DeviceEmulator {
   // The periods that ended a whole period before now_ns without a SYNC.
   void catch_up(std::int64_t now_ns) noexcept;
   void sample(Axis& axis) noexcept;
+  [[nodiscard]] bool all_in_operation() const noexcept;
 
   std::vector<drivers::CanBus*> buses_;
   std::vector<std::string> bus_labels_;
@@ -171,6 +190,9 @@ class DeviceEmulator {
   std::uint64_t period_buses_ = 0;    // bit per bus: its SYNC of the current period has come
   std::array<drivers::ReceivedFrame, 64> batch_{};
   EmulatorCounters counters_{};
+  OperationTruth truth_{};
+  double max_delivered_net_J_ = 0.0;
+  bool both_sides_ = false;
 };
 
 }  // namespace teleop::sim
