@@ -1,4 +1,4 @@
-# teleop::error: the root exception (teleop/error.hpp), header-only and std-only. It has its own
+# teleop::error: the root exception (teleop/error.hpp) and the JSON text writer (teleop/json.hpp), header-only and std-only. It has its own
 # include root so that drivers/ can link it without seeing control/'s headers: control and drivers
 # both throw it and neither may depend on the other (docs/design.md, layer table).
 add_library(teleop_error INTERFACE)

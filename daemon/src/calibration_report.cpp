@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "teleop/error.hpp"
+#include "teleop/json.hpp"
 
 namespace teleop::daemon {
 namespace {
@@ -27,22 +28,9 @@ std::string hex(std::uint32_t v) {
   return text;
 }
 
-std::string quote(const std::string& s) {
-  std::string out = "\"";
-  for (const char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char esc[8];
-      std::snprintf(esc, sizeof esc, "\\u%04x", c);
-      out += esc;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
-}
+using json::quote;
+// JSON numbers (calibration.json); g() above is the YAML fragment's and the log's 6 digits.
+std::string jn(double v) { return json::number(v); }
 
 std::string side(bool master) { return master ? "master" : "slave"; }
 
@@ -52,8 +40,8 @@ std::string identity_text(const std::optional<DriveIdentity>& id) {
 }
 
 std::string estimate_json(const control::Estimate& e, const char* bound) {
-  return "{\"estimate\": " + g(e.estimate) + ", \"" + bound + "\": " + g(e.bound) +
-         ", \"standard_error\": " + g(e.standard_error) + "}";
+  return "{\"estimate\": " + jn(e.estimate) + ", \"" + bound + "\": " + jn(e.bound) +
+         ", \"standard_error\": " + jn(e.standard_error) + "}";
 }
 
 const AxisCalibration* find(const CalibrationReport& r, bool master, int axis) {
@@ -179,7 +167,7 @@ std::string calibration_json(const CalibrationReport& r) {
     o << (i ? "," : "") << "\n    {\"side\": " << quote(side(a.master)) << ", \"axis\": " << a.axis
       << ", \"ok\": " << (usable(&a) ? "true" : "false") << ", \"failure\": " << quote(usable(&a) ? "" : why_not(&a))
       << ",\n     \"phase\": " << quote(std::string(to_string(a.status.phase))) << ", \"stop\": "
-      << quote(std::string(to_string(a.status.stop))) << ", \"device_time_s\": " << g(a.device_time_s);
+      << quote(std::string(to_string(a.status.stop))) << ", \"device_time_s\": " << jn(a.device_time_s);
     if (a.identity) {
       o << ",\n     \"identity\": {\"vendor\": " << a.identity->vendor << ", \"product\": " << a.identity->product
         << ", \"serial\": " << a.identity->serial << "}";
@@ -187,42 +175,42 @@ std::string calibration_json(const CalibrationReport& r) {
     o << ",\n     \"coulomb\": " << estimate_json(res.fit.coulomb_positive, "lower_bound")
       << ",\n     \"coulomb_negative\": " << estimate_json(res.fit.coulomb_negative, "lower_bound")
       << ",\n     \"viscous\": " << estimate_json(res.fit.viscous, "lower_bound")
-      << ",\n     \"breakaway\": {\"positive\": " << g(res.fit.breakaway_positive) << ", \"negative\": "
-      << g(res.fit.breakaway_negative) << ", \"stribeck_below\": " << g(res.fit.stribeck_below) << "}"
+      << ",\n     \"breakaway\": {\"positive\": " << jn(res.fit.breakaway_positive) << ", \"negative\": "
+      << jn(res.fit.breakaway_negative) << ", \"stribeck_below\": " << jn(res.fit.stribeck_below) << "}"
       << ",\n     \"noise_sigma\": " << estimate_json(res.noise.sigma, "upper_bound")
       << ",\n     \"drive_velocity_sigma\": "
       << (res.noise.drive_velocity_samples > 0 ? estimate_json(res.noise.drive_velocity_sigma, "upper_bound") : "null")
       << ", \"drive_velocity_quantization_dominated\": "
       << (res.noise.drive_velocity_quantization_dominated ? "true" : "false")
-      << ",\n     \"quantization_step\": " << g(res.noise.quantization_step)
+      << ",\n     \"quantization_step\": " << jn(res.noise.quantization_step)
       << ", \"quantization_dominated\": " << (res.noise.quantization_dominated ? "true" : "false")
-      << ",\n     \"drift\": {\"per_s\": " << g(res.noise.drift) << ", \"standard_error\": " << g(res.noise.drift_standard_error)
-      << "}, \"birge_ratio\": " << g(res.fit.birge_ratio) << ", \"dof\": " << g(res.fit.dof)
-      << ",\n     \"ripple\": {\"amplitude\": " << g(res.ripple.amplitude) << ", \"significant\": "
+      << ",\n     \"drift\": {\"per_s\": " << jn(res.noise.drift) << ", \"standard_error\": " << jn(res.noise.drift_standard_error)
+      << "}, \"birge_ratio\": " << jn(res.fit.birge_ratio) << ", \"dof\": " << jn(res.fit.dof)
+      << ",\n     \"ripple\": {\"amplitude\": " << jn(res.ripple.amplitude) << ", \"significant\": "
       << (res.ripple.significant ? "true" : "false") << ", \"position\": [";
-    for (std::size_t k = 0; k < res.ripple.position.size(); ++k) o << (k ? ", " : "") << g(res.ripple.position[k]);
+    for (std::size_t k = 0; k < res.ripple.position.size(); ++k) o << (k ? ", " : "") << jn(res.ripple.position[k]);
     o << "], \"residual\": [";
-    for (std::size_t k = 0; k < res.ripple.residual.size(); ++k) o << (k ? ", " : "") << g(res.ripple.residual[k]);
+    for (std::size_t k = 0; k < res.ripple.residual.size(); ++k) o << (k ? ", " : "") << jn(res.ripple.residual[k]);
     o << "]},\n     \"noise_histogram\": {\"centre\": [";
-    for (std::size_t k = 0; k < res.noise.histogram_centre.size(); ++k) o << (k ? ", " : "") << g(res.noise.histogram_centre[k]);
+    for (std::size_t k = 0; k < res.noise.histogram_centre.size(); ++k) o << (k ? ", " : "") << jn(res.noise.histogram_centre[k]);
     o << "], \"count\": [";
     for (std::size_t k = 0; k < res.noise.histogram_count.size(); ++k) o << (k ? ", " : "") << res.noise.histogram_count[k];
     o << "]},\n     \"segments\": [";
     for (std::size_t k = 0; k < res.segments.size(); ++k) {
       const auto& s = res.segments[k];
-      o << (k ? "," : "") << "\n       {\"index\": " << s.index << ", \"velocity\": " << g(s.velocity)
-        << ", \"measured_velocity\": " << g(s.measured_velocity) << ", \"mean_torque\": " << g(s.mean_torque)
-        << ", \"standard_error\": " << g(s.standard_error) << ", \"samples\": " << s.samples
-        << ", \"residual\": " << g(s.residual) << ", \"max_force\": " << g(s.max_force)
+      o << (k ? "," : "") << "\n       {\"index\": " << s.index << ", \"velocity\": " << jn(s.velocity)
+        << ", \"measured_velocity\": " << jn(s.measured_velocity) << ", \"mean_torque\": " << jn(s.mean_torque)
+        << ", \"standard_error\": " << jn(s.standard_error) << ", \"samples\": " << s.samples
+        << ", \"residual\": " << jn(s.residual) << ", \"max_force\": " << jn(s.max_force)
         << ", \"in_fit\": " << (s.in_fit ? "true" : "false") << ", \"stribeck\": " << (s.stribeck ? "true" : "false")
         << ", \"contact\": " << (s.contact ? "true" : "false") << ", \"too_short\": " << (s.too_short ? "true" : "false")
         << "}";
     }
     o << "],\n     \"notes\": [";
     for (std::size_t k = 0; k < res.notes.size(); ++k) o << (k ? ", " : "") << quote(res.notes[k]);
-    o << "],\n     \"written\": {\"coulomb\": " << g(res.written.coulomb) << ", \"coulomb_negative\": "
-      << g(res.written.coulomb_negative) << ", \"viscous\": " << g(res.written.viscous) << ", \"noise_sigma\": "
-      << g(res.written.noise_sigma) << ", \"quantization_step\": " << g(res.written.quantization_step) << "}}";
+    o << "],\n     \"written\": {\"coulomb\": " << jn(res.written.coulomb) << ", \"coulomb_negative\": "
+      << jn(res.written.coulomb_negative) << ", \"viscous\": " << jn(res.written.viscous) << ", \"noise_sigma\": "
+      << jn(res.written.noise_sigma) << ", \"quantization_step\": " << jn(res.written.quantization_step) << "}}";
   }
   o << "\n  ],\n  \"written\": {";
   // What the fragment holds, per slave joint (empty when it holds no friction section).
@@ -231,9 +219,9 @@ std::string calibration_json(const CalibrationReport& r) {
   o << "\"friction\": [";
   for (int j = 0; all && j < r.joints; ++j) {
     const auto& w = find(r, false, j)->result.written;
-    o << (j ? ", " : "") << "{\"coulomb\": " << g(w.coulomb) << ", \"coulomb_negative\": " << g(w.coulomb_negative)
-      << ", \"viscous\": " << g(w.viscous) << ", \"quantization_step\": " << g(w.quantization_step)
-      << ", \"noise_sigma\": " << g(w.noise_sigma) << "}";
+    o << (j ? ", " : "") << "{\"coulomb\": " << jn(w.coulomb) << ", \"coulomb_negative\": " << jn(w.coulomb_negative)
+      << ", \"viscous\": " << jn(w.viscous) << ", \"quantization_step\": " << jn(w.quantization_step)
+      << ", \"noise_sigma\": " << jn(w.noise_sigma) << "}";
   }
   o << "]}\n}\n";
   return o.str();

@@ -1,5 +1,7 @@
 #include "teleop/daemon/control_protocol.hpp"
 
+#include "teleop/json.hpp"
+
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -8,21 +10,7 @@
 namespace teleop::daemon {
 namespace {
 
-void append_number(std::string& out, double v) {
-  if (!std::isfinite(v)) {
-    out += "null";  // JSON has no inf/nan
-    return;
-  }
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
-  out.append(buf, r.ptr);
-}
-
-void append_number(std::string& out, std::uint64_t v) {
-  char buf[24];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, r.ptr);
-}
+using json::append_number;
 
 template <typename T>
 void field(std::string& out, const char* name, T value) {
@@ -46,45 +34,11 @@ void append_percentiles(std::string& out, const char* name, const LatencyPercent
 
 }  // namespace
 
-std::string json_quote(std::string_view text) {
-  std::string out = "\"";
-  for (const char c : text) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x",
-                        static_cast<unsigned>(static_cast<unsigned char>(c)));
-          out += buf;
-        } else {
-          out += c;  // UTF-8 passes through
-        }
-    }
-  }
-  out += '"';
-  return out;
-}
-
 std::string status_json(const StatusSnapshot& s) {
   std::string out = "{\"ok\":true,\"state\":";
-  out += json_quote(to_string(s.state));
+  out += json::quote(to_string(s.state));
   out += ",\"state_cause\":";
-  out += json_quote(s.state_cause);
+  out += json::quote(s.state_cause);
   field(out, "rate_hz", s.rate_hz);
   field(out, "cycles", s.cycles);
   append_percentiles(out, "wakeup_latency", s.wakeup_latency);
@@ -103,11 +57,11 @@ std::string status_json(const StatusSnapshot& s) {
 
 std::string result_json(const CommandResult& r) {
   if (!r.ok) return error_json(r.message.empty() ? "refused" : r.message);
-  return "{\"ok\":true,\"message\":" + json_quote(r.message) + "}";
+  return "{\"ok\":true,\"message\":" + json::quote(r.message) + "}";
 }
 
 std::string error_json(std::string_view message) {
-  return "{\"ok\":false,\"error\":" + json_quote(message) + "}";
+  return "{\"ok\":false,\"error\":" + json::quote(message) + "}";
 }
 
 }  // namespace teleop::daemon

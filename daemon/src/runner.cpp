@@ -29,6 +29,7 @@
 #include "teleop/config/rules.hpp"
 #include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/error.hpp"
+#include "teleop/json.hpp"
 #include "teleop/daemon/control_server.hpp"
 #include "teleop/daemon/instance_lock.hpp"
 #include "teleop/daemon/log.hpp"
@@ -263,12 +264,7 @@ ThreadUsage thread_usage() noexcept {
   return u;
 }
 
-std::string number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
-}
+using json::number;
 
 // Every output the run will write can be created, checked before any bus is touched: a run whose
 // data cannot be kept is refused at start, not found empty at the end. Throws naming the path.
@@ -325,7 +321,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
   };
   out << "{\n"
       << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
-      << "  \"stop_cause\": " << json_quote(teleop.stop_message()) << ",\n"
+      << "  \"stop_cause\": " << json::quote(teleop.stop_message()) << ",\n"
       << "  \"duration_s\": " << number(duration_s) << ",\n"
       << "  \"cycles\": " << t.cycles << ",\n"
       << "  \"running_cycles\": " << t.running_cycles << ",\n"

@@ -12,13 +12,15 @@ import re
 import sys
 from pathlib import Path
 
-# part (folder) -> the include roots (teleop/<root>/ or teleop/<root>.hpp) it may use
+# part (folder) -> the include roots (teleop/<root>/ or teleop/<root>.hpp) it may use. teleop::error
+# (teleop/error.hpp and teleop/json.hpp: header-only, std-only) is below every part.
+BASE = {"error", "json"}
 ALLOWED = {
-    "control": {"control", "error"},
-    "drivers": {"drivers", "error"},
-    "config": {"config", "control", "drivers", "error"},
-    "vcan-sim": {"sim", "config", "control", "drivers", "error"},
-    "daemon": {"daemon", "sim", "config", "control", "drivers", "error"},
+    "control": {"control"} | BASE,
+    "drivers": {"drivers"} | BASE,
+    "config": {"config", "control", "drivers"} | BASE,
+    "vcan-sim": {"sim", "config", "control", "drivers"} | BASE,
+    "daemon": {"daemon", "sim", "config", "control", "drivers"} | BASE,
 }
 OWN = {"control": "control", "drivers": "drivers", "config": "config", "vcan-sim": "sim", "daemon": "daemon"}
 INCLUDE = re.compile(r'^\s*#\s*include\s+"teleop/([a-z_]+)[/.]')
@@ -40,7 +42,7 @@ def main() -> int:
     # The order above is a layering only if no part may include one that may include it back.
     owner = {v: k for k, v in OWN.items()}
     for part, allowed in ALLOWED.items():
-        for other in allowed - {OWN[part], "error"}:
+        for other in allowed - {OWN[part]} - BASE:
             if OWN[part] in ALLOWED[owner[other]]:
                 problems.append(f"the rules let {part} and {owner[other]} include each other")
     for p in problems:

@@ -24,6 +24,7 @@
 #include "teleop/sim/delay_experiment.hpp"
 #include "teleop/sim/experiments.hpp"
 #include "teleop/config/control_config.hpp"
+#include "teleop/json.hpp"
 #include "teleop/error.hpp"
 
 namespace {
@@ -131,12 +132,7 @@ Options parse_args(int argc, char** argv) {
   return o;
 }
 
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[32];
-  const auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, ptr);
-}
+using teleop::json::number;
 
 std::ofstream open_output(const std::filesystem::path& path) {
   std::ofstream f(path);
@@ -163,18 +159,18 @@ void write_sec5(const Options& o, teleop::config::SimConfig cfg) {
       << "  \"estimator\": \"" << to_string(cfg.controller.estimator.kind) << "\",\n"
       << "  \"window\": " << cfg.controller.estimator.window << ",\n"
       << "  \"seed\": " << o.seed << ",\n"
-      << "  \"duration_s\": " << json_number(s.duration_s) << ",\n"
-      << "  \"friction_dissipated_J\": " << json_number(s.friction_dissipated_J) << ",\n"
-      << "  \"reclaimed_J\": " << json_number(s.reclaimed_J) << ",\n"
-      << "  \"reclaim_ratio\": " << json_number(s.reclaim_ratio()) << ",\n"
-      << "  \"damper_energy_J\": " << json_number(s.damper_energy_J) << ",\n"
-      << "  \"rms_force_error_N\": " << json_number(s.rms_force_error_N) << ",\n"
-      << "  \"rms_tracking_error_m\": " << json_number(s.rms_tracking_error_m) << ",\n"
-      << "  \"tank_min_J\": " << json_number(s.tank_min_J) << ",\n"
-      << "  \"tank_final_J\": " << json_number(s.tank_final_J) << ",\n"
-      << "  \"max_reclaim_excess_J\": " << json_number(s.max_reclaim_excess_J) << ",\n"
-      << "  \"injected_master_J\": " << json_number(s.injected_master_J) << ",\n"
-      << "  \"injected_slave_J\": " << json_number(s.injected_slave_J) << ",\n"
+      << "  \"duration_s\": " << number(s.duration_s) << ",\n"
+      << "  \"friction_dissipated_J\": " << number(s.friction_dissipated_J) << ",\n"
+      << "  \"reclaimed_J\": " << number(s.reclaimed_J) << ",\n"
+      << "  \"reclaim_ratio\": " << number(s.reclaim_ratio()) << ",\n"
+      << "  \"damper_energy_J\": " << number(s.damper_energy_J) << ",\n"
+      << "  \"rms_force_error_N\": " << number(s.rms_force_error_N) << ",\n"
+      << "  \"rms_tracking_error_m\": " << number(s.rms_tracking_error_m) << ",\n"
+      << "  \"tank_min_J\": " << number(s.tank_min_J) << ",\n"
+      << "  \"tank_final_J\": " << number(s.tank_final_J) << ",\n"
+      << "  \"max_reclaim_excess_J\": " << number(s.max_reclaim_excess_J) << ",\n"
+      << "  \"injected_master_J\": " << number(s.injected_master_J) << ",\n"
+      << "  \"injected_slave_J\": " << number(s.injected_slave_J) << ",\n"
       << "  \"non_finite_steps\": " << s.non_finite_steps << "\n}\n";
   std::printf("sec5 (%s): dissipated %.4f J, reclaimed %.4f J (%.1f %%), damper %.4f J, RMS force error %.4f N, "
               "tank min %.4g J, max excess %.3g J\n",
@@ -207,16 +203,16 @@ void write_fig4(const Options& o, const teleop::config::SimConfig& cfg) {
   });
   auto out = open_output(o.out / "summary.json");
   auto component = [](const sim::Fig4Component& c) {
-    return "{\"physical_J\": " + json_number(c.physical_J) + ", \"uncompensated_J\": " +
-           json_number(c.uncompensated_J) + ", \"compensated_J\": " + json_number(c.compensated_J) +
-           ", \"max_excess_J\": " + json_number(c.max_excess_J) + "}";
+    return "{\"physical_J\": " + number(c.physical_J) + ", \"uncompensated_J\": " +
+           number(c.uncompensated_J) + ", \"compensated_J\": " + number(c.compensated_J) +
+           ", \"max_excess_J\": " + number(c.max_excess_J) + "}";
   };
   std::string windows;
   for (int i = 0; i < setup.windowed.window_count; ++i) {
     windows += (i ? ", " : "") + std::to_string(setup.windowed.windows[static_cast<std::size_t>(i)]);
   }
   out << "{\n  \"experiment\": \"fig4\",\n  \"seed\": " << o.seed << ",\n  \"window\": " << setup.windowed.window
-      << ",\n  \"windows\": [" << windows << "],\n  \"noise_margin\": " << json_number(setup.windowed.noise_margin)
+      << ",\n  \"windows\": [" << windows << "],\n  \"noise_margin\": " << number(setup.windowed.noise_margin)
       << ",\n";
   for (std::size_t e = 0; e < results.size(); ++e) {
     const auto& r = results[e];
@@ -252,7 +248,7 @@ void write_sweep(const Options& o, const teleop::config::SimConfig& cfg) {
            "max_excess_J,reclaim_ratio_median,credit_latency_s,damper_energy_J,tank_min_J\n";
   auto out = open_output(o.out / "summary.json");
   out << "{\n  \"experiment\": \"sweep\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
-      << ",\n  \"duration_s\": " << json_number(setup.duration_s)
+      << ",\n  \"duration_s\": " << number(setup.duration_s)
       << ",\n  \"loop\": \"" << (o.open_loop ? "open" : "closed") << "\",\n  \"energy_balance\": "
       << (o.model_only || o.open_loop ? "false" : "true") << ",\n  \"cases\": [\n";
   for (std::size_t i = 0; i < cases.size(); ++i) {
@@ -262,16 +258,16 @@ void write_sweep(const Options& o, const teleop::config::SimConfig& cfg) {
           << c.friction_dissipated_J << ',' << c.reclaim_ratio << ',' << c.reclaim_ratio_min << ','
           << c.max_excess_J << ',' << c.reclaim_ratio_median << ',' << c.credit_latency_s << ','
           << c.damper_energy_J << ',' << c.tank_min_J << '\n';
-    out << "    {\"amplitude_m\": " << json_number(c.amplitude_m) << ", \"omega_rad_s\": "
-        << json_number(c.omega_rad_s) << ", \"estimator\": \"" << name << "\", \"seeds\": " << c.seeds
-        << ", \"friction_dissipated_J\": " << json_number(c.friction_dissipated_J)
-        << ", \"reclaim_ratio\": " << json_number(c.reclaim_ratio)
-        << ", \"reclaim_ratio_min\": " << json_number(c.reclaim_ratio_min)
-        << ", \"reclaim_ratio_median\": " << json_number(c.reclaim_ratio_median)
-        << ", \"max_excess_J\": " << json_number(c.max_excess_J)
-        << ", \"credit_latency_s\": " << json_number(c.credit_latency_s)
-        << ", \"damper_energy_J\": " << json_number(c.damper_energy_J)
-        << ", \"tank_min_J\": " << json_number(c.tank_min_J) << "}" << (i + 1 < cases.size() ? ",\n" : "\n");
+    out << "    {\"amplitude_m\": " << number(c.amplitude_m) << ", \"omega_rad_s\": "
+        << number(c.omega_rad_s) << ", \"estimator\": \"" << name << "\", \"seeds\": " << c.seeds
+        << ", \"friction_dissipated_J\": " << number(c.friction_dissipated_J)
+        << ", \"reclaim_ratio\": " << number(c.reclaim_ratio)
+        << ", \"reclaim_ratio_min\": " << number(c.reclaim_ratio_min)
+        << ", \"reclaim_ratio_median\": " << number(c.reclaim_ratio_median)
+        << ", \"max_excess_J\": " << number(c.max_excess_J)
+        << ", \"credit_latency_s\": " << number(c.credit_latency_s)
+        << ", \"damper_energy_J\": " << number(c.damper_energy_J)
+        << ", \"tank_min_J\": " << number(c.tank_min_J) << "}" << (i + 1 < cases.size() ? ",\n" : "\n");
     std::printf("sweep A=%-6g w=%-4g %-11s dissipated %9.5f J  reclaim %6.1f %% (median %6.1f %%, min %6.1f %%)  "
                 "max excess %+.3e J  latency %.3g s  damper %.4f J  tank min %.4g J\n",
                 c.amplitude_m, c.omega_rad_s, name.c_str(), c.friction_dissipated_J, 100.0 * c.reclaim_ratio,
@@ -291,16 +287,16 @@ void write_mismatch(const Options& o, const teleop::config::SimConfig& cfg) {
   trace << "plant,ratio,seeds,reclaim_ratio_min,reclaim_ratio_median,max_excess_J,model_bound_active_fraction\n";
   auto out = open_output(o.out / "summary.json");
   out << "{\n  \"experiment\": \"mismatch\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
-      << ",\n  \"duration_s\": " << json_number(setup.duration_s) << ",\n  \"cases\": [\n";
+      << ",\n  \"duration_s\": " << number(setup.duration_s) << ",\n  \"cases\": [\n";
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const auto& c = cases[i];
     trace << c.plant << ',' << c.ratio << ',' << c.seeds << ',' << c.reclaim_ratio_min << ',' << c.reclaim_ratio_median
           << ',' << c.max_excess_J << ',' << c.model_bound_active_fraction << '\n';
-    out << "    {\"plant\": \"" << c.plant << "\", \"ratio\": " << json_number(c.ratio) << ", \"seeds\": " << c.seeds
-        << ", \"reclaim_ratio_min\": " << json_number(c.reclaim_ratio_min)
-        << ", \"reclaim_ratio_median\": " << json_number(c.reclaim_ratio_median)
-        << ", \"max_excess_J\": " << json_number(c.max_excess_J)
-        << ", \"model_bound_active_fraction\": " << json_number(c.model_bound_active_fraction) << "}"
+    out << "    {\"plant\": \"" << c.plant << "\", \"ratio\": " << number(c.ratio) << ", \"seeds\": " << c.seeds
+        << ", \"reclaim_ratio_min\": " << number(c.reclaim_ratio_min)
+        << ", \"reclaim_ratio_median\": " << number(c.reclaim_ratio_median)
+        << ", \"max_excess_J\": " << number(c.max_excess_J)
+        << ", \"model_bound_active_fraction\": " << number(c.model_bound_active_fraction) << "}"
         << (i + 1 < cases.size() ? ",\n" : "\n");
     std::printf("mismatch %-10s ratio %-4g reclaim median %6.1f %% (min %6.1f %%)  max excess %+.3e J  model bound "
                 "active %5.1f %%\n",
@@ -331,9 +327,9 @@ void write_delay(const Options& o, const teleop::config::SimConfig& cfg) {
     local_position += r.rms_tracking_error_m / setup.seeds;
   }
   out << "{\n  \"experiment\": \"delay\",\n  \"first_seed\": " << o.seed << ",\n  \"seeds\": " << setup.seeds
-      << ",\n  \"duration_s\": " << json_number(setup.options.duration_s)
-      << ",\n  \"local\": {\"rms_force_error_N\": " << json_number(local_force)
-      << ", \"rms_position_error_m\": " << json_number(local_position) << "}"
+      << ",\n  \"duration_s\": " << number(setup.options.duration_s)
+      << ",\n  \"local\": {\"rms_force_error_N\": " << number(local_force)
+      << ", \"rms_position_error_m\": " << number(local_position) << "}"
       << ",\n  \"delay\": \"round trip, ms\",\n  \"over_seeds\": {\"tank_min_master_J\": \"min\", \"tank_min_slave_J\": "
          "\"min\", \"energy_created_J\": \"max\", \"rms_force_error_N\": \"mean\", \"rms_position_error_m\": "
          "\"mean\"},\n  \"cases\": [\n";
@@ -344,14 +340,14 @@ void write_delay(const Options& o, const teleop::config::SimConfig& cfg) {
     trace << c.link.round_trip_ms << ',' << c.link.jitter << ',' << c.link.loss << ',' << c.seeds << ','
           << c.tank_min_master_J << ',' << c.tank_min_slave_J << ',' << c.energy_created_J << ','
           << c.rms_force_error_N << ',' << c.rms_position_error_m << ',' << c.mean_remote_age_s << '\n';
-    out << "    {\"delay_ms\": " << json_number(c.link.round_trip_ms) << ", \"jitter\": " << json_number(c.link.jitter)
-        << ", \"loss\": " << json_number(c.link.loss) << ", \"seeds\": " << c.seeds
-        << ", \"tank_min_master_J\": " << json_number(c.tank_min_master_J)
-        << ", \"tank_min_slave_J\": " << json_number(c.tank_min_slave_J)
-        << ", \"energy_created_J\": " << json_number(c.energy_created_J)
-        << ", \"rms_force_error_N\": " << json_number(c.rms_force_error_N)
-        << ", \"rms_position_error_m\": " << json_number(c.rms_position_error_m)
-        << ", \"mean_remote_age_s\": " << json_number(c.mean_remote_age_s) << "}"
+    out << "    {\"delay_ms\": " << number(c.link.round_trip_ms) << ", \"jitter\": " << number(c.link.jitter)
+        << ", \"loss\": " << number(c.link.loss) << ", \"seeds\": " << c.seeds
+        << ", \"tank_min_master_J\": " << number(c.tank_min_master_J)
+        << ", \"tank_min_slave_J\": " << number(c.tank_min_slave_J)
+        << ", \"energy_created_J\": " << number(c.energy_created_J)
+        << ", \"rms_force_error_N\": " << number(c.rms_force_error_N)
+        << ", \"rms_position_error_m\": " << number(c.rms_position_error_m)
+        << ", \"mean_remote_age_s\": " << number(c.mean_remote_age_s) << "}"
         << (i + 1 < cases.size() ? ",\n" : "\n");
     std::printf("%9g %7g %6g %14.4g %13.4g %16.4g %12.4f %14.5f %10.1f\n", c.link.round_trip_ms, c.link.jitter,
                 c.link.loss, c.tank_min_master_J, c.tank_min_slave_J, c.energy_created_J, c.rms_force_error_N,

@@ -1,4 +1,6 @@
 #include <gtest/gtest.h>
+
+#include "teleop/json.hpp"
 #include <dirent.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -147,7 +149,7 @@ TEST(ControlProtocol, MalformedRequests) {
   EXPECT_EQ(handle_request(api, "set throw 1"),
             "{\"ok\":false,\"error\":\"internal error: boom\"}");
   EXPECT_EQ(api.stop_calls, 0);
-  EXPECT_EQ(json_quote("a\x01\n"), "\"a\\u0001\\n\"");
+  EXPECT_EQ(json::quote("a\x01\n"), "\"a\\u0001\\n\"");
 }
 
 TEST(ControlProtocol, AccessPolicy) {

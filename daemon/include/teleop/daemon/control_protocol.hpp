@@ -19,7 +19,5 @@ inline constexpr std::size_t kMaxRequestLine = 4096;
 [[nodiscard]] std::string status_json(const StatusSnapshot& status);
 [[nodiscard]] std::string result_json(const CommandResult& result);
 [[nodiscard]] std::string error_json(std::string_view message);
-// JSON string literal with quotes and escapes.
-[[nodiscard]] std::string json_quote(std::string_view text);
 
 }  // namespace teleop::daemon
