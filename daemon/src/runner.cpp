@@ -533,12 +533,17 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   if (test_stall) {
     log_warning("TELEOPD_TEST_STALL (a test hook): the cycle will stall %ld ms (%s), %.3g s after running began",
                 test_stall->ms, test_stall->spin ? "spinning" : "asleep", test_stall->after_s);
-    teleop.set_stall_hook([&teleop, &clock, t = *test_stall, since = std::int64_t{-1}, done = false](std::uint64_t) mutable {
+    teleop.set_stall_hook([&teleop, &clock, t = *test_stall, since = std::int64_t{-1},
+                           done = false](std::uint64_t cycle) mutable {
       if (done || teleop.state() != RunState::running) return;
       const std::int64_t now = clock.now_ns();
       if (since < 0) since = now;
       if (static_cast<double>(now - since) * 1e-9 < t.after_s) return;
       done = true;
+      // Which stall line is the hook's (the sample counts the cycle it ends): the tests look for
+      // that one, not for the longest, which on a loaded host may be a stall of the host's.
+      log_warning("TELEOPD_TEST_STALL: the cycle stalls now (its stall line: cycle %llu)",
+                  static_cast<unsigned long long>(cycle + 1));
       stall_cycle_thread(t);
     });
   }
