@@ -1,3 +1,7 @@
+// The calibration's analysis of one axis: the noise (encoder and drive velocity), the segments'
+// friction fit (weighted least squares with Stribeck and contact screening), the ripple, and the
+// conservative bounds written. Above 500 lines because the steps share the segment records and
+// their notes; each is a function of its own, tested through analyse_calibration.
 #include "teleop/control/calibration_fit.hpp"
 
 #include <Eigen/Dense>

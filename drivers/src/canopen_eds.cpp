@@ -1,7 +1,8 @@
 // CiA 306 EDS reader (the writer and the data type tables are in canopen_eds_write.cpp). Strict
 // where a wrong file would mislead a check (a number that does not parse, an object listed
 // without its section, SubNumber against the sub-sections, a key or section given twice), lenient
-// about what checks do not use (unknown sections and keys).
+// about what checks do not use (unknown sections and keys). Just above 500 lines: the reader is
+// one pass over the file with its own error positions; the writer is apart already.
 #include "teleop/drivers/canopen/eds.hpp"
 
 #include <algorithm>

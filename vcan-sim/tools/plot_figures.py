@@ -1,6 +1,9 @@
 #!/usr/bin/python3
 """Plot teleop-sim traces in the manner of Franken, Misra & Stramigioli (IROS 2010).
 
+Above 500 lines: one figure per function, sharing the page style and the CSV reader; the
+figures are checked together (tests/plot).
+
 Usage:
     plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] [--delay DIR] --out OUTDIR
     plot_figures.py --calibration DIR/calibration.json --out DIR
