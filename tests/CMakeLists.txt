@@ -23,3 +23,8 @@ add_subdirectory(plot)
 # The layering of the top-level parts, on the include graph (docs/design.md "Layers").
 add_test(NAME layering COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering PROPERTIES LABELS static)
+# Every pointer into docs/design.md (design.md and a quoted section title) names a section that exists; the
+# self-test shows that a pointer to a missing one fails.
+add_test(NAME doc_references COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_doc_references.py ${PROJECT_SOURCE_DIR})
+add_test(NAME doc_references_self_test COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_doc_references.py --self-test)
+set_tests_properties(doc_references doc_references_self_test PROPERTIES LABELS static)
