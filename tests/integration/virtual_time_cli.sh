@@ -2,7 +2,7 @@
 # teleopd --virtual-time: the cycle against the emulated devices in virtual time (what the vcan
 # tier holds its runs to). On the §V config for 10 s: a clean stop, no energy created on the
 # plant's truth, no reclaim beyond the friction dissipated, and a slave that follows the user
-# (path at least 90 % of the user's, friction dissipated >= 0.5 J: 0.75 J measured). Positive
+# (path at least 90 % of the master's, friction dissipated >= 0.5 J: 0.75 J measured). Positive
 # control: with the user still (amplitude 0), the same motion check fails. Deterministic: the
 # same seed gives the same figures. Refused: --summary, calibrate, a role other than local.
 #   virtual_time_cli.sh TELEOPD REPO_ROOT
@@ -14,35 +14,30 @@ trap 'rm -rf "$work"' EXIT
 fail() { echo "FAILED: $*"; exit 1; }
 paper=$root/config/examples/paper-sim.yaml
 
-# figures LINE: "friction travel created excess rms" from the one line it prints.
+# figures LINE: "friction travel master_travel created excess rms" from the one line it prints.
 figures() {
-  sed 's/.*tracking error rms \([0-9.e+-]*\) m.*friction dissipated \([0-9.e+-]*\) J, slave travel \([0-9.e+-]*\) m.*energy created \([-0-9.e+]*\) J, reclaim excess \([-0-9.e+]*\) J.*/\2 \3 \4 \5 \1/' <<<"$1"
+  sed 's/.*tracking error rms \([0-9.e+-]*\) m.*friction dissipated \([0-9.e+-]*\) J, slave travel \([0-9.e+-]*\) m (master \([0-9.e+-]*\) m).*energy created \([-0-9.e+]*\) J, reclaim excess \([-0-9.e+]*\) J.*/\2 \3 \4 \5 \6 \1/' <<<"$1"
 }
-# moves FRICTION TRAVEL AMPLITUDE OMEGA SECONDS: the slave followed the user (exit 0) or not.
-moves() {
-  awk -v f="$1" -v p="$2" -v a="$3" -v w="$4" -v t="$5" 'BEGIN {
-    n = 4000; dt = t / n; path = 0
-    for (i = 0; i < n; i++) { c = cos(w * (i + 0.5) * dt); path += a * w * (c < 0 ? -c : c) * dt }
-    exit !(f >= 0.5 && p >= 0.9 * path) }'
-}
+# moves FRICTION TRAVEL MASTER_TRAVEL: the slave followed the user (exit 0) or not.
+moves() { awk -v f="$1" -v p="$2" -v m="$3" 'BEGIN { exit !(f >= 0.5 && p >= 0.9 * m) }'; }
 
 # 1. §V, 10 s.
 "$teleopd" --virtual-time --config "$paper" --duration 10 >"$work/out" 2>"$work/err" || { cat "$work/err"; fail "exit status $?"; }
 line=$(grep 'teleopd: virtual time' "$work/out") || fail "no figures printed: $(cat "$work/out")"
 echo "$line"
 grep -q 'state stopped (shutdown)' <<<"$line" || fail "not a clean stop"
-read -r friction travel created excess rms <<<"$(figures "$line")"
+read -r friction travel master created excess rms <<<"$(figures "$line")"
 awk -v c="$created" 'BEGIN{exit !(c <= 0)}' || fail "energy created $created J on the plant's truth"
 awk -v e="$excess" 'BEGIN{exit !(e <= 5e-4)}' || fail "reclaimed $excess J beyond the friction dissipated"
-moves "$friction" "$travel" 0.25 1.0 10 || fail "the slave did not follow: friction $friction J, travel $travel m"
-echo "ok: §V in virtual time: friction $friction J, slave travel $travel m, tracking rms $rms m, energy created $created J"
+moves "$friction" "$travel" "$master" || fail "the slave did not follow: friction $friction J, travel $travel m of the master $master m"
+echo "ok: §V in virtual time: friction $friction J, slave travel $travel m of the master $master m, tracking rms $rms m, energy created $created J"
 
 # 2. Positive control: the user still; the motion check must fail.
 sed 's/^\(  user: *\){amplitude: *[0-9.e+-]*,/\1{amplitude: 0,/' "$paper" >"$work/still.yaml"
 grep -q 'user: *{amplitude: 0,' "$work/still.yaml" || fail "could not set the user's amplitude to 0"
 "$teleopd" --virtual-time --config "$work/still.yaml" --duration 10 >"$work/out2" 2>/dev/null || fail "still: exit status $?"
-read -r friction2 travel2 _ _ _ <<<"$(figures "$(grep 'teleopd: virtual time' "$work/out2")")"
-moves "$friction2" "$travel2" 0.25 1.0 10 && fail "positive control: a still user passed the motion check ($friction2 J, $travel2 m)"
+read -r friction2 travel2 master2 _ _ _ <<<"$(figures "$(grep 'teleopd: virtual time' "$work/out2")")"
+moves "$friction2" "$travel2" "$master2" && fail "positive control: a still user passed the motion check ($friction2 J, $travel2 m)"
 echo "ok: positive control: the user still, friction $friction2 J, travel $travel2 m: the motion check fails"
 
 # 3. Deterministic.

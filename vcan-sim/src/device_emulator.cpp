@@ -205,6 +205,7 @@ void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
   const double friction_before = plant_.energy().slave_friction();
   const JointVector slave_before = plant_.slave_position();
   const JointVector slave_velocity_before = plant_.slave_velocity();
+  const JointVector master_before = plant_.master_position();
   const double time_before = plant_.time();
   const std::int64_t end_ns = start_ns + period_ns_;
   JointVector master = JointVector::Zero(joints_);
@@ -231,6 +232,7 @@ void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
     truth_.max_tracking_error_m = std::max(truth_.max_tracking_error_m, error.cwiseAbs().maxCoeff());
     truth_.slave_friction_J += plant_.energy().slave_friction() - friction_before;
     truth_.slave_travel_m += (plant_.slave_position() - slave_before).cwiseAbs().sum();
+    truth_.master_travel_m += (plant_.master_position() - master_before).cwiseAbs().sum();
     if (dt > 0.0) {
       truth_.max_slave_acceleration = std::max(
           truth_.max_slave_acceleration, (plant_.slave_velocity() - slave_velocity_before).cwiseAbs().maxCoeff() / dt);

@@ -16,10 +16,12 @@ transparency:              # eq. 26
 
 passivity:
   tank:
-    # J. 0.03, not the examples' 0.01: under TCG most samples are held (390 of 519 at 171 Hz on
-    # a loaded host), and booking each held period at its worst case costs the tank up to ~9 mJ
-    # before the damper refills it (tank min 1.0 mJ of 10 mJ seen). The books stay as strict.
-    initial_energy: 0.03
+    # J. 0.1 (H_d), not the examples' 0.01: the VM's 50 ms RPDO deadline makes the limiter's
+    # stall reserve large (a_max h^2 per newton), and with a small tank the slave hardly follows
+    # for the first seconds (in virtual time, 6 s at 250 Hz: 122 mm RMS tracking with 0.03 J,
+    # 35 mm with 0.1 J). Under TCG most samples are held, and booking each held period at its
+    # worst case costs the tank more. The books stay as strict.
+    initial_energy: 0.1
     desired_energy: 0.1    # H_d, J
     limit_torques: true    # never let requested work take the tank below zero
     prediction_margin: 2
@@ -100,7 +102,7 @@ safety:
   max_velocity: 5.0
   min_tank_energy: 0.0
   drive_deadline_ms: @DRIVE_DEADLINE_MS@   # drives' RPDO deadline (0x1400:05), from the rate (timing.sh); scenario 6 checks it
-  max_acceleration: 50     # m/s², bounds the limiter's stall reserve
+  max_acceleration: @MAX_ACCELERATION@   # m/s², the stall reserve's bound, from the deadline (timing.sh); checked against the plant
 
 telemetry:
   csv: ""

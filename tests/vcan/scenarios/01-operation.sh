@@ -51,13 +51,16 @@ operation() {  # operation CONFIG_NAME
   grep -q '^CHECK-END ' "$dir/check.log" || failed_checks="${failed_checks:+$failed_checks, }checker did not finish"
   [ -z "$failed_checks" ] || why="${why}capture checks failed: $failed_checks; "
   [ -f "$dir/teleopd-can.log" ] && [ -s "$dir/teleopd-can.log" ] || why="${why}teleopd wrote no candump log (telemetry.candump); "
+  plant_checks "$dir"
+  why="$why$PLANT_WHY"
+  echo "plant: $PLANT_DETAIL"
   if [ -z "$why" ]; then
     [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
     sync_line=$(awk '$2 ~ /^sync\// {printf "%s%s", sep, substr($0, index($0, $4)); sep = "; "}' "$dir/check.log")
-    result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $sync_line$retried"
+    result "$name" PASS "${cycles:-?} cycles, clean stop, tank min $tank_min J, wake-up p99 $wake99 us, $overruns overruns, $missed held samples; $PLANT_DETAIL; $sync_line$retried"
   else
     show_run "$dir"
-    result "$name" FAIL "${why%; }$retried"
+    result "$name" FAIL "${why%; }; ${PLANT_DETAIL:-no plant figures}$retried"
   fi
 }
 

@@ -10,8 +10,8 @@
 #    fault as "RPDO timeout". teleopd, continued, safe-stops on it and does not crash: it runs to
 #    --duration, its summary says state 'stopped' with a stop_cause naming 0x8250, exit status 1
 #    (a safe stop that was not left). Tank minimum >= 0 (summary), and no energy created in the
-#    plant (the emulator's own books, printed when it ends): actuator work <= the tank's initial
-#    energy + the friction dissipated + the books' noise bound (from the RPDO1 torques).
+#    plant (the emulator's own books, printed when it ends: plant_passivity, common.sh) beyond the
+#    books' noise bound from the RPDO1 torques, a bound below the friction dissipated.
 #  stall-short: SIGSTOP for a third of the deadline. What the drives must do follows from the gap
 #    between RPDO1s the capture shows (TCG may stretch a stall): below the deadline they stay
 #    enabled and teleopd runs to a clean stop; past the deadline + 1 ms they stop as above. The
@@ -101,19 +101,12 @@ stall() {
     [ "$cause" = shutdown ] || why="${why}stop_cause '$cause', expected 'shutdown' (the stall was within the deadline); "
     [ "$rc" -eq 0 ] || why="${why}teleopd exit status $rc, expected 0; "
   fi
-  # The plant's truth: what the actuators did against what the tank could give.
-  energy=$(grep 'plant energy:' "$dir/sim.log" | tail -n1)
+  # The plant's truth (plant_passivity, common.sh), within the books' noise bound from the RPDO1
+  # torques (check-stall.awk).
   bound=$(echo "$out" | awk '$2 == "books_bound_J" {print $3}')
-  initial=$(sed -n 's/.*initial_energy: *\([0-9.e+-]*\).*/\1/p' "$conf" | head -n1)
-  if [ -z "$energy" ]; then
-    why="${why}teleop-vcan-sim reported no plant energy; "
-  else
-    work=$(echo "$energy" | sed 's/.*actuators \([-0-9.e+]*\) J.*/\1/')
-    dissipated=$(echo "$energy" | sed 's/.*slave friction dissipated \([-0-9.e+]*\) J.*/\1/')
-    awk -v w="$work" -v i="$initial" -v f="$dissipated" -v b="${bound:-0}" 'BEGIN{exit !(w <= i + f + b)}' ||
-      why="${why}energy created: actuators did $work J, the tank had $initial J + $dissipated J dissipated (noise bound ${bound:-?} J); "
-    detail="${detail}plant: actuators $work J <= $initial J + $dissipated J dissipated + bound ${bound:-?} J; "
-  fi
+  plant_passivity "$dir" "${bound:-0}"
+  why="$why$PASSIVITY_WHY"
+  detail="${detail}plant: $PASSIVITY_DETAIL; "
   sync_gap=$(echo "$out" | awk '$2 == "sync_gap" {print $3}')
   if [ -z "$why" ]; then
     [ "${VCAN_VERBOSE:-}" = 1 ] && show_run "$dir"
@@ -142,14 +135,17 @@ own_stall() {
   wait_daemon $((VCAN_DURATION + 90))
   end_run "$dir"
   why=""
-  # The longest stall teleopd logged (under TCG the start-up has stalls of its own, the host's).
-  line=$(awk '/stall at cycle/ { ms = $0; sub(/.*stall at cycle [0-9]*: /, "", ms); ms += 0; if (ms > best) { best = ms; line = $0 } }
-              END { print line }' "$dir/teleopd.log")
+  # The hook's stall line: the hook names its cycle as it fires (a loaded host has stalls of its
+  # own, longer ones too).
+  hook_cycle=$(sed -n 's/.*TELEOPD_TEST_STALL: the cycle stalls now (its stall line: cycle \([0-9]*\)).*/\1/p' "$dir/teleopd.log" | head -n1)
+  line=""
+  [ -n "$hook_cycle" ] && line=$(grep -m1 "stall at cycle $hook_cycle:" "$dir/teleopd.log")
   ms=$(echo "$line" | sed -n 's/.*stall at cycle [0-9]*: \([0-9.]*\) ms.*/\1/p')
   case $line in
     *", teleopd's:"*) awk -v m="${ms:-0}" -v s="$stall_ms" 'BEGIN{exit !(m >= s)}' ||
                         why="${why}the stall logged is ${ms:-?} ms, shorter than the $stall_ms ms made; " ;;
-    "") why="${why}teleopd logged no stall; " ;;
+    "") if [ -z "$hook_cycle" ]; then why="${why}the hook never fired (teleopd not running 1 s into operation); "
+        else why="${why}teleopd logged no stall at cycle $hook_cycle, the hook's; "; fi ;;
     *) why="${why}teleopd gave its own stall to the host: ${line#*stall at cycle }; " ;;
   esac
   grep -q 'TELEOPD_TEST_STALL (a test hook)' "$dir/teleopd.log" || why="${why}the test hook was not armed; "

@@ -255,6 +255,92 @@ set_aside_stalled() {
   rm -rf "$2.stalled" && mv "$2" "$2.stalled"
 }
 
+# plant_passivity DIR BOUND_J: the run's passivity on the plant's truth (teleop-vcan-sim's books,
+# printed as it ends): the energy the devices delivered net (energy_audit.hpp, the formula of
+# every rig), less the tank's initial energy, at most BOUND_J; and that bound smaller than what it
+# guards: the friction the slave dissipated in the run (the energy the tank may reclaim) is
+# larger. Sets PASSIVITY_WHY (failures, "; "-separated) and PASSIVITY_DETAIL.
+plant_passivity() {
+  _d=$1 _bound=$2 PASSIVITY_WHY="" PASSIVITY_DETAIL=""
+  _energy=$(grep 'plant energy:' "$_d/sim.log" | tail -n1)
+  [ -n "$_energy" ] || { PASSIVITY_WHY="teleop-vcan-sim reported no plant energy; "; return; }
+  _initial=$(sed -n 's/^ *initial_energy: *\([0-9.e+-]*\).*/\1/p' "$_d/teleopd.yaml" | head -n1)
+  _delivered=$(echo "$_energy" | sed 's/.*delivered net max \([-0-9.e+]*\) J.*/\1/')
+  _dissipated=$(echo "$_energy" | sed 's/.*slave friction dissipated \([-0-9.e+]*\) J.*/\1/')
+  _out=$(awk -v delivered="$_delivered" -v initial="$_initial" -v f="$_dissipated" -v b="$_bound" 'BEGIN {
+    created = delivered - initial
+    if (!(created <= b)) printf "energy created %.4f J (delivered net %.4f J - tank %.4f J at the start) > %.4f J; ", created, delivered, initial, b
+    if (!(f > b)) printf "friction dissipated %.4f J, not above the bound %.4f J it guards (the slave hardly moved); ", f, b
+    printf "\nenergy created %.4f J <= %.4f J < friction dissipated %.4f J\n", created, b, f }')
+  PASSIVITY_WHY=$(echo "$_out" | sed -n 1p)
+  PASSIVITY_DETAIL=$(echo "$_out" | sed -n 2p)
+}
+
+# plant_checks DIR: an operation run's plant truth (teleop-vcan-sim's last lines):
+#   - passivity (plant_passivity), within VCAN_CREATED_BOUND_J (5 mJ: the encoder noise's share
+#     of the books);
+#   - the stall reserve's claim: the slave never accelerated beyond safety.max_acceleration;
+#   - motion: the same configuration in virtual time (teleopd --virtual-time for the run's plant
+#     time). The run's start-up takes more plant time under TCG, so operation begins at another
+#     phase of the user's sinusoid: figures are taken per metre of the master's path. The slave's
+#     path and its friction dissipated, per metre of the master's, within VCAN_MOTION_TOLERANCE
+#     (0.4: 40 %) of virtual time's; the tracking error's RMS within that plus 10 mm; and in
+#     virtual time the slave follows: its path at least half the master's.
+#     Virtual time holds no sample; a run that held its feedback in more than VCAN_MOTION_MAX_HELD
+#     (0.3) of its running cycles (summary: missed_feedback / running_cycles) books each of those
+#     at its worst case, and its slave is slower by design: its motion is reported, not compared,
+#     and the result line says so (run-all counts the runs compared).
+#     Measured in a loaded VM at 125 Hz (a quarter of the samples held): path -11 % and -24 %,
+#     friction -24 % and -39 %, RMS +20 % and +36 % (one bus, two buses).
+# Sets PLANT_WHY (failures, "; "-separated, empty when none) and PLANT_DETAIL (the figures).
+: "${VCAN_CREATED_BOUND_J:=0.005}"
+: "${VCAN_MOTION_TOLERANCE:=0.4}"
+: "${VCAN_MOTION_MAX_HELD:=0.3}"
+plant_checks() {
+  _d=$1
+  plant_passivity "$_d" "$VCAN_CREATED_BOUND_J"
+  PLANT_WHY=$PASSIVITY_WHY PLANT_DETAIL=""
+  _truth=$(grep 'teleop-vcan-sim: in operation' "$_d/sim.log" | tail -n1)
+  [ -n "$_truth" ] || { PLANT_WHY="${PLANT_WHY}teleop-vcan-sim reported no operation truth; "; return; }
+  _yaml=$_d/teleopd.yaml
+  _amax=$(sed -n 's/^ *max_acceleration: *\([0-9.e+-]*\).*/\1/p' "$_yaml" | head -n1)
+  _plant_time=$(grep 'plant energy:' "$_d/sim.log" | tail -n1 | sed 's/.*plant time \([0-9.]*\) s.*/\1/')
+  "$TELEOPD" --virtual-time --config "$_yaml" --duration "$_plant_time" >"$_d/virtual-time.log" 2>&1 ||
+    PLANT_WHY="${PLANT_WHY}teleopd --virtual-time exit status $?; "
+  _twin=$(grep 'teleopd: virtual time' "$_d/virtual-time.log" | tail -n1)
+  [ -n "$_twin" ] || { PLANT_WHY="${PLANT_WHY}teleopd --virtual-time printed no figures"; return; }
+  # "in operation T s of plant time: tracking error rms R m (max M m), slave friction dissipated
+  # F J, slave travel P m (master Q m), slave acceleration max A m/s2": the same words from both.
+  _fig() { echo "$1" | sed -n 's/.*in operation \([0-9.]*\) s.*rms \([0-9.e+-]*\) m.*dissipated \([0-9.e+-]*\) J, slave travel \([0-9.e+-]*\) m (master \([0-9.e+-]*\) m), slave acceleration max \([0-9.e+-]*\) m.*/\1 \2 \3 \4 \5 \6/p'; }
+  # Plain awk (busybox's in the VM: no math functions).
+  _held=$(json_get "$_d/summary.json" missed_feedback) _running=$(json_get "$_d/summary.json" running_cycles)
+  _out=$(awk -v run="$(_fig "$_truth")" -v twin="$(_fig "$_twin")" -v amax="$_amax" -v tol="$VCAN_MOTION_TOLERANCE" \
+    -v held="${_held:-0}" -v running="${_running:-0}" -v max_held="$VCAN_MOTION_MAX_HELD" '
+    function within(a, b, t, extra) { return a >= b * (1 - t) - extra && a <= b * (1 + t) + extra }
+    BEGIN {
+      if (split(run, r, " ") != 6 || split(twin, v, " ") != 6) { print "the operation figures could not be read"; print ""; exit }
+      why = ""
+      if (r[1] + 0 <= 0) why = why "no time in operation; "
+      if (!(r[6] <= amax)) why = why sprintf("slave acceleration max %.1f m/s2 beyond safety.max_acceleration %s (the stall reserve assumed it); ", r[6], amax)
+      if (!(v[4] >= 0.5 * v[5])) why = why sprintf("in virtual time the slave travels %.3f m, under half the master %.3f m; ", v[4], v[5])
+      held_fraction = running > 0 ? held / running : 1
+      compared = held_fraction <= max_held
+      if (!(r[5] > 0 && v[5] > 0)) why = why "the master did not move; "
+      else if (compared) {
+        fr = r[3] / r[5]; fv = v[3] / v[5]; pr = r[4] / r[5]; pv = v[4] / v[5]
+        if (!within(fr, fv, tol, 0)) why = why sprintf("friction dissipated %.3f J per metre of the master, virtual time %.3f (tolerance %.0f %%); ", fr, fv, 100 * tol)
+        if (!within(pr, pv, tol, 0)) why = why sprintf("slave path %.3f m per metre of the master, virtual time %.3f (tolerance %.0f %%); ", pr, pv, 100 * tol)
+      }
+      if (compared && !within(r[2], v[2], tol, 0.010)) why = why sprintf("tracking error rms %.1f mm, virtual time %.1f mm (tolerance %.0f %% + 10 mm); ", 1e3 * r[2], 1e3 * v[2], 100 * tol)
+      printf "%s\n", why
+      printf "motion %s (%d of %d running cycles held their feedback): ", compared ? "compared with virtual time" : sprintf("NOT compared, more than %.0f %% held", 100 * max_held), held, running
+      printf "in operation %.2f s (virtual time %.2f s): friction dissipated %.4f J (virtual time %.4f J), slave travel %.3f m (%.3f m) of the master %.3f m (%.3f m), tracking error rms %.1f mm (%.1f mm), slave acceleration max %.1f m/s2 (%.1f; bound %s)\n", r[1], v[1], r[3], v[3], r[4], v[4], r[5], v[5], 1e3 * r[2], 1e3 * v[2], r[6], v[6], amax
+    }')
+  [ -n "$(echo "$_out" | sed -n 2p)" ] || PLANT_WHY="${PLANT_WHY}the motion check gave no figures; "
+  PLANT_WHY="$PLANT_WHY$(echo "$_out" | sed -n 1p)"
+  PLANT_DETAIL="$(echo "$_out" | sed -n 2p); $PASSIVITY_DETAIL"
+}
+
 # show_run DIR: everything of a run, for a failure.
 show_run() {
   show "$1/teleopd.log" "teleopd output"

@@ -9,9 +9,13 @@
 # period; the tier takes the highest rate whose period holds the 99th percentiles twice over:
 #     period >= VCAN_RATE_HEADROOM x (L99 + C99)             (headroom 2 by default)
 # and the lowest rate when none does (it says so). The probe runs at the lowest rate because a
-# probe at 1 kHz overloads a slow VM and measures its own overload. The lowest rate is 250 Hz:
-# below it the §V gains of the configs are no longer stable with a one-period actuation delay
-# (at 100 Hz, k_ds T / m = 1 for the slave and the tank runs out within a second, on any machine).
+# probe at 1 kHz overloads a slow VM and measures its own overload. The lowest rate is 125 Hz:
+# under TCG the emulator's TPDOs often come after half a period, and a held sample is booked at
+# its worst case, which drains the tank and stills the slave (at 250 Hz in a loaded VM more
+# samples were held than not, and the slave dissipated 0.02 J where virtual time says 0.17 J; at
+# 125 Hz a quarter were held). The §V gains still track at 125 Hz (in virtual time, 6 s: 56 mm
+# RMS and 0.29 J, against 35 mm and 0.36 J at 250 Hz); at 100 Hz k_ds T / m = 1 for the slave
+# and the tank runs out within a second, on any machine.
 # On a host whose kernel has vcan nothing is measured: 1 kHz, as configured for a lab.
 # The probe also gives the cycle's own CPU time per period: its median above VCAN_CPU_BUDGET_US
 # fails the tier (run-all), so that a slower cycle is a failure, not a lower rate.
@@ -29,9 +33,17 @@
 #                         stalls teleopd for 100 ms and expects the deadline to stop the drives.
 #   SYNC_TIMEOUT_MS       the drives' SYNC monitor: 50 ms, at least 10 periods and twice the RPDO
 #                         deadline (after a stall the deadline must act first: EMCY 0x8250)
+#   MAX_ACCELERATION      safety.max_acceleration, m/s^2: the limiter's stall reserve grows with
+#                         a_max h^2 (h = period + RPDO deadline), and with the VM's 50 ms deadline
+#                         a_max = 50 leaves the slave still (0.04 J of friction in 20 s, where the
+#                         plant dissipates 1.5 J at 1 kHz). a_max = 0.75 m/s / h: 14 m/s^2 at
+#                         250 Hz and 50 ms, 68 at 1 kHz and 10 ms. It is a claim about the plant
+#                         that a run must keep: the operation scenarios fail when the emulator's
+#                         slave accelerated beyond it (plant_checks, common.sh). In virtual time
+#                         (teleopd --virtual-time) it held: max 11.3 and 27.4 m/s^2.
 # choose_timing sets and exports VCAN_RATE_HZ, the variables above, VCAN_TIMING (one line: the
 # choice and why) and VCAN_CONFIGS (the rendered configs, $VCAN_WORK/configs).
-: "${VCAN_RATES:=1000 500 250}"
+: "${VCAN_RATES:=1000 500 250 125}"
 : "${VCAN_RATE_HEADROOM:=2}"
 : "${VCAN_PROBE_S:=2}"
 # The cycle's CPU time per period (its median in the probe) above which the tier fails. Under TCG
@@ -55,7 +67,9 @@ timing_for_rate() {
   VCAN_SYNC_TIMEOUT_MS=$(( 10 * _period_us / 1000 ))
   [ "$VCAN_SYNC_TIMEOUT_MS" -ge 50 ] || VCAN_SYNC_TIMEOUT_MS=50
   [ "$VCAN_SYNC_TIMEOUT_MS" -ge $((2 * VCAN_DRIVE_DEADLINE_MS)) ] || VCAN_SYNC_TIMEOUT_MS=$((2 * VCAN_DRIVE_DEADLINE_MS))
-  export VCAN_RATE_HZ VCAN_FEEDBACK_DEADLINE_US VCAN_MAX_MISSED_CYCLES VCAN_SYNC_TIMEOUT_MS VCAN_DRIVE_DEADLINE_MS
+  VCAN_MAX_ACCELERATION=$(awk -v t="$_period_us" -v d="$VCAN_DRIVE_DEADLINE_MS" 'BEGIN{printf "%.0f", 0.75 / (t * 1e-6 + d * 1e-3)}')
+  export VCAN_RATE_HZ VCAN_FEEDBACK_DEADLINE_US VCAN_MAX_MISSED_CYCLES VCAN_SYNC_TIMEOUT_MS VCAN_DRIVE_DEADLINE_MS \
+    VCAN_MAX_ACCELERATION
 }
 
 # render_configs DIR: the config templates with the current timing, into DIR.
@@ -66,7 +80,7 @@ render_configs() {
     cp "$_t" "$_out"
     sed -i -e "s|@RATE_HZ@|$VCAN_RATE_HZ|g" -e "s|@FEEDBACK_DEADLINE_US@|$VCAN_FEEDBACK_DEADLINE_US|g" \
       -e "s|@MAX_MISSED_CYCLES@|$VCAN_MAX_MISSED_CYCLES|g" -e "s|@SYNC_TIMEOUT_MS@|$VCAN_SYNC_TIMEOUT_MS|g" \
-      -e "s|@DRIVE_DEADLINE_MS@|$VCAN_DRIVE_DEADLINE_MS|g" "$_out"
+      -e "s|@DRIVE_DEADLINE_MS@|$VCAN_DRIVE_DEADLINE_MS|g" -e "s|@MAX_ACCELERATION@|$VCAN_MAX_ACCELERATION|g" "$_out"
   done
 }
 
@@ -133,7 +147,7 @@ choose_timing() {
     timing_for_rate "$_chosen"
     VCAN_TIMING="rate $VCAN_RATE_HZ Hz ($_why)"
   fi
-  VCAN_TIMING="$VCAN_TIMING; feedback deadline $VCAN_FEEDBACK_DEADLINE_US us, feedback held at most $VCAN_MAX_MISSED_CYCLES cycles, drives' SYNC timeout $VCAN_SYNC_TIMEOUT_MS ms, drives' RPDO deadline $VCAN_DRIVE_DEADLINE_MS ms"
+  VCAN_TIMING="$VCAN_TIMING; feedback deadline $VCAN_FEEDBACK_DEADLINE_US us, feedback held at most $VCAN_MAX_MISSED_CYCLES cycles, drives' SYNC timeout $VCAN_SYNC_TIMEOUT_MS ms, drives' RPDO deadline $VCAN_DRIVE_DEADLINE_MS ms, max_acceleration $VCAN_MAX_ACCELERATION m/s^2"
   VCAN_CONFIGS=$VCAN_WORK/configs
   render_configs "$VCAN_CONFIGS"
   export VCAN_CONFIGS VCAN_TIMING

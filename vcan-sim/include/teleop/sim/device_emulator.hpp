@@ -112,6 +112,7 @@ struct OperationTruth {
   double max_tracking_error_m = 0.0;  // max |q_m - q_s| of a joint, at the end of a period
   double slave_friction_J = 0.0;      // the slave's friction dissipated in it
   double slave_travel_m = 0.0;        // the slave joints' path length (sum |dq_s| per period)
+  double master_travel_m = 0.0;       // the master joints' (the user's motion)
   // max |dv_s|/dt of a joint over a period: what safety.max_acceleration claims to bound
   double max_slave_acceleration = 0.0;
   [[nodiscard]] double rms_tracking_error_m() const noexcept;
