@@ -10,32 +10,51 @@ target_include_directories(teleop_control_protocol PUBLIC
 target_link_libraries(teleop_control_protocol PUBLIC teleop::error PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_control_protocol EXPORT teleopTargets)
 
-# Telemetry, statistics, logging and the control socket's server, and the cycle: the daemon.
-# Non-real-time code (see each header) apart from the cycle's part, marked below.
-add_library(teleop_daemon
-  # --- telemetry, control socket ---
-  src/calibration_report.cpp
-  src/candump_writer.cpp
-  src/control_server.cpp
-  src/instance_lock.cpp
-  src/latency_histogram.cpp
-  src/log.cpp
-  src/telemetry_worker.cpp
-  src/trace_writer.cpp
-  # --- cycle (lead) ---
-  src/realtime.cpp
+# The cycle: the real-time code of one 1 kHz period (Teleoperation and its parts, the controller
+# seam and its three modes, stall accounting). It takes its own TeleoperationParams, links no
+# configuration (no config, no yaml-cpp; tests/layering checks that it includes none).
+add_library(teleop_cycle
   src/teleoperation.cpp
+  src/pair_cycle.cpp
+  src/side_cycle.cpp
+  src/calibration_cycle.cpp
+  src/peer_messages.cpp
+  src/stop_message.cpp
+  src/cycle_sample.cpp
   src/feedback_collector.cpp
   src/axis_io.cpp
   src/drive_fleet.cpp
   src/safety_supervisor.cpp
   src/stall_account.cpp
 )
+add_library(teleop::cycle ALIAS teleop_cycle)
+set_target_properties(teleop_cycle PROPERTIES EXPORT_NAME cycle)
+target_include_directories(teleop_cycle PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(teleop_cycle PUBLIC teleop::control_protocol teleop::control teleop::drivers teleop::dds_link
+  PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+install(TARGETS teleop_cycle EXPORT teleopTargets)
+
+# The daemon's support, not real-time (see each header): telemetry, statistics, logging, the
+# control socket's server, real-time set-up, instance lock, the calibration report, and the glue
+# from a configuration to the cycle's parameters (teleoperation_params).
+add_library(teleop_daemon
+  src/calibration_report.cpp
+  src/candump_writer.cpp
+  src/control_server.cpp
+  src/instance_lock.cpp
+  src/latency_histogram.cpp
+  src/log.cpp
+  src/realtime.cpp
+  src/telemetry_worker.cpp
+  src/teleoperation_params.cpp
+  src/trace_writer.cpp
+)
 add_library(teleop::daemon ALIAS teleop_daemon)
 set_target_properties(teleop_daemon PROPERTIES EXPORT_NAME daemon)
 target_include_directories(teleop_daemon PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_daemon PUBLIC teleop::control_protocol teleop::control teleop::drivers teleop::dds_link Threads::Threads
+target_link_libraries(teleop_daemon PUBLIC teleop::cycle teleop::control_protocol teleop::config Threads::Threads
   PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_daemon EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
@@ -45,7 +64,6 @@ target_link_libraries(teleopctl PRIVATE teleop::control_protocol teleop_build_fl
 install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # --- cycle (lead) ---
-target_link_libraries(teleop_daemon PUBLIC teleop::config)
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/calibration_run.cpp src/allocation_counter.cpp)
 target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator_config PkgConfig::LIBSYSTEMD teleop_build_flags)

@@ -36,6 +36,7 @@
 #include "teleop/daemon/stall_account.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/teleoperation_params.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/link_control.hpp"
 #include "teleop/drivers/memory_bus.hpp"
@@ -523,7 +524,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   MonotonicClock clock;
   auto samples = std::make_unique<SampleRing>();
   auto can_log = std::make_unique<CanLogRing>();
-  Teleoperation teleop(config, buses.ports, sim.get(), clock, samples.get(),
+  Teleoperation teleop(teleoperation_params(config), buses.ports, sim.get(), clock, samples.get(),
                        config.telemetry.candump.empty() ? nullptr : can_log.get());
   if (calibration) teleop.set_calibration(calibration->per_axis());
   if (link) teleop.set_peer_link(link.get());

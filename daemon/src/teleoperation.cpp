@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include "teleop/control/parameter_error.hpp"
+#include "teleop/daemon/cycle_sample.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
@@ -16,7 +16,6 @@ using drivers::CanFrame;
 using drivers::cia402::DriveStep;
 namespace canopen = drivers::canopen;
 namespace cia402 = drivers::cia402;
-
 
 struct Teleoperation::Axis {
   Axis(const cia402::DriveConfig& drive, AxisIo axis_io, std::size_t bus_index, bool is_master, int joint_index)
@@ -30,67 +29,17 @@ struct Teleoperation::Axis {
   std::uint64_t emergencies_seen = 0;  // the client's EMCY count already acted on
 };
 
-namespace {
-
-std::size_t bus_index(const config::TeleopdConfig& config, const std::string& name) {
-  for (std::size_t i = 0; i < config.buses.size(); ++i) {
-    if (config.buses[i].name == name) return i;
-  }
-  throw Error(ErrorKind::usage, "no bus named '" + name + "'");
-}
-
-SafetyLimits safety_limits(const config::SafetyConfig& safety) {
-  return SafetyLimits{.max_missed_cycles = safety.max_missed_cycles,
-                      .max_position_error = safety.max_position_error,
-                      .max_velocity = safety.max_velocity,
-                      .min_tank_energy = safety.min_tank_energy,
-                      .max_foreign_frames = safety.max_foreign_frames};
-}
-
-std::span<const double> values(const control::JointVector& v) noexcept {
-  return {v.data(), static_cast<std::size_t>(v.size())};
-}
-
-}  // namespace
-
-TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
-  TeleoperationParams p;
-  p.buses = config.buses.size();
-  p.controller = config.controller;
-  p.role = config.role;
-  p.peer_timeout_ns = std::int64_t{config.network.timeout_ms} * 1'000'000;
-  for (int side = 0; side < 2; ++side) {
-    const bool master = side == 0;
-    const auto& axes = master ? config.devices.master : config.devices.slave;  // none: the other teleopd's side
-    for (std::size_t j = 0; j < axes.size(); ++j) {
-      const auto& a = axes[j];
-      (master ? p.master : p.slave)
-          .push_back({config.drive_config(master, static_cast<int>(j)), a.units, bus_index(config, a.bus),
-                      a.use_drive_velocity, a.position_offset});
-    }
-  }
-  if (config.devices.force_sensor) {
-    p.force_sensor = TeleoperationParams::ForceSensor{config.devices.force_sensor->sensor,
-                                                      bus_index(config, config.devices.force_sensor->bus)};
-  }
-  p.relative_reference = config.reference == config::ReferenceMode::relative;
-  p.canopen = config.canopen;
-  p.safety = config.safety;
-  return p;
-}
-
 Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> buses, SimPeer* sim,
                              const Clock& clock, SampleRing* samples, CanLogRing* can_log)
     : params_(std::move(params)), buses_(std::move(buses)), sim_(sim), clock_(clock), samples_(samples),
       can_log_(can_log), period_ns_(std::llround(params_.controller.period_s * 1e9)),
-      limits_(safety_limits(params_.safety)), feedback_(buses_, params_.canopen.cob_ids, clock, can_log) {
+      feedback_(buses_, params_.canopen.cob_ids, clock, can_log) {
   if (buses_.size() != params_.buses) throw Error(ErrorKind::usage, "one BusPort per configured bus");
   const int joints = params_.controller.joints;
-  const bool local = params_.role == config::Role::local;
   for (int side = 0; side < 2; ++side) {
     const bool master = side == 0;
     const auto& axes = master ? params_.master : params_.slave;
-    const bool here = config::drives_side(params_.role, master);
+    const bool here = params_.drives_side(master);
     if (axes.size() != (here ? static_cast<std::size_t>(joints) : 0U)) {
       throw Error(ErrorKind::usage, "one axis per joint and side (none for the side the other teleopd drives)");
     }
@@ -109,37 +58,30 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     force_bus_ = params_.force_sensor->bus;
     feedback_.set_force_sensor(*force_sensor_, force_bus_);
   }
-  if (local) {
-    controller_ = std::make_unique<control::BilateralController>(params_.controller);
+  if (!params_.side) {
+    pair_ = std::make_unique<PairCycle>(params_.controller);
+    active_ = pair_.get();
   } else {
     if (params_.peer_timeout_ns <= 0) throw Error(ErrorKind::usage, "role master or slave needs a peer timeout");
     // Records numbered from this start's time in microseconds: a restarted teleopd numbers above
     // its predecessor, so the peer takes it as new (control/energy_exchange.hpp, first_sequence).
     control::ExchangeSettings exchange = params_.exchange;
     exchange.first_sequence = static_cast<std::uint64_t>(std::max<std::int64_t>(0, clock_.realtime_ns() / 1000));
-    side_ = std::make_unique<control::SideController>(
-        params_.role == config::Role::master ? control::Side::master : control::Side::slave, params_.controller,
-        exchange);
+    side_ = std::make_unique<SideCycle>(*params_.side, params_.controller, exchange, clock_, totals_);
+    active_ = side_.get();
   }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
                   &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
-                  &commanded_slave_, &side_in_.position, &side_in_.velocity, &side_in_.interaction_force,
-                  &state_record_.position,
-                  &state_record_.velocity, &state_record_.force, &state_record_.desired_force}) {
+                  &commanded_slave_}) {
     v->setZero(joints);
   }
 }
 
-const control::EnergyBookkeeping& Teleoperation::energy() const noexcept {
-  return side_ ? side_->energy() : controller_->energy();
-}
-
 void Teleoperation::set_peer_link(PeerLink* link) {
   if (!side_ || link == nullptr) throw Error(ErrorKind::usage, "a peer link is for role master or slave only");
-  link_ = link;
-  refused_seen_ = link->refused();  // refusals before the cycle existed are the log's, not a stop
+  side_->set_link(link);
 }
 
 Teleoperation::~Teleoperation() = default;
@@ -153,24 +95,16 @@ const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const no
 
 std::string Teleoperation::stop_message() const {
   const StopRecord r = stop_record_.read();
-  if (r.cause == StopCause::none) return {};
-  std::string message = to_string(r.cause);
+  StopContext context{.force_sensor = force_sensor_.has_value(), .peer_timeout_ns = params_.peer_timeout_ns,
+                      .peer_refusal = std::nullopt};
   if (r.axis >= 0) {
     const auto& axis = *axes_[static_cast<std::size_t>(r.axis)];  // immutable identity
-    message += std::string(": ") + (axis.master ? "master" : "slave") + " axis " + std::to_string(axis.joint);
-    // The drive's own account when it is the cause (a drive may also fail later, during the stop
-    // sequence, and that is not why the stop happened).
-    if (r.drive_failure) message += ": " + cia402::DriveClient::describe_failure(axis.client.config(), r.failure);
-    if (r.emcy) message += ": " + canopen::describe(*r.emcy);
-  } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && force_sensor_)) {
-    message += ": force sensor silent";
-  } else if (r.cause == StopCause::peer_lost) {
-    message += ": peer silent for " + std::to_string(r.peer_silence_ns / 1'000'000) + " ms (network.timeout_ms " +
-               std::to_string(params_.peer_timeout_ns / 1'000'000) + ")";
-  } else if (r.cause == StopCause::peer_refused && link_) {
-    message += ": " + link_->last_refusal();
+    context.master = axis.master;
+    context.joint = axis.joint;
+    context.drive = &axis.client;
   }
-  return message;
+  if (r.cause == StopCause::peer_refused && side_ && side_->link()) context.peer_refusal = side_->link()->last_refusal();
+  return format_stop_message(r, context);
 }
 
 void Teleoperation::publish_stop_record() noexcept {
@@ -206,11 +140,7 @@ bool Teleoperation::post_retune(const control::ControllerParameters& params) {
 
 void Teleoperation::apply_pending_retune() noexcept {
   if (retune_state_.load(std::memory_order_acquire) != Mailbox::ready) return;
-  if (side_) {
-    side_->apply_checked_retune(retune_params_);
-  } else {
-    controller_->apply_checked_retune(retune_params_);
-  }
+  active_->apply_checked_retune(retune_params_);
   retune_state_.store(Mailbox::free, std::memory_order_release);
 }
 
@@ -221,7 +151,7 @@ void Teleoperation::send(std::size_t bus, const CanFrame& frame, std::int64_t no
 
 namespace {
 // Everything a start-up may take: boot-up, the SDO writes, the controlword steps, with room.
-std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
+std::int64_t startup_budget_ns(const TeleoperationParams::Canopen& c) {
   const std::int64_t ms = static_cast<std::int64_t>(c.boot_timeout_ms) + 10 * static_cast<std::int64_t>(c.sdo_timeout_ms) +
                           6 * static_cast<std::int64_t>(c.state_timeout_ms);
   return ms * 1'000'000;
@@ -229,7 +159,7 @@ std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
 }  // namespace
 
 void Teleoperation::begin(std::int64_t now_ns) {
-  if (needs_peer() && link_ == nullptr) {
+  if (needs_peer() && side_->link() == nullptr) {
     throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link), unless it calibrates");
   }
   state_.store(RunState::starting, std::memory_order_release);
@@ -268,7 +198,7 @@ void Teleoperation::capture_reference() noexcept {
   }
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
-  if (controller_) controller_->restart();
+  active_->restart();
   commanded_master_.setZero();
   commanded_slave_.setZero();
 }
@@ -280,17 +210,9 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   cause_.store(cause, std::memory_order_release);
   state_.store(RunState::safe_stop, std::memory_order_release);
   // Zero torque now: the drives apply it at the next SYNC, then they are disabled. A calibration
-  // ends here (it is not resumed by enable: its record would have a gap).
-  for (auto* calibration : calibration_) {
-    if (calibration && !calibration->status().finished()) calibration->abort();
-  }
-  if (!calibration_.empty()) calibration_finished_.store(true, std::memory_order_release);
+  // ends here.
   waiting_for_peer_ = false;
-  if (side_) {
-    side_->zero_torques();
-  } else {
-    controller_->zero_torques();
-  }
+  active_->zero_torques();
   commanded_master_.setZero();
   commanded_slave_.setZero();
   send_torques(now, /*zero=*/true);
@@ -352,7 +274,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   const std::uint32_t force_missed = feedback_.force_held_cycles();
   SafetyInputs safety{.axes = std::span(facts).first(axes_.size()), .force_missed_cycles = force_missed,
                       .foreign_frames = feedback_.counts().foreign - foreign_at_start_, .step = nullptr,
-                      .limits = limits_};
+                      .limits = params_.safety.limits};
   const SafetyVerdict verdict = SafetySupervisor::check(safety);
 
   // Book the facts, axis by axis, up to what the supervisor stops on.
@@ -399,43 +321,38 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
   totals_.missed_feedback += missing;
   if (!waiting_for_peer_) state_.store(missing ? RunState::degraded : RunState::running, std::memory_order_release);
   measurements_.periods_elapsed = periods_elapsed;
-  if (!calibration_.empty()) {
-    calibration_step(now, periods_elapsed, safety);  // this side's axes, any role: no peer needed
-  } else if (side_) {
-    side_step(now, safety);
-  } else {
-    teleoperation_step(now, safety);
-  }
+  controller_step(now, safety);
 }
 
-void Teleoperation::teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept {
-  const bool finite = controller_->step(measurements_) == control::StepStatus::ok;
-  const auto& out = controller_->output();
-  const auto& energy = controller_->energy();
-  const StepSafetyFacts step{.finite = finite, .tank = energy.tank,
-                             .master_position = values(measurements_.master_position),
-                             .slave_position = values(measurements_.slave_position),
-                             .master_velocity = values(out.master_velocity),
-                             .slave_velocity = values(out.slave_velocity)};
-  safety.step = &step;
+void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noexcept {
+  const CycleStep step = active_->step(measurements_);
+  if (!step.check_position_error) safety.limits.max_position_error = 0.0;
+  safety.step = &step.facts;
   if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
     enter_safe_stop(after.cause, after.axis, now);
     return;
   }
-  commanded_master_ = out.master_torque;
-  commanded_slave_ = out.slave_torque;
-  totals_.saturated_torques += static_cast<std::uint64_t>(out.saturated);
+  if (waiting_for_peer_) {
+    active_->zero_torques();  // nothing is applied, so nothing is booked
+    commanded_master_.setZero();
+    commanded_slave_.setZero();
+  } else {
+    if (step.master_torque) commanded_master_ = *step.master_torque;
+    if (step.slave_torque) commanded_slave_ = *step.slave_torque;
+    totals_.saturated_torques += step.saturated;
+  }
   send_torques(now, /*zero=*/false);
-
-  count_running_cycle(/*with_force=*/true);
+  active_->after_send();
+  if (!waiting_for_peer_) count_running_cycle(step.tracking);
 }
 
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
 // against the slave's measured force, the master's position against the slave's (with a role,
 // the other side's as its peer last reported it, delayed).
-void Teleoperation::count_running_cycle(bool with_force) noexcept {
+void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
   ++totals_.running_cycles;
-  if (with_force) {
+  if (tracking == Tracking::none) return;
+  if (tracking == Tracking::position_and_force) {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
     totals_.force_error_sq += force_error * force_error;
   }
@@ -443,198 +360,35 @@ void Teleoperation::count_running_cycle(bool with_force) noexcept {
   totals_.position_error_sq += position_error * position_error;
 }
 
-void Teleoperation::side_step(std::int64_t now, SafetyInputs& safety) noexcept {
-  const bool master = params_.role == config::Role::master;
-  side_in_.position = master ? measurements_.master_position : measurements_.slave_position;
-  side_in_.interaction_force = measurements_.interaction_force;
-  side_in_.periods_elapsed = measurements_.periods_elapsed;
-  side_in_.held = master ? measurements_.master.held : measurements_.slave.held;
-  side_in_.drive_velocity = master ? measurements_.master.drive_velocity : measurements_.slave.drive_velocity;
-  side_in_.velocity = master ? measurements_.master_velocity : measurements_.slave_velocity;  // the drives'
-  const bool finite = side_->step(side_in_, 1e-9 * static_cast<double>(clock_.realtime_ns())) == control::StepStatus::ok;
-  const auto& out = side_->output();
-  (master ? measurements_.master_velocity : measurements_.slave_velocity) = out.velocity;
-  // The other side as the peer last reported it (delayed) stands in for it in the telemetry and
-  // in the checks (position error, velocity); before its first state, this side's own.
-  if (const control::StateRecord* remote = side_->state_receiver().latest()) {
-    (master ? measurements_.slave_position : measurements_.master_position) = remote->position;
-    (master ? measurements_.slave_velocity : measurements_.master_velocity) = remote->velocity;
-    if (master) measurements_.interaction_force = remote->force;  // the slave's sensor
-  } else {
-    (master ? measurements_.slave_position : measurements_.master_position) = side_in_.position;
-    (master ? measurements_.slave_velocity : measurements_.master_velocity) = out.velocity;
-  }
-  const StepSafetyFacts step{.finite = finite, .tank = side_->energy().tank,
-                             .master_position = values(measurements_.master_position),
-                             .slave_position = values(measurements_.slave_position),
-                             .master_velocity = values(measurements_.master_velocity),
-                             .slave_velocity = values(measurements_.slave_velocity)};
-  safety.step = &step;
-  if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
-    enter_safe_stop(after.cause, after.axis, now);
-    return;
-  }
-  control::JointVector& commanded = master ? commanded_master_ : commanded_slave_;
-  if (waiting_for_peer_) {
-    side_->zero_torques();  // nothing is applied, so nothing is booked
-    commanded.setZero();
-  } else {
-    commanded = out.torque;
-    totals_.saturated_torques += static_cast<std::uint64_t>(out.saturated);
-  }
-  send_torques(now, /*zero=*/false);
-  push_records();
-  if (waiting_for_peer_) return;
-  count_running_cycle(/*with_force=*/master);  // the slave side has no master torque
-}
-
-void Teleoperation::push_records() noexcept {
-  if (!side_->output().sent) return;
-  const bool master = params_.role == config::Role::master;
-  const control::StateRecord& r = side_->state_to_send();
-  drivers::StateMessage& m = state_message_;
-  m.sequence = r.sequence;
-  m.send_time_ns = std::llround(r.send_time_s * 1e9);
-  m.joints = static_cast<std::uint8_t>(params_.controller.joints);
-  // JointState's effort: from the slave its measured force (what the master's eq. 26 scales), from
-  // the master the force its Transparency Layer asks of the slave (for inspection).
-  for (int j = 0; j < params_.controller.joints; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    m.position[i] = r.position[j];
-    m.velocity[i] = r.velocity[j];
-    m.effort[i] = master ? r.desired_force[j] : r.force[j];
-  }
-  if (link_->try_push_state(m)) {
-    ++totals_.peer_states_sent;
-  } else {
-    ++totals_.peer_push_refused;
-  }
-  const control::EnergyRecord& e = side_->energy_to_send();
-  energy_message_ = drivers::EnergyMessage{.sequence = e.sequence, .quantum_J = e.quantum_J,
-                                           .sender_tank_J = e.sender_tank_J, .acknowledged = e.acknowledged};
-  // Refused by a full ring, the quantum is lost: it has left the tank already, which is safe.
-  if (link_->try_push_energy(energy_message_)) {
-    ++totals_.peer_energy_sent;
-  } else {
-    ++totals_.peer_push_refused;
-  }
-}
-
 void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
-  const bool master = params_.role == config::Role::master;
-  const double now_s = 1e-9 * static_cast<double>(clock_.realtime_ns());
-  const int joints = params_.controller.joints;
-  // Heard: a state newer than any before (a restarted peer numbers above its predecessor; records
-  // that are all old say nothing about the peer now). Energy records alone are not the peer's state.
-  bool heard = false;
-  while (link_->poll_state(state_message_)) {
-    ++totals_.peer_states_received;
-    const drivers::StateMessage& m = state_message_;
-    control::StateRecord& r = state_record_;
-    if (m.joints != joints) {
-      r.position.setConstant(std::numeric_limits<double>::quiet_NaN());  // refused (counted) by the controller
-    } else {
-      for (int j = 0; j < joints; ++j) {
-        const auto i = static_cast<std::size_t>(j);
-        r.position[j] = m.position[i];
-        r.velocity[j] = m.velocity[i];
-        r.force[j] = master ? m.effort[i] : 0.0;  // the master has no sensor
-        r.desired_force[j] = master ? 0.0 : m.effort[i];
-      }
-    }
-    r.sequence = m.sequence;
-    r.send_time_s = 1e-9 * static_cast<double>(m.send_time_ns);
-    heard = side_->receive_state(r, now_s) || heard;
-    if (const double age = now_s - r.send_time_s; std::isfinite(age)) {
-      totals_.peer_delay_sum_s += age;
-      ++totals_.peer_delay_samples;
-      totals_.peer_delay_max_s = std::max(totals_.peer_delay_max_s, age);
-    }
-  }
-  while (link_->poll_energy(energy_message_)) {
-    ++totals_.peer_energy_received;
-    const drivers::EnergyMessage& m = energy_message_;
-    // Credited once per sequence number, whatever the state: the quantum has left the peer's tank.
-    (void)side_->receive_energy(control::EnergyRecord{.sequence = m.sequence, .quantum_J = m.quantum_J,
-                                                      .sender_tank_J = m.sender_tank_J,
-                                                      .acknowledged = m.acknowledged});
-  }
   const RunState s = state();
-  if (s == RunState::running || s == RunState::degraded) {
-    totals_.peer_longest_silence_ns = std::max(totals_.peer_longest_silence_ns, now - last_heard_ns_);
-  }
-  if (heard) last_heard_ns_ = now;
-  if (const std::uint64_t refused = link_->refused(); refused != refused_seen_) {
-    refused_seen_ = refused;
+  const bool running = s == RunState::running || s == RunState::degraded;
+  const PeerExchange peer = side_->exchange(now, running);
+  if (peer.refused) {
     enter_safe_stop(StopCause::peer_refused, -1, now);
     return;
   }
-  if (waiting_for_peer_ && heard) {
+  if (waiting_for_peer_ && peer.heard) {
     waiting_for_peer_ = false;
     peer_heard_.store(true, std::memory_order_release);
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
     return;
   }
-  if ((s == RunState::running || s == RunState::degraded) && now - last_heard_ns_ > params_.peer_timeout_ns) {
-    peer_silence_ns_ = now - last_heard_ns_;
+  if (running && peer.silence_ns > params_.peer_timeout_ns) {
+    peer_silence_ns_ = peer.silence_ns;
     enter_safe_stop(StopCause::peer_lost, -1, now);
   }
 }
 
 void Teleoperation::set_calibration(std::vector<control::CalibrationController*> per_axis) {
   if (per_axis.size() != axes_.size()) throw Error(ErrorKind::usage, "one calibration entry per axis");
-  calibration_ = std::move(per_axis);
-  calibration_status_.write([&](auto& statuses) { statuses.assign(axes_.size(), control::CalibrationStatus{}); });
-  calibration_finished_.store(false, std::memory_order_release);
-}
-
-control::CalibrationStatus Teleoperation::calibration_status(std::size_t axis) const noexcept {
-  // The vector's size is fixed before begin(): only its elements change under the seqlock.
-  if (axis >= calibration_.size()) return {};
-  return calibration_status_.read([axis](const auto& statuses) { return statuses[axis]; });
-}
-
-void Teleoperation::calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept {
-  // The checks that apply to axes moving on their own: the drives' (above), non-finite values and
-  // safety.max_velocity on each calibrated joint's filtered velocity; not the tank (the
-  // calibration's torques are not booked) nor the master-slave position error.
-  std::array<double, control::kMaxJoints> positions{}, master_velocity{}, slave_velocity{};
-  const auto joints = static_cast<std::size_t>(params_.controller.joints);
-  StepSafetyFacts step{.finite = true, .tank = std::numeric_limits<double>::infinity(),
-                       .master_position = std::span(positions).first(joints),
-                       .slave_position = std::span(positions).first(joints),
-                       .master_velocity = std::span(master_velocity).first(joints),
-                       .slave_velocity = std::span(slave_velocity).first(joints)};
-  safety.limits.max_position_error = 0.0;
-  safety.step = &step;
-  bool finished = true;
-  calibration_status_.write([&](std::vector<control::CalibrationStatus>& statuses) {
-    for (std::size_t i = 0; i < axes_.size(); ++i) {
-      const auto& axis = *axes_[i];
-      double torque = 0.0;
-      if (control::CalibrationController* calibration = calibration_[i]) {
-        const double force = !axis.master && force_sensor_ ? measurements_.interaction_force[axis.joint] : 0.0;
-        const JointSample& sample = axis.io.sample();
-        const control::CalibrationStatus status =
-            calibration->step(sample.position, force, periods_elapsed, sample.held_cycles > 0,
-                              sample.drive_velocity ? sample.velocity : std::numeric_limits<double>::quiet_NaN());
-        statuses[i] = status;
-        finished = finished && status.finished();
-        torque = status.torque;
-        step.finite = step.finite && std::isfinite(torque);
-        (axis.master ? master_velocity : slave_velocity)[static_cast<std::size_t>(axis.joint)] = calibration->velocity();
-      }
-      (axis.master ? commanded_master_ : commanded_slave_)[axis.joint] = torque;
-    }
-  });
-  if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
-    enter_safe_stop(after.cause, after.axis, now);
-    return;
-  }
-  send_torques(now, /*zero=*/false);
-  ++totals_.running_cycles;
-  calibration_finished_.store(finished, std::memory_order_release);
+  std::vector<CalibrationCycle::Axis> axes;
+  for (std::size_t i = 0; i < axes_.size(); ++i) axes.push_back({axes_[i]->master, axes_[i]->joint, per_axis[i]});
+  CycleController& base = pair_ ? static_cast<CycleController&>(*pair_) : *side_;
+  calibration_ = std::make_unique<CalibrationCycle>(std::move(axes), params_.controller.joints,
+                                                    force_sensor_.has_value(), base);
+  active_ = calibration_.get();
 }
 
 void Teleoperation::stop_step(std::int64_t now) noexcept {
@@ -704,7 +458,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
   }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
-  if (needs_peer() && link_) exchange_with_peer(wake);
+  if (needs_peer() && side_->link()) exchange_with_peer(wake);
 
   std::uint16_t missed = 0;
   switch (state()) {
@@ -734,54 +488,16 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
 
 void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
                             std::uint16_t overrun) noexcept {
-  const std::int64_t end = clock_.now_ns();
-  const Stall stall = accountant_ ? accountant_->end_cycle(CycleTimeline{.scheduled_ns = scheduled,
-                                                                          .wake_ns = wake,
-                                                                          .end_ns = end,
-                                                                          .waited_ns = feedback_.waited_ns(),
-                                                                          .waited_late_ns = feedback_.waited_late_ns()})
-                                  : Stall{};
+  const CycleTimeline timeline{.scheduled_ns = scheduled, .wake_ns = wake, .end_ns = clock_.now_ns(),
+                               .waited_ns = feedback_.waited_ns(), .waited_late_ns = feedback_.waited_late_ns()};
+  const Stall stall = accountant_ ? accountant_->end_cycle(timeline) : Stall{};
   if (!samples_) return;
   CycleSample s;
   s.cycle = totals_.cycles;
   s.time_ns = wake;
   s.state = state();
-  const int joints = params_.controller.joints;
-  s.joints = static_cast<std::uint8_t>(joints);
-  for (int j = 0; j < joints; ++j) {
-    const auto i = static_cast<std::size_t>(j);
-    s.master_position[i] = measurements_.master_position[j];
-    s.slave_position[i] = measurements_.slave_position[j];
-    s.interaction_force[i] = measurements_.interaction_force[j];
-    s.master_torque[i] = commanded_master_[j];
-    s.slave_torque[i] = commanded_slave_[j];
-  }
-  const auto& e = energy();
-  s.tank = e.tank;
-  s.damping = side_ ? side_->output().damping : controller_->output().damping;
-  s.torque_scale = side_ ? side_->output().torque_scale : controller_->output().torque_scale;
-  s.reclaimed = e.reclaimed;
-  s.damper_extracted = e.damper_extracted;
-  s.injected_master = e.injected_master;
-  s.injected_slave = e.injected_slave;
-  auto clamp32 = [](std::int64_t v) {
-    return static_cast<std::int32_t>(std::clamp<std::int64_t>(v, INT32_MIN, INT32_MAX));
-  };
-  s.wakeup_latency_ns = clamp32(wake - scheduled);
-  s.compute_ns = clamp32(end - wake);
-  auto clamp16 = [](std::int64_t v) { return static_cast<std::int16_t>(std::clamp<std::int64_t>(v, 0, INT16_MAX)); };
-  if (accountant_ && stall.cpu_ns >= 0) s.cpu_ns = clamp32(stall.cpu_ns);
-  s.stall_owner = stall.owner;
-  s.stall_ns = clamp32(stall.length_ns);
-  s.stall_host_ns = clamp32(stall.host_ns);
-  s.stall_teleopd_ns = clamp32(stall.teleopd_ns);
-  s.stall_run_delay_ns = clamp32(stall.run_delay_ns);
-  s.stall_woken_late_ns = clamp32(stall.woken_late_ns);
-  s.stall_voluntary_switches = clamp16(stall.voluntary_switches);
-  s.stall_involuntary_switches = clamp16(stall.involuntary_switches);
-  s.feedback_arrival_ns = clamp32(feedback_ns);
-  s.missed_feedback = missed;
-  s.overrun_periods = overrun;
+  record_state(s, measurements_, commanded_master_, commanded_slave_, *active_);
+  record_timing(s, timeline, stall, accountant_ != nullptr, feedback_ns, missed, overrun);
   (void)samples_->try_push(s);
 }
 

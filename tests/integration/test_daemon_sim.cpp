@@ -21,6 +21,7 @@
 #include "teleop/control/calibration_fit.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/teleoperation_params.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
@@ -80,7 +81,7 @@ struct Rig {
                                                      emulator_options);
     peer = std::make_unique<EmulatorPeer>(*emulator);
     audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
-    teleop = std::make_unique<Teleoperation>(config, ports, peer.get(), clock);
+    teleop = std::make_unique<Teleoperation>(teleoperation_params(config), ports, peer.get(), clock);
     period = std::llround(config.controller.period_s * 1e9);
     scheduled = clock.now;
     teleop->begin(clock.now);

@@ -26,6 +26,7 @@
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/teleoperation_params.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/sim/device_emulator.hpp"
 #include "teleop/sim/emulator_config.hpp"
@@ -151,7 +152,7 @@ struct Side {
     drivers::CanBus* device_side = &bus->add_endpoint(endpoint);
     emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(config), std::span(&device_side, 1));
     peer = std::make_unique<EmulatorPeer>(*emulator);
-    teleop = std::make_unique<Teleoperation>(config, std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
+    teleop = std::make_unique<Teleoperation>(teleoperation_params(config), std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
                                              peer.get(), clock);
     if (role != config::Role::local) teleop->set_peer_link(&link);
     audit = std::make_unique<sim::EnergyAudit>(emulator->plant());

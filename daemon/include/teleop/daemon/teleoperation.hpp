@@ -13,8 +13,11 @@
 // until the peer is heard, its silence or refusal a safe stop (docs/design.md "Roles").
 //
 // This class orchestrates; the jobs are elsewhere: FeedbackCollector (receive, dispatch, the
-// freshness rule and its one counter), AxisIo (SI <-> PDO per axis, the JointSample), SafetySupervisor (the checks,
-// pure), DriveFleet (sequencing of the drives). Here: the states, the mailbox, telemetry.
+// freshness rule and its one counter), AxisIo (SI <-> PDO per axis, the JointSample), the
+// CycleController of its mode (cycle_controller.hpp: local pair, one side of two PCs, calibration),
+// SafetySupervisor (the checks, pure), DriveFleet (sequencing of the drives). Here: the states,
+// the mailbox, telemetry. It takes its own TeleoperationParams only (from a configuration:
+// teleoperation_params.hpp), no configuration type.
 //
 // States: starting -> running <-> degraded -> safe_stop -> (enable) starting ... ; stopping ->
 // stopped on shutdown. Safe stop zeroes the torques in the cycle that sees its cause (applied at
@@ -32,19 +35,25 @@
 #include <string>
 #include <vector>
 
-#include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/bilateral_controller.hpp"
 #include "teleop/control/calibration_controller.hpp"
 #include "teleop/control/side_controller.hpp"
 #include "teleop/daemon/axis_io.hpp"
+#include "teleop/daemon/calibration_cycle.hpp"
+#include "teleop/daemon/cycle_controller.hpp"
+#include "teleop/daemon/cycle_totals.hpp"
 #include "teleop/daemon/drive_fleet.hpp"
 #include "teleop/daemon/feedback_collector.hpp"
+#include "teleop/daemon/pair_cycle.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/safety_supervisor.hpp"
 #include "teleop/daemon/seqlock.hpp"
+#include "teleop/daemon/side_cycle.hpp"
 #include "teleop/daemon/stop_cause.hpp"
+#include "teleop/daemon/stop_message.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
+#include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/cia402/units.hpp"
 #include "teleop/drivers/force_sensor.hpp"
@@ -60,34 +69,8 @@ class SimPeer {
   virtual void poll(std::int64_t now_ns) noexcept = 0;
 };
 
-// Running totals kept by the cycle (read at the end of a run, or by tests between cycles).
-struct CycleTotals {
-  std::uint64_t cycles = 0;
-  std::uint64_t missed_feedback = 0;
-  std::uint64_t overruns = 0;
-  std::uint16_t longest_overrun = 0;  // most periods skipped at once (a stall of the host or of teleopd)
-  std::uint64_t saturated_torques = 0;
-  std::uint64_t frames_received = 0;
-  std::uint64_t frames_ignored = 0;  // not for any client: unknown ids, garbage
-  std::uint64_t error_frames = 0;
-  std::uint64_t foreign_frames = 0;  // SYNCs and RPDOs of another master (FrameCounts::foreign)
-  std::uint64_t receive_drops = 0;   // frames the buses dropped unread (FeedbackCollector::receive_drops)
-  double force_error_sq = 0.0;       // sum over running cycles of (master torque - interaction force)^2, joint 0
-  double position_error_sq = 0.0;    // sum over running cycles of (master - slave position)^2, joint 0
-  std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
-  std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
-  // Role master or slave: records exchanged with the peer, as the cycle saw them.
-  std::uint64_t peer_states_sent = 0, peer_energy_sent = 0;          // pushed to the link
-  std::uint64_t peer_push_refused = 0;                               // the link's ring was full
-  std::uint64_t peer_states_received = 0, peer_energy_received = 0;  // polled from the link
-  std::int64_t peer_longest_silence_ns = 0;  // running or degraded: the longest wait for a record
-  // Age of the peer's states on arrival (this clock's now - the peer's send time, so it holds the
-  // two clocks' offset: docs/design.md "Two tanks over a delayed channel"), summed, and its maximum.
-  double peer_delay_sum_s = 0.0, peer_delay_max_s = 0.0;
-  std::uint64_t peer_delay_samples = 0;
-};
-
-// What the cycle needs of the configuration, bus names resolved to indices of the BusPorts.
+// What the cycle needs of the configuration, bus names resolved to indices of the BusPorts
+// (teleoperation_params() makes them from a configuration).
 struct TeleoperationParams {
   struct Axis {
     drivers::cia402::DriveConfig drive;
@@ -100,21 +83,44 @@ struct TeleoperationParams {
     drivers::ForceSensorConfig sensor;
     std::size_t bus = 0;
   };
+  // canopen.*: what the cycle sends, and its timeouts.
+  struct Canopen {
+    drivers::canopen::CobIds cob_ids;
+    drivers::canopen::NodeId master_node = 127;  // teleopd's own node id (its heartbeat)
+    std::uint16_t master_heartbeat_ms = 50;      // 0: none
+    std::uint32_t boot_timeout_ms = 2000, sdo_timeout_ms = 100, state_timeout_ms = 500;
+    std::uint32_t feedback_deadline_us = 500;    // TPDOs are collected until this far into the period
+  };
+  // safety.*: the supervisor's limits and the EMCY policy.
+  struct Safety {
+    SafetyLimits limits;
+    // Any EMCY with an error, from a drive while running, is a safe stop, except those whose
+    // error class (the code's high byte) is listed here: counted and logged as warnings.
+    std::vector<std::uint8_t> emcy_warning_classes;
+    [[nodiscard]] bool emcy_is_warning(std::uint16_t error_code) const noexcept {
+      for (const std::uint8_t c : emcy_warning_classes) {
+        if (c == (error_code >> 8U)) return true;
+      }
+      return false;
+    }
+  };
   std::size_t buses = 0;  // configured buses: one BusPort each
   control::ControllerParameters controller;
-  // local: both sides here (BilateralController); master or slave: this side only, the other over
-  // a PeerLink (SideController). docs/design.md "Roles".
-  config::Role role = config::Role::local;
+  // Role local (none): both sides here (PairCycle); master or slave: this side only, the other
+  // over a PeerLink (SideCycle). docs/design.md "Roles".
+  std::optional<control::Side> side;
   std::int64_t peer_timeout_ns = 0;  // network.timeout_ms (role master or slave)
   control::ExchangeSettings exchange;
   std::vector<Axis> master, slave;  // one per joint; with role master or slave the other side has none
   std::optional<ForceSensor> force_sensor;
-  bool relative_reference = true;  // config::ReferenceMode::relative
-  config::CanopenConfig canopen;
-  config::SafetyConfig safety;
+  bool relative_reference = true;  // reference.mode relative
+  Canopen canopen;
+  Safety safety;
+  // This side's drives are here (role local: both).
+  [[nodiscard]] bool drives_side(bool master_side) const noexcept {
+    return !side || (*side == control::Side::master) == master_side;
+  }
 };
-// Throws (start-up boundary) on a bus name that is not configured.
-[[nodiscard]] TeleoperationParams teleoperation_params(const config::TeleopdConfig& config);
 
 class Teleoperation : private FeedbackCollector::Events {
  public:
@@ -122,9 +128,6 @@ class Teleoperation : private FeedbackCollector::Events {
   // bus, in the configuration's order.
   Teleoperation(TeleoperationParams params, std::vector<BusPort> buses, SimPeer* sim, const Clock& clock,
                 SampleRing* samples = nullptr, CanLogRing* can_log = nullptr);
-  Teleoperation(const config::TeleopdConfig& config, std::vector<BusPort> buses, SimPeer* sim,
-                const Clock& clock, SampleRing* samples = nullptr, CanLogRing* can_log = nullptr)
-      : Teleoperation(teleoperation_params(config), std::move(buses), sim, clock, samples, can_log) {}
   ~Teleoperation();
 
   // Begins the start-up sequence of every drive (NMT reset, boot-up, SDO config, enable).
@@ -142,11 +145,13 @@ class Teleoperation : private FeedbackCollector::Events {
   [[nodiscard]] std::string stop_message() const;
   [[nodiscard]] const CycleTotals& totals() const noexcept { return totals_; }
   // Role local only (the two-side controller).
-  [[nodiscard]] const control::BilateralController& controller() const noexcept { return *controller_; }
+  [[nodiscard]] const control::BilateralController& controller() const noexcept { return pair_->controller(); }
   // This teleopd's tank and its books, whatever the role.
-  [[nodiscard]] const control::EnergyBookkeeping& energy() const noexcept;
+  [[nodiscard]] const control::EnergyBookkeeping& energy() const noexcept { return active_->energy(); }
   // Role master or slave only: this side's controller.
-  [[nodiscard]] const control::SideController* side_controller() const noexcept { return side_.get(); }
+  [[nodiscard]] const control::SideController* side_controller() const noexcept {
+    return side_ ? &side_->controller() : nullptr;
+  }
   // Role master or slave: the link to the peer, set before begin() and outliving the cycle
   // (throws without one, or with one for role local).
   void set_peer_link(PeerLink* link);
@@ -187,11 +192,11 @@ class Teleoperation : private FeedbackCollector::Events {
   // apart on purpose; safety.max_velocity applies to each calibration's filtered velocity).
   void set_calibration(std::vector<control::CalibrationController*> per_axis);
   // Every calibrated axis is done or stopped (any thread).
-  [[nodiscard]] bool calibration_finished() const noexcept {
-    return calibration_finished_.load(std::memory_order_acquire);
-  }
+  [[nodiscard]] bool calibration_finished() const noexcept { return calibration_ && calibration_->finished(); }
   // The last status of axis `axis`'s calibration (any thread; a copy the cycle publishes).
-  [[nodiscard]] control::CalibrationStatus calibration_status(std::size_t axis) const noexcept;
+  [[nodiscard]] control::CalibrationStatus calibration_status(std::size_t axis) const noexcept {
+    return calibration_ ? calibration_->status(axis) : control::CalibrationStatus{};
+  }
 
   // Tests only (not reachable from the config file or the command line): called in every cycle
   // right after its RPDOs went out, with the cycle's number (totals().cycles before it ends).
@@ -207,18 +212,15 @@ class Teleoperation : private FeedbackCollector::Events {
   struct Axis;
   void startup_step(std::int64_t now) noexcept;
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
-  // The controller's part of control_step: the bilateral controller, or the calibration.
-  void teleoperation_step(std::int64_t now, SafetyInputs& safety) noexcept;
-  void side_step(std::int64_t now, SafetyInputs& safety) noexcept;
-  void count_running_cycle(bool with_force) noexcept;
+  // The controller's part of control_step: its step, the checks on its facts, the torques out.
+  void controller_step(std::int64_t now, SafetyInputs& safety) noexcept;
+  void count_running_cycle(Tracking tracking) noexcept;
   // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
   // A calibration (any role) needs none.
-  [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_.empty(); }
+  [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_ == nullptr; }
   // Role master or slave, every cycle: drains the peer's records into the side controller, and
   // stops on silence or on a refused peer.
   void exchange_with_peer(std::int64_t now) noexcept;
-  void push_records() noexcept;
-  void calibration_step(std::int64_t now, int periods_elapsed, SafetyInputs& safety) noexcept;
   void stop_step(std::int64_t now) noexcept;
   void enter_safe_stop(StopCause cause, int axis, std::int64_t now) noexcept;
   void send(std::size_t bus, const drivers::CanFrame& frame, std::int64_t now) noexcept;
@@ -238,24 +240,18 @@ class Teleoperation : private FeedbackCollector::Events {
   SampleRing* samples_;
   CanLogRing* can_log_;
   std::int64_t period_ns_;
-  SafetyLimits limits_;
   FeedbackCollector feedback_;  // reads buses_, the axes' clients and the force sensor
 
   std::vector<std::unique_ptr<Axis>> axes_;  // master axes, then slave axes
   DriveFleet fleet_;                         // the axes' clients, in the same order
   std::optional<drivers::ForceSensorClient> force_sensor_;
   std::size_t force_bus_ = 0;
-  std::unique_ptr<control::BilateralController> controller_;  // role local
-  std::unique_ptr<control::SideController> side_;              // role master or slave
-  PeerLink* link_ = nullptr;
-  drivers::StateMessage state_message_;  // the cycle's scratch records (no allocation)
-  drivers::EnergyMessage energy_message_;
-  control::StateRecord state_record_;
-  control::SideMeasurements side_in_;
+  std::unique_ptr<PairCycle> pair_;                // role local
+  std::unique_ptr<SideCycle> side_;                // role master or slave
+  std::unique_ptr<CalibrationCycle> calibration_;  // teleopd calibrate: in place of either
+  CycleController* active_ = nullptr;              // the one the cycle steps
   std::atomic<bool> peer_heard_{false};
   bool waiting_for_peer_ = false;       // drives enabled at zero torque until the peer is heard
-  std::int64_t last_heard_ns_ = 0;      // the cycle that last polled a record of the peer
-  std::uint64_t refused_seen_ = 0;      // the link's refusals already acted on
   std::int64_t peer_silence_ns_ = 0;    // for the stop message of peer_lost
   bool reference_captured_ = false;
   control::Measurements measurements_;
@@ -276,23 +272,11 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<std::uint64_t> heartbeat_{0};
   std::atomic<std::uint64_t> foreign_frames_{0};
   std::atomic<std::uint64_t> receive_drops_{0};
-  std::vector<control::CalibrationController*> calibration_;  // per axis; empty: teleoperation
-  std::atomic<bool> calibration_finished_{false};
-  // Each calibrated axis's last status, for other threads, under a seqlock.
-  Seqlock<std::vector<control::CalibrationStatus>> calibration_status_;
   std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
   CycleAccountant* accountant_ = nullptr;
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
-  struct StopRecord {
-    StopCause cause = StopCause::none;
-    int axis = -1;
-    bool drive_failure = false;  // `failure` is the cause's own account
-    drivers::cia402::Failure failure;
-    std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
-    std::int64_t peer_silence_ns = 0;            // peer_lost: how long the peer had been silent
-  };
   Seqlock<StopRecord> stop_record_;
   std::optional<drivers::canopen::Emcy> cause_emcy_;  // set with cause_ when an EMCY is the cause
   std::atomic<std::uint64_t> emcy_warnings_{0};

@@ -1,0 +1,19 @@
+#include "teleop/daemon/pair_cycle.hpp"
+
+namespace teleop::daemon {
+
+CycleStep PairCycle::step(control::Measurements& m) noexcept {
+  const bool finite = controller_.step(m) == control::StepStatus::ok;
+  const auto& out = controller_.output();
+  return CycleStep{.facts = {.finite = finite, .tank = controller_.energy().tank,
+                             .master_position = joint_values(m.master_position),
+                             .slave_position = joint_values(m.slave_position),
+                             .master_velocity = joint_values(out.master_velocity),
+                             .slave_velocity = joint_values(out.slave_velocity)},
+                   .master_torque = &out.master_torque,
+                   .slave_torque = &out.slave_torque,
+                   .saturated = static_cast<std::uint64_t>(out.saturated),
+                   .tracking = Tracking::position_and_force};
+}
+
+}  // namespace teleop::daemon
