@@ -15,6 +15,7 @@ install(TARGETS teleop_control_protocol EXPORT teleopTargets)
 # configuration (no config, no yaml-cpp; tests/layering checks that it includes none).
 add_library(teleop_cycle
   src/teleoperation.cpp
+  src/teleoperation_setup.cpp
   src/pair_cycle.cpp
   src/side_cycle.cpp
   src/calibration_cycle.cpp

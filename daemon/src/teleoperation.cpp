@@ -1,9 +1,10 @@
+// The cycle's sequence, one period per cycle() (docs/design.md "The route of one sample"); the
+// set-up and the calls of other threads are teleoperation_setup.cpp.
 #include "teleop/daemon/teleoperation.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/cycle_sample.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
@@ -17,96 +18,6 @@ using drivers::cia402::DriveStep;
 namespace canopen = drivers::canopen;
 namespace cia402 = drivers::cia402;
 
-struct Teleoperation::Axis {
-  Axis(const cia402::DriveConfig& drive, AxisIo axis_io, std::size_t bus_index, bool is_master, int joint_index)
-      : client(drive), io(axis_io), bus(bus_index), master(is_master), joint(joint_index) {}
-
-  cia402::DriveClient client;
-  AxisIo io;
-  std::size_t bus;
-  bool master;
-  int joint;
-  std::uint64_t emergencies_seen = 0;  // the client's EMCY count already acted on
-};
-
-Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> buses, SimPeer* sim,
-                             const Clock& clock, SampleRing* samples, CanLogRing* can_log)
-    : params_(std::move(params)), buses_(std::move(buses)), sim_(sim), clock_(clock), samples_(samples),
-      can_log_(can_log), period_ns_(std::llround(params_.controller.period_s * 1e9)),
-      feedback_(buses_, params_.canopen.cob_ids, clock, can_log) {
-  if (buses_.size() != params_.buses) throw Error(ErrorKind::usage, "one BusPort per configured bus");
-  const int joints = params_.controller.joints;
-  for (int side = 0; side < 2; ++side) {
-    const bool master = side == 0;
-    const auto& axes = master ? params_.master : params_.slave;
-    const bool here = params_.drives_side(master);
-    if (axes.size() != (here ? static_cast<std::size_t>(joints) : 0U)) {
-      throw Error(ErrorKind::usage, "one axis per joint and side (none for the side the other teleopd drives)");
-    }
-    for (std::size_t j = 0; j < axes.size(); ++j) {
-      const auto& a = axes[j];
-      if (a.bus >= buses_.size()) throw Error(ErrorKind::usage, "an axis on a bus without a BusPort");
-      AxisIo io(a.units, params_.relative_reference, a.position_offset, a.use_drive_velocity);
-      axes_.push_back(std::make_unique<Axis>(a.drive, io, a.bus, master, static_cast<int>(j)));
-      feedback_.add_drive(axes_.back()->client, axes_.back()->bus, a.use_drive_velocity);
-      fleet_.add(axes_.back()->client);
-    }
-  }
-  if (params_.force_sensor) {
-    if (params_.force_sensor->bus >= buses_.size()) throw Error(ErrorKind::usage, "a force sensor on a bus without a BusPort");
-    force_sensor_.emplace(params_.force_sensor->sensor);
-    force_bus_ = params_.force_sensor->bus;
-    feedback_.set_force_sensor(*force_sensor_, force_bus_);
-  }
-  if (!params_.side) {
-    pair_ = std::make_unique<PairCycle>(params_.controller);
-    active_ = pair_.get();
-  } else {
-    if (params_.peer_timeout_ns <= 0) throw Error(ErrorKind::usage, "role master or slave needs a peer timeout");
-    // Records numbered from this start's time in microseconds: a restarted teleopd numbers above
-    // its predecessor, so the peer takes it as new (control/energy_exchange.hpp, first_sequence).
-    control::ExchangeSettings exchange = params_.exchange;
-    exchange.first_sequence = static_cast<std::uint64_t>(std::max<std::int64_t>(0, clock_.realtime_ns() / 1000));
-    side_ = std::make_unique<SideCycle>(*params_.side, params_.controller, exchange, clock_, totals_);
-    active_ = side_.get();
-  }
-  // The controller refuses more joints than it holds; the cycle's facts are sized the same.
-  if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
-  for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
-                  &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
-                  &commanded_slave_}) {
-    v->setZero(joints);
-  }
-}
-
-void Teleoperation::set_peer_link(PeerLink* link) {
-  if (!side_ || link == nullptr) throw Error(ErrorKind::usage, "a peer link is for role master or slave only");
-  side_->set_link(link);
-}
-
-Teleoperation::~Teleoperation() = default;
-
-const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const noexcept {
-  for (const auto& axis : axes_) {
-    if (axis->master == master && axis->joint == joint) return axis->client;
-  }
-  return axes_.front()->client;  // not one of this teleopd's axes (role master or slave): a misuse
-}
-
-std::string Teleoperation::stop_message() const {
-  const StopRecord r = stop_record_.read();
-  StopContext context{.force_sensor = force_sensor_.has_value(), .peer_timeout_ns = params_.peer_timeout_ns,
-                      .peer_refusal = std::nullopt};
-  if (r.axis >= 0) {
-    const auto& axis = *axes_[static_cast<std::size_t>(r.axis)];  // immutable identity
-    context.master = axis.master;
-    context.joint = axis.joint;
-    context.drive = &axis.client;
-  }
-  if (r.cause == StopCause::peer_refused && side_ && side_->link()) context.peer_refusal = side_->link()->last_refusal();
-  return format_stop_message(r, context);
-}
-
 void Teleoperation::publish_stop_record() noexcept {
   stop_record_.write([&](StopRecord& record) {
     record.cause = cause_.load(std::memory_order_relaxed);
@@ -119,23 +30,6 @@ void Teleoperation::publish_stop_record() noexcept {
     record.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
     record.peer_silence_ns = peer_silence_ns_;
   });
-}
-
-void Teleoperation::request_safe_stop(StopCause cause) noexcept {
-  enable_requested_.store(false, std::memory_order_release);  // a stop wins over an enable in flight
-  requested_stop_.store(cause, std::memory_order_release);
-}
-void Teleoperation::request_enable() noexcept { enable_requested_.store(true, std::memory_order_release); }
-void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
-
-bool Teleoperation::post_retune(const control::ControllerParameters& params) {
-  // Checked here, so that the cycle only copies (params_ never change after construction).
-  control::BilateralController::check_retune(params_.controller, params);
-  Mailbox expected = Mailbox::free;
-  if (!retune_state_.compare_exchange_strong(expected, Mailbox::writing, std::memory_order_acquire)) return false;
-  retune_params_ = params;
-  retune_state_.store(Mailbox::ready, std::memory_order_release);
-  return true;
 }
 
 void Teleoperation::apply_pending_retune() noexcept {
@@ -379,16 +273,6 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     peer_silence_ns_ = peer.silence_ns;
     enter_safe_stop(StopCause::peer_lost, -1, now);
   }
-}
-
-void Teleoperation::set_calibration(std::vector<control::CalibrationController*> per_axis) {
-  if (per_axis.size() != axes_.size()) throw Error(ErrorKind::usage, "one calibration entry per axis");
-  std::vector<CalibrationCycle::Axis> axes;
-  for (std::size_t i = 0; i < axes_.size(); ++i) axes.push_back({axes_[i]->master, axes_[i]->joint, per_axis[i]});
-  CycleController& base = pair_ ? static_cast<CycleController&>(*pair_) : *side_;
-  calibration_ = std::make_unique<CalibrationCycle>(std::move(axes), params_.controller.joints,
-                                                    force_sensor_.has_value(), base);
-  active_ = calibration_.get();
 }
 
 void Teleoperation::stop_step(std::int64_t now) noexcept {

@@ -209,7 +209,19 @@ class Teleoperation : private FeedbackCollector::Events {
   void set_accountant(CycleAccountant* accountant) noexcept { accountant_ = accountant; }
 
  private:
-  struct Axis;
+  // One drive of this teleopd (master axes, then slave axes).
+  struct Axis {
+    Axis(const drivers::cia402::DriveConfig& drive, AxisIo axis_io, std::size_t bus_index, bool is_master,
+         int joint_index)
+        : client(drive), io(axis_io), bus(bus_index), master(is_master), joint(joint_index) {}
+
+    drivers::cia402::DriveClient client;
+    AxisIo io;
+    std::size_t bus;
+    bool master;
+    int joint;
+    std::uint64_t emergencies_seen = 0;  // the client's EMCY count already acted on
+  };
   void startup_step(std::int64_t now) noexcept;
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
   // The controller's part of control_step: its step, the checks on its facts, the torques out.
