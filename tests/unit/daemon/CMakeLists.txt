@@ -17,7 +17,7 @@ target_include_directories(test_daemon_support PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 
 teleop_add_test(test_daemon_cycle_parts test_safety_supervisor.cpp test_axis_io.cpp test_feedback_collector.cpp
   test_frame_routing.cpp test_stall_account.cpp test_seqlock.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
-target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::daemon)
+target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::cycle)  # the cycle alone: no configuration
 
 # Issue 11: calibrate's outputs; the fragment is pasted into the examples (read from the source tree).
 teleop_add_test(test_calibration_report test_calibration_report.cpp)
