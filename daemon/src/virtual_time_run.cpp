@@ -7,6 +7,7 @@
 
 #include "teleop/daemon/feedback_collector.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/teleoperation_params.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/error.hpp"
 #include "teleop/sim/device_emulator.hpp"
@@ -58,7 +59,7 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
   EmulatorPeer peer(emulator);
   sim::EnergyAudit audit(emulator.plant());
   SteppedClock clock;
-  Teleoperation teleop(config, ports, &peer, clock);
+  Teleoperation teleop(teleoperation_params(config), ports, &peer, clock);
 
   // As the runner: from begin() for the duration, then a clean stop, stepped until stopped.
   const std::int64_t period = std::llround(config.controller.period_s * 1e9);
