@@ -18,7 +18,9 @@ add_library(teleop_drivers
   src/canopen_emcy.cpp
   src/cia402_units.cpp
   src/cia402_cyclic.cpp
+  src/cia402_boot_plan.cpp
   src/cia402_drive.cpp
+  src/cia402_failure_text.cpp
   src/force_sensor.cpp
 )
 add_library(teleop::drivers ALIAS teleop_drivers)

@@ -15,6 +15,7 @@ teleop_add_test(test_drivers
   test_heartbeat.cpp
   test_cia402.cpp
   test_cia402_quirks.cpp
+  test_cia402_tables.cpp
   test_cia402_units.cpp
   test_force_sensor.cpp
   test_consumed_cob_ids.cpp
