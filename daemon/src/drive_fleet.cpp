@@ -1,5 +1,7 @@
 #include "teleop/daemon/drive_fleet.hpp"
 
+#include <algorithm>
+
 namespace teleop::daemon {
 
 using drivers::cia402::DriveSequence;
@@ -7,6 +9,12 @@ using drivers::cia402::DriveStep;
 
 void DriveFleet::begin_startup(std::int64_t now) noexcept {
   for (auto* d : drives_) (void)d->begin_startup(now);
+}
+
+std::int64_t DriveFleet::startup_budget_ns() const noexcept {
+  std::int64_t budget = 0;
+  for (const auto* d : drives_) budget = std::max(budget, d->startup_budget_ns());
+  return budget;
 }
 
 DriveFleet::StartupProgress DriveFleet::startup_progress() const noexcept {

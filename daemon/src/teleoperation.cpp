@@ -219,15 +219,6 @@ void Teleoperation::send(std::size_t bus, const CanFrame& frame, std::int64_t no
   if (can_log_) (void)can_log_->try_push(CanLogRecord{now, static_cast<std::uint8_t>(bus), true, frame});
 }
 
-namespace {
-// Everything a start-up may take: boot-up, the SDO writes, the controlword steps, with room.
-std::int64_t startup_budget_ns(const config::CanopenConfig& c) {
-  const std::int64_t ms = static_cast<std::int64_t>(c.boot_timeout_ms) + 10 * static_cast<std::int64_t>(c.sdo_timeout_ms) +
-                          6 * static_cast<std::int64_t>(c.state_timeout_ms);
-  return ms * 1'000'000;
-}
-}  // namespace
-
 void Teleoperation::begin(std::int64_t now_ns) {
   if (needs_peer() && link_ == nullptr) {
     throw Error(ErrorKind::usage, "role master or slave needs its peer link (set_peer_link), unless it calibrates");
@@ -236,7 +227,7 @@ void Teleoperation::begin(std::int64_t now_ns) {
   fleet_.begin_startup(now_ns);
   next_master_heartbeat_ns_ = now_ns;
   next_sensor_start_ns_ = now_ns;
-  startup_deadline_ns_ = now_ns + startup_budget_ns(params_.canopen);
+  startup_deadline_ns_ = now_ns + fleet_.startup_budget_ns();
 }
 
 void Teleoperation::on_bus_off(std::int64_t ns) noexcept { enter_safe_stop(StopCause::bus_off, -1, ns); }
@@ -675,7 +666,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     cause_.store(StopCause::none, std::memory_order_release);
     cause_axis_ = -1;
     publish_stop_record();
-    startup_deadline_ns_ = wake + startup_budget_ns(params_.canopen);
+    startup_deadline_ns_ = wake + fleet_.startup_budget_ns();
     state_.store(RunState::starting, std::memory_order_release);
   }
 

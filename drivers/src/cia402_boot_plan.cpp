@@ -143,6 +143,13 @@ BootPlan make_boot_plan(const DriveConfig& config) {
   return plan;
 }
 
+std::int64_t startup_budget_ns(const DriveConfig& config, const BootPlan& plan) noexcept {
+  const auto sdo_transfers = static_cast<std::int64_t>(plan.size()) + 1;  // + the 0x603F read
+  const std::int64_t state_steps = 1 + std::int64_t{config.fault_reset_attempts} + 3 + 1;  // + room
+  return config.boot_up_timeout_ns + sdo_transfers * config.sdo_timeout_ns +
+         state_steps * config.state_timeout_ns;
+}
+
 BootResult check_boot_result(const DriveConfig& config, const BootTransfer& t,
                              const canopen::SdoResult& r, DeviceIdentity& identity) noexcept {
   BootResult out;

@@ -149,12 +149,13 @@ TEST(Cia402Drive, NoBootUpFailsWithNodeAndStep) {
   bench.drive().sends_boot_up = false;
   ASSERT_TRUE(client.begin_startup(bench.now));
   const int cycles = bench.run_until_idle();
-  EXPECT_EQ(cycles, 501);
+  // The default boot-up timeout, owned by timeout_default (the config's default too).
+  EXPECT_EQ(cycles, static_cast<int>(timeout_default::boot_ms) + 1);
   EXPECT_EQ(client.step(), DriveStep::failed);
   EXPECT_EQ(client.failure().step, DriveStep::reset_communication);
   EXPECT_EQ(client.failure().reason, FailureReason::no_boot_up);
   EXPECT_EQ(client.failure_message(),
-            "node 2: no boot-up within 500 ms after NMT reset communication");
+            "node 2: no boot-up within 2000 ms after NMT reset communication");
   EXPECT_TRUE(bench.drive().sdo_writes.empty());
 }
 

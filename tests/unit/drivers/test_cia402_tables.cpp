@@ -177,6 +177,31 @@ TEST(BootPlan, CheckOfEachResult) {
             FailureReason::readback_mismatch);
 }
 
+TEST(BootPlan, TheStartUpBudgetIsDerivedFromThePlan) {
+  DriveConfig config = config_for(3);
+  config.boot_up_timeout_ns = 2000 * kMs;
+  config.sdo_timeout_ns = 100 * kMs;
+  config.state_timeout_ns = 500 * kMs;
+  const BootPlan small = make_boot_plan(config);
+  // boot + (2 writes + the 0x603F read) SDO + (NMT start, 1 fault reset, 3 power-up steps, room).
+  EXPECT_EQ(startup_budget_ns(config, small), (2000 + 3 * 100 + 6 * 500) * kMs);
+  config.check_device = true;
+  config.write_pdo_mapping = true;
+  const BootPlan large = make_boot_plan(config);
+  EXPECT_EQ(startup_budget_ns(config, large) - startup_budget_ns(config, small),
+            static_cast<std::int64_t>(large.size() - small.size()) * 100 * kMs);
+  DriveConfig retries = config;
+  retries.fault_reset_attempts = 3;
+  EXPECT_EQ(startup_budget_ns(retries, large) - startup_budget_ns(config, large), 2 * 500 * kMs);
+}
+
+TEST(TimeoutDefaults, OneOwner) {
+  const DriveConfig config;
+  EXPECT_EQ(config.boot_up_timeout_ns, std::int64_t{timeout_default::boot_ms} * kMs);
+  EXPECT_EQ(config.sdo_timeout_ns, std::int64_t{timeout_default::sdo_ms} * kMs);
+  EXPECT_EQ(config.state_timeout_ns, std::int64_t{timeout_default::state_ms} * kMs);
+}
+
 // ---- the transition table ----------------------------------------------------------------------
 
 TEST(TransitionTable, KeyedByNumber) {

@@ -29,6 +29,7 @@
 #include "teleop/config/network_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/cia402/drive_config.hpp"
 #include "teleop/drivers/canopen/eds.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/cia402/units.hpp"
@@ -105,9 +106,10 @@ struct CanopenConfig {
   std::uint16_t drive_heartbeat_timeout_ms = 300; // teleopd declares a drive lost after this
   std::uint16_t drive_consumer_timeout_ms = 200;  // drives stop when teleopd's heartbeat stays away (0x1016)
   std::uint16_t sync_timeout_ms = 20;             // the emulator stops when SYNC stays away this long
-  std::uint32_t boot_timeout_ms = 2000;
-  std::uint32_t sdo_timeout_ms = 100;
-  std::uint32_t state_timeout_ms = 500;
+  // Defaults owned by the drivers (drivers::cia402::timeout_default).
+  std::uint32_t boot_timeout_ms = drivers::cia402::timeout_default::boot_ms;
+  std::uint32_t sdo_timeout_ms = drivers::cia402::timeout_default::sdo_ms;
+  std::uint32_t state_timeout_ms = drivers::cia402::timeout_default::state_ms;
   std::uint32_t feedback_deadline_us = 500;       // TPDOs are collected until this far into the period
                                                   // (when absent: 500, or half the period if shorter)
   bool write_pdo_mapping = false;

@@ -25,6 +25,9 @@ class DriveFleet {
     int pending = -1;  // the first drive not yet resting in operation enabled, -1 = all are
   };
   [[nodiscard]] StartupProgress startup_progress() const noexcept;
+  // How long the start-up may take: the longest of the drives' budgets (derived from each one's
+  // boot plan, DriveClient::startup_budget_ns), since they start in parallel.
+  [[nodiscard]] std::int64_t startup_budget_ns() const noexcept;
 
   // A drive still on its way somewhere (enable waits for it: it would refuse a new sequence).
   [[nodiscard]] bool any_busy() const noexcept;

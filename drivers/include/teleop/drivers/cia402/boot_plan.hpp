@@ -45,6 +45,14 @@ struct BootPlan {
 // client's constructor does) and returns its plan.
 [[nodiscard]] BootPlan make_boot_plan(const DriveConfig& config);
 
+// The longest a start-up of `config` (with its `plan`) may take before the client itself has
+// succeeded or failed, derived from the plan: the boot-up (boot_up_timeout), each SDO transfer of
+// the plan and the 0x603F read after a fault (sdo_timeout each), each step that waits for a
+// statusword (NMT start, each fault reset attempt, shutdown, switch on, enable operation:
+// state_timeout each), and one state timeout more of room for the periods between the steps.
+// teleopd's start-up deadline (the longest of its drives': they start in parallel).
+[[nodiscard]] std::int64_t startup_budget_ns(const DriveConfig& config, const BootPlan& plan) noexcept;
+
 // 0x6502's bit of a mode of operation (CiA 402: bit n-1 for modes 1..11); -1: no bit.
 [[nodiscard]] constexpr int supported_mode_bit(std::int8_t mode) noexcept {
   return mode >= 1 && mode <= 11 ? mode - 1 : -1;

@@ -117,6 +117,10 @@ class DriveClient {
   [[nodiscard]] const DriveConfig& config() const noexcept { return config_; }
   // The start-up's SDO transfers, in order (make_boot_plan(config())).
   [[nodiscard]] const BootPlan& boot_plan() const noexcept { return boot_; }
+  // The longest its start-up may take (cia402::startup_budget_ns of its config and plan).
+  [[nodiscard]] std::int64_t startup_budget_ns() const noexcept {
+    return cia402::startup_budget_ns(config_, boot_);
+  }
   [[nodiscard]] const DriveClientCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const canopen::SdoClient& sdo() const noexcept { return sdo_; }
   [[nodiscard]] std::optional<canopen::Emcy> last_emcy() const noexcept { return emcy_.last(); }

@@ -54,6 +54,14 @@ struct DeviceIdentity {
   bool operator==(const DeviceIdentity&) const = default;
 };
 
+// The CANopen start-up timeouts' defaults, in ms: their one owner, for DriveConfig below and the
+// config's `canopen` section (config::CanopenConfig) alike.
+namespace timeout_default {
+inline constexpr std::uint32_t boot_ms = 2000;   // NMT reset communication to the boot-up
+inline constexpr std::uint32_t sdo_ms = 100;     // one SDO response
+inline constexpr std::uint32_t state_ms = 500;   // one controlword step to its statusword
+}  // namespace timeout_default
+
 struct DriveConfig {
   canopen::NodeId node = 0;  // 1..127
   std::string name;          // e.g. "slave axis 0"; named in every message
@@ -76,9 +84,9 @@ struct DriveConfig {
   // absent: a warning). Off by default for hand-fed tests; teleopd always turns it on.
   bool check_device = false;
   ExpectedIdentity identity;
-  std::int64_t boot_up_timeout_ns = 500'000'000;
-  std::int64_t sdo_timeout_ns = 100'000'000;
-  std::int64_t state_timeout_ns = 500'000'000;  // per controlword step
+  std::int64_t boot_up_timeout_ns = std::int64_t{timeout_default::boot_ms} * 1'000'000;
+  std::int64_t sdo_timeout_ns = std::int64_t{timeout_default::sdo_ms} * 1'000'000;
+  std::int64_t state_timeout_ns = std::int64_t{timeout_default::state_ms} * 1'000'000;  // per controlword step
   std::uint32_t fault_reset_attempts = 1;       // during start-up, when the drive starts in fault
 };
 
