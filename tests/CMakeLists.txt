@@ -23,3 +23,14 @@ add_subdirectory(plot)
 # The layering of the top-level parts, on the include graph (docs/design.md "Layers").
 add_test(NAME layering COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.py ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering PROPERTIES LABELS static)
+# One owner per CANopen object (issue 24): no raw object index outside canopen/objects.hpp. It runs
+# its positive control first (a temporary file with a literal must fail); the second test runs the
+# checker on such a file alone and expects the failure.
+add_test(NAME object_literals
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_object_literals.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(object_literals PROPERTIES LABELS static)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/object_literal_control.cpp "constexpr unsigned kStatusword = 0x6041;\n")
+add_test(NAME object_literals_positive_control
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_object_literals.py --file
+          ${CMAKE_CURRENT_BINARY_DIR}/object_literal_control.cpp)
+set_tests_properties(object_literals_positive_control PROPERTIES LABELS static WILL_FAIL TRUE)

@@ -8,6 +8,8 @@
 #include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
+#include "teleop/drivers/can_frame.hpp"
+#include "teleop/drivers/cia402/cyclic.hpp"
 
 namespace teleop::config {
 
@@ -33,14 +35,16 @@ drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfi
   constexpr auto kStandard = drivers::CanIdFormat::standard_11bit;
   in.frames.push_back({0, 1, kStandard, "SYNC"});
   if (drives > 0) {
-    in.frames.push_back({6, drives, kStandard, "TPDO1"});  // statusword + position actual
-    in.frames.push_back({6, drives, kStandard, "TPDO2"});  // velocity actual + torque actual
-    in.frames.push_back({4, drives, kStandard, "RPDO1"});  // controlword + target torque
+    // The sizes of the mappings the drive client uses (the same for every node).
+    const auto bytes_of = [](const drivers::canopen::PdoMapping& m) { return static_cast<std::uint32_t>(m.byte_size()); };
+    in.frames.push_back({bytes_of(drivers::cia402::default_tpdo1(1)), drives, kStandard, "TPDO1"});
+    in.frames.push_back({bytes_of(drivers::cia402::default_tpdo2(1)), drives, kStandard, "TPDO2"});
+    in.frames.push_back({bytes_of(drivers::cia402::default_rpdo1(1)), drives, kStandard, "RPDO1"});
   }
   if (config.devices.force_sensor && config.devices.force_sensor->bus == bus.name) {
     const auto& s = config.devices.force_sensor->sensor;
     const std::uint32_t bytes = s.raw_type == drivers::ForceRawType::i16 ? 2 : 4;
-    const std::uint32_t per_frame = 8 / bytes;
+    const auto per_frame = static_cast<std::uint32_t>(drivers::CanFrame::kClassicMaxData) / bytes;
     for (std::uint32_t first = 0; first < s.axes; first += per_frame) {
       in.frames.push_back({std::min<std::uint32_t>(per_frame, s.axes - first) * bytes, 1, kStandard, "force TPDO"});
     }

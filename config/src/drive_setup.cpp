@@ -7,6 +7,7 @@
 #include <string>
 
 #include "config_text.hpp"
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/canopen/eds.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
@@ -70,7 +71,7 @@ void read_drive_setup(const Section& s, AxisConfig& a) {
       e.allow_only({"index", "sub", "type", "value"});
       SdoEntry entry;
       entry.where = e.location();
-      entry.index = static_cast<std::uint16_t>(e.integer_in("index", 0x1000, 0xFFFF));
+      entry.index = static_cast<std::uint16_t>(e.integer_in("index", drivers::canopen::object::communication_area_first, 0xFFFF));
       entry.subindex = static_cast<std::uint8_t>(e.integer_in_or("sub", 0, 0xFF, 0));
       const std::string type = e.text("type");
       const TypeName* found = nullptr;
@@ -87,7 +88,8 @@ void read_drive_setup(const Section& s, AxisConfig& a) {
                        entry.index == drivers::cia402::object::controlword ||
                        entry.index == drivers::cia402::object::consumer_heartbeat_time ||
                        entry.index == drivers::cia402::object::producer_heartbeat_time ||
-                       (entry.index >= 0x1400 && entry.index <= 0x1BFF);
+                       (entry.index >= drivers::canopen::object::pdo_parameters_first &&
+                        entry.index <= drivers::canopen::object::pdo_parameters_last);
       e.require("index", !own,
                 "an object teleopd does not set itself (not 0x6040, 0x6060, 0x1016, 0x1017 or the PDO "
                 "parameters 0x1400-0x1BFF, which come from the canopen section)");
@@ -128,6 +130,7 @@ namespace {
 
 using drivers::canopen::EdsEntry;
 using drivers::canopen::EdsFile;
+namespace co_object = drivers::canopen::object;
 
 // One object teleopd uses on a drive and how.
 struct Use {
@@ -150,21 +153,21 @@ std::vector<Use> uses(const TeleopdConfig& cfg, const AxisConfig& a) {
   mapped(drivers::cia402::default_tpdo1(a.node, ids), "TPDO1", false);
   mapped(drivers::cia402::default_tpdo2(a.node, ids), "TPDO2", false);
   mapped(drivers::cia402::default_rpdo1(a.node, ids), "RPDO1", true);
-  u.push_back({0x1000, 0, "the device type (checked at boot)", true, false, false, 32});
+  u.push_back({drivers::canopen::object::device_type, 0, "the device type (checked at boot)", true, false, false, 32});
   u.push_back({drivers::cia402::object::modes_of_operation, 0, "the mode of operation", false, true, false, 8});
   u.push_back({drivers::cia402::object::producer_heartbeat_time, 0, "the heartbeat producer time", false, true, false, 16});
   u.push_back({drivers::cia402::object::consumer_heartbeat_time, 1, "the heartbeat consumer time", false, true, false, 32});
-  if (cfg.safety.drive_deadline_ms != 0) u.push_back({0x1400, 5, "RPDO1's deadline (event timer)", false, true, false, 16});
+  if (cfg.safety.drive_deadline_ms != 0) u.push_back({co_object::rpdo_communication_of(1), drivers::canopen::sub::pdo_event_timer, "RPDO1's deadline (event timer)", false, true, false, 16});
   if (cfg.canopen.write_pdo_mapping) {
     const auto pdo_objects = [&](std::uint16_t comm, std::uint16_t map, const std::string& pdo, std::uint8_t count) {
-      u.push_back({comm, 1, pdo + " COB-ID", false, true, false, 32});
-      u.push_back({comm, 2, pdo + " transmission type", false, true, false, 8});
+      u.push_back({comm, drivers::canopen::sub::pdo_cob_id, pdo + " COB-ID", false, true, false, 32});
+      u.push_back({comm, drivers::canopen::sub::pdo_transmission_type, pdo + " transmission type", false, true, false, 8});
       u.push_back({map, 0, pdo + " mapping count", false, true, false, 8});
       for (std::uint8_t i = 1; i <= count; ++i) u.push_back({map, i, pdo + " mapping entry", false, true, false, 32});
     };
-    pdo_objects(0x1800, 0x1A00, "TPDO1", drivers::cia402::default_tpdo1(a.node, ids).count);
-    pdo_objects(0x1801, 0x1A01, "TPDO2", drivers::cia402::default_tpdo2(a.node, ids).count);
-    pdo_objects(0x1400, 0x1600, "RPDO1", drivers::cia402::default_rpdo1(a.node, ids).count);
+    pdo_objects(co_object::tpdo_communication_of(1), co_object::tpdo_mapping_of(1), "TPDO1", drivers::cia402::default_tpdo1(a.node, ids).count);
+    pdo_objects(co_object::tpdo_communication_of(2), co_object::tpdo_mapping_of(2), "TPDO2", drivers::cia402::default_tpdo2(a.node, ids).count);
+    pdo_objects(co_object::rpdo_communication_of(1), co_object::rpdo_mapping_of(1), "RPDO1", drivers::cia402::default_rpdo1(a.node, ids).count);
   }
   return u;
 }

@@ -11,6 +11,8 @@
 
 #include <string>
 
+#include "teleop/drivers/canopen/objects.hpp"
+
 namespace teleop::config {
 
 std::vector<SimDriveSettings> read_sim_drives(const Section& root, const TeleopdConfig& cfg) {
@@ -67,7 +69,7 @@ std::vector<SimDriveSettings> read_sim_drives(const Section& root, const Teleopd
       k.internal_limit = q.boolean_or("internal_limit", false);
       k.slow_transitions_ms = static_cast<std::uint32_t>(q.integer_in_or("slow_transitions_ms", 0, 60'000, 0));
       if (q.has("fault_at_power_on")) {
-        k.fault_at_power_on = static_cast<std::uint16_t>(q.integer_in("fault_at_power_on", 0x1000, 0xFFFF));
+        k.fault_at_power_on = static_cast<std::uint16_t>(q.integer_in("fault_at_power_on", drivers::canopen::emcy_first_error_code, 0xFFFF));
       }
       k.fault_clearable = q.boolean_or("fault_clearable", false);
       q.require("fault_clearable", !q.has("fault_clearable") || k.fault_at_power_on != 0,

@@ -399,6 +399,7 @@ std::optional<Emcy> decode_emcy(const CanFrame& frame, const CobIds& ids) noexce
   return emcy;
 }
 
+// canopen-codes: begin (EMCY error codes, not object indices: check_object_literals.py skips them)
 std::string_view emcy_text(std::uint16_t error_code) noexcept {
   // Exact codes: CiA 301 communication errors and the CiA 402 drive codes seen in practice.
   switch (error_code) {
@@ -531,6 +532,7 @@ std::string_view emcy_text(std::uint16_t error_code) noexcept {
       return "unknown error code";
   }
 }
+// canopen-codes: end
 
 // ---- PDO -------------------------------------------------------------------------------------
 

@@ -4,6 +4,7 @@
 #include <limits>
 #include <sstream>
 
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/canopen/eds.hpp"
 
 namespace teleop::drivers::canopen {
@@ -162,7 +163,7 @@ std::string write_eds(const EdsFile& file) {
 
   std::vector<std::uint16_t> mandatory, optional, manufacturer;
   for (const EdsObject& o : file.objects) {
-    if (o.index == 0x1000 || o.index == 0x1001 || o.index == 0x1018) {
+    if (o.index == object::device_type || o.index == object::error_register || o.index == object::identity) {
       mandatory.push_back(o.index);
     } else if (o.index >= 0x2000 && o.index <= 0x5FFF) {
       manufacturer.push_back(o.index);

@@ -2,6 +2,7 @@
 // gives, and what each transfer's result means. Pure: no frames, no clock.
 #include <cstdio>
 
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/cia402/boot_plan.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
 #include "teleop/error.hpp"
@@ -9,16 +10,7 @@
 namespace teleop::drivers::cia402 {
 namespace {
 
-constexpr std::uint32_t kCobIdInvalid = 0x80000000U;  // bit 31 of a PDO COB-ID: PDO disabled
-constexpr std::uint8_t kTransmissionSynchronous = 1;  // every SYNC
-constexpr std::uint16_t kRpdo1Communication = 0x1400;  // CiA 301 RPDO1 communication parameter
-constexpr std::uint8_t kEventTimer = 5;                // its sub-index 5: event timer (deadline)
-
-// Device checks (CiA 301 / 402 objects).
-constexpr std::uint16_t kDeviceType = 0x1000;
-constexpr std::uint16_t kIdentity = 0x1018;
-constexpr std::uint16_t kSupportedDriveModes = 0x6502;
-constexpr std::uint32_t kCia402Profile = 0x0192;  // 0x1000 low 16 bits: device profile number
+namespace sub = canopen::sub;
 
 [[noreturn]] void invalid(const DriveConfig& config, const std::string& what) {
   throw Error(ErrorKind::parameter, "drive " + node_label(config) + ": " + what);
@@ -45,17 +37,17 @@ void append_mapping_writes(std::vector<SdoWrite>& writes, std::uint16_t communic
                            std::uint16_t mapping_object, const canopen::PdoMapping& mapping) {
   const std::uint32_t cob_id = mapping.cob_id;
   // CiA 301 order: disable the PDO, clear the mapping, map, set the count, type, re-enable.
-  add_write(writes, communication, 1, cob_id | kCobIdInvalid, 4);
-  add_write(writes, mapping_object, 0, 0, 1);
+  add_write(writes, communication, sub::pdo_cob_id, cob_id | canopen::pdo_invalid, 4);
+  add_write(writes, mapping_object, sub::count, 0, 1);
   for (std::uint8_t i = 0; i < mapping.count; ++i) {
     const canopen::PdoEntry& entry = mapping.entries[i];
     const std::uint32_t value = (static_cast<std::uint32_t>(entry.index) << 16U) |
                                 (static_cast<std::uint32_t>(entry.subindex) << 8U) | entry.bits;
     add_write(writes, mapping_object, static_cast<std::uint8_t>(i + 1), value, 4);
   }
-  add_write(writes, mapping_object, 0, mapping.count, 1);
-  add_write(writes, communication, 2, kTransmissionSynchronous, 1);
-  add_write(writes, communication, 1, cob_id, 4);
+  add_write(writes, mapping_object, sub::count, mapping.count, 1);
+  add_write(writes, communication, sub::pdo_transmission_type, canopen::transmission_synchronous, 1);
+  add_write(writes, communication, sub::pdo_cob_id, cob_id, 4);
 }
 
 void validate(const DriveConfig& config) {
@@ -93,10 +85,10 @@ BootPlan make_boot_plan(const DriveConfig& config) {
       invalid(config, "mode_of_operation " + std::to_string(config.mode_of_operation) +
                           " has no bit in 0x6502 to check");
     }
-    boot.push_back({BootKind::device_type, kDeviceType, 0, 0, 0, -1});
-    boot.push_back({BootKind::supported_modes, kSupportedDriveModes, 0, 0, 0, -1});
-    for (std::uint8_t sub = 1; sub <= kIdentityFields; ++sub) {
-      boot.push_back({BootKind::identity, kIdentity, sub, 0, 0, -1});
+    boot.push_back({BootKind::device_type, object::device_type, 0, 0, 0, -1});
+    boot.push_back({BootKind::supported_modes, object::supported_drive_modes, 0, 0, 0, -1});
+    for (std::uint8_t s = sub::identity_vendor; s <= sub::identity_serial; ++s) {
+      boot.push_back({BootKind::identity, object::identity, s, 0, 0, -1});
     }
   } else if (config.identity.any()) {
     invalid(config, "an identity to check needs check_device");
@@ -109,14 +101,14 @@ BootPlan make_boot_plan(const DriveConfig& config) {
               (std::uint32_t{config.consumer_heartbeat_node} << 16U) | config.consumer_heartbeat_ms, 4);
   }
   if (config.write_pdo_mapping) {
-    append_mapping_writes(writes, 0x1800, 0x1A00, default_tpdo1(config.node, config.cob_ids));
-    append_mapping_writes(writes, 0x1801, 0x1A01, default_tpdo2(config.node, config.cob_ids));
-    append_mapping_writes(writes, 0x1400, 0x1600, default_rpdo1(config.node, config.cob_ids));
+    append_mapping_writes(writes, object::tpdo_communication_of(1), object::tpdo_mapping_of(1), default_tpdo1(config.node, config.cob_ids));
+    append_mapping_writes(writes, object::tpdo_communication_of(2), object::tpdo_mapping_of(2), default_tpdo2(config.node, config.cob_ids));
+    append_mapping_writes(writes, object::rpdo_communication_of(1), object::rpdo_mapping_of(1), default_rpdo1(config.node, config.cob_ids));
   }
   if (config.rpdo_deadline_ms != 0) {
     // After the mapping (which disables and re-enables RPDO1): the event timer may be written
     // while the PDO is valid, and monitoring starts with the next RPDO1 the drive receives.
-    add_write(writes, kRpdo1Communication, kEventTimer, config.rpdo_deadline_ms, 2);
+    add_write(writes, object::rpdo_communication_of(1), sub::pdo_event_timer, config.rpdo_deadline_ms, 2);
   }
   const std::size_t own_writes = writes.size();
   for (const SdoWrite& extra : config.extra_sdo_writes) {
@@ -163,7 +155,7 @@ BootResult check_boot_result(const DriveConfig& config, const BootTransfer& t,
       if (!r.ok()) return failed(FailureReason::not_a_drive);
       identity.device_type_read = true;
       identity.device_type = r.value;
-      if ((r.value & 0xFFFFU) != kCia402Profile) return failed(FailureReason::not_a_drive);
+      if ((r.value & canopen::device_profile_mask) != canopen::cia402_profile) return failed(FailureReason::not_a_drive);
       break;
     case BootKind::supported_modes:
       // Optional in CiA 402; without it the 0x6060 write is the only check (a warning).

@@ -14,8 +14,6 @@ namespace {
 using canopen::NmtCommand;
 using canopen::NmtState;
 
-constexpr std::uint16_t kErrorCode = 0x603F;  // CiA 402 error code, read after a fault at start-up
-
 // How far up the power state machine a state is, for the way down: a step is satisfied when the
 // drive is at or below its target.
 int power_rank(DriveState state) noexcept {
@@ -96,7 +94,7 @@ void DriveClient::fail_with_error_code(FailureReason reason, std::int64_t now_ns
   if (sequence_ != DriveSequence::startup || !nmt_started_ || reading_error_code_ || sdo_.busy()) {
     return fail(reason, now_ns);
   }
-  const auto request = sdo_.start_upload(kErrorCode, 0, now_ns);
+  const auto request = sdo_.start_upload(object::error_code, 0, now_ns);
   if (!request) return fail(reason, now_ns);
   queue(*request);
   reading_error_code_ = true;

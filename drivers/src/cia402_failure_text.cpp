@@ -3,6 +3,7 @@
 // frames and formatted on any thread.
 #include <cstdio>
 
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/canopen/emcy.hpp"
 #include "teleop/drivers/cia402/boot_plan.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
@@ -13,8 +14,6 @@ namespace {
 
 using canopen::NmtState;
 
-constexpr std::uint16_t kRpdo1Communication = 0x1400;  // CiA 301 RPDO1 communication parameter
-constexpr std::uint8_t kEventTimer = 5;                // its sub-index 5: event timer (deadline)
 
 std::string_view nmt_state_name(NmtState state) noexcept {
   switch (state) {
@@ -138,7 +137,7 @@ std::string failure_text(const DriveConfig& config, const Failure& f) {
     std::string text = node_label(config) + " is not a CiA 402 drive: ";
     if (!f.sdo.ok()) return text + "no device type: " + canopen::describe(f.sdo, config.sdo_timeout_ns);
     std::snprintf(buf, sizeof buf, "device type 0x%08X (profile %u in its low 16 bits, a drive has 402)",
-                  f.sdo.value, f.sdo.value & 0xFFFFU);
+                  f.sdo.value, f.sdo.value & canopen::device_profile_mask);
     return text + buf;
   }
   std::string text = node_label(config) + ": ";
@@ -187,8 +186,8 @@ std::string failure_text(const DriveConfig& config, const Failure& f) {
     case FailureReason::sdo_abort:
     case FailureReason::sdo_timeout:
       text += canopen::describe(f.sdo, config.sdo_timeout_ns);
-      if (f.reason == FailureReason::sdo_abort && f.sdo.index == kRpdo1Communication &&
-          f.sdo.subindex == kEventTimer) {
+      if (f.reason == FailureReason::sdo_abort && f.sdo.index == object::rpdo_communication_of(1) &&
+          f.sdo.subindex == canopen::sub::pdo_event_timer) {
         // Without it a stall of teleopd leaves the last torque acting until the next RPDO.
         text += ": the drive lacks RPDO deadline monitoring (0x1400:05 event timer), needed to bound "
                 "a stall of teleopd (safety.drive_deadline_ms); its communication-error reaction 0x6007 "

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "teleop/drivers/cia402/cyclic.hpp"
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/error.hpp"
 
 namespace teleop::sim {
@@ -20,7 +21,7 @@ using drivers::canopen::SdoMessage;
 using Command = drivers::cia402::ControlCommand;
 using drivers::cia402::DriveState;
 namespace abort_code = drivers::canopen::sdo_abort;
-namespace object = drivers::cia402::object;
+namespace object = drivers::canopen::object;
 
 std::uint32_t mapping_entry(const drivers::canopen::PdoEntry& entry) noexcept {
   return (std::uint32_t{entry.index} << 16U) | (std::uint32_t{entry.subindex} << 8U) | entry.bits;
@@ -79,7 +80,7 @@ DriveNode::DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options)
                                             "' is longer than " + std::to_string(kMaxValueBytes) + " bytes");
     }
   }
-  if (options.quirks.fault_at_power_on != 0 && options.quirks.fault_at_power_on < 0x1000) {
+  if (options.quirks.fault_at_power_on != 0 && options.quirks.fault_at_power_on < drivers::canopen::emcy_first_error_code) {
     throw Error(ErrorKind::parameter, "drive node " + std::to_string(options.node) +
                                           ": fault_at_power_on must be an error code 0x1000..0xFFFF");
   }

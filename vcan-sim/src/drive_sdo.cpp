@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
 #include "teleop/sim/drive_node.hpp"
 
@@ -17,19 +18,19 @@ using drivers::canopen::SdoKind;
 using drivers::canopen::SdoMessage;
 using drivers::cia402::DriveState;
 namespace abort_code = drivers::canopen::sdo_abort;
-namespace object = drivers::cia402::object;
+namespace object = drivers::canopen::object;
 
 // Which PDO a communication (0x14xx/0x18xx) or mapping (0x16xx/0x1Axx) object belongs to.
 constexpr int kNoPdo = -1;
 int pdo_slot_of(std::uint16_t index, bool& is_mapping) noexcept {
   is_mapping = false;
   switch (index) {
-    case 0x1400: return 0;
-    case 0x1800: return 1;
-    case 0x1801: return 2;
-    case 0x1600: is_mapping = true; return 0;
-    case 0x1A00: is_mapping = true; return 1;
-    case 0x1A01: is_mapping = true; return 2;
+    case object::rpdo_communication_of(1): return 0;
+    case object::tpdo_communication_of(1): return 1;
+    case object::tpdo_communication_of(2): return 2;
+    case object::rpdo_mapping_of(1): is_mapping = true; return 0;
+    case object::tpdo_mapping_of(1): is_mapping = true; return 1;
+    case object::tpdo_mapping_of(2): is_mapping = true; return 2;
     default: return kNoPdo;
   }
 }
@@ -253,9 +254,9 @@ std::uint32_t DriveNode::supported_modes() const noexcept {
 
 std::size_t DriveNode::read_value(const OdEntry& entry, std::span<std::uint8_t> out) const noexcept {
   switch (entry.index) {
-    case 0x1008: return copy_text(options_.device_name, out);
-    case 0x1009: return copy_text(options_.hardware_version, out);
-    case 0x100A: return copy_text(options_.software_version, out);
+    case object::device_name: return copy_text(options_.device_name, out);
+    case object::hardware_version: return copy_text(options_.hardware_version, out);
+    case object::software_version: return copy_text(options_.software_version, out);
     default: break;
   }
   const std::size_t n = std::min<std::size_t>(drivers::canopen::data_type_size(entry.type), out.size());
@@ -278,11 +279,11 @@ std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex)
     }
   }
   switch (index) {
-    case 0x1000: return options_.device_type;
-    case 0x1001: return error_register_;
-    case 0x1016: return subindex == 0 ? 1U : consumer_;
-    case 0x1017: return heartbeat_ms_;
-    case 0x1018:
+    case object::device_type: return options_.device_type;
+    case object::error_register: return error_register_;
+    case object::consumer_heartbeat_time: return subindex == 0 ? 1U : consumer_;
+    case object::producer_heartbeat_time: return heartbeat_ms_;
+    case object::identity:
       switch (subindex) {
         case 0: return 4U;
         case 1: return options_.identity.vendor;
@@ -290,9 +291,9 @@ std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex)
         case 3: return options_.identity.revision;
         default: return options_.identity.serial.value_or(options_.node);
       }
-    case 0x603F: return error_code_;
-    case 0x6072: return max_torque_;
-    case 0x6502: return supported_modes();
+    case object::error_code: return error_code_;
+    case object::max_torque: return max_torque_;
+    case object::supported_drive_modes: return supported_modes();
     case object::controlword: return controlword_;
     case object::statusword: return statusword();
     case object::modes_of_operation:
@@ -311,14 +312,14 @@ std::uint32_t DriveNode::write_object(std::uint16_t index, std::uint8_t subindex
   bool is_mapping = false;
   if (pdo_slot_of(index, is_mapping) != kNoPdo) return write_pdo_object(index, subindex, value);
   switch (index) {
-    case 0x1016: {
+    case object::consumer_heartbeat_time: {
       const std::uint32_t node = (value >> 16U) & 0xFFU;
       if ((value & 0xFF00'0000U) != 0 || node > 127) return abort_code::value_range;
       consumer_ = value;
       consumer_armed_ = false;  // CiA 301: monitoring starts with the next heartbeat
       return 0;
     }
-    case 0x1017:
+    case object::producer_heartbeat_time:
       heartbeat_ms_ = static_cast<std::uint16_t>(value);
       next_heartbeat_ns_ = now_ns;  // first heartbeat at the next poll
       return 0;
@@ -339,7 +340,7 @@ std::uint32_t DriveNode::write_object(std::uint16_t index, std::uint8_t subindex
     case object::rated_torque:
       rated_torque_mnm_ = value;  // the table's low limit keeps it > 0
       return 0;
-    case 0x6072:
+    case object::max_torque:
       max_torque_ = static_cast<std::uint16_t>(value);
       return 0;
     case 0x2001:

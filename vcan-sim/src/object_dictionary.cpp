@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <string>
 
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/sim/drive_node.hpp"
 
 namespace teleop::sim {
@@ -34,60 +35,62 @@ constexpr auto CONST = AccessType::const_;
 constexpr std::int64_t kMin = std::numeric_limits<std::int64_t>::min();
 constexpr std::int64_t kMax = std::numeric_limits<std::int64_t>::max();
 
+namespace obj = drivers::canopen::object;
+
 constexpr const char* kSub0 = "Highest sub-index supported";
 
 // clang-format off
 constexpr OdEntry kDictionary[] = {
     // ---- CiA 301 communication profile
-    {0x1000, 0, VAR, U32, RO, false, "Device type", nullptr},
-    {0x1001, 0, VAR, U8, RO, true, "Error register", nullptr},
-    {0x1008, 0, VAR, STR, CONST, false, "Manufacturer device name", nullptr},
-    {0x1009, 0, VAR, STR, CONST, false, "Manufacturer hardware version", nullptr},
-    {0x100A, 0, VAR, STR, CONST, false, "Manufacturer software version", nullptr},
-    {0x1016, 0, ARR, U8, CONST, false, kSub0, "Consumer heartbeat time"},
-    {0x1016, 1, ARR, U32, RW, false, "Consumer heartbeat time 1", "Consumer heartbeat time"},
-    {0x1017, 0, VAR, U16, RW, false, "Producer heartbeat time", nullptr},
-    {0x1018, 0, REC, U8, CONST, false, kSub0, "Identity object"},
-    {0x1018, 1, REC, U32, RO, false, "Vendor-ID", "Identity object"},
-    {0x1018, 2, REC, U32, RO, false, "Product code", "Identity object"},
-    {0x1018, 3, REC, U32, RO, false, "Revision number", "Identity object"},
-    {0x1018, 4, REC, U32, RO, false, "Serial number", "Identity object"},
+    {obj::device_type, 0, VAR, U32, RO, false, "Device type", nullptr},
+    {obj::error_register, 0, VAR, U8, RO, true, "Error register", nullptr},
+    {obj::device_name, 0, VAR, STR, CONST, false, "Manufacturer device name", nullptr},
+    {obj::hardware_version, 0, VAR, STR, CONST, false, "Manufacturer hardware version", nullptr},
+    {obj::software_version, 0, VAR, STR, CONST, false, "Manufacturer software version", nullptr},
+    {obj::consumer_heartbeat_time, 0, ARR, U8, CONST, false, kSub0, "Consumer heartbeat time"},
+    {obj::consumer_heartbeat_time, 1, ARR, U32, RW, false, "Consumer heartbeat time 1", "Consumer heartbeat time"},
+    {obj::producer_heartbeat_time, 0, VAR, U16, RW, false, "Producer heartbeat time", nullptr},
+    {obj::identity, 0, REC, U8, CONST, false, kSub0, "Identity object"},
+    {obj::identity, 1, REC, U32, RO, false, "Vendor-ID", "Identity object"},
+    {obj::identity, 2, REC, U32, RO, false, "Product code", "Identity object"},
+    {obj::identity, 3, REC, U32, RO, false, "Revision number", "Identity object"},
+    {obj::identity, 4, REC, U32, RO, false, "Serial number", "Identity object"},
     // ---- PDO communication and mapping (RPDO1, TPDO1, TPDO2)
-    {0x1400, 0, REC, U8, CONST, false, kSub0, "RPDO1 communication parameter"},
-    {0x1400, 1, REC, U32, RW, false, "COB-ID used by RPDO", "RPDO1 communication parameter", kMin, kMax, true},
-    {0x1400, 2, REC, U8, RW, false, "Transmission type", "RPDO1 communication parameter"},
-    {0x1400, 5, REC, U16, RW, false, "Event timer", "RPDO1 communication parameter"},
-    {0x1600, 0, REC, U8, RW, false, "Number of mapped objects", "RPDO1 mapping parameter", 0, 2},
-    {0x1600, 1, REC, U32, RW, false, "Mapping entry 1", "RPDO1 mapping parameter"},
-    {0x1600, 2, REC, U32, RW, false, "Mapping entry 2", "RPDO1 mapping parameter"},
-    {0x1800, 0, REC, U8, CONST, false, kSub0, "TPDO1 communication parameter"},
-    {0x1800, 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO1 communication parameter", kMin, kMax, true},
-    {0x1800, 2, REC, U8, RW, false, "Transmission type", "TPDO1 communication parameter"},
-    {0x1801, 0, REC, U8, CONST, false, kSub0, "TPDO2 communication parameter"},
-    {0x1801, 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO2 communication parameter", kMin, kMax, true},
-    {0x1801, 2, REC, U8, RW, false, "Transmission type", "TPDO2 communication parameter"},
-    {0x1A00, 0, REC, U8, RW, false, "Number of mapped objects", "TPDO1 mapping parameter", 0, 2},
-    {0x1A00, 1, REC, U32, RW, false, "Mapping entry 1", "TPDO1 mapping parameter"},
-    {0x1A00, 2, REC, U32, RW, false, "Mapping entry 2", "TPDO1 mapping parameter"},
-    {0x1A01, 0, REC, U8, RW, false, "Number of mapped objects", "TPDO2 mapping parameter", 0, 2},
-    {0x1A01, 1, REC, U32, RW, false, "Mapping entry 1", "TPDO2 mapping parameter"},
-    {0x1A01, 2, REC, U32, RW, false, "Mapping entry 2", "TPDO2 mapping parameter"},
+    {obj::rpdo_communication_of(1), 0, REC, U8, CONST, false, kSub0, "RPDO1 communication parameter"},
+    {obj::rpdo_communication_of(1), 1, REC, U32, RW, false, "COB-ID used by RPDO", "RPDO1 communication parameter", kMin, kMax, true},
+    {obj::rpdo_communication_of(1), 2, REC, U8, RW, false, "Transmission type", "RPDO1 communication parameter"},
+    {obj::rpdo_communication_of(1), 5, REC, U16, RW, false, "Event timer", "RPDO1 communication parameter"},
+    {obj::rpdo_mapping_of(1), 0, REC, U8, RW, false, "Number of mapped objects", "RPDO1 mapping parameter", 0, 2},
+    {obj::rpdo_mapping_of(1), 1, REC, U32, RW, false, "Mapping entry 1", "RPDO1 mapping parameter"},
+    {obj::rpdo_mapping_of(1), 2, REC, U32, RW, false, "Mapping entry 2", "RPDO1 mapping parameter"},
+    {obj::tpdo_communication_of(1), 0, REC, U8, CONST, false, kSub0, "TPDO1 communication parameter"},
+    {obj::tpdo_communication_of(1), 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO1 communication parameter", kMin, kMax, true},
+    {obj::tpdo_communication_of(1), 2, REC, U8, RW, false, "Transmission type", "TPDO1 communication parameter"},
+    {obj::tpdo_communication_of(2), 0, REC, U8, CONST, false, kSub0, "TPDO2 communication parameter"},
+    {obj::tpdo_communication_of(2), 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO2 communication parameter", kMin, kMax, true},
+    {obj::tpdo_communication_of(2), 2, REC, U8, RW, false, "Transmission type", "TPDO2 communication parameter"},
+    {obj::tpdo_mapping_of(1), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO1 mapping parameter", 0, 2},
+    {obj::tpdo_mapping_of(1), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO1 mapping parameter"},
+    {obj::tpdo_mapping_of(1), 2, REC, U32, RW, false, "Mapping entry 2", "TPDO1 mapping parameter"},
+    {obj::tpdo_mapping_of(2), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO2 mapping parameter", 0, 2},
+    {obj::tpdo_mapping_of(2), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO2 mapping parameter"},
+    {obj::tpdo_mapping_of(2), 2, REC, U32, RW, false, "Mapping entry 2", "TPDO2 mapping parameter"},
     // ---- manufacturer specific: a command object (write only), as many vendors have
-    {0x2001, 0, VAR, U16, WO, false, "Emulator: inject fault (EMCY code)", nullptr, 0x1000, 0xFFFF},
+    {0x2001, 0, VAR, U16, WO, false, "Emulator: inject fault (EMCY code)", nullptr, drivers::canopen::emcy_first_error_code, 0xFFFF},
     // ---- CiA 402 drive profile
-    {0x603F, 0, VAR, U16, RO, true, "Error code", nullptr},
-    {0x6040, 0, VAR, U16, RWW, true, "Controlword", nullptr},
-    {0x6041, 0, VAR, U16, RO, true, "Statusword", nullptr},
-    {0x6060, 0, VAR, I8, RW, true, "Modes of operation", nullptr},
-    {0x6061, 0, VAR, I8, RO, true, "Modes of operation display", nullptr},
-    {0x6064, 0, VAR, I32, RO, true, "Position actual value", nullptr},
-    {0x606C, 0, VAR, I32, RO, true, "Velocity actual value", nullptr},
-    {0x6071, 0, VAR, I16, RWW, true, "Target torque", nullptr},
+    {obj::error_code, 0, VAR, U16, RO, true, "Error code", nullptr},
+    {obj::controlword, 0, VAR, U16, RWW, true, "Controlword", nullptr},
+    {obj::statusword, 0, VAR, U16, RO, true, "Statusword", nullptr},
+    {obj::modes_of_operation, 0, VAR, I8, RW, true, "Modes of operation", nullptr},
+    {obj::modes_of_operation_display, 0, VAR, I8, RO, true, "Modes of operation display", nullptr},
+    {obj::position_actual, 0, VAR, I32, RO, true, "Position actual value", nullptr},
+    {obj::velocity_actual, 0, VAR, I32, RO, true, "Velocity actual value", nullptr},
+    {obj::target_torque, 0, VAR, I16, RWW, true, "Target torque", nullptr},
     // INTEGER16 torques: a limit above 0x7FFF means nothing.
-    {0x6072, 0, VAR, U16, RW, true, "Max torque", nullptr, 0, 0x7FFF},
-    {0x6076, 0, VAR, U32, RW, false, "Motor rated torque", nullptr, 1, kMax},
-    {0x6077, 0, VAR, I16, RO, true, "Torque actual value", nullptr},
-    {0x6502, 0, VAR, U32, RO, false, "Supported drive modes", nullptr},
+    {obj::max_torque, 0, VAR, U16, RW, true, "Max torque", nullptr, 0, 0x7FFF},
+    {obj::rated_torque, 0, VAR, U32, RW, false, "Motor rated torque", nullptr, 1, kMax},
+    {obj::torque_actual, 0, VAR, I16, RO, true, "Torque actual value", nullptr},
+    {obj::supported_drive_modes, 0, VAR, U32, RO, false, "Supported drive modes", nullptr},
 };
 // clang-format on
 

@@ -57,6 +57,7 @@
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/can_frame.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
 #include "teleop/sim/drive_quirks.hpp"
 #include "teleop/sim/object_dictionary.hpp"
@@ -127,7 +128,7 @@ struct DriveNodeCounters {
 
 class DriveNode {
  public:
-  static constexpr std::uint32_t kPdoDisabled = 0x8000'0000U;  // bit 31 of a PDO COB-ID
+  static constexpr std::uint32_t kPdoDisabled = drivers::canopen::pdo_invalid;  // bit 31 of a PDO COB-ID
   static constexpr std::size_t kMaxValueBytes = 64;  // the longest object value (strings)
   static constexpr std::uint32_t kModeBitCst = 1U << 9U;  // 0x6502 bit 9: cyclic sync. torque
 

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <string_view>
 
+#include "teleop/drivers/canopen/objects.hpp"
+
 namespace teleop::drivers::cia402 {
 
 enum class DriveState : std::uint8_t {
@@ -128,20 +130,8 @@ enum class ControlCommand : std::uint8_t {
          (previous & controlword::fault_reset) == 0;
 }
 
-// Object dictionary entries this client uses (docs/design.md "CAN profile").
-namespace object {
-inline constexpr std::uint16_t controlword = 0x6040;
-inline constexpr std::uint16_t statusword = 0x6041;
-inline constexpr std::uint16_t modes_of_operation = 0x6060;
-inline constexpr std::uint16_t modes_of_operation_display = 0x6061;
-inline constexpr std::uint16_t position_actual = 0x6064;
-inline constexpr std::uint16_t velocity_actual = 0x606C;
-inline constexpr std::uint16_t target_torque = 0x6071;
-inline constexpr std::uint16_t rated_torque = 0x6076;
-inline constexpr std::uint16_t torque_actual = 0x6077;
-inline constexpr std::uint16_t consumer_heartbeat_time = 0x1016;
-inline constexpr std::uint16_t producer_heartbeat_time = 0x1017;
-}  // namespace object
+// Object dictionary entries this client uses: canopen/objects.hpp names them all.
+namespace object = canopen::object;
 
 inline constexpr std::int8_t kModeCyclicSynchronousTorque = 10;
 
