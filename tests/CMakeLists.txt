@@ -28,3 +28,14 @@ set_tests_properties(layering PROPERTIES LABELS static)
 add_test(NAME doc_references COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_doc_references.py ${PROJECT_SOURCE_DIR})
 add_test(NAME doc_references_self_test COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_doc_references.py --self-test)
 set_tests_properties(doc_references doc_references_self_test PROPERTIES LABELS static)
+# One owner per CANopen object (issue 24): no raw object index outside canopen/objects.hpp. It runs
+# its positive control first (a temporary file with a literal must fail); the second test runs the
+# checker on such a file alone and expects the failure.
+add_test(NAME object_literals
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_object_literals.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(object_literals PROPERTIES LABELS static)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/object_literal_control.cpp "constexpr unsigned kStatusword = 0x6041;\n")
+add_test(NAME object_literals_positive_control
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_object_literals.py --file
+          ${CMAKE_CURRENT_BINARY_DIR}/object_literal_control.cpp)
+set_tests_properties(object_literals_positive_control PROPERTIES LABELS static WILL_FAIL TRUE)

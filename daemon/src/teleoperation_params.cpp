@@ -52,9 +52,6 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
   p.canopen = TeleoperationParams::Canopen{.cob_ids = c.cob_ids,
                                            .master_node = c.master_node,
                                            .master_heartbeat_ms = c.master_heartbeat_ms,
-                                           .boot_timeout_ms = c.boot_timeout_ms,
-                                           .sdo_timeout_ms = c.sdo_timeout_ms,
-                                           .state_timeout_ms = c.state_timeout_ms,
                                            .feedback_deadline_us = c.feedback_deadline_us};
   p.safety = TeleoperationParams::Safety{.limits = safety_limits(config.safety),
                                          .emcy_warning_classes = config.safety.emcy_warning_classes};

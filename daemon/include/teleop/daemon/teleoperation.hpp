@@ -83,12 +83,12 @@ struct TeleoperationParams {
     drivers::ForceSensorConfig sensor;
     std::size_t bus = 0;
   };
-  // canopen.*: what the cycle sends, and its timeouts.
+  // canopen.*: what the cycle sends and waits for (the drives' own timeouts are in their
+  // DriveConfig, and the start-up budget follows from their boot plans: DriveFleet).
   struct Canopen {
     drivers::canopen::CobIds cob_ids;
     drivers::canopen::NodeId master_node = 127;  // teleopd's own node id (its heartbeat)
     std::uint16_t master_heartbeat_ms = 50;      // 0: none
-    std::uint32_t boot_timeout_ms = 2000, sdo_timeout_ms = 100, state_timeout_ms = 500;
     std::uint32_t feedback_deadline_us = 500;    // TPDOs are collected until this far into the period
   };
   // safety.*: the supervisor's limits and the EMCY policy.
