@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <map>
 #include <sstream>
 
 #include "calibration_section.hpp"
@@ -394,42 +393,47 @@ void check_nodes(const TeleopdConfig& cfg, const Sources& src) {
 }
 
 // With custom COB-ID bases two objects can land on one identifier; with the defaults and unique
-// node ids they cannot.
+// node ids they cannot. The one rule (drivers' find_cob_clash) over the bus's objects, each
+// device's and teleopd's own heartbeat.
 void check_cob_ids(const TeleopdConfig& cfg, const Sources& src) {
+  namespace canopen = drivers::canopen;
   const auto& ids = cfg.canopen.cob_ids;
-  for (const BusConfig& bus : cfg.buses) {
-    std::map<long, std::string> used;
-    auto claim = [&](long id, const std::string& what) {
-      const auto [it, fresh] = used.emplace(id, what);
-      if (fresh) return;
-      const std::string message = "found COB-ID " + hex(id) + " on bus " + bus.name + " for both " + it->second +
-                                  " and " + what + ", expected distinct identifiers";
-      if (src.cob_ids) throw ConfigError(src.cob_ids->location() + ": " + message);
-      throw ConfigError(src.buses->location() + ": " + message);
-    };
-    claim(ids.nmt, "NMT");
-    claim(ids.sync, "SYNC");
-    auto device = [&](NodeId n, const std::string& who) {
-      claim(ids.emcy_base + n, who + " EMCY");
-      for (std::size_t i = 0; i < 4; ++i) {
-        claim(ids.tpdo_base[i] + n, who + " TPDO" + std::to_string(i + 1));
-        claim(ids.rpdo_base[i] + n, who + " RPDO" + std::to_string(i + 1));
-      }
-      claim(ids.sdo_request_base + n, who + " SDO request");
-      claim(ids.sdo_response_base + n, who + " SDO response");
-      claim(ids.heartbeat_base + n, who + " heartbeat");
+  const NodeId own = static_cast<NodeId>(cfg.canopen.master_node);
+  for (std::size_t b = 0; b < cfg.buses.size(); ++b) {
+    const BusConfig& bus = cfg.buses[b];
+    // Owners: 0 the bus (its NMT and SYNC), then the node of each device, then teleopd.
+    std::vector<canopen::CobClaim> claims;
+    std::vector<NodeId> nodes{0};
+    const auto bus_objects = canopen::cob_claims_of_bus(b, 0, ids);
+    claims.insert(claims.end(), bus_objects.begin(), bus_objects.end());
+    auto device = [&](NodeId n) {
+      const auto objects = canopen::cob_claims_of_node(b, nodes.size(), n, ids);
+      claims.insert(claims.end(), objects.begin(), objects.end());
+      nodes.push_back(n);
     };
     for (bool master : {true, false}) {
-      const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
-      for (const auto& a : axes) {
-        if (a.bus == bus.name) device(a.node, "node " + std::to_string(a.node));
+      for (const auto& a : master ? cfg.devices.master : cfg.devices.slave) {
+        if (a.bus == bus.name) device(a.node);
       }
     }
     if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
-      device(cfg.devices.force_sensor->sensor.node, "node " + std::to_string(cfg.devices.force_sensor->sensor.node));
+      device(cfg.devices.force_sensor->sensor.node);
     }
-    claim(ids.heartbeat_base + cfg.canopen.master_node,
-          "teleopd (node " + std::to_string(cfg.canopen.master_node) + ") heartbeat");
+    const std::size_t teleopd = nodes.size();
+    claims.push_back({b, teleopd, canopen::CobObject::heartbeat, canopen::cob_id_of(canopen::CobObject::heartbeat, own, ids)});
+    const auto clash = canopen::find_cob_clash(claims);
+    if (!clash) continue;
+    const auto what = [&](const canopen::CobClaim& c) {
+      const std::string object(canopen::cob_object_name(c.object));
+      if (c.owner == 0) return object;
+      if (c.owner == teleopd) return "teleopd (node " + std::to_string(own) + ") " + object;
+      return "node " + std::to_string(nodes[c.owner]) + " " + object;
+    };
+    const canopen::CobClaim& first = claims[clash->first];
+    const std::string message = "found COB-ID " + hex(first.id) + " on bus " + bus.name + " for both " + what(first) +
+                                " and " + what(claims[clash->second]) + ", expected distinct identifiers";
+    if (src.cob_ids) throw ConfigError(src.cob_ids->location() + ": " + message);
+    throw ConfigError(src.buses->location() + ": " + message);
   }
 }
 

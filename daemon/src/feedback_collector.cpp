@@ -12,7 +12,7 @@ using drivers::ReceivedFrame;
 
 namespace {
 
-std::string hex(unsigned id) {
+std::string hex(std::uint32_t id) {
   char text[16];
   std::snprintf(text, sizeof text, "0x%03X", id);
   return text;
@@ -34,64 +34,94 @@ FeedbackCollector::FeedbackCollector(std::span<const BusPort> buses, const drive
   RouteTable nobody;
   nobody.fill(kNobody);
   routes_.assign(buses_.size(), nobody);
-  // SYNC holds its id too, so that a client on the SYNC id is a start-up error like any other clash.
-  const std::array<std::uint16_t, 1> sync{cob_ids_.sync};
+  // The bus's own objects hold their ids too, so that a client on the SYNC id is a start-up error
+  // like any other clash.
   for (std::size_t b = 0; b < routes_.size(); ++b) {
-    check_claim(b, sync, kSync, "SYNC");
+    const auto own = drivers::canopen::cob_claims_of_bus(b, kSync, cob_ids_);
+    check_claims(b, own, kNobody);
+    claims_.insert(claims_.end(), own.begin(), own.end());
     routes_[b][cob_ids_.sync] = kSync;
   }
 }
 
-// The rule of config's check_cob_ids (one COB-ID, one object per bus), applied to what the clients
-// consume: the config checks the file with its locations, this the setup the cycle runs, hand-built
-// ones included. With unique node ids and the default bases no two clients meet.
-template <typename Ids>
-void FeedbackCollector::check_claim(std::size_t bus, const Ids& ids, Route route, const std::string& who) const {
+// The rule config's check_cob_ids applies to the file (drivers' find_cob_clash: one COB-ID, one
+// object per bus), applied to the setup the cycle runs, hand-built ones included: every object of
+// each client's node, not only those it consumes. With unique node ids and the default bases no
+// two clients meet.
+void FeedbackCollector::check_claims(std::size_t bus, std::span<const drivers::canopen::CobClaim> claims,
+                                     Route replaced) const {
+  const auto who = [&](const drivers::canopen::CobClaim& c) {
+    const std::string object(drivers::canopen::cob_object_name(c.object));
+    return c.owner == kSync ? object : route_name(static_cast<Route>(c.owner)) + " " + object;
+  };
   if (bus >= routes_.size()) {
-    throw Error(ErrorKind::usage, who + ": on bus " + std::to_string(bus) + ", but the collector has " +
+    throw Error(ErrorKind::usage, route_name(static_cast<Route>(claims.front().owner)) + ": on bus " +
+                                      std::to_string(bus) + ", but the collector has " +
                                       std::to_string(routes_.size()) + " buses");
   }
-  for (const std::uint16_t id : ids) {
-    if (id >= kCobIds) {
-      throw Error(ErrorKind::usage, "found COB-ID " + hex(id) + " on bus " + buses_[bus].name + " for " + who +
+  for (const auto& c : claims) {
+    if (c.id >= kCobIds) {
+      throw Error(ErrorKind::usage, "found COB-ID " + hex(c.id) + " on bus " + buses_[bus].name + " for " + who(c) +
                                         ", expected an 11-bit identifier");
     }
-    const Route holder = routes_[bus][id];
-    if (holder != kNobody && holder != route) {
-      throw Error(ErrorKind::usage, "found COB-ID " + hex(id) + " on bus " + buses_[bus].name + " for both " +
-                                        route_name(holder) + " and " + who + ", expected distinct identifiers");
-    }
+  }
+  // Those held (free of clashes) first: a clash pairs one of them, or an earlier new one, with a
+  // new one.
+  std::vector<drivers::canopen::CobClaim> all;
+  for (const auto& c : claims_) {
+    if (c.owner != replaced) all.push_back(c);
+  }
+  all.insert(all.end(), claims.begin(), claims.end());
+  if (const auto clash = drivers::canopen::find_cob_clash(all)) {
+    const auto& first = all[clash->first];
+    throw Error(ErrorKind::usage, "found COB-ID " + hex(first.id) + " on bus " + buses_[bus].name + " for both " +
+                                      who(first) + " and " + who(all[clash->second]) +
+                                      ", expected distinct identifiers");
   }
 }
 
 std::string FeedbackCollector::route_name(Route route) const {
   if (route == kSync) return "SYNC";
   if (route == kOurCommand) return "an RPDO";
-  if (route == kForceSensor) return name_of(*force_sensor_);
+  if (route == kForceSensor) return force_sensor_ ? name_of(*force_sensor_) : "the force sensor";
+  if (route >= drives_.size()) return "drive " + std::to_string(route);
   return name_of(*drives_[route].client);
 }
 
 void FeedbackCollector::add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity) {
   const auto route = static_cast<Route>(drives_.size());
   if (drives_.size() >= kOurCommand) throw Error(ErrorKind::usage, name_of(client) + ": more drives than the table holds");
-  const auto ids = client.consumed_cob_ids();
-  check_claim(bus, ids, route, name_of(client));
-  // Its RPDO1 too: a frame on it comes from another master.
-  const std::array<std::uint16_t, 1> command{static_cast<std::uint16_t>(client.cyclic().rpdo1().cob_id)};
-  check_claim(bus, command, kOurCommand, name_of(client) + " RPDO1");
-  drives_.push_back(Drive{&client, bus, use_drive_velocity});
+  const auto claims = drivers::canopen::cob_claims_of_node(bus, route, client.config().node, client.config().cob_ids);
+  drives_.push_back(Drive{&client, bus, use_drive_velocity});  // named by route_name while checked
+  try {
+    check_claims(bus, claims, kNobody);
+  } catch (...) {
+    drives_.pop_back();
+    throw;
+  }
   held_cycles_.push_back(0);
-  for (const std::uint16_t id : ids) routes_[bus][id] = route;
-  routes_[bus][command[0]] = kOurCommand;
+  claims_.insert(claims_.end(), claims.begin(), claims.end());
+  for (const std::uint16_t id : client.consumed_cob_ids()) routes_[bus][id] = route;
+  // Its RPDO1 too: a frame on it comes from another master.
+  routes_[bus][client.cyclic().rpdo1().cob_id] = kOurCommand;
 }
 
 void FeedbackCollector::set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus) {
-  const auto ids = sensor.consumed_cob_ids();
-  check_claim(bus, ids, kForceSensor, name_of(sensor));  // a sensor set before gives its ids up
+  const auto claims = drivers::canopen::cob_claims_of_node(bus, kForceSensor, sensor.config().node,
+                                                           sensor.config().cob_ids);
+  drivers::ForceSensorClient* const before = force_sensor_;
+  force_sensor_ = &sensor;  // named by route_name while checked
+  try {
+    check_claims(bus, claims, kForceSensor);  // a sensor set before gives its ids up
+  } catch (...) {
+    force_sensor_ = before;
+    throw;
+  }
+  std::erase_if(claims_, [](const drivers::canopen::CobClaim& c) { return c.owner == kForceSensor; });
+  claims_.insert(claims_.end(), claims.begin(), claims.end());
   for (auto& table : routes_) std::replace(table.begin(), table.end(), kForceSensor, kNobody);
-  force_sensor_ = &sensor;
   force_bus_ = bus;
-  for (const std::uint16_t id : ids) routes_[bus][id] = kForceSensor;
+  for (const std::uint16_t id : sensor.consumed_cob_ids()) routes_[bus][id] = kForceSensor;
 }
 
 std::uint64_t FeedbackCollector::receive_drops() const noexcept {

@@ -264,6 +264,8 @@ TEST(FrameRouting, TwoClientsOnOneCobIdAreAStartUpErrorNamingBoth) {
     EXPECT_NE(what.find("bus sim0"), std::string::npos) << what;
     EXPECT_NE(what.find("node 1 (master axis 0)"), std::string::npos) << what;
     EXPECT_NE(what.find("node 2 (slave axis 0)"), std::string::npos) << what;
+    EXPECT_NE(what.find("for both node 1 (master axis 0) TPDO1 and node 2 (slave axis 0) heartbeat"), std::string::npos)
+        << what;
   }
   // Nothing of the refused drive entered the table: its TPDO1 (0x182) is nobody's.
   Events events;
@@ -285,7 +287,7 @@ TEST(FrameRouting, TwoClientsOnOneCobIdAreAStartUpErrorNamingBoth) {
     FAIL() << "the clash was not detected";
   } catch (const Error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("node 1 (master axis 0) and force sensor node 32"), std::string::npos) << what;
+    EXPECT_NE(what.find("node 1 (master axis 0) TPDO1 and force sensor node 32 TPDO1"), std::string::npos) << what;
   }
   drivers::canopen::CobIds on_sync;
   on_sync.emcy_base = 0x07F;  // node 1's EMCY on 0x080, the SYNC
@@ -296,7 +298,7 @@ TEST(FrameRouting, TwoClientsOnOneCobIdAreAStartUpErrorNamingBoth) {
     FAIL() << "the clash was not detected";
   } catch (const Error& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("both SYNC and node 1 (master axis 0)"), std::string::npos) << what;
+    EXPECT_NE(what.find("both SYNC and node 1 (master axis 0) EMCY"), std::string::npos) << what;
   }
 }
 

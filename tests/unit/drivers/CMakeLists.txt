@@ -19,6 +19,7 @@ teleop_add_test(test_drivers
   test_cia402_units.cpp
   test_force_sensor.cpp
   test_consumed_cob_ids.cpp
+  test_cob_claims.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_link_libraries(test_drivers PRIVATE teleop::drivers)

@@ -18,6 +18,7 @@
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
+#include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 
@@ -68,9 +69,10 @@ class FeedbackCollector {
   FeedbackCollector(std::span<const BusPort> buses, const drivers::canopen::CobIds& cob_ids, const Clock& clock,
                     CanLogRing* can_log);
   // Start-up boundary. Drives are numbered in the order they are added (the cycle's axes). Each
-  // client's COB-IDs enter its bus's table; an id already taken on that bus (by another client or
-  // SYNC: possible only with custom COB-ID bases) or beyond 11 bits throws teleop::Error naming
-  // both, and the collector is left as it was.
+  // client's consumed COB-IDs enter its bus's table. Every object of its node is checked first
+  // (drivers' find_cob_clash): an id already taken on that bus (by another client's object, or
+  // NMT and SYNC: possible only with custom COB-ID bases) or beyond 11 bits throws teleop::Error
+  // naming both objects, and the collector is left as it was.
   void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
   void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
 
@@ -117,9 +119,9 @@ class FeedbackCollector {
   // depend on the id, and a bus's table is 4 KiB (a cycle on a few buses keeps them in L1/L2).
   using RouteTable = std::array<Route, kCobIds>;
 
-  // Start-up: throws unless `who` (to be entered as `route`) may take every id of `ids` on `bus`.
-  template <typename Ids>
-  void check_claim(std::size_t bus, const Ids& ids, Route route, const std::string& who) const;
+  // Start-up: throws unless `claims` (owned by a route, named by route_name) may join those held
+  // on `bus`, less the ones `replaced` holds.
+  void check_claims(std::size_t bus, std::span<const drivers::canopen::CobClaim> claims, Route replaced) const;
   [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
@@ -133,6 +135,9 @@ class FeedbackCollector {
   std::vector<std::uint32_t> held_cycles_;  // per drive
   std::uint32_t force_held_cycles_ = 0;
   std::vector<RouteTable> routes_;  // one per bus
+  // Every object's COB-ID on every bus (the bus's own, owned by kSync; each client's node), the
+  // start-up check's record: the table holds only what the clients consume.
+  std::vector<drivers::canopen::CobClaim> claims_;
   drivers::ForceSensorClient* force_sensor_ = nullptr;
   std::size_t force_bus_ = 0;
   std::int64_t sync_ns_ = 0;
