@@ -294,10 +294,11 @@ bool DriveNode::pdo_active(PdoSlot slot) const noexcept {
 // ---- CiA 402 ------------------------------------------------------------------------------------
 
 std::uint16_t DriveNode::statusword() const noexcept {
-  // Remote: controlled over the bus. Voltage is applied from ready to switch on up, and in fault.
+  // Remote: controlled over the bus. Voltage: the power stage has its supply from switch on
+  // disabled up, and in fault (CiA 402 leaves bit 4 open in switch on disabled; with it set there,
+  // a drive that is merely slow to leave switch on disabled is not mistaken for STO low).
   const DriveQuirks& q = options_.quirks;
-  const bool voltage = power_ != DriveState::not_ready_to_switch_on && power_ != DriveState::switch_on_disabled &&
-                       !q.voltage_missing;
+  const bool voltage = power_ != DriveState::not_ready_to_switch_on && !q.voltage_missing;
   const bool enabled = power_ == DriveState::operation_enabled;
   namespace bit = drivers::cia402::statusword_bit;
   std::uint16_t flags = 0;
@@ -403,6 +404,10 @@ void DriveNode::apply_controlword(std::uint16_t controlword, std::int64_t now_ns
       }
       break;
     case DriveState::ready_to_switch_on:
+      if ((command == Command::switch_on || command == Command::enable_operation) && faults_.ignores_switch_on) {
+        ++counters_.commands_refused;  // transition 3 not carried out
+        break;
+      }
       if (command == Command::switch_on) power_ = DriveState::switched_on;  // 3
       if (command == Command::enable_operation) enable();                   // 3 + 4
       if (command == Command::disable_voltage || command == Command::quick_stop) {
@@ -461,6 +466,11 @@ void DriveNode::raise_fault(FaultCause cause, std::uint16_t error_code, std::int
 
 void DriveNode::inject_fault(std::uint16_t error_code, std::int64_t now_ns) noexcept {
   raise_fault(FaultCause::injected, error_code, now_ns);
+}
+
+void DriveNode::quick_stop_input(std::int64_t now_ns) noexcept {
+  if (power_ != DriveState::operation_enabled) return;
+  set_power(DriveState::quick_stop_active, now_ns);  // transition 11, from the input
 }
 
 void DriveNode::set_power(DriveState state, std::int64_t now_ns) noexcept {

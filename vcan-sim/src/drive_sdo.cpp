@@ -87,8 +87,14 @@ void DriveNode::answer_sdo(const SdoMessage& request, std::int64_t now_ns) noexc
     return;
   }
   transfer_.kind = SdoTransfer::Kind::none;  // an initiate ends any transfer in progress
+  if (faults_.silent_sdo_index != 0 && request.index == faults_.silent_sdo_index) return;
   if (faults_.abort_sdo_index != 0 && request.index == faults_.abort_sdo_index) {
     send_sdo_abort(request.index, request.subindex, faults_.abort_sdo_code);
+    return;
+  }
+  if (std::find(faults_.missing_objects.begin(), faults_.missing_objects.end(), request.index) !=
+      faults_.missing_objects.end()) {
+    send_sdo_abort(request.index, request.subindex, abort_code::no_object);
     return;
   }
   const OdEntry* entry = find_od_entry(request.index, request.subindex);
@@ -230,7 +236,9 @@ void DriveNode::finish_download(const OdEntry& entry, std::span<const std::uint8
     const std::int64_t value = numeric_value(entry, bytes.first(std::min<std::size_t>(bytes.size(), type_size)));
     if (value < od_low(entry)) code = abort_code::value_too_low;
     if (value > od_high(entry)) code = abort_code::value_too_high;
-    if (code == 0) code = write_object(entry.index, entry.subindex, static_cast<std::uint32_t>(value), now_ns);
+    const bool keeps = faults_.keeps_sdo_index != 0 && entry.index == faults_.keeps_sdo_index;
+    const auto written = keeps ? faults_.keeps_sdo_value : static_cast<std::uint32_t>(value);
+    if (code == 0) code = write_object(entry.index, entry.subindex, written, now_ns);
   }
   if (code != 0) {
     send_sdo_abort(entry.index, entry.subindex, code);

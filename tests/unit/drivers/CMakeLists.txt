@@ -22,7 +22,9 @@ teleop_add_test(test_drivers
   test_cob_claims.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
-target_link_libraries(test_drivers PRIVATE teleop::drivers)
+# The CiA 402 client tests run against the emulator's drive (cia402_bench.hpp): the tests tree is
+# above every layer.
+target_link_libraries(test_drivers PRIVATE teleop::drivers teleop::sim)
 
 # Issue 14: the DDS link through the real Cyclone DDS (its own executable: only it links Cyclone;
 # directly too, to read Cyclone's built-in discovery topic), with a peer process for loopback UDP.

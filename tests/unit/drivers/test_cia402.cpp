@@ -1,6 +1,7 @@
-// CiA 402 drive client against a scripted fake drive: start-up to operation enabled and back,
-// quick stop, fault reset, and every failure path with the message it must produce.
-// (Above 500 lines: one scripted fake drive and every path of the client against it.)
+// CiA 402 drive client against the emulator's drive (sim::DriveNode over a MemoryBus,
+// cia402_bench.hpp): start-up to operation enabled and back, quick stop, fault reset, and every
+// failure path with the message it must produce.
+// (Above 500 lines: every path of the client against one emulated drive.)
 #include <gtest/gtest.h>
 
 #include <memory>
@@ -8,7 +9,6 @@
 #include <vector>
 
 #include "cia402_bench.hpp"
-#include "cia402_fake_drive.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/error.hpp"
 
@@ -16,8 +16,8 @@ namespace teleop::drivers::cia402 {
 namespace {
 
 using canopen::NmtCommand;
-using testing::Bench;  // one bus, any number of clients and fake drives (cia402_bench.hpp)
-using testing::FakeDrive;
+using testing::Bench;  // one bus, any number of clients and emulated drives (cia402_bench.hpp)
+using testing::DriveLog;
 constexpr std::int64_t kMs = 1'000'000;
 
 CanFrame frame(std::uint32_t id, std::vector<std::uint8_t> bytes) {
@@ -55,7 +55,8 @@ TEST(Cia402Drive, StartsUpToOperationEnabledAndBack) {
   config.consumer_heartbeat_node = 0x7F;
   config.consumer_heartbeat_ms = 150;
   DriveClient& client = bench.add(config);
-  FakeDrive& drive = bench.drive();
+  sim::DriveNode& node = bench.drive();
+  const DriveLog& drive = bench.log();
 
   ASSERT_TRUE(client.begin_startup(bench.now));
   EXPECT_EQ(client.step(), DriveStep::reset_communication);
@@ -79,9 +80,10 @@ TEST(Cia402Drive, StartsUpToOperationEnabledAndBack) {
   EXPECT_EQ(drive.sdo_writes[2].size, 4);
   EXPECT_EQ(drive.sdo_writes[2].value, 0x007F0096U);
   EXPECT_EQ(drive.controlwords_applied, (std::vector<std::uint16_t>{0x06, 0x07, 0x0F}));
-  EXPECT_EQ(drive.power, FakeDrive::Power::operation_enabled);
+  EXPECT_EQ(node.drive_state(), DriveState::operation_enabled);
+  EXPECT_EQ(node.consumer_heartbeat(), 0x007F0096U);
   EXPECT_EQ(client.cyclic().feedback().statusword, 0x0237);
-  EXPECT_EQ(client.cyclic().feedback().position_counts, 1000);
+  EXPECT_EQ(client.cyclic().feedback().position_counts, testing::kBenchPosition);
 
   // Operation: the caller's cycle owns RPDO1; the client sends nothing by itself.
   for (int i = 0; i < 50; ++i) {
@@ -90,17 +92,22 @@ TEST(Cia402Drive, StartsUpToOperationEnabledAndBack) {
     EXPECT_TRUE(client.cyclic().feedback().fresh());
     bench.deliver_to_drives(client.cyclic().command_frame(controlword::enable_operation, 250));
   }
-  EXPECT_EQ(drive.last_target_torque, 250);
+  EXPECT_EQ(node.target_torque_per_mille(), 250);
+  EXPECT_EQ(node.applied_torque_per_mille(), 250);
   EXPECT_EQ(client.step(), DriveStep::operation_enabled);
-  EXPECT_EQ(client.cyclic().feedback().velocity, -250);
+  EXPECT_EQ(client.cyclic().feedback().velocity, testing::kBenchVelocity);
+  EXPECT_EQ(client.cyclic().feedback().torque_per_mille, 250);
 
   // Back: disable operation -> switched on -> shutdown -> ready -> NMT stop.
   ASSERT_TRUE(client.begin_shutdown(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::stopped);
-  EXPECT_EQ(drive.power, FakeDrive::Power::ready);
+  // Down to ready to switch on (the controlwords below), then NMT stop, which switches the
+  // emulated drive's power stage off.
   EXPECT_EQ(drive.nmt_received.back(), NmtCommand::stop);
-  EXPECT_EQ(drive.last_target_torque, 0);  // the client's own RPDOs carry zero torque
+  EXPECT_EQ(node.nmt_state(), canopen::NmtState::stopped);
+  EXPECT_EQ(node.drive_state(), DriveState::switch_on_disabled);
+  EXPECT_EQ(node.target_torque_per_mille(), 0);  // the client's own RPDOs carry zero torque
   EXPECT_EQ(drive.controlwords_applied, (std::vector<std::uint16_t>{0x06, 0x07, 0x0F, 0x07, 0x06}));
   EXPECT_EQ(client.counters().outbox_overflows, 0U);
 
@@ -118,7 +125,7 @@ TEST(Cia402Drive, WritesTheDefaultPdoMappingWhenAsked) {
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
-  const auto& w = bench.drive().sdo_writes;
+  const auto& w = bench.log().sdo_writes;
   ASSERT_EQ(w.size(), 2U + 7U + 7U + 7U);
   struct Expected {
     std::uint16_t index;
@@ -146,7 +153,7 @@ TEST(Cia402Drive, WritesTheDefaultPdoMappingWhenAsked) {
 TEST(Cia402Drive, NoBootUpFailsWithNodeAndStep) {
   Bench bench;
   DriveClient& client = bench.add(config_for(2));
-  bench.drive().sends_boot_up = false;
+  bench.drive().faults().boot_up = false;
   ASSERT_TRUE(client.begin_startup(bench.now));
   const int cycles = bench.run_until_idle();
   // The default boot-up timeout, owned by timeout_default (the config's default too).
@@ -156,14 +163,14 @@ TEST(Cia402Drive, NoBootUpFailsWithNodeAndStep) {
   EXPECT_EQ(client.failure().reason, FailureReason::no_boot_up);
   EXPECT_EQ(client.failure_message(),
             "node 2: no boot-up within 2000 ms after NMT reset communication");
-  EXPECT_TRUE(bench.drive().sdo_writes.empty());
+  EXPECT_TRUE(bench.log().sdo_writes.empty());
 }
 
 TEST(Cia402Drive, SdoAbortFailsWithCodeAndName) {
   Bench bench;
   DriveClient& client = bench.add(config_for(3, "slave axis 0"));
-  bench.drive().abort_write =
-      std::make_pair(std::uint16_t{0x6060}, canopen::sdo_abort::value_range);
+  bench.drive().faults().abort_sdo_index = 0x6060;
+  bench.drive().faults().abort_sdo_code = canopen::sdo_abort::value_range;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::failed);
@@ -174,7 +181,7 @@ TEST(Cia402Drive, SdoAbortFailsWithCodeAndName) {
       client.failure_message(),
       "node 3 (slave axis 0): SDO write 0x6060:00 = 10 refused: abort 0x06090030 value range of "
       "parameter exceeded");
-  EXPECT_EQ(bench.drive().nmt_received.size(), 1U);  // never started
+  EXPECT_EQ(bench.log().nmt_received.size(), 1U);  // never started
 }
 
 // The RPDO deadline (safety.drive_deadline_ms) goes to RPDO1's event timer, 0x1400:05, an
@@ -185,27 +192,27 @@ TEST(Cia402Drive, WritesTheRpdoDeadlineToTheEventTimer) {
     DriveConfig config = config_for(5);
     config.rpdo_deadline_ms = 3;
     config.write_pdo_mapping = mapping;
-    config.extra_sdo_writes.push_back({0x2000, 1, 7, 1});
+    config.extra_sdo_writes.push_back({0x6072, 0, 700, 2});  // max torque
     DriveClient& client = bench.add(config);
     ASSERT_TRUE(client.begin_startup(bench.now));
     bench.run_until_idle();
     ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
-    const auto& w = bench.drive().sdo_writes;
+    const auto& w = bench.log().sdo_writes;
     ASSERT_EQ(w.size(), 2U + (mapping ? 21U : 0U) + 2U) << mapping;
     const auto& deadline = w[w.size() - 2];
     EXPECT_EQ(deadline.index, 0x1400) << mapping;
     EXPECT_EQ(deadline.subindex, 5) << mapping;
     EXPECT_EQ(deadline.value, 3U) << mapping;
     EXPECT_EQ(deadline.size, 2) << mapping;
-    EXPECT_EQ(w.back().index, 0x2000) << mapping;
-    EXPECT_EQ(bench.drive().objects.at((0x1400U << 8) | 5U), 3U);
+    EXPECT_EQ(w.back().index, 0x6072) << mapping;
+    EXPECT_EQ(bench.object(0, 0x1400, 5), 3U);
   }
   // Not configured (0): not written.
   Bench bench;
   DriveClient& client = bench.add(config_for(5));
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
-  for (const auto& write : bench.drive().sdo_writes) EXPECT_NE(write.index, 0x1400);
+  for (const auto& write : bench.log().sdo_writes) EXPECT_NE(write.index, 0x1400);
   EXPECT_EQ(client.step(), DriveStep::operation_enabled);
 }
 
@@ -216,7 +223,8 @@ TEST(Cia402Drive, DriveWithoutRpdoDeadlineMonitoringFailsTheStartUp) {
   DriveConfig config = config_for(3, "slave axis 0");
   config.rpdo_deadline_ms = 3;
   DriveClient& client = bench.add(config);
-  bench.drive().abort_write = std::make_pair(std::uint16_t{0x1400}, canopen::sdo_abort::no_subindex);
+  bench.drive().faults().abort_sdo_index = 0x1400;
+  bench.drive().faults().abort_sdo_code = canopen::sdo_abort::no_subindex;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   ASSERT_EQ(client.step(), DriveStep::failed);
@@ -230,13 +238,13 @@ TEST(Cia402Drive, DriveWithoutRpdoDeadlineMonitoringFailsTheStartUp) {
   EXPECT_NE(message.find("the drive lacks RPDO deadline monitoring (0x1400:05 event timer)"), std::string::npos)
       << message;
   EXPECT_NE(message.find("0x6007"), std::string::npos) << message;
-  EXPECT_EQ(bench.drive().nmt_received.size(), 1U);  // never started: no torque without the deadline
+  EXPECT_EQ(bench.log().nmt_received.size(), 1U);  // never started: no torque without the deadline
 }
 
 TEST(Cia402Drive, SdoTimeoutFailsAndAbortsTheTransfer) {
   Bench bench;
   DriveClient& client = bench.add(config_for(3));
-  bench.drive().silent_on_write = 0x1017;
+  bench.drive().faults().silent_sdo_index = 0x1017;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::failed);
@@ -244,7 +252,7 @@ TEST(Cia402Drive, SdoTimeoutFailsAndAbortsTheTransfer) {
   EXPECT_EQ(client.failure_message(),
             "node 3: SDO write 0x1017:00 = 100 timed out: no response within 100 ms");
   // The last frame the drive saw is the client's abort 0x05040000 for 0x1017:00.
-  const CanFrame& last = bench.drive().frames_received.back();
+  const CanFrame& last = bench.frames_to_drives().back();
   EXPECT_EQ(last.id, 0x603U);
   const std::vector<std::uint8_t> bytes(last.data.begin(), last.data.begin() + last.size);
   EXPECT_EQ(bytes, (std::vector<std::uint8_t>{0x80, 0x17, 0x10, 0x00, 0x00, 0x00, 0x04, 0x05}));
@@ -253,7 +261,7 @@ TEST(Cia402Drive, SdoTimeoutFailsAndAbortsTheTransfer) {
 TEST(Cia402Drive, FaultDuringEnableNamesStepStatuswordAndEmcy) {
   Bench bench;
   DriveClient& client = bench.add(config_for(4));
-  bench.drive().fault_on_enable = true;
+  bench.drive().faults().fault_on_enable = true;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::failed);
@@ -262,12 +270,12 @@ TEST(Cia402Drive, FaultDuringEnableNamesStepStatuswordAndEmcy) {
   EXPECT_EQ(client.failure().statusword, 0x0218);
   EXPECT_EQ(
       client.failure_message(),
-      "node 4: fault during enable operation (statusword 0x0218); last EMCY 0x2310 continuous "
-      "over-current (error register 0x03, vendor 00 00 00 00 00)");
+      "node 4: fault during enable operation (statusword 0x0218); error code (0x603F) 0x2310 continuous "
+      "over-current; last EMCY 0x2310 continuous over-current (error register 0x03, vendor 00 00 00 00 00)");
   // Defined state: the client followed up with disable voltage and zero torque.
   bench.cycle();
-  EXPECT_EQ(bench.drive().controlwords_applied.back(), 0x0000);
-  EXPECT_EQ(bench.drive().last_target_torque, 0);
+  EXPECT_EQ(bench.log().controlwords_applied.back(), 0x0000);
+  EXPECT_EQ(bench.drive().target_torque_per_mille(), 0);
 }
 
 TEST(Cia402Drive, HeartbeatLostInOperation) {
@@ -277,7 +285,7 @@ TEST(Cia402Drive, HeartbeatLostInOperation) {
   bench.run_until_idle();
   ASSERT_EQ(client.step(), DriveStep::operation_enabled);
   for (int i = 0; i < 150; ++i) bench.cycle();  // at least one heartbeat reports operational
-  bench.drive().heartbeat_stops_at_ns = bench.now;
+  bench.drive().faults().heartbeat = false;  // stops producing now
   int cycles = 0;
   while (!client.failed() && cycles < 1000) {
     bench.cycle();
@@ -295,8 +303,8 @@ TEST(Cia402Drive, HeartbeatLostInOperation) {
 TEST(Cia402Drive, HeartbeatNeverStartsAfterProducerWrite) {
   Bench bench;
   DriveClient& client = bench.add(config_for(6));
-  bench.drive().heartbeat_stops_at_ns = 0;  // accepts 0x1017 but never produces
-  bench.drive().ignores_switch_on = true;   // keeps the start-up waiting long enough
+  bench.drive().faults().heartbeat = false;         // accepts 0x1017 but never produces
+  bench.drive().faults().ignores_switch_on = true;  // keeps the start-up waiting long enough
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.failure().reason, FailureReason::heartbeat_lost);
@@ -310,7 +318,7 @@ TEST(Cia402Drive, StateTimeoutNamesTargetAndStatusword) {
   DriveConfig config = config_for(7, "master axis 1");
   config.heartbeat_producer_ms = 0;  // no heartbeat monitoring: the state timeout must fire
   DriveClient& client = bench.add(config);
-  bench.drive().ignores_switch_on = true;
+  bench.drive().faults().ignores_switch_on = true;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.failure().reason, FailureReason::state_timeout);
@@ -323,7 +331,7 @@ TEST(Cia402Drive, StateTimeoutNamesTargetAndStatusword) {
 TEST(Cia402Drive, NoTpdoAfterNmtStart) {
   Bench bench;
   DriveClient& client = bench.add(config_for(8));
-  bench.drive().sends_tpdos = false;
+  bench.drive().faults().tpdos = false;
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.failure().reason, FailureReason::no_feedback);
@@ -332,28 +340,35 @@ TEST(Cia402Drive, NoTpdoAfterNmtStart) {
             "node 8: no statusword (TPDO1 0x188) within 500 ms after NMT start");
 }
 
+// A drive in fault from power-on (the emulator's fault_at_power_on quirk).
+sim::DriveNodeOptions in_fault(bool clearable) {
+  sim::DriveNodeOptions drive;
+  drive.quirks.fault_at_power_on = 0x7121;
+  drive.quirks.fault_clearable = clearable;
+  return drive;
+}
+
 TEST(Cia402Drive, StartsInFaultResetsOnARisingEdgeThenEnables) {
   Bench bench;
-  DriveClient& client = bench.add(config_for(9));
-  bench.drive().power = FakeDrive::Power::fault;
+  DriveClient& client = bench.add(config_for(9), in_fault(true));
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
-  EXPECT_EQ(bench.drive().controlwords_applied,
+  EXPECT_EQ(bench.log().controlwords_applied,
             (std::vector<std::uint16_t>{0x00, 0x80, 0x06, 0x07, 0x0F}));
 }
 
 TEST(Cia402Drive, StickyFaultIsReported) {
   Bench bench;
-  DriveClient& client = bench.add(config_for(9));
-  bench.drive().power = FakeDrive::Power::fault;
-  bench.drive().fault_sticky = true;
+  DriveClient& client = bench.add(config_for(9), in_fault(false));
+  bench.drive().faults().missing_objects = {0x603F};  // no error code to read: the EMCY says it
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.failure().reason, FailureReason::fault_not_cleared);
   EXPECT_EQ(client.failure().step, DriveStep::fault_reset);
   EXPECT_EQ(client.failure_message(),
-            "node 9: fault reset did not clear the fault within 500 ms (statusword 0x0218)");
+            "node 9: fault reset did not clear the fault within 500 ms (statusword 0x0218); last EMCY 0x7121 "
+            "motor blocked (error register 0x01, vendor 00 00 00 00 00)");
 }
 
 TEST(Cia402Drive, QuickStopThenEnableAgain) {
@@ -365,13 +380,13 @@ TEST(Cia402Drive, QuickStopThenEnableAgain) {
   ASSERT_TRUE(client.begin_quick_stop(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::quick_stopped);
-  EXPECT_EQ(bench.drive().power, FakeDrive::Power::quick_stop_active);
-  EXPECT_EQ(bench.drive().controlwords_applied.back(), 0x02);
+  EXPECT_EQ(bench.drive().drive_state(), DriveState::quick_stop_active);
+  EXPECT_EQ(bench.log().controlwords_applied.back(), 0x02);
   // Quick stop active is left through disable voltage, then the usual 0x06 -> 0x07 -> 0x0F.
   ASSERT_TRUE(client.begin_enable(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
-  EXPECT_EQ(bench.drive().controlwords_applied,
+  EXPECT_EQ(bench.log().controlwords_applied,
             (std::vector<std::uint16_t>{0x06, 0x07, 0x0F, 0x02, 0x00, 0x06, 0x07, 0x0F}));
 }
 
@@ -381,7 +396,7 @@ TEST(Cia402Drive, FaultInOperationThenFaultReset) {
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.run_until_idle();
   ASSERT_EQ(client.step(), DriveStep::operation_enabled);
-  bench.drive().go_fault();
+  bench.drive().inject_fault(0x2310, bench.now);
   bench.cycle();
   bench.cycle();
   EXPECT_EQ(client.failure().reason, FailureReason::drive_fault);
@@ -392,7 +407,7 @@ TEST(Cia402Drive, FaultInOperationThenFaultReset) {
   ASSERT_TRUE(client.begin_fault_reset(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::disabled);
-  EXPECT_EQ(bench.drive().power, FakeDrive::Power::switch_on_disabled);
+  EXPECT_EQ(bench.drive().drive_state(), DriveState::switch_on_disabled);
   ASSERT_TRUE(client.begin_enable(bench.now));
   bench.run_until_idle();
   EXPECT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
@@ -429,9 +444,9 @@ TEST(Cia402Drive, ManyDrivesStartInParallelAndFailuresStayPerNode) {
   bench.add(config_for(2, "master axis 1"));
   bench.add(config_for(3, "slave axis 0"));
   bench.add(config_for(4, "slave axis 1"));
-  bench.drive(2).abort_write =
-      std::make_pair(std::uint16_t{0x6060}, canopen::sdo_abort::value_range);
-  for (auto& c : bench.clients) ASSERT_TRUE(c->begin_startup(bench.now));
+  bench.drive(2).faults().abort_sdo_index = 0x6060;
+  bench.drive(2).faults().abort_sdo_code = canopen::sdo_abort::value_range;
+  for (std::size_t i = 0; i < bench.size(); ++i) ASSERT_TRUE(bench.client(i).begin_startup(bench.now));
   const int cycles = bench.run_until_idle();
   EXPECT_LT(cycles, 20);  // in parallel: a handful of periods, not four sequential start-ups
   EXPECT_EQ(bench.client(0).step(), DriveStep::operation_enabled);
@@ -447,7 +462,7 @@ TEST(Cia402Drive, ManyDrivesStartInParallelAndFailuresStayPerNode) {
 TEST(Cia402Drive, MalformedAndForeignFramesAreCountedAndIgnored) {
   Bench bench;
   DriveClient& client = bench.add(config_for(3));
-  bench.drive().silent_on_write = 0x6060;  // park the client in the configuration step
+  bench.drive().faults().silent_sdo_index = 0x6060;  // park the client in the configuration step
   ASSERT_TRUE(client.begin_startup(bench.now));
   bench.cycle();
   bench.cycle();

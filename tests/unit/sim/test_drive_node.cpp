@@ -292,7 +292,7 @@ TEST(DriveNodeSdo, UploadsEveryReadableObjectByteForByte) {
       {0x1800, 1, 0x43, 0x185},      {0x1800, 2, 0x4F, 1},          {0x1801, 1, 0x43, 0x285},
       {0x1801, 2, 0x4F, 1},          {0x1A00, 0, 0x4F, 2},          {0x1A00, 1, 0x43, 0x60410010},
       {0x1A00, 2, 0x43, 0x60640020}, {0x1A01, 0, 0x4F, 2},          {0x1A01, 1, 0x43, 0x606C0020},
-      {0x1A01, 2, 0x43, 0x60770010}, {0x6040, 0, 0x4B, 0},          {0x6041, 0, 0x4B, 0x0240},
+      {0x1A01, 2, 0x43, 0x60770010}, {0x6040, 0, 0x4B, 0},          {0x6041, 0, 0x4B, 0x0250},
       {0x6060, 0, 0x4F, 0},          {0x6061, 0, 0x4F, 0},          {0x6064, 0, 0x43, 0xFFFE1DC0},
       {0x606C, 0, 0x43, 789},        {0x6071, 0, 0x4B, 0},          {0x6076, 0, 0x43, 1500},
       {0x6077, 0, 0x4B, 0},
@@ -370,6 +370,28 @@ TEST(DriveNodeSdo, FaultInjectionAbortsTheChosenObject) {
   bench.node().faults().abort_sdo_code = 0x08000020;
   EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2B, 0x1017, 0, 100))), sdo_bytes(0x80, 0x1017, 0, 0x08000020));
   EXPECT_EQ(bench.node().heartbeat_producer_ms(), 0);
+}
+
+// The knobs the drive client's tests use (tests/unit/drivers/cia402_bench.hpp): silence, objects
+// the drive lacks, a value it keeps against the write.
+TEST(DriveNodeSdo, FaultInjectionSilenceMissingObjectsAndKeptValues) {
+  NodeBench bench;
+  bench.node().faults().silent_sdo_index = 0x1017;
+  bench.take();
+  (void)bench.feed(drivers::canopen::encode_sdo(
+      {drivers::canopen::SdoKind::download_request, kNode, 0x1017, 0, 100, 2, 0}, true));
+  EXPECT_TRUE(bench.take().empty());
+  EXPECT_EQ(bench.node().heartbeat_producer_ms(), 0);
+  bench.node().faults().missing_objects = {0x6502, 0x1018};
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x1018, 1))), sdo_bytes(0x80, 0x1018, 1, 0x06020000));
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x40, 0x6502, 0))), sdo_bytes(0x80, 0x6502, 0, 0x06020000));
+  EXPECT_EQ(bench.answer(sdo_request(0x40, 0x1000, 0)).data[0], 0x43);  // the others are there
+  bench.node().faults().keeps_sdo_index = 0x6072;
+  bench.node().faults().keeps_sdo_value = 4000;
+  bench.sdo_write_ok(0x6072, 0, 5000, 2);  // confirmed...
+  EXPECT_EQ(bench.node().max_torque_per_mille(), 4000);  // ...but kept
+  EXPECT_EQ(bytes_of(bench.answer(sdo_request(0x2B, 0x6072, 0, 0x8000))), sdo_bytes(0x80, 0x6072, 0, 0x06090031))
+      << "the range is still checked";
 }
 
 TEST(DriveNodeSdo, PdoMappingObjectsAcceptTheDefaultMappingOnly) {
@@ -551,6 +573,40 @@ TEST(DriveNodeStateMachine, FaultOnEnableKnob) {
   EXPECT_EQ(bench.node().drive_state(), DriveState::fault);
   ASSERT_GE(frames.size(), 1U);
   EXPECT_EQ(bytes_of(frames[0]), (Bytes{0x10, 0x23, 0x03, 0, 0, 0, 0, 0}));
+}
+
+TEST(DriveNodeStateMachine, IgnoresSwitchOnKnobAndQuickStopInput) {
+  NodeBench bench;
+  bench.node().faults().ignores_switch_on = true;
+  bench.make_operational();
+  bench.command(0x06);
+  EXPECT_EQ(bench.node().drive_state(), DriveState::ready_to_switch_on);
+  bench.command(0x07);
+  EXPECT_EQ(bench.node().drive_state(), DriveState::ready_to_switch_on);
+  bench.command(0x0F);
+  EXPECT_EQ(bench.node().drive_state(), DriveState::ready_to_switch_on);
+  bench.node().faults().ignores_switch_on = false;
+  bench.command(0x07);
+  EXPECT_EQ(bench.node().drive_state(), DriveState::switched_on);
+  bench.node().quick_stop_input(bench.now());  // not enabled: nothing
+  EXPECT_EQ(bench.node().drive_state(), DriveState::switched_on);
+  bench.command(0x0F);
+  ASSERT_EQ(bench.node().drive_state(), DriveState::operation_enabled);
+  bench.node().quick_stop_input(bench.now());
+  EXPECT_EQ(bench.node().drive_state(), DriveState::quick_stop_active);
+  EXPECT_EQ(bench.node().statusword() & 0x6FU, 0x07U);
+}
+
+// Switch on disabled shows the supply (bit 4) unless STO is low, so that the two can be told
+// apart; a quirk switched while running shows at once.
+TEST(DriveNodeStateMachine, VoltageEnabledFromSwitchOnDisabledUnlessStoIsLow) {
+  NodeBench bench;
+  EXPECT_EQ(bench.node().statusword(), 0x0250);
+  bench.node().quirks().voltage_missing = true;
+  EXPECT_EQ(bench.node().statusword(), 0x0240);
+  bench.node().quirks().voltage_missing = false;
+  bench.node().quirks().remote_clear = true;
+  EXPECT_EQ(bench.node().statusword(), 0x0050);
 }
 
 TEST(DriveNodeStateMachine, LeavingNmtOperationalSwitchesThePowerOff) {

@@ -108,6 +108,12 @@ struct DriveNodeFaults {
   std::uint16_t abort_sdo_index = 0;  // != 0: every SDO request to this index is aborted with...
   std::uint32_t abort_sdo_code = drivers::canopen::sdo_abort::general;  // ...this code
   bool fault_on_enable = false;  // enable operation → fault with EMCY 0x2310
+  std::uint16_t silent_sdo_index = 0;  // != 0: SDO requests to this index get no answer at all
+  // Objects the drive lacks (0: unused): requests abort with 0x06020000, as for any unknown one.
+  std::array<std::uint16_t, 4> missing_objects{};
+  std::uint16_t keeps_sdo_index = 0;  // != 0: a valid write to this index is confirmed, but...
+  std::uint32_t keeps_sdo_value = 0;  // ...the object takes this value (a drive that clamps silently)
+  bool ignores_switch_on = false;  // switch on (transition 3) is not carried out: stays ready
 };
 
 struct DriveNodeCounters {
@@ -161,7 +167,14 @@ class DriveNode {
 
   // Enters fault now: zero torque, EMCY `error_code`, error register set.
   void inject_fault(std::uint16_t error_code, std::int64_t now_ns) noexcept;
+  // The drive's own quick-stop input (a switch, not the bus): operation enabled → quick stop
+  // active now; in any other state nothing happens.
+  void quick_stop_input(std::int64_t now_ns) noexcept;
   [[nodiscard]] DriveNodeFaults& faults() noexcept { return faults_; }
+  // The quirks, changed while running: remote_clear (switched to local control), voltage_missing
+  // (STO pulled, released), the statusword bits and slow_transitions_ms take effect at the next
+  // event; fault_at_power_on and late_boot_ms at the next reset or boot.
+  [[nodiscard]] DriveQuirks& quirks() noexcept { return options_.quirks; }
 
   // ---- observation
   [[nodiscard]] drivers::canopen::NodeId node() const noexcept { return options_.node; }
