@@ -169,7 +169,12 @@ if both_running cut; then
     if [ -z "$silence" ]; then why="${why}$s stopped by '$cause', not by the peer's silence; "
     elif [ "$silence" -gt "$limit" ]; then why="${why}$s stopped after $silence ms of silence (limit $limit ms); "; fi
   done
-  [ "$seen_ms" -le $((timeout_ms + VCAN_SLACK_MS)) ] || why="${why}both stops seen only $seen_ms ms after the cut (limit $((timeout_ms + VCAN_SLACK_MS)) ms); "
+  # From outside, in wall time: the bound that counts is each side's own measured silence above;
+  # this one only catches a stop that came late in wall time however it was measured. It allows
+  # twice the slack: the shell that watches both logs is itself scheduled late in a loaded VM
+  # (1120 ms seen under stress-ng --cpu 1, both sides' own silence within their limit).
+  seen_limit=$((timeout_ms + 2 * VCAN_SLACK_MS))
+  [ "$seen_ms" -le "$seen_limit" ] || why="${why}both stops seen only $seen_ms ms after the cut (limit $seen_limit ms); "
 else
   stop_pid "$M_PID"; stop_pid "$S_PID"
   why="not both running within 60 s; "

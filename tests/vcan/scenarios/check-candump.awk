@@ -61,6 +61,8 @@ FNR == NR {  # the expectations
   next
 }
 
+$1 == "DROPCOUNT:" { capture_drops += $3; next }  # candump -d: frames its socket dropped
+
 {  # "(sec.usec) iface ID#DATA"
   ts = $1; gsub(/[()]/, "", ts)
   split(ts, tp, ".")
@@ -187,6 +189,10 @@ function answered_all(syncs, got) { return syncs > 0 && got >= syncs - 2 && got 
 END {
   failures = 0
   if (rate_hz == "") { print "CHECK expectations FAIL no rate_hz in the expect file"; print "CHECK-END 1"; exit 1 }
+  # A frame candump's socket dropped is missing from every check below: say so first, as its own
+  # failure, so that a MISSING further down is not read as teleopd's.
+  check("capture", capture_drops == 0, capture_drops == 0 ? "candump dropped no frame" : \
+        sprintf("candump dropped %d frames (receive buffer full): the capture is incomplete", capture_drops))
   if (sync_rate_min == "") sync_rate_min = 0.5
   if (tpdo_miss_max == "") tpdo_miss_max = -1
   printf "capture: %d frames (%d error frames) over %.2f s\n", lines, error_frames, t

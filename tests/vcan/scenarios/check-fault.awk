@@ -27,6 +27,7 @@ BEGIN {
   ns = split(sensors, sl, " "); for (i = 1; i <= ns; i++) issensor[sl[i] + 0] = 1
   master += 0
 }
+$1 == "DROPCOUNT:" { next }  # candump -d's report (check-candump.awk counts it)
 {
   ts = $1; gsub(/[()]/, "", ts); split(ts, tp, ".")
   if (NR == 1) t0 = tp[1]

@@ -28,6 +28,7 @@ BEGIN {
   nd = split(drives, dl, " "); for (i = 1; i <= nd; i++) isdrive[dl[i] + 0] = 1
   op = -1
 }
+$1 == "DROPCOUNT:" { next }  # candump -d's report (check-candump.awk counts it)
 {
   ts = $1; gsub(/[()]/, "", ts); split(ts, tp, ".")
   if (NR == 1) t0 = tp[1]

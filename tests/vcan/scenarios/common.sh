@@ -103,7 +103,10 @@ start_candump() {
   # shellcheck disable=SC2086
   # (-L with -e is refused: the error mask in the filter is enough, error frames are logged as
   # 200000xx#...)
-  candump -L $_args >"$_out" 2>"$_out.err" &
+  # -r: a 4 MiB receive buffer (root in the VM: beyond rmem_max), so that a loaded VM that does
+  # not schedule candump for a while loses no frame; -d: what it lost anyway (DROPCOUNT lines,
+  # check-candump.awk's "capture" check).
+  candump -d -r 4194304 -L $_args >"$_out" 2>"$_out.err" &
   CANDUMP_PID=$!
   sleep 0.3  # let it bind before traffic starts
   alive "$CANDUMP_PID" || { echo "candump -L$_args did not start:"; cat "$_out.err"; }
