@@ -287,17 +287,20 @@ plant_passivity() {
 #     time). The run's start-up takes more plant time under TCG, so operation begins at another
 #     phase of the user's sinusoid: figures are taken per metre of the master's path. The slave's
 #     path and its friction dissipated, per metre of the master's, within VCAN_MOTION_TOLERANCE
-#     (0.4: 40 %) of virtual time's; the tracking error's RMS within that plus 10 mm; and in
-#     virtual time the slave follows: its path at least half the master's.
+#     (0.5: 50 %) of virtual time's; the tracking error's RMS within that plus 10 mm; and in
+#     virtual time the slave follows: its path at least half the master's. The run falls short
+#     by about 1.2 times its fraction of held cycles (below); a slave the limiter stills falls
+#     short by 90 % and more (a_max 50 at the VM's deadline: -95 %).
 #     Virtual time holds no sample; a run that held its feedback in more than VCAN_MOTION_MAX_HELD
 #     (0.3) of its running cycles (summary: missed_feedback / running_cycles) books each of those
 #     at its worst case, and its slave is slower by design: its motion is reported, not compared,
 #     and the result line says so (run-all counts the runs compared).
-#     Measured in a loaded VM at 125 Hz (a quarter of the samples held): path -11 % and -24 %,
-#     friction -24 % and -39 %, RMS +20 % and +36 % (one bus, two buses).
+#     Measured at 125 Hz, friction per metre of the master's against virtual time: -22 % and
+#     -28 % with 26 % and 22 % of the cycles held (a loaded VM), -33 % with 28 % held (CI under
+#     stress-ng --cpu 1; its two-bus run held 59 % and was not compared).
 # Sets PLANT_WHY (failures, "; "-separated, empty when none) and PLANT_DETAIL (the figures).
 : "${VCAN_CREATED_BOUND_J:=0.005}"
-: "${VCAN_MOTION_TOLERANCE:=0.4}"
+: "${VCAN_MOTION_TOLERANCE:=0.5}"
 : "${VCAN_MOTION_MAX_HELD:=0.3}"
 plant_checks() {
   _d=$1
