@@ -19,7 +19,9 @@ add_executable(fuzz_canopen_decoders
   ${TELEOP_DRIVERS_DIR}/src/canopen_heartbeat.cpp
   ${TELEOP_DRIVERS_DIR}/src/canopen_emcy.cpp
   ${TELEOP_DRIVERS_DIR}/src/cia402_cyclic.cpp
+  ${TELEOP_DRIVERS_DIR}/src/cia402_boot_plan.cpp
   ${TELEOP_DRIVERS_DIR}/src/cia402_drive.cpp
+  ${TELEOP_DRIVERS_DIR}/src/cia402_failure_text.cpp
   ${TELEOP_DRIVERS_DIR}/src/force_sensor.cpp
 )
 target_include_directories(fuzz_canopen_decoders PRIVATE ${TELEOP_DRIVERS_DIR}/include)
