@@ -9,6 +9,7 @@
 #include "config_text.hpp"
 #include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/drivers/canopen/eds.hpp"
+#include "teleop/drivers/canopen/sdo_types.hpp"
 #include "teleop/drivers/cia402/cyclic.hpp"
 #include "teleop/drivers/cia402/statusword.hpp"
 
@@ -17,26 +18,6 @@ namespace {
 
 using drivers::canopen::DataType;
 using drivers::cia402::IdentityField;
-
-// The integer types an `sdo:` entry may have (expedited SDO: at most 4 bytes), by the names CiA
-// 301 and EDS files use and by the short ones.
-struct TypeName {
-  const char* cia;
-  const char* brief;
-  DataType type;
-};
-constexpr TypeName kTypes[] = {
-    {"BOOLEAN", "bool", DataType::boolean},     {"INTEGER8", "i8", DataType::integer8},
-    {"INTEGER16", "i16", DataType::integer16},  {"INTEGER32", "i32", DataType::integer32},
-    {"UNSIGNED8", "u8", DataType::unsigned8},   {"UNSIGNED16", "u16", DataType::unsigned16},
-    {"UNSIGNED32", "u32", DataType::unsigned32},
-};
-
-std::string type_names() {
-  std::string out;
-  for (const auto& t : kTypes) out += std::string(out.empty() ? "" : ", ") + t.brief + " (" + t.cia + ")";
-  return out;
-}
 
 std::string object_text(std::uint16_t index, std::uint8_t sub) {
   char text[16];
@@ -74,11 +55,8 @@ void read_drive_setup(const Section& s, AxisConfig& a) {
       entry.index = static_cast<std::uint16_t>(e.integer_in("index", drivers::canopen::object::communication_area_first, 0xFFFF));
       entry.subindex = static_cast<std::uint8_t>(e.integer_in_or("sub", 0, 0xFF, 0));
       const std::string type = e.text("type");
-      const TypeName* found = nullptr;
-      for (const auto& t : kTypes) {
-        if (type == t.cia || type == t.brief) found = &t;
-      }
-      e.require("type", found != nullptr, "an integer type of at most 4 bytes: " + type_names());
+      const drivers::canopen::SdoTypeName* found = drivers::canopen::find_sdo_integer_type(type);
+      e.require("type", found != nullptr, "an integer type of at most 4 bytes: " + drivers::canopen::sdo_integer_type_names());
       entry.type = found->type;
       const std::int64_t lo = *drivers::canopen::data_type_min(entry.type);
       const std::int64_t hi = *drivers::canopen::data_type_max(entry.type);

@@ -32,6 +32,8 @@ constexpr std::size_t kMaxSocketPath = 107;    // sizeof(sockaddr_un::sun_path) 
 constexpr long kMaxCobId = 0x7FF;              // 11-bit identifiers
 constexpr long kMaxTimeoutMs = 600'000;
 
+}  // namespace
+
 // Linux dev_valid_name(): 1..15 bytes, not "." or "..", no '/', ':' or white space.
 bool valid_interface(const std::string& name) {
   if (name == "sim") return true;
@@ -40,6 +42,8 @@ bool valid_interface(const std::string& name) {
     return c == '/' || c == ':' || static_cast<unsigned char>(c) <= ' ' || c == 0x7F;
   });
 }
+
+namespace {
 
 // Where each parsed item came from, for the consistency checks that follow the reading.
 struct Sources {

@@ -46,6 +46,10 @@ struct RealtimeConfig {
   bool operator==(const RealtimeConfig&) const = default;
 };
 
+// A bus's `interface`: "sim", or a Linux network interface name (1..15 bytes, not "." or "..",
+// no '/', ':' or white space). The config reader and `teleopd scan --bus` use it.
+[[nodiscard]] bool valid_interface(const std::string& name);
+
 struct BusConfig {
   std::string name;            // referred to by axes and the force sensor
   std::string interface;       // "sim" (in-process emulator over the MemoryBus), or can0, vcan0, ...
