@@ -14,6 +14,8 @@ add_library(teleop_drivers
   src/canopen_eds.cpp
   src/canopen_eds_write.cpp
   src/canopen_sdo_client.cpp
+  src/canopen_sdo_types.cpp
+  src/canopen_node_scan.cpp
   src/canopen_heartbeat.cpp
   src/canopen_emcy.cpp
   src/cia402_units.cpp

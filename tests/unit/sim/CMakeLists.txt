@@ -12,6 +12,7 @@ teleop_add_test(test_emulator
   test_drive_sdo.cpp
   test_drive_quirks.cpp
   test_sim_drives_config.cpp
+  test_node_scan.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_emulator PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
