@@ -9,6 +9,7 @@ add_library(teleop_sim
   src/drive_sdo.cpp
   src/object_dictionary.cpp
   src/force_sensor_node.cpp
+  src/output_directory.cpp
 )
 add_library(teleop::sim ALIAS teleop_sim)
 set_target_properties(teleop_sim PROPERTIES EXPORT_NAME sim)

@@ -10,6 +10,7 @@
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/error.hpp"
 #include "teleop/sim/object_dictionary.hpp"
+#include "teleop/sim/output_directory.hpp"
 
 namespace teleop::sim {
 
@@ -52,6 +53,7 @@ std::vector<EdsExport> drive_eds_files(const EmulatorSetup& setup) {
 
 std::vector<std::string> write_drive_eds_files(const EmulatorSetup& setup, const std::string& dir) {
   std::vector<std::string> paths;
+  make_output_directory(dir, "--write-eds");
   for (const EdsExport& file : drive_eds_files(setup)) {
     const std::string path = dir + "/" + file.file_name;
     std::ofstream out(path, std::ios::binary | std::ios::trunc);

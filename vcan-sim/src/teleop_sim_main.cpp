@@ -23,6 +23,7 @@
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/sim/delay_experiment.hpp"
 #include "teleop/sim/experiments.hpp"
+#include "teleop/sim/output_directory.hpp"
 #include "teleop/config/control_config.hpp"
 #include "teleop/json.hpp"
 #include "teleop/error.hpp"
@@ -377,7 +378,7 @@ int main(int argc, char** argv) {
       }
     }
     cfg.controller.validate();
-    std::filesystem::create_directories(o.out);
+    teleop::sim::make_output_directory(o.out.string(), "--out");
     if (o.command == "fig4") write_fig4(o, cfg);
     else if (o.command == "sec5") write_sec5(o, cfg);
     else if (o.command == "sweep") write_sweep(o, cfg);

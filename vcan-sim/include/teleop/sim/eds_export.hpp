@@ -18,7 +18,8 @@ struct EdsExport {
 // Throws a parameter Error as DeviceEmulator does for a bad setup.
 [[nodiscard]] std::vector<EdsExport> drive_eds_files(const EmulatorSetup& setup);
 
-// Writes them into `dir` (which must exist); returns the paths written. Throws Error(system).
+// Writes them into `dir`, created if missing (output_directory.hpp); returns the paths written.
+// Throws Error(system).
 std::vector<std::string> write_drive_eds_files(const EmulatorSetup& setup, const std::string& dir);
 
 }  // namespace teleop::sim
