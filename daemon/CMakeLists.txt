@@ -66,7 +66,7 @@ install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # --- cycle (lead) ---
 pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-add_executable(teleopd src/teleopd_main.cpp src/runner.cpp src/virtual_time_run.cpp src/calibration_run.cpp src/allocation_counter.cpp)
+add_executable(teleopd src/teleopd_main.cpp src/bringup.cpp src/bringup_bus.cpp src/runner.cpp src/virtual_time_run.cpp src/calibration_run.cpp src/allocation_counter.cpp)
 target_link_libraries(teleopd PRIVATE teleop::daemon teleop::config teleop::emulator_config PkgConfig::LIBSYSTEMD teleop_build_flags)
 # The calibration plot tool: installed beside bin/ (share/teleopd), else this source tree's.
 target_compile_definitions(teleopd PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -3,6 +3,9 @@
 //   teleopd --check-config FILE
 //   teleopd --virtual-time --config FILE [--duration S] [--seed N]
 //   teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]
+//   teleopd scan (--bus IFACE | --config FILE [--bus NAME]) [--timeout-ms N]
+//   teleopd sdo read|write (--bus IFACE | --config FILE [--bus NAME]) --node N --index I [--sub S]
+//               [--type T] [--timeout-ms N] [VALUE]
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
@@ -10,12 +13,14 @@
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/bringup.hpp"
+#include "teleop/error.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/runner.hpp"
-#include "teleop/daemon/virtual_time_run.hpp"
 #include "teleop/daemon/virtual_time_run.hpp"
 
 namespace {
@@ -27,7 +32,11 @@ constexpr const char* kUsage =
     "                                    # the cycle against the emulated devices, in virtual time\n"
     "       teleopd calibrate --config FILE --out DIR [--axes slave|master|all] [--quick]\n"
     "                                    # measure friction and noise, write DIR/calibration.yaml\n"
-    "       teleopd --list-keys          # every number the config accepts: unit, range, tunable\n";
+    "       teleopd --list-keys          # every number the config accepts: unit, range, tunable\n"
+    "       teleopd scan (--bus IFACE | --config FILE [--bus NAME]) [--timeout-ms N]\n"
+    "                                    # every node that answers: identity, name, modes, fit\n"
+    "       teleopd sdo read|write (--bus IFACE | --config FILE [--bus NAME]) --node N --index 0xXXXX\n"
+    "                   [--sub S] [--type u8|u16|u32|i8|i16|i32|bool|str|hex] [--timeout-ms N] [VALUE]\n";
 
 int usage(const std::string& problem) {
   std::fprintf(stderr, "teleopd: %s\n%s", problem.c_str(), kUsage);
@@ -36,7 +45,24 @@ int usage(const std::string& problem) {
 
 }  // namespace
 
+// teleopd scan / sdo: the bring-up tools (bringup.hpp).
+int bringup(const std::string& command, int argc, char** argv) {
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  try {
+    return command == "scan" ? teleop::daemon::scan_command(args, std::cout, std::cerr)
+                             : teleop::daemon::sdo_command(args, std::cout, std::cerr);
+  } catch (const teleop::Error& e) {
+    if (e.kind() == teleop::ErrorKind::usage) return usage(command + " " + e.what());
+    std::fprintf(stderr, "teleopd %s: %s\n", command.c_str(), e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "teleopd %s: %s\n", command.c_str(), e.what());
+    return 1;
+  }
+}
+
 int main(int argc, char** argv) {
+  if (argc > 1 && (std::string(argv[1]) == "scan" || std::string(argv[1]) == "sdo")) return bringup(argv[1], argc, argv);
   teleop::daemon::RunOptions options;
   std::string check;
   bool virtual_time = false;

@@ -6,6 +6,15 @@ target_link_libraries(test_integration PRIVATE teleop::daemon teleop::emulator_c
   teleop_build_flags)
 gtest_discover_tests(test_integration DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration)
 
+# teleopd scan and sdo (bringup.hpp) on the in-process emulator: built from teleopd's own sources
+# (they need the emulator, which teleop::daemon does not link).
+add_executable(test_bringup test_bringup.cpp ${PROJECT_SOURCE_DIR}/daemon/src/bringup.cpp
+  ${PROJECT_SOURCE_DIR}/daemon/src/bringup_bus.cpp)
+target_compile_definitions(test_bringup PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(test_bringup PRIVATE teleop::daemon teleop::emulator_config GTest::gtest GTest::gtest_main
+  teleop_build_flags)
+gtest_discover_tests(test_bringup DISCOVERY_TIMEOUT 60 PROPERTIES LABELS integration)
+
 # teleopd as systemd runs it (NOTIFY_SOCKET read by the test): READY=1 only in operation, never
 # on a failed start-up; teleopctl stop beside 20 silent control-socket clients.
 add_executable(test_teleopd_service test_teleopd_service.cpp)
@@ -75,3 +84,11 @@ set_tests_properties(teleopd_two_pc PROPERTIES LABELS integration TIMEOUT 120 RU
 add_test(NAME teleopctl_links_only_the_protocol
   COMMAND sh -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | grep -E 'libyaml-cpp|libddsc|libsocketcan'" $<TARGET_FILE:teleopctl>)
 set_tests_properties(teleopctl_links_only_the_protocol PROPERTIES LABELS integration)
+
+# teleopd scan and sdo as processes on the in-process emulator: the nodes with identity and modes,
+# reads that match the EDS teleop-vcan-sim writes (into a directory it creates), aborts in words,
+# refused while a run holds the bus (its pid named), and a held interface lock (bringup_cli.sh).
+add_test(NAME teleopd_bringup
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bringup_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleop-vcan-sim>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_bringup PROPERTIES LABELS integration TIMEOUT 120)
