@@ -4,7 +4,8 @@
 #   1. teleop-vcan-sim --write-eds into a directory that does not exist yet: created;
 #   2. scan lists the two drives and the force sensor, with identity, name and modes, and the fit;
 #   3. sdo read of 0x1018:1-3, 0x1008 and 0x6502 returns what the EDS of the same node says;
-#   4. an abort in words (exit 1), a bad value refused before any bus (exit 2);
+#   4. a segmented write (the emulator's label 0x2002), an abort in words (exit 1), a bad value
+#      refused before any bus (exit 2);
 #   5. while a teleopd run holds the config's buses, scan and sdo are refused naming its pid;
 #      a SocketCAN interface whose lock is held (as a run holds it) is refused before the socket.
 #   bringup_cli.sh TELEOPD TELEOP_VCAN_SIM REPO_ROOT
@@ -80,13 +81,17 @@ rc=$?
 "$teleopd" sdo write --config "$cfg" --node 2 --index 0x6072 --type u16 70000 >"$work/bad.out" 2>"$work/bad.err"
 rc_bad=$?
 set -e
+"$teleopd" sdo write --config "$cfg" --node 2 --index 0x2002 --type str "left arm" >"$work/label.out" 2>"$work/label.err" ||
+  fail "sdo write of the label 0x2002: exit status $?"
+grep -qx 'write node=2 index=0x2002 sub=0 result=ok type=str value="left arm" bytes=8 transfer=segmented' "$work/label.out" ||
+  fail "the label's write line"
 [ "$rc" -eq 1 ] || fail "sdo read of a missing object: exit status $rc, expected 1"
 grep -qx 'read node=2 index=0x2000 sub=0 result=abort abort=0x06020000 reason="object does not exist in the object dictionary"' \
   "$work/abort.out" || fail "no abort line in words"
 [ "$rc_bad" -eq 2 ] || fail "sdo write of 70000 as u16: exit status $rc_bad, expected 2"
 grep -qF "VALUE: found '70000', expected an integer of type u16 (0..65535" "$work/bad.err" || fail "no range message"
 [ ! -e "$TELEOPD_LOCK_DIR" ] || [ -z "$(ls -A "$TELEOPD_LOCK_DIR")" ] || fail "a refused value left a lock behind"
-echo "ok: abort in words (exit 1); a bad value refused with its range (exit 2)"
+echo "ok: a segmented write of the label; abort in words (exit 1); a bad value refused with its range (exit 2)"
 
 # 5. Refused while a run holds the bus.
 "$teleopd" --config "$cfg" --duration 60 --no-status-line >"$work/run.out" 2>"$work/run.err" &

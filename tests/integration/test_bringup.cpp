@@ -13,6 +13,8 @@
 #include "teleop/daemon/instance_lock.hpp"
 #include "teleop/drivers/canopen/objects.hpp"
 #include "teleop/error.hpp"
+#include "teleop/sim/drive_node.hpp"
+#include "teleop/sim/object_dictionary.hpp"
 
 namespace {
 
@@ -63,6 +65,23 @@ TEST(Bringup, SegmentedTransfersBothWays) {
                                           std::vector<std::uint8_t>(text.begin(), text.end()));
   EXPECT_TRUE(write.result.segmented);
   EXPECT_EQ(write.result.abort_code, drivers::canopen::sdo_abort::read_only);
+  // The emulator's writable label (0x2002): a segmented download, read back segmented.
+  const std::vector<std::uint8_t> label(text.begin(), text.end());
+  const auto empty = daemon::sdo_upload(buses->bus(0), client, sim::kUserLabelIndex, 0);
+  ASSERT_TRUE(empty.result.ok()) << describe(empty.result);
+  EXPECT_TRUE(empty.data.empty());  // power-on: no label
+  const auto stored = daemon::sdo_download(buses->bus(0), client, sim::kUserLabelIndex, 0, label);
+  ASSERT_TRUE(stored.result.ok()) << describe(stored.result);
+  EXPECT_TRUE(stored.result.segmented);
+  const auto back = daemon::sdo_upload(buses->bus(0), client, sim::kUserLabelIndex, 0);
+  ASSERT_TRUE(back.result.ok()) << describe(back.result);
+  EXPECT_TRUE(back.result.segmented);
+  EXPECT_EQ(back.data, label);
+  // The control: one byte more than the node holds is refused at the initiate, the label stays.
+  const std::vector<std::uint8_t> too_long(sim::DriveNode::kMaxValueBytes + 1, 'x');
+  EXPECT_EQ(daemon::sdo_download(buses->bus(0), client, sim::kUserLabelIndex, 0, too_long).result.abort_code,
+            drivers::canopen::sdo_abort::length_too_high);
+  EXPECT_EQ(daemon::sdo_upload(buses->bus(0), client, sim::kUserLabelIndex, 0).data, label);
 }
 
 TEST(Bringup, ValueTypes) {

@@ -222,8 +222,13 @@ void DriveNode::finish_download(const OdEntry& entry, std::span<const std::uint8
                                 const SdoMessage* last_segment, std::int64_t now_ns) noexcept {
   const std::uint8_t type_size = drivers::canopen::data_type_size(entry.type);
   std::uint32_t code = 0;
-  if (type_size == 0) {
-    code = abort_code::unsupported_access;  // no writable strings in this dictionary
+  if (entry.type == DataType::visible_string) {
+    // The one writable string (kUserLabelIndex): taken as sent, at most kMaxValueBytes (checked
+    // as the segments came in).
+    label_size_ = std::min(bytes.size(), label_.size());
+    std::copy_n(bytes.begin(), label_size_, label_.begin());
+  } else if (type_size == 0) {
+    code = abort_code::unsupported_access;  // no other writable string or domain
   } else if (!size_indicated) {
     // Size not indicated: four bytes are taken, which only fits a 4-byte object.
     if (type_size != 4) code = abort_code::length_mismatch;
@@ -232,7 +237,7 @@ void DriveNode::finish_download(const OdEntry& entry, std::span<const std::uint8
   } else if (bytes.size() < type_size) {
     code = abort_code::length_too_low;
   }
-  if (code == 0) {
+  if (code == 0 && type_size != 0) {
     const std::int64_t value = numeric_value(entry, bytes.first(std::min<std::size_t>(bytes.size(), type_size)));
     if (value < od_low(entry)) code = abort_code::value_too_low;
     if (value > od_high(entry)) code = abort_code::value_too_high;
@@ -265,6 +270,11 @@ std::size_t DriveNode::read_value(const OdEntry& entry, std::span<std::uint8_t> 
     case object::device_name: return copy_text(options_.device_name, out);
     case object::hardware_version: return copy_text(options_.hardware_version, out);
     case object::software_version: return copy_text(options_.software_version, out);
+    case kUserLabelIndex: {
+      const std::size_t n = std::min(label_size_, out.size());
+      std::copy_n(label_.begin(), n, out.begin());
+      return n;
+    }
     default: break;
   }
   const std::size_t n = std::min<std::size_t>(drivers::canopen::data_type_size(entry.type), out.size());
@@ -351,7 +361,7 @@ std::uint32_t DriveNode::write_object(std::uint16_t index, std::uint8_t subindex
     case object::max_torque:
       max_torque_ = static_cast<std::uint16_t>(value);
       return 0;
-    case 0x2001:
+    case kInjectFaultIndex:
       inject_fault(static_cast<std::uint16_t>(value), now_ns);
       return 0;
     default: return abort_code::unsupported_access;  // not reached: the table says read-only

@@ -75,8 +75,10 @@ constexpr OdEntry kDictionary[] = {
     {obj::tpdo_mapping_of(2), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO2 mapping parameter", 0, 2},
     {obj::tpdo_mapping_of(2), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO2 mapping parameter"},
     {obj::tpdo_mapping_of(2), 2, REC, U32, RW, false, "Mapping entry 2", "TPDO2 mapping parameter"},
-    // ---- manufacturer specific: a command object (write only), as many vendors have
-    {0x2001, 0, VAR, U16, WO, false, "Emulator: inject fault (EMCY code)", nullptr, drivers::canopen::emcy_first_error_code, 0xFFFF},
+    // ---- manufacturer specific: a command object (write only) and a writable string (a segmented
+    // download), as many vendors have
+    {kInjectFaultIndex, 0, VAR, U16, WO, false, "Emulator: inject fault (EMCY code)", nullptr, drivers::canopen::emcy_first_error_code, 0xFFFF},
+    {kUserLabelIndex, 0, VAR, STR, RW, false, "Emulator: user label", nullptr},
     // ---- CiA 402 drive profile
     {obj::error_code, 0, VAR, U16, RO, true, "Error code", nullptr},
     {obj::controlword, 0, VAR, U16, RWW, true, "Controlword", nullptr},

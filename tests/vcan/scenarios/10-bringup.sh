@@ -5,8 +5,8 @@
 #                    sensor 10) and nothing else; with --config, the master axis fits (the
 #                    emulated master says it is vendor 0x9A, which its axis expects)
 #   bringup-sdo      `teleopd sdo read` of 0x1018:1-3, 0x6502 and 0x1008 (segmented) returns what
-#                    the EDS `teleop-vcan-sim --write-eds` wrote for the node; write 0x6072 then
-#                    read it back; an abort in words (exit 1)
+#                    the EDS `teleop-vcan-sim --write-eds` wrote for the node; write 0x6072 and
+#                    the label 0x2002 (a string: segmented) and read them back; an abort in words
 #   bringup-refused  while teleopd runs on the interface, scan and sdo are refused naming its pid
 . "$(dirname "$0")/common.sh"
 need_teleop bringup-scan bringup-sdo bringup-refused || exit 0
@@ -76,13 +76,19 @@ before=$(sdo_value 0x6072 0 u16)
   why="${why}write 0x6072 exit status $?; "
 after=$(sdo_value 0x6072 0 u16)
 [ "$after" = 1234 ] && [ "$before" != 1234 ] || why="${why}0x6072 read '$before', wrote 1234, read back '$after'; "
+# The emulator's writable label 0x2002: a segmented download, read back segmented.
+"$TELEOPD" sdo write --bus "$IFACE0" --timeout-ms $TIMEOUT --node 1 --index 0x2002 --type str "left arm, slave side" \
+  >>"$dir/sdo.log" 2>&1 || why="${why}write 0x2002 exit status $?; "
+grep -q 'write node=1 index=0x2002 .*result=ok .*transfer=segmented' "$dir/sdo.log" || why="${why}0x2002 not written segmented; "
+label=$(sdo_value 0x2002 0 str)
+[ "$label" = '"left arm, slave side"' ] || why="${why}0x2002 read back $label; "
 "$TELEOPD" sdo read --bus "$IFACE0" --timeout-ms $TIMEOUT --node 1 --index 0x2000 >>"$dir/sdo.log" 2>&1
 rc=$?
 [ "$rc" -eq 1 ] || why="${why}read of 0x2000: exit status $rc, not 1; "
 grep -qF 'result=abort abort=0x06020000 reason="object does not exist in the object dictionary"' "$dir/sdo.log" ||
   why="${why}no abort in words; "
 if [ -z "$why" ]; then
-  result bringup-sdo PASS "0x1018:1-3, 0x6502, 0x1008 as the EDS; 0x6072 $before -> 1234 round trip; abort in words"
+  result bringup-sdo PASS "0x1018:1-3, 0x6502, 0x1008 as the EDS; 0x6072 $before -> 1234 and 0x2002 $label (segmented) round trips; abort in words"
 else
   show "$dir/sdo.log" "teleopd sdo"
   show "$dir/write-eds.log" "teleop-vcan-sim --write-eds"

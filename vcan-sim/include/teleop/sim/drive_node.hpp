@@ -1,7 +1,8 @@
 #pragma once
 // One emulated CiA 402 drive node on a CanBus (the device side of drivers/cia402/drive.hpp):
 //   - object dictionary: the table of object_dictionary.hpp (CiA 301: 0x1000, 0x1001, 0x1008,
-//     0x1009, 0x100A, 0x1016, 0x1017, 0x1018; the PDO objects; CiA 402: 0x603F, 0x6040, 0x6041,
+//     0x1009, 0x100A, 0x1016, 0x1017, 0x1018; the PDO objects; manufacturer: 0x2001 inject fault,
+//     0x2002 a writable label string; CiA 402: 0x603F, 0x6040, 0x6041,
 //     0x6060, 0x6061, 0x6064, 0x606C, 0x6071, 0x6072, 0x6076, 0x6077, 0x6502), with an SDO server
 //     for expedited and segmented transfers, both directions, that aborts unknown objects
 //     (0x06020000) and sub-indices (0x06090011), writes to read-only objects (0x06010002), reads
@@ -280,6 +281,8 @@ class DriveNode {
 
   // Communication objects.
   std::uint16_t heartbeat_ms_ = 0;      // 0x1017
+  std::array<std::uint8_t, kMaxValueBytes> label_{};  // kUserLabelIndex (empty at power-on)
+  std::size_t label_size_ = 0;
   std::int64_t next_heartbeat_ns_ = 0;
   std::uint32_t consumer_ = 0;          // 0x1016:01
   bool consumer_armed_ = false;         // a heartbeat of the consumer node arrived since configuration

@@ -13,6 +13,10 @@ namespace teleop::sim {
 
 class DriveNode;
 
+// Manufacturer objects of the emulated drive (0x2000-0x5FFF, its own; not CiA's).
+inline constexpr std::uint16_t kInjectFaultIndex = 0x2001;  // U16 wo: inject a fault (EMCY code)
+inline constexpr std::uint16_t kUserLabelIndex = 0x2002;    // VISIBLE_STRING rw: a label, as drives have
+
 struct OdEntry {
   std::uint16_t index;
   std::uint8_t subindex;
