@@ -47,6 +47,7 @@ add_library(teleop_daemon
   src/latency_histogram.cpp
   src/log.cpp
   src/realtime.cpp
+  src/telemetry_stream.cpp
   src/telemetry_worker.cpp
   src/teleoperation_params.cpp
   src/trace_writer.cpp
@@ -60,8 +61,17 @@ target_link_libraries(teleop_daemon PUBLIC teleop::cycle teleop::control_protoco
 install(TARGETS teleop_daemon EXPORT teleopTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 
+# teleopctl view's HTTP server and page: teleopctl's alone (no library of the daemon or the cycle
+# links it). A static library so that the unit tests reach its HTTP parser.
+add_library(teleop_view STATIC src/view/http.cpp src/view/view_server.cpp)
+target_include_directories(teleop_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(teleop_view PUBLIC teleop::control_protocol PRIVATE teleop_build_flags)
+# The page's files: installed beside bin/ (share/teleopd/view), else this source tree's.
+target_compile_definitions(teleop_view PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+install(DIRECTORY view/ DESTINATION ${CMAKE_INSTALL_DATADIR}/teleopd/view)
+
 add_executable(teleopctl src/teleopctl_main.cpp)
-target_link_libraries(teleopctl PRIVATE teleop::control_protocol teleop_build_flags)
+target_link_libraries(teleopctl PRIVATE teleop::control_protocol teleop_view teleop_build_flags)
 install(TARGETS teleopctl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # --- cycle (lead) ---

@@ -17,12 +17,13 @@
 namespace teleop::daemon {
 namespace {
 
-// --- a small JSON reader: enough for the daemon's replies (objects, strings, numbers, bools) ---
+// --- a small JSON reader: enough for the daemon's replies (objects, arrays, strings, numbers, bools) ---
 
 struct JsonValue;
 using JsonObject = std::map<std::string, JsonValue, std::less<>>;
+using JsonArray = std::vector<JsonValue>;
 struct JsonValue {
-  std::variant<std::nullptr_t, bool, double, std::string, std::shared_ptr<JsonObject>> v;
+  std::variant<std::nullptr_t, bool, double, std::string, std::shared_ptr<JsonObject>, std::shared_ptr<JsonArray>> v;
 };
 
 class JsonReader {
@@ -65,6 +66,7 @@ class JsonReader {
     if (pos_ >= s_.size()) fail("unexpected end");
     const char c = s_[pos_];
     if (c == '{') return object();
+    if (c == '[') return array();
     if (c == '"') return JsonValue{string()};
     if (eat_word("true")) return JsonValue{true};
     if (eat_word("false")) return JsonValue{false};
@@ -85,6 +87,17 @@ class JsonReader {
     } while (eat(','));
     if (!eat('}')) fail("expected ',' or '}'");
     return JsonValue{obj};
+  }
+
+  JsonValue array() {
+    ++pos_;  // '['
+    auto arr = std::make_shared<JsonArray>();
+    if (eat(']')) return JsonValue{arr};
+    do {
+      arr->push_back(value());
+    } while (eat(','));
+    if (!eat(']')) fail("expected ',' or ']'");
+    return JsonValue{arr};
   }
 
   std::string string() {
@@ -290,10 +303,10 @@ std::string render_status(const StatusSnapshot& s) {
   return out;
 }
 
-std::string send_request(const std::string& socket_path, std::string_view request,
-                         std::chrono::milliseconds timeout) {
+namespace {
+// A connected control socket (throws ControlClientError, stage connect).
+int connect_control(const std::string& socket_path) {
   using Stage = ControlClientError::Stage;
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
   sockaddr_un addr{};
   addr.sun_family = AF_UNIX;
   if (socket_path.empty() || socket_path.size() >= sizeof addr.sun_path) {
@@ -311,6 +324,99 @@ std::string send_request(const std::string& socket_path, std::string_view reques
     const int err = errno;
     throw ControlClientError(Stage::connect, err, std::strerror(err));
   }
+  const int fd = sock.fd;
+  sock.fd = -1;
+  return fd;
+}
+}  // namespace
+
+std::vector<TunableInfo> parse_tunables(std::string_view json) {
+  const JsonValue doc = JsonReader(json).document();
+  const auto* root = std::get_if<std::shared_ptr<JsonObject>>(&doc.v);
+  if (root == nullptr) throw Error(ErrorKind::protocol, "malformed response: not a JSON object");
+  const JsonValue* list = find(**root, "tunables");
+  const auto* arr = list ? std::get_if<std::shared_ptr<JsonArray>>(&list->v) : nullptr;
+  if (arr == nullptr) throw Error(ErrorKind::protocol, "malformed response: no \"tunables\" list");
+  std::vector<TunableInfo> out;
+  for (const JsonValue& item : **arr) {
+    const auto* o = std::get_if<std::shared_ptr<JsonObject>>(&item.v);
+    if (o == nullptr) throw Error(ErrorKind::protocol, "malformed response: a tunable is not an object");
+    TunableInfo t;
+    t.key = str(**o, "key");
+    t.unit = str(**o, "unit");
+    t.min = num(**o, "min");
+    t.max = num(**o, "max");
+    t.what = str(**o, "what");
+    auto flag = [&](std::string_view k) {
+      const JsonValue* v = find(**o, k);
+      return v != nullptr && std::holds_alternative<bool>(v->v) && std::get<bool>(v->v);
+    };
+    t.magnitude = flag("magnitude");
+    t.per_joint = flag("per_joint");
+    t.is_switch = flag("switch");
+    if (const JsonValue* v = find(**o, "values")) {
+      if (const auto* values = std::get_if<std::shared_ptr<JsonArray>>(&v->v)) {
+        for (const JsonValue& x : **values) {
+          const double* d = std::get_if<double>(&x.v);
+          if (d == nullptr) throw Error(ErrorKind::protocol, "malformed response: a value of " + t.key + " is not a number");
+          t.values.push_back(*d);
+        }
+      }
+    }
+    out.push_back(std::move(t));
+  }
+  return out;
+}
+
+std::optional<std::string> response_string(std::string_view json, std::string_view key) {
+  try {
+    const JsonValue doc = JsonReader(json).document();
+    const auto* root = std::get_if<std::shared_ptr<JsonObject>>(&doc.v);
+    if (root == nullptr) return std::nullopt;
+    const JsonValue* v = find(**root, key);
+    if (v == nullptr) return std::nullopt;
+    if (const std::string* text = std::get_if<std::string>(&v->v)) return *text;
+  } catch (const Error&) {
+  }
+  return std::nullopt;
+}
+
+Subscription subscribe(const std::string& socket_path, std::chrono::milliseconds timeout) {
+  using Stage = ControlClientError::Stage;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  Fd sock{connect_control(socket_path)};
+  const std::string_view request = "subscribe\n";
+  if (::send(sock.fd, request.data(), request.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(request.size()))
+    throw ControlClientError(Stage::send, errno, std::string("send: ") + std::strerror(errno));
+  std::string got;
+  char buf[4096];
+  while (got.find('\n') == std::string::npos) {
+    pollfd pfd{sock.fd, POLLIN, 0};
+    const int ready = ::poll(&pfd, 1, remaining_ms(deadline));
+    if (ready < 0 && errno == EINTR) continue;
+    if (ready <= 0)
+      throw ControlClientError(Stage::receive, ETIMEDOUT, "no reply within " + std::to_string(timeout.count()) + " ms");
+    const ssize_t n = ::recv(sock.fd, buf, sizeof buf, MSG_DONTWAIT);
+    if (n < 0 && (errno == EINTR || errno == EAGAIN)) continue;
+    if (n <= 0) throw ControlClientError(Stage::receive, n < 0 ? errno : ECONNRESET, "connection closed without a reply");
+    got.append(buf, static_cast<std::size_t>(n));
+  }
+  const auto nl = got.find('\n');
+  const ControlResponse header = parse_response(std::string_view(got).substr(0, nl));
+  if (!header.ok) throw Error(ErrorKind::protocol, "subscribe refused: " + header.error);
+  Subscription s;
+  s.header = got.substr(0, nl);
+  s.pending = got.substr(nl + 1);
+  s.fd = sock.fd;
+  sock.fd = -1;
+  return s;
+}
+
+std::string send_request(const std::string& socket_path, std::string_view request,
+                         std::chrono::milliseconds timeout) {
+  using Stage = ControlClientError::Stage;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  Fd sock{connect_control(socket_path)};
 
   std::string line(request);
   line += '\n';

@@ -60,6 +60,34 @@ std::string result_json(const CommandResult& r) {
   return "{\"ok\":true,\"message\":" + json::quote(r.message) + "}";
 }
 
+std::string tunables_json(const std::vector<TunableInfo>& tunables) {
+  std::string out = "{\"ok\":true,\"tunables\":[";
+  bool first = true;
+  for (const TunableInfo& t : tunables) {
+    if (!first) out += ',';
+    first = false;
+    out += "{\"key\":";
+    json::append_quoted(out, t.key);
+    out += ",\"unit\":";
+    json::append_quoted(out, t.unit);
+    field(out, "min", t.min);
+    field(out, "max", t.max);
+    out += t.magnitude ? ",\"magnitude\":true" : ",\"magnitude\":false";
+    out += t.per_joint ? ",\"per_joint\":true" : ",\"per_joint\":false";
+    out += t.is_switch ? ",\"switch\":true" : ",\"switch\":false";
+    out += ",\"what\":";
+    json::append_quoted(out, t.what);
+    out += ",\"values\":[";
+    for (std::size_t i = 0; i < t.values.size(); ++i) {
+      if (i > 0) out += ',';
+      append_number(out, t.values[i]);
+    }
+    out += "]}";
+  }
+  out += "]}";
+  return out;
+}
+
 std::string error_json(std::string_view message) {
   return "{\"ok\":false,\"error\":" + json::quote(message) + "}";
 }

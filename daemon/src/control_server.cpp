@@ -1,6 +1,6 @@
 // The control socket: the protocol's JSON, access control (SO_PEERCRED at accept) and the one
-// thread's poll loop over every client. Above 500 lines because the wire format and the server
-// that speaks it stay in one place (control_server.hpp describes both).
+// thread's poll loop over every client, subscribers included. Above 500 lines because the wire
+// format and the server that speaks it stay in one place (control_server.hpp describes both).
 #include "teleop/daemon/control_server.hpp"
 
 #include <grp.h>
@@ -96,6 +96,8 @@ std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
   return groups;
 }
 
+constexpr std::string_view kCommands = "status, stop, enable, set KEY VALUE, tunables or subscribe";
+
 // Best effort, for a client being dropped: one non-blocking send, whatever fits.
 void send_once(int fd, std::string_view data) {
   [[maybe_unused]] const ssize_t n = ::send(fd, data.data(), data.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
@@ -113,10 +115,13 @@ std::string handle_request(ControlApi& api, std::string_view line) noexcept {
     const std::string_view rest =
         space == std::string_view::npos ? std::string_view{} : trim(line.substr(space));
     if (command.empty())
-      return error_json("empty request (expected status, stop, enable or set KEY VALUE)");
-    if (command == "status" || command == "stop" || command == "enable") {
+      return error_json("empty request (expected " + std::string(kCommands) + ")");
+    if (command == "status" || command == "stop" || command == "enable" || command == "tunables" ||
+        command == "subscribe") {
       if (!rest.empty()) return error_json(std::string(command) + " takes no arguments");
       if (command == "status") return status_json(api.status());
+      if (command == "tunables") return tunables_json(api.tunables());
+      if (command == "subscribe") return error_json("subscribe: this control socket has no telemetry stream");
       return result_json(command == "stop" ? api.stop() : api.enable());
     }
     if (command == "set") {
@@ -126,8 +131,7 @@ std::string handle_request(ControlApi& api, std::string_view line) noexcept {
       if (value.empty()) return error_json("usage: set KEY VALUE");
       return result_json(api.set(std::string(rest.substr(0, sep)), std::string(value)));
     }
-    return error_json("unknown command '" + std::string(command) +
-                      "' (expected status, stop, enable or set KEY VALUE)");
+    return error_json("unknown command '" + std::string(command) + "' (expected " + std::string(kCommands) + ")");
   } catch (const std::exception& e) {
     try {
       return error_json(std::string("internal error: ") + e.what());
@@ -296,6 +300,12 @@ void ControlServer::run() {
     // reply none. Either way it is dropped.
     for (auto& c : clients_) {
       if (c.fd < 0 || now < c.deadline) continue;
+      if (c.subscriber) {
+        log_warning("control socket: a subscriber took nothing for %lld ms: dropped",
+                    static_cast<long long>(options_.subscriber_stall.count()));
+        close_client(c);
+        continue;
+      }
       if (!c.replying) send_once(c.fd, error_json("timeout: no complete request line") + "\n");
       close_client(c);
     }
@@ -306,8 +316,12 @@ void ControlServer::run() {
     fds.clear();
     fds.push_back({wake_fd_, POLLIN, 0});
     fds.push_back({listening ? listen_fd_ : -1, POLLIN, 0});  // poll ignores a negative fd
+    fds.push_back({options_.stream != nullptr && subscribers_ > 0 ? options_.stream->event_fd() : -1, POLLIN, 0});
     for (const auto& c : clients_) {
-      fds.push_back({c.fd, static_cast<short>(c.replying ? POLLOUT : POLLIN), 0});
+      short events = c.replying ? POLLOUT : POLLIN;
+      // A subscriber: its close (or stray input) always, room for its queue when it has one.
+      if (c.subscriber) events = static_cast<short>(POLLIN | (c.sent < c.reply.size() ? POLLOUT : 0));
+      fds.push_back({c.fd, events, 0});
       wake_at = std::min(wake_at, c.deadline);
     }
     int timeout_ms = -1;
@@ -322,12 +336,21 @@ void ControlServer::run() {
       return;
     }
     if (fds[0].revents != 0) return;
+    now = Clock::now();
+    const bool stream_ready = fds[2].revents != 0;
+    if (stream_ready) options_.stream->drain();
     // The clients polled (in the same order in clients_; accepting below only appends).
     const std::size_t polled = clients_.size();
     for (std::size_t i = 0; i < polled; ++i) {
       Client& c = clients_[i];
-      const short ev = fds[i + 2].revents;
-      if (ev == 0 || c.fd < 0) continue;
+      const short ev = fds[i + 3].revents;
+      if (c.fd < 0) continue;
+      if (c.subscriber) {
+        if ((ev & (POLLIN | POLLHUP | POLLERR)) != 0) on_subscriber_readable(c);
+        if (c.fd >= 0 && (stream_ready || (ev & POLLOUT) != 0)) feed(c, now);
+        continue;
+      }
+      if (ev == 0) continue;
       if (c.replying) {
         flush(c);
       } else {
@@ -379,7 +402,7 @@ void ControlServer::admit(int fd, std::chrono::steady_clock::time_point now) {
     // Every slot taken: the oldest client still silent makes room (replies in flight finish).
     auto oldest = clients_.end();
     for (auto it = clients_.begin(); it != clients_.end(); ++it) {
-      if (!it->replying && (oldest == clients_.end() || it->deadline < oldest->deadline)) oldest = it;
+      if (!it->replying && !it->subscriber && (oldest == clients_.end() || it->deadline < oldest->deadline)) oldest = it;
     }
     if (oldest == clients_.end()) {
       send_once(fd, error_json("busy: too many connections") + "\n");
@@ -434,6 +457,9 @@ void ControlServer::on_readable(Client& c) {
     }
     if (c.line.size() > kMaxRequestLine) {
       c.reply = error_json("request line longer than " + std::to_string(kMaxRequestLine) + " bytes") + "\n";
+    } else if (complete && trim(c.line) == "subscribe" && options_.stream != nullptr) {
+      start_subscription(c, std::chrono::steady_clock::now());
+      return;
     } else if (complete) {
       c.reply = handle_request(api_, c.line) + "\n";
     } else {
@@ -459,8 +485,89 @@ void ControlServer::flush(Client& c) {
   close_client(c);
 }
 
+void ControlServer::start_subscription(Client& c, std::chrono::steady_clock::time_point now) {
+  if (subscribers_ >= options_.max_subscribers) {
+    c.reply = error_json("busy: " + std::to_string(subscribers_) + " subscribers already, at most " +
+                         std::to_string(options_.max_subscribers)) + "\n";
+    c.replying = true;
+    flush(c);
+    return;
+  }
+  ++subscribers_;
+  c.subscriber = true;
+  c.line.clear();
+  c.cursor = options_.stream->subscribe();
+  // The kernel's share of the subscriber's buffer, bounded like ours.
+  const int sndbuf = static_cast<int>(std::min<std::size_t>(options_.subscriber_buffer, 1 << 20));
+  (void)::setsockopt(c.fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
+  const StreamOptions& o = options_.stream->options();
+  c.reply = "{\"ok\":true,\"stream\":\"telemetry\",\"window_cycles\":" + std::to_string(o.window_cycles) +
+            ",\"capacity\":" + std::to_string(o.capacity) + "}\n";
+  c.sent = 0;
+  c.deadline = std::chrono::steady_clock::time_point::max();
+  feed(c, now);
+}
+
+// A subscriber's queue: the stream's lines up to its buffer, then as much as the socket takes.
+void ControlServer::feed(Client& c, std::chrono::steady_clock::time_point now) {
+  if (c.sent > 0) {
+    c.reply.erase(0, c.sent);
+    c.sent = 0;
+  }
+  bool progress = false;
+  bool blocked = false;
+  // Until the socket takes no more, or the subscriber has every line there is.
+  while (!blocked) {
+    if (c.sent == c.reply.size()) {
+      c.reply.clear();
+      c.sent = 0;
+    }
+    if (options_.stream->read(c.cursor, c.reply, options_.subscriber_buffer) == 0 && c.sent == c.reply.size()) break;
+    while (c.sent < c.reply.size()) {
+      const ssize_t n = ::send(c.fd, c.reply.data() + c.sent, c.reply.size() - c.sent, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n > 0) {
+        c.sent += static_cast<std::size_t>(n);
+        progress = true;
+        continue;
+      }
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0 && errno == EAGAIN) {
+        blocked = true;
+        break;
+      }
+      close_client(c);  // gone
+      return;
+    }
+  }
+  if (c.sent == c.reply.size()) {
+    c.reply.clear();
+    c.sent = 0;
+    c.deadline = std::chrono::steady_clock::time_point::max();
+  } else if (progress || c.deadline == std::chrono::steady_clock::time_point::max()) {
+    c.deadline = now + options_.subscriber_stall;  // from the last byte it took
+  }
+}
+
+// A subscriber says nothing more: input is discarded, its end closes the subscription.
+void ControlServer::on_subscriber_readable(Client& c) {
+  char sink[512];
+  for (;;) {
+    const ssize_t n = ::recv(c.fd, sink, sizeof sink, MSG_DONTWAIT);
+    if (n > 0) continue;
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && errno == EAGAIN) return;
+    close_client(c);
+    return;
+  }
+}
+
 void ControlServer::close_client(Client& c) {
   if (c.fd < 0) return;
+  if (c.subscriber) {
+    c.subscriber = false;
+    --subscribers_;
+    options_.stream->unsubscribe();
+  }
   // Unread input at close would turn the peer's end of the reply into ECONNRESET: drop it first
   // (a refused client's request, never parsed, or what follows the line).
   char sink[1024];

@@ -26,6 +26,8 @@ void record_state(CycleSample& s, const control::Measurements& m, const control:
   s.damper_extracted = e.damper_extracted;
   s.injected_master = e.injected_master;
   s.injected_slave = e.injected_slave;
+  s.desired_energy = controller.desired_energy();
+  s.reclaim_bound = controller.reclaim_bound();
 }
 
 void record_timing(CycleSample& s, const CycleTimeline& timeline, const Stall& stall, bool accounted,

@@ -16,4 +16,10 @@ CycleStep PairCycle::step(control::Measurements& m) noexcept {
                    .tracking = Tracking::position_and_force};
 }
 
+double PairCycle::reclaim_bound() const noexcept {
+  double sum = 0.0;
+  for (int j = 0; j < controller_.joints(); ++j) sum += controller_.energy_balance(j).bound();
+  return sum;
+}
+
 }  // namespace teleop::daemon

@@ -35,6 +35,7 @@
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
 #include "teleop/daemon/stall_account.hpp"
+#include "teleop/daemon/telemetry_stream.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/daemon/teleoperation_params.hpp"
@@ -214,6 +215,34 @@ class DaemonControl final : public ControlApi {
     } catch (const std::exception& e) {
       return {false, e.what()};
     }
+  }
+  // The set command's keys (config::setting_keys) with their rules, and the values in effect.
+  std::vector<TunableInfo> tunables() override {
+    std::lock_guard lock(mutex_);
+    auto params = params_;  // the rules' fields take a mutable reference
+    std::vector<TunableInfo> out;
+    for (const std::string& key : config::setting_keys()) {
+      TunableInfo t;
+      t.key = key;
+      const config::NumberRule* rule = config::find_rule(key);
+      if (rule == nullptr || rule->field == nullptr) {  // the one switch
+        t.is_switch = true;
+        t.unit = "(true or false)";
+        t.max = 1.0;
+        t.what = "the limiter scales the torques to what the tank can pay";
+        t.values.push_back(params.tank.limit_torques ? 1.0 : 0.0);
+      } else {
+        t.unit = rule->unit;
+        t.min = rule->min;
+        t.max = rule->max;
+        t.magnitude = rule->magnitude;
+        t.per_joint = rule->per_joint();
+        t.what = rule->what;
+        for (int j = 0; j < (t.per_joint ? params.joints : 1); ++j) t.values.push_back(rule->field(params, j));
+      }
+      out.push_back(std::move(t));
+    }
+    return out;
   }
   // SIGHUP: the whole tunable set from a reloaded file.
   CommandResult retune(const control::ControllerParameters& next) {
@@ -555,6 +584,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   for (const auto& b : config.buses) topts.interfaces.push_back(b.is_sim() ? b.name : b.interface);
   topts.joints = config.controller.joints;
   topts.stats_period_s = config.telemetry.stats_period_s;
+  // The subscribe stream: about 100 lines a second whatever the rate (a window of whole cycles).
+  const double rate_hz = 1.0 / config.controller.period_s;
+  TelemetryStream stream(StreamOptions{.window_cycles = std::max(1, static_cast<int>(std::lround(rate_hz / 100.0))),
+                                       .capacity = 512});
+  topts.stream = &stream;
   TelemetryWorker telemetry(*samples, *can_log, topts);
   telemetry.start();
 
@@ -564,6 +598,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     try {
       ControlServerOptions server_options;
       server_options.socket_path = config.telemetry.status_socket;
+      server_options.stream = &stream;
       server = std::make_unique<ControlServer>(control, server_options);
     } catch (const std::exception& e) {
       log_warning("control socket unavailable (teleopctl will not work): %s", e.what());

@@ -13,6 +13,7 @@
 #include "teleop/daemon/candump_writer.hpp"
 #include "teleop/daemon/latency_histogram.hpp"
 #include "teleop/daemon/log.hpp"
+#include "teleop/daemon/telemetry_stream.hpp"
 #include "teleop/daemon/trace_writer.hpp"
 
 namespace teleop::daemon {
@@ -106,6 +107,7 @@ void TelemetryWorker::run() {
     const auto now = Clock::now();
     if (now - last_flush >= kFlushPeriod) {
       flush_files();
+      publish_histogram();
       last_flush = now;
     }
     if (options_.stats_period_s > 0 && now - state_->last_stats >= stats_period) {
@@ -174,6 +176,12 @@ std::size_t TelemetryWorker::drain_once() {
       s.stats.candump_lines = s.candump->lines();
       s.candump.reset();
     }
+  }
+
+  // The live view's stream, also outside the lock (it has its own, shared with no reader of ours).
+  if (options_.stream != nullptr) {
+    const std::uint64_t dropped = samples_.dropped();
+    for (std::size_t i = 0; i < n; ++i) options_.stream->add(s.batch[i], dropped);
   }
 
   std::lock_guard lock(mutex_);
@@ -256,6 +264,12 @@ void TelemetryWorker::log_stats(double interval_s) {
       static_cast<ull>(stalls_host), static_cast<ull>(stalls_teleopd), longest.c_str(),
       static_cast<ull>(st.samples_dropped), static_cast<ull>(st.frames_dropped), st.last.tank,
       st.last.reclaimed, st.last.damper_extracted);
+}
+
+void TelemetryWorker::publish_histogram() {
+  if (options_.stream == nullptr) return;
+  std::lock_guard lock(mutex_);
+  if (state_->stats.have_sample) options_.stream->add_histogram(state_->wakeup, state_->stats.last.time_ns);
 }
 
 TelemetryStats TelemetryWorker::snapshot() const {

@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <unistd.h>
 #include <exception>
 #include <string>
 #include <string_view>
@@ -12,6 +13,8 @@
 
 #include "teleop/daemon/control_client.hpp"
 #include "teleop/daemon/control_protocol.hpp"
+#include "teleop/error.hpp"
+#include "view/view_server.hpp"
 
 namespace {
 
@@ -24,6 +27,10 @@ constexpr const char* kUsage =
     "  stop              safe stop now (zero torque, drives disabled)\n"
     "  enable            leave safe stop: drives back to operation enabled\n"
     "  set KEY VALUE     change a tunable parameter\n"
+    "  tunables          the keys set takes: unit, range, value now\n"
+    "  view [--listen HOST:PORT] [--allow-set] [--allow-remote]\n"
+    "                    live plots in the browser (default 127.0.0.1:8321; read-only\n"
+    "                    unless --allow-set; a non-loopback address needs --allow-remote)\n"
     "options:\n"
     "  --socket PATH     control socket (default /run/teleopd/teleopd.sock)\n"
     "  --json            print the daemon's JSON reply as it is\n"
@@ -32,6 +39,32 @@ constexpr const char* kUsage =
 int usage_error(const std::string& what) {
   std::fprintf(stderr, "teleopctl: %s\n%s", what.c_str(), kUsage);
   return 2;
+}
+
+// `tunables` as a table: key, value(s) now, range and unit.
+std::string render_tunables(const std::string& reply) {
+  const auto list = teleop::daemon::parse_tunables(reply);
+  std::string out;
+  char line[512];
+  for (const auto& t : list) {
+    std::string values;
+    for (std::size_t i = 0; i < t.values.size(); ++i) {
+      char v[32];
+      if (t.is_switch) std::snprintf(v, sizeof v, "%s", t.values[i] != 0 ? "true" : "false");
+      else std::snprintf(v, sizeof v, "%g", t.values[i]);
+      values += (i ? ", " : "") + std::string(v);
+    }
+    std::string range = "true | false";
+    if (!t.is_switch) {
+      char r[96];
+      std::snprintf(r, sizeof r, "%s[%g, %g] %s", t.magnitude ? "+-" : "", t.min, t.max, t.unit.c_str());
+      range = r;
+    }
+    std::snprintf(line, sizeof line, "%-42s %-18s %s\n", (t.key + (t.per_joint ? "[i]" : "")).c_str(), values.c_str(),
+                  range.c_str());
+    out += line;
+  }
+  return out;
 }
 
 std::string hint(const ControlClientError& e) {
@@ -49,6 +82,49 @@ std::string hint(const ControlClientError& e) {
     default:
       return "is teleopd running?";
   }
+}
+
+// teleopctl view's own options, after the word view.
+int view_command(const std::string& socket, const std::vector<std::string>& words) {
+  teleop::view::ViewOptions o;
+  o.socket = socket;
+  std::string listen = "127.0.0.1:8321";
+  for (std::size_t i = 1; i < words.size(); ++i) {
+    if (words[i] == "--allow-set") {
+      o.allow_set = true;
+    } else if (words[i] == "--allow-remote") {
+      o.allow_remote = true;
+    } else if (words[i] == "--listen" && i + 1 < words.size()) {
+      listen = words[++i];
+    } else {
+      return usage_error("view: unknown argument '" + words[i] + "'");
+    }
+  }
+  try {
+    o.listen = teleop::view::parse_listen(listen);
+    o.assets_dir = teleop::view::find_assets();
+  } catch (const teleop::Error& e) {
+    if (e.kind() == teleop::ErrorKind::usage) return usage_error(e.what());
+    std::fprintf(stderr, "teleopctl view: %s\n", e.what());
+    return 1;
+  }
+  o.dygraphs_dir = teleop::view::kDygraphsDir;
+  if (::access((o.dygraphs_dir + "/dygraph.min.js").c_str(), R_OK) != 0) {
+    std::fprintf(stderr, "teleopctl view: %s/dygraph.min.js: %s (apt install libjs-dygraphs)\n", o.dygraphs_dir.c_str(),
+                 std::strerror(errno));
+    return 1;
+  }
+  if (!o.listen.loopback) {
+    if (!o.allow_remote) {
+      return usage_error("view: --listen " + listen +
+                         " is not a loopback address: anyone who reaches it sees the plots (and with --allow-set "
+                         "changes the tunables); add --allow-remote to mean it");
+    }
+    std::fprintf(stderr, "teleopctl view: WARNING: listening on %s, not on the loopback: the view has no login; "
+                 "whoever reaches this address sees it%s\n", listen.c_str(),
+                 o.allow_set ? " and may change the tunables (--allow-set)" : "");
+  }
+  return teleop::view::run_view(o);
 }
 
 }  // namespace
@@ -87,7 +163,8 @@ int main(int argc, char** argv) {
   }
   if (words.empty()) return usage_error("no command");
   const std::string& cmd = words[0];
-  if (cmd == "status" || cmd == "stop" || cmd == "enable") {
+  if (cmd == "view") return view_command(socket, words);
+  if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "tunables") {
     if (words.size() != 1) return usage_error(cmd + " takes no arguments");
   } else if (cmd == "set") {
     if (words.size() != 3) return usage_error("set needs KEY and VALUE");
@@ -120,6 +197,8 @@ int main(int argc, char** argv) {
     std::printf("%s\n", reply.c_str());
   } else if (!response.ok) {
     std::fprintf(stderr, "teleopctl: %s: %s\n", cmd.c_str(), response.error.c_str());
+  } else if (cmd == "tunables") {
+    std::fputs(render_tunables(reply).c_str(), stdout);
   } else if (response.status) {
     std::fputs(teleop::daemon::render_status(*response.status).c_str(), stdout);
   } else {

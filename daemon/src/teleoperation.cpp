@@ -372,6 +372,7 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
   s.time_ns = wake;
   s.state = state();
   record_state(s, measurements_, commanded_master_, commanded_slave_, *active_);
+  s.saturated_torques = totals_.saturated_torques;
   record_timing(s, timeline, stall, accountant_ != nullptr, feedback_ns, missed, overrun);
   (void)samples_->try_push(s);
 }

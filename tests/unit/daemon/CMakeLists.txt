@@ -7,6 +7,7 @@ teleop_add_test(test_daemon_support
   test_log.cpp
   test_realtime.cpp
   test_control_server.cpp
+  test_telemetry_stream.cpp
   test_instance_lock.cpp
   test_teleopctl_render.cpp
   test_errors.cpp
@@ -23,3 +24,7 @@ target_link_libraries(test_daemon_cycle_parts PRIVATE teleop::cycle)  # the cycl
 teleop_add_test(test_calibration_report test_calibration_report.cpp)
 target_link_libraries(test_calibration_report PRIVATE teleop::daemon teleop::config)
 target_compile_definitions(test_calibration_report PRIVATE TELEOP_CONFIG_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/config/examples")
+
+# teleopctl view's HTTP parser and --listen (the view's static library, teleopctl's alone).
+teleop_add_test(test_view_http test_view_http.cpp)
+target_link_libraries(test_view_http PRIVATE teleop_view)

@@ -57,6 +57,11 @@ class FakeApi : public ControlApi {
     if (key != "damping") return {false, "unknown key '" + key + "'"};
     return {true, key + " = " + value};
   }
+  std::vector<TunableInfo> tunables() override {
+    TunableInfo t{.key = "damping", .unit = "N·s/m", .min = 0, .max = 10, .magnitude = false, .per_joint = true,
+                  .is_switch = false, .what = "a \"quoted\" gain", .values = {1.5, 2}};
+    return {t};
+  }
 
   std::mutex mutex;
   StatusSnapshot snapshot;
@@ -136,11 +141,11 @@ TEST(ControlProtocol, Dispatch) {
 TEST(ControlProtocol, MalformedRequests) {
   FakeApi api;
   EXPECT_EQ(handle_request(api, ""),
-            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable or set KEY "
-            "VALUE)\"}");
+            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, set KEY VALUE, "
+            "tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "launch rockets"),
-            "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable or "
-            "set KEY VALUE)\"}");
+            "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable, "
+            "set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "set damping"),
             "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
   EXPECT_EQ(handle_request(api, "set"), "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
@@ -213,8 +218,8 @@ TEST_F(ControlServerTest, RoundTrip) {
   EXPECT_EQ(send_request(options.socket_path, "set damping 3"),
             "{\"ok\":true,\"message\":\"damping = 3\"}");
   EXPECT_EQ(send_request(options.socket_path, "bogus"),
-            "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable or "
-            "set KEY VALUE)\"}");
+            "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable, "
+            "set KEY VALUE, tunables or subscribe)\"}");
   {
     std::lock_guard lock(api.mutex);
     EXPECT_EQ(api.stop_calls, 1);

@@ -5,6 +5,7 @@
 // could wait on.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "teleop/daemon/run_state.hpp"
 
@@ -28,6 +29,18 @@ struct StatusSnapshot {
   double tank = 0.0, reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;
 };
 
+// A key `set` takes, from the configuration's rule table, with the value in effect.
+struct TunableInfo {
+  std::string key;   // as `set` takes it; per-joint keys also take [i]
+  std::string unit;
+  double min = 0.0, max = 0.0;  // accepted range (of |value| with `magnitude`)
+  bool magnitude = false;
+  bool per_joint = false;
+  bool is_switch = false;  // true or false, no range (passivity.tank.limit_torques)
+  std::string what;
+  std::vector<double> values;  // in effect: one per joint for a per-joint key, else one (a switch: 0 or 1)
+};
+
 struct CommandResult {
   bool ok = false;
   std::string message;  // what happened, or why not
@@ -40,6 +53,7 @@ class ControlApi {
   virtual CommandResult stop() = 0;    // safe stop now
   virtual CommandResult enable() = 0;  // leave safe stop: drives back to operation enabled
   virtual CommandResult set(const std::string& key, const std::string& value) = 0;  // a tunable
+  [[nodiscard]] virtual std::vector<TunableInfo> tunables() = 0;  // what set takes, and the values now
 };
 
 }  // namespace teleop::daemon

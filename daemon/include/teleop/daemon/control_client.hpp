@@ -4,6 +4,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "teleop/daemon/control_api.hpp"
 #include "teleop/error.hpp"
@@ -39,6 +40,25 @@ struct ControlResponse {
 
 // Parses a response line. Throws teleop::Error (kind protocol) on malformed JSON or a missing "ok".
 [[nodiscard]] ControlResponse parse_response(std::string_view json);
+
+// The reply to `tunables`. Throws teleop::Error (kind protocol) when malformed.
+[[nodiscard]] std::vector<TunableInfo> parse_tunables(std::string_view json);
+
+// A top-level string field of a reply ("last_stop_file" of status); nullopt when absent, not a
+// string, or the reply is no JSON object.
+[[nodiscard]] std::optional<std::string> response_string(std::string_view json, std::string_view key);
+
+// The subscribe stream (control_server.hpp): the daemon's header line and a connected socket
+// that then carries one JSON line per telemetry window. The caller owns fd (close it).
+struct Subscription {
+  int fd = -1;
+  std::string header;   // {"ok":true,"stream":"telemetry",...}
+  std::string pending;  // bytes that came with the header: the start of the first lines
+};
+// Throws ControlClientError (connect, send, receive) or teleop::Error (kind protocol) with the
+// daemon's refusal (busy, no stream).
+[[nodiscard]] Subscription subscribe(const std::string& socket_path,
+                                     std::chrono::milliseconds timeout = std::chrono::seconds{5});
 
 [[nodiscard]] std::optional<RunState> parse_run_state(std::string_view name) noexcept;
 

@@ -1,7 +1,7 @@
 #pragma once
 // The control socket's wire format, one implementation for the server (teleopd) and the client
 // (teleopctl): one JSON object per line each way. Requests: "status", "stop", "enable",
-// "set KEY VALUE"; responses: {"ok":true,...} or {"ok":false,"error":"..."}. The client's reader
+// "set KEY VALUE", "tunables", "subscribe" (a stream: control_server.hpp); responses: {"ok":true,...} or {"ok":false,"error":"..."}. The client's reader
 // is in control_client.hpp. This library (teleop::control_protocol) links nothing of the cycle,
 // the configuration, CAN or DDS: teleopctl is built from it alone.
 #include <cstddef>
@@ -18,6 +18,9 @@ inline constexpr std::size_t kMaxRequestLine = 4096;
 
 [[nodiscard]] std::string status_json(const StatusSnapshot& status);
 [[nodiscard]] std::string result_json(const CommandResult& result);
+// {"ok":true,"tunables":[{"key":..,"unit":..,"min":..,"max":..,"magnitude":..,"per_joint":..,
+// "switch":..,"what":..,"values":[..]},...]}
+[[nodiscard]] std::string tunables_json(const std::vector<TunableInfo>& tunables);
 [[nodiscard]] std::string error_json(std::string_view message);
 
 }  // namespace teleop::daemon

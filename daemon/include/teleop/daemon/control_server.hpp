@@ -10,6 +10,14 @@
 //                      "injected_master":..,"injected_slave":..}   (StatusSnapshot's field names)
 //   stop | enable     {"ok":true,"message":"..."}
 //   set KEY VALUE     VALUE is the rest of the line, trimmed
+//   tunables          {"ok":true,"tunables":[...]}: the keys set takes, unit, range, values now
+//   subscribe         the one request that keeps its connection: a header line
+//                     {"ok":true,"stream":"telemetry","window_cycles":N,"capacity":C}, then a line
+//                     per telemetry window for as long as the client stays (telemetry_stream.hpp
+//                     and teleopctl(1) for the fields). At most max_subscribers at once. Writes
+//                     are non-blocking from a bounded buffer per subscriber: one that does not
+//                     read skips lines (counted in each line's "skipped"), and one that took no
+//                     byte for subscriber_stall is dropped. The telemetry thread never waits.
 //   anything refused or malformed: {"ok":false,"error":"..."}
 //
 // Access: the socket is mode 0660, group "teleopd" when that group exists, and every peer's
@@ -36,6 +44,7 @@
 
 #include "teleop/daemon/control_api.hpp"
 #include "teleop/daemon/control_protocol.hpp"
+#include "teleop/daemon/telemetry_stream.hpp"
 
 namespace teleop::daemon {
 
@@ -76,6 +85,10 @@ struct ControlServerOptions {
   std::size_t max_clients = 32;                     // connections served at once
   bool allow_own_uid = true;  // the daemon's effective uid may connect
   bool allow_root = true;
+  TelemetryStream* stream = nullptr;  // what subscribe serves (not owned); null: subscribe refused
+  std::size_t max_subscribers = 4;    // counted among max_clients
+  std::size_t subscriber_buffer = 64 * 1024;  // bytes queued per subscriber beyond the socket's
+  std::chrono::milliseconds subscriber_stall{10'000};  // no byte taken for this long: dropped
 };
 
 class ControlServer {
@@ -102,6 +115,8 @@ class ControlServer {
     std::string reply;                               // queued: written, then the connection closes
     std::size_t sent = 0;
     bool replying = false;
+    bool subscriber = false;  // reply holds stream lines still to send; the connection stays
+    StreamCursor cursor;
   };
   void start();
   void run();
@@ -110,6 +125,9 @@ class ControlServer {
   void on_readable(Client& client);
   void flush(Client& client);
   void close_client(Client& client);
+  void start_subscription(Client& client, std::chrono::steady_clock::time_point now);
+  void feed(Client& client, std::chrono::steady_clock::time_point now);
+  void on_subscriber_readable(Client& client);
 
   ControlApi& api_;
   ControlServerOptions options_;
@@ -120,6 +138,7 @@ class ControlServer {
   bool out_of_fds_ = false;
   std::chrono::steady_clock::time_point accept_paused_until_{};
   std::vector<Client> clients_;  // the server thread's only
+  std::size_t subscribers_ = 0;
   dev_t socket_dev_ = 0;
   ino_t socket_ino_ = 0;
   std::thread thread_;

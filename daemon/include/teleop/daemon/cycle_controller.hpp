@@ -13,6 +13,7 @@
 // Real-time after construction: every call but the constructors is noexcept and allocation-free.
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <span>
 
 #include "teleop/control/bilateral_controller.hpp"
@@ -63,6 +64,11 @@ class CycleController {
   [[nodiscard]] virtual const control::EnergyBookkeeping& energy() const noexcept = 0;
   [[nodiscard]] virtual double damping() const noexcept = 0;
   [[nodiscard]] virtual double torque_scale() const noexcept = 0;
+  // For the telemetry's live view: the tank's set point H_d in effect, and the bound the slave's
+  // friction reclaim is held under (the energy balance's, summed over the joints). NaN where this
+  // controller has none.
+  [[nodiscard]] virtual double desired_energy() const noexcept { return std::numeric_limits<double>::quiet_NaN(); }
+  [[nodiscard]] virtual double reclaim_bound() const noexcept { return std::numeric_limits<double>::quiet_NaN(); }
 };
 
 }  // namespace teleop::daemon

@@ -39,6 +39,9 @@ class LatencyHistogram {
   void merge(const LatencyHistogram& other) noexcept;
 
   [[nodiscard]] std::uint64_t count() const noexcept { return count_; }
+  [[nodiscard]] std::uint64_t bucket_count(std::size_t bucket) const noexcept {
+    return bucket < kBuckets ? counts_[bucket] : 0;
+  }
   [[nodiscard]] std::int64_t min_ns() const noexcept { return count_ ? min_ns_ : 0; }
   [[nodiscard]] std::int64_t max_ns() const noexcept { return max_ns_; }
   // q in [0, 1]; 0 when empty.

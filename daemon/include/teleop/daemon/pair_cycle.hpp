@@ -20,6 +20,8 @@ class PairCycle final : public CycleController {
   const control::EnergyBookkeeping& energy() const noexcept override { return controller_.energy(); }
   double damping() const noexcept override { return controller_.output().damping; }
   double torque_scale() const noexcept override { return controller_.output().torque_scale; }
+  double desired_energy() const noexcept override { return controller_.parameters().tank.desired_energy; }
+  double reclaim_bound() const noexcept override;
 
   [[nodiscard]] const control::BilateralController& controller() const noexcept { return controller_; }
 

@@ -31,6 +31,9 @@ struct CycleSample {
   std::array<double, kMaxJoints> interaction_force{}, master_torque{}, slave_torque{};
   double tank = 0.0, damping = 0.0, torque_scale = 1.0;
   double reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;  // cumulative
+  // The tank's set point H_d and the reclaim's bound (CycleController); NaN where none.
+  double desired_energy = 0.0, reclaim_bound = 0.0;
+  std::uint64_t saturated_torques = 0;  // cumulative: torques clamped to their actuator's limit
   // Timing of this cycle, ns: wake-up minus the scheduled time; from wake-up to the RPDOs sent;
   // from SYNC sent to the last feedback frame received (-1 when feedback was incomplete).
   std::int32_t wakeup_latency_ns = 0, compute_ns = 0, feedback_arrival_ns = -1;

@@ -24,6 +24,8 @@
 
 namespace teleop::daemon {
 
+class TelemetryStream;
+
 struct TelemetryOptions {
   std::string trace_path;               // CSV trace; empty = off
   std::string candump_path;             // candump log; empty = off
@@ -32,6 +34,9 @@ struct TelemetryOptions {
   double stats_period_s = 10.0;         // periodic statistics on stderr; <= 0 = off
   bool log_state_changes = true;  // "<5>teleopd: state running -> safe_stop" as seen in samples
   std::chrono::milliseconds poll_interval{5};  // sleep when both rings are empty
+  // The control socket's subscribe stream (telemetry_stream.hpp): every sample, and the wake-up
+  // histogram once a second. Not owned; null = none.
+  TelemetryStream* stream = nullptr;
 };
 
 // What the worker knows; the daemon adds the cycle's own view (cause, rate) for status.
@@ -77,6 +82,7 @@ class TelemetryWorker {
   void run();
   void consume(const CycleSample& sample);
   void flush_files();
+  void publish_histogram();
   void log_stats(double interval_s);
 
   SampleRing& samples_;
