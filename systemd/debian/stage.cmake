@@ -29,7 +29,7 @@ foreach(_d IN LISTS _libdirs)  # lib/x86_64-linux-gnu, now empty
   endif()
 endforeach()
 foreach(_must IN ITEMS etc/teleopd/teleopd.yaml lib/systemd/system/teleopd.service
-    usr/lib/sysusers.d/teleopd.conf usr/share/man/man8/teleopd.8.gz)
+    usr/lib/sysusers.d/teleopd.conf usr/share/man/man8/teleopd.8.gz usr/share/teleopd/view/index.html)
   if(NOT EXISTS "${_root}/${_must}")
     message(FATAL_ERROR "stage.cmake: the package would lack /${_must}")
   endif()

@@ -75,3 +75,12 @@ set_tests_properties(teleopd_two_pc PROPERTIES LABELS integration TIMEOUT 120 RU
 add_test(NAME teleopctl_links_only_the_protocol
   COMMAND sh -c "ldd \"$0\" >/dev/null && ! ldd \"$0\" | grep -E 'libyaml-cpp|libddsc|libsocketcan'" $<TARGET_FILE:teleopctl>)
 set_tests_properties(teleopctl_links_only_the_protocol PROPERTIES LABELS integration)
+
+# teleopctl view in headless Chromium (DevTools protocol): the page's plots fill from the embedded
+# default, its tank and reclaim equal teleopctl status's in safe stop, reclaim at most the plant's
+# dissipated friction, set only with --allow-set and through the daemon's rule, a subscriber that
+# never reads dropped while the page streams on; positive controls: no daemon, a value off by 1 mJ.
+add_test(NAME teleopctl_view_browser
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/view_browser.py $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopctl_view_browser PROPERTIES LABELS integration TIMEOUT 240 RUN_SERIAL TRUE)
