@@ -4,7 +4,7 @@
 'use strict';
 
 const HISTORY_S = 20;       // seconds of windows kept and drawn
-const REDRAW_MS = 250;
+const REDRAW_MS = 500;     // a loaded browser keeps up with the stream
 const view = {
   t0: null, windows: [], joints: 0, count: 0, last: null, histogram: null,
   skipped: 0, viewDropped: 0, ringDropped: 0, allowSet: false, graphs: {}, lastStopFile: null,
@@ -168,6 +168,9 @@ async function pollStatus() {
     statRow('damper extracted', fmt(s.damper_extracted), 'J');
     statRow('injected master / slave', `${fmt(s.injected_master)} / ${fmt(s.injected_slave)}`, 'J');
     if (s.last_stop_file && s.last_stop_file !== view.lastStopFile) loadLastStop(s.last_stop_file);
+    if (!s.last_stop_file) {
+      document.getElementById('last-stop-text').textContent = 'none: the daemon\'s status names no last_stop_file';
+    }
   } catch (e) {
     document.getElementById('state').textContent = 'view unreachable';
   }
@@ -206,7 +209,10 @@ async function loadTunables() {
     value.textContent = k.switch ? k.values.map((v) => (v ? 'true' : 'false')).join(', ')
                                  : k.values.map(fmt).join(', ');
     const range = document.createElement('td');
-    range.textContent = k.switch ? 'true | false' : `${k.magnitude ? '±' : ''}[${fmt(k.min)}, ${fmt(k.max)}] `;
+    const span = document.createElement('span');
+    span.className = 'range';
+    span.textContent = k.switch ? 'true | false' : `${k.magnitude ? '±' : ''}[${fmt(k.min)}, ${fmt(k.max)}]`;
+    range.append(span, ' ');
     const unit = document.createElement('span');
     unit.className = 'unit';
     unit.textContent = k.switch ? '' : k.unit;

@@ -256,7 +256,9 @@ try:
            f"{facts['slave_span'] * 1e3:.1f} mm")
     if screenshot:
         time.sleep(float(os.environ.get("VIEW_SCREENSHOT_AFTER_S", "1")))
-        png = base64.b64decode(cdp.call("Page.captureScreenshot", format="png")["data"])
+        height = cdp.evaluate("document.querySelector('header').offsetHeight + document.querySelector('main').scrollHeight + 8")
+        clip = {"x": 0, "y": 0, "width": 1500, "height": min(2100, int(height)), "scale": 1}
+        png = base64.b64decode(cdp.call("Page.captureScreenshot", format="png", clip=clip)["data"])
         with open(screenshot, "wb") as f:
             f.write(png)
         ok(f"screenshot {screenshot} ({len(png)} bytes)")
