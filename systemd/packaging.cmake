@@ -35,10 +35,10 @@ setup over SocketCAN (CANopen CiA 402, cyclic synchronous torque) at 1 kHz,
 runs an energy-based two-layer controller (a transparency layer and a
 passivity layer with an energy tank) and writes the motor torques back.
 
-The package holds the daemon, teleopctl (its control client and live view in the
-browser),
-teleop-vcan-sim (emulated drives on a virtual CAN bus), teleop-sim (offline
-simulation), systemd units, systemd-networkd examples and example configs.")
+The package holds the daemon, teleopctl (its control client and live
+view in the browser), teleop-vcan-sim (emulated drives on a virtual CAN
+bus), teleop-sim (offline simulation), systemd units, systemd-networkd
+examples and example configs.")
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # teleopctl view's plotting library: served from Debian's copy, never fetched (the shared
 # libraries' dependencies are added to this by dpkg-shlibdeps).
