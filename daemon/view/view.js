@@ -141,7 +141,7 @@ function statRow(label, value, unit) {
 }
 
 const fmt = (x) => (typeof x === 'number' ? Number(x.toPrecision(6)).toString() : String(x));
-const pct = (p) => `p50 ${fmt(p.p50_us)}, p99 ${fmt(p.p99_us)}, max ${fmt(p.max_us)}`;
+const pct = (p) => (p ? `p50 ${fmt(p.p50_us)}, p99 ${fmt(p.p99_us)}, max ${fmt(p.max_us)}` : 'none');
 
 async function pollStatus() {
   try {
@@ -153,6 +153,11 @@ async function pollStatus() {
       badge.className = 'badge';
       document.getElementById('cause').textContent = s.error;
       return;
+    }
+    // First, so that a status without the statistics below still shows its last stop.
+    if (s.last_stop_file && s.last_stop_file !== view.lastStopFile) loadLastStop(s.last_stop_file);
+    if (!s.last_stop_file) {
+      document.getElementById('last-stop-text').textContent = 'none: the daemon\'s status names no last_stop_file';
     }
     badge.textContent = s.state;
     badge.className = `badge ${s.state}`;
@@ -167,10 +172,7 @@ async function pollStatus() {
     statRow('reclaimed', fmt(s.reclaimed), 'J');
     statRow('damper extracted', fmt(s.damper_extracted), 'J');
     statRow('injected master / slave', `${fmt(s.injected_master)} / ${fmt(s.injected_slave)}`, 'J');
-    if (s.last_stop_file && s.last_stop_file !== view.lastStopFile) loadLastStop(s.last_stop_file);
-    if (!s.last_stop_file) {
-      document.getElementById('last-stop-text').textContent = 'none: the daemon\'s status names no last_stop_file';
-    }
+
   } catch (e) {
     document.getElementById('state').textContent = 'view unreachable';
   }

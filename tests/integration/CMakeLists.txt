@@ -79,7 +79,8 @@ set_tests_properties(teleopctl_links_only_the_protocol PROPERTIES LABELS integra
 # teleopctl view in headless Chromium (DevTools protocol): the page's plots fill from the embedded
 # default, its tank and reclaim equal teleopctl status's in safe stop, reclaim at most the plant's
 # dissipated friction, set only with --allow-set and through the daemon's rule, a subscriber that
-# never reads dropped while the page streams on; positive controls: no daemon, a value off by 1 mJ.
+# never reads dropped while the page streams on, the last-stop panel against a stand-in status that
+# names a last_stop_file; positive controls: no daemon, a value off by 1 mJ, no last_stop_file.
 add_test(NAME teleopctl_view_browser
   COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/view_browser.py $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
           ${PROJECT_SOURCE_DIR})

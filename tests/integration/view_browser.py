@@ -15,8 +15,12 @@ teleopctl view serves it on a free loopback port; Chromium loads the page. Check
   4. HTTP: the read-only view answers POST /api/set with 403; a view with --allow-set sets
      passivity.tank.desired_energy through the daemon's set (its `old → new` log line) and the
      stream's H_d follows; a bad request gets 400 with what was expected; the CSP header is there.
-Positive controls: the same fill check against a view with no daemon behind it must fail, and
-the comparison must fail for a value off by 1 mJ.
+  5. the last-stop panel (the flight recorder's status field last_stop_file, not in this
+     teleopd yet): against a stand-in control socket whose status names a CSV, /last-stop.csv
+     serves that file and the page draws it; against teleopd the panel says there is none;
+  6. teleopctl view refuses a non-loopback --listen without --allow-remote, and a bad --listen.
+Positive controls: the same fill check against a view with no daemon behind it must fail, the
+comparison must fail for a value off by 1 mJ, and the panel is empty against teleopd.
   view_browser.py TELEOPD TELEOPCTL SOURCE_DIR [--screenshot FILE.png]
 """
 import base64
@@ -29,6 +33,7 @@ import struct
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 
@@ -329,11 +334,16 @@ try:
         fail(f"the stream's H_d is {facts['desired']} after the set")
 
     # 3. The stalled subscriber: the page kept streaming; the daemon dropped it.
-    time.sleep(max(0.0, 12 - (time.time() - stalled_since)))
+    time.sleep(max(0.0, 10 - (time.time() - stalled_since)))
     before = page_facts(cdp)["windows"]
     time.sleep(1.5)
     after = page_facts(cdp)["windows"]
-    dropped = "a subscriber took nothing for 10000 ms: dropped" in open(log.name).read()
+    deadline = time.time() + 15  # the daemon drops it 10 s after the last byte it took
+    while time.time() < deadline:
+        dropped = "a subscriber took nothing for 10000 ms: dropped" in open(log.name).read()
+        if dropped:
+            break
+        time.sleep(0.5)
     if after > before + 50 and dropped:
         ok(f"a subscriber that never read: the page went on ({after - before} windows in 1.5 s), the daemon dropped it")
     else:
@@ -349,6 +359,77 @@ try:
         ok("positive control: with no daemon the fill check fails (" + "; ".join(why) + ")")
     else:
         fail("positive control: the fill check passed with no daemon behind the view")
+
+    # 5. The last-stop panel, before the flight recorder exists: a stand-in control socket whose
+    # status names a last_stop_file (the recorder's field); the view serves that file and the page
+    # draws it. Positive control: the same page against the real daemon (no such field) has none.
+    csv_path = os.path.join(work, "last-stop.csv")
+    with open(csv_path, "w") as f:
+        f.write("t_s,tank_J,slave_position_m\n" + "".join(f"{i * 0.001},{0.05 - i * 1e-4},{i * 1e-3}\n"
+                                                          for i in range(50)))
+    fake_path = os.path.join(work, "fake.sock")
+    fake = socket.socket(socket.AF_UNIX)
+    fake.bind(fake_path)
+    fake.listen(8)
+
+    def serve_fake():
+        while True:
+            try:
+                c, _ = fake.accept()
+            except OSError:
+                return
+            req = c.recv(4096).decode().strip()
+            if req == "status":
+                c.sendall((json.dumps({"ok": True, "state": "safe_stop", "state_cause": "teleopctl stop",
+                                       "rate_hz": 1000, "cycles": 1, "last_stop_file": csv_path}) + "\n").encode())
+            elif req == "tunables":
+                c.sendall(b'{"ok":true,"tunables":[]}\n')
+            elif req == "subscribe":
+                c.sendall(b'{"ok":false,"error":"no stream here"}\n')
+            c.close()
+    threading.Thread(target=serve_fake, daemon=True).start()
+    fport, _ = start_view(socket_path=fake_path)
+    code, _, body = http(fport, "/last-stop.csv")
+    if code == 200 and body == open(csv_path).read():
+        ok("/last-stop.csv serves the file the status names (last_stop_file)")
+    else:
+        fail(f"/last-stop.csv with last_stop_file: {code} {body[:200]}")
+    cdp3, _ = open_browser(f"http://127.0.0.1:{fport}/")
+    panel = "JSON.stringify({text: document.getElementById('last-stop-text').textContent, " \
+            "canvas: document.querySelectorAll('#last-stop canvas').length})"
+    deadline = time.time() + 20
+    shown = {}
+    while time.time() < deadline:
+        try:
+            shown = json.loads(cdp3.evaluate(panel))
+        except RuntimeError:
+            shown = {}
+        if shown.get("canvas", 0) > 0:
+            break
+        time.sleep(0.5)
+    if shown.get("canvas", 0) > 0 and "(50 rows)" in shown.get("text", ""):
+        ok(f"the last-stop panel draws it: {shown['text']}")
+    else:
+        fail(f"the last-stop panel: {shown}")
+    real = json.loads(cdp.evaluate(panel))
+    if real["canvas"] == 0 and real["text"].startswith("none"):
+        ok(f"positive control: against teleopd (no last_stop_file) the panel says {real['text']!r}")
+    else:
+        fail(f"the panel against teleopd: {real}")
+    fake.close()
+
+    # teleopctl view's refusals: a non-loopback address without --allow-remote, a bad --listen.
+    r = subprocess.run([teleopctl, "--socket", sock_path, "view", "--listen", "0.0.0.0:0"], capture_output=True,
+                       text=True, timeout=10)
+    if r.returncode == 2 and "add --allow-remote to mean it" in r.stderr:
+        ok("--listen 0.0.0.0 without --allow-remote: exit 2, " + r.stderr.splitlines()[0])
+    else:
+        fail(f"--listen 0.0.0.0: exit {r.returncode}, {r.stderr[:300]}")
+    r = subprocess.run([teleopctl, "view", "--listen", "nowhere"], capture_output=True, text=True, timeout=10)
+    if r.returncode == 2 and "expected HOST:PORT" in r.stderr:
+        ok("--listen nowhere: exit 2, " + r.stderr.splitlines()[0])
+    else:
+        fail(f"--listen nowhere: exit {r.returncode}, {r.stderr[:300]}")
 
     # The emulator's truth: what the page shows as reclaimed is at most what the plant dissipated.
     daemon.wait(60)

@@ -226,12 +226,18 @@ TEST_F(StreamServerTest, ASubscriberThatDoesNotReadCostsOnlyItsOwnLines) {
   EXPECT_TRUE(got.ends_with("\"cycle\":[1999,1999]") || got.find("\"cycle\":[1999,1999]") != std::string::npos);
   EXPECT_TRUE(got.ends_with(",\"skipped\":0}\n")) << "the reader skipped lines";
   // The stalled one is dropped once it took nothing for subscriber_stall: its read sees the end.
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  // Without reading (a read would be progress): the server's close shows as POLLRDHUP even with
+  // data still queued. At most 10 s on a loaded host.
+  bool closed = false;
+  for (int i = 0; i < 1000 && !closed; ++i) {
+    pollfd p{stalled, POLLRDHUP, 0};
+    closed = ::poll(&p, 1, 10) > 0 && (p.revents & POLLRDHUP) != 0;
+  }
+  EXPECT_TRUE(closed) << "the stalled subscriber is still connected";
   std::string rest;
   char buf[65536];
   ssize_t n;
   while ((n = ::recv(stalled, buf, sizeof buf, MSG_DONTWAIT)) > 0) rest.append(buf, static_cast<std::size_t>(n));
-  EXPECT_EQ(n, 0) << "the stalled subscriber is still connected";
   EXPECT_LT(rest.size(), 64u * 1024) << "more than its buffers were queued for it";
   ::close(stalled);
   ::close(reader.fd);
