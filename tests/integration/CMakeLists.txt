@@ -92,3 +92,12 @@ add_test(NAME teleopd_bringup
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bringup_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleop-vcan-sim>
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_bringup PROPERTIES LABELS integration TIMEOUT 120)
+# teleopctl view in headless Chromium (DevTools protocol): the page's plots fill from the embedded
+# default, its tank and reclaim equal teleopctl status's in safe stop, reclaim at most the plant's
+# dissipated friction, set only with --allow-set and through the daemon's rule, a subscriber that
+# never reads dropped while the page streams on, the last-stop panel against a stand-in status that
+# names a last_stop_file; positive controls: no daemon, a value off by 1 mJ, no last_stop_file.
+add_test(NAME teleopctl_view_browser
+  COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/view_browser.py $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopctl_view_browser PROPERTIES LABELS integration TIMEOUT 240 RUN_SERIAL TRUE)
