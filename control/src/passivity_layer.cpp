@@ -191,8 +191,11 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
                                             master_speed, master_held_[j]);
     damper_work += damper * mm.displacement[i];
     master_work += master_total - damper * mm.displacement[i];
-    slave_work += booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j], slave_speed,
-                              slave_held_[j]);
+    const double slave_total = booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j],
+                                           slave_speed, slave_held_[j]);
+    slave_work += slave_total;
+    energy_.booked_master[j] += master_total;
+    energy_.booked_slave[j] += slave_total;
   }
   energy_.injected_master += master_work;
   energy_.injected_slave += slave_work;

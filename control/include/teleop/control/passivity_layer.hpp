@@ -83,6 +83,9 @@ struct EnergyBookkeeping {
   double received = 0.0;          // energy credited from the other side's tank
   double sent = 0.0;              // energy taken out to send to the other side's tank
   double tank_min = 0.0;
+  // Per joint, the actuator work the tank paid for (the master's damper included): what sums to
+  // injected_master - damper_extracted and to injected_slave, for the flight recorder.
+  std::array<double, kMaxJoints> booked_master{}, booked_slave{};
 };
 
 struct PassivityInput {
