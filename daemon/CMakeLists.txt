@@ -27,6 +27,7 @@ add_library(teleop_cycle
   src/drive_fleet.cpp
   src/safety_supervisor.cpp
   src/stall_account.cpp
+  src/flight_recorder.cpp
 )
 add_library(teleop::cycle ALIAS teleop_cycle)
 set_target_properties(teleop_cycle PROPERTIES EXPORT_NAME cycle)
@@ -43,6 +44,7 @@ add_library(teleop_daemon
   src/calibration_report.cpp
   src/candump_writer.cpp
   src/control_server.cpp
+  src/flight_recorder_file.cpp
   src/instance_lock.cpp
   src/latency_histogram.cpp
   src/log.cpp

@@ -154,3 +154,4 @@ telemetry:                 # off: no trace files
   candump: ""
   stats_period_s: 10.0
   status_socket: ""
+  flight_recorder_cycles: 2000   # kept in memory, written as last-stop.csv beside the summary at every stop; off: none

@@ -145,3 +145,4 @@ telemetry:                 # off: no trace files
   candump: ""
   stats_period_s: 1.0
   status_socket: /run/teleopd/teleopd.sock   # teleopctl (systemd RuntimeDirectory=teleopd)
+  flight_recorder_cycles: 2000   # kept in memory, written as last-stop.csv beside the summary at every stop; off: none

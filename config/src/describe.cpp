@@ -224,7 +224,9 @@ std::string describe(const TeleopdConfig& cfg) {
   auto file = [](const std::string& f) { return f.empty() ? std::string("off") : f; };
   o << "telemetry: csv " << file(tl.csv) << ", candump " << file(tl.candump) << ", statistics "
     << (tl.stats_period_s > 0 ? "every " + num(tl.stats_period_s) + " s" : std::string("off")) << ", status socket "
-    << file(tl.status_socket) << "\n";
+    << file(tl.status_socket) << ", flight recorder "
+    << (tl.flight_recorder_cycles > 0 ? std::to_string(tl.flight_recorder_cycles) + " cycles" : std::string("off"))
+    << "\n";
   if (const auto role = link_role(cfg.role)) {
     const auto& n = cfg.network;
     const auto qos = [](const drivers::TopicQos& q) {

@@ -98,6 +98,9 @@ constexpr std::array kRules{
     NumberRule{"calibration.quick.standstill_s", "s", 0.5, 3'600.0, false, false, false, "--quick: phase 1"},
     NumberRule{"calibration.quick.segment_s", "s", 0.1, 3'600.0, false, false, false, "--quick: per level and direction"},
     NumberRule{"telemetry.stats_period_s", "s", 0.1, 86'400.0, false, false, true, "statistics to the journal"},
+    // An integer; about 0.9 kB a cycle, locked in memory with the rest (60000: a minute at 1 kHz).
+    NumberRule{"telemetry.flight_recorder_cycles", "cycles", 0.0, 60'000.0, false, false, true,
+               "the last cycles kept in memory for last-stop.csv (an integer; 0 or off: none)"},
 };
 
 // Required with real buses (rules.hpp): the example configs' SET values and every scale that

@@ -337,11 +337,15 @@ TelemetryConfig read_telemetry(const Section& root) {
   TelemetryConfig c;
   if (!root.has("telemetry")) return c;
   const Section s = root.child("telemetry");
-  s.allow_only({"csv", "candump", "stats_period_s", "status_socket"});
+  s.allow_only({"csv", "candump", "stats_period_s", "status_socket", "flight_recorder_cycles"});
   c.csv = s.text_or("csv", c.csv);
   c.candump = s.text_or("candump", c.candump);
   c.stats_period_s = s.ruled_or("stats_period_s", c.stats_period_s);  // off: no statistics
   c.status_socket = s.text_or("status_socket", c.status_socket);
+  const double recorder = s.ruled_or("flight_recorder_cycles", static_cast<double>(c.flight_recorder_cycles));
+  s.require("flight_recorder_cycles", recorder == std::floor(recorder),
+            "an integer, " + find_rule("telemetry.flight_recorder_cycles")->expected());
+  c.flight_recorder_cycles = static_cast<std::uint32_t>(recorder);
   s.require("status_socket", c.status_socket.size() <= kMaxSocketPath,
             "a socket path of at most " + std::to_string(kMaxSocketPath) + " characters");
   if (!c.csv.empty() && c.csv == c.candump) s.require("candump", false, "a file other than csv's");

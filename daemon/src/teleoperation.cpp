@@ -103,6 +103,10 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   send_torques(now, /*zero=*/true);
   stop_effective_ns_ = now + period_ns_;
   publish_stop_record();
+  if (flight_) {
+    flight_->cause = cause;
+    flight_->cause_axis = static_cast<std::int8_t>(axis);
+  }
 }
 
 void Teleoperation::startup_step(std::int64_t now) noexcept {
@@ -161,6 +165,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
                       .foreign_frames = feedback_.counts().foreign - foreign_at_start_, .step = nullptr,
                       .limits = params_.safety.limits};
   const SafetyVerdict verdict = SafetySupervisor::check(safety);
+  if (flight_) record_safety_facts(safety);
 
   // Book the facts, axis by axis, up to what the supervisor stops on.
   std::uint16_t missing = 0;
@@ -211,6 +216,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
 
 void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noexcept {
   const CycleStep step = active_->step(measurements_);
+  if (flight_) record_step_facts(step.facts);
   if (!step.check_position_error) safety.limits.max_position_error = 0.0;
   safety.step = &step.facts;
   if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
@@ -281,6 +287,7 @@ void Teleoperation::stop_step(std::int64_t now) noexcept {
 
 void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_periods) noexcept {
   const std::int64_t wake = clock_.now_ns();
+  flight_ = recorder_ ? recorder_->begin_row() : nullptr;
   totals_.overruns += overrun_periods;
   totals_.longest_overrun = std::max(totals_.longest_overrun, overrun_periods);
   apply_pending_retune();
@@ -358,6 +365,11 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   if (stall_hook_) stall_hook_(totals_.cycles);  // tests only: a stall after the RPDOs went out
   ++totals_.cycles;
   publish(scheduled_ns, wake, feedback_ns, missed, overrun_periods);
+  if (flight_) {
+    record_flight(wake);
+    recorder_->commit();  // a stop's row freezes the recorder: the last row is the stop's cycle
+    flight_ = nullptr;
+  }
   heartbeat_.fetch_add(1, std::memory_order_relaxed);
 }
 
@@ -374,6 +386,58 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
   record_state(s, measurements_, commanded_master_, commanded_slave_, *active_);
   record_timing(s, timeline, stall, accountant_ != nullptr, feedback_ns, missed, overrun);
   (void)samples_->try_push(s);
+}
+
+void Teleoperation::record_safety_facts(const SafetyInputs& safety) noexcept {
+  for (std::size_t i = 0; i < safety.axes.size(); ++i) {
+    flight_->drive_down[i] = safety.axes[i].drive_down;
+    flight_->emergency[i] = safety.axes[i].emergency;
+  }
+  flight_->foreign_frames = safety.foreign_frames;
+}
+
+void Teleoperation::record_step_facts(const StepSafetyFacts& facts) noexcept {
+  flight_->stepped = true;
+  flight_->finite = facts.finite;
+  const std::size_t joints = std::min<std::size_t>(facts.master_velocity.size(), FlightRow::kJoints);
+  for (std::size_t j = 0; j < joints && j < facts.slave_velocity.size(); ++j) {
+    flight_->master_velocity[j] = facts.master_velocity[j];
+    flight_->slave_velocity[j] = facts.slave_velocity[j];
+  }
+}
+
+void Teleoperation::record_flight(std::int64_t wake) noexcept {
+  FlightRow& r = *flight_;
+  r.cycle = totals_.cycles;  // as the telemetry sample numbers it (counted above)
+  r.time_ns = wake;
+  r.state = state();
+  const int joints = params_.controller.joints;
+  r.joints = static_cast<std::uint8_t>(joints);
+  for (int j = 0; j < joints; ++j) {
+    const auto i = static_cast<std::size_t>(j);
+    r.master_position[i] = measurements_.master_position[j];
+    r.slave_position[i] = measurements_.slave_position[j];
+    r.force[i] = measurements_.interaction_force[j];
+    r.master_torque[i] = commanded_master_[j];
+    r.slave_torque[i] = commanded_slave_[j];
+  }
+  for (std::size_t a = 0; a < axes_.size(); ++a) {
+    const Axis& axis = *axes_[a];
+    const auto j = static_cast<std::size_t>(axis.joint);
+    ++(axis.master ? r.master_axes : r.slave_axes);
+    r.held_cycles[a] = feedback_.held_cycles(a);
+    (axis.master ? r.master_torque_actual : r.slave_torque_actual)[j] =
+        axis.io.torque(axis.client.cyclic().feedback().torque_per_mille);
+  }
+  r.force_held_cycles = force_sensor_ ? feedback_.force_held_cycles() : 0;
+  const control::EnergyBookkeeping& e = active_->energy();
+  r.tank = e.tank;
+  r.reclaimed = e.reclaimed;
+  r.damper_extracted = e.damper_extracted;
+  r.injected_master = e.injected_master;
+  r.injected_slave = e.injected_slave;
+  r.master_booked = e.booked_master;
+  r.slave_booked = e.booked_slave;
 }
 
 }  // namespace teleop::daemon

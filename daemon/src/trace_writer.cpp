@@ -7,6 +7,15 @@
 #include <system_error>
 
 namespace teleop::daemon {
+
+// Nine significant digits: enough for µm on metres and mJ on energies without the 17-digit noise
+// of a round-trip format. Locale-independent (to_chars), non-finite as nan/inf.
+void append_csv_number(std::string& out, double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
+  out.append(buf, r.ptr);
+}
+
 namespace {
 
 constexpr const char* kPerJointMaster = "master_position_m";
@@ -24,14 +33,6 @@ void append_joint_names(std::string& out, const char* name, int joints) {
     out += std::to_string(j);
     out += ',';
   }
-}
-
-// Nine significant digits: enough for µm on metres and mJ on energies without the 17-digit noise
-// of a round-trip format. Locale-independent (to_chars), non-finite as nan/inf.
-void append_double(std::string& out, double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 9);
-  out.append(buf, r.ptr);
 }
 
 template <typename Int>
@@ -56,7 +57,7 @@ void append_us(std::string& out, std::int64_t ns) {
 void append_joints(std::string& out, const std::array<double, kMaxJoints>& v, int joints,
                    int have) {
   for (int j = 0; j < joints; ++j) {
-    if (j < have) append_double(out, v[static_cast<std::size_t>(j)]);
+    if (j < have) append_csv_number(out, v[static_cast<std::size_t>(j)]);
     out += ',';
   }
 }
@@ -96,7 +97,7 @@ std::string TraceWriter::row(const CycleSample& s, int joints, std::int64_t orig
   append_joints(r, s.slave_torque, joints, have);
   for (double v : {s.tank, s.damping, s.torque_scale, s.reclaimed, s.damper_extracted,
                    s.injected_master, s.injected_slave}) {
-    append_double(r, v);
+    append_csv_number(r, v);
     r += ',';
   }
   append_us(r, s.wakeup_latency_ns);

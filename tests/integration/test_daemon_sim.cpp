@@ -13,6 +13,7 @@
 
 #include "allocation_counter.hpp"
 #include "books_noise.hpp"
+#include "flight_recorder_checks.hpp"
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
@@ -82,6 +83,7 @@ struct Rig {
     peer = std::make_unique<EmulatorPeer>(*emulator);
     audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
     teleop = std::make_unique<Teleoperation>(teleoperation_params(config), ports, peer.get(), clock);
+    teleop->set_flight_recorder(&recorder);
     period = std::llround(config.controller.period_s * 1e9);
     scheduled = clock.now;
     teleop->begin(clock.now);
@@ -92,7 +94,9 @@ struct Rig {
   // that passed skipped and counted as overruns.
   void step() {
     for (auto& b : buses) b->set_time_ns(clock.now);
+    const bool was_stopped = stopped(teleop->state());
     teleop->cycle(scheduled, overrun);
+    if (!was_stopped && stopped(teleop->state())) stop_cycle = teleop->totals().cycles;
     // The simulation's ground truth, observed as the runner does: after each cycle; the reclaim
     // after each running one.
     const bool ran = teleop->totals().running_cycles != running_cycles_seen;
@@ -128,8 +132,20 @@ struct Rig {
     return std::max(emulator->master_torque().cwiseAbs().maxCoeff(), emulator->slave_torque().cwiseAbs().maxCoeff());
   }
 
+  static bool stopped(RunState s) {
+    return s == RunState::safe_stop || s == RunState::stopping || s == RunState::stopped;
+  }
+  // The flight recorder ends at the last stop, by its cause (flight_recorder_checks.hpp), in
+  // memory and in last-stop.csv.
+  void expect_recorder_ends_at_the_stop(StopCause cause, const std::string& what) const {
+    testing::expect_recorder_ends_at_the_stop(recorder, stop_cycle, teleop->totals().cycles, cause, what);
+    testing::expect_last_stop_file_ends_at_the_stop(recorder, stop_cycle, cause, what);
+  }
+
   config::TeleopdConfig config;
   VirtualClock clock;
+  FlightRecorder recorder{2000};  // the default's size
+  std::uint64_t stop_cycle = 0;   // the cycle the state last changed to a stop in
   std::vector<std::unique_ptr<drivers::MemoryBus>> buses;
   std::vector<BusPort> ports;
   std::vector<drivers::CanBus*> device_endpoints;
@@ -446,6 +462,58 @@ TEST(DaemonOverMemoryBus, TheCycleMakesNoHeapAllocation) {
   EXPECT_EQ(rig.teleop->state(), RunState::running);
 }
 
+// The recorder in the cycle: nothing allocated in running cycles (above, with the rig's recorder
+// attached), nor in the cycle that stops and freezes it, nor in those after.
+TEST(DaemonOverMemoryBus, TheCycleAllocatesNothingForTheRecorderThroughAStop) {
+  Rig rig(paper_config());
+  rig.start();
+  for (int k = 0; k < 2500; ++k) rig.step();  // the ring wrapped
+  testing::AllocationScope scope;
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  for (int k = 0; k < 5; ++k) rig.step();
+  EXPECT_EQ(scope.count(), 0u);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  rig.expect_recorder_ends_at_the_stop(StopCause::operator_stop, "operator_stop_after_wrap");
+}
+
+// What the recorder keeps against what the emulated drives did: each cycle's torque actual is the
+// torque the drives applied then (the plant's truth), which is the torque the cycle before
+// commanded (one period of actuation delay), and each joint's booked work sums to the books.
+// Positive control: paired with the same cycle's command instead, the torques differ.
+TEST(DaemonOverMemoryBus, TheFlightRecordersTorquesAreWhatTheDrivesApplied) {
+  Rig rig(paper_config());
+  rig.start();
+  std::vector<std::pair<std::uint64_t, double>> applied;  // cycle, the emulated slave's torque after it
+  for (int k = 0; k < 2100; ++k) {  // more than the recorder keeps
+    rig.step();
+    applied.emplace_back(rig.teleop->totals().cycles, rig.emulator->slave_torque()[0]);
+  }
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  rig.step();
+  rig.step();
+  const auto rows = rig.recorder.rows();
+  ASSERT_EQ(rows.size(), 2000u);
+  const double quantum =  // one per mille, SI
+      drivers::cia402::UnitConverter(teleoperation_params(rig.config).slave[0].units).torque(std::int16_t{1});
+  int compared = 0, moving = 0, same_cycle_differs = 0;
+  for (std::size_t i = 1; i + 1 < rows.size(); ++i) {
+    const FlightRow& r = rows[i];
+    const auto truth = std::find_if(applied.begin(), applied.end(), [&](const auto& a) { return a.first == r.cycle; });
+    if (truth == applied.end()) continue;
+    ++compared;
+    EXPECT_NEAR(r.slave_torque_actual[0], truth->second, 1e-12) << "cycle " << r.cycle;
+    EXPECT_NEAR(r.slave_torque_actual[0], rows[i - 1].slave_torque[0], 1e-12) << "cycle " << r.cycle;
+    if (std::abs(r.slave_torque[0]) > 10 * quantum) ++moving;
+    if (std::abs(r.slave_torque_actual[0] - r.slave_torque[0]) > quantum) ++same_cycle_differs;
+    EXPECT_NEAR(r.master_booked[0], r.injected_master - r.damper_extracted, 1e-12);
+    EXPECT_NEAR(r.slave_booked[0], r.injected_slave, 1e-12);
+    EXPECT_EQ(r.held_cycles[0] + r.held_cycles[1], 0u) << "the MemoryBus delivers every sample in time";
+  }
+  EXPECT_EQ(compared, 1998);
+  EXPECT_GT(moving, 500) << "the slave was commanded in most of these cycles";
+  EXPECT_GT(same_cycle_differs, 100) << "positive control: the wrong pairing must be told apart";
+}
+
 // Each safety trigger: safe stop with the right cause, torques at the drives zero within 2 cycles
 // of it, and no energy created (tank >= 0: out <= in + initial).
 struct Trigger {
@@ -497,6 +565,7 @@ TEST_P(SafetyTrigger, StopsWithin2CyclesAndCreatesNoEnergy) {
   EXPECT_GE(e.tank_min, 0.0);
   expect_no_energy_created(rig, t.name);
   EXPECT_FALSE(rig.teleop->stop_message().empty());
+  rig.expect_recorder_ends_at_the_stop(t.expected, t.name);
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -538,6 +607,8 @@ TEST(DaemonOverMemoryBus, NonFiniteForceStopsWithin2Cycles) {
   const int to_zero = rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100);
   EXPECT_LE(to_zero, 2);
   EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);
+  rig.expect_recorder_ends_at_the_stop(StopCause::non_finite, "non_finite");
+  EXPECT_FALSE(rig.recorder.rows()[rig.recorder.rows().size() - 1].finite) << "the stop's row: the step not finite";
 }
 
 // The EMCY policy's exception: a class listed in safety.emcy_warnings is counted, not a stop; any
@@ -571,6 +642,7 @@ TEST(DaemonOverMemoryBus, ShutdownStopsCleanlyAndDisablesTheDrives) {
   EXPECT_EQ(rig.teleop->stop_cause(), StopCause::shutdown);
   EXPECT_EQ(rig.applied_torque(), 0.0);
   EXPECT_NE(rig.emulator->slave_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
+  rig.expect_recorder_ends_at_the_stop(StopCause::shutdown, "shutdown");
 }
 
 TEST(DaemonOverMemoryBus, EnableLeavesSafeStopWithANewReference) {
@@ -635,6 +707,9 @@ TEST(DaemonOverMemoryBus, AnotherMastersSyncsStopAboveTheirLimit) {
   EXPECT_EQ(rig.teleop->stop_cause(), StopCause::foreign_master);
   EXPECT_NE(rig.teleop->stop_message().find("another CANopen master"), std::string::npos) << rig.teleop->stop_message();
   EXPECT_LT(rig.run_until([&] { return rig.applied_torque() == 0.0; }, 100), 100);
+  rig.expect_recorder_ends_at_the_stop(StopCause::foreign_master, "foreign_master");
+  const FlightRow& stop = rig.recorder.rows()[rig.recorder.rows().size() - 1];
+  EXPECT_EQ(stop.foreign_frames, tolerated + 1) << "the stop's row: the supervisor's count";
 }
 
 // teleopd calibrate's cycle: the calibration controller in place of the bilateral one, through the
@@ -744,6 +819,22 @@ TEST(DaemonOverMemoryBus, AFrictionCalibratedOnAnotherDriveIsRefusedWhenRequired
   EXPECT_EQ(config::calibrated_drive_mismatch(config.devices.slave[0], 0, warned.teleop->drive(false, 0).identity()), "");
 }
 
+// The force sensor silent from the start (the emulated devices have none): start-up times out,
+// and the recorder's last row, the timeout's, shows the sensor's feedback missing all along.
+TEST(DaemonOverMemoryBus, ASilentForceSensorTimesTheStartupOut) {
+  const auto daemon_config = paper_config();
+  auto devices = daemon_config;
+  devices.devices.force_sensor.reset();
+  Rig rig(daemon_config, 1, &devices);
+  rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 60'000);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::startup_timeout) << rig.teleop->stop_message();
+  for (int k = 0; k < 10; ++k) rig.step();
+  rig.expect_recorder_ends_at_the_stop(StopCause::startup_timeout, "startup_timeout");
+  const auto rows = rig.recorder.rows();
+  EXPECT_GE(rows[rows.size() - 1].force_held_cycles, rows.size() - 1) << "held since the first recorded cycle";
+}
+
 // One drive refuses its configuration while the other is still starting: the other must not be
 // left enabled (it finishes its start-up after the stop began).
 TEST(DaemonOverMemoryBus, StartupFailureLeavesNoOtherDriveEnabled) {
@@ -754,6 +845,7 @@ TEST(DaemonOverMemoryBus, StartupFailureLeavesNoOtherDriveEnabled) {
   EXPECT_EQ(rig.teleop->stop_cause(), StopCause::startup_failed);
   EXPECT_NE(rig.teleop->stop_message().find("0x6060"), std::string::npos) << rig.teleop->stop_message();
   for (int k = 0; k < 2000; ++k) rig.step();
+  rig.expect_recorder_ends_at_the_stop(StopCause::startup_failed, "startup_failed");
   EXPECT_NE(rig.emulator->master_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
   EXPECT_NE(rig.emulator->slave_drive(0).drive_state(), drivers::cia402::DriveState::operation_enabled);
   EXPECT_EQ(rig.applied_torque(), 0.0);

@@ -20,6 +20,7 @@
 
 #include "allocation_counter.hpp"
 #include "books_noise.hpp"
+#include "flight_recorder_checks.hpp"
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/teleopd_config.hpp"
@@ -155,6 +156,7 @@ struct Side {
     teleop = std::make_unique<Teleoperation>(teleoperation_params(config), std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
                                              peer.get(), clock);
     if (role != config::Role::local) teleop->set_peer_link(&link);
+    teleop->set_flight_recorder(&recorder);
     audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
   }
   // Every side checks its reclaim against its plant (sim::EnergyAudit): never more than the
@@ -170,7 +172,9 @@ struct Side {
   Side& operator=(const Side&) = delete;
   void cycle(std::int64_t now) {
     buses.front()->set_time_ns(now);
+    const bool was_stopped = teleop->state() == RunState::safe_stop;
     teleop->cycle(now);
+    if (!was_stopped && teleop->state() == RunState::safe_stop) stop_cycle = teleop->totals().cycles;
     // The plant's truth after each cycle as teleopd's embedded emulator keeps it; the reclaim
     // after each running one. With a role the audit's energy created is net of what this side's
     // tank received from the peer (received - sent).
@@ -182,8 +186,15 @@ struct Side {
   // How far this side's books may be from its plant's actuator work (books_noise.hpp): what the
   // plant can be handed beyond the books' tank with encoder noise.
   [[nodiscard]] double books_noise_bound() const { return torque_steps.bound(config.plant.encoder); }
+  // The flight recorder ends at this side's last safe stop (flight_recorder_checks.hpp).
+  void expect_recorder_ends_at_the_stop(StopCause cause, const std::string& what) const {
+    testing::expect_recorder_ends_at_the_stop(recorder, stop_cycle, teleop->totals().cycles, cause, what);
+    testing::expect_last_stop_file_ends_at_the_stop(recorder, stop_cycle, cause, what);
+  }
   config::TeleopdConfig config;
   MemoryPeerLink link;
+  FlightRecorder recorder{2000};
+  std::uint64_t stop_cycle = 0;  // the cycle the state last changed to safe stop in
   std::vector<std::unique_ptr<drivers::MemoryBus>> buses;
   std::unique_ptr<sim::DeviceEmulator> emulator;
   std::unique_ptr<EmulatorPeer> peer;
@@ -570,6 +581,8 @@ TEST(TwoSides, SilenceSafeStopsEachSideWithinTheTimeoutPlusTwoCycles) {
     EXPECT_EQ(side->teleop->state(), RunState::safe_stop);
     EXPECT_EQ(side->teleop->stop_cause(), StopCause::peer_lost);
     EXPECT_EQ(side->teleop->stop_message().substr(0, 26), "peer lost: peer silent for") << side->teleop->stop_message();
+    side->expect_recorder_ends_at_the_stop(StopCause::peer_lost,
+                                           side == &pair.master ? "peer_lost_master" : "peer_lost_slave");
   }
   // Reconnection: enable on one side waits for the other's enable.
   pair.master.link.cut = pair.slave.link.cut = false;
@@ -693,6 +706,12 @@ TEST(TwoSides, ARefusedPeerIsASafeStopWithTheLinksReason) {
   EXPECT_EQ(pair.master.teleop->stop_cause(), StopCause::peer_refused);
   EXPECT_EQ(pair.master.teleop->stop_message(),
             "peer refused: refused a slave record: config hash 0x1 is not this side's 0x2");
+  pair.step();
+  pair.master.expect_recorder_ends_at_the_stop(StopCause::peer_refused, "peer_refused");
+  // Role master: the slave side has no drives here, its per-axis facts no column.
+  const FlightRow& stop = pair.master.recorder.rows()[pair.master.recorder.rows().size() - 1];
+  EXPECT_EQ(stop.master_axes, 1);
+  EXPECT_EQ(stop.slave_axes, 0);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@ teleop_add_test(test_daemon_support
   test_instance_lock.cpp
   test_teleopctl_render.cpp
   test_errors.cpp
+  test_flight_recorder.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_link_libraries(test_daemon_support PRIVATE teleop::daemon)

@@ -13,7 +13,7 @@
 //              tpdo1..tpdo4, rpdo1..rpdo4, sdo_request, sdo_response, heartbeat}; decimal or 0x..)
 //   reference: {mode: relative|absolute}
 //   safety:    {max_missed_cycles, position/velocity/torque limits, drive_deadline_ms, max_acceleration}
-//   telemetry: {csv, candump, stats_period_s, status_socket}
+//   telemetry: {csv, candump, stats_period_s, status_socket, flight_recorder_cycles}
 //   sim:       plant, user, environment, encoder, for the emulator; drives: [{node, bus, identity,
 //              quirks}] the emulated drives' 0x1018 and real-drive quirks (sim_drives.cpp)
 //   calibration: teleopd calibrate's settings (calibration_config.hpp)
@@ -156,6 +156,8 @@ struct TelemetryConfig {
   std::string candump;             // candump-format log of the CAN traffic; empty = none
   double stats_period_s = 1.0;     // periodic statistics to the journal; 0 = none (`off`)
   std::string status_socket = "/run/teleopd/teleopd.sock";  // teleopctl; empty = none
+  // Cycles the flight recorder keeps for last-stop.csv (beside the summary); 0 = none (`off`).
+  std::uint32_t flight_recorder_cycles = 2000;
   bool operator==(const TelemetryConfig&) const = default;
 };
 

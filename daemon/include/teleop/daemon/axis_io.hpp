@@ -37,6 +37,8 @@ class AxisIo {
   [[nodiscard]] drivers::cia402::TorqueCommand torque_command(double torque) const noexcept {
     return converter_.torque_command(torque);
   }
+  // A per-mille torque the drive reports (0x6077), in SI.
+  [[nodiscard]] double torque(std::int16_t per_mille) const noexcept { return converter_.torque(per_mille); }
 
  private:
   drivers::cia402::UnitConverter converter_;

@@ -44,6 +44,7 @@
 #include "teleop/daemon/cycle_totals.hpp"
 #include "teleop/daemon/drive_fleet.hpp"
 #include "teleop/daemon/feedback_collector.hpp"
+#include "teleop/daemon/flight_recorder.hpp"
 #include "teleop/daemon/pair_cycle.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/safety_supervisor.hpp"
@@ -207,6 +208,9 @@ class Teleoperation : private FeedbackCollector::Events {
   // The real cycle accounts for its own time (stall_account.hpp): each sample then says whether
   // the cycle stalled and whose the stall was. Set before begin(); must outlive the cycle.
   void set_accountant(CycleAccountant* accountant) noexcept { accountant_ = accountant; }
+  // The flight recorder the cycle fills, one row per cycle (flight_recorder.hpp), or none. Set
+  // before begin(); must outlive the cycle.
+  void set_flight_recorder(FlightRecorder* recorder) noexcept { recorder_ = recorder; }
 
  private:
   // One drive of this teleopd (master axes, then slave axes).
@@ -244,6 +248,11 @@ class Teleoperation : private FeedbackCollector::Events {
   void apply_pending_retune() noexcept;
   void publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
                std::uint16_t overrun) noexcept;
+  // The flight recorder's row of this cycle: the supervisor's facts when it checked them, the
+  // step's velocities, then the rest at the cycle's end.
+  void record_safety_facts(const SafetyInputs& safety) noexcept;
+  void record_step_facts(const StepSafetyFacts& facts) noexcept;
+  void record_flight(std::int64_t wake) noexcept;
 
   TeleoperationParams params_;
   std::vector<BusPort> buses_;
@@ -287,6 +296,8 @@ class Teleoperation : private FeedbackCollector::Events {
   std::uint64_t foreign_at_start_ = 0;  // FrameCounts::foreign when running began
   std::function<void(std::uint64_t)> stall_hook_;  // tests only: set_stall_hook()
   CycleAccountant* accountant_ = nullptr;
+  FlightRecorder* recorder_ = nullptr;
+  FlightRow* flight_ = nullptr;  // this cycle's row, null when none is recorded
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
   Seqlock<StopRecord> stop_record_;

@@ -27,6 +27,9 @@
 
 namespace teleop::daemon {
 
+// A number as the CSV files write it (telemetry.csv, last-stop.csv): 9 significant digits, nan/inf.
+void append_csv_number(std::string& out, double v);
+
 class TraceWriter {
  public:
   // Opens (truncates) `path` and writes the header. Throws std::system_error naming the path.
