@@ -242,6 +242,7 @@ ControlResponse parse_response(std::string_view json) {
     }
     s.state = *parsed;
     s.state_cause = str(o, "state_cause");
+    s.last_stop_file = str(o, "last_stop_file");
     s.rate_hz = num(o, "rate_hz");
     s.cycles = count(o, "cycles");
     s.wakeup_latency = percentiles(o, "wakeup_latency");
@@ -277,6 +278,7 @@ std::string render_status(const StatusSnapshot& s) {
   };
   add("%-18s %s\n", "state:", to_string(s.state));
   if (!s.state_cause.empty()) add("%-18s %s\n", "cause:", s.state_cause.c_str());
+  if (!s.last_stop_file.empty()) add("%-18s %s\n", "last stop file:", s.last_stop_file.c_str());
   add("%-18s %g Hz\n", "rate:", s.rate_hz);
   add("%-18s %llu\n", "cycles:", static_cast<ull>(s.cycles));
   latency("wake-up latency:", s.wakeup_latency);

@@ -31,6 +31,7 @@
 #include "teleop/error.hpp"
 #include "teleop/json.hpp"
 #include "teleop/daemon/control_server.hpp"
+#include "teleop/daemon/flight_recorder_file.hpp"
 #include "teleop/daemon/instance_lock.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
@@ -173,18 +174,57 @@ BusSet open_buses(const config::TeleopdConfig& config) {
   return set;  // the config reader refuses a mix of 'sim' and real interfaces
 }
 
+// The flight recorder's file (flight_recorder_file.hpp): written off the cycle once the recorder
+// froze on a stop, by the supervisor thread (or the main thread after the cycle ended), then the
+// recorder is handed back to the cycle. The path written last is what status and summary name.
+class LastStop {
+ public:
+  LastStop(FlightRecorder* recorder, std::string path) : recorder_(recorder), path_(std::move(path)) {}
+  // One thread at a time (the supervisor, then the main thread once the supervisor has ended).
+  void keep(const Teleoperation& teleop) {
+    if (!recorder_ || !recorder_->frozen()) return;
+    if (!path_.empty()) {
+      std::string error;
+      const auto rows = recorder_->rows();
+      if (write_last_stop(path_, *recorder_, teleop.stop_message(), error)) {
+        log_notice("flight recorder: %s (%zu cycles, the last the stop's: cycle %llu)", path_.c_str(), rows.size(),
+                   static_cast<unsigned long long>(rows[rows.size() - 1].cycle));
+        std::lock_guard lock(mutex_);
+        written_ = path_;
+      } else {
+        log_error("flight recorder %s: %s", path_.c_str(), error.c_str());
+        failed_ = true;
+      }
+    }
+    recorder_->release();
+  }
+  [[nodiscard]] std::string written() const {
+    std::lock_guard lock(mutex_);
+    return written_;
+  }
+  [[nodiscard]] bool failed() const noexcept { return failed_.load(); }
+
+ private:
+  FlightRecorder* recorder_;
+  std::string path_;
+  mutable std::mutex mutex_;  // guards written_ (status, from the control server's thread); never the cycle's
+  std::string written_;
+  std::atomic<bool> failed_{false};
+};
+
 // teleopctl's view of the daemon. Runs on the control server's thread.
 class DaemonControl final : public ControlApi {
  public:
-  DaemonControl(Teleoperation& teleop, const TelemetryWorker& telemetry, control::ControllerParameters params,
-                double rate_hz)
-      : teleop_(teleop), telemetry_(telemetry), params_(std::move(params)), rate_hz_(rate_hz) {}
+  DaemonControl(Teleoperation& teleop, const TelemetryWorker& telemetry, const LastStop& last_stop,
+                control::ControllerParameters params, double rate_hz)
+      : teleop_(teleop), telemetry_(telemetry), last_stop_(last_stop), params_(std::move(params)), rate_hz_(rate_hz) {}
 
   StatusSnapshot status() override {
     StatusSnapshot s;
     telemetry_.fill_status(s);
     s.state = teleop_.state();
     s.state_cause = teleop_.stop_message();
+    s.last_stop_file = last_stop_.written();
     s.rate_hz = rate_hz_;
     return s;
   }
@@ -245,6 +285,7 @@ class DaemonControl final : public ControlApi {
  private:
   Teleoperation& teleop_;
   const TelemetryWorker& telemetry_;
+  const LastStop& last_stop_;
   std::mutex mutex_;  // guards params_ (teleopctl and SIGHUP); never taken by the cycle
   control::ControllerParameters params_;
   double rate_hz_;
@@ -294,7 +335,7 @@ void notify_startup_status(const char* text) {
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
                    const EmbeddedSim* sim, const DdsPeerLink* link, double duration_s, const ThreadUsage& cycle_usage,
                    long cycle_minor_faults, std::uint64_t cycle_allocations, const StallTotals& stalls,
-                   bool run_delay_known) {
+                   bool run_delay_known, const std::string& last_stop_file) {
   const auto& e = teleop.energy();
   const auto& t = teleop.totals();
   // The force error is the master's torque against the slave's force: none at the slave.
@@ -323,6 +364,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
   out << "{\n"
       << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
       << "  \"stop_cause\": " << json::quote(teleop.stop_message()) << ",\n"
+      << "  \"last_stop_file\": " << (last_stop_file.empty() ? "null" : json::quote(last_stop_file)) << ",\n"
       << "  \"duration_s\": " << number(duration_s) << ",\n"
       << "  \"cycles\": " << t.cycles << ",\n"
       << "  \"running_cycles\": " << t.running_cycles << ",\n"
@@ -466,6 +508,11 @@ void stall_cycle_thread(const TestStall& t) noexcept {
 
 }  // namespace
 
+std::string RunOptions::last_stop_path() const {
+  if (summary_path.empty()) return {};
+  return (std::filesystem::path(summary_path).parent_path() / "last-stop.csv").string();
+}
+
 int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) {
   // Signals go to the signal thread only: block them before any thread exists.
   sigset_t signals;
@@ -485,6 +532,8 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   check_output_path("summary", options.summary_path);
   check_output_path("telemetry.csv", config.telemetry.csv);
   check_output_path("telemetry.candump", config.telemetry.candump);
+  const std::string last_stop_path = config.telemetry.flight_recorder_cycles > 0 ? options.last_stop_path() : "";
+  check_output_path("flight recorder", last_stop_path);
   BusSet buses = open_buses(config);
   // Role master or slave: the DDS link to the peer. Before the real-time set-up, so that its
   // threads and Cyclone's stay SCHED_OTHER and unpinned; the cycle only touches its rings.
@@ -531,6 +580,14 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   }
   CycleAccountant accountant(cycle_thread_times, std::llround(config.controller.period_s * 1e9));
   teleop.set_accountant(&accountant);
+  // The flight recorder's memory, all of it touched now (locked with the rest by mlockall).
+  std::unique_ptr<FlightRecorder> recorder;
+  if (config.telemetry.flight_recorder_cycles > 0) {
+    recorder = std::make_unique<FlightRecorder>(config.telemetry.flight_recorder_cycles);
+    teleop.set_flight_recorder(recorder.get());
+    if (last_stop_path.empty()) log_info("flight recorder: no --summary, so no last-stop.csv is written");
+  }
+  LastStop last_stop(recorder.get(), last_stop_path);
   if (test_stall) {
     log_warning("TELEOPD_TEST_STALL (a test hook): the cycle will stall %ld ms (%s), %.3g s after running began",
                 test_stall->ms, test_stall->spin ? "spinning" : "asleep", test_stall->after_s);
@@ -558,7 +615,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   TelemetryWorker telemetry(*samples, *can_log, topts);
   telemetry.start();
 
-  DaemonControl control(teleop, telemetry, config.controller, 1.0 / config.controller.period_s);
+  DaemonControl control(teleop, telemetry, last_stop, config.controller, 1.0 / config.controller.period_s);
   std::unique_ptr<ControlServer> server;
   if (!config.telemetry.status_socket.empty()) {
     try {
@@ -638,6 +695,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
                     static_cast<unsigned long long>(n), drivers::canopen::describe(emcy).c_str());
         emcy_warnings_logged = n;
       }
+      last_stop.keep(teleop);  // the recorder froze on a stop: its file, off the cycle
       const std::uint64_t hb = teleop.heartbeat();
       if (hb != last_heartbeat) sd_notify(0, "WATCHDOG=1");  // a stuck cycle stops the pings
       last_heartbeat = hb;
@@ -745,6 +803,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   done = true;
   supervisor.join();
   signal_thread.join();
+  last_stop.keep(teleop);  // the stop the supervisor had no tick left for (shutdown)
   if (!teleop.reached_running() && teleop.stop_cause() != StopCause::shutdown) {
     const std::string why = teleop.stop_message();
     log_error("start-up failed (no READY=1 sent): %s", why.c_str());
@@ -756,11 +815,11 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
 
   const double duration = static_cast<double>(clock.now_ns() - start_ns) * 1e-9;
   const auto stats = telemetry.snapshot();
-  bool outputs_ok = !stats.trace_failed && !stats.candump_failed;
+  bool outputs_ok = !stats.trace_failed && !stats.candump_failed && !last_stop.failed();
   if (!options.summary_path.empty()) {
     outputs_ok = write_summary(options.summary_path, teleop, stats, sim.get(), link.get(), duration, usage,
                                cycle_faults, cycle_allocations, accountant.totals(),
-                               cycle_thread_times.has_run_delay()) &&
+                               cycle_thread_times.has_run_delay(), last_stop.written()) &&
                  outputs_ok;
   }
   const auto& e = teleop.energy();
@@ -792,7 +851,9 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
       clean = false;
     }
   }
-  if (!outputs_ok) log_error("an output (summary, trace or candump log) could not be written: exit status 1");
+  if (!outputs_ok) {
+    log_error("an output (summary, trace, candump log or last-stop.csv) could not be written: exit status 1");
+  }
   return clean && outputs_ok ? 0 : 1;
 }
 

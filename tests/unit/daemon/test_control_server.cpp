@@ -70,6 +70,7 @@ StatusSnapshot example_status() {
   StatusSnapshot s;
   s.state = RunState::safe_stop;
   s.state_cause = "feedback lost: slave/0 \"TPDO1\"";
+  s.last_stop_file = "/var/log/teleopd/last-stop.csv";
   s.rate_hz = 1000;
   s.cycles = 123456;
   s.wakeup_latency = {3, 12, 40, 55.5, 123456};
@@ -91,6 +92,7 @@ TEST(ControlProtocol, StatusJsonHasEveryField) {
   EXPECT_EQ(status_json(example_status()),
             "{\"ok\":true,\"state\":\"safe_stop\",\"state_cause\":\"feedback lost: slave/0 "
             "\\\"TPDO1\\\"\","
+            "\"last_stop_file\":\"/var/log/teleopd/last-stop.csv\","
             "\"rate_hz\":1000,\"cycles\":123456,"
             "\"wakeup_latency\":{\"p50_us\":3,\"p99_us\":12,\"p999_us\":40,\"max_us\":55.5,"
             "\"samples\":123456},"
@@ -109,6 +111,7 @@ TEST(ControlProtocol, StatusJsonRoundTripsThroughTheClientParser) {
   ASSERT_TRUE(r.status.has_value());
   EXPECT_EQ(r.status->state, RunState::safe_stop);
   EXPECT_EQ(r.status->state_cause, s.state_cause);
+  EXPECT_EQ(r.status->last_stop_file, s.last_stop_file);
   EXPECT_EQ(r.status->cycles, 123456u);
   EXPECT_DOUBLE_EQ(r.status->wakeup_latency.max_us, 55.5);
   EXPECT_EQ(r.status->compute_time.samples, 123456u);

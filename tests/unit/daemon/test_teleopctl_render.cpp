@@ -40,6 +40,18 @@ TEST(TeleopctlRender, NoCauseLineWhenRunning) {
   const std::string text = render_status(s);
   EXPECT_EQ(text.find("cause:"), std::string::npos);
   EXPECT_EQ(text.rfind("state:             running\n", 0), 0u);
+  EXPECT_EQ(text.find("last stop file:"), std::string::npos);
+}
+
+TEST(TeleopctlRender, TheLastStopFileOnceWritten) {
+  StatusSnapshot s;
+  s.state = RunState::safe_stop;
+  s.state_cause = "operator stop";
+  s.last_stop_file = "/var/log/teleopd/last-stop.csv";
+  EXPECT_NE(render_status(s).find("cause:             operator stop\n"
+                                  "last stop file:    /var/log/teleopd/last-stop.csv\n"),
+            std::string::npos)
+      << render_status(s);
 }
 
 }  // namespace

@@ -18,6 +18,7 @@ struct LatencyPercentiles {
 struct StatusSnapshot {
   RunState state = RunState::starting;
   std::string state_cause;  // why the daemon is in safe stop (or degraded), empty otherwise
+  std::string last_stop_file;  // the flight recorder's last-stop.csv, once written; empty before
   double rate_hz = 0.0;
   std::uint64_t cycles = 0;
   LatencyPercentiles wakeup_latency;

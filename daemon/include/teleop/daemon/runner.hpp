@@ -20,6 +20,9 @@ struct RunOptions {
   // teleopd calibrate: the calibration controllers in place of teleoperation; the run ends when
   // every chosen axis is done or stopped, and writes its report (calibration_run.hpp).
   std::optional<CalibrateOptions> calibrate;
+  // The flight recorder's file, last-stop.csv beside the summary (under systemd
+  // /var/log/teleopd/); empty without a summary.
+  [[nodiscard]] std::string last_stop_path() const;
 };
 
 // Returns the process exit code: 0 after a clean stop, 1 when the run went through a safe stop
