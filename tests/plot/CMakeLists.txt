@@ -28,8 +28,9 @@ endif()
 add_test(NAME plot_figures
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_plot_figures.sh
                  $<TARGET_FILE:teleop-sim>
-                 ${PROJECT_SOURCE_DIR}/vcan-sim/tools/plot_figures.py)
+                 ${PROJECT_SOURCE_DIR}/vcan-sim/tools/plot_figures.py
+                 $<TARGET_FILE:teleopd> ${PROJECT_SOURCE_DIR}/config/examples/paper-sim.yaml)
 set_tests_properties(plot_figures PROPERTIES
-  ENVIRONMENT "PLOT_PYTHON=${TELEOP_PLOT_PYTHON}"
+  ENVIRONMENT "PLOT_PYTHON=${TELEOP_PLOT_PYTHON};TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks"
   TIMEOUT 120
   LABELS plot)

@@ -7,6 +7,7 @@ figures are checked together (tests/plot).
 Usage:
     plot_figures.py [--fig4 DIR] [--sec5 NONE_DIR COMPENSATED_DIR] [--mismatch DIR] [--delay DIR] --out OUTDIR
     plot_figures.py --calibration DIR/calibration.json --out DIR
+    plot_figures.py --stop last-stop.csv --out DIR
 
 Inputs are the output directories of
     teleop-sim fig4 --out DIR                      (trace.csv + summary.json)
@@ -15,6 +16,7 @@ Inputs are the output directories of
     teleop-sim mismatch --out DIR                  (summary.json)
     teleop-sim delay --out DIR                     (summary.json)
     teleopd calibrate --out DIR                    (calibration.json)
+    teleopd --summary FILE (at any stop)           (last-stop.csv beside FILE)
 
 Outputs (PNG):
     OUTDIR/fig4.png       position, Coulomb and viscous dissipated energy:
@@ -35,6 +37,10 @@ Outputs (PNG):
                           fit and its lower bound; torque against position
                           (ripple); the standstill noise histogram with its
                           Gaussian.                                        [--calibration]
+    OUTDIR/last-stop.png  the flight recorder's cycles up to a stop: positions,
+                          torques commanded and reported by the drives, the
+                          tank and its books, the held feedback; the stop's
+                          cycle and cause marked.                          [--stop]
 
 Needs only the standard library and matplotlib (Debian: python3-matplotlib,
 which installs for /usr/bin/python3). Rendering is headless (Agg).
@@ -543,6 +549,106 @@ def plot_calibration(plt, data, path):
     plt.close(fig)
 
 
+# --------------------------------------------------------------------------- last stop
+
+STOP_HEADER_KEYS = ("cause", "cycle", "time_s", "rows", "joints")
+
+
+def stop_columns(joints):
+    """The per-joint columns the plot reads, as teleopd names them (a suffix _j with several joints)."""
+    def per_joint(name):
+        return [name] if joints == 1 else [f"{name}_{j}" for j in range(joints)]
+    return {name: per_joint(name) for name in (
+        "master_position_m", "slave_position_m", "master_force_N", "slave_force_N",
+        "master_force_actual_N", "slave_force_actual_N")}
+
+
+def load_stop(path):
+    """teleopd's last-stop.csv: its JSON header and columns; the last row must be the stop's cycle."""
+    if not os.path.isfile(path):
+        raise InputError(f"missing file {path}")
+    with open(path, newline="") as f:
+        first = f.readline()
+        if not first.startswith("# "):
+            raise InputError(f"{path}:1: expected the header '# {{\"cause\": ...}}', found {first[:40]!r}")
+        try:
+            header = json.loads(first[2:])
+        except json.JSONDecodeError as e:
+            raise InputError(f"{path}:1: the header is not JSON: {e}") from None
+        missing = [k for k in STOP_HEADER_KEYS if k not in header]
+        if missing:
+            raise InputError(f"{path}:1: the header lacks {', '.join(missing)}")
+        reader = csv.reader(f)
+        names = next(reader, None)
+        if not names:
+            raise InputError(f"{path}:2: expected the column names")
+        joints = int(header["joints"])
+        wanted = ["time_s", "cycle", "tank_J", "reclaimed_J", "damper_energy_J", "force_held_cycles",
+                  "stop_cause"] + [c for cols in stop_columns(joints).values() for c in cols]
+        absent = [c for c in wanted if c not in names]
+        if absent:
+            raise InputError(f"{path}:2: missing column(s) {', '.join(absent)}")
+        held = [c for c in names if c.startswith(("master_held_cycles", "slave_held_cycles"))]
+        data = {c: [] for c in wanted + held}
+        for lineno, row in enumerate(reader, start=3):
+            if len(row) != len(names):
+                raise InputError(f"{path}:{lineno}: {len(row)} fields, expected {len(names)}")
+            for c in data:
+                v = row[names.index(c)]
+                if c == "stop_cause":
+                    data[c].append(v)
+                    continue
+                try:
+                    data[c].append(float(v) if v != "" else math.nan)
+                except ValueError:
+                    raise InputError(f"{path}:{lineno}: {c}: found {v!r}, expected a number") from None
+    if not data["time_s"]:
+        raise InputError(f"{path}: no rows")
+    last_cycle = int(data["cycle"][-1])
+    if last_cycle != int(header["cycle"]) or data["stop_cause"][-1] != header["cause"]:
+        raise InputError(f"{path}: the last row (cycle {last_cycle}, cause {data['stop_cause'][-1]!r}) is not "
+                         f"the stop's (cycle {header['cycle']}, cause {header['cause']!r}): the file was cut")
+    return header, data
+
+
+def plot_stop(plt, stop, path):
+    header, d = stop
+    t = d["time_s"]
+    t_stop = t[-1]
+    cols = stop_columns(int(header["joints"]))
+    fig, ax = plt.subplots(4, 1, figsize=(12, 11), sharex=True,
+                           gridspec_kw={"height_ratios": [3, 3, 3, 1.2]})
+    for side, colour in (("master", C_MASTER), ("slave", C_SLAVE)):
+        for j, c in enumerate(cols[f"{side}_position_m"]):
+            plot(ax[0], t, d[c], color=colour, lw=1, label=f"{side} {j}" if int(header["joints"]) > 1 else side)
+        for c, a in zip(cols[f"{side}_force_N"], cols[f"{side}_force_actual_N"]):
+            plot(ax[1], t, d[c], color=colour, lw=1, label=f"{side}: commanded")
+            plot(ax[1], t, d[a], color=colour, lw=1, ls="--", label=f"{side}: torque actual (0x6077)")
+    ax[0].set_ylabel("position (m or rad)")
+    ax[1].set_ylabel("torque (N or N·m)")
+    for name, colour, label in (("tank_J", "tab:green", "tank"), ("reclaimed_J", "tab:purple", "reclaimed"),
+                                ("damper_energy_J", "tab:red", "damper")):
+        plot(ax[2], t, d[name], color=colour, lw=1, label=label)
+    ax[2].set_ylabel("energy (J)")
+    for name in [c for c in d if "held_cycles" in c]:
+        plot(ax[3], t, d[name], lw=1, label=name.replace("_held_cycles", ""))
+    ax[3].set_ylabel("held cycles")
+    ax[3].set_xlabel("time (s, since teleopd's first cycle)")
+    where = f" ({header['axis']})" if header.get("axis") else ""
+    for a in ax:
+        a.axvline(t_stop, color="black", lw=1.2, ls=":")
+        style_axes(a)
+        a.legend(fontsize=7, loc="upper left")
+    ax[0].annotate(f"stop: {header['cause']}{where}", xy=(t_stop, 1.0), xycoords=("data", "axes fraction"),
+                   xytext=(-6, -12), textcoords="offset points", ha="right", fontsize=9, color="black")
+    fig.suptitle(f"teleopd flight recorder: {header['cause']}{where} at cycle {header['cycle']} "
+                 f"(t = {float(header['time_s']):.3f} s), the {int(header['rows'])} cycles before",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # --------------------------------------------------------------------------- main
 
 def parse_args(argv):
@@ -556,11 +662,12 @@ def parse_args(argv):
     p.add_argument("--mismatch", metavar="DIR", help="output directory of 'teleop-sim mismatch'")
     p.add_argument("--delay", metavar="DIR", help="output directory of 'teleop-sim delay'")
     p.add_argument("--calibration", metavar="JSON", help="calibration.json of 'teleopd calibrate'")
+    p.add_argument("--stop", metavar="CSV", help="last-stop.csv of teleopd (beside its --summary)")
     p.add_argument("--out", metavar="OUTDIR", required=True, help="directory for the PNGs")
     args = p.parse_args(argv)
-    if not args.fig4 and not args.sec5 and not args.mismatch and not args.delay and not args.calibration:
+    if not (args.fig4 or args.sec5 or args.mismatch or args.delay or args.calibration or args.stop):
         p.error("give at least one of --fig4 DIR, --sec5 NONE_DIR COMPENSATED_DIR, --mismatch DIR, "
-                "--delay DIR, --calibration JSON")
+                "--delay DIR, --calibration JSON, --stop CSV")
     return args
 
 
@@ -588,6 +695,7 @@ def main(argv=None):
         mismatch = load_mismatch(args.mismatch) if args.mismatch else None
         delay = load_delay(args.delay) if args.delay else None
         calibration = load_calibration(args.calibration) if args.calibration else None
+        stop = load_stop(args.stop) if args.stop else None
         if args.fig4:
             path = os.path.join(args.out, "fig4.png")
             plot_fig4(plt, args.fig4, path)
@@ -610,6 +718,10 @@ def main(argv=None):
         if calibration:
             path = os.path.join(args.out, "calibration.png")
             plot_calibration(plt, calibration, path)
+            written.append(path)
+        if stop:
+            path = os.path.join(args.out, "last-stop.png")
+            plot_stop(plt, stop, path)
             written.append(path)
     except InputError as e:
         fail(str(e))
