@@ -88,11 +88,12 @@ class TeleopdService : public ::testing::Test {
     fs::remove_all(dir);
   }
 
-  void start(const std::string& config, double duration_s) {
+  void start(const std::string& config, double duration_s, const std::string& summary = "") {
     const std::string path = (dir / "teleopd.yaml").string();
     std::ofstream(path) << config;
     std::vector<std::string> args = {TELEOPD_BIN, "--config", path, "--duration", std::to_string(duration_s),
                                      "--no-status-line"};
+    if (!summary.empty()) args.insert(args.end(), {"--summary", summary});
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -351,6 +352,35 @@ TEST_F(TeleopdService, TwentySilentClientsDoNotDelayAStop) {
 
   ASSERT_EQ(::kill(pid, SIGTERM), 0);
   EXPECT_EQ(wait_exit(std::chrono::seconds(10)), 0) << transcript();  // an operator's stop is a clean end
+}
+
+// The flight recorder as a process: a stop's last-stop.csv beside --summary, named in the status
+// once written (and not before), and in the summary; the stop is the operator's, the SIGTERM after
+// it (already stopped) writes no other.
+TEST_F(TeleopdService, AStopIsRecordedBesideTheSummaryAndTheStatusNamesIt) {
+  const fs::path summary = dir / "run" / "summary.json";
+  fs::create_directories(summary.parent_path());
+  start(config_text, 30, summary.string());
+  ASSERT_TRUE(wait_for("READY=1", std::chrono::seconds(20))) << transcript();
+  const auto before = status();
+  ASSERT_TRUE(before.status.has_value()) << before.error;
+  EXPECT_EQ(before.status->last_stop_file, "") << "no stop yet";
+  ASSERT_TRUE(teleop::daemon::parse_response(teleop::daemon::send_request(socket_path, "stop")).ok);
+  std::string named;
+  for (auto t = Clock::now(); ms_since(t) < 3000 && named.empty();) {
+    const auto s = status();
+    if (s.status) named = s.status->last_stop_file;
+  }
+  const fs::path expected = summary.parent_path() / "last-stop.csv";
+  EXPECT_EQ(named, expected.string()) << transcript();
+  const std::string csv = slurp(expected);
+  EXPECT_EQ(csv.rfind("# {\"cause\": \"operator stop\", \"cycle\": ", 0), 0U) << csv.substr(0, 200);
+  EXPECT_NE(csv.find(",operator stop,\n"), std::string::npos) << "the last row names the cause";
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  EXPECT_EQ(wait_exit(std::chrono::seconds(10)), 0) << transcript();
+  EXPECT_NE(slurp(summary).find("\"last_stop_file\": \"" + expected.string() + "\""), std::string::npos)
+      << slurp(summary);
+  EXPECT_EQ(slurp(expected), csv) << "the shutdown after the stop is no new stop";
 }
 
 }  // namespace
