@@ -3,3 +3,8 @@ add_executable(bench_control_step bench_control_step.cpp)
 target_link_libraries(bench_control_step PRIVATE teleop::control benchmark::benchmark teleop_build_flags)
 add_executable(bench_cycle_accounting bench_cycle_accounting.cpp)
 target_link_libraries(bench_cycle_accounting PRIVATE teleop::daemon benchmark::benchmark teleop_build_flags)
+add_executable(bench_flight_recorder bench_flight_recorder.cpp)
+target_include_directories(bench_flight_recorder PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+target_compile_definitions(bench_flight_recorder PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(bench_flight_recorder PRIVATE teleop::daemon teleop::emulator_config benchmark::benchmark
+  teleop_build_flags)
