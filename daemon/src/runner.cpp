@@ -533,6 +533,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   check_output_path("telemetry.csv", config.telemetry.csv);
   check_output_path("telemetry.candump", config.telemetry.candump);
   const std::string last_stop_path = config.telemetry.flight_recorder_cycles > 0 ? options.last_stop_path() : "";
+  if (!last_stop_path.empty() && std::filesystem::path(last_stop_path) == std::filesystem::path(options.summary_path)) {
+    throw Error(ErrorKind::usage, "--summary " + options.summary_path +
+                                      ": last-stop.csv beside the summary is the flight recorder's; name the summary otherwise");
+  }
   check_output_path("flight recorder", last_stop_path);
   BusSet buses = open_buses(config);
   // Role master or slave: the DDS link to the peer. Before the real-time set-up, so that its

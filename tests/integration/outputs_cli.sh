@@ -25,6 +25,16 @@ grep -q "summary $work/missing/dir/s.json: cannot create it" "$work/err1" || { c
 grep -q "running" "$work/err1" && fail "the run started although its summary cannot be written"
 echo "ok: unwritable summary path refused at start: $(grep -o 'summary .*' "$work/err1" | head -1)"
 
+# 1b. A summary named as the flight recorder's file beside it: refused at start.
+set +e
+"$teleopd" --config "$work/config.yaml" --duration 5 --summary "$work/last-stop.csv" --no-status-line \
+  >"$work/out1b" 2>"$work/err1b"
+rc=$?
+set -e
+[ "$rc" -ne 0 ] || fail "a summary named last-stop.csv was accepted"
+grep -q "last-stop.csv beside the summary is the flight recorder's" "$work/err1b" || { cat "$work/err1b"; fail "no clear refusal"; }
+echo "ok: a summary named as the flight recorder's file refused at start"
+
 # 2. The same for the trace (telemetry.csv).
 sed -e "s|^\(  *csv:\).*|\1 \"$work/missing/trace.csv\"|" "$work/config.yaml" > "$work/config-csv.yaml"
 set +e
@@ -76,4 +86,7 @@ set -e
 [ "$rc" -ne 0 ] || { cat "$work/err3"; fail "exit status 0 although the summary could not be written"; }
 [ ! -e "$work/tiny/s.json" ] || fail "a summary file was left on the full disk ($(stat -c %s "$work/tiny/s.json") bytes)"
 grep -q "no summary written\|cannot create" "$work/err3" || { cat "$work/err3"; fail "the failure was not logged"; }
+[ ! -e "$work/tiny/last-stop.csv" ] && [ ! -e "$work/tiny/last-stop.csv.tmp" ] ||
+  fail "a last-stop.csv was left on the full disk"
+grep -q "flight recorder $work/tiny/last-stop.csv: " "$work/err3" || { cat "$work/err3"; fail "the recorder's failure was not logged"; }
 echo "ok: full disk: exit status $rc, no summary file, logged: $(grep -o 'summary .*' "$work/err3" | head -1)"

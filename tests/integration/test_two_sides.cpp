@@ -3,6 +3,7 @@
 // place of DDS. Each emulator's plant integrates both sides, but only its own side has drives:
 // the master's plant is moved by the §V user, the slave's meets the wall. The start waits for the
 // peer, silence is a safe stop on each side, a refused peer stops with the link's reason.
+// (Above 500 lines: one rig of two sides, one file; each case is a short test on it.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
