@@ -27,6 +27,14 @@ void append_joints(std::string& out, const FlightRow::Joints<double>& v, int joi
   }
 }
 
+// A drive's value by joint, empty where that side has no drive here.
+void append_drives(std::string& out, const FlightRow::Joints<double>& v, int axes, int joints) {
+  for (int j = 0; j < joints; ++j) {
+    if (j < axes) append_csv_number(out, v[static_cast<std::size_t>(j)]);
+    out += ',';
+  }
+}
+
 // A per-axis fact by joint, empty where that side has no drive here.
 template <typename T, std::size_t N>
 void append_axes(std::string& out, const std::array<T, N>& v, int first, int axes, int joints) {
@@ -84,8 +92,8 @@ std::string last_stop_row(const FlightRow& row, int joints, std::int64_t origin_
   r += std::to_string(row.force_held_cycles) + ',';
   append_joints(r, row.master_torque, joints);
   append_joints(r, row.slave_torque, joints);
-  append_joints(r, row.master_torque_actual, joints);
-  append_joints(r, row.slave_torque_actual, joints);
+  append_drives(r, row.master_torque_actual, row.master_axes, joints);
+  append_drives(r, row.slave_torque_actual, row.slave_axes, joints);
   for (const double v : {row.tank, row.reclaimed, row.damper_extracted, row.injected_master, row.injected_slave}) {
     append_csv_number(r, v);
     r += ',';

@@ -136,7 +136,7 @@ TEST(FlightRecorderFile, SeveralJointsAndAMissingSideKeepEveryRowAsWideAsItsColu
   const auto values = fields(last_stop_row(r.rows()[0], 2, 0).substr(0, last_stop_row(r.rows()[0], 2, 0).size() - 1));
   ASSERT_EQ(names.size(), values.size());
   for (std::size_t i = 0; i < names.size(); ++i) {
-    if (names[i].rfind("slave_held_cycles", 0) == 0) {
+    if (names[i].rfind("slave_held_cycles", 0) == 0 || names[i].rfind("slave_force_actual_N", 0) == 0) {
       EXPECT_EQ(values[i], "") << names[i];
     }
     if (names[i].rfind("master_held_cycles", 0) == 0) {
