@@ -146,6 +146,26 @@ TEST(FlightRecorderFile, SeveralJointsAndAMissingSideKeepEveryRowAsWideAsItsColu
   EXPECT_EQ(values.back(), "") << "peer lost names no axis";
 }
 
+// The writer puts a cause's text in its column unquoted: every cause's text must keep the row
+// as wide as its columns (no comma, no quote, no line break).
+TEST(FlightRecorderFile, EveryCausesTextFitsItsColumnUnquoted) {
+  const auto width = fields(last_stop_columns(1).substr(0, last_stop_columns(1).size() - 1)).size();
+  // Positive control: a cause with a comma in its text would widen the row by one.
+  EXPECT_EQ(fields(std::string(width - 2, ',') + "a cause, with a comma,").size(), width + 1);
+  for (auto c = static_cast<std::uint8_t>(StopCause::startup_failed);
+       c <= static_cast<std::uint8_t>(StopCause::peer_refused); ++c) {
+    FlightRow row;
+    row.joints = 1;
+    row.cause = static_cast<StopCause>(c);
+    std::string text = last_stop_row(row, 1, 0);
+    text.pop_back();
+    const auto values = fields(text);
+    EXPECT_EQ(values.size(), width) << to_string(row.cause);
+    EXPECT_EQ(values[width - 2], to_string(row.cause));
+    EXPECT_EQ(std::string(to_string(row.cause)).find_first_of("\"\n"), std::string::npos) << to_string(row.cause);
+  }
+}
+
 TEST(FlightRecorderFile, WritesAFrozenRecorderAndRefusesOneWithoutAStop) {
   const auto dir = std::filesystem::temp_directory_path() / ("teleop-flight-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
