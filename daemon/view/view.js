@@ -178,7 +178,11 @@ async function pollStatus() {
   }
 }
 
-// The flight recorder's file (status field last_stop_file): its first column against the rest.
+// The flight recorder's file (status field last_stop_file): a "# {json}" header (cause, cycle,
+// time), the column names, one row per cycle with the stop's row last. The panel plots the
+// positions and the tank against the first column (time); the header's cause is the caption.
+const kLastStopColumns = ['master_position_m', 'slave_position_m', 'master_position_rad',
+  'slave_position_rad', 'tank_J'];
 async function loadLastStop(file) {
   const text = document.getElementById('last-stop-text');
   const r = await fetch('/last-stop.csv');
@@ -187,9 +191,21 @@ async function loadLastStop(file) {
     return;
   }
   view.lastStopFile = file;
-  const csv = await r.text();
-  text.textContent = `${file} (${csv.split('\n').length - 2} rows)`;
-  new Dygraph(document.getElementById('last-stop'), csv, { legend: 'always', axisLabelFontSize: 11 });
+  let lines = (await r.text()).split('\n').filter((l) => l.length > 0);
+  let header = null;
+  if (lines.length > 0 && lines[0].startsWith('#')) {
+    try { header = JSON.parse(lines[0].slice(1)); } catch (e) { header = null; }
+    lines = lines.slice(1);
+  }
+  const names = (lines[0] || '').split(',');
+  const keep = [0, ...names.map((n, i) => (i > 0 && kLastStopColumns.some((k) => n.startsWith(k)) ? i : -1))
+    .filter((i) => i > 0)];
+  const rows = lines.slice(1).map((l) => { const c = l.split(','); return keep.map((i) => Number(c[i])); });
+  const cause = header ? `: ${header.cause} at cycle ${header.cycle}, ${fmt(header.time_s)} s` : '';
+  text.textContent = `${file}${cause} (${rows.length} rows)`;
+  if (rows.length === 0 || keep.length < 2) return;
+  new Dygraph(document.getElementById('last-stop'), rows,
+    { labels: keep.map((i) => names[i]), legend: 'always', axisLabelFontSize: 11 });
 }
 
 async function loadTunables() {

@@ -15,12 +15,12 @@ teleopctl view serves it on a free loopback port; Chromium loads the page. Check
   4. HTTP: the read-only view answers POST /api/set with 403; a view with --allow-set sets
      passivity.tank.desired_energy through the daemon's set (its `old → new` log line) and the
      stream's H_d follows; a bad request gets 400 with what was expected; the CSP header is there.
-  5. the last-stop panel (the flight recorder's status field last_stop_file, not in this
-     teleopd yet): against a stand-in control socket whose status names a CSV, /last-stop.csv
-     serves that file and the page draws it; against teleopd the panel says there is none;
+  5. the last-stop panel: after the stop, /last-stop.csv serves the file the flight recorder wrote
+     (the status's last_stop_file) and the panel draws all its rows; against a stand-in control
+     socket whose status names another CSV, the view serves and draws that one;
   6. teleopctl view refuses a non-loopback --listen without --allow-remote, and a bad --listen.
 Positive controls: the same fill check against a view with no daemon behind it must fail, the
-comparison must fail for a value off by 1 mJ, and the panel is empty against teleopd.
+comparison must fail for a value off by 1 mJ, and the panel is empty for a status naming no file.
   view_browser.py TELEOPD TELEOPCTL SOURCE_DIR [--screenshot FILE.png]
 """
 import base64
@@ -306,11 +306,16 @@ try:
         ok("a bad request line: " + answer.split("\r\n")[0])
     else:
         fail("bad request line answered: " + answer[:200])
+    # The flight recorder wrote last-stop.csv beside the summary at the stop; the status names it
+    # and the view serves exactly that file.
+    s = status()
+    recorded = (s or {}).get("last_stop_file") or ""
     code, _, body = http(port, "/last-stop.csv")
-    if code == 404 and "last_stop_file" in body:
-        ok("/last-stop.csv without a recorder: 404, " + json.loads(body)["error"])
+    on_disk = open(recorded).read() if recorded and os.path.exists(recorded) else None
+    if code == 200 and on_disk is not None and body == on_disk and '"cause": "operator stop"' in body.split("\n")[0]:
+        ok(f"/last-stop.csv serves teleopd's flight recorder file {recorded} (cause: operator stop)")
     else:
-        fail(f"/last-stop.csv: {code} {body[:200]}")
+        fail(f"/last-stop.csv: {code} {body[:200]!r}; status names {recorded!r}")
 
     ctl("enable")
     wport, _ = start_view(["--allow-set"])
@@ -360,10 +365,10 @@ try:
     else:
         fail("positive control: the fill check passed with no daemon behind the view")
 
-    # 5. The last-stop panel, before the flight recorder exists: a stand-in control socket whose
-    # status names a last_stop_file (the recorder's field); the view serves that file and the page
-    # draws it. Positive control: the same page against the real daemon (no such field) has none.
-    csv_path = os.path.join(work, "last-stop.csv")
+    # 5. The last-stop panel against a stand-in control socket whose status names a last_stop_file;
+    # the view serves that file and the page draws it. Positive control: the stand-in then names
+    # none, and a fresh page's panel stays empty.
+    csv_path = os.path.join(work, "stand-in-last-stop.csv")
     with open(csv_path, "w") as f:
         f.write("t_s,tank_J,slave_position_m\n" + "".join(f"{i * 0.001},{0.05 - i * 1e-4},{i * 1e-3}\n"
                                                           for i in range(50)))
@@ -380,13 +385,15 @@ try:
                 return
             req = c.recv(4096).decode().strip()
             if req == "status":
+                named = {"last_stop_file": csv_path} if fake_names_file else {}
                 c.sendall((json.dumps({"ok": True, "state": "safe_stop", "state_cause": "teleopctl stop",
-                                       "rate_hz": 1000, "cycles": 1, "last_stop_file": csv_path}) + "\n").encode())
+                                       "rate_hz": 1000, "cycles": 1, **named}) + "\n").encode())
             elif req == "tunables":
                 c.sendall(b'{"ok":true,"tunables":[]}\n')
             elif req == "subscribe":
                 c.sendall(b'{"ok":false,"error":"no stream here"}\n')
             c.close()
+    fake_names_file = True
     threading.Thread(target=serve_fake, daemon=True).start()
     fport, _ = start_view(socket_path=fake_path)
     code, _, body = http(fport, "/last-stop.csv")
@@ -411,11 +418,22 @@ try:
         ok(f"the last-stop panel draws it: {shown['text']}")
     else:
         fail(f"the last-stop panel: {shown}")
+    # Against teleopd: the panel draws the recorder's file, every row of it.
     real = json.loads(cdp.evaluate(panel))
-    if real["canvas"] == 0 and real["text"].startswith("none"):
-        ok(f"positive control: against teleopd (no last_stop_file) the panel says {real['text']!r}")
+    rows = len(on_disk.strip().split("\n")) - 2 if on_disk else -1  # the JSON header and the column names
+    if real["canvas"] > 0 and f"({rows} rows)" in real["text"]:
+        ok(f"the last-stop panel against teleopd draws its recorder's file: {real['text']}")
     else:
-        fail(f"the panel against teleopd: {real}")
+        fail(f"the panel against teleopd: {real} (the file has {rows} rows)")
+    # Positive control: a status that names no file leaves the panel empty.
+    fake_names_file = False
+    cdp4, _ = open_browser(f"http://127.0.0.1:{fport}/")
+    time.sleep(3)
+    none = json.loads(cdp4.evaluate(panel))
+    if none["canvas"] == 0 and none["text"].startswith("none"):
+        ok(f"positive control: a status without last_stop_file leaves the panel saying {none['text']!r}")
+    else:
+        fail(f"positive control: the panel with no last_stop_file: {none}")
     fake.close()
 
     # teleopctl view's refusals: a non-loopback address without --allow-remote, a bad --listen.
