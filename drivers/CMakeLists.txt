@@ -3,6 +3,7 @@ pkg_check_modules(LIBSOCKETCAN REQUIRED IMPORTED_TARGET libsocketcan)
 add_library(teleop_drivers
   # --- transport: frames, buses, link control, bus load ---
   src/bus_load.cpp
+  src/can_schedule.cpp
   src/can_error.cpp
   src/error_frame.cpp
   src/link_control.cpp

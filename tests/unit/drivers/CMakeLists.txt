@@ -1,6 +1,7 @@
 teleop_add_test(test_drivers
   # --- transport ---
   test_bus_load.cpp
+  test_can_schedule.cpp
   test_error_frame.cpp
   test_link_control.cpp
   test_memory_bus.cpp
