@@ -8,6 +8,7 @@ configure_file(src/default_config.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/default_con
 
 add_library(teleop_config
   src/calibration_section.cpp
+  src/can_schedule.cpp
   src/control_config.cpp
   src/network_section.cpp
   src/plant_model.cpp

@@ -81,10 +81,11 @@ calibration:
   quick: {standstill_s: 3, segment_s: 1.8, levels: 4}
 
 buses:
-  # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 325 per drive (TPDO1, TPDO2,
-  # RPDO1) + 135 for the force sensor's 8-byte TPDO:
-  #   can0: 55 + 2·325       = 705 bits per cycle = 70.5 % of 1 Mbit/s
-  #   can1: 55 + 2·325 + 135 = 840 bits per cycle = 84 %
+  # Worst-case load at 1 kHz (with bit stuffing): SYNC 55 bits + 210 per drive (TPDO1, RPDO1;
+  # TPDO2 is disabled at boot: no axis uses its drive's velocity) + 135 for the force sensor's TPDO:
+  #   can0: 55 + 2·210       = 475 bits per cycle = 47.5 % of 1 Mbit/s
+  #   can1: 55 + 2·210 + 135 = 610 bits per cycle = 61 % (84 % with TPDO2, which nobody would read)
+  # --check-config also analyses each bus's schedule (worst-case end of every frame after SYNC).
   # Real frames stuff fewer bits than the worst case, and only cyclic traffic runs on these buses,
   # so the limit is 90 %. A third joint per bus does not fit at 1 kHz: add a bus.
   - {name: can0, interface: can0, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
@@ -96,6 +97,7 @@ devices:
   force_sensor:              # reports each slave joint's interaction torque, joint order
     bus: can1
     node: 10                 # SET
+    response_us: [100, 200]  # SET: us from the SYNC to its TPDO, [best, worst] (data sheet)
     axes: 2                  # one per joint
     raw_type: i32            # SET: two i32 in one 8-byte TPDO (the sensor's data sheet or EDS)
     first_tpdo: 1            # SET: its first TPDO with forces (its PDO mapping)
@@ -112,6 +114,8 @@ devices:
         rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
         use_drive_velocity: false    # true: use 0x606C instead of differentiating positions
+        response_us: [100, 200]      # SET: us from the SYNC to its TPDOs, [best, worst] (the drive
+                                     # manual: 150 +- 50 here); --check-config analyses the bus with it
         position_offset: 0           # rad, added to the measured joint position (absolute mode)
         # Real-drive setup (each optional; README "Bringing up a real drive"):
         # identity: {vendor: 0x000000FB, product: 0x63050000}   # 0x1018 must match (any of
@@ -122,16 +126,19 @@ devices:
         #                                # compensation OFF: the tank already books friction
         # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
       - {bus: can0, node: 2, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
   slave:
     axes:
       # With use_drive_velocity: true on a slave axis, upper bounds of that velocity's error may be
       # declared (both or neither), for the energy balance: velocity_noise_sigma (joint rad/s) and
       # velocity_lag_ms (the drive's velocity filter). Too low credits energy never dissipated.
       - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
       - {bus: can1, node: 4, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
 
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
@@ -142,7 +149,8 @@ canopen:
   boot_timeout_ms: 2000
   sdo_timeout_ms: 100
   state_timeout_ms: 500
-  feedback_deadline_us: 500  # TPDOs later than this into the period count as missing
+  # feedback_deadline_us: absent, derived from the bus schedule: the latest feedback + 50 us
+  # (--check-config prints the timeline). Set, it may only be later than that.
   write_pdo_mapping: true    # write the default TPDO1/TPDO2/RPDO1 mapping at start-up
   # cob_ids: {tpdo1: 0x180, rpdo1: 0x200}   # only if the drives do not use the CiA 301 defaults
 

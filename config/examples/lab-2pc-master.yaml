@@ -105,6 +105,8 @@ devices:
         rated_torque_mnm: 180        # SET: object 0x6076, mN·m (motor side)
         torque_limit_per_mille: 1000 # 100 % of rated = 0.18 N·m motor = 9 N·m at the joint
         use_drive_velocity: false    # true: use 0x606C instead of differentiating positions
+        response_us: [100, 200]      # SET: us from the SYNC to its TPDOs, [best, worst] (the drive
+                                     # manual: 150 +- 50 here); --check-config analyses the bus with it
         position_offset: 0           # rad, added to the measured joint position (absolute mode)
         # Real-drive setup (each optional; README "Bringing up a real drive"):
         # identity: {vendor: 0x000000FB, product: 0x63050000}   # 0x1018 must match (any of
@@ -115,7 +117,8 @@ devices:
         #                                # compensation OFF: the tank already books friction
         # eds: drives/epos4.eds          # --check-config checks the mapping and sdo: against it
       - {bus: can0, node: 2, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
   master_heartbeat_ms: 50
@@ -125,7 +128,8 @@ canopen:
   boot_timeout_ms: 2000
   sdo_timeout_ms: 100
   state_timeout_ms: 500
-  feedback_deadline_us: 500  # TPDOs later than this into the period count as missing
+  # feedback_deadline_us: absent, derived from the bus schedule: the latest feedback + 50 us
+  # (--check-config prints the timeline). Set, it may only be later than that.
   write_pdo_mapping: true    # write the default TPDO1/TPDO2/RPDO1 mapping at start-up
   # cob_ids: {tpdo1: 0x180, rpdo1: 0x200}   # only if the drives do not use the CiA 301 defaults
 

@@ -99,6 +99,7 @@ devices:
   force_sensor:              # reports each slave joint's interaction torque, joint order
     bus: can1
     node: 10                 # SET
+    response_us: [100, 200]  # SET: us from the SYNC to its TPDO, [best, worst] (data sheet)
     axes: 2                  # one per joint
     raw_type: i32            # SET: two i32 in one 8-byte TPDO (the sensor's data sheet or EDS)
     first_tpdo: 1            # SET: its first TPDO with forces (its PDO mapping)
@@ -107,9 +108,11 @@ devices:
   slave:
     axes:
       - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
       - {bus: can1, node: 4, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
-         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000}
+         gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
+         response_us: [100, 200]}
 
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch
@@ -120,7 +123,8 @@ canopen:
   boot_timeout_ms: 2000
   sdo_timeout_ms: 100
   state_timeout_ms: 500
-  feedback_deadline_us: 500  # TPDOs later than this into the period count as missing
+  # feedback_deadline_us: absent, derived from the bus schedule: the latest feedback + 50 us
+  # (--check-config prints the timeline). Set, it may only be later than that.
   write_pdo_mapping: true    # write the default TPDO1/TPDO2/RPDO1 mapping at start-up
   # cob_ids: {tpdo1: 0x180, rpdo1: 0x200}   # only if the drives do not use the CiA 301 defaults
 

@@ -143,7 +143,8 @@ canopen:                   # the defaults, spelled out
   boot_timeout_ms: 2000
   sdo_timeout_ms: 100
   state_timeout_ms: 500
-  feedback_deadline_us: 500
+  # feedback_deadline_us: absent, derived from the bus schedule: the latest feedback + 50 us
+  # (--check-config prints the timeline). Set, it may only be later than that.
   write_pdo_mapping: false
 
 reference:

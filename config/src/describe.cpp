@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "config_text.hpp"
+#include "teleop/config/can_schedule.hpp"
 #include "teleop/config/rules.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
@@ -16,10 +17,12 @@ namespace teleop::config {
 // ---- derived figures ---------------------------------------------------------------------------------
 
 namespace {
-std::uint32_t drives_on(const TeleopdConfig& config, const BusConfig& bus) {
+std::uint32_t drives_on(const TeleopdConfig& config, const BusConfig& bus, bool only_sending_tpdo2 = false) {
   std::uint32_t drives = 0;
   for (const auto* side : {&config.devices.master, &config.devices.slave}) {
-    for (const auto& a : *side) drives += a.bus == bus.name ? 1 : 0;
+    for (const auto& a : *side) {
+      drives += a.bus == bus.name && (!only_sending_tpdo2 || sends_tpdo2(a, config.canopen)) ? 1 : 0;
+    }
   }
   return drives;
 }
@@ -38,7 +41,9 @@ drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfi
     // The sizes of the mappings the drive client uses (the same for every node).
     const auto bytes_of = [](const drivers::canopen::PdoMapping& m) { return static_cast<std::uint32_t>(m.byte_size()); };
     in.frames.push_back({bytes_of(drivers::cia402::default_tpdo1(1)), drives, kStandard, "TPDO1"});
-    in.frames.push_back({bytes_of(drivers::cia402::default_tpdo2(1)), drives, kStandard, "TPDO2"});
+    if (const std::uint32_t tpdo2 = drives_on(config, bus, true); tpdo2 > 0) {
+      in.frames.push_back({bytes_of(drivers::cia402::default_tpdo2(1)), tpdo2, kStandard, "TPDO2"});
+    }
     in.frames.push_back({bytes_of(drivers::cia402::default_rpdo1(1)), drives, kStandard, "RPDO1"});
   }
   if (config.devices.force_sensor && config.devices.force_sensor->bus == bus.name) {
@@ -56,6 +61,17 @@ drivers::BusLoadReport bus_load(const TeleopdConfig& config, const BusConfig& bu
   return drivers::check_bus_load(bus_load_input(config, bus));
 }
 
+namespace {
+std::string response_text(const ResponseTime& declared, const BusConfig& bus) {
+  if (declared.declared) {
+    return declared.best_us == 0.0 ? "<= " + num(declared.worst_us) + " us (declared)"
+                                   : num(declared.best_us) + ".." + num(declared.worst_us) + " us (declared)";
+  }
+  return bus.is_sim() ? "<= " + num(schedule_default::sim_response_us) + " us (default for the in-process emulator)"
+                      : "<= " + num(schedule_default::response_us) + " us (default: none declared, response_us)";
+}
+}  // namespace
+
 std::string describe(const TeleopdConfig& cfg) {
   std::ostringstream o;
   const auto& c = cfg.controller;
@@ -71,6 +87,7 @@ std::string describe(const TeleopdConfig& cfg) {
     << ", lock memory " << (cfg.realtime.lock_memory ? "yes" : "no") << "\n";
 
   const auto& co = cfg.canopen;
+  const CanScheduleReport schedule = can_schedule(cfg);
   constexpr double kHeartbeatBits = drivers::worst_case_frame_bits(1, drivers::CanIdFormat::standard_11bit);
   for (const BusConfig& bus : cfg.buses) {
     o << "bus " << bus.name << ": " << (bus.is_sim() ? "in-process emulator (sim)" : "interface " + bus.interface)
@@ -88,6 +105,11 @@ std::string describe(const TeleopdConfig& cfg) {
     }
     o << "  per cycle: " << frames << " frames: " << joined(parts) << "\n";
     o << "  load: " << bus_load(cfg, bus).message << "\n";
+    for (bool master : {true, false}) {
+      for (const AxisConfig& a : master ? cfg.devices.master : cfg.devices.slave) {
+        if (a.bus == bus.name) o << "  node " << int{a.node} << " TPDO2: " << tpdo2_reason(a, co) << "\n";
+      }
+    }
     // Heartbeats are not cyclic per period; their share is shown, not checked.
     const std::uint32_t drives = drives_on(cfg, bus);
     const double hb_bps = kHeartbeatBits * (1000.0 / co.master_heartbeat_ms + drives * 1000.0 / co.drive_heartbeat_ms);
@@ -105,6 +127,19 @@ std::string describe(const TeleopdConfig& cfg) {
     }
     nodes.push_back(std::to_string(co.master_node) + " teleopd");
     o << "  nodes: " << joined(nodes) << "\n";
+    std::vector<std::string> responses;
+    for (bool master : {true, false}) {
+      for (const AxisConfig& a : master ? cfg.devices.master : cfg.devices.slave) {
+        if (a.bus == bus.name) responses.push_back("node " + std::to_string(a.node) + " " + response_text(a.response, bus));
+      }
+    }
+    if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
+      responses.push_back("node " + std::to_string(cfg.devices.force_sensor->sensor.node) + " " +
+                          response_text(cfg.devices.force_sensor->response, bus));
+    }
+    o << "  SYNC to TPDO: " << joined(responses) << "\n";
+    const auto& r = schedule.buses[static_cast<std::size_t>(&bus - cfg.buses.data())];
+    o << describe_schedule(schedule, r);
   }
 
   for (bool master : {true, false}) {
@@ -145,7 +180,8 @@ std::string describe(const TeleopdConfig& cfg) {
   o << "canopen: teleopd node " << int{co.master_node} << " heartbeat " << co.master_heartbeat_ms
     << " ms (drives stop after " << co.drive_consumer_timeout_ms << " ms without it); drive heartbeat "
     << co.drive_heartbeat_ms << " ms, lost after " << co.drive_heartbeat_timeout_ms << " ms; feedback deadline "
-    << co.feedback_deadline_us << " us into the period; timeouts boot " << co.boot_timeout_ms << " ms, SDO "
+    << co.feedback_deadline_us << " us into the period (" << (co.feedback_deadline_derived ? "derived" : "configured")
+    << "); timeouts boot " << co.boot_timeout_ms << " ms, SDO "
     << co.sdo_timeout_ms << " ms, state " << co.state_timeout_ms << " ms; PDO mapping "
     << (co.write_pdo_mapping ? "written" : "as configured in the drives") << "\n";
 

@@ -72,7 +72,7 @@ std::vector<BusConfig> read_buses(const Section& root, Sources& src) {
   src.bus = root.sequence("buses");
   if (src.bus.empty()) root.require("buses", false, "at least one bus");
   for (const Section& s : src.bus) {
-    s.allow_only({"name", "interface", "bitrate", "max_load", "restart_ms"});
+    s.allow_only({"name", "interface", "bitrate", "max_load", "restart_ms", "adapter_latency_us"});
     BusConfig b;
     b.name = s.text("name");
     s.require("name", !b.name.empty() && std::none_of(b.name.begin(), b.name.end(), [](char c) {
@@ -97,9 +97,21 @@ std::vector<BusConfig> read_buses(const Section& root, Sources& src) {
     b.max_load = s.number_or("max_load", b.max_load);
     s.require("max_load", b.max_load > 0.0 && b.max_load <= 1.0, "a fraction of the bitrate in (0, 1]");
     b.restart_ms = static_cast<std::uint32_t>(s.integer_in_or("restart_ms", 0, 60'000, b.restart_ms));
+    if (s.has("adapter_latency_us")) b.adapter_latency_us = s.ruled("adapter_latency_us");
     buses.push_back(std::move(b));
   }
   return buses;
+}
+
+// A device's SYNC-to-TPDO time (can_schedule.hpp): its worst case, or [best, worst].
+ResponseTime read_response(const Section& s) {
+  if (!s.has("response_us")) return {};
+  if (s.node()["response_us"].IsSequence()) {
+    const auto range = s.ruled_numbers("response_us", 2);
+    s.require("response_us", range[0] <= range[1], "[best, worst] with best <= worst");
+    return {.best_us = range[0], .worst_us = range[1], .declared = true};
+  }
+  return {.best_us = 0.0, .worst_us = s.ruled("response_us"), .declared = true};
 }
 
 void read_bus_name(const Section& s, const std::vector<BusConfig>& buses, std::string& out) {
@@ -127,7 +139,7 @@ control::DriveVelocityNoise read_drive_velocity_noise(const Section& s, bool mas
 AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool master) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
                 "torque_limit_per_mille", "use_drive_velocity", "velocity_noise_sigma", "velocity_lag_ms",
-                "position_offset", "identity", "sdo", "eds"});
+                "position_offset", "identity", "sdo", "eds", "response_us"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -140,6 +152,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
   a.velocity_noise = read_drive_velocity_noise(s, master, a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
+  a.response = read_response(s);
   read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
   return a;
 }
@@ -160,10 +173,11 @@ std::vector<AxisConfig> read_side(const Section& devices, bool master, int joint
 }
 
 ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const std::vector<BusConfig>& buses) {
-  s.allow_only({"bus", "node", "axes", "raw_type", "first_tpdo", "scale", "offset"});
+  s.allow_only({"bus", "node", "axes", "raw_type", "first_tpdo", "scale", "offset", "response_us"});
   ForceSensorDeviceConfig f;
   auto& c = f.sensor;
   read_bus_name(s, buses, f.bus);
+  f.response = read_response(s);
   c.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
   c.axes = static_cast<std::uint8_t>(s.integer_in_or("axes", 1, drivers::ForceSensorConfig::kMaxAxes, c.axes));
   s.require("axes", c.axes == joints, std::to_string(joints) + " (one force axis per joint)");
@@ -253,8 +267,8 @@ drivers::canopen::CobIds read_cob_ids(const Section& s) {
 CanopenConfig read_canopen(const Section& root, double period_s, Sources& src) {
   CanopenConfig c;
   const double period_us = period_s * 1e6;
-  // Absent: 500 us, or half the period when that is shorter (a fast rate must not trip on a default).
-  c.feedback_deadline_us = static_cast<std::uint32_t>(std::min(500.0, std::floor(period_us / 2)));
+  // Absent: derived from the bus schedule once the devices are known (check_can_schedule).
+  c.feedback_deadline_derived = true;
   if (!root.has("canopen")) return c;
   const Section s = root.child("canopen");
   src.canopen = s;
@@ -280,8 +294,9 @@ CanopenConfig read_canopen(const Section& root, double period_s, Sources& src) {
   ms32("boot_timeout_ms", c.boot_timeout_ms);
   ms32("sdo_timeout_ms", c.sdo_timeout_ms);
   ms32("state_timeout_ms", c.state_timeout_ms);
+  c.feedback_deadline_derived = !s.has("feedback_deadline_us");
   c.feedback_deadline_us = static_cast<std::uint32_t>(s.integer_in_or("feedback_deadline_us", 1, 1'000'000, c.feedback_deadline_us));
-  s.require("feedback_deadline_us", c.feedback_deadline_us < period_us,
+  s.require("feedback_deadline_us", c.feedback_deadline_derived || c.feedback_deadline_us < period_us,
             "a deadline below the period (" + num(period_us) + " us at rate_hz " + num(1.0 / period_s) + ")");
   c.write_pdo_mapping = s.boolean_or("write_pdo_mapping", c.write_pdo_mapping);
   if (s.has("cob_ids")) {
@@ -448,6 +463,63 @@ void check_bus_loads(const TeleopdConfig& cfg, const Sources& src) {
   }
 }
 
+// The schedule of every bus (can_schedule.hpp): the derived deadline filled in, then refused when
+// feedback cannot be complete by the deadline or a frame is still on the wire at the next SYNC.
+void check_can_schedule(TeleopdConfig& cfg, const Sources& src) {
+  const CanScheduleReport r = can_schedule(cfg);
+  const auto us = [](std::int64_t ns) { return num(static_cast<double>(ns) / 1000.0); };
+  const double period_us = cfg.controller.period_s * 1e6;
+  const std::string advice =
+      " (declare the devices' response_us if they answer faster, put fewer devices on a bus, raise the bitrate or lower "
+      "rate_hz)";
+  for (std::size_t b = 0; b < r.buses.size(); ++b) {
+    const BusSchedule& bus = r.buses[b];
+    const AnalysedFrame& last = bus.frames[bus.last_frame];
+    if (last.latest_end_ns == drivers::kNoBound) {
+      throw ConfigError(src.bus[b].location() + ": found cyclic frames that do not fit in the period (" + last.label +
+                        " has no bounded response: the frames above it load the bus to 100 % or more), expected a "
+                        "schedule that ends within each period" + advice);
+    }
+  }
+  const std::int64_t period = r.period_ns;
+  if (r.deadline_derived) {
+    if (r.derived_deadline_ns >= period) {
+      std::size_t b = 0;
+      for (std::size_t i = 1; i < r.buses.size(); ++i) {
+        if (r.buses[i].feedback_alone_ns > r.buses[b].feedback_alone_ns) b = i;
+      }
+      const BusSchedule& bus = r.buses[b];
+      throw ConfigError(src.bus[b].location() + ": found feedback complete at " + us(bus.feedback_alone_ns) +
+                        " us after the SYNC (" + bus.frames[bus.latest_feedback].label + " + adapter latency), " +
+                        us(r.derived_deadline_ns - period) + " us past the derived feedback deadline's limit, the period (" +
+                        num(period_us) + " us at rate_hz " + num(1.0 / cfg.controller.period_s) +
+                        "); expected feedback that can be complete within the period" + advice);
+    }
+    cfg.canopen.feedback_deadline_us = static_cast<std::uint32_t>(r.feedback_deadline_ns / 1000);
+  } else {
+    for (const BusSchedule& bus : r.buses) {
+      if (bus.feedback_complete_ns <= r.feedback_deadline_ns) continue;
+      src.canopen->fail_at("feedback_deadline_us", src.canopen->found("feedback_deadline_us"),
+                           "a deadline at or after the latest feedback: on bus " + bus.bus + ", " +
+                               bus.frames[bus.latest_feedback].label + " is read at most " +
+                               us(bus.feedback_complete_ns) + " us after the SYNC, " +
+                               us(bus.feedback_complete_ns - r.feedback_deadline_ns) +
+                               " us after this deadline (leave the key out to derive it: " +
+                               us(r.derived_deadline_ns) + " us)");
+    }
+  }
+  for (std::size_t b = 0; b < r.buses.size(); ++b) {
+    const BusSchedule& bus = r.buses[b];
+    if (bus.last_end_ns() <= period) continue;
+    throw ConfigError(src.bus[b].location() + ": found " + bus.frames[bus.last_frame].label + " on the wire until " +
+                      us(bus.last_end_ns()) + " us after the SYNC, " + us(bus.last_end_ns() - period) +
+                      " us after the next SYNC (period " + num(period_us) + " us; feedback deadline " +
+                      us(r.feedback_deadline_ns) + " us" + (r.deadline_derived ? ", derived" : "") + ", + " +
+                      num(schedule_default::compute_us) +
+                      " us compute), expected every cyclic frame off the wire before the next SYNC" + advice);
+  }
+}
+
 // The driver clients validate their own settings too; everything they check was checked above,
 // so this only guards against the two drifting apart.
 void check_driver_settings(const TeleopdConfig& cfg, const Section& root) {
@@ -491,6 +563,7 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   d.consumer_heartbeat_node = canopen.master_node;
   d.consumer_heartbeat_ms = canopen.drive_consumer_timeout_ms;
   d.write_pdo_mapping = canopen.write_pdo_mapping;
+  d.tpdo2 = sends_tpdo2(a, canopen);
   d.boot_up_timeout_ns = std::int64_t{canopen.boot_timeout_ms} * 1'000'000;
   d.sdo_timeout_ns = std::int64_t{canopen.sdo_timeout_ms} * 1'000'000;
   d.state_timeout_ns = std::int64_t{canopen.state_timeout_ms} * 1'000'000;
@@ -570,6 +643,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   check_nodes(cfg, src);
   check_cob_ids(cfg, src);
   check_bus_loads(cfg, src);
+  check_can_schedule(cfg, src);
   check_driver_settings(cfg, root);
   // A side another teleopd drives keeps the default model: this one never commands its torques.
   for (std::size_t i = 0; i < cfg.devices.master.size(); ++i) {

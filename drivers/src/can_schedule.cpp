@@ -127,9 +127,12 @@ std::vector<FrameResponse> analyse_can_schedule(const ScheduleInput& input) {
     if (priority_key(x) == priority_key(y)) refuse(x.label + " and " + y.label + " share an identifier");
   }
   std::vector<FrameResponse> out(n);
-  // From "no bound known" down to the fixed point: each pass uses the last pass's ends of the
-  // lower-priority frames (blocking) and this pass's of the higher ones (interference).
-  for (std::size_t pass = 0; pass < n + 2; ++pass) {
+  // From the earliest end each frame's worst case can have (latest release + its own time) up to
+  // the least fixed point: each pass uses the last pass's ends of the lower-priority frames
+  // (blocking) and this pass's of the higher ones (interference). The ends only grow.
+  for (std::size_t i = 0; i < n; ++i) a.end[i] = input.frames[i].offset_ns + input.frames[i].jitter_ns + a.cost[i];
+  constexpr std::size_t kMaxPasses = 64;
+  for (std::size_t pass = 0;; ++pass) {
     bool changed = false;
     for (std::size_t p = 0; p < n; ++p) {
       const std::size_t m = a.order[p];
@@ -138,6 +141,10 @@ std::vector<FrameResponse> analyse_can_schedule(const ScheduleInput& input) {
       a.end[m] = out[m].latest_end_ns;
     }
     if (!changed) break;
+    if (pass == kMaxPasses) {  // no fixed point in sight: no bound claimed
+      for (auto& r : out) r.latest_end_ns = kNoBound;
+      break;
+    }
   }
   return out;
 }

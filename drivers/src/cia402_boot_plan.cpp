@@ -102,7 +102,12 @@ BootPlan make_boot_plan(const DriveConfig& config) {
   }
   if (config.write_pdo_mapping) {
     append_mapping_writes(writes, object::tpdo_communication_of(1), object::tpdo_mapping_of(1), default_tpdo1(config.node, config.cob_ids));
-    append_mapping_writes(writes, object::tpdo_communication_of(2), object::tpdo_mapping_of(2), default_tpdo2(config.node, config.cob_ids));
+    if (config.tpdo2) {
+      append_mapping_writes(writes, object::tpdo_communication_of(2), object::tpdo_mapping_of(2), default_tpdo2(config.node, config.cob_ids));
+    } else {
+      add_write(writes, object::tpdo_communication_of(2), sub::pdo_cob_id,
+                default_tpdo2(config.node, config.cob_ids).cob_id | canopen::pdo_invalid, 4);
+    }
     append_mapping_writes(writes, object::rpdo_communication_of(1), object::rpdo_mapping_of(1), default_rpdo1(config.node, config.cob_ids));
   }
   if (config.rpdo_deadline_ms != 0) {

@@ -94,7 +94,8 @@ TEST(Examples, LabTwoDofHasTwoDrivesPerSideAndAForceSensor) {
   EXPECT_DOUBLE_EQ(c.controller.gains.slave_stiffness[1], 40.0);
 
   const drivers::BusLoadReport can1 = bus_load(c, c.buses[1]);
-  EXPECT_EQ(can1.bits_per_cycle, 55U + 2U * (115U + 115U + 95U) + 135U);  // 840
+  // No axis uses its drive's velocity, and the mapping is written: no TPDO2 (84 % with it).
+  EXPECT_EQ(can1.bits_per_cycle, 55U + 2U * (115U + 95U) + 135U);  // 610
   EXPECT_TRUE(can1.ok);
 }
 
@@ -133,8 +134,11 @@ TEST(CheckConfigCommand, PrintsTheFiguresOrTheError) {
   const std::string lab = (kExamples / "lab-2dof.yaml").string();
   EXPECT_EQ(check_config_command(lab, out, err), 0);
   EXPECT_EQ(out.str().rfind(lab + ": valid\n", 0), 0U) << out.str();
-  EXPECT_NE(out.str().find("load: can1: 840 bits per cycle at 1000 Hz = 840 kbit/s = 84 % of 1 Mbit/s, within "
-                           "the 90 % limit (6.0 points spare)"),
+  EXPECT_NE(out.str().find("    feedback deadline: 710 (derived: the latest feedback of all buses + 50 us margin"),
+            std::string::npos)
+      << out.str();
+  EXPECT_NE(out.str().find("load: can1: 610 bits per cycle at 1000 Hz = 610 kbit/s = 61 % of 1 Mbit/s, within "
+                           "the 90 % limit (29.0 points spare)"),
             std::string::npos)
       << out.str();
   EXPECT_TRUE(err.str().empty());
@@ -181,9 +185,8 @@ TEST(Parse, DriveConfigComesFromTheCanopenSection) {
 }
 
 TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
-  // At 4 kHz the period is 250 us: the absent deadline becomes half of it, not 500 us.
+  // The absent deadline follows from the schedule, not from the period: the same at 1250 Hz.
   std::string text = replaced(paper_text(), "rate_hz: 1000", "rate_hz: 4000");
-  text = replaced(text, "  feedback_deadline_us: 500\n", "");
   text = replaced(text, "max_load: 0.9", "bitrate: 1000000, max_load: 1.0");
   text = replaced(text, "bitrate: 1000000, ", "");
   text = replaced(text, "velocity:\n  cutoff_hz: 20", "velocity:\n  cutoff_hz: 20");
@@ -191,7 +194,9 @@ TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
   EXPECT_NE(error_of(text).find("over the 100 % limit"), std::string::npos) << error_of(text);
   text = replaced(text, "rate_hz: 4000", "rate_hz: 1250");
   const TeleopdConfig c = parse_teleopd_config(text, "t.yaml");
-  EXPECT_EQ(c.canopen.feedback_deadline_us, 400U);
+  // Emulated drives answer at once: SYNC 55, two TPDO1 and the force TPDO, 380 us, + 50 us.
+  EXPECT_TRUE(c.canopen.feedback_deadline_derived);
+  EXPECT_EQ(c.canopen.feedback_deadline_us, 430U);
 }
 
 TEST(Parse, TheSlowVelocityPathIsOnByDefaultAndOffByTheWord) {
@@ -552,7 +557,7 @@ TEST(TeleopdConfig, ACutOrAGapInARealDevicesConstantsIsRefused) {
   const auto first_tpdo = old_layout.find("\n", old_layout.find("    first_tpdo: 1")) + 1;
   const std::string cut = old_layout.substr(0, first_tpdo);
   EXPECT_EQ(error_of(cut, "lab-2dof.yaml"),
-            "lab-2dof.yaml:129:5: devices.force_sensor.scale: found nothing, required with real buses (not sim): N or N·m "
+            "lab-2dof.yaml:135:5: devices.force_sensor.scale: found nothing, required with real buses (not sim): N or N·m "
             "per raw count, per axis, from the sensor's calibration sheet; expected +-[1e-12, 1e6] N or N·m per raw count");
   const std::string no_gear = replaced(lab, "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         gear_ratio: 50, ",
                                        "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         ");

@@ -150,6 +150,36 @@ TEST(Cia402Drive, WritesTheDefaultPdoMappingWhenAsked) {
   }
 }
 
+// A drive whose velocity nobody reads gets no TPDO2: the mapping step writes 0x1801:01 with its
+// valid bit (31) set and maps nothing, and the emulated drive then sends TPDO1 only. With TPDO2
+// wanted (the positive control), the same drive sends both.
+TEST(Cia402Drive, DisablesTpdo2ThroughItsValidBitWhenNotWanted) {
+  for (const bool wanted : {false, true}) {
+    Bench bench;
+    DriveConfig config = config_for(5);
+    config.write_pdo_mapping = true;
+    config.tpdo2 = wanted;
+    DriveClient& client = bench.add(config);
+    ASSERT_TRUE(client.begin_startup(bench.now));
+    bench.run_until_idle();
+    ASSERT_EQ(client.step(), DriveStep::operation_enabled) << client.failure_message();
+    int tpdo2_mapping_writes = 0;
+    bool disabled = false;
+    for (const auto& w : bench.log().sdo_writes) {
+      tpdo2_mapping_writes += w.index == 0x1A01 ? 1 : 0;
+      disabled = disabled || (w.index == 0x1801 && w.subindex == 1 && w.value == 0x80000285);
+    }
+    EXPECT_EQ(tpdo2_mapping_writes, wanted ? 4 : 0) << wanted;
+    EXPECT_TRUE(disabled) << wanted;  // written invalid first when mapped, and left so when not
+    EXPECT_EQ(bench.object(0, 0x1801, 1), wanted ? 0x285U : 0x80000285U);
+    const auto before = client.cyclic().counters();
+    bench.run_operating(10);
+    const auto after = client.cyclic().counters();
+    EXPECT_EQ(after.status_frames - before.status_frames, 10U) << wanted;
+    EXPECT_EQ(after.motion_frames - before.motion_frames, wanted ? 10U : 0U) << wanted;
+  }
+}
+
 TEST(Cia402Drive, NoBootUpFailsWithNodeAndStep) {
   Bench bench;
   DriveClient& client = bench.add(config_for(2));

@@ -57,24 +57,30 @@ realtime:
   cpu: -1
   lock_memory: false
 
+# The CAN schedule's figures (teleopd --check-config): vcan has no adapter, and the emulated
+# devices answer as soon as their process reads the SYNC; that process's own delay is the host's
+# scheduling, which scenarios/timing.sh measures and the rate follows (no figure to declare).
 buses:
-  - {name: bus0, interface: vcan0, bitrate: 1000000, max_load: 0.9, restart_ms: 0}
-  - {name: bus1, interface: vcan1, bitrate: 1000000, max_load: 0.9, restart_ms: 0}
+  - {name: bus0, interface: vcan0, bitrate: 1000000, max_load: 0.9, restart_ms: 0, adapter_latency_us: 0}
+  - {name: bus1, interface: vcan1, bitrate: 1000000, max_load: 0.9, restart_ms: 0, adapter_latency_us: 0}
 
 devices:
   master:
     axes:
       - {bus: bus0, node: 1, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7,
          gear_ratio: 1, rated_torque_mnm: 10000,
-         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0,
+         response_us: 0}
   slave:
     axes:
       - {bus: bus1, node: 2, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7,
          gear_ratio: 1, rated_torque_mnm: 10000,
-         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+         torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0,
+         response_us: 0}
   force_sensor:
     bus: bus1
     node: 10
+    response_us: 0
     axes: 1
     raw_type: i32
     first_tpdo: 1

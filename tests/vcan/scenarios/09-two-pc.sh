@@ -58,7 +58,7 @@ role_config() {
         -e "s/^\(  max_missed_cycles:\) [0-9]*/\1 $VCAN_MAX_MISSED_CYCLES/" \
         -e "s/^\(  drive_deadline_ms:\) [0-9]*/\1 $VCAN_DRIVE_DEADLINE_MS/" \
         -e "s/^\(  sync_timeout_ms:\) [0-9]*/\1 $VCAN_SYNC_TIMEOUT_MS/" \
-        -e "s/^\(  feedback_deadline_us:\) [0-9]*/\1 $VCAN_FEEDBACK_DEADLINE_US/" \
+        -e "s/^  \(# \)\{0,1\}feedback_deadline_us:.*/  feedback_deadline_us: $VCAN_FEEDBACK_DEADLINE_US/" \
         -e "s/^\(  enforce:\) .*/\1 false/" >"$_out"
   printf '\nrole: %s\nnetwork: {domain_id: 7, partition: vcan_two_pc, timeout_ms: %s}\n' "$_role" "$timeout_ms" >>"$_out"
   for _kv in "rate_hz: $VCAN_RATE_HZ" "max_missed_cycles: $VCAN_MAX_MISSED_CYCLES" \

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "teleop/config/calibration_config.hpp"
+#include "teleop/config/can_schedule.hpp"
 #include "teleop/config/control_config.hpp"
 #include "teleop/config/network_config.hpp"
 #include "teleop/drivers/bus_load.hpp"
@@ -52,6 +53,8 @@ struct BusConfig {
   std::uint32_t bitrate = 1'000'000;
   double max_load = 0.7;       // fraction of the bitrate the cyclic traffic may use
   std::uint32_t restart_ms = 100;  // link restart after bus-off (libsocketcan), 0 = manual
+  // Write to wire and wire to read, each way (can_schedule.hpp); absent: schedule_default.
+  std::optional<double> adapter_latency_us;
   [[nodiscard]] bool is_sim() const noexcept { return interface == "sim"; }
   bool operator==(const BusConfig&) const = default;
 };
@@ -72,6 +75,7 @@ struct AxisConfig {
   drivers::canopen::NodeId node = 0;
   drivers::cia402::AxisUnits units;  // counts per unit, gear ratio, rated torque, torque limit
   bool use_drive_velocity = false;   // velocity actual (TPDO2) instead of differentiation
+  ResponseTime response;             // SYNC to its TPDOs (can_schedule.hpp)
   control::DriveVelocityNoise velocity_noise;  // its error as declared (slave axes; none: the worst estimate's)
   double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
   // Boot-time setup of a real drive (config/src/drive_setup.cpp): the identity it must have
@@ -89,6 +93,7 @@ struct AxisConfig {
 struct ForceSensorDeviceConfig {
   std::string bus;
   drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset
+  ResponseTime response;              // SYNC to its TPDOs (can_schedule.hpp)
   bool operator==(const ForceSensorDeviceConfig&) const = default;
 };
 
@@ -110,8 +115,10 @@ struct CanopenConfig {
   std::uint32_t boot_timeout_ms = drivers::cia402::timeout_default::boot_ms;
   std::uint32_t sdo_timeout_ms = drivers::cia402::timeout_default::sdo_ms;
   std::uint32_t state_timeout_ms = drivers::cia402::timeout_default::state_ms;
-  std::uint32_t feedback_deadline_us = 500;       // TPDOs are collected until this far into the period
-                                                  // (when absent: 500, or half the period if shorter)
+  // TPDOs are collected until this far into the period. Absent from the file: derived from the
+  // bus schedule (can_schedule.hpp: the latest feedback + a margin), feedback_deadline_derived.
+  std::uint32_t feedback_deadline_us = 500;
+  bool feedback_deadline_derived = false;
   bool write_pdo_mapping = false;
   bool operator==(const CanopenConfig&) const = default;
 };

@@ -16,8 +16,11 @@
 //     finished before m is first queued (latest end of k + nT > offset_m);
 //   - a lower-priority frame j blocks m only if one of its instances can start before m's latest
 //     release and end after m's earliest.
-// Both use the other frames' latest ends, so the analysis is iterated from "no bound known" until
-// nothing changes: each step is sound given the previous one, and the bounds only shrink.
+// Both use the other frames' latest ends, so the analysis is iterated from the smallest ends the
+// frames could have upwards until nothing changes (the least fixed point, as in holistic
+// analysis). Sound by induction on finishing times: every instance the bound of a frame relies on
+// (a lower one on the wire when it is queued, a higher one ahead of it, its own previous one)
+// finishes before it does, so the first instance to overrun its bound cannot exist.
 #include <cstdint>
 #include <limits>
 #include <string>

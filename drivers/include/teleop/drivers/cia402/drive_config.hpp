@@ -72,6 +72,9 @@ struct DriveConfig {
   canopen::NodeId consumer_heartbeat_node = 0;  // 0x1016:01: the master's heartbeat node; 0 = skip
   std::uint16_t consumer_heartbeat_ms = 0;
   bool write_pdo_mapping = false;  // write the default TPDO1/TPDO2/RPDO1 mapping (type 1, sync)
+  // TPDO2 (velocity and torque actual) wanted. With write_pdo_mapping and false, the mapping step
+  // disables it instead (0x1801:01 bit 31, the COB-ID's valid bit): a frame nobody reads is off the bus.
+  bool tpdo2 = true;
   // RPDO1's event timer, 0x1400:05 (UNSIGNED16 ms). CiA 301: for an RPDO it is deadline
   // monitoring, so a drive that gets no RPDO1 for this long stops producing torque by itself
   // (a stall of the master is bounded in the drive). 0 = not written. A drive that aborts the
