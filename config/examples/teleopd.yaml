@@ -92,7 +92,9 @@ calibration:
 buses:
   # "sim": the emulator runs in-process over a memory bus. The load is still checked as for a real
   # 1 Mbit/s bus: SYNC + 2 drives + 1 force TPDO = 800 bits per cycle = 80 % (worst-case stuffing).
-  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100}
+  # adapter_latency_us and the devices' response_us: the emulator's (as on sim), so that the same
+  # file with interface: vcan0 and teleop-vcan-sim passes the CAN schedule check too.
+  - {name: sim0, interface: sim, bitrate: 1000000, max_load: 0.9, restart_ms: 100, adapter_latency_us: 0}
 
 devices:
   master:
@@ -107,6 +109,7 @@ devices:
         torque_limit_per_mille: 3000 # 30 N
         use_drive_velocity: false    # differentiate positions (velocity.cutoff_hz)
         position_offset: 0
+        response_us: 0               # SYNC to TPDO: the emulator answers when it reads the SYNC
         # A real drive may add (README "Bringing up a real drive"):
         # identity: {vendor: 0x9A, serial: 1234}        # 0x1018 fields that must match
         # sdo: [{index: 0x3001, sub: 1, type: u16, value: 800}]  # boot writes, each read back
@@ -114,10 +117,12 @@ devices:
   slave:
     axes:
       - {bus: sim0, node: 2, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7, gear_ratio: 1,
-         rated_torque_mnm: 10000, torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
+         rated_torque_mnm: 10000, torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0,
+         response_us: 0}
   force_sensor:
     bus: sim0
     node: 10
+    response_us: 0
     axes: 1
     raw_type: i32
     first_tpdo: 1

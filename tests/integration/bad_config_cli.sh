@@ -83,7 +83,8 @@ never_touches() {
 }
 
 # The issue's case: a slave axis's gear_ratio removed, on real buses.
-sed -e '0,/node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,/{n;s/gear_ratio: 50, //}' \
+# (The line after node 3's: a 0,/re/ range with n lost its end when the file's line parity moved.)
+sed -e '/node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,/{n;s/gear_ratio: 50, //}' \
   "$work/lab-2dof.yaml" >"$work/no-gear.yaml"
 cmp -s "$work/lab-2dof.yaml" "$work/no-gear.yaml" && fail "the gear_ratio edit did not apply"
 gear="devices.slave.axes[0].gear_ratio: found nothing, required with real buses (not sim)"

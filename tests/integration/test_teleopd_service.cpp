@@ -266,6 +266,9 @@ TEST_F(TeleopdService, AMissingCanInterfaceNeverSendsReady) {
   const auto at = config.find("interface: sim,");
   ASSERT_NE(at, std::string::npos);
   config.replace(at, std::strlen("interface: sim,"), "interface: nosuchcan0,");
+  // A real bus takes real devices' default response (300 us), whose schedule does not fit 1 kHz
+  // on one bus: at 500 Hz it does, and the interface is what start-up fails on.
+  config = replace_lines(config, "rate_hz:", "rate_hz: 500");
   start(config, 30);
   EXPECT_EQ(wait_exit(std::chrono::seconds(10)), 1) << transcript();
   EXPECT_FALSE(any_message("READY=1")) << transcript();
