@@ -14,6 +14,7 @@
 // until their RPDO deadline (0x1400:05), SYNC monitor or heartbeat consumer stops the motors
 // (fault, EMCY; each logged here). When the daemon comes back its NMT reset communication boots
 // them again. SIGINT/SIGTERM end the run cleanly, with the plant's energy books.
+#include <array>
 #include <poll.h>
 
 #include <algorithm>
@@ -153,6 +154,20 @@ int run(const Options& options) {
   sigemptyset(&action.sa_mask);
   sigaction(SIGINT, &action, nullptr);
   sigaction(SIGTERM, &action, nullptr);
+
+  // The devices power on at the first poll below. What reached the sockets while this process
+  // started is discarded first: a device that is still booting sees nothing, and an NMT reset
+  // queued here before the power-on boot-ups went out would be answered by a second boot-up,
+  // after the one teleopd already took as the answer (its start-up then fails with "unexpected
+  // boot-up during SDO configuration"; systemd tier, CI 2026-12-24).
+  {
+    std::array<teleop::drivers::ReceivedFrame, 64> discard{};
+    std::size_t discarded = 0;
+    for (teleop::drivers::CanBus* bus : buses) {
+      for (std::size_t n = bus->receive_batch(discard); n > 0; n = bus->receive_batch(discard)) discarded += n;
+    }
+    if (discarded > 0) std::printf("teleop-vcan-sim: %zu frames sent before power-on discarded\n", discarded);
+  }
 
   std::vector<pollfd> fds;
   for (const auto& socket : sockets) fds.push_back({socket->native_handle(), POLLIN, 0});
