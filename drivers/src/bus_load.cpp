@@ -1,6 +1,7 @@
 #include "teleop/drivers/bus_load.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 
@@ -45,6 +46,61 @@ std::string percent_text(double fraction) {
 }
 
 }  // namespace
+
+std::uint16_t can_crc15(std::span<const std::uint8_t> bits) noexcept {
+  std::uint16_t crc = 0;
+  for (const std::uint8_t bit : bits) {
+    const bool feedback = ((crc >> 14) & 1U) != (bit & 1U);
+    crc = static_cast<std::uint16_t>((crc << 1) & 0x7FFFU);
+    if (feedback) crc ^= 0x4599U;
+  }
+  return crc;
+}
+
+std::uint32_t exact_frame_bits(const CanFrame& frame) noexcept {
+  // Unstuffed SOF..data: at most 1 + 32 (29-bit arbitration) + 6 (control) + 64 bits.
+  std::array<std::uint8_t, 128> bits{};
+  std::size_t n = 0;
+  const auto put = [&](std::uint32_t value, int width) {
+    for (int i = width - 1; i >= 0; --i) bits[n++] = static_cast<std::uint8_t>((value >> i) & 1U);
+  };
+  const std::uint32_t size = frame.size > 8 ? 8U : frame.size;
+  put(0, 1);  // SOF, dominant
+  if (frame.extended) {
+    put(frame.id >> 18, 11);  // base identifier
+    put(1, 1);                // SRR, recessive
+    put(1, 1);                // IDE: extended
+    put(frame.id & 0x3FFFFU, 18);
+    put(frame.remote ? 1 : 0, 1);  // RTR
+    put(0, 2);                     // r1, r0
+  } else {
+    put(frame.id & 0x7FFU, 11);
+    put(frame.remote ? 1 : 0, 1);  // RTR
+    put(0, 2);                     // IDE (standard), r0
+  }
+  put(size, 4);  // DLC
+  if (!frame.remote) {
+    for (std::uint32_t i = 0; i < size; ++i) put(frame.data[i], 8);
+  }
+  const std::uint16_t crc = can_crc15(std::span<const std::uint8_t>(bits.data(), n));
+  put(crc, 15);
+
+  std::uint32_t stuffed = 0;
+  std::uint8_t last = 2;
+  int run = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    run = bits[i] == last ? run + 1 : 1;
+    last = bits[i];
+    ++stuffed;
+    if (run == 5) {  // the complement goes in, and starts the next run
+      ++stuffed;
+      last = static_cast<std::uint8_t>(1U - last);
+      run = 1;
+    }
+  }
+  // CRC delimiter, ACK slot, ACK delimiter, 7 bits EOF, then the intermission.
+  return stuffed + 1 + 2 + 7 + kIntermissionBits;
+}
 
 BusLoadReport check_bus_load(const BusLoadInput& input) {
   if (!(input.cycle_rate_hz > 0.0) || !std::isfinite(input.cycle_rate_hz)) {

@@ -1,7 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include "teleop/drivers/memory_bus.hpp"
 
 #include "teleop/drivers/bus_load.hpp"
 #include "teleop/error.hpp"
@@ -24,6 +29,94 @@ TEST(WorstCaseFrameBits, StandardIdMatchesTheStuffingFormula) {
 TEST(WorstCaseFrameBits, ExtendedIdMatchesTheStuffingFormula) {
   EXPECT_EQ(worst_case_frame_bits(0, CanIdFormat::extended_29bit), 80U);   // 67+0+floor(53/4)
   EXPECT_EQ(worst_case_frame_bits(8, CanIdFormat::extended_29bit), 160U);  // 67+64+floor(117/4)
+}
+
+std::vector<std::uint8_t> bits_of(const std::string& bytes) {
+  std::vector<std::uint8_t> bits;
+  for (const char c : bytes) {
+    for (int i = 7; i >= 0; --i) bits.push_back(static_cast<std::uint8_t>((static_cast<unsigned char>(c) >> i) & 1U));
+  }
+  return bits;
+}
+
+// The CRC catalogue's check value of CRC-15/CAN: "123456789" -> 0x059E.
+TEST(ExactFrameBits, Crc15MatchesTheCataloguesCheckValue) {
+  EXPECT_EQ(can_crc15(bits_of("123456789")), 0x059EU);
+  EXPECT_EQ(can_crc15(bits_of("")), 0U);
+}
+
+// Id 0, no data: 34 dominant bits from SOF to CRC (the CRC of zeros is zero), a stuff bit after
+// each five: 34 + 6, plus delimiter, ACK, EOF (10) and intermission (3) = 53.
+TEST(ExactFrameBits, AllDominantFrameByHand) {
+  CanFrame frame;
+  EXPECT_EQ(exact_frame_bits(frame), 53U);
+}
+
+// A SYNC (0x080, no data), by hand: 0 00010000000 0 0 0 0000, CRC over those 19 bits.
+TEST(ExactFrameBits, SyncFrameByHand) {
+  CanFrame sync;
+  sync.id = 0x080;
+  const std::vector<std::uint8_t> head{0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  std::vector<std::uint8_t> stream = head;
+  const std::uint16_t crc = can_crc15(head);
+  for (int i = 14; i >= 0; --i) stream.push_back(static_cast<std::uint8_t>((crc >> i) & 1U));
+  // Stuff by the rule, independently of the implementation's loop.
+  std::size_t stuffed = 0;
+  int run = 0;
+  int last = -1;
+  for (const std::uint8_t b : stream) {
+    run = b == last ? run + 1 : 1;
+    last = b;
+    ++stuffed;
+    if (run == 5) {
+      ++stuffed;
+      last = 1 - last;
+      run = 1;
+    }
+  }
+  EXPECT_EQ(exact_frame_bits(sync), stuffed + 13);
+  EXPECT_LT(exact_frame_bits(sync), worst_case_frame_bits(0, CanIdFormat::standard_11bit));
+}
+
+// Positive control: eight equal bytes stuff more than alternating ones, and the remote frame of
+// the same DLC carries no data.
+TEST(ExactFrameBits, EqualBitsStuffMoreThanAlternatingOnes) {
+  CanFrame zeros;
+  zeros.id = 0x181;
+  zeros.size = 8;
+  CanFrame alternating = zeros;
+  alternating.data.fill(0x55);
+  EXPECT_GT(exact_frame_bits(zeros), exact_frame_bits(alternating) + 8);
+  CanFrame remote = zeros;
+  remote.remote = true;
+  EXPECT_LT(exact_frame_bits(remote), exact_frame_bits(alternating) - 60);
+}
+
+// The worst-case formula bounds every frame of a random sample, and no frame is shorter than its
+// unstuffed bits.
+TEST(ExactFrameBits, WorstCaseFormulaBoundsARandomSample) {
+  SplitMix64 random(7);
+  std::uint32_t tightest = 1000;
+  for (int i = 0; i < 20000; ++i) {
+    CanFrame frame;
+    const std::uint64_t draw = random.next();
+    frame.extended = (draw & 1U) != 0;
+    frame.id = static_cast<std::uint32_t>((draw >> 1) & (frame.extended ? 0x1FFF'FFFFU : 0x7FFU));
+    frame.size = static_cast<std::uint8_t>((draw >> 40) % 9);
+    // Bias half the sample towards runs of equal bits, where stuffing is dense.
+    const bool runs = ((draw >> 50) & 1U) != 0;
+    const std::uint64_t data = random.next();
+    for (std::size_t b = 0; b < frame.size; ++b) {
+      frame.data[b] = runs ? ((data >> b) & 1U ? 0xFF : 0x00) : static_cast<std::uint8_t>(data >> (8 * b));
+    }
+    const auto format = frame.extended ? CanIdFormat::extended_29bit : CanIdFormat::standard_11bit;
+    const std::uint32_t exact = exact_frame_bits(frame);
+    const std::uint32_t worst = worst_case_frame_bits(frame.size, format);
+    ASSERT_LE(exact, worst) << "id " << frame.id << " size " << int{frame.size};
+    ASSERT_GE(exact, (frame.extended ? 67U : 47U) + 8U * frame.size);
+    tightest = std::min(tightest, worst - exact);
+  }
+  EXPECT_LE(tightest, 3U);  // the bound is nearly reached by some frame
 }
 
 // SYNC plus, per axis, TPDO1 (statusword + position, 6 bytes), TPDO2 (velocity + torque,

@@ -3,8 +3,11 @@
 // refuses a bus which cannot carry its frames at the configured rate (docs/design.md "CAN profile").
 // Start-up only (builds a message string).
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
+
+#include "teleop/drivers/can_frame.hpp"
 
 namespace teleop::drivers {
 
@@ -21,6 +24,20 @@ enum class CanIdFormat : std::uint8_t { standard_11bit, extended_29bit };
   if (format == CanIdFormat::standard_11bit) return 47 + 8 * n + (34 + 8 * n - 1) / 4;
   return 67 + 8 * n + (54 + 8 * n - 1) / 4;
 }
+
+// CAN's CRC-15 (polynomial 0x4599, initial 0) over `bits` (one bit per element, 0 or 1), as the
+// transmitter computes it over SOF, arbitration, control and data fields before stuffing.
+[[nodiscard]] std::uint16_t can_crc15(std::span<const std::uint8_t> bits) noexcept;
+
+// The length on the wire of this classic frame, from its actual bit stream: SOF through the
+// CRC-15 with a stuff bit after every five equal bits (stuff bits count towards the next run),
+// then CRC delimiter, ACK slot and delimiter and EOF (fixed form, never stuffed), and the 3-bit
+// intermission: the convention of worst_case_frame_bits(), which bounds it for every frame.
+// Remote frames carry no data; a size above 8 is taken as 8. Real-time: no allocation.
+[[nodiscard]] std::uint32_t exact_frame_bits(const CanFrame& frame) noexcept;
+
+// The interframe space (intermission) that both functions above include.
+inline constexpr std::uint32_t kIntermissionBits = 3;
 
 struct CyclicFrame {
   std::uint32_t data_bytes = 8;  // 0..8
