@@ -1,5 +1,8 @@
 #include "teleop/drivers/memory_bus.hpp"
 
+#include <algorithm>
+
+#include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/error.hpp"
 
@@ -12,6 +15,9 @@ MemoryBus::Endpoint::Endpoint(EndpointKey, MemoryBus& bus, const MemoryEndpointO
       name_(options.name),
       filters_(options.filters),
       error_classes_(options.error_classes),
+      host_adapter_(options.host_adapter),
+      receive_own_(options.receive_own),
+      sees_ahead_(options.sees_ahead),
       queue_(options.queue_capacity) {
   if (options.queue_capacity == 0) {
     throw Error(ErrorKind::parameter,
@@ -23,14 +29,29 @@ SendStatus MemoryBus::Endpoint::send(const CanFrame& frame) noexcept {
   return bus_.transmit(*this, frame);
 }
 
-ReceiveStatus MemoryBus::Endpoint::receive(ReceivedFrame& out, std::int64_t) noexcept {
-  return dequeue(out) ? ReceiveStatus::frame : ReceiveStatus::timeout;
+ReceiveStatus MemoryBus::Endpoint::receive(ReceivedFrame& out, std::int64_t deadline_ns) noexcept {
+  if (!bus_.timed()) return dequeue(out) ? ReceiveStatus::frame : ReceiveStatus::timeout;
+  // Waits in virtual time: the next arrival up to the deadline, one frame at a time on the wire.
+  const std::int64_t now = bus_.time_ns();
+  const std::int64_t until = std::max(now, deadline_ns);
+  bus_.schedule_until(sees_ahead_ ? INT64_MAX : until);
+  if (count_ > 0 && head_arrived(until)) {
+    bus_.set_time_ns(queue_[head_].timestamp_ns);
+    return dequeue(out) ? ReceiveStatus::frame : ReceiveStatus::timeout;
+  }
+  bus_.set_time_ns(until);
+  return ReceiveStatus::timeout;
 }
 
 std::size_t MemoryBus::Endpoint::receive_batch(std::span<ReceivedFrame> out) noexcept {
+  if (bus_.timed()) bus_.schedule_until(sees_ahead_ ? INT64_MAX : bus_.time_ns());
   std::size_t taken = 0;
-  while (taken < out.size() && dequeue(out[taken])) ++taken;
+  while (taken < out.size() && head_arrived(bus_.time_ns()) && dequeue(out[taken])) ++taken;
   return taken;
+}
+
+bool MemoryBus::Endpoint::head_arrived(std::int64_t ns) const noexcept {
+  return count_ > 0 && (sees_ahead_ || !bus_.timed() || queue_[head_].timestamp_ns <= ns);
 }
 
 bool MemoryBus::Endpoint::accepts(const CanFrame& frame) const noexcept {
@@ -38,7 +59,7 @@ bool MemoryBus::Endpoint::accepts(const CanFrame& frame) const noexcept {
   return passes(filters_, frame);
 }
 
-void MemoryBus::Endpoint::enqueue(const CanFrame& frame, std::int64_t timestamp_ns) noexcept {
+void MemoryBus::Endpoint::enqueue(const CanFrame& frame, std::int64_t timestamp_ns, bool own) noexcept {
   if (count_ == queue_.size()) {
     ++counters_.frames_dropped;  // newest lost, as when a socket's receive buffer is full
     return;
@@ -46,6 +67,7 @@ void MemoryBus::Endpoint::enqueue(const CanFrame& frame, std::int64_t timestamp_
   ReceivedFrame& slot = queue_[(head_ + count_) % queue_.size()];
   slot.frame = frame;
   slot.timestamp_ns = timestamp_ns;
+  slot.own = own;
   ++count_;
 }
 
@@ -62,7 +84,18 @@ bool MemoryBus::Endpoint::dequeue(ReceivedFrame& out) noexcept {
 // ---- Bus -------------------------------------------------------------------------------------
 
 MemoryBus::MemoryBus(const MemoryBusOptions& options)
-    : random_(options.seed), delay_line_(options.max_delay_frames + 1) {}
+    : random_(options.seed), delay_line_(options.max_delay_frames + 1) {
+  if (options.shared_time_ns != nullptr) now_ns_ = options.shared_time_ns;
+  wire_ = options.wire;
+  if (wire_.adapter_tx_ns < 0 || wire_.adapter_rx_ns < 0) {
+    throw Error(ErrorKind::parameter, "memory bus: adapter latencies must be >= 0 ns");
+  }
+  if (timed()) pending_.reserve(options.max_pending_frames);
+}
+
+void MemoryBus::set_time_ns(std::int64_t now_ns) noexcept {
+  *now_ns_ = timed() ? std::max(*now_ns_, now_ns) : now_ns;
+}
 
 MemoryBus::~MemoryBus() = default;
 
@@ -199,7 +232,7 @@ SendStatus MemoryBus::transmit(Endpoint& sender, const CanFrame& frame) noexcept
     ++delay_count_;
     ++faults_.delayed;
   } else if (!lost) {
-    deliver(wire, &sender);
+    admit(wire, &sender);
   }
   release_due(sequence);
   return SendStatus::sent;
@@ -209,7 +242,7 @@ void MemoryBus::release_due(std::uint64_t sequence) noexcept {
   while (delay_count_ > 0) {
     const HeldFrame& oldest = delay_line_[delay_head_];
     if (oldest.release_at_sequence > sequence) break;
-    deliver(oldest.frame, oldest.sender);
+    admit(oldest.frame, const_cast<Endpoint*>(oldest.sender));
     delay_head_ = (delay_head_ + 1) % delay_line_.size();
     --delay_count_;
   }
@@ -218,7 +251,70 @@ void MemoryBus::release_due(std::uint64_t sequence) noexcept {
 void MemoryBus::deliver(const CanFrame& frame, const Endpoint* sender) noexcept {
   for (const std::unique_ptr<Endpoint>& receiver : endpoints_) {
     if (receiver.get() == sender || !receiver->accepts(frame)) continue;
-    receiver->enqueue(frame, now_ns_);
+    receiver->enqueue(frame, *now_ns_);
+  }
+}
+
+void MemoryBus::admit(const CanFrame& frame, Endpoint* sender) noexcept {
+  if (!timed()) {
+    deliver(frame, sender);
+    return;
+  }
+  if (pending_.size() == pending_.capacity()) {  // never grows: the cycle allocates nothing
+    ++pending_overflows_;
+    if (sender) ++sender->counters_.send_failures;
+    return;
+  }
+  std::int64_t ready = *now_ns_;
+  if (sender) {
+    ready = std::max(ready, sender->transmit_ns_);
+    if (sender->host_adapter_) ready += wire_.adapter_tx_ns;
+  }
+  pending_.push_back(PendingFrame{frame, sender, ready, sequence_});
+}
+
+namespace {
+// The arbitration field as it goes out, first bit highest: a dominant (0) bit wins, so the lower
+// key wins. A standard frame beats an extended one of the same base id (its IDE is dominant).
+std::uint64_t arbitration_key(const CanFrame& f) noexcept {
+  if (!f.extended) {
+    return (std::uint64_t{f.id & 0x7FFU} << 21) | (std::uint64_t{f.remote} << 20);
+  }
+  return (std::uint64_t{(f.id >> 18) & 0x7FFU} << 21) | (1ULL << 20) | (1ULL << 19) |
+         (std::uint64_t{f.id & 0x3FFFFU} << 1) | std::uint64_t{f.remote};
+}
+}  // namespace
+
+void MemoryBus::schedule_until(std::int64_t horizon_ns) noexcept {
+  while (!pending_.empty()) {
+    std::int64_t earliest = INT64_MAX;
+    for (const PendingFrame& p : pending_) earliest = std::min(earliest, p.ready_ns);
+    const std::int64_t start = std::max(wire_free_ns_, earliest);
+    if (start > horizon_ns) return;
+    // The wire went idle at `start`: every frame ready by then arbitrates.
+    std::size_t winner = pending_.size();
+    for (std::size_t i = 0; i < pending_.size(); ++i) {
+      const PendingFrame& p = pending_[i];
+      if (p.ready_ns > start) continue;
+      if (winner == pending_.size()) {
+        winner = i;
+        continue;
+      }
+      const PendingFrame& w = pending_[winner];
+      const std::uint64_t kp = arbitration_key(p.frame), kw = arbitration_key(w.frame);
+      if (kp < kw || (kp == kw && p.sequence < w.sequence)) winner = i;
+    }
+    const PendingFrame sent = pending_[winner];
+    pending_.erase(pending_.begin() + static_cast<std::ptrdiff_t>(winner));
+    const std::int64_t bits = exact_frame_bits(sent.frame);
+    const std::int64_t bit_ns_num = 1'000'000'000;  // ns per bit = 1e9 / bitrate, kept exact
+    const std::int64_t end_of_frame = start + (bits - kIntermissionBits) * bit_ns_num / wire_.bitrate;
+    wire_free_ns_ = start + bits * bit_ns_num / wire_.bitrate;
+    for (const std::unique_ptr<Endpoint>& receiver : endpoints_) {
+      const bool own = receiver.get() == sent.sender;
+      if ((own && !receiver->receive_own_) || !receiver->accepts(sent.frame)) continue;
+      receiver->enqueue(sent.frame, end_of_frame + (receiver->host_adapter_ ? wire_.adapter_rx_ns : 0), own);
+    }
   }
 }
 

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
+#include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/error_frame.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/error.hpp"
@@ -436,6 +437,110 @@ TEST(MemoryBus, SendAndReceiveAllocateNothingAfterConstruction) {
   }
   EXPECT_EQ(counter.allocations(), 0U);
   EXPECT_GT(received, 3000U);  // the loop did move frames
+}
+
+// ---- Timed bus ------------------------------------------------------------------------------
+
+MemoryBusOptions timed_options(std::int64_t tx_ns, std::int64_t rx_ns) {
+  MemoryBusOptions o;
+  o.wire = WireTiming{.bitrate = 1'000'000, .adapter_tx_ns = tx_ns, .adapter_rx_ns = rx_ns};
+  return o;
+}
+MemoryEndpointOptions endpoint_options(const char* name, bool host) {
+  MemoryEndpointOptions o;
+  o.name = name;
+  o.host_adapter = o.receive_own = host;
+  o.sees_ahead = !host;
+  return o;
+}
+
+struct TimedRig {
+  explicit TimedRig(std::int64_t tx_ns = 0, std::int64_t rx_ns = 0)
+      : bus(timed_options(tx_ns, rx_ns)),
+        host(bus.add_endpoint(endpoint_options("host", true))),
+        devices(bus.add_endpoint(endpoint_options("devices", false))) {}
+  MemoryBus bus;
+  MemoryBus::Endpoint& host;
+  MemoryBus::Endpoint& devices;
+};
+
+std::int64_t frame_ns(const CanFrame& f) { return std::int64_t{exact_frame_bits(f)} * 1000; }  // 1 Mbit/s
+
+TEST(TimedMemoryBus, AFrameTakesItsExactBitsAndTheAdaptersLatencies) {
+  TimedRig rig(/*tx_ns=*/20'000, /*rx_ns=*/7'000);
+  rig.bus.set_time_ns(1'000'000);
+  const CanFrame sync = frame_with(0x080, 0);
+  ASSERT_EQ(rig.host.send(sync), SendStatus::sent);
+  ReceivedFrame rx;
+  ASSERT_EQ(rig.devices.receive_batch(std::span(&rx, 1)), 1U);
+  const std::int64_t end_of_frame = 1'000'000 + 20'000 + frame_ns(sync) - 3'000;  // intermission after EOF
+  EXPECT_EQ(rx.timestamp_ns, end_of_frame);
+  // The host's own frame comes back when it left the wire, through the adapter.
+  EXPECT_EQ(rig.host.receive_batch(std::span(&rx, 1)), 0U);  // not by the bus's time yet
+  ASSERT_EQ(rig.host.receive(rx, 2'000'000), ReceiveStatus::frame);
+  EXPECT_TRUE(rx.own);
+  EXPECT_EQ(rx.timestamp_ns, end_of_frame + 7'000);
+  EXPECT_EQ(rig.bus.time_ns(), end_of_frame + 7'000);
+  // Nothing more: the wait ends at the deadline, and the bus's time with it.
+  EXPECT_EQ(rig.host.receive(rx, 2'000'000), ReceiveStatus::timeout);
+  EXPECT_EQ(rig.bus.time_ns(), 2'000'000);
+}
+
+TEST(TimedMemoryBus, LowestIdWinsAndTheFrameInFlightIsNeverPreempted) {
+  TimedRig rig;
+  rig.bus.set_time_ns(0);
+  const CanFrame slow = frame_with(0x700, 8);  // on the wire first: ready first
+  ASSERT_EQ(rig.devices.send(slow), SendStatus::sent);
+  rig.devices.set_transmit_time_ns(10'000);  // ready while 0x700 is on the wire
+  for (const std::uint32_t id : {0x281U, 0x182U, 0x181U}) ASSERT_EQ(rig.devices.send(frame_with(id, 6)), SendStatus::sent);
+  rig.devices.clear_transmit_time();
+  std::vector<std::uint32_t> order;
+  std::vector<std::int64_t> stamps;
+  ReceivedFrame rx;
+  while (rig.host.receive(rx, 10'000'000) == ReceiveStatus::frame) {
+    order.push_back(rx.frame.id);
+    stamps.push_back(rx.timestamp_ns);
+  }
+  EXPECT_EQ(order, (std::vector<std::uint32_t>{0x700, 0x181, 0x182, 0x281}));
+  ASSERT_EQ(stamps.size(), 4U);
+  // Back to back: each starts at the previous one's end plus the intermission.
+  EXPECT_EQ(stamps[0], frame_ns(slow) - 3'000);
+  EXPECT_EQ(stamps[1], stamps[0] + 3'000 + frame_ns(frame_with(0x181, 6)) - 3'000);
+  EXPECT_EQ(stamps[3] - stamps[2], frame_ns(frame_with(0x281, 6)));
+}
+
+TEST(TimedMemoryBus, AFrameReadyOnAnIdleWireGoesAtOnceWhateverItsId) {
+  TimedRig rig;
+  ASSERT_EQ(rig.devices.send(frame_with(0x700, 0)), SendStatus::sent);
+  rig.devices.set_transmit_time_ns(1'000'000);  // long after 0x700 has gone
+  ASSERT_EQ(rig.devices.send(frame_with(0x080, 0)), SendStatus::sent);
+  ReceivedFrame rx;
+  ASSERT_EQ(rig.host.receive(rx, 5'000'000), ReceiveStatus::frame);
+  EXPECT_EQ(rx.frame.id, 0x700U);
+  ASSERT_EQ(rig.host.receive(rx, 5'000'000), ReceiveStatus::frame);
+  EXPECT_EQ(rx.frame.id, 0x080U);
+  EXPECT_EQ(rx.timestamp_ns, 1'000'000 + frame_ns(frame_with(0x080, 0)) - 3'000);
+}
+
+TEST(TimedMemoryBus, AllocatesNothingOnceBuilt) {
+  TimedRig rig(10'000, 10'000);
+  const teleop::test::AllocationCounter counter;
+  ReceivedFrame rx;
+  std::array<ReceivedFrame, 8> batch;
+  std::uint64_t received = 0;
+  for (int cycle = 0; cycle < 1000; ++cycle) {
+    const std::int64_t t = std::int64_t{cycle} * 1'000'000;
+    rig.bus.set_time_ns(t);
+    (void)rig.host.send(frame_with(0x080, 0));
+    received += rig.devices.receive_batch(batch);
+    rig.devices.set_transmit_time_ns(t + 150'000);
+    (void)rig.devices.send(frame_with(0x181, 6));
+    rig.devices.clear_transmit_time();
+    while (rig.host.receive(rx, t + 500'000) == ReceiveStatus::frame) ++received;
+    (void)rig.host.send(frame_with(0x201, 4));
+  }
+  EXPECT_EQ(counter.allocations(), 0U);
+  EXPECT_GT(received, 3000U);
 }
 
 }  // namespace

@@ -27,6 +27,9 @@ struct CanFrame {
 struct ReceivedFrame {
   CanFrame frame;
   std::int64_t timestamp_ns = 0;
+  // Our own frame given back once it left the wire (CAN_RAW_RECV_OWN_MSGS, MSG_CONFIRM; the timed
+  // MemoryBus's receive_own): timestamp_ns is then when it was sent.
+  bool own = false;
 };
 
 }  // namespace teleop::drivers

@@ -14,6 +14,21 @@
 //  - Single-threaded: the bus and its endpoints must be used from one thread (the test's or the
 //    simulation's). There are no locks.
 //
+// Wire time (MemoryBusOptions::wire.bitrate > 0; docs/design.md "The timed bus"): one frame on the
+// wire at a time, never preempted; among the frames ready when the wire goes idle the lowest
+// arbitration field wins; each takes exact_frame_bits() (bus_load.hpp: its real bit stream,
+// stuff bits and the 3-bit intermission included) at the bitrate. A frame is ready when sent
+// (the bus's time, or the endpoint's set_transmit_time_ns()), plus adapter_tx_ns from a
+// host_adapter endpoint; it reaches a receiver at its end of frame, plus adapter_rx_ns at a
+// host_adapter. The schedule is decided lazily, when a receiver asks: a host endpoint's
+// receive_batch() takes what has arrived by the bus's time, receive(out, deadline) moves the
+// bus's time to the next arrival up to the deadline (a timeout moves it to the deadline); a
+// sees_ahead endpoint (the in-process devices, which only run when polled) gets every frame
+// already sent as soon as its place on the wire is decided, stamped with its arrival, and
+// answers by those stamps. A frame sent after the schedule was decided past its ready time is not
+// re-arbitrated against the frames decided before it (it can only wait longer than on a real
+// bus; in the cycle this happens only to RPDOs sent after feedback that missed its deadline).
+//
 // Memory: add_endpoint() allocates the endpoint's fixed-capacity queue; the delay line is
 // allocated by the constructor. After that, send/receive/receive_batch allocate nothing.
 // A full queue drops the newest frame and counts it in that endpoint's frames_dropped.
@@ -51,9 +66,21 @@ class SplitMix64 {
   std::uint64_t state_;
 };
 
+// The wire and the host's adapter; bitrate 0 = no wire time (every frame arrives at once).
+struct WireTiming {
+  std::uint32_t bitrate = 0;       // bit/s (buses[].bitrate)
+  std::int64_t adapter_tx_ns = 0;  // host adapter: send() to ready for arbitration
+  std::int64_t adapter_rx_ns = 0;  // host adapter: end of frame to the receive timestamp
+};
+
 struct MemoryBusOptions {
   std::uint64_t seed = 1;
   std::size_t max_delay_frames = 64;  // capacity of the delay line (set_delay_frames limit)
+  WireTiming wire{};
+  std::size_t max_pending_frames = 512;  // timed: frames sent and not yet on the wire
+  // Timed: the virtual time several buses of one process share (owned by the caller, outliving
+  // the bus); null = the bus's own.
+  std::int64_t* shared_time_ns = nullptr;
 };
 
 struct MemoryEndpointOptions {
@@ -61,6 +88,10 @@ struct MemoryEndpointOptions {
   std::size_t queue_capacity = 256;
   std::vector<CanIdFilter> filters;           // as CAN_RAW_FILTER; empty = every id
   std::uint32_t error_classes = 0xFFFF'FFFF;  // as CAN_RAW_ERR_FILTER; which error frames to take
+  // Timed bus only (see the header comment).
+  bool host_adapter = false;  // adapter_tx_ns / adapter_rx_ns apply to this endpoint
+  bool receive_own = false;   // its own frames come back (ReceivedFrame::own) once on the wire
+  bool sees_ahead = false;    // the in-process devices' side
 };
 
 // How often each fault struck, for tests to compare with what they expect.
@@ -94,9 +125,16 @@ class MemoryBus {
   [[nodiscard]] std::size_t endpoint_count() const noexcept { return endpoints_.size(); }
 
   // Virtual clock for receive timestamps (nanoseconds, the owner's choice of origin).
-  void set_time_ns(std::int64_t now_ns) noexcept { now_ns_ = now_ns; }
-  void advance_time_ns(std::int64_t delta_ns) noexcept { now_ns_ += delta_ns; }
-  [[nodiscard]] std::int64_t time_ns() const noexcept { return now_ns_; }
+  // Timed, time only moves forward: an earlier time is ignored.
+  void set_time_ns(std::int64_t now_ns) noexcept;
+  void advance_time_ns(std::int64_t delta_ns) noexcept { set_time_ns(*now_ns_ + delta_ns); }
+  [[nodiscard]] std::int64_t time_ns() const noexcept { return *now_ns_; }
+  [[nodiscard]] bool timed() const noexcept { return wire_.bitrate > 0; }
+  [[nodiscard]] const WireTiming& wire() const noexcept { return wire_; }
+  // Timed: frames sent but not yet given their place on the wire, and those refused because
+  // max_pending_frames were waiting (counted as the sender's send_failures too).
+  [[nodiscard]] std::size_t pending_frames() const noexcept { return pending_.size(); }
+  [[nodiscard]] std::uint64_t pending_overflows() const noexcept { return pending_overflows_; }
 
   // ---- Fault injection. Faults apply to frames that pass the fault filter (all by default);
   // ---- frames that do not pass still consume their three draws.
@@ -140,12 +178,29 @@ class MemoryBus {
     std::uint64_t release_at_sequence = 0;
   };
 
+  struct PendingFrame {
+    CanFrame frame;
+    Endpoint* sender = nullptr;
+    std::int64_t ready_ns = 0;
+    std::uint64_t sequence = 0;
+  };
+
   SendStatus transmit(Endpoint& sender, const CanFrame& frame) noexcept;
   void deliver(const CanFrame& frame, const Endpoint* sender) noexcept;
+  // Timed: onto the pending list (ready by the sender's clock), or delivered at once untimed.
+  void admit(const CanFrame& frame, Endpoint* sender) noexcept;
   void release_due(std::uint64_t sequence) noexcept;
+  // Timed: places on the wire every pending frame that starts by `horizon_ns`, in arbitration
+  // order, and queues it at its receivers with its arrival time.
+  void schedule_until(std::int64_t horizon_ns) noexcept;
 
   std::vector<std::unique_ptr<Endpoint>> endpoints_;
-  std::int64_t now_ns_ = 0;
+  std::int64_t own_time_ns_ = 0;
+  std::int64_t* now_ns_ = &own_time_ns_;
+  WireTiming wire_{};
+  std::vector<PendingFrame> pending_;  // capacity fixed at construction
+  std::int64_t wire_free_ns_ = 0;      // the wire is idle from here (intermission included)
+  std::uint64_t pending_overflows_ = 0;
   SplitMix64 random_;
 
   std::vector<CanIdFilter> fault_filter_;
@@ -183,17 +238,25 @@ class MemoryBus::Endpoint final : public CanBus {
 
   [[nodiscard]] std::size_t queued() const noexcept { return count_; }
   [[nodiscard]] std::size_t capacity() const noexcept { return queue_.size(); }
+  // Timed: the frames sent from now on are ready no earlier than `ns` (a device's answer after
+  // its response time); clear_transmit_time() goes back to the bus's time.
+  void set_transmit_time_ns(std::int64_t ns) noexcept { transmit_ns_ = ns; }
+  void clear_transmit_time() noexcept { transmit_ns_ = INT64_MIN; }
 
  private:
   friend class MemoryBus;
   bool accepts(const CanFrame& frame) const noexcept;
-  void enqueue(const CanFrame& frame, std::int64_t timestamp_ns) noexcept;
+  void enqueue(const CanFrame& frame, std::int64_t timestamp_ns, bool own = false) noexcept;
   bool dequeue(ReceivedFrame& out) noexcept;
+  // Timed: the head of the queue has arrived by `ns` (a sees_ahead endpoint: always).
+  [[nodiscard]] bool head_arrived(std::int64_t ns) const noexcept;
 
   MemoryBus& bus_;
   std::string name_;
   std::vector<CanIdFilter> filters_;
   std::uint32_t error_classes_;
+  bool host_adapter_, receive_own_, sees_ahead_;
+  std::int64_t transmit_ns_ = INT64_MIN;
   std::vector<ReceivedFrame> queue_;  // ring, capacity fixed at construction
   std::size_t head_ = 0;
   std::size_t count_ = 0;
