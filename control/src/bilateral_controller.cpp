@@ -337,6 +337,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
       .slave_request = &request.slave,
       .reclaimed_energy = reclaimed,
       .damper_velocity = &out_.master_velocity,
+      .master_late = &in.master.command_late,
+      .slave_late = &in.slave.command_late,
   });
   out_.damping = p.damping;
   out_.torque_scale = p.torque_scale;

@@ -89,6 +89,7 @@ void PassivityLayer::zero_applied_torques() noexcept {
   pending_master_transparency_.setZero();
   pending_master_damper_.setZero();
   pending_slave_.setZero();
+  master_lo_ = master_hi_ = slave_lo_ = slave_hi_ = {};
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
 }
@@ -153,24 +154,31 @@ double PassivityLayer::reach(int from, int to, double speed) const noexcept {
   return free + (cap > 0.0 ? cap * T * (to - last_free) : 0.0);
 }
 
-double PassivityLayer::booked_work(double torque, double displacement, int span, int held_periods, double speed,
-                                   HeldTorques& held) const noexcept {
+double PassivityLayer::booked_work(double torque, double lo, double hi, double displacement, int span,
+                                   int held_periods, double speed, HeldTorques& held) const noexcept {
   if (span <= 0) {
     if (held_periods <= 0) return 0.0;  // the first sample: nothing has moved yet
     const bool first = held.periods == 0;
     if (first) held.speed = speed;  // the estimate stays as it was at the last real sample
-    held.min = first ? torque : std::min(held.min, torque);
-    held.max = first ? torque : std::max(held.max, torque);
+    held.min = first ? lo : std::min(held.min, lo);
+    held.max = first ? hi : std::max(held.max, hi);
+    (void)torque;
     held.reach += reach(held.periods, held_periods, held.speed);
     held.periods = held_periods;
     return 0.0;
   }
-  double work = torque * displacement;
-  if (held.periods > 0) {
-    const double moved = std::isfinite(held.reach) ? held.reach : std::abs(displacement);
-    work += std::max(std::abs(held.max - torque), std::abs(torque - held.min)) * moved;
-    held = {};
-  }
+  // The last period's torque is one of [lo, hi]; the bound below is convex in it, so its worst is
+  // at an end (lo == hi == torque unless a command was late).
+  const auto work_with = [&](double last) {
+    double work = last * displacement;
+    if (held.periods > 0) {
+      const double moved = std::isfinite(held.reach) ? held.reach : std::abs(displacement);
+      work += std::max(std::abs(held.max - last), std::abs(last - held.min)) * moved;
+    }
+    return work;
+  };
+  const double work = lo == hi ? work_with(torque) : std::max(work_with(lo), work_with(hi));
+  held = {};
   return work;
 }
 
@@ -187,12 +195,12 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     const double damper = applied_master_damper_[i];
     const double master_speed = std::abs((*in.master_velocity)[i]) + errors_.master_velocity[j];
     const double slave_speed = std::abs((*in.slave_velocity)[i]) + errors_.slave_velocity[j];
-    const double master_total = booked_work(transparency + damper, mm.displacement[i], mm.span[j], mm.held[j],
-                                            master_speed, master_held_[j]);
+    const double master_total = booked_work(transparency + damper, master_lo_[j], master_hi_[j], mm.displacement[i],
+                                            mm.span[j], mm.held[j], master_speed, master_held_[j]);
     damper_work += damper * mm.displacement[i];
     master_work += master_total - damper * mm.displacement[i];
-    slave_work += booked_work(applied_slave_[i], ms.displacement[i], ms.span[j], ms.held[j], slave_speed,
-                              slave_held_[j]);
+    slave_work += booked_work(applied_slave_[i], slave_lo_[j], slave_hi_[j], ms.displacement[i], ms.span[j],
+                              ms.held[j], slave_speed, slave_held_[j]);
   }
   energy_.injected_master += master_work;
   energy_.injected_slave += slave_work;
@@ -204,6 +212,19 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     applied_master_transparency_ = pending_master_transparency_;
     applied_master_damper_ = pending_master_damper_;
     applied_slave_ = pending_slave_;
+    // ...unless it is not known to have reached the drive before this SYNC: then the torque
+    // before it may go on acting (a late RPDO), and the range spans both.
+    for (int i = 0; i < joints_; ++i) {
+      const auto j = static_cast<std::size_t>(i);
+      const double m = applied_master_transparency_[i] + applied_master_damper_[i];
+      const bool m_late = in.master_late != nullptr && (*in.master_late)[j];
+      master_lo_[j] = m_late ? std::min(m, master_lo_[j]) : m;
+      master_hi_[j] = m_late ? std::max(m, master_hi_[j]) : m;
+      const double sl = applied_slave_[i];
+      const bool s_late = in.slave_late != nullptr && (*in.slave_late)[j];
+      slave_lo_[j] = s_late ? std::min(sl, slave_lo_[j]) : sl;
+      slave_hi_[j] = s_late ? std::max(sl, slave_hi_[j]) : sl;
+    }
   }
 
   // 2. Modulated damper (eq. 1), on the tank level available for the coming period.
@@ -229,10 +250,11 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
     double draw = 0.0;
     for (int i = 0; i < joints_; ++i) {
       const auto j = static_cast<std::size_t>(i);
-      if (delay_ == 1) {
-        available -= worst_booking(applied_master_transparency_[i] + applied_master_damper_[i], vm[i],
-                                   errors_.master[j], errors_.master_velocity[j]) +
-                     worst_booking(applied_slave_[i], vs[i], errors_.slave[j], errors_.slave_velocity[j]);
+      if (delay_ == 1) {  // convex in the torque: the worst of a range is at an end
+        available -= std::max(worst_booking(master_lo_[j], vm[i], errors_.master[j], errors_.master_velocity[j]),
+                              worst_booking(master_hi_[j], vm[i], errors_.master[j], errors_.master_velocity[j])) +
+                     std::max(worst_booking(slave_lo_[j], vs[i], errors_.slave[j], errors_.slave_velocity[j]),
+                              worst_booking(slave_hi_[j], vs[i], errors_.slave[j], errors_.slave_velocity[j]));
       }
       // Rounding to the drive's step may add half a step to what is scaled here.
       available -= 0.5 * actuators_.master[j].torque_step *
@@ -275,6 +297,13 @@ const PassivityOutput& PassivityLayer::step(const PassivityInput& in) noexcept {
   }
   out_.master_torque = master + damper;
   out_.slave_torque = slave;
+  if (delay_ == 0) {  // in effect at once: known
+    for (int i = 0; i < joints_; ++i) {
+      const auto j = static_cast<std::size_t>(i);
+      master_lo_[j] = master_hi_[j] = out_.master_torque[i];
+      slave_lo_[j] = slave_hi_[j] = slave[i];
+    }
+  }
   return out_;
 }
 

@@ -5,6 +5,7 @@
 #include <limits>
 #include <optional>
 #include <random>
+#include <vector>
 
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/control/passivity_layer.hpp"
@@ -362,6 +363,48 @@ TEST(PassivityLayer, HeldSamplesNeverBookLessThanTheTorquesDid) {
         }
       }
       EXPECT_GT(catch_ups, 1000);  // the case under test happened
+    }
+  }
+}
+
+// A late RPDO (docs/design.md "The timed bus"): the drive latches at each SYNC the newest command
+// that reached it before, so a command that missed its SYNC leaves the one before in effect for
+// that period. Marked late, the books take the worse of the two and never book less than the
+// torques did; ignoring the mark books the command that did not act (positive control below).
+TEST(PassivityLayer, LateCommandsNeverBookLessThanTheTorquesThatActed) {
+  for (const bool honour_late : {true, false}) {
+    PassivityLayer layer(1, kT, unlimited(), /*actuation_delay_periods=*/1);
+    MotionTracker master_motion(1), slave_motion(1);
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<double> unit(-1.0, 1.0);
+    const JointVector zero = JointVector::Zero(1);
+    JointVector q = zero, last_q = zero, rs(1), v = zero;
+    std::vector<double> sent;
+    double truth = 0.0, acting = 0.0;
+    int late_periods = 0;
+    bool under_booked = false;
+    for (int k = 0; k < 5000; ++k) {
+      if (k > 0) truth += acting * (q[0] - last_q[0]);
+      std::array<bool, kMaxJoints> late{};
+      late[0] = k >= 2 && unit(rng) > 0.0;  // the command of step k - 1 missed this SYNC
+      late_periods += late[0];
+      if (k >= 1) acting = late[0] ? sent[static_cast<std::size_t>(k) - 2] : sent[static_cast<std::size_t>(k) - 1];
+      rs[0] = 5.0 * unit(rng);
+      PassivityInput in{&master_motion.update(zero), &slave_motion.update(q), &zero, &v, &zero, &rs, 0.0};
+      if (honour_late) in.slave_late = &late;
+      sent.push_back(layer.step(in).slave_torque[0]);
+      if (honour_late) {
+        ASSERT_GE(layer.energy().injected_slave, truth - 1e-12) << "step " << k;
+      } else {
+        under_booked = under_booked || layer.energy().injected_slave < truth - 1e-3;
+      }
+      last_q = q;
+      v[0] = 0.5 * unit(rng);
+      q[0] += v[0] * kT;
+    }
+    EXPECT_GT(late_periods, 1000);
+    if (!honour_late) {
+      EXPECT_TRUE(under_booked) << "the positive control: late commands ignored under-book";
     }
   }
 }

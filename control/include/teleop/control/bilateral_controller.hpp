@@ -91,6 +91,7 @@ struct ControllerParameters {
 
 // Per joint: the drive's own velocity is used (use_drive_velocity).
 using DriveVelocityMask = std::array<bool, kMaxJoints>;
+using CommandLateMask = std::array<bool, kMaxJoints>;
 
 // Per joint of one side: is this sample real, and whose velocity to use.
 struct SideSample {
@@ -102,6 +103,10 @@ struct SideSample {
   HeldMask held{};
   // The drive reports this joint's velocity (velocity actual): used instead of differentiation.
   DriveVelocityMask drive_velocity{};
+  // The command sent last period is not known to have reached its drive before this SYNC: the
+  // drive may go on with the torque before it for the coming period; the books take the worse
+  // of the two (docs/design.md "The timed bus").
+  CommandLateMask command_late{};
 };
 
 // The drive's velocity for the joints that use it, the estimate for the others; the drive's must

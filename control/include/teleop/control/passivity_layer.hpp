@@ -101,6 +101,12 @@ struct PassivityInput {
   // The master's velocity the damper acts on: the quiet estimate (less torque jitter, which
   // would random-walk the books); null = master_velocity.
   const JointVector* damper_velocity = nullptr;
+  // Per joint: the command of the last step is not known to have reached its drive before this
+  // sample's SYNC (a late RPDO), so the drive may keep the torque in effect before it for the
+  // coming period: both are booked as possible, the worse counting. Null = every command on
+  // time (docs/design.md "The timed bus").
+  const std::array<bool, kMaxJoints>* master_late = nullptr;
+  const std::array<bool, kMaxJoints>* slave_late = nullptr;
 };
 
 struct PassivityOutput {
@@ -195,8 +201,10 @@ class PassivityLayer {
   using HeldJoints = std::array<HeldTorques, kMaxJoints>;
   // The work of one joint's displacement over the period that just ended (or, after held
   // samples, over all of them), with the torque in effect now; see step().
-  [[nodiscard]] double booked_work(double torque, double displacement, int span, int held_periods,
-                                   double speed, HeldTorques& held) const noexcept;
+  // [lo, hi]: the torques that may have acted (a late RPDO: the one sent and the one before);
+  // `torque` is within it.
+  [[nodiscard]] double booked_work(double torque, double lo, double hi, double displacement, int span,
+                                   int held_periods, double speed, HeldTorques& held) const noexcept;
   // Sum over periods from+1 .. to since the last real sample of the most a joint moves in one:
   // (speed + max_acceleration·i·T)·T, capped at max_velocity·T; infinity if neither bound is known.
   [[nodiscard]] double reach(int from, int to, double speed) const noexcept;
@@ -205,6 +213,9 @@ class PassivityLayer {
   // the master), and, with a delay, those commanded but not yet in effect.
   JointVector applied_master_transparency_, applied_master_damper_, applied_slave_;
   JointVector pending_master_transparency_, pending_master_damper_, pending_slave_;
+  // The range of torques that may be in effect (total at the master): one torque unless a late
+  // command left the drive's choice open.
+  std::array<double, kMaxJoints> master_lo_{}, master_hi_{}, slave_lo_{}, slave_hi_{};
   EnergyBookkeeping energy_;
   double spare_ = 0.0;  // see spare_energy()
   PassivityOutput out_;
