@@ -42,6 +42,10 @@ sim:                       # the emulated plant, user and environment
   environment: {wall_position: -0.2, stiffness: 20, damping: 100}
   user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
   encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}
+  # The in-process bus's timing (teleopd only; a timed bus at buses[].bitrate, docs/design.md
+  # "The timed bus"): the host adapter's latencies and every device's answer to SYNC (one node's
+  # own: sim.drives[].response_us, sim.force_sensor.response_us).
+  bus: {adapter_tx_us: 20, adapter_rx_us: 30, response_us: {mean: 150, jitter: 50}}
 
 # ---- teleopd (teleop-sim ignores the sections below) ----------------------------------------
 
@@ -134,7 +138,8 @@ canopen:                   # the defaults, spelled out
   boot_timeout_ms: 2000
   sdo_timeout_ms: 100
   state_timeout_ms: 500
-  feedback_deadline_us: 500
+  # On the timed bus (sim.bus) the 5 TPDOs end up to ~590 us after SYNC: 500 us was too short.
+  feedback_deadline_us: 800
   write_pdo_mapping: false
 
 reference:

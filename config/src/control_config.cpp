@@ -185,7 +185,8 @@ PlantModel read_plant(const Section& root, int joints) {
   m.joints = joints;
   if (!root.has("sim")) return m;
   const Section s = root.child("sim");
-  s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder", "drives"});
+  s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder", "drives", "bus",
+                "force_sensor"});
   m.substeps = static_cast<int>(s.integer_or("substeps", m.substeps));
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;

@@ -97,6 +97,23 @@ constexpr std::array kRules{
                "force sensor above it: the segment is excluded"},
     NumberRule{"calibration.quick.standstill_s", "s", 0.5, 3'600.0, false, false, false, "--quick: phase 1"},
     NumberRule{"calibration.quick.segment_s", "s", 0.1, 3'600.0, false, false, false, "--quick: per level and direction"},
+    // The in-process emulator's timing (the timed MemoryBus: docs/design.md "The timed bus").
+    NumberRule{"sim.bus.adapter_tx_us", "us", 0.0, 100'000.0, false, false, false,
+               "the host adapter's latency from send() to the frame ready on the wire"},
+    NumberRule{"sim.bus.adapter_rx_us", "us", 0.0, 100'000.0, false, false, false,
+               "the host adapter's latency from a frame's end on the wire to its receive timestamp"},
+    NumberRule{"sim.bus.response_us.mean", "us", 0.0, 100'000.0, false, false, false,
+               "every emulated device's mean time from SYNC to its TPDOs (unless its own entry says)"},
+    NumberRule{"sim.bus.response_us.jitter", "us", 0.0, 100'000.0, false, false, false,
+               "half-width of the uniform jitter on that response time"},
+    NumberRule{"sim.drives.response_us.mean", "us", 0.0, 100'000.0, false, false, false,
+               "the emulated drive's mean time from SYNC to its TPDOs"},
+    NumberRule{"sim.drives.response_us.jitter", "us", 0.0, 100'000.0, false, false, false,
+               "half-width of the uniform jitter on that response time"},
+    NumberRule{"sim.force_sensor.response_us.mean", "us", 0.0, 100'000.0, false, false, false,
+               "the emulated force sensor's mean time from SYNC to its TPDOs"},
+    NumberRule{"sim.force_sensor.response_us.jitter", "us", 0.0, 100'000.0, false, false, false,
+               "half-width of the uniform jitter on that response time"},
     NumberRule{"telemetry.stats_period_s", "s", 0.1, 86'400.0, false, false, true, "statistics to the journal"},
 };
 

@@ -7,6 +7,7 @@
 //         bus: can0                 # only when node 1 is on several buses
 //         identity: {vendor: 0x9A, product: 0x402, revision: 0x10000, serial: 7}
 //         quirks: {voltage_missing: true, slow_transitions_ms: 80}
+//         response_us: {mean: 150, jitter: 50}   # SYNC to its TPDOs
 #include "sim_drives.hpp"
 
 #include <string>
@@ -22,7 +23,7 @@ std::vector<SimDriveSettings> read_sim_drives(const Section& root, const Teleopd
   if (!s.has("drives")) return drives;
   const std::vector<Section> entries = s.sequence("drives");
   for (const Section& e : entries) {
-    e.allow_only({"node", "bus", "identity", "quirks"});
+    e.allow_only({"node", "bus", "identity", "quirks", "response_us"});
     SimDriveSettings d;
     d.where = e.location();
     d.node = static_cast<int>(e.integer_in("node", 1, 127));
@@ -79,9 +80,38 @@ std::vector<SimDriveSettings> read_sim_drives(const Section& root, const Teleopd
       k.late_boot_ms = static_cast<std::uint32_t>(q.integer_in_or("late_boot_ms", 0, 60'000, 0));
       k.no_cst = q.boolean_or("no_cst", false);
     }
+    if (e.has("response_us")) d.response = read_response_time(e);
     drives.push_back(std::move(d));
   }
   return drives;
+}
+
+ResponseTime read_response_time(const Section& s) {
+  ResponseTime r;
+  if (!s.has("response_us")) return r;
+  const Section t = s.child("response_us");
+  t.allow_only({"mean", "jitter"});
+  r.mean_us = t.ruled("mean");
+  r.jitter_us = t.ruled_or("jitter", 0.0);
+  return r;
+}
+
+void read_sim_timing(const Section& root, TeleopdConfig& cfg) {
+  if (!root.has("sim")) return;
+  const Section s = root.child("sim");
+  if (s.has("bus")) {
+    const Section b = s.child("bus");
+    b.allow_only({"adapter_tx_us", "adapter_rx_us", "response_us"});
+    cfg.sim_bus.adapter_tx_us = b.ruled_or("adapter_tx_us", 0.0);
+    cfg.sim_bus.adapter_rx_us = b.ruled_or("adapter_rx_us", 0.0);
+    cfg.sim_bus.response = read_response_time(b);
+  }
+  if (s.has("force_sensor")) {
+    const Section f = s.child("force_sensor");
+    f.allow_only({"response_us"});
+    f.require("response_us", cfg.devices.force_sensor.has_value(), "no sim.force_sensor without devices.force_sensor");
+    cfg.sim_force_sensor_response = read_response_time(f);
+  }
 }
 
 }  // namespace teleop::config

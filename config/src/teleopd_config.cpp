@@ -55,11 +55,16 @@ RealtimeConfig read_realtime(const Section& root) {
   RealtimeConfig r;
   if (!root.has("realtime")) return r;
   const Section s = root.child("realtime");
-  s.allow_only({"enforce", "priority", "cpu", "lock_memory"});
+  s.allow_only({"enforce", "priority", "cpu", "lock_memory", "cpu_dma_latency_us"});
   r.enforce = s.boolean_or("enforce", r.enforce);
   r.priority = static_cast<int>(s.integer_in_or("priority", 1, 99, r.priority));
   r.cpu = static_cast<int>(s.integer_in_or("cpu", -1, 1023, r.cpu));
   r.lock_memory = s.boolean_or("lock_memory", r.lock_memory);
+  if (s.has("cpu_dma_latency_us")) {
+    r.cpu_dma_latency_us = s.text("cpu_dma_latency_us") == "off"
+                               ? -1
+                               : static_cast<int>(s.integer_in("cpu_dma_latency_us", 0, 1'000'000));
+  }
   s.require("lock_memory", r.lock_memory || !r.enforce,
             "true when enforce is true (a page fault in the cycle is a missed deadline)");
   return r;
@@ -565,6 +570,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);
   cfg.sim_drives = read_sim_drives(root, cfg);
+  read_sim_timing(root, cfg);
   read_calibrated_on(root, cfg.devices.slave);
 
   check_nodes(cfg, src);

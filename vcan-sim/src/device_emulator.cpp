@@ -51,7 +51,10 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
   for (std::size_t i = 0; i < buses_.size(); ++i) {
     if (buses_[i] == nullptr) invalid(setup, "bus '" + setup.buses[i] + "' is null");
     bus_labels_.push_back("bus '" + setup.buses[i] + "' (" + std::string(buses_[i]->name()) + ")");
+    auto* endpoint = dynamic_cast<drivers::MemoryBus::Endpoint*>(buses_[i]);
+    timed_.push_back(endpoint != nullptr && endpoint->timed() ? endpoint : nullptr);
   }
+  response_random_ = drivers::SplitMix64(derive_seed(options.seed, 0x5E5F0));
   // One side may have no axes: another process drives it (teleopd's role master or slave). The
   // plant still integrates both sides; the absent side's drives do not exist, its torque is zero.
   const std::size_t joints = std::max(setup.master.size(), setup.slave.size());
@@ -89,7 +92,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
       const std::uint64_t stream = 2 * joint + (master ? 0 : 1);
       axes_.push_back(Axis{master, static_cast<int>(joint), bus, name, DriveNode(*buses_[bus], node_options),
                            drivers::cia402::UnitConverter(axis.units),
-                           Encoder(setup.plant.encoder, derive_seed(options.seed, stream))});
+                           Encoder(setup.plant.encoder, derive_seed(options.seed, stream)), axis.response});
       claims.push_back({bus, axis.node});
     }
   }
@@ -98,6 +101,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
     drivers::ForceSensorConfig sensor_config = setup.force_sensor->sensor;
     sensor_config.cob_ids = cob_ids_;
     force_sensor_.emplace(*buses_[force_sensor_bus_], sensor_config);
+    force_sensor_response_ = setup.force_sensor->response;
     claims.push_back({force_sensor_bus_, sensor_config.node});
   }
 
@@ -308,9 +312,11 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
   for (Axis& axis : axes_) {
     if (axis.bus == bus) axis.node.on_sync(sent_ns);  // its SYNC monitor counts from the send time
   }
+  drivers::MemoryBus::Endpoint* const timed = timed_[bus];
   for (Axis& axis : axes_) {
     if (axis.bus != bus) continue;
     sample(axis);
+    if (timed) timed->set_transmit_time_ns(answer_at(sent_ns, axis.response));
     axis.node.send_tpdos();
   }
   if (force_sensor_ && force_sensor_bus_ == bus) {
@@ -319,8 +325,23 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
       const double value = static_cast<int>(axis) < joints_ ? force[static_cast<int>(axis)] : 0.0;
       force_sensor_->set_force(axis, value);
     }
+    if (timed) timed->set_transmit_time_ns(answer_at(sent_ns, force_sensor_response_));
     force_sensor_->send_tpdos();
   }
+  if (timed) timed->clear_transmit_time();
+}
+
+std::int64_t DeviceEmulator::answer_at(std::int64_t sync_ns, const ResponseTime& response) noexcept {
+  // One draw per answer whether or not it jitters, so the stream depends only on the SYNCs.
+  const double u = 2.0 * drivers::SplitMix64::to_unit(response_random_.next()) - 1.0;
+  const double us = std::max(0.0, response.mean_us + response.jitter_us * u);
+  return sync_ns + std::llround(us * 1e3);
+}
+
+const EmulatorCounters& DeviceEmulator::counters() const noexcept {
+  counters_.syncs_without_rpdo = 0;
+  for (const Axis& axis : axes_) counters_.syncs_without_rpdo += axis.node.counters().syncs_without_rpdo;
+  return counters_;
 }
 
 }  // namespace teleop::sim

@@ -493,6 +493,8 @@ void DriveNode::on_sync(std::int64_t now_ns) noexcept {
   if (rpdo_pending_) {
     apply_controlword(pending_controlword_, now_ns);
     rpdo_pending_ = false;
+  } else if (power_ == DriveState::operation_enabled) {
+    ++counters_.syncs_without_rpdo;
   }
   // The newest target torque (RPDO or SDO) acts from this SYNC to the next one.
   // 0x6072 limits it (CiA 402); the statusword says so (bit 11, internal limit active).

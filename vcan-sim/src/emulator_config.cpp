@@ -7,10 +7,12 @@ namespace {
 // The axis with its `sim.drives` entry (identity, quirks), if it has one.
 EmulatedAxis emulated(const config::TeleopdConfig& config, const config::AxisConfig& axis) {
   EmulatedAxis emulated{axis.bus, axis.node, axis.units};
+  emulated.response = config.sim_bus.response;
   for (const SimDriveSettings& drive : config.sim_drives) {
     if (drive.node == axis.node && (drive.bus.empty() || drive.bus == axis.bus)) {
       emulated.identity = drive.identity;
       emulated.quirks = drive.quirks;
+      if (drive.response) emulated.response = *drive.response;
     }
   }
   return emulated;
@@ -25,7 +27,8 @@ EmulatorSetup emulator_setup(const config::TeleopdConfig& config) {
   for (const config::AxisConfig& axis : config.devices.master) setup.master.push_back(emulated(config, axis));
   for (const config::AxisConfig& axis : config.devices.slave) setup.slave.push_back(emulated(config, axis));
   if (const auto& sensor = config.devices.force_sensor) {
-    setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor};
+    setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor,
+                                              config.sim_force_sensor_response.value_or(config.sim_bus.response)};
   }
   setup.plant = config.plant;
   setup.period_s = config.controller.period_s;

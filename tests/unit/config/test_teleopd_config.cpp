@@ -183,7 +183,7 @@ TEST(Parse, DriveConfigComesFromTheCanopenSection) {
 TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
   // At 4 kHz the period is 250 us: the absent deadline becomes half of it, not 500 us.
   std::string text = replaced(paper_text(), "rate_hz: 1000", "rate_hz: 4000");
-  text = replaced(text, "  feedback_deadline_us: 500\n", "");
+  text = replaced(text, "  feedback_deadline_us: 800\n", "");
   text = replaced(text, "max_load: 0.9", "bitrate: 1000000, max_load: 1.0");
   text = replaced(text, "bitrate: 1000000, ", "");
   text = replaced(text, "velocity:\n  cutoff_hz: 20", "velocity:\n  cutoff_hz: 20");

@@ -36,12 +36,29 @@ struct DriveQuirks {
   bool operator==(const DriveQuirks&) const = default;
 };
 
+// How long an emulated device takes to answer a SYNC (`response_us: {mean, jitter}`): each answer
+// after mean + a uniform draw in [-jitter, +jitter] (seeded), never before the SYNC.
+struct ResponseTime {
+  double mean_us = 0.0;
+  double jitter_us = 0.0;
+  bool operator==(const ResponseTime&) const = default;
+};
+
+// `sim.bus`: the host's CAN adapter on the in-process timed buses (and in --virtual-time).
+struct SimBusTiming {
+  double adapter_tx_us = 0.0;  // send() to the frame ready for arbitration
+  double adapter_rx_us = 0.0;  // end of frame to its receive timestamp
+  ResponseTime response;       // every emulated device's, unless its own entry says otherwise
+  bool operator==(const SimBusTiming&) const = default;
+};
+
 // One `sim.drives` entry: which drive, what it is, its quirks.
 struct SimDriveSettings {
   std::string bus;          // empty: the only bus with that node id
   int node = 0;             // 1..127
   DriveIdentity identity;
   DriveQuirks quirks;
+  std::optional<ResponseTime> response;  // none: sim.bus.response_us
   std::string where;        // "FILE:LINE" of the entry, for messages
   bool operator==(const SimDriveSettings&) const = default;
 };

@@ -4,7 +4,7 @@
 //
 // File outline (every section but `buses` and `devices` is optional; defaults are the paper's):
 //   rate_hz, joints, velocity, transparency, passivity        (control_config.hpp)
-//   realtime:  {enforce, priority, cpu, lock_memory}
+//   realtime:  {enforce, priority, cpu, lock_memory, cpu_dma_latency_us}
 //   buses:     [{name, interface, bitrate, max_load, restart_ms}]   interface "sim" = in-process
 //   devices:   {master: {axes: [...]}, slave: {axes: [...]}, force_sensor: {...}}
 //              an axis may add identity: {vendor, product, revision, serial}, sdo: [{index, sub,
@@ -43,6 +43,9 @@ struct RealtimeConfig {
   int priority = 80;        // SCHED_FIFO 1..99
   int cpu = -1;             // CPU to pin the cycle thread to; -1 = no pinning
   bool lock_memory = true;  // mlockall(MCL_CURRENT | MCL_FUTURE)
+  // Held in /dev/cpu_dma_latency for the run (µs; as cyclictest does): no deep C-states, so the
+  // cycle wakes without their exit latency. -1 = off (the file is left alone).
+  int cpu_dma_latency_us = 0;
   bool operator==(const RealtimeConfig&) const = default;
 };
 
@@ -171,7 +174,9 @@ struct TeleopdConfig {
   TelemetryConfig telemetry;
   PlantModel plant;       // the `sim` section, used for buses with interface "sim"
   double sim_duration_s = 20;  // sim.duration_s
-  std::vector<SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks
+  std::vector<SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks, response
+  SimBusTiming sim_bus;                      // sim.bus: the host adapter's latencies
+  std::optional<ResponseTime> sim_force_sensor_response;  // sim.force_sensor.response_us; none: sim.bus's
   std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)
   Role role = Role::local;           // network_config.hpp
   drivers::NetworkSettings network;  // read with role master or slave (or given with local)

@@ -12,6 +12,9 @@
 //   3. samples position (encoder model: quantization + AWGN, in counts), velocity (true, in
 //      0x606C units) and torque actual and sends TPDO1/TPDO2 of each drive of that bus in NMT
 //      operational (master axes, then slave axes, in setup order), then the force sensor's TPDOs.
+//      On a timed MemoryBus (memory_bus.hpp) each node's TPDOs are ready only after its response
+//      time from the SYNC's arrival (mean + uniform jitter, drawn from the seed), and an RPDO that
+//      arrives after a SYNC is latched at the next one, as frames are handled in wire order.
 // A SYNC starts a new period when it was sent (its receive timestamp: the kernel's on SocketCAN,
 // the virtual time over the MemoryBus) at least half a period after the SYNC that began the
 // current one, or when its bus has already sent the current period's SYNC; so the SYNCs of one
@@ -48,6 +51,8 @@
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/cia402/units.hpp"
 #include "teleop/drivers/force_sensor.hpp"
+#include "teleop/drivers/memory_bus.hpp"
+#include "teleop/sim/drive_quirks.hpp"
 #include "teleop/sim/drive_node.hpp"
 #include "teleop/sim/force_sensor_node.hpp"
 #include "teleop/sim/plant.hpp"
@@ -62,11 +67,13 @@ struct EmulatedAxis {
   drivers::cia402::AxisUnits units;  // counts, gear ratio, rated torque (0x6076, rounded)
   DriveIdentity identity{};          // 0x1018
   DriveQuirks quirks{};              // how it departs from the textbook (none by default)
+  ResponseTime response{};           // SYNC to its TPDOs, on a timed MemoryBus (0: at once)
 };
 
 struct EmulatedForceSensor {
   std::string bus;                   // one of EmulatorSetup::buses
   drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset; COB-IDs: the setup's
+  ResponseTime response{};
 };
 
 // What the emulated devices are, and the CANopen timing they need.
@@ -101,6 +108,8 @@ struct EmulatorCounters {
   std::uint64_t rejected = 0;    // on a node's id but malformed or unexpected (the node counts why)
   std::uint64_t unclaimed = 0;   // no node of that bus listens to the id
   std::uint64_t error_frames = 0;
+  // Sum over the drives of DriveNodeCounters::syncs_without_rpdo: late RPDOs, by the plant's truth.
+  std::uint64_t syncs_without_rpdo = 0;
 };
 
 // The plant's truth over the periods that began with every emulated drive in operation enabled
@@ -143,7 +152,7 @@ class DeviceEmulator {
   // The joint torques (N·m or N) the drives apply now.
   [[nodiscard]] JointVector master_torque() const noexcept;
   [[nodiscard]] JointVector slave_torque() const noexcept;
-  [[nodiscard]] const EmulatorCounters& counters() const noexcept { return counters_; }
+  [[nodiscard]] const EmulatorCounters& counters() const noexcept;
   [[nodiscard]] const OperationTruth& operation_truth() const noexcept { return truth_; }
   // Max over the periods so far of energy_delivered_net(plant) (energy_audit.hpp): less the tank's
   // initial energy, the run's energy created by the plant's truth (its passivity: <= 0).
@@ -160,7 +169,10 @@ class DeviceEmulator {
     DriveNode node;
     drivers::cia402::UnitConverter units;
     Encoder encoder;
+    ResponseTime response;
   };
+  // The answer's ready time on a timed bus: `sync_ns` plus the node's response time.
+  [[nodiscard]] std::int64_t answer_at(std::int64_t sync_ns, const ResponseTime& response) noexcept;
 
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, std::int64_t now_ns) noexcept;
   void on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept;
@@ -174,6 +186,9 @@ class DeviceEmulator {
   [[nodiscard]] bool all_in_operation() const noexcept;
 
   std::vector<drivers::CanBus*> buses_;
+  std::vector<drivers::MemoryBus::Endpoint*> timed_;  // per bus: the timed MemoryBus's endpoint, or null
+  drivers::SplitMix64 response_random_{1};
+  ResponseTime force_sensor_response_{};
   std::vector<std::string> bus_labels_;
   int joints_ = 0;
   std::int64_t period_ns_ = 0;
@@ -190,7 +205,7 @@ class DeviceEmulator {
   std::int64_t period_start_ns_ = 0;  // send time of the SYNC that began the current period
   std::uint64_t period_buses_ = 0;    // bit per bus: its SYNC of the current period has come
   std::array<drivers::ReceivedFrame, 64> batch_{};
-  EmulatorCounters counters_{};
+  mutable EmulatorCounters counters_{};
   OperationTruth truth_{};
   double max_delivered_net_J_ = 0.0;
   bool both_sides_ = false;

@@ -130,6 +130,9 @@ struct DriveNodeCounters {
   std::uint64_t enables_refused = 0;  // enable operation while not in CST
   std::uint64_t commands_refused = 0;  // controlwords a quirk ignored (remote clear, STO low)
   std::uint64_t send_failures = 0;    // the bus refused a frame (it is lost)
+  // SYNCs in operation enabled with no RPDO1 since the SYNC before: the torque latched is the
+  // one before (a late RPDO, on a timed bus, waits for the next SYNC).
+  std::uint64_t syncs_without_rpdo = 0;
 };
 
 class DriveNode {

@@ -7,6 +7,7 @@ namespace teleop::sim {
 
 using config::DriveIdentity;
 using config::DriveQuirks;
+using config::ResponseTime;
 using config::SimDriveSettings;
 
 }  // namespace teleop::sim
