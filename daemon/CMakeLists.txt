@@ -23,6 +23,7 @@ add_library(teleop_cycle
   src/stop_message.cpp
   src/cycle_sample.cpp
   src/feedback_collector.cpp
+  src/bus_timeline.cpp
   src/axis_io.cpp
   src/drive_fleet.cpp
   src/safety_supervisor.cpp
@@ -47,6 +48,7 @@ add_library(teleop_daemon
   src/latency_histogram.cpp
   src/log.cpp
   src/realtime.cpp
+  src/sim_bus.cpp
   src/telemetry_worker.cpp
   src/teleoperation_params.cpp
   src/trace_writer.cpp

@@ -34,6 +34,8 @@ FeedbackCollector::FeedbackCollector(std::span<const BusPort> buses, const drive
   RouteTable nobody;
   nobody.fill(kNobody);
   routes_.assign(buses_.size(), nobody);
+  wires_.assign(buses_.size(), Wire{});
+  timelines_.resize(buses_.size());
   // The bus's own objects hold their ids too, so that a client on the SYNC id is a start-up error
   // like any other clash.
   for (std::size_t b = 0; b < routes_.size(); ++b) {
@@ -133,11 +135,86 @@ std::uint64_t FeedbackCollector::receive_drops() const noexcept {
 void FeedbackCollector::begin_cycle(std::int64_t sync_ns) noexcept {
   sync_ns_ = sync_ns;
   waited_ns_ = waited_late_ns_ = 0;
+  for (Wire& w : wires_) {
+    w.sync_seen = w.exhausted = false;
+    w.rpdos_sent_last = w.rpdos_sent;
+    w.rpdos_sent = 0;
+  }
+  for (Drive& d : drives_) {
+    d.sent_last_cycle = d.sent_this_cycle;
+    d.sent_this_cycle = d.missed_sync = false;
+  }
   for (auto& d : drives_) d.client->cyclic().begin_cycle();
   if (force_sensor_) force_sensor_->begin_cycle();
 }
 
+void FeedbackCollector::note_command_sent(std::size_t axis) noexcept {
+  Drive& d = drives_[axis];
+  d.sent_this_cycle = true;
+  if (!buses_[d.bus].echoes_own_frames) return;
+  ++d.rpdos_in_flight;
+  ++wires_[d.bus].rpdos_sent;
+}
+
+// Our own frames, back from the wire: this cycle's SYNC, and the RPDOs of the cycle before. An
+// RPDO still in flight when the SYNC's echo comes reached its drive after that SYNC.
+void FeedbackCollector::on_own_frame(std::size_t bus, const ReceivedFrame& rx) noexcept {
+  ++counts_.own;
+  Wire& w = wires_[bus];
+  BusTimeline& t = timelines_[bus];
+  if (drivers::canopen::is_sync(rx.frame, cob_ids_)) {
+    if (w.sync_seen) return;
+    w.sync_seen = true;
+    w.sync_echo_ns = rx.timestamp_ns;
+    bool any_late = false;
+    for (Drive& d : drives_) {
+      if (d.bus != bus || d.rpdos_in_flight == 0) continue;
+      d.missed_sync = any_late = true;
+      ++t.late_rpdos;
+    }
+    if (w.rpdos_sent_last > 0 && w.last_rpdo_end_ns >= 0 && !any_late) {
+      t.rpdo_margin.add(rx.timestamp_ns - w.last_rpdo_end_ns);
+      if (w.last_feedback_ns >= 0) t.feedback_to_rpdo.add(w.last_rpdo_end_ns - w.last_feedback_ns);
+    }
+    return;
+  }
+  if (rx.frame.extended || rx.frame.id >= kCobIds || routes_[bus][rx.frame.id] != kOurCommand) return;
+  for (Drive& d : drives_) {
+    if (d.bus != bus || d.client->cyclic().rpdo1().cob_id != rx.frame.id || d.rpdos_in_flight == 0) continue;
+    --d.rpdos_in_flight;
+    if (d.missed_sync) t.rpdo_margin.add(w.sync_echo_ns - rx.timestamp_ns);  // < 0: after its SYNC
+    w.last_rpdo_end_ns = rx.timestamp_ns;
+    break;
+  }
+}
+
+void FeedbackCollector::close_cycle_timeline() noexcept {
+  for (Drive& d : drives_) {
+    const Wire& w = wires_[d.bus];
+    d.command_late = buses_[d.bus].echoes_own_frames && d.sent_last_cycle && (d.missed_sync || !w.sync_seen);
+  }
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    Wire& w = wires_[b];
+    if (!buses_[b].echoes_own_frames) continue;
+    std::int64_t last = -1;
+    bool complete = bus_complete(b);
+    for (const Drive& d : drives_) {
+      if (d.bus != b) continue;
+      const auto& fb = d.client->cyclic().feedback();
+      last = std::max(last, fb.status_ns);
+      if (d.use_drive_velocity || fb.motion_ns >= sync_ns_) last = std::max(last, fb.motion_ns);
+    }
+    if (force_sensor_ && force_bus_ == b) last = std::max(last, force_sensor_->sample().received_ns);
+    w.last_feedback_ns = complete ? last : -1;
+    if (complete && last >= 0) timelines_[b].sync_to_feedback.add(last - (w.sync_seen ? w.sync_echo_ns : sync_ns_));
+  }
+}
+
 void FeedbackCollector::dispatch(std::size_t bus, const ReceivedFrame& rx, Events& events) noexcept {
+  if (rx.own) {
+    on_own_frame(bus, rx);
+    return;
+  }
   ++counts_.received;
   if (can_log_) (void)can_log_->try_push(CanLogRecord{rx.timestamp_ns, static_cast<std::uint8_t>(bus), false, rx.frame});
   if (rx.frame.error) {
@@ -210,10 +287,12 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
       }
     }
     if (all_fresh() || clock_.now_ns() >= deadline_ns) break;
-    // Wait on a bus whose feedback is still missing and that can deliver while we wait.
+    // Wait on a bus whose feedback is still missing and that can deliver while we wait (a timed
+    // MemoryBus until it says nothing more comes before the deadline).
     std::size_t waiting = buses_.size();
     for (std::size_t b = 0; b < buses_.size(); ++b) {
-      if (!buses_[b].frames_arrive_only_when_polled && !bus_complete(b)) {
+      const bool can_deliver = !buses_[b].frames_arrive_only_when_polled || (buses_[b].wire_timed && !wires_[b].exhausted);
+      if (can_deliver && !bus_complete(b)) {
         waiting = b;
         break;
       }
@@ -226,8 +305,12 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
     waited_ns_ += std::max<std::int64_t>(0, std::min(wait_end, deadline_ns) - wait_start);
     waited_late_ns_ += std::max<std::int64_t>(0, wait_end - std::max(deadline_ns, wait_start));
     if (status == drivers::ReceiveStatus::frame) dispatch(waiting, rx, events);
+    if (status == drivers::ReceiveStatus::timeout && buses_[waiting].wire_timed) wires_[waiting].exhausted = true;
   }
+  // A timed bus: the SYNC's echo (and late RPDO echoes) may still be on the way when the
+  // feedback came without waiting; by the bus's time it has arrived or it is late.
   count_held_cycles();
+  close_cycle_timeline();
 }
 
 void FeedbackCollector::count_held_cycles() noexcept {

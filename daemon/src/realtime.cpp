@@ -2,12 +2,14 @@
 
 #include <pthread.h>
 #include <sched.h>
+#include <fcntl.h>
 #include <sys/mman.h>
 
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdint>
 #include <cstring>
 
 #include "teleop/error.hpp"
@@ -28,8 +30,32 @@ void prefault_stack(std::size_t bytes) noexcept {
   for (std::size_t i = 0; i < bytes; i += kPage) stack[i] = 0;
 }
 
+int hold_cpu_dma_latency(int us, const char* path, std::string& why) noexcept {
+  const int fd = ::open(path, O_WRONLY | O_CLOEXEC);
+  if (fd < 0) {
+    const int e = errno;
+    why = std::string("cannot open ") + path + ": " + errno_text(e) +
+          (e == EACCES || e == EPERM ? " (needs root; under systemd DeviceAllow=/dev/cpu_dma_latency rw)" : "") +
+          ": the cycle wakes with the C-states' exit latency";
+    return -1;
+  }
+  const std::int32_t value = us;
+  if (::write(fd, &value, sizeof value) != static_cast<ssize_t>(sizeof value)) {
+    const int e = errno;
+    why = std::string("writing ") + path + " failed: " + errno_text(e);
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
 RealtimeReport setup_realtime(const config::RealtimeConfig& config) {
   RealtimeReport report;
+  if (config.cpu_dma_latency_us >= 0) {
+    std::string why;
+    report.cpu_dma_latency_fd = hold_cpu_dma_latency(config.cpu_dma_latency_us, "/dev/cpu_dma_latency", why);
+    if (report.cpu_dma_latency_fd < 0) report.warnings.push_back("realtime.cpu_dma_latency_us: " + why);
+  }
   auto problem = [&](const std::string& what) {
     if (config.enforce) throw Error(ErrorKind::system, "realtime (enforce: true): " + what);
     report.warnings.push_back(what);

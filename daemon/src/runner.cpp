@@ -1,6 +1,7 @@
 // teleopd's process around the cycle: start-up (config, real time, buses, the embedded emulator),
 // the threads (signals, control socket, telemetry, supervisor), reload, and the run summary.
 // Above 500 lines because it is the one place those are wired together (docs/design.md "Architecture").
+#include "teleop/daemon/sim_bus.hpp"
 #include "teleop/daemon/runner.hpp"
 
 #include <pthread.h>
@@ -115,6 +116,8 @@ struct BusSet {
   std::vector<BusPort> ports;        // the daemon's side, one per configured bus
   std::vector<drivers::CanBus*> emulator_side;  // for the in-process emulator (sim buses only)
   bool any_sim = false;
+  // The virtual time of the in-process buses (sim_bus.hpp); stamped with the cycle's time.
+  std::unique_ptr<std::int64_t> sim_time = std::make_unique<std::int64_t>(0);
 };
 
 // What the controller of a real CAN interface reports, before the bus is opened: a link in
@@ -152,21 +155,20 @@ BusSet open_buses(const config::TeleopdConfig& config) {
   BusSet set;
   for (const auto& b : config.buses) {
     if (b.is_sim()) {
-      auto& bus = set.memory.emplace_back(std::make_unique<drivers::MemoryBus>());
-      drivers::MemoryEndpointOptions endpoint;
-      endpoint.name = b.name;
-      auto& daemon_side = bus->add_endpoint(endpoint);
-      endpoint.name = b.name + "-devices";
-      auto& device_side = bus->add_endpoint(endpoint);
-      set.ports.push_back(BusPort{&daemon_side, b.name, /*frames_arrive_only_when_polled=*/true});
-      set.emulator_side.push_back(&device_side);
+      SimBus sim_bus = make_sim_bus(config, b, /*seed=*/1, set.sim_time.get());
+      set.ports.push_back(sim_bus.port(b.name));
+      set.emulator_side.push_back(sim_bus.devices);
+      set.memory.push_back(std::move(sim_bus.bus));
       set.any_sim = true;
     } else {
       check_link(b);
       drivers::SocketCanOptions socket;
       socket.interface = b.interface;
+      socket.receive_own_frames = true;  // the transmit echo: when each RPDO left (the timeline)
       auto& bus = set.sockets.emplace_back(std::make_unique<drivers::SocketCanBus>(socket));
-      set.ports.push_back(BusPort{bus.get(), b.name, false});
+      BusPort port{bus.get(), b.name, false};
+      port.echoes_own_frames = true;
+      set.ports.push_back(port);
       set.emulator_side.push_back(nullptr);
     }
   }
@@ -291,6 +293,31 @@ void notify_startup_status(const char* text) {
 
 // Written to PATH.tmp, checked after the close, then renamed over PATH: a full disk or an I/O
 // error gives an error and no truncated file. Returns false (and says why) when it failed.
+}  // namespace
+
+std::string bus_timeline_json(const Teleoperation& teleop) {
+  std::string out = "{";
+  const auto& ports = teleop.bus_ports();
+  const auto& lines = teleop.bus_timelines();
+  bool first = true;
+  for (std::size_t b = 0; b < ports.size() && b < lines.size(); ++b) {
+    if (!ports[b].echoes_own_frames) continue;  // no transmit echo: nothing measured
+    const BusTimeline& t = lines[b];
+    const auto spread = [](const MicrosecondHistogram& h) {
+      return "{\"p50\": " + json::number(h.quantile_us(0.5)) + ", \"p99\": " + json::number(h.quantile_us(0.99)) +
+             ", \"max\": " + json::number(h.max_us()) + "}";
+    };
+    out += std::string(first ? "" : ", ") + json::quote(ports[b].name) + ": {\"sync_to_feedback_us\": " +
+           spread(t.sync_to_feedback) + ", \"feedback_to_rpdo_us\": " + spread(t.feedback_to_rpdo) +
+           ", \"rpdo_margin_us\": {\"min\": " + json::number(t.rpdo_margin.min_us()) + ", \"p1\": " +
+           json::number(t.rpdo_margin.quantile_us(0.01)) + "}, \"late_rpdos\": " + std::to_string(t.late_rpdos) + "}";
+    first = false;
+  }
+  return out + "}";
+}
+
+namespace {
+
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
                    const EmbeddedSim* sim, const DdsPeerLink* link, double duration_s, const ThreadUsage& cycle_usage,
                    long cycle_minor_faults, std::uint64_t cycle_allocations, const StallTotals& stalls,
@@ -348,6 +375,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"cycle_cpu_time\": " << pct(stats.cycle_cpu_time) << ",\n"
       << "  \"feedback_arrival\": " << pct(stats.feedback_arrival) << ",\n"
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
+      << "  \"bus_timeline\": " << bus_timeline_json(teleop) << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"
       << "  \"longest_overrun_periods\": " << t.longest_overrun << ",\n"
       << "  \"stalls\": {\"host\": " << stalls.host << ", \"teleopd\": " << stalls.teleopd
@@ -500,6 +528,10 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
   // helper threads created below inherit SCHED_FIFO and lower themselves to SCHED_OTHER.
   const auto report = setup_realtime(config.realtime);
   for (const auto& w : report.warnings) log_warning("realtime: %s", w.c_str());
+  if (report.cpu_dma_latency_fd >= 0) {
+    log_info("realtime: /dev/cpu_dma_latency held at %d us for the run (no deeper C-states)",
+             config.realtime.cpu_dma_latency_us);
+  }
   // What the reclaim rests on (docs/design.md "The energy balance bound").
   const auto& balance = config.controller.slave_balance[0];
   if (!balance.enabled()) {

@@ -63,8 +63,10 @@ void Teleoperation::send_drive_frames(std::int64_t now) noexcept {
 }
 
 void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
-  for (auto& axis : axes_) {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    auto& axis = axes_[i];
     if (axis->client.step() != DriveStep::operation_enabled || axis->client.busy()) continue;
+    feedback_.note_command_sent(i);
     const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
     // The controller already realized the torque (step and limit): this conversion is exact.
     const auto command = axis->io.torque_command(torque);
@@ -186,6 +188,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
     auto& m = measurements_;
     auto& side = axis.master ? m.master : m.slave;
     side.held[static_cast<std::size_t>(axis.joint)] = sample.held_cycles > 0;
+    side.command_late[static_cast<std::size_t>(axis.joint)] = feedback_.command_late(i);
     side.drive_velocity[static_cast<std::size_t>(axis.joint)] = sample.drive_velocity;
     (axis.master ? m.master_position : m.slave_position)[axis.joint] = sample.position;
     (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = sample.velocity;

@@ -7,6 +7,8 @@
 
 #include "teleop/daemon/feedback_collector.hpp"
 #include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/runner.hpp"
+#include "teleop/daemon/sim_bus.hpp"
 #include "teleop/daemon/teleoperation_params.hpp"
 #include "teleop/drivers/memory_bus.hpp"
 #include "teleop/error.hpp"
@@ -42,28 +44,24 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
   std::vector<std::unique_ptr<drivers::MemoryBus>> buses;
   std::vector<BusPort> ports;
   std::vector<drivers::CanBus*> device_side;
+  SteppedClock clock;  // the buses' shared time: feedback waits move it
   for (const auto& b : config.buses) {
-    drivers::MemoryBusOptions bus_options;
-    bus_options.seed = options.sim_seed;
-    auto& bus = buses.emplace_back(std::make_unique<drivers::MemoryBus>(bus_options));
-    drivers::MemoryEndpointOptions endpoint;
-    endpoint.name = b.name;
-    auto& daemon_endpoint = bus->add_endpoint(endpoint);
-    endpoint.name = b.name + "-devices";
-    device_side.push_back(&bus->add_endpoint(endpoint));
-    ports.push_back(BusPort{&daemon_endpoint, b.name, /*frames_arrive_only_when_polled=*/true});
+    SimBus sim_bus = make_sim_bus(config, b, options.sim_seed, &clock.now);
+    ports.push_back(sim_bus.port(b.name));
+    device_side.push_back(sim_bus.devices);
+    buses.push_back(std::move(sim_bus.bus));
   }
   sim::EmulatorOptions emulator_options;
   emulator_options.seed = options.sim_seed;
   sim::DeviceEmulator emulator(sim::emulator_setup(config), device_side, emulator_options);
   EmulatorPeer peer(emulator);
   sim::EnergyAudit audit(emulator.plant());
-  SteppedClock clock;
   Teleoperation teleop(teleoperation_params(config), ports, &peer, clock);
 
   // As the runner: from begin() for the duration, then a clean stop, stepped until stopped.
   const std::int64_t period = std::llround(config.controller.period_s * 1e9);
   const double duration_s = options.duration_s.value_or(config.sim_duration_s);
+  std::int64_t scheduled = clock.now;
   const std::int64_t end_ns = clock.now + std::llround(duration_s * 1e9);
   // The stop sequence is bounded by its own timeouts; this only keeps a defect from looping.
   const std::int64_t give_up_ns = end_ns + 60'000'000'000;
@@ -71,7 +69,7 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
   bool end_requested = false;
   std::uint64_t running_seen = 0;
   while (teleop.state() != RunState::stopped && clock.now < give_up_ns) {
-    for (auto& bus : buses) bus->set_time_ns(clock.now);
+    clock.now = scheduled;  // the cycle's waits moved it within the period, never past it
     teleop.cycle(clock.now);
     const std::uint64_t running = teleop.totals().running_cycles;
     audit.observe(emulator.plant(), teleop.energy(), running != running_seen);
@@ -81,7 +79,7 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
       end_requested = true;
       teleop.request_shutdown();
     }
-    clock.now += period;
+    scheduled += period;
   }
 
   const auto& e = teleop.energy();
@@ -95,6 +93,8 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
                teleop.stop_message().c_str(), truth.time_s, truth.rms_tracking_error_m(), truth.max_tracking_error_m,
                truth.slave_friction_J, truth.slave_travel_m, truth.master_travel_m, truth.max_slave_acceleration, e.reclaimed, e.damper_extracted, e.tank_min,
                audit.max_energy_created_J(), audit.max_reclaim_excess_J());
+  std::fprintf(out, "teleopd: bus timeline %s; late RPDOs by the plant's truth %llu\n", bus_timeline_json(teleop).c_str(),
+               static_cast<unsigned long long>(emulator.counters().syncs_without_rpdo));
   return teleop.stop_cause() == StopCause::shutdown ? 0 : 1;
 }
 

@@ -90,7 +90,11 @@ MemoryBus::MemoryBus(const MemoryBusOptions& options)
   if (wire_.adapter_tx_ns < 0 || wire_.adapter_rx_ns < 0) {
     throw Error(ErrorKind::parameter, "memory bus: adapter latencies must be >= 0 ns");
   }
-  if (timed()) pending_.reserve(options.max_pending_frames);
+  if (timed()) {
+    pending_.reserve(options.max_pending_frames);
+    cycle_start_id_ = options.cycle_start_id;
+    sync_to_end_max_ns_.assign(2048, -1);
+  }
 }
 
 void MemoryBus::set_time_ns(std::int64_t now_ns) noexcept {
@@ -270,7 +274,7 @@ void MemoryBus::admit(const CanFrame& frame, Endpoint* sender) noexcept {
     ready = std::max(ready, sender->transmit_ns_);
     if (sender->host_adapter_) ready += wire_.adapter_tx_ns;
   }
-  pending_.push_back(PendingFrame{frame, sender, ready, sequence_});
+  pending_.push_back(PendingFrame{frame, sender, ready, sequence_, *now_ns_});
 }
 
 namespace {
@@ -310,6 +314,13 @@ void MemoryBus::schedule_until(std::int64_t horizon_ns) noexcept {
     const std::int64_t bit_ns_num = 1'000'000'000;  // ns per bit = 1e9 / bitrate, kept exact
     const std::int64_t end_of_frame = start + (bits - kIntermissionBits) * bit_ns_num / wire_.bitrate;
     wire_free_ns_ = start + bits * bit_ns_num / wire_.bitrate;
+    if (!sent.frame.extended && !sent.frame.error) {
+      if (static_cast<std::int32_t>(sent.frame.id) == cycle_start_id_) cycle_start_sent_ns_ = sent.sent_ns;
+      if (cycle_start_sent_ns_ >= 0) {
+        std::int64_t& longest = sync_to_end_max_ns_[sent.frame.id & 0x7FFU];
+        longest = std::max(longest, end_of_frame - cycle_start_sent_ns_);
+      }
+    }
     for (const std::unique_ptr<Endpoint>& receiver : endpoints_) {
       const bool own = receiver.get() == sent.sender;
       if ((own && !receiver->receive_own_) || !receiver->accepts(sent.frame)) continue;

@@ -340,6 +340,8 @@ SocketCanBus::ReadResult SocketCanBus::read_one(ReceivedFrame& out) noexcept {
 
   const std::int64_t monotonic_now = now_ns(CLOCK_MONOTONIC);
   out.timestamp_ns = monotonic_now;
+  // CAN_RAW_RECV_OWN_MSGS: our own frame, given back when the controller sent it.
+  out.own = (message.msg_flags & MSG_CONFIRM) != 0;
   if (have_timestamp && (message.msg_flags & MSG_CTRUNC) == 0) {
     const std::int64_t age = now_ns(CLOCK_REALTIME) - to_ns(kernel_time);
     if (age >= 0 && age <= kMaxPlausibleAgeNs) {

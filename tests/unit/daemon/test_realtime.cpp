@@ -5,6 +5,10 @@
 #include <sched.h>
 #include <unistd.h>
 
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <string>
 #include <thread>
 
 #include "teleop/daemon/realtime.hpp"
@@ -39,6 +43,28 @@ TEST(Realtime, AHelperThreadLeavesThePinnedCyclesCpuAndPolicy) {
     helper.join();
   });
   cycle.join();
+}
+
+// The PM QoS file takes a binary s32 and holds it while the descriptor is open: the value written
+// is the configured one, and a file that cannot be opened is a clear reason (positive control).
+TEST(Realtime, CpuDmaLatencyIsWrittenAsAnS32AndHeldOpen) {
+  const std::string path = ::testing::TempDir() + "cpu_dma_latency";
+  { std::ofstream create(path, std::ios::trunc); }
+  std::string why;
+  const int fd = hold_cpu_dma_latency(7, path.c_str(), why);
+  ASSERT_GE(fd, 0) << why;
+  std::ifstream in(path, std::ios::binary);
+  std::int32_t value = -1;
+  in.read(reinterpret_cast<char*>(&value), sizeof value);
+  EXPECT_EQ(in.gcount(), 4);
+  EXPECT_EQ(value, 7);
+  ::close(fd);
+  std::remove(path.c_str());
+
+  const int missing = hold_cpu_dma_latency(0, "/nonexistent/cpu_dma_latency", why);
+  EXPECT_EQ(missing, -1);
+  EXPECT_NE(why.find("cannot open /nonexistent/cpu_dma_latency"), std::string::npos) << why;
+  EXPECT_NE(why.find("C-states"), std::string::npos) << why;
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "teleop/daemon/bus_timeline.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
@@ -31,6 +32,12 @@ struct BusPort {
   // True for the MemoryBus: nothing arrives while the cycle waits (the emulator runs only when
   // polled), so the cycle stops collecting as soon as the queue is empty.
   bool frames_arrive_only_when_polled = false;
+  // The timed MemoryBus: receive(out, deadline) returns at once, and a timeout means nothing
+  // more arrives before the deadline (memory_bus.hpp), so the collector waits on it too.
+  bool wire_timed = false;
+  // Our own frames come back once they left the wire (ReceivedFrame::own): the bus tells whether
+  // an RPDO went out before the next SYNC. Without it an RPDO is taken to have been on time.
+  bool echoes_own_frames = false;
 };
 
 class Clock {
@@ -51,6 +58,7 @@ struct FrameCounts {
   // not send (a bus never hands a sender its own frames back: SocketCAN's CAN_RAW_RECV_OWN_MSGS
   // is off, the MemoryBus does not echo).
   std::uint64_t foreign = 0;
+  std::uint64_t own = 0;  // our own frames echoed back (BusPort::echoes_own_frames)
 };
 
 class FeedbackCollector {
@@ -100,6 +108,15 @@ class FeedbackCollector {
   // This cycle's waits on a bus for feedback (stall_account.hpp): the time spent in them up to
   // the deadline (intended), and past it (the kernel woke the cycle late: the host's).
   [[nodiscard]] std::int64_t waited_ns() const noexcept { return waited_ns_; }
+  // The cycle sent `axis`'s RPDO1 now (after collect()).
+  void note_command_sent(std::size_t axis) noexcept;
+  // After collect(): the RPDO1 sent to `axis` last cycle is not known to have reached the wire
+  // before this cycle's SYNC (its echo came after the SYNC's, or the SYNC's has not come): the
+  // drive may still apply the torque before it (docs/design.md "The timed bus"). Always false on a
+  // bus without echoes.
+  [[nodiscard]] bool command_late(std::size_t axis) const noexcept { return drives_[axis].command_late; }
+  // Per bus (BusPort order): the measured timeline (bus_timeline.hpp). Filled on buses with echoes.
+  [[nodiscard]] const std::vector<BusTimeline>& timelines() const noexcept { return timelines_; }
   [[nodiscard]] std::int64_t waited_late_ns() const noexcept { return waited_late_ns_; }
 
  private:
@@ -107,6 +124,19 @@ class FeedbackCollector {
     drivers::cia402::DriveClient* client;
     std::size_t bus;
     bool use_drive_velocity;  // its TPDO2 (velocity actual) must be fresh too
+    std::uint16_t rpdos_in_flight = 0;  // sent, echo not yet seen
+    bool sent_this_cycle = false, sent_last_cycle = false;
+    bool missed_sync = false;  // an RPDO was in flight when this cycle's SYNC echo came
+    bool command_late = false;
+  };
+  // Per bus, for the late rule and the timeline.
+  struct Wire {
+    bool sync_seen = false;        // this cycle's SYNC echo
+    std::int64_t sync_echo_ns = 0;
+    std::int64_t last_rpdo_end_ns = -1;  // the last RPDO echo of the cycle before
+    std::uint32_t rpdos_sent = 0, rpdos_sent_last = 0;
+    std::int64_t last_feedback_ns = -1;  // of the cycle before
+    bool exhausted = false;        // a timed bus answered a wait with a timeout this cycle
   };
   // A table entry: an index into drives_, or one of these.
   using Route = std::uint16_t;
@@ -126,6 +156,8 @@ class FeedbackCollector {
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
   void count_held_cycles() noexcept;
+  void on_own_frame(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
+  void close_cycle_timeline() noexcept;
 
   std::span<const BusPort> buses_;
   drivers::canopen::CobIds cob_ids_;
@@ -144,6 +176,8 @@ class FeedbackCollector {
   std::int64_t waited_ns_ = 0, waited_late_ns_ = 0;
   FrameCounts counts_;
   std::array<drivers::ReceivedFrame, 32> batch_{};
+  std::vector<Wire> wires_;
+  std::vector<BusTimeline> timelines_;
 };
 
 }  // namespace teleop::daemon

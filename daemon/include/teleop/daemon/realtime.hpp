@@ -1,6 +1,7 @@
 #pragma once
 // Real-time set-up of the cycle thread (docs/design.md "Real-time rules"): lock all memory, prefault
-// the stack, SCHED_FIFO at the configured priority, pin to the configured CPU. With
+// the stack, SCHED_FIFO at the configured priority, pin to the configured CPU, hold
+// /dev/cpu_dma_latency (a failure there is a warning, enforce or not). With
 // `realtime.enforce: true` a step that fails is fatal; with false it is reported and skipped
 // (development machines).
 #include <string>
@@ -14,8 +15,15 @@ struct RealtimeReport {
   bool memory_locked = false;
   bool fifo = false;
   bool pinned = false;
+  // /dev/cpu_dma_latency held at realtime.cpu_dma_latency_us: the descriptor, open for the run
+  // (closing it gives the limit back; the process's exit does); -1 = not held.
+  int cpu_dma_latency_fd = -1;
   std::vector<std::string> warnings;  // what could not be done, and why
 };
+
+// Writes `us` to the PM QoS file at `path` (binary s32, as the kernel takes it) and returns its
+// open descriptor, or -1 with `why` set. The limit holds while the descriptor is open.
+int hold_cpu_dma_latency(int us, const char* path, std::string& why) noexcept;
 
 // Call on the cycle thread, after every other thread has been created (they must not inherit
 // SCHED_FIFO). Throws teleop::Error (kind system) when enforce is set and a step fails.

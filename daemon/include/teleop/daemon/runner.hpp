@@ -8,6 +8,7 @@
 
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/daemon/calibration_run.hpp"
+#include "teleop/daemon/teleoperation.hpp"
 
 namespace teleop::daemon {
 
@@ -29,5 +30,9 @@ struct RunOptions {
 // First of all it takes the instance locks (instance_lock.hpp): a second teleopd on the same
 // buses throws InstanceLockError before any bus is touched.
 int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options);
+
+// The summary's `bus_timeline` object: per bus with transmit echoes, the measured timeline
+// (bus_timeline.hpp) as JSON. After the cycle has stopped.
+[[nodiscard]] std::string bus_timeline_json(const Teleoperation& teleop);
 
 }  // namespace teleop::daemon

@@ -144,6 +144,10 @@ class Teleoperation : private FeedbackCollector::Events {
   // publishes when it stops); not real-time: allocates.
   [[nodiscard]] std::string stop_message() const;
   [[nodiscard]] const CycleTotals& totals() const noexcept { return totals_; }
+  // Per bus (the BusPorts' order): the measured timeline (bus_timeline.hpp); read it from another
+  // thread only once the cycle has stopped.
+  [[nodiscard]] const std::vector<BusTimeline>& bus_timelines() const noexcept { return feedback_.timelines(); }
+  [[nodiscard]] const std::vector<BusPort>& bus_ports() const noexcept { return buses_; }
   // Role local only (the two-side controller).
   [[nodiscard]] const control::BilateralController& controller() const noexcept { return pair_->controller(); }
   // This teleopd's tank and its books, whatever the role.

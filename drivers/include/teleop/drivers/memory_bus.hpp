@@ -78,6 +78,9 @@ struct MemoryBusOptions {
   std::size_t max_delay_frames = 64;  // capacity of the delay line (set_delay_frames limit)
   WireTiming wire{};
   std::size_t max_pending_frames = 512;  // timed: frames sent and not yet on the wire
+  // Timed: the id of the frame that starts a cycle (CANopen's SYNC, 0x080), from whose send() the
+  // bus measures the end of every frame on the wire (sync_to_end_max_ns); -1 = not measured.
+  std::int32_t cycle_start_id = 0x080;
   // Timed: the virtual time several buses of one process share (owned by the caller, outliving
   // the bus); null = the bus's own.
   std::int64_t* shared_time_ns = nullptr;
@@ -135,6 +138,12 @@ class MemoryBus {
   // max_pending_frames were waiting (counted as the sender's send_failures too).
   [[nodiscard]] std::size_t pending_frames() const noexcept { return pending_.size(); }
   [[nodiscard]] std::uint64_t pending_overflows() const noexcept { return pending_overflows_; }
+  // Timed: the longest time so far from the send() of a cycle's SYNC (cycle_start_id) to the end
+  // of frame of standard id `id` on the wire in that cycle, ns; -1 when the id was never seen
+  // after a SYNC. The measured counterpart of a response-time analysis.
+  [[nodiscard]] std::int64_t sync_to_end_max_ns(std::uint32_t id) const noexcept {
+    return id < sync_to_end_max_ns_.size() ? sync_to_end_max_ns_[id] : -1;
+  }
 
   // ---- Fault injection. Faults apply to frames that pass the fault filter (all by default);
   // ---- frames that do not pass still consume their three draws.
@@ -183,6 +192,7 @@ class MemoryBus {
     Endpoint* sender = nullptr;
     std::int64_t ready_ns = 0;
     std::uint64_t sequence = 0;
+    std::int64_t sent_ns = 0;  // the bus's time at send()
   };
 
   SendStatus transmit(Endpoint& sender, const CanFrame& frame) noexcept;
@@ -201,6 +211,9 @@ class MemoryBus {
   std::vector<PendingFrame> pending_;  // capacity fixed at construction
   std::int64_t wire_free_ns_ = 0;      // the wire is idle from here (intermission included)
   std::uint64_t pending_overflows_ = 0;
+  std::int32_t cycle_start_id_ = -1;
+  std::int64_t cycle_start_sent_ns_ = -1;  // send() of the last SYNC on the wire
+  std::vector<std::int64_t> sync_to_end_max_ns_;  // per 11-bit id
   SplitMix64 random_;
 
   std::vector<CanIdFilter> fault_filter_;
@@ -242,6 +255,7 @@ class MemoryBus::Endpoint final : public CanBus {
   // its response time); clear_transmit_time() goes back to the bus's time.
   void set_transmit_time_ns(std::int64_t ns) noexcept { transmit_ns_ = ns; }
   void clear_transmit_time() noexcept { transmit_ns_ = INT64_MIN; }
+  [[nodiscard]] bool timed() const noexcept { return bus_.timed(); }
 
  private:
   friend class MemoryBus;
