@@ -286,16 +286,17 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
         if (n < batch_.size()) break;
       }
     }
-    if (all_fresh() || clock_.now_ns() >= deadline_ns) break;
-    // Wait on a bus whose feedback is still missing and that can deliver while we wait (a timed
-    // MemoryBus until it says nothing more comes before the deadline).
+    if (all_fresh()) break;
+    // Wait on a bus whose feedback is still missing and that can deliver while we wait. A timed
+    // MemoryBus first, until it says nothing more comes before the deadline: it keeps its own
+    // time, so the deadline is the bus's, not how long this thread took to get here.
     std::size_t waiting = buses_.size();
-    for (std::size_t b = 0; b < buses_.size(); ++b) {
-      const bool can_deliver = !buses_[b].frames_arrive_only_when_polled || (buses_[b].wire_timed && !wires_[b].exhausted);
-      if (can_deliver && !bus_complete(b)) {
-        waiting = b;
-        break;
-      }
+    for (std::size_t b = 0; b < buses_.size() && waiting == buses_.size(); ++b) {
+      if (buses_[b].wire_timed && !wires_[b].exhausted && !bus_complete(b)) waiting = b;
+    }
+    if (waiting == buses_.size() && clock_.now_ns() >= deadline_ns) break;
+    for (std::size_t b = 0; b < buses_.size() && waiting == buses_.size(); ++b) {
+      if (!buses_[b].frames_arrive_only_when_polled && !bus_complete(b)) waiting = b;
     }
     if (waiting == buses_.size()) break;  // only in-memory buses: nothing more can arrive
     ReceivedFrame rx;
