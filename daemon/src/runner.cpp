@@ -1,7 +1,6 @@
 // teleopd's process around the cycle: start-up (config, real time, buses, the embedded emulator),
 // the threads (signals, control socket, telemetry, supervisor), reload, and the run summary.
 // Above 500 lines because it is the one place those are wired together (docs/design.md "Architecture").
-#include "teleop/daemon/sim_bus.hpp"
 #include "teleop/daemon/runner.hpp"
 
 #include <pthread.h>
@@ -35,6 +34,7 @@
 #include "teleop/daemon/instance_lock.hpp"
 #include "teleop/daemon/log.hpp"
 #include "teleop/daemon/realtime.hpp"
+#include "teleop/daemon/sim_bus.hpp"
 #include "teleop/daemon/stall_account.hpp"
 #include "teleop/daemon/telemetry_worker.hpp"
 #include "teleop/daemon/teleoperation.hpp"

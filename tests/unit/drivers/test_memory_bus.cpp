@@ -1,4 +1,5 @@
-// This file provides the counting operator new/delete for all of test_drivers.
+// This file provides the counting operator new/delete for all of test_drivers. Above 500 lines:
+// the MemoryBus's one test file, its untimed faults and its timed wire (one public header).
 #include <gtest/gtest.h>
 #include <linux/can/error.h>
 
