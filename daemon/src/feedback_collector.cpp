@@ -202,7 +202,7 @@ void FeedbackCollector::close_cycle_timeline() noexcept {
       if (d.bus != b) continue;
       const auto& fb = d.client->cyclic().feedback();
       last = std::max(last, fb.status_ns);
-      if (d.use_drive_velocity || fb.motion_ns >= sync_ns_) last = std::max(last, fb.motion_ns);
+      if (d.use_drive_velocity || fb.motion_ns >= fresh_from_ns(b)) last = std::max(last, fb.motion_ns);
     }
     if (force_sensor_ && force_bus_ == b) last = std::max(last, force_sensor_->sample().received_ns);
     w.last_feedback_ns = complete ? last : -1;
@@ -244,15 +244,22 @@ void FeedbackCollector::dispatch(std::size_t bus, const ReceivedFrame& rx, Event
 
 // Fresh: arrived since this cycle's SYNC. A TPDO that answers the previous SYNC but comes late is
 // read in this cycle, yet it is stale: counting it would run the axis one period behind for good.
+// With our SYNC's echo, "after this cycle's SYNC" is after it on the wire (both stamps the bus's
+// or the kernel's), whatever the thread's clock read when it woke.
+std::int64_t FeedbackCollector::fresh_from_ns(std::size_t bus) const noexcept {
+  return wires_[bus].sync_seen ? wires_[bus].sync_echo_ns : sync_ns_;
+}
+
 bool FeedbackCollector::drive_fresh(std::size_t axis) const noexcept {
   const auto& d = drives_[axis];
   const auto& fb = d.client->cyclic().feedback();
-  return fb.status_fresh && fb.status_ns >= sync_ns_ &&
-         (!d.use_drive_velocity || (fb.motion_fresh && fb.motion_ns >= sync_ns_));
+  const std::int64_t from = fresh_from_ns(d.bus);
+  return fb.status_fresh && fb.status_ns >= from && (!d.use_drive_velocity || (fb.motion_fresh && fb.motion_ns >= from));
 }
 
 bool FeedbackCollector::force_fresh() const noexcept {
-  return !force_sensor_ || (force_sensor_->sample().fresh && force_sensor_->sample().received_ns >= sync_ns_);
+  return !force_sensor_ ||
+         (force_sensor_->sample().fresh && force_sensor_->sample().received_ns >= fresh_from_ns(force_bus_));
 }
 
 bool FeedbackCollector::bus_complete(std::size_t bus) const noexcept {

@@ -154,6 +154,7 @@ class FeedbackCollector {
   void check_claims(std::size_t bus, std::span<const drivers::canopen::CobClaim> claims, Route replaced) const;
   [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
+  [[nodiscard]] std::int64_t fresh_from_ns(std::size_t bus) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
   void count_held_cycles() noexcept;
   void on_own_frame(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
