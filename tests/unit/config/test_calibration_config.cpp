@@ -81,34 +81,34 @@ TEST(CalibrationConfig, WithoutTheSectionCalibrateIsRefusedNamingTheFile) {
 
 TEST(CalibrationConfig, BadSectionsAreRefusedWithWhereAndWhat) {
   EXPECT_EQ(refusal(with("  travel:", "")),
-            "c.yaml:90:3: calibration.travel: found nothing, expected [min, max] in m or rad, the window the axis "
+            "c.yaml:94:3: calibration.travel: found nothing, expected [min, max] in m or rad, the window the axis "
             "stays in (required)");
   EXPECT_EQ(refusal(with("  travel:", "  travel: 0.15")),
-            "c.yaml:89:11: calibration.travel: found '0.15', expected [min, max] in m or rad, the window the axis "
+            "c.yaml:93:11: calibration.travel: found '0.15', expected [min, max] in m or rad, the window the axis "
             "stays in (required)");
   EXPECT_EQ(refusal(with("  travel:", "  travel: [0.15, -0.15]")),
-            "c.yaml:89:11: calibration.travel: found a list, expected [min, max] with max > min");
+            "c.yaml:93:11: calibration.travel: found a list, expected [min, max] with max > min");
   EXPECT_EQ(refusal(with("  travel:", "  travel: [-0.15, 1e9]")),
-            "c.yaml:89:19: calibration.travel[1]: found '1e9', expected [-1000, 1000] m or rad");
+            "c.yaml:93:19: calibration.travel[1]: found '1e9', expected [-1000, 1000] m or rad");
   EXPECT_EQ(refusal(with("  max_torque:", "")),
-            "c.yaml:89:3: calibration.max_torque: found nothing, expected a limit (required: reaching it stops the "
+            "c.yaml:93:3: calibration.max_torque: found nothing, expected a limit (required: reaching it stops the "
             "calibration)");
   EXPECT_EQ(refusal(with("  max_velocity: 0.4", "  max_velocity: -1")),
-            "c.yaml:91:17: calibration.max_velocity: found '-1', expected [1e-6, 1000] m/s or rad/s");
+            "c.yaml:95:17: calibration.max_velocity: found '-1', expected [1e-6, 1000] m/s or rad/s");
   EXPECT_EQ(refusal(with("  # velocities:", "  velocities: [0.01, 0.005]")),
-            "c.yaml:95:15: calibration.velocities: found a list, expected a list of increasing velocities");
+            "c.yaml:99:15: calibration.velocities: found a list, expected a list of increasing velocities");
   EXPECT_EQ(refusal(with("  # velocities:", "  velocities: [0.01, 0.5]")),
-            "c.yaml:95:15: calibration.velocities: found a list, expected velocities below max_velocity (0.4)");
+            "c.yaml:99:15: calibration.velocities: found a list, expected velocities below max_velocity (0.4)");
   EXPECT_EQ(refusal(with("  standstill_s:", "  stand_still_s: 10")).substr(0, 70),
-            "c.yaml:93:3: calibration.stand_still_s: unknown key 'stand_still_s', e");
+            "c.yaml:97:3: calibration.stand_still_s: unknown key 'stand_still_s', e");
   EXPECT_EQ(refusal(with("  quick:", "  quick: {levels: 40}")),
-            "c.yaml:103:19: calibration.quick.levels: found '40', expected an integer in [2, 16]");
+            "c.yaml:107:19: calibration.quick.levels: found '40', expected an integer in [2, 16]");
   // Cross-checks: the fastest level must cruise inside the window.
   EXPECT_EQ(refusal(with("  travel:", "  travel: [-0.05, 0.05]")),
-            "c.yaml:89:3: calibration: calibration.max_velocity = 0.4: expected a top velocity (0.32) that cruises "
+            "c.yaml:93:3: calibration: calibration.max_velocity = 0.4: expected a top velocity (0.32) that cruises "
             "settle_s + 0.25 s inside the travel window (0.1): lower it, widen the travel or raise acceleration");
   EXPECT_EQ(refusal(with("  settle_s:", "  settle_s: 6")),
-            "c.yaml:89:3: calibration: calibration.segment_s: expected longer than settle_s (and quick.segment_s too)");
+            "c.yaml:93:3: calibration: calibration.segment_s: expected longer than settle_s (and quick.segment_s too)");
 }
 
 }  // namespace
