@@ -49,6 +49,7 @@ TEST(TimedBus, TheEmbeddedDefaultsFramesTakeTheirWireTimeAndArriveInTime) {
   EXPECT_GT(ids.at(0x18A), sync + fastest);
   EXPECT_EQ(run.missed_feedback, 0U);
   EXPECT_GT(run.running_cycles, 2000U);
+  EXPECT_EQ(run.allocations_while_running, 0U);  // the timed bus and its timeline included
   EXPECT_LE(run.energy_created_J, 0.0);
 }
 

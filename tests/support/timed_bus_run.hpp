@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/allocation_counter.hpp"
 #include "teleop/daemon/sim_bus.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/daemon/teleoperation_params.hpp"
@@ -32,6 +33,9 @@ struct TimedBusRun {
   double booked_injected_J = 0.0;      // the tank's books: master + slave actuator work
   double plant_actuator_J = 0.0;       // the plant's: master + slave actuator work
   std::uint64_t running_cycles = 0;
+  // Heap allocations on this thread in the cycles that began in operation (the cycle, the timed
+  // bus and the emulator): none allowed (docs/design.md "Real-time rules").
+  std::uint64_t allocations_while_running = 0;
   std::uint64_t missed_feedback = 0;
   daemon::StopCause stop_cause = daemon::StopCause::none;
 };
@@ -60,9 +64,13 @@ inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint6
   std::int64_t scheduled = clock.now;
   teleop.begin(clock.now);
   std::uint64_t running_seen = 0;
+  std::uint64_t allocations = 0;
   for (std::uint64_t k = 0; k < cycles && teleop.state() != daemon::RunState::safe_stop; ++k) {
     clock.now = scheduled;
+    const bool running_before = teleop.state() == daemon::RunState::running;
+    const daemon::AllocationScope scope;
     teleop.cycle(clock.now);
+    if (running_before) allocations += scope.count();
     const std::uint64_t running = teleop.totals().running_cycles;
     audit.observe(emulator.plant(), teleop.energy(), running != running_seen);
     running_seen = running;
@@ -82,6 +90,7 @@ inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint6
   r.booked_injected_J = teleop.energy().injected_master + teleop.energy().injected_slave;
   r.plant_actuator_J = emulator.plant().energy().master_actuator + emulator.plant().energy().slave_actuator;
   r.running_cycles = teleop.totals().running_cycles;
+  r.allocations_while_running = allocations;
   r.missed_feedback = teleop.totals().missed_feedback;
   r.stop_cause = teleop.stop_cause();
   return r;
