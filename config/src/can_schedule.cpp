@@ -27,10 +27,15 @@ struct Planned {
   ResponseTime response;  // TPDOs: the device's
 };
 
-ResponseTime response_of(const ResponseTime& declared, const BusConfig& bus) {
+// Declared, else on a sim bus the emulator's own (mean ± jitter: sim_response_of), else the
+// default for a real device.
+ResponseTime response_of(const ResponseTime& declared, const BusConfig& bus, const SimResponseTime& emulated) {
   if (declared.declared) return declared;
-  const double worst = bus.is_sim() ? schedule_default::sim_response_us : schedule_default::response_us;
-  return {.best_us = 0.0, .worst_us = worst, .declared = false};
+  if (bus.is_sim()) {
+    return {.best_us = std::max(0.0, emulated.mean_us - emulated.jitter_us),
+            .worst_us = emulated.mean_us + emulated.jitter_us, .declared = false};
+  }
+  return {.best_us = 0.0, .worst_us = schedule_default::response_us, .declared = false};
 }
 
 std::uint32_t bits_of(std::uint32_t bytes) { return drivers::worst_case_frame_bits(bytes, kStandard); }
@@ -44,7 +49,7 @@ std::vector<Planned> frames_of(const TeleopdConfig& cfg, const BusConfig& bus) {
     for (const AxisConfig& a : master ? cfg.devices.master : cfg.devices.slave) {
       if (a.bus != bus.name) continue;
       const std::string node = "node " + std::to_string(a.node);
-      const ResponseTime r = response_of(a.response, bus);
+      const ResponseTime r = response_of(a.response, bus, sim_response_of(cfg, a));
       const auto t1 = drivers::cia402::default_tpdo1(a.node, ids);
       out.push_back({{.label = node + " TPDO1", .cob_id = t1.cob_id, .bits = bits_of(bytes(t1)), .role = FrameRole::feedback}, r});
       if (sends_tpdo2(a, cfg.canopen)) {
@@ -59,7 +64,7 @@ std::vector<Planned> frames_of(const TeleopdConfig& cfg, const BusConfig& bus) {
   if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
     const auto& f = *cfg.devices.force_sensor;
     const auto& s = f.sensor;
-    const ResponseTime r = response_of(f.response, bus);
+    const ResponseTime r = response_of(f.response, bus, sim_force_sensor_response_of(cfg));
     const std::uint32_t per_axis = s.raw_type == drivers::ForceRawType::i16 ? 2 : 4;
     const auto per_frame = static_cast<std::uint32_t>(drivers::CanFrame::kClassicMaxData) / per_axis;
     std::size_t tpdo = s.first_tpdo - 1U;
@@ -72,9 +77,11 @@ std::vector<Planned> frames_of(const TeleopdConfig& cfg, const BusConfig& bus) {
   return out;
 }
 
-std::int64_t adapter_latency_ns(const BusConfig& bus) {
+// Declared, else on a sim bus the emulated adapter's slower way (sim.bus), else the default.
+std::int64_t adapter_latency_ns(const TeleopdConfig& cfg, const BusConfig& bus) {
   if (bus.adapter_latency_us) return ns_of(*bus.adapter_latency_us);
-  return bus.is_sim() ? 0 : ns_of(schedule_default::adapter_latency_us);
+  if (bus.is_sim()) return ns_of(std::max(cfg.sim_bus.adapter_tx_us, cfg.sim_bus.adapter_rx_us));
+  return ns_of(schedule_default::adapter_latency_us);
 }
 
 // SYNC alone (every frame of the period before is off the wire by the next SYNC: checked), then
@@ -84,8 +91,10 @@ BusSchedule analyse_bus(const TeleopdConfig& cfg, const BusConfig& bus, std::int
   const std::int64_t period = ns_of(cfg.controller.period_s * 1e6);
   BusSchedule out;
   out.bus = bus.name;
-  out.adapter_latency_ns = adapter_latency_ns(bus);
-  out.adapter_latency_source = bus.adapter_latency_us ? "declared" : "default, buses[].adapter_latency_us";
+  out.adapter_latency_ns = adapter_latency_ns(cfg, bus);
+  out.adapter_latency_source = bus.adapter_latency_us ? "declared"
+                               : bus.is_sim()        ? "the emulated adapter's, sim.bus"
+                                                     : "default, buses[].adapter_latency_us";
   out.rpdo_release_ns = rpdo_release_ns;
   std::vector<Planned> planned = frames_of(cfg, bus);
   if (rpdo_release_ns < 0) std::erase_if(planned, [](const Planned& p) { return p.frame.role == FrameRole::command; });

@@ -62,12 +62,12 @@ drivers::BusLoadReport bus_load(const TeleopdConfig& config, const BusConfig& bu
 }
 
 namespace {
-std::string response_text(const ResponseTime& declared, const BusConfig& bus) {
+std::string response_text(const ResponseTime& declared, const BusConfig& bus, const SimResponseTime& emulated) {
   if (declared.declared) {
     return declared.best_us == 0.0 ? "<= " + num(declared.worst_us) + " us (declared)"
                                    : num(declared.best_us) + ".." + num(declared.worst_us) + " us (declared)";
   }
-  return bus.is_sim() ? "<= " + num(schedule_default::sim_response_us) + " us (default for the in-process emulator)"
+  return bus.is_sim() ? num(emulated.mean_us) + " +- " + num(emulated.jitter_us) + " us (the emulator's, sim.bus.response_us)"
                       : "<= " + num(schedule_default::response_us) + " us (default: none declared, response_us)";
 }
 }  // namespace
@@ -130,12 +130,12 @@ std::string describe(const TeleopdConfig& cfg) {
     std::vector<std::string> responses;
     for (bool master : {true, false}) {
       for (const AxisConfig& a : master ? cfg.devices.master : cfg.devices.slave) {
-        if (a.bus == bus.name) responses.push_back("node " + std::to_string(a.node) + " " + response_text(a.response, bus));
+        if (a.bus == bus.name) responses.push_back("node " + std::to_string(a.node) + " " + response_text(a.response, bus, sim_response_of(cfg, a)));
       }
     }
     if (cfg.devices.force_sensor && cfg.devices.force_sensor->bus == bus.name) {
       responses.push_back("node " + std::to_string(cfg.devices.force_sensor->sensor.node) + " " +
-                          response_text(cfg.devices.force_sensor->response, bus));
+                          response_text(cfg.devices.force_sensor->response, bus, sim_force_sensor_response_of(cfg)));
     }
     o << "  SYNC to TPDO: " << joined(responses) << "\n";
     const auto& r = schedule.buses[static_cast<std::size_t>(&bus - cfg.buses.data())];

@@ -7,6 +7,7 @@ namespace {
 // The axis with its `sim.drives` entry (identity, quirks), if it has one.
 EmulatedAxis emulated(const config::TeleopdConfig& config, const config::AxisConfig& axis) {
   EmulatedAxis emulated{axis.bus, axis.node, axis.units};
+  emulated.response = config::sim_response_of(config, axis);
   for (const SimDriveSettings& drive : config.sim_drives) {
     if (drive.node == axis.node && (drive.bus.empty() || drive.bus == axis.bus)) {
       emulated.identity = drive.identity;
@@ -25,7 +26,8 @@ EmulatorSetup emulator_setup(const config::TeleopdConfig& config) {
   for (const config::AxisConfig& axis : config.devices.master) setup.master.push_back(emulated(config, axis));
   for (const config::AxisConfig& axis : config.devices.slave) setup.slave.push_back(emulated(config, axis));
   if (const auto& sensor = config.devices.force_sensor) {
-    setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor};
+    setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor,
+                                              config::sim_force_sensor_response_of(config)};
   }
   setup.plant = config.plant;
   setup.period_s = config.controller.period_s;
