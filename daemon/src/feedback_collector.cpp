@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "teleop/drivers/error_frame.hpp"
+#include "teleop/drivers/memory_bus.hpp"
 #include "teleop/error.hpp"
 
 namespace teleop::daemon {
@@ -135,7 +136,11 @@ std::uint64_t FeedbackCollector::receive_drops() const noexcept {
 void FeedbackCollector::begin_cycle(std::int64_t sync_ns) noexcept {
   sync_ns_ = sync_ns;
   waited_ns_ = waited_late_ns_ = 0;
-  for (Wire& w : wires_) {
+  for (std::size_t b = 0; b < wires_.size(); ++b) {
+    Wire& w = wires_[b];
+    // Nothing has moved a timed bus's time since the SYNC's send(): its time is the SYNC's.
+    const drivers::MemoryBus* timed = buses_[b].timed_bus;
+    w.sync_sent_ns = timed ? std::max(sync_ns, timed->time_ns()) : sync_ns;
     w.sync_seen = w.exhausted = false;
     w.rpdos_sent_last = w.rpdos_sent;
     w.rpdos_sent = 0;
@@ -206,7 +211,7 @@ void FeedbackCollector::close_cycle_timeline() noexcept {
     }
     if (force_sensor_ && force_bus_ == b) last = std::max(last, force_sensor_->sample().received_ns);
     w.last_feedback_ns = complete ? last : -1;
-    if (complete && last >= 0) timelines_[b].sync_to_feedback.add(last - (w.sync_seen ? w.sync_echo_ns : sync_ns_));
+    if (complete && last >= 0) timelines_[b].sync_to_feedback.add(last - (w.sync_seen ? w.sync_echo_ns : w.sync_sent_ns));
   }
 }
 
@@ -247,7 +252,11 @@ void FeedbackCollector::dispatch(std::size_t bus, const ReceivedFrame& rx, Event
 // With our SYNC's echo, "after this cycle's SYNC" is after it on the wire (both stamps the bus's
 // or the kernel's), whatever the thread's clock read when it woke.
 std::int64_t FeedbackCollector::fresh_from_ns(std::size_t bus) const noexcept {
-  return wires_[bus].sync_seen ? wires_[bus].sync_echo_ns : sync_ns_;
+  return wires_[bus].sync_seen ? wires_[bus].sync_echo_ns : wires_[bus].sync_sent_ns;
+}
+
+std::int64_t FeedbackCollector::bus_deadline_ns(std::size_t bus, std::int64_t deadline_ns) const noexcept {
+  return deadline_ns + (wires_[bus].sync_sent_ns - sync_ns_);
 }
 
 bool FeedbackCollector::drive_fresh(std::size_t axis) const noexcept {
@@ -278,10 +287,13 @@ bool FeedbackCollector::all_fresh() const noexcept {
 
 std::int64_t FeedbackCollector::arrival_ns() const noexcept {
   if (!all_fresh()) return -1;
-  std::int64_t last = sync_ns_;
-  for (const auto& d : drives_) last = std::max(last, d.client->cyclic().feedback().status_ns);
-  if (force_sensor_) last = std::max(last, force_sensor_->sample().received_ns);
-  return last - sync_ns_;
+  // Each sample after its own bus's SYNC write (the same as the wake-up but on a timed bus ahead).
+  std::int64_t last = 0;
+  for (const auto& d : drives_) {
+    last = std::max(last, d.client->cyclic().feedback().status_ns - wires_[d.bus].sync_sent_ns);
+  }
+  if (force_sensor_) last = std::max(last, force_sensor_->sample().received_ns - wires_[force_bus_].sync_sent_ns);
+  return last;
 }
 
 void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexcept {
@@ -308,7 +320,7 @@ void FeedbackCollector::collect(std::int64_t deadline_ns, Events& events) noexce
     if (waiting == buses_.size()) break;  // only in-memory buses: nothing more can arrive
     ReceivedFrame rx;
     const std::int64_t wait_start = clock_.now_ns();
-    const drivers::ReceiveStatus status = buses_[waiting].bus->receive(rx, deadline_ns);
+    const drivers::ReceiveStatus status = buses_[waiting].bus->receive(rx, bus_deadline_ns(waiting, deadline_ns));
     const std::int64_t wait_end = clock_.now_ns();
     waited_ns_ += std::max<std::int64_t>(0, std::min(wait_end, deadline_ns) - wait_start);
     waited_late_ns_ += std::max<std::int64_t>(0, wait_end - std::max(deadline_ns, wait_start));

@@ -7,6 +7,7 @@ namespace teleop::daemon {
 BusPort SimBus::port(const std::string& name) const {
   BusPort p{daemon, name, /*frames_arrive_only_when_polled=*/true};
   p.wire_timed = p.echoes_own_frames = bus->timed();
+  if (bus->timed()) p.timed_bus = bus.get();
   return p;
 }
 

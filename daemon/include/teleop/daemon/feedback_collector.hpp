@@ -23,6 +23,10 @@
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
 
+namespace teleop::drivers {
+class MemoryBus;
+}
+
 namespace teleop::daemon {
 
 // One configured bus as the cycle uses it.
@@ -38,6 +42,12 @@ struct BusPort {
   // Our own frames come back once they left the wire (ReceivedFrame::own): the bus tells whether
   // an RPDO went out before the next SYNC. Without it an RPDO is taken to have been on time.
   bool echoes_own_frames = false;
+  // The timed MemoryBus behind `bus`, whose time the cycle's SYNC is sent at (sim_bus.hpp). In
+  // real time that time can be ahead of the thread's clock: the collector's waits on it take no
+  // wall-clock time, so a cycle that woke early by the bus's time has its SYNC go out when the
+  // cycle before ended on the wire, as a real bus's thread could not have written it sooner. The
+  // feedback deadline then counts from that SYNC, not from the wake-up. Null: any other bus.
+  const drivers::MemoryBus* timed_bus = nullptr;
 };
 
 class Clock {
@@ -84,7 +94,8 @@ class FeedbackCollector {
   void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
   void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
 
-  // Right after SYNC went out on every bus: older frames are stale from now on.
+  // Right after SYNC went out on every bus (`sync_ns`: when the cycle wrote it, its wake-up):
+  // older frames are stale from now on.
   void begin_cycle(std::int64_t sync_ns) noexcept;
   // Receives and dispatches until every sample is fresh or the deadline passed; then counts, per
   // sample, the cycles it has been missing.
@@ -137,6 +148,7 @@ class FeedbackCollector {
     std::uint32_t rpdos_sent = 0, rpdos_sent_last = 0;
     std::int64_t last_feedback_ns = -1;  // of the cycle before
     bool exhausted = false;        // a timed bus answered a wait with a timeout this cycle
+    std::int64_t sync_sent_ns = 0;  // this cycle's SYNC write: the wake-up, or a timed bus's time then
   };
   // A table entry: an index into drives_, or one of these.
   using Route = std::uint16_t;
@@ -155,6 +167,9 @@ class FeedbackCollector {
   [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
   [[nodiscard]] std::int64_t fresh_from_ns(std::size_t bus) const noexcept;
+  // The feedback deadline on `bus`: `deadline_ns` (counted from the wake-up), as late as its
+  // SYNC went out after the wake-up (BusPort::timed_bus).
+  [[nodiscard]] std::int64_t bus_deadline_ns(std::size_t bus, std::int64_t deadline_ns) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
   void count_held_cycles() noexcept;
   void on_own_frame(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
