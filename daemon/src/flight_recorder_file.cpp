@@ -1,6 +1,7 @@
 #include "teleop/daemon/flight_recorder_file.hpp"
 
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <ctime>
@@ -27,10 +28,10 @@ void append_joints(std::string& out, const FlightRow::Joints<double>& v, int joi
   }
 }
 
-// A drive's value by joint, empty where that side has no drive here.
+// A drive's value by joint, empty where that side has no drive here or the drive sent none (NaN).
 void append_drives(std::string& out, const FlightRow::Joints<double>& v, int axes, int joints) {
   for (int j = 0; j < joints; ++j) {
-    if (j < axes) append_csv_number(out, v[static_cast<std::size_t>(j)]);
+    if (j < axes && std::isfinite(v[static_cast<std::size_t>(j)])) append_csv_number(out, v[static_cast<std::size_t>(j)]);
     out += ',';
   }
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "teleop/daemon/cycle_sample.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
@@ -430,8 +431,11 @@ void Teleoperation::record_flight(std::int64_t wake) noexcept {
     const auto j = static_cast<std::size_t>(axis.joint);
     ++(axis.master ? r.master_axes : r.slave_axes);
     r.held_cycles[a] = feedback_.held_cycles(a);
+    // Torque actual comes with TPDO2, which a drive whose velocity nobody reads does not send
+    // (config::sends_tpdo2): none this cycle is NaN (an empty cell), not a torque of 0.
+    const auto& feedback = axis.client.cyclic().feedback();
     (axis.master ? r.master_torque_actual : r.slave_torque_actual)[j] =
-        axis.io.torque(axis.client.cyclic().feedback().torque_per_mille);
+        feedback.motion_fresh ? axis.io.torque(feedback.torque_per_mille) : std::numeric_limits<double>::quiet_NaN();
   }
   r.force_held_cycles = force_sensor_ ? feedback_.force_held_cycles() : 0;
   const control::EnergyBookkeeping& e = active_->energy();

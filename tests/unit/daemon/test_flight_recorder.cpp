@@ -2,8 +2,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -144,6 +146,32 @@ TEST(FlightRecorderFile, SeveralJointsAndAMissingSideKeepEveryRowAsWideAsItsColu
     }
   }
   EXPECT_EQ(values.back(), "") << "peer lost names no axis";
+}
+
+// A drive that sends no TPDO2 (its velocity read by nobody, the mapping written) reports no torque
+// actual: its cell is empty, not a torque of 0; the other side's, which came, is written.
+TEST(FlightRecorderFile, ATorqueActualThatDidNotComeIsAnEmptyCell) {
+  FlightRecorder r(2);
+  FlightRow* row = r.begin_row();
+  row->cycle = 1;
+  row->joints = 1;
+  row->master_axes = row->slave_axes = 1;
+  row->master_torque_actual[0] = std::numeric_limits<double>::quiet_NaN();
+  row->slave_torque_actual[0] = 0.25;
+  row->cause = StopCause::operator_stop;
+  r.commit();
+  const std::string columns = last_stop_columns(1);
+  const auto names = fields(columns.substr(0, columns.size() - 1));
+  const std::string text = last_stop_row(r.rows()[0], 1, 0);
+  const auto values = fields(text.substr(0, text.size() - 1));
+  ASSERT_EQ(names.size(), values.size());
+  const auto value_of = [&](const std::string& name) {
+    const auto at = std::find(names.begin(), names.end(), name);
+    EXPECT_NE(at, names.end()) << name;
+    return at == names.end() ? std::string("(no column)") : values[static_cast<std::size_t>(at - names.begin())];
+  };
+  EXPECT_EQ(value_of("master_force_actual_N"), "");
+  EXPECT_EQ(value_of("slave_force_actual_N"), "0.25");
 }
 
 // The writer puts a cause's text in its column unquoted: every cause's text must keep the row

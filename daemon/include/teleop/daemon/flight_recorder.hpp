@@ -42,7 +42,7 @@ struct FlightRow {
   double tank = 0.0, reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;
   Joints<double> master_booked{}, slave_booked{};
   // Torques (SI): commanded this cycle (what its RPDOs carry; zero in a stop), and the drives'
-  // torque actual (0x6077) as their feedback of this cycle reported it.
+  // torque actual (0x6077) as their feedback of this cycle reported it (NaN: no TPDO2 this cycle).
   Joints<double> master_torque{}, slave_torque{}, master_torque_actual{}, slave_torque_actual{};
   // The safety supervisor's facts: per axis, drive down and an EMCY that is not a warning; another
   // master's frames since running began; whether the controller stepped, and finite.

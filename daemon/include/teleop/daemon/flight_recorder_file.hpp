@@ -15,7 +15,8 @@
 //   master_held_cycles, slave_held_cycles, force_held_cycles: cycles each feedback has been
 //     missing (0 = fresh); empty for a side whose drives are not on this teleopd
 //   master_force_N, slave_force_N: commanded; master_force_actual_N, slave_force_actual_N: the
-//     drives' torque actual (0x6077) of this cycle's feedback (empty without a drive here)
+//     drives' torque actual (0x6077) of this cycle's feedback (empty without a drive here, and
+//     where this cycle's TPDO2 did not come: a drive whose velocity nobody reads sends none)
 //   tank_J, reclaimed_J, damper_energy_J, injected_master_J, injected_slave_J (cumulative),
 //     master_booked_J, slave_booked_J (each joint's cumulative actuator work in the books)
 //   master_drive_down, slave_drive_down, master_emcy, slave_emcy (0/1: the supervisor's facts),
