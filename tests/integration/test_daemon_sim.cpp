@@ -7,9 +7,11 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <fstream>
 #include <functional>
 #include <limits>
 #include <memory>
+#include <sstream>
 
 #include "allocation_counter.hpp"
 #include "books_noise.hpp"
@@ -17,6 +19,7 @@
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/calibration_config.hpp"
+#include "teleop/config/can_schedule.hpp"
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/calibration_controller.hpp"
 #include "teleop/control/calibration_fit.hpp"
@@ -56,6 +59,30 @@ config::TeleopdConfig paper_config() {
 }
 
 using teleop::testing::TorqueSteps;
+
+// paper-sim.yaml with every drive's TPDO2 (velocity and torque actual) on the bus, for a test of
+// what TPDO2 carries: the drives keep their own mapping (write_pdo_mapping: false). The Rig's
+// MemoryBus is untimed (every frame arrives at once), so the schedule is analysed for devices that
+// answer at once through no adapter; with the embedded default's 150 +- 50 us the five TPDOs do not
+// fit 1 kHz (test_wire_time.cpp is about the wire's time).
+config::TeleopdConfig paper_config_with_tpdo2() {
+  std::ifstream in(std::string(TELEOP_SOURCE_DIR) + "/config/examples/paper-sim.yaml");
+  std::stringstream s;
+  s << in.rdbuf();
+  std::string text = s.str();
+  const auto replace = [&](const std::string& from, const std::string& to) {
+    const auto at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << "paper-sim.yaml has no " << from;
+    if (at != std::string::npos) text.replace(at, from.size(), to);
+  };
+  replace("  write_pdo_mapping: true", "  write_pdo_mapping: false");
+  replace("bus: {adapter_tx_us: 20, adapter_rx_us: 30, response_us: {mean: 150, jitter: 50}}",
+          "bus: {adapter_tx_us: 0, adapter_rx_us: 0, response_us: {mean: 0, jitter: 0}}");
+  auto c = config::parse_teleopd_config(text, "paper-sim.yaml");
+  c.telemetry.status_socket.clear();
+  EXPECT_TRUE(config::sends_tpdo2(c.devices.slave[0], c.canopen));
+  return c;
+}
 
 // Daemon + emulator on one MemoryBus per configured bus, stepped one period at a time.
 struct Rig {
@@ -224,8 +251,26 @@ void expect_no_energy_created(const Rig& rig, const std::string& what) {
 // The §V figures through CANopen agree with teleop-sim's (no CAN) within the stated tolerance.
 // Differences that remain by design: the CAN path quantizes torques to 1 per mille of the rated
 // torque (10 mN here) and starts after the drives' start-up sequence.
-TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
-  Rig rig(paper_config());
+//
+// The RMS force error is compared as the mean over kSeeds encoder-noise realizations, each side's
+// own: one realization's figure spreads more than the tolerance (offline, seeds 1-8: 0.101 to
+// 0.133 N; through CAN 0.093 to 0.130 N), and which one a run gets depends on when operation
+// begins, since the emulated encoders draw their noise at every SYNC from power-on. Writing the PDO
+// mapping (15 SDO transfers more, operation 15 ms later) took seed 1 from 0.1017 to 0.1138 N
+// against the offline 0.1014, as 16 harmless extra `sdo:` transfers without the mapping did
+// (0.1145); noise-free, the mapping moves it by 0.5 % (0.1397, 0.1404 N): not the physics.
+constexpr std::uint64_t kSeeds = 8;
+
+struct Section5Run {
+  double rms_force_error_N = 0.0;  // after the first second
+  double dissipated_J = 0.0, reclaimed_J = 0.0, reclaim_excess_J = 0.0, tank_min_J = 0.0, plant_time_s = 0.0;
+  std::uint64_t missed_feedback = 0;
+  RunState state = RunState::starting;
+  std::string stop_message;
+};
+
+Section5Run section5_over_can(std::uint64_t seed) {
+  Rig rig(paper_config(), seed);
   rig.start();
   const double t0 = rig.emulator->plant().time();
   const long cycles = std::lround(20.0 / rig.config.controller.period_s);
@@ -242,34 +287,61 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
       settle_cycles = rig.teleop->totals().running_cycles;
     }
   }
-  ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
-  EXPECT_EQ(rig.teleop->totals().missed_feedback, 0u);
-
-  double offline_sq = 0.0;
-  long offline_n = 0;
-  const auto offline = sim::run_closed_loop(rig.config.controller, rig.config.plant, 20.0, 1,
-                                            [&](const sim::ClosedLoopSample& s) {
-                                              if (s.time_s < 1.0) return;
-                                              const double error = s.master_torque - s.environment_force;
-                                              offline_sq += error * error;
-                                              ++offline_n;
-                                            });
-  const double offline_rms = std::sqrt(offline_sq / static_cast<double>(offline_n));
+  Section5Run r;
+  r.rms_force_error_N = std::sqrt((rig.teleop->totals().force_error_sq - settle_sq) /
+                                  static_cast<double>(rig.teleop->totals().running_cycles - settle_cycles));
   const auto& e = rig.teleop->controller().energy();
-  const double dissipated = rig.peer->friction_dissipated();
-  const double rms = std::sqrt((rig.teleop->totals().force_error_sq - settle_sq) /
-                               static_cast<double>(rig.teleop->totals().running_cycles - settle_cycles));
-  RecordProperty("dissipated_J", std::to_string(dissipated));
-  RecordProperty("reclaimed_J", std::to_string(e.reclaimed));
-  // Stated tolerance: 5 % on energies, 10 % on the RMS force error; the same hard limits as sec5.
-  EXPECT_NEAR(dissipated, offline.friction_dissipated_J, 0.05 * offline.friction_dissipated_J);
-  EXPECT_NEAR(e.reclaimed, offline.reclaimed_J, 0.05 * offline.reclaimed_J);
+  r.dissipated_J = rig.peer->friction_dissipated();
+  r.reclaimed_J = e.reclaimed;
+  r.reclaim_excess_J = rig.audit->max_reclaim_excess_J();
+  r.tank_min_J = e.tank_min;
+  r.plant_time_s = rig.emulator->plant().time() - t0;
+  r.missed_feedback = rig.teleop->totals().missed_feedback;
+  r.state = rig.teleop->state();
+  r.stop_message = rig.teleop->stop_message();
+  return r;
+}
+
+TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
+  const auto config = paper_config();
+  double rms_sum = 0.0, offline_rms_sum = 0.0;
+  for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
+    const Section5Run run = section5_over_can(seed);
+    ASSERT_EQ(run.state, RunState::running) << "seed " << seed << ": " << run.stop_message;
+    EXPECT_EQ(run.missed_feedback, 0u) << "seed " << seed;
+    double offline_sq = 0.0;
+    long offline_n = 0;
+    const auto offline = sim::run_closed_loop(config.controller, config.plant, 20.0, seed,
+                                              [&](const sim::ClosedLoopSample& s) {
+                                                if (s.time_s < 1.0) return;
+                                                const double error = s.master_torque - s.environment_force;
+                                                offline_sq += error * error;
+                                                ++offline_n;
+                                              });
+    const double offline_rms = std::sqrt(offline_sq / static_cast<double>(offline_n));
+    rms_sum += run.rms_force_error_N;
+    offline_rms_sum += offline_rms;
+    std::printf("seed %llu: RMS force error after 1 s %.4f N (offline %.4f N); dissipated %.4f J (offline %.4f J), "
+                "reclaimed %.4f J (offline %.4f J)\n",
+                static_cast<unsigned long long>(seed), run.rms_force_error_N, offline_rms, run.dissipated_J,
+                offline.friction_dissipated_J, run.reclaimed_J, offline.reclaimed_J);
+    // Stated tolerance: 5 % on energies, 10 % on the RMS force error (below); the same hard limits as sec5.
+    EXPECT_NEAR(run.dissipated_J, offline.friction_dissipated_J, 0.05 * offline.friction_dissipated_J) << "seed " << seed;
+    EXPECT_NEAR(run.reclaimed_J, offline.reclaimed_J, 0.05 * offline.reclaimed_J) << "seed " << seed;
+    EXPECT_GE(run.reclaimed_J / run.dissipated_J, 0.9) << "seed " << seed;
+    EXPECT_LE(run.reclaim_excess_J, 1e-3) << "seed " << seed;
+    EXPECT_GE(run.tank_min_J, 0.0) << "seed " << seed;
+    EXPECT_GT(run.plant_time_s, 19.99) << "seed " << seed;
+    if (seed == 1) {
+      RecordProperty("dissipated_J", std::to_string(run.dissipated_J));
+      RecordProperty("reclaimed_J", std::to_string(run.reclaimed_J));
+    }
+  }
+  const double rms = rms_sum / kSeeds, offline_rms = offline_rms_sum / kSeeds;
   RecordProperty("rms_force_error_after_1s_N", std::to_string(rms));
+  std::printf("mean over %llu seeds: RMS force error after 1 s %.4f N, offline %.4f N\n",
+              static_cast<unsigned long long>(kSeeds), rms, offline_rms);
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
-  EXPECT_GE(e.reclaimed / dissipated, 0.9);
-  EXPECT_LE(rig.audit->max_reclaim_excess_J(), 1e-3);
-  EXPECT_GE(e.tank_min, 0.0);
-  EXPECT_GT(rig.emulator->plant().time() - t0, 19.99);
 }
 
 // The books against the plant's truth: the actuator work the tank booked is the work the plant
@@ -481,7 +553,7 @@ TEST(DaemonOverMemoryBus, TheCycleAllocatesNothingForTheRecorderThroughAStop) {
 // commanded (one period of actuation delay), and each joint's booked work sums to the books.
 // Positive control: paired with the same cycle's command instead, the torques differ.
 TEST(DaemonOverMemoryBus, TheFlightRecordersTorquesAreWhatTheDrivesApplied) {
-  Rig rig(paper_config());
+  Rig rig(paper_config_with_tpdo2());
   rig.start();
   std::vector<std::pair<std::uint64_t, double>> applied;  // cycle, the emulated slave's torque after it
   for (int k = 0; k < 2100; ++k) {  // more than the recorder keeps
@@ -512,6 +584,28 @@ TEST(DaemonOverMemoryBus, TheFlightRecordersTorquesAreWhatTheDrivesApplied) {
   EXPECT_EQ(compared, 1998);
   EXPECT_GT(moving, 500) << "the slave was commanded in most of these cycles";
   EXPECT_GT(same_cycle_differs, 100) << "positive control: the wrong pairing must be told apart";
+}
+
+// paper-sim.yaml itself disables the TPDO2s (no axis reads its drive's velocity): no torque actual
+// comes, and the recorder says so (NaN, an empty cell) instead of a torque of 0.
+TEST(DaemonOverMemoryBus, WithoutTpdo2TheRecorderHasNoTorqueActual) {
+  Rig rig(paper_config());
+  ASSERT_FALSE(config::sends_tpdo2(rig.config.devices.slave[0], rig.config.canopen));
+  rig.start();
+  int applied = 0;  // cycles after which the emulated slave drive applied a torque
+  for (int k = 0; k < 1000; ++k) {
+    rig.step();
+    applied += rig.emulator->slave_torque()[0] != 0.0 ? 1 : 0;
+  }
+  EXPECT_GT(applied, 500) << "the drives applied torques: there was a torque actual to report";
+  rig.teleop->request_safe_stop(StopCause::operator_stop);
+  rig.step();
+  const auto rows = rig.recorder.rows();  // frozen at the stop
+  ASSERT_GT(rows.size(), 1000u);
+  for (std::size_t i = rows.size() - 1000; i < rows.size(); ++i) {
+    EXPECT_TRUE(std::isnan(rows[i].slave_torque_actual[0])) << "cycle " << rows[i].cycle;
+    EXPECT_TRUE(std::isnan(rows[i].master_torque_actual[0])) << "cycle " << rows[i].cycle;
+  }
 }
 
 // Each safety trigger: safe stop with the right cause, torques at the drives zero within 2 cycles
@@ -1075,4 +1169,3 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
 
 }  // namespace
 }  // namespace teleop::daemon
-
