@@ -112,7 +112,19 @@ std::string side_text(config::Role role, const SideOptions& options = {}) {
   s << in.rdbuf();
   std::string text = s.str();
   if (options.drive_deadline_ms > 0) set_every(text, "  drive_deadline_ms:", std::to_string(options.drive_deadline_ms));
-  if (options.use_drive_velocity) set_every(text, "use_drive_velocity:", "true");
+  if (options.use_drive_velocity) {
+    set_every(text, "use_drive_velocity:", "true");
+    // Every drive's TPDO2 is then on the bus, and with the embedded default's 150 +- 50 us answers
+    // the schedule check refuses 1 kHz (an RPDO past the next SYNC). These sides run on an untimed
+    // MemoryBus, where every frame arrives at once (no adapter, no response time): the analysis is
+    // told so. (About the velocity source, not about wire time: test_wire_time.cpp is.)
+    const std::string timing = "bus: {adapter_tx_us: 20, adapter_rx_us: 30, response_us: {mean: 150, jitter: 50}}";
+    const std::size_t at = text.find(timing);
+    EXPECT_NE(at, std::string::npos) << "paper-sim.yaml has no " << timing;
+    if (at != std::string::npos) {
+      text.replace(at, timing.size(), "bus: {adapter_tx_us: 0, adapter_rx_us: 0, response_us: {mean: 0, jitter: 0}}");
+    }
+  }
   if (!options.slave_velocity_noise.empty()) {
     const std::string slave_axis_end = "use_drive_velocity: true, position_offset: 0}";
     const std::size_t at = text.find(slave_axis_end);

@@ -29,6 +29,20 @@ std::string read_text(const std::filesystem::path& file) {
 
 std::string paper_text() { return read_text(kExamples / "paper-sim.yaml"); }
 
+// paper-sim.yaml's emulated devices answering at once, through an adapter without latency: for a
+// test of something other than wire time that puts more frames on the bus than the embedded
+// default's 150 +- 50 us answers fit in 1 kHz (a drive's TPDO2, a faster rate).
+std::string answering_at_once(const std::string& text) {
+  const std::string timing = "bus: {adapter_tx_us: 20, adapter_rx_us: 30, response_us: {mean: 150, jitter: 50}}";
+  const auto at = text.find(timing);
+  EXPECT_NE(at, std::string::npos) << timing;
+  std::string out = text;
+  if (at != std::string::npos) {
+    out.replace(at, timing.size(), "bus: {adapter_tx_us: 0, adapter_rx_us: 0, response_us: {mean: 0, jitter: 0}}");
+  }
+  return out;
+}
+
 // `text` with the first occurrence of `from` replaced (the test fails if there is none).
 std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const auto at = text.find(from);
@@ -158,8 +172,8 @@ TEST(CheckConfigCommand, PrintsTheFiguresOrTheError) {
 
 TEST(Parse, HexCobIdsReachTheDrivesAndTheSensor) {
   const TeleopdConfig c = parse_teleopd_config(
-      replaced(paper_text(), "  write_pdo_mapping: false\n",
-               "  write_pdo_mapping: false\n  cob_ids: {tpdo1: 0x190, rpdo1: 0X210, heartbeat: 1792}\n"),
+      replaced(paper_text(), "\n  write_pdo_mapping: ",
+               "\n  cob_ids: {tpdo1: 0x190, rpdo1: 0X210, heartbeat: 1792}\n  write_pdo_mapping: "),
       "t.yaml");
   EXPECT_EQ(c.canopen.cob_ids.tpdo_base[0], 0x190);
   EXPECT_EQ(c.canopen.cob_ids.rpdo_base[0], 0x210);
@@ -190,13 +204,17 @@ TEST(Parse, TheFeedbackDeadlineDefaultFitsAFastRate) {
   text = replaced(text, "max_load: 0.9", "bitrate: 1000000, max_load: 1.0");
   text = replaced(text, "bitrate: 1000000, ", "");
   text = replaced(text, "velocity:\n  cutoff_hz: 20", "velocity:\n  cutoff_hz: 20");
-  // 800 bits at 4 kHz do not fit 1 Mbit/s; one emulated drive per side still needs its own bus.
+  // 570 bits at 4 kHz do not fit 1 Mbit/s; one emulated drive per side still needs its own bus.
   EXPECT_NE(error_of(text).find("over the 100 % limit"), std::string::npos) << error_of(text);
   text = replaced(text, "rate_hz: 4000", "rate_hz: 1250");
+  // The emulator's 150 +- 50 us answers do not fit 800 us (its RPDOs 160 us past the next SYNC):
+  // at this rate the devices must answer at once (the rule is under test, not the emulator's time).
+  text = replaced(text, "response_us: {mean: 150, jitter: 50}", "response_us: {mean: 0, jitter: 0}");
   const TeleopdConfig c = parse_teleopd_config(text, "t.yaml");
-  // Emulated drives answer at once: SYNC 55, two TPDO1 and the force TPDO, 380 us, + 50 us.
+  // The SYNC on the wire within the emulated adapter's 30 us, 55 bits; the two TPDO1 and the
+  // force TPDO at once after it, 115 + 115 + 95 bits: 410 us; + the adapter's 30 us, + 50 us.
   EXPECT_TRUE(c.canopen.feedback_deadline_derived);
-  EXPECT_EQ(c.canopen.feedback_deadline_us, 430U);
+  EXPECT_EQ(c.canopen.feedback_deadline_us, 490U);
 }
 
 TEST(Parse, TheSlowVelocityPathIsOnByDefaultAndOffByTheWord) {
@@ -214,8 +232,11 @@ TEST(Parse, TheSlowVelocityPathIsOnByDefaultAndOffByTheWord) {
 // undeclared, the summary says what is assumed instead; a reload cannot change it.
 TEST(Parse, ADrivesDeclaredVelocityErrorReachesTheController) {
   const std::string slave_end = "use_drive_velocity: false, position_offset: 0}";
+  // The slave's TPDO2 joins the bus: with the emulator's 150 +- 50 us it would not fit 1 kHz (its
+  // RPDOs past the next SYNC); this test is about the declaration, so the devices answer at once.
+  const std::string paper = answering_at_once(paper_text());
   const TeleopdConfig declared = parse_teleopd_config(
-      replaced(paper_text(), slave_end,
+      replaced(paper, slave_end,
                "use_drive_velocity: true, velocity_noise_sigma: 2.0e-4, velocity_lag_ms: 1.5, position_offset: 0}"),
       "p.yaml");
   const control::DriveVelocityNoise& d = declared.controller.slave_drive_velocity[0];
@@ -225,7 +246,7 @@ TEST(Parse, ADrivesDeclaredVelocityErrorReachesTheController) {
   EXPECT_NE(describe(declared).find("its noise sigma <= 0.0002, lag <= 1.5 ms (declared)"), std::string::npos)
       << describe(declared);
   const TeleopdConfig undeclared = parse_teleopd_config(
-      replaced(paper_text(), slave_end, "use_drive_velocity: true, position_offset: 0}"), "p.yaml");
+      replaced(paper, slave_end, "use_drive_velocity: true, position_offset: 0}"), "p.yaml");
   EXPECT_FALSE(undeclared.controller.slave_drive_velocity[0].declared);
   EXPECT_NE(describe(undeclared).find("its error taken as the worst estimate's"), std::string::npos);
   EXPECT_EQ(control::fixed_parameter_changes(undeclared.controller, declared.controller),
@@ -251,8 +272,11 @@ TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
   EXPECT_DOUBLE_EQ(s.scale[1], -0.002);
   EXPECT_DOUBLE_EQ(s.offset[0], 0.5);
   const drivers::BusLoadInput in = bus_load_input(c, c.bus("sim1"));
-  ASSERT_EQ(in.frames.size(), 5U);
-  EXPECT_EQ(in.frames[4].data_bytes, 4U);  // two i16 axes in one TPDO
+  // SYNC, the two drives' TPDO1 and RPDO1 (no TPDO2: the mapping is written and neither reads its
+  // drive's velocity), the force TPDO.
+  ASSERT_EQ(in.frames.size(), 4U);
+  EXPECT_STREQ(in.frames[3].label, "force TPDO");
+  EXPECT_EQ(in.frames[3].data_bytes, 4U);  // two i16 axes in one TPDO
 }
 
 // A force sensor alone on its own bus, three i16 axes in one 6-byte TPDO: the summary names it as
