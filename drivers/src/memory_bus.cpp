@@ -103,6 +103,10 @@ void MemoryBus::set_time_ns(std::int64_t now_ns) noexcept {
 
 MemoryBus::~MemoryBus() = default;
 
+void MemoryBus::clear_sync_to_end_max() noexcept {
+  std::fill(sync_to_end_max_ns_.begin(), sync_to_end_max_ns_.end(), std::int64_t{-1});
+}
+
 MemoryBus::Endpoint& MemoryBus::add_endpoint(const MemoryEndpointOptions& options) {
   endpoints_.push_back(std::make_unique<Endpoint>(EndpointKey{}, *this, options));
   return *endpoints_.back();

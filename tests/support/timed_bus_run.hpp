@@ -40,7 +40,13 @@ struct TimedBusRun {
   daemon::StopCause stop_cause = daemon::StopCause::none;
 };
 
-inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint64_t cycles, std::uint64_t seed = 1) {
+// What max_sync_to_end_us covers: the whole run, or its cyclic operation only (from the first
+// cycle in operation: the start-up's SDO transfers and NMT commands, which a response-time
+// analysis of the cyclic frames leaves out, are then not in it).
+enum class Measured { whole_run, from_running };
+
+inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint64_t cycles, std::uint64_t seed = 1,
+                                 Measured measured = Measured::whole_run) {
   VirtualClock clock;  // the buses' shared time: the cycle's feedback waits move it
   std::vector<daemon::SimBus> buses;
   std::vector<daemon::BusPort> ports;
@@ -72,6 +78,9 @@ inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint6
     teleop.cycle(clock.now);
     if (running_before) allocations += scope.count();
     const std::uint64_t running = teleop.totals().running_cycles;
+    if (measured == Measured::from_running && running_seen == 0 && running > 0) {
+      for (daemon::SimBus& b : buses) b.bus->clear_sync_to_end_max();  // measured from the next cycle on
+    }
     audit.observe(emulator.plant(), teleop.energy(), running != running_seen);
     running_seen = running;
     scheduled += period;

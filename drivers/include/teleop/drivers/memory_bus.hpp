@@ -144,6 +144,9 @@ class MemoryBus {
   [[nodiscard]] std::int64_t sync_to_end_max_ns(std::uint32_t id) const noexcept {
     return id < sync_to_end_max_ns_.size() ? sync_to_end_max_ns_[id] : -1;
   }
+  // Timed: forgets those longest times, so that the next ones measure one phase of a run (its
+  // cyclic operation, without the start-up's SDO transfers). Allocates nothing.
+  void clear_sync_to_end_max() noexcept;
 
   // ---- Fault injection. Faults apply to frames that pass the fault filter (all by default);
   // ---- frames that do not pass still consume their three draws.
