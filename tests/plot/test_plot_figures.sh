@@ -49,9 +49,11 @@ run plot     "$python" "$script" --fig4 "$work/fig4" --sec5 "$work/none" "$work/
 run calibration "$python" "$script" --calibration "$(dirname "$0")/calibration_table1.json" --out "$work/png"
 
 # teleopd's flight recorder: §V with a tight position-error limit stops by itself within a second
-# (real time), writing last-stop.csv beside the summary.
-sed 's/^  max_position_error: .*/  max_position_error: 0.1/' "$paper_sim" >"$work/stop.yaml"
-grep -q '^  max_position_error: 0.1$' "$work/stop.yaml" || die "paper-sim.yaml has no safety.max_position_error to set"
+# (real time), writing last-stop.csv beside the summary. The start's transient peaks at about 0.10 m
+# (virtual time: 0.102 m with the mapping written, 0.107 m before, when 0.1 was the limit and the
+# stop came by 7 mm): at 0.05 m it stops within 0.3 s whatever the start's length.
+sed 's/^  max_position_error: .*/  max_position_error: 0.05/' "$paper_sim" >"$work/stop.yaml"
+grep -q '^  max_position_error: 0.05$' "$work/stop.yaml" || die "paper-sim.yaml has no safety.max_position_error to set"
 mkdir -p "$work/run"
 "$teleopd" --config "$work/stop.yaml" --duration 3 --summary "$work/run/summary.json" --no-status-line \
   >"$work/teleopd.log" 2>&1  # exit status 1: the run ended in a safe stop
