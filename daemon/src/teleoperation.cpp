@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "teleop/daemon/cycle_sample.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
@@ -63,8 +64,10 @@ void Teleoperation::send_drive_frames(std::int64_t now) noexcept {
 }
 
 void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
-  for (auto& axis : axes_) {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    auto& axis = axes_[i];
     if (axis->client.step() != DriveStep::operation_enabled || axis->client.busy()) continue;
+    feedback_.note_command_sent(i);
     const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
     // The controller already realized the torque (step and limit): this conversion is exact.
     const auto command = axis->io.torque_command(torque);
@@ -191,6 +194,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
     auto& m = measurements_;
     auto& side = axis.master ? m.master : m.slave;
     side.held[static_cast<std::size_t>(axis.joint)] = sample.held_cycles > 0;
+    side.command_late[static_cast<std::size_t>(axis.joint)] = feedback_.command_late(i);
     side.drive_velocity[static_cast<std::size_t>(axis.joint)] = sample.drive_velocity;
     (axis.master ? m.master_position : m.slave_position)[axis.joint] = sample.position;
     (axis.master ? m.master_velocity : m.slave_velocity)[axis.joint] = sample.velocity;
@@ -427,8 +431,11 @@ void Teleoperation::record_flight(std::int64_t wake) noexcept {
     const auto j = static_cast<std::size_t>(axis.joint);
     ++(axis.master ? r.master_axes : r.slave_axes);
     r.held_cycles[a] = feedback_.held_cycles(a);
+    // Torque actual comes with TPDO2, which a drive whose velocity nobody reads does not send
+    // (config::sends_tpdo2): none this cycle is NaN (an empty cell), not a torque of 0.
+    const auto& feedback = axis.client.cyclic().feedback();
     (axis.master ? r.master_torque_actual : r.slave_torque_actual)[j] =
-        axis.io.torque(axis.client.cyclic().feedback().torque_per_mille);
+        feedback.motion_fresh ? axis.io.torque(feedback.torque_per_mille) : std::numeric_limits<double>::quiet_NaN();
   }
   r.force_held_cycles = force_sensor_ ? feedback_.force_held_cycles() : 0;
   const control::EnergyBookkeeping& e = active_->energy();

@@ -28,7 +28,6 @@ struct CanopenConfig;
 // What the analysis assumes where the file declares nothing, and what it adds.
 namespace schedule_default {
 inline constexpr double response_us = 300.0;          // SYNC to TPDO of a real drive or sensor (vendors: 100-300 us)
-inline constexpr double sim_response_us = 0.0;        // the in-process emulator answers in the poll of the SYNC
 inline constexpr double adapter_latency_us = 20.0;    // a real interface (PCIe/on-board; USB adapters take far more)
 inline constexpr double compute_us = 50.0;            // feedback deadline to RPDOs written (docs/measurements.md: p99 12 us)
 inline constexpr double deadline_margin_us = 50.0;    // derived deadline = latest feedback + this (receive path)

@@ -15,12 +15,17 @@
 #include <string>
 #include <vector>
 
+#include "teleop/daemon/bus_timeline.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/canopen/node_ids.hpp"
 #include "teleop/drivers/cia402/drive.hpp"
 #include "teleop/drivers/force_sensor.hpp"
+
+namespace teleop::drivers {
+class MemoryBus;
+}
 
 namespace teleop::daemon {
 
@@ -31,6 +36,18 @@ struct BusPort {
   // True for the MemoryBus: nothing arrives while the cycle waits (the emulator runs only when
   // polled), so the cycle stops collecting as soon as the queue is empty.
   bool frames_arrive_only_when_polled = false;
+  // The timed MemoryBus: receive(out, deadline) returns at once, and a timeout means nothing
+  // more arrives before the deadline (memory_bus.hpp), so the collector waits on it too.
+  bool wire_timed = false;
+  // Our own frames come back once they left the wire (ReceivedFrame::own): the bus tells whether
+  // an RPDO went out before the next SYNC. Without it an RPDO is taken to have been on time.
+  bool echoes_own_frames = false;
+  // The timed MemoryBus behind `bus`, whose time the cycle's SYNC is sent at (sim_bus.hpp). In
+  // real time that time can be ahead of the thread's clock: the collector's waits on it take no
+  // wall-clock time, so a cycle that woke early by the bus's time has its SYNC go out when the
+  // cycle before ended on the wire, as a real bus's thread could not have written it sooner. The
+  // feedback deadline then counts from that SYNC, not from the wake-up. Null: any other bus.
+  const drivers::MemoryBus* timed_bus = nullptr;
 };
 
 class Clock {
@@ -51,6 +68,7 @@ struct FrameCounts {
   // not send (a bus never hands a sender its own frames back: SocketCAN's CAN_RAW_RECV_OWN_MSGS
   // is off, the MemoryBus does not echo).
   std::uint64_t foreign = 0;
+  std::uint64_t own = 0;  // our own frames echoed back (BusPort::echoes_own_frames)
 };
 
 class FeedbackCollector {
@@ -76,7 +94,8 @@ class FeedbackCollector {
   void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
   void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
 
-  // Right after SYNC went out on every bus: older frames are stale from now on.
+  // Right after SYNC went out on every bus (`sync_ns`: when the cycle wrote it, its wake-up):
+  // older frames are stale from now on.
   void begin_cycle(std::int64_t sync_ns) noexcept;
   // Receives and dispatches until every sample is fresh or the deadline passed; then counts, per
   // sample, the cycles it has been missing.
@@ -100,6 +119,15 @@ class FeedbackCollector {
   // This cycle's waits on a bus for feedback (stall_account.hpp): the time spent in them up to
   // the deadline (intended), and past it (the kernel woke the cycle late: the host's).
   [[nodiscard]] std::int64_t waited_ns() const noexcept { return waited_ns_; }
+  // The cycle sent `axis`'s RPDO1 now (after collect()).
+  void note_command_sent(std::size_t axis) noexcept;
+  // After collect(): the RPDO1 sent to `axis` last cycle is not known to have reached the wire
+  // before this cycle's SYNC (its echo came after the SYNC's, or the SYNC's has not come): the
+  // drive may still apply the torque before it (docs/design.md "The timed bus"). Always false on a
+  // bus without echoes.
+  [[nodiscard]] bool command_late(std::size_t axis) const noexcept { return drives_[axis].command_late; }
+  // Per bus (BusPort order): the measured timeline (bus_timeline.hpp). Filled on buses with echoes.
+  [[nodiscard]] const std::vector<BusTimeline>& timelines() const noexcept { return timelines_; }
   [[nodiscard]] std::int64_t waited_late_ns() const noexcept { return waited_late_ns_; }
 
  private:
@@ -107,6 +135,20 @@ class FeedbackCollector {
     drivers::cia402::DriveClient* client;
     std::size_t bus;
     bool use_drive_velocity;  // its TPDO2 (velocity actual) must be fresh too
+    std::uint16_t rpdos_in_flight = 0;  // sent, echo not yet seen
+    bool sent_this_cycle = false, sent_last_cycle = false;
+    bool missed_sync = false;  // an RPDO was in flight when this cycle's SYNC echo came
+    bool command_late = false;
+  };
+  // Per bus, for the late rule and the timeline.
+  struct Wire {
+    bool sync_seen = false;        // this cycle's SYNC echo
+    std::int64_t sync_echo_ns = 0;
+    std::int64_t last_rpdo_end_ns = -1;  // the last RPDO echo of the cycle before
+    std::uint32_t rpdos_sent = 0, rpdos_sent_last = 0;
+    std::int64_t last_feedback_ns = -1;  // of the cycle before
+    bool exhausted = false;        // a timed bus answered a wait with a timeout this cycle
+    std::int64_t sync_sent_ns = 0;  // this cycle's SYNC write: the wake-up, or a timed bus's time then
   };
   // A table entry: an index into drives_, or one of these.
   using Route = std::uint16_t;
@@ -124,8 +166,14 @@ class FeedbackCollector {
   void check_claims(std::size_t bus, std::span<const drivers::canopen::CobClaim> claims, Route replaced) const;
   [[nodiscard]] std::string route_name(Route route) const;
   [[nodiscard]] bool bus_complete(std::size_t bus) const noexcept;
+  [[nodiscard]] std::int64_t fresh_from_ns(std::size_t bus) const noexcept;
+  // The feedback deadline on `bus`: `deadline_ns` (counted from the wake-up), as late as its
+  // SYNC went out after the wake-up (BusPort::timed_bus).
+  [[nodiscard]] std::int64_t bus_deadline_ns(std::size_t bus, std::int64_t deadline_ns) const noexcept;
   void dispatch(std::size_t bus, const drivers::ReceivedFrame& rx, Events& events) noexcept;
   void count_held_cycles() noexcept;
+  void on_own_frame(std::size_t bus, const drivers::ReceivedFrame& rx) noexcept;
+  void close_cycle_timeline() noexcept;
 
   std::span<const BusPort> buses_;
   drivers::canopen::CobIds cob_ids_;
@@ -144,6 +192,8 @@ class FeedbackCollector {
   std::int64_t waited_ns_ = 0, waited_late_ns_ = 0;
   FrameCounts counts_;
   std::array<drivers::ReceivedFrame, 32> batch_{};
+  std::vector<Wire> wires_;
+  std::vector<BusTimeline> timelines_;
 };
 
 }  // namespace teleop::daemon
