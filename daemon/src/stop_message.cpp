@@ -1,6 +1,15 @@
 #include "teleop/daemon/stop_message.hpp"
 
 namespace teleop::daemon {
+namespace {
+
+std::string no_fresh_feedback(const StopContext& context) {
+  return ": no feedback within the feedback deadline (" + std::to_string(context.feedback_deadline_us) +
+         " us after the SYNC) in any cycle: silent, or answering later than that (check its response_us and "
+         "canopen.feedback_deadline_us against --check-config's timeline)";
+}
+
+}  // namespace
 
 std::string format_stop_message(const StopRecord& r, const StopContext& context) {
   if (r.cause == StopCause::none) return {};
@@ -13,6 +22,9 @@ std::string format_stop_message(const StopRecord& r, const StopContext& context)
       message += ": " + drivers::cia402::DriveClient::describe_failure(context.drive->config(), r.failure);
     }
     if (r.emcy) message += ": " + drivers::canopen::describe(*r.emcy);
+    if (r.no_fresh_feedback) message += no_fresh_feedback(context);
+  } else if (r.no_fresh_feedback) {
+    message += ": force sensor" + no_fresh_feedback(context);
   } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && context.force_sensor)) {
     message += ": force sensor silent";
   } else if (r.cause == StopCause::peer_lost) {

@@ -30,6 +30,7 @@ void Teleoperation::publish_stop_record() noexcept {
     if (record.drive_failure) record.failure = client.failure();
     record.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
     record.peer_silence_ns = peer_silence_ns_;
+    record.no_fresh_feedback = cause_no_fresh_feedback_;
   });
 }
 
@@ -141,7 +142,14 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
   } else if (now >= startup_deadline_ns_) {
-    enter_safe_stop(StopCause::startup_timeout, progress.pending, now);
+    int axis = progress.pending;
+    if (axis < 0) {  // every drive enabled: it is the feedback that never came in time
+      cause_no_fresh_feedback_ = true;
+      for (std::size_t i = 0; i < axes_.size() && axis < 0; ++i) {
+        if (!feedback_.drive_fresh(i)) axis = static_cast<int>(i);
+      }
+    }
+    enter_safe_stop(StopCause::startup_timeout, axis, now);
   }
 }
 
@@ -314,6 +322,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     fleet_.begin_enable(wake);
     cause_.store(StopCause::none, std::memory_order_release);
     cause_axis_ = -1;
+    cause_no_fresh_feedback_ = false;
     publish_stop_record();
     startup_deadline_ns_ = wake + fleet_.startup_budget_ns();
     state_.store(RunState::starting, std::memory_order_release);

@@ -78,7 +78,9 @@ const cia402::DriveClient& Teleoperation::drive(bool master, int joint) const no
 
 std::string Teleoperation::stop_message() const {
   const StopRecord r = stop_record_.read();
-  StopContext context{.force_sensor = force_sensor_.has_value(), .peer_timeout_ns = params_.peer_timeout_ns,
+  StopContext context{.force_sensor = force_sensor_.has_value(),
+                      .feedback_deadline_us = params_.canopen.feedback_deadline_us,
+                      .peer_timeout_ns = params_.peer_timeout_ns,
                       .peer_refusal = std::nullopt};
   if (r.axis >= 0) {
     const auto& axis = *axes_[static_cast<std::size_t>(r.axis)];  // immutable identity

@@ -923,6 +923,9 @@ TEST(DaemonOverMemoryBus, ASilentForceSensorTimesTheStartupOut) {
   rig.run_until([&] { return rig.teleop->state() == RunState::safe_stop; }, 60'000);
   ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
   EXPECT_EQ(rig.teleop->stop_cause(), StopCause::startup_timeout) << rig.teleop->stop_message();
+  EXPECT_NE(rig.teleop->stop_message().find("in time: force sensor: no feedback within the feedback deadline"),
+            std::string::npos)
+      << rig.teleop->stop_message();
   for (int k = 0; k < 10; ++k) rig.step();
   rig.expect_recorder_ends_at_the_stop(StopCause::startup_timeout, "startup_timeout");
   const auto rows = rig.recorder.rows();

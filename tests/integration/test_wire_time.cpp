@@ -260,3 +260,85 @@ TEST(TimedBus, WithoutJitterTheAnalysisIsWithinTenPercentOfTheSimulation) {
 
 }  // namespace
 }  // namespace teleop::daemon
+
+namespace teleop::daemon {
+namespace {
+
+// lab-2dof.yaml as teleopd reads it (its drives declare response_us [100, 200]: the analysis
+// derives a 710 us deadline), played by emulated devices that answer `mean` +- `jitter` us after
+// the SYNC, behind a host adapter of 20 us each way (the schedule's default adapter latency).
+config::TeleopdConfig lab_config_answering(double mean_us, double jitter_us) {
+  auto c = config::load_teleopd_config(std::string(TELEOP_SOURCE_DIR) + "/config/examples/lab-2dof.yaml");
+  c.telemetry.status_socket.clear();
+  c.sim_bus.adapter_tx_us = 20.0;
+  c.sim_bus.adapter_rx_us = 20.0;
+  c.sim_bus.response = {.mean_us = mean_us, .jitter_us = jitter_us};
+  return c;
+}
+
+constexpr std::uint64_t kLabCycles = 20'000;  // 20 s of §V's motion, lab-2dof's duration
+
+// Issue 22's case: drives that answer 150 +- 50 us after the SYNC. With the deadline derived from
+// the schedule (710 us) every cycle's feedback is in time; with the old fixed 500 us, can1's last
+// TPDO (two drives and the force sensor, by arbitration after ~420 us of frames) is late in nearly
+// every cycle, held, and the run safe-stops after max_missed_cycles. The same drives, the same
+// plant: only the deadline differs.
+TEST(TimedBus, LabTwoDofAtOneFiftyMicrosecondsHoldsFeedbackOnlyWithTheDerivedDeadline) {
+  const auto derived = lab_config_answering(150.0, 50.0);
+  ASSERT_TRUE(derived.canopen.feedback_deadline_derived);
+  ASSERT_EQ(derived.canopen.feedback_deadline_us, 710U);
+  const auto run = testing::run_timed_bus(derived, kLabCycles);
+  EXPECT_EQ(run.stop_cause, StopCause::none);
+  EXPECT_GT(run.running_cycles, kLabCycles - 100);
+  EXPECT_EQ(run.missed_feedback, 0U);
+  EXPECT_LE(run.energy_created_J, 0.0);
+  ASSERT_EQ(run.timelines.size(), 2U);
+  EXPECT_LT(run.timelines[1].sync_to_feedback.max_us(), 710.0);
+  EXPECT_GT(run.timelines[1].sync_to_feedback.max_us(), 500.0) << "the case under test: past the old deadline";
+
+  auto fixed = derived;  // the old default
+  fixed.canopen.feedback_deadline_us = 500;
+  fixed.canopen.feedback_deadline_derived = false;
+  const auto old = testing::run_timed_bus(fixed, kLabCycles);
+  // Start-up waits for one cycle whose feedback is all in time: there is none, so it times out,
+  // naming the drive whose TPDO came too late (can1's second drive, node 4, behind node 3's).
+  EXPECT_EQ(old.stop_cause, StopCause::startup_timeout);
+  EXPECT_EQ(old.running_cycles, 0U);
+  EXPECT_EQ(old.stop_message,
+            "start-up did not complete in time: slave axis 1: no feedback within the feedback deadline (500 us after "
+            "the SYNC) in any cycle: silent, or answering later than that (check its response_us and "
+            "canopen.feedback_deadline_us against --check-config's timeline)");
+  EXPECT_LE(old.energy_created_J, 0.0);
+}
+
+// Drives at the vendors' upper figure, 300 us: declared so, lab-2dof is refused by --check-config
+// (its RPDOs could end 70 us past the next SYNC: CanScheduleConfig.
+// LabTwoDofWithThreeHundredMicrosecondDrivesIsRefusedByItsRpdos). Drives that take 300 us without
+// jitter leave the RPDOs in time when the cycle computes at once, as here in virtual time; then the
+// analysis's derived deadline (810 us) holds every cycle's feedback and the old 500 us holds none.
+TEST(TimedBus, LabTwoDofAtThreeHundredMicrosecondsHoldsFeedbackOnlyWithTheDerivedDeadline) {
+  auto c = lab_config_answering(300.0, 0.0);
+  for (auto* side : {&c.devices.master, &c.devices.slave}) {
+    for (auto& a : *side) a.response = {.best_us = 0, .worst_us = 300, .declared = true};
+  }
+  c.devices.force_sensor->response = {.best_us = 0, .worst_us = 300, .declared = true};
+  const config::CanScheduleReport report = config::analyse_schedule(c, true);
+  ASSERT_EQ(report.derived_deadline_ns, 810'000);
+  c.canopen.feedback_deadline_us = 810;
+  const auto run = testing::run_timed_bus(c, kLabCycles);
+  EXPECT_EQ(run.stop_cause, StopCause::none);
+  EXPECT_GT(run.running_cycles, kLabCycles - 100);
+  EXPECT_EQ(run.missed_feedback, 0U);
+  EXPECT_LE(run.energy_created_J, 0.0);
+  EXPECT_EQ(run.late_rpdos_plant, 0U);
+
+  c.canopen.feedback_deadline_us = 500;
+  const auto old = testing::run_timed_bus(c, kLabCycles);
+  EXPECT_EQ(old.stop_cause, StopCause::startup_timeout);
+  EXPECT_EQ(old.running_cycles, 0U) << "no cycle's feedback makes 500 us";
+  EXPECT_NE(old.stop_message.find("no feedback within the feedback deadline (500 us"), std::string::npos)
+      << old.stop_message;
+}
+
+}  // namespace
+}  // namespace teleop::daemon

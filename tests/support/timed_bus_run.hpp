@@ -38,6 +38,7 @@ struct TimedBusRun {
   std::uint64_t allocations_while_running = 0;
   std::uint64_t missed_feedback = 0;
   daemon::StopCause stop_cause = daemon::StopCause::none;
+  std::string stop_message;
 };
 
 // What max_sync_to_end_us covers: the whole run, or its cyclic operation only (from the first
@@ -102,6 +103,7 @@ inline TimedBusRun run_timed_bus(const config::TeleopdConfig& config, std::uint6
   r.allocations_while_running = allocations;
   r.missed_feedback = teleop.totals().missed_feedback;
   r.stop_cause = teleop.stop_cause();
+  r.stop_message = teleop.stop_message();
   return r;
 }
 

@@ -18,6 +18,9 @@ struct StopRecord {
   drivers::cia402::Failure failure;
   std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
   std::int64_t peer_silence_ns = 0;            // peer_lost: how long the peer had been silent
+  // startup_timeout with every drive enabled: the feedback of `axis` (or, with axis -1, the force
+  // sensor's) never came within the feedback deadline. Silent and late look the same here.
+  bool no_fresh_feedback = false;
 };
 
 // What the text names besides the record.
@@ -27,6 +30,7 @@ struct StopContext {
   int joint = 0;
   const drivers::cia402::DriveClient* drive = nullptr;
   bool force_sensor = false;
+  std::uint32_t feedback_deadline_us = 0;     // canopen.feedback_deadline_us, as the cycle uses it
   std::int64_t peer_timeout_ns = 0;           // network.timeout_ms
   std::optional<std::string> peer_refusal;    // peer_refused: the link's last refusal, if there is a link
 };

@@ -286,6 +286,7 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<StopCause> cause_{StopCause::none};
   std::atomic<bool> reached_running_{false};
   int cause_axis_ = -1;  // which axis caused the stop, -1 = none in particular (cycle thread only)
+  bool cause_no_fresh_feedback_ = false;  // a start-up timeout by feedback never in time (cycle thread only)
   std::atomic<StopCause> requested_stop_{StopCause::none};
   std::atomic<bool> enable_requested_{false};
   std::atomic<bool> shutdown_requested_{false};
