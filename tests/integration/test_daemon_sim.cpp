@@ -264,13 +264,14 @@ constexpr std::uint64_t kSeeds = 8;
 struct Section5Run {
   double rms_force_error_N = 0.0;  // after the first second
   double dissipated_J = 0.0, reclaimed_J = 0.0, reclaim_excess_J = 0.0, tank_min_J = 0.0, plant_time_s = 0.0;
+  double damper_J = 0.0;
   std::uint64_t missed_feedback = 0;
   RunState state = RunState::starting;
   std::string stop_message;
 };
 
-Section5Run section5_over_can(std::uint64_t seed) {
-  Rig rig(paper_config(), seed);
+Section5Run section5_over_can(std::uint64_t seed, const config::TeleopdConfig& config = paper_config()) {
+  Rig rig(config, seed);
   rig.start();
   const double t0 = rig.emulator->plant().time();
   const long cycles = std::lround(20.0 / rig.config.controller.period_s);
@@ -295,6 +296,7 @@ Section5Run section5_over_can(std::uint64_t seed) {
   r.reclaimed_J = e.reclaimed;
   r.reclaim_excess_J = rig.audit->max_reclaim_excess_J();
   r.tank_min_J = e.tank_min;
+  r.damper_J = e.damper_extracted;
   r.plant_time_s = rig.emulator->plant().time() - t0;
   r.missed_feedback = rig.teleop->totals().missed_feedback;
   r.state = rig.teleop->state();
@@ -342,6 +344,50 @@ TEST(DaemonOverMemoryBus, Section5MatchesTheOfflineSimulation) {
   std::printf("mean over %llu seeds: RMS force error after 1 s %.4f N, offline %.4f N\n",
               static_cast<unsigned long long>(kSeeds), rms, offline_rms);
   EXPECT_NEAR(rms, offline_rms, 0.10 * offline_rms);
+}
+
+// The embedded default on the timed bus (wire time at 1 Mbit/s, devices answering 150 +- 50 us,
+// the host adapter's 20/30 us; it writes the PDO mapping, so no TPDO2) against the embedded default
+// before the bus had time (no wire time, devices answering at once, the drives' own mapping), as
+// means over kSeeds encoder-noise realizations: which realization a run meets depends on when
+// operation begins (above), and the timed default begins 15 ms later. Within 5 % each: the drives
+// sample at the SYNC, so feedback in time leaves the physics as it was.
+TEST(DaemonOverMemoryBus, TheTimedBusKeepsTheEmbeddedDefaultsFigures) {
+  const auto timed = paper_config();
+  ASSERT_GT(timed.buses[0].bitrate, 0U);
+  auto instant = timed;
+  for (auto& b : instant.buses) b.bitrate = 0;  // MemoryBus: no wire time
+  instant.sim_bus = {};
+  instant.sim_drives.clear();
+  instant.sim_force_sensor_response.reset();
+  instant.canopen.write_pdo_mapping = false;
+  Section5Run now_sum, before_sum;
+  const auto add = [](Section5Run& sum, const Section5Run& r) {
+    sum.reclaimed_J += r.reclaimed_J;
+    sum.damper_J += r.damper_J;
+    sum.tank_min_J += r.tank_min_J;
+    sum.rms_force_error_N += r.rms_force_error_N;
+    sum.dissipated_J += r.dissipated_J;
+  };
+  for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
+    const Section5Run now = section5_over_can(seed, timed), before = section5_over_can(seed, instant);
+    ASSERT_EQ(now.state, RunState::running) << "seed " << seed << ": " << now.stop_message;
+    ASSERT_EQ(before.state, RunState::running) << "seed " << seed << ": " << before.stop_message;
+    EXPECT_EQ(now.missed_feedback, 0U) << "seed " << seed;
+    add(now_sum, now);
+    add(before_sum, before);
+  }
+  const auto expect_within_5_percent = [](const char* what, double now, double before) {
+    std::printf("mean over %llu seeds, %-22s timed bus %.6f, instant bus %.6f (%+.2f %%)\n",
+                static_cast<unsigned long long>(kSeeds), what, now / kSeeds, before / kSeeds,
+                100.0 * (now - before) / before);
+    EXPECT_NEAR(now, before, 0.05 * before) << what;
+  };
+  expect_within_5_percent("reclaimed (J):", now_sum.reclaimed_J, before_sum.reclaimed_J);
+  expect_within_5_percent("damper (J):", now_sum.damper_J, before_sum.damper_J);
+  expect_within_5_percent("tank min (J):", now_sum.tank_min_J, before_sum.tank_min_J);
+  expect_within_5_percent("force error rms (N):", now_sum.rms_force_error_N, before_sum.rms_force_error_N);
+  expect_within_5_percent("dissipated (J):", now_sum.dissipated_J, before_sum.dissipated_J);
 }
 
 // The books against the plant's truth: the actuator work the tank booked is the work the plant
