@@ -24,6 +24,7 @@ add_library(teleop_cycle
   src/cycle_sample.cpp
   src/feedback_collector.cpp
   src/bus_timeline.cpp
+  src/drive_torque_check.cpp
   src/axis_io.cpp
   src/drive_fleet.cpp
   src/safety_supervisor.cpp

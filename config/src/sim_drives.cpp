@@ -62,7 +62,7 @@ std::vector<SimDriveSettings> read_sim_drives(const Section& root, const Teleopd
       const Section q = e.child("quirks");
       q.allow_only({"warning_toggle", "manufacturer_bits", "target_reached", "internal_limit",
                     "slow_transitions_ms", "fault_at_power_on", "fault_clearable", "remote_clear",
-                    "voltage_missing", "late_boot_ms", "no_cst"});
+                    "voltage_missing", "late_boot_ms", "no_cst", "friction_compensation_per_mille"});
       DriveQuirks& k = d.quirks;
       k.warning_toggle = q.boolean_or("warning_toggle", false);
       k.manufacturer_bits = q.boolean_or("manufacturer_bits", false);
@@ -79,6 +79,8 @@ std::vector<SimDriveSettings> read_sim_drives(const Section& root, const Teleopd
       k.voltage_missing = q.boolean_or("voltage_missing", false);
       k.late_boot_ms = static_cast<std::uint32_t>(q.integer_in_or("late_boot_ms", 0, 60'000, 0));
       k.no_cst = q.boolean_or("no_cst", false);
+      k.friction_compensation_per_mille =
+          static_cast<std::uint16_t>(q.integer_in_or("friction_compensation_per_mille", 0, 1000, 0));
     }
     if (e.has("response_us")) d.response = read_response_time(e);
     drives.push_back(std::move(d));

@@ -386,6 +386,22 @@ std::string bus_timeline_json(const Teleoperation& teleop) {
   return out + "}";
 }
 
+// Per axis whose TPDO2 is on the bus: torque actual against the command in effect (summary
+// key drive_torque_actual; docs/design.md "Torque actual"). Axes without samples are left out.
+std::string drive_torque_json(const Teleoperation& teleop) {
+  std::string out = "[";
+  for (std::size_t i = 0; i < teleop.axis_count(); ++i) {
+    const DriveTorqueCheck& c = teleop.drive_torque_check(i);
+    if (c.samples() == 0) continue;
+    out += std::string(out.size() > 1 ? ", " : "") + "{\"axis\": " + json::quote(teleop.axis_name(i)) +
+           ", \"samples\": " + std::to_string(c.samples()) +
+           ", \"mean_excess_per_mille\": " + json::number(c.mean_excess_per_mille()) +
+           ", \"along_motion_excess_per_mille\": " + json::number(c.along_motion_excess_per_mille()) +
+           ", \"adds_torque\": " + (c.adds_torque() ? "true" : "false") + "}";
+  }
+  return out + "]";
+}
+
 namespace {
 
 bool write_summary(const std::string& path, const Teleoperation& teleop, const TelemetryStats& stats,
@@ -447,6 +463,7 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
       << "  \"feedback_arrival\": " << pct(stats.feedback_arrival) << ",\n"
       << "  \"missed_feedback\": " << t.missed_feedback << ",\n"
       << "  \"bus_timeline\": " << bus_timeline_json(teleop) << ",\n"
+      << "  \"drive_torque_actual\": " << drive_torque_json(teleop) << ",\n"
       << "  \"overruns\": " << t.overruns << ",\n"
       << "  \"longest_overrun_periods\": " << t.longest_overrun << ",\n"
       << "  \"stalls\": {\"host\": " << stalls.host << ", \"teleopd\": " << stalls.teleopd
@@ -736,6 +753,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     RunState last_state = RunState::starting;
     int ticks = 0;
     std::uint64_t emcy_warnings_logged = 0, foreign_logged = 0, drops_logged = 0;
+    std::vector<bool> torque_warned(teleop.axis_count(), false);
     bool calibration_end_asked = false;
     while (!done.load()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -765,6 +783,12 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
         log_warning("EMCY warning (safety.emcy_warnings, no stop): %llu so far, last %s",
                     static_cast<unsigned long long>(n), drivers::canopen::describe(emcy).c_str());
         emcy_warnings_logged = n;
+      }
+      for (std::size_t i = 0; i < torque_warned.size(); ++i) {
+        if (const auto flag = teleop.drive_torque_check(i).flagged(); flag.flagged && !torque_warned[i]) {
+          log_warning("%s", describe(teleop.axis_name(i), flag).c_str());
+          torque_warned[i] = true;
+        }
       }
       last_stop.keep(teleop);  // the recorder froze on a stop: its file, off the cycle
       const std::uint64_t hb = teleop.heartbeat();

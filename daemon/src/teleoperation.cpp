@@ -72,6 +72,7 @@ void Teleoperation::send_torques(std::int64_t now, bool zero) noexcept {
     const double torque = zero ? 0.0 : (axis->master ? commanded_master_ : commanded_slave_)[axis->joint];
     // The controller already realized the torque (step and limit): this conversion is exact.
     const auto command = axis->io.torque_command(torque);
+    axis->sent_per_mille = command.per_mille;
     send(axis->bus, axis->client.cyclic().command_frame(cia402::controlword::enable_operation, command.per_mille), now);
   }
 }
@@ -227,6 +228,7 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
 }
 
 void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noexcept {
+  if (!waiting_for_peer_) check_drive_torques();
   const CycleStep step = active_->step(measurements_);
   if (flight_) record_step_facts(step.facts);
   if (!step.check_position_error) safety.limits.max_position_error = 0.0;
@@ -247,6 +249,18 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   send_torques(now, /*zero=*/false);
   active_->after_send();
   if (!waiting_for_peer_) count_running_cycle(step.tracking);
+}
+
+// Each drive's torque actual at this SYNC against the command it applied from it: the one sent
+// last cycle, when it is known to have reached the drive before the SYNC (its echo), and when
+// TPDO2, which carries both velocity and torque actual, came this cycle.
+void Teleoperation::check_drive_torques() noexcept {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    Axis& axis = *axes_[i];
+    const auto& feedback = axis.client.cyclic().feedback();
+    if (!feedback.motion_fresh || feedback_.command_late(i)) continue;
+    axis.torque_check.observe(feedback.torque_per_mille, axis.sent_per_mille, axis.io.velocity(feedback.velocity));
+  }
 }
 
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque

@@ -1218,3 +1218,76 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
 
 }  // namespace
 }  // namespace teleop::daemon
+
+namespace teleop::daemon {
+namespace {
+
+// Torque actual against the command in effect (drive_torque_check.hpp): a slave drive that
+// compensates friction itself (the emulator's quirk: 10 per mille along its velocity, driven into
+// the plant) is found and its excess measured; the same drive without the quirk, and the master,
+// are not. TPDO2 (which carries torque actual) is on the bus: the drives' own mapping.
+struct TorqueCheckRun {
+  DriveTorqueCheck::Flag master, slave;
+  double slave_along = 0.0, slave_mean = 0.0, master_along = 0.0;
+  std::uint64_t slave_moving_samples = 0;
+  bool slave_adds = false, master_adds = false;
+  std::string warning;
+};
+
+TorqueCheckRun run_torque_check(std::uint16_t compensation_per_mille) {
+  auto config = paper_config();
+  config.canopen.write_pdo_mapping = false;  // TPDO2 on the bus
+  for (auto& b : config.buses) b.bitrate = 0;  // five TPDOs at 1 kHz do not fit at 1 Mbit/s
+  auto devices = config;
+  config::SimDriveSettings drive;
+  drive.node = config.devices.slave[0].node;
+  drive.quirks.friction_compensation_per_mille = compensation_per_mille;
+  devices.sim_drives.push_back(drive);
+  Rig rig(config, 1, &devices);
+  rig.start();
+  for (int k = 0; k < 5000; ++k) rig.step();
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  TorqueCheckRun r;
+  for (std::size_t i = 0; i < rig.teleop->axis_count(); ++i) {
+    const DriveTorqueCheck& c = rig.teleop->drive_torque_check(i);
+    EXPECT_GT(c.samples(), 4900U) << rig.teleop->axis_name(i);
+    if (rig.teleop->axis_name(i) == "slave axis 0") {
+      r.slave = c.flagged();
+      r.slave_along = c.along_motion_excess_per_mille();
+      r.slave_mean = c.mean_excess_per_mille();
+      r.slave_moving_samples = c.moving_samples();
+      r.slave_adds = c.adds_torque();
+      if (r.slave.flagged) r.warning = describe(rig.teleop->axis_name(i), r.slave);
+    } else {
+      r.master = c.flagged();
+      r.master_along = c.along_motion_excess_per_mille();
+      r.master_adds = c.adds_torque();
+    }
+  }
+  return r;
+}
+
+TEST(DaemonOverMemoryBus, ADriveThatCompensatesFrictionItselfIsFoundByItsTorqueActual) {
+  const TorqueCheckRun quirk = run_torque_check(10);
+  std::printf("with the quirk: along the motion %+.3f per mille, mean %+.3f; master %+.3f\n", quirk.slave_along,
+              quirk.slave_mean, quirk.master_along);
+  EXPECT_GT(quirk.slave_moving_samples, 3000U);
+  EXPECT_TRUE(quirk.slave_adds);
+  EXPECT_TRUE(quirk.slave.flagged);
+  EXPECT_NEAR(quirk.slave_along, 10.0, 1.0);
+  EXPECT_FALSE(quirk.master_adds);
+  EXPECT_FALSE(quirk.master.flagged);
+  EXPECT_NE(quirk.warning.find("slave axis 0: its torque actual (0x6077) exceeds the torque it was commanded"),
+            std::string::npos)
+      << quirk.warning;
+
+  const TorqueCheckRun honest = run_torque_check(0);  // the control: a drive that adds nothing
+  std::printf("without: along the motion %+.3f per mille, mean %+.3f\n", honest.slave_along, honest.slave_mean);
+  EXPECT_FALSE(honest.slave_adds);
+  EXPECT_FALSE(honest.slave.flagged);
+  EXPECT_LT(std::abs(honest.slave_along), 1.0);
+  EXPECT_LT(std::abs(honest.slave_mean), 1.0);
+}
+
+}  // namespace
+}  // namespace teleop::daemon

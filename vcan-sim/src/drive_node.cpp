@@ -319,7 +319,10 @@ bool DriveNode::producing() const noexcept {
 }
 
 std::int16_t DriveNode::applied_torque_per_mille() const noexcept {
-  return producing() ? latched_torque_ : std::int16_t{0};
+  if (!producing()) return 0;
+  const int compensation = options_.quirks.friction_compensation_per_mille;
+  if (compensation == 0 || velocity_ == 0) return latched_torque_;
+  return static_cast<std::int16_t>(std::clamp(latched_torque_ + (velocity_ > 0 ? compensation : -compensation), -32768, 32767));
 }
 
 // The monitors' expiries, each INT64_MAX when it is off. Each expires strictly after its time

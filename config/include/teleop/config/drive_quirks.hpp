@@ -33,6 +33,10 @@ struct DriveQuirks {
   bool voltage_missing = false;           // STO low: bit 4 clear, shutdown refused
   std::uint32_t late_boot_ms = 0;         // the boot-up message comes this much after power-on
   bool no_cst = false;                    // 0x6502 without bit 9; 0x6060 = 10 refused
+  // The drive compensates friction itself: while enabled it adds this much (per mille of the
+  // rated torque) in the direction of its velocity actual, drives it into the motor and reports it
+  // in torque actual (0x6077): energy teleopd does not book.
+  std::uint16_t friction_compensation_per_mille = 0;
   bool operator==(const DriveQuirks&) const = default;
 };
 

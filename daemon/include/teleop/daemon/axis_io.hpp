@@ -39,6 +39,10 @@ class AxisIo {
   }
   // A per-mille torque the drive reports (0x6077), in SI.
   [[nodiscard]] double torque(std::int16_t per_mille) const noexcept { return converter_.torque(per_mille); }
+  // A velocity actual the drive reports (0x606C), in SI.
+  [[nodiscard]] double velocity(std::int32_t velocity_actual) const noexcept {
+    return converter_.velocity(velocity_actual);
+  }
 
  private:
   drivers::cia402::UnitConverter converter_;

@@ -37,5 +37,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options);
 // The summary's `bus_timeline` object: per bus with transmit echoes, the measured timeline
 // (bus_timeline.hpp) as JSON. After the cycle has stopped.
 [[nodiscard]] std::string bus_timeline_json(const Teleoperation& teleop);
+// The summary's `drive_torque_actual` array (drive_torque_check.hpp), after the cycle has stopped.
+[[nodiscard]] std::string drive_torque_json(const Teleoperation& teleop);
 
 }  // namespace teleop::daemon

@@ -51,6 +51,7 @@
 #include "teleop/daemon/seqlock.hpp"
 #include "teleop/daemon/side_cycle.hpp"
 #include "teleop/daemon/stop_cause.hpp"
+#include "teleop/daemon/drive_torque_check.hpp"
 #include "teleop/daemon/stop_message.hpp"
 #include "teleop/daemon/telemetry.hpp"
 #include "teleop/drivers/can_bus.hpp"
@@ -144,6 +145,15 @@ class Teleoperation : private FeedbackCollector::Events {
   // Human-readable cause with the drive's own message. Any thread (it reads a copy the cycle
   // publishes when it stops); not real-time: allocates.
   [[nodiscard]] std::string stop_message() const;
+  // Torque actual against the command in effect, per axis (config order): only after the run or
+  // between cycles (tests), as totals().
+  [[nodiscard]] const DriveTorqueCheck& drive_torque_check(std::size_t axis) const noexcept {
+    return axes_[axis]->torque_check;
+  }
+  [[nodiscard]] std::size_t axis_count() const noexcept { return axes_.size(); }
+  [[nodiscard]] const std::string& axis_name(std::size_t axis) const noexcept {  // "slave axis 0"
+    return axes_[axis]->client.config().name;
+  }
   [[nodiscard]] const CycleTotals& totals() const noexcept { return totals_; }
   // Per bus (the BusPorts' order): the measured timeline (bus_timeline.hpp); read it from another
   // thread only once the cycle has stopped.
@@ -229,12 +239,15 @@ class Teleoperation : private FeedbackCollector::Events {
     bool master;
     int joint;
     std::uint64_t emergencies_seen = 0;  // the client's EMCY count already acted on
+    std::int16_t sent_per_mille = 0;     // the last command sent: in effect from the SYNC after it
+    DriveTorqueCheck torque_check;       // 0x6077 against it, where TPDO2 is on the bus
   };
   void startup_step(std::int64_t now) noexcept;
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
   // The controller's part of control_step: its step, the checks on its facts, the torques out.
   void controller_step(std::int64_t now, SafetyInputs& safety) noexcept;
   void count_running_cycle(Tracking tracking) noexcept;
+  void check_drive_torques() noexcept;
   // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
   // A calibration (any role) needs none.
   [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_ == nullptr; }
