@@ -130,15 +130,22 @@ devices:
          response_us: [100, 200]}
   slave:
     axes:
+      # SET limits: each joint's travel, rad, as teleopd sees the position (absolute: the drive's
+      # plus position_offset). A soft wall (wall_stiffness N·m/rad, wall_damping N·m·s/rad) starts
+      # wall_margin inside each limit; past a limit by more than overtravel is a safe stop. Required
+      # on every slave axis (`limits: off` says there are none); --check-config prints how far the
+      # wall lets the joint overtravel under the full torque (docs/design.md "Walls at the joint limits").
       # With use_drive_velocity: true on a slave axis, upper bounds of that velocity's error may be
       # declared (both or neither), for the energy balance: velocity_noise_sigma (joint rad/s) and
       # velocity_lag_ms (the drive's velocity filter). Too low credits energy never dissipated.
       - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
          gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
-         response_us: [100, 200]}
+         response_us: [100, 200],
+         limits: {min: -1.5, max: 1.5, wall_margin: 0.1, wall_stiffness: 100, wall_damping: 1, overtravel: 0.15}}
       - {bus: can1, node: 4, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
          gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
-         response_us: [100, 200]}
+         response_us: [100, 200],
+         limits: {min: -1.5, max: 1.5, wall_margin: 0.1, wall_stiffness: 100, wall_damping: 1, overtravel: 0.15}}
 
 canopen:
   master_node: 127           # teleopd's own node id: its heartbeat, which the drives watch

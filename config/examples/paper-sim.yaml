@@ -127,6 +127,7 @@ devices:
   slave:
     axes:
       - {bus: sim0, node: 2, counts_per_unit: 1.0e7, velocity_counts_per_unit: 1.0e7, gear_ratio: 1,
+         limits: {min: -0.4, max: 0.4, wall_margin: 0.02, wall_stiffness: 2000, wall_damping: 20, overtravel: 0.04},
          rated_torque_mnm: 10000, torque_limit_per_mille: 3000, use_drive_velocity: false, position_offset: 0}
   force_sensor:
     bus: sim0

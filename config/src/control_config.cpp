@@ -191,7 +191,7 @@ PlantModel read_plant(const Section& root, int joints) {
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
-    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset"});
+    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset", "end_stops"});
     d.mass = ds.number_or("mass", d.mass);
     d.coulomb = ds.number_or("coulomb", d.coulomb);
     d.viscous = ds.number_or("viscous", d.viscous);
@@ -217,6 +217,17 @@ PlantModel read_plant(const Section& root, int joints) {
       r.require("period", d.ripple_period > 0.0, "a length > 0 m");
     }
     d.offset = ds.number_or("offset", d.offset);
+    if (ds.has("end_stops")) {
+      ds.require("end_stops", std::string(key) == "slave", "end_stops on sim.slave only (the master is a position source)");
+      const Section e = ds.child("end_stops");
+      e.allow_only({"min", "max", "stiffness"});
+      d.end_stops = true;
+      d.end_stop_min = e.number("min");
+      d.end_stop_max = e.number("max");
+      d.end_stop_stiffness = e.number("stiffness");
+      e.require("max", d.end_stop_max > d.end_stop_min, "a position above min");
+      e.require("stiffness", d.end_stop_stiffness > 0.0, "a stiffness > 0 N/m");
+    }
     ds.check("", [&] { d.validate(std::string("sim.") + key); });
   };
   device("master", m.master);

@@ -158,6 +158,22 @@ std::string describe(const TeleopdConfig& cfg) {
         << ", torque " << num(u.torque(1))
         << " per mille, limit +-" << num(a.units.torque_limit_per_mille) << " per mille = +-" << num(u.torque_limit())
         << ", offset " << num(a.position_offset) << "\n";
+      const control::JointWall& w = a.limits;
+      if (!w.enabled) {
+        o << (a.limits_declared ? "  limits: off" : "  no limits") << " (no walls, no hard limit)\n";
+        continue;
+      }
+      o << "  limits [" << num(w.min) << ", " << num(w.max) << "]: walls from " << num(w.min + w.margin) << " and "
+        << num(w.max - w.margin) << " (stiffness " << num(w.stiffness) << ", damping " << num(w.damping)
+        << "), safe stop outside [" << num(w.min - w.overtravel) << ", " << num(w.max + w.overtravel) << "]";
+      const double mass = master ? 0.0 : cfg.controller.slave_balance[j].mass;
+      if (!master && mass > 0.0 && cfg.safety.max_velocity > 0.0) {
+        const double push = u.torque_limit() + cfg.controller.slave_balance[j].conservative_force;
+        o << "; under the full torque at max_velocity the overtravel stays <= "
+          << num(control::wall_overtravel_bound(w, push, mass, cfg.safety.max_velocity))
+          << " (docs/design.md \"Walls at the joint limits\")";
+      }
+      o << "\n";
     }
   }
   if (const auto& f = cfg.devices.force_sensor) {

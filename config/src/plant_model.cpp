@@ -39,6 +39,15 @@ void DeviceModel::validate(const std::string& name) const {
     require_non_negative(name + ".ripple.period", ripple_period);
   }
   control::require_finite(name + ".offset", offset);
+  if (end_stops) {
+    control::require_finite(name + ".end_stops.min", end_stop_min);
+    control::require_finite(name + ".end_stops.max", end_stop_max);
+    if (!(end_stop_max > end_stop_min)) {
+      throw control::ParameterError(name + ".end_stops.max = " + std::to_string(end_stop_max) +
+                                    ": expected above min (" + std::to_string(end_stop_min) + ")");
+    }
+    require_positive(name + ".end_stops.stiffness", end_stop_stiffness);
+  }
 }
 
 void PlantModel::validate() const {

@@ -145,10 +145,33 @@ control::DriveVelocityNoise read_drive_velocity_noise(const Section& s, bool mas
   return {.declared = true, .noise_sigma = s.ruled("velocity_noise_sigma"), .lag_s = s.ruled("velocity_lag_ms") * 1e-3};
 }
 
+// limits: off, or a map of the joint's limits and its walls (control/joint_walls.hpp), in joint
+// units as the controller sees the position (after position_offset; from the start in relative mode).
+void read_limits(const Section& axis, AxisConfig& a) {
+  if (!axis.has("limits")) return;
+  a.limits_declared = true;
+  const YAML::Node n = axis.node()["limits"];
+  if (n.IsScalar() && n.as<std::string>() == "off") return;
+  axis.require("limits", n.IsMap(),
+               "off, or a map {min, max, wall_margin, wall_stiffness, wall_damping, overtravel}");
+  const Section l = axis.child("limits");
+  l.allow_only({"min", "max", "wall_margin", "wall_stiffness", "wall_damping", "overtravel"});
+  control::JointWall& w = a.limits;
+  w.enabled = true;
+  w.min = l.ruled("min");
+  w.max = l.ruled("max");
+  w.margin = l.ruled("wall_margin");
+  w.stiffness = l.ruled("wall_stiffness");
+  w.damping = l.ruled("wall_damping");
+  w.overtravel = l.ruled("overtravel");
+  l.require("max", w.max > w.min, "a limit above min");
+  l.require("wall_margin", 2.0 * w.margin <= w.max - w.min, "at most half of max - min (the walls may not overlap)");
+}
+
 AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool master) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
                 "torque_limit_per_mille", "use_drive_velocity", "velocity_noise_sigma", "velocity_lag_ms",
-                "position_offset", "identity", "sdo", "eds", "response_us"});
+                "position_offset", "identity", "sdo", "eds", "response_us", "limits"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -162,6 +185,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool
   a.velocity_noise = read_drive_velocity_noise(s, master, a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
   a.response = read_response(s);
+  read_limits(s, a);
   read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
   return a;
 }
@@ -662,10 +686,21 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   // A side another teleopd drives keeps the default model: this one never commands its torques.
   for (std::size_t i = 0; i < cfg.devices.master.size(); ++i) {
     cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
+    cfg.controller.master_walls[i] = cfg.devices.master[i].limits;
   }
   for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
     cfg.controller.slave_drive_velocity[i] = cfg.devices.slave[i].velocity_noise;
+    cfg.controller.slave_walls[i] = cfg.devices.slave[i].limits;
+  }
+  // Last, so that any other error in a file is named first: a slave that touches the world has
+  // end stops, and the config says where (or says plainly that it has none to declare).
+  for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
+    if (cfg.devices.slave[i].limits_declared) continue;
+    src.slave_axes[i].fail_at("limits", "nothing",
+                              "limits: {min, max, wall_margin, wall_stiffness, wall_damping, overtravel} in joint "
+                              "units, or limits: off (required on every slave axis: the soft walls and the hard "
+                              "limit that keep the slave off its end stops)");
   }
   // The energy balance counts the environment's work only where a sensor measures it; its error
   // is half a count of the sensor.

@@ -67,6 +67,16 @@ const ControllerParameters& validated(const ControllerParameters& p) {
 
 bool all_finite(const JointVector& v) noexcept { return v.allFinite(); }
 
+}  // namespace
+
+std::array<double, kMaxJoints> torque_limits(const std::array<ActuatorModel, kMaxJoints>& side) noexcept {
+  std::array<double, kMaxJoints> limit{};
+  for (std::size_t j = 0; j < kMaxJoints; ++j) limit[j] = side[j].torque_limit;
+  return limit;
+}
+
+namespace {
+
 
 }  // namespace
 
@@ -105,6 +115,10 @@ void ControllerParameters::validate() const {
     slave_drive_velocity[static_cast<std::size_t>(i)].validate("drive velocity " + slave_joint(i));
   }
   stall.validate();
+  for (int i = 0; i < joints; ++i) {
+    master_walls[static_cast<std::size_t>(i)].validate("master joint " + std::to_string(i) + " limits");
+    slave_walls[static_cast<std::size_t>(i)].validate("slave joint " + std::to_string(i) + " limits");
+  }
   for (int i = 0; i < joints; ++i) {
     const auto& e = master_encoder[static_cast<std::size_t>(i)];
     const std::string where = "master encoder " + std::to_string(i);
@@ -211,7 +225,7 @@ BilateralController::BilateralController(const ControllerParameters& params)
                  measurement_errors(params), params.stall),
       reclaim_(params) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity,
-                         &predicting_master_velocity_, &predicting_slave_velocity_}) {
+                         &predicting_master_velocity_, &predicting_slave_velocity_, &master_request_, &slave_request_}) {
     v->setZero(params.joints);
   }
 }
@@ -250,6 +264,7 @@ std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, 
   note(a.actuators != b.actuators, "devices (torque step and limit)");
   note(a.stall != b.stall, "safety (drive deadline, max velocity, max acceleration)");
   note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
+  note(a.master_walls != b.master_walls || a.slave_walls != b.slave_walls, "devices (limits)");
   note(a.slave_drive_velocity != b.slave_drive_velocity, "devices (velocity_noise_sigma, velocity_lag_ms)");
   note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
   // What the names above miss (a field added later, or one like master_encoder_from_slave): the
@@ -320,6 +335,12 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
 
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
+  master_request_ = request.master;
+  slave_request_ = request.slave;
+  add_wall_torques(params_.master_walls, in.master_position, out_.master_velocity,
+                   torque_limits(params_.actuators.master), master_request_);
+  add_wall_torques(params_.slave_walls, in.slave_position, out_.slave_velocity,
+                   torque_limits(params_.actuators.slave), slave_request_);
 
   const SlaveReclaim::Update reclaim =
       reclaim_.update(in.slave_position, slave_motion, out_.slave_velocity, in.slave, slave_velocity_,
@@ -333,8 +354,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
       .slave_motion = &slave_motion,
       .master_velocity = &predicting_master_velocity_,
       .slave_velocity = &predicting_slave_velocity_,
-      .master_request = &request.master,
-      .slave_request = &request.slave,
+      .master_request = &master_request_,
+      .slave_request = &slave_request_,
       .reclaimed_energy = reclaimed,
       .damper_velocity = &out_.master_velocity,
       .master_late = &in.master.command_late,

@@ -67,6 +67,8 @@ SideController::SideController(Side side, const ControllerParameters& params, co
       reclaim_(params),
       sender_(exchange),
       next_state_sequence_(exchange.first_sequence) {
+  walls_ = side == Side::master ? params.master_walls : params.slave_walls;
+  torque_limit_ = torque_limits(side == Side::master ? params.actuators.master : params.actuators.slave);
   idle_.displacement.setZero(joints_);
   for (JointVector* v : {&zero_, &request_, &remote_request_, &velocity_used_, &predicting_, &out_.torque,
                          &out_.velocity, &state_out_.position,
@@ -131,6 +133,7 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
     request_ = r.slave;
     remote_request_ = r.master;
   }
+  add_wall_torques(walls_, in.position, v, torque_limit_, request_);  // this side's own: the peer's are its own
 
   out_.reclaimed_this_step = 0.0;
   if (!master) {

@@ -23,6 +23,7 @@ const char* to_string(StopCause cause) noexcept {
     case StopCause::shutdown: return "shutdown";
     case StopCause::peer_lost: return "peer lost";
     case StopCause::peer_refused: return "peer refused";
+    case StopCause::joint_limit: return "joint past its hard limit (limits + overtravel)";
   }
   return "?";
 }
@@ -57,6 +58,12 @@ SafetyVerdict SafetySupervisor::check(const SafetyInputs& in) noexcept {
       if (master_over || std::abs(s.slave_velocity[j]) > limits.max_velocity) {
         return {StopCause::velocity_limit, master_over ? joint : joint + slave_axis};
       }
+    }
+    if (j < limits.master_hard.size() && !limits.master_hard[j].admits(s.master_position[j])) {
+      return {StopCause::joint_limit, joint};
+    }
+    if (j < limits.slave_hard.size() && !limits.slave_hard[j].admits(s.slave_position[j])) {
+      return {StopCause::joint_limit, joint + slave_axis};
     }
   }
   return {};

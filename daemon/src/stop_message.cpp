@@ -1,5 +1,7 @@
 #include "teleop/daemon/stop_message.hpp"
 
+#include <cstdio>
+
 namespace teleop::daemon {
 
 std::string format_stop_message(const StopRecord& r, const StopContext& context) {
@@ -13,6 +15,11 @@ std::string format_stop_message(const StopRecord& r, const StopContext& context)
       message += ": " + drivers::cia402::DriveClient::describe_failure(context.drive->config(), r.failure);
     }
     if (r.emcy) message += ": " + drivers::canopen::describe(*r.emcy);
+    if (r.cause == StopCause::joint_limit) {
+      char text[96];
+      std::snprintf(text, sizeof text, ": position %.4g, past the hard limit %.4g", r.position, r.hard_limit);
+      message += text;
+    }
   } else if (r.cause == StopCause::startup_timeout || (r.cause == StopCause::feedback_lost && context.force_sensor)) {
     message += ": force sensor silent";
   } else if (r.cause == StopCause::peer_lost) {

@@ -30,6 +30,8 @@ void Teleoperation::publish_stop_record() noexcept {
     if (record.drive_failure) record.failure = client.failure();
     record.emcy = c == StopCause::emergency ? cause_emcy_ : std::nullopt;
     record.peer_silence_ns = peer_silence_ns_;
+    record.position = c == StopCause::joint_limit ? cause_position_ : 0.0;
+    record.hard_limit = c == StopCause::joint_limit ? cause_limit_ : 0.0;
   });
 }
 
@@ -224,7 +226,21 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   if (!step.check_position_error) safety.limits.max_position_error = 0.0;
   safety.step = &step.facts;
   if (const SafetyVerdict after = SafetySupervisor::check(safety)) {
-    enter_safe_stop(after.cause, after.axis, now);
+    // The supervisor names a joint of the pair (master joints, then slave joints); this teleopd's
+    // axis of it, or none when it is the peer's (with a role, the other side's stand-in).
+    const int joints = params_.controller.joints;
+    const bool master = after.axis >= 0 && after.axis < joints;
+    const int joint = after.axis >= 0 ? after.axis % joints : -1;
+    int axis = -1;
+    for (std::size_t i = 0; i < axes_.size() && joint >= 0; ++i) {
+      if (axes_[i]->master == master && axes_[i]->joint == joint) axis = static_cast<int>(i);
+    }
+    if (after.cause == StopCause::joint_limit && joint >= 0) {
+      cause_position_ = (master ? measurements_.master_position : measurements_.slave_position)[joint];
+      const HardLimit& hard = (master ? safety.limits.master_hard : safety.limits.slave_hard)[static_cast<std::size_t>(joint)];
+      cause_limit_ = cause_position_ > hard.max ? hard.max : hard.min;
+    }
+    enter_safe_stop(after.cause, axis, now);
     return;
   }
   if (waiting_for_peer_) {

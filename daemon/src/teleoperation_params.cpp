@@ -15,12 +15,22 @@ std::size_t bus_index(const config::TeleopdConfig& config, const std::string& na
   throw Error(ErrorKind::usage, "no bus named '" + name + "'");
 }
 
-SafetyLimits safety_limits(const config::SafetyConfig& safety) {
-  return SafetyLimits{.max_missed_cycles = safety.max_missed_cycles,
+// A joint's hard limit: its limits widened by the overtravel (the walls are the controller's).
+HardLimit hard_limit(const control::JointWall& w) {
+  return {.enabled = w.enabled, .min = w.min - w.overtravel, .max = w.max + w.overtravel};
+}
+
+SafetyLimits safety_limits(const config::SafetyConfig& safety, const control::ControllerParameters& controller) {
+  SafetyLimits limits{.max_missed_cycles = safety.max_missed_cycles,
                       .max_position_error = safety.max_position_error,
                       .max_velocity = safety.max_velocity,
                       .min_tank_energy = safety.min_tank_energy,
                       .max_foreign_frames = safety.max_foreign_frames};
+  for (std::size_t j = 0; j < control::kMaxJoints; ++j) {
+    limits.master_hard[j] = hard_limit(controller.master_walls[j]);
+    limits.slave_hard[j] = hard_limit(controller.slave_walls[j]);
+  }
+  return limits;
 }
 
 }  // namespace
@@ -53,7 +63,7 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
                                            .master_node = c.master_node,
                                            .master_heartbeat_ms = c.master_heartbeat_ms,
                                            .feedback_deadline_us = c.feedback_deadline_us};
-  p.safety = TeleoperationParams::Safety{.limits = safety_limits(config.safety),
+  p.safety = TeleoperationParams::Safety{.limits = safety_limits(config.safety, config.controller),
                                          .emcy_warning_classes = config.safety.emcy_warning_classes};
   return p;
 }

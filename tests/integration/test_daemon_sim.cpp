@@ -23,6 +23,7 @@
 #include "teleop/config/teleopd_config.hpp"
 #include "teleop/control/calibration_controller.hpp"
 #include "teleop/control/calibration_fit.hpp"
+#include "teleop/control/joint_walls.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/teleoperation.hpp"
 #include "teleop/daemon/teleoperation_params.hpp"
@@ -507,6 +508,100 @@ INSTANTIATE_TEST_SUITE_P(
                                  c.controller.slave_balance[0].mass = 0.0;  // the guard against a wrong model
                                }}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// Walls at the joint limits (docs/design.md "Walls at the joint limits"). The master, a position
+// source at the paper's amplitude and speed (0.25 m, 0.25 m/s), goes 0.1 m past the slave's upper
+// limit (0.15 m); the plant has an end stop at 0.2 m. The wall (2000 N/m, 20 N·s/m, from 0.13 m)
+// holds the slave within the stated overtravel (control::wall_overtravel_bound: the full 30 N
+// torque and the slave's 0.1 kg entering at 0.25 m/s) and the plant gains no energy, its end
+// stop's spring counted. Positive control: the same run without the wall reaches the end stop.
+// A weak wall lets the push carry the slave past limit + overtravel: a safe stop that names the
+// slave's axis and its position.
+config::TeleopdConfig walls_config(double stiffness, double damping) {
+  auto config = paper_config();
+  auto& wall = config.controller.slave_walls[0];
+  wall = {.enabled = true, .min = -0.4, .max = 0.15, .margin = 0.02, .stiffness = stiffness, .damping = damping,
+          .overtravel = 0.04};
+  config.devices.slave[0].limits = wall;
+  config.plant.slave.end_stops = true;
+  config.plant.slave.end_stop_min = -0.45;
+  config.plant.slave.end_stop_max = 0.2;
+  config.plant.slave.end_stop_stiffness = 20'000.0;
+  return config;
+}
+
+struct WallRun {
+  double max_slave_position = -std::numeric_limits<double>::infinity();  // the plant's
+  double tank_min = 0.0;
+};
+
+WallRun push_past_the_limit(Rig& rig, double seconds) {
+  rig.start();
+  WallRun r;
+  const long cycles = std::lround(seconds / rig.config.controller.period_s);
+  for (long k = 0; k < cycles && rig.teleop->state() == RunState::running; ++k) {
+    rig.step();
+    r.max_slave_position = std::max(r.max_slave_position, rig.emulator->plant().slave_position()[0]);
+  }
+  r.tank_min = rig.teleop->controller().energy().tank_min;
+  return r;
+}
+
+TEST(JointWalls, TheSlaveStopsWithinTheStatedOvertravelAndThePlantGainsNoEnergy) {
+  auto config = walls_config(2000.0, 20.0);
+  config.plant.encoder.noise_sigma = 0.0;  // the energy check at its noise-free bound, 1 mJ
+  const control::JointWall& wall = config.controller.slave_walls[0];
+  const double push = config.controller.actuators.slave[0].torque_limit;  // 30 N
+  const double speed = config.plant.user.amplitude * config.plant.user.omega;
+  const double bound = control::wall_overtravel_bound(wall, push, config.plant.slave.mass, speed);
+  ASSERT_LT(bound, wall.overtravel);  // the stated bound is inside the hard limit
+  Rig rig(config);
+  const WallRun run = push_past_the_limit(rig, 10.0);  // two strokes into the wall
+  ASSERT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  const double overtravel = run.max_slave_position - wall.max;
+  std::printf("wall: overtravel %.4f m (bound %.4f m), energy created %.3g J (bound %.3g J), tank min %.3g J\n",
+              overtravel, bound, rig.audit->max_energy_created_J(), created_bound(rig), run.tank_min);
+  EXPECT_GT(run.max_slave_position, wall.max - wall.margin) << "the slave never reached the wall";
+  EXPECT_LE(overtravel, bound);
+  // The same bound with the push the PD can make here instead of the torque limit: k_ps times the
+  // master's reach past the wall's start, plus k_ds times the master's speed (a tighter figure).
+  const auto& gains = config.controller.gains;
+  const double reach = config.plant.user.amplitude - (wall.max - wall.margin);
+  const double pd_push = gains.slave_stiffness[0] * reach + gains.slave_damping[0] * speed;
+  const double depth = run.max_slave_position - (wall.max - wall.margin);
+  const double k = wall.stiffness;
+  const double depth_bound = (pd_push + std::sqrt(pd_push * pd_push + k * config.plant.slave.mass * speed * speed)) / k;
+  std::printf("wall: depth %.4f m into the wall, bound with the PD's %.1f N push %.4f m\n", depth, pd_push, depth_bound);
+  EXPECT_LE(depth, depth_bound);
+  EXPECT_GE(run.tank_min, 0.0);
+  expect_no_energy_created(rig, "into the wall");
+
+  // Positive control: no wall (and no hard limit), the slave follows the master to the end stop.
+  auto open = config;
+  open.controller.slave_walls[0].enabled = false;
+  open.devices.slave[0].limits.enabled = false;
+  Rig control_rig(open);
+  const WallRun without = push_past_the_limit(control_rig, 10.0);
+  ASSERT_EQ(control_rig.teleop->state(), RunState::running) << control_rig.teleop->stop_message();
+  EXPECT_GT(without.max_slave_position - wall.max, 2.0 * bound) << "without the wall the check does not trip";
+  EXPECT_GT(without.max_slave_position, config.plant.slave.end_stop_max) << "it did not reach the end stop";
+  expect_no_energy_created(control_rig, "into the plant's end stop");
+}
+
+TEST(JointWalls, PastTheHardLimitASafeStopNamesTheJointAndItsPosition) {
+  // 20 N/m from 0.13 m against the PD's 100 N/m from the master at 0.25 m: the slave would settle
+  // near 0.23 m, past max + overtravel = 0.19 m.
+  Rig rig(walls_config(20.0, 0.0));
+  const WallRun run = push_past_the_limit(rig, 5.0);
+  ASSERT_EQ(rig.teleop->state(), RunState::safe_stop);
+  EXPECT_EQ(rig.teleop->stop_cause(), StopCause::joint_limit) << rig.teleop->stop_message();
+  const std::string message = rig.teleop->stop_message();
+  EXPECT_NE(message.find("slave axis 0"), std::string::npos) << message;
+  EXPECT_NE(message.find("past the hard limit 0.19"), std::string::npos) << message;
+  EXPECT_LE(run.max_slave_position, 0.19 + 0.01) << "stopped late";
+  rig.expect_recorder_ends_at_the_stop(StopCause::joint_limit, "joint_limit");
+  expect_no_energy_created(rig, "past the hard limit");
+}
 
 // The reclaim audit's positive control: with the friction over-estimated and the energy balance
 // guard off, every rig's reclaim check (Rig::~Rig) trips: excess far above the 0.5 mJ tolerance.

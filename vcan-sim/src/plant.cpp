@@ -30,6 +30,13 @@ double wall_force(const WallModel& wall, double q, double v) noexcept {
   return -wall.stiffness * penetration - wall.damping * std::abs(penetration) * v;
 }
 
+double end_stop_force(const DeviceModel& d, double q) noexcept {
+  if (!d.end_stops) return 0.0;
+  if (q > d.end_stop_max) return -d.end_stop_stiffness * (q - d.end_stop_max);
+  if (q < d.end_stop_min) return d.end_stop_stiffness * (d.end_stop_min - q);
+  return 0.0;
+}
+
 double coulomb_magnitude(const DeviceModel& d, double direction, double v, double q) noexcept {
   double sliding = d.coulomb;
   double breakaway = d.stribeck_breakaway;
@@ -82,7 +89,10 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       const double q = qs_[i];
       const double v0 = vs_[i];
       const double wall = wall_force(model_.wall, q, v0);
-      const double drive = slave_torque[i] + wall + s.offset;
+      // The end stop's spring at the substep's predicted midpoint: a stiff spring held at its
+      // start-of-substep value would gain energy at every bounce (in at less, out at more force).
+      const double stop = end_stop_force(s, q + 0.5 * v0 * h);
+      const double drive = slave_torque[i] + wall + s.offset + stop;
       const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
       const double friction = coulomb_magnitude(s, direction, v0, q);  // static friction when v0 = 0
       double v1;
@@ -100,6 +110,7 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       energy_.slave_actuator += slave_torque[i] * dq;
       energy_.environment += wall * dq;
       energy_.slave_conservative += s.offset * dq;
+      energy_.slave_end_stop += stop * dq;
       qs_[i] = q + dq;
       vs_[i] = v1;
     }

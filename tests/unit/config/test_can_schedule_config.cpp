@@ -117,7 +117,7 @@ TEST(CanScheduleConfig, AConfiguredDeadlineBelowTheLatestFeedbackIsRefused) {
 
   const std::string early = replaced_all(lab_text(), derived, "  feedback_deadline_us: 659\n  #");
   EXPECT_EQ(error_of(early),
-            "lab.yaml:152:25: canopen.feedback_deadline_us: found '659', expected a deadline at or after the latest "
+            "lab.yaml:159:25: canopen.feedback_deadline_us: found '659', expected a deadline at or after the latest "
             "feedback: on bus can1, node 4 TPDO1 is read at most 660 us after the SYNC, 1 us after this deadline "
             "(leave the key out to derive it: 710 us)");
 }

@@ -27,7 +27,7 @@ std::string config_text(const std::string& master_axis_extra) {
          "        counts_per_unit: 1.0e7\n"
          "        rated_torque_mnm: 10000\n" +
          master_axis_extra +
-         "  slave: {axes: [{bus: sim0, node: 2, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}]}\n"
+         "  slave: {axes: [{bus: sim0, node: 2, counts_per_unit: 1.0e7, rated_torque_mnm: 10000, limits: off}]}\n"
          "safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0, "
          "drive_deadline_ms: 3}\n";
 }

@@ -262,7 +262,7 @@ TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
   text = replaced(text, "- {bus: sim0, node: 2,", "- {bus: sim1, node: 2,");
   text = replaced(text, "use_drive_velocity: false, position_offset: 0}",
                   "use_drive_velocity: false, position_offset: 0}\n"
-                  "      - {bus: sim1, node: 4, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}");
+                  "      - {bus: sim1, node: 4, counts_per_unit: 1.0e7, rated_torque_mnm: 10000, limits: off}");
   text = replaced(text, "    bus: sim0\n    node: 10\n    axes: 1\n    raw_type: i32",
                   "    bus: sim1\n    node: 10\n    axes: 2\n    raw_type: i16");
   text = replaced(text, "    scale: 0.001 ", "    scale: [0.001, -0.002]");
@@ -283,7 +283,7 @@ TEST(Parse, ScaleAsAListPerAxisAndI16Frames) {
 // the force sensor's frame (it was taken for a drive's TPDO1 by its size) and counts no drive
 // heartbeat on that bus.
 TEST(Describe, AForceSensorAloneOnItsBusIsNamedAndBringsNoDriveHeartbeat) {
-  const std::string axis = "{bus: sim0, node: %, counts_per_unit: 1.0e7, rated_torque_mnm: 10000}";
+  const std::string axis = "{bus: sim0, node: %, counts_per_unit: 1.0e7, rated_torque_mnm: 10000, limits: off}";
   auto axis_node = [&](int node) { return replaced(axis, "%", std::to_string(node)); };
   const std::string text =
       "rate_hz: 250\njoints: 3\n"
@@ -581,7 +581,7 @@ TEST(TeleopdConfig, ACutOrAGapInARealDevicesConstantsIsRefused) {
   const auto first_tpdo = old_layout.find("\n", old_layout.find("    first_tpdo: 1")) + 1;
   const std::string cut = old_layout.substr(0, first_tpdo);
   EXPECT_EQ(error_of(cut, "lab-2dof.yaml"),
-            "lab-2dof.yaml:135:5: devices.force_sensor.scale: found nothing, required with real buses (not sim): N or N·m "
+            "lab-2dof.yaml:142:5: devices.force_sensor.scale: found nothing, required with real buses (not sim): N or N·m "
             "per raw count, per axis, from the sensor's calibration sheet; expected +-[1e-12, 1e6] N or N·m per raw count");
   const std::string no_gear = replaced(lab, "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         gear_ratio: 50, ",
                                        "{bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,\n         ");
@@ -617,6 +617,48 @@ TEST(TeleopdConfig, SafetyLimitsAreRequiredAndOffIsSpelledOut) {
   EXPECT_NE(error_of(gear).find("devices.master.axes[0].gear_ratio: found '1e308', expected +-[0.001, 10000] motor units per joint unit"),
             std::string::npos)
       << error_of(gear);
+}
+
+// devices.<side>.axes[].limits: the walls reach the controller; `off` is declared and unchecked;
+// a slave axis without them is refused (after any other error), naming the axis where they go;
+// values under the rule table's ranges and walls that overlap are refused by key.
+TEST(TeleopdConfig, JointLimitsReachTheControllerAndAreRequiredOnSlaveAxes) {
+  const std::string paper = paper_text();
+  const TeleopdConfig c = parse_teleopd_config(paper, "paper-sim.yaml");
+  const control::JointWall& w = c.controller.slave_walls[0];
+  EXPECT_TRUE(w.enabled);
+  EXPECT_EQ(w.min, -0.4);
+  EXPECT_EQ(w.max, 0.4);
+  EXPECT_EQ(w.margin, 0.02);
+  EXPECT_EQ(w.stiffness, 2000.0);
+  EXPECT_EQ(w.damping, 20.0);
+  EXPECT_EQ(w.overtravel, 0.04);
+  EXPECT_FALSE(c.controller.master_walls[0].enabled);  // not given on the master: none
+
+  const std::string limits =
+      "limits: {min: -0.4, max: 0.4, wall_margin: 0.02, wall_stiffness: 2000, wall_damping: 20, overtravel: 0.04}";
+  const auto off = parse_teleopd_config(replaced(paper, limits, "limits: off"), "t.yaml");
+  EXPECT_FALSE(off.controller.slave_walls[0].enabled);
+  EXPECT_TRUE(off.devices.slave[0].limits_declared);
+
+  const std::string without = replaced(paper, limits + ",\n         ", "");
+  EXPECT_NE(error_of(without).find("t.yaml:129:9: devices.slave.axes[0].limits: found nothing, expected limits: {min, "
+                                   "max, wall_margin, wall_stiffness, wall_damping, overtravel} in joint units, or "
+                                   "limits: off"),
+            std::string::npos)
+      << error_of(without);
+  // Any other error comes first.
+  EXPECT_NE(error_of(replaced(without, "max_velocity: 5.0", "max_velocity: -1")).find("safety.max_velocity"),
+            std::string::npos);
+  const std::string soft = replaced(paper, "wall_stiffness: 2000", "wall_stiffness: -1");
+  EXPECT_NE(error_of(soft).find("devices.slave.axes[0].limits.wall_stiffness: found '-1', expected [0, 1e7] N/m or N·m/rad"),
+            std::string::npos)
+      << error_of(soft);
+  const std::string overlap = replaced(paper, "wall_margin: 0.02", "wall_margin: 0.5");
+  EXPECT_NE(error_of(overlap).find("limits.wall_margin: found '0.5', expected at most half of max - min"), std::string::npos)
+      << error_of(overlap);
+  const std::string word = replaced(paper, limits, "limits: none");
+  EXPECT_NE(error_of(word).find("expected off, or a map {min, max"), std::string::npos) << error_of(word);
 }
 
 // The stall keys: the drive deadline goes to every drive client (0x1400:05) and, with the velocity

@@ -181,7 +181,7 @@ TEST(FlightRecorderFile, EveryCausesTextFitsItsColumnUnquoted) {
   // Positive control: a cause with a comma in its text would widen the row by one.
   EXPECT_EQ(fields(std::string(width - 2, ',') + "a cause, with a comma,").size(), width + 1);
   for (auto c = static_cast<std::uint8_t>(StopCause::startup_failed);
-       c <= static_cast<std::uint8_t>(StopCause::peer_refused); ++c) {
+       c <= static_cast<std::uint8_t>(StopCause::joint_limit); ++c) {
     FlightRow row;
     row.joints = 1;
     row.cause = static_cast<StopCause>(c);

@@ -170,6 +170,44 @@ TEST(SafetySupervisor, VelocityLimitNamesTheAxisOverIt) {
   }
 }
 
+// Hard limits (limits + overtravel), per joint and side: inside, outside either way, `off`.
+TEST(SafetySupervisor, JointLimitJustInsideAndOutside) {
+  const auto hard = [](Cycle& c) {
+    c.limits.master_hard[1] = {.enabled = true, .min = -0.3, .max = 0.3};
+    c.limits.slave_hard[0] = {.enabled = true, .min = -0.2, .max = 0.25};
+  };
+  {
+    Cycle c;
+    hard(c);
+    c.master_position[1] = 0.3 - kEps;
+    c.slave_position[1] = 0.3 - kEps;  // within the position error; joint 1 of the slave has no limit
+    c.slave_position[0] = -0.2 + kEps;
+    c.master_position[0] = -0.2 + kEps;
+    EXPECT_EQ(c.check(), none);
+  }
+  {
+    Cycle c;
+    hard(c);
+    c.master_position[0] = c.slave_position[0] = 0.0;
+    c.master_position[1] = -0.3 - kEps;
+    c.slave_position[1] = -0.3 - kEps;
+    EXPECT_EQ(c.check(), stop(StopCause::joint_limit, 1));
+  }
+  {
+    Cycle c;
+    hard(c);
+    c.master_position[0] = 0.25 + kEps;
+    c.slave_position[0] = 0.25 + kEps;
+    EXPECT_EQ(c.check(), stop(StopCause::joint_limit, 2));
+  }
+  {
+    Cycle c;  // off: unchecked
+    c.master_position[0] = 0.25 + kEps;
+    c.slave_position[0] = 0.25 + kEps;
+    EXPECT_EQ(c.check(), none);
+  }
+}
+
 TEST(SafetySupervisor, VelocityLimitOffIsUnchecked) {
   Cycle c;
   c.limits.max_velocity = 0.0;

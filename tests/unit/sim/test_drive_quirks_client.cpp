@@ -37,7 +37,7 @@ config::TeleopdConfig one_joint(const std::string& master_extra = "") {
       "        counts_per_unit: 1.0e7\n"
       "        rated_torque_mnm: 1000\n" +
           master_extra +
-          "  slave: {axes: [{bus: can, node: 11, counts_per_unit: 1.0e7, rated_torque_mnm: 1000}]}\n"
+          "  slave: {axes: [{bus: can, node: 11, counts_per_unit: 1.0e7, rated_torque_mnm: 1000, limits: off}]}\n"
           "safety: {max_missed_cycles: 3, max_position_error: 0.5, max_velocity: 5.0, min_tank_energy: 0.0, "
           "drive_deadline_ms: 3}\n",
       "quirks.yaml");

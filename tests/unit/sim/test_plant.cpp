@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 #include <string>
 
@@ -69,6 +70,30 @@ TEST(Plant, SlaveEnergyBooksBalance) {
   const double kinetic = 0.5 * m.slave.mass * std::pow(plant.slave_velocity()[0], 2);
   ASSERT_GT(e.slave_friction(), 0.1);
   EXPECT_NEAR(e.slave_actuator + e.environment, e.slave_friction() + kinetic, 1e-3 * e.slave_friction());
+}
+
+// End stops (sim.slave.end_stops): a 2 N push holds the slave at 2 N / 20000 N/m past the stop,
+// and the books balance with the stop's spring counted: its work is minus its stored energy.
+TEST(Plant, EndStopHoldsThePushAndItsSpringIsInTheBooks) {
+  PlantModel m = free_slave();
+  m.slave.end_stops = true;
+  m.slave.end_stop_min = -0.1;
+  m.slave.end_stop_max = 0.05;
+  m.slave.end_stop_stiffness = 20'000.0;
+  Plant plant(m);
+  for (int k = 0; k < 3000; ++k) plant.advance(one(0.0), one(2.0), 1e-3);
+  const double x = plant.slave_position()[0] - 0.05;
+  // The push less the Coulomb friction that holds it once stuck, within it: (2 +- 0.1) / 20000.
+  EXPECT_NEAR(x, 2.0 / 20'000.0, 0.1 / 20'000.0 + 1e-9);
+  const auto& e = plant.energy();
+  // What the spring holds, to the integrator's error: the slave hit the stop at about 0.9 m/s
+  // (40 mJ) and bounced; 10 uJ is the stated tolerance (0.4 uJ seen).
+  std::printf("end stop: work %.3g J, minus the spring's energy %.3g J\n", e.slave_end_stop, -0.5 * 20'000.0 * x * x);
+  EXPECT_NEAR(e.slave_end_stop, -0.5 * 20'000.0 * x * x, 1e-5);
+  const double kinetic = 0.5 * m.slave.mass * std::pow(plant.slave_velocity()[0], 2);
+  EXPECT_NEAR(e.slave_actuator + e.slave_end_stop, e.slave_friction() + kinetic, 1e-3 * e.slave_friction());
+  EXPECT_EQ(end_stop_force(m.slave, 0.0), 0.0);
+  EXPECT_NEAR(end_stop_force(m.slave, -0.11), 200.0, 1e-9);
 }
 
 // The master is a position source: the user moves it whatever its actuator does (eq. 24), and the

@@ -30,6 +30,12 @@ struct DeviceModel {
   // A constant force on the joint, like gravity: conservative, not friction (it stores and returns
   // potential energy); in the energy books as slave_conservative.
   double offset = 0.0;  // N
+  // Hard end stops (the slave only: the master is a position source): a stiff spring past min and
+  // past max, conservative (in the energy books as slave_end_stop).
+  bool end_stops = false;
+  double end_stop_min = 0.0;        // m
+  double end_stop_max = 0.0;        // m, > min
+  double end_stop_stiffness = 0.0;  // N/m, > 0
 
   void validate(const std::string& name) const;  // name: "sim.slave"; throws control::ParameterError
 

@@ -12,6 +12,7 @@
 
 #include "teleop/control/energy_balance.hpp"
 #include "teleop/control/friction_estimator.hpp"
+#include "teleop/control/joint_walls.hpp"
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/control/passivity_layer.hpp"
 #include "teleop/control/transparency_layer.hpp"
@@ -63,6 +64,9 @@ struct ControllerParameters {
   // How long a commanded torque can act if teleopd stalls, and how far the joints can move
   // meanwhile: the limiter keeps that in reserve (docs/design.md "Stalls").
   StallBounds stall;
+  // Soft walls at each side's joint limits (joint_walls.hpp); none by default.
+  JointWalls master_walls{};
+  JointWalls slave_walls{};
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -88,6 +92,9 @@ struct ControllerParameters {
 // error bounds: the master's encoders, and the slave's (in slave_friction).
 [[nodiscard]] std::array<double, kMaxJoints> master_position_sigma(const ControllerParameters& p);
 [[nodiscard]] std::array<double, kMaxJoints> slave_position_sigma(const ControllerParameters& p);
+
+// Each joint's actuator torque limit (the walls clamp the request they act on to it).
+[[nodiscard]] std::array<double, kMaxJoints> torque_limits(const std::array<ActuatorModel, kMaxJoints>& side) noexcept;
 
 // Per joint: the drive's own velocity is used (use_drive_velocity).
 using DriveVelocityMask = std::array<bool, kMaxJoints>;
@@ -219,6 +226,7 @@ class BilateralController {
   PassivityLayer passivity_;
   SlaveReclaim reclaim_;
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
+  JointVector master_request_, slave_request_;  // the transparency request plus the walls
   ControlOutput out_;
 };
 

@@ -127,6 +127,8 @@ class SideController {
   StateReceiver state_in_;
   JointMotion idle_;  // the other side's half of the passivity layer: nothing moves, nothing is booked
   JointVector zero_, request_, remote_request_;
+  JointWalls walls_;                             // this side's (joint_walls.hpp)
+  std::array<double, kMaxJoints> torque_limit_;  // this side's actuators'
   JointVector velocity_used_, predicting_;  // the drive's where reported, else the estimate's blend / fast path
   StateRecord state_out_;
   EnergyRecord energy_out_;

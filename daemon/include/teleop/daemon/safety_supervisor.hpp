@@ -6,13 +6,25 @@
 // Order (the first that trips is the cause): each axis in turn (master axes, then slave axes) for
 // a drive down, an EMCY that is not a warning, feedback missing too long; the force sensor's
 // feedback; frames of another master; then, once the controller stepped: a non-finite value, the tank, and each joint in
-// turn for the position error and the velocity (master before slave).
+// turn for the position error, the velocity and the hard limits (master before slave).
+#include <array>
 #include <cstdint>
 #include <span>
+
+#include "teleop/control/joint_vector.hpp"
 
 #include "teleop/daemon/stop_cause.hpp"
 
 namespace teleop::daemon {
+
+// A joint's hard limit: its configured limits widened by the overtravel (devices.<side>.axes[].limits).
+struct HardLimit {
+  bool enabled = false;  // `limits: off` or none: unchecked
+  double min = 0.0;      // min - overtravel
+  double max = 0.0;      // max + overtravel
+  [[nodiscard]] bool admits(double q) const noexcept { return !enabled || (q >= min && q <= max); }
+  bool operator==(const HardLimit&) const = default;
+};
 
 // From safety.*; a limit of 0 is `off` (unchecked). The config reader keeps `off` apart from 0.
 struct SafetyLimits {
@@ -22,6 +34,9 @@ struct SafetyLimits {
   double min_tank_energy = 0.0;         // J; below it is a violation
   // SYNCs and RPDOs of another master tolerated while running (logged), before a safe stop.
   std::uint32_t max_foreign_frames = 3;
+  // Per joint: a position outside is a safe stop (StopCause::joint_limit).
+  std::array<HardLimit, control::kMaxJoints> master_hard{};
+  std::array<HardLimit, control::kMaxJoints> slave_hard{};
 };
 
 // One drive this cycle.

@@ -22,6 +22,7 @@ enum class StopCause : std::uint8_t {
   shutdown,          // SIGTERM / SIGINT / end of --duration
   peer_lost,         // role master/slave: no record from the peer for network.timeout_ms
   peer_refused,      // role master/slave: the link refused the peer's records (config hash, protocol)
+  joint_limit,       // a joint past its limits + overtravel (devices.<side>.axes[].limits)
 };
 [[nodiscard]] const char* to_string(StopCause cause) noexcept;
 

@@ -18,6 +18,8 @@ struct StopRecord {
   drivers::cia402::Failure failure;
   std::optional<drivers::canopen::Emcy> emcy;  // the EMCY that was the cause
   std::int64_t peer_silence_ns = 0;            // peer_lost: how long the peer had been silent
+  double position = 0.0;                       // joint_limit: the joint's position (SI)
+  double hard_limit = 0.0;                     // joint_limit: the limit + overtravel it passed
 };
 
 // What the text names besides the record.

@@ -285,6 +285,8 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<RunState> state_{RunState::starting};
   std::atomic<StopCause> cause_{StopCause::none};
   std::atomic<bool> reached_running_{false};
+  double cause_position_ = 0.0;  // joint_limit: the position, and the hard limit it passed
+  double cause_limit_ = 0.0;
   int cause_axis_ = -1;  // which axis caused the stop, -1 = none in particular (cycle thread only)
   std::atomic<StopCause> requested_stop_{StopCause::none};
   std::atomic<bool> enable_requested_{false};

@@ -6,7 +6,7 @@
 // Energy created. What the devices delivered at their ports, the master actuator's work (to the
 // user: the master is a position source) less the wall's work on the slave (to the environment),
 // plus what the slave holds now (its kinetic energy; less the work of its conservative offset
-// force, i.e. plus its potential energy), less what was stored at the start (the tank's initial
+// force and of its end stops, i.e. plus their potential energy), less what was stored at the start (the tank's initial
 // energy, the slave's kinetic energy) and less the energy the tank received net from a peer
 // (received - sent: the exchange's books; no physical energy crosses a network). The teleoperator
 // is passive while this stays <= 0; it is about -tank, the tank's energy not yet spent. Over a
@@ -29,7 +29,7 @@ namespace teleop::sim {
 // kinetic and potential energy), J, since the plant started: the plant's truth, no books.
 [[nodiscard]] inline double energy_delivered_net(const Plant& plant) noexcept {
   const PlantEnergy& p = plant.energy();
-  return p.master_actuator - p.environment + plant.slave_kinetic_energy() - p.slave_conservative;
+  return p.master_actuator - p.environment + plant.slave_kinetic_energy() - p.slave_conservative - p.slave_end_stop;
 }
 
 // Energy created now (above), with `stored_at_start_J` what the tank and the slave held at the start

@@ -5,7 +5,8 @@
 //           is whatever that takes);
 //   slave:  m_s q'' = tau_e + tau_rs + f_o - F_c(q', q) sgn(q') - b_vs q', with stick–slip
 //           friction; F_c is b_cs unless the optional friction terms of plant_model.hpp are set;
-//   environment: soft viscoelastic wall at q_w (eq. 25).
+//   environment: soft viscoelastic wall at q_w (eq. 25);
+//   end stops (sim.slave.end_stops): a stiff spring past the slave's travel, when configured.
 // Each joint is an independent copy of this 1-DOF setup. The plant keeps the physically exact
 // energy books that the controller's estimates are judged against.
 #include <cstdint>
@@ -39,6 +40,7 @@ struct PlantEnergy {
   double slave_actuator = 0.0;   // work done by the slave's actuator
   double environment = 0.0;      // work done by the wall on the slave
   double slave_conservative = 0.0;  // work done by the slave's offset force: -(its potential energy)
+  double slave_end_stop = 0.0;      // work done by the slave's end stops: -(their spring's energy)
   [[nodiscard]] double slave_friction() const noexcept { return slave_coulomb + slave_viscous; }
 };
 
@@ -58,7 +60,8 @@ class Plant {
   [[nodiscard]] JointVector interaction_force() const noexcept;
   [[nodiscard]] const PlantEnergy& energy() const noexcept { return energy_; }
   // ½ m v² of the slave, summed over the joints, J. With the books: kinetic(t) - kinetic(0) =
-  // slave_actuator + environment + slave_conservative - slave_friction(), up to integration error.
+  // slave_actuator + environment + slave_conservative + slave_end_stop - slave_friction(), up to
+  // integration error.
   [[nodiscard]] double slave_kinetic_energy() const noexcept;
   [[nodiscard]] const PlantModel& model() const noexcept { return model_; }
 
