@@ -25,6 +25,7 @@
 #include "paper_sim_calibration.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/teleopd_config.hpp"
+#include "teleop/control/joint_walls.hpp"
 #include "teleop/control/parameter_error.hpp"
 #include "teleop/daemon/peer_link.hpp"
 #include "teleop/daemon/teleoperation.hpp"
@@ -558,6 +559,37 @@ INSTANTIATE_TEST_SUITE_P(TwoSides, PairEnergy,
                          ::testing::Values(PairCase{"section5_noise_free"}, PairCase{"stiff_wall_noise_free", true},
                                            PairCase{"stiff_wall_friction_overestimated", true, true}),
                          [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// The slave's wall in role slave (docs/design.md "Walls at the joint limits"): the slave's PC has
+// the limits and the wall, the master's PC none; the §V master goes 0.1 m past the slave's upper
+// limit (0.15 m) and the slave stays within the stated overtravel, the pair creating no energy.
+// The local rig's JointWalls tests have the positive controls (no wall, a weak wall).
+TEST(TwoSides, TheSlavesWallHoldsItInRoleSlaveAndThePairCreatesNoEnergy) {
+  const control::JointWall wall{.enabled = true, .min = -0.4, .max = 0.15, .margin = 0.02, .stiffness = 2000.0,
+                                .damping = 20.0, .overtravel = 0.04};
+  SideOptions options{.drive_deadline_ms = 2};
+  options.tweak = [wall](config::TeleopdConfig& config) {
+    config.plant.encoder.noise_sigma = 0.0;
+    if (config.role == config::Role::slave) config.controller.slave_walls[0] = wall;
+  };
+  Pair pair(options);
+  pair.begin();
+  ASSERT_LT(pair.step_until_both_running(), 10'000);
+  double max_slave = -std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 5000 && pair.both_running(); ++k) {
+    pair.step();
+    max_slave = std::max(max_slave, pair.slave.emulator->plant().slave_position()[0]);
+  }
+  ASSERT_TRUE(pair.both_running()) << pair.master.teleop->stop_message() << " / " << pair.slave.teleop->stop_message();
+  const auto& c = pair.slave.config;
+  const double bound = control::wall_overtravel_bound(wall, c.controller.actuators.slave[0].torque_limit, c.plant.slave.mass,
+                                                      c.plant.user.amplitude * c.plant.user.omega);
+  std::printf("role slave: the slave's highest position %.4f m (wall from %.2f m, limit %.2f m + bound %.4f m)\n",
+              max_slave, wall.max - wall.margin, wall.max, bound);
+  EXPECT_GT(max_slave, wall.max - wall.margin) << "the slave never reached the wall";
+  EXPECT_LE(max_slave, wall.max + bound);
+  EXPECT_LE(pair.max_energy_created_J, kCreatedBound);
+}
 
 TEST(TwoSides, TheStartWaitsForThePeerAtZeroTorque) {
   Pair pair;
