@@ -21,6 +21,8 @@ struct StopRecord {
   // startup_timeout with every drive enabled: the feedback of `axis` (or, with axis -1, the force
   // sensor's) never came within the feedback deadline. Silent and late look the same here.
   bool no_fresh_feedback = false;
+  double position = 0.0;                       // joint_limit: the joint's position (SI)
+  double hard_limit = 0.0;                     // joint_limit: the limit + overtravel it passed
 };
 
 // What the text names besides the record.
