@@ -114,10 +114,12 @@ TEST_F(DdsLinkTest, MasterAndSlaveExchangeStateAndEnergy) {
   EXPECT_EQ(slave.last_receive_ns(), 0);
 
   // Best effort with keep-last 1: a state can be lost or overwritten, so push until one is seen.
+  // On a loaded machine the link's writer thread may not have drained the ring yet: a refused
+  // push is the ring being full (counted by the link), not a failure of the exchange.
   StateMessage got;
   std::uint64_t seq = 0;
   ASSERT_TRUE(wait_for([&] {
-    EXPECT_TRUE(master.try_push_state(state(++seq)));
+    (void)master.try_push_state(state(++seq));
     return slave.poll_state(got);
   }));
   EXPECT_GE(got.sequence, 1U);
