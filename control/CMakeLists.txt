@@ -16,6 +16,7 @@ add_library(teleop_control
   src/energy_exchange.cpp
   src/energy_balance.cpp
   src/friction_estimator.cpp
+  src/load_model.cpp
   src/parameter_error.cpp
   src/passivity_layer.cpp
   src/side_controller.cpp

@@ -191,7 +191,7 @@ PlantModel read_plant(const Section& root, int joints) {
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
-    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset"});
+    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset", "gravity"});
     d.mass = ds.number_or("mass", d.mass);
     d.coulomb = ds.number_or("coulomb", d.coulomb);
     d.viscous = ds.number_or("viscous", d.viscous);
@@ -217,6 +217,12 @@ PlantModel read_plant(const Section& root, int joints) {
       r.require("period", d.ripple_period > 0.0, "a length > 0 m");
     }
     d.offset = ds.number_or("offset", d.offset);
+    if (ds.has("gravity")) {
+      const Section g = ds.child("gravity");
+      g.allow_only({"amplitude", "phase"});
+      d.gravity_amplitude = g.number("amplitude");
+      d.gravity_phase = g.number_or("phase", 0.0);
+    }
     ds.check("", [&] { d.validate(std::string("sim.") + key); });
   };
   device("master", m.master);

@@ -220,6 +220,17 @@ std::string describe(const TeleopdConfig& cfg) {
                              "the friction model's, capped by it")
       << "\n";
   }
+  const auto describe_load = [&](const char* side, const control::LoadModel& l, int j) {
+    if (!l.compensates() && l.error_bound == 0.0) return;
+    o << "  " << side << " joint " << j << " load: " << num(l.offset) << " + " << num(l.amplitude) << " sin(q + "
+      << num(l.phase) << "), error <= " << num(l.error_bound) << ": its feed-forward is booked in the tank"
+      << (std::string(side) == "slave" ? "; the energy balance counts its potential, less the error bound" : "")
+      << "\n";
+  };
+  for (int j = 0; j < c.joints; ++j) {
+    describe_load("master", c.master_load[static_cast<std::size_t>(j)], j);
+    describe_load("slave", c.slave_load[static_cast<std::size_t>(j)], j);
+  }
   for (int j = 0; j < c.joints; ++j) {
     o << "transparency joint " << j << ": slave stiffness " << num(c.gains.slave_stiffness[j]) << ", damping "
       << num(c.gains.slave_damping[j]) << ", force scale " << num(c.gains.force_scale[j]) << "\n";

@@ -39,6 +39,12 @@ void DeviceModel::validate(const std::string& name) const {
     require_non_negative(name + ".ripple.period", ripple_period);
   }
   control::require_finite(name + ".offset", offset);
+  control::require_finite(name + ".gravity.amplitude", gravity_amplitude);
+  control::require_finite(name + ".gravity.phase", gravity_phase);
+}
+
+double DeviceModel::conservative_force(double q) const noexcept {
+  return offset + gravity_amplitude * std::sin(q + gravity_phase);
 }
 
 void PlantModel::validate() const {

@@ -145,10 +145,26 @@ control::DriveVelocityNoise read_drive_velocity_noise(const Section& s, bool mas
   return {.declared = true, .noise_sigma = s.ruled("velocity_noise_sigma"), .lag_s = s.ruled("velocity_lag_ms") * 1e-3};
 }
 
+// An axis's load model (control/load_model.hpp): offset + gravity.amplitude sin(q + gravity.phase)
+// and the bound on its error, which the slave's energy balance uses; a model needs its bound said.
+control::LoadModel read_load(const Section& s) {
+  s.allow_only({"offset", "gravity", "error_bound"});
+  control::LoadModel m;
+  m.offset = s.ruled_or("offset", 0.0);
+  if (s.has("gravity")) {
+    const Section g = s.child("gravity");
+    g.allow_only({"amplitude", "phase"});
+    m.amplitude = g.ruled("amplitude");
+    m.phase = g.ruled_or("phase", 0.0);
+  }
+  m.error_bound = s.ruled("error_bound");
+  return m;
+}
+
 AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool master) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
                 "torque_limit_per_mille", "use_drive_velocity", "velocity_noise_sigma", "velocity_lag_ms",
-                "position_offset", "identity", "sdo", "eds", "response_us"});
+                "position_offset", "load", "identity", "sdo", "eds", "response_us"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -161,6 +177,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
   a.velocity_noise = read_drive_velocity_noise(s, master, a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
+  if (s.has("load")) a.load = read_load(s.child("load"));
   a.response = read_response(s);
   read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
   return a;
@@ -662,10 +679,12 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   // A side another teleopd drives keeps the default model: this one never commands its torques.
   for (std::size_t i = 0; i < cfg.devices.master.size(); ++i) {
     cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
+    cfg.controller.master_load[i] = cfg.devices.master[i].load;
   }
   for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
     cfg.controller.slave_drive_velocity[i] = cfg.devices.slave[i].velocity_noise;
+    cfg.controller.slave_load[i] = cfg.devices.slave[i].load;
   }
   // The energy balance counts the environment's work only where a sensor measures it; its error
   // is half a count of the sensor.

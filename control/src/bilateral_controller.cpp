@@ -25,8 +25,10 @@ std::array<EnergyBalanceBound, kMaxJoints> make_balances(const ControllerParamet
   auto one = [&p](std::size_t j) {
     const std::size_t used = static_cast<int>(j) < p.joints ? j : 0;
     const FrictionModel& f = p.slave_friction[used];
-    return EnergyBalanceBound(p.slave_balance[used], f.noise_sigma, f.quantization_step, p.estimator.window / 2,
-                              "passivity.balance " + slave_joint(static_cast<int>(j)));
+    EnergyBalanceBound b(p.slave_balance[used], f.noise_sigma, f.quantization_step, p.estimator.window / 2,
+                         "passivity.balance " + slave_joint(static_cast<int>(j)));
+    b.set_load_unchecked(p.slave_load[used]);
+    return b;
   };
   return {one(I)...};
 }
@@ -38,6 +40,11 @@ void choose_velocity(const JointVector& estimate, const JointVector& reported, c
   for (int i = 0; i < estimate.size(); ++i) {
     out[i] = use_reported[static_cast<std::size_t>(i)] ? reported[i] : estimate[i];
   }
+}
+
+void add_load_compensation(const std::array<LoadModel, kMaxJoints>& load, const JointVector& position,
+                           JointVector& torque) noexcept {
+  for (int i = 0; i < torque.size(); ++i) torque[i] += load[static_cast<std::size_t>(i)].compensation(position[i]);
 }
 
 bool reported_finite(const JointVector& reported, const DriveVelocityMask& use_reported) noexcept {
@@ -103,6 +110,10 @@ void ControllerParameters::validate() const {
   for (int i = 0; i < joints; ++i) slave_balance[static_cast<std::size_t>(i)].validate("passivity.balance " + slave_joint(i));
   for (int i = 0; i < joints; ++i) {
     slave_drive_velocity[static_cast<std::size_t>(i)].validate("drive velocity " + slave_joint(i));
+  }
+  for (int i = 0; i < joints; ++i) {
+    master_load[static_cast<std::size_t>(i)].validate("master joint " + std::to_string(i) + ": load");
+    slave_load[static_cast<std::size_t>(i)].validate(slave_joint(i) + ": load");
   }
   stall.validate();
   for (int i = 0; i < joints; ++i) {
@@ -211,7 +222,7 @@ BilateralController::BilateralController(const ControllerParameters& params)
                  measurement_errors(params), params.stall),
       reclaim_(params) {
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity,
-                         &predicting_master_velocity_, &predicting_slave_velocity_}) {
+                         &predicting_master_velocity_, &predicting_slave_velocity_, &master_request_, &slave_request_}) {
     v->setZero(params.joints);
   }
 }
@@ -251,6 +262,7 @@ std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, 
   note(a.stall != b.stall, "safety (drive deadline, max velocity, max acceleration)");
   note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
   note(a.slave_drive_velocity != b.slave_drive_velocity, "devices (velocity_noise_sigma, velocity_lag_ms)");
+  note(a.master_load != b.master_load || a.slave_load != b.slave_load, "devices (load)");
   note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
   // What the names above miss (a field added later, or one like master_encoder_from_slave): the
   // partition decides, and anything outside its tunables is fixed.
@@ -320,6 +332,11 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
 
   const TransparencyRequest& request =
       transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
+  // The loads' feed-forward joins the request: booked and limited like the rest of it.
+  master_request_ = request.master;
+  slave_request_ = request.slave;
+  add_load_compensation(params_.master_load, in.master_position, master_request_);
+  add_load_compensation(params_.slave_load, in.slave_position, slave_request_);
 
   const SlaveReclaim::Update reclaim =
       reclaim_.update(in.slave_position, slave_motion, out_.slave_velocity, in.slave, slave_velocity_,
@@ -333,8 +350,8 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
       .slave_motion = &slave_motion,
       .master_velocity = &predicting_master_velocity_,
       .slave_velocity = &predicting_slave_velocity_,
-      .master_request = &request.master,
-      .slave_request = &request.slave,
+      .master_request = &master_request_,
+      .slave_request = &slave_request_,
       .reclaimed_energy = reclaimed,
       .damper_velocity = &out_.master_velocity,
       .master_late = &in.master.command_late,

@@ -86,11 +86,17 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   const double force_error = settings_.force_measured ? settings_.force_error * travel_ : 0.0;
   // Kinetic energy at c from above: the estimate, its noise, and its lag behind an acceleration
   // of at most (|G| + F_c)/m (friction only ever slows the joint).
+  // The conservative forces: the load model's potential, what the model's error and any other
+  // conservative force can add, and V's error from the positions' (|V'| <= max_torque).
+  const double unmodelled = settings_.conservative_force + load_.error_bound;
+  const double conservative = load_.max_torque() + unmodelled;
   const double m = settings_.mass;
-  const double lag = (std::abs(g_c) + settings_.conservative_force) / m * velocity_lags_[at(c)];
+  const double lag = (std::abs(g_c) + conservative) / m * velocity_lags_[at(c)];
   const double speed = std::abs(velocities_[at(c)]) + velocity_errors_[at(c)] + lag;
   const double kinetic = 0.5 * m * speed * speed;
-  const double stored = settings_.conservative_force * (std::abs(smoothed - start_smoothed_) + displacement_error_);
+  const double stored = load_.potential(smoothed) - load_.potential(start_smoothed_) +
+                        load_.max_torque() * displacement_error_ +
+                        unmodelled * (std::abs(smoothed - start_smoothed_) + displacement_error_);
   current_ = work_ - noise - force_error - kinetic - stored;
   segment_max_ = std::max(segment_max_, current_);
   return bound();

@@ -66,6 +66,7 @@ SideController::SideController(Side side, const ControllerParameters& params, co
                  params.actuators, side_errors(side, params), params.stall),
       reclaim_(params),
       sender_(exchange),
+      load_(side == Side::master ? params.master_load : params.slave_load),
       next_state_sequence_(exchange.first_sequence) {
   idle_.displacement.setZero(joints_);
   for (JointVector* v : {&zero_, &request_, &remote_request_, &velocity_used_, &predicting_, &out_.torque,
@@ -131,6 +132,7 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
     request_ = r.slave;
     remote_request_ = r.master;
   }
+  add_load_compensation(load_, in.position, request_);  // booked and limited with the rest
 
   out_.reclaimed_this_step = 0.0;
   if (!master) {

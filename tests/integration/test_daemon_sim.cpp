@@ -1167,5 +1167,170 @@ TEST(DaemonOverMemoryBus, RetuneAppliesAtACycleBoundary) {
   EXPECT_EQ(rig.teleop->controller().friction_estimator(0).model().coulomb, 0.05);
 }
 
+// ---- Gravity and constant loads (docs/design.md "Gravity and constant loads") ----
+// The §V plant read as a revolute joint (rad, N·m, kg·m²: the equations are the same), its arm
+// horizontal at q = 0: gravity 0.5 N·m · sin(q + pi/2) pulls along +q, 0.48 N·m at the §V
+// amplitude of 0.25 rad. The load model on the slave axis says the same, or says it wrong.
+namespace gravity {
+
+constexpr double kGravity = 0.5;  // N·m
+constexpr double kHorizontal = 1.5707963267948966;
+
+config::TeleopdConfig vertical_slave(double model_amplitude, double error_bound, bool moving = true,
+                                     double gravity = kGravity) {
+  auto c = paper_config();
+  c.plant.slave.gravity_amplitude = gravity;
+  c.plant.slave.gravity_phase = kHorizontal;
+  if (!moving) c.plant.user.amplitude = 0.0;
+  c.devices.slave[0].load = control::LoadModel{.amplitude = model_amplitude, .phase = kHorizontal, .error_bound = error_bound};
+  c.controller.slave_load[0] = c.devices.slave[0].load;
+  return c;
+}
+
+struct GravityRun {
+  double rms_tracking_error = 0.0;  // plant truth, q_m - q_s, after the first second
+  double mean_tracking_error = 0.0;  // its mean: where a constant load shows
+  double max_offset = 0.0;          // largest |q_m - q_s| after the first second
+  double tank_min = 0.0;
+};
+
+// q_m - q_s is taken from where both were at the start (reference.mode relative: the slave fell
+// while its drive was off during start-up, the master did not), after `settle_s`.
+GravityRun run(Rig& rig, double seconds, double settle_s = 1.0) {
+  rig.start();
+  const auto& plant = rig.emulator->plant();
+  const double offset = plant.master_position()[0] - plant.slave_position()[0];
+  const long cycles = std::lround(seconds / rig.config.controller.period_s);
+  const long settle = std::lround(settle_s / rig.config.controller.period_s);
+  double sum_sq = 0.0;
+  GravityRun r;
+  for (long k = 0; k < cycles; ++k) {
+    rig.step();
+    if (k < settle) continue;
+    const double e = plant.master_position()[0] - plant.slave_position()[0] - offset;
+    sum_sq += e * e;
+    r.mean_tracking_error += e;
+    r.max_offset = std::max(r.max_offset, std::abs(e));
+  }
+  r.rms_tracking_error = std::sqrt(sum_sq / static_cast<double>(cycles - settle));
+  r.mean_tracking_error /= static_cast<double>(cycles - settle);
+  r.tank_min = rig.teleop->controller().energy().tank_min;
+  EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+  return r;
+}
+
+// The master held still: with the load model the slave holds within what static friction and the
+// model's error allow against the slave's stiffness, (b_cs + e)/k_ps, plus the encoder noise's
+// pull (5 sigma); without it (the positive control) it sags by at least (0.5 - b_cs)/k_ps = 4 mrad.
+TEST(Gravity, AVerticalSlaveHoldsWithTheLoadModelAndSagsWithout) {
+  const double error_bound = 0.05;
+  Rig with(vertical_slave(kGravity, error_bound, /*moving=*/false));
+  const GravityRun held = run(with, 4.0, 2.0);
+  const double k = with.config.controller.gains.slave_stiffness[0];
+  const double friction = with.config.plant.slave.coulomb;
+  const double bound = (friction + error_bound) / k + 5.0 * with.config.plant.encoder.noise_sigma;
+  Rig without(vertical_slave(0.0, 0.0, /*moving=*/false));
+  const GravityRun sagged = run(without, 4.0, 2.0);
+  std::printf("held still: |q_m - q_s| <= %.3g rad with the load model (bound %.3g), %.3g without\n", held.max_offset,
+              bound, sagged.max_offset);
+  EXPECT_LE(held.max_offset, bound);
+  EXPECT_GE(sagged.max_offset, (kGravity - friction) / k);
+  expect_no_energy_created(with, "held with the load model");
+  expect_no_energy_created(without, "held without it");
+}
+
+// Tracking §V, the vertical slave with its load model tracks as well as the horizontal one (RMS
+// of q_m - q_s, plant truth) within 20 %; without the model it does not (the control).
+// In free space (the wall off): in contact the wall's force, not the load, sets the error. The
+// RMS is mostly the PD's lag (k_ds v / k_ps, 25 mrad); a load adds its torque / k_ps as a bias,
+// in quadrature: 0.5 N·m is 5 mrad, within the 20 % even uncompensated. The positive control is
+// a load that the comparison does see: 2 N·m, tracked with its model and not without.
+TEST(Gravity, AVerticalSlaveWithItsLoadModelTracksLikeAHorizontalOne) {
+  const auto free_space = [](config::TeleopdConfig c) {
+    c.plant.wall.enabled = false;
+    return c;
+  };
+  // Lifting 2 N·m through the 0.5 rad of §V takes 1 J, booked like any torque's work and
+  // returned on the way down: the heavy rigs' tanks start with 1.5 J (the paper's 10 mJ would
+  // make the limiter hold the lift back, a cost in transparency, not in passivity).
+  const auto heavy_tank = [](config::TeleopdConfig c) {
+    c.controller.tank.initial_energy = 1.5;
+    return c;
+  };
+  const double heavy = 4.0 * kGravity;
+  Rig horizontal(free_space(paper_config()));
+  const GravityRun flat = run(horizontal, 10.0);
+  Rig vertical(free_space(vertical_slave(kGravity, 0.05)));
+  const GravityRun compensated = run(vertical, 10.0);
+  Rig heavy_rig(heavy_tank(free_space(vertical_slave(heavy, 0.2, true, heavy))));
+  const GravityRun heavy_compensated = run(heavy_rig, 10.0);
+  Rig uncompensated_rig(heavy_tank(free_space(vertical_slave(0.0, 0.0, true, heavy))));
+  const GravityRun uncompensated = run(uncompensated_rig, 10.0);
+  std::printf("tracking error RMS: horizontal %.4g rad; vertical with the load model %.4g (0.5 N·m), %.4g (2 N·m); "
+              "2 N·m without it %.4g\n",
+              flat.rms_tracking_error, compensated.rms_tracking_error, heavy_compensated.rms_tracking_error,
+              uncompensated.rms_tracking_error);
+  EXPECT_LE(std::abs(compensated.rms_tracking_error - flat.rms_tracking_error), 0.2 * flat.rms_tracking_error);
+  EXPECT_LE(std::abs(heavy_compensated.rms_tracking_error - flat.rms_tracking_error), 0.2 * flat.rms_tracking_error);
+  EXPECT_GT(uncompensated.rms_tracking_error - flat.rms_tracking_error, 0.2 * flat.rms_tracking_error);
+  expect_no_energy_created(vertical, "vertical, compensated");
+  expect_no_energy_created(heavy_rig, "2 N·m, compensated");
+  EXPECT_GE(compensated.tank_min, 0.0);
+  EXPECT_GE(heavy_compensated.tank_min, 0.0);
+}
+
+// A load model 50 % wrong either way, its error bound stated (0.25 N·m) or not (0): the plant
+// gains no energy and the tank stays >= 0, since the feed-forward is booked like any torque;
+// every rig's reclaim stays within what friction dissipated (Rig::~Rig). With the friction model
+// 1.5 x too high the energy balance binds, and then its use of the load model is what keeps the
+// reclaim honest: without its potential, or without the error bound, the lift is credited as
+// dissipation (mutants 71, 72).
+struct WrongLoad {
+  const char* name;
+  double model_amplitude;
+  double error_bound;
+  double friction_factor;
+};
+
+class WrongLoadModel : public ::testing::TestWithParam<WrongLoad> {};
+
+TEST_P(WrongLoadModel, CreatesNoEnergyAndReclaimsNoMoreThanFrictionDissipated) {
+  const WrongLoad& p = GetParam();
+  auto c = vertical_slave(p.model_amplitude, p.error_bound);
+  c.controller.slave_friction[0].coulomb *= p.friction_factor;
+  c.controller.slave_friction[0].viscous *= p.friction_factor;
+  Rig rig(c);
+  const GravityRun r = run(rig, 20.0);
+  std::printf("%s: tank min %.4g J, reclaimed %.4g J of %.4g J dissipated, excess %.3g J, created %.3g J\n", p.name,
+              r.tank_min, rig.teleop->controller().energy().reclaimed, rig.peer->friction_dissipated(),
+              rig.audit->max_reclaim_excess_J(), rig.audit->max_energy_created_J());
+  expect_no_energy_created(rig, p.name);
+  EXPECT_GE(r.tank_min, 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Gravity, WrongLoadModel,
+    ::testing::Values(WrongLoad{"right", kGravity, 0.02, 1.0}, WrongLoad{"too_high", 1.5 * kGravity, 0.25, 1.0},
+                      WrongLoad{"too_low", 0.5 * kGravity, 0.25, 1.0},
+                      WrongLoad{"too_low_unbounded", 0.5 * kGravity, 0.0, 1.0},
+                      WrongLoad{"right_friction_high", kGravity, 0.02, 1.5},
+                      WrongLoad{"too_high_friction_high", 1.5 * kGravity, 0.25, 1.5},
+                      WrongLoad{"too_low_friction_high", 0.5 * kGravity, 0.25, 1.5}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+// The load's feed-forward is booked as the plant received it: the tank's actuator work equals the
+// plant's within the books' noise bound (a feed-forward added past the books would differ by the
+// potential it lifted, ~0.1 J; mutant 70).
+TEST(Gravity, TheLoadsFeedForwardIsBookedAsThePlantReceivedIt) {
+  Rig rig(vertical_slave(kGravity, 0.05));
+  (void)run(rig, 5.0);
+  const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
+  std::printf("booked %.5g J, plant %.5g J, bound %.3g J\n", rig.booked_actuator_work(), rig.plant_actuator_work(),
+              rig.books_bound());
+  EXPECT_LE(std::abs(difference), rig.books_bound());
+}
+
+}  // namespace gravity
+
 }  // namespace
 }  // namespace teleop::daemon

@@ -82,7 +82,8 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       const double q = qs_[i];
       const double v0 = vs_[i];
       const double wall = wall_force(model_.wall, q, v0);
-      const double drive = slave_torque[i] + wall + s.offset;
+      const double conservative = s.conservative_force(q);
+      const double drive = slave_torque[i] + wall + conservative;
       const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
       const double friction = coulomb_magnitude(s, direction, v0, q);  // static friction when v0 = 0
       double v1;
@@ -99,7 +100,7 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       energy_.slave_viscous += s.viscous * mean_square * h;
       energy_.slave_actuator += slave_torque[i] * dq;
       energy_.environment += wall * dq;
-      energy_.slave_conservative += s.offset * dq;
+      energy_.slave_conservative += conservative * dq;
       qs_[i] = q + dq;
       vs_[i] = v1;
     }

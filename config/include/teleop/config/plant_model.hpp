@@ -30,6 +30,12 @@ struct DeviceModel {
   // A constant force on the joint, like gravity: conservative, not friction (it stores and returns
   // potential energy); in the energy books as slave_conservative.
   double offset = 0.0;  // N
+  // Gravity on the joint: a force amplitude sin(q + phase) (a revolute joint with q in rad, its arm
+  // horizontal where q + phase = ±pi/2); conservative like the offset, in slave_conservative too.
+  double gravity_amplitude = 0.0;  // N or N·m
+  double gravity_phase = 0.0;      // rad
+  // The offset and gravity together: the conservative force at q.
+  [[nodiscard]] double conservative_force(double q) const noexcept;
 
   void validate(const std::string& name) const;  // name: "sim.slave"; throws control::ParameterError
 

@@ -85,6 +85,7 @@ struct AxisConfig {
   ResponseTime response;             // SYNC to its TPDOs (can_schedule.hpp)
   control::DriveVelocityNoise velocity_noise;  // its error as declared (slave axes; none: the worst estimate's)
   double position_offset = 0.0;      // SI, added to the measured position (absolute reference)
+  control::LoadModel load;            // the constant load its feed-forward holds (none: nothing added)
   // Boot-time setup of a real drive (config/src/drive_setup.cpp): the identity it must have
   // (0x1018, each field optional), vendor objects to set, and its EDS for --check-config.
   drivers::cia402::ExpectedIdentity identity;

@@ -13,6 +13,7 @@
 #include "teleop/control/energy_balance.hpp"
 #include "teleop/control/friction_estimator.hpp"
 #include "teleop/control/joint_vector.hpp"
+#include "teleop/control/load_model.hpp"
 #include "teleop/control/passivity_layer.hpp"
 #include "teleop/control/transparency_layer.hpp"
 #include "teleop/control/velocity_estimator.hpp"
@@ -51,6 +52,10 @@ struct ControllerParameters {
   std::array<FrictionModel, kMaxJoints> slave_friction{};  // first `joints` used
   // The energy balance bound per slave joint; mass 0 = none (the friction model alone).
   std::array<BalanceSettings, kMaxJoints> slave_balance{};
+  // Per joint: the constant load (gravity, an offset) each side's feed-forward holds; the slave's
+  // also enters its energy balance (load_model.hpp). None by default.
+  std::array<LoadModel, kMaxJoints> master_load{};
+  std::array<LoadModel, kMaxJoints> slave_load{};
   // Per slave joint whose drive reports the velocity used: what the balance takes its error to be.
   std::array<DriveVelocityNoise, kMaxJoints> slave_drive_velocity{};
   // The drives' torque step and limit per joint (from the devices' config); continuous and
@@ -92,6 +97,10 @@ struct ControllerParameters {
 // Per joint: the drive's own velocity is used (use_drive_velocity).
 using DriveVelocityMask = std::array<bool, kMaxJoints>;
 using CommandLateMask = std::array<bool, kMaxJoints>;
+
+// Adds each joint's load compensation at `position` to `torque` (real-time).
+void add_load_compensation(const std::array<LoadModel, kMaxJoints>& load, const JointVector& position,
+                           JointVector& torque) noexcept;
 
 // Per joint of one side: is this sample real, and whose velocity to use.
 struct SideSample {
@@ -219,6 +228,7 @@ class BilateralController {
   PassivityLayer passivity_;
   SlaveReclaim reclaim_;
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
+  JointVector master_request_, slave_request_;  // the Transparency Layer's plus the load compensation
   ControlOutput out_;
 };
 

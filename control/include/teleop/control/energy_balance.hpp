@@ -12,12 +12,16 @@
 //     the force sensor's resolution over the distance moved. Assumed: white noise, and a motion
 //     smooth over the window (the average of the true position is the true position);
 //   KE(now) <= ½ m (|v̂| + 5 sigma_v + lag)², KE(start) >= 0, m an upper bound on the mass;
-//   W_conservative >= -F_c·(|q - q_start| + error) for a conservative force bounded by F_c.
+//   W_conservative >= -(V(q) - V(q_start)) - V's error - (F_c + e)·(|q - q_start| + error), V the load
+//     model's potential (load_model.hpp; none: V = 0), e its error bound, and F_c a bound on any
+//     other conservative force: what the load stored is not counted as dissipated.
 // The friction model's estimate and this bound are lower bounds under different assumptions; the
 // controller credits the smaller. Without a force sensor the balance counts the environment's
 // dissipation too: it is then only a ceiling on friction (the controller says so at start-up).
 #include <array>
 #include <string>
+
+#include "teleop/control/load_model.hpp"
 
 namespace teleop::control {
 
@@ -59,12 +63,16 @@ class EnergyBalanceBound {
   // only grows) is kept, the balance starts over from the new state.
   void restart() noexcept;
   void set_settings_unchecked(const BalanceSettings& settings) noexcept { settings_ = settings; }
+  // The joint's load model (validated by the caller); none by default. Before the first update.
+  void set_load_unchecked(const LoadModel& load) noexcept { load_ = load; }
+  [[nodiscard]] const LoadModel& load() const noexcept { return load_; }
   // A retuned encoder (real-time; validated by the caller): the noise terms use it from now on.
   void set_encoder_unchecked(double position_sigma, double quantization_step) noexcept;
   [[nodiscard]] const BalanceSettings& settings() const noexcept { return settings_; }
 
  private:
   BalanceSettings settings_;
+  LoadModel load_;
   double sigma_eff_;       // position error as noise: sqrt(sigma² + Δ²)
   double quantization_;
   double displacement_error_;

@@ -125,6 +125,7 @@ class SideController {
   EnergySender sender_;
   EnergyReceiver energy_in_;
   StateReceiver state_in_;
+  std::array<LoadModel, kMaxJoints> load_;  // this side's loads: their feed-forward joins the request
   JointMotion idle_;  // the other side's half of the passivity layer: nothing moves, nothing is booked
   JointVector zero_, request_, remote_request_;
   JointVector velocity_used_, predicting_;  // the drive's where reported, else the estimate's blend / fast path

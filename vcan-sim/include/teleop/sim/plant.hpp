@@ -3,7 +3,7 @@
 // actuator torques held over each control period (zero-order hold, as a drive applies them).
 //   master: position source, q_m(t) = A sin(omega t) (the user of eq. 24 moves it; the user's force
 //           is whatever that takes);
-//   slave:  m_s q'' = tau_e + tau_rs + f_o - F_c(q', q) sgn(q') - b_vs q', with stick–slip
+//   slave:  m_s q'' = tau_e + tau_rs + f_o + g sin(q + phi) - F_c(q', q) sgn(q') - b_vs q', with stick–slip
 //           friction; F_c is b_cs unless the optional friction terms of plant_model.hpp are set;
 //   environment: soft viscoelastic wall at q_w (eq. 25).
 // Each joint is an independent copy of this 1-DOF setup. The plant keeps the physically exact
