@@ -1319,10 +1319,12 @@ INSTANTIATE_TEST_SUITE_P(
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
 // The load's feed-forward is booked as the plant received it: the tank's actuator work equals the
-// plant's within the books' noise bound (a feed-forward added past the books would differ by the
-// potential it lifted, ~0.1 J; mutant 70).
+// plant's within the books' noise bound. 2 N·m (a 1.5 J tank, as above): a feed-forward added past
+// the books would differ by the potential it lifted, up to 1 J (mutant 70).
 TEST(Gravity, TheLoadsFeedForwardIsBookedAsThePlantReceivedIt) {
-  Rig rig(vertical_slave(kGravity, 0.05));
+  auto c = vertical_slave(4.0 * kGravity, 0.2, true, 4.0 * kGravity);
+  c.controller.tank.initial_energy = 1.5;
+  Rig rig(c);
   (void)run(rig, 5.0);
   const double difference = rig.booked_actuator_work() - rig.plant_actuator_work();
   std::printf("booked %.5g J, plant %.5g J, bound %.3g J\n", rig.booked_actuator_work(), rig.plant_actuator_work(),
