@@ -64,6 +64,37 @@ TEST(EnergyBalance, ADeclaredConservativeForceIsNotCountedAsDissipation) {
   EXPECT_LE(bound_after(declared, friction, gravity, seconds), dissipated);
 }
 
+// A joint lifted at 0.1 rad/s through 0.5 rad against a true gravity load -0.5 cos(q) N·m (the arm
+// horizontal at q = 0), with the balance given a load model. Returns the bound after 5 s.
+double lifted_bound(const LoadModel& model) {
+  const LoadModel truth{.amplitude = -0.5, .phase = 1.5707963267948966};
+  const double friction = 0.2, v = 0.1;
+  EnergyBalanceBound balance({.mass = 0.5, .conservative_force = 0.0, .force_measured = false}, 0.0, 0.0, 25);
+  balance.set_load_unchecked(model);
+  double last = 0.0;
+  for (long k = 0; k <= 5000; ++k) {
+    const double q = v * kT * static_cast<double>(k);
+    last = balance.update({.position = q, .velocity = v, .velocity_sigma = 0.0, .velocity_lag_s = 0.0,
+                           .applied_torque = friction - truth.torque(q), .force = 0.0});
+  }
+  return last;
+}
+
+// With the load model the balance counts the lift's potential as stored: the bound stays below
+// the friction's work (0.1 J) and, the model right, close to it, where a conservative_force of
+// 0.5 would give up 0.25 J and certify nothing. A model 50 % wrong is safe only with its error
+// bound: without it (the positive control) the bound passes what was dissipated.
+TEST(EnergyBalance, ALoadModelsPotentialAndErrorBoundAreNotCountedAsDissipation) {
+  const double dissipated = 0.2 * 0.1 * 5.0;
+  const double right = lifted_bound({.amplitude = -0.5, .phase = 1.5707963267948966});
+  EXPECT_LE(right, dissipated);
+  EXPECT_GT(right, dissipated - 0.01);
+  EXPECT_LE(lifted_bound({.amplitude = -0.25, .phase = 1.5707963267948966, .error_bound = 0.25}), dissipated);
+  EXPECT_LE(lifted_bound({.amplitude = -0.75, .phase = 1.5707963267948966, .error_bound = 0.25}), dissipated);
+  EXPECT_GT(lifted_bound({.amplitude = -0.25, .phase = 1.5707963267948966, .error_bound = 0.0}), dissipated);
+  EXPECT_GT(lifted_bound({}), dissipated);  // no model: the lift counted as dissipation
+}
+
 // A stop keeps what was certified; the new segment starts from nothing (its kinetic energy
 // reference is new).
 TEST(EnergyBalance, RestartKeepsWhatWasCertified) {
