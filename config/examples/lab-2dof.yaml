@@ -133,11 +133,6 @@ devices:
       # With use_drive_velocity: true on a slave axis, upper bounds of that velocity's error may be
       # declared (both or neither), for the energy balance: velocity_noise_sigma (joint rad/s) and
       # velocity_lag_ms (the drive's velocity filter). Too low credits energy never dissipated.
-      # A joint under gravity or a constant load: load: {offset: N·m, gravity: {amplitude: N·m,
-      # phase: rad}, error_bound: N·m}, the load's torque offset + amplitude sin(q + phase) (phase
-      # pi/2 where q = 0 is the arm horizontal) and the largest error of that model on the travel.
-      # Its feed-forward holds the load, booked in the tank; the energy balance counts the model's
-      # potential as stored and takes error_bound off (teleopd.yaml(5), docs/design.md).
       - {bus: can1, node: 3, counts_per_unit: 2607.594, velocity_counts_per_unit: 2607.594,
          gear_ratio: 50, rated_torque_mnm: 180, torque_limit_per_mille: 1000,
          response_us: [100, 200]}
@@ -167,3 +162,10 @@ telemetry:
   candump: /var/log/teleopd/can.log
   stats_period_s: 1.0
   status_socket: /run/teleopd/teleopd.sock
+
+# A joint under gravity or a constant load: add to its axis (devices.<side>.axes[i])
+#   load: {offset: 0, gravity: {amplitude: 1.2, phase: 1.5708}, error_bound: 0.1}   # N·m, rad
+# the load's torque offset + amplitude sin(q + phase) (phase pi/2: q = 0 is the arm horizontal) and
+# the largest error of that model on the travel. Its feed-forward holds the load, booked in the
+# tank; the slave's energy balance counts the model's potential as stored and takes error_bound off
+# (teleopd.yaml(5), docs/design.md "Gravity and constant loads").

@@ -48,10 +48,7 @@ sim:                       # the emulated plant, user and environment
   #   stribeck: {breakaway: 0.15, velocity: 0.01}  # N at standstill, decaying to coulomb, m/s
   #   coulomb_negative: 0.06                       # N, Coulomb friction for negative velocity
   #   ripple: {amplitude: 0.02, period: 0.005}     # N, m: position-dependent friction
-  #   offset: 0.05                                 # N, a constant (conservative) force, like gravity
-  #   gravity: {amplitude: 0.5, phase: 1.5708}     # N, rad: a force amplitude sin(q + phase), gravity
-  #                                                # on a revolute joint (its load model: devices'
-  #                                                # axes[].load, the same numbers)
+  #   offset: 0.05                                 # N, a constant (conservative) force, like gravity; gravity: {amplitude: 0.5, phase: 1.5708}: amplitude sin(q + phase) (a revolute joint; its model: axes[].load)
   environment: {wall_position: -0.2, stiffness: 20, damping: 100}
   user: {amplitude: 0.25, omega: 1.0}    # q_m(t) = A sin(omega t)
   encoder: {quantization_step: 9.58e-5, noise_sigma: 5.0e-4}

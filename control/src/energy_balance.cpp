@@ -84,16 +84,18 @@ double EnergyBalanceBound::update(const BalanceSample& s) noexcept {
   const double noise = kBoundSigmas * (sigma_eff_ * std::sqrt(g_spread_) / static_cast<double>(span) + window_sigma * ends) +
                        quantization_ * ends;
   const double force_error = settings_.force_measured ? settings_.force_error * travel_ : 0.0;
-  // Kinetic energy at c from above: the estimate, its noise, and its lag behind an acceleration
-  // of at most (|G| + F_c)/m (friction only ever slows the joint).
-  // The conservative forces: the load model's potential, what the model's error and any other
-  // conservative force can add, and V's error from the positions' (|V'| <= max_torque).
+  // The conservative forces: the load model's (its potential V below, |V'| <= max_torque), and
+  // what its error and any other conservative force can add (docs/design.md "Gravity and
+  // constant loads").
   const double unmodelled = settings_.conservative_force + load_.error_bound;
   const double conservative = load_.max_torque() + unmodelled;
+  // Kinetic energy at c from above: the estimate, its noise, and its lag behind an acceleration
+  // of at most (|G| + conservative)/m (friction only ever slows the joint).
   const double m = settings_.mass;
   const double lag = (std::abs(g_c) + conservative) / m * velocity_lags_[at(c)];
   const double speed = std::abs(velocities_[at(c)]) + velocity_errors_[at(c)] + lag;
   const double kinetic = 0.5 * m * speed * speed;
+  // What the conservative forces stored: V's change, V's error from the positions', the rest's bound.
   const double stored = load_.potential(smoothed) - load_.potential(start_smoothed_) +
                         load_.max_torque() * displacement_error_ +
                         unmodelled * (std::abs(smoothed - start_smoothed_) + displacement_error_);

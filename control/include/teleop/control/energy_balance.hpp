@@ -27,7 +27,7 @@ namespace teleop::control {
 
 struct BalanceSettings {
   double mass = 0.0;                // kg or kg·m²: an upper bound on the joint's moving mass; 0 = no balance
-  double conservative_force = 0.0;  // N or N·m: bound on a conservative force (gravity, a spring)
+  double conservative_force = 0.0;  // N or N·m: bound on a conservative force no load model describes
   bool force_measured = true;       // a force sensor measures the environment's force on the joint
   double force_error = 0.0;         // N or N·m: the force sensor's worst error (half its resolution)
 
