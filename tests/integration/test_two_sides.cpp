@@ -449,6 +449,21 @@ TEST(TwoSides, TheSection5FiguresAreWithinTenPercentOfLocalAtAShortDriveDeadline
   EXPECT_GT(local.reclaim_ratio, 0.5);  // the comparison is of a reclaim that works
 }
 
+// A vertical slave (gravity 0.5 N·m sin(q + pi/2) in its plant, rad and N·m as in
+// test_daemon_sim.cpp's Gravity tests) with its load model: the slave's side adds the
+// feed-forward and books it in its own tank, as local does. Within 10 % of local, both tanks >= 0,
+// the pair creates no energy and the slave's reclaim stays within its friction (compare_with_local).
+TEST(TwoSides, AVerticalSlaveWithItsLoadModelRunsAsInLocal) {
+  const SideOptions vertical{.drive_deadline_ms = 2, .tweak = [](config::TeleopdConfig& c) {
+                               c.plant.slave.gravity_amplitude = 0.5;
+                               c.plant.slave.gravity_phase = 1.5707963267948966;
+                               c.controller.slave_load[0] = {.amplitude = 0.5, .phase = 1.5707963267948966, .error_bound = 0.05};
+                             }};
+  const auto [two, local] = compare_with_local(vertical, 10'000, "vertical slave with its load model, 2 ms drive deadline");
+  EXPECT_NEAR(two.tracking_rms_m, local.tracking_rms_m, 0.10 * local.tracking_rms_m);
+  EXPECT_NEAR(two.force_rms_N, local.force_rms_N, 0.10 * local.force_rms_N);
+}
+
 // use_drive_velocity with a role, as with local: each side's drives report velocity actual and
 // the side controller uses it. §V at the short deadline, within 10 % of local with the same
 // setting, tanks >= 0.
