@@ -17,6 +17,7 @@ add_library(teleop_control
   src/energy_balance.cpp
   src/friction_estimator.cpp
   src/joint_walls.cpp
+  src/load_model.cpp
   src/parameter_error.cpp
   src/passivity_layer.cpp
   src/side_controller.cpp

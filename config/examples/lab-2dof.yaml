@@ -169,3 +169,10 @@ telemetry:
   candump: /var/log/teleopd/can.log
   stats_period_s: 1.0
   status_socket: /run/teleopd/teleopd.sock
+
+# A joint under gravity or a constant load: add to its axis (devices.<side>.axes[i])
+#   load: {offset: 0, gravity: {amplitude: 1.2, phase: 1.5708}, error_bound: 0.1}   # N·m, rad
+# the load's torque offset + amplitude sin(q + phase) (phase pi/2: q = 0 is the arm horizontal) and
+# the largest error of that model on the travel. Its feed-forward holds the load, booked in the
+# tank; the slave's energy balance counts the model's potential as stored and takes error_bound off
+# (teleopd.yaml(5), docs/design.md "Gravity and constant loads").

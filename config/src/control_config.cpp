@@ -191,7 +191,7 @@ PlantModel read_plant(const Section& root, int joints) {
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
-    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset", "end_stops"});
+    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset", "end_stops", "gravity"});
     d.mass = ds.number_or("mass", d.mass);
     d.coulomb = ds.number_or("coulomb", d.coulomb);
     d.viscous = ds.number_or("viscous", d.viscous);
@@ -227,6 +227,12 @@ PlantModel read_plant(const Section& root, int joints) {
       d.end_stop_stiffness = e.number("stiffness");
       e.require("max", d.end_stop_max > d.end_stop_min, "a position above min");
       e.require("stiffness", d.end_stop_stiffness > 0.0, "a stiffness > 0 N/m");
+    }
+    if (ds.has("gravity")) {
+      const Section g = ds.child("gravity");
+      g.allow_only({"amplitude", "phase"});
+      d.gravity_amplitude = g.number("amplitude");
+      d.gravity_phase = g.number_or("phase", 0.0);
     }
     ds.check("", [&] { d.validate(std::string("sim.") + key); });
   };

@@ -48,6 +48,12 @@ void DeviceModel::validate(const std::string& name) const {
     }
     require_positive(name + ".end_stops.stiffness", end_stop_stiffness);
   }
+  control::require_finite(name + ".gravity.amplitude", gravity_amplitude);
+  control::require_finite(name + ".gravity.phase", gravity_phase);
+}
+
+double DeviceModel::conservative_force(double q) const noexcept {
+  return offset + gravity_amplitude * std::sin(q + gravity_phase);
 }
 
 void PlantModel::validate() const {

@@ -168,10 +168,26 @@ void read_limits(const Section& axis, AxisConfig& a) {
   l.require("wall_margin", 2.0 * w.margin <= w.max - w.min, "at most half of max - min (the walls may not overlap)");
 }
 
+// An axis's load model (control/load_model.hpp): offset + gravity.amplitude sin(q + gravity.phase)
+// and the bound on its error, which the slave's energy balance uses; a model needs its bound said.
+control::LoadModel read_load(const Section& s) {
+  s.allow_only({"offset", "gravity", "error_bound"});
+  control::LoadModel m;
+  m.offset = s.ruled_or("offset", 0.0);
+  if (s.has("gravity")) {
+    const Section g = s.child("gravity");
+    g.allow_only({"amplitude", "phase"});
+    m.amplitude = g.ruled("amplitude");
+    m.phase = g.ruled_or("phase", 0.0);
+  }
+  m.error_bound = s.ruled("error_bound");
+  return m;
+}
+
 AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool master) {
   s.allow_only({"bus", "node", "counts_per_unit", "velocity_counts_per_unit", "gear_ratio", "rated_torque_mnm",
                 "torque_limit_per_mille", "use_drive_velocity", "velocity_noise_sigma", "velocity_lag_ms",
-                "position_offset", "identity", "sdo", "eds", "response_us", "limits"});
+                "position_offset", "load", "identity", "sdo", "eds", "response_us", "limits"});
   AxisConfig a;
   read_bus_name(s, buses, a.bus);
   a.node = static_cast<NodeId>(s.integer_in("node", 1, 127));
@@ -184,6 +200,7 @@ AxisConfig read_axis(const Section& s, const std::vector<BusConfig>& buses, bool
   a.use_drive_velocity = s.boolean_or("use_drive_velocity", a.use_drive_velocity);
   a.velocity_noise = read_drive_velocity_noise(s, master, a.use_drive_velocity);
   a.position_offset = s.ruled_or("position_offset", a.position_offset);
+  if (s.has("load")) a.load = read_load(s.child("load"));
   a.response = read_response(s);
   read_limits(s, a);
   read_drive_setup(s, a);  // identity, sdo, eds (drive_setup.cpp)
@@ -687,11 +704,13 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   for (std::size_t i = 0; i < cfg.devices.master.size(); ++i) {
     cfg.controller.actuators.master[i] = actuator_model(cfg.devices.master[i].units);
     cfg.controller.master_walls[i] = cfg.devices.master[i].limits;
+    cfg.controller.master_load[i] = cfg.devices.master[i].load;
   }
   for (std::size_t i = 0; i < cfg.devices.slave.size(); ++i) {
     cfg.controller.actuators.slave[i] = actuator_model(cfg.devices.slave[i].units);
     cfg.controller.slave_drive_velocity[i] = cfg.devices.slave[i].velocity_noise;
     cfg.controller.slave_walls[i] = cfg.devices.slave[i].limits;
+    cfg.controller.slave_load[i] = cfg.devices.slave[i].load;
   }
   // Last, so that any other error in a file is named first: a slave that touches the world has
   // end stops, and the config says where (or says plainly that it has none to declare).

@@ -66,6 +66,7 @@ SideController::SideController(Side side, const ControllerParameters& params, co
                  params.actuators, side_errors(side, params), params.stall),
       reclaim_(params),
       sender_(exchange),
+      load_(side == Side::master ? params.master_load : params.slave_load),
       next_state_sequence_(exchange.first_sequence) {
   walls_ = side == Side::master ? params.master_walls : params.slave_walls;
   torque_limit_ = torque_limits(side == Side::master ? params.actuators.master : params.actuators.slave);
@@ -133,6 +134,7 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
     request_ = r.slave;
     remote_request_ = r.master;
   }
+  add_load_compensation(load_, in.position, request_);  // booked and limited with the rest
   add_wall_torques(walls_, in.position, v, torque_limit_, request_);  // this side's own: the peer's are its own
 
   out_.reclaimed_this_step = 0.0;

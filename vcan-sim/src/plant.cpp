@@ -89,10 +89,11 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       const double q = qs_[i];
       const double v0 = vs_[i];
       const double wall = wall_force(model_.wall, q, v0);
+      const double conservative = s.conservative_force(q);
       // The end stop's spring at the substep's predicted midpoint: a stiff spring held at its
       // start-of-substep value would gain energy at every bounce (in at less, out at more force).
       const double stop = end_stop_force(s, q + 0.5 * v0 * h);
-      const double drive = slave_torque[i] + wall + s.offset + stop;
+      const double drive = slave_torque[i] + wall + conservative + stop;
       const double direction = v0 != 0.0 ? std::copysign(1.0, v0) : std::copysign(1.0, drive);
       const double friction = coulomb_magnitude(s, direction, v0, q);  // static friction when v0 = 0
       double v1;
@@ -109,7 +110,7 @@ void Plant::advance(const JointVector& master_torque, const JointVector& slave_t
       energy_.slave_viscous += s.viscous * mean_square * h;
       energy_.slave_actuator += slave_torque[i] * dq;
       energy_.environment += wall * dq;
-      energy_.slave_conservative += s.offset * dq;
+      energy_.slave_conservative += conservative * dq;
       energy_.slave_end_stop += stop * dq;
       qs_[i] = q + dq;
       vs_[i] = v1;

@@ -89,6 +89,7 @@ struct AxisConfig {
   // declared and not enabled). Required on every slave axis (the reader's last check).
   control::JointWall limits;
   bool limits_declared = false;
+  control::LoadModel load;            // the constant load its feed-forward holds (none: nothing added)
   // Boot-time setup of a real drive (config/src/drive_setup.cpp): the identity it must have
   // (0x1018, each field optional), vendor objects to set, and its EDS for --check-config.
   drivers::cia402::ExpectedIdentity identity;
