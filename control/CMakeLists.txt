@@ -15,6 +15,7 @@ add_library(teleop_control
   src/calibration_fit.cpp
   src/energy_exchange.cpp
   src/energy_balance.cpp
+  src/force_tare.cpp
   src/friction_estimator.cpp
   src/parameter_error.cpp
   src/passivity_layer.cpp

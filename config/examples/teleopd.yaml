@@ -12,6 +12,7 @@ transparency:              # eq. 26
   slave_stiffness: 100     # k_ps, N/m (one value for all joints, or a list per joint)
   slave_damping: 10        # k_ds, N·s/m
   force_scale: 1           # master force = force_scale · measured interaction force
+  # position_scale: 1      # motion scaling: the slave tracks position_scale · q_m (fixed while running)
 
 passivity:
   tank:
@@ -132,6 +133,8 @@ devices:
     first_tpdo: 1
     scale: 0.001             # N per count (1 mN resolution)
     offset: 0
+    # max_tare: 0.5        # N: tares on (the start's and `teleopctl tare`'s); absent: off
+    # tare_window_ms: 200   # averaged at standstill: every slave |v| below tare_max_velocity (0.01 m/s)
 
 canopen:                   # the defaults, spelled out
   master_node: 127

@@ -163,10 +163,11 @@ ControllerParameters read_controller(const Section& root) {
   c.gains = control::TransparencyGains::uniform(c.joints, 100.0, 10.0);
   if (root.has("transparency")) {
     const Section t = root.child("transparency");
-    t.allow_only({"slave_stiffness", "slave_damping", "force_scale"});
+    t.allow_only({"slave_stiffness", "slave_damping", "force_scale", "position_scale"});
     c.gains.slave_stiffness = gain_vector(t, "slave_stiffness", c.joints, 100.0);
     c.gains.slave_damping = gain_vector(t, "slave_damping", c.joints, 10.0);
     c.gains.force_scale = gain_vector(t, "force_scale", c.joints, 1.0);
+    c.gains.position_scale = gain_vector(t, "position_scale", c.joints, 1.0);
     t.check("", [&] { c.gains.validate(c.joints); });
   }
   if (root.has("passivity")) {

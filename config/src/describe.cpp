@@ -168,6 +168,11 @@ std::string describe(const TeleopdConfig& cfg) {
       << (s.raw_type == drivers::ForceRawType::i16 ? " i16" : " i32") << (s.axes == 1 ? " axis" : " axes")
       << " from TPDO" << int{s.first_tpdo} << " (" << hex(s.cob_ids.tpdo_base[s.first_tpdo - 1U] + s.node)
       << "), force = " << joined(scales, "; ") << "\n";
+    if (const auto& t = f->tare; t.enabled()) {
+      o << "  tare: " << (t.at_start ? "at the start and " : "") << "on teleopctl tare, mean over " << t.window_samples
+        << " periods with every slave |velocity| <= " << num(t.max_velocity) << ", at most " << num(t.max_offset)
+        << " per axis (added to the energy balance's sensor error)\n";
+    }
   } else if (cfg.role == Role::master) {
     o << "force sensor: none at the master (the slave's, if any, is the slave teleopd's)\n";
   } else {
@@ -222,7 +227,9 @@ std::string describe(const TeleopdConfig& cfg) {
   }
   for (int j = 0; j < c.joints; ++j) {
     o << "transparency joint " << j << ": slave stiffness " << num(c.gains.slave_stiffness[j]) << ", damping "
-      << num(c.gains.slave_damping[j]) << ", force scale " << num(c.gains.force_scale[j]) << "\n";
+      << num(c.gains.slave_damping[j]) << ", force scale " << num(c.gains.force_scale[j])
+      << (c.gains.position_scale[j] != 1.0 ? ", position scale " + num(c.gains.position_scale[j]) : std::string())
+      << "\n";
   }
   const auto& t = c.tank;
   o << "tank: initial " << num(t.initial_energy) << " J, desired " << num(t.desired_energy) << " J, limit torques "

@@ -108,9 +108,11 @@ void read_sim_timing(const Section& root, TeleopdConfig& cfg) {
   }
   if (s.has("force_sensor")) {
     const Section f = s.child("force_sensor");
-    f.allow_only({"response_us"});
-    f.require("response_us", cfg.devices.force_sensor.has_value(), "no sim.force_sensor without devices.force_sensor");
-    cfg.sim_force_sensor_response = read_response_time(f);
+    f.allow_only({"response_us", "offset"});
+    const char* present = f.has("offset") ? "offset" : "response_us";
+    f.require(present, cfg.devices.force_sensor.has_value(), "no sim.force_sensor without devices.force_sensor");
+    if (f.has("response_us")) cfg.sim_force_sensor_response = read_response_time(f);
+    if (f.has("offset")) cfg.sim_force_sensor_offset = f.ruled_numbers("offset", cfg.devices.force_sensor->sensor.axes);
   }
 }
 

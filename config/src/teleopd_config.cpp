@@ -181,8 +181,22 @@ std::vector<AxisConfig> read_side(const Section& devices, bool master, int joint
   return axes;
 }
 
-ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const std::vector<BusConfig>& buses) {
-  s.allow_only({"bus", "node", "axes", "raw_type", "first_tpdo", "scale", "offset", "response_us"});
+// The tare (control/force_tare.hpp): one max_tare for every axis (the sensor's axes share a
+// range), the window in ms rounded to whole periods.
+void read_tare(const Section& s, control::TareSettings& tare, double period_s) {
+  tare.max_offset = s.ruled_or("max_tare", 0.0);
+  const double window_ms = s.ruled_or("tare_window_ms", 200.0);
+  tare.window_samples = std::max(1, static_cast<int>(std::lround(window_ms * 1e-3 / period_s)));
+  tare.max_velocity = s.ruled_or("tare_max_velocity", tare.max_velocity);
+  tare.at_start = s.boolean_or("tare_at_start", true);
+  s.require("tare_at_start", !(s.has("tare_at_start") && tare.at_start && !tare.enabled()),
+            "false, or a max_tare above 0 (a tare at the start needs tares on)");
+}
+
+ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const std::vector<BusConfig>& buses,
+                                          double period_s) {
+  s.allow_only({"bus", "node", "axes", "raw_type", "first_tpdo", "scale", "offset", "response_us", "max_tare",
+                "tare_window_ms", "tare_max_velocity", "tare_at_start"});
   ForceSensorDeviceConfig f;
   auto& c = f.sensor;
   read_bus_name(s, buses, f.bus);
@@ -207,6 +221,7 @@ ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const st
     const auto offset = s.ruled_numbers("offset", c.axes);
     std::copy(offset.begin(), offset.end(), c.offset.begin());
   }
+  read_tare(s, f.tare, period_s);
   return f;
 }
 
@@ -238,7 +253,7 @@ void read_devices(const Section& root, TeleopdConfig& cfg, Sources& src) {
   if (has_slave) cfg.devices.slave = read_side(devices, false, joints, cfg.buses, src.slave_axes);
   if (devices.has("force_sensor")) {
     src.sensor = devices.child("force_sensor");
-    cfg.devices.force_sensor = read_force_sensor(*src.sensor, joints, cfg.buses);
+    cfg.devices.force_sensor = read_force_sensor(*src.sensor, joints, cfg.buses, cfg.controller.period_s);
   }
 }
 
@@ -673,6 +688,9 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
     auto& b = cfg.controller.slave_balance[static_cast<std::size_t>(j)];
     b.force_measured = cfg.devices.force_sensor.has_value();
     b.force_error = b.force_measured ? 0.5 * std::abs(cfg.devices.force_sensor->sensor.scale[static_cast<std::size_t>(j)]) : 0.0;
+    // A tare may make the reading wrong by as much as the offset it removed (a load at rest taken
+    // for an offset): at most max_tare, which the balance then allows for (force_tare.hpp).
+    if (b.force_measured) b.force_error += cfg.devices.force_sensor->tare.max_offset;
   }
   // How long a torque can act if teleopd stalls (the drives cut it at their RPDO deadline) and how
   // fast the joints can be meanwhile: the limiter's stall reserve (docs/design.md "Stalls").

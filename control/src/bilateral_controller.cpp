@@ -219,6 +219,7 @@ BilateralController::BilateralController(const ControllerParameters& params)
 ControllerParameters with_tunables_of(const ControllerParameters& base, const ControllerParameters& tunables) {
   ControllerParameters p = base;
   p.gains = tunables.gains;
+  p.gains.position_scale = base.gains.position_scale;  // fixed: a new scale would step the slave's reference
   p.tank = tunables.tank;
   p.tank.initial_energy = base.tank.initial_energy;  // the level is running state: it matters at start only
   p.slave_friction = tunables.slave_friction;
@@ -252,6 +253,9 @@ std::vector<std::string> fixed_parameter_changes(const ControllerParameters& a, 
   note(a.master_encoder != b.master_encoder, "passivity.master_encoder");
   note(a.slave_drive_velocity != b.slave_drive_velocity, "devices (velocity_noise_sigma, velocity_lag_ms)");
   note(a.tank.initial_energy != b.tank.initial_energy, "passivity.tank.initial_energy");
+  const auto& sa = a.gains.position_scale;
+  const auto& sb = b.gains.position_scale;
+  note(sa.size() != sb.size() || sa != sb, "transparency.position_scale");
   // What the names above miss (a field added later, or one like master_encoder_from_slave): the
   // partition decides, and anything outside its tunables is fixed.
   note(changed.empty() && with_tunables_of(a, b) != b, "a parameter that needs a restart");

@@ -25,7 +25,8 @@ CycleStep CalibrationCycle::step(control::Measurements& m) noexcept {
                         .master_position = std::span(positions_).first(joints),
                         .slave_position = std::span(positions_).first(joints),
                         .master_velocity = std::span(master_velocity_).first(joints),
-                        .slave_velocity = std::span(slave_velocity_).first(joints)};
+                        .slave_velocity = std::span(slave_velocity_).first(joints),
+                        .position_scale = {}};  // the sides move apart on purpose: no error check
   bool finished = true;
   status_.write([&](std::vector<control::CalibrationStatus>& statuses) {
     for (std::size_t i = 0; i < axes_.size(); ++i) {

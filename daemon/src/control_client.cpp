@@ -268,6 +268,12 @@ ControlResponse parse_response(std::string_view json) {
     s.damper_extracted = num(o, "damper_extracted");
     s.injected_master = num(o, "injected_master");
     s.injected_slave = num(o, "injected_slave");
+    if (find(o, "tare") != nullptr) {
+      s.tare = str(o, "tare");
+      s.tare_sequence = count(o, "tare_sequence");
+      const JsonValue* applied = find(o, "tare_applied");
+      s.tare_applied = applied != nullptr && std::holds_alternative<bool>(applied->v) && std::get<bool>(applied->v);
+    }
     r.status = s;
   }
   return r;
@@ -302,6 +308,7 @@ std::string render_status(const StatusSnapshot& s) {
   add("%-18s %.6g J\n", "tank:", s.tank);
   add("%-18s reclaimed %.6g J, damper %.6g J, injected master %.6g J, slave %.6g J\n",
       "energies:", s.reclaimed, s.damper_extracted, s.injected_master, s.injected_slave);
+  if (!s.tare.empty()) add("%-18s %s\n", "force tare:", s.tare.c_str());
   return out;
 }
 

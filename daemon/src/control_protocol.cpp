@@ -53,6 +53,12 @@ std::string status_json(const StatusSnapshot& s) {
   field(out, "damper_extracted", s.damper_extracted);
   field(out, "injected_master", s.injected_master);
   field(out, "injected_slave", s.injected_slave);
+  if (!s.tare.empty()) {
+    out += ",\"tare\":";
+    out += json::quote(s.tare);
+    field(out, "tare_sequence", s.tare_sequence);
+    out += s.tare_applied ? ",\"tare_applied\":true" : ",\"tare_applied\":false";
+  }
   out += '}';
   return out;
 }

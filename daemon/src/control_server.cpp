@@ -96,7 +96,7 @@ std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
   return groups;
 }
 
-constexpr std::string_view kCommands = "status, stop, enable, set KEY VALUE, tunables or subscribe";
+constexpr std::string_view kCommands = "status, stop, enable, tare, set KEY VALUE, tunables or subscribe";
 
 // Best effort, for a client being dropped: one non-blocking send, whatever fits.
 void send_once(int fd, std::string_view data) {
@@ -123,6 +123,10 @@ std::string handle_request(ControlApi& api, std::string_view line) noexcept {
       if (command == "tunables") return tunables_json(api.tunables());
       if (command == "subscribe") return error_json("subscribe: this control socket has no telemetry stream");
       return result_json(command == "stop" ? api.stop() : api.enable());
+    }
+    if (command == "tare") {
+      if (!rest.empty()) return error_json("tare takes no arguments");
+      return result_json(api.tare());
     }
     if (command == "set") {
       const auto sep = rest.find_first_of(" \t");

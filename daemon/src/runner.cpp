@@ -229,7 +229,29 @@ class DaemonControl final : public ControlApi {
     s.state_cause = teleop_.stop_message();
     s.last_stop_file = last_stop_.written();
     s.rate_hz = rate_hz_;
+    const control::TareResult tare = teleop_.tare_result();
+    if (tare.sequence > 0) {
+      s.tare = control::describe_tare(tare, params_.joints);
+      s.tare_sequence = tare.sequence;
+      s.tare_applied = tare.outcome == control::TareOutcome::applied;
+    }
     return s;
+  }
+  CommandResult tare() override {
+    if (teleop_.tare_window_ns() == 0) {
+      return {false, "tare: this teleopd has no force sensor (with two PCs, it is the slave's teleopd's)"};
+    }
+    const RunState state = teleop_.state();
+    if (state != RunState::running && state != RunState::degraded) {
+      return {false, std::string("tare refused: not operating (state ") + to_string(state) + ")"};
+    }
+    teleop_.request_tare();
+    char text[160];
+    std::snprintf(text, sizeof text,
+                  "tare requested: the force sensor is averaged over %.0f ms at standstill; the result follows in "
+                  "status (tare %u)",
+                  1e-6 * static_cast<double>(teleop_.tare_window_ns()), teleop_.tare_result().sequence + 1);
+    return {true, text};
   }
   CommandResult stop() override {
     teleop_.request_safe_stop(StopCause::operator_stop);
@@ -732,6 +754,7 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
     pthread_setname_np(pthread_self(), "teleopd-sup");  // named: the systemd tier finds it by name
     (void)make_current_thread_non_realtime();
     std::uint64_t last_heartbeat = 0;
+    std::uint32_t last_tare = 0;  // the tare_result() sequence already logged
     bool ready = false, stopping = false;
     RunState last_state = RunState::starting;
     int ticks = 0;
@@ -788,6 +811,16 @@ int run_teleopd(const config::TeleopdConfig& config, const RunOptions& options) 
           const std::string mismatch =
               config::calibrated_drive_mismatch(axis, joint, teleop.drive(false, joint).identity());
           if (!mismatch.empty()) log_warning("%s", mismatch.c_str());
+        }
+      }
+      // Each finished tare once, with what it did or why it was refused.
+      if (const control::TareResult tare = teleop.tare_result(); tare.sequence != last_tare) {
+        last_tare = tare.sequence;
+        const std::string text = control::describe_tare(tare, config.controller.joints);
+        if (tare.outcome == control::TareOutcome::applied) {
+          log_notice("force sensor %s", text.c_str());
+        } else {
+          log_warning("force sensor %s", text.c_str());
         }
       }
       const bool changed = s != last_state;

@@ -47,7 +47,8 @@ SafetyVerdict SafetySupervisor::check(const SafetyInputs& in) noexcept {
   const int slave_axis = static_cast<int>(joints);  // axis of slave joint 0
   for (std::size_t j = 0; j < joints; ++j) {
     const int joint = static_cast<int>(j);
-    const double error = s.master_position[j] - s.slave_position[j];
+    const double scale = j < s.position_scale.size() ? s.position_scale[j] : 1.0;
+    const double error = scale * s.master_position[j] - s.slave_position[j];
     // The position error concerns the pair; the slave's axis is the one named.
     if (limits.max_position_error > 0.0 && std::abs(error) > limits.max_position_error) {
       return {StopCause::position_error, joint + slave_axis};

@@ -10,7 +10,7 @@ namespace teleop::daemon {
 SideCycle::SideCycle(control::Side side, const control::ControllerParameters& params,
                      const control::ExchangeSettings& exchange, const Clock& clock, CycleTotals& totals)
     : side_(side, params, exchange), master_(side == control::Side::master), joints_(params.joints), clock_(clock),
-      totals_(totals) {
+      totals_(totals), position_scale_(params.gains.position_scale) {
   for (auto* v : {&in_.position, &in_.velocity, &in_.interaction_force, &state_record_.position,
                   &state_record_.velocity, &state_record_.force, &state_record_.desired_force}) {
     v->setZero(joints_);
@@ -40,14 +40,20 @@ CycleStep SideCycle::step(control::Measurements& m) noexcept {
     (master ? m.slave_velocity : m.master_velocity) = remote->velocity;
     if (master) m.interaction_force = remote->force;  // the slave's sensor
   } else {
-    (master ? m.slave_position : m.master_position) = in_.position;
+    // This side's own position stands in for the other, scaled as the slave tracks it (no error).
+    if (master) {
+      m.slave_position = position_scale_.cwiseProduct(in_.position);
+    } else {
+      m.master_position = in_.position.cwiseQuotient(position_scale_);
+    }
     (master ? m.slave_velocity : m.master_velocity) = out.velocity;
   }
   return CycleStep{.facts = {.finite = finite, .tank = side_.energy().tank,
                              .master_position = joint_values(m.master_position),
                              .slave_position = joint_values(m.slave_position),
                              .master_velocity = joint_values(m.master_velocity),
-                             .slave_velocity = joint_values(m.slave_velocity)},
+                             .slave_velocity = joint_values(m.slave_velocity),
+                             .position_scale = joint_values(position_scale_)},
                    .master_torque = master ? &out.torque : nullptr,
                    .slave_torque = master ? nullptr : &out.torque,
                    .saturated = static_cast<std::uint64_t>(out.saturated),

@@ -6,7 +6,10 @@
 #include <cstdio>
 #include <cstring>
 #include <unistd.h>
+#include <chrono>
 #include <exception>
+#include <optional>
+#include <thread>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -14,6 +17,7 @@
 #include "teleop/daemon/control_client.hpp"
 #include "teleop/daemon/control_protocol.hpp"
 #include "teleop/error.hpp"
+#include "teleop/json.hpp"
 #include "view/view_server.hpp"
 
 namespace {
@@ -26,6 +30,8 @@ constexpr const char* kUsage =
     "  status            state, timing and energy statistics\n"
     "  stop              safe stop now (zero torque, drives disabled)\n"
     "  enable            leave safe stop: drives back to operation enabled\n"
+    "  tare              zero the force sensor: its mean over a standstill window is\n"
+    "                    subtracted; waits for the result (refused: exit 1)\n"
     "  set KEY VALUE     change a tunable parameter\n"
     "  tunables          the keys set takes: unit, range, value now\n"
     "  view [--listen HOST:PORT] [--allow-set] [--allow-remote]\n"
@@ -35,6 +41,44 @@ constexpr const char* kUsage =
     "  --socket PATH     control socket (default /run/teleopd/teleopd.sock)\n"
     "  --json            print the daemon's JSON reply as it is\n"
     "  --timeout SECONDS give up waiting for the reply after this long (default 5)\n";
+
+// Sends one request; on a socket failure prints why and returns nullopt (exit 3).
+std::optional<teleop::daemon::ControlResponse> ask(const std::string& socket, const std::string& request,
+                                                   std::chrono::milliseconds timeout, std::string* raw = nullptr);
+
+// `tare`: the daemon starts it (or refuses at once); its result comes with a later status,
+// when the status's tare sequence has grown past the one before the request.
+int tare_command(const std::string& socket, std::chrono::milliseconds timeout, bool json) {
+  const auto before = ask(socket, "status", timeout);
+  if (!before) return 3;
+  const std::uint64_t seen = before->status ? before->status->tare_sequence : 0;
+  std::string raw;
+  const auto started = ask(socket, "tare", timeout, &raw);
+  if (!started) return 3;
+  if (!started->ok) {
+    if (json) std::printf("%s\n", raw.c_str());
+    else std::fprintf(stderr, "teleopctl: tare: %s\n", started->error.c_str());
+    return 1;
+  }
+  const auto give_up = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < give_up) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    const auto now = ask(socket, "status", timeout);
+    if (!now) return 3;
+    if (now->status && now->status->tare_sequence > seen) {
+      const auto& s = *now->status;
+      if (json) {
+        std::printf("{\"ok\":%s,\"message\":%s}\n", s.tare_applied ? "true" : "false",
+                    teleop::json::quote(s.tare).c_str());
+      } else {
+        std::fprintf(s.tare_applied ? stdout : stderr, "%s\n", s.tare.c_str());
+      }
+      return s.tare_applied ? 0 : 1;
+    }
+  }
+  std::fprintf(stderr, "teleopctl: tare: no result within the timeout (--timeout)\n");
+  return 3;
+}
 
 int usage_error(const std::string& what) {
   std::fprintf(stderr, "teleopctl: %s\n%s", what.c_str(), kUsage);
@@ -85,6 +129,22 @@ std::string hint(const ControlClientError& e) {
 }
 
 // teleopctl view's own options, after the word view.
+std::optional<teleop::daemon::ControlResponse> ask(const std::string& socket, const std::string& request,
+                                                   std::chrono::milliseconds timeout, std::string* raw) {
+  try {
+    const std::string reply = teleop::daemon::send_request(socket, request, timeout);
+    if (raw) *raw = reply;
+    return teleop::daemon::parse_response(reply);
+  } catch (const ControlClientError& e) {
+    std::fprintf(stderr, "teleopctl: %s %s: %s\n  %s\n",
+                 e.stage() == ControlClientError::Stage::connect ? "cannot connect to" : "no answer from",
+                 socket.c_str(), e.what(), hint(e).c_str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "teleopctl: %s\n", e.what());
+  }
+  return std::nullopt;
+}
+
 int view_command(const std::string& socket, const std::vector<std::string>& words) {
   teleop::view::ViewOptions o;
   o.socket = socket;
@@ -164,6 +224,10 @@ int main(int argc, char** argv) {
   if (words.empty()) return usage_error("no command");
   const std::string& cmd = words[0];
   if (cmd == "view") return view_command(socket, words);
+  if (cmd == "tare") {
+    if (words.size() != 1) return usage_error("tare takes no arguments");
+    return tare_command(socket, std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000)), json);
+  }
   if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "tunables") {
     if (words.size() != 1) return usage_error(cmd + " takes no arguments");
   } else if (cmd == "set") {

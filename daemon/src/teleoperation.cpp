@@ -97,6 +97,10 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   cause_axis_ = axis;
   cause_.store(cause, std::memory_order_release);
   state_.store(RunState::safe_stop, std::memory_order_release);
+  if (tare_ && tare_->measuring()) {  // a window cut short: nothing to average, the offset stays
+    tare_->refuse(control::TareOutcome::refused_state);
+    publish_tare();
+  }
   // Zero torque now: the drives apply it at the next SYNC, then they are disabled. A calibration
   // ends here.
   waiting_for_peer_ = false;
@@ -140,6 +144,7 @@ void Teleoperation::startup_step(std::int64_t now) noexcept {
     }
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
+    begin_operation_tare();
   } else if (now >= startup_deadline_ns_) {
     enter_safe_stop(StopCause::startup_timeout, progress.pending, now);
   }
@@ -203,9 +208,8 @@ void Teleoperation::control_step(std::int64_t now, int periods_elapsed) noexcept
     if (force_missed > 0) ++missing;
     if (!verdict) {
       const auto& sample = force_sensor_->sample();
-      for (int j = 0; j < params_.controller.joints; ++j) {
-        measurements_.interaction_force[j] = sample.force[static_cast<std::size_t>(j)];
-      }
+      for (int j = 0; j < params_.controller.joints; ++j) force_reading_[j] = sample.force[static_cast<std::size_t>(j)];
+      tare_->apply(force_reading_, measurements_.interaction_force);
     }
   }
   if (verdict) {
@@ -238,7 +242,29 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   }
   send_torques(now, /*zero=*/false);
   active_->after_send();
-  if (!waiting_for_peer_) count_running_cycle(step.tracking);
+  if (!waiting_for_peer_) {
+    count_running_cycle(step.tracking);
+    if (tare_) tare_step(step.facts.slave_velocity, feedback_.force_held_cycles() == 0);
+  }
+}
+
+void Teleoperation::begin_operation_tare() noexcept {
+  if (tare_ && tare_->settings().enabled() && tare_->settings().at_start) tare_->begin();
+  publish_tare();
+}
+
+void Teleoperation::tare_step(std::span<const double> slave_velocity, bool sensor_fresh) noexcept {
+  if (tare_requested_.exchange(false, std::memory_order_acq_rel)) tare_->begin();
+  control::JointVector velocity(static_cast<int>(slave_velocity.size()));
+  for (std::size_t j = 0; j < slave_velocity.size(); ++j) velocity[static_cast<int>(j)] = slave_velocity[j];
+  tare_->sample(force_reading_, velocity, sensor_fresh);
+  publish_tare();
+}
+
+void Teleoperation::publish_tare() noexcept {
+  if (!tare_ || tare_->result().sequence == tare_published_) return;
+  tare_published_ = tare_->result().sequence;
+  tare_result_.write([&](control::TareResult& r) { r = tare_->result(); });
 }
 
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
@@ -251,7 +277,9 @@ void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
     totals_.force_error_sq += force_error * force_error;
   }
-  const double position_error = measurements_.master_position[0] - measurements_.slave_position[0];
+  // Against the reference the slave tracks: the master's position times transparency.position_scale.
+  const double position_error =
+      params_.controller.gains.position_scale[0] * measurements_.master_position[0] - measurements_.slave_position[0];
   totals_.position_error_sq += position_error * position_error;
 }
 
@@ -268,6 +296,7 @@ void Teleoperation::exchange_with_peer(std::int64_t now) noexcept {
     peer_heard_.store(true, std::memory_order_release);
     reached_running_.store(true, std::memory_order_release);
     state_.store(RunState::running, std::memory_order_release);
+    begin_operation_tare();
     return;
   }
   if (running && peer.silence_ns > params_.peer_timeout_ns) {
@@ -317,6 +346,14 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     publish_stop_record();
     startup_deadline_ns_ = wake + fleet_.startup_budget_ns();
     state_.store(RunState::starting, std::memory_order_release);
+  }
+
+  // A tare asked for outside operation has no standstill to measure: refused now (a running
+  // cycle takes the request in tare_step()).
+  if (const RunState s = state(); tare_ && (waiting_for_peer_ || (s != RunState::running && s != RunState::degraded)) &&
+                                  tare_requested_.exchange(false, std::memory_order_acq_rel)) {
+    tare_->refuse(control::TareOutcome::refused_state);
+    publish_tare();
   }
 
   // SYNC on every bus, and teleopd's own heartbeat when due.

@@ -45,7 +45,8 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
   }
   if (config.devices.force_sensor) {
     p.force_sensor = TeleoperationParams::ForceSensor{config.devices.force_sensor->sensor,
-                                                      bus_index(config, config.devices.force_sensor->bus)};
+                                                      bus_index(config, config.devices.force_sensor->bus),
+                                                      config.devices.force_sensor->tare};
   }
   p.relative_reference = config.reference == config::ReferenceMode::relative;
   const config::CanopenConfig& c = config.canopen;

@@ -40,6 +40,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     force_sensor_.emplace(params_.force_sensor->sensor);
     force_bus_ = params_.force_sensor->bus;
     feedback_.set_force_sensor(*force_sensor_, force_bus_);
+    tare_.emplace(joints, params_.force_sensor->tare);
   }
   if (!params_.side) {
     pair_ = std::make_unique<PairCycle>(params_.controller);
@@ -57,7 +58,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
                   &measurements_.master_velocity, &measurements_.slave_velocity, &commanded_master_,
-                  &commanded_slave_}) {
+                  &commanded_slave_, &force_reading_}) {
     v->setZero(joints);
   }
 }
@@ -96,6 +97,10 @@ void Teleoperation::request_safe_stop(StopCause cause) noexcept {
 }
 void Teleoperation::request_enable() noexcept { enable_requested_.store(true, std::memory_order_release); }
 void Teleoperation::request_shutdown() noexcept { shutdown_requested_.store(true, std::memory_order_release); }
+
+std::int64_t Teleoperation::tare_window_ns() const noexcept {
+  return tare_ ? static_cast<std::int64_t>(tare_->settings().window_samples) * period_ns_ : 0;
+}
 
 bool Teleoperation::post_retune(const control::ControllerParameters& params) {
   // Checked here, so that the cycle only copies (params_ never change after construction).

@@ -102,6 +102,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
     sensor_config.cob_ids = cob_ids_;
     force_sensor_.emplace(*buses_[force_sensor_bus_], sensor_config);
     force_sensor_response_ = setup.force_sensor->response;
+    force_reading_offset_ = setup.force_sensor->reading_offset;
     claims.push_back({force_sensor_bus_, sensor_config.node});
   }
 
@@ -323,7 +324,7 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
     const JointVector force = plant_.interaction_force();
     for (std::size_t axis = 0; axis < force_sensor_->config().axes; ++axis) {
       const double value = static_cast<int>(axis) < joints_ ? force[static_cast<int>(axis)] : 0.0;
-      force_sensor_->set_force(axis, value);
+      force_sensor_->set_force(axis, value + force_reading_offset_[axis]);
     }
     if (timed) timed->set_transmit_time_ns(answer_at(sent_ns, force_sensor_response_));
     force_sensor_->send_tpdos();

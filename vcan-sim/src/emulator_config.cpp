@@ -28,6 +28,10 @@ EmulatorSetup emulator_setup(const config::TeleopdConfig& config) {
   if (const auto& sensor = config.devices.force_sensor) {
     setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor,
                                               config::sim_force_sensor_response_of(config)};
+    const auto& offset = config.sim_force_sensor_offset;
+    for (std::size_t axis = 0; axis < offset.size() && axis < setup.force_sensor->reading_offset.size(); ++axis) {
+      setup.force_sensor->reading_offset[axis] = offset[axis];
+    }
   }
   setup.plant = config.plant;
   setup.period_s = config.controller.period_s;

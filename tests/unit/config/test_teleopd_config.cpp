@@ -684,5 +684,63 @@ TEST(TeleopdConfig, ListKeysShowsEveryRule) {
   }
 }
 
+
+// ---- force-sensor tare and motion scaling (issue 23) ------------------------------------------------
+
+const std::string kSensorScaleLine = "    scale: 0.001             # N per count (1 mN resolution)";
+
+TEST(Tare, OffByDefaultAndItsKeysReachTheCycle) {
+  const TeleopdConfig plain = parse_teleopd_config(paper_text(), "p.yaml");
+  EXPECT_FALSE(plain.devices.force_sensor->tare.enabled());
+  const double plain_error = plain.controller.slave_balance[0].force_error;
+  const TeleopdConfig c = parse_teleopd_config(
+      replaced(paper_text(), kSensorScaleLine,
+               kSensorScaleLine + "\n    max_tare: 0.4\n    tare_window_ms: 300\n    tare_max_velocity: 0.005"),
+      "p.yaml");
+  const auto& t = c.devices.force_sensor->tare;
+  EXPECT_TRUE(t.enabled());
+  EXPECT_DOUBLE_EQ(t.max_offset, 0.4);
+  EXPECT_EQ(t.window_samples, 300);  // at 1 kHz
+  EXPECT_DOUBLE_EQ(t.max_velocity, 0.005);
+  EXPECT_TRUE(t.at_start);
+  // A tare can be as wrong as what it removed: the energy balance allows for it.
+  EXPECT_DOUBLE_EQ(c.controller.slave_balance[0].force_error, plain_error + 0.4);
+}
+
+TEST(Tare, BadValuesAreRefusedWithTheirPlace) {
+  const std::string negative =
+      error_of(replaced(paper_text(), kSensorScaleLine, kSensorScaleLine + "\n    max_tare: -1"));
+  EXPECT_NE(negative.find("t.yaml:"), std::string::npos) << negative;
+  EXPECT_NE(negative.find("devices.force_sensor.max_tare"), std::string::npos) << negative;
+  const std::string at_start_without =
+      error_of(replaced(paper_text(), kSensorScaleLine, kSensorScaleLine + "\n    tare_at_start: true"));
+  EXPECT_NE(at_start_without.find("tare_at_start"), std::string::npos) << at_start_without;
+  EXPECT_NE(at_start_without.find("max_tare above 0"), std::string::npos) << at_start_without;
+}
+
+TEST(Tare, TheEmulatedSensorsOffsetIsReadPerAxis) {
+  const std::string bus = "  bus: {adapter_tx_us: 20, adapter_rx_us: 30, response_us: {mean: 150, jitter: 50}}";
+  const TeleopdConfig c =
+      parse_teleopd_config(replaced(paper_text(), bus, bus + "\n  force_sensor: {offset: 0.3}"), "p.yaml");
+  ASSERT_EQ(c.sim_force_sensor_offset.size(), 1U);
+  EXPECT_DOUBLE_EQ(c.sim_force_sensor_offset[0], 0.3);
+  const std::string bad = error_of(replaced(paper_text(), bus, bus + "\n  force_sensor: {offset: [0.3, 0.1]}"));
+  EXPECT_NE(bad.find("sim.force_sensor.offset"), std::string::npos) << bad;
+}
+
+TEST(PositionScale, PerJointFixedWhileRunningAndPositive) {
+  const std::string line = "  force_scale: 1           # master force = force_scale · measured interaction force";
+  const TeleopdConfig c = parse_teleopd_config(replaced(paper_text(), line, line + "\n  position_scale: 0.5"), "p.yaml");
+  EXPECT_DOUBLE_EQ(c.controller.gains.position_scale[0], 0.5);
+  EXPECT_DOUBLE_EQ(parse_teleopd_config(paper_text(), "p.yaml").controller.gains.position_scale[0], 1.0);
+  const std::string zero = error_of(replaced(paper_text(), line, line + "\n  position_scale: 0"));
+  EXPECT_NE(zero.find("transparency.position_scale"), std::string::npos) << zero;
+  // Not a tunable: a reload with another scale needs a restart.
+  const auto changes =
+      control::fixed_parameter_changes(parse_teleopd_config(paper_text(), "p.yaml").controller, c.controller);
+  ASSERT_EQ(changes.size(), 1U);
+  EXPECT_EQ(changes[0], "transparency.position_scale");
+}
+
 }  // namespace
 }  // namespace teleop::config

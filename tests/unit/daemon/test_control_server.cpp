@@ -144,10 +144,10 @@ TEST(ControlProtocol, Dispatch) {
 TEST(ControlProtocol, MalformedRequests) {
   FakeApi api;
   EXPECT_EQ(handle_request(api, ""),
-            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, set KEY VALUE, "
+            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, tare, set KEY VALUE, "
             "tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "launch rockets"),
-            "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable, "
+            "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable, tare, "
             "set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "set damping"),
             "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
@@ -221,7 +221,7 @@ TEST_F(ControlServerTest, RoundTrip) {
   EXPECT_EQ(send_request(options.socket_path, "set damping 3"),
             "{\"ok\":true,\"message\":\"damping = 3\"}");
   EXPECT_EQ(send_request(options.socket_path, "bogus"),
-            "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable, "
+            "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable, tare, "
             "set KEY VALUE, tunables or subscribe)\"}");
   {
     std::lock_guard lock(api.mutex);

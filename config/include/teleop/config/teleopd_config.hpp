@@ -28,6 +28,7 @@
 #include "teleop/config/can_schedule.hpp"
 #include "teleop/config/control_config.hpp"
 #include "teleop/config/network_config.hpp"
+#include "teleop/control/force_tare.hpp"
 #include "teleop/drivers/bus_load.hpp"
 #include "teleop/drivers/canopen/codec.hpp"
 #include "teleop/drivers/cia402/drive_config.hpp"
@@ -101,6 +102,7 @@ struct ForceSensorDeviceConfig {
   std::string bus;
   drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset
   ResponseTime response;              // SYNC to its TPDOs (can_schedule.hpp)
+  control::TareSettings tare;         // max_tare, tare_window_ms, tare_max_velocity, tare_at_start
   bool operator==(const ForceSensorDeviceConfig&) const = default;
 };
 
@@ -190,6 +192,7 @@ struct TeleopdConfig {
   std::vector<SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks, response
   SimBusTiming sim_bus;                      // sim.bus: the host adapter's latencies
   std::optional<SimResponseTime> sim_force_sensor_response;  // sim.force_sensor.response_us; none: sim.bus's
+  std::vector<double> sim_force_sensor_offset;  // sim.force_sensor.offset per axis: read on top of the plant's force
   std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)
   Role role = Role::local;           // network_config.hpp
   drivers::NetworkSettings network;  // read with role master or slave (or given with local)

@@ -11,6 +11,7 @@ struct TransparencyGains {
   JointVector slave_stiffness;  // k_ps per joint, N/m (N·m/rad)
   JointVector slave_damping;    // k_ds per joint, N·s/m
   JointVector force_scale;      // master force = force_scale * measured interaction force (1 = eq. 26)
+  JointVector position_scale;   // slave reference = position_scale * master position (1 = eq. 26), > 0
 
   // Gains for `joints` joints, all equal: Table I has k_ps = 100, k_ds = 10.
   static TransparencyGains uniform(int joints, double stiffness, double damping);
@@ -19,7 +20,7 @@ struct TransparencyGains {
   friend bool operator==(const TransparencyGains& a, const TransparencyGains& b) noexcept {
     auto same = [](const JointVector& x, const JointVector& y) { return x.size() == y.size() && x == y; };
     return same(a.slave_stiffness, b.slave_stiffness) && same(a.slave_damping, b.slave_damping) &&
-           same(a.force_scale, b.force_scale);
+           same(a.force_scale, b.force_scale) && same(a.position_scale, b.position_scale);
   }
 };
 

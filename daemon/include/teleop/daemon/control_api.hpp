@@ -28,6 +28,11 @@ struct StatusSnapshot {
   std::uint64_t overruns = 0;          // periods skipped, since start
   std::uint64_t telemetry_dropped = 0; // ring drops
   double tank = 0.0, reclaimed = 0.0, damper_extracted = 0.0, injected_master = 0.0, injected_slave = 0.0;
+  // The force sensor's last tare (control/force_tare.hpp): what it did, and how many have
+  // finished (teleopctl tare waits for this to grow). Empty text: none yet (not in the JSON).
+  std::string tare;
+  std::uint64_t tare_sequence = 0;
+  bool tare_applied = false;
 };
 
 // A key `set` takes, from the configuration's rule table, with the value in effect.
@@ -54,6 +59,9 @@ class ControlApi {
   virtual CommandResult stop() = 0;    // safe stop now
   virtual CommandResult enable() = 0;  // leave safe stop: drives back to operation enabled
   virtual CommandResult set(const std::string& key, const std::string& value) = 0;  // a tunable
+  // Starts a tare of the force sensor (its result follows in status()); refused at once, and
+  // named, without a sensor, with tares off, or when not operating.
+  virtual CommandResult tare() { return {false, "tare: this teleopd has no force sensor"}; }
   [[nodiscard]] virtual std::vector<TunableInfo> tunables() = 0;  // what set takes, and the values now
 };
 

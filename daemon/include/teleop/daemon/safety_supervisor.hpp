@@ -37,6 +37,9 @@ struct StepSafetyFacts {
   double tank = 0.0;
   std::span<const double> master_position, slave_position;  // one per joint
   std::span<const double> master_velocity, slave_velocity;  // the velocities the controller used
+  // transparency.position_scale per joint: the slave tracks scale·q_m, and the position error is
+  // taken against that (empty: 1).
+  std::span<const double> position_scale;
 };
 
 struct SafetyInputs {

@@ -63,6 +63,7 @@ class SideCycle final : public CycleController {
   control::SideMeasurements in_;
   std::int64_t last_heard_ns_ = 0;   // the cycle that last polled a record of the peer
   std::uint64_t refused_seen_ = 0;   // the link's refusals already acted on
+  control::JointVector position_scale_;  // transparency.position_scale (fixed while running)
 };
 
 }  // namespace teleop::daemon

@@ -37,6 +37,7 @@
 
 #include "teleop/control/bilateral_controller.hpp"
 #include "teleop/control/calibration_controller.hpp"
+#include "teleop/control/force_tare.hpp"
 #include "teleop/control/side_controller.hpp"
 #include "teleop/daemon/axis_io.hpp"
 #include "teleop/daemon/calibration_cycle.hpp"
@@ -83,6 +84,7 @@ struct TeleoperationParams {
   struct ForceSensor {
     drivers::ForceSensorConfig sensor;
     std::size_t bus = 0;
+    control::TareSettings tare;  // off by default (max_offset 0)
   };
   // canopen.*: what the cycle sends and waits for (the drives' own timeouts are in their
   // DriveConfig, and the start-up budget follows from their boot plans: DriveFleet).
@@ -186,6 +188,14 @@ class Teleoperation : private FeedbackCollector::Events {
   void request_safe_stop(StopCause cause) noexcept;
   void request_enable() noexcept;
   void request_shutdown() noexcept;
+  // teleopctl tare: the cycle tares the force sensor over its standstill window, from the next
+  // cycle on (force_tare.hpp); refused at once when not running. Any thread.
+  void request_tare() noexcept { tare_requested_.store(true, std::memory_order_release); }
+  // The last tare's result, its sequence counting finished tares (any thread; none without a
+  // sensor or with tares off and never asked).
+  [[nodiscard]] control::TareResult tare_result() const noexcept { return tare_result_.read(); }
+  // The tare's standstill window (0 without a force sensor): how long a tare takes.
+  [[nodiscard]] std::int64_t tare_window_ns() const noexcept;
   // Hands new tunables to the cycle, applied at the next cycle boundary. Validates them here, on
   // the caller's thread (throws control::ParameterError); false if another change is pending.
   bool post_retune(const control::ControllerParameters& params);
@@ -249,6 +259,13 @@ class Teleoperation : private FeedbackCollector::Events {
   void send_drive_frames(std::int64_t now) noexcept;
   void send_torques(std::int64_t now, bool zero) noexcept;
   void capture_reference() noexcept;
+  // The force sensor's tare at the start of operation (and, with the engage state machine, at
+  // engage): begins the standstill window when tares are on and tare_at_start is set.
+  void begin_operation_tare() noexcept;
+  // Every running cycle: a tare requested from the socket begins; a window under way takes this
+  // cycle's reading and the slave's velocity; a finished one is published.
+  void tare_step(std::span<const double> slave_velocity, bool sensor_fresh) noexcept;
+  void publish_tare() noexcept;
   void apply_pending_retune() noexcept;
   void publish(std::int64_t scheduled, std::int64_t wake, std::int64_t feedback_ns, std::uint16_t missed,
                std::uint16_t overrun) noexcept;
@@ -305,6 +322,11 @@ class Teleoperation : private FeedbackCollector::Events {
 
   // What stop_message() formats, copied by the cycle when it stops and read under a seqlock.
   Seqlock<StopRecord> stop_record_;
+  std::optional<control::ForceTare> tare_;  // with a force sensor
+  control::JointVector force_reading_;      // this cycle's reading before the tare's offset
+  std::atomic<bool> tare_requested_{false};
+  Seqlock<control::TareResult> tare_result_;
+  std::uint32_t tare_published_ = 0;  // the tare_->result().sequence last published
   std::optional<drivers::canopen::Emcy> cause_emcy_;  // set with cause_ when an EMCY is the cause
   std::atomic<std::uint64_t> emcy_warnings_{0};
   std::atomic<std::uint32_t> last_emcy_warning_{0};

@@ -74,6 +74,8 @@ struct EmulatedForceSensor {
   std::string bus;                   // one of EmulatorSetup::buses
   drivers::ForceSensorConfig sensor;  // node, axes, raw type, scale, offset; COB-IDs: the setup's
   SimResponseTime response{};
+  // What the sensor reads on top of the plant's force (a drifted zero: sim.force_sensor.offset).
+  std::array<double, drivers::ForceSensorConfig::kMaxAxes> reading_offset{};
 };
 
 // What the emulated devices are, and the CANopen timing they need.
@@ -199,6 +201,7 @@ class DeviceEmulator {
   std::vector<Axis> axes_;  // master axes 0..N-1, then slave axes 0..N-1 (a side may have none)
   std::optional<ForceSensorNode> force_sensor_;
   std::size_t force_sensor_bus_ = 0;
+  std::array<double, drivers::ForceSensorConfig::kMaxAxes> force_reading_offset_{};
 
   bool powered_ = false;
   bool any_sync_ = false;
