@@ -16,7 +16,6 @@ transparency:
   slave_stiffness: [40, 40]  # k_ps per joint, N·m/rad (SET: start low, raise while stable)
   slave_damping: [2, 2]      # k_ds, N·m·s/rad
   force_scale: [1, 1]        # master torque = force_scale · measured interaction torque
-  # position_scale: [0.5, 0.5]  # motion scaling: the slave moves half the master's motion (fixed while running)
 
 passivity:
   tank:
@@ -104,9 +103,6 @@ devices:
     first_tpdo: 1            # SET: its first TPDO with forces (its PDO mapping)
     scale: [1.0e-4, 1.0e-4]  # SET: N·m per raw count (calibration sheet)
     offset: [0, 0]           # SET: N·m, the reading at no load
-    max_tare: 0.5            # N·m: a tare (at the start, `teleopctl tare`) removes at most this much
-    tare_window_ms: 200      # the standstill window averaged
-    tare_max_velocity: 0.01  # rad/s: every slave joint below it through the window, or refused
   master:
     axes:
       - bus: can0
@@ -166,3 +162,7 @@ telemetry:
   candump: /var/log/teleopd/can.log
   stats_period_s: 1.0
   status_socket: /run/teleopd/teleopd.sock
+# The operator's station (README "The operator's station"; teleopd.yaml(5)):
+#   transparency.position_scale: [0.5, 0.5]  # motion scaling, per joint (fixed while running)
+#   devices.force_sensor.max_tare: 0.5       # N·m: tares on (at the start, `teleopctl tare`), averaged
+#                                            # over tare_window_ms (200) below tare_max_velocity (0.01 rad/s)

@@ -11,7 +11,6 @@ transparency:              # eq. 26
   slave_stiffness: 100     # k_ps, N/m (one value for all joints, or a list per joint)
   slave_damping: 10        # k_ds, N·s/m
   force_scale: 1           # master force = force_scale · measured interaction force
-  # position_scale: 1      # motion scaling: the slave tracks position_scale · q_m (fixed while running)
 
 passivity:
   tank:
@@ -137,8 +136,6 @@ devices:
     first_tpdo: 1
     scale: 0.001             # N per count (1 mN resolution)
     offset: 0
-    # max_tare: 0.5        # N: tares on (the start's and `teleopctl tare`'s); absent: off
-    # tare_window_ms: 200   # averaged at standstill: every slave |v| below tare_max_velocity (0.01 m/s)
 
 canopen:                   # the defaults, spelled out
   master_node: 127
@@ -163,3 +160,7 @@ telemetry:                 # off: no trace files
   stats_period_s: 10.0
   status_socket: ""
   flight_recorder_cycles: 2000   # kept in memory, written as last-stop.csv beside the summary at every stop; off: none
+# The operator's station (README "The operator's station"; teleopd.yaml(5)):
+#   transparency.position_scale: 0.5   # motion scaling: the slave tracks 0.5 · q_m (fixed while running)
+#   devices.force_sensor.max_tare: 0.5 # N: tares on, at the start and on `teleopctl tare`; with
+#                                      # tare_window_ms (200) and tare_max_velocity (0.01 m/s)

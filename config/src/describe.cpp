@@ -171,7 +171,7 @@ std::string describe(const TeleopdConfig& cfg) {
     if (const auto& t = f->tare; t.enabled()) {
       o << "  tare: " << (t.at_start ? "at the start and " : "") << "on teleopctl tare, mean over " << t.window_samples
         << " periods with every slave |velocity| <= " << num(t.max_velocity) << ", at most " << num(t.max_offset)
-        << " per axis (added to the energy balance's sensor error)\n";
+        << " per axis (the offset removed widens the energy balance's sensor error)\n";
     }
   } else if (cfg.role == Role::master) {
     o << "force sensor: none at the master (the slave's, if any, is the slave teleopd's)\n";

@@ -81,8 +81,7 @@ constexpr std::array kRules{
                "the interface's latency each way, write to wire and wire to read (CAN schedule; absent: the default --check-config names)"},
     NumberRule{"devices.force_sensor.offset", "N or N·m", -1e6, 1e6, false, false, false, "force at raw 0"},
     NumberRule{"devices.force_sensor.max_tare", "N or N·m", 0.0, 1e6, false, false, false,
-               "the largest offset a tare may remove, per axis (absent or 0: tares off); added to the sensor's "
-               "error in the energy balance"},
+               "the largest offset a tare may remove, per axis (absent or 0: tares off)"},
     NumberRule{"devices.force_sensor.tare_window_ms", "ms", 1.0, 60'000.0, false, false, false,
                "the tare's standstill window: the sensor averaged over it"},
     NumberRule{"devices.force_sensor.tare_max_velocity", "m/s or rad/s", 1e-6, 10.0, false, false, false,

@@ -688,9 +688,6 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
     auto& b = cfg.controller.slave_balance[static_cast<std::size_t>(j)];
     b.force_measured = cfg.devices.force_sensor.has_value();
     b.force_error = b.force_measured ? 0.5 * std::abs(cfg.devices.force_sensor->sensor.scale[static_cast<std::size_t>(j)]) : 0.0;
-    // A tare may make the reading wrong by as much as the offset it removed (a load at rest taken
-    // for an offset): at most max_tare, which the balance then allows for (force_tare.hpp).
-    if (b.force_measured) b.force_error += cfg.devices.force_sensor->tare.max_offset;
   }
   // How long a torque can act if teleopd stalls (the drives cut it at their RPDO deadline) and how
   // fast the joints can be meanwhile: the limiter's stall reserve (docs/design.md "Stalls").

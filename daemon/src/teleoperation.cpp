@@ -264,6 +264,14 @@ void Teleoperation::tare_step(std::span<const double> slave_velocity, bool senso
 void Teleoperation::publish_tare() noexcept {
   if (!tare_ || tare_->result().sequence == tare_published_) return;
   tare_published_ = tare_->result().sequence;
+  if (tare_->result().outcome == control::TareOutcome::applied) {
+    // The tare's zero and the configuration's disagree by the offset: either may be the wrong one
+    // (a drift, or a load at rest taken for one), so the energy balance allows for the difference.
+    for (int j = 0; j < params_.controller.joints; ++j) {
+      const double configured = params_.controller.slave_balance[static_cast<std::size_t>(j)].force_error;
+      active_->set_force_error(j, configured + std::abs(tare_->offset()[j]));
+    }
+  }
   tare_result_.write([&](control::TareResult& r) { r = tare_->result(); });
 }
 

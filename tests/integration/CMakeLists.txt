@@ -59,6 +59,13 @@ add_test(NAME teleopd_reload_and_set
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_reload_and_set PROPERTIES LABELS integration TIMEOUT 120)
 
+# teleopctl tare over the socket: refused in motion (exit 1, named), applied at rest (exit 0).
+add_test(NAME teleopd_tare
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tare_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_tare PROPERTIES LABELS integration TIMEOUT 120
+  ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
+
 # Outputs that cannot be written: refused at start, or exit status 1 (a trace or candump log on
 # /dev/full, a summary on a full tmpfs) and no truncated file.
 add_test(NAME teleopd_outputs

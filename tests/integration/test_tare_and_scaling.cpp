@@ -140,6 +140,9 @@ TEST(ForceTare, TheStartRemovesTheSensorsOffset) {
   const control::TareResult tare = rig.teleop->tare_result();
   ASSERT_EQ(tare.outcome, TareOutcome::applied) << control::describe_tare(tare, 1);
   EXPECT_NEAR(tare.offset[0], 0.3, 2e-3);
+  // The tare's zero and the configuration's differ by 0.3 N: the energy balance allows for it.
+  const double half_count = rig.config.controller.slave_balance[0].force_error;
+  EXPECT_NEAR(rig.teleop->controller().energy_balance(0).settings().force_error, half_count + 0.3, 2e-3);
   EXPECT_LE(rig.max_master_torque_over(1.0), kTorqueStep + 1e-9) << "the offset still pushes the master";
   EXPECT_LE(rig.audit->max_energy_created_J(), rig.created_bound());
   EXPECT_GE(rig.teleop->controller().energy().tank_min, 0.0);

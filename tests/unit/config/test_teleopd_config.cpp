@@ -703,8 +703,8 @@ TEST(Tare, OffByDefaultAndItsKeysReachTheCycle) {
   EXPECT_EQ(t.window_samples, 300);  // at 1 kHz
   EXPECT_DOUBLE_EQ(t.max_velocity, 0.005);
   EXPECT_TRUE(t.at_start);
-  // A tare can be as wrong as what it removed: the energy balance allows for it.
-  EXPECT_DOUBLE_EQ(c.controller.slave_balance[0].force_error, plain_error + 0.4);
+  // The balance's sensor error is the sensor's half count until a tare widens it (the cycle's).
+  EXPECT_DOUBLE_EQ(c.controller.slave_balance[0].force_error, plain_error);
 }
 
 TEST(Tare, BadValuesAreRefusedWithTheirPlace) {

@@ -166,6 +166,10 @@ class SlaveReclaim {
   [[nodiscard]] double credited(int joint) const noexcept { return credited_[static_cast<std::size_t>(joint)]; }
   void apply_checked_retune(const ControllerParameters& next) noexcept;  // friction models, encoders
   void restart() noexcept;
+  // Real-time: the energy balance's bound on the force sensor's error at `joint` (after a tare).
+  void set_force_error(int joint, double error) noexcept {
+    balance_[static_cast<std::size_t>(joint)].set_force_error_unchecked(error);
+  }
 
  private:
   int joints_;
@@ -206,6 +210,8 @@ class BilateralController {
   void apply_checked_retune(const ControllerParameters& next) noexcept;
   // Safe stop: the torques now applied are zero, so the energy balance books none.
   void zero_torques() noexcept;
+  // Real-time: the force sensor's error bound in the energy balance of `joint` (after a tare).
+  void set_force_error(int joint, double error) noexcept { reclaim_.set_force_error(joint, error); }
   // A new start after a stop (new position reference): estimators start over, the tank and the
   // energy sums stay. Real-time safe.
   void restart() noexcept;

@@ -61,6 +61,8 @@ class EnergyBalanceBound {
   void set_settings_unchecked(const BalanceSettings& settings) noexcept { settings_ = settings; }
   // A retuned encoder (real-time; validated by the caller): the noise terms use it from now on.
   void set_encoder_unchecked(double position_sigma, double quantization_step) noexcept;
+  // The force sensor's error from now on (a tare: force_tare.hpp); it weighs the whole travel.
+  void set_force_error_unchecked(double force_error) noexcept { settings_.force_error = force_error; }
   [[nodiscard]] const BalanceSettings& settings() const noexcept { return settings_; }
 
  private:

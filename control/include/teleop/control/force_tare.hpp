@@ -7,9 +7,9 @@
 // hide), or when the sensor's sample is missing during the window.
 //
 // Why it is safe for the books: the interaction force enters the slave's energy balance, which
-// trusts it within BalanceSettings::force_error. A tare can make the reading wrong by at most the
-// offset it removed, <= max_offset, so the configuration adds max_offset to that error whenever
-// tares are on (docs/design.md "Force-sensor tare").
+// trusts it within BalanceSettings::force_error. After a tare the configured zero and the tare's
+// disagree by the offset removed (<= max_offset); the cycle adds |offset| to that error
+// (docs/design.md "Force-sensor tare").
 //
 // Pure and real-time: begin() and sample() are noexcept and allocate nothing.
 #include <array>

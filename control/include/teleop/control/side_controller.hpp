@@ -111,6 +111,8 @@ class SideController {
   // BilateralController::check_retune: this side's part of them, as at construction. Between
   // steps; the tank's level and sums stay. Each side retunes its own (systemctl reload on each PC).
   void apply_checked_retune(const ControllerParameters& next) noexcept;
+  // Real-time, slave side: the force sensor's error bound in the energy balance (after a tare).
+  void set_force_error(int joint, double error) noexcept { reclaim_.set_force_error(joint, error); }
   // Safe stop: no torque is applied any more, so none is booked.
   void zero_torques() noexcept;
 

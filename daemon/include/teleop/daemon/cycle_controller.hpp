@@ -60,6 +60,8 @@ class CycleController {
   virtual void restart() noexcept = 0;
   // New tunables, already checked (Teleoperation::post_retune).
   virtual void apply_checked_retune(const control::ControllerParameters& params) noexcept = 0;
+  // The energy balance's bound on the force sensor's error at `joint`, after a tare (real-time).
+  virtual void set_force_error(int /*joint*/, double /*error*/) noexcept {}
   // This teleopd's tank and its books, and the telemetry's damping and torque scale.
   [[nodiscard]] virtual const control::EnergyBookkeeping& energy() const noexcept = 0;
   [[nodiscard]] virtual double damping() const noexcept = 0;

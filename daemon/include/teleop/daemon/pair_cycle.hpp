@@ -14,6 +14,7 @@ class PairCycle final : public CycleController {
   CycleStep step(control::Measurements& m) noexcept override;
   void zero_torques() noexcept override { controller_.zero_torques(); }
   void restart() noexcept override { controller_.restart(); }
+  void set_force_error(int joint, double error) noexcept override { controller_.set_force_error(joint, error); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     controller_.apply_checked_retune(params);
   }

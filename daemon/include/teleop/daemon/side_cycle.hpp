@@ -32,6 +32,7 @@ class SideCycle final : public CycleController {
   void zero_torques() noexcept override { side_.zero_torques(); }
   // The side controller keeps its estimators: this side's positions stay continuous for the peer.
   void restart() noexcept override {}
+  void set_force_error(int joint, double error) noexcept override { side_.set_force_error(joint, error); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     side_.apply_checked_retune(params);
   }
