@@ -176,3 +176,7 @@ telemetry:
 # the largest error of that model on the travel. Its feed-forward holds the load, booked in the
 # tank; the slave's energy balance counts the model's potential as stored and takes error_bound off
 # (teleopd.yaml(5), docs/design.md "Gravity and constant loads").
+# The operator's station (README "The operator's station"; teleopd.yaml(5)):
+#   transparency.position_scale: [0.5, 0.5]  # motion scaling, per joint (fixed while running)
+#   devices.force_sensor.max_tare: 0.5       # N·m: tares on (at the start, `teleopctl tare`), averaged
+#                                            # over tare_window_ms (200) below tare_max_velocity (0.01 rad/s)

@@ -161,3 +161,7 @@ telemetry:                 # off: no trace files
   stats_period_s: 10.0
   status_socket: ""
   flight_recorder_cycles: 2000   # kept in memory, written as last-stop.csv beside the summary at every stop; off: none
+# The operator's station (README "The operator's station"; teleopd.yaml(5)):
+#   transparency.position_scale: 0.5   # motion scaling: the slave tracks 0.5 · q_m (fixed while running)
+#   devices.force_sensor.max_tare: 0.5 # N: tares on, at the start and on `teleopctl tare`; with
+#                                      # tare_window_ms (200) and tare_max_velocity (0.01 m/s)

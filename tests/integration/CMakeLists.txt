@@ -1,5 +1,5 @@
 # Tier 2: the daemon's cycle and the emulated drives in one process over the MemoryBus.
-add_executable(test_integration test_daemon_sim.cpp test_two_sides.cpp test_wire_time.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
+add_executable(test_integration test_daemon_sim.cpp test_two_sides.cpp test_wire_time.cpp test_tare_and_scaling.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_include_directories(test_integration PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(test_integration PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(test_integration PRIVATE teleop::daemon teleop::emulator_config GTest::gtest GTest::gtest_main
@@ -58,6 +58,13 @@ add_test(NAME teleopd_reload_and_set
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reload_set_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(teleopd_reload_and_set PROPERTIES LABELS integration TIMEOUT 120)
+
+# teleopctl tare over the socket: refused in motion (exit 1, named), applied at rest (exit 0).
+add_test(NAME teleopd_tare
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tare_cli.sh $<TARGET_FILE:teleopd> $<TARGET_FILE:teleopctl>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(teleopd_tare PROPERTIES LABELS integration TIMEOUT 120
+  ENVIRONMENT TELEOPD_LOCK_DIR=${CMAKE_CURRENT_BINARY_DIR}/locks)
 
 # Outputs that cannot be written: refused at start, or exit status 1 (a trace or candump log on
 # /dev/full, a summary on a full tmpfs) and no truncated file.

@@ -32,6 +32,7 @@ class SideCycle final : public CycleController {
   void zero_torques() noexcept override { side_.zero_torques(); }
   // The side controller keeps its estimators: this side's positions stay continuous for the peer.
   void restart() noexcept override {}
+  void set_force_error(int joint, double error) noexcept override { side_.set_force_error(joint, error); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     side_.apply_checked_retune(params);
   }
@@ -63,6 +64,7 @@ class SideCycle final : public CycleController {
   control::SideMeasurements in_;
   std::int64_t last_heard_ns_ = 0;   // the cycle that last polled a record of the peer
   std::uint64_t refused_seen_ = 0;   // the link's refusals already acted on
+  control::JointVector position_scale_;  // transparency.position_scale (fixed while running)
 };
 
 }  // namespace teleop::daemon
