@@ -13,6 +13,7 @@ add_library(teleop_control
   src/bilateral_controller.cpp
   src/calibration_controller.cpp
   src/calibration_fit.cpp
+  src/engage_gate.cpp
   src/energy_exchange.cpp
   src/energy_balance.cpp
   src/friction_estimator.cpp

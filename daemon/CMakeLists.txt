@@ -7,7 +7,8 @@ add_library(teleop::control_protocol ALIAS teleop_control_protocol)
 set_target_properties(teleop_control_protocol PROPERTIES EXPORT_NAME control_protocol)
 target_include_directories(teleop_control_protocol PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(teleop_control_protocol PUBLIC teleop::error PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
+# teleop::control for the station's states (control/engage_gate.hpp), shown by status.
+target_link_libraries(teleop_control_protocol PUBLIC teleop::error teleop::control PRIVATE $<BUILD_INTERFACE:teleop_build_flags>)
 install(TARGETS teleop_control_protocol EXPORT teleopTargets)
 
 # The cycle: the real-time code of one 1 kHz period (Teleoperation and its parts, the controller

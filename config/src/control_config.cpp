@@ -191,7 +191,8 @@ PlantModel read_plant(const Section& root, int joints) {
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
     const Section ds = s.child(key);
-    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset"});
+    ds.allow_only({"mass", "coulomb", "viscous", "stribeck", "coulomb_negative", "ripple", "offset",
+                   "initial_position"});
     d.mass = ds.number_or("mass", d.mass);
     d.coulomb = ds.number_or("coulomb", d.coulomb);
     d.viscous = ds.number_or("viscous", d.viscous);
@@ -217,6 +218,7 @@ PlantModel read_plant(const Section& root, int joints) {
       r.require("period", d.ripple_period > 0.0, "a length > 0 m");
     }
     d.offset = ds.number_or("offset", d.offset);
+    d.initial_position = ds.number_or("initial_position", d.initial_position);
     ds.check("", [&] { d.validate(std::string("sim.") + key); });
   };
   device("master", m.master);
@@ -245,13 +247,39 @@ PlantModel read_plant(const Section& root, int joints) {
   return m;
 }
 
+// station: the align rule and the master's damping belong to the controller (teleop-sim reads
+// them too); `engage` is teleopd's (read_engage_at_start).
+void read_station(const Section& root, ControllerParameters& p) {
+  if (!root.has("station")) return;
+  const Section s = root.child("station");
+  s.allow_only({"engage", "align", "master_damping"});
+  p.align.master_damping = s.ruled_or("master_damping", p.align.master_damping);
+  if (s.has("align")) {
+    const Section a = s.child("align");
+    a.allow_only({"max_velocity", "max_acceleration", "tolerance"});
+    p.align.max_velocity = a.ruled_or("max_velocity", p.align.max_velocity);
+    p.align.max_acceleration = a.ruled_or("max_acceleration", p.align.max_acceleration);
+    p.align.tolerance = a.ruled_or("tolerance", p.align.tolerance);
+  }
+}
+
+bool read_engage_at_start(const Section& root) {
+  if (!root.has("station")) return true;
+  const Section s = root.child("station");
+  const std::string engage = s.text_or("engage", "at_start");
+  s.require("engage", engage == "at_start" || engage == "command", "at_start or command");
+  return engage == "at_start";
+}
+
 SimConfig read_sim_config(const Section& root) {
   // teleopd's own sections are accepted and ignored, so that one file serves both programs
   // (teleopd checks them; see teleopd_config.hpp).
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "sim", "realtime", "buses",
-                   "devices", "canopen", "reference", "safety", "telemetry", "calibration", "role", "network"});
+                   "devices", "canopen", "reference", "safety", "telemetry", "calibration", "role", "network",
+                   "station"});
   SimConfig cfg;
   cfg.controller = read_controller(root);
+  read_station(root, cfg.controller);
   cfg.plant = read_plant(root, cfg.controller.joints);
   if (root.has("sim")) {
     const Section s = root.child("sim");

@@ -82,6 +82,11 @@ std::string describe(const TeleopdConfig& cfg) {
     << (c.velocity_slow_cutoff_hz > 0.0 ? ", slow-motion path 2 stages at " + num(c.velocity_slow_cutoff_hz) + " Hz" : "")
     << ", reference "
     << (cfg.reference == ReferenceMode::absolute ? "absolute" : "relative") << "\n";
+  const auto& al = c.align;
+  o << "station: engage " << (cfg.engage_at_start ? "at_start" : "by teleopctl engage")
+    << "; aligns at <= " << num(al.max_velocity) << " m/s (rad/s), " << num(al.max_acceleration)
+    << " m/s², tracks within " << num(al.tolerance) << " m (rad); master damping "
+    << (al.master_damping > 0.0 ? num(al.master_damping) : std::string("none")) << " while not engaged\n";
   o << "realtime: " << (cfg.realtime.enforce ? "enforced" : "not enforced (warnings only)") << ", SCHED_FIFO priority "
     << cfg.realtime.priority << ", cpu " << (cfg.realtime.cpu < 0 ? "not pinned" : std::to_string(cfg.realtime.cpu))
     << ", lock memory " << (cfg.realtime.lock_memory ? "yes" : "no") << "\n";

@@ -39,6 +39,7 @@ void DeviceModel::validate(const std::string& name) const {
     require_non_negative(name + ".ripple.period", ripple_period);
   }
   control::require_finite(name + ".offset", offset);
+  control::require_finite(name + ".initial_position", initial_position);
 }
 
 void PlantModel::validate() const {

@@ -42,6 +42,7 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   note(running.devices.force_sensor != reloaded.devices.force_sensor, "devices.force_sensor");
   note(running.canopen != reloaded.canopen, "canopen");
   note(running.reference != reloaded.reference, "reference.mode");
+  note(running.engage_at_start != reloaded.engage_at_start, "station.engage");
   const auto& sa = running.safety;
   const auto& sb = reloaded.safety;
   note(sa != sb, "safety");

@@ -103,6 +103,15 @@ constexpr std::array kRules{
                "force sensor above it: the segment is excluded"},
     NumberRule{"calibration.quick.standstill_s", "s", 0.5, 3'600.0, false, false, false, "--quick: phase 1"},
     NumberRule{"calibration.quick.segment_s", "s", 0.1, 3'600.0, false, false, false, "--quick: per level and direction"},
+    // The operator's station (control/engage_gate.hpp).
+    NumberRule{"station.align.max_velocity", "m/s or rad/s", 1e-6, 100.0, false, false, false,
+               "the slave's reference speed while it aligns to the master"},
+    NumberRule{"station.align.max_acceleration", "m/s² or rad/s²", 1e-6, 1e4, false, false, false,
+               "the slave's reference acceleration while it aligns"},
+    NumberRule{"station.align.tolerance", "m or rad", 1e-9, 1.0, false, false, false,
+               "tracking starts when every joint's offset is within this"},
+    NumberRule{"station.master_damping", "N·s/m or N·m·s/rad", 0.0, 1e3, false, false, false,
+               "the master's damping while not engaged (0: free)"},
     // The in-process emulator's timing (the timed MemoryBus: docs/design.md "The timed bus").
     NumberRule{"sim.bus.adapter_tx_us", "us", 0.0, 100'000.0, false, false, false,
                "the host adapter's latency from send() to the frame ready on the wire"},

@@ -625,7 +625,8 @@ void read_calibrated_on(const Section& root, std::vector<AxisConfig>& slave) {
 TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& name) {
   const Section root = parse_document(text, name);
   root.allow_only({"rate_hz", "joints", "velocity", "transparency", "passivity", "realtime", "buses", "devices",
-                   "canopen", "reference", "safety", "telemetry", "sim", "calibration", "role", "network"});
+                   "canopen", "reference", "safety", "telemetry", "sim", "calibration", "role", "network",
+                   "station"});
   TeleopdConfig cfg;
   cfg.source = name;
   // The control and sim sections, read exactly as teleop-sim reads them.
@@ -647,6 +648,7 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   cfg.canopen = read_canopen(root, cfg.controller.period_s, src);
   if (cfg.devices.force_sensor) cfg.devices.force_sensor->sensor.cob_ids = cfg.canopen.cob_ids;
   cfg.reference = read_reference(root);
+  cfg.engage_at_start = read_engage_at_start(root);
   cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);

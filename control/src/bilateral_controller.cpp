@@ -105,6 +105,7 @@ void ControllerParameters::validate() const {
     slave_drive_velocity[static_cast<std::size_t>(i)].validate("drive velocity " + slave_joint(i));
   }
   stall.validate();
+  align.validate();
   for (int i = 0; i < joints; ++i) {
     const auto& e = master_encoder[static_cast<std::size_t>(i)];
     const std::string where = "master encoder " + std::to_string(i);
@@ -209,9 +210,11 @@ BilateralController::BilateralController(const ControllerParameters& params)
       transparency_(params.joints, params.gains),
       passivity_(params.joints, params.period_s, params.tank, params.actuation_delay_periods, params.actuators,
                  measurement_errors(params), params.stall),
-      reclaim_(params) {
+      reclaim_(params),
+      gate_(params.joints, params.align) {
+  gate_.set_gains(params.gains.slave_stiffness, params.gains.slave_damping);
   for (JointVector* v : {&out_.master_torque, &out_.slave_torque, &out_.master_velocity, &out_.slave_velocity,
-                         &predicting_master_velocity_, &predicting_slave_velocity_}) {
+                         &master_request_, &predicting_master_velocity_, &predicting_slave_velocity_}) {
     v->setZero(params.joints);
   }
 }
@@ -270,6 +273,7 @@ void BilateralController::check_retune(const ControllerParameters& current, cons
 
 void BilateralController::apply_checked_retune(const ControllerParameters& next) noexcept {
   transparency_.set_gains_unchecked(next.gains);
+  gate_.set_gains(next.gains.slave_stiffness, next.gains.slave_damping);
   passivity_.set_settings_unchecked(next.tank);
   passivity_.set_measurement_errors(measurement_errors(next));
   slave_velocity_.set_position_sigma(slave_position_sigma(next));
@@ -295,6 +299,7 @@ void BilateralController::restart() noexcept {
   slave_velocity_.restart();
   passivity_.restart();
   reclaim_.restart();
+  gate_.restart();
   out_.master_torque.setZero();
   out_.slave_torque.setZero();
 }
@@ -318,8 +323,17 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
   choose_velocity(master_velocity_.fast_velocity(), in.master_velocity, in.master.drive_velocity, predicting_master_velocity_);
   choose_velocity(slave_velocity_.fast_velocity(), in.slave_velocity, in.slave.drive_velocity, predicting_slave_velocity_);
 
+  // The slave tracks the station's reference: the master once engaged, a hold point or the align
+  // path before (engage_gate.hpp); the master feels the slave only once engaged.
+  const double dt = params_.period_s * std::max(1, in.periods_elapsed);
+  const JointVector& reference = gate_.step(in.master_position, in.slave_position, dt);
   const TransparencyRequest& request =
-      transparency_.step(in.master_position, in.slave_position, out_.slave_velocity, in.interaction_force);
+      transparency_.step(reference, in.slave_position, out_.slave_velocity, in.interaction_force);
+  if (gate_.engaged()) {
+    master_request_ = request.master;
+  } else {
+    master_request_ = -params_.align.master_damping * out_.master_velocity;
+  }
 
   const SlaveReclaim::Update reclaim =
       reclaim_.update(in.slave_position, slave_motion, out_.slave_velocity, in.slave, slave_velocity_,
@@ -333,7 +347,7 @@ StepStatus BilateralController::step(const Measurements& in) noexcept {
       .slave_motion = &slave_motion,
       .master_velocity = &predicting_master_velocity_,
       .slave_velocity = &predicting_slave_velocity_,
-      .master_request = &request.master,
+      .master_request = &master_request_,
       .slave_request = &request.slave,
       .reclaimed_energy = reclaimed,
       .damper_velocity = &out_.master_velocity,

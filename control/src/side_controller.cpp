@@ -1,5 +1,6 @@
 #include "teleop/control/side_controller.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace teleop::control {
@@ -65,8 +66,12 @@ SideController::SideController(Side side, const ControllerParameters& params, co
       passivity_(params.joints, params.period_s, side_tank(side, params), params.actuation_delay_periods,
                  params.actuators, side_errors(side, params), params.stall),
       reclaim_(params),
+      gate_(params.joints, params.align),
+      period_s_(params.period_s),
+      master_damping_(params.align.master_damping),
       sender_(exchange),
       next_state_sequence_(exchange.first_sequence) {
+  gate_.set_gains(params.gains.slave_stiffness, params.gains.slave_damping);
   idle_.displacement.setZero(joints_);
   for (JointVector* v : {&zero_, &request_, &remote_request_, &velocity_used_, &predicting_, &out_.torque,
                          &out_.velocity, &state_out_.position,
@@ -90,10 +95,20 @@ bool SideController::receive_state(const StateRecord& record, double now_s) noex
 void SideController::apply_checked_retune(const ControllerParameters& next) noexcept {
   const bool master = side_ == Side::master;
   transparency_.set_gains_unchecked(next.gains);
+  gate_.set_gains(next.gains.slave_stiffness, next.gains.slave_damping);
   passivity_.set_settings_unchecked(side_tank(side_, next));
   passivity_.set_measurement_errors(side_errors(side_, next));
   velocity_.set_position_sigma(master ? master_position_sigma(next) : slave_position_sigma(next));
   if (!master) reclaim_.apply_checked_retune(next);
+}
+
+void SideController::restart() noexcept {
+  motion_.restart();
+  velocity_.restart();
+  passivity_.restart();
+  reclaim_.restart();
+  gate_.restart();
+  out_.torque.setZero();
 }
 
 void SideController::zero_torques() noexcept {
@@ -121,13 +136,27 @@ StepStatus SideController::step(const SideMeasurements& in, double now_s) noexce
   const StateRecord* remote = state_in_.latest();
   out_.remote_age_s = remote != nullptr ? now_s - remote->send_time_s : std::numeric_limits<double>::quiet_NaN();
   const JointVector& force = master ? zero_ : in.interaction_force;
+  const double dt = period_s_ * std::max(1, in.periods_elapsed);
   if (master) {
-    const auto& r = transparency_.step(in.position, remote ? remote->position : in.position,
-                                       remote ? remote->velocity : zero_, remote ? remote->force : zero_);
-    request_ = r.master;
+    const JointVector& slave_position = remote ? remote->position : in.position;
+    // Before the first remote state there is nothing to align with: the gate waits.
+    if (remote) {
+      (void)gate_.step(in.position, slave_position, dt);
+    } else {
+      gate_.restart();
+    }
+    const auto& r = transparency_.step(in.position, slave_position, remote ? remote->velocity : zero_,
+                                       remote ? remote->force : zero_);
+    if (gate_.engaged()) {
+      request_ = r.master;
+    } else {
+      request_ = -master_damping_ * v;
+    }
     remote_request_ = r.slave;
   } else {
-    const auto& r = transparency_.step(remote ? remote->position : in.position, in.position, v, force);
+    if (!remote) gate_.restart();  // nothing to align with yet: the slave's own position, damping only
+    const JointVector& reference = remote ? gate_.step(remote->position, in.position, dt) : in.position;
+    const auto& r = transparency_.step(reference, in.position, v, force);
     request_ = r.slave;
     remote_request_ = r.master;
   }

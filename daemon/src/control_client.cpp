@@ -233,6 +233,25 @@ std::optional<RunState> parse_run_state(std::string_view name) noexcept {
   return std::nullopt;
 }
 
+namespace {
+
+// An older daemon sends no station: it tracks from the start.
+StationState parse_station(std::string_view name) noexcept {
+  for (const StationState s : {StationState::disengaged, StationState::aligning, StationState::engaged}) {
+    if (name == to_string(s)) return s;
+  }
+  return StationState::engaged;
+}
+
+StationCause parse_station_cause(std::string_view name) noexcept {
+  for (const StationCause c : {StationCause::start, StationCause::command, StationCause::aligned, StationCause::stop}) {
+    if (name == to_string(c)) return c;
+  }
+  return StationCause::start;
+}
+
+}  // namespace
+
 ControlResponse parse_response(std::string_view json) {
   const JsonValue doc = JsonReader(json).document();
   const auto* root = std::get_if<std::shared_ptr<JsonObject>>(&doc.v);
@@ -255,6 +274,8 @@ ControlResponse parse_response(std::string_view json) {
     }
     s.state = *parsed;
     s.state_cause = str(o, "state_cause");
+    s.station = parse_station(str(o, "station"));
+    s.station_cause = parse_station_cause(str(o, "station_cause"));
     s.last_stop_file = str(o, "last_stop_file");
     s.rate_hz = num(o, "rate_hz");
     s.cycles = count(o, "cycles");
@@ -291,6 +312,7 @@ std::string render_status(const StatusSnapshot& s) {
   };
   add("%-18s %s\n", "state:", to_string(s.state));
   if (!s.state_cause.empty()) add("%-18s %s\n", "cause:", s.state_cause.c_str());
+  add("%-18s %s (%s)\n", "station:", to_string(s.station), to_string(s.station_cause));
   if (!s.last_stop_file.empty()) add("%-18s %s\n", "last stop file:", s.last_stop_file.c_str());
   add("%-18s %g Hz\n", "rate:", s.rate_hz);
   add("%-18s %llu\n", "cycles:", static_cast<ull>(s.cycles));

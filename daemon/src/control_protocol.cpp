@@ -39,6 +39,10 @@ std::string status_json(const StatusSnapshot& s) {
   out += json::quote(to_string(s.state));
   out += ",\"state_cause\":";
   out += json::quote(s.state_cause);
+  out += ",\"station\":";
+  out += json::quote(to_string(s.station));
+  out += ",\"station_cause\":";
+  out += json::quote(to_string(s.station_cause));
   out += ",\"last_stop_file\":";
   out += json::quote(s.last_stop_file);
   field(out, "rate_hz", s.rate_hz);

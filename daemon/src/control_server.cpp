@@ -96,7 +96,7 @@ std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
   return groups;
 }
 
-constexpr std::string_view kCommands = "status, stop, enable, set KEY VALUE, tunables or subscribe";
+constexpr std::string_view kCommands = "status, stop, enable, engage, disengage, set KEY VALUE, tunables or subscribe";
 
 // Best effort, for a client being dropped: one non-blocking send, whatever fits.
 void send_once(int fd, std::string_view data) {
@@ -116,6 +116,10 @@ std::string handle_request(ControlApi& api, std::string_view line) noexcept {
         space == std::string_view::npos ? std::string_view{} : trim(line.substr(space));
     if (command.empty())
       return error_json("empty request (expected " + std::string(kCommands) + ")");
+    if (command == "engage" || command == "disengage") {
+      if (!rest.empty()) return error_json(std::string(command) + " takes no arguments");
+      return result_json(api.engage(command == "engage"));
+    }
     if (command == "status" || command == "stop" || command == "enable" || command == "tunables" ||
         command == "subscribe") {
       if (!rest.empty()) return error_json(std::string(command) + " takes no arguments");

@@ -5,8 +5,10 @@ namespace teleop::daemon {
 CycleStep PairCycle::step(control::Measurements& m) noexcept {
   const bool finite = controller_.step(m) == control::StepStatus::ok;
   const auto& out = controller_.output();
+  // The position error is the slave's from what it tracks: the master once engaged, the hold point
+  // or the align path before (control/engage_gate.hpp).
   return CycleStep{.facts = {.finite = finite, .tank = controller_.energy().tank,
-                             .master_position = joint_values(m.master_position),
+                             .master_position = joint_values(controller_.gate().reference()),
                              .slave_position = joint_values(m.slave_position),
                              .master_velocity = joint_values(out.master_velocity),
                              .slave_velocity = joint_values(out.slave_velocity)},

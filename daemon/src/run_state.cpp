@@ -2,6 +2,16 @@
 
 namespace teleop::daemon {
 
+const char* to_string(StationCause cause) noexcept {
+  switch (cause) {
+    case StationCause::start: return "start";
+    case StationCause::command: return "teleopctl";
+    case StationCause::aligned: return "aligned";
+    case StationCause::stop: return "stop";
+  }
+  return "unknown";
+}
+
 const char* to_string(RunState state) noexcept {
   switch (state) {
     case RunState::starting: return "starting";

@@ -227,6 +227,8 @@ class DaemonControl final : public ControlApi {
     telemetry_.fill_status(s);
     s.state = teleop_.state();
     s.state_cause = teleop_.stop_message();
+    s.station = teleop_.station();
+    s.station_cause = teleop_.station_cause();
     s.last_stop_file = last_stop_.written();
     s.rate_hz = rate_hz_;
     return s;
@@ -245,6 +247,11 @@ class DaemonControl final : public ControlApi {
     }
     teleop_.request_enable();
     return {true, "enable requested: drives back to operation enabled, new position reference"};
+  }
+  CommandResult engage(bool engage) override {
+    teleop_.request_engage(engage);
+    return {true, engage ? "engage requested: the slave aligns to the master, then tracks"
+                         : "disengage requested: the slave holds where it is, the master is free"};
   }
   CommandResult set(const std::string& key, const std::string& value) override {
     std::lock_guard lock(mutex_);
@@ -419,6 +426,8 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
   };
   out << "{\n"
       << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
+      << "  \"station\": \"" << to_string(teleop.station()) << "\",\n"
+      << "  \"engaged_cycles\": " << t.engaged_cycles << ",\n"
       << "  \"stop_cause\": " << json::quote(teleop.stop_message()) << ",\n"
       << "  \"last_stop_file\": " << (last_stop_file.empty() ? "null" : json::quote(last_stop_file)) << ",\n"
       << "  \"duration_s\": " << number(duration_s) << ",\n"

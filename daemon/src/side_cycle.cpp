@@ -43,11 +43,16 @@ CycleStep SideCycle::step(control::Measurements& m) noexcept {
     (master ? m.slave_position : m.master_position) = in_.position;
     (master ? m.slave_velocity : m.master_velocity) = out.velocity;
   }
+  // The position error is the slave's from what it tracks (the slave side's reference: the master
+  // once engaged, the hold point or the align path before); the master side checks it engaged only.
+  const bool slave_reference = !master && side_.state_receiver().latest() != nullptr;
   return CycleStep{.facts = {.finite = finite, .tank = side_.energy().tank,
-                             .master_position = joint_values(m.master_position),
+                             .master_position = slave_reference ? joint_values(side_.gate().reference())
+                                                                : joint_values(m.master_position),
                              .slave_position = joint_values(m.slave_position),
                              .master_velocity = joint_values(m.master_velocity),
                              .slave_velocity = joint_values(m.slave_velocity)},
+                   .check_position_error = !master || side_.station_state() == control::StationState::engaged,
                    .master_torque = master ? &out.torque : nullptr,
                    .slave_torque = master ? nullptr : &out.torque,
                    .saturated = static_cast<std::uint64_t>(out.saturated),

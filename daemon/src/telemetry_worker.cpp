@@ -202,6 +202,10 @@ void TelemetryWorker::consume(const CycleSample& sample) {
     log_notice("state %s -> %s at cycle %llu", to_string(s.stats.last.state),
                to_string(sample.state), static_cast<unsigned long long>(sample.cycle));
   }
+  if (options_.log_state_changes && s.stats.have_sample && s.stats.last.station != sample.station) {
+    log_notice("station %s -> %s (%s) at cycle %llu", to_string(s.stats.last.station), to_string(sample.station),
+               to_string(sample.station_cause), static_cast<unsigned long long>(sample.cycle));
+  }
   s.stats.last = sample;
   s.stats.have_sample = true;
   ++s.stats.samples;
@@ -284,7 +288,11 @@ TelemetryStats TelemetryWorker::snapshot() const {
 
 void TelemetryWorker::fill_status(StatusSnapshot& status) const {
   const TelemetryStats st = snapshot();
-  if (st.have_sample) status.state = st.last.state;
+  if (st.have_sample) {
+    status.state = st.last.state;
+    status.station = st.last.station;
+    status.station_cause = st.last.station_cause;
+  }
   status.cycles = st.cycles;
   status.wakeup_latency = st.wakeup_latency;
   status.compute_time = st.compute_time;

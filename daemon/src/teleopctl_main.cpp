@@ -26,6 +26,8 @@ constexpr const char* kUsage =
     "  status            state, timing and energy statistics\n"
     "  stop              safe stop now (zero torque, drives disabled)\n"
     "  enable            leave safe stop: drives back to operation enabled\n"
+    "  engage            align the slave to the master, then track\n"
+    "  disengage         hold the slave where it is, leave the master free\n"
     "  set KEY VALUE     change a tunable parameter\n"
     "  tunables          the keys set takes: unit, range, value now\n"
     "  view [--listen HOST:PORT] [--allow-set] [--allow-remote]\n"
@@ -164,7 +166,8 @@ int main(int argc, char** argv) {
   if (words.empty()) return usage_error("no command");
   const std::string& cmd = words[0];
   if (cmd == "view") return view_command(socket, words);
-  if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "tunables") {
+  if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "engage" || cmd == "disengage" ||
+      cmd == "tunables") {
     if (words.size() != 1) return usage_error(cmd + " takes no arguments");
   } else if (cmd == "set") {
     if (words.size() != 3) return usage_error("set needs KEY and VALUE");

@@ -86,7 +86,8 @@ void Teleoperation::capture_reference() noexcept {
   }
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
-  active_->restart();
+  active_->restart();  // the station starts disengaged and aligns again: the reference never steps
+  pending_station_cause_ = StationCause::start;
   commanded_master_.setZero();
   commanded_slave_.setZero();
 }
@@ -97,6 +98,10 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   cause_axis_ = axis;
   cause_.store(cause, std::memory_order_release);
   state_.store(RunState::safe_stop, std::memory_order_release);
+  if (station_.load(std::memory_order_relaxed) != StationState::disengaged) {
+    station_cause_.store(StationCause::stop, std::memory_order_release);
+    station_.store(StationState::disengaged, std::memory_order_release);
+  }
   // Zero torque now: the drives apply it at the next SYNC, then they are disabled. A calibration
   // ends here.
   waiting_for_peer_ = false;
@@ -239,6 +244,18 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   send_torques(now, /*zero=*/false);
   active_->after_send();
   if (!waiting_for_peer_) count_running_cycle(step.tracking);
+  update_station();
+}
+
+void Teleoperation::update_station() noexcept {
+  // Waiting for the peer, nothing is applied: the station counts as disengaged until then.
+  const StationState now = waiting_for_peer_ ? StationState::disengaged : active_->station_state();
+  const StationState before = station_.load(std::memory_order_relaxed);
+  if (now == before) return;
+  const StationCause cause = now == StationState::engaged && before == StationState::aligning ? StationCause::aligned
+                                                                                               : pending_station_cause_;
+  station_cause_.store(cause, std::memory_order_release);
+  station_.store(now, std::memory_order_release);
 }
 
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
@@ -246,6 +263,7 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
 // the other side's as its peer last reported it, delayed).
 void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
   ++totals_.running_cycles;
+  if (active_->station_state() == StationState::engaged) ++totals_.engaged_cycles;
   if (tracking == Tracking::none) return;
   if (tracking == Tracking::position_and_force) {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
@@ -307,6 +325,10 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   }
   if (const StopCause c = requested_stop_.exchange(StopCause::none, std::memory_order_acq_rel); c != StopCause::none) {
     enter_safe_stop(c, -1, wake);
+  }
+  if (const std::int8_t e = engage_request_.exchange(-1, std::memory_order_acq_rel); e >= 0) {
+    active_->request_engage(e == 1);
+    pending_station_cause_ = StationCause::command;
   }
   // Enable waits while a drive is still on its way down (it would refuse the new sequence).
   if (!fleet_.any_busy() && state() == RunState::safe_stop &&
@@ -387,6 +409,8 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
   s.cycle = totals_.cycles;
   s.time_ns = wake;
   s.state = state();
+  s.station = station();
+  s.station_cause = station_cause();
   record_state(s, measurements_, commanded_master_, commanded_slave_, *active_);
   s.saturated_torques = totals_.saturated_torques;
   record_timing(s, timeline, stall, accountant_ != nullptr, feedback_ns, missed, overrun);

@@ -48,6 +48,7 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
                                                       bus_index(config, config.devices.force_sensor->bus)};
   }
   p.relative_reference = config.reference == config::ReferenceMode::relative;
+  p.engage_at_start = config.engage_at_start;
   const config::CanopenConfig& c = config.canopen;
   p.canopen = TeleoperationParams::Canopen{.cob_ids = c.cob_ids,
                                            .master_node = c.master_node,

@@ -53,6 +53,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     side_ = std::make_unique<SideCycle>(*params_.side, params_.controller, exchange, clock_, totals_);
     active_ = side_.get();
   }
+  if (!params_.engage_at_start) active_->request_engage(false);  // station.engage: command
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,

@@ -1,5 +1,5 @@
 # Tier 2: the daemon's cycle and the emulated drives in one process over the MemoryBus.
-add_executable(test_integration test_daemon_sim.cpp test_two_sides.cpp test_wire_time.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
+add_executable(test_integration test_daemon_sim.cpp test_two_sides.cpp test_wire_time.cpp test_station.cpp ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp)
 target_include_directories(test_integration PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 target_compile_definitions(test_integration PRIVATE TELEOP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(test_integration PRIVATE teleop::daemon teleop::emulator_config GTest::gtest GTest::gtest_main

@@ -46,12 +46,13 @@ double coulomb_magnitude(const DeviceModel& d, double direction, double v, doubl
 Plant::Plant(const PlantModel& model) : model_(model) {
   model.validate();
   for (JointVector* v : {&qm_, &vm_, &qs_, &vs_}) v->setZero(model.joints);
+  qs_.setConstant(model.slave.initial_position);
   set_master_motion(0.0);
 }
 
 void Plant::set_master_motion(double t) noexcept {
   const auto& u = model_.user;
-  qm_.setConstant(u.amplitude * std::sin(u.omega * t));
+  qm_.setConstant(model_.master.initial_position + u.amplitude * std::sin(u.omega * t));
   vm_.setConstant(u.amplitude * u.omega * std::cos(u.omega * t));
 }
 

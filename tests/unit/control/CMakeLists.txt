@@ -6,6 +6,7 @@ teleop_add_test(test_control
   test_layers.cpp
   test_passivity_layer.cpp
   test_energy_exchange.cpp
+  test_engage_gate.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_control PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

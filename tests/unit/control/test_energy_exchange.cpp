@@ -308,6 +308,7 @@ TEST(SideController, DuplicatedEnergyRecordsNeverAddTwice) {
 TEST(SideController, ARetuneTakesThisSidesNewGainsAndFriction) {
   auto p = ControllerParameters::paper_table1();
   p.tank.initial_energy = 1.0;  // the limiter leaves these torques alone
+  p.align.tolerance = 0.05;     // the 1 cm offset is tracked at once, not aligned first (engage_gate.hpp)
   auto stiffer = p;
   stiffer.gains = TransparencyGains::uniform(1, 2.0 * p.gains.slave_stiffness[0], p.gains.slave_damping[0]);
   SideController as_before(Side::slave, p, ExchangeSettings{});

@@ -30,6 +30,9 @@ struct DeviceModel {
   // A constant force on the joint, like gravity: conservative, not friction (it stores and returns
   // potential energy); in the energy books as slave_conservative.
   double offset = 0.0;  // N
+  // Where the joint is at time 0 (the master's motion is this plus the user's sine): the two
+  // sides may start apart, as a station does before it engages.
+  double initial_position = 0.0;  // m or rad
 
   void validate(const std::string& name) const;  // name: "sim.slave"; throws control::ParameterError
 

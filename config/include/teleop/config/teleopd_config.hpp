@@ -183,6 +183,9 @@ struct TeleopdConfig {
   DevicesConfig devices;
   CanopenConfig canopen;
   ReferenceMode reference = ReferenceMode::relative;
+  // station.engage: at_start (the default, and every config without a station section) aligns and
+  // engages at every start; command waits for teleopctl engage.
+  bool engage_at_start = true;
   SafetyConfig safety;
   TelemetryConfig telemetry;
   PlantModel plant;       // the `sim` section, used for buses with interface "sim"

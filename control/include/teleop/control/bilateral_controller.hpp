@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "teleop/control/energy_balance.hpp"
+#include "teleop/control/engage_gate.hpp"
 #include "teleop/control/friction_estimator.hpp"
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/control/passivity_layer.hpp"
@@ -63,6 +64,8 @@ struct ControllerParameters {
   // How long a commanded torque can act if teleopd stalls, and how far the joints can move
   // meanwhile: the limiter keeps that in reserve (docs/design.md "Stalls").
   StallBounds stall;
+  // The station's align rule and the master's damping while not engaged (engage_gate.hpp).
+  AlignSettings align;
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -207,8 +210,12 @@ class BilateralController {
   // Safe stop: the torques now applied are zero, so the energy balance books none.
   void zero_torques() noexcept;
   // A new start after a stop (new position reference): estimators start over, the tank and the
-  // energy sums stay. Real-time safe.
+  // energy sums stay, the station starts disengaged and aligns again. Real-time safe.
   void restart() noexcept;
+  // The operator's engage request (engage_gate.hpp); real-time safe.
+  void request_engage(bool engage) noexcept { gate_.request(engage); }
+  [[nodiscard]] StationState station_state() const noexcept { return gate_.state(); }
+  [[nodiscard]] const EngageGate& gate() const noexcept { return gate_; }
 
  private:
   ControllerParameters params_;
@@ -218,6 +225,8 @@ class BilateralController {
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
   SlaveReclaim reclaim_;
+  EngageGate gate_;
+  JointVector master_request_;  // the transparency force, or the master's damping when not engaged
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
   ControlOutput out_;
 };

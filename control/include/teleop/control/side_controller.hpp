@@ -113,6 +113,15 @@ class SideController {
   void apply_checked_retune(const ControllerParameters& next) noexcept;
   // Safe stop: no torque is applied any more, so none is booked.
   void zero_torques() noexcept;
+  // A new start after a stop and enable (the positions' reference is kept: they stay continuous
+  // for the peer). The motion and velocity estimates start over, so that a move while stopped is
+  // not read as one period's displacement (a velocity spike); the tank and its sums stay; the
+  // station starts disengaged and aligns again, so that the slave is never pulled to where the
+  // master went meanwhile (engage_gate.hpp).
+  void restart() noexcept;
+  void request_engage(bool engage) noexcept { gate_.request(engage); }
+  [[nodiscard]] StationState station_state() const noexcept { return gate_.state(); }
+  [[nodiscard]] const EngageGate& gate() const noexcept { return gate_; }
 
  private:
   Side side_;
@@ -122,6 +131,12 @@ class SideController {
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
   SlaveReclaim reclaim_;  // slave side only
+  // Slave side: the slave's reference (the remote master once engaged). Master side: the same
+  // rule run on its own position and the remote slave's, which says when the master may feel
+  // the slave (each side derives it; nothing more crosses the channel).
+  EngageGate gate_;
+  double period_s_;
+  double master_damping_;
   EnergySender sender_;
   EnergyReceiver energy_in_;
   StateReceiver state_in_;

@@ -19,6 +19,8 @@ struct LatencyPercentiles {
 struct StatusSnapshot {
   RunState state = RunState::starting;
   std::string state_cause;  // why the daemon is in safe stop (or degraded), empty otherwise
+  StationState station = StationState::disengaged;  // the operator's station (control/engage_gate.hpp)
+  StationCause station_cause = StationCause::start;  // why it last changed
   std::string last_stop_file;  // the flight recorder's last-stop.csv, once written; empty before
   double rate_hz = 0.0;
   std::uint64_t cycles = 0;
@@ -53,6 +55,8 @@ class ControlApi {
   [[nodiscard]] virtual StatusSnapshot status() = 0;
   virtual CommandResult stop() = 0;    // safe stop now
   virtual CommandResult enable() = 0;  // leave safe stop: drives back to operation enabled
+  // teleopctl engage / disengage (a daemon without a station refuses).
+  virtual CommandResult engage(bool /*engage*/) { return {false, "this daemon has no operator's station"}; }
   virtual CommandResult set(const std::string& key, const std::string& value) = 0;  // a tunable
   [[nodiscard]] virtual std::vector<TunableInfo> tunables() = 0;  // what set takes, and the values now
 };

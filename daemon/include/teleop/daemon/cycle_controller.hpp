@@ -58,6 +58,10 @@ class CycleController {
   virtual void zero_torques() noexcept = 0;
   // Running begins again after a stop, at a new position reference.
   virtual void restart() noexcept = 0;
+  // The operator's engage request, and the station's state (control/engage_gate.hpp); a
+  // controller without a station (calibration) is always engaged.
+  virtual void request_engage(bool /*engage*/) noexcept {}
+  [[nodiscard]] virtual control::StationState station_state() const noexcept { return control::StationState::engaged; }
   // New tunables, already checked (Teleoperation::post_retune).
   virtual void apply_checked_retune(const control::ControllerParameters& params) noexcept = 0;
   // This teleopd's tank and its books, and the telemetry's damping and torque scale.

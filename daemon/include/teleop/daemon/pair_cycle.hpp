@@ -14,6 +14,8 @@ class PairCycle final : public CycleController {
   CycleStep step(control::Measurements& m) noexcept override;
   void zero_torques() noexcept override { controller_.zero_torques(); }
   void restart() noexcept override { controller_.restart(); }
+  void request_engage(bool engage) noexcept override { controller_.request_engage(engage); }
+  control::StationState station_state() const noexcept override { return controller_.station_state(); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     controller_.apply_checked_retune(params);
   }

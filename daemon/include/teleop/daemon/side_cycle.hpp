@@ -30,8 +30,11 @@ class SideCycle final : public CycleController {
   CycleStep step(control::Measurements& m) noexcept override;
   void after_send() noexcept override { push_records(); }
   void zero_torques() noexcept override { side_.zero_torques(); }
-  // The side controller keeps its estimators: this side's positions stay continuous for the peer.
-  void restart() noexcept override {}
+  // The positions' reference is kept (continuous for the peer); the estimators start over and
+  // the station aligns again, so the reference never steps after a stop and enable.
+  void restart() noexcept override { side_.restart(); }
+  void request_engage(bool engage) noexcept override { side_.request_engage(engage); }
+  control::StationState station_state() const noexcept override { return side_.station_state(); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     side_.apply_checked_retune(params);
   }

@@ -26,6 +26,8 @@ struct CycleSample {
   std::uint64_t cycle = 0;
   std::int64_t time_ns = 0;  // CLOCK_MONOTONIC (or virtual time) of the cycle's wake-up
   RunState state = RunState::starting;
+  StationState station = StationState::disengaged;
+  StationCause station_cause = StationCause::start;  // of its last change
   std::uint8_t joints = 1;
   std::array<double, kMaxJoints> master_position{}, slave_position{};  // SI, as measured
   std::array<double, kMaxJoints> interaction_force{}, master_torque{}, slave_torque{};

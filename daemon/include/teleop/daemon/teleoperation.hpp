@@ -115,6 +115,9 @@ struct TeleoperationParams {
   std::vector<Axis> master, slave;  // one per joint; with role master or slave the other side has none
   std::optional<ForceSensor> force_sensor;
   bool relative_reference = true;  // reference.mode relative
+  // station.engage: at_start engages (after aligning) at every start; command waits for
+  // teleopctl engage.
+  bool engage_at_start = true;
   Canopen canopen;
   Safety safety;
   // This side's drives are here (role local: both).
@@ -185,6 +188,15 @@ class Teleoperation : private FeedbackCollector::Events {
   // Any thread.
   void request_safe_stop(StopCause cause) noexcept;
   void request_enable() noexcept;
+  // teleopctl engage / disengage: the station aligns, then tracks; or holds the slave.
+  void request_engage(bool engage) noexcept {
+    engage_request_.store(engage ? 1 : 0, std::memory_order_release);
+  }
+  // The station's state as the cycle last published it, and why it changed (any thread).
+  [[nodiscard]] StationState station() const noexcept { return station_.load(std::memory_order_acquire); }
+  [[nodiscard]] StationCause station_cause() const noexcept {
+    return station_cause_.load(std::memory_order_acquire);
+  }
   void request_shutdown() noexcept;
   // Hands new tunables to the cycle, applied at the next cycle boundary. Validates them here, on
   // the caller's thread (throws control::ParameterError); false if another change is pending.
@@ -235,6 +247,8 @@ class Teleoperation : private FeedbackCollector::Events {
   // The controller's part of control_step: its step, the checks on its facts, the torques out.
   void controller_step(std::int64_t now, SafetyInputs& safety) noexcept;
   void count_running_cycle(Tracking tracking) noexcept;
+  // Publishes the station's state after this cycle's step, with the cause of a change.
+  void update_station() noexcept;
   // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
   // A calibration (any role) needs none.
   [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_ == nullptr; }
@@ -288,6 +302,10 @@ class Teleoperation : private FeedbackCollector::Events {
   int cause_axis_ = -1;  // which axis caused the stop, -1 = none in particular (cycle thread only)
   std::atomic<StopCause> requested_stop_{StopCause::none};
   std::atomic<bool> enable_requested_{false};
+  std::atomic<std::int8_t> engage_request_{-1};  // -1 none, 0 disengage, 1 engage
+  std::atomic<StationState> station_{StationState::disengaged};
+  std::atomic<StationCause> station_cause_{StationCause::start};
+  StationCause pending_station_cause_ = StationCause::start;  // what the next change is due to
   std::atomic<bool> shutdown_requested_{false};
   // Single-slot mailbox for retunes: free -> writing (a poster owns retune_params_) -> ready (the
   // cycle owns it) -> free.

@@ -1,0 +1,303 @@
+// The operator's station (issue 23 §1) against the plant's truth, in virtual time over the
+// MemoryBus: the master held 0.2 m from the slave, then engaged. The slave's speed (the plant's,
+// not an estimate) never exceeds the align bound, the master feels no transparency force before
+// the station is aligned, and the plant gains no energy (sim::EnergyAudit). The same after a safe
+// stop and enable with role master and role slave, the master moved in the meantime: the slave is
+// not pulled to where the master went.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <span>
+#include <sstream>
+#include <string>
+
+#include "books_noise.hpp"
+#include "virtual_clock.hpp"
+#include "teleop/config/teleopd_config.hpp"
+#include "teleop/daemon/peer_link.hpp"
+#include "teleop/daemon/teleoperation.hpp"
+#include "teleop/daemon/teleoperation_params.hpp"
+#include "teleop/drivers/memory_bus.hpp"
+#include "teleop/sim/device_emulator.hpp"
+#include "teleop/sim/emulator_config.hpp"
+#include "teleop/sim/energy_audit.hpp"
+
+#ifndef TELEOP_SOURCE_DIR
+#error "TELEOP_SOURCE_DIR must point at the repository"
+#endif
+
+namespace teleop::daemon {
+namespace {
+
+using teleop::testing::VirtualClock;
+
+constexpr double kAlignVelocity = 0.1;  // station.align.max_velocity, m/s
+constexpr double kOffset = 0.2;         // how far from the slave the master is held, m
+constexpr double kSlaveStart = -0.25;   // where the slave starts: in the wall (paper-sim's at -0.2 m)
+// The slave's speed may exceed its reference's by what the wall's push (below: the slave starts
+// in it) and the encoder noise in the PD's damping term add: 20 % (measured: 15 % with the wall,
+// below 0 % without).
+constexpr double kSpeedBound = 1.2 * kAlignVelocity;
+
+std::string paper_text() {
+  std::ifstream in(std::string(TELEOP_SOURCE_DIR) + "/config/examples/paper-sim.yaml");
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+void replace(std::string& text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  ASSERT_NE(at, std::string::npos) << "paper-sim.yaml has no " << from;
+  text.replace(at, from.size(), to);
+}
+
+// paper-sim.yaml with the master at `master_at` (moved by a sine of amplitude `amplitude` around
+// it), the slave at `slave_at`, positions absolute, the align rule of the constants above; for ROLE.
+std::string station_text(config::Role role, double master_at, double slave_at, double amplitude,
+                         const std::string& engage) {
+  std::string text = paper_text();
+  replace(text, "  master: {mass: 0.1, coulomb: 0.0, viscous: 0.1}",
+          "  master: {mass: 0.1, coulomb: 0.0, viscous: 0.1, initial_position: " + std::to_string(master_at) + "}");
+  replace(text, "  slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0}",
+          "  slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0, initial_position: " + std::to_string(slave_at) + "}");
+  replace(text, "  user: {amplitude: 0.25, omega: 1.0}", "  user: {amplitude: " + std::to_string(amplitude) + ", omega: 0.5}");
+  replace(text, "  mode: relative", "  mode: absolute");
+  text += "station:\n  engage: " + engage + "\n  align: {max_velocity: " + std::to_string(kAlignVelocity) +
+          ", max_acceleration: 0.5, tolerance: 0.002}\n";
+  if (role == config::Role::local) return text;
+  const std::size_t master = text.find("  master:\n    axes:"), slave = text.find("  slave:\n    axes:");
+  const std::size_t end = text.find("\ncanopen:");
+  if (role == config::Role::master) {
+    text.erase(slave, end + 1 - slave);
+  } else {
+    text.erase(master, slave - master);
+  }
+  return text + (role == config::Role::master ? "role: master\n" : "role: slave\n") + "network: {timeout_ms: 50}\n";
+}
+
+class EmulatorPeer final : public SimPeer {
+ public:
+  explicit EmulatorPeer(sim::DeviceEmulator& e) : emulator(e) {}
+  void poll(std::int64_t now_ns) noexcept override { emulator.poll(now_ns); }
+  sim::DeviceEmulator& emulator;
+};
+
+// A bounded one-way channel, delivered at once (no allocation).
+template <typename T>
+struct Pipe {
+  std::array<T, 256> ring{};
+  std::size_t head = 0, tail = 0;
+  bool push(const T& v) {
+    if (head - tail == ring.size()) return false;
+    ring[head++ % ring.size()] = v;
+    return true;
+  }
+  bool pop(T& out) {
+    if (head == tail) return false;
+    out = ring[tail++ % ring.size()];
+    return true;
+  }
+};
+struct Wire {
+  Pipe<drivers::StateMessage> states;
+  Pipe<drivers::EnergyMessage> energy;
+};
+class MemoryPeerLink final : public PeerLink {
+ public:
+  MemoryPeerLink(Wire& out, Wire& in) : out_(out), in_(in) {}
+  bool try_push_state(const drivers::StateMessage& m) noexcept override { return out_.states.push(m); }
+  bool try_push_energy(const drivers::EnergyMessage& m) noexcept override { return out_.energy.push(m); }
+  bool poll_state(drivers::StateMessage& m) noexcept override { return in_.states.pop(m); }
+  bool poll_energy(drivers::EnergyMessage& m) noexcept override { return in_.energy.pop(m); }
+  [[nodiscard]] std::uint64_t refused() const noexcept override { return 0; }
+  [[nodiscard]] std::string last_refusal() const override { return ""; }
+
+ private:
+  Wire& out_;
+  Wire& in_;
+};
+
+// One teleopd (any role) and its emulated devices on one MemoryBus.
+struct Station {
+  Station(config::Role role, const VirtualClock& clock, const std::string& text, Wire* out = nullptr,
+          Wire* in = nullptr)
+      : config(config::parse_teleopd_config(text, "station.yaml")) {
+    config.telemetry.status_socket.clear();
+    bus = std::make_unique<drivers::MemoryBus>();
+    drivers::MemoryEndpointOptions endpoint;
+    endpoint.name = config.buses.front().name;
+    auto& daemon_side = bus->add_endpoint(endpoint);
+    endpoint.name += "-devices";
+    drivers::CanBus* device_side = &bus->add_endpoint(endpoint);
+    emulator = std::make_unique<sim::DeviceEmulator>(sim::emulator_setup(config), std::span(&device_side, 1));
+    peer = std::make_unique<EmulatorPeer>(*emulator);
+    teleop = std::make_unique<Teleoperation>(teleoperation_params(config),
+                                             std::vector<BusPort>{BusPort{&daemon_side, endpoint.name, true}},
+                                             peer.get(), clock);
+    if (role != config::Role::local) {
+      link = std::make_unique<MemoryPeerLink>(*out, *in);
+      teleop->set_peer_link(link.get());
+    }
+    audit = std::make_unique<sim::EnergyAudit>(emulator->plant());
+    teleop->begin(clock.now);
+  }
+  void cycle(std::int64_t now) {
+    bus->set_time_ns(now);
+    teleop->cycle(now);
+    audit->observe(emulator->plant(), teleop->energy());
+    if (teleop->station() != StationState::engaged) {
+      // No transparency force: the master's command is its damping alone (0 here).
+      max_master_torque_not_engaged = std::max(max_master_torque_not_engaged, std::abs(teleop->commanded_master()[0]));
+    }
+    max_slave_speed = std::max(max_slave_speed, std::abs(emulator->plant().slave_velocity()[0]));
+    torque_steps.add(teleop->commanded_master(), teleop->commanded_slave());
+  }
+  [[nodiscard]] bool running() const {
+    return teleop->state() == RunState::running || teleop->state() == RunState::degraded;
+  }
+
+  config::TeleopdConfig config;
+  std::unique_ptr<drivers::MemoryBus> bus;
+  std::unique_ptr<sim::DeviceEmulator> emulator;
+  std::unique_ptr<EmulatorPeer> peer;
+  std::unique_ptr<MemoryPeerLink> link;
+  std::unique_ptr<Teleoperation> teleop;
+  std::unique_ptr<sim::EnergyAudit> audit;
+  // How far the plant's energy may be from the books with encoder noise (books_noise.hpp): the
+  // audit's energy created is held under it, as every rig's is.
+  [[nodiscard]] double created_bound() const { return torque_steps.bound(config.plant.encoder); }
+
+  double max_master_torque_not_engaged = 0.0;
+  double max_slave_speed = 0.0;
+  testing::TorqueSteps torque_steps;
+};
+
+constexpr std::int64_t kPeriod = 1'000'000;
+
+// The slave starts 5 cm inside the wall (at -0.25 m, the wall at -0.2 m: 1 N on the force sensor),
+// the master held 0.2 m away: the master would feel the wall while the slave aligns out of it if
+// the transparency force were on. The modulated damper is off (alpha 0), so the master's command
+// is exactly 0 until engaged.
+std::string wall_station_text(const std::string& engage) {
+  std::string text = station_text(config::Role::local, kSlaveStart + kOffset, kSlaveStart, 0.0, engage);
+  replace(text, "    alpha: 100", "    alpha: 0");
+  replace(text, "    initial_energy: 0.01", "    initial_energy: 0.1");  // the limiter does not set the pace
+  return text;
+}
+
+TEST(Station, EngagedLateTheSlaveAlignsAtTheBoundThenTracks) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, wall_station_text("command"));
+  auto run = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      s.cycle(clock.now);
+      clock.now += kPeriod;
+    }
+  };
+  run(1000);
+  ASSERT_TRUE(s.running()) << s.teleop->stop_message();
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  // Disengaged, the slave holds where it started (a passive hold, against the wall's 1 N).
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart, 0.011);
+  EXPECT_GT(std::abs(s.teleop->controller().output().slave_torque[0]), 0.5) << "the hold pushes against the wall";
+  s.teleop->request_engage(true);
+  run(2);
+  EXPECT_EQ(s.teleop->station(), StationState::aligning);
+  // 0.2 m at 0.1 m/s, ramps of 0.5 m/s²: 2.2 s, plus the PD's lag and the tank's pace.
+  int cycles = 0;
+  for (; cycles < 20000 && s.teleop->station() != StationState::engaged; ++cycles) run(1);
+  ASSERT_EQ(s.teleop->station(), StationState::engaged) << "after " << cycles << " cycles";
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::aligned);
+  EXPECT_GE(cycles, 2000) << "the align path is bounded at 0.1 m/s: 0.2 m takes more than 2 s";
+  run(2000);
+  EXPECT_TRUE(s.running()) << s.teleop->stop_message();
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart + kOffset, 5e-3) << "engaged, the slave tracks";
+  std::printf("align: %d cycles, slave speed max %.4f m/s (bound %.3f), energy created %.3g J (bound %.3g)\n",
+              cycles, s.max_slave_speed, kSpeedBound, s.audit->max_energy_created_J(), s.created_bound());
+  EXPECT_LE(s.max_slave_speed, kSpeedBound) << "the plant's slave faster than the align bound";
+  EXPECT_EQ(s.max_master_torque_not_engaged, 0.0) << "a transparency force before aligned";
+  EXPECT_LE(s.audit->max_energy_created_J(), s.created_bound()) << "the plant gained energy";
+  // Released (teleopctl disengage): the slave holds where it is.
+  s.teleop->request_engage(false);
+  run(1000);
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::command);
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart + kOffset, 5e-3);
+  EXPECT_LE(s.audit->max_energy_created_J(), s.created_bound());
+}
+
+// Positive control: the same station with no align limit to speak of (max_velocity 100 m/s):
+// the slave jumps at the master past the bound the test above holds it to (as fast as the tank
+// lets it: 0.14 m/s here).
+TEST(Station, PositiveControlWithoutTheAlignBoundTheSlaveJumps) {
+  VirtualClock clock;
+  std::string text = wall_station_text("at_start");
+  replace(text, "align: {max_velocity: " + std::to_string(kAlignVelocity) + ", max_acceleration: 0.5",
+          "align: {max_velocity: 100, max_acceleration: 10000");
+  Station s(config::Role::local, clock, text);
+  for (int i = 0; i < 4000; ++i) {
+    s.cycle(clock.now);
+    clock.now += kPeriod;
+  }
+  std::printf("without the align bound: slave speed max %.4f m/s\n", s.max_slave_speed);
+  EXPECT_GT(s.max_slave_speed, kSpeedBound);
+}
+
+// Two PCs: the sides start apart and align; a safe stop on both, the master moves on while they
+// are stopped, and enable: the slave aligns again at the bound instead of being pulled.
+TEST(Station, TwoPcReEnableAlignsAgainInsteadOfPulling) {
+  VirtualClock clock;
+  Wire to_slave, to_master;
+  // The master drifts around 0.2 m by 0.1 m at 0.5 rad/s (0.05 m/s at most, below the bound).
+  // The modulated damper is off, so the master's command is exactly 0 until its side engages.
+  auto text = [](config::Role role) {
+    std::string t = station_text(role, kOffset, 0.0, 0.1, "at_start");
+    replace(t, "    alpha: 100", "    alpha: 0");
+    return t;
+  };
+  Station master(config::Role::master, clock, text(config::Role::master), &to_slave, &to_master);
+  Station slave(config::Role::slave, clock, text(config::Role::slave), &to_master, &to_slave);
+  auto run = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      master.cycle(clock.now);
+      slave.cycle(clock.now);
+      clock.now += kPeriod;
+    }
+  };
+  int cycles = 0;
+  for (; cycles < 30000 && slave.teleop->station() != StationState::engaged; ++cycles) {
+    run(1);
+  }
+  ASSERT_EQ(slave.teleop->station(), StationState::engaged) << slave.teleop->stop_message();
+  run(2000);
+  ASSERT_TRUE(slave.running() && master.running()) << slave.teleop->stop_message() << master.teleop->stop_message();
+  master.teleop->request_safe_stop(StopCause::operator_stop);
+  slave.teleop->request_safe_stop(StopCause::operator_stop);
+  run(3000);  // the master moves on by up to 0.15 m meanwhile
+  EXPECT_EQ(slave.teleop->station(), StationState::disengaged);
+  const double stopped_at = slave.emulator->plant().slave_position()[0];
+  master.teleop->request_enable();
+  slave.teleop->request_enable();
+  for (cycles = 0; cycles < 30000 && slave.teleop->station() != StationState::engaged; ++cycles) {
+    run(1);
+  }
+  ASSERT_EQ(slave.teleop->station(), StationState::engaged) << slave.teleop->stop_message() << " / " << master.teleop->stop_message();
+  run(1000);
+  EXPECT_TRUE(slave.running()) << slave.teleop->stop_message();
+  EXPECT_GT(std::abs(slave.emulator->plant().slave_position()[0] - stopped_at), 0.01) << "the slave went on tracking";
+  std::printf("two PCs, re-enable: slave speed max %.4f m/s, energy created slave %.3g J master %.3g J\n",
+              slave.max_slave_speed, slave.audit->max_energy_created_J(), master.audit->max_energy_created_J());
+  EXPECT_LE(slave.max_slave_speed, kSpeedBound) << "the slave pulled to the master after enable";
+  EXPECT_EQ(master.max_master_torque_not_engaged, 0.0) << "a transparency force at the master before aligned";
+  // Each side's plant gains nothing beyond what its tank got from the peer (the audit is net of it).
+  EXPECT_LE(slave.audit->max_energy_created_J(), slave.created_bound());
+  EXPECT_LE(master.audit->max_energy_created_J(), master.created_bound());
+}
+
+}  // namespace
+}  // namespace teleop::daemon
