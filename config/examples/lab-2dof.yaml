@@ -157,6 +157,11 @@ canopen:
 reference:
   mode: relative             # positions relative to those at start; absolute uses the drives'
 
+station:                     # the operator's station (teleopctl engage / disengage)
+  engage: at_start           # command: start disengaged (slave held, master free) until engage
+  align: {max_velocity: 0.1, max_acceleration: 1.0, tolerance: 0.005}   # rad/s, rad/s², rad
+  master_damping: 0          # N·m·s/rad on the master while not engaged (0: free)
+
 telemetry:
   csv: /var/log/teleopd/trace.csv
   candump: /var/log/teleopd/can.log

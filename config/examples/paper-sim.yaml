@@ -154,6 +154,12 @@ canopen:                   # the defaults, spelled out
 reference:
   mode: relative           # both devices start at 0
 
+station:                   # the operator's station (teleopctl engage / disengage)
+  engage: at_start         # at_start: align, then track, at every start and enable; command: wait
+  align: {max_velocity: 0.05, max_acceleration: 0.5, tolerance: 0.002}   # m/s, m/s², m: the
+                           # slave's reference moves to the master no faster, tracks within tolerance
+  master_damping: 0        # N·s/m on the master while not engaged (0: free)
+
 telemetry:                 # off: no trace files
   csv: ""
   candump: ""

@@ -312,8 +312,8 @@ std::string render_status(const StatusSnapshot& s) {
   };
   add("%-18s %s\n", "state:", to_string(s.state));
   if (!s.state_cause.empty()) add("%-18s %s\n", "cause:", s.state_cause.c_str());
-  add("%-18s %s (%s)\n", "station:", to_string(s.station), to_string(s.station_cause));
   if (!s.last_stop_file.empty()) add("%-18s %s\n", "last stop file:", s.last_stop_file.c_str());
+  add("%-18s %s (%s)\n", "station:", to_string(s.station), to_string(s.station_cause));
   add("%-18s %g Hz\n", "rate:", s.rate_hz);
   add("%-18s %llu\n", "cycles:", static_cast<ull>(s.cycles));
   latency("wake-up latency:", s.wakeup_latency);

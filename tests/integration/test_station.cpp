@@ -67,8 +67,9 @@ std::string station_text(config::Role role, double master_at, double slave_at, d
           "  slave: {mass: 0.1, coulomb: 0.1, viscous: 2.0, initial_position: " + std::to_string(slave_at) + "}");
   replace(text, "  user: {amplitude: 0.25, omega: 1.0}", "  user: {amplitude: " + std::to_string(amplitude) + ", omega: 0.5}");
   replace(text, "  mode: relative", "  mode: absolute");
-  text += "station:\n  engage: " + engage + "\n  align: {max_velocity: " + std::to_string(kAlignVelocity) +
-          ", max_acceleration: 0.5, tolerance: 0.002}\n";
+  replace(text, "  engage: at_start ", "  engage: " + engage + " ");
+  replace(text, "align: {max_velocity: 0.05, max_acceleration: 0.5,",
+          "align: {max_velocity: " + std::to_string(kAlignVelocity) + ", max_acceleration: 0.5,");
   if (role == config::Role::local) return text;
   const std::size_t master = text.find("  master:\n    axes:"), slave = text.find("  slave:\n    axes:");
   const std::size_t end = text.find("\ncanopen:");
@@ -246,6 +247,23 @@ TEST(Station, PositiveControlWithoutTheAlignBoundTheSlaveJumps) {
   }
   std::printf("without the align bound: slave speed max %.4f m/s\n", s.max_slave_speed);
   EXPECT_GT(s.max_slave_speed, kSpeedBound);
+}
+
+// safety.max_position_error is the slave's error from what it tracks: sides 0.2 m apart align
+// under a 0.1 m limit (the error from the align path stays small), where a check against the
+// master's position would stop at once.
+TEST(Station, ThePositionErrorLimitAppliesToTheReferenceWhileAligning) {
+  VirtualClock clock;
+  std::string text = wall_station_text("at_start");
+  replace(text, "  max_position_error: 0.5", "  max_position_error: 0.1");
+  Station s(config::Role::local, clock, text);
+  int cycles = 0;
+  for (; cycles < 20000 && s.teleop->station() != StationState::engaged; ++cycles) {
+    s.cycle(clock.now);
+    clock.now += kPeriod;
+  }
+  EXPECT_EQ(s.teleop->station(), StationState::engaged) << s.teleop->stop_message();
+  EXPECT_TRUE(s.running()) << s.teleop->stop_message();
 }
 
 // Two PCs: the sides start apart and align; a safe stop on both, the master moves on while they

@@ -49,6 +49,11 @@ class FakeApi : public ControlApi {
     if (refuse_enable) return {false, "drive master/0 in fault: clear it first"};
     return {true, "enabling"};
   }
+  CommandResult engage(bool engage) override {
+    std::lock_guard lock(mutex);
+    engage_requests += engage ? "+" : "-";
+    return {true, engage ? "engaging" : "disengaging"};
+  }
   CommandResult set(const std::string& key, const std::string& value) override {
     std::lock_guard lock(mutex);
     last_key = key;
@@ -67,6 +72,7 @@ class FakeApi : public ControlApi {
   StatusSnapshot snapshot;
   int status_calls = 0, stop_calls = 0, enable_calls = 0;
   bool refuse_enable = false;
+  std::string engage_requests;  // + per engage, - per disengage, in order
   std::string last_key, last_value;
   std::chrono::steady_clock::time_point last_stop;
 };
@@ -76,6 +82,8 @@ StatusSnapshot example_status() {
   s.state = RunState::safe_stop;
   s.state_cause = "feedback lost: slave/0 \"TPDO1\"";
   s.last_stop_file = "/var/log/teleopd/last-stop.csv";
+  s.station = StationState::aligning;
+  s.station_cause = StationCause::command;
   s.rate_hz = 1000;
   s.cycles = 123456;
   s.wakeup_latency = {3, 12, 40, 55.5, 123456};
@@ -97,6 +105,7 @@ TEST(ControlProtocol, StatusJsonHasEveryField) {
   EXPECT_EQ(status_json(example_status()),
             "{\"ok\":true,\"state\":\"safe_stop\",\"state_cause\":\"feedback lost: slave/0 "
             "\\\"TPDO1\\\"\","
+            "\"station\":\"aligning\",\"station_cause\":\"teleopctl\","
             "\"last_stop_file\":\"/var/log/teleopd/last-stop.csv\","
             "\"rate_hz\":1000,\"cycles\":123456,"
             "\"wakeup_latency\":{\"p50_us\":3,\"p99_us\":12,\"p999_us\":40,\"max_us\":55.5,"
@@ -117,6 +126,8 @@ TEST(ControlProtocol, StatusJsonRoundTripsThroughTheClientParser) {
   EXPECT_EQ(r.status->state, RunState::safe_stop);
   EXPECT_EQ(r.status->state_cause, s.state_cause);
   EXPECT_EQ(r.status->last_stop_file, s.last_stop_file);
+  EXPECT_EQ(r.status->station, StationState::aligning);
+  EXPECT_EQ(r.status->station_cause, StationCause::command);
   EXPECT_EQ(r.status->cycles, 123456u);
   EXPECT_DOUBLE_EQ(r.status->wakeup_latency.max_us, 55.5);
   EXPECT_EQ(r.status->compute_time.samples, 123456u);
@@ -136,6 +147,10 @@ TEST(ControlProtocol, Dispatch) {
   EXPECT_EQ(api.last_value, "a b  c");  // VALUE is the rest of the line
   EXPECT_EQ(api.stop_calls, 1);
   EXPECT_EQ(api.enable_calls, 1);
+  EXPECT_EQ(handle_request(api, "engage"), "{\"ok\":true,\"message\":\"engaging\"}");
+  EXPECT_EQ(handle_request(api, "disengage"), "{\"ok\":true,\"message\":\"disengaging\"}");
+  EXPECT_EQ(handle_request(api, "engage now"), "{\"ok\":false,\"error\":\"engage takes no arguments\"}");
+  EXPECT_EQ(api.engage_requests, "+-");
   api.refuse_enable = true;
   EXPECT_EQ(handle_request(api, "enable"),
             "{\"ok\":false,\"error\":\"drive master/0 in fault: clear it first\"}");
@@ -144,11 +159,11 @@ TEST(ControlProtocol, Dispatch) {
 TEST(ControlProtocol, MalformedRequests) {
   FakeApi api;
   EXPECT_EQ(handle_request(api, ""),
-            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, set KEY VALUE, "
-            "tunables or subscribe)\"}");
+            "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, engage, "
+            "disengage, set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "launch rockets"),
             "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable, "
-            "set KEY VALUE, tunables or subscribe)\"}");
+            "engage, disengage, set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "set damping"),
             "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
   EXPECT_EQ(handle_request(api, "set"), "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
@@ -222,7 +237,7 @@ TEST_F(ControlServerTest, RoundTrip) {
             "{\"ok\":true,\"message\":\"damping = 3\"}");
   EXPECT_EQ(send_request(options.socket_path, "bogus"),
             "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable, "
-            "set KEY VALUE, tunables or subscribe)\"}");
+            "engage, disengage, set KEY VALUE, tunables or subscribe)\"}");
   {
     std::lock_guard lock(api.mutex);
     EXPECT_EQ(api.stop_calls, 1);

@@ -23,6 +23,7 @@ TEST(TeleopctlRender, Status) {
       render_status(s),
       "state:             degraded\n"
       "cause:             feedback late on can1\n"
+      "station:           disengaged (start)\n"
       "rate:              1000 Hz\n"
       "cycles:            60000\n"
       "wake-up latency:   p50 3.0, p99 12.0, p99.9 40.0, max 55.5 µs (60000 samples)\n"
