@@ -15,6 +15,7 @@
 #include <sstream>
 #include <string>
 
+#include "allocation_counter.hpp"
 #include "books_noise.hpp"
 #include "virtual_clock.hpp"
 #include "teleop/config/teleopd_config.hpp"
@@ -247,6 +248,30 @@ TEST(Station, PositiveControlWithoutTheAlignBoundTheSlaveJumps) {
   }
   std::printf("without the align bound: slave speed max %.4f m/s\n", s.max_slave_speed);
   EXPECT_GT(s.max_slave_speed, kSpeedBound);
+}
+
+// The station's states and their changes allocate nothing in the cycle: disengaged, engage,
+// aligning, engaged, disengage (the teleopctl requests are atomics).
+TEST(Station, TheCycleAllocatesNothingThroughEngageAlignAndDisengage) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, wall_station_text("command"));
+  auto run = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      s.cycle(clock.now);
+      clock.now += kPeriod;
+    }
+  };
+  run(1000);
+  ASSERT_TRUE(s.running()) << s.teleop->stop_message();
+  testing::AllocationScope scope;
+  s.teleop->request_engage(true);
+  run(5000);
+  const StationState engaged = s.teleop->station();
+  s.teleop->request_engage(false);
+  run(100);
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(engaged, StationState::engaged);
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
 }
 
 // safety.max_position_error is the slave's error from what it tracks: sides 0.2 m apart align
