@@ -50,6 +50,7 @@ void DeviceModel::validate(const std::string& name) const {
   }
   control::require_finite(name + ".gravity.amplitude", gravity_amplitude);
   control::require_finite(name + ".gravity.phase", gravity_phase);
+  control::require_finite(name + ".initial_position", initial_position);
 }
 
 double DeviceModel::conservative_force(double q) const noexcept {

@@ -35,6 +35,7 @@ TransparencyLayer::TransparencyLayer(int joints, const TransparencyGains& gains)
   set_gains(gains);
   out_.master.setZero(joints);
   out_.slave.setZero(joints);
+  target_.setZero(joints);
 }
 
 void TransparencyLayer::set_gains(const TransparencyGains& gains) {
@@ -42,11 +43,16 @@ void TransparencyLayer::set_gains(const TransparencyGains& gains) {
   gains_ = gains;
 }
 
-const TransparencyRequest& TransparencyLayer::step(const JointVector& master_position,
+const JointVector& TransparencyLayer::slave_target(const JointVector& master_position) noexcept {
+  target_ = gains_.position_scale.cwiseProduct(master_position);
+  return target_;
+}
+
+const TransparencyRequest& TransparencyLayer::step(const JointVector& slave_reference,
                                                    const JointVector& slave_position,
                                                    const JointVector& slave_velocity,
                                                    const JointVector& interaction_force) noexcept {
-  out_.slave = gains_.slave_stiffness.cwiseProduct(gains_.position_scale.cwiseProduct(master_position) - slave_position) -
+  out_.slave = gains_.slave_stiffness.cwiseProduct(slave_reference - slave_position) -
                gains_.slave_damping.cwiseProduct(slave_velocity);
   out_.master = gains_.force_scale.cwiseProduct(interaction_force);
   return out_;

@@ -12,7 +12,7 @@ SideCycle::SideCycle(control::Side side, const control::ControllerParameters& pa
     : side_(side, params, exchange), master_(side == control::Side::master), joints_(params.joints), clock_(clock),
       totals_(totals), position_scale_(params.gains.position_scale) {
   for (auto* v : {&in_.position, &in_.velocity, &in_.interaction_force, &state_record_.position,
-                  &state_record_.velocity, &state_record_.force, &state_record_.desired_force}) {
+                  &state_record_.velocity, &state_record_.force, &state_record_.desired_force, &slave_reference_}) {
     v->setZero(joints_);
   }
 }
@@ -48,12 +48,24 @@ CycleStep SideCycle::step(control::Measurements& m) noexcept {
     }
     (master ? m.slave_velocity : m.master_velocity) = out.velocity;
   }
+  // The position error is the slave's from what it tracks: on the slave side its own reference
+  // (the scaled master once engaged, the hold point or the align path before; its own position
+  // before the first remote state: no error), on the master side the scaled master, checked
+  // engaged only.
+  if (master) {
+    slave_reference_ = position_scale_.cwiseProduct(m.master_position);
+  } else if (side_.state_receiver().latest() != nullptr) {
+    slave_reference_ = side_.gate().reference();
+  } else {
+    slave_reference_ = m.slave_position;
+  }
   return CycleStep{.facts = {.finite = finite, .tank = side_.energy().tank,
                              .master_position = joint_values(m.master_position),
                              .slave_position = joint_values(m.slave_position),
                              .master_velocity = joint_values(m.master_velocity),
                              .slave_velocity = joint_values(m.slave_velocity),
-                             .position_scale = joint_values(position_scale_)},
+                             .slave_reference = joint_values(slave_reference_)},
+                   .check_position_error = !master || side_.station_state() == control::StationState::engaged,
                    .master_torque = master ? &out.torque : nullptr,
                    .slave_torque = master ? nullptr : &out.torque,
                    .saturated = static_cast<std::uint64_t>(out.saturated),

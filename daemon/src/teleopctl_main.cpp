@@ -30,6 +30,8 @@ constexpr const char* kUsage =
     "  status            state, timing and energy statistics\n"
     "  stop              safe stop now (zero torque, drives disabled)\n"
     "  enable            leave safe stop: drives back to operation enabled\n"
+    "  engage            align the slave to the master, then track\n"
+    "  disengage         hold the slave where it is, leave the master free\n"
     "  tare              zero the force sensor: its mean over a standstill window is\n"
     "                    subtracted; waits for the result (refused: exit 1)\n"
     "  set KEY VALUE     change a tunable parameter\n"
@@ -228,7 +230,8 @@ int main(int argc, char** argv) {
     if (words.size() != 1) return usage_error("tare takes no arguments");
     return tare_command(socket, std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000)), json);
   }
-  if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "tunables") {
+  if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "engage" || cmd == "disengage" ||
+      cmd == "tunables") {
     if (words.size() != 1) return usage_error(cmd + " takes no arguments");
   } else if (cmd == "set") {
     if (words.size() != 3) return usage_error("set needs KEY and VALUE");

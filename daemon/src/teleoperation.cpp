@@ -90,7 +90,8 @@ void Teleoperation::capture_reference() noexcept {
   }
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
-  active_->restart();
+  active_->restart();  // the station starts disengaged and aligns again: the reference never steps
+  pending_station_cause_ = StationCause::start;
   commanded_master_.setZero();
   commanded_slave_.setZero();
 }
@@ -104,6 +105,10 @@ void Teleoperation::enter_safe_stop(StopCause cause, int axis, std::int64_t now)
   if (tare_ && tare_->measuring()) {  // a window cut short: nothing to average, the offset stays
     tare_->refuse(control::TareOutcome::refused_state);
     publish_tare();
+  }
+  if (station_.load(std::memory_order_relaxed) != StationState::disengaged) {
+    station_cause_.store(StationCause::stop, std::memory_order_release);
+    station_.store(StationState::disengaged, std::memory_order_release);
   }
   // Zero torque now: the drives apply it at the next SYNC, then they are disabled. A calibration
   // ends here.
@@ -272,6 +277,7 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
     count_running_cycle(step.tracking);
     if (tare_) tare_step(step.facts.slave_velocity, feedback_.force_held_cycles() == 0);
   }
+  update_station();
 }
 
 void Teleoperation::begin_operation_tare() noexcept {
@@ -313,11 +319,23 @@ void Teleoperation::check_drive_torques() noexcept {
   }
 }
 
+void Teleoperation::update_station() noexcept {
+  // Waiting for the peer, nothing is applied: the station counts as disengaged until then.
+  const StationState now = waiting_for_peer_ ? StationState::disengaged : active_->station_state();
+  const StationState before = station_.load(std::memory_order_relaxed);
+  if (now == before) return;
+  const StationCause cause = now == StationState::engaged && before == StationState::aligning ? StationCause::aligned
+                                                                                               : pending_station_cause_;
+  station_cause_.store(cause, std::memory_order_release);
+  station_.store(now, std::memory_order_release);
+}
+
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
 // against the slave's measured force, the master's position against the slave's (with a role,
 // the other side's as its peer last reported it, delayed).
 void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
   ++totals_.running_cycles;
+  if (active_->station_state() == StationState::engaged) ++totals_.engaged_cycles;
   if (tracking == Tracking::none) return;
   if (tracking == Tracking::position_and_force) {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
@@ -382,6 +400,10 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   }
   if (const StopCause c = requested_stop_.exchange(StopCause::none, std::memory_order_acq_rel); c != StopCause::none) {
     enter_safe_stop(c, -1, wake);
+  }
+  if (const std::int8_t e = engage_request_.exchange(-1, std::memory_order_acq_rel); e >= 0) {
+    active_->request_engage(e == 1);
+    pending_station_cause_ = StationCause::command;
   }
   // Enable waits while a drive is still on its way down (it would refuse the new sequence).
   if (!fleet_.any_busy() && state() == RunState::safe_stop &&
@@ -471,6 +493,8 @@ void Teleoperation::publish(std::int64_t scheduled, std::int64_t wake, std::int6
   s.cycle = totals_.cycles;
   s.time_ns = wake;
   s.state = state();
+  s.station = station();
+  s.station_cause = station_cause();
   record_state(s, measurements_, commanded_master_, commanded_slave_, *active_);
   s.saturated_torques = totals_.saturated_torques;
   record_timing(s, timeline, stall, accountant_ != nullptr, feedback_ns, missed, overrun);

@@ -220,8 +220,12 @@ TEST_P(PositionScale, ScalesTheSlavesMotionAndCreatesNoEnergy) {
   std::ostringstream key;
   key << "  force_scale: 1           # master force = force_scale · measured interaction force\n"
       << "  position_scale: " << scale;
+  // The slave's travel scales too: at scale 2 it reaches 0.5 m, past paper-sim's ±0.4 m limits,
+  // whose wall would stop it at 0.39 m (the wall's own test: JointWalls.*). Limits that the scaled
+  // motion stays inside.
   Rig rig(paper_sim_with(
-      {{"  force_scale: 1           # master force = force_scale · measured interaction force", key.str()}}));
+      {{"  force_scale: 1           # master force = force_scale · measured interaction force", key.str()},
+       {"limits: {min: -0.4, max: 0.4,", "limits: {min: -0.8, max: 0.8,"}}));
   ASSERT_EQ(rig.config.controller.gains.position_scale[0], scale);
   rig.start();
   // The positive half-wave has no wall (it is at -0.2 m): its peaks compare the motions.

@@ -8,6 +8,7 @@ teleop_add_test(test_control
   test_energy_exchange.cpp
   test_joint_walls.cpp
   test_force_tare.cpp
+  test_engage_gate.cpp
   ${PROJECT_SOURCE_DIR}/daemon/src/allocation_counter.cpp
 )
 target_include_directories(test_control PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

@@ -33,6 +33,20 @@ TEST(TransparencyLayer, PositionForceControllerOfEquation26) {
   EXPECT_DOUBLE_EQ(r.master[1], -0.25);
 }
 
+// Motion scaling happens in one place: the slave's target is position_scale times the master's
+// position, and the PD tracks whatever reference it is given (the target, or the station's path).
+TEST(TransparencyLayer, TheSlavesTargetIsTheScaledMasterPosition) {
+  auto gains = TransparencyGains::uniform(2, 100.0, 10.0);
+  gains.position_scale = vec({0.5, 2.0});
+  TransparencyLayer layer(2, gains);
+  const JointVector target = layer.slave_target(vec({0.2, -0.1}));
+  EXPECT_DOUBLE_EQ(target[0], 0.1);
+  EXPECT_DOUBLE_EQ(target[1], -0.2);
+  const auto& r = layer.step(target, vec({0.0, 0.0}), vec({0.0, 0.0}), vec({0.0, 0.0}));
+  EXPECT_NEAR(r.slave[0], 100.0 * 0.1, 1e-12);
+  EXPECT_NEAR(r.slave[1], 100.0 * -0.2, 1e-12);
+}
+
 TEST(TransparencyLayer, RefusesGainsOfTheWrongSizeOrSign) {
   auto gains = TransparencyGains::uniform(2, 100.0, 10.0);
   EXPECT_THROW(TransparencyLayer(3, gains), ParameterError);

@@ -42,6 +42,9 @@ struct DeviceModel {
   double gravity_phase = 0.0;      // rad
   // The offset and gravity together: the conservative force at q.
   [[nodiscard]] double conservative_force(double q) const noexcept;
+  // Where the joint is at time 0 (the master's motion is this plus the user's sine): the two
+  // sides may start apart, as a station does before it engages.
+  double initial_position = 0.0;  // m or rad
 
   void validate(const std::string& name) const;  // name: "sim.slave"; throws control::ParameterError
 

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "teleop/control/energy_balance.hpp"
+#include "teleop/control/engage_gate.hpp"
 #include "teleop/control/friction_estimator.hpp"
 #include "teleop/control/joint_walls.hpp"
 #include "teleop/control/joint_vector.hpp"
@@ -72,6 +73,8 @@ struct ControllerParameters {
   // Soft walls at each side's joint limits (joint_walls.hpp); none by default.
   JointWalls master_walls{};
   JointWalls slave_walls{};
+  // The station's align rule and the master's damping while not engaged (engage_gate.hpp).
+  AlignSettings align;
 
   // The paper's §V / Table I setup (N = 1).
   static ControllerParameters paper_table1();
@@ -229,8 +232,12 @@ class BilateralController {
   // Real-time: the force sensor's error bound in the energy balance of `joint` (after a tare).
   void set_force_error(int joint, double error) noexcept { reclaim_.set_force_error(joint, error); }
   // A new start after a stop (new position reference): estimators start over, the tank and the
-  // energy sums stay. Real-time safe.
+  // energy sums stay, the station starts disengaged and aligns again. Real-time safe.
   void restart() noexcept;
+  // The operator's engage request (engage_gate.hpp); real-time safe.
+  void request_engage(bool engage) noexcept { gate_.request(engage); }
+  [[nodiscard]] StationState station_state() const noexcept { return gate_.state(); }
+  [[nodiscard]] const EngageGate& gate() const noexcept { return gate_; }
 
  private:
   ControllerParameters params_;
@@ -240,8 +247,11 @@ class BilateralController {
   TransparencyLayer transparency_;
   PassivityLayer passivity_;
   SlaveReclaim reclaim_;
+  EngageGate gate_;
   JointVector predicting_master_velocity_, predicting_slave_velocity_;  // the limiter's (fast path)
-  JointVector master_request_, slave_request_;  // the Transparency Layer's plus the load compensation and the walls
+  // The transparency force (or, not engaged, the master's damping) and the slave's PD, each plus
+  // its side's load compensation and walls.
+  JointVector master_request_, slave_request_;
   ControlOutput out_;
 };
 

@@ -33,8 +33,13 @@ class TransparencyLayer {
  public:
   TransparencyLayer(int joints, const TransparencyGains& gains);
 
-  // Real-time.
-  [[nodiscard]] const TransparencyRequest& step(const JointVector& master_position,
+  // Real-time. Where the master's position asks the slave to be: position_scale * master position
+  // (the one place motion scaling happens). The station's gate (engage_gate.hpp) aligns the
+  // slave to this target, so engaging with a scale steps nothing.
+  [[nodiscard]] const JointVector& slave_target(const JointVector& master_position) noexcept;
+  // Real-time. The slave's PD towards `slave_reference` (the target once engaged; a hold point or
+  // the align path before) and the master's force from the measured interaction force.
+  [[nodiscard]] const TransparencyRequest& step(const JointVector& slave_reference,
                                                 const JointVector& slave_position,
                                                 const JointVector& slave_velocity,
                                                 const JointVector& interaction_force) noexcept;
@@ -46,6 +51,7 @@ class TransparencyLayer {
   int joints_;
   TransparencyGains gains_;
   TransparencyRequest out_;
+  JointVector target_;
 };
 
 }  // namespace teleop::control

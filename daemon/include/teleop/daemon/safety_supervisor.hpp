@@ -52,9 +52,10 @@ struct StepSafetyFacts {
   double tank = 0.0;
   std::span<const double> master_position, slave_position;  // one per joint
   std::span<const double> master_velocity, slave_velocity;  // the velocities the controller used
-  // transparency.position_scale per joint: the slave tracks scale·q_m, and the position error is
-  // taken against that (empty: 1).
-  std::span<const double> position_scale;
+  // What the slave tracks, per joint, in the slave's units: the scaled master position once
+  // engaged (transparency.position_scale), the hold point or the align path before
+  // (control/engage_gate.hpp). The position error is the slave's from it (empty: master_position).
+  std::span<const double> slave_reference;
 };
 
 struct SafetyInputs {
