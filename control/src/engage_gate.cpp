@@ -76,6 +76,8 @@ const JointVector& EngageGate::step(const JointVector& master_position, const Jo
   if (!started_) {
     hold_at(slave_position);
     started_ = true;
+    if (start_together_ && wanted_) state_ = StationState::engaged;
+    start_together_ = false;
   }
   if (!wanted_) {
     if (state_ != StationState::disengaged) hold_at(slave_position);  // the hold spring starts relaxed

@@ -91,6 +91,7 @@ void Teleoperation::capture_reference() noexcept {
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
   active_->restart();  // the station starts disengaged and aligns again: the reference never steps
+  if (params_.relative_reference && !side_) active_->start_together();  // both positions are 0 now
   pending_station_cause_ = StationCause::start;
   commanded_master_.setZero();
   commanded_slave_.setZero();

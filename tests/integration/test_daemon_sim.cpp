@@ -1428,7 +1428,7 @@ TEST(Gravity, AVerticalSlaveWithItsLoadModelTracksLikeAHorizontalOne) {
 // every rig's reclaim stays within what friction dissipated (Rig::~Rig). With the friction model
 // 1.5 x too high the energy balance binds, and then its use of the load model is what keeps the
 // reclaim honest: without its potential, or without the error bound, the lift is credited as
-// dissipation (mutants 71, 72).
+// dissipation (mutants 59, 60).
 struct WrongLoad {
   const char* name;
   double model_amplitude;
@@ -1464,7 +1464,7 @@ INSTANTIATE_TEST_SUITE_P(
 
 // The load's feed-forward is booked as the plant received it: the tank's actuator work equals the
 // plant's within the books' noise bound. 2 N·m (a 1.5 J tank, as above): a feed-forward added past
-// the books would differ by the potential it lifted, up to 1 J (mutant 70).
+// the books would differ by the potential it lifted, up to 1 J (mutant 58).
 TEST(Gravity, TheLoadsFeedForwardIsBookedAsThePlantReceivedIt) {
   auto c = vertical_slave(4.0 * kGravity, 0.2, true, 4.0 * kGravity);
   c.controller.tank.initial_energy = 1.5;

@@ -16,6 +16,29 @@ AlignSettings settings() {
   return AlignSettings{.max_velocity = 0.1, .max_acceleration = 0.5, .tolerance = 0.002, .master_damping = 0.0};
 }
 
+// Sides that start together (one teleopd, reference.mode relative: both at 0 at the start) engage
+// at the first step even when the master has moved on by more than the tolerance in that period
+// (0.3 m/s at 125 Hz: 2.4 mm), and it is the tracking step the reference would have taken. Control:
+// a gate not told so aligns instead, and a master moving at 0.3 m/s is never caught at 0.1 m/s.
+TEST(EngageGate, SidesThatStartTogetherEngageAtOnce) {
+  const double dt = 0.008;
+  for (const bool together : {true, false}) {
+    EngageGate gate(1, settings());
+    gate.restart();
+    if (together) gate.start_together();
+    JointVector master = JointVector::Zero(1), slave = JointVector::Zero(1);
+    for (int k = 1; k <= 200; ++k) {
+      master[0] = 0.3 * dt * k;
+      (void)gate.step(master, slave, dt);
+      slave[0] = gate.reference()[0];
+    }
+    EXPECT_EQ(gate.engaged(), together);
+    if (together) {
+      EXPECT_EQ(gate.reference()[0], master[0]);
+    }
+  }
+}
+
 TEST(EngageGate, AlignsWithinTheBoundsThenTracks) {
   EngageGate gate(1, settings());
   JointVector master = JointVector::Constant(1, 0.2), slave = JointVector::Zero(1);

@@ -236,6 +236,8 @@ class BilateralController {
   void restart() noexcept;
   // The operator's engage request (engage_gate.hpp); real-time safe.
   void request_engage(bool engage) noexcept { gate_.request(engage); }
+  // After restart(): both sides start together (engage_gate.hpp); real-time safe.
+  void start_together() noexcept { gate_.start_together(); }
   [[nodiscard]] StationState station_state() const noexcept { return gate_.state(); }
   [[nodiscard]] const EngageGate& gate() const noexcept { return gate_; }
 

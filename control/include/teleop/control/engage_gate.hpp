@@ -46,8 +46,14 @@ class EngageGate {
   // reference taken from the slave's next position, so that nothing steps. The request stays.
   void restart() noexcept {
     started_ = false;
+    start_together_ = false;
     state_ = StationState::disengaged;
   }
+  // After restart(): the two sides are known to start together (one teleopd with reference.mode
+  // relative: both positions are 0 at the same instant, at rest), so the first step engages
+  // without aligning, as a period of tracking would have moved the reference. Without it a master
+  // already moving faster than max_velocity could never be caught.
+  void start_together() noexcept { start_together_ = true; }
 
   // One period (dt: the time since the last step). Returns the slave's reference.
   const JointVector& step(const JointVector& master_position, const JointVector& slave_position, double dt) noexcept;
@@ -68,6 +74,7 @@ class EngageGate {
   AlignSettings settings_;
   bool wanted_ = true;  // engaged at start unless the station says otherwise (station.engage)
   bool started_ = false;
+  bool start_together_ = false;
   StationState state_ = StationState::disengaged;
   JointVector reference_, reference_velocity_, max_lead_;
 };

@@ -58,6 +58,9 @@ class CycleController {
   virtual void zero_torques() noexcept = 0;
   // Running begins again after a stop, at a new position reference.
   virtual void restart() noexcept = 0;
+  // After restart(), one teleopd driving both sides with reference.mode relative: the sides start
+  // together, so the station engages at once (control/engage_gate.hpp). Nothing by default.
+  virtual void start_together() noexcept {}
   // The operator's engage request, and the station's state (control/engage_gate.hpp); a
   // controller without a station (calibration) is always engaged.
   virtual void request_engage(bool /*engage*/) noexcept {}

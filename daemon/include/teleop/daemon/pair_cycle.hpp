@@ -14,6 +14,7 @@ class PairCycle final : public CycleController {
   CycleStep step(control::Measurements& m) noexcept override;
   void zero_torques() noexcept override { controller_.zero_torques(); }
   void restart() noexcept override { controller_.restart(); }
+  void start_together() noexcept override { controller_.start_together(); }
   void set_force_error(int joint, double error) noexcept override { controller_.set_force_error(joint, error); }
   void request_engage(bool engage) noexcept override { controller_.request_engage(engage); }
   control::StationState station_state() const noexcept override { return controller_.station_state(); }
