@@ -107,7 +107,7 @@ TEST(ExactFrameBits, WorstCaseFormulaBoundsARandomSample) {
     const bool runs = ((draw >> 50) & 1U) != 0;
     const std::uint64_t data = random.next();
     for (std::size_t b = 0; b < frame.size; ++b) {
-      frame.data[b] = runs ? ((data >> b) & 1U ? 0xFF : 0x00) : static_cast<std::uint8_t>(data >> (8 * b));
+      frame.data[b] = runs ? static_cast<std::uint8_t>((data >> b) & 1U ? 0xFF : 0x00) : static_cast<std::uint8_t>(data >> (8 * b));
     }
     const auto format = frame.extended ? CanIdFormat::extended_29bit : CanIdFormat::standard_11bit;
     const std::uint32_t exact = exact_frame_bits(frame);
