@@ -54,7 +54,7 @@ std::string flight_axis_name(const FlightRow& row, int axis) {
 }
 
 std::string last_stop_columns(int joints) {
-  std::string h = "time_s,cycle,state,";
+  std::string h = "time_s,cycle,state,station,";
   append_names(h, "master_position_m", joints);
   append_names(h, "slave_position_m", joints);
   append_names(h, "master_velocity_m_s", joints);
@@ -82,7 +82,7 @@ std::string last_stop_row(const FlightRow& row, int joints, std::int64_t origin_
   std::string r;
   r.reserve(512);
   append_csv_number(r, static_cast<double>(row.time_ns - origin_ns) / 1e9);
-  r += ',' + std::to_string(row.cycle) + ',' + to_string(row.state) + ',';
+  r += ',' + std::to_string(row.cycle) + ',' + to_string(row.state) + ',' + control::to_string(row.station) + ',';
   append_joints(r, row.master_position, joints);
   append_joints(r, row.slave_position, joints);
   append_joints(r, row.master_velocity, joints);

@@ -525,6 +525,7 @@ void Teleoperation::record_flight(std::int64_t wake) noexcept {
   r.cycle = totals_.cycles;  // as the telemetry sample numbers it (counted above)
   r.time_ns = wake;
   r.state = state();
+  r.station = station();
   const int joints = params_.controller.joints;
   r.joints = static_cast<std::uint8_t>(joints);
   for (int j = 0; j < joints; ++j) {

@@ -73,7 +73,7 @@ std::string TraceWriter::header(int joints) {
   append_joint_names(h, "slave_force_N", joints);
   h += "tank_J,damping,torque_scale,reclaimed_J,damper_energy_J,injected_master_J,injected_slave_J,"
        "wakeup_latency_us,compute_us,feedback_arrival_us,missed_feedback,overrun_periods,state,"
-       "cycle\n";
+       "cycle,station\n";  // station last: columns added later go at the end, for readers by position
   return h;
 }
 
@@ -117,6 +117,8 @@ std::string TraceWriter::row(const CycleSample& s, int joints, std::int64_t orig
   r += to_string(s.state);
   r += ',';
   append_int(r, s.cycle);
+  r += ',';
+  r += control::to_string(s.station);
   r += '\n';
   return r;
 }

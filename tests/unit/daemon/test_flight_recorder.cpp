@@ -90,6 +90,7 @@ TEST(FlightRecorderFile, OneRowPerCycleUnderTheHeaderAndItsColumns) {
     row->joints = 1;
     row->master_axes = row->slave_axes = 1;
     row->state = RunState::safe_stop;
+    row->station = control::StationState::aligning;
     row->held_cycles = {0, 4};
     row->cause = StopCause::feedback_lost;
     row->cause_axis = 1;  // the slave's
@@ -118,6 +119,7 @@ TEST(FlightRecorderFile, OneRowPerCycleUnderTheHeaderAndItsColumns) {
   EXPECT_EQ(at("time_s"), "0.0045");
   EXPECT_EQ(at("cycle"), "5");
   EXPECT_EQ(at("state"), "safe_stop");
+  EXPECT_EQ(at("station"), "aligning");
   EXPECT_EQ(at("master_held_cycles"), "0");
   EXPECT_EQ(at("slave_held_cycles"), "4");
   EXPECT_EQ(at("stop_cause"), "feedback lost");

@@ -15,6 +15,7 @@ CycleSample sample() {
   s.cycle = 41;
   s.time_ns = 5'012'345'678;
   s.state = RunState::running;
+  s.station = control::StationState::engaged;
   s.joints = 1;
   s.master_position[0] = 0.125;
   s.slave_position[0] = -0.0625;
@@ -42,7 +43,7 @@ TEST(TraceWriter, HeaderForOneJointUsesSec5Names) {
       "time_s,master_position_m,slave_position_m,environment_force_N,master_force_N,slave_force_N,"
       "tank_J,damping,torque_scale,reclaimed_J,damper_energy_J,injected_master_J,injected_slave_J,"
       "wakeup_latency_us,compute_us,feedback_arrival_us,missed_feedback,overrun_periods,state,"
-      "cycle\n");
+      "cycle,station\n");
 }
 
 TEST(TraceWriter, HeaderForTwoJointsHasSuffixes) {
@@ -60,13 +61,14 @@ TEST(TraceWriter, HeaderForTwoJointsHasSuffixes) {
 TEST(TraceWriter, Row) {
   EXPECT_EQ(TraceWriter::row(sample(), 1, 4'000'000'000),
             "1.012345,0.125,-0.0625,1.5,-0.25,0.75,2,0,1,0.001,0.5,0.2,0.3,12.345,7.001,250.000,1,"
-            "2,running,41\n");
+            "2,running,41,engaged\n");
   CycleSample s = sample();
   s.feedback_arrival_ns = -1;
   s.state = RunState::safe_stop;
+  s.station = control::StationState::disengaged;
   const std::string r = TraceWriter::row(s, 1, 5'012'345'678);
   EXPECT_EQ(r.substr(0, 9), "0.000000,");
-  EXPECT_NE(r.find(",-1,1,2,safe_stop,41\n"), std::string::npos) << r;
+  EXPECT_NE(r.find(",-1,1,2,safe_stop,41,disengaged\n"), std::string::npos) << r;
 }
 
 TEST(TraceWriter, RowWithFewerJointsLeavesCellsEmpty) {

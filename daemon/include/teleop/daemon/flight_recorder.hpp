@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "teleop/control/engage_gate.hpp"
 #include "teleop/control/joint_vector.hpp"
 #include "teleop/daemon/run_state.hpp"
 #include "teleop/daemon/stop_cause.hpp"
@@ -31,6 +32,7 @@ struct FlightRow {
   std::uint64_t cycle = 0;   // as its telemetry sample's (1 for the first cycle)
   std::int64_t time_ns = 0;  // its wake-up
   RunState state = RunState::starting;  // at the cycle's end
+  control::StationState station = control::StationState::disengaged;  // after the cycle's step
   std::uint8_t joints = 0;
   std::uint8_t master_axes = 0, slave_axes = 0;
   // Inputs: the measurements the controller was given (held samples at their last real value),
