@@ -86,12 +86,12 @@ int run_virtual_time(const config::TeleopdConfig& config, const RunOptions& opti
   const sim::OperationTruth& truth = emulator.operation_truth();
   std::fprintf(out,
                "teleopd: virtual time %.3f s, %llu cycles, state %s (%s); in operation %.3f s of plant time: "
-               "tracking error rms %.6f m (max %.6f m), slave friction dissipated %.6f J, slave travel %.4f m (master %.4f m), slave acceleration max %.2f m/s2; "
+               "tracking error rms %.6f m (max %.6f m), slave friction dissipated %.6f J, slave travel %.4f m (master %.4f m), slave acceleration max %.2f m/s2, slave speed max %.4f m/s; "
                "reclaimed %.6f J, damper %.6f J, tank min %.6f J, energy created %.6f J, reclaim excess %.6f J\n",
                static_cast<double>(teleop.totals().cycles) * config.controller.period_s,
                static_cast<unsigned long long>(teleop.totals().cycles), to_string(teleop.state()),
                teleop.stop_message().c_str(), truth.time_s, truth.rms_tracking_error_m(), truth.max_tracking_error_m,
-               truth.slave_friction_J, truth.slave_travel_m, truth.master_travel_m, truth.max_slave_acceleration, e.reclaimed, e.damper_extracted, e.tank_min,
+               truth.slave_friction_J, truth.slave_travel_m, truth.master_travel_m, truth.max_slave_acceleration, truth.max_slave_speed, e.reclaimed, e.damper_extracted, e.tank_min,
                audit.max_energy_created_J(), audit.max_reclaim_excess_J());
   std::fprintf(out, "teleopd: bus timeline %s; late RPDOs by the plant's truth %llu\n", bus_timeline_json(teleop).c_str(),
                static_cast<unsigned long long>(emulator.counters().syncs_without_rpdo));

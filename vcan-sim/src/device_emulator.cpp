@@ -238,6 +238,7 @@ void DeviceEmulator::advance_period(std::int64_t start_ns) noexcept {
     truth_.slave_friction_J += plant_.energy().slave_friction() - friction_before;
     truth_.slave_travel_m += (plant_.slave_position() - slave_before).cwiseAbs().sum();
     truth_.master_travel_m += (plant_.master_position() - master_before).cwiseAbs().sum();
+    truth_.max_slave_speed = std::max(truth_.max_slave_speed, plant_.slave_velocity().cwiseAbs().maxCoeff());
     if (dt > 0.0) {
       truth_.max_slave_acceleration = std::max(
           truth_.max_slave_acceleration, (plant_.slave_velocity() - slave_velocity_before).cwiseAbs().maxCoeff() / dt);

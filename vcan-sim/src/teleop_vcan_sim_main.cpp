@@ -250,9 +250,9 @@ int run(const Options& options) {
   // In operation (every drive enabled): what the vcan tier compares with virtual time.
   const teleop::sim::OperationTruth& truth = emulator.operation_truth();
   std::printf("teleop-vcan-sim: in operation %.3f s of plant time: tracking error rms %.6f m (max %.6f m), slave "
-              "friction dissipated %.6f J, slave travel %.4f m (master %.4f m), slave acceleration max %.2f m/s2\n",
+              "friction dissipated %.6f J, slave travel %.4f m (master %.4f m), slave acceleration max %.2f m/s2, slave speed max %.4f m/s\n",
               truth.time_s, truth.rms_tracking_error_m(), truth.max_tracking_error_m, truth.slave_friction_J,
-              truth.slave_travel_m, truth.master_travel_m, truth.max_slave_acceleration);
+              truth.slave_travel_m, truth.master_travel_m, truth.max_slave_acceleration, truth.max_slave_speed);
   return 0;
 }
 

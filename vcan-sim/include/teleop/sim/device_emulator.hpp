@@ -126,6 +126,7 @@ struct OperationTruth {
   double master_travel_m = 0.0;       // the master joints' (the user's motion)
   // max |dv_s|/dt of a joint over a period: what safety.max_acceleration claims to bound
   double max_slave_acceleration = 0.0;
+  double max_slave_speed = 0.0;  // max |v_s| of a joint at the end of a period (an align's bound)
   [[nodiscard]] double rms_tracking_error_m() const noexcept;
 };
 
