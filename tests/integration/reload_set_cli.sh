@@ -11,22 +11,12 @@
 #    above would have seen a refused file's values had they been taken.
 #   reload_set_cli.sh TELEOPD TELEOPCTL SOURCE_DIR
 set -uo pipefail
-teleopd=$1
-teleopctl=$2
-src=$3
-work=$(mktemp -d)
-pid=""
-cleanup() { [ -n "$pid" ] && kill "$pid" 2>/dev/null; rm -rf "$work"; }
-trap cleanup EXIT
-failures=0
-fail() { echo "FAIL $*"; failures=$((failures + 1)); }
-sock=$work/teleopd.sock
+. "$(dirname "$0")/running_daemon_lib.sh"
 # The drives' monitors outlast this shared host's stalls: the subject here is the reload.
 sed -e "s|^\(  *status_socket:\).*|\1 \"$sock\"|" -f "$src/tests/integration/stall-tolerant.sed" \
   "$src/config/examples/paper-sim.yaml" >"$work/good.yaml"
 grep -q '^    coulomb: 0.1 ' "$work/good.yaml" || { echo "FAIL paper-sim.yaml's friction moved"; exit 1; }
 cp "$work/good.yaml" "$work/teleopd.yaml"
-ctl() { "$teleopctl" --socket "$sock" --timeout 3 "$@"; }
 log() { cat "$work/teleopd.log"; }
 # wait_log PATTERN COUNT: until the log has COUNT lines matching PATTERN (10 s at most).
 wait_log() {

@@ -7,17 +7,7 @@
 #    `teleopctl status` shows it (so the refusal above is not a tare that cannot succeed).
 #   tare_cli.sh TELEOPD TELEOPCTL SOURCE_DIR
 set -uo pipefail
-teleopd=$1
-teleopctl=$2
-src=$3
-work=$(mktemp -d)
-pid=""
-cleanup() { [ -n "$pid" ] && kill "$pid" 2>/dev/null; rm -rf "$work"; }
-trap cleanup EXIT
-failures=0
-fail() { echo "FAIL $*"; failures=$((failures + 1)); }
-sock=$work/teleopd.sock
-ctl() { "$teleopctl" --socket "$sock" --timeout 3 "$@"; }
+. "$(dirname "$0")/running_daemon_lib.sh"
 
 # config NAME [SED...]: paper-sim.yaml with the socket, the sensor's offset and tares on. The
 # drives' monitors outlast this shared host's stalls (stall-tolerant.sed); the limiter's reserve
