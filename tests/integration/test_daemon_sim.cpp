@@ -1383,6 +1383,53 @@ TEST(Gravity, AVerticalSlaveHoldsWithTheLoadModelAndSagsWithout) {
   expect_no_energy_created(without, "held without it");
 }
 
+// Disengaged (station.engage: command, never engaged) while the operator moves the master
+// through §V: the slave is held at where it was when operation began by the transparency layer's
+// spring and damper, and with the load model it stays within the same bound as engaged and still,
+// (b_cs + e)/k_ps + 5 sigma of encoder noise; without the model (the control) it sags by at least
+// (0.5 - b_cs)/k_ps. The master is free: it travels as the user moves it.
+TEST(Gravity, DisengagedAVerticalSlaveHoldsWhileTheMasterMoves) {
+  struct Held {
+    double max_offset = 0.0;  // largest |q_s - q_s(start)| after the settle, plant truth
+    double master_travel = 0.0;
+  };
+  const auto hold = [](double model_amplitude, double error_bound) {
+    auto c = vertical_slave(model_amplitude, error_bound);
+    c.engage_at_start = false;
+    Rig rig(c);
+    rig.start();
+    const auto& plant = rig.emulator->plant();
+    const double start = plant.slave_position()[0];
+    const long settle = std::lround(2.0 / c.controller.period_s);
+    const long cycles = std::lround(6.0 / c.controller.period_s);
+    Held h;
+    double master_before = plant.master_position()[0];
+    for (long k = 0; k < cycles; ++k) {
+      rig.step();
+      EXPECT_NE(rig.teleop->station(), control::StationState::engaged);
+      h.master_travel += std::abs(plant.master_position()[0] - master_before);
+      master_before = plant.master_position()[0];
+      if (k >= settle) h.max_offset = std::max(h.max_offset, std::abs(plant.slave_position()[0] - start));
+    }
+    EXPECT_EQ(rig.teleop->state(), RunState::running) << rig.teleop->stop_message();
+    expect_no_energy_created(rig, "disengaged, held");
+    return h;
+  };
+  const double error_bound = 0.05;
+  const auto reference = paper_config();
+  const double k = reference.controller.gains.slave_stiffness[0];
+  const double friction = reference.plant.slave.coulomb;
+  const double bound = (friction + error_bound) / k + 5.0 * reference.plant.encoder.noise_sigma;
+  const Held with = hold(kGravity, error_bound);
+  const Held without = hold(0.0, 0.0);
+  std::printf("disengaged, the master moving %.3g rad: the slave held within %.3g rad of its start with the load "
+              "model (bound %.3g), %.3g without\n",
+              with.master_travel, with.max_offset, bound, without.max_offset);
+  EXPECT_GT(with.master_travel, 0.5);  // the master was not held with the slave
+  EXPECT_LE(with.max_offset, bound);
+  EXPECT_GE(without.max_offset, (kGravity - friction) / k);
+}
+
 // Tracking §V, the vertical slave with its load model tracks as well as the horizontal one (RMS
 // of q_m - q_s, plant truth) within 20 %; without the model it does not (the control).
 // In free space (the wall off): in contact the wall's force, not the load, sets the error. The
