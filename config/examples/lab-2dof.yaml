@@ -73,7 +73,7 @@ calibration:
   hold: false              # true: hold the position in phase 1 (a joint under gravity)
   levels: 6                # velocities log-spaced from 10 sigma/s (or give `velocities: [...]`)
   segment_s: 5.5           # per level and direction: about 80 s per axis
-  settle_s: 0.5
+  gravity: false           # true: fit the load's gravity sine too (needs >= 0.5 rad of travel)
   acceleration: 5          # rad/s²
   stiffness: 20            # SET: N·m/rad, the velocity loop's PD
   damping: 1               # SET: N·m·s/rad

@@ -13,7 +13,7 @@ std::optional<CalibrationConfig> read_calibration(const Section& root) {
   if (!root.has("calibration")) return std::nullopt;
   const Section s = root.child("calibration");
   s.allow_only({"travel", "max_velocity", "max_torque", "standstill_s", "hold", "velocities", "levels", "segment_s",
-                "settle_s", "acceleration", "stiffness", "damping", "contact_force", "quick"});
+                "settle_s", "acceleration", "stiffness", "damping", "contact_force", "quick", "gravity"});
   CalibrationConfig c;
   auto& k = c.settings;
   const std::string travel = "[min, max] in m or rad, the window the axis stays in (required)";
@@ -30,6 +30,7 @@ std::optional<CalibrationConfig> read_calibration(const Section& root) {
   k.max_torque = s.ruled("max_torque");
   k.standstill_s = s.ruled_or("standstill_s", k.standstill_s);
   k.hold = s.boolean_or("hold", k.hold);
+  k.gravity = s.boolean_or("gravity", k.gravity);  // the load fit's sine term (calibration_fit.hpp)
   if (s.has("velocities")) {
     const YAML::Node v = s.node()["velocities"];
     const std::size_t n = v.IsSequence() ? v.size() : 0;

@@ -285,6 +285,190 @@ double model_torque(const Eigen::Vector3d& theta, double v) noexcept {
   return (v > 0 ? theta[0] : -theta[1]) + theta[2] * v;
 }
 
+constexpr int kLoadBins = 20;            // position bins per segment for the load fit
+constexpr int kLoadMinBinSamples = 20;   // a bin with fewer is left out
+constexpr int kLoadGrid = 101;           // points on the window where the band is evaluated
+constexpr std::size_t kLoadEdgeBins = 5;  // the profile's outer bins that carry it to the window's ends
+
+// One segment's samples in one position bin: the regressors' means.
+struct LoadObservation {
+  int bin = 0, level = 0;
+  double sign = 0.0, velocity = 0.0, sin_q = 0.0, cos_q = 0.0, torque = 0.0;
+};
+
+// The load as the two directions' torques at the same positions read it (calibration_fit.hpp).
+LoadFit fit_load(const CalibrationFitInput& in, const std::vector<SegmentResult>& segments,
+                 std::map<int, std::vector<const CalibrationSample*>>& by_segment, std::vector<std::string>& notes) {
+  LoadFit r;
+  double lo = INFINITY, hi = -INFINITY;
+  for (const auto& s : segments) {
+    if (!s.in_fit) continue;
+    for (const auto* x : by_segment[s.index]) {
+      if (x->held) continue;
+      lo = std::min(lo, x->position);
+      hi = std::max(hi, x->position);
+    }
+  }
+  if (!(hi > lo)) return r;
+  r.span = hi - lo;
+  r.window_min = in.travel_max > in.travel_min ? std::min(in.travel_min, lo) : lo;
+  r.window_max = in.travel_max > in.travel_min ? std::max(in.travel_max, hi) : hi;
+  r.gravity = in.gravity && r.span >= kCalibrationGravityMinTravel;
+  if (in.gravity && !r.gravity) {
+    notes.push_back(fmt("load: calibration.gravity asks for the gravity term, but the positions span %.3g rad "
+                        "(calibration.travel [%.3g, %.3g]); its fit needs at least %.3g rad: only the offset is "
+                        "fitted, and the bound takes in what the sine does over the travel",
+                        r.span, in.travel_min, in.travel_max, kCalibrationGravityMinTravel));
+  }
+  std::vector<LoadObservation> obs;
+  for (const auto& s : segments) {
+    if (!s.in_fit) continue;
+    std::array<LoadObservation, kLoadBins> sum{};
+    std::array<int, kLoadBins> count{};
+    for (const auto* x : by_segment[s.index]) {
+      if (x->held) continue;
+      const int bin = std::min(kLoadBins - 1, static_cast<int>((x->position - lo) / (hi - lo) * kLoadBins));
+      auto& o = sum[static_cast<std::size_t>(bin)];
+      o.sin_q += std::sin(x->position);
+      o.cos_q += std::cos(x->position);
+      o.torque += x->torque;
+      ++count[static_cast<std::size_t>(bin)];
+    }
+    for (int bin = 0; bin < kLoadBins; ++bin) {
+      const int n = count[static_cast<std::size_t>(bin)];
+      if (n < kLoadMinBinSamples) continue;
+      LoadObservation o = sum[static_cast<std::size_t>(bin)];
+      o.bin = bin;
+      o.level = s.index / 2;
+      o.sign = s.velocity > 0 ? 1.0 : -1.0;
+      o.velocity = s.velocity;
+      o.sin_q /= n;
+      o.cos_q /= n;
+      o.torque /= n;
+      obs.push_back(o);
+    }
+  }
+  const int p = r.gravity ? 5 : 3;  // F, b, offset (, c1, c2)
+  int forward = 0;
+  for (const auto& o : obs) forward += o.sign > 0;
+  if (static_cast<int>(obs.size()) < p + 3 || forward == 0 || forward == static_cast<int>(obs.size())) return r;
+  const auto n = static_cast<Eigen::Index>(obs.size());
+  Eigen::MatrixXd x(n, p);
+  Eigen::VectorXd y(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto& o = obs[static_cast<std::size_t>(i)];
+    x(i, 0) = o.sign;
+    x(i, 1) = o.velocity;
+    x(i, 2) = -1.0;  // the actuator holds the load: its torque is minus the load's
+    if (r.gravity) {
+      x(i, 3) = -o.sin_q;
+      x(i, 4) = -o.cos_q;
+    }
+    y(i) = o.torque;
+  }
+  const Eigen::MatrixXd a = x.transpose() * x;
+  const Eigen::FullPivLU<Eigen::MatrixXd> lu(a);
+  if (!lu.isInvertible()) return r;
+  const Eigen::VectorXd theta = lu.solve(x.transpose() * y);
+  const Eigen::VectorXd residual = y - x * theta;
+  std::vector<double> res(residual.data(), residual.data() + residual.size());
+  // Bins of one pass follow each other: their residuals correlate, which the lag-1 factor takes in.
+  double ss = 0.0, lag = 0.0;
+  for (std::size_t i = 0; i < res.size(); ++i) {
+    ss += res[i] * res[i];
+    if (i > 0) lag += res[i] * res[i - 1];
+  }
+  const double rho = std::clamp(ss > 0.0 ? lag / ss : 0.0, 0.0, 0.99);
+  const double s2 = ss / static_cast<double>(n - p) * (1.0 + rho) / (1.0 - rho);
+  const Eigen::MatrixXd cov = s2 * lu.inverse();
+  r.fitted = true;
+  r.observations = static_cast<int>(n);
+  r.symmetric_coulomb = theta(0);
+  r.offset = {.estimate = theta(2), .bound = 0.0, .standard_error = std::sqrt(cov(2, 2))};
+  LoadModel& m = r.model;
+  m.offset = theta(2);
+  if (r.gravity) {
+    const double c1 = theta(3), c2 = theta(4);
+    const double amplitude = std::hypot(c1, c2);
+    const Eigen::Vector2d da(c1 / amplitude, c2 / amplitude);
+    const Eigen::Vector2d dp(-c2 / (amplitude * amplitude), c1 / (amplitude * amplitude));
+    const Eigen::Matrix2d c = cov.block<2, 2>(3, 3);
+    m.amplitude = amplitude;
+    m.phase = std::atan2(c2, c1);  // A sin(q + phase) = A cos(phase) sin q + A sin(phase) cos q
+    r.amplitude = {.estimate = amplitude, .bound = 0.0, .standard_error = std::sqrt(da.dot(c * da))};
+    r.phase = {.estimate = m.phase, .bound = 0.0, .standard_error = std::sqrt(dp.dot(c * dp))};
+  }
+  // The band: |model - truth| <= k sqrt(g' C g) at every q at once (Scheffé, normal approximation).
+  const int pl = r.gravity ? 3 : 1;
+  const double k = std::sqrt(chi_square_quantile(in.confidence, pl));
+  const Eigen::MatrixXd cl = cov.block(2, 2, pl, pl);
+  for (int i = 0; i < kLoadGrid; ++i) {
+    const double q = r.window_min + (r.window_max - r.window_min) * i / (kLoadGrid - 1.0);
+    Eigen::VectorXd g(pl);
+    g(0) = 1.0;
+    if (r.gravity) {
+      g(1) = std::sin(q);
+      g(2) = std::cos(q);
+    }
+    r.band = std::max(r.band, k * std::sqrt(g.dot(cl * g)));
+  }
+  // The profile: per position bin, the mean over the levels that crossed it both ways of their two
+  // directions' mean residuals. Friction, odd in the direction, cancels from it; what is left is
+  // the load's error there. Out to the window's ends it goes on along the line through the outer
+  // bins of that side (the positions nearest the reversal points are not settled).
+  constexpr int levels = CalibrationSettings::kMaxLevels;
+  std::array<std::array<std::array<double, 2>, levels>, kLoadBins> sum{};
+  std::array<std::array<std::array<int, 2>, levels>, kLoadBins> count{};
+  for (std::size_t i = 0; i < obs.size(); ++i) {
+    const auto b = static_cast<std::size_t>(obs[i].bin);
+    const auto l = static_cast<std::size_t>(std::clamp(obs[i].level, 0, levels - 1));
+    const std::size_t d = obs[i].sign > 0 ? 0 : 1;
+    sum[b][l][d] += res[i];
+    ++count[b][l][d];
+  }
+  std::vector<double> where, profile;
+  for (std::size_t b = 0; b < kLoadBins; ++b) {
+    double total = 0.0;
+    int crossed = 0;
+    for (std::size_t l = 0; l < levels; ++l) {
+      if (count[b][l][0] == 0 || count[b][l][1] == 0) continue;
+      total += 0.5 * (sum[b][l][0] / count[b][l][0] + sum[b][l][1] / count[b][l][1]);
+      ++crossed;
+    }
+    if (crossed == 0) continue;
+    where.push_back(lo + (static_cast<double>(b) + 0.5) * (hi - lo) / kLoadBins);
+    profile.push_back(total / crossed);
+    r.spread = std::max(r.spread, std::abs(profile.back()));
+  }
+  const std::size_t edge = std::min<std::size_t>(kLoadEdgeBins, profile.size());
+  if (edge >= 2) {
+    const Line left = fit_line(std::span(where).first(edge), std::span(profile).first(edge));
+    const Line right = fit_line(std::span(where).last(edge), std::span(profile).last(edge));
+    r.spread = std::max(r.spread, std::abs(profile.front()) + std::abs(left.slope) * std::max(0.0, where.front() - r.window_min));
+    r.spread = std::max(r.spread, std::abs(profile.back()) + std::abs(right.slope) * std::max(0.0, r.window_max - where.back()));
+  }
+  m.error_bound = r.band + r.spread;
+  r.written = r.gravity || std::abs(r.offset.estimate) > kSignificant * r.offset.standard_error;
+  if (!r.written) {
+    notes.push_back(fmt("load: offset %.3g +- %.2g, within 2 standard errors of none: no load model offered",
+                        r.offset.estimate, r.offset.standard_error));
+    return r;
+  }
+  notes.push_back(fmt("load: offset %.4g +- %.2g along +q, the mean of the two directions' torques (friction "
+                      "read as symmetric, %.4g)",
+                      r.offset.estimate, r.offset.standard_error, r.symmetric_coulomb));
+  if (r.gravity) {
+    notes.push_back(fmt("load: gravity amplitude %.4g +- %.2g, phase %.4g +- %.2g rad", r.amplitude.estimate,
+                        r.amplitude.standard_error, r.phase.estimate, r.phase.standard_error));
+  }
+  notes.push_back(fmt("load: error_bound %.3g: the fit's 95 %% band %.3g + the load profile's largest residual "
+                      "%.3g",
+                      m.error_bound, r.band, r.spread) +
+                  fmt(", on the calibration's window %.3g to %.3g (beyond it the model is not measured)",
+                      r.window_min, r.window_max));
+  return r;
+}
+
 }  // namespace
 
 double normal_quantile(double p) noexcept {
@@ -339,7 +523,10 @@ CalibrationFitInput fit_input(const CalibrationController& calibration, double p
       .period_s = period_s,
       .quantization_step = quantization_step,
       .velocity_quantization_step = velocity_quantization_step,
-      .contact_force = calibration.settings().contact_force};
+      .contact_force = calibration.settings().contact_force,
+      .gravity = calibration.settings().gravity,
+      .travel_min = calibration.settings().travel_min,
+      .travel_max = calibration.settings().travel_max};
 }
 
 CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
@@ -495,10 +682,19 @@ CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
     }
   }
 
+  out.load = fit_load(in, out.segments, by_segment, out.notes);
+
   // What is written.
   WrittenFriction& w = out.written;
   w.coulomb = std::min(out.fit.coulomb_positive.bound, out.fit.coulomb_negative.bound);
   w.coulomb_negative = out.fit.coulomb_negative.bound;
+  if (out.load.written) {
+    // With the offset read as a load, I- alone would be friction plus that load: the negative side
+    // takes the symmetric friction's bound where it is lower, a lower bound under either reading.
+    const double mean = 0.5 * (fit.theta[0] + fit.theta[1]);
+    const double mean_se = 0.5 * scale * std::sqrt(fit.cov(0, 0) + fit.cov(1, 1) + 2.0 * fit.cov(0, 1));
+    w.coulomb_negative = std::min(w.coulomb_negative, mean - t * mean_se);
+  }
   // Over the whole velocity range: a segment whose friction is significantly below the line lowers it.
   for (const auto& s : out.segments) {
     if (!s.in_fit) continue;

@@ -51,6 +51,22 @@ const AxisCalibration* find(const CalibrationReport& r, bool master, int axis) {
   return nullptr;
 }
 
+// The axis's load model as the config takes it (devices.<side>.axes[].load), one line.
+std::string load_line(const control::LoadFit& l) {
+  std::string text = "load: {offset: " + g(l.model.offset);
+  if (l.gravity) text += ", gravity: {amplitude: " + g(l.model.amplitude) + ", phase: " + g(l.model.phase) + "}";
+  return text + ", error_bound: " + g(l.model.error_bound) + "}";
+}
+
+std::string load_json(const control::LoadFit& l) {
+  return "{\"fitted\": " + std::string(l.fitted ? "true" : "false") + ", \"written\": " + (l.written ? "true" : "false") +
+         ", \"gravity\": " + (l.gravity ? "true" : "false") + ", \"offset\": " + estimate_json(l.offset, "bound") +
+         ", \"amplitude\": " + estimate_json(l.amplitude, "bound") + ", \"phase\": " + estimate_json(l.phase, "bound") +
+         ", \"error_bound\": " + jn(l.model.error_bound) + ", \"band\": " + jn(l.band) + ", \"spread\": " + jn(l.spread) +
+         ", \"span\": " + jn(l.span) + ", \"window\": [" + jn(l.window_min) + ", " + jn(l.window_max) +
+         "], \"observations\": " + std::to_string(l.observations) + "}";
+}
+
 bool usable(const AxisCalibration* a) { return a != nullptr && a->result.ok && a->status.phase == control::CalibrationPhase::done; }
 
 std::string why_not(const AxisCalibration* a) {
@@ -90,7 +106,8 @@ std::string calibration_yaml(const CalibrationReport& r) {
   o << "# teleopd calibrate" << (r.quick ? " --quick" : "") << ", " << r.date << ", config " << r.config << "\n"
     << "# Paste under `passivity:` (replacing its `friction:`), check with `teleopd --check-config FILE`.\n"
     << "# Bounds are one-sided 95 %: friction from below (too high a value credits the tank with energy\n"
-    << "# never dissipated), noise from above.\n";
+    << "# never dissipated), noise from above. A load it saw is offered per axis as the line to add to\n"
+    << "# that axis (devices.<side>.axes[]), its error_bound covering the fit's band and residuals.\n";
   bool all = true;
   for (int j = 0; j < r.joints; ++j) all = all && usable(find(r, false, j));
   std::ostringstream friction;
@@ -136,6 +153,7 @@ std::string calibration_yaml(const CalibrationReport& r) {
       friction << lead << "# for devices.slave.axes[" << j << "]: velocity_noise_sigma: " << g(n.drive_velocity_sigma.bound)
                << ", velocity_lag_ms: (the drive's velocity filter)\n";
     }
+    if (a.result.load.written) friction << lead << "# for devices.slave.axes[" << j << "]: " << load_line(a.result.load) << "\n";
   }
   std::ostringstream encoder;
   bool any_master = false;
@@ -150,6 +168,10 @@ std::string calibration_yaml(const CalibrationReport& r) {
             << (r.joints == 1 ? "    " : "      ") << "quantization_step: " << g(w.quantization_step) << "\n"
             << (r.joints == 1 ? "    " : "      ") << "noise_sigma: " << g(w.noise_sigma) << "   # sigma "
             << g(a.result.noise.sigma.estimate) << ", upper bound\n";
+    if (a.result.load.written) {
+      encoder << (r.joints == 1 ? "    " : "      ") << "# for devices.master.axes[" << j << "]: " << load_line(a.result.load)
+              << "\n";
+    }
   }
   if (all || masters) o << "passivity:\n";
   if (all) o << "  friction:\n" << friction.str();
@@ -178,6 +200,7 @@ std::string calibration_json(const CalibrationReport& r) {
       << ",\n     \"breakaway\": {\"positive\": " << jn(res.fit.breakaway_positive) << ", \"negative\": "
       << jn(res.fit.breakaway_negative) << ", \"stribeck_below\": " << jn(res.fit.stribeck_below) << "}"
       << ",\n     \"noise_sigma\": " << estimate_json(res.noise.sigma, "upper_bound")
+      << ",\n     \"load\": " << load_json(res.load)
       << ",\n     \"drive_velocity_sigma\": "
       << (res.noise.drive_velocity_samples > 0 ? estimate_json(res.noise.drive_velocity_sigma, "upper_bound") : "null")
       << ", \"drive_velocity_quantization_dominated\": "
@@ -222,6 +245,17 @@ std::string calibration_json(const CalibrationReport& r) {
     o << (j ? ", " : "") << "{\"coulomb\": " << jn(w.coulomb) << ", \"coulomb_negative\": " << jn(w.coulomb_negative)
       << ", \"viscous\": " << jn(w.viscous) << ", \"quantization_step\": " << jn(w.quantization_step)
       << ", \"noise_sigma\": " << jn(w.noise_sigma) << "}";
+  }
+  o << "], \"load\": [";  // per slave joint, null where no model is offered
+  for (int j = 0; all && j < r.joints; ++j) {
+    const auto& l = find(r, false, j)->result.load;
+    o << (j ? ", " : "");
+    if (!l.written) {
+      o << "null";
+      continue;
+    }
+    o << "{\"offset\": " << jn(l.model.offset) << ", \"amplitude\": " << jn(l.model.amplitude) << ", \"phase\": "
+      << jn(l.model.phase) << ", \"error_bound\": " << jn(l.model.error_bound) << "}";
   }
   o << "]}\n}\n";
   return o.str();

@@ -72,6 +72,19 @@ std::string pasted(const std::string& config, const std::string& fragment) {
   return out;
 }
 
+// The fragment's load line for an axis ("# for devices.<side>.axes[j]: load: {...}"), pasted into
+// that axis's flow map in the config (every example writes its axes as `- {...}`).
+std::string with_load(const std::string& config, const std::string& fragment, const std::string& side, int joint) {
+  const std::string tag = "# for devices." + side + ".axes[" + std::to_string(joint) + "]: ";
+  const auto at = fragment.find(tag);
+  EXPECT_NE(at, std::string::npos) << tag << "\n" << fragment;
+  if (at == std::string::npos) return config;
+  const std::string line = fragment.substr(at + tag.size(), fragment.find('\n', at) - at - tag.size());
+  auto item = config.find("\n  " + side + ":\n", config.find("\ndevices:\n"));
+  for (int j = 0; j <= joint; ++j) item = config.find("- {", item + 1);
+  return config.substr(0, item + 3) + line + ", " + config.substr(item + 3);
+}
+
 int check_config(const std::string& text, const std::string& name, std::string& output) {
   const auto file = std::filesystem::temp_directory_path() / ("teleop-calibration-" + name);
   std::ofstream(file) << text;
@@ -89,8 +102,17 @@ TEST(CalibrationReport, FragmentPastedIntoEachExampleIsAcceptedAndHoldsTheWritte
     CalibrationReport report{.date = "2026-12-15T21:00:00Z", .config = name, .joints = joints, .axes = {}};
     for (int j = 0; j < joints; ++j) report.axes.push_back(axis(false, j, 0.095 + 0.01 * j));
     report.axes[0].identity = DriveIdentity{.vendor = 0x9A, .product = 0x1234, .serial = 42};
+    // A load on every joint, the gravity term on the first.
+    for (int j = 0; j < joints; ++j) {
+      auto& load = report.axes[static_cast<std::size_t>(j)].result.load;
+      load.fitted = load.written = true;
+      load.gravity = j == 0;
+      load.model = {.offset = 0.1 + 0.01 * j, .amplitude = j == 0 ? 0.5 : 0.0, .phase = j == 0 ? 0.3 : 0.0,
+                    .error_bound = 0.02};
+    }
     const std::string fragment = calibration_yaml(report);
-    const std::string text = pasted(example, fragment);
+    std::string text = pasted(example, fragment);
+    for (int j = 0; j < joints; ++j) text = with_load(text, fragment, "slave", j);
     std::string output;
     ASSERT_EQ(check_config(text, name, output), 0) << output << "\n---\n" << text;
     const auto cfg = config::parse_teleopd_config(text, name);
@@ -102,7 +124,13 @@ TEST(CalibrationReport, FragmentPastedIntoEachExampleIsAcceptedAndHoldsTheWritte
       EXPECT_DOUBLE_EQ(f.viscous, 1.97);
       EXPECT_DOUBLE_EQ(f.noise_sigma, 5.06e-4);
       EXPECT_DOUBLE_EQ(f.quantization_step, 1e-7);
+      const auto& load = cfg.devices.slave[static_cast<std::size_t>(j)].load;
+      EXPECT_EQ(load, report.axes[static_cast<std::size_t>(j)].result.load.model) << name << " joint " << j;
     }
+    EXPECT_NE(fragment.find("# for devices.slave.axes[0]: load: {offset: 0.1, gravity: {amplitude: 0.5, phase: 0.3}, "
+                            "error_bound: 0.02}"),
+              std::string::npos)
+        << fragment;
     EXPECT_NE(fragment.find("vendor 0x0000009A product 0x00001234 serial 0x0000002A"), std::string::npos) << fragment;
     // The identity it was calibrated on, for the boot's comparison (every slave joint of a map,
     // the first entry of a list).
@@ -121,7 +149,8 @@ TEST(CalibrationReport, JsonHasTheAxesAndWhatWasWritten) {
   for (const char* key : {"\"side\": \"slave\"", "\"axis\": 0", "\"coulomb\": {\"estimate\": 0.097, \"lower_bound\": 0.095",
                           "\"coulomb_negative\": {\"estimate\": 0.099, \"lower_bound\": 0.097", "\"viscous\": {\"estimate\": 2",
                           "\"breakaway\":", "\"noise_sigma\": {\"estimate\": 0.0005, \"upper_bound\": 0.000506",
-                          "\"quantization_step\": 1e-07", "\"segments\": [", "\"written\": {\"friction\": [{\"coulomb\": 0.095"}) {
+                          "\"quantization_step\": 1e-07", "\"segments\": [", "\"written\": {\"friction\": [{\"coulomb\": 0.095",
+                          "\"load\": {\"fitted\": false, \"written\": false", "\"load\": [null]}"}) {
     EXPECT_NE(json.find(key), std::string::npos) << key << "\n" << json;
   }
 }
@@ -172,7 +201,7 @@ TEST(CalibrationReport, AnAxisThatStoppedWritesNoFrictionAndSaysWhy) {
   EXPECT_NE(yaml.find("# passivity.friction not written: slave axis 0 stopped: left the travel window (0.151)"),
             std::string::npos)
       << yaml;
-  EXPECT_NE(calibration_json(report).find("\"written\": {\"friction\": []}"), std::string::npos);
+  EXPECT_NE(calibration_json(report).find("\"written\": {\"friction\": [], \"load\": []}"), std::string::npos);
 }
 
 TEST(CalibrationReport, WritesBothFilesIntoANewDirectory) {

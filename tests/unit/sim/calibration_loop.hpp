@@ -57,6 +57,9 @@ inline CalibrationRun run_calibration(const PlantModel& model, const control::Ca
   in.period_s = period_s;
   in.quantization_step = model.encoder.quantization_step;
   in.contact_force = settings.contact_force;
+  in.gravity = settings.gravity;
+  in.travel_min = settings.travel_min;
+  in.travel_max = settings.travel_max;
   run.result = control::analyse_calibration(in);
   return run;
 }

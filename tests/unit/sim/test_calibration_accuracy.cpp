@@ -50,6 +50,24 @@ void print(const char* name, const CalibrationRun& run) {
   for (const auto& note : run.result.notes) std::printf("    note: %s\n", note.c_str());
 }
 
+// The largest |plant's load - fitted model| on the calibration's window: what error_bound must cover.
+double load_error(const DeviceModel& plant, const control::LoadFit& load) {
+  double worst = 0.0;
+  for (int i = 0; i <= 200; ++i) {
+    const double q = load.window_min + (load.window_max - load.window_min) * i / 200.0;
+    worst = std::max(worst, std::abs(plant.conservative_force(q) - load.model.torque(q)));
+  }
+  return worst;
+}
+
+void print_load(const char* name, const control::LoadFit& l, double error) {
+  std::printf("[%s] load: offset %.5f (se %.5f), amplitude %.5f (se %.5f), phase %.5f (se %.5f)%s; error_bound %.5f "
+              "(band %.5f + residual %.5f) over [%.3f, %.3f], largest |truth - model| %.5f; %d bins\n",
+              name, l.offset.estimate, l.offset.standard_error, l.amplitude.estimate, l.amplitude.standard_error,
+              l.phase.estimate, l.phase.standard_error, l.gravity ? "" : " (no gravity term)", l.model.error_bound,
+              l.band, l.spread, l.window_min, l.window_max, error, l.observations);
+}
+
 TEST(CalibrationAccuracy, TableOnePlantWithinFivePercent) {
   const auto run = run_calibration(calibration_plant(table1()), calibration_settings(), 1);
   print("Table I", run);
@@ -66,6 +84,8 @@ TEST(CalibrationAccuracy, TableOnePlantWithinFivePercent) {
   EXPECT_LE(run.result.written.viscous, 2.0);
   EXPECT_GE(run.result.written.noise_sigma, 5e-4);
   EXPECT_LE(run.device_time_s, 90.0);
+  // No load in the plant: none offered (the offset within 2 standard errors of 0).
+  EXPECT_FALSE(run.result.load.written) << run.result.load.offset.estimate << " +- " << run.result.load.offset.standard_error;
 }
 
 TEST(CalibrationAccuracy, TableOneBoundsHoldInAtLeast19Of20Seeds) {
@@ -124,6 +144,116 @@ TEST(CalibrationAccuracy, OffsetPlantWritesTheSmallerSideAndNamesTheAmbiguity) {
   EXPECT_NEAR(run.result.fit.coulomb_negative.estimate, 0.15, 0.005);
   EXPECT_TRUE(has_note(run.result, "constant offset force"));
   EXPECT_TRUE(has_note(run.result, "safe under either reading"));
+  // The load: the mean of the two directions, within its bound; I- less the load on the negative side.
+  const auto& l = run.result.load;
+  print_load("offset 0.05 N", l, load_error(calibration_plant({.offset = 0.05}).slave, l));
+  ASSERT_TRUE(l.written);
+  EXPECT_FALSE(l.gravity);
+  EXPECT_NEAR(l.model.offset, 0.05, 0.005);
+  EXPECT_LE(std::abs(l.model.offset - 0.05), l.model.error_bound);
+  EXPECT_NEAR(l.symmetric_coulomb, 0.1, 0.005);
+  EXPECT_LE(run.result.written.coulomb_negative, 0.1);
+}
+
+// A revolute joint under gravity 0.5 N·m sin(q + 0.3) and a constant 0.1 N·m, Table I friction
+// (read in rad and N·m), calibrated over 1 rad with the hold.
+DeviceModel gravity_plant() {
+  return DeviceModel{.mass = 0.1, .coulomb = 0.1, .viscous = 2.0, .offset = 0.1, .gravity_amplitude = 0.5,
+                     .gravity_phase = 0.3};
+}
+control::CalibrationSettings gravity_settings(bool gravity) {
+  auto s = calibration_settings();
+  s.travel_min = -0.5;
+  s.travel_max = 0.5;
+  s.max_velocity = 0.8;
+  s.hold = true;
+  s.gravity = gravity;
+  return s;
+}
+
+TEST(CalibrationLoad, GravityAndOffsetAreRecoveredAndTheBoundHoldsTheTruth) {
+  const DeviceModel d = gravity_plant();
+  const auto run = run_calibration(calibration_plant(d), gravity_settings(true), 11);
+  print("gravity 0.5 N m sin(q + 0.3) + 0.1 N m", run);
+  ASSERT_EQ(run.status.phase, CalibrationPhase::done) << to_string(run.status.stop);
+  ASSERT_TRUE(run.result.ok) << run.result.failure;
+  const auto& l = run.result.load;
+  const double error = load_error(d, l);
+  print_load("gravity", l, error);
+  ASSERT_TRUE(l.gravity);
+  ASSERT_TRUE(l.written);
+  // Tolerances: above the worst of seeds 1-10 (0.023, 0.010, 0.043: TheBoundHoldsTheTruthInEverySeed).
+  EXPECT_NEAR(l.model.offset, 0.1, 0.03);
+  EXPECT_NEAR(l.model.amplitude, 0.5, 0.02);
+  EXPECT_NEAR(l.model.phase, 0.3, 0.05);
+  EXPECT_LE(error, l.model.error_bound);   // the bound holds the plant's truth everywhere on the window
+  EXPECT_LE(l.model.error_bound, 0.05);    // and is tight enough to be of use (10 % of the amplitude)
+  // The friction is still written from below.
+  EXPECT_LE(run.result.written.coulomb, 0.1);
+  EXPECT_LE(run.result.written.coulomb_negative, 0.1);
+  EXPECT_LE(run.result.written.viscous, 2.0);
+}
+
+// Over seeds 1-10, with and without the gravity term: the bound holds the plant's truth on the
+// whole window every time; the worst estimate errors are printed (the tolerances above).
+TEST(CalibrationLoad, TheBoundHoldsTheTruthInEverySeed) {
+  const DeviceModel d = gravity_plant();
+  for (const bool gravity : {true, false}) {
+    double offset = 0.0, amplitude = 0.0, phase = 0.0, worst_ratio = 0.0, widest = 0.0;
+    for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+      const auto run = run_calibration(calibration_plant(d), gravity_settings(gravity), seed);
+      ASSERT_TRUE(run.result.ok) << seed << ": " << run.result.failure;
+      const auto& l = run.result.load;
+      ASSERT_TRUE(l.written) << seed;
+      const double error = load_error(d, l);
+      EXPECT_LE(error, l.model.error_bound) << "seed " << seed << (gravity ? ", gravity" : ", offset only");
+      worst_ratio = std::max(worst_ratio, error / l.model.error_bound);
+      widest = std::max(widest, l.model.error_bound);
+      offset = std::max(offset, std::abs(l.model.offset - 0.1));
+      amplitude = std::max(amplitude, std::abs(l.model.amplitude - 0.5));
+      phase = std::max(phase, std::abs(l.model.phase - 0.3));
+    }
+    std::printf("[load, seeds 1-10, %s] worst |truth - model| / error_bound %.2f, widest error_bound %.4f; worst "
+                "error of offset %.4f, amplitude %.4f, phase %.4f rad\n",
+                gravity ? "gravity" : "offset only", worst_ratio, widest, offset, amplitude, phase);
+  }
+}
+
+// The positive control: calibration.gravity false on the same plant fits the offset only; the
+// sine it leaves out is what the bound must then cover (its residual over the window).
+TEST(CalibrationLoad, WithoutGravityOnlyTheOffsetIsFittedAndTheBoundCoversTheSine) {
+  const DeviceModel d = gravity_plant();
+  const auto run = run_calibration(calibration_plant(d), gravity_settings(false), 11);
+  ASSERT_TRUE(run.result.ok) << run.result.failure;
+  const auto& l = run.result.load;
+  const double error = load_error(d, l);
+  print_load("gravity plant, calibration.gravity false", l, error);
+  EXPECT_FALSE(l.gravity);
+  EXPECT_EQ(l.model.amplitude, 0.0);
+  EXPECT_TRUE(l.written);
+  EXPECT_GT(error, 0.1);  // the unfitted sine: far from the model
+  EXPECT_LE(error, l.model.error_bound);
+  EXPECT_TRUE(has_note(run.result, "constant offset force"));
+  EXPECT_TRUE(has_note(run.result, "the mean of the two directions"));
+  EXPECT_FALSE(has_note(run.result, "load: gravity amplitude"));
+}
+
+// Over 0.3 rad the sine is nearly a line: the gravity fit is refused, naming the span and the minimum.
+TEST(CalibrationLoad, ANarrowTravelRefusesTheGravityFitAndSaysWhy) {
+  const DeviceModel d = gravity_plant();
+  auto settings = gravity_settings(true);
+  settings.travel_min = -0.15;
+  settings.travel_max = 0.15;
+  settings.max_velocity = 0.4;
+  const auto run = run_calibration(calibration_plant(d), settings, 12);
+  ASSERT_TRUE(run.result.ok) << run.result.failure;
+  const auto& l = run.result.load;
+  const double error = load_error(d, l);
+  print_load("gravity plant, 0.3 rad of travel", l, error);
+  EXPECT_FALSE(l.gravity);
+  EXPECT_EQ(l.model.amplitude, 0.0);
+  EXPECT_TRUE(has_note(run.result, "its fit needs at least 0.5 rad: only the offset is fitted")) << run.result.notes[0];
+  EXPECT_LE(error, l.model.error_bound);
 }
 
 TEST(CalibrationAccuracy, StribeckPlantWritesAtMostTheLowestSlidingFriction) {

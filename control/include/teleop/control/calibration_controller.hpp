@@ -42,6 +42,8 @@ struct CalibrationSettings {
   double damping = 5.0;        // N·s/m (N·m·s/rad), on a filtered velocity
   double velocity_cutoff_hz = 5.0;
   double contact_force = 0.05;  // |force sensor| above this: the sample is in contact (excluded)
+  // The analysis fits the load's gravity term too (calibration_fit.hpp), not only its offset.
+  bool gravity = false;
 
   // The `--quick` variant: shorter phases, fewer levels (wider bounds).
   double quick_standstill_s = 3.0;

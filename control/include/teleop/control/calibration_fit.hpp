@@ -23,11 +23,22 @@
 // below the fit, less a significant ripple amplitude); coulomb_negative = I-'s own bound, viscous =
 // b_v's bound, noise_sigma = sigma's upper bound. Torque alone cannot tell a constant force from
 // asymmetric friction: both shift the intercepts; the notes say so.
+//
+// Load (load_model.hpp): read with the friction taken as symmetric, so that at one position the
+// mean of the two directions' torques is the load and half their difference the Coulomb friction.
+// Per segment and position bin, the mean torque is fitted by least squares on
+//     tau = F sign(v) + b v - (offset + c1 sin q + c2 cos q)
+// (the gravity columns only with `gravity` and positions spanning kCalibrationGravityMinTravel),
+// amplitude = hypot(c1, c2), phase = atan2(c2, c1). Its error_bound is to hold everywhere on the
+// window (the energy balance relies on it pointwise): the 95 % simultaneous band of the fitted
+// curve, largest on the window, plus the largest residual of the measured load profile (what the
+// model does not follow, an unfitted gravity term included).
 #include <span>
 #include <string>
 #include <vector>
 
 #include "teleop/control/calibration_controller.hpp"
+#include "teleop/control/load_model.hpp"
 
 namespace teleop::control {
 
@@ -43,6 +54,11 @@ inline constexpr int kCalibrationMinBatches = 5;
 inline constexpr int kCalibrationBatchSamples = 50;
 inline constexpr int kCalibrationMinSegmentSamples = kCalibrationMinBatches * kCalibrationBatchSamples;
 
+// The gravity term's fit needs the positions to span this much (rad): over a narrower span
+// sin and cos are nearly a line in q, which the offset and friction absorb, and amplitude and
+// phase are not determined (docs/design.md "Gravity and constant loads").
+inline constexpr double kCalibrationGravityMinTravel = 0.5;
+
 struct CalibrationFitInput {
   std::span<const CalibrationSample> samples;
   std::span<const CalibrationSegmentPlan> plan;  // the controller's, segment_count() of them
@@ -51,6 +67,10 @@ struct CalibrationFitInput {
   double velocity_quantization_step = 0.0;  // one 0x606C unit in joint units per s; 0 = unknown
   double contact_force = 0.05;     // |force| above this in a segment: excluded
   double confidence = 0.95;        // of each one-sided bound
+  bool gravity = false;            // fit the load's gravity term (calibration.gravity)
+  // The window the load's error_bound holds on (calibration.travel); max <= min: the positions seen.
+  double travel_min = 0.0;
+  double travel_max = 0.0;
 };
 
 // A finished calibration as the fit takes it: the controller's record, its plan and its contact
@@ -120,6 +140,20 @@ struct FrictionFit {
   bool asymmetric = false;          // I+ and I- differ significantly
 };
 
+struct LoadFit {
+  bool fitted = false;   // enough segment bins in both directions for the fit
+  bool gravity = false;  // the gravity term is in it
+  bool written = false;  // offered for the axis: gravity fitted, or an offset beyond 2 standard errors
+  Estimate offset, amplitude, phase;  // estimate and standard error (no bound)
+  double symmetric_coulomb = 0.0;     // F, the friction as the load fit reads it
+  double band = 0.0;     // the 95 % simultaneous band's half-width, largest on the window
+  double spread = 0.0;   // the load profile's largest |residual| against the model
+  double span = 0.0;     // of the positions fitted
+  double window_min = 0.0, window_max = 0.0;  // where error_bound holds
+  int observations = 0;  // segment bins fitted
+  LoadModel model;       // as written: error_bound = band + spread
+};
+
 struct WrittenFriction {
   double coulomb = 0.0;
   double coulomb_negative = 0.0;
@@ -136,6 +170,7 @@ struct CalibrationResult {
   FrictionFit fit;
   RippleResult ripple;
   WrittenFriction written;
+  LoadFit load;
   std::vector<std::string> notes;  // ambiguity, quantization, drift, contact, Stribeck, ripple
 };
 
