@@ -313,12 +313,13 @@ LoadFit fit_load(const CalibrationFitInput& in, const std::vector<SegmentResult>
   r.span = hi - lo;
   r.window_min = in.travel_max > in.travel_min ? std::min(in.travel_min, lo) : lo;
   r.window_max = in.travel_max > in.travel_min ? std::max(in.travel_max, hi) : hi;
-  r.gravity = in.gravity && r.span >= kCalibrationGravityMinTravel;
+  const double travel = in.travel_max > in.travel_min ? in.travel_max - in.travel_min : r.span;
+  r.gravity = in.gravity && travel >= kCalibrationGravityMinTravel;
   if (in.gravity && !r.gravity) {
-    notes.push_back(fmt("load: calibration.gravity asks for the gravity term, but the positions span %.3g rad "
+    notes.push_back(fmt("load: calibration.gravity asks for the gravity term, but the travel spans %.3g rad "
                         "(calibration.travel [%.3g, %.3g]); its fit needs at least %.3g rad: only the offset is "
                         "fitted, and the bound takes in what the sine does over the travel",
-                        r.span, in.travel_min, in.travel_max, kCalibrationGravityMinTravel));
+                        travel, in.travel_min, in.travel_max, kCalibrationGravityMinTravel));
   }
   std::vector<LoadObservation> obs;
   for (const auto& s : segments) {

@@ -59,9 +59,12 @@ std::string load_line(const control::LoadFit& l) {
 }
 
 std::string load_json(const control::LoadFit& l) {
+  const auto est = [](const control::Estimate& e) {
+    return "{\"estimate\": " + jn(e.estimate) + ", \"standard_error\": " + jn(e.standard_error) + "}";
+  };
   return "{\"fitted\": " + std::string(l.fitted ? "true" : "false") + ", \"written\": " + (l.written ? "true" : "false") +
-         ", \"gravity\": " + (l.gravity ? "true" : "false") + ", \"offset\": " + estimate_json(l.offset, "bound") +
-         ", \"amplitude\": " + estimate_json(l.amplitude, "bound") + ", \"phase\": " + estimate_json(l.phase, "bound") +
+         ", \"gravity\": " + (l.gravity ? "true" : "false") + ", \"offset\": " + est(l.offset) +
+         ", \"amplitude\": " + est(l.amplitude) + ", \"phase\": " + est(l.phase) +
          ", \"error_bound\": " + jn(l.model.error_bound) + ", \"band\": " + jn(l.band) + ", \"spread\": " + jn(l.spread) +
          ", \"span\": " + jn(l.span) + ", \"window\": [" + jn(l.window_min) + ", " + jn(l.window_max) +
          "], \"observations\": " + std::to_string(l.observations) + "}";

@@ -63,6 +63,18 @@ TEST(CalibrationConfig, TheExamplesCarryASection) {
   EXPECT_NEAR(quantization_step(lab.devices.slave[0]), 1.0 / (2607.594 * 50), 1e-12);
 }
 
+// calibration.gravity: the load fit's sine term (calibration_fit.hpp); off unless asked for.
+TEST(CalibrationConfig, GravityAsksForTheLoadsSineAndIsABoolean) {
+  EXPECT_FALSE(parse_teleopd_config(paper(), "paper-sim.yaml").calibration->settings.gravity);
+  const auto lab = load_teleopd_config((kExamples / "lab-2dof.yaml").string());
+  EXPECT_FALSE(lab.calibration->settings.gravity);
+  const auto on = parse_teleopd_config(with("  hold:", "  hold: true\n  gravity: true"), "c.yaml");
+  EXPECT_TRUE(on.calibration->settings.gravity);
+  EXPECT_TRUE(on.calibration->settings.hold);
+  EXPECT_EQ(refusal(with("  hold:", "  gravity: 0.5")),
+            "c.yaml:98:12: calibration.gravity: found '0.5', expected true or false");
+}
+
 TEST(CalibrationConfig, WithoutTheSectionCalibrateIsRefusedNamingTheFile) {
   std::string text = paper();
   const auto from = text.find("calibration:\n");

@@ -28,7 +28,7 @@
 // mean of the two directions' torques is the load and half their difference the Coulomb friction.
 // Per segment and position bin, the mean torque is fitted by least squares on
 //     tau = F sign(v) + b v - (offset + c1 sin q + c2 cos q)
-// (the gravity columns only with `gravity` and positions spanning kCalibrationGravityMinTravel),
+// (the gravity columns only with `gravity` and a travel of kCalibrationGravityMinTravel at least),
 // amplitude = hypot(c1, c2), phase = atan2(c2, c1). Its error_bound is to hold everywhere on the
 // window (the energy balance relies on it pointwise): the 95 % simultaneous band of the fitted
 // curve, largest on the window, plus the largest residual of the measured load profile (what the
@@ -54,7 +54,7 @@ inline constexpr int kCalibrationMinBatches = 5;
 inline constexpr int kCalibrationBatchSamples = 50;
 inline constexpr int kCalibrationMinSegmentSamples = kCalibrationMinBatches * kCalibrationBatchSamples;
 
-// The gravity term's fit needs the positions to span this much (rad): over a narrower span
+// The gravity term's fit needs calibration.travel to span this much (rad): over a narrower span
 // sin and cos are nearly a line in q, which the offset and friction absorb, and amplitude and
 // phase are not determined (docs/design.md "Gravity and constant loads").
 inline constexpr double kCalibrationGravityMinTravel = 0.5;
