@@ -728,10 +728,12 @@ CalibrationResult analyse_calibration(const CalibrationFitInput& in) {
   const double se = scale * std::sqrt(fit.cov(0, 0) + fit.cov(1, 1) - 2.0 * fit.cov(0, 1));
   out.fit.asymmetric = std::abs(difference) > kSignificant * se;
   if (out.fit.asymmetric) {
+    // Five figures: two fmt calls (it takes four).
     out.notes.push_back(fmt("ambiguity: I+ = %.4g and I- = %.4g differ by %.3g (> 2 standard errors): asymmetric "
-                            "Coulomb friction, or a constant offset force (gravity, a spring) of %.3g along + with "
-                            "symmetric friction %.4g; torque alone cannot tell them apart",
-                            fit.theta[0], fit.theta[1], std::abs(difference), 0.5 * difference));
+                            "Coulomb friction, or a constant offset force (gravity, a spring) of %.3g along + ",
+                            fit.theta[0], fit.theta[1], std::abs(difference), 0.5 * difference) +
+                        fmt("with symmetric friction %.4g; torque alone cannot tell them apart",
+                            0.5 * (fit.theta[0] + fit.theta[1])));
     out.notes.push_back("ambiguity: over closed motion the per-direction intercepts are exact; the written coulomb, "
                         "min(I+, I-) at its lower bound, is safe under either reading");
   } else {

@@ -142,6 +142,23 @@ TEST(CalibrationReport, FragmentPastedIntoEachExampleIsAcceptedAndHoldsTheWritte
   }
 }
 
+// A master axis's load is offered for its own axis, beside its encoder's figures; one not
+// significant (written false) is not.
+TEST(CalibrationReport, AMasterAxisLoadIsOfferedForThatAxis) {
+  CalibrationReport report{.date = "d", .config = "c", .joints = 1, .axes = {}};
+  report.axes.push_back(axis(false, 0, 0.095));
+  report.axes.push_back(axis(true, 0, 0.0));
+  auto& load = report.axes[1].result.load;
+  load.fitted = true;
+  load.model = {.offset = -0.2, .error_bound = 0.01};
+  EXPECT_EQ(calibration_yaml(report).find("# for devices.master.axes[0]: load:"), std::string::npos);
+  load.written = true;
+  EXPECT_NE(calibration_yaml(report).find("# for devices.master.axes[0]: load: {offset: -0.2, error_bound: 0.01}"),
+            std::string::npos)
+      << calibration_yaml(report);
+  EXPECT_EQ(calibration_yaml(report).find("devices.slave.axes[0]: load:"), std::string::npos);
+}
+
 TEST(CalibrationReport, JsonHasTheAxesAndWhatWasWritten) {
   CalibrationReport report{.date = "2026-12-15T21:00:00Z", .config = "paper-sim.yaml", .joints = 1, .axes = {}};
   report.axes.push_back(axis(false, 0, 0.095));
