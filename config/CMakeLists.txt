@@ -19,6 +19,7 @@ add_library(teleop_config
   src/required_keys.cpp
   src/rules.cpp
   src/sim_drives.cpp
+  src/station_inputs.cpp
   src/yaml_reader.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/default_config.cpp
 )

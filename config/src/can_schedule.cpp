@@ -46,7 +46,9 @@ std::vector<Planned> frames_of(const TeleopdConfig& cfg, const BusConfig& bus) {
   out.push_back({{.label = "SYNC", .cob_id = ids.sync, .bits = bits_of(0), .role = FrameRole::sync}, {}});
   const auto bytes = [](const drivers::canopen::PdoMapping& m) { return static_cast<std::uint32_t>(m.byte_size()); };
   for (bool master : {true, false}) {
-    for (const AxisConfig& a : master ? cfg.devices.master : cfg.devices.slave) {
+    const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      const AxisConfig& a = axes[j];
       if (a.bus != bus.name) continue;
       const std::string node = "node " + std::to_string(a.node);
       const ResponseTime r = response_of(a.response, bus, sim_response_of(cfg, a));
@@ -56,6 +58,10 @@ std::vector<Planned> frames_of(const TeleopdConfig& cfg, const BusConfig& bus) {
         const auto t2 = drivers::cia402::default_tpdo2(a.node, ids);
         out.push_back({{.label = node + " TPDO2", .cob_id = t2.cob_id, .bits = bits_of(bytes(t2)),
                         .role = a.use_drive_velocity ? FrameRole::feedback : FrameRole::unread}, r});
+      }
+      if (cfg.station_inputs.on(master, static_cast<int>(j))) {
+        const auto t3 = drivers::cia402::default_tpdo3(a.node, ids);
+        out.push_back({{.label = node + " TPDO3", .cob_id = t3.cob_id, .bits = bits_of(bytes(t3)), .role = FrameRole::feedback}, r});
       }
       const auto r1 = drivers::cia402::default_rpdo1(a.node, ids);
       out.push_back({{.label = node + " RPDO1", .cob_id = r1.cob_id, .bits = bits_of(bytes(r1)), .role = FrameRole::command}, {}});

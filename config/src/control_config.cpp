@@ -187,7 +187,7 @@ PlantModel read_plant(const Section& root, int joints) {
   if (!root.has("sim")) return m;
   const Section s = root.child("sim");
   s.allow_only({"duration_s", "substeps", "master", "slave", "environment", "user", "encoder", "drives", "bus",
-                "force_sensor"});
+                "force_sensor", "inputs"});
   m.substeps = static_cast<int>(s.integer_or("substeps", m.substeps));
   auto device = [&](const char* key, DeviceModel& d) {
     if (!s.has(key)) return;
@@ -270,7 +270,7 @@ PlantModel read_plant(const Section& root, int joints) {
 void read_station(const Section& root, ControllerParameters& p) {
   if (!root.has("station")) return;
   const Section s = root.child("station");
-  s.allow_only({"engage", "align", "master_damping"});
+  s.allow_only({"engage", "align", "master_damping", "inputs"});
   p.align.master_damping = s.ruled_or("master_damping", p.align.master_damping);
   if (s.has("align")) {
     const Section a = s.child("align");
@@ -285,7 +285,8 @@ bool read_engage_at_start(const Section& root) {
   if (!root.has("station")) return true;
   const Section s = root.child("station");
   const std::string engage = s.text_or("engage", "at_start");
-  s.require("engage", engage == "at_start" || engage == "command", "at_start or command");
+  // input: the dead-man input engages (station_inputs.cpp checks it is there).
+  s.require("engage", engage == "at_start" || engage == "command" || engage == "input", "at_start, command or input");
   return engage == "at_start";
 }
 

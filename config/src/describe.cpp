@@ -26,6 +26,17 @@ std::uint32_t drives_on(const TeleopdConfig& config, const BusConfig& bus, bool 
   }
   return drives;
 }
+// Those that send TPDO3: they carry a station input.
+std::uint32_t drives_with_inputs(const TeleopdConfig& config, const BusConfig& bus) {
+  std::uint32_t drives = 0;
+  for (const bool master : {true, false}) {
+    const auto& axes = master ? config.devices.master : config.devices.slave;
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      drives += axes[j].bus == bus.name && config.station_inputs.on(master, static_cast<int>(j)) ? 1 : 0;
+    }
+  }
+  return drives;
+}
 }  // namespace
 
 drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfig& bus) {
@@ -43,6 +54,9 @@ drivers::BusLoadInput bus_load_input(const TeleopdConfig& config, const BusConfi
     in.frames.push_back({bytes_of(drivers::cia402::default_tpdo1(1)), drives, kStandard, "TPDO1"});
     if (const std::uint32_t tpdo2 = drives_on(config, bus, true); tpdo2 > 0) {
       in.frames.push_back({bytes_of(drivers::cia402::default_tpdo2(1)), tpdo2, kStandard, "TPDO2"});
+    }
+    if (const std::uint32_t tpdo3 = drives_with_inputs(config, bus); tpdo3 > 0) {
+      in.frames.push_back({bytes_of(drivers::cia402::default_tpdo3(1)), tpdo3, kStandard, "TPDO3"});
     }
     in.frames.push_back({bytes_of(drivers::cia402::default_rpdo1(1)), drives, kStandard, "RPDO1"});
   }
@@ -83,10 +97,16 @@ std::string describe(const TeleopdConfig& cfg) {
     << ", reference "
     << (cfg.reference == ReferenceMode::absolute ? "absolute" : "relative") << "\n";
   const auto& al = c.align;
-  o << "station: engage " << (cfg.engage_at_start ? "at_start" : "by teleopctl engage")
+  const auto input_text = [](const StationInput& in) {
+    return (in.master ? "master " : "slave ") + std::to_string(in.joint) + " 0x60FD bit " + std::to_string(in.bit) + " (TPDO3)";
+  };
+  o << "station: engage "
+    << (cfg.engage_by_input ? "by the dead-man input, " + input_text(*cfg.station_inputs.deadman)
+                            : cfg.engage_at_start ? std::string("at_start") : std::string("by teleopctl engage"))
     << "; aligns at <= " << num(al.max_velocity) << " m/s (rad/s), " << num(al.max_acceleration)
     << " m/s², tracks within " << num(al.tolerance) << " m (rad); master damping "
     << (al.master_damping > 0.0 ? num(al.master_damping) : std::string("none")) << " while not engaged\n";
+  if (cfg.station_inputs.clutch) o << "station: clutch input " << input_text(*cfg.station_inputs.clutch) << " (read, not acted on yet)\n";
   o << "realtime: " << (cfg.realtime.enforce ? "enforced" : "not enforced (warnings only)") << ", SCHED_FIFO priority "
     << cfg.realtime.priority << ", cpu " << (cfg.realtime.cpu < 0 ? "not pinned" : std::to_string(cfg.realtime.cpu))
     << ", lock memory " << (cfg.realtime.lock_memory ? "yes" : "no") << "\n";

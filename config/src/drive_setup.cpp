@@ -130,6 +130,13 @@ std::vector<Use> uses(const TeleopdConfig& cfg, const AxisConfig& a) {
   const auto& ids = cfg.canopen.cob_ids;
   mapped(drivers::cia402::default_tpdo1(a.node, ids), "TPDO1", false);
   mapped(drivers::cia402::default_tpdo2(a.node, ids), "TPDO2", false);
+  // A drive that carries a station input sends 0x60FD in TPDO3.
+  bool inputs = false;
+  for (const bool master : {true, false}) {
+    const auto& axes = master ? cfg.devices.master : cfg.devices.slave;
+    for (std::size_t j = 0; j < axes.size(); ++j) inputs |= &axes[j] == &a && cfg.station_inputs.on(master, static_cast<int>(j));
+  }
+  if (inputs) mapped(drivers::cia402::default_tpdo3(a.node, ids), "TPDO3", false);
   mapped(drivers::cia402::default_rpdo1(a.node, ids), "RPDO1", true);
   u.push_back({drivers::canopen::object::device_type, 0, "the device type (checked at boot)", true, false, false, 32});
   u.push_back({drivers::cia402::object::modes_of_operation, 0, "the mode of operation", false, true, false, 8});
@@ -145,6 +152,7 @@ std::vector<Use> uses(const TeleopdConfig& cfg, const AxisConfig& a) {
     };
     pdo_objects(co_object::tpdo_communication_of(1), co_object::tpdo_mapping_of(1), "TPDO1", drivers::cia402::default_tpdo1(a.node, ids).count);
     pdo_objects(co_object::tpdo_communication_of(2), co_object::tpdo_mapping_of(2), "TPDO2", drivers::cia402::default_tpdo2(a.node, ids).count);
+    if (inputs) pdo_objects(co_object::tpdo_communication_of(3), co_object::tpdo_mapping_of(3), "TPDO3", drivers::cia402::default_tpdo3(a.node, ids).count);
     pdo_objects(co_object::rpdo_communication_of(1), co_object::rpdo_mapping_of(1), "RPDO1", drivers::cia402::default_rpdo1(a.node, ids).count);
   }
   return u;

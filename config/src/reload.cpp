@@ -42,7 +42,9 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   note(running.devices.force_sensor != reloaded.devices.force_sensor, "devices.force_sensor");
   note(running.canopen != reloaded.canopen, "canopen");
   note(running.reference != reloaded.reference, "reference.mode");
-  note(running.engage_at_start != reloaded.engage_at_start, "station.engage");
+  note(running.engage_at_start != reloaded.engage_at_start || running.engage_by_input != reloaded.engage_by_input,
+       "station.engage");
+  note(running.station_inputs != reloaded.station_inputs, "station.inputs");
   const auto& sa = running.safety;
   const auto& sb = reloaded.safety;
   note(sa != sb, "safety");
@@ -50,7 +52,7 @@ control::ControllerParameters tunables_from(const TeleopdConfig& running, const 
   note(running.role != reloaded.role, "role");
   note(running.network != reloaded.network, "network");
   note(running.plant != reloaded.plant || running.sim_duration_s != reloaded.sim_duration_s ||
-           running.sim_drives != reloaded.sim_drives,
+           running.sim_drives != reloaded.sim_drives || running.sim_inputs != reloaded.sim_inputs,
        "sim");
   if (!changed.empty()) {
     throw ConfigError(reloaded.source + ": reload refused: " + joined(changed) +

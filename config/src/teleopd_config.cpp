@@ -5,6 +5,7 @@
 
 #include "teleop/config/rules.hpp"
 #include "sim_drives.hpp"
+#include "station_inputs.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -633,6 +634,7 @@ drivers::cia402::DriveConfig TeleopdConfig::drive_config(bool master, int joint)
   d.consumer_heartbeat_ms = canopen.drive_consumer_timeout_ms;
   d.write_pdo_mapping = canopen.write_pdo_mapping;
   d.tpdo2 = sends_tpdo2(a, canopen);
+  d.tpdo3 = station_inputs.on(master, joint);
   d.boot_up_timeout_ns = std::int64_t{canopen.boot_timeout_ms} * 1'000'000;
   d.sdo_timeout_ns = std::int64_t{canopen.sdo_timeout_ms} * 1'000'000;
   d.state_timeout_ns = std::int64_t{canopen.state_timeout_ms} * 1'000'000;
@@ -705,10 +707,12 @@ TeleopdConfig parse_teleopd_config(const std::string& text, const std::string& n
   if (cfg.devices.force_sensor) cfg.devices.force_sensor->sensor.cob_ids = cfg.canopen.cob_ids;
   cfg.reference = read_reference(root);
   cfg.engage_at_start = read_engage_at_start(root);
+  read_station_inputs(root, cfg);
   cfg.safety = read_safety(root, cfg.controller.period_s);
   cfg.telemetry = read_telemetry(root);
   cfg.calibration = read_calibration(root);
   cfg.sim_drives = read_sim_drives(root, cfg);
+  cfg.sim_inputs = read_sim_inputs(root, cfg);
   read_sim_timing(root, cfg);
   read_calibrated_on(root, cfg.devices.slave);
 

@@ -244,10 +244,18 @@ StationState parse_station(std::string_view name) noexcept {
 }
 
 StationCause parse_station_cause(std::string_view name) noexcept {
-  for (const StationCause c : {StationCause::start, StationCause::command, StationCause::aligned, StationCause::stop}) {
+  for (const StationCause c : kStationCauses) {
     if (name == to_string(c)) return c;
   }
   return StationCause::start;
+}
+
+// An older daemon, or one without a dead-man input, sends none.
+InputState parse_input_state(std::string_view name) noexcept {
+  for (const InputState s : {InputState::pressed, InputState::released, InputState::lost}) {
+    if (name == to_string(s)) return s;
+  }
+  return InputState::none;
 }
 
 }  // namespace
@@ -276,6 +284,7 @@ ControlResponse parse_response(std::string_view json) {
     s.state_cause = str(o, "state_cause");
     s.station = parse_station(str(o, "station"));
     s.station_cause = parse_station_cause(str(o, "station_cause"));
+    s.deadman = parse_input_state(str(o, "deadman"));
     s.last_stop_file = str(o, "last_stop_file");
     s.rate_hz = num(o, "rate_hz");
     s.cycles = count(o, "cycles");
@@ -320,6 +329,7 @@ std::string render_status(const StatusSnapshot& s) {
   if (!s.state_cause.empty()) add("%-18s %s\n", "cause:", s.state_cause.c_str());
   if (!s.last_stop_file.empty()) add("%-18s %s\n", "last stop file:", s.last_stop_file.c_str());
   add("%-18s %s (%s)\n", "station:", to_string(s.station), to_string(s.station_cause));
+  if (s.deadman != InputState::none) add("%-18s %s\n", "dead-man input:", to_string(s.deadman));
   add("%-18s %g Hz\n", "rate:", s.rate_hz);
   add("%-18s %llu\n", "cycles:", static_cast<ull>(s.cycles));
   latency("wake-up latency:", s.wakeup_latency);

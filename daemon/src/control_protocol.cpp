@@ -43,6 +43,10 @@ std::string status_json(const StatusSnapshot& s) {
   out += json::quote(to_string(s.station));
   out += ",\"station_cause\":";
   out += json::quote(to_string(s.station_cause));
+  if (s.deadman != InputState::none) {
+    out += ",\"deadman\":";
+    out += json::quote(to_string(s.deadman));
+  }
   out += ",\"last_stop_file\":";
   out += json::quote(s.last_stop_file);
   field(out, "rate_hz", s.rate_hz);

@@ -266,6 +266,12 @@ bool FeedbackCollector::drive_fresh(std::size_t axis) const noexcept {
   return fb.status_fresh && fb.status_ns >= from && (!d.use_drive_velocity || (fb.motion_fresh && fb.motion_ns >= from));
 }
 
+bool FeedbackCollector::inputs_fresh(std::size_t axis) const noexcept {
+  const auto& d = drives_[axis];
+  const auto& fb = d.client->cyclic().feedback();
+  return fb.inputs_fresh && fb.inputs_ns >= fresh_from_ns(d.bus);
+}
+
 bool FeedbackCollector::force_fresh() const noexcept {
   return !force_sensor_ ||
          (force_sensor_->sample().fresh && force_sensor_->sample().received_ns >= fresh_from_ns(force_bus_));
@@ -273,7 +279,7 @@ bool FeedbackCollector::force_fresh() const noexcept {
 
 bool FeedbackCollector::bus_complete(std::size_t bus) const noexcept {
   for (std::size_t i = 0; i < drives_.size(); ++i) {
-    if (drives_[i].bus == bus && !drive_fresh(i)) return false;
+    if (drives_[i].bus == bus && (!drive_fresh(i) || (drives_[i].wants_inputs && !inputs_fresh(i)))) return false;
   }
   return !(force_sensor_ && force_bus_ == bus) || force_fresh();
 }

@@ -8,6 +8,19 @@ const char* to_string(StationCause cause) noexcept {
     case StationCause::command: return "teleopctl";
     case StationCause::aligned: return "aligned";
     case StationCause::stop: return "stop";
+    case StationCause::deadman_pressed: return "dead-man input pressed";
+    case StationCause::deadman_released: return "dead-man input released";
+    case StationCause::deadman_lost: return "dead-man input lost (no TPDO3)";
+  }
+  return "unknown";
+}
+
+const char* to_string(InputState state) noexcept {
+  switch (state) {
+    case InputState::none: return "none";
+    case InputState::pressed: return "pressed";
+    case InputState::released: return "released";
+    case InputState::lost: return "lost";
   }
   return "unknown";
 }

@@ -229,6 +229,7 @@ class DaemonControl final : public ControlApi {
     s.state_cause = teleop_.stop_message();
     s.station = teleop_.station();
     s.station_cause = teleop_.station_cause();
+    s.deadman = teleop_.deadman();
     s.last_stop_file = last_stop_.written();
     s.rate_hz = rate_hz_;
     const control::TareResult tare = teleop_.tare_result();
@@ -271,6 +272,11 @@ class DaemonControl final : public ControlApi {
     return {true, "enable requested: drives back to operation enabled, new position reference"};
   }
   CommandResult engage(bool engage) override {
+    // With a dead-man input the input wins: no engage while it is released (docs/design.md).
+    if (const InputState deadman = teleop_.deadman(); engage && deadman != InputState::none && deadman != InputState::pressed) {
+      return {false, std::string("engage refused: the dead-man input is ") + to_string(deadman) +
+                         " (press it: the station engages by itself)"};
+    }
     teleop_.request_engage(engage);
     return {true, engage ? "engage requested: the slave aligns to the master, then tracks"
                          : "disengage requested: the slave holds where it is, the master is free"};
@@ -465,6 +471,9 @@ bool write_summary(const std::string& path, const Teleoperation& teleop, const T
   out << "{\n"
       << "  \"state\": \"" << to_string(teleop.state()) << "\",\n"
       << "  \"station\": \"" << to_string(teleop.station()) << "\",\n"
+      << "  \"station_cause\": \"" << to_string(teleop.station_cause()) << "\",\n"
+      << "  \"deadman\": \"" << to_string(teleop.deadman()) << "\",\n"
+      << "  \"deadman_releases\": " << t.deadman_releases << ",\n"
       << "  \"engaged_cycles\": " << t.engaged_cycles << ",\n"
       << "  \"stop_cause\": " << json::quote(teleop.stop_message()) << ",\n"
       << "  \"last_stop_file\": " << (last_stop_file.empty() ? "null" : json::quote(last_stop_file)) << ",\n"

@@ -320,6 +320,40 @@ void Teleoperation::check_drive_torques() noexcept {
   }
 }
 
+void Teleoperation::station_requests() noexcept {
+  const std::int8_t command = engage_request_.exchange(-1, std::memory_order_acq_rel);
+  if (deadman_axis_ < 0) {
+    if (command >= 0) {
+      active_->request_engage(command == 1);
+      pending_station_cause_ = StationCause::command;
+    }
+    return;
+  }
+  // A TPDO3 that did not come this cycle reads as released: a lost input must disengage, never
+  // hold its last value (docs/design.md "The dead-man input").
+  const auto axis = static_cast<std::size_t>(deadman_axis_);
+  const bool fresh = feedback_.inputs_fresh(axis);
+  const bool pressed = fresh && ((axes_[axis]->client.cyclic().feedback().digital_inputs >> deadman_bit_) & 1U) != 0;
+  if (!fresh) ++totals_.deadman_lost_cycles;
+  deadman_.store(pressed ? InputState::pressed : fresh ? InputState::released : InputState::lost,
+                 std::memory_order_release);
+  if (!pressed) {
+    // Released (or lost): disengaged, and teleopctl cannot engage (the control API refuses too).
+    if (deadman_pressed_) ++totals_.deadman_releases;
+    active_->request_engage(false);
+    pending_station_cause_ = fresh ? StationCause::deadman_released : StationCause::deadman_lost;
+  } else if (!deadman_pressed_) {
+    active_->request_engage(true);  // pressed again: aligns, then tracks
+    pending_station_cause_ = StationCause::deadman_pressed;
+  } else if (command >= 0) {
+    // Held: teleopctl disengage holds the slave until the input is released and pressed again
+    // (or teleopctl engage, which the operator holding the input may ask for).
+    active_->request_engage(command == 1);
+    pending_station_cause_ = StationCause::command;
+  }
+  deadman_pressed_ = pressed;
+}
+
 void Teleoperation::update_station() noexcept {
   // Waiting for the peer, nothing is applied: the station counts as disengaged until then.
   const StationState now = waiting_for_peer_ ? StationState::disengaged : active_->station_state();
@@ -402,10 +436,6 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   if (const StopCause c = requested_stop_.exchange(StopCause::none, std::memory_order_acq_rel); c != StopCause::none) {
     enter_safe_stop(c, -1, wake);
   }
-  if (const std::int8_t e = engage_request_.exchange(-1, std::memory_order_acq_rel); e >= 0) {
-    active_->request_engage(e == 1);
-    pending_station_cause_ = StationCause::command;
-  }
   // Enable waits while a drive is still on its way down (it would refuse the new sequence).
   if (!fleet_.any_busy() && state() == RunState::safe_stop &&
       enable_requested_.exchange(false, std::memory_order_acq_rel)) {
@@ -451,6 +481,7 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
     foreign_frames_.store(totals_.foreign_frames, std::memory_order_relaxed);
   }
   const std::int64_t feedback_ns = feedback_.arrival_ns();
+  station_requests();
   if (needs_peer() && side_->link()) exchange_with_peer(wake);
 
   std::uint16_t missed = 0;

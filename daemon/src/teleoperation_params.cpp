@@ -60,6 +60,9 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
   }
   p.relative_reference = config.reference == config::ReferenceMode::relative;
   p.engage_at_start = config.engage_at_start;
+  if (const auto& d = config.station_inputs.deadman; d && config.engage_by_input) {
+    p.deadman = TeleoperationParams::Input{.master = d->master, .joint = d->joint, .bit = d->bit};
+  }
   const config::CanopenConfig& c = config.canopen;
   p.canopen = TeleoperationParams::Canopen{.cob_ids = c.cob_ids,
                                            .master_node = c.master_node,

@@ -54,7 +54,20 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     side_ = std::make_unique<SideCycle>(*params_.side, params_.controller, exchange, clock_, totals_);
     active_ = side_.get();
   }
-  if (!params_.engage_at_start) active_->request_engage(false);  // station.engage: command
+  if (!params_.engage_at_start || params_.deadman) active_->request_engage(false);  // station.engage: command, input
+  if (params_.deadman) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if (axes_[i]->master == params_.deadman->master && axes_[i]->joint == params_.deadman->joint) {
+        deadman_axis_ = static_cast<int>(i);
+      }
+    }
+    if (deadman_axis_ < 0 || params_.deadman->bit > 31) {
+      throw Error(ErrorKind::usage, "the dead-man input is on a drive this teleopd does not have, or past bit 31");
+    }
+    deadman_bit_ = params_.deadman->bit;
+    feedback_.wait_for_inputs(static_cast<std::size_t>(deadman_axis_));
+    deadman_.store(InputState::lost, std::memory_order_release);
+  }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,

@@ -108,6 +108,9 @@ BootPlan make_boot_plan(const DriveConfig& config) {
       add_write(writes, object::tpdo_communication_of(2), sub::pdo_cob_id,
                 default_tpdo2(config.node, config.cob_ids).cob_id | canopen::pdo_invalid, 4);
     }
+    if (config.tpdo3) {
+      append_mapping_writes(writes, object::tpdo_communication_of(3), object::tpdo_mapping_of(3), default_tpdo3(config.node, config.cob_ids));
+    }
     append_mapping_writes(writes, object::rpdo_communication_of(1), object::rpdo_mapping_of(1), default_rpdo1(config.node, config.cob_ids));
   }
   if (config.rpdo_deadline_ms != 0) {

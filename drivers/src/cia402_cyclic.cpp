@@ -31,6 +31,14 @@ canopen::PdoMapping default_tpdo2(canopen::NodeId node, const canopen::CobIds& i
                            {object::torque_actual, 0, 16, true});
 }
 
+canopen::PdoMapping default_tpdo3(canopen::NodeId node, const canopen::CobIds& ids) noexcept {
+  canopen::PdoMapping mapping;
+  mapping.cob_id = per_node(ids.tpdo_base[2], node);
+  mapping.entries[0] = {object::digital_inputs, 0, 32, false};
+  mapping.count = 1;
+  return mapping;
+}
+
 canopen::PdoMapping default_rpdo1(canopen::NodeId node, const canopen::CobIds& ids) noexcept {
   return two_entry_mapping(per_node(ids.rpdo_base[0], node), {object::controlword, 0, 16, false},
                            {object::target_torque, 0, 16, true});
@@ -39,15 +47,17 @@ canopen::PdoMapping default_rpdo1(canopen::NodeId node, const canopen::CobIds& i
 DrivePdo::DrivePdo(canopen::NodeId node, const canopen::CobIds& ids) noexcept
     : tpdo1_(default_tpdo1(node, ids)),
       tpdo2_(default_tpdo2(node, ids)),
+      tpdo3_(default_tpdo3(node, ids)),
       rpdo1_(default_rpdo1(node, ids)) {}
 
 void DrivePdo::begin_cycle() noexcept {
   feedback_.status_fresh = false;
   feedback_.motion_fresh = false;
+  feedback_.inputs_fresh = false;
 }
 
 PdoFeed DrivePdo::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept {
-  if (frame.extended || (frame.id != tpdo1_.cob_id && frame.id != tpdo2_.cob_id)) {
+  if (frame.extended || (frame.id != tpdo1_.cob_id && frame.id != tpdo2_.cob_id && frame.id != tpdo3_.cob_id)) {
     return PdoFeed::not_for_us;
   }
   std::array<std::int64_t, 2> values{};
@@ -69,6 +79,14 @@ PdoFeed DrivePdo::on_frame(const CanFrame& frame, std::int64_t now_ns) noexcept 
     feedback_.motion_fresh = true;
     feedback_.motion_ns = now_ns;
     return PdoFeed::motion;
+  }
+  if (frame.id == tpdo3_.cob_id && canopen::decode_pdo(tpdo3_, frame, values)) {
+    if (feedback_.inputs_fresh) ++counters_.duplicates;
+    ++counters_.input_frames;
+    feedback_.digital_inputs = static_cast<std::uint32_t>(values[0]);
+    feedback_.inputs_fresh = true;
+    feedback_.inputs_ns = now_ns;
+    return PdoFeed::inputs;
   }
   ++counters_.malformed;
   return PdoFeed::malformed;

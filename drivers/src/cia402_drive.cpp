@@ -235,6 +235,7 @@ DriveFeed DriveClient::on_frame(const CanFrame& frame, std::int64_t now_ns) noex
       ++counters_.frames_ignored;
       return DriveFeed::rejected;
     case PdoFeed::motion:
+    case PdoFeed::inputs:
       return DriveFeed::taken;
     case PdoFeed::not_for_us:
       break;

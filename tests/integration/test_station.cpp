@@ -342,5 +342,140 @@ TEST(Station, TwoPcReEnableAlignsAgainInsteadOfPulling) {
   EXPECT_LE(master.audit->max_energy_created_J(), master.created_bound());
 }
 
+
+// ---- The dead-man input (station.engage: input): a bit of the master drive's 0x60FD, in TPDO3.
+
+// The wall station with the dead-man input on master 0's bit 16, and sim.inputs setting it.
+std::string deadman_station_text(const std::string& sim_inputs) {
+  std::string text = wall_station_text("input");
+  replace(text, "  master_damping: 0 ", "  inputs:\n    deadman: {axis: master 0, bit: 16}\n  master_damping: 0 ");
+  replace(text, "  duration_s: 20\n", "  duration_s: 20\n  inputs: " + sim_inputs + "\n");
+  // TPDO3 is one more frame on the bus: the schedule check finds paper-sim's 1 Mbit/s bus full
+  // with devices that answer in 150 +- 50 us; these answer faster.
+  replace(text, "response_us: {mean: 150, jitter: 50}", "response_us: {mean: 80, jitter: 20}");
+  return text;
+}
+
+// Pressed at 1 s (plant time): the slave aligns at the bound, no transparency force before it
+// is aligned, the plant gains nothing, then it tracks. Released at 6 s: the slave holds where it
+// was and the master feels nothing.
+TEST(Deadman, PressedTheSlaveAlignsAtTheBoundReleasedItHolds) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock,
+            deadman_station_text("[{at_s: 1.0, axis: master 0, bit: 16, value: true},"
+                                 " {at_s: 6.0, axis: master 0, bit: 16, value: false}]"));
+  const auto plant_time = [&] { return s.emulator->plant().time(); };
+  auto step = [&] {
+    s.cycle(clock.now);
+    clock.now += kPeriod;
+  };
+  while (plant_time() < 0.99) step();
+  ASSERT_TRUE(s.running()) << s.teleop->stop_message();
+  EXPECT_EQ(s.teleop->deadman(), InputState::released);
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart, 0.011) << "released, the slave holds";
+  while (plant_time() < 1.01) step();
+  EXPECT_EQ(s.teleop->deadman(), InputState::pressed);
+  EXPECT_EQ(s.teleop->station(), StationState::aligning);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::deadman_pressed);
+  double engaged_at = -1.0;
+  while (plant_time() < 5.99) {
+    step();
+    if (engaged_at < 0.0 && s.teleop->station() == StationState::engaged) engaged_at = plant_time();
+  }
+  ASSERT_GT(engaged_at, 0.0) << "not engaged by 6 s";
+  EXPECT_GE(engaged_at, 3.0) << "0.2 m at 0.1 m/s takes more than 2 s";
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart + kOffset, 5e-3) << "engaged, the slave tracks";
+  const double held_at = s.emulator->plant().slave_position()[0];
+  std::printf("dead-man: engaged at %.3f s, slave speed max %.4f m/s (bound %.3f), energy created %.3g J (bound %.3g)\n",
+              engaged_at, s.max_slave_speed, kSpeedBound, s.audit->max_energy_created_J(), s.created_bound());
+  EXPECT_LE(s.max_slave_speed, kSpeedBound) << "the plant's slave faster than the align bound";
+  EXPECT_EQ(s.max_master_torque_not_engaged, 0.0) << "a transparency force before aligned";
+  // Released: disengaged at once, the slave holds (within 5 mm), the master's command is 0.
+  while (plant_time() < 6.01) step();
+  EXPECT_EQ(s.teleop->deadman(), InputState::released);
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::deadman_released);
+  double drift = 0.0;
+  for (int i = 0; i < 2000; ++i) {
+    step();
+    drift = std::max(drift, std::abs(s.emulator->plant().slave_position()[0] - held_at));
+  }
+  std::printf("dead-man released: slave drift %.4f m over 2 s\n", drift);
+  EXPECT_LE(drift, 5e-3) << "released, the slave did not hold";
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_EQ(s.max_master_torque_not_engaged, 0.0) << "a transparency force while released";
+  EXPECT_LE(s.audit->max_energy_created_J(), s.created_bound()) << "the plant gained energy";
+  EXPECT_EQ(s.teleop->totals().deadman_releases, 1u);
+  EXPECT_TRUE(s.running()) << s.teleop->stop_message();
+}
+
+// The input's TPDO3 stops (the drive's TPDO3 lost, the rest of its feedback still there): a lost
+// input is a release, within a cycle, named so; no hold of the pressed value, and no safe stop.
+TEST(Deadman, ATpdo3ThatStopsDisengagesWithinACycle) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, deadman_station_text("[{at_s: 0.5, axis: master 0, bit: 16, value: true}]"));
+  auto step = [&] {
+    s.cycle(clock.now);
+    clock.now += kPeriod;
+  };
+  for (int i = 0; i < 6000 && s.teleop->station() != StationState::engaged; ++i) step();
+  ASSERT_EQ(s.teleop->station(), StationState::engaged) << s.teleop->stop_message();
+  for (int i = 0; i < 500; ++i) step();
+  ASSERT_EQ(s.teleop->station(), StationState::engaged);
+  const double held_at = s.emulator->plant().slave_position()[0];
+  s.emulator->master_drive(0).faults().tpdo3 = false;
+  int cycles = 0;
+  for (; cycles < 10 && s.teleop->station() != StationState::disengaged; ++cycles) step();
+  std::printf("dead-man TPDO3 lost: disengaged after %d cycle(s)\n", cycles);
+  EXPECT_LE(cycles, 2) << "a lost dead-man input held the station engaged";
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::deadman_lost);
+  EXPECT_EQ(s.teleop->deadman(), InputState::lost);
+  for (int i = 0; i < 1000; ++i) step();
+  EXPECT_TRUE(s.running()) << "a lost input is a release, not a stop: " << s.teleop->stop_message();
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], held_at, 5e-3) << "the slave holds";
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  // Back: the input reads pressed again and the station aligns (it was never released in between,
+  // but a lost input counts as released, so this is a new press).
+  s.emulator->master_drive(0).faults().tpdo3 = true;
+  for (int i = 0; i < 3; ++i) step();
+  EXPECT_EQ(s.teleop->deadman(), InputState::pressed);
+  EXPECT_NE(s.teleop->station(), StationState::disengaged);
+}
+
+// teleopctl engage while released changes nothing (the input wins); disengage while pressed holds
+// the slave until the input is released and pressed again.
+TEST(Deadman, TheSocketCannotEngageWhileReleasedAndDisengageHoldsUntilPressedAgain) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock,
+            deadman_station_text("[{at_s: 3.0, axis: master 0, bit: 16, value: true},"
+                                 " {at_s: 6.0, axis: master 0, bit: 16, value: false},"
+                                 " {at_s: 6.5, axis: master 0, bit: 16, value: true}]"));
+  const auto plant_time = [&] { return s.emulator->plant().time(); };
+  auto step = [&] {
+    s.cycle(clock.now);
+    clock.now += kPeriod;
+  };
+  while (plant_time() < 1.0) step();
+  ASSERT_TRUE(s.running()) << s.teleop->stop_message();
+  s.teleop->request_engage(true);  // what teleopctl engage would post, were it not refused
+  while (plant_time() < 2.9) step();
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged) << "the socket engaged a released station";
+  EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart, 0.011) << "the slave moved while released";
+  while (plant_time() < 3.1) step();
+  EXPECT_EQ(s.teleop->station(), StationState::aligning);
+  s.teleop->request_engage(false);  // teleopctl disengage while pressed
+  step();
+  step();
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::command);
+  while (plant_time() < 6.4) step();
+  EXPECT_EQ(s.teleop->station(), StationState::disengaged) << "disengage held until released and pressed again";
+  while (plant_time() < 6.6) step();
+  EXPECT_EQ(s.teleop->station(), StationState::aligning) << "pressed again: it aligns";
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::deadman_pressed);
+}
+
 }  // namespace
 }  // namespace teleop::daemon

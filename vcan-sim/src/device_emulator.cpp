@@ -88,6 +88,7 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
       node_options.sync_timeout_ns = setup.sync_timeout_ns;
       node_options.identity = axis.identity;
       node_options.quirks = axis.quirks;
+      node_options.tpdo3 = axis.tpdo3;
       const std::size_t bus = bus_index(setup, axis.bus, name);
       const std::uint64_t stream = 2 * joint + (master ? 0 : 1);
       axes_.push_back(Axis{master, static_cast<int>(joint), bus, name, DriveNode(*buses_[bus], node_options),
@@ -105,6 +106,19 @@ DeviceEmulator::DeviceEmulator(const EmulatorSetup& setup, std::span<drivers::Ca
     force_reading_offset_ = setup.force_sensor->reading_offset;
     claims.push_back({force_sensor_bus_, sensor_config.node});
   }
+
+  for (const EmulatedInput& in : setup.inputs) {
+    const std::size_t side_axes = (in.master ? setup.master : setup.slave).size();
+    if (in.joint < 0 || static_cast<std::size_t>(in.joint) >= side_axes || in.bit > 31 || !(in.at_s >= 0.0) ||
+        !std::isfinite(in.at_s)) {
+      invalid(setup, std::string("an input event for ") + (in.master ? "master" : "slave") + " axis " +
+                         std::to_string(in.joint) + " bit " + std::to_string(in.bit) +
+                         ": expected an emulated axis, a bit 0..31 and a time >= 0 s");
+    }
+    const std::size_t axis = (in.master ? 0 : setup.master.size()) + static_cast<std::size_t>(in.joint);
+    inputs_.push_back({in.at_s, axis, std::uint32_t{1} << in.bit, in.value});
+  }
+  std::stable_sort(inputs_.begin(), inputs_.end(), [](const InputEvent& a, const InputEvent& b) { return a.at_s < b.at_s; });
 
   // A setup built by hand has not been through the config check: the same rule, checked here.
   if (const auto clash = drivers::canopen::find_node_clash(claims)) {
@@ -286,6 +300,16 @@ void DeviceEmulator::sample(Axis& axis) noexcept {
   axis.node.set_motion(axis.units.counts(axis.encoder.measure(position)), axis.units.velocity_actual(velocity));
 }
 
+void DeviceEmulator::apply_inputs() noexcept {
+  // Half a period's slack: the plant's time is a sum of periods, 1.0 s may be 0.999999... s.
+  const double now_s = plant_.time() + 0.5 * period_s_;
+  for (; next_input_ < inputs_.size() && inputs_[next_input_].at_s <= now_s; ++next_input_) {
+    const InputEvent& e = inputs_[next_input_];
+    DriveNode& node = axes_[e.axis].node;
+    node.set_digital_inputs(e.value ? node.digital_inputs() | e.mask : node.digital_inputs() & ~e.mask);
+  }
+}
+
 void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t now_ns) noexcept {
   ++counters_.syncs;
   // A period is told by when the SYNC was put on the bus, not by when this process got round to
@@ -310,6 +334,7 @@ void DeviceEmulator::on_sync(std::size_t bus, std::int64_t sent_ns, std::int64_t
     any_sync_ = true;
   }
   period_buses_ |= bus_bit;
+  apply_inputs();
   for (Axis& axis : axes_) {
     if (axis.bus == bus) axis.node.on_sync(sent_ns);  // its SYNC monitor counts from the send time
   }

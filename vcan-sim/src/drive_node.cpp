@@ -87,7 +87,8 @@ DriveNode::DriveNode(drivers::CanBus& bus, const DriveNodeOptions& options)
   const drivers::canopen::PdoMapping defaults[kPdoSlots] = {
       drivers::cia402::default_rpdo1(options.node, options.cob_ids),
       drivers::cia402::default_tpdo1(options.node, options.cob_ids),
-      drivers::cia402::default_tpdo2(options.node, options.cob_ids)};
+      drivers::cia402::default_tpdo2(options.node, options.cob_ids),
+      drivers::cia402::default_tpdo3(options.node, options.cob_ids)};
   for (std::size_t slot = 0; slot < kPdoSlots; ++slot) {
     PdoObjects& pdo = default_pdos_[slot];
     pdo.cob_id = defaults[slot].cob_id;
@@ -152,6 +153,8 @@ void DriveNode::send_boot_up(std::int64_t now_ns) noexcept {
 
 void DriveNode::reset_communication() noexcept {
   pdos_ = default_pdos_;
+  // TPDO3 keeps its default COB-ID (the only one accepted); off, only the valid bit differs.
+  if (!options_.tpdo3) pdos_[kTpdo3].cob_id |= kPdoDisabled;
   heartbeat_ms_ = options_.default_heartbeat_ms;
   consumer_ = 0;
   consumer_armed_ = false;
@@ -522,6 +525,11 @@ void DriveNode::send_tpdos() noexcept {
   if (pdo_active(kTpdo2)) {
     const std::array<std::int64_t, 2> values{velocity_, applied_torque_per_mille()};
     send(drivers::canopen::encode_pdo(drivers::cia402::default_tpdo2(options_.node, options_.cob_ids), values));
+    ++counters_.tpdos_sent;
+  }
+  if (pdo_active(kTpdo3) && faults_.tpdo3) {
+    const std::array<std::int64_t, 1> values{digital_inputs_};
+    send(drivers::canopen::encode_pdo(drivers::cia402::default_tpdo3(options_.node, options_.cob_ids), values));
     ++counters_.tpdos_sent;
   }
 }

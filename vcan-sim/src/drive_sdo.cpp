@@ -28,9 +28,11 @@ int pdo_slot_of(std::uint16_t index, bool& is_mapping) noexcept {
     case object::rpdo_communication_of(1): return 0;
     case object::tpdo_communication_of(1): return 1;
     case object::tpdo_communication_of(2): return 2;
+    case object::tpdo_communication_of(3): return 3;
     case object::rpdo_mapping_of(1): is_mapping = true; return 0;
     case object::tpdo_mapping_of(1): is_mapping = true; return 1;
     case object::tpdo_mapping_of(2): is_mapping = true; return 2;
+    case object::tpdo_mapping_of(3): is_mapping = true; return 3;
     default: return kNoPdo;
   }
 }
@@ -321,6 +323,7 @@ std::uint32_t DriveNode::read_object(std::uint16_t index, std::uint8_t subindex)
     case object::target_torque: return static_cast<std::uint16_t>(target_torque_);
     case object::rated_torque: return rated_torque_mnm_;
     case object::torque_actual: return static_cast<std::uint16_t>(applied_torque_per_mille());
+    case object::digital_inputs: return digital_inputs_;
     default: return 0;
   }
 }

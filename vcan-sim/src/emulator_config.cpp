@@ -23,8 +23,19 @@ EmulatorSetup emulator_setup(const config::TeleopdConfig& config) {
   EmulatorSetup setup;
   setup.source = config.source;
   for (const config::BusConfig& bus : config.buses) setup.buses.push_back(bus.name);
-  for (const config::AxisConfig& axis : config.devices.master) setup.master.push_back(emulated(config, axis));
-  for (const config::AxisConfig& axis : config.devices.slave) setup.slave.push_back(emulated(config, axis));
+  for (const bool master : {true, false}) {
+    const auto& axes = master ? config.devices.master : config.devices.slave;
+    for (std::size_t j = 0; j < axes.size(); ++j) {
+      EmulatedAxis axis = emulated(config, axes[j]);
+      // A drive that carries a station input was set up to send it (without write_pdo_mapping
+      // nobody else would turn its TPDO3 on).
+      axis.tpdo3 = config.station_inputs.on(master, static_cast<int>(j));
+      (master ? setup.master : setup.slave).push_back(axis);
+    }
+  }
+  for (const config::SimInputEvent& e : config.sim_inputs) {
+    setup.inputs.push_back({.at_s = e.at_s, .master = e.master, .joint = e.joint, .bit = e.bit, .value = e.value});
+  }
   if (const auto& sensor = config.devices.force_sensor) {
     setup.force_sensor = EmulatedForceSensor{sensor->bus, sensor->sensor,
                                               config::sim_force_sensor_response_of(config)};

@@ -55,7 +55,7 @@ constexpr OdEntry kDictionary[] = {
     {obj::identity, 2, REC, U32, RO, false, "Product code", "Identity object"},
     {obj::identity, 3, REC, U32, RO, false, "Revision number", "Identity object"},
     {obj::identity, 4, REC, U32, RO, false, "Serial number", "Identity object"},
-    // ---- PDO communication and mapping (RPDO1, TPDO1, TPDO2)
+    // ---- PDO communication and mapping (RPDO1, TPDO1, TPDO2, TPDO3)
     {obj::rpdo_communication_of(1), 0, REC, U8, CONST, false, kSub0, "RPDO1 communication parameter"},
     {obj::rpdo_communication_of(1), 1, REC, U32, RW, false, "COB-ID used by RPDO", "RPDO1 communication parameter", kMin, kMax, true},
     {obj::rpdo_communication_of(1), 2, REC, U8, RW, false, "Transmission type", "RPDO1 communication parameter"},
@@ -69,12 +69,17 @@ constexpr OdEntry kDictionary[] = {
     {obj::tpdo_communication_of(2), 0, REC, U8, CONST, false, kSub0, "TPDO2 communication parameter"},
     {obj::tpdo_communication_of(2), 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO2 communication parameter", kMin, kMax, true},
     {obj::tpdo_communication_of(2), 2, REC, U8, RW, false, "Transmission type", "TPDO2 communication parameter"},
+    {obj::tpdo_communication_of(3), 0, REC, U8, CONST, false, kSub0, "TPDO3 communication parameter"},
+    {obj::tpdo_communication_of(3), 1, REC, U32, RW, false, "COB-ID used by TPDO", "TPDO3 communication parameter", kMin, kMax, true},
+    {obj::tpdo_communication_of(3), 2, REC, U8, RW, false, "Transmission type", "TPDO3 communication parameter"},
     {obj::tpdo_mapping_of(1), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO1 mapping parameter", 0, 2},
     {obj::tpdo_mapping_of(1), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO1 mapping parameter"},
     {obj::tpdo_mapping_of(1), 2, REC, U32, RW, false, "Mapping entry 2", "TPDO1 mapping parameter"},
     {obj::tpdo_mapping_of(2), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO2 mapping parameter", 0, 2},
     {obj::tpdo_mapping_of(2), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO2 mapping parameter"},
     {obj::tpdo_mapping_of(2), 2, REC, U32, RW, false, "Mapping entry 2", "TPDO2 mapping parameter"},
+    {obj::tpdo_mapping_of(3), 0, REC, U8, RW, false, "Number of mapped objects", "TPDO3 mapping parameter", 0, 1},
+    {obj::tpdo_mapping_of(3), 1, REC, U32, RW, false, "Mapping entry 1", "TPDO3 mapping parameter"},
     // ---- manufacturer specific: a command object (write only) and a writable string (a segmented
     // download), as many vendors have
     {kInjectFaultIndex, 0, VAR, U16, WO, false, "Emulator: inject fault (EMCY code)", nullptr, drivers::canopen::emcy_first_error_code, 0xFFFF},
@@ -92,6 +97,7 @@ constexpr OdEntry kDictionary[] = {
     {obj::max_torque, 0, VAR, U16, RW, true, "Max torque", nullptr, 0, 0x7FFF},
     {obj::rated_torque, 0, VAR, U32, RW, false, "Motor rated torque", nullptr, 1, kMax},
     {obj::torque_actual, 0, VAR, I16, RO, true, "Torque actual value", nullptr},
+    {obj::digital_inputs, 0, VAR, U32, RO, true, "Digital inputs", nullptr},
     {obj::supported_drive_modes, 0, VAR, U32, RO, false, "Supported drive modes", nullptr},
 };
 // clang-format on

@@ -194,7 +194,7 @@ TEST(FrameRouting, EveryRegisteredCobIdReachesItsClientOnlyAndOthersNobody) {
       }
     }
   }
-  EXPECT_EQ(registered, 5u + 5u + 3u + 5u);  // two drives and the sensor on sim0, one drive on sim1
+  EXPECT_EQ(registered, 6u + 6u + 3u + 6u);  // two drives and the sensor on sim0, one drive on sim1
   EXPECT_EQ(b.collector->counts().received, 2u * 0x800u * shapes_on(0).size());
   // Another master's frames: each SYNC shape of at most one byte on both buses, and every shape
   // on the three RPDO1s.

@@ -135,7 +135,7 @@ TEST(CanopenRandomFrames, MillionFramesChangeNothingButCounters) {
   EXPECT_EQ(emcys.counters().received + emcys.counters().other_nodes, valid_emcys);
   EXPECT_GT(valid_emcys, 1000U);
   const auto& pc = pdo.counters();
-  EXPECT_EQ(pc.status_frames + pc.motion_frames + pc.malformed, pdo_frames);
+  EXPECT_EQ(pc.status_frames + pc.motion_frames + pc.input_frames + pc.malformed, pdo_frames);
   EXPECT_GT(pc.malformed, 1000U);
   EXPECT_GT(sdo.counters().unexpected_responses + sdo.counters().malformed_responses, 1000U);
   EXPECT_GT(sensor.counters().malformed, 100U);

@@ -53,10 +53,10 @@ bool contains(const Ids& ids, std::uint32_t id) {
 
 TEST(ConsumedCobIds, DriveListsHeartbeatEmcySdoResponseAndItsTpdos) {
   const cia402::DriveClient client(drive_config(3, {}));
-  const std::array<std::uint16_t, 5> expected{0x703, 0x083, 0x583, 0x183, 0x283};
+  const std::array<std::uint16_t, 6> expected{0x703, 0x083, 0x583, 0x183, 0x283, 0x383};
   EXPECT_EQ(client.consumed_cob_ids(), expected);
   const cia402::DriveClient custom(drive_config(3, custom_ids()));
-  const std::array<std::uint16_t, 5> shifted{0x743, 0x043, 0x5C3, 0x1C3, 0x2C3};
+  const std::array<std::uint16_t, 6> shifted{0x743, 0x043, 0x5C3, 0x1C3, 0x2C3, 0x3C3};
   EXPECT_EQ(custom.consumed_cob_ids(), shifted);
 }
 

@@ -275,7 +275,7 @@ TEST(DriveEds, WrittenFileMatchesTheLiveDictionary) {
     }
     EXPECT_EQ(entries, drive_dictionary().size());
     // Objects the EDS does not list do not exist; sub-indices beyond do not either.
-    for (const int i : {0x1002, 0x1010, 0x1A02, 0x6073, 0x6080}) {
+    for (const int i : {0x1002, 0x1010, 0x1A03, 0x6073, 0x6080}) {
       const auto index = static_cast<std::uint16_t>(i);
       ASSERT_EQ(eds.find(index), nullptr);
       EXPECT_EQ(bench.read(index, 0).abort_code, 0x06020000U) << std::hex << index;

@@ -182,6 +182,39 @@ struct TelemetryConfig {
   bool operator==(const TelemetryConfig&) const = default;
 };
 
+// One of the station's inputs (station.inputs.*): a bit of a drive's digital inputs (CiA 402 0x60FD),
+// which that drive sends in its TPDO3. Only a drive's 0x60FD is supported (no CiA 401 I/O node).
+struct StationInput {
+  bool master = true;  // the drive of `master N` or `slave N`, on this teleopd's buses
+  int joint = 0;
+  unsigned bit = 0;    // 0..31
+  bool operator==(const StationInput&) const = default;
+};
+
+struct StationInputs {
+  std::optional<StationInput> deadman;  // station.engage: input (pressed: engage, released: disengage)
+  std::optional<StationInput> clutch;   // read and checked only: nothing acts on it yet
+  // The drive of that axis carries an input: it sends TPDO3 (the schedule counts it).
+  [[nodiscard]] bool on(bool master, int joint) const noexcept {
+    for (const auto* in : {&deadman, &clutch}) {
+      if (*in && (*in)->master == master && (*in)->joint == joint) return true;
+    }
+    return false;
+  }
+  bool operator==(const StationInputs&) const = default;
+};
+
+// `sim.inputs` entry: at plant time at_s the emulated drive of the axis sets (or clears) a bit of
+// its 0x60FD.
+struct SimInputEvent {
+  double at_s = 0.0;
+  bool master = true;
+  int joint = 0;
+  unsigned bit = 0;
+  bool value = false;
+  bool operator==(const SimInputEvent&) const = default;
+};
+
 struct TeleopdConfig {
   std::string source;  // file name, for messages
   control::ControllerParameters controller;
@@ -193,12 +226,16 @@ struct TeleopdConfig {
   // station.engage: at_start (the default, and every config without a station section) aligns and
   // engages at every start; command waits for teleopctl engage.
   bool engage_at_start = true;
+  // station.engage: input: the dead-man input decides (station_inputs.deadman is set exactly then).
+  bool engage_by_input = false;
+  StationInputs station_inputs;
   SafetyConfig safety;
   TelemetryConfig telemetry;
   PlantModel plant;       // the `sim` section, used for buses with interface "sim"
   double sim_duration_s = 20;  // sim.duration_s
   std::vector<SimDriveSettings> sim_drives;  // sim.drives: emulated drives' identity, quirks, response
   SimBusTiming sim_bus;                      // sim.bus: the host adapter's latencies
+  std::vector<SimInputEvent> sim_inputs;     // sim.inputs: the emulated drives' 0x60FD over time
   std::optional<SimResponseTime> sim_force_sensor_response;  // sim.force_sensor.response_us; none: sim.bus's
   std::vector<double> sim_force_sensor_offset;  // sim.force_sensor.offset per axis: read on top of the plant's force
   std::optional<CalibrationConfig> calibration;  // `teleopd calibrate` (calibration_config.hpp)

@@ -21,6 +21,7 @@ struct StatusSnapshot {
   std::string state_cause;  // why the daemon is in safe stop (or degraded), empty otherwise
   StationState station = StationState::disengaged;  // the operator's station (control/engage_gate.hpp)
   StationCause station_cause = StationCause::start;  // why it last changed
+  InputState deadman = InputState::none;             // station.inputs.deadman, as the cycle last read it
   std::string last_stop_file;  // the flight recorder's last-stop.csv, once written; empty before
   double rate_hz = 0.0;
   std::uint64_t cycles = 0;

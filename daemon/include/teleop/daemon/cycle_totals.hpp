@@ -20,6 +20,8 @@ struct CycleTotals {
   double position_error_sq = 0.0;    // sum over running cycles of (master - slave position)^2, joint 0
   std::uint64_t running_cycles = 0;  // cycles whose controller step reached the drives
   std::uint64_t engaged_cycles = 0;  // of them, with the station engaged (tracking)
+  // The dead-man input: pressed -> released or lost, and the cycles its TPDO3 did not come.
+  std::uint64_t deadman_releases = 0, deadman_lost_cycles = 0;
   std::uint64_t emcy_warnings = 0;   // EMCYs of a class listed in safety.emcy_warnings (no stop)
   // Role master or slave: records exchanged with the peer, as the cycle saw them.
   std::uint64_t peer_states_sent = 0, peer_energy_sent = 0;          // pushed to the link

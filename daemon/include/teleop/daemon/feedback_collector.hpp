@@ -93,6 +93,12 @@ class FeedbackCollector {
   // naming both objects, and the collector is left as it was.
   void add_drive(drivers::cia402::DriveClient& client, std::size_t bus, bool use_drive_velocity);
   void set_force_sensor(drivers::ForceSensorClient& sensor, std::size_t bus);
+  // The drive at `axis` (add_drive's order) carries a station input: the cycle waits for its TPDO3
+  // as for the rest of the feedback, but a TPDO3 that does not come holds nothing (the input
+  // reads released, inputs_fresh() false) and is no missed feedback.
+  void wait_for_inputs(std::size_t axis) noexcept { drives_[axis].wants_inputs = true; }
+  // Its TPDO3 arrived after this cycle's SYNC.
+  [[nodiscard]] bool inputs_fresh(std::size_t axis) const noexcept;
 
   // Right after SYNC went out on every bus (`sync_ns`: when the cycle wrote it, its wake-up):
   // older frames are stale from now on.
@@ -135,6 +141,7 @@ class FeedbackCollector {
     drivers::cia402::DriveClient* client;
     std::size_t bus;
     bool use_drive_velocity;  // its TPDO2 (velocity actual) must be fresh too
+    bool wants_inputs = false;  // its TPDO3 is waited for (wait_for_inputs)
     std::uint16_t rpdos_in_flight = 0;  // sent, echo not yet seen
     bool sent_this_cycle = false, sent_last_cycle = false;
     bool missed_sync = false;  // an RPDO was in flight when this cycle's SYNC echo came

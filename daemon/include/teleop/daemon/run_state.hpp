@@ -13,7 +13,16 @@ enum class RunState : std::uint8_t { starting, running, degraded, safe_stop, sto
 // The operator's station (control/engage_gate.hpp) as teleopctl and the journal show it, and why
 // it last changed.
 using control::StationState;
-enum class StationCause : std::uint8_t { start, command, aligned, stop };
+enum class StationCause : std::uint8_t { start, command, aligned, stop, deadman_pressed, deadman_released, deadman_lost };
 [[nodiscard]] const char* to_string(StationCause cause) noexcept;
+inline constexpr StationCause kStationCauses[] = {StationCause::start,           StationCause::command,
+                                                  StationCause::aligned,         StationCause::stop,
+                                                  StationCause::deadman_pressed, StationCause::deadman_released,
+                                                  StationCause::deadman_lost};
+
+// The dead-man input (station.inputs.deadman) as the cycle read it: none configured, pressed,
+// released, or lost (its TPDO3 did not come this cycle: counted as released).
+enum class InputState : std::uint8_t { none, pressed, released, lost };
+[[nodiscard]] const char* to_string(InputState state) noexcept;
 
 }  // namespace teleop::daemon

@@ -121,6 +121,14 @@ struct TeleoperationParams {
   // station.engage: at_start engages (after aligning) at every start; command waits for
   // teleopctl engage.
   bool engage_at_start = true;
+  // station.inputs: a bit of a drive's 0x60FD (its TPDO3). With a dead-man input the input wins:
+  // pressed engages (aligning first), released or lost disengages, whatever teleopctl said.
+  struct Input {
+    bool master = true;
+    int joint = 0;
+    unsigned bit = 0;
+  };
+  std::optional<Input> deadman;
   Canopen canopen;
   Safety safety;
   // This side's drives are here (role local: both).
@@ -209,6 +217,8 @@ class Teleoperation : private FeedbackCollector::Events {
   [[nodiscard]] StationCause station_cause() const noexcept {
     return station_cause_.load(std::memory_order_acquire);
   }
+  // The dead-man input as the cycle last read it (none without one; any thread).
+  [[nodiscard]] InputState deadman() const noexcept { return deadman_.load(std::memory_order_acquire); }
   void request_shutdown() noexcept;
   // teleopctl tare: the cycle tares the force sensor over its standstill window, from the next
   // cycle on (force_tare.hpp); refused at once when not running. Any thread.
@@ -272,6 +282,8 @@ class Teleoperation : private FeedbackCollector::Events {
   void check_drive_torques() noexcept;
   // Publishes the station's state after this cycle's step, with the cause of a change.
   void update_station() noexcept;
+  // After the feedback: the engage request of this cycle, from teleopctl and the dead-man input.
+  void station_requests() noexcept;
   // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
   // A calibration (any role) needs none.
   [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_ == nullptr; }
@@ -339,6 +351,10 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<StationState> station_{StationState::disengaged};
   std::atomic<StationCause> station_cause_{StationCause::start};
   StationCause pending_station_cause_ = StationCause::start;  // what the next change is due to
+  int deadman_axis_ = -1;  // into axes_; -1: no dead-man input
+  unsigned deadman_bit_ = 0;
+  bool deadman_pressed_ = false;  // as read last cycle
+  std::atomic<InputState> deadman_{InputState::none};
   std::atomic<bool> shutdown_requested_{false};
   // Single-slot mailbox for retunes: free -> writing (a poster owns retune_params_) -> ready (the
   // cycle owns it) -> free.

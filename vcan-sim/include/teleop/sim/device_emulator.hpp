@@ -68,6 +68,17 @@ struct EmulatedAxis {
   DriveIdentity identity{};          // 0x1018
   DriveQuirks quirks{};              // how it departs from the textbook (none by default)
   SimResponseTime response{};           // SYNC to its TPDOs, on a timed MemoryBus (0: at once)
+  bool tpdo3 = false;                // TPDO3 (0x60FD digital inputs) on at power-on
+};
+
+// At plant time at_s, the drive of that axis sets (value true) or clears a bit of its 0x60FD:
+// a switch wired to the drive (sim.inputs).
+struct EmulatedInput {
+  double at_s = 0.0;
+  bool master = true;
+  int joint = 0;
+  unsigned bit = 0;  // 0..31
+  bool value = false;
 };
 
 struct EmulatedForceSensor {
@@ -89,6 +100,7 @@ struct EmulatorSetup {
   double period_s = 1e-3;            // control period: one plant step per period
   drivers::canopen::CobIds cob_ids{};
   std::int64_t sync_timeout_ns = 20'000'000;  // the drives' SYNC monitor while enabled; 0 = off
+  std::vector<EmulatedInput> inputs;  // applied in time order (stable), each once
 };
 
 struct EmulatorOptions {
@@ -185,6 +197,8 @@ class DeviceEmulator {
   // The periods that ended a whole period before now_ns without a SYNC.
   void catch_up(std::int64_t now_ns) noexcept;
   void sample(Axis& axis) noexcept;
+  // The sim.inputs events due by the plant's time.
+  void apply_inputs() noexcept;
   [[nodiscard]] bool all_in_operation() const noexcept;
 
   std::vector<drivers::CanBus*> buses_;
@@ -212,6 +226,14 @@ class DeviceEmulator {
   OperationTruth truth_{};
   double max_delivered_net_J_ = 0.0;
   bool both_sides_ = false;
+  struct InputEvent {
+    double at_s;
+    std::size_t axis;  // into axes_
+    std::uint32_t mask;
+    bool value;
+  };
+  std::vector<InputEvent> inputs_;  // in time order
+  std::size_t next_input_ = 0;
 };
 
 }  // namespace teleop::sim

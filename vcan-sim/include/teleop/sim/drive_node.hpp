@@ -99,13 +99,17 @@ struct DriveNodeOptions {
   std::uint16_t max_torque_per_mille = 0x7FFF;  // 0x6072 at power-on: the torque is clamped to it
   std::int64_t sdo_timeout_ns = 1'000'000'000;  // a segmented transfer silent this long: 0x05040000
   DriveQuirks quirks{};
+  // TPDO3 (0x60FD digital inputs) on at power-on: a drive set up to send its inputs. Off, it is
+  // disabled (0x1802:01 bit 31) until the master maps and enables it.
+  bool tpdo3 = false;
 };
 
 // Fault injection for tests and experiments. Changing a knob takes effect at the next event.
 struct DriveNodeFaults {
   bool boot_up = true;     // false: the next NMT reset leaves the node silent (never boots)
   bool heartbeat = true;   // false: the heartbeat producer stays silent
-  bool tpdos = true;       // false: no TPDO1/TPDO2 at SYNC
+  bool tpdos = true;       // false: no TPDO1/TPDO2/TPDO3 at SYNC
+  bool tpdo3 = true;       // false: no TPDO3 at SYNC (the inputs' frame lost, the others sent)
   std::uint16_t abort_sdo_index = 0;  // != 0: every SDO request to this index is aborted with...
   std::uint32_t abort_sdo_code = drivers::canopen::sdo_abort::general;  // ...this code
   bool fault_on_enable = false;  // enable operation → fault with EMCY 0x2310
@@ -155,7 +159,11 @@ class DriveNode {
   void on_sync(std::int64_t now_ns) noexcept;
   // Position actual (0x6064, counts) and velocity actual (0x606C) as sampled at this SYNC.
   void set_motion(std::int32_t position_counts, std::int32_t velocity) noexcept;
-  // TPDO1 (statusword, position) and TPDO2 (velocity, torque actual), in NMT operational only.
+  // The drive's digital inputs (0x60FD), as a switch wired to it sets them; sent in TPDO3.
+  void set_digital_inputs(std::uint32_t bits) noexcept { digital_inputs_ = bits; }
+  [[nodiscard]] std::uint32_t digital_inputs() const noexcept { return digital_inputs_; }
+  // TPDO1 (statusword, position), TPDO2 (velocity, torque actual) and TPDO3 (digital inputs),
+  // in NMT operational only.
   void send_tpdos() noexcept;
   // Timers: heartbeat producer, heartbeat consumer, SYNC monitor, RPDO deadline. Call at least
   // once per period.
@@ -208,8 +216,9 @@ class DriveNode {
   [[nodiscard]] std::size_t read_value(const OdEntry& entry, std::span<std::uint8_t> out) const noexcept;
 
  private:
-  // PDOs of the default mapping: RPDO1 (0x1400/0x1600), TPDO1 (0x1800/0x1A00), TPDO2 (0x1801/0x1A01).
-  enum PdoSlot : std::uint8_t { kRpdo1, kTpdo1, kTpdo2, kPdoSlots };
+  // PDOs of the default mapping: RPDO1 (0x1400/0x1600), TPDO1 (0x1800/0x1A00), TPDO2 (0x1801/0x1A01),
+  // TPDO3 (0x1802/0x1A02, digital inputs; off at power-on unless options.tpdo3).
+  enum PdoSlot : std::uint8_t { kRpdo1, kTpdo1, kTpdo2, kTpdo3, kPdoSlots };
   struct PdoObjects {
     std::uint32_t cob_id = 0;  // 0x1400/0x18xx:01, bit 31 = disabled
     std::uint8_t transmission_type = 1;
@@ -299,6 +308,7 @@ class DriveNode {
   std::int16_t latched_torque_ = 0;     // target torque as latched at the last SYNC
   std::uint32_t rated_torque_mnm_;      // 0x6076
   std::int32_t position_counts_ = 0;    // 0x6064
+  std::uint32_t digital_inputs_ = 0;    // 0x60FD
   std::int32_t velocity_ = 0;           // 0x606C
   std::uint8_t error_register_ = 0;     // 0x1001
   FaultCause fault_cause_ = FaultCause::none;

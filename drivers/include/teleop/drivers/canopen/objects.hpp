@@ -52,6 +52,7 @@ inline constexpr std::uint16_t target_torque = 0x6071;
 inline constexpr std::uint16_t max_torque = 0x6072;
 inline constexpr std::uint16_t rated_torque = 0x6076;
 inline constexpr std::uint16_t torque_actual = 0x6077;
+inline constexpr std::uint16_t digital_inputs = 0x60FD;  // u32, a bit per input (CiA 402: 16..31 vendor's)
 inline constexpr std::uint16_t supported_drive_modes = 0x6502;
 }  // namespace object
 

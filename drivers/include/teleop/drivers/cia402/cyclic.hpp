@@ -1,7 +1,8 @@
 #pragma once
 // The per-cycle part of a CiA 402 drive in cyclic synchronous torque mode, default mapping
 // (docs/design.md): RPDO1 = controlword u16 + target torque i16; TPDO1 = statusword u16 + position
-// actual i32; TPDO2 = velocity actual i32 + torque actual i16. Everything here is noexcept and
+// actual i32; TPDO2 = velocity actual i32 + torque actual i16; TPDO3 (only on a drive that carries
+// a configured input, issue 23) = digital inputs u32 (0x60FD). Everything here is noexcept and
 // allocation-free: it runs in the 1 kHz cycle.
 #include <cstdint>
 
@@ -15,10 +16,13 @@ struct DriveFeedback {
   std::int32_t position_counts = 0;
   std::int32_t velocity = 0;                // 0x606C units
   std::int16_t torque_per_mille = 0;        // 0x6077
+  std::uint32_t digital_inputs = 0;         // 0x60FD, as the last TPDO3 said
   bool status_fresh = false;                // TPDO1 arrived since begin_cycle()
   bool motion_fresh = false;                // TPDO2 arrived since begin_cycle()
+  bool inputs_fresh = false;                // TPDO3 arrived since begin_cycle()
   std::int64_t status_ns = 0;               // receive time of the last TPDO1
   std::int64_t motion_ns = 0;               // receive time of the last TPDO2
+  std::int64_t inputs_ns = 0;               // receive time of the last TPDO3
   bool ever_received = false;               // any TPDO1 since construction
 
   [[nodiscard]] bool fresh() const noexcept { return status_fresh && motion_fresh; }
@@ -29,14 +33,16 @@ enum class PdoFeed : std::uint8_t {
   not_for_us,  // another id
   status,      // TPDO1 decoded
   motion,      // TPDO2 decoded
+  inputs,      // TPDO3 decoded
   malformed,   // on a TPDO id of this drive but the wrong size or flags (counted, ignored)
 };
 
 struct DrivePdoCounters {
   std::uint64_t status_frames = 0;
   std::uint64_t motion_frames = 0;
+  std::uint64_t input_frames = 0;
   std::uint64_t malformed = 0;
-  std::uint64_t duplicates = 0;  // a second TPDO1/TPDO2 within one cycle (the newer one wins)
+  std::uint64_t duplicates = 0;  // a second TPDO1/2/3 within one cycle (the newer one wins)
 };
 
 class DrivePdo {
@@ -55,11 +61,13 @@ class DrivePdo {
   [[nodiscard]] const DrivePdoCounters& counters() const noexcept { return counters_; }
   [[nodiscard]] const canopen::PdoMapping& tpdo1() const noexcept { return tpdo1_; }
   [[nodiscard]] const canopen::PdoMapping& tpdo2() const noexcept { return tpdo2_; }
+  [[nodiscard]] const canopen::PdoMapping& tpdo3() const noexcept { return tpdo3_; }
   [[nodiscard]] const canopen::PdoMapping& rpdo1() const noexcept { return rpdo1_; }
 
  private:
   canopen::PdoMapping tpdo1_;
   canopen::PdoMapping tpdo2_;
+  canopen::PdoMapping tpdo3_;
   canopen::PdoMapping rpdo1_;
   DriveFeedback feedback_{};
   DrivePdoCounters counters_{};
@@ -69,6 +77,8 @@ class DrivePdo {
 [[nodiscard]] canopen::PdoMapping default_tpdo1(canopen::NodeId node,
                                                 const canopen::CobIds& ids = {}) noexcept;
 [[nodiscard]] canopen::PdoMapping default_tpdo2(canopen::NodeId node,
+                                                const canopen::CobIds& ids = {}) noexcept;
+[[nodiscard]] canopen::PdoMapping default_tpdo3(canopen::NodeId node,
                                                 const canopen::CobIds& ids = {}) noexcept;
 [[nodiscard]] canopen::PdoMapping default_rpdo1(canopen::NodeId node,
                                                 const canopen::CobIds& ids = {}) noexcept;

@@ -95,16 +95,16 @@ class DriveClient {
   [[nodiscard]] DrivePdo& cyclic() noexcept { return pdo_; }
   [[nodiscard]] const DrivePdo& cyclic() const noexcept { return pdo_; }
   // The COB-IDs on_frame() acts on (everything else is not_for_us): heartbeat, EMCY, SDO response,
-  // TPDO1, TPDO2, in that order. Taken from the codec's encoders and the PDO mappings the client
+  // TPDO1, TPDO2, TPDO3, in that order. Taken from the codec's encoders and the PDO mappings the client
   // decodes with, so a receiver can route frames here by id (the daemon's FeedbackCollector).
-  [[nodiscard]] std::array<std::uint16_t, 5> consumed_cob_ids() const noexcept {
+  [[nodiscard]] std::array<std::uint16_t, 6> consumed_cob_ids() const noexcept {
     const auto id = [](const CanFrame& frame) { return static_cast<std::uint16_t>(frame.id); };
     const canopen::NodeId n = config_.node;
     const canopen::CobIds& ids = config_.cob_ids;
     return {id(canopen::encode_heartbeat({n, canopen::NmtState::operational}, ids)),
             id(canopen::encode_emcy({n}, ids)),
             id(canopen::encode_sdo({canopen::SdoKind::download_response, n}, false, ids)),
-            pdo_.tpdo1().cob_id, pdo_.tpdo2().cob_id};
+            pdo_.tpdo1().cob_id, pdo_.tpdo2().cob_id, pdo_.tpdo3().cob_id};
   }
   // What the start-up read of the drive (check_device); valid once the configuration step began
   // its writes. describe_identity() formats it with its warnings for the log.

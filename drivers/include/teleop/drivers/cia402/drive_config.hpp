@@ -75,6 +75,9 @@ struct DriveConfig {
   // TPDO2 (velocity and torque actual) wanted. With write_pdo_mapping and false, the mapping step
   // disables it instead (0x1801:01 bit 31, the COB-ID's valid bit): a frame nobody reads is off the bus.
   bool tpdo2 = true;
+  // TPDO3 (0x60FD digital inputs) wanted: the drive carries a configured input (station.inputs).
+  // With write_pdo_mapping the mapping step writes it; false leaves TPDO3 as the drive has it.
+  bool tpdo3 = false;
   // RPDO1's event timer, 0x1400:05 (UNSIGNED16 ms). CiA 301: for an RPDO it is deadline
   // monitoring, so a drive that gets no RPDO1 for this long stops producing torque by itself
   // (a stall of the master is bounded in the drive). 0 = not written. A drive that aborts the
