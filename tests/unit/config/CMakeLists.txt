@@ -1,5 +1,5 @@
 teleop_add_test(test_config test_teleopd_config.cpp test_can_schedule_config.cpp test_bad_configs.cpp test_calibration_config.cpp test_drive_setup.cpp
-  test_network_config.cpp)
+  test_network_config.cpp test_station_inputs.cpp)
 target_link_libraries(test_config PRIVATE teleop::config)
 # The corpus and the examples are read from the source tree.
 target_compile_definitions(test_config PRIVATE

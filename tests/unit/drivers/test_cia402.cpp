@@ -688,5 +688,44 @@ TEST(Cia402Cyclic, FeedbackAndFreshness) {
   EXPECT_EQ(pdo.counters().duplicates, 1U);
 }
 
+// TPDO3 (0x380 + node): 0x60FD digital inputs, u32 little-endian; fresh in its own cycle only.
+TEST(Cia402Cyclic, Tpdo3CarriesTheDigitalInputsWithItsOwnFreshness) {
+  const canopen::PdoMapping t3 = default_tpdo3(3);
+  EXPECT_EQ(t3.cob_id, 0x383U);
+  ASSERT_EQ(t3.count, 1);
+  EXPECT_EQ(t3.entries[0].index, canopen::object::digital_inputs);
+  EXPECT_EQ(t3.entries[0].bits, 32);
+  DrivePdo pdo(3);
+  pdo.begin_cycle();
+  EXPECT_EQ(pdo.on_frame(frame(0x383, {0x00, 0x00, 0x01, 0x80}), 20), PdoFeed::inputs);
+  EXPECT_TRUE(pdo.feedback().inputs_fresh);
+  EXPECT_EQ(pdo.feedback().digital_inputs, 0x80010000U);  // bits 16 and 31
+  EXPECT_EQ(pdo.feedback().inputs_ns, 20);
+  EXPECT_FALSE(pdo.feedback().status_fresh) << "TPDO3 is not the status";
+  EXPECT_EQ(pdo.on_frame(frame(0x383, {0x00, 0x00, 0x01}), 21), PdoFeed::malformed);
+  EXPECT_EQ(pdo.feedback().digital_inputs, 0x80010000U);
+  EXPECT_EQ(pdo.counters().input_frames, 1U);
+  pdo.begin_cycle();
+  EXPECT_FALSE(pdo.feedback().inputs_fresh) << "last cycle's TPDO3 is stale";
+  EXPECT_EQ(DrivePdo(4).on_frame(frame(0x383, {0, 0, 0, 0}), 22), PdoFeed::not_for_us);
+}
+
+// The boot plan maps TPDO3 only when asked (a drive that carries an input) and with write_pdo_mapping.
+TEST(Cia402BootPlan, Tpdo3IsMappedOnlyOnADriveThatCarriesAnInput) {
+  for (const bool wanted : {false, true}) {
+    DriveConfig config;
+    config.node = 5;
+    config.write_pdo_mapping = true;
+    config.tpdo3 = wanted;
+    std::vector<std::uint32_t> entries;
+    for (const BootTransfer& t : make_boot_plan(config).transfers) {
+      if (t.index == canopen::object::tpdo_mapping_of(3) && t.subindex == 1) entries.push_back(t.value);
+    }
+    EXPECT_EQ(entries, wanted ? std::vector<std::uint32_t>{0x60FD0020U} : std::vector<std::uint32_t>{}) << wanted;
+    config.write_pdo_mapping = false;
+    for (const BootTransfer& t : make_boot_plan(config).transfers) EXPECT_NE(t.index, canopen::object::tpdo_mapping_of(3));
+  }
+}
+
 }  // namespace
 }  // namespace teleop::drivers::cia402

@@ -1032,5 +1032,54 @@ TEST(ForceSensorNode, SaturatesI16AndObeysNmt) {
   EXPECT_EQ(bytes_of(received.frame), sdo_bytes(0x80, 0x1000, 0, 0x06020000));
 }
 
+// 0x60FD (digital inputs): SDO-readable, mappable into TPDO3 (0x385 here), which is off at
+// power-on unless the drive was set up to send it (options.tpdo3).
+TEST(DriveNodePdo, DigitalInputsReadBySdoAndSentInTpdo3OnceEnabled) {
+  NodeBench bench;
+  bench.node().set_digital_inputs(0x00010004U);
+  const CanFrame read = bench.answer(drivers::canopen::encode_sdo(
+      {drivers::canopen::SdoKind::upload_request, kNode, 0x60FD, 0, 0, 0, 0}, true));
+  EXPECT_EQ(bytes_of(read), (Bytes{0x43, 0xFD, 0x60, 0x00, 0x04, 0x00, 0x01, 0x00}));
+  bench.make_operational();
+  const auto has_tpdo3 = [](const std::vector<CanFrame>& frames) {
+    for (const CanFrame& f : frames) {
+      if (f.id == 0x380U + kNode) return true;
+    }
+    return false;
+  };
+  EXPECT_FALSE(has_tpdo3(bench.command(0x06))) << "TPDO3 is off at power-on";
+  // The master's mapping step, as the boot plan writes it for TPDO3.
+  bench.nmt(NmtCommand::enter_pre_operational);
+  bench.sdo_write_ok(0x1802, 1, 0x80000385U, 4);
+  bench.sdo_write_ok(0x1A02, 0, 0, 1);
+  bench.sdo_write_ok(0x1A02, 1, 0x60FD0020U, 4);
+  bench.sdo_write_ok(0x1A02, 0, 1, 1);
+  bench.sdo_write_ok(0x1802, 2, 1, 1);
+  bench.sdo_write_ok(0x1802, 1, 0x385U, 4);
+  bench.nmt(NmtCommand::start);
+  const std::vector<CanFrame> frames = bench.command(0x06);
+  ASSERT_TRUE(has_tpdo3(frames));
+  for (const CanFrame& f : frames) {
+    if (f.id == 0x385U) {
+      EXPECT_EQ(bytes_of(f), (Bytes{0x04, 0x00, 0x01, 0x00}));
+    }
+  }
+  bench.node().faults().tpdo3 = false;  // the inputs' frame lost, the rest still sent
+  const std::vector<CanFrame> without = bench.command(0x06);
+  EXPECT_FALSE(has_tpdo3(without));
+  EXPECT_FALSE(without.empty());
+}
+
+TEST(DriveNodePdo, ADriveSetUpToSendItsInputsHasTpdo3OnAtPowerOn) {
+  DriveNodeOptions options = NodeBench::make_options();
+  options.tpdo3 = true;
+  NodeBench bench(options);
+  bench.make_operational();
+  bench.node().set_digital_inputs(1U << 16U);
+  bool sent = false;
+  for (const CanFrame& f : bench.command(0x06)) sent |= f.id == 0x385U && bytes_of(f) == Bytes{0x00, 0x00, 0x01, 0x00};
+  EXPECT_TRUE(sent);
+}
+
 }  // namespace
 }  // namespace teleop::sim
