@@ -171,3 +171,6 @@ telemetry:                 # off: no trace files
 #   transparency.position_scale: 0.5   # motion scaling: the slave tracks 0.5 · q_m (fixed while running)
 #   devices.force_sensor.max_tare: 0.5 # N: tares on, at the start and on `teleopctl tare`; with
 #                                      # tare_window_ms (200) and tare_max_velocity (0.01 m/s)
+#   station: {engage: input, inputs: {deadman: {axis: master 0, bit: 16}}}   # a switch on the
+#                                      # master drive's 0x60FD (TPDO3): pressed engages, released disengages
+#   sim.inputs: [{at_s: 1.0, axis: master 0, bit: 16, value: true}]   # the emulator presses it at 1 s
