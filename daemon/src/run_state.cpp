@@ -25,6 +25,17 @@ const char* to_string(InputState state) noexcept {
   return "unknown";
 }
 
+const char* engage_refusal(InputState state) noexcept {
+  switch (state) {
+    case InputState::none:
+    case InputState::pressed: return nullptr;
+    case InputState::released: return "engage refused: the dead-man input is released (press it: the station engages by itself)";
+    case InputState::lost:
+      return "engage refused: the dead-man input is lost (its drive's TPDO3 does not come) and counts as released";
+  }
+  return "engage refused: the dead-man input is in an unknown state";
+}
+
 const char* to_string(RunState state) noexcept {
   switch (state) {
     case RunState::starting: return "starting";

@@ -273,10 +273,7 @@ class DaemonControl final : public ControlApi {
   }
   CommandResult engage(bool engage) override {
     // With a dead-man input the input wins: no engage while it is released (docs/design.md).
-    if (const InputState deadman = teleop_.deadman(); engage && deadman != InputState::none && deadman != InputState::pressed) {
-      return {false, std::string("engage refused: the dead-man input is ") + to_string(deadman) +
-                         " (press it: the station engages by itself)"};
-    }
+    if (const char* refusal = engage_refusal(teleop_.deadman()); engage && refusal != nullptr) return {false, refusal};
     teleop_.request_engage(engage);
     return {true, engage ? "engage requested: the slave aligns to the master, then tracks"
                          : "disengage requested: the slave holds where it is, the master is free"};

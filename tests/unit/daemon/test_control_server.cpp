@@ -136,6 +136,28 @@ TEST(ControlProtocol, StatusJsonRoundTripsThroughTheClientParser) {
   EXPECT_DOUBLE_EQ(r.status->injected_slave, 0.75);
 }
 
+// The dead-man input in status: sent only when there is one, read back, shown by teleopctl; and
+// teleopctl engage refused while it is released or lost, with the reason.
+TEST(ControlProtocol, TheDeadmanInputInStatusAndTheEngageRefusal) {
+  StatusSnapshot s = example_status();
+  EXPECT_EQ(status_json(s).find("deadman"), std::string::npos) << "no input configured: no field";
+  s.deadman = InputState::released;
+  s.station = StationState::disengaged;
+  s.station_cause = StationCause::deadman_released;
+  const ControlResponse r = parse_response(status_json(s));
+  ASSERT_TRUE(r.status.has_value());
+  EXPECT_EQ(r.status->deadman, InputState::released);
+  EXPECT_EQ(r.status->station_cause, StationCause::deadman_released);
+  const std::string shown = render_status(*r.status);
+  EXPECT_NE(shown.find("disengaged (dead-man input released)"), std::string::npos) << shown;
+  EXPECT_NE(shown.find("dead-man input:    released"), std::string::npos) << shown;
+  EXPECT_STREQ(engage_refusal(InputState::released),
+               "engage refused: the dead-man input is released (press it: the station engages by itself)");
+  EXPECT_NE(std::string(engage_refusal(InputState::lost)).find("lost"), std::string::npos);
+  EXPECT_EQ(engage_refusal(InputState::pressed), nullptr);
+  EXPECT_EQ(engage_refusal(InputState::none), nullptr);
+}
+
 TEST(ControlProtocol, Dispatch) {
   FakeApi api;
   EXPECT_EQ(handle_request(api, "stop"), "{\"ok\":true,\"message\":\"safe stop requested\"}");

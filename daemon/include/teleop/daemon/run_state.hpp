@@ -24,5 +24,8 @@ inline constexpr StationCause kStationCauses[] = {StationCause::start,          
 // released, or lost (its TPDO3 did not come this cycle: counted as released).
 enum class InputState : std::uint8_t { none, pressed, released, lost };
 [[nodiscard]] const char* to_string(InputState state) noexcept;
+// Why teleopctl engage is refused with the dead-man input in `state` (the input wins), or null
+// when it may engage (pressed, or no input configured).
+[[nodiscard]] const char* engage_refusal(InputState state) noexcept;
 
 }  // namespace teleop::daemon
