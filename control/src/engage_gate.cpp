@@ -13,6 +13,7 @@ const char* to_string(StationState s) noexcept {
     case StationState::disengaged: return "disengaged";
     case StationState::aligning: return "aligning";
     case StationState::engaged: return "engaged";
+    case StationState::clutched: return "clutched";
   }
   return "?";
 }
@@ -29,6 +30,8 @@ EngageGate::EngageGate(int joints, const AlignSettings& settings) : joints_(join
   settings.validate();
   reference_.setZero(joints);
   reference_velocity_.setZero(joints);
+  offset_.setZero(joints);
+  goal_.setZero(joints);
   max_lead_.setConstant(joints, std::numeric_limits<double>::infinity());
 }
 
@@ -47,13 +50,12 @@ void EngageGate::hold_at(const JointVector& slave_position) noexcept {
   reference_velocity_.setZero();
 }
 
-bool EngageGate::align_step(const JointVector& master_position, const JointVector& slave_position,
-                            double dt) noexcept {
+bool EngageGate::align_step(const JointVector& goal, const JointVector& slave_position, double dt) noexcept {
   const double v_max = settings_.max_velocity;
   const double a_max = settings_.max_acceleration;
   bool within = true;
   for (int j = 0; j < joints_; ++j) {
-    const double offset = master_position[j] - reference_[j];
+    const double offset = goal[j] - reference_[j];
     // The fastest speed from which the reference can still stop at the master, sqrt(2 a |e|), and
     // before it leads the slave by more than max_lead_.
     const double ahead = std::copysign(1.0, offset) * (reference_[j] - slave_position[j]);
@@ -66,29 +68,48 @@ bool EngageGate::align_step(const JointVector& master_position, const JointVecto
     // Never past the master within a step.
     if (std::abs(move) > std::abs(offset) && move * offset > 0.0) move = offset;
     reference_[j] += move;
-    within = within && std::abs(master_position[j] - reference_[j]) <= settings_.tolerance;
+    within = within && std::abs(goal[j] - reference_[j]) <= settings_.tolerance;
   }
   return within;
 }
 
-const JointVector& EngageGate::step(const JointVector& master_position, const JointVector& slave_position,
-                                    double dt) noexcept {
+const JointVector& EngageGate::step(const JointVector& target, const JointVector& slave_position, double dt) noexcept {
   if (!started_) {
     hold_at(slave_position);
+    offset_.setZero();
     started_ = true;
     if (start_together_ && wanted_) state_ = StationState::engaged;
     start_together_ = false;
   }
   if (!wanted_) {
-    if (state_ != StationState::disengaged) hold_at(slave_position);  // the hold spring starts relaxed
+    clutch_ = false;
+    if (state_ != StationState::disengaged) {
+      hold_at(slave_position);  // the hold spring starts relaxed
+      offset_.setZero();        // an engage aligns to the master's target again
+    }
     return reference_;
   }
+  if (clutch_) {
+    // Held like disengaged, from where the slave is now. Disengaged with the clutch held (an input
+    // held through a start) stays disengaged until it is let go.
+    if (state_ == StationState::aligning || state_ == StationState::engaged) {
+      hold_at(slave_position);
+      state_ = StationState::clutched;
+    }
+    return reference_;
+  }
+  if (state_ == StationState::clutched) {
+    // Re-base: the offset that puts the target where the reference holds, so nothing steps.
+    offset_ = reference_ - target;
+    state_ = StationState::aligning;
+  }
   if (state_ == StationState::disengaged) state_ = StationState::aligning;  // from the hold point, at rest
-  if (state_ == StationState::aligning && align_step(master_position, slave_position, dt)) {
+  goal_ = target + offset_;
+  if (state_ == StationState::aligning && align_step(goal_, slave_position, dt)) {
     state_ = StationState::engaged;
     reference_velocity_.setZero();
   }
-  if (state_ == StationState::engaged) reference_ = master_position;
+  if (state_ == StationState::engaged) reference_ = goal_;
   return reference_;
 }
 

@@ -237,7 +237,8 @@ namespace {
 
 // An older daemon sends no station: it tracks from the start.
 StationState parse_station(std::string_view name) noexcept {
-  for (const StationState s : {StationState::disengaged, StationState::aligning, StationState::engaged}) {
+  for (const StationState s :
+       {StationState::disengaged, StationState::aligning, StationState::engaged, StationState::clutched}) {
     if (name == to_string(s)) return s;
   }
   return StationState::engaged;

@@ -96,7 +96,8 @@ std::vector<gid_t> peer_groups(int fd, uid_t uid, gid_t gid) {
   return groups;
 }
 
-constexpr std::string_view kCommands = "status, stop, enable, engage, disengage, tare, set KEY VALUE, tunables or subscribe";
+constexpr std::string_view kCommands =
+    "status, stop, enable, engage, disengage, clutch on|off, tare, set KEY VALUE, tunables or subscribe";
 
 // Best effort, for a client being dropped: one non-blocking send, whatever fits.
 void send_once(int fd, std::string_view data) {
@@ -119,6 +120,10 @@ std::string handle_request(ControlApi& api, std::string_view line) noexcept {
     if (command == "engage" || command == "disengage") {
       if (!rest.empty()) return error_json(std::string(command) + " takes no arguments");
       return result_json(api.engage(command == "engage"));
+    }
+    if (command == "clutch") {
+      if (rest != "on" && rest != "off") return error_json("usage: clutch on|off");
+      return result_json(api.clutch(rest == "on"));
     }
     if (command == "status" || command == "stop" || command == "enable" || command == "tunables" ||
         command == "subscribe") {

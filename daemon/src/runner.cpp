@@ -275,6 +275,12 @@ class DaemonControl final : public ControlApi {
     return {true, engage ? "engage requested: the slave aligns to the master, then tracks"
                          : "disengage requested: the slave holds where it is, the master is free"};
   }
+  CommandResult clutch(bool clutch) override {
+    if (std::string why = teleop_.clutch_refusal(clutch); !why.empty()) return {false, why};
+    teleop_.request_clutch(clutch);
+    return {true, clutch ? "clutch on: the slave holds where it is, the master is free"
+                         : "clutch off: the slave goes on from where it holds, at the master's new offset"};
+  }
   CommandResult set(const std::string& key, const std::string& value) override {
     std::lock_guard lock(mutex_);
     try {

@@ -32,6 +32,8 @@ constexpr const char* kUsage =
     "  enable            leave safe stop: drives back to operation enabled\n"
     "  engage            align the slave to the master, then track\n"
     "  disengage         hold the slave where it is, leave the master free\n"
+    "  clutch on|off     on: hold the slave, free the master (while engaged); off: the\n"
+    "                    slave goes on from where it holds, at the master's new offset\n"
     "  tare              zero the force sensor: its mean over a standstill window is\n"
     "                    subtracted; waits for the result (refused: exit 1)\n"
     "  set KEY VALUE     change a tunable parameter\n"
@@ -233,6 +235,8 @@ int main(int argc, char** argv) {
   if (cmd == "status" || cmd == "stop" || cmd == "enable" || cmd == "engage" || cmd == "disengage" ||
       cmd == "tunables") {
     if (words.size() != 1) return usage_error(cmd + " takes no arguments");
+  } else if (cmd == "clutch") {
+    if (words.size() != 2 || (words[1] != "on" && words[1] != "off")) return usage_error("clutch needs on or off");
   } else if (cmd == "set") {
     if (words.size() != 3) return usage_error("set needs KEY and VALUE");
   } else {

@@ -275,7 +275,7 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   send_torques(now, /*zero=*/false);
   active_->after_send();
   if (!waiting_for_peer_) {
-    count_running_cycle(step.tracking);
+    count_running_cycle(step.tracking, step.facts.slave_reference);
     if (tare_) tare_step(step.facts.slave_velocity, feedback_.force_held_cycles() == 0);
   }
   update_station();
@@ -334,7 +334,7 @@ void Teleoperation::update_station() noexcept {
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
 // against the slave's measured force, the master's position against the slave's (with a role,
 // the other side's as its peer last reported it, delayed).
-void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
+void Teleoperation::count_running_cycle(Tracking tracking, std::span<const double> slave_reference) noexcept {
   ++totals_.running_cycles;
   if (active_->station_state() == StationState::engaged) ++totals_.engaged_cycles;
   if (tracking == Tracking::none) return;
@@ -342,9 +342,12 @@ void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
     totals_.force_error_sq += force_error * force_error;
   }
-  // Against the reference the slave tracks: the master's position times transparency.position_scale.
-  const double position_error =
-      params_.controller.gains.position_scale[0] * measurements_.master_position[0] - measurements_.slave_position[0];
+  // Against the reference the slave tracks: the master's position times transparency.position_scale,
+  // plus the clutch's offset once engaged (the station's reference then).
+  const bool engaged = active_->station_state() == StationState::engaged && !slave_reference.empty();
+  const double target = engaged ? slave_reference[0]
+                                : params_.controller.gains.position_scale[0] * measurements_.master_position[0];
+  const double position_error = target - measurements_.slave_position[0];
   totals_.position_error_sq += position_error * position_error;
 }
 
@@ -404,6 +407,10 @@ void Teleoperation::cycle(std::int64_t scheduled_ns, std::uint16_t overrun_perio
   }
   if (const std::int8_t e = engage_request_.exchange(-1, std::memory_order_acq_rel); e >= 0) {
     active_->request_engage(e == 1);
+    pending_station_cause_ = StationCause::command;
+  }
+  if (const std::int8_t c = clutch_request_.exchange(-1, std::memory_order_acq_rel); c >= 0) {
+    active_->request_clutch(c == 1);
     pending_station_cause_ = StationCause::command;
   }
   // Enable waits while a drive is still on its way down (it would refuse the new sequence).

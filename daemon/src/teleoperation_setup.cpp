@@ -125,4 +125,18 @@ void Teleoperation::set_calibration(std::vector<control::CalibrationController*>
   active_ = calibration_.get();
 }
 
+std::string Teleoperation::clutch_refusal(bool clutch) const {
+  if (calibration_) return "clutch: teleopd calibrate has no operator's station";
+  if (!has_clutch()) {
+    return "clutch: one teleopd only for now (with role master or slave the clutch would have to reach the "
+           "slave's PC, and the peer link does not carry it); use disengage and engage";
+  }
+  const StationState s = station();
+  if (clutch && s != StationState::aligning && s != StationState::engaged && s != StationState::clutched) {
+    return std::string("clutch on: the station is ") + to_string(s) +
+           " (the clutch acts while aligning or engaged: teleopctl engage first)";
+  }
+  return {};
+}
+
 }  // namespace teleop::daemon

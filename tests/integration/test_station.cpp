@@ -3,7 +3,8 @@
 // not an estimate) never exceeds the align bound, the master feels no transparency force before
 // the station is aligned, and the plant gains no energy (sim::EnergyAudit). The same after a safe
 // stop and enable with role master and role slave, the master moved in the meantime: the slave is
-// not pulled to where the master went.
+// not pulled to where the master went. The clutch (indexing), ten times while the user moves the
+// master: the slave never jumps and tracks at each new offset.
 #include <gtest/gtest.h>
 
 #include <array>
@@ -207,6 +208,10 @@ TEST(Station, EngagedLateTheSlaveAlignsAtTheBoundThenTracks) {
   // Disengaged, the slave holds where it started (a passive hold, against the wall's 1 N).
   EXPECT_NEAR(s.emulator->plant().slave_position()[0], kSlaveStart, 0.011);
   EXPECT_GT(std::abs(s.teleop->controller().output().slave_torque[0]), 0.5) << "the hold pushes against the wall";
+  // The clutch acts while aligning or engaged: teleopctl clutch on is refused, and says why.
+  EXPECT_NE(s.teleop->clutch_refusal(true).find("the station is disengaged"), std::string::npos)
+      << s.teleop->clutch_refusal(true);
+  EXPECT_EQ(s.teleop->clutch_refusal(false), "");
   s.teleop->request_engage(true);
   run(2);
   EXPECT_EQ(s.teleop->station(), StationState::aligning);
@@ -317,7 +322,13 @@ TEST(Station, TwoPcReEnableAlignsAgainInsteadOfPulling) {
     run(1);
   }
   ASSERT_EQ(slave.teleop->station(), StationState::engaged) << slave.teleop->stop_message();
+  // The clutch is one teleopd's for now: refused on either side, and the request does nothing.
+  for (Station* side : {&master, &slave}) {
+    EXPECT_NE(side->teleop->clutch_refusal(false).find("one teleopd only"), std::string::npos);
+    side->teleop->request_clutch(true);
+  }
   run(2000);
+  EXPECT_EQ(slave.teleop->station(), StationState::engaged);
   ASSERT_TRUE(slave.running() && master.running()) << slave.teleop->stop_message() << master.teleop->stop_message();
   master.teleop->request_safe_stop(StopCause::operator_stop);
   slave.teleop->request_safe_stop(StopCause::operator_stop);
@@ -340,6 +351,186 @@ TEST(Station, TwoPcReEnableAlignsAgainInsteadOfPulling) {
   // Each side's plant gains nothing beyond what its tank got from the peer (the audit is net of it).
   EXPECT_LE(slave.audit->max_energy_created_J(), slave.created_bound());
   EXPECT_LE(master.audit->max_energy_created_J(), master.created_bound());
+}
+
+// The clutch (indexing): one teleopd, reference.mode relative, position_scale 0.5, the master
+// moved by the emulated user (0.25 sin t m), the align bound lifted (100 m/s) so that only the
+// re-base keeps the slave from jumping at a release. Clutched for 1 s around each of the master's
+// zero crossings (its fastest, 0.25 m/s), from t = π − 0.5 s, every π s: the master moves 0.24 m
+// while clutched, back and forth, so the offset goes 0 → 0.12 → 0 → ... m and the slave stays clear
+// of the wall (at −0.2 m) and the joint limits.
+constexpr double kClutchScale = 0.5;
+constexpr double kUserSpeed = 0.25;  // m/s: sim.user's amplitude times omega, paper-sim's
+constexpr int kFirstEngagedCycles = 2642, kEngagedCycles = 2142, kClutchedCycles = 1000;
+
+std::string clutch_station_text() {
+  std::string text = paper_text();
+  replace(text, "  force_scale: 1 ", "  force_scale: 1\n  position_scale: " + std::to_string(kClutchScale) + " ");
+  replace(text, "align: {max_velocity: 0.05, max_acceleration: 0.5,", "align: {max_velocity: 100, max_acceleration: 10000,");
+  return text;
+}
+
+struct ClutchRun {
+  double max_speed = 0.0, max_acceleration = 0.0, min_tank = 1e9;
+  // |slave − (scale·master + offset)| from 0.2 s after the start (offset 0; the tank's first
+  // joules set the pace there) and after each release.
+  double first_tracking_error = 0.0, max_tracking_error = 0.0;
+  double min_offset_change = 1e9;  // between successive releases
+  int releases = 0;
+};
+
+// `release` lets the clutch go at the end of each clutched stretch; the positive control passes its
+// stand-in. Speed and acceleration are the plant's, over every cycle after the first second.
+template <typename Release>
+ClutchRun run_clutch_cycles(Station& s, VirtualClock& clock, int cycles, Release release) {
+  ClutchRun out;
+  double last_velocity = 0.0, offset = 0.0;
+  int counted = 0;
+  auto run = [&](int n, double* tracking_error) {
+    for (int i = 0; i < n; ++i) {
+      s.cycle(clock.now);
+      clock.now += kPeriod;
+      const auto& plant = s.emulator->plant();
+      const double v = plant.slave_velocity()[0];
+      if (++counted > 1000) {
+        out.max_speed = std::max(out.max_speed, std::abs(v));
+        out.max_acceleration = std::max(out.max_acceleration, std::abs(v - last_velocity) / 1e-3);
+      }
+      last_velocity = v;
+      out.min_tank = std::min(out.min_tank, s.teleop->energy().tank);
+      if (tracking_error != nullptr && i >= 200) {
+        const double wanted = kClutchScale * plant.master_position()[0] + offset;
+        *tracking_error = std::max(*tracking_error, std::abs(plant.slave_position()[0] - wanted));
+      }
+    }
+  };
+  run(kFirstEngagedCycles, &out.first_tracking_error);  // engaged at start (sides that start together)
+  for (int c = 0; c < cycles; ++c) {
+    s.teleop->request_clutch(true);
+    run(kClutchedCycles, nullptr);
+    // The offset the re-base should take, from the plant: where the slave holds, less the scaled master.
+    const auto& plant = s.emulator->plant();
+    const double next = plant.slave_position()[0] - kClutchScale * plant.master_position()[0];
+    out.min_offset_change = std::min(out.min_offset_change, std::abs(next - offset));
+    offset = next;
+    release(s);
+    ++out.releases;
+    run(kEngagedCycles, &out.max_tracking_error);
+  }
+  return out;
+}
+
+// Done when (issue 23, "Clutch"): ten clutch cycles while the master moves. The slave never jumps:
+// its speed stays within 1.3 times the scaled user's 0.125 m/s, its acceleration within 25 m/s²
+// (stopping at a clutch from 0.125 m/s takes (k_ds + b_v)·v/m = 12·0.125/0.1 = 15 m/s², and the
+// encoder noise in the damping adds); the tank never goes below 0, the plant gains no energy, and
+// after each release the slave tracks the master at the new offset within 2 cm (the PD's lag at
+// 0.125 m/s: ((k_ds + b_v)·v + b_c)/k_ps = 16 mm).
+constexpr double kClutchSpeedBound = 1.3 * kClutchScale * kUserSpeed;
+constexpr double kClutchAccelerationBound = 25.0;
+
+TEST(Station, TenClutchCyclesWhileTheMasterMovesNeverJumpTheSlave) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, clutch_station_text());
+  int clutched = 0;
+  const ClutchRun r = run_clutch_cycles(s, clock, 10, [&](Station& st) {
+    clutched += st.teleop->station() == StationState::clutched ? 1 : 0;
+    st.teleop->request_clutch(false);
+  });
+  ASSERT_TRUE(s.running()) << s.teleop->stop_message();
+  EXPECT_EQ(clutched, 10) << "each clutch on made the station clutched";
+  EXPECT_EQ(s.teleop->station(), StationState::engaged);
+  std::printf("clutch: %d releases, slave speed max %.4f m/s (bound %.4f), acceleration max %.2f m/s^2 (bound %.1f), "
+              "tank min %.4f J, tracking error max %.4f m (before the first clutch %.4f m), offset change min %.4f m, "
+              "energy created %.3g J (bound %.3g)\n",
+              r.releases, r.max_speed, kClutchSpeedBound, r.max_acceleration, kClutchAccelerationBound, r.min_tank,
+              r.max_tracking_error, r.first_tracking_error, r.min_offset_change, s.audit->max_energy_created_J(),
+              s.created_bound());
+  EXPECT_LE(r.max_speed, kClutchSpeedBound) << "the slave jumped";
+  EXPECT_LE(r.max_acceleration, kClutchAccelerationBound) << "the slave jumped";
+  EXPECT_GE(r.min_tank, 0.0);
+  EXPECT_LE(s.audit->max_energy_created_J(), s.created_bound()) << "the plant gained energy";
+  EXPECT_GT(r.min_offset_change, 0.1) << "the master did not move while clutched: the test shows nothing";
+  EXPECT_LE(r.max_tracking_error, 0.02) << "the slave does not track at the re-based offset";
+}
+
+// Positive control: the same run, but the first release aligns the slave back to the offset from
+// before (0: a disengage and an engage, with the align bound lifted as above), which is what a
+// release without the re-base does. The slave jumps past both bounds.
+TEST(Station, PositiveControlAReleaseWithoutTheReBaseJumpsTheSlave) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, clutch_station_text());
+  const ClutchRun r = run_clutch_cycles(s, clock, 1, [&](Station& st) {
+    st.teleop->request_engage(false);
+    st.cycle(clock.now);
+    clock.now += kPeriod;
+    st.teleop->request_engage(true);
+  });
+  std::printf("without the re-base: slave speed max %.4f m/s, acceleration max %.2f m/s^2, tracking error %.4f m\n",
+              r.max_speed, r.max_acceleration, r.max_tracking_error);
+  EXPECT_GT(r.max_speed, kClutchSpeedBound);
+  EXPECT_GT(r.max_acceleration, kClutchAccelerationBound);
+}
+
+// Clutched, the master feels no transparency force (the modulated damper is off here, so its
+// command is exactly 0) and the slave holds where it was clutched while the user moves the master.
+TEST(Station, ClutchedTheMasterIsFreeAndTheSlaveHolds) {
+  VirtualClock clock;
+  std::string text = clutch_station_text();
+  replace(text, "    alpha: 100", "    alpha: 0");
+  replace(text, "    initial_energy: 0.01", "    initial_energy: 0.1");
+  Station s(config::Role::local, clock, text);
+  auto run = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      s.cycle(clock.now);
+      clock.now += kPeriod;
+    }
+  };
+  run(1500);
+  ASSERT_EQ(s.teleop->station(), StationState::engaged) << s.teleop->stop_message();
+  EXPECT_EQ(s.max_master_torque_not_engaged, 0.0);
+  s.teleop->request_clutch(true);
+  run(1);
+  EXPECT_EQ(s.teleop->station(), StationState::clutched);
+  EXPECT_EQ(s.teleop->station_cause(), StationCause::command);
+  const double held = s.emulator->plant().slave_position()[0];
+  const double master_at = s.emulator->plant().master_position()[0];
+  double drift = 0.0, master_moved = 0.0;
+  for (int i = 0; i < 1000; ++i) {
+    run(1);
+    drift = std::max(drift, std::abs(s.emulator->plant().slave_position()[0] - held));
+    master_moved = std::max(master_moved, std::abs(s.emulator->plant().master_position()[0] - master_at));
+  }
+  std::printf("clutched: slave drift %.4f m while the master moved %.4f m\n", drift, master_moved);
+  EXPECT_GT(master_moved, 0.05);
+  EXPECT_EQ(s.max_master_torque_not_engaged, 0.0) << "the master felt a force while clutched";
+  EXPECT_LT(drift, 0.005) << "the slave was not held while clutched";
+  s.teleop->request_clutch(false);
+  run(1);
+  EXPECT_EQ(s.teleop->station(), StationState::engaged);
+  EXPECT_TRUE(s.running()) << s.teleop->stop_message();
+}
+
+// The clutch's changes allocate nothing in the cycle.
+TEST(Station, TheCycleAllocatesNothingThroughClutchCycles) {
+  VirtualClock clock;
+  Station s(config::Role::local, clock, clutch_station_text());
+  auto run = [&](int cycles) {
+    for (int i = 0; i < cycles; ++i) {
+      s.cycle(clock.now);
+      clock.now += kPeriod;
+    }
+  };
+  run(1000);
+  testing::AllocationScope scope;
+  for (int c = 0; c < 3; ++c) {
+    s.teleop->request_clutch(true);
+    run(300);
+    s.teleop->request_clutch(false);
+    run(300);
+  }
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(s.teleop->station(), StationState::engaged);
 }
 
 }  // namespace

@@ -103,6 +103,90 @@ TEST(EngageGate, TheReferenceWaitsForASlaveThatLags) {
   EXPECT_GT(r, 0.9 * lead);
 }
 
+// Indexing: clutched, the reference holds at the slave however the master moves; let go, it goes
+// on from the hold point (no step) and follows the master's moves with the re-based offset.
+TEST(EngageGate, TheClutchHoldsThenReBasesTheOffsetWithoutAStep) {
+  EngageGate gate(1, settings());
+  JointVector target = JointVector::Zero(1), slave = JointVector::Zero(1);
+  (void)gate.step(target, slave, kDt);
+  ASSERT_TRUE(gate.engaged());
+  target[0] = 0.1;
+  EXPECT_EQ(gate.step(target, slave, kDt)[0], 0.1);
+  slave[0] = 0.098;  // a slave that lags a little
+  gate.request_clutch(true);
+  EXPECT_EQ(gate.step(target, slave, kDt)[0], 0.098) << "clutched: held where the slave is";
+  EXPECT_EQ(gate.state(), StationState::clutched);
+  EXPECT_FALSE(gate.engaged()) << "clutched, the master feels nothing";
+  for (int k = 0; k < 100; ++k) {
+    target[0] = 0.1 - 0.002 * k;  // the operator moves the master back by 0.2 m
+    EXPECT_EQ(gate.step(target, slave, kDt)[0], 0.098) << "the hold point stays, step " << k;
+  }
+  gate.request_clutch(false);
+  EXPECT_NEAR(gate.step(target, slave, kDt)[0], 0.098, 1e-15) << "released: no step (but rounding)";
+  EXPECT_EQ(gate.state(), StationState::engaged) << "nothing left to align";
+  EXPECT_NEAR(gate.offset()[0], 0.098 - target[0], 1e-15);
+  const double at_release = target[0];
+  target[0] += 0.05;
+  EXPECT_NEAR(gate.step(target, slave, kDt)[0], 0.098 + 0.05, 1e-15) << "tracks with the new offset";
+  // A second cycle adds to the offset: the reference again starts from its hold point.
+  gate.request_clutch(true);
+  slave[0] = 0.15;
+  (void)gate.step(target, slave, kDt);
+  target[0] = at_release - 0.1;
+  gate.request_clutch(false);
+  EXPECT_NEAR(gate.step(target, slave, kDt)[0], 0.15, 1e-15);
+  EXPECT_NEAR(gate.offset()[0], 0.15 - target[0], 1e-15);
+}
+
+TEST(EngageGate, TheClutchWhileAligningHoldsAndReleasedItTracksFromThere) {
+  EngageGate gate(1, settings());
+  JointVector target = JointVector::Constant(1, 0.2), slave = JointVector::Zero(1);
+  gate.request(false);
+  (void)gate.step(target, slave, kDt);
+  gate.request(true);
+  for (int k = 0; k < 300; ++k) slave[0] = gate.step(target, slave, kDt)[0];
+  ASSERT_EQ(gate.state(), StationState::aligning);
+  gate.request_clutch(true);
+  const double held = slave[0];
+  EXPECT_EQ(gate.step(target, slave, kDt)[0], held);
+  EXPECT_EQ(gate.state(), StationState::clutched);
+  gate.request_clutch(false);
+  EXPECT_NEAR(gate.step(target, slave, kDt)[0], held, 1e-15) << "the re-base leaves nothing to align";
+  EXPECT_EQ(gate.state(), StationState::engaged);
+}
+
+// The clutch acts only on a station that is aligning or engaged; a disengage lets it go and drops
+// the offset (an engage aligns to the master's target again), as a restart does.
+TEST(EngageGate, DisengageAndRestartLetTheClutchGoAndDropTheOffset) {
+  EngageGate gate(1, settings());
+  JointVector target = JointVector::Zero(1), slave = JointVector::Zero(1);
+  gate.request(false);
+  (void)gate.step(target, slave, kDt);
+  gate.request_clutch(true);  // held (an input) before the engage
+  gate.request(true);
+  (void)gate.step(target, slave, kDt);
+  EXPECT_EQ(gate.state(), StationState::disengaged) << "engaged with the clutch held: it waits for the release";
+  gate.request_clutch(false);
+  (void)gate.step(target, slave, kDt);
+  ASSERT_TRUE(gate.engaged());
+  gate.request_clutch(true);
+  (void)gate.step(target, slave, kDt);
+  target[0] = 0.3;
+  gate.request_clutch(false);
+  (void)gate.step(target, slave, kDt);
+  ASSERT_NEAR(gate.offset()[0], -0.3, 1e-15);
+  gate.request(false);
+  (void)gate.step(target, slave, kDt);
+  EXPECT_FALSE(gate.clutch_requested());
+  EXPECT_EQ(gate.offset()[0], 0.0) << "a disengage drops the offset";
+  gate.request(true);
+  (void)gate.step(target, slave, kDt);
+  EXPECT_EQ(gate.state(), StationState::aligning) << "an engage aligns to the target again";
+  gate.request_clutch(true);
+  gate.restart();
+  EXPECT_FALSE(gate.clutch_requested()) << "a restart lets the clutch go";
+}
+
 TEST(EngageGate, RefusesSettingsOutsideTheirRange) {
   AlignSettings s = settings();
   s.max_velocity = 0.0;

@@ -54,6 +54,11 @@ class FakeApi : public ControlApi {
     engage_requests += engage ? "+" : "-";
     return {true, engage ? "engaging" : "disengaging"};
   }
+  CommandResult clutch(bool clutch) override {
+    std::lock_guard lock(mutex);
+    clutch_requests += clutch ? "+" : "-";
+    return {true, clutch ? "clutched" : "released"};
+  }
   CommandResult set(const std::string& key, const std::string& value) override {
     std::lock_guard lock(mutex);
     last_key = key;
@@ -73,6 +78,7 @@ class FakeApi : public ControlApi {
   int status_calls = 0, stop_calls = 0, enable_calls = 0;
   bool refuse_enable = false;
   std::string engage_requests;  // + per engage, - per disengage, in order
+  std::string clutch_requests;  // + per clutch on, - per clutch off
   std::string last_key, last_value;
   std::chrono::steady_clock::time_point last_stop;
 };
@@ -151,6 +157,11 @@ TEST(ControlProtocol, Dispatch) {
   EXPECT_EQ(handle_request(api, "disengage"), "{\"ok\":true,\"message\":\"disengaging\"}");
   EXPECT_EQ(handle_request(api, "engage now"), "{\"ok\":false,\"error\":\"engage takes no arguments\"}");
   EXPECT_EQ(api.engage_requests, "+-");
+  EXPECT_EQ(handle_request(api, "clutch on"), "{\"ok\":true,\"message\":\"clutched\"}");
+  EXPECT_EQ(handle_request(api, "clutch  off "), "{\"ok\":true,\"message\":\"released\"}");
+  EXPECT_EQ(handle_request(api, "clutch"), "{\"ok\":false,\"error\":\"usage: clutch on|off\"}");
+  EXPECT_EQ(handle_request(api, "clutch maybe"), "{\"ok\":false,\"error\":\"usage: clutch on|off\"}");
+  EXPECT_EQ(api.clutch_requests, "+-");
   api.refuse_enable = true;
   EXPECT_EQ(handle_request(api, "enable"),
             "{\"ok\":false,\"error\":\"drive master/0 in fault: clear it first\"}");
@@ -160,10 +171,10 @@ TEST(ControlProtocol, MalformedRequests) {
   FakeApi api;
   EXPECT_EQ(handle_request(api, ""),
             "{\"ok\":false,\"error\":\"empty request (expected status, stop, enable, engage, "
-            "disengage, tare, set KEY VALUE, tunables or subscribe)\"}");
+            "disengage, clutch on|off, tare, set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "launch rockets"),
             "{\"ok\":false,\"error\":\"unknown command 'launch' (expected status, stop, enable, "
-            "engage, disengage, tare, set KEY VALUE, tunables or subscribe)\"}");
+            "engage, disengage, clutch on|off, tare, set KEY VALUE, tunables or subscribe)\"}");
   EXPECT_EQ(handle_request(api, "set damping"),
             "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
   EXPECT_EQ(handle_request(api, "set"), "{\"ok\":false,\"error\":\"usage: set KEY VALUE\"}");
@@ -237,7 +248,7 @@ TEST_F(ControlServerTest, RoundTrip) {
             "{\"ok\":true,\"message\":\"damping = 3\"}");
   EXPECT_EQ(send_request(options.socket_path, "bogus"),
             "{\"ok\":false,\"error\":\"unknown command 'bogus' (expected status, stop, enable, "
-            "engage, disengage, tare, set KEY VALUE, tunables or subscribe)\"}");
+            "engage, disengage, clutch on|off, tare, set KEY VALUE, tunables or subscribe)\"}");
   {
     std::lock_guard lock(api.mutex);
     EXPECT_EQ(api.stop_calls, 1);

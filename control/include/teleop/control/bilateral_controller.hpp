@@ -236,6 +236,9 @@ class BilateralController {
   void restart() noexcept;
   // The operator's engage request (engage_gate.hpp); real-time safe.
   void request_engage(bool engage) noexcept { gate_.request(engage); }
+  // The operator's clutch (engage_gate.hpp): held, the slave holds and the master is free; let go,
+  // the offset is re-based. Real-time safe.
+  void request_clutch(bool clutch) noexcept { gate_.request_clutch(clutch); }
   // After restart(): both sides start together (engage_gate.hpp); real-time safe.
   void start_together() noexcept { gate_.start_together(); }
   [[nodiscard]] StationState station_state() const noexcept { return gate_.state(); }

@@ -6,7 +6,13 @@
 //               feels no transparency force, only `master_damping` (0: free).
 //   aligning:   the reference moves from where the slave is towards where the master is, no faster
 //               than max_velocity, no harder than max_acceleration; the master still feels nothing.
-//   engaged:    the reference is the master's position (eq. 26 as before): tracking.
+//   engaged:    the reference is the master's target plus the clutch offset (0 until a clutch
+//               release; eq. 26 as before): tracking.
+//   clutched:   (from aligning or engaged) held as disengaged: the slave at the point where it was
+//               clutched, the master free, so that the operator can move the master back (indexing).
+//               On release the offset is re-based to hold point − target, so the reference goes on
+//               from the hold point without a step, and aligning (nothing left, normally) resumes.
+//               The offset lasts until a disengage or a restart; an engage aligns to the target.
 // Aligning ends in engaged once every joint's master–reference offset is within `tolerance`; that
 // last step of the reference is at most `tolerance`. The reference also never runs further ahead of
 // the slave than the lead the PD needs at max_velocity (k_ds/k_ps · max_velocity + tolerance): a
@@ -21,7 +27,7 @@
 
 namespace teleop::control {
 
-enum class StationState : std::uint8_t { disengaged, aligning, engaged };
+enum class StationState : std::uint8_t { disengaged, aligning, engaged, clutched };
 [[nodiscard]] const char* to_string(StationState s) noexcept;
 
 struct AlignSettings {
@@ -42,11 +48,16 @@ class EngageGate {
   // Whether the operator wants to be engaged; the gate aligns first. Real-time.
   void request(bool engage) noexcept { wanted_ = engage; }
   [[nodiscard]] bool requested() const noexcept { return wanted_; }
+  // Whether the operator holds the clutch (teleopctl clutch, later a pedal). Acts only while
+  // aligning or engaged; a disengage or a restart lets it go. Real-time.
+  void request_clutch(bool clutch) noexcept { clutch_ = clutch; }
+  [[nodiscard]] bool clutch_requested() const noexcept { return clutch_; }
   // A new start (after a stop and enable, or the first): disengaged with the hold point and the
   // reference taken from the slave's next position, so that nothing steps. The request stays.
   void restart() noexcept {
     started_ = false;
     start_together_ = false;
+    clutch_ = false;
     state_ = StationState::disengaged;
   }
   // After restart(): the two sides are known to start together (one teleopd with reference.mode
@@ -55,28 +66,32 @@ class EngageGate {
   // already moving faster than max_velocity could never be caught.
   void start_together() noexcept { start_together_ = true; }
 
-  // One period (dt: the time since the last step). Returns the slave's reference.
-  const JointVector& step(const JointVector& master_position, const JointVector& slave_position, double dt) noexcept;
+  // One period (dt: the time since the last step). `target` is where the master asks the slave to be
+  // (TransparencyLayer::slave_target); the gate adds the clutch offset. Returns the slave's reference.
+  const JointVector& step(const JointVector& target, const JointVector& slave_position, double dt) noexcept;
 
   [[nodiscard]] StationState state() const noexcept { return state_; }
   [[nodiscard]] bool engaged() const noexcept { return state_ == StationState::engaged; }
   [[nodiscard]] const JointVector& reference() const noexcept { return reference_; }
   [[nodiscard]] const JointVector& reference_velocity() const noexcept { return reference_velocity_; }
+  // What the reference adds to the target since the last clutch release (the one place it lives).
+  [[nodiscard]] const JointVector& offset() const noexcept { return offset_; }
   [[nodiscard]] const AlignSettings& settings() const noexcept { return settings_; }
 
  private:
   void hold_at(const JointVector& slave_position) noexcept;
   // Moves the reference one step towards the master under the velocity and acceleration bounds;
   // true when every joint is within the tolerance.
-  bool align_step(const JointVector& master_position, const JointVector& slave_position, double dt) noexcept;
+  bool align_step(const JointVector& goal, const JointVector& slave_position, double dt) noexcept;
 
   int joints_;
   AlignSettings settings_;
   bool wanted_ = true;  // engaged at start unless the station says otherwise (station.engage)
   bool started_ = false;
   bool start_together_ = false;
+  bool clutch_ = false;
   StationState state_ = StationState::disengaged;
-  JointVector reference_, reference_velocity_, max_lead_;
+  JointVector reference_, reference_velocity_, max_lead_, offset_, goal_;
 };
 
 }  // namespace teleop::control

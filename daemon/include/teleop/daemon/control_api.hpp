@@ -62,6 +62,8 @@ class ControlApi {
   virtual CommandResult enable() = 0;  // leave safe stop: drives back to operation enabled
   // teleopctl engage / disengage (a daemon without a station refuses).
   virtual CommandResult engage(bool /*engage*/) { return {false, "this daemon has no operator's station"}; }
+  // teleopctl clutch on / off (the same refusal without a station).
+  virtual CommandResult clutch(bool /*clutch*/) { return {false, "this daemon has no operator's station"}; }
   virtual CommandResult set(const std::string& key, const std::string& value) = 0;  // a tunable
   // Starts a tare of the force sensor (its result follows in status()); refused at once, and
   // named, without a sensor, with tares off, or when not operating.

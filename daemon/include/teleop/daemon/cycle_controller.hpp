@@ -64,6 +64,9 @@ class CycleController {
   // The operator's engage request, and the station's state (control/engage_gate.hpp); a
   // controller without a station (calibration) is always engaged.
   virtual void request_engage(bool /*engage*/) noexcept {}
+  // The operator's clutch (control/engage_gate.hpp). Only the pair (one teleopd) has one: the side
+  // controllers of two PCs do not carry it over the peer link yet.
+  virtual void request_clutch(bool /*clutch*/) noexcept {}
   [[nodiscard]] virtual control::StationState station_state() const noexcept { return control::StationState::engaged; }
   // New tunables, already checked (Teleoperation::post_retune).
   virtual void apply_checked_retune(const control::ControllerParameters& params) noexcept = 0;

@@ -17,6 +17,7 @@ class PairCycle final : public CycleController {
   void start_together() noexcept override { controller_.start_together(); }
   void set_force_error(int joint, double error) noexcept override { controller_.set_force_error(joint, error); }
   void request_engage(bool engage) noexcept override { controller_.request_engage(engage); }
+  void request_clutch(bool clutch) noexcept override { controller_.request_clutch(clutch); }
   control::StationState station_state() const noexcept override { return controller_.station_state(); }
   void apply_checked_retune(const control::ControllerParameters& params) noexcept override {
     controller_.apply_checked_retune(params);

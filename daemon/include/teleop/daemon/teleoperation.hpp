@@ -204,6 +204,17 @@ class Teleoperation : private FeedbackCollector::Events {
   void request_engage(bool engage) noexcept {
     engage_request_.store(engage ? 1 : 0, std::memory_order_release);
   }
+  // teleopctl clutch on / off, or later an input (any thread, real-time safe): held while aligning
+  // or engaged, the slave holds where it is and the master is free; let go, the master–slave offset
+  // is re-based so that the slave goes on from where it holds (control/engage_gate.hpp). Does
+  // nothing where has_clutch() is false.
+  void request_clutch(bool clutch) noexcept { clutch_request_.store(clutch ? 1 : 0, std::memory_order_release); }
+  // One teleopd only for now: with role master or slave the clutch would have to reach the slave's
+  // PC, which computes the slave's reference, and the peer link does not carry it yet.
+  [[nodiscard]] bool has_clutch() const noexcept { return side_ == nullptr && calibration_ == nullptr; }
+  // Why teleopctl clutch on / off is refused now (empty: it is taken): no clutch here, or `on`
+  // while the station is neither aligning nor engaged. Any thread, not real-time.
+  [[nodiscard]] std::string clutch_refusal(bool clutch) const;
   // The station's state as the cycle last published it, and why it changed (any thread).
   [[nodiscard]] StationState station() const noexcept { return station_.load(std::memory_order_acquire); }
   [[nodiscard]] StationCause station_cause() const noexcept {
@@ -268,7 +279,7 @@ class Teleoperation : private FeedbackCollector::Events {
   void control_step(std::int64_t now, int periods_elapsed) noexcept;
   // The controller's part of control_step: its step, the checks on its facts, the torques out.
   void controller_step(std::int64_t now, SafetyInputs& safety) noexcept;
-  void count_running_cycle(Tracking tracking) noexcept;
+  void count_running_cycle(Tracking tracking, std::span<const double> slave_reference) noexcept;
   void check_drive_torques() noexcept;
   // Publishes the station's state after this cycle's step, with the cause of a change.
   void update_station() noexcept;
@@ -336,6 +347,7 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<StopCause> requested_stop_{StopCause::none};
   std::atomic<bool> enable_requested_{false};
   std::atomic<std::int8_t> engage_request_{-1};  // -1 none, 0 disengage, 1 engage
+  std::atomic<std::int8_t> clutch_request_{-1};  // -1 none, 0 let go, 1 hold
   std::atomic<StationState> station_{StationState::disengaged};
   std::atomic<StationCause> station_cause_{StationCause::start};
   StationCause pending_station_cause_ = StationCause::start;  // what the next change is due to
