@@ -473,12 +473,15 @@ TEST(Station, PositiveControlAReleaseWithoutTheReBaseJumpsTheSlave) {
 }
 
 // Clutched, the master feels no transparency force (the modulated damper is off here, so its
-// command is exactly 0) and the slave holds where it was clutched while the user moves the master.
+// command is exactly 0) though the slave pushes a wall (moved to −0.1 m: the slave, at −0.12 m when
+// clutched near the bottom of its motion, is 2 cm in it), and the slave holds where it was clutched
+// while the user moves the master away.
 TEST(Station, ClutchedTheMasterIsFreeAndTheSlaveHolds) {
   VirtualClock clock;
   std::string text = clutch_station_text();
   replace(text, "    alpha: 100", "    alpha: 0");
   replace(text, "    initial_energy: 0.01", "    initial_energy: 0.1");
+  replace(text, "wall_position: -0.2,", "wall_position: -0.1,");
   Station s(config::Role::local, clock, text);
   auto run = [&](int cycles) {
     for (int i = 0; i < cycles; ++i) {
@@ -486,7 +489,7 @@ TEST(Station, ClutchedTheMasterIsFreeAndTheSlaveHolds) {
       clock.now += kPeriod;
     }
   };
-  run(1500);
+  run(4500);
   ASSERT_EQ(s.teleop->station(), StationState::engaged) << s.teleop->stop_message();
   EXPECT_EQ(s.max_master_torque_not_engaged, 0.0);
   s.teleop->request_clutch(true);
@@ -496,15 +499,18 @@ TEST(Station, ClutchedTheMasterIsFreeAndTheSlaveHolds) {
   const double held = s.emulator->plant().slave_position()[0];
   const double master_at = s.emulator->plant().master_position()[0];
   double drift = 0.0, master_moved = 0.0;
-  for (int i = 0; i < 1000; ++i) {
+  for (int i = 0; i < 2000; ++i) {
     run(1);
     drift = std::max(drift, std::abs(s.emulator->plant().slave_position()[0] - held));
     master_moved = std::max(master_moved, std::abs(s.emulator->plant().master_position()[0] - master_at));
   }
-  std::printf("clutched: slave drift %.4f m while the master moved %.4f m\n", drift, master_moved);
-  EXPECT_GT(master_moved, 0.05);
+  const double pushed = std::abs(s.teleop->controller().output().slave_torque[0]);
+  std::printf("clutched: slave drift %.4f m while the master moved %.4f m, the hold's torque %.3f N\n", drift,
+              master_moved, pushed);
+  EXPECT_GT(master_moved, 0.2);
+  EXPECT_GT(pushed, 0.2) << "the slave does not push the wall: the master's zero force shows nothing";
   EXPECT_EQ(s.max_master_torque_not_engaged, 0.0) << "the master felt a force while clutched";
-  EXPECT_LT(drift, 0.005) << "the slave was not held while clutched";
+  EXPECT_LT(drift, 0.01) << "the slave was not held while clutched";
   s.teleop->request_clutch(false);
   run(1);
   EXPECT_EQ(s.teleop->station(), StationState::engaged);
