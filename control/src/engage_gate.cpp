@@ -92,7 +92,7 @@ const JointVector& EngageGate::step(const JointVector& target, const JointVector
   if (clutch_) {
     // Held like disengaged, from where the slave is now. Disengaged with the clutch held (an input
     // held through a start) stays disengaged until it is let go.
-    if (state_ == StationState::aligning || state_ == StationState::engaged) {
+    if (clutch_acts_in(state_) && state_ != StationState::clutched) {
       hold_at(slave_position);
       state_ = StationState::clutched;
     }

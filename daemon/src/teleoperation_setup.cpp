@@ -132,7 +132,7 @@ std::string Teleoperation::clutch_refusal(bool clutch) const {
            "slave's PC, and the peer link does not carry it); use disengage and engage";
   }
   const StationState s = station();
-  if (clutch && s != StationState::aligning && s != StationState::engaged && s != StationState::clutched) {
+  if (clutch && !control::EngageGate::clutch_acts_in(s)) {
     return std::string("clutch on: the station is ") + to_string(s) +
            " (the clutch acts while aligning or engaged: teleopctl engage first)";
   }

@@ -52,6 +52,10 @@ class EngageGate {
   // aligning or engaged; a disengage or a restart lets it go. Real-time.
   void request_clutch(bool clutch) noexcept { clutch_ = clutch; }
   [[nodiscard]] bool clutch_requested() const noexcept { return clutch_; }
+  // The states the clutch acts in (clutched itself included: it stays).
+  [[nodiscard]] static constexpr bool clutch_acts_in(StationState s) noexcept {
+    return s == StationState::aligning || s == StationState::engaged || s == StationState::clutched;
+  }
   // A new start (after a stop and enable, or the first): disengaged with the hold point and the
   // reference taken from the slave's next position, so that nothing steps. The request stays.
   void restart() noexcept {
