@@ -106,7 +106,7 @@ std::string describe(const TeleopdConfig& cfg) {
     << "; aligns at <= " << num(al.max_velocity) << " m/s (rad/s), " << num(al.max_acceleration)
     << " m/s², tracks within " << num(al.tolerance) << " m (rad); master damping "
     << (al.master_damping > 0.0 ? num(al.master_damping) : std::string("none")) << " while not engaged\n";
-  if (cfg.station_inputs.clutch) o << "station: clutch input " << input_text(*cfg.station_inputs.clutch) << " (read, not acted on yet)\n";
+  if (cfg.station_inputs.clutch) o << "station: clutch input " << input_text(*cfg.station_inputs.clutch) << " (held: clutched; its TPDO3 lost: clutched)\n";
   o << "realtime: " << (cfg.realtime.enforce ? "enforced" : "not enforced (warnings only)") << ", SCHED_FIFO priority "
     << cfg.realtime.priority << ", cpu " << (cfg.realtime.cpu < 0 ? "not pinned" : std::to_string(cfg.realtime.cpu))
     << ", lock memory " << (cfg.realtime.lock_memory ? "yes" : "no") << "\n";

@@ -4,7 +4,7 @@
 //     engage: input
 //     inputs:
 //       deadman: {axis: master 0, bit: 16}   # bit 16 of that drive's 0x60FD, sent in its TPDO3
-//       clutch: {axis: master 0, bit: 17}    # read, not acted on yet
+//       clutch: {axis: master 0, bit: 17}    # the clutch's pedal (one teleopd: no role)
 //   sim:
 //     inputs:
 //       - {at_s: 1.0, axis: master 0, bit: 16, value: true}
@@ -72,6 +72,10 @@ void read_station_inputs(const Section& root, TeleopdConfig& cfg) {
     if (in.has("clutch")) cfg.station_inputs.clutch = read_input(in.child("clutch"), cfg);
     const auto& d = cfg.station_inputs.deadman;
     const auto& c = cfg.station_inputs.clutch;
+    if (c && cfg.role != Role::local) {
+      in.child("clutch").fail_at("axis", in.child("clutch").found("axis"),
+                                 "no clutch input with role master or slave (the clutch is one teleopd's only for now)");
+    }
     if (d && c && *d == *c) {
       in.child("clutch").fail_at("bit", in.child("clutch").found("bit"), "another bit than the dead-man input's");
     }

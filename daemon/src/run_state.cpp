@@ -11,6 +11,9 @@ const char* to_string(StationCause cause) noexcept {
     case StationCause::deadman_pressed: return "dead-man input pressed";
     case StationCause::deadman_released: return "dead-man input released";
     case StationCause::deadman_lost: return "dead-man input lost (no TPDO3)";
+    case StationCause::clutch_pressed: return "clutch input pressed";
+    case StationCause::clutch_released: return "clutch input released";
+    case StationCause::clutch_lost: return "clutch input lost (no TPDO3): clutched";
   }
   return "unknown";
 }

@@ -275,7 +275,7 @@ void Teleoperation::controller_step(std::int64_t now, SafetyInputs& safety) noex
   send_torques(now, /*zero=*/false);
   active_->after_send();
   if (!waiting_for_peer_) {
-    count_running_cycle(step.tracking);
+    count_running_cycle(step.tracking, step.facts.slave_reference);
     if (tare_) tare_step(step.facts.slave_velocity, feedback_.force_held_cycles() == 0);
   }
   update_station();
@@ -321,6 +321,23 @@ void Teleoperation::check_drive_torques() noexcept {
 }
 
 void Teleoperation::station_requests() noexcept {
+  if (const std::int8_t c = clutch_request_.exchange(-1, std::memory_order_acq_rel); c >= 0) {
+    active_->request_clutch(c == 1);
+    pending_station_cause_ = StationCause::command;
+  }
+  if (clutch_axis_ >= 0) {
+    // The pedal's TPDO3 lost reads as held: the slave holds, the master is free (the safe side; a
+    // lost pedal must not start the slave tracking again). Taken on change only.
+    const auto axis = static_cast<std::size_t>(clutch_axis_);
+    const bool fresh = feedback_.inputs_fresh(axis);
+    const bool held = !fresh || ((axes_[axis]->client.cyclic().feedback().digital_inputs >> clutch_bit_) & 1U) != 0;
+    if (held != clutch_held_) {
+      active_->request_clutch(held);
+      pending_station_cause_ = !fresh ? StationCause::clutch_lost : held ? StationCause::clutch_pressed
+                                                                         : StationCause::clutch_released;
+      clutch_held_ = held;
+    }
+  }
   const std::int8_t command = engage_request_.exchange(-1, std::memory_order_acq_rel);
   if (deadman_axis_ < 0) {
     if (command >= 0) {
@@ -368,7 +385,7 @@ void Teleoperation::update_station() noexcept {
 // Joint 0's tracking figures of a running cycle, as this side sees them: the master's torque
 // against the slave's measured force, the master's position against the slave's (with a role,
 // the other side's as its peer last reported it, delayed).
-void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
+void Teleoperation::count_running_cycle(Tracking tracking, std::span<const double> slave_reference) noexcept {
   ++totals_.running_cycles;
   if (active_->station_state() == StationState::engaged) ++totals_.engaged_cycles;
   if (tracking == Tracking::none) return;
@@ -376,9 +393,12 @@ void Teleoperation::count_running_cycle(Tracking tracking) noexcept {
     const double force_error = commanded_master_[0] - measurements_.interaction_force[0];
     totals_.force_error_sq += force_error * force_error;
   }
-  // Against the reference the slave tracks: the master's position times transparency.position_scale.
-  const double position_error =
-      params_.controller.gains.position_scale[0] * measurements_.master_position[0] - measurements_.slave_position[0];
+  // Against the reference the slave tracks: the master's position times transparency.position_scale,
+  // plus the clutch's offset once engaged (the station's reference then).
+  const bool engaged = active_->station_state() == StationState::engaged && !slave_reference.empty();
+  const double target = engaged ? slave_reference[0]
+                                : params_.controller.gains.position_scale[0] * measurements_.master_position[0];
+  const double position_error = target - measurements_.slave_position[0];
   totals_.position_error_sq += position_error * position_error;
 }
 

@@ -63,6 +63,9 @@ TeleoperationParams teleoperation_params(const config::TeleopdConfig& config) {
   if (const auto& d = config.station_inputs.deadman; d && config.engage_by_input) {
     p.deadman = TeleoperationParams::Input{.master = d->master, .joint = d->joint, .bit = d->bit};
   }
+  if (const auto& c = config.station_inputs.clutch) {
+    p.clutch = TeleoperationParams::Input{.master = c->master, .joint = c->joint, .bit = c->bit};
+  }
   const config::CanopenConfig& c = config.canopen;
   p.canopen = TeleoperationParams::Canopen{.cob_ids = c.cob_ids,
                                            .master_node = c.master_node,

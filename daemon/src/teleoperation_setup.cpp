@@ -68,6 +68,18 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     feedback_.wait_for_inputs(static_cast<std::size_t>(deadman_axis_));
     deadman_.store(InputState::lost, std::memory_order_release);
   }
+  if (params_.clutch) {
+    for (std::size_t i = 0; i < axes_.size(); ++i) {
+      if (axes_[i]->master == params_.clutch->master && axes_[i]->joint == params_.clutch->joint) {
+        clutch_axis_ = static_cast<int>(i);
+      }
+    }
+    if (clutch_axis_ < 0 || params_.clutch->bit > 31 || side_ != nullptr) {
+      throw Error(ErrorKind::usage, "the clutch input is on a drive this teleopd does not have, past bit 31, or with a role");
+    }
+    clutch_bit_ = params_.clutch->bit;
+    feedback_.wait_for_inputs(static_cast<std::size_t>(clutch_axis_));
+  }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.
   if (joints > control::kMaxJoints) throw Error(ErrorKind::usage, "more joints than control::kMaxJoints");
   for (auto* v : {&measurements_.master_position, &measurements_.slave_position, &measurements_.interaction_force,
@@ -136,6 +148,21 @@ void Teleoperation::set_calibration(std::vector<control::CalibrationController*>
   calibration_ = std::make_unique<CalibrationCycle>(std::move(axes), params_.controller.joints,
                                                     force_sensor_.has_value(), base);
   active_ = calibration_.get();
+}
+
+std::string Teleoperation::clutch_refusal(bool clutch) const {
+  if (calibration_) return "clutch: teleopd calibrate has no operator's station";
+  if (has_clutch_input()) return "clutch: the clutch is the pedal's (station.inputs.clutch): it wins over teleopctl";
+  if (!has_clutch()) {
+    return "clutch: one teleopd only for now (with role master or slave the clutch would have to reach the "
+           "slave's PC, and the peer link does not carry it); use disengage and engage";
+  }
+  const StationState s = station();
+  if (clutch && !control::EngageGate::clutch_acts_in(s)) {
+    return std::string("clutch on: the station is ") + to_string(s) +
+           " (the clutch acts while aligning or engaged: teleopctl engage first)";
+  }
+  return {};
 }
 
 }  // namespace teleop::daemon

@@ -96,6 +96,19 @@ TEST(StationInputs, AClutchIsReadWithTheSameShape) {
   EXPECT_EQ(*c.station_inputs.clutch, (StationInput{.master = true, .joint = 1, .bit = 17}));
 }
 
+// The clutch is one teleopd's only for now: its pedal with role master is refused, naming it.
+TEST(StationInputs, AClutchPedalWithARoleIsRefused) {
+  std::ifstream in(kExamples / "lab-2pc-master.yaml");
+  std::stringstream text;
+  text << in.rdbuf();
+  const std::string with_pedal = text.str() + "station:\n  inputs:\n    clutch: {axis: master 0, bit: 17}\n";
+  const std::string error = error_of(with_pedal);
+  EXPECT_NE(error.find("station.inputs.clutch.axis"), std::string::npos) << error;
+  EXPECT_NE(error.find("no clutch input with role master or slave"), std::string::npos) << error;
+  // The control: the same pedal on one teleopd (lab-2dof) is taken.
+  EXPECT_EQ(error_of(with_station("  inputs:\n    clutch: {axis: master 0, bit: 17}")), "accepted");
+}
+
 TEST(StationInputs, RefusalsNameTheKeyWhereAndWhatWasExpected) {
   const auto refused = [](const std::string& station, const std::string& sim = "") { return error_of(with_station(station, sim)); };
   EXPECT_EQ(refused("  engage: input"),

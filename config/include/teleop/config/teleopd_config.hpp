@@ -193,7 +193,7 @@ struct StationInput {
 
 struct StationInputs {
   std::optional<StationInput> deadman;  // station.engage: input (pressed: engage, released: disengage)
-  std::optional<StationInput> clutch;   // read and checked only: nothing acts on it yet
+  std::optional<StationInput> clutch;   // the clutch pedal (Teleoperation::station_requests)
   // The drive of that axis carries an input: it sends TPDO3 (the schedule counts it).
   [[nodiscard]] bool on(bool master, int joint) const noexcept {
     for (const auto* in : {&deadman, &clutch}) {
