@@ -210,7 +210,8 @@ std::string describe(const TeleopdConfig& cfg) {
       << " from TPDO" << int{s.first_tpdo} << " (" << hex(s.cob_ids.tpdo_base[s.first_tpdo - 1U] + s.node)
       << "), force = " << joined(scales, "; ") << "\n";
     if (const auto& t = f->tare; t.enabled()) {
-      o << "  tare: " << (t.at_start ? "at the start and " : "") << "on teleopctl tare, mean over " << t.window_samples
+      o << "  tare: " << (t.at_start ? "at the start, " : "") << (t.at_engage ? "before each engage (the slave held), " : "")
+        << "on teleopctl tare, mean over " << t.window_samples
         << " periods with every slave |velocity| <= " << num(t.max_velocity) << ", at most " << num(t.max_offset)
         << " per axis (the offset removed widens the energy balance's sensor error)\n";
     }

@@ -233,12 +233,15 @@ void read_tare(const Section& s, control::TareSettings& tare, double period_s) {
   tare.at_start = s.boolean_or("tare_at_start", true);
   s.require("tare_at_start", !(s.has("tare_at_start") && tare.at_start && !tare.enabled()),
             "false, or a max_tare above 0 (a tare at the start needs tares on)");
+  tare.at_engage = s.boolean_or("tare_at_engage", true);
+  s.require("tare_at_engage", !(s.has("tare_at_engage") && tare.at_engage && !tare.enabled()),
+            "false, or a max_tare above 0 (a tare at engage needs tares on)");
 }
 
 ForceSensorDeviceConfig read_force_sensor(const Section& s, int joints, const std::vector<BusConfig>& buses,
                                           double period_s) {
   s.allow_only({"bus", "node", "axes", "raw_type", "first_tpdo", "scale", "offset", "response_us", "max_tare",
-                "tare_window_ms", "tare_max_velocity", "tare_at_start"});
+                "tare_window_ms", "tare_max_velocity", "tare_at_start", "tare_at_engage"});
   ForceSensorDeviceConfig f;
   auto& c = f.sensor;
   read_bus_name(s, buses, f.bus);

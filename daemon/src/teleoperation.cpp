@@ -91,6 +91,7 @@ void Teleoperation::capture_reference() noexcept {
   feedback_.reset_held_cycles();
   foreign_at_start_ = feedback_.counts().foreign;
   active_->restart();  // the station starts disengaged and aligns again: the reference never steps
+  engage_after_tare_ = false;  // an engage that waited for a tare cut short by the stop
   if (params_.relative_reference && !side_) active_->start_together();  // both positions are 0 now
   pending_station_cause_ = StationCause::start;
   commanded_master_.setZero();
@@ -292,6 +293,10 @@ void Teleoperation::tare_step(std::span<const double> slave_velocity, bool senso
   for (std::size_t j = 0; j < slave_velocity.size(); ++j) velocity[static_cast<int>(j)] = slave_velocity[j];
   tare_->sample(force_reading_, velocity, sensor_fresh);
   publish_tare();
+  if (engage_after_tare_ && !tare_->measuring()) {
+    engage_after_tare_ = false;
+    active_->request_engage(true);
+  }
 }
 
 void Teleoperation::publish_tare() noexcept {
@@ -341,7 +346,7 @@ void Teleoperation::station_requests() noexcept {
   const std::int8_t command = engage_request_.exchange(-1, std::memory_order_acq_rel);
   if (deadman_axis_ < 0) {
     if (command >= 0) {
-      active_->request_engage(command == 1);
+      request_engage_tared(command == 1);
       pending_station_cause_ = StationCause::command;
     }
     return;
@@ -357,18 +362,32 @@ void Teleoperation::station_requests() noexcept {
   if (!pressed) {
     // Released (or lost): disengaged, and teleopctl cannot engage (the control API refuses too).
     if (deadman_pressed_) ++totals_.deadman_releases;
-    active_->request_engage(false);
+    request_engage_tared(false);
     pending_station_cause_ = fresh ? StationCause::deadman_released : StationCause::deadman_lost;
   } else if (!deadman_pressed_) {
-    active_->request_engage(true);  // pressed again: aligns, then tracks
+    request_engage_tared(true);  // pressed again: aligns, then tracks
     pending_station_cause_ = StationCause::deadman_pressed;
   } else if (command >= 0) {
     // Held: teleopctl disengage holds the slave until the input is released and pressed again
     // (or teleopctl engage, which the operator holding the input may ask for).
-    active_->request_engage(command == 1);
+    request_engage_tared(command == 1);
     pending_station_cause_ = StationCause::command;
   }
   deadman_pressed_ = pressed;
+}
+
+void Teleoperation::request_engage_tared(bool engage) noexcept {
+  if (!engage) {
+    engage_after_tare_ = false;  // a window under way finishes on its own; nothing engages after it
+  } else if (tare_ && tare_->settings().enabled() && tare_->settings().at_engage &&
+             active_->station_state() == StationState::disengaged) {
+    // The slave is held and the master free: a standstill to tare in. The gate gets the request
+    // when the window ends (tare_step), whatever its outcome: a refusal is logged, not a veto.
+    if (!engage_after_tare_) tare_->begin();
+    engage_after_tare_ = true;
+    return;
+  }
+  active_->request_engage(engage);
 }
 
 void Teleoperation::update_station() noexcept {

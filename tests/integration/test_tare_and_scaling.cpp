@@ -190,6 +190,47 @@ TEST(ForceTare, ATareDuringMotionIsRefused) {
   EXPECT_NE(text.find("the slave moved"), std::string::npos) << text;
 }
 
+// station.engage: command and force_sensor.tare_at_engage (the default): teleopctl engage first
+// tares, the slave held and at rest, for the 200 ms window, and only then aligns; engaged, the
+// offset no longer pushes the master. The control: with tare_at_engage false the engage goes at
+// once and the 0.3 N push stays.
+const std::pair<std::string, std::string> kEngageByCommand{"  engage: at_start ", "  engage: command "};
+
+TEST(ForceTare, AnEngageTaresFirstWithTheSlaveHeld) {
+  Rig rig(paper_sim_with({kUserAtRest, kSensorOffset, kEngageByCommand, tares("max_tare: 0.5\n    tare_at_start: false")}));
+  rig.start();
+  rig.run_s(0.5);
+  ASSERT_EQ(rig.teleop->station(), control::StationState::disengaged);
+  EXPECT_EQ(rig.teleop->tare_result().outcome, TareOutcome::none);
+  rig.teleop->request_engage(true);
+  int held_cycles = 0;
+  for (; held_cycles < 1000 && rig.teleop->station() == control::StationState::disengaged; ++held_cycles) rig.step();
+  const control::TareResult tare = rig.teleop->tare_result();
+  std::printf("engage: held %d cycles for the tare (%s)\n", held_cycles, control::describe_tare(tare, 1).c_str());
+  ASSERT_EQ(tare.outcome, TareOutcome::applied) << control::describe_tare(tare, 1);
+  EXPECT_NEAR(tare.offset[0], 0.3, 2e-3);
+  EXPECT_GE(held_cycles, rig.config.devices.force_sensor->tare.window_samples) << "it engaged before the window ended";
+  EXPECT_LE(held_cycles, rig.config.devices.force_sensor->tare.window_samples + 3);
+  rig.run_s(0.5);
+  EXPECT_EQ(rig.teleop->station(), control::StationState::engaged);
+  EXPECT_LE(rig.max_master_torque_over(1.0), kTorqueStep + 1e-9) << "the offset still pushes the master";
+  EXPECT_LE(rig.audit->max_energy_created_J(), rig.created_bound());
+}
+
+TEST(ForceTare, WithoutTareAtEngageTheEngageGoesAtOnceAndTheOffsetStays) {
+  Rig rig(paper_sim_with({kUserAtRest, kSensorOffset, kEngageByCommand,
+                          tares("max_tare: 0.5\n    tare_at_start: false\n    tare_at_engage: false")}));
+  rig.start();
+  rig.run_s(0.5);
+  rig.teleop->request_engage(true);
+  rig.step();
+  rig.step();
+  EXPECT_NE(rig.teleop->station(), control::StationState::disengaged);
+  rig.run_s(0.5);
+  EXPECT_EQ(rig.teleop->tare_result().outcome, TareOutcome::none);
+  EXPECT_NEAR(rig.max_master_torque_over(1.0), 0.3, kTorqueStep + 1e-9);
+}
+
 // The request path at rest, after the start: the same request is applied (the positive control of
 // the refusal above), and one outside operation is refused at once.
 TEST(ForceTare, ARequestedTareAtRestIsAppliedAndOneInSafeStopRefused) {

@@ -745,6 +745,7 @@ TEST(Tare, OffByDefaultAndItsKeysReachTheCycle) {
   EXPECT_EQ(t.window_samples, 300);  // at 1 kHz
   EXPECT_DOUBLE_EQ(t.max_velocity, 0.005);
   EXPECT_TRUE(t.at_start);
+  EXPECT_TRUE(t.at_engage);
   // The balance's sensor error is the sensor's half count until a tare widens it (the cycle's).
   EXPECT_DOUBLE_EQ(c.controller.slave_balance[0].force_error, plain_error);
 }
@@ -758,6 +759,10 @@ TEST(Tare, BadValuesAreRefusedWithTheirPlace) {
       error_of(replaced(paper_text(), kSensorScaleLine, kSensorScaleLine + "\n    tare_at_start: true"));
   EXPECT_NE(at_start_without.find("tare_at_start"), std::string::npos) << at_start_without;
   EXPECT_NE(at_start_without.find("max_tare above 0"), std::string::npos) << at_start_without;
+  const std::string at_engage_without =
+      error_of(replaced(paper_text(), kSensorScaleLine, kSensorScaleLine + "\n    tare_at_engage: true"));
+  EXPECT_NE(at_engage_without.find("devices.force_sensor.tare_at_engage"), std::string::npos) << at_engage_without;
+  EXPECT_NE(at_engage_without.find("a tare at engage needs tares on"), std::string::npos) << at_engage_without;
 }
 
 TEST(Tare, TheEmulatedSensorsOffsetIsReadPerAxis) {

@@ -25,6 +25,10 @@ struct TareSettings {
   int window_samples = 200;    // control periods averaged
   double max_velocity = 0.01;  // m/s or rad/s: the slave's standstill bound during the window
   bool at_start = true;        // the start of operation tares (with tares on)
+  // An engage from disengaged (teleopctl engage, the dead-man input pressed) tares first, the
+  // slave held, and aligns when the window ends (applied or refused): the moment a station starts
+  // tracking is the one at which the sensor's zero matters (with tares on).
+  bool at_engage = true;
 
   [[nodiscard]] bool enabled() const noexcept { return max_offset > 0.0; }
   void validate(const std::string& where) const;  // throws ParameterError

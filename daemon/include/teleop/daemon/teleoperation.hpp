@@ -298,6 +298,8 @@ class Teleoperation : private FeedbackCollector::Events {
   void update_station() noexcept;
   // After the feedback: the engage request of this cycle, from teleopctl and the dead-man input.
   void station_requests() noexcept;
+  // The gate's engage request, a tare first where force_sensor.tare_at_engage asks for one.
+  void request_engage_tared(bool engage) noexcept;
   // Role master or slave teleoperating: the cycle waits for, exchanges with and watches its peer.
   // A calibration (any role) needs none.
   [[nodiscard]] bool needs_peer() const noexcept { return side_ != nullptr && calibration_ == nullptr; }
@@ -373,6 +375,7 @@ class Teleoperation : private FeedbackCollector::Events {
   int clutch_axis_ = -1;  // into axes_; -1: no clutch input (teleopctl clutch only)
   unsigned clutch_bit_ = 0;
   bool clutch_held_ = false;  // as the pedal said last cycle (lost counts as held)
+  bool engage_after_tare_ = false;  // an engage waits for the tare's window (tare_at_engage)
   std::atomic<bool> shutdown_requested_{false};
   // Single-slot mailbox for retunes: free -> writing (a poster owns retune_params_) -> ready (the
   // cycle owns it) -> free.
