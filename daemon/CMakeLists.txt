@@ -30,6 +30,7 @@ add_library(teleop_cycle
   src/drive_fleet.cpp
   src/safety_supervisor.cpp
   src/stall_account.cpp
+  src/station_input.cpp
   src/flight_recorder.cpp
 )
 add_library(teleop::cycle ALIAS teleop_cycle)

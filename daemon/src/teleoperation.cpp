@@ -330,16 +330,17 @@ void Teleoperation::station_requests() noexcept {
     active_->request_clutch(c == 1);
     pending_station_cause_ = StationCause::command;
   }
+  const std::uint32_t grace = params_.safety.limits.max_missed_cycles;
   if (clutch_axis_ >= 0) {
     // The pedal's TPDO3 lost reads as held: the slave holds, the master is free (the safe side; a
     // lost pedal must not start the slave tracking again). Taken on change only.
     const auto axis = static_cast<std::size_t>(clutch_axis_);
-    const bool fresh = feedback_.inputs_fresh(axis);
-    const bool held = !fresh || ((axes_[axis]->client.cyclic().feedback().digital_inputs >> clutch_bit_) & 1U) != 0;
+    const InputSample in = clutch_input_.read(feedback_.inputs_fresh(axis), axes_[axis]->client.cyclic().feedback().digital_inputs, grace);
+    const bool held = in.lost || in.on;
     if (held != clutch_held_) {
       active_->request_clutch(held);
-      pending_station_cause_ = !fresh ? StationCause::clutch_lost : held ? StationCause::clutch_pressed
-                                                                         : StationCause::clutch_released;
+      pending_station_cause_ = in.lost ? StationCause::clutch_lost : held ? StationCause::clutch_pressed
+                                                                          : StationCause::clutch_released;
       clutch_held_ = held;
     }
   }
@@ -351,19 +352,21 @@ void Teleoperation::station_requests() noexcept {
     }
     return;
   }
-  // A TPDO3 that did not come this cycle reads as released: a lost input must disengage, never
-  // hold its last value (docs/design.md "The dead-man input").
+  // A TPDO3 missing for longer than the held-sample grace reads as released: a lost input must
+  // disengage, never hold its last value beyond what a held position may (docs/design.md "The
+  // dead-man input").
   const auto axis = static_cast<std::size_t>(deadman_axis_);
   const bool fresh = feedback_.inputs_fresh(axis);
-  const bool pressed = fresh && ((axes_[axis]->client.cyclic().feedback().digital_inputs >> deadman_bit_) & 1U) != 0;
+  const InputSample in = deadman_input_.read(fresh, axes_[axis]->client.cyclic().feedback().digital_inputs, grace);
+  const bool pressed = !in.lost && in.on;
   if (!fresh) ++totals_.deadman_lost_cycles;
-  deadman_.store(pressed ? InputState::pressed : fresh ? InputState::released : InputState::lost,
+  deadman_.store(pressed ? InputState::pressed : in.lost ? InputState::lost : InputState::released,
                  std::memory_order_release);
   if (!pressed) {
     // Released (or lost): disengaged, and teleopctl cannot engage (the control API refuses too).
     if (deadman_pressed_) ++totals_.deadman_releases;
     request_engage_tared(false);
-    pending_station_cause_ = fresh ? StationCause::deadman_released : StationCause::deadman_lost;
+    pending_station_cause_ = in.lost ? StationCause::deadman_lost : StationCause::deadman_released;
   } else if (!deadman_pressed_) {
     request_engage_tared(true);  // pressed again: aligns, then tracks
     pending_station_cause_ = StationCause::deadman_pressed;

@@ -64,7 +64,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     if (deadman_axis_ < 0 || params_.deadman->bit > 31) {
       throw Error(ErrorKind::usage, "the dead-man input is on a drive this teleopd does not have, or past bit 31");
     }
-    deadman_bit_ = params_.deadman->bit;
+    deadman_input_ = StationInputReader(params_.deadman->bit);
     feedback_.wait_for_inputs(static_cast<std::size_t>(deadman_axis_));
     deadman_.store(InputState::lost, std::memory_order_release);
   }
@@ -77,7 +77,7 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     if (clutch_axis_ < 0 || params_.clutch->bit > 31 || side_ != nullptr) {
       throw Error(ErrorKind::usage, "the clutch input is on a drive this teleopd does not have, past bit 31, or with a role");
     }
-    clutch_bit_ = params_.clutch->bit;
+    clutch_input_ = StationInputReader(params_.clutch->bit);
     feedback_.wait_for_inputs(static_cast<std::size_t>(clutch_axis_));
   }
   // The controller refuses more joints than it holds; the cycle's facts are sized the same.

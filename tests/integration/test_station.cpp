@@ -421,9 +421,10 @@ TEST(Deadman, PressedTheSlaveAlignsAtTheBoundReleasedItHolds) {
   EXPECT_TRUE(s.running()) << s.teleop->stop_message();
 }
 
-// The input's TPDO3 stops (the drive's TPDO3 lost, the rest of its feedback still there): a lost
-// input is a release, within a cycle, named so; no hold of the pressed value, and no safe stop.
-TEST(Deadman, ATpdo3ThatStopsDisengagesWithinACycle) {
+// The input's TPDO3 stops (the drive's TPDO3 lost, the rest of its feedback still there): the
+// pressed value is held for the positions' grace (safety.max_missed_cycles) and no longer, then
+// the lost input is a release, named so; no safe stop.
+TEST(Deadman, ATpdo3ThatStopsDisengagesAfterTheHeldSampleGrace) {
   VirtualClock clock;
   Station s(config::Role::local, clock, deadman_station_text("[{at_s: 0.5, axis: master 0, bit: 16, value: true}]"));
   auto step = [&] {
@@ -436,10 +437,12 @@ TEST(Deadman, ATpdo3ThatStopsDisengagesWithinACycle) {
   ASSERT_EQ(s.teleop->station(), StationState::engaged);
   const double held_at = s.emulator->plant().slave_position()[0];
   s.emulator->master_drive(0).faults().tpdo3 = false;
+  const int grace = static_cast<int>(s.config.safety.max_missed_cycles);
   int cycles = 0;
-  for (; cycles < 10 && s.teleop->station() != StationState::disengaged; ++cycles) step();
-  std::printf("dead-man TPDO3 lost: disengaged after %d cycle(s)\n", cycles);
-  EXPECT_LE(cycles, 2) << "a lost dead-man input held the station engaged";
+  for (; cycles < grace + 10 && s.teleop->station() != StationState::disengaged; ++cycles) step();
+  std::printf("dead-man TPDO3 lost: disengaged after %d cycle(s) (grace %d)\n", cycles, grace);
+  EXPECT_GT(cycles, grace) << "a TPDO3 late within the grace disengaged the station";
+  EXPECT_LE(cycles, grace + 2) << "a lost dead-man input held the station engaged";
   EXPECT_EQ(s.teleop->station(), StationState::disengaged);
   EXPECT_EQ(s.teleop->station_cause(), StationCause::deadman_lost);
   EXPECT_EQ(s.teleop->deadman(), InputState::lost);
@@ -714,7 +717,7 @@ TEST(ClutchPedal, ThreePedalCyclesWhileTheMasterMovesNeverJumpTheSlave) {
   EXPECT_LE(s.audit->max_energy_created_J(), s.created_bound()) << "the plant gained energy";
 }
 
-// The pedal's TPDO3 lost while engaged: clutched within a cycle or two (the safe side: the slave
+// The pedal's TPDO3 lost while engaged: clutched once the held-sample grace is over (the safe side: the slave
 // holds, the master is free), named so; back, the pedal reads let go and the station re-bases.
 TEST(ClutchPedal, ALostPedalClutchesAndTheSlaveHolds) {
   VirtualClock clock;
@@ -726,9 +729,11 @@ TEST(ClutchPedal, ALostPedalClutchesAndTheSlaveHolds) {
   for (int i = 0; i < 3000; ++i) step();
   ASSERT_EQ(s.teleop->station(), StationState::engaged) << s.teleop->stop_message();
   s.emulator->master_drive(0).faults().tpdo3 = false;
+  const int grace = static_cast<int>(s.config.safety.max_missed_cycles);
   int cycles = 0;
-  for (; cycles < 10 && s.teleop->station() != StationState::clutched; ++cycles) step();
-  EXPECT_LE(cycles, 2) << "a lost clutch pedal did not clutch";
+  for (; cycles < grace + 10 && s.teleop->station() != StationState::clutched; ++cycles) step();
+  EXPECT_GT(cycles, grace) << "a TPDO3 late within the grace clutched";
+  EXPECT_LE(cycles, grace + 2) << "a lost clutch pedal did not clutch";
   EXPECT_EQ(s.teleop->station_cause(), StationCause::clutch_lost);
   const double held = s.emulator->plant().slave_position()[0];
   double drift = 0.0;

@@ -51,6 +51,7 @@
 #include "teleop/daemon/safety_supervisor.hpp"
 #include "teleop/daemon/seqlock.hpp"
 #include "teleop/daemon/side_cycle.hpp"
+#include "teleop/daemon/station_input.hpp"
 #include "teleop/daemon/stop_cause.hpp"
 #include "teleop/daemon/drive_torque_check.hpp"
 #include "teleop/daemon/stop_message.hpp"
@@ -369,11 +370,11 @@ class Teleoperation : private FeedbackCollector::Events {
   std::atomic<StationCause> station_cause_{StationCause::start};
   StationCause pending_station_cause_ = StationCause::start;  // what the next change is due to
   int deadman_axis_ = -1;  // into axes_; -1: no dead-man input
-  unsigned deadman_bit_ = 0;
+  StationInputReader deadman_input_;
   bool deadman_pressed_ = false;  // as read last cycle
   std::atomic<InputState> deadman_{InputState::none};
   int clutch_axis_ = -1;  // into axes_; -1: no clutch input (teleopctl clutch only)
-  unsigned clutch_bit_ = 0;
+  StationInputReader clutch_input_;
   bool clutch_held_ = false;  // as the pedal said last cycle (lost counts as held)
   bool engage_after_tare_ = false;  // an engage waits for the tare's window (tare_at_engage)
   std::atomic<bool> shutdown_requested_{false};
