@@ -1,0 +1,84 @@
+#!/bin/sh
+# VCAN-RESULTS: station-deadman   (declared: run-all fails a name without a result line)
+# Scenario 11 (issue 23): the operator's station over vcan. configs/one-bus.yaml edited by
+# configs/station.awk: the slave starts 0.15 m from the master (reference.mode absolute), and a
+# dead-man input (bit 16 of the master drive's 0x60FD, in its TPDO3) is pressed at 3 s, released
+# at 10 s and pressed again at 12 s by teleop-vcan-sim (sim.inputs, plant time). Checked:
+#   - teleopd's journal lines, in order: disengaged -> aligning (dead-man input pressed),
+#     aligning -> engaged (aligned), engaged -> disengaged (dead-man input released), and again
+#     disengaged -> aligning (dead-man input pressed); the summary: a clean stop, one release;
+#   - the plant's truth (teleop-vcan-sim's last lines): the slave's top speed in operation within
+#     2 times station.align.max_velocity (0.05 m/s; the master itself moves at most 0.02 m/s),
+#     and no energy created (plant_passivity, common.sh). Why 2: the slave's PD overshoots the
+#     reference's speed by what the period and the velocity filter's lag allow: 1.2 times at
+#     1 kHz (test_station.cpp, Deadman.*), 1.6 times at the VM's 125 Hz (0.0803 m/s, the same
+#     figure over vcan and in virtual time, 2026-12-24); the control below jumps at 4 times;
+#   - the same config in virtual time (teleopd --virtual-time) keeps the bound too, and with the
+#     align bound lifted to 100 m/s it does not (the positive control: the check can fail).
+# A run stopped by a stall of the VM past the drives' deadline (host_stalled) is run again once.
+. "$(dirname "$0")/common.sh"
+need_teleop station-deadman || exit 0
+
+name=station-deadman
+duration=16
+awk -f "$VCAN_CONFIG_TEMPLATES/station.awk" "$VCAN_CONFIGS/one-bus.yaml" >"$VCAN_CONFIGS/station.yaml" ||
+  { result "$name" FAIL "configs/station.awk did not apply to one-bus.yaml"; exit 0; }
+align_v=$(sed -n 's/^  align: {max_velocity: \([0-9.]*\),.*/\1/p' "$VCAN_CONFIGS/station.yaml")
+speed_bound=$(awk -v v="$align_v" 'BEGIN { printf "%.4f", 2 * v }')
+
+retried=""
+for attempt in 1 2; do
+  dir=$(scenario_dir "$name")
+  start_run station "$dir" "$duration"
+  wait_daemon $((duration + 90))
+  end_run "$dir"
+  [ "$attempt" -eq 1 ] && host_stalled "$dir/teleopd.log" "$(expect_value one-bus drive_deadline_ms)" || break
+  retried="; run again once: $HOST_STALL"
+  set_aside_stalled "$name" "$dir"
+done
+
+why=""
+if [ "$DAEMON_RC" -eq 124 ]; then why="teleopd still running 90 s after --duration $duration; "
+elif [ "$DAEMON_RC" -ne 0 ]; then why="teleopd exit status $DAEMON_RC; "; fi
+if [ -f "$dir/summary.json" ]; then
+  state=$(json_get "$dir/summary.json" state) cause=$(json_get "$dir/summary.json" stop_cause)
+  releases=$(json_get "$dir/summary.json" deadman_releases) tank_min=$(json_get "$dir/summary.json" tank_min_J)
+  [ "$state" = stopped ] && [ "$cause" = shutdown ] || why="${why}summary state '$state', stop_cause '$cause' (expected stopped, shutdown); "
+  [ "$releases" = 1 ] || why="${why}summary deadman_releases '$releases', expected 1; "
+else
+  why="${why}no summary written; "
+fi
+# The station's changes, in order, as teleopd logged them.
+changes=$(sed -n 's/.*teleopd: station \(.*\) at cycle [0-9]*$/\1/p' "$dir/teleopd.log")
+order=$(echo "$changes" | awk '
+  BEGIN { n = split("disengaged -> aligning (dead-man input pressed)|aligning -> engaged (aligned)|engaged -> disengaged (dead-man input released)|disengaged -> aligning (dead-man input pressed)", want, "|"); k = 1 }
+  k <= n && $0 == want[k] { k++ }
+  END { if (k <= n) print "missing, in order: " want[k] }')
+[ -z "$order" ] || why="${why}station changes $order (logged: $(echo "$changes" | tr '\n' ';')); "
+# The plant's truth: the slave's top speed in operation, and passivity.
+speed=$(sed -n 's/^teleop-vcan-sim: in operation.*slave speed max \([0-9.e+-]*\) m\/s.*/\1/p' "$dir/sim.log" | tail -n1)
+[ -n "$speed" ] || why="${why}teleop-vcan-sim reported no slave speed; "
+awk -v s="${speed:-1e9}" -v b="$speed_bound" 'BEGIN { exit !(s <= b) }' ||
+  why="${why}the slave's top speed ${speed:-?} m/s beyond 2 x the align bound ($speed_bound m/s); "
+plant_passivity "$dir" "$VCAN_CREATED_BOUND_J"
+why="$why$PASSIVITY_WHY"
+# Virtual time: the same config keeps the bound; with the bound lifted, the slave jumps.
+twin_speed() {
+  "$TELEOPD" --virtual-time --config "$1" --duration "$duration" >"$2" 2>&1
+  sed -n 's/.*slave speed max \([0-9.e+-]*\) m\/s.*/\1/p' "$2" | tail -n1
+}
+twin=$(twin_speed "$dir/teleopd.yaml" "$dir/virtual-time.log")
+sed 's/^  align: {max_velocity: [0-9.]*, max_acceleration: [0-9.]*,/  align: {max_velocity: 100, max_acceleration: 10000,/' \
+  "$dir/teleopd.yaml" >"$dir/unbounded.yaml"
+control=$(twin_speed "$dir/unbounded.yaml" "$dir/virtual-time-unbounded.log")
+awk -v s="${twin:-1e9}" -v b="$speed_bound" 'BEGIN { exit !(s <= b) }' ||
+  why="${why}in virtual time the slave's top speed ${twin:-?} m/s beyond $speed_bound m/s; "
+awk -v s="${control:-0}" -v b="$speed_bound" 'BEGIN { exit !(s > b) }' ||
+  why="${why}the positive control (align bound lifted) kept ${control:-?} m/s <= $speed_bound m/s: the check shows nothing; "
+detail="slave speed max ${speed:-?} m/s (virtual time ${twin:-?}, bound $speed_bound; align bound lifted: ${control:-?}), tank min ${tank_min:-?} J, $PASSIVITY_DETAIL; station: $(echo "$changes" | tr '\n' ';')"
+if [ -z "$why" ]; then
+  result "$name" PASS "$detail$retried"
+else
+  show_run "$dir"
+  result "$name" FAIL "${why%; }; $detail$retried"
+fi
