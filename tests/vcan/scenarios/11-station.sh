@@ -8,11 +8,12 @@
 #     aligning -> engaged (aligned), engaged -> disengaged (dead-man input released), and again
 #     disengaged -> aligning (dead-man input pressed); the summary: a clean stop, one release;
 #   - the plant's truth (teleop-vcan-sim's last lines): the slave's top speed in operation within
-#     2 times station.align.max_velocity (0.05 m/s; the master itself moves at most 0.02 m/s),
-#     and no energy created (plant_passivity, common.sh). Why 2: the slave's PD overshoots the
+#     2.5 times station.align.max_velocity (0.05 m/s; the master itself moves at most 0.02 m/s),
+#     and no energy created (plant_passivity, common.sh). Why 2.5: the slave's PD overshoots the
 #     reference's speed by what the period and the velocity filter's lag allow: 1.2 times at
-#     1 kHz (test_station.cpp, Deadman.*), 1.6 times at the VM's 125 Hz (0.0803 m/s, the same
-#     figure over vcan and in virtual time, 2026-12-24); the control below jumps at 4 times;
+#     1 kHz (test_station.cpp, Deadman.*), 1.6 times at the VM's 125 Hz in virtual time
+#     (0.0803 m/s) and over vcan on an idle host (0.0799), 1.84 times in a CI run whose cycles held
+#     more of their feedback (0.0920, 2026-12-24); the control below jumps at 4 times;
 #   - the same config in virtual time (teleopd --virtual-time) keeps the bound too, and with the
 #     align bound lifted to 100 m/s it does not (the positive control: the check can fail).
 # A run stopped by a stall of the VM past the drives' deadline (host_stalled) is run again once.
@@ -24,7 +25,7 @@ duration=16
 awk -f "$VCAN_CONFIG_TEMPLATES/station.awk" "$VCAN_CONFIGS/one-bus.yaml" >"$VCAN_CONFIGS/station.yaml" ||
   { result "$name" FAIL "configs/station.awk did not apply to one-bus.yaml"; exit 0; }
 align_v=$(sed -n 's/^  align: {max_velocity: \([0-9.]*\),.*/\1/p' "$VCAN_CONFIGS/station.yaml")
-speed_bound=$(awk -v v="$align_v" 'BEGIN { printf "%.4f", 2 * v }')
+speed_bound=$(awk -v v="$align_v" 'BEGIN { printf "%.4f", 2.5 * v }')
 
 retried=""
 for attempt in 1 2; do
@@ -59,7 +60,7 @@ order=$(echo "$changes" | awk '
 speed=$(sed -n 's/^teleop-vcan-sim: in operation.*slave speed max \([0-9.e+-]*\) m\/s.*/\1/p' "$dir/sim.log" | tail -n1)
 [ -n "$speed" ] || why="${why}teleop-vcan-sim reported no slave speed; "
 awk -v s="${speed:-1e9}" -v b="$speed_bound" 'BEGIN { exit !(s <= b) }' ||
-  why="${why}the slave's top speed ${speed:-?} m/s beyond 2 x the align bound ($speed_bound m/s); "
+  why="${why}the slave's top speed ${speed:-?} m/s beyond 2.5 x the align bound ($speed_bound m/s); "
 plant_passivity "$dir" "$VCAN_CREATED_BOUND_J"
 why="$why$PASSIVITY_WHY"
 # Virtual time: the same config keeps the bound; with the bound lifted, the slave jumps.
