@@ -5,7 +5,11 @@
 # side's emulated devices on an in-process sim bus (the embedded default's §V config, cut per role,
 # at the tier's rate). tc netem on both ends of the pair delays each direction by 50 ms ± 10 ms
 # (uniform, which reorders) and loses 5 % of the packets: a 100 ms round trip.
-#  two-pc-netem: both run VCAN_DURATION + 4 s. Both must reach running, exchange state and energy
+#  two-pc-netem: both run VCAN_DURATION + 4 s once both are running, and are stopped together by
+#    one SIGTERM (one kill(1) for both PIDs): with --duration each would end its own time after
+#    its own start, and under load (stress-ng --cpu 1, 2026-12-24) the second started late
+#    enough that it saw the first's clean end as a silence of 500 ms and stopped 'peer lost'.
+#    Both must reach running, exchange state and energy
 #    records, keep their tanks >= 0 and create no energy: each side's energy_created_J (the
 #    plant's truth: what its devices delivered to the user and the environment beyond what was
 #    stored at the start and what its tank received net from the peer) <= 1e-3 J, and what each
@@ -91,9 +95,11 @@ show_both() { for _s in m s; do show "$dir/$1-$_s.log" "teleopd $_s"; show "$dir
 # ---- two-pc-netem --------------------------------------------------------------------------
 name=two-pc-netem
 netem_run() {
-  start netem $((VCAN_DURATION + 4))
+  start netem $((VCAN_DURATION + 120))  # a bound only: the SIGTERM below ends the run
   netem_up=1
   both_running netem || netem_up=0
+  [ "$netem_up" -eq 1 ] && sleep $((VCAN_DURATION + 4))
+  kill -TERM "$M_PID" "$S_PID" 2>/dev/null
   wait_gone "$M_PID" 90; wait_gone "$S_PID" 30
   stop_pid "$M_PID"; stop_pid "$S_PID"
 }
@@ -149,6 +155,9 @@ fi
 
 # ---- two-pc-cut ----------------------------------------------------------------------------
 name=two-pc-cut
+# cut_run: both running, the link cut; sets why (empty: both stopped as they must), seen_ms.
+cut_run() {
+$IP -n $ns_m link set tpm up 2>/dev/null  # a run again after a cut: the link back first
 start cut $((VCAN_DURATION + 30))
 why=""
 if both_running cut; then
@@ -172,18 +181,33 @@ if both_running cut; then
   # From outside, in wall time: the bound that counts is each side's own measured silence above;
   # this one only catches a stop that came late in wall time however it was measured. It allows
   # twice the slack: the shell that watches both logs is itself scheduled late in a loaded VM
-  # (1120 ms seen under stress-ng --cpu 1, both sides' own silence within their limit).
-  seen_limit=$((timeout_ms + 2 * VCAN_SLACK_MS))
+  # (1120 ms seen under stress-ng --cpu 1, both sides' own silence within their limit; 1810 ms in
+  # another such run, 2026-12-24: three times the slack).
+  seen_limit=$((timeout_ms + 3 * VCAN_SLACK_MS))
   [ "$seen_ms" -le "$seen_limit" ] || why="${why}both stops seen only $seen_ms ms after the cut (limit $seen_limit ms); "
 else
   stop_pid "$M_PID"; stop_pid "$S_PID"
   why="not both running within 60 s; "
 fi
+}
+cut_run
+# A side that the drives stopped (EMCY 0x8250) through a stall of the VM before the cut took
+# effect (host_stalled, common.sh, on that side's own stall evidence) is run again once, as the
+# netem run is (seen under stress-ng --cpu 1, 2026-12-24: 21.8 ms of a wake-up woken late).
+retried=""
+for s in m s; do
+  if [ -n "$why" ] && [ -z "$retried" ] && host_stalled "$dir/cut-$s.log" "$VCAN_DRIVE_DEADLINE_MS"; then
+    retried="; run again once: $s: $HOST_STALL"
+    echo "VCAN-RETRY $name: $s: $HOST_STALL"
+    for f in m.log s.log m.json s.json; do mv "$dir/cut-$f" "$dir/cut-stalled.$f" 2>/dev/null; done
+    cut_run
+  fi
+done
 if [ -z "$why" ]; then
   result $name PASS "link cut: both sides safe-stopped on the peer's silence (timeout $timeout_ms ms, at most $limit ms)," \
-    "both seen $seen_ms ms after the cut"
+    "both seen $seen_ms ms after the cut$retried"
 else
   show_both cut
-  result $name FAIL "${why%; }"
+  result $name FAIL "${why%; }$retried"
 fi
 cleanup

@@ -6,7 +6,8 @@
 # at 10 s and pressed again at 12 s by teleop-vcan-sim (sim.inputs, plant time). Checked:
 #   - teleopd's journal lines, in order: disengaged -> aligning (dead-man input pressed),
 #     aligning -> engaged (aligned), engaged -> disengaged (dead-man input released), and again
-#     disengaged -> aligning (dead-man input pressed); the summary: a clean stop, one release;
+#     disengaged -> aligning or engaged (dead-man input pressed); the summary: a clean stop, one
+#     release;
 #   - the plant's truth (teleop-vcan-sim's last lines): the slave's top speed in operation within
 #     2.5 times station.align.max_velocity (0.05 m/s; the master itself moves at most 0.02 m/s),
 #     and no energy created (plant_passivity, common.sh). Why 2.5: the slave's PD overshoots the
@@ -51,10 +52,27 @@ else
 fi
 # The station's changes, in order, as teleopd logged them.
 changes=$(sed -n 's/.*teleopd: station \(.*\) at cycle [0-9]*$/\1/p' "$dir/teleopd.log")
+# The second press finds the slave held within the tolerance of a master that hardly moved (0.02 m
+# amplitude): it may align in its first cycle, and a telemetry sample then shows no aligning.
 order=$(echo "$changes" | awk '
-  BEGIN { n = split("disengaged -> aligning (dead-man input pressed)|aligning -> engaged (aligned)|engaged -> disengaged (dead-man input released)|disengaged -> aligning (dead-man input pressed)", want, "|"); k = 1 }
-  k <= n && $0 == want[k] { k++ }
-  END { if (k <= n) print "missing, in order: " want[k] }')
+  BEGIN { n = split("disengaged -> aligning (dead-man input pressed)|aligning -> engaged (aligned)|engaged -> disengaged (dead-man input released)|disengaged -> ", want, "|"); k = 1 }
+  k < n && $0 == want[k] { k++; next }
+  k == n && ($0 == want[k] "aligning (dead-man input pressed)" || $0 == want[k] "engaged (dead-man input pressed)") { k++ }
+  END { if (k <= n) print "missing, in order: " want[k] (k == n ? "aligning or engaged (dead-man input pressed)" : "") }')
+# A run whose cycles held their feedback in more than VCAN_MOTION_MAX_HELD of them (common.sh,
+# plant_checks: a loaded VM) books each held period at its worst case, and its slave is slowed by
+# design: it may not finish aligning. Then the press and the release are checked, not the align,
+# and the result says so.
+held=$(json_get "$dir/summary.json" missed_feedback) running=$(json_get "$dir/summary.json" running_cycles)
+if awk -v h="${held:-0}" -v r="${running:-0}" -v m="$VCAN_MOTION_MAX_HELD" 'BEGIN { exit !(r > 0 && h / r > m) }'; then
+  motion="; align NOT required: ${held} of ${running} running cycles held their feedback (more than $VCAN_MOTION_MAX_HELD)"
+  order=$(echo "$changes" | awk '
+    BEGIN { n = split("disengaged -> aligning (dead-man input pressed)|-> disengaged (dead-man input released)", want, "|"); k = 1 }
+    k <= n && index($0, want[k]) > 0 { k++ }
+    END { if (k <= n) print "missing, in order: " want[k] }')
+else
+  motion="; ${held:-?} of ${running:-?} running cycles held their feedback"
+fi
 [ -z "$order" ] || why="${why}station changes $order (logged: $(echo "$changes" | tr '\n' ';')); "
 # The plant's truth: the slave's top speed in operation, and passivity.
 speed=$(sed -n 's/^teleop-vcan-sim: in operation.*slave speed max \([0-9.e+-]*\) m\/s.*/\1/p' "$dir/sim.log" | tail -n1)
@@ -63,6 +81,11 @@ awk -v s="${speed:-1e9}" -v b="$speed_bound" 'BEGIN { exit !(s <= b) }' ||
   why="${why}the slave's top speed ${speed:-?} m/s beyond 2.5 x the align bound ($speed_bound m/s); "
 plant_passivity "$dir" "$VCAN_CREATED_BOUND_J"
 why="$why$PASSIVITY_WHY"
+# With the align not required (above), a slave that hardly moved is what was allowed: the energy
+# check stands, the friction it guards against does not.
+case $motion in
+  *"NOT required"*) why=$(echo "$why" | sed 's/friction dissipated [^;]*(the slave hardly moved); //') ;;
+esac
 # Virtual time: the same config keeps the bound; with the bound lifted, the slave jumps.
 twin_speed() {
   "$TELEOPD" --virtual-time --config "$1" --duration "$duration" >"$2" 2>&1
@@ -76,7 +99,7 @@ awk -v s="${twin:-1e9}" -v b="$speed_bound" 'BEGIN { exit !(s <= b) }' ||
   why="${why}in virtual time the slave's top speed ${twin:-?} m/s beyond $speed_bound m/s; "
 awk -v s="${control:-0}" -v b="$speed_bound" 'BEGIN { exit !(s > b) }' ||
   why="${why}the positive control (align bound lifted) kept ${control:-?} m/s <= $speed_bound m/s: the check shows nothing; "
-detail="slave speed max ${speed:-?} m/s (virtual time ${twin:-?}, bound $speed_bound; align bound lifted: ${control:-?}), tank min ${tank_min:-?} J, $PASSIVITY_DETAIL; station: $(echo "$changes" | tr '\n' ';')"
+detail="${motion#; }; slave speed max ${speed:-?} m/s (virtual time ${twin:-?}, bound $speed_bound; align bound lifted: ${control:-?}), tank min ${tank_min:-?} J, $PASSIVITY_DETAIL; station: $(echo "$changes" | tr '\n' ';')"
 if [ -z "$why" ]; then
   result "$name" PASS "$detail$retried"
 else

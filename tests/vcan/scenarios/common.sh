@@ -230,10 +230,17 @@ host_stalled() {
   HOST_STALL=""
   _last=$(grep '^teleopd: .*wake-up latency' "$1" 2>/dev/null | tail -n 1)
   case $_last in *"stopped: "*0x8250*|*"stopped: "*0xFF01*) ;; *) return 1 ;; esac
-  _stall=$(awk '/-> safe_stop/ {exit} /stall at cycle/ {line = $0} END {print line}' "$1")
+  # The last stall up to the first stop's cycle N: the account logs a cycle's stall at its end,
+  # so the stall of the cycle that saw the drives' fault comes after "-> safe_stop at cycle N".
+  _stall=$(awk 'NR == FNR { if (stop == "" && /-> safe_stop at cycle/) stop = $NF + 0; next }
+    stop != "" && /stall at cycle/ { c = $0; sub(/.*stall at cycle /, "", c); if (c + 0 <= stop) line = $0 }
+    END {print line}' "$1" "$1")
   [ -n "$_stall" ] || return 1
   _ms=$(echo "$_stall" | sed -n 's/.*stall at cycle [0-9]*: \([0-9.]*\) ms.*/\1/p')
-  awk -v m="${_ms:-0}" -v d="$2" 'BEGIN{exit !(m >= d)}' || return 1
+  # The drives see the RPDO gap: the period plus the stall (a cycle woken L late sends its RPDOs
+  # a period plus L after the last), so a stall of at least the deadline less one period is one.
+  awk -v m="${_ms:-0}" -v d="$2" -v p="$(awk -v r="${VCAN_RATE_HZ:-1000}" 'BEGIN{print 1000 / r}')" \
+    'BEGIN{exit !(m + p >= d)}' || return 1
   _evidence=${_stall#*stall at cycle }
   case $_stall in
     *", host's:"*) ;;
@@ -245,7 +252,7 @@ host_stalled() {
     return 1
   fi
   echo $((_retries + 1)) >"$VCAN_WORK/retries"
-  HOST_STALL="a stall of the host stopped the drives (${_last##*stopped: }): cycle $_evidence, past their $2 ms deadline"
+  HOST_STALL="a stall of the host stopped the drives (${_last##*stopped: }): cycle $_evidence, with the period past their $2 ms deadline"
 }
 
 # set_aside_stalled NAME DIR: after host_stalled, the line that says so (VCAN-RETRY), the
