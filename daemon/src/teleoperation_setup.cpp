@@ -55,28 +55,22 @@ Teleoperation::Teleoperation(TeleoperationParams params, std::vector<BusPort> bu
     active_ = side_.get();
   }
   if (!params_.engage_at_start || params_.deadman) active_->request_engage(false);  // station.engage: command, input
-  if (params_.deadman) {
+  // A station input's drive, by axis (add_drive's order, as the feedback collector's).
+  const auto input_axis = [&](const TeleoperationParams::Input& in, const char* what) {
     for (std::size_t i = 0; i < axes_.size(); ++i) {
-      if (axes_[i]->master == params_.deadman->master && axes_[i]->joint == params_.deadman->joint) {
-        deadman_axis_ = static_cast<int>(i);
-      }
+      if (axes_[i]->master == in.master && axes_[i]->joint == in.joint && in.bit <= 31) return static_cast<int>(i);
     }
-    if (deadman_axis_ < 0 || params_.deadman->bit > 31) {
-      throw Error(ErrorKind::usage, "the dead-man input is on a drive this teleopd does not have, or past bit 31");
-    }
+    throw Error(ErrorKind::usage, std::string(what) + " is on a drive this teleopd does not have, or past bit 31");
+  };
+  if (params_.deadman) {
+    deadman_axis_ = input_axis(*params_.deadman, "the dead-man input");
     deadman_input_ = StationInputReader(params_.deadman->bit);
     feedback_.wait_for_inputs(static_cast<std::size_t>(deadman_axis_));
     deadman_.store(InputState::lost, std::memory_order_release);
   }
   if (params_.clutch) {
-    for (std::size_t i = 0; i < axes_.size(); ++i) {
-      if (axes_[i]->master == params_.clutch->master && axes_[i]->joint == params_.clutch->joint) {
-        clutch_axis_ = static_cast<int>(i);
-      }
-    }
-    if (clutch_axis_ < 0 || params_.clutch->bit > 31 || side_ != nullptr) {
-      throw Error(ErrorKind::usage, "the clutch input is on a drive this teleopd does not have, past bit 31, or with a role");
-    }
+    if (side_ != nullptr) throw Error(ErrorKind::usage, "the clutch input with a role (one teleopd only for now)");
+    clutch_axis_ = input_axis(*params_.clutch, "the clutch input");
     clutch_input_ = StationInputReader(params_.clutch->bit);
     feedback_.wait_for_inputs(static_cast<std::size_t>(clutch_axis_));
   }
